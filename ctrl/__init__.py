@@ -1,0 +1,10 @@
+"""Control laws: auxiliary laws produce u_c, feedback linearization turns it into torque.
+
+Importing ``ctrl`` imports neither meshcat nor matplotlib.
+"""
+
+from ctrl.auxiliary import AuxiliaryLaw
+from ctrl.computed_torque import FeedbackLinearization
+from ctrl.pd import PD
+
+__all__ = ["AuxiliaryLaw", "FeedbackLinearization", "PD"]

@@ -1,0 +1,65 @@
+"""PD auxiliary law, the first baseline.
+
+    u_c = q_ref + kp (q_ref - q) - kd q'
+
+On the linearized joint ``q'' + q' + q = u_c`` this gives
+``q'' + (1 + kd) q' + (1 + kp) q = (1 + kp) q_ref``: a second-order system
+with unit DC gain, ``wn = sqrt(1 + kp)`` and ``zeta = (1 + kd) / (2 wn)``.
+The defaults (kp = 24 1/s^2, kd = 7 1/s) give wn = 5 rad/s and zeta = 0.8
+(overshoot 1.5 %, 0-100 % rise time 0.78 s), chosen as a calm baseline of the
+same speed as the paper's MPC.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ctrl.auxiliary import AuxiliaryLaw
+from sim.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class PDSettings:
+    kp: object = 24.0  # [1/s^2] (dimensionless in u_c per rad of error); scalar or (nv,)
+    kd: object = 7.0  # [s], u_c per rad/s of velocity; scalar or (nv,)
+
+    def __post_init__(self):
+        for name in ("kp", "kd"):
+            value = np.asarray(getattr(self, name), dtype=float)
+            if not np.all(np.isfinite(value)) or np.any(value < 0):
+                raise ConfigError(f"{name}={getattr(self, name)!r} must be finite and >= 0")
+
+    def natural_frequency(self):
+        """wn [rad/s] of the closed loop."""
+        return np.sqrt(1.0 + np.asarray(self.kp, dtype=float))
+
+    def damping(self):
+        """zeta of the closed loop."""
+        return (1.0 + np.asarray(self.kd, dtype=float)) / (2.0 * self.natural_frequency())
+
+
+class PD(AuxiliaryLaw):
+    """PD on the linearized joints (see module docstring)."""
+
+    name = "pd"
+
+    def __init__(self, settings: PDSettings = PDSettings()):
+        self.settings = settings
+        self._kp = np.asarray(settings.kp, dtype=float)
+        self._kd = np.asarray(settings.kd, dtype=float)
+
+    def reset(self, q0, v0) -> None:
+        pass  # memoryless
+
+    def update(self, t, q, v, q_ref):
+        return q_ref + self._kp * (q_ref - q) - self._kd * v
+
+    def describe(self) -> dict:
+        return {
+            "kp": np.asarray(self.settings.kp).tolist(),
+            "kd": np.asarray(self.settings.kd).tolist(),
+            "natural_frequency_rad_s": np.asarray(self.settings.natural_frequency()).tolist(),
+            "damping": np.asarray(self.settings.damping()).tolist(),
+        }

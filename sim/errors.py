@@ -1,0 +1,68 @@
+"""The exception tree of armlaws.
+
+Every error the framework raises on bad input derives from ``ArmlawsError``
+and from the builtin it refines, so callers may catch either. The CLI turns an
+``ArmlawsError`` into one line and exit status 2.
+"""
+
+from __future__ import annotations
+
+
+class ArmlawsError(Exception):
+    """Base class of every armlaws error."""
+
+
+class ConfigError(ArmlawsError, ValueError):
+    """A setting has a value outside what it accepts."""
+
+
+class URDFError(ArmlawsError, ValueError):
+    """A robot description is missing, malformed or physically invalid.
+
+    Attributes
+    ----------
+    path : str
+        The URDF file.
+    element : str or None
+        The offending element, e.g. ``"link 'forearm' inertial"``.
+    """
+
+    def __init__(self, path, element, reason):
+        self.path = str(path)
+        self.element = element
+        self.reason = reason
+        where = f"{self.path}: {element}: " if element else f"{self.path}: "
+        super().__init__(where + reason)
+
+
+class JointNotFound(ArmlawsError, KeyError):
+    """A joint or frame name is not in the model."""
+
+    def __init__(self, name, available, what="joint"):
+        self.name = name
+        self.available = list(available)
+        super().__init__(f"unknown {what} {name!r}; expected one of {', '.join(self.available)}")
+
+    def __str__(self):  # KeyError would quote the message
+        return self.args[0]
+
+
+class DesignError(ArmlawsError, ValueError):
+    """A controller design failed or produced an unstable closed loop."""
+
+
+class SimulationDiverged(ArmlawsError, RuntimeError):
+    """The closed loop left the finite, bounded region.
+
+    Attributes
+    ----------
+    time : float
+        Simulation time of the first bad sample [s].
+    trajectory : sim.trajectory.Trajectory
+        Everything logged up to (not including) that sample.
+    """
+
+    def __init__(self, time, reason, trajectory):
+        self.time = time
+        self.trajectory = trajectory
+        super().__init__(f"simulation diverged at t={time:.4f} s: {reason}")

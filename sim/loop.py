@@ -1,0 +1,224 @@
+"""The closed loop: a digital controller at the control period over a finer physics step.
+
+Every control period (default 5 ms, the paper's section IV) the controller
+measures the state and its auxiliary law produces u_c, held (zero-order hold)
+until the next sample. Between samples the plant is integrated with the
+physics step (default 1 ms). Where eq. (10) is evaluated is a setting:
+
+- ``linearize_at="physics"`` (default): u_c is held, eq. (10) is evaluated at
+  every physics step, so the linearization stays exact between samples and
+  every joint obeys ``q'' + q' + q = u_c``. This is what the paper's
+  identical joint responses need (its Simulink plant and linearization run in
+  continuous time; only the auxiliary law is sampled).
+- ``linearize_at="control"``: the torque of eq. (10) is computed at the sample
+  and held, as a digital torque controller would. Inertia and gravity change
+  within a period, so the joints couple and light distal joints respond
+  differently from the waist.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim import integrators
+from sim.errors import ConfigError, SimulationDiverged
+from sim.plant import Plant
+from sim.trajectory import Trajectory
+
+LINEARIZE_AT = ("physics", "control")
+
+
+def steps_per_period(control_period: float, physics_dt: float) -> int:
+    """Physics steps per control period; ConfigError unless it divides exactly."""
+    if not (np.isfinite(control_period) and control_period > 0):
+        raise ConfigError(f"control_period={control_period!r} must be positive [s]")
+    if not (np.isfinite(physics_dt) and physics_dt > 0):
+        raise ConfigError(f"physics_dt={physics_dt!r} must be positive [s]")
+    ratio = control_period / physics_dt
+    n = round(ratio)
+    if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
+        raise ConfigError(
+            f"physics_dt={physics_dt} s must divide control_period={control_period} s "
+            "into a whole number of steps"
+        )
+    return n
+
+
+@dataclass(frozen=True)
+class LoopSettings:
+    """How the closed loop is sampled and integrated."""
+
+    control_period: float = 0.005  # [s], the paper's sampling time (section IV)
+    physics_dt: float = 0.001  # [s], must divide control_period
+    linearize_at: str = "physics"  # "physics" or "control" (module docstring)
+    integrator: str = "semi-implicit"  # "semi-implicit" or "rk4"
+    max_speed: float = 1.0e3  # [rad/s]: a faster joint counts as divergence
+
+    def __post_init__(self):
+        steps_per_period(self.control_period, self.physics_dt)
+        if self.linearize_at not in LINEARIZE_AT:
+            raise ConfigError(
+                f"linearize_at={self.linearize_at!r}; expected one of {', '.join(LINEARIZE_AT)}"
+            )
+        integrators.get(self.integrator)
+        if not self.max_speed > 0:
+            raise ConfigError(f"max_speed={self.max_speed!r} must be positive [rad/s]")
+
+    @property
+    def substeps(self) -> int:
+        return steps_per_period(self.control_period, self.physics_dt)
+
+
+@dataclass
+class Run:
+    """A finished run: the log and how long it took."""
+
+    trajectory: Trajectory
+    wall_time: float  # [s]
+    duration: float  # [s] of simulated time
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.duration / self.wall_time if self.wall_time > 0 else float("inf")
+
+
+def simulate(plant, controller, reference, duration: float, settings: LoopSettings = LoopSettings(),
+             q0=None, v0=None) -> Run:
+    """Simulate the closed loop for ``duration`` [s].
+
+    Parameters
+    ----------
+    plant : sim.plant.Plant or sim.robot.Robot
+        The arm being simulated (a Robot is wrapped in a nominal Plant).
+    controller : ctrl.FeedbackLinearization
+        Has ``reset(q0, v0)``, ``update(t, q, v, q_ref) -> u_c`` and
+        ``torque_for(q, v, u_c) -> tau``.
+    reference : sim.references.Reference
+        Sampled at the control instants, starting from ``q0``.
+    duration : float
+        Simulated time [s]; the log has ``round(duration / control_period) + 1``
+        rows, from t = 0 to t = duration.
+    q0, v0 : array, shape (nv,), optional
+        Initial state (default: zero configuration, at rest).
+
+    Raises
+    ------
+    SimulationDiverged
+        A state became non-finite or a joint faster than ``max_speed``; the
+        exception carries the log up to that point.
+    """
+    if not isinstance(plant, Plant):
+        plant = Plant(plant)
+    if not (np.isfinite(duration) and duration > 0):
+        raise ConfigError(f"duration={duration!r} must be positive [s]")
+    robot = plant.robot
+    nv = robot.nv
+    q = robot.neutral() if q0 is None else np.array(q0, dtype=float)
+    v = np.zeros(nv) if v0 is None else np.array(v0, dtype=float)
+    if q.shape != (robot.nq,) or v.shape != (nv,):
+        raise ConfigError(f"q0 and v0 must have shapes ({robot.nq},) and ({nv},)")
+
+    Tc = settings.control_period
+    n = int(round(duration / Tc)) + 1
+    t_log = np.arange(n) * Tc
+    q_ref = reference.sample(t_log, q)
+    log_q, log_v = np.empty((n, nv)), np.empty((n, nv))
+    log_tau, log_u = np.empty((n, nv)), np.empty((n, nv))
+
+    def partial(k):
+        traj = Trajectory(robot.joint_names, t_log, q_ref, log_q, log_v, log_tau, log_u,
+                          events=_event_columns(controller, n))
+        return traj.truncated(k)
+
+    plant.reset()
+    controller.reset(q, v)
+    advance = _period_stepper(plant, controller, settings)
+    torque_for, update, measure = controller.torque_for, controller.update, plant.measure
+    max_speed = settings.max_speed
+    start = time.perf_counter()
+    for k in range(n):
+        t = t_log[k]
+        qm, vm = measure(t, q, v)
+        u = update(t, qm, vm, q_ref[k])
+        tau = torque_for(qm, vm, u)
+        log_q[k], log_v[k], log_tau[k], log_u[k] = q, v, tau, u
+        if k == n - 1:
+            break
+        q, v = advance(t, q, v, tau, u)
+        # A NaN speed fails the comparison too; q stays finite while v is.
+        fastest = np.abs(v).max()
+        if not fastest <= max_speed:
+            reason = ("non-finite state" if not np.isfinite(fastest) else
+                      f"joint speed {fastest:.3g} rad/s exceeds max_speed={max_speed} rad/s")
+            raise SimulationDiverged(t + Tc, reason, partial(k + 1))
+    wall = time.perf_counter() - start
+    return Run(Trajectory(robot.joint_names, t_log, q_ref, log_q, log_v, log_tau, log_u,
+                          events=_event_columns(controller, n)), wall, float(t_log[-1]))
+
+
+def _period_stepper(plant, controller, settings):
+    """``advance(t, q, v, tau, u) -> (q, v)`` over one control period.
+
+    ``tau`` is the torque computed at the sample, ``u`` the held u_c. The
+    semi-implicit cases are written out (this is the hot path: one RNEA, one
+    ABA and two vector updates per physics step); RK4 goes through
+    ``integrators.rk4``.
+    """
+    import pinocchio as pin
+
+    dt, sub = settings.physics_dt, settings.substeps
+    model = plant.robot.model
+    at_physics = settings.linearize_at == "physics"
+    torque_for = controller.torque_for
+    if settings.integrator == "semi-implicit":
+        add = integrators.position_update(model)
+        if plant.perturbations:
+            accel_of = plant.acceleration
+
+            def advance(t, q, v, tau, u):
+                for i in range(sub):
+                    if at_physics and i:
+                        tau = torque_for(q, v, u)  # eq. (10) at every physics step
+                    v = v + dt * accel_of(t + i * dt, q, v, tau)
+                    q = add(q, dt * v)
+                return q, v
+        else:  # the nominal plant: ABA on the plant's own model, no indirection
+            pm, pd, aba = model, model.createData(), pin.aba
+
+            def advance(t, q, v, tau, u):
+                for i in range(sub):
+                    if at_physics and i:
+                        tau = torque_for(q, v, u)  # eq. (10) at every physics step
+                    v = v + dt * aba(pm, pd, q, v, tau)
+                    q = add(q, dt * v)
+                return q, v
+
+        return advance
+
+    accel_of = plant.acceleration
+
+    def advance(t, q, v, tau, u):
+        for i in range(sub):
+            ts = t + i * dt
+            if at_physics:
+                def accel(qq, vv):
+                    return accel_of(ts, qq, vv, torque_for(qq, vv, u))
+            else:
+                def accel(qq, vv):
+                    return accel_of(ts, qq, vv, tau)
+            q, v = integrators.rk4(model, accel, q, v, dt)
+        return q, v
+
+    return advance
+
+
+def _event_columns(controller, n) -> dict:
+    """Per-sample event columns a controller records (e.g. QP failures), length n."""
+    law = getattr(controller, "law", None)
+    columns = getattr(law, "event_log", None)
+    if not columns:
+        return {}
+    return {k: np.asarray(col[:n], dtype=float) for k, col in columns.items()}

@@ -1,0 +1,78 @@
+"""The simulated arm: a model of its own, and what acts on it besides the controller.
+
+The plant's model may differ from the controller's (model error). Plant-side
+effects are ``Perturbation`` objects applied in order: each may change the
+torque that reaches the joints (saturation, friction, disturbances) and the
+state the controller measures (encoder noise). With none, the plant is the
+rigid-body model integrated by ABA.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+
+class Perturbation:
+    """A plant-side effect; the default methods change nothing."""
+
+    name = "perturbation"
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """Start a run; random effects draw from ``rng`` (seeded by the plant)."""
+
+    def torque(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Torque [N m] reaching the joints given the commanded ``tau``, shape (nv,)."""
+        return tau
+
+    def measure(self, t: float, q: np.ndarray, v: np.ndarray):
+        """What the encoders report, ``(q [rad], v [rad/s])``."""
+        return q, v
+
+
+class Plant:
+    """The arm being simulated.
+
+    Parameters
+    ----------
+    robot : sim.robot.Robot
+        The plant's model (copy it before changing masses: ``robot.copy()``).
+    perturbations : sequence of Perturbation
+        Applied in order to the torque, and to the measurement.
+    seed : int
+        Seed of the generator handed to random perturbations at ``reset``.
+    """
+
+    def __init__(self, robot, perturbations=(), seed: int = 0):
+        self.robot = robot
+        self.perturbations = tuple(perturbations)
+        self.seed = seed
+        self._model = robot.model
+        self._data = robot.model.createData()
+
+    @property
+    def nv(self) -> int:
+        return self._model.nv
+
+    def reset(self) -> None:
+        rng = np.random.default_rng(self.seed)
+        for p in self.perturbations:
+            p.reset(rng)
+
+    def applied_torque(self, t, q, v, tau) -> np.ndarray:
+        """Torque [N m] that reaches the joints, shape (nv,)."""
+        for p in self.perturbations:
+            tau = p.torque(t, q, v, tau)
+        return tau
+
+    def acceleration(self, t, q, v, tau) -> np.ndarray:
+        """Joint accelerations [rad/s^2] under commanded torque ``tau``, shape (nv,)."""
+        if self.perturbations:
+            tau = self.applied_torque(t, q, v, tau)
+        return pin.aba(self._model, self._data, q, v, tau)
+
+    def measure(self, t, q, v):
+        """The measured ``(q, v)`` the controller sees."""
+        for p in self.perturbations:
+            q, v = p.measure(t, q, v)
+        return q, v
