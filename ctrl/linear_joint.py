@@ -1,0 +1,33 @@
+"""The linearized joint that eq. (10) leaves: ``q'' + q' + q = u_c``.
+
+State ``x_m = [q, q']``, input u_c [rad], output q [rad]. Both of the paper's
+auxiliary laws are designed on this single-input single-output plant and
+applied to every joint, since all joints are identical and decoupled after
+feedback linearization.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+# Continuous-time model (eq. 12 with D = 0).
+A_C = np.array([[0.0, 1.0], [-1.0, -1.0]])
+B_C = np.array([[0.0], [1.0]])
+C_C = np.array([[1.0, 0.0]])
+
+
+def discretize(dt: float):
+    """Zero-order-hold discretization at period dt [s]: (Am, Bm, Cm), eq. (7)-(8)."""
+    n, m = B_C.shape
+    block = np.zeros((n + m, n + m))
+    block[:n, :n], block[:n, n:] = A_C, B_C
+    E = scipy.linalg.expm(block * dt)
+    return E[:n, :n], E[:n, n:], C_C.copy()
+
+
+def transfer_function():
+    """``G(s) = 1 / (s^2 + s + 1)`` as a python-control TransferFunction."""
+    import control
+
+    return control.tf([1.0], [1.0, 1.0, 1.0])

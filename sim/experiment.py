@@ -1,0 +1,143 @@
+"""One experiment, end to end: robot, law, reference, loop, metrics.
+
+This is what ``armlaws simulate`` runs, and it is as short from Python::
+
+    from sim.experiment import Experiment, run
+    result = run(Experiment(law="mpc", reference="step", duration=8.0))
+    result.metrics["joints"]["shoulder"]["overshoot_pct"]
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sim.errors import ConfigError, SimulationDiverged
+from sim.loop import LoopSettings, Run, simulate
+from sim.metrics import step_metrics
+from sim.references import Step, make
+from sim.robot import PAPER_LOCKED, Robot
+from sim.trajectory import Trajectory
+
+METRIC_KEYS = (
+    "rise_time_10_90_s", "rise_time_0_100_s", "peak_time_s", "settling_time_5pct_s",
+    "settling_time_2pct_s", "overshoot_pct", "steady_state_error_rad", "max_abs_torque_Nm",
+)
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """Everything that defines a run."""
+
+    law: str = "pd"  # auxiliary law name, see ctrl.laws.LAWS
+    law_params: dict = field(default_factory=dict)  # settings of the law (units in its class)
+    reference: str = "step"  # "step", "ramp" or "sine"
+    amplitude: object = 1.0  # [rad] step height or sine amplitude, scalar or per joint
+    slope: object = 0.2  # [rad/s] ramp slope
+    frequency: float = 0.1  # [Hz] sine frequency
+    duration: float = 8.0  # [s]
+    robot: str | None = None  # URDF path; None = the bundled ED7220C
+    locked: tuple = PAPER_LOCKED  # joints locked (the paper locks the wrist roll)
+    loop: LoopSettings = LoopSettings()
+
+    def __post_init__(self):
+        if not (np.isfinite(self.duration) and self.duration > 0):
+            raise ConfigError(f"duration={self.duration!r} must be positive [s]")
+
+
+@dataclass
+class Result:
+    """A finished (or diverged) experiment."""
+
+    experiment: Experiment
+    robot: Robot
+    controller: object
+    trajectory: Trajectory
+    wall_time: float  # [s]
+    metrics: dict
+    error: SimulationDiverged | None = None
+
+
+def load_robot(robot=None, locked=PAPER_LOCKED) -> Robot:
+    """The robot of an experiment: a URDF path, or None for the ED7220C."""
+    return Robot.from_urdf(robot, locked=tuple(locked))
+
+
+def build_controller(exp: Experiment, model: Robot):
+    """Feedback linearization (eq. 10) around the experiment's auxiliary law."""
+    from ctrl.computed_torque import FeedbackLinearization
+    from ctrl.laws import make as make_law
+
+    law = make_law(exp.law, control_period=exp.loop.control_period, **exp.law_params)
+    return FeedbackLinearization(model, law)
+
+
+def joint_metrics(trajectory: Trajectory, reference, effort_limit) -> dict:
+    """Per-joint metrics: step metrics for a step reference (None otherwise), max |tau|,
+    RMS and max tracking error [rad], and the effort limit [N m]."""
+    out = {}
+    q0 = trajectory.q[0] if len(trajectory) else None
+    for j, name in enumerate(trajectory.joint_names):
+        row = dict.fromkeys(METRIC_KEYS)
+        if len(trajectory):
+            tau = trajectory.tau[:, j]
+            row["max_abs_torque_Nm"] = float(np.max(np.abs(tau)))
+            target = trajectory.q_ref[-1, j]
+            if isinstance(reference, Step) and target != q0[j]:
+                row.update(step_metrics(trajectory.t, trajectory.q[:, j], target, q0[j],
+                                        reference.t_step, tau))
+            e = trajectory.q_ref[:, j] - trajectory.q[:, j]
+            row["rms_error_rad"] = float(np.sqrt(np.mean(e * e)))
+            row["max_error_rad"] = float(np.max(np.abs(e)))
+        row["effort_limit_Nm"] = float(effort_limit[j])
+        out[name] = row
+    return out
+
+
+def run(exp: Experiment, plant=None) -> Result:
+    """Run an experiment.
+
+    Parameters
+    ----------
+    exp : Experiment
+    plant : sim.plant.Plant, optional
+        The simulated arm (default: the nominal robot). The controller always
+        uses its own copy of the nominal model.
+
+    A diverging run does not raise: the result carries the log up to the
+    divergence and ``error`` says when and why.
+    """
+    robot = load_robot(exp.robot, exp.locked)
+    controller = build_controller(exp, robot.copy())
+    reference = make(exp.reference, exp.amplitude, exp.slope, exp.frequency)
+    start = time.perf_counter()
+    error = None
+    try:
+        result: Run = simulate(plant if plant is not None else robot, controller, reference,
+                               exp.duration, exp.loop)
+        trajectory, wall = result.trajectory, result.wall_time
+    except SimulationDiverged as exc:
+        error, trajectory, wall = exc, exc.trajectory, time.perf_counter() - start
+    simulated = float(trajectory.t[-1]) if len(trajectory) else 0.0
+    metrics = {
+        "robot": robot.name,
+        "urdf": str(robot.urdf_path),
+        "joints_locked": list(robot.locked),
+        "law": exp.law,
+        "law_design": controller.law.describe(),
+        "reference": exp.reference,
+        "control_period_s": exp.loop.control_period,
+        "physics_dt_s": exp.loop.physics_dt,
+        "linearize_at": exp.loop.linearize_at,
+        "duration_s": exp.duration,
+        "simulated_s": simulated,
+        "wall_time_s": wall,
+        "real_time_factor": simulated / wall if wall > 0 else None,
+        "diverged": None if error is None else str(error),
+        "joints": joint_metrics(trajectory, reference, robot.limits.effort),
+    }
+    for name, column in trajectory.events.items():
+        metrics[f"{name}s"] = int(np.sum(column))
+    return Result(exp, robot, controller, trajectory, wall, metrics, error)

@@ -1,0 +1,25 @@
+"""Shared fixtures: robots are loaded once per session (loading parses and checks the URDF)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim.robot import Robot
+
+
+@pytest.fixture(scope="session")
+def ed7220c():
+    """The paper's 4-joint ED7220C (wrist roll locked)."""
+    return Robot.from_urdf()
+
+
+@pytest.fixture(scope="session")
+def ed7220c_full():
+    """The 5-joint ED7220C (nothing locked)."""
+    return Robot.from_urdf(locked=())
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(0)

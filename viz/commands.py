@@ -1,0 +1,1 @@
+"""Registers the commands beyond ``simulate`` with the CLI (one import per command module)."""
