@@ -204,10 +204,10 @@ def _period_stepper(plant, controller, settings):
         for i in range(sub):
             ts = t + i * dt
             if at_physics:
-                def accel(qq, vv):
+                def accel(qq, vv, ts=ts):
                     return accel_of(ts, qq, vv, torque_for(qq, vv, u))
             else:
-                def accel(qq, vv):
+                def accel(qq, vv, ts=ts):
                     return accel_of(ts, qq, vv, tau)
             q, v = integrators.rk4(model, accel, q, v, dt)
         return q, v

@@ -57,7 +57,7 @@ def check_inertial(path, link) -> None:
         )
 
 
-def check_urdf(path) -> "yourdfpy.URDF":  # noqa: F821 (yourdfpy imported lazily)
+def check_urdf(path) -> yourdfpy.URDF:  # noqa: F821 (yourdfpy imported lazily)
     """Validate a URDF file and return the parsed ``yourdfpy.URDF``.
 
     Raises

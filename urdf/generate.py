@@ -76,13 +76,15 @@ def _translation(xyz) -> np.ndarray:
 def _box_link(spec: dict, colour) -> yourdfpy.Link:
     origin = _translation(spec["com"])
     geometry = yourdfpy.Geometry(box=yourdfpy.Box(size=np.array(spec["box"], dtype=float)))
-    material = yourdfpy.Material(name=f"{spec['name']}_colour", color=yourdfpy.Color(rgba=np.array(colour)))
+    material = yourdfpy.Material(name=f"{spec['name']}_colour",
+                                 color=yourdfpy.Color(rgba=np.array(colour)))
     return yourdfpy.Link(
         name=spec["name"],
         inertial=yourdfpy.Inertial(
             origin=origin, mass=float(spec["mass"]), inertia=box_inertia(spec["mass"], spec["box"])
         ),
-        visuals=[yourdfpy.Visual(name=f"{spec['name']}_visual", origin=origin, geometry=geometry, material=material)],
+        visuals=[yourdfpy.Visual(name=f"{spec['name']}_visual", origin=origin, geometry=geometry,
+                                 material=material)],
         collisions=[yourdfpy.Collision(name=f"{spec['name']}_collision", origin=origin, geometry=geometry)],
     )
 

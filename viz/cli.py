@@ -47,8 +47,10 @@ def add_law_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--law", default="pd", help="auxiliary law: pd, mpc, hinf (default pd)")
     p.add_argument("--kp", type=_floats, default=None, help="PD: kp [1/s^2] (default 24)")
     p.add_argument("--kd", type=_floats, default=None, help="PD: kd [s] (default 7)")
-    p.add_argument("--np", dest="n_p", type=int, default=None, help="MPC: prediction horizon Np [samples] (default 100)")
-    p.add_argument("--nc", dest="n_c", type=int, default=None, help="MPC: control horizon Nc [samples] (default 20)")
+    p.add_argument("--np", dest="n_p", type=int, default=None,
+                   help="MPC: prediction horizon Np [samples] (default 100)")
+    p.add_argument("--nc", dest="n_c", type=int, default=None,
+                   help="MPC: control horizon Nc [samples] (default 20)")
     p.add_argument("--rw", dest="r_w", type=float, default=None, help="MPC: weight r_w of R_bar = r_w I")
     p.add_argument("--wu", type=float, default=None, help="H-infinity: W_u (default 0.01, eq. 17)")
 
