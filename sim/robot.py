@@ -58,6 +58,7 @@ class Robot:
         self.package_dirs = tuple(package_dirs)
         self.name = model.name
         self._frame_ids = {}
+        self._lower = np.tril_indices(model.nv, -1)
 
     @classmethod
     def from_urdf(cls, path=None, locked=PAPER_LOCKED, q_locked=None, package_dirs=()):
@@ -140,8 +141,11 @@ class Robot:
 
     def mass_matrix(self, q) -> np.ndarray:
         """Joint-space inertia M(q) by CRBA, full symmetric, shape (nv, nv)."""
-        M = pin.crba(self.model, self.data, np.asarray(q, dtype=float))
-        return np.triu(M) + np.triu(M, 1).T
+        M = pin.crba(self.model, self.data, np.asarray(q, dtype=float)).copy()
+        # Pinocchio's CRBA guarantees only the upper triangle; mirror it.
+        lower = self._lower
+        M[lower] = M.T[lower]
+        return M
 
     def coriolis(self, q, v) -> np.ndarray:
         """The paper's V(q, qd): Coriolis and centrifugal torques [N m], no gravity."""

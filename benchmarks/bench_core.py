@@ -1,0 +1,70 @@
+"""Core speed figures on the ED7220C (4 joints, wrist roll locked).
+
+Prints the per-call cost of M (CRBA), V, g and forward dynamics (ABA), the
+per-step cost of each auxiliary law for 4 joints, and the real-time factor of
+the 8 s closed loop (1,600 control steps of 5 ms, 8,000 physics steps of 1 ms)
+with each law. Figures are medians over repeats, measured in one run.
+
+Run: python benchmarks/bench_core.py [--repeats N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import timeit
+
+import numpy as np
+
+from ctrl import FeedbackLinearization
+from ctrl.laws import make
+from sim.loop import LoopSettings, simulate
+from sim.references import Step
+from sim.robot import Robot
+
+
+def per_call_us(fn, number=20_000, repeats=7) -> float:
+    """Median over repeats of the mean time of one call [us]."""
+    return statistics.median(t / number * 1e6 for t in timeit.repeat(fn, number=number, repeat=repeats))
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=7, help="repeats per figure (default 7)")
+    args = parser.parse_args(argv)
+    robot = Robot.from_urdf()
+    rng = np.random.default_rng(0)
+    q, v, tau = rng.uniform(-1, 1, (3, robot.nv))
+    linearization = FeedbackLinearization(robot, make("pd"))
+    print(f"ED7220C, nv={robot.nv}; medians of {args.repeats} repeats\n")
+    print("| quantity | per call [us] |\n|---|---|")
+    for name, fn in [
+        ("M(q), CRBA (symmetrised)", lambda: robot.mass_matrix(q)),
+        ("V(q, v)", lambda: robot.coriolis(q, v)),
+        ("g(q)", lambda: robot.gravity(q)),
+        ("forward dynamics, ABA", lambda: robot.forward_dynamics(q, v, tau)),
+        ("eq. (10) torque, one RNEA", lambda: linearization.torque_for(q, v, tau)),
+    ]:
+        print(f"| {name} | {per_call_us(fn, repeats=args.repeats):.2f} |")
+
+    print("\n| law | update, 4 joints [us] | 8 s loop wall [ms] | real-time factor |\n|---|---|---|---|")
+    for law_name in ("pd", "mpc", "hinf"):
+        law = make(law_name)
+        law.reset(np.zeros(robot.nv), np.zeros(robot.nv))
+        r = np.ones(robot.nv)
+        step_us = per_call_us(lambda law=law, r=r: law.update(0.0, q, v, r), repeats=args.repeats)
+        controller = FeedbackLinearization(robot.copy(), law)
+        runs = [simulate(robot, controller, Step(1.0), 8.0, LoopSettings()) for _ in range(args.repeats)]
+        wall = statistics.median(run.wall_time for run in runs)
+        print(f"| {law_name} | {step_us:.2f} | {wall * 1e3:.1f} | {8.0 / wall:.0f}x |")
+
+    controller = FeedbackLinearization(robot.copy(), make("pd"))
+    held = [simulate(robot, controller, Step(1.0), 8.0, LoopSettings(linearize_at="control"))
+            for _ in range(args.repeats)]
+    wall = statistics.median(run.wall_time for run in held)
+    print(f"\nPD with the torque held at the control period (--linearize-at control): "
+          f"{wall * 1e3:.1f} ms, {8.0 / wall:.0f}x real time")
+
+
+if __name__ == "__main__":
+    main()
