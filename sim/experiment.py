@@ -18,7 +18,7 @@ from sim.errors import ConfigError, SimulationDiverged
 from sim.loop import LoopSettings, Run, simulate
 from sim.metrics import step_metrics
 from sim.references import Step, make
-from sim.robot import PAPER_LOCKED, Robot
+from sim.robot import Robot
 from sim.trajectory import Trajectory
 
 METRIC_KEYS = (
@@ -38,8 +38,8 @@ class Experiment:
     slope: object = 0.2  # [rad/s] ramp slope
     frequency: float = 0.1  # [Hz] sine frequency
     duration: float = 8.0  # [s]
-    robot: str | None = None  # URDF path; None = the bundled ED7220C
-    locked: tuple = PAPER_LOCKED  # joints locked (the paper locks the wrist roll)
+    robot: str | None = None  # URDF path or robot name (sim.robots); None = the bundled ED7220C
+    locked: tuple | None = None  # joints locked; None = automatic (ED7220C: the paper's wrist roll)
     loop: LoopSettings = LoopSettings()
 
     def __post_init__(self):
@@ -60,9 +60,13 @@ class Result:
     error: SimulationDiverged | None = None
 
 
-def load_robot(robot=None, locked=PAPER_LOCKED) -> Robot:
-    """The robot of an experiment: a URDF path, or None for the ED7220C."""
-    return Robot.from_urdf(robot, locked=tuple(locked))
+def load_robot(robot=None, locked=None) -> Robot:
+    """The robot of an experiment: a URDF path or robot name (``sim.robots.resolve``),
+    None for the ED7220C; ``locked=None`` locks automatically (the ED7220C's wrist roll,
+    another arm's fingers and off-chain joints)."""
+    from sim.robots import resolve
+
+    return resolve(robot, lock=None if locked is None else tuple(locked)).robot
 
 
 def build_controller(exp: Experiment, model: Robot):

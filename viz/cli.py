@@ -32,9 +32,13 @@ def _locked(text: str):
 
 def add_simulation_arguments(p: argparse.ArgumentParser) -> None:
     """Options shared by every command that runs an experiment."""
-    p.add_argument("--robot", default=None, help="URDF path (default: the bundled ED7220C)")
+    p.add_argument("--robot", default=None, metavar="URDF|NAME[@TIP]",
+                   help="URDF path or robot name, e.g. ur5, panda, kinova (`armlaws robots` "
+                        "lists them; default: the bundled ED7220C)")
     p.add_argument("--lock", type=_locked, default=None, metavar="JOINT,...",
-                   help="joints to lock (default: wrist_roll, as the paper; '' locks none)")
+                   help="joints to lock, replacing the automatic choice (default: ED7220C "
+                        "wrist_roll, as the paper; another arm's fingers and off-chain joints; "
+                        "'' locks none)")
     p.add_argument("--control-period", type=float, default=0.005, metavar="S",
                    help="control period [s] (default 0.005, the paper's)")
     p.add_argument("--physics-dt", type=float, default=0.001, metavar="S",
@@ -74,7 +78,6 @@ def law_params(args) -> dict:
 def experiment_from_args(args):
     from sim.experiment import Experiment
     from sim.loop import LoopSettings
-    from sim.robot import PAPER_LOCKED
 
     loop = LoopSettings(control_period=args.control_period, physics_dt=args.physics_dt,
                         linearize_at=args.linearize_at)
@@ -82,7 +85,7 @@ def experiment_from_args(args):
         law=args.law, law_params=law_params(args), reference=args.reference,
         amplitude=args.amplitude, slope=args.slope, frequency=args.frequency,
         duration=args.duration, robot=args.robot,
-        locked=PAPER_LOCKED if args.lock is None else args.lock, loop=loop,
+        locked=args.lock, loop=loop,
     )
 
 
