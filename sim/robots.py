@@ -102,9 +102,7 @@ def locate(spec):
     if spec is None:
         spec = "ed7220c"
     path = Path(spec).expanduser()
-    if path.suffix.lower() == ".urdf" or path.is_file():
-        if not path.is_file():
-            raise ConfigError(f"--robot {spec!r}: no such URDF file")
+    if path.suffix.lower() == ".urdf" or path.is_file():  # check_urdf says if it is missing
         return path.stem, path, package_dirs(), False
     entry = find(str(spec))
     return entry.name, entry.path, entry.package_dirs, entry.bundled
