@@ -32,7 +32,7 @@ from sim.errors import ConfigError, DesignError
 # linear closed-loop step response best reproduces the MPC row of Table III
 # (least RMS log-ratio over rise, peak and settling time and overshoot); a
 # test reruns the search and checks that it still lands here.
-PAPER_R_W = 0.631
+PAPER_R_W = 0.607202
 
 
 @dataclass(frozen=True)

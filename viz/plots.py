@@ -49,3 +49,27 @@ def save_response(trajectory, path, title: str = "") -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def save_lines(x, series: dict, path, xlabel: str, ylabel: str, title: str = "",
+               logx: bool = False, marker: str = "o") -> Path:
+    """Plot several y(x) series (name -> list, None for missing points) into a PNG."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for name, ys in series.items():
+        pts = [(a, b) for a, b in zip(x, ys, strict=True) if b is not None]
+        if pts:
+            ax.plot(*zip(*pts, strict=True), marker=marker, label=name)
+    if logx:
+        ax.set_xscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title)
+    ax.grid(alpha=0.3)
+    if len(series) > 1:
+        ax.legend(fontsize="small")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

@@ -1,0 +1,33 @@
+"""Tables of results as Markdown and CSV."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+
+def fmt(value, digits: int = 4) -> str:
+    """A cell: numbers to ``digits`` significant figures, None as an em dash."""
+    if value is None:
+        return "—"
+    if isinstance(value, float):
+        return f"{value:.{digits}g}"
+    return str(value)
+
+
+def markdown(rows, columns, headers=None) -> str:
+    """A Markdown table of ``rows`` (dicts) over ``columns`` (keys)."""
+    headers = headers or columns
+    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(fmt(row.get(c)) for c in columns) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+def write_csv(rows, columns, path) -> Path:
+    """Write ``rows`` (dicts) as CSV with the given columns; None becomes an empty cell."""
+    with open(path, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(columns)
+        for row in rows:
+            writer.writerow(["" if row.get(c) is None else row.get(c) for c in columns])
+    return Path(path)
