@@ -66,3 +66,61 @@ class SimulationDiverged(ArmlawsError, RuntimeError):
         self.time = time
         self.trajectory = trajectory
         super().__init__(f"simulation diverged at t={time:.4f} s: {reason}")
+
+
+class Unreachable(ArmlawsError, ValueError):
+    """No joint configuration puts the tool at the requested pose.
+
+    Attributes
+    ----------
+    target : str
+        The requested pose, as text.
+    reasons : dict of str to str
+        Per branch tried (e.g. ``"elbow-up, front"``), the condition that failed.
+    """
+
+    def __init__(self, target, reasons):
+        self.target = target
+        self.reasons = dict(reasons)
+        detail = "; ".join(f"{b}: {r}" for b, r in self.reasons.items())
+        super().__init__(f"{target} is unreachable ({detail})")
+
+
+class OrientationUnreachable(Unreachable):
+    """A tool orientation the arm's joints cannot take (e.g. 6-D on a 5-joint arm).
+
+    Attributes
+    ----------
+    closest : numpy.ndarray
+        The nearest pose the arm can take, shape (4, 4).
+    angle : float
+        Angle [rad] between the requested and the closest tool axis.
+    """
+
+    def __init__(self, target, reason, closest, angle):
+        self.closest = closest
+        self.angle = float(angle)
+        super().__init__(target, {"orientation": reason})
+
+
+class IKNotConverged(ArmlawsError, RuntimeError):
+    """Numeric inverse kinematics stopped before reaching its tolerance.
+
+    Attributes
+    ----------
+    q : numpy.ndarray
+        The best configuration found [rad], shape (nq,).
+    residual : float
+        Weighted pose error norm at ``q`` [m and rad].
+    iterations : int
+        Iterations done.
+    """
+
+    def __init__(self, target, q, residual, iterations, tolerance):
+        self.q = q
+        self.residual = float(residual)
+        self.iterations = int(iterations)
+        super().__init__(
+            f"numeric IK to {target} did not converge: residual {self.residual:.3g} > tolerance "
+            f"{tolerance:.3g} after {self.iterations} iterations"
+        )
