@@ -1,0 +1,79 @@
+"""Table III of the paper against our nonlinear ED7220C, and the paper's qualitative claims.
+
+Definitions (README, sim/paper.py): rise 0-100 %, settling +-5 % of the desired angle,
+overshoot in % of the step.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from sim.experiment import Experiment, run
+from sim.paper import DEFINITIONS, TABLE3
+
+
+@pytest.fixture(scope="module")
+def steps():
+    return {
+        "hinf": run(Experiment(law="hinf", reference="step", duration=15.0)),
+        "mpc": run(Experiment(law="mpc", reference="step", duration=8.0)),
+    }
+
+
+@pytest.mark.parametrize("joint", ["waist", "shoulder", "elbow", "wrist_pitch"])
+def test_hinf_row_of_table3(steps, joint):
+    """Paper, Table III, H-infinity: t_r 4.305 s, t_p 5.06 s, t_s 3.68 s, 1.9 % OS."""
+    ours = steps["hinf"].metrics["joints"][joint]
+    for key, paper in TABLE3["hinf"].items():
+        value = ours[DEFINITIONS[key]]
+        if key == "overshoot_pct":
+            assert value == pytest.approx(paper, abs=0.5)
+        else:
+            assert value == pytest.approx(paper, rel=0.05)
+
+
+def test_mpc_qualitative_claims(steps):
+    """MPC rise and settling several times shorter than H-infinity's, overshoot higher."""
+    h = steps["hinf"].metrics["joints"]["shoulder"]
+    m = steps["mpc"].metrics["joints"]["shoulder"]
+    assert h["rise_time_0_100_s"] / m["rise_time_0_100_s"] > 3
+    assert h["settling_time_5pct_s"] / m["settling_time_5pct_s"] > 3
+    assert m["overshoot_pct"] > h["overshoot_pct"]
+
+
+def test_mpc_row_differences_as_reported(steps):
+    """The MPC row is not reproduced (R_bar unpublished); these are the differences the README
+    and summary.md state, checked so the documentation cannot drift from the code."""
+    m = steps["mpc"].metrics["joints"]["shoulder"]
+    assert m["rise_time_0_100_s"] == pytest.approx(0.647, abs=0.005)  # paper 0.77
+    assert m["peak_time_s"] == pytest.approx(0.855, abs=0.005)  # paper 1.005
+    assert m["settling_time_5pct_s"] == pytest.approx(1.049, abs=0.005)  # paper 0.68
+    assert m["overshoot_pct"] == pytest.approx(7.82, abs=0.05)  # paper 4.5
+
+
+def test_table3_definitions_are_self_consistent():
+    """Table III's settling time precedes its rise time for both laws: only possible with
+    overshoot under the 5 % band, the reading sim/paper.py adopts."""
+    for law in ("hinf", "mpc"):
+        row = TABLE3[law]
+        assert row["settling_time_s"] < row["rise_time_s"] < row["peak_time_s"]
+        assert row["overshoot_pct"] < 5.0
+
+
+def test_reproduce_writes_every_file(tmp_path):
+    import csv
+
+    from viz.reproduce import reproduce
+
+    summary = reproduce(tmp_path)
+    for name in ("table3.md", "table3.csv", "fig2.png", "fig3.png", "fig4.png", "fig5.png", "summary.md",
+                 "rw_search.csv", "horizon_np.csv", "horizon_nc.csv", "wu_study.csv", "held_torque.md"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    with open(tmp_path / "table3.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 8
+    hinf = {r["parameter"]: float(r["relative_pct"]) for r in rows if r["law"] == "hinf"}
+    assert all(abs(v) < 5 for k, v in hinf.items() if k != "overshoot_pct")
+    assert summary["hinf_within_target"] is True
+    assert summary["overshoot_falls_with_np"] is True
+    assert "does NOT" not in (tmp_path / "summary.md").read_text()
