@@ -210,16 +210,12 @@ def plan_locks(path, joints, tip=None, lock=None, reason="--lock") -> LockPlan:
         automatic = True
     if not kept:
         raise URDFError(path, None, f"locking {', '.join(locked)} leaves no movable joint")
-    kept_names = {j.name for j in kept}
     for j in kept:
-        partner = j.mimic or next((k.name for k in movable if k.mimic == j.name), None)
-        if partner is not None:
-            a, b = (j.name, partner) if j.mimic else (partner, j.name)
+        if j.mimic is not None:
             raise URDFError(
                 path, f"joint {j.name!r}",
-                f"joint {a!r} mimics {b!r}: a coupled (closed) linkage, which eq. (10) cannot "
-                f"drive joint by joint; lock {' and '.join(n for n in (a, b) if n in kept_names)}"
-                " with --lock",
+                f"joint {j.name!r} mimics {j.mimic!r}: a coupled (closed) linkage, which eq. (10) "
+                f"cannot drive joint by joint; lock {j.name} with --lock",
             )
     continuous = tuple(j.name for j in kept if j.type == "continuous")
     return LockPlan(tuple(j.name for j in kept), tip_link, locked, continuous, automatic)

@@ -211,3 +211,34 @@ def _fill_limits(model, joints, rename) -> dict:
     model.lowerPositionLimit, model.upperPositionLimit = lo, hi
     model.effortLimit, model.velocityLimit = effort, velocity
     return missing
+
+
+def available(include_failures: bool = False) -> list:
+    """What ``--robot`` can name: one row per description, for ``armlaws robots``.
+
+    Each row is a dict with ``name``, ``aliases``, ``nv`` (kept joints),
+    ``locked`` (joint -> reason), ``kind`` ("arm" when nothing but fingers or
+    the paper's choice is locked, "chain" when joints off the chain are) and
+    ``error`` (None, or why the description cannot be loaded; such rows only
+    with ``include_failures``).
+    """
+    from sim.errors import ArmlawsError
+    from sim.robot_catalogue import entries
+
+    rows = []
+    for entry in entries():
+        row = {"name": entry.name, "aliases": list(entry.aliases), "path": str(entry.path),
+               "nv": None, "locked": {}, "kind": None, "error": None}
+        try:
+            res = resolve(entry.path if not entry.bundled else None)
+        except ArmlawsError as exc:
+            if not include_failures:
+                continue
+            row["error"] = str(exc).replace(str(entry.path) + ": ", "")
+        else:
+            row["nv"] = res.robot.nv
+            row["locked"] = dict(res.plan.locked)
+            off = [j for j, why in res.plan.locked.items() if why == "off the chain"]
+            row["kind"] = "chain" if off else "arm"
+        rows.append(row)
+    return rows
