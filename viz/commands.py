@@ -1,4 +1,3 @@
 """Registers the commands beyond ``simulate`` with the CLI (one import per command module)."""
 import viz.cmd_robots  # noqa: F401  (armlaws robots; states how --robot was resolved)
 import viz.cmd_reproduce  # noqa: F401  (armlaws reproduce)
-import viz.cmd_view  # noqa: F401  (armlaws view; --meshcat and --html of simulate)
