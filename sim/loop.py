@@ -163,9 +163,9 @@ def _period_stepper(plant, controller, settings):
     """``advance(t, q, v, tau, u) -> (q, v)`` over one control period.
 
     ``tau`` is the torque computed at the sample, ``u`` the held u_c. The
-    semi-implicit cases are written out (this is the hot path: one RNEA, one
-    ABA and two vector updates per physics step); RK4 goes through
-    ``integrators.rk4``.
+    semi-implicit step is written out (the hot path: one RNEA, one ABA and
+    two vector updates per physics step, as ``integrators.semi_implicit_euler``);
+    RK4 goes through ``integrators.rk4``.
     """
     import pinocchio as pin
 
@@ -177,24 +177,19 @@ def _period_stepper(plant, controller, settings):
         add = integrators.position_update(model)
         if plant.perturbations:
             accel_of = plant.acceleration
-
-            def advance(t, q, v, tau, u):
-                for i in range(sub):
-                    if at_physics and i:
-                        tau = torque_for(q, v, u)  # eq. (10) at every physics step
-                    v = v + dt * accel_of(t + i * dt, q, v, tau)
-                    q = add(q, dt * v)
-                return q, v
-        else:  # the nominal plant: ABA on the plant's own model, no indirection
+        else:  # the nominal plant: ABA on the plant's own model, skipping the perturbation hooks
             pm, pd, aba = model, model.createData(), pin.aba
 
-            def advance(t, q, v, tau, u):
-                for i in range(sub):
-                    if at_physics and i:
-                        tau = torque_for(q, v, u)  # eq. (10) at every physics step
-                    v = v + dt * aba(pm, pd, q, v, tau)
-                    q = add(q, dt * v)
-                return q, v
+            def accel_of(ts, q, v, tau):
+                return aba(pm, pd, q, v, tau)
+
+        def advance(t, q, v, tau, u):
+            for i in range(sub):
+                if at_physics and i:
+                    tau = torque_for(q, v, u)  # eq. (10) at every physics step
+                v = v + dt * accel_of(t + i * dt, q, v, tau)
+                q = add(q, dt * v)
+            return q, v
 
         return advance
 
