@@ -31,9 +31,15 @@ def _hinf():
     return Hinf, HinfSettings
 
 
+def _mpc_qp():
+    from ctrl.mpc_qp import MPCQP, MPCQPSettings
+
+    return MPCQP, MPCQPSettings
+
+
 # name -> loader of (law class, settings class); loaded lazily so that
 # importing ctrl does not import python-control or slycot.
-LAWS = {"pd": _pd, "mpc": _mpc, "hinf": _hinf}
+LAWS = {"pd": _pd, "mpc": _mpc, "hinf": _hinf, "mpc-qp": _mpc_qp}
 
 
 def register(name: str, loader) -> None:
@@ -53,7 +59,7 @@ def _lookup(name):
     return LAWS[name]()
 
 
-def make(name: str, control_period: float = 0.005, **params) -> AuxiliaryLaw:
+def make(name: str, control_period: float = 0.005, model=None, **params) -> AuxiliaryLaw:
     """Build the auxiliary law ``name`` with settings ``params``.
 
     Parameters
@@ -62,6 +68,9 @@ def make(name: str, control_period: float = 0.005, **params) -> AuxiliaryLaw:
         One of ``LAWS``.
     control_period : float
         [s], passed to laws whose design depends on it.
+    model : sim.robot.Robot, optional
+        The controller's model, passed to laws that need it (``needs_model``,
+        e.g. ``mpc-qp`` for M(q) and the effort limits).
     **params
         Fields of the law's settings dataclass; None values are ignored.
     """
@@ -75,4 +84,6 @@ def make(name: str, control_period: float = 0.005, **params) -> AuxiliaryLaw:
         )
     if "control_period" in fields:
         params.setdefault("control_period", control_period)
+    if getattr(law_cls, "needs_model", False):
+        return law_cls(settings_cls(**params), model=model)
     return law_cls(settings_cls(**params))

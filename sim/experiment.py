@@ -17,6 +17,7 @@ import numpy as np
 from sim.errors import ConfigError, SimulationDiverged
 from sim.loop import LoopSettings, Run, simulate
 from sim.metrics import step_metrics
+from sim.perturbations import PlantSettings, build_plant, scale_effort
 from sim.references import Step, make
 from sim.robot import Robot
 from sim.trajectory import Trajectory
@@ -41,6 +42,10 @@ class Experiment:
     robot: str | None = None  # URDF path or robot name (sim.robots); None = the bundled ED7220C
     locked: tuple | None = None  # joints locked; None = automatic (ED7220C: the paper's wrist roll)
     loop: LoopSettings = LoopSettings()
+    # [1] factor on the URDF effort limits, scalar or per joint: the limits of mpc-qp's
+    # torque constraint, of plant saturation and metrics' effort_limit_Nm (sim.perturbations)
+    effort_scale: object = 1.0
+    plant: PlantSettings = PlantSettings()  # plant-side perturbations, all off by default
 
     def __post_init__(self):
         if not (np.isfinite(self.duration) and self.duration > 0):
@@ -74,7 +79,7 @@ def build_controller(exp: Experiment, model: Robot):
     from ctrl.computed_torque import FeedbackLinearization
     from ctrl.laws import make as make_law
 
-    law = make_law(exp.law, control_period=exp.loop.control_period, **exp.law_params)
+    law = make_law(exp.law, control_period=exp.loop.control_period, model=model, **exp.law_params)
     return FeedbackLinearization(model, law)
 
 
@@ -107,20 +112,24 @@ def run(exp: Experiment, plant=None) -> Result:
     ----------
     exp : Experiment
     plant : sim.plant.Plant, optional
-        The simulated arm (default: the nominal robot). The controller always
-        uses its own copy of the nominal model.
+        The simulated arm (default: built from ``exp.plant`` by
+        ``sim.perturbations.build_plant``). The controller always uses its own
+        copy of the nominal model; both see the limits scaled by ``exp.effort_scale``.
 
     A diverging run does not raise: the result carries the log up to the
     divergence and ``error`` says when and why.
     """
     robot = load_robot(exp.robot, exp.locked)
+    if np.any(np.asarray(exp.effort_scale, dtype=float) != 1.0):
+        robot = scale_effort(robot, exp.effort_scale)
     controller = build_controller(exp, robot.copy())
+    if plant is None:
+        plant = build_plant(robot, exp.plant)
     reference = make(exp.reference, exp.amplitude, exp.slope, exp.frequency)
     start = time.perf_counter()
     error = None
     try:
-        result: Run = simulate(plant if plant is not None else robot, controller, reference,
-                               exp.duration, exp.loop)
+        result: Run = simulate(plant, controller, reference, exp.duration, exp.loop)
         trajectory, wall = result.trajectory, result.wall_time
     except SimulationDiverged as exc:
         error, trajectory, wall = exc, exc.trajectory, time.perf_counter() - start
@@ -140,6 +149,8 @@ def run(exp: Experiment, plant=None) -> Result:
         "wall_time_s": wall,
         "real_time_factor": simulated / wall if wall > 0 else None,
         "diverged": None if error is None else str(error),
+        "effort_scale": np.asarray(exp.effort_scale, dtype=float).tolist(),
+        "perturbations": exp.plant.describe(),
         "joints": joint_metrics(trajectory, reference, robot.limits.effort),
     }
     for name, column in trajectory.events.items():

@@ -1,0 +1,18 @@
+"""Plant-side perturbations: saturation, friction, payload, link-mass error,
+torque disturbances and encoder effects (all off by default, all seeded).
+
+``build_plant(robot, PlantSettings(...))`` gives the ``sim.plant.Plant`` of an
+experiment; each family is its own file.
+"""
+
+from sim.perturbations.disturbance import Disturbances, TorqueDisturbance
+from sim.perturbations.encoder import Encoder
+from sim.perturbations.friction import Friction
+from sim.perturbations.model_changes import add_payload, scale_links
+from sim.perturbations.saturation import Saturation, scale_effort
+from sim.perturbations.settings import PlantSettings, build_plant
+
+__all__ = [
+    "Disturbances", "Encoder", "Friction", "PlantSettings", "Saturation", "TorqueDisturbance",
+    "add_payload", "build_plant", "scale_effort", "scale_links",
+]

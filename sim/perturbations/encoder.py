@@ -1,0 +1,61 @@
+"""Encoder noise and quantization on the measured q and v.
+
+The controller sees ``quantize(q + n_q)`` and ``quantize(v + n_v)``, with
+``n_q``, ``n_v`` Gaussian of standard deviations ``q_noise`` [rad] and
+``v_noise`` [rad/s] and quantization to the nearest multiple of the
+resolution (0: none). The plant's true state is not changed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sim.errors import ConfigError
+from sim.plant import Perturbation
+
+
+class Encoder(Perturbation):
+    """Noisy, quantized measurement.
+
+    Parameters
+    ----------
+    q_noise : float or array (nv,)
+        [rad] standard deviation of the position noise.
+    v_noise : float or array (nv,)
+        [rad/s] standard deviation of the velocity noise.
+    q_resolution : float
+        [rad] position quantum (e.g. 2 pi / counts per turn); 0 for none.
+    v_resolution : float
+        [rad/s] velocity quantum; 0 for none.
+    """
+
+    name = "encoder"
+
+    def __init__(self, q_noise=0.0, v_noise=0.0, q_resolution=0.0, v_resolution=0.0):
+        values = {"q_noise": q_noise, "v_noise": v_noise, "q_resolution": q_resolution,
+                  "v_resolution": v_resolution}
+        for name, value in values.items():
+            arr = np.asarray(value, dtype=float)
+            if not np.all(np.isfinite(arr) & (arr >= 0)):
+                raise ConfigError(f"{name}={value!r} must be finite and >= 0")
+        self.q_noise = np.asarray(q_noise, dtype=float)
+        self.v_noise = np.asarray(v_noise, dtype=float)
+        self.q_resolution = float(q_resolution)
+        self.v_resolution = float(v_resolution)
+        self._rng = None
+
+    def reset(self, rng):
+        self._rng = np.random.default_rng(rng.integers(2**63))
+
+    @staticmethod
+    def _quantize(x, quantum):
+        return quantum * np.round(x / quantum) if quantum > 0 else x
+
+    def measure(self, t, q, v):
+        if self._rng is None:
+            raise ConfigError("encoder noise used before Plant.reset()")
+        if np.any(self.q_noise > 0):
+            q = q + self.q_noise * self._rng.standard_normal(q.shape)
+        if np.any(self.v_noise > 0):
+            v = v + self.v_noise * self._rng.standard_normal(v.shape)
+        return self._quantize(q, self.q_resolution), self._quantize(v, self.v_resolution)

@@ -1,0 +1,55 @@
+"""Joint friction: viscous and Coulomb, acting against the joint velocity.
+
+    tau_joint = tau - b v - f_c sat(v / v_s)
+
+``b`` [N m s/rad] is viscous, ``f_c`` [N m] Coulomb friction. The sign function
+of Coulomb friction is smoothed by the linear ramp ``sat`` over
+``|v| < v_s``: an exact sign chatters under a fixed-step integrator, and the
+ramp's slope ``f_c / v_s`` must stay below ``2 I / dt`` for a joint of
+inertia I to integrate stably (with the defaults and the ED7220C's lightest
+joint, I ~ 5e-3 kg m^2, f_c = 0.1 N m and dt = 1 ms the product is 0.4).
+Friction only removes energy: its power ``-v . (b v + f_c sat(v / v_s))`` is
+never positive.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sim.errors import ConfigError
+from sim.plant import Perturbation
+
+DEFAULT_SMOOTHING_SPEED = 0.05  # [rad/s] v_s, estimate: 1 % of the 3 rad/s joint speed limit
+
+
+class Friction(Perturbation):
+    """Viscous and Coulomb joint friction.
+
+    Parameters
+    ----------
+    viscous : array, shape (nv,)
+        [N m s/rad] b, >= 0.
+    coulomb : array, shape (nv,)
+        [N m] f_c, >= 0.
+    smoothing_speed : float
+        [rad/s] v_s, > 0.
+    """
+
+    name = "friction"
+
+    def __init__(self, viscous, coulomb, smoothing_speed: float = DEFAULT_SMOOTHING_SPEED):
+        self.viscous = np.asarray(viscous, dtype=float)
+        self.coulomb = np.asarray(coulomb, dtype=float)
+        for name, value in (("viscous", self.viscous), ("coulomb", self.coulomb)):
+            if not np.all(np.isfinite(value) & (value >= 0)):
+                raise ConfigError(f"{name} friction {value.tolist()} must be finite and >= 0")
+        if not (np.isfinite(smoothing_speed) and smoothing_speed > 0):
+            raise ConfigError(f"coulomb_speed={smoothing_speed!r} must be positive [rad/s]")
+        self.smoothing_speed = float(smoothing_speed)
+
+    def friction_torque(self, v) -> np.ndarray:
+        """The friction torque [N m], shape (nv,), opposing v [rad/s]."""
+        return -self.viscous * v - self.coulomb * np.clip(v / self.smoothing_speed, -1.0, 1.0)
+
+    def torque(self, t, q, v, tau):
+        return tau + self.friction_torque(v)
