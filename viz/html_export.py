@@ -1,0 +1,78 @@
+"""A run as one self-contained HTML file: open it in any browser, offline.
+
+The file holds meshcat's viewer script and the scene (the arm's primitives or
+meshes, the ghost, the tool-path segments and the animation's key frames);
+nothing is fetched from the network and no server is started. The animation
+plays on opening; meshcat's panel (Open Controls > Animations > default)
+has play, pause, reset, a time slider and the playback speed (``timeScale``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from viz.animation import TRAIL_CHUNK, run_animation
+from viz.replay import DEFAULT_FPS
+from viz.viewer import ArmView, ViewSettings
+
+LEGEND = ("solid: the arm at q  |  transparent blue: the reference q_ref  |  "
+          "red line: tool path (blue: reference tool path)\n"
+          "Open Controls > Animations > default: play, pause, reset, time")
+
+
+def replay_html(robot, trajectory, fps: float = DEFAULT_FPS, settings: ViewSettings | None = None,
+                title: str = "armlaws replay", caption: str = "", loop: bool = True,
+                trail_chunk: float = TRAIL_CHUNK) -> str:
+    """The HTML text of a run's replay.
+
+    Parameters
+    ----------
+    robot : sim.robot.Robot
+        The model the trajectory was logged on (same joints, shape (nq,)).
+    trajectory : sim.trajectory.Trajectory
+    fps : float
+        Key frames per second of simulated time [1/s].
+    settings : viz.viewer.ViewSettings, optional
+        Colours and camera (default ``ViewSettings()``).
+    title : str
+        Page title.
+    caption : str
+        First lines of the box at the top left; the colour legend follows.
+    loop : bool
+        Play the run over and over (else once, stopping on the last frame).
+    trail_chunk : float
+        [s] of tool path revealed at a time.
+    """
+    import meshcat
+
+    from viz.recorder import SceneRecorder
+
+    recorder = SceneRecorder()
+    viewer = meshcat.Visualizer(window=recorder)
+    view = ArmView(robot, viewer, settings or ViewSettings())
+    animation = run_animation(view, trajectory, fps, trail_chunk)
+    viewer.set_animation(animation, play=True, repetitions=float("inf") if loop else 1)
+    text = (caption + "\n" if caption else "") + LEGEND
+    return recorder.html(title=title, caption=text)
+
+
+def export_html(robot, trajectory, path, **kwargs) -> Path:
+    """Write ``replay_html(robot, trajectory, **kwargs)`` to ``path``; returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(replay_html(robot, trajectory, **kwargs), encoding="utf-8")
+    return path
+
+
+def view_html(robot, q, settings: ViewSettings | None = None, title: str = "armlaws view",
+              caption: str = "") -> str:
+    """The HTML text of a still view of ``robot`` at q [rad], shape (nq,)."""
+    import meshcat
+
+    from viz.recorder import SceneRecorder
+
+    recorder = SceneRecorder()
+    view = ArmView(robot, meshcat.Visualizer(window=recorder), settings or ViewSettings(),
+                   ghost=False)
+    view.display(q)
+    return recorder.html(title=title, caption=caption)

@@ -1,0 +1,198 @@
+"""A meshcat scene of one arm: the arm, a transparent ghost at q_ref, and tool paths.
+
+``ArmView`` draws through Pinocchio's ``MeshcatVisualizer`` into any meshcat
+window: a served one (``viz.server``) for a live view, or a
+``viz.recorder.SceneRecorder`` for an offline HTML file. Scene paths, below
+meshcat's root ``/meshcat``::
+
+    arm/visuals/<geometry>      the arm at q (the URDF's visual elements)
+    ghost/visuals/<geometry>    the same geometry, transparent, at q_ref
+    tool_path, tool_path_ref    lines through the tool positions at q and q_ref
+
+Pinocchio's camera helpers fail with meshcat 0.3.2 (``set_cam_target`` is
+missing, the zoom property does nothing), so the camera is set through
+meshcat's own paths: ``/Cameras/default`` (the point it orbits) and
+``/Cameras/default/rotated/<object>`` (its position around that point).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.errors import ConfigError
+
+ARM, GHOST = "arm", "ghost"
+TOOL_PATH, TOOL_PATH_REF = "tool_path", "tool_path_ref"
+
+
+@dataclass(frozen=True)
+class ViewSettings:
+    """How an arm is drawn."""
+
+    ghost_rgba: tuple = (0.25, 0.55, 1.0, 0.25)  # [-] RGBA in [0, 1] of the ghost at q_ref
+    path_rgb: int = 0xD62728  # [-] 0xRRGGBB of the tool path (red)
+    reference_path_rgb: int = 0x1F77B4  # [-] 0xRRGGBB of the reference tool path (blue)
+    tool_frame: str | None = None  # frame the paths follow; None: "tool", else the last frame
+    camera_target: tuple | None = None  # [m] world point the camera orbits; None: from the reach
+    camera_offset: tuple | None = None  # [m] camera position from the target, world axes; None: auto
+    background: str = "gray"  # Pinocchio background preset, "gray" or "white"
+    show_axes: bool = False  # meshcat's world triad (its red x axis reads like a path)
+
+    def __post_init__(self):
+        rgba = np.asarray(self.ghost_rgba, dtype=float)
+        if rgba.shape != (4,) or not np.all((rgba >= 0) & (rgba <= 1)):
+            raise ConfigError(f"ghost_rgba={self.ghost_rgba!r} must be 4 numbers in [0, 1]")
+        for name in ("camera_target", "camera_offset"):
+            value = getattr(self, name)
+            if value is not None and np.asarray(value, dtype=float).shape != (3,):
+                raise ConfigError(f"{name}={value!r} must be 3 coordinates [m]")
+        if self.background not in ("gray", "white"):
+            raise ConfigError(f"background={self.background!r}; expected gray or white")
+
+
+def _meshcat():
+    try:
+        import meshcat
+        import meshcat.geometry  # noqa: F401
+    except ModuleNotFoundError:
+        raise ModuleNotFoundError("the 3D view needs meshcat: pip install meshcat") from None
+    return meshcat
+
+
+def reach(robot) -> float:
+    """Largest distance [m] of a frame from the world origin at the neutral configuration."""
+    import pinocchio as pin
+
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, robot.neutral())
+    return max(float(np.linalg.norm(f.translation)) for f in data.oMf)
+
+
+class ArmView:
+    """The arm, its ghost and tool paths in a meshcat window.
+
+    Parameters
+    ----------
+    robot : sim.robot.Robot
+        The model whose ``q`` (shape (nq,)) is drawn.
+    viewer : meshcat.Visualizer
+        Where to draw: served, or over a ``SceneRecorder``.
+    settings : ViewSettings
+    ghost : bool
+        Draw the transparent reference arm.
+    """
+
+    def __init__(self, robot, viewer, settings: ViewSettings = ViewSettings(), ghost: bool = True):
+        _meshcat()
+        from pinocchio.visualize import MeshcatVisualizer
+
+        from viz.visual_model import visual_model
+
+        self.robot = robot
+        self.viewer = viewer
+        self.settings = settings
+        visuals = visual_model(robot)
+        self.arm = MeshcatVisualizer(robot.model, None, visuals)
+        self.arm.initViewer(viewer=viewer)
+        self.arm.loadViewerModel(rootNodeName=ARM)
+        self.ghost = None
+        if ghost:
+            ghost_visuals = visuals.copy()
+            for g in ghost_visuals.geometryObjects:
+                # Mesh files (DAE) keep their own material unless overridden.
+                g.overrideMaterial = True
+            self.ghost = MeshcatVisualizer(robot.model, None, ghost_visuals)
+            self.ghost.initViewer(viewer=viewer)
+            self.ghost.loadViewerModel(rootNodeName=GHOST, visual_color=list(settings.ghost_rgba))
+        self.tool_frame = self._tool_frame(settings.tool_frame)
+        self.arm.setBackgroundColor(settings.background)
+        viewer["/Axes"].set_property("visible", bool(settings.show_axes))
+        self.set_camera(settings.camera_target, settings.camera_offset)
+
+    # -- description -----------------------------------------------------
+
+    def _tool_frame(self, name):
+        model = self.robot.model
+        if name is None:
+            name = "tool" if model.existFrame("tool") else model.frames[model.nframes - 1].name
+        return self.robot.frame_id(name)
+
+    def geometry_nodes(self, ghost: bool = False) -> list:
+        """Scene paths of the visual geometry, e.g. ``"/meshcat/arm/visuals/forearm_0"``."""
+        import pinocchio as pin
+
+        vis = self.ghost if ghost else self.arm
+        if vis is None:
+            return []
+        return [self.viewer[vis.getViewerNodeName(g, pin.GeometryType.VISUAL)].path.lower()
+                for g in vis.visual_model.geometryObjects]
+
+    # -- camera ----------------------------------------------------------
+
+    def set_camera(self, target=None, offset=None) -> None:
+        """Point the camera at ``target`` [m] from ``target + offset`` [m] (world axes).
+
+        Defaults frame the arm from its reach r at the neutral configuration: the
+        target at height 0.4 r, the camera 1.7 r away.
+        """
+        r = reach(self.robot)
+        target = np.array([0.0, 0.0, 0.4 * r] if target is None else target, dtype=float)
+        if offset is None:
+            # 30 deg round from x, 20 deg up: the ED7220C's arm plane for the CLI's default
+            # step (waist 0 -> 1 rad) stays in view, in front of the body.
+            az, el, dist = np.radians(30.0), np.radians(20.0), 1.4 * r
+            offset = dist * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+        offset = np.asarray(offset, dtype=float)
+        pose = np.eye(4)
+        pose[:3, 3] = target
+        self.viewer["/Cameras/default"].set_transform(pose)
+        # The camera lives in a y-up frame rotated about x: world (x, y, z) is (x, z, -y) there.
+        x, y, z = offset
+        self.viewer["/Cameras/default/rotated/<object>"].set_property("position", [x, z, -y])
+
+    # -- drawing ---------------------------------------------------------
+
+    def display(self, q, q_ref=None) -> None:
+        """Place the arm at q [rad] and the ghost at q_ref [rad], shapes (nq,)."""
+        self.arm.display(np.asarray(q, dtype=float))
+        if self.ghost is not None and q_ref is not None:
+            self.ghost.display(np.asarray(q_ref, dtype=float))
+
+    def placements(self, q, ghost: bool = False) -> dict:
+        """World transforms of the visual geometry at q: scene path -> (4, 4) array.
+
+        The mesh scale is left out (it is set once by ``display``): meshcat's
+        animation tracks carry position and orientation only.
+        """
+        import pinocchio as pin
+
+        vis = self.ghost if ghost else self.arm
+        pin.forwardKinematics(vis.model, vis.data, np.asarray(q, dtype=float))
+        pin.updateGeometryPlacements(vis.model, vis.data, vis.visual_model, vis.visual_data)
+        nodes = self.geometry_nodes(ghost)
+        return {n: vis.visual_data.oMg[i].homogeneous for i, n in enumerate(nodes)}
+
+    def tool_positions(self, q) -> np.ndarray:
+        """Tool frame positions [m] along a path of configurations q, shape (n, 3)."""
+        import pinocchio as pin
+
+        model, data = self.robot.model, self.robot.model.createData()
+        out = np.empty((len(q), 3))
+        for k, qk in enumerate(np.asarray(q, dtype=float)):
+            pin.framesForwardKinematics(model, data, qk)
+            out[k] = data.oMf[self.tool_frame].translation
+        return out
+
+    def set_path(self, points, reference: bool = False, node: str | None = None) -> None:
+        """Draw a line through points [m], shape (n, 3) (the tool path, or the reference's)."""
+        mg = _meshcat().geometry
+        points = np.asarray(points, dtype=np.float32).reshape(-1, 3)
+        colour = self.settings.reference_path_rgb if reference else self.settings.path_rgb
+        name = node or (TOOL_PATH_REF if reference else TOOL_PATH)
+        if len(points) < 2:
+            self.viewer[name].delete()
+            return
+        self.viewer[name].set_object(
+            mg.Line(mg.PointsGeometry(points.T.copy()), mg.LineBasicMaterial(color=colour)))
