@@ -21,9 +21,15 @@ ProxQP 0.8.0 can report feasible QPs as primal infeasible at its default
 constraints' (upstream proxsuite issue 445), and that threshold cannot be set
 through ``proxsuite.proxqp.dense.solve``. Two measures keep it away: the
 problem is scaled (torque rows in fractions of the effort limit; the cost
-multiplied by ``cost_scale``, which moves no minimiser), and the solver's
+multiplied by ``cost_scale``, by default ``1 / max diag(H)`` so the Hessian's
+largest diagonal entry is 1, which moves no minimiser), and the solver's
 tolerances are set explicitly (``SOLVER_OPTIONS``). Every returned solution is
-checked against the constraints before use.
+checked against the constraints before use. Measured on this machine, on the
+logged ED7220C tight-limit sequence of benchmarks/bench_mpc_qp.py (401 QPs
+solved whole): with the cost multiplied by 1e-6, ProxQP 0.8.0 at its defaults
+reports 27 of them primal infeasible although each is solved at scale 1
+(their returned x violates rows by up to 17 in scaled units); at scales 1 to
+1e-4 and with the default scale, all 401 are solved.
 
 Fallback, when a solve fails (no solution, an exception, a non-finite or
 infeasible result): (1) the last feasible plan shifted, i.e. its move for the
@@ -81,7 +87,7 @@ class MPCQPSettings:
     limit_stride: int = 5  # [samples] predicted outputs checked against joint limits every 25 ms
     slack_linear: float = 1.0e2  # [1/rad] rho_l, linear slack weight (estimate: > typical multipliers)
     slack_quadratic: float = 1.0e3  # [1/rad^2] rho_q, quadratic slack weight
-    cost_scale: float = 1.0  # [1] multiplies the whole cost (scaling only; same minimiser)
+    cost_scale: float = 0.0  # [1] factor on the whole cost (same minimiser); 0: 1 / max diag(H)
     eps_abs: float = 1.0e-7  # [1] solver tolerance on the scaled rows (1e-7 of the effort limit)
     accept_tol: float = 1.0e-5  # [1] largest scaled constraint residual accepted from a solver
     screening: bool = True  # skip the solver when eq. (9) is feasible; else solve on active rows
@@ -103,8 +109,9 @@ class MPCQPSettings:
             raise ConfigError(f"torque_horizon={self.torque_horizon} must lie in 0..Nc={self.n_c}")
         if not 1 <= self.limit_stride <= self.n_p:
             raise ConfigError(f"limit_stride={self.limit_stride} must lie in 1..Np={self.n_p}")
-        for name in ("slack_linear", "slack_quadratic", "cost_scale", "eps_abs", "accept_tol",
-                     "screen_margin"):
+        if not (np.isfinite(self.cost_scale) and self.cost_scale >= 0):
+            raise ConfigError(f"cost_scale={self.cost_scale!r} must be finite and >= 0 (0: auto)")
+        for name in ("slack_linear", "slack_quadratic", "eps_abs", "accept_tol", "screen_margin"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ConfigError(f"{name}={value!r} must be finite and positive")
@@ -168,7 +175,8 @@ class MPCQP(AuxiliaryLaw):
             rate_limit=settings.rate_limit, u_min=settings.u_min, u_max=settings.u_max,
             torque_horizon=settings.torque_horizon or settings.n_c,
             limit_stride=settings.limit_stride, slack_linear=settings.slack_linear,
-            slack_quadratic=settings.slack_quadratic, cost_scale=settings.cost_scale,
+            slack_quadratic=settings.slack_quadratic,
+            cost_scale=settings.cost_scale or 1.0 / float(np.max(np.diag(self.design.H))),
         )
         self._options = SOLVER_OPTIONS.get(settings.solver, lambda eps: {})(settings.eps_abs)
         if settings.solver == "proxqp":
