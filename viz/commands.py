@@ -1,3 +1,4 @@
 """Registers the commands beyond ``simulate`` with the CLI (one import per command module)."""
 import viz.cmd_robots  # noqa: F401  (armlaws robots; states how --robot was resolved)
 import viz.cmd_reproduce  # noqa: F401  (armlaws reproduce)
+import viz.cmd_sweep  # noqa: F401  (armlaws sweep)

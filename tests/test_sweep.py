@@ -1,0 +1,206 @@
+"""Sweeps: spec checks, failing points recorded, kill + resume, and the Dask path."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sim.errors import ConfigError
+from sim.sweep import TIMING, load_spec, parse_spec, read_table, run_sweep
+
+# Short PD steps: the grid has a point whose law does not exist (it must fail and be recorded).
+SPEC = """
+name = "test"
+[base]
+law = "pd"
+reference = "step"
+duration = 0.3
+[grid]
+law = ["pd", "no_such_law"]
+"law_params.kp" = [4.0, 24.0]
+[random]
+draws = 2
+seed = 7
+amplitude = { uniform = [0.1, 0.5] }
+"""
+
+
+def _spec(tmp_path, text=SPEC):
+    path = tmp_path / "spec.toml"
+    path.write_text(text)
+    return load_spec(path)
+
+
+class CountingExecutor(ThreadPoolExecutor):
+    """A thread pool that counts what it is asked to run."""
+
+    def __init__(self):
+        super().__init__(max_workers=2)
+        self.submitted = 0
+
+    def submit(self, fn, *args, **kwargs):
+        self.submitted += 1
+        return super().submit(fn, *args, **kwargs)
+
+
+def _physics(path):
+    """Table rows without the timing columns (they measure the machine)."""
+    columns, rows = read_table(path)
+    keep = [c for c in columns if c not in TIMING]
+    return keep, [{c: r[c] for c in keep} for r in rows]
+
+
+def test_points_are_the_grid_times_the_draws(tmp_path):
+    spec = _spec(tmp_path)
+    points = spec.points()
+    assert len(points) == 2 * 2 * 2
+    assert [p.index for p in points] == list(range(8))
+    # a draw depends on its seed and index only: the same amplitude at every grid point
+    amps = [p.params["amplitude"] for p in points]
+    assert amps[0::2] == [amps[0]] * 4 and amps[1::2] == [amps[1]] * 4
+    assert amps[0] == pytest.approx(np.random.default_rng([7, 0]).uniform(0.1, 0.5))
+
+
+def test_failing_point_is_recorded_and_the_sweep_finishes(tmp_path):
+    spec = _spec(tmp_path)
+    with CountingExecutor() as ex:
+        records = run_sweep(spec, tmp_path / "out", ex)
+    assert [r["status"] for r in records] == ["ok"] * 4 + ["failed"] * 4
+    assert all("law='no_such_law'" in r["error"] for r in records[4:])
+    _, rows = read_table(tmp_path / "out" / "table.csv")
+    assert len(rows) == 8
+    assert rows[5]["status"] == "failed" and "ConfigError" in rows[5]["error"]
+    # PD with kp = 24 settles near 0.67 s at 5 %; 0.3 s is too short: None, said as empty
+    assert rows[2]["joints_max.settling_time_5pct_s"] == ""
+    assert float(rows[0]["waist.max_abs_torque_Nm"]) > 0
+    # records are on disk, one file per point
+    assert len(list((tmp_path / "out" / "points").glob("*.json"))) == 8
+
+
+def test_resume_runs_only_the_missing_points(tmp_path):
+    spec = _spec(tmp_path)
+    with CountingExecutor() as ex:
+        run_sweep(spec, tmp_path / "full", ex)
+    reference = _physics(tmp_path / "full" / "table.csv")
+    out = tmp_path / "part"
+    with CountingExecutor() as ex:
+        run_sweep(spec, out, ex)
+    for i in (1, 4, 6):
+        (out / "points" / f"{i:06d}.json").unlink()
+    with pytest.raises(ConfigError, match="--resume"):
+        run_sweep(spec, out, CountingExecutor())
+    with CountingExecutor() as ex:
+        run_sweep(spec, out, ex, resume=True)
+        assert ex.submitted == 3
+    assert _physics(out / "table.csv") == reference
+
+
+def test_killed_sweep_resumes_to_the_same_table(tmp_path):
+    """SIGKILL a CLI sweep halfway; --resume computes only the missing points."""
+    text = SPEC.replace("duration = 0.3", "duration = 1.5").replace("draws = 2", "draws = 4")
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text(text)
+    spec = load_spec(spec_path)
+    with CountingExecutor() as ex:
+        run_sweep(spec, tmp_path / "full", ex)
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-c", "import sys; from viz.cli import main; sys.exit(main())",
+           "sweep", str(spec_path), "--out", str(out), "--workers", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    deadline = time.monotonic() + 120
+    try:
+        while time.monotonic() < deadline:
+            n = len(list((out / "points").glob("*.json"))) if (out / "points").is_dir() else 0
+            if n >= 4 or proc.poll() is not None:
+                break
+            time.sleep(0.02)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # the CLI and its pool worker
+        proc.wait()
+    done = len(list((out / "points").glob("*.json")))
+    assert 4 <= done < 16, f"kill came at {done} of 16 points"
+    assert not (out / "table.csv").exists()
+    for path in (out / "points").glob("*.json"):
+        json.loads(path.read_text())  # every record is whole (atomic writes)
+    with CountingExecutor() as ex:
+        run_sweep(spec, out, ex, resume=True)
+        assert ex.submitted == 16 - done
+    assert _physics(out / "table.csv") == _physics(tmp_path / "full" / "table.csv")
+
+
+def test_a_changed_point_is_recomputed_on_resume(tmp_path):
+    spec = _spec(tmp_path)
+    out = tmp_path / "out"
+    with CountingExecutor() as ex:
+        run_sweep(spec, out, ex)
+    changed = _spec(tmp_path, SPEC.replace("duration = 0.3", "duration = 0.2"))
+    with CountingExecutor() as ex:
+        run_sweep(changed, out, ex, resume=True)
+        assert ex.submitted == 8
+
+
+def test_dask_local_cluster_runs_the_same_spec(tmp_path):
+    pytest.importorskip("dask.distributed", reason="dask[distributed] is a dependency")
+    from sim.executors import open_executor
+
+    spec = _spec(tmp_path)
+    with CountingExecutor() as ex:
+        run_sweep(spec, tmp_path / "threads", ex)
+    with open_executor(workers=2, dask="local") as ex:
+        assert type(ex).__name__ == "ClientExecutor"
+        records = run_sweep(spec, tmp_path / "dask", ex)
+    assert [r["status"] for r in records] == ["ok"] * 4 + ["failed"] * 4
+    assert _physics(tmp_path / "dask" / "table.csv") == _physics(tmp_path / "threads" / "table.csv")
+
+
+def test_process_pool_path(tmp_path):
+    from sim.executors import open_executor
+
+    spec = _spec(tmp_path)
+    with open_executor(workers=2) as ex:
+        records = run_sweep(spec, tmp_path / "pool", ex)
+    assert sum(r["status"] == "ok" for r in records) == 4
+
+
+@pytest.mark.parametrize(("text", "match"), [
+    ("[base]\nlaww = 'pd'\n", "'laww' is not an experiment field"),
+    ("[grid]\n'loop.physics_step' = [0.001]\n", "LoopSettings has no field 'physics_step'"),
+    ("[grid]\nlaw = []\n", "must be a non-empty list"),
+    ("[random]\ndraws = 2\namplitude = { gauss = [0, 1] }\n", "must be one of"),
+    ("[random]\namplitude = { uniform = [0, 1] }\n", "needs draws = N"),
+    ("[random]\ndraws = 2\namplitude = { uniform = [1, 0] }\n", "needs low < high"),
+    ("[axes]\nx = 1\n", "unknown table or key axes"),
+])
+def test_bad_specs_name_the_key(tmp_path, text, match):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=match):
+        load_spec(path)
+
+
+def test_cli_sweep(tmp_path, capsys):
+    from viz.cli import main
+
+    path = tmp_path / "spec.toml"
+    path.write_text(SPEC)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--workers", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "8 points" in out and "4 ok, 0 diverged, 4 failed" in out
+    assert (tmp_path / "o" / "plots").is_dir()
+    assert any(Path(tmp_path / "o" / "plots").glob("*__vs__law_params_kp.png"))
+    assert main(["sweep", str(tmp_path / "missing.toml"), "--out", str(tmp_path / "x")]) == 2
+
+
+def test_parse_spec_without_random_is_one_draw():
+    spec = parse_spec({"base": {"duration": 0.1}, "grid": {"law": ["pd", "hinf"]}})
+    assert spec.draws == 1 and len(spec.points()) == 2
