@@ -81,10 +81,9 @@ def main(argv=None) -> int:
           + ", ".join(f"{j['max_abs_torque_Nm'] / j['effort_limit_Nm']:.3f}"
                       for j in result.metrics["joints"].values()))
     ref = None
-    header = (f"| backend | mode | median [us] | p99 [us] | max [us] | steps with a QP | "
-              f"failures | max |du - du_proxqp| [rad] | targets met |")
-    print(header)
-    print("|" + "---|" * 9)
+    print("| backend | mode | median [us] | p99 [us] | max [us] | steps with a QP | "
+          "median of those [us] | failures | max abs(du - du_proxqp) [rad] | targets met |")
+    print("|" + "---|" * 10)
     for screening in (True, False):
         for solver in sorted(qpsolvers.available_solvers, key=lambda s: (s != "proxqp", s)):
             passes = [time_backend(model, solver, steps, screening)
@@ -98,8 +97,11 @@ def main(argv=None) -> int:
             dev = np.nanmax(np.abs(moves - ref)) if ref is not None else float("nan")
             med, p99 = np.median(times) * 1e6, np.percentile(times, 99) * 1e6
             ok = "yes" if med <= 300 and p99 <= 2000 else "no"
+            qp_steps = times[calls > 0]
+            qp_med = f"{np.median(qp_steps) * 1e6:.0f}" if qp_steps.size else "-"
             print(f"| {solver} | {'screened' if screening else 'full'} | {med:.0f} | {p99:.0f} | "
-                  f"{times.max() * 1e6:.0f} | {np.count_nonzero(calls)} | {fails} | {dev:.1e} | {ok} |")
+                  f"{times.max() * 1e6:.0f} | {qp_steps.size} | {qp_med} | {fails} | {dev:.1e} | "
+                  f"{ok} |")
     return 0
 
 

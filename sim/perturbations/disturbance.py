@@ -117,7 +117,7 @@ class Disturbances(Perturbation):
     def disturbance(self, t: float) -> np.ndarray:
         """The disturbance torque [N m] at time t [s], shape (nv,)."""
         out = np.zeros(self.nv)
-        for d, idx, noise in zip(self.disturbances, self._indices, self._noise):
+        for d, idx, noise in zip(self.disturbances, self._indices, self._noise, strict=True):
             if t < d.start:
                 continue
             if d.kind == "step":
