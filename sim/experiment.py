@@ -34,7 +34,7 @@ class Experiment:
 
     law: str = "pd"  # auxiliary law name, see ctrl.laws.LAWS
     law_params: dict = field(default_factory=dict)  # settings of the law (units in its class)
-    reference: str = "step"  # "step", "ramp" or "sine"
+    reference: str = "step"  # "step", "ramp", "sine", or a task reference (sim.references.TASK_REFERENCES)
     amplitude: object = 1.0  # [rad] step height or sine amplitude, scalar or per joint
     slope: object = 0.2  # [rad/s] ramp slope
     frequency: float = 0.1  # [Hz] sine frequency
@@ -46,6 +46,9 @@ class Experiment:
     # torque constraint, of plant saturation and metrics' effort_limit_Nm (sim.perturbations)
     effort_scale: object = 1.0
     plant: PlantSettings = PlantSettings()  # plant-side perturbations, all off by default
+    task: object = None  # line/circle/waypoints/quintic description: TOML path or dict (sim.cartesian)
+    feedforward: bool = False  # add the reference feedforward r'' + r' + r (ctrl.feedforward)
+    preview: bool = False  # law "mpc": eq. (9) with the future reference (ctrl.mpc_preview)
 
     def __post_init__(self):
         if not (np.isfinite(self.duration) and self.duration > 0):
@@ -63,6 +66,7 @@ class Result:
     wall_time: float  # [s]
     metrics: dict
     error: SimulationDiverged | None = None
+    tool_path: dict | None = None  # reference and actual tool positions (sim.tool_tracking.track)
 
 
 def load_robot(robot=None, locked=None) -> Robot:
@@ -74,13 +78,32 @@ def load_robot(robot=None, locked=None) -> Robot:
     return resolve(robot, lock=None if locked is None else tuple(locked)).robot
 
 
-def build_controller(exp: Experiment, model: Robot):
-    """Feedback linearization (eq. 10) around the experiment's auxiliary law."""
+def build_controller(exp: Experiment, model: Robot, reference=None):
+    """Feedback linearization (eq. 10) around the experiment's auxiliary law (with its
+    feedforward or MPC preview of ``reference`` if the experiment asks for them)."""
     from ctrl.computed_torque import FeedbackLinearization
     from ctrl.laws import make as make_law
 
     law = make_law(exp.law, control_period=exp.loop.control_period, model=model, **exp.law_params)
+    if exp.feedforward or exp.preview:
+        from ctrl.feedforward import with_reference
+
+        law = with_reference(law, reference, exp.loop.control_period, exp.feedforward, exp.preview)
     return FeedbackLinearization(model, law)
+
+
+def build_reference(exp: Experiment, robot: Robot):
+    """The experiment's reference; task references are solved by IK on ``robot``."""
+    from sim.references import TASK_REFERENCES
+
+    if exp.reference in TASK_REFERENCES:
+        from sim.cartesian import make as make_task
+
+        return make_task(exp.reference, robot, exp.task, exp.loop.control_period)
+    if exp.task is not None:
+        raise ConfigError(f"a task description applies to {', '.join(TASK_REFERENCES)}, "
+                          f"not reference={exp.reference!r}")
+    return make(exp.reference, exp.amplitude, exp.slope, exp.frequency)
 
 
 def joint_metrics(trajectory: Trajectory, reference, effort_limit) -> dict:
@@ -122,14 +145,16 @@ def run(exp: Experiment, plant=None) -> Result:
     robot = load_robot(exp.robot, exp.locked)
     if np.any(np.asarray(exp.effort_scale, dtype=float) != 1.0):
         robot = scale_effort(robot, exp.effort_scale)
-    controller = build_controller(exp, robot.copy())
+    reference = build_reference(exp, robot)
+    controller = build_controller(exp, robot.copy(), reference)
     if plant is None:
         plant = build_plant(robot, exp.plant)
-    reference = make(exp.reference, exp.amplitude, exp.slope, exp.frequency)
     start = time.perf_counter()
     error = None
     try:
-        result: Run = simulate(plant, controller, reference, exp.duration, exp.loop)
+        # a task reference starts the arm at rest on its path (q_start)
+        result: Run = simulate(plant, controller, reference, exp.duration, exp.loop,
+                               q0=getattr(reference, "q_start", None))
         trajectory, wall = result.trajectory, result.wall_time
     except SimulationDiverged as exc:
         error, trajectory, wall = exc, exc.trajectory, time.perf_counter() - start
@@ -153,6 +178,11 @@ def run(exp: Experiment, plant=None) -> Result:
         "perturbations": exp.plant.describe(),
         "joints": joint_metrics(trajectory, reference, robot.limits.effort),
     }
+    from sim import tool_tracking
+
+    tool_path = tool_tracking.track(robot, trajectory, reference)
+    metrics["tool"] = tool_tracking.metrics(tool_path)
+    metrics["feedforward"], metrics["preview"] = exp.feedforward, exp.preview
     for name, column in trajectory.events.items():
         metrics[f"{name}s"] = int(np.sum(column))
-    return Result(exp, robot, controller, trajectory, wall, metrics, error)
+    return Result(exp, robot, controller, trajectory, wall, metrics, error, tool_path)

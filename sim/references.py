@@ -32,6 +32,16 @@ class Reference(ABC):
         q0 = np.asarray(q0, dtype=float)
         return np.broadcast_to(q0 + self.offsets(t), (t.shape[0], q0.shape[0])).copy()
 
+    def rates(self, t: np.ndarray):
+        """(d/dt, d2/dt2) of ``offsets`` [rad/s, rad/s^2], for feedforward (ctrl.feedforward)."""
+        raise ConfigError(f"reference {self.name!r} has no velocity and acceleration for feedforward")
+
+    def sample_derivatives(self, t, q0):
+        """(q_ref [rad], q'_ref [rad/s], q''_ref [rad/s^2]) at times t [s], each (n, nv)."""
+        t = np.asarray(t, dtype=float).reshape(-1, 1)
+        shape = (t.shape[0], np.asarray(q0).shape[0])
+        return (self.sample(t[:, 0], q0), *(np.broadcast_to(x, shape).copy() for x in self.rates(t)))
+
 
 @dataclass(frozen=True)
 class Step(Reference):
@@ -43,6 +53,9 @@ class Step(Reference):
 
     def offsets(self, t):
         return np.where(t >= self.t_step, 1.0, 0.0) * np.asarray(self.amplitude, dtype=float)
+
+    def rates(self, t):  # the step's impulse is not fed forward
+        return np.zeros_like(t), np.zeros_like(t)
 
 
 @dataclass(frozen=True)
@@ -59,6 +72,9 @@ class Ramp(Reference):
     def offsets(self, t):
         return np.maximum(t - self.t_start, 0.0) * np.asarray(self.slope, dtype=float)
 
+    def rates(self, t):
+        return np.where(t >= self.t_start, 1.0, 0.0) * np.asarray(self.slope, dtype=float), np.zeros_like(t)
+
 
 @dataclass(frozen=True)
 class Sine(Reference):
@@ -71,8 +87,15 @@ class Sine(Reference):
     def offsets(self, t):
         return np.sin(2.0 * np.pi * self.frequency * t) * np.asarray(self.amplitude, dtype=float)
 
+    def rates(self, t):
+        w, a = 2.0 * np.pi * self.frequency, np.asarray(self.amplitude, dtype=float)
+        return w * np.cos(w * t) * a, -w * w * np.sin(w * t) * a
+
 
 REFERENCES = {"step": Step, "ramp": Ramp, "sine": Sine}
+# Task-space paths and the joint quintic need the robot (IK) or a task file:
+# built by sim.cartesian.make, which sim.experiment.run calls for these names.
+TASK_REFERENCES = ("line", "circle", "waypoints", "quintic")
 
 
 def make(name: str, amplitude=1.0, slope=0.2, frequency=0.1) -> Reference:
@@ -88,8 +111,10 @@ def make(name: str, amplitude=1.0, slope=0.2, frequency=0.1) -> Reference:
     frequency : float
         Sine frequency [Hz], positive.
     """
+    if name in TASK_REFERENCES:
+        raise ConfigError(f"reference={name!r} needs a robot and a task: use sim.cartesian.make")
     if name not in REFERENCES:
-        raise ConfigError(f"reference={name!r}; expected one of {', '.join(REFERENCES)}")
+        raise ConfigError(f"reference={name!r}; expected one of {', '.join((*REFERENCES, *TASK_REFERENCES))}")
     if not np.all(np.isfinite(np.asarray(amplitude, dtype=float))):
         raise ConfigError(f"amplitude={amplitude!r} must be finite [rad]")
     if name == "step":

@@ -81,12 +81,20 @@ def experiment_from_args(args):
 
     loop = LoopSettings(control_period=args.control_period, physics_dt=args.physics_dt,
                         linearize_at=args.linearize_at)
+    extra = {}
+    for fields in EXPERIMENT_FIELDS:
+        extra.update(fields(args))
     return Experiment(
         law=args.law, law_params=law_params(args), reference=args.reference,
         amplitude=args.amplitude, slope=args.slope, frequency=args.frequency,
         duration=args.duration, robot=args.robot,
-        locked=args.lock, loop=loop,
+        locked=args.lock, loop=loop, **extra,
     )
+
+
+# Functions (args) -> dict of further Experiment fields, set by the options an
+# extension adds (e.g. viz.cmd_task: task, feedforward, preview).
+EXPERIMENT_FIELDS = []
 
 
 def write_run(result, out: Path, title: str = "") -> None:

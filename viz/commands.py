@@ -2,3 +2,4 @@
 import viz.cmd_robots  # noqa: F401  (armlaws robots; states how --robot was resolved)
 import viz.cmd_reproduce  # noqa: F401  (armlaws reproduce)
 import viz.cmd_sweep  # noqa: F401  (armlaws sweep)
+import viz.cmd_task  # noqa: F401  (simulate --reference line|circle|waypoints, --config, --feedforward, --preview)

@@ -16,16 +16,25 @@ def _pyplot():
     return plt
 
 
-def response_figure(trajectory, title: str = ""):
-    """Each joint's angle against its reference (a), and its torque (b), as the paper's figures.
+def response_figure(trajectory, title: str = "", tool_path=None):
+    """Each joint's angle against its reference (a), and its torque (b), as the paper's figures;
+    with ``tool_path``, the tool's path against its reference in the plane of the motion (c).
 
     Parameters
     ----------
     trajectory : sim.trajectory.Trajectory
     title : str
+    tool_path : dict, optional
+        ``sim.tool_tracking.track`` of the run.
     """
     plt = _pyplot()
-    fig, (ax_q, ax_tau) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    if tool_path is None:
+        fig, (ax_q, ax_tau) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    else:
+        fig = plt.figure(figsize=(8, 11))
+        ax_q = fig.add_subplot(3, 1, 1)
+        ax_tau = fig.add_subplot(3, 1, 2, sharex=ax_q)
+        _tool_path_panel(fig.add_subplot(3, 1, 3), tool_path)
     for j, name in enumerate(trajectory.joint_names):
         (line,) = ax_q.plot(trajectory.t, trajectory.q[:, j], label=name)
         ax_q.plot(trajectory.t, trajectory.q_ref[:, j], "--", color=line.get_color(), lw=0.9)
@@ -42,10 +51,30 @@ def response_figure(trajectory, title: str = ""):
     return fig
 
 
-def save_response(trajectory, path, title: str = "") -> Path:
+def _tool_path_panel(ax, tool_path) -> None:
+    """(c): reference and actual tool path [mm] in the plane of the motion."""
+    from sim.tool_tracking import metrics, motion_plane
+
+    origin, basis, labels = motion_plane(tool_path)
+    ref = (tool_path["reference"] - origin) @ basis.T * 1e3
+    act = (tool_path["actual"] - origin) @ basis.T * 1e3
+    ax.plot(ref[:, 0], ref[:, 1], "--", color="0.3", lw=1.2, label="reference")
+    ax.plot(act[:, 0], act[:, 1], color="tab:red", lw=1.0, label="tool")
+    ax.plot(*ref[0], "o", color="0.3", ms=4)
+    m = metrics(tool_path)
+    ax.set_title(f"(c) Tool path of frame {tool_path['frame']!r}: RMS error "
+                 f"{m['rms_error_mm']:.3g} mm, max {m['max_error_mm']:.3g} mm")
+    ax.set_xlabel(f"{labels[0]} [mm] from the path's centre")
+    ax.set_ylabel(f"{labels[1]} [mm]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend(loc="best", fontsize="small")
+    ax.grid(alpha=0.3)
+
+
+def save_response(trajectory, path, title: str = "", tool_path=None) -> Path:
     """Write ``response_figure`` as a PNG; returns the path."""
     plt = _pyplot()
-    fig = response_figure(trajectory, title)
+    fig = response_figure(trajectory, title, tool_path)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
