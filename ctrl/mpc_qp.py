@@ -89,7 +89,9 @@ class MPCQPSettings:
     slack_quadratic: float = 1.0e3  # [1/rad^2] rho_q, quadratic slack weight
     cost_scale: float = 0.0  # [1] factor on the whole cost (same minimiser); 0: 1 / max diag(H)
     eps_abs: float = 1.0e-7  # [1] solver tolerance on the scaled rows (1e-7 of the effort limit)
-    accept_tol: float = 1.0e-5  # [1] largest scaled constraint residual accepted from a solver
+    accept_tol: float = 1.0e-6  # [1] largest scaled constraint residual accepted from a solver
+    torque_margin: float = 1.0e-5  # [1] fraction of the effort limit held back, so that solver
+    #   tolerance (accept_tol) never lifts |tau| above the limit itself
     screening: bool = True  # skip the solver when eq. (9) is feasible; else solve on active rows
     screen_margin: float = 0.05  # [1] rows within this of active (scaled: 5 % of a limit) kept
 
@@ -111,6 +113,8 @@ class MPCQPSettings:
             raise ConfigError(f"limit_stride={self.limit_stride} must lie in 1..Np={self.n_p}")
         if not (np.isfinite(self.cost_scale) and self.cost_scale >= 0):
             raise ConfigError(f"cost_scale={self.cost_scale!r} must be finite and >= 0 (0: auto)")
+        if not 0 <= self.torque_margin < 1:
+            raise ConfigError(f"torque_margin={self.torque_margin!r} must lie in [0, 1)")
         for name in ("slack_linear", "slack_quadratic", "eps_abs", "accept_tol", "screen_margin"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
@@ -174,6 +178,7 @@ class MPCQP(AuxiliaryLaw):
             self.design, self.effort_limit, limits.lower, limits.upper,
             rate_limit=settings.rate_limit, u_min=settings.u_min, u_max=settings.u_max,
             torque_horizon=settings.torque_horizon or settings.n_c,
+            torque_margin=settings.torque_margin,
             limit_stride=settings.limit_stride, slack_linear=settings.slack_linear,
             slack_quadratic=settings.slack_quadratic,
             cost_scale=settings.cost_scale or 1.0 / float(np.max(np.diag(self.design.H))),
@@ -349,8 +354,9 @@ class MPCQP(AuxiliaryLaw):
         u = np.clip(self._u + du, p.u_min, p.u_max)
         q, v = xm[:, 0], xm[:, 1]
         tau = M @ (u - v - q) + bias  # eq. (10) at the current state
-        if np.any(np.abs(tau) > self.effort_limit):
-            tau = np.clip(tau, -self.effort_limit, self.effort_limit)
+        bound = (1.0 - self.settings.torque_margin) * self.effort_limit
+        if np.any(np.abs(tau) > bound):
+            tau = np.clip(tau, -bound, bound)
             u = np.linalg.solve(M, tau - bias) + v + q
         return u
 

@@ -62,11 +62,13 @@ class ConstrainedMPCProblem:
         rho_l [1/rad] and rho_q [1/rad^2] of the slack penalty.
     cost_scale : float
         [1] factor on the whole cost (conditioning only; same minimiser).
+    torque_margin : float
+        [1] the torque rows bound |tau| by ``(1 - torque_margin)`` times the limit.
     """
 
     def __init__(self, design, effort_limit, lower, upper, rate_limit=np.inf, u_min=-np.inf,
                  u_max=np.inf, torque_horizon=None, limit_stride=1, slack_linear=1.0e2,
-                 slack_quadratic=1.0e3, cost_scale=1.0):
+                 slack_quadratic=1.0e3, cost_scale=1.0, torque_margin=0.0):
         s = design.settings
         self.design = design
         self.n_c, self.n_p, self.T = s.n_c, s.n_p, s.control_period
@@ -83,6 +85,7 @@ class ConstrainedMPCProblem:
         self.u_max = np.broadcast_to(np.asarray(u_max, float), (nv,)).copy()
         self.slack_linear, self.slack_quadratic = float(slack_linear), float(slack_quadratic)
         self.cost_scale = float(cost_scale)
+        self.torque_bound = 1.0 - float(torque_margin)  # [1] of the effort limit
 
         # Cost: block-diagonal H (eq. 9), then the slack weights.
         P = np.zeros((self.n, self.n))
@@ -183,8 +186,8 @@ class ConstrainedMPCProblem:
         G[2 * k:] = self._static
 
         h = np.empty(self.n_rows)
-        h[:k] = 1.0 - c
-        h[k:2 * k] = 1.0 + c
+        h[:k] = self.torque_bound - c
+        h[k:2 * k] = self.torque_bound + c
         free_lim = x @ self._F_lim.T  # (nv, n_lim)
         n_lim = free_lim.shape[1]
         h_lim = h[2 * k: 2 * k + 2 * nv * n_lim].reshape(nv, 2, n_lim)

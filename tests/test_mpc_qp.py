@@ -74,10 +74,10 @@ def test_active_torque_limit_is_met_at_every_control_step(tight_runs):
     for j, m in qp.metrics["joints"].items():
         assert m["effort_limit_Nm"] == pytest.approx(TIGHT_SCALE * {"waist": 30, "shoulder": 30,
                                                                     "elbow": 15, "wrist_pitch": 4}[j])
-        assert m["max_abs_torque_Nm"] <= m["effort_limit_Nm"] * (1 + 1e-6)
+        assert m["max_abs_torque_Nm"] <= m["effort_limit_Nm"]  # strictly, at every control step
     # the shoulder's limit is active (reached to solver tolerance), not merely respected
     shoulder = qp.metrics["joints"]["shoulder"]
-    assert shoulder["max_abs_torque_Nm"] == pytest.approx(shoulder["effort_limit_Nm"], rel=1e-6)
+    assert shoulder["max_abs_torque_Nm"] == pytest.approx(shoulder["effort_limit_Nm"], rel=1e-4)
     # the paper's unconstrained law asks for more than the actuator has and tracks worse
     over = mpc.metrics["joints"]["shoulder"]
     assert over["max_abs_torque_Nm"] > 1.2 * over["effort_limit_Nm"]
@@ -127,7 +127,7 @@ def test_infeasible_qp_falls_back_to_saturation_and_is_counted():
     assert len(law.failures) == n
     # the fallback saturates: eq. (10)'s torque stays at the limit
     for m in result.metrics["joints"].values():
-        assert m["max_abs_torque_Nm"] <= m["effort_limit_Nm"] * (1 + 1e-9)
+        assert m["max_abs_torque_Nm"] <= m["effort_limit_Nm"]
 
 
 def test_failing_solver_uses_the_last_plan_shifted(ed7220c, monkeypatch):
