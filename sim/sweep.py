@@ -2,7 +2,8 @@
 
 A spec (TOML) names a base experiment and the axes::
 
-    [base]                      # fields of sim.experiment.Experiment
+    experiment = "exp.toml"     # optional: an experiment file (sim.config) as the base
+    [base]                      # Experiment fields, as in an experiment file, on top
     law = "mpc"
     reference = "step"
     duration = 4.0
@@ -55,7 +56,7 @@ import numpy as np
 from sim.errors import ConfigError
 
 DISTRIBUTIONS = ("uniform", "loguniform", "normal", "integers", "choice")
-SPEC_KEYS = ("name", "base", "grid", "random")
+SPEC_KEYS = ("name", "base", "grid", "random")  # and experiment = FILE in a spec file
 # Metrics of every point, reduced over joints (max), for the table's first columns and plots;
 # the table calls them joints_max.<metric>.
 SUMMARY = ("settling_time_5pct_s", "settling_time_2pct_s", "overshoot_pct", "rise_time_10_90_s",
@@ -124,7 +125,11 @@ def _sample(rng, key, dist):
 
 
 def load_spec(path) -> Spec:
-    """Read and check a spec file (TOML); ConfigError naming the bad key."""
+    """Read and check a spec file (TOML); ConfigError naming the bad key.
+
+    ``experiment = "FILE.toml"`` (relative to the spec) starts the base from an
+    experiment file (``armlaws simulate --config``); ``[base]`` goes on top.
+    """
     try:
         import tomllib
     except ModuleNotFoundError:  # Python 3.10
@@ -137,6 +142,11 @@ def load_spec(path) -> Spec:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"sweep spec {str(path)!r}: not valid TOML ({exc})") from None
+    if "experiment" in data:
+        from sim.config import merge, read
+
+        file = (path.parent / str(data.pop("experiment"))).resolve()
+        data["base"] = merge(read(file), data.get("base", {}))
     return parse_spec(data, where=str(path))
 
 
@@ -231,24 +241,18 @@ def check_key(key: str, where: str = "spec", table: str = "") -> None:
 
 
 def experiment_of(point: Point):
-    """The ``Experiment`` of a point: base, then the point's values over it."""
-    from sim.experiment import Experiment
+    """The ``Experiment`` of a point: the point's values over the base, built as an
+    experiment file is (``sim.config.experiment_from_dict``)."""
+    from sim.config import experiment_from_dict, merge
 
-    values = {**_flatten(point.base), **point.params}
-    nested = _nested_fields()
-    top, sub = {}, {}
-    for key, value in values.items():
+    override = {}
+    for key, value in point.params.items():
         head, _, rest = key.partition(".")
         if rest:
-            sub.setdefault(head, {})[rest] = value
+            override.setdefault(head, {})[rest] = value
         else:
-            top[head] = value
-    for head, fields in sub.items():
-        settings = nested[head]
-        top[head] = fields if settings is None else settings(**fields)
-    if isinstance(top.get("locked"), list):
-        top["locked"] = tuple(top["locked"])
-    return Experiment(**top)
+            override[head] = value
+    return experiment_from_dict(merge(point.base, override), source=f"sweep point {point.index}")
 
 
 def run_point(point: Point) -> dict:

@@ -204,3 +204,15 @@ def test_cli_sweep(tmp_path, capsys):
 def test_parse_spec_without_random_is_one_draw():
     spec = parse_spec({"base": {"duration": 0.1}, "grid": {"law": ["pd", "hinf"]}})
     assert spec.draws == 1 and len(spec.points()) == 2
+
+
+def test_base_from_an_experiment_file(tmp_path):
+    from sim.sweep import experiment_of
+
+    (tmp_path / "exp.toml").write_text('law = "mpc"\nduration = 0.2\n[law_params]\nn_c = 10\n')
+    (tmp_path / "spec.toml").write_text(
+        'experiment = "exp.toml"\n[base]\nduration = 0.3\n[grid]\n"law_params.n_p" = [100, 200]\n')
+    spec = load_spec(tmp_path / "spec.toml")
+    exps = [experiment_of(p) for p in spec.points()]
+    assert [e.law_params for e in exps] == [{"n_c": 10, "n_p": 100}, {"n_c": 10, "n_p": 200}]
+    assert {e.law for e in exps} == {"mpc"} and {e.duration for e in exps} == {0.3}
