@@ -1,0 +1,82 @@
+"""The robustness study: every case tracks, is offset, or is reported failed; never a silent NaN."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import pytest
+
+from sim.perturbations import PlantSettings, TorqueDisturbance
+from sim.robustness import SCENARIOS, Scenario, run_case, scenario, study
+from viz.cli import main
+
+STATUSES = ("tracks", "offset", "failed")
+NUMBERS = ("rms_error_rad", "max_error_rad", "final_error_rad", "max_abs_torque_Nm",
+           "max_torque_ratio")
+
+
+def _check_reported(row):
+    assert row["status"].split(" ")[0].rstrip(":") in STATUSES
+    for key in NUMBERS:
+        value = row[key]
+        assert value is None or math.isfinite(value), (key, value)
+
+
+@pytest.fixture(scope="module")
+def tight_rows():
+    rows, _ = study(("mpc", "mpc-qp"), (scenario("nominal"), scenario("tight")), duration=2.0)
+    return {(r["scenario"], r["law"]): r for r in rows}
+
+
+def test_constrained_mpc_keeps_the_tight_limits_the_paper_mpc_breaks(tight_rows):
+    for row in tight_rows.values():
+        _check_reported(row)
+    qp, mpc = tight_rows[("tight", "mpc-qp")], tight_rows[("tight", "mpc")]
+    assert qp["status"] == "tracks" and qp["qp_failures"] == 0
+    assert qp["torque_violations"] == 0 and qp["max_torque_ratio"] <= 1.0
+    assert mpc["torque_violations"] > 0 and mpc["max_torque_ratio"] > 1.2
+    assert qp["rms_error_rad"] < 0.8 * mpc["rms_error_rad"]
+    # nominal: both track, no limit touched
+    for law in ("mpc", "mpc-qp"):
+        assert tight_rows[("nominal", law)]["status"] == "tracks"
+        assert tight_rows[("nominal", law)]["torque_violations"] == 0
+
+
+def test_a_diverging_run_is_reported_failed_with_finite_figures():
+    kick = Scenario("kick", "1e4 N m on the wrist", plant=PlantSettings(disturbances=(
+        TorqueDisturbance("pulse", ("wrist_pitch",), start=0.1, duration=0.2, magnitude=1e4),)))
+    row, result = run_case("pd", kick, duration=1.0)
+    assert row["status"].startswith("failed: simulation diverged at t=")
+    assert result.error is not None
+    _check_reported(row)
+
+
+def test_every_scenario_is_named_and_distinct():
+    names = [s.name for s in SCENARIOS]
+    assert names == ["nominal", "payload", "links+30", "links-30", "friction", "pulse",
+                     "encoder", "tight"]
+    assert len({s.plant for s in SCENARIOS} | {s.effort_scale for s in SCENARIOS}) > 2
+
+
+def test_cli_writes_table_and_plots(tmp_path, capsys):
+    out = tmp_path / "rob"
+    argv = ["robustness", "--out", str(out), "--laws", "pd,mpc-qp", "--scenarios",
+            "nominal,encoder", "--duration", "1.0"]
+    assert main(argv) == 0
+    for name in ("robustness.md", "robustness.csv", "summary.png", "nominal.png", "encoder.png"):
+        assert (out / name).stat().st_size > 0
+    with open(out / "robustness.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["scenario"], r["law"]) for r in rows] == [
+        ("nominal", "pd"), ("nominal", "mpc-qp"), ("encoder", "pd"), ("encoder", "mpc-qp")]
+    assert "cases track" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--laws", "pd,lqr"], "--laws names 'lqr'"),
+    (["--scenarios", "earthquake"], "scenario='earthquake'"),
+])
+def test_cli_bad_input_exits_2(tmp_path, capsys, argv, message):
+    assert main(["robustness", "--out", str(tmp_path / "o"), *argv]) == 2
+    assert message in capsys.readouterr().err
