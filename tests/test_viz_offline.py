@@ -21,10 +21,10 @@ def pd_8s():
 
 
 def _recorded_view(robot, ghost=True):
-    import meshcat
-
     from viz.recorder import SceneRecorder
-    from viz.viewer import ArmView
+    from viz.viewer import ArmView, import_meshcat
+
+    meshcat = import_meshcat()
 
     recorder = SceneRecorder()
     return recorder, ArmView(robot, meshcat.Visualizer(window=recorder), ghost=ghost)
@@ -195,10 +195,11 @@ def test_html_replay_of_8_s_is_under_2_mb_and_self_contained(ed7220c, pd_8s, tmp
 
 
 def test_recorder_keeps_the_latest_state_per_path():
-    import meshcat
-    import meshcat.geometry as mg
-
     from viz.recorder import SceneRecorder
+    from viz.viewer import import_meshcat
+
+    meshcat = import_meshcat()
+    mg = meshcat.geometry
 
     rec = SceneRecorder()
     vis = meshcat.Visualizer(window=rec)

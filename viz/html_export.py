@@ -13,7 +13,7 @@ from pathlib import Path
 
 from viz.animation import TRAIL_CHUNK, run_animation
 from viz.replay import DEFAULT_FPS
-from viz.viewer import ArmView, ViewSettings
+from viz.viewer import ArmView, ViewSettings, import_meshcat
 
 LEGEND = ("solid: the arm at q  |  transparent blue: the reference q_ref  |  "
           "red line: tool path (blue: reference tool path)\n"
@@ -37,19 +37,20 @@ def replay_html(robot, trajectory, fps: float = DEFAULT_FPS, settings: ViewSetti
     title : str
         Page title.
     caption : str
-        First lines of the box at the top left; the colour legend follows.
+        First lines of the box at the bottom left; the colour legend follows.
     loop : bool
         Play the run over and over (else once, stopping on the last frame).
     trail_chunk : float
         [s] of tool path revealed at a time.
     """
-    import meshcat
-
     from viz.recorder import SceneRecorder
+
+    meshcat = import_meshcat()
 
     recorder = SceneRecorder()
     viewer = meshcat.Visualizer(window=recorder)
     view = ArmView(robot, viewer, settings or ViewSettings())
+    view.frame_motion(trajectory.q, trajectory.q_ref)
     animation = run_animation(view, trajectory, fps, trail_chunk)
     viewer.set_animation(animation, play=True, repetitions=float("inf") if loop else 1)
     text = (caption + "\n" if caption else "") + LEGEND
@@ -67,9 +68,9 @@ def export_html(robot, trajectory, path, **kwargs) -> Path:
 def view_html(robot, q, settings: ViewSettings | None = None, title: str = "armlaws view",
               caption: str = "") -> str:
     """The HTML text of a still view of ``robot`` at q [rad], shape (nq,)."""
-    import meshcat
-
     from viz.recorder import SceneRecorder
+
+    meshcat = import_meshcat()
 
     recorder = SceneRecorder()
     view = ArmView(robot, meshcat.Visualizer(window=recorder), settings or ViewSettings(),

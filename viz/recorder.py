@@ -20,9 +20,9 @@ FLOAT_PRECISION = "single"
 
 def viewer_script() -> str:
     """meshcat's bundled browser viewer (``main.min.js``), as text."""
-    import meshcat
+    from viz.viewer import import_meshcat
 
-    return (Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js").read_text()
+    return (Path(import_meshcat().__file__).parent / "viewer" / "dist" / "main.min.js").read_text()
 
 
 def _split(path: str) -> tuple:
@@ -123,7 +123,7 @@ class SceneRecorder:
         title : str
             The page title.
         caption : str
-            Text shown in a box at the top left (HTML-escaped), e.g. what the
+            Text shown in a box at the bottom left (HTML-escaped), e.g. what the
             colours mean.
         """
         import html as _html
@@ -145,8 +145,8 @@ _PAGE = """<!DOCTYPE html>
 <style>
 body {{ margin: 0; }}
 #meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
-#armlaws-caption {{ position: fixed; left: 8px; top: 8px; max-width: 40vw; padding: 6px 9px;
-  font: 13px/1.35 sans-serif; color: #222; background: rgba(255,255,255,0.85);
+#armlaws-caption {{ position: fixed; left: 8px; bottom: 8px; max-width: 60vw; padding: 5px 8px;
+  font: 12px/1.35 sans-serif; color: #222; background: rgba(255,255,255,0.85);
   border-radius: 4px; white-space: pre-line; pointer-events: none; }}
 </style>
 </head>

@@ -24,6 +24,7 @@ import numpy as np
 from sim.errors import ConfigError
 
 ARM, GHOST = "arm", "ghost"
+_FRAMING = 1.64  # [-] camera distance per radius of the framed sphere (75 deg field)
 TOOL_PATH, TOOL_PATH_REF = "tool_path", "tool_path_ref"
 
 
@@ -52,13 +53,41 @@ class ViewSettings:
             raise ConfigError(f"background={self.background!r}; expected gray or white")
 
 
-def _meshcat():
+def import_meshcat():
+    """``import meshcat``, saying what to install when it is missing.
+
+    meshcat 0.3.2 imports ``zmq.eventloop.ioloop``, deprecated since pyzmq 17,
+    and warns on every first import; that warning is about meshcat, not us.
+    """
+    import warnings
+
     try:
-        import meshcat
-        import meshcat.geometry  # noqa: F401
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", "zmq.eventloop.ioloop is deprecated",
+                                    DeprecationWarning)
+            import meshcat
+            import meshcat.animation  # noqa: F401
+            import meshcat.geometry  # noqa: F401
     except ModuleNotFoundError:
         raise ModuleNotFoundError("the 3D view needs meshcat: pip install meshcat") from None
     return meshcat
+
+
+def _as_triangle_meshes(visuals):
+    """A copy of the visual geometry where mesh files are sent as their triangles.
+
+    meshcat's browser viewer loads a mesh file (``_meshfile_object``) with the
+    file's own materials and ignores the one sent with it, so a ghost made of
+    Collada or STL files would be opaque. Coal has already loaded the file's
+    triangles (scaled by ``meshScale``), which meshcat draws with our
+    transparent material; the scale is then not applied a second time.
+    """
+    ghost = visuals.copy()
+    for g in ghost.geometryObjects:
+        if g.meshPath and type(g.geometry).__name__.startswith("BVHModel"):
+            g.meshPath = ""
+            g.meshScale = np.ones(3)
+    return ghost
 
 
 def reach(robot) -> float:
@@ -85,7 +114,7 @@ class ArmView:
     """
 
     def __init__(self, robot, viewer, settings: ViewSettings = ViewSettings(), ghost: bool = True):
-        _meshcat()
+        import_meshcat()
         from pinocchio.visualize import MeshcatVisualizer
 
         from viz.visual_model import visual_model
@@ -99,10 +128,7 @@ class ArmView:
         self.arm.loadViewerModel(rootNodeName=ARM)
         self.ghost = None
         if ghost:
-            ghost_visuals = visuals.copy()
-            for g in ghost_visuals.geometryObjects:
-                # Mesh files (DAE) keep their own material unless overridden.
-                g.overrideMaterial = True
+            ghost_visuals = _as_triangle_meshes(visuals)
             self.ghost = MeshcatVisualizer(robot.model, None, ghost_visuals)
             self.ghost.initViewer(viewer=viewer)
             self.ghost.loadViewerModel(rootNodeName=GHOST, visual_color=list(settings.ghost_rgba))
@@ -131,18 +157,21 @@ class ArmView:
 
     # -- camera ----------------------------------------------------------
 
-    def set_camera(self, target=None, offset=None) -> None:
+    def set_camera(self, target=None, offset=None, radius=None) -> None:
         """Point the camera at ``target`` [m] from ``target + offset`` [m] (world axes).
 
-        Defaults frame the arm from its reach r at the neutral configuration: the
-        target at height 0.4 r, the camera 1.7 r away.
+        Defaults frame a sphere of ``radius`` [m] (default: the arm's reach r at
+        the neutral configuration) around ``target`` (default: height 0.4 r),
+        seen from 30 deg round from x and 20 deg up.
         """
         r = reach(self.robot)
         target = np.array([0.0, 0.0, 0.4 * r] if target is None else target, dtype=float)
         if offset is None:
             # 30 deg round from x, 20 deg up: the ED7220C's arm plane for the CLI's default
-            # step (waist 0 -> 1 rad) stays in view, in front of the body.
-            az, el, dist = np.radians(30.0), np.radians(20.0), 1.4 * r
+            # step (waist 0 -> 1 rad) stays in view, in front of the body. meshcat's
+            # camera has a 75 deg vertical field: a sphere fits at 1.64 radii.
+            az, el = np.radians(30.0), np.radians(20.0)
+            dist = _FRAMING * (0.85 * r if radius is None else radius)
             offset = dist * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
         offset = np.asarray(offset, dtype=float)
         pose = np.eye(4)
@@ -151,6 +180,27 @@ class ArmView:
         # The camera lives in a y-up frame rotated about x: world (x, y, z) is (x, z, -y) there.
         x, y, z = offset
         self.viewer["/Cameras/default/rotated/<object>"].set_property("position", [x, z, -y])
+
+    def frame_motion(self, *paths) -> None:
+        """Aim the camera at everything the joints reach along paths of q, shape (n, nq) each.
+
+        Unless the settings fix the camera: then it stays.
+        """
+        if self.settings.camera_target is not None or self.settings.camera_offset is not None:
+            return
+        import pinocchio as pin
+
+        model, data = self.robot.model, self.robot.model.createData()
+        points = [np.zeros(3)]
+        for q in paths:
+            q = np.asarray(q, dtype=float)
+            for qk in q[:: max(1, len(q) // 50)].tolist() + [q[-1]]:
+                pin.framesForwardKinematics(model, data, np.asarray(qk))
+                points += [f.translation.copy() for f in data.oMf]
+        points = np.array(points)
+        centre = 0.5 * (points.min(axis=0) + points.max(axis=0))
+        radius = max(float(np.linalg.norm(points - centre, axis=1).max()), 0.1 * reach(self.robot))
+        self.set_camera(centre, None, radius * 1.5)  # margin: link volumes reach beyond frames
 
     # -- drawing ---------------------------------------------------------
 
@@ -187,7 +237,7 @@ class ArmView:
 
     def set_path(self, points, reference: bool = False, node: str | None = None) -> None:
         """Draw a line through points [m], shape (n, 3) (the tool path, or the reference's)."""
-        mg = _meshcat().geometry
+        mg = import_meshcat().geometry
         points = np.asarray(points, dtype=np.float32).reshape(-1, 3)
         colour = self.settings.reference_path_rgb if reference else self.settings.path_rgb
         name = node or (TOOL_PATH_REF if reference else TOOL_PATH)
