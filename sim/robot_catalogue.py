@@ -78,12 +78,15 @@ def _example_robot_data() -> list:
     return out
 
 
-def entries() -> list:
-    """Every loadable description: the bundled ED7220C first, then example-robot-data's."""
+def _bundled() -> Entry:
     import urdf as _urdf
 
-    return [Entry("ed7220c", _urdf.bundled("ed7220c"), (), (), bundled=True),
-            *_example_robot_data()]
+    return Entry("ed7220c", _urdf.bundled("ed7220c"), (), (), bundled=True)
+
+
+def entries() -> list:
+    """Every loadable description: the bundled ED7220C first, then example-robot-data's."""
+    return [_bundled(), *_example_robot_data()]
 
 
 def find(name: str) -> Entry:
@@ -97,6 +100,8 @@ def find(name: str) -> Entry:
     """
     key = _normal(name)
     key = SHORT_FORMS.get(key, key)
+    if key == "ed7220c":  # without listing the installed package (25 ms)
+        return _bundled()
     all_entries = entries()
     exact = [e for e in all_entries if _normal(e.name) == key]
     if exact:
