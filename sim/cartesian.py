@@ -29,7 +29,7 @@ read by ``load_task`` / ``make``; the README shows the format.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -318,16 +318,27 @@ TASK_KEYS = {"reference", "timing", "accel_fraction", "pitch_deg", "roll_deg", "
 
 
 def load_task(source) -> dict:
-    """A task description: None (defaults), a dict, or a TOML file path.
+    """A task description, flattened: ``TASK_KEYS`` settings and one table per path kind.
 
-    The TOML has an optional ``[task]`` table (keys ``TASK_KEYS``) and one
-    table per path kind (``[line]``, ``[circle]``, ``[waypoints]``,
-    ``[quintic]``) overriding ``DEFAULTS``.
+    Parameters
+    ----------
+    source : None, dict or path
+        None: the defaults. A dict: settings keys and ``line`` / ``circle`` /
+        ``waypoints`` / ``quintic`` tables (overriding ``DEFAULTS``), the
+        settings possibly in a nested ``task`` table. A TOML file of the same
+        shape; it may also be an experiment file (``sim.config``): its
+        ``[task]`` table is read (path tables inside it, ``[task.line]``, or at
+        the top) and its other Experiment keys are left to the experiment.
+
+    Raises
+    ------
+    ConfigError
+        Missing or malformed file, an unknown key (named, with those expected).
     """
     if source is None:
         return {}
     if isinstance(source, dict):
-        return source
+        return _flatten(source, "task")
     path = Path(source)
     try:
         import tomllib
@@ -335,31 +346,49 @@ def load_task(source) -> dict:
         import tomli as tomllib
     try:
         with open(path, "rb") as f:
-            return tomllib.load(f)
+            data = tomllib.load(f)
     except FileNotFoundError:
         raise ConfigError(f"task file {path} not found") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"task file {path}: {exc}") from None
+    from sim.experiment import Experiment
+
+    experiment_keys = {f.name for f in fields(Experiment)} - {"task", "reference"}
+    return _flatten({k: v for k, v in data.items() if k not in experiment_keys}, str(path))
 
 
-def _table(task: dict, name: str, allowed) -> dict:
+def _flatten(task: dict, source: str) -> dict:
+    flat = {k: v for k, v in task.items() if k != "task"}
+    nested = task.get("task", {})
+    if not isinstance(nested, dict):
+        raise ConfigError(f"{source}: 'task' must be a table of task settings")
+    flat.update(nested)
+    unknown = sorted(set(flat) - TASK_KEYS - set(KINDS))
+    if unknown:
+        raise ConfigError(f"{source}: unknown key {', '.join(unknown)}; expected "
+                          f"{', '.join(sorted(TASK_KEYS | set(KINDS)))}")
+    return flat
+
+
+def _table(task: dict, name: str) -> dict:
     table = task.get(name, {})
     if not isinstance(table, dict):
-        raise ConfigError(f"[{name}] must be a table")
-    unknown = sorted(set(table) - set(allowed))
+        raise ConfigError(f"task: {name!r} must be a table ([task.{name}])")
+    unknown = sorted(set(table) - set(DEFAULTS[name]))
     if unknown:
-        raise ConfigError(f"[{name}] has unknown key {', '.join(unknown)}; expected {', '.join(sorted(allowed))}")
-    return table
+        raise ConfigError(f"task: [{name}] has unknown key {', '.join(unknown)}; expected "
+                          f"{', '.join(sorted(DEFAULTS[name]))}")
+    return {**DEFAULTS[name], **table}
 
 
 def task_settings(task: dict) -> tuple:
-    """(TaskSettings, Timing) from the ``[task]`` table of a task description."""
-    t = _table(task, "task", TASK_KEYS)
+    """(TaskSettings, Timing) from a flattened task description (``load_task``)."""
+    t = task
     timing = paths.Timing(t.get("timing", "quintic"), float(t.get("accel_fraction", 0.25)))
     roll = t.get("roll_deg")
     seed = t.get("q_seed")
     settings = TaskSettings(
-        pitch=np.radians(float(t.get("pitch_deg", 0.0))),
+        pitch=float(np.radians(float(t.get("pitch_deg", 0.0)))),
         roll=None if roll is None else float(np.radians(roll)),
         elbow=t.get("elbow", "up"), reach=t.get("reach", "front"), solver=t.get("solver", "auto"),
         orientation=t.get("orientation", "hold"), q_seed=None if seed is None else tuple(seed),
@@ -369,10 +398,10 @@ def task_settings(task: dict) -> tuple:
 
 
 def build_path(kind: str, task: dict, timing: paths.Timing) -> paths.ToolPath:
-    """The tool path of kind "line", "circle" or "waypoints" from a task description."""
+    """The tool path of kind "line", "circle" or "waypoints" from a flattened task description."""
     if kind not in DEFAULTS or kind == "quintic":
         raise ConfigError(f"path kind {kind!r}; expected line, circle or waypoints")
-    spec = {**DEFAULTS[kind], **_table(task, kind, DEFAULTS[kind])}
+    spec = _table(task, kind)
     if kind == "line":
         return paths.line(spec["start"], spec["end"], float(spec["duration"]), timing)
     if kind == "circle":
@@ -397,11 +426,11 @@ def make(name: str, robot, task=None, control_period: float = 0.005) -> Referenc
     if name not in KINDS:
         raise ConfigError(f"reference={name!r}; expected one of {', '.join(KINDS)}")
     task = load_task(task)
-    declared = _table(task, "task", TASK_KEYS).get("reference")
+    declared = task.get("reference")
     if declared is not None and declared != name:
         raise ConfigError(f"the task file describes reference={declared!r} but {name!r} was asked for")
     if name == "quintic":
-        spec = {**DEFAULTS["quintic"], **_table(task, "quintic", DEFAULTS["quintic"])}
+        spec = _table(task, "quintic")
         return JointQuintic(spec["displacement"], float(spec["move_time"]), float(spec["t_start"]))
     settings, timing = task_settings(task)
     return CartesianReference(robot, build_path(name, task, timing), settings, control_period)

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.lapack import dposv
 
 from sim.errors import ConfigError, IKNotConverged
 
@@ -110,18 +111,27 @@ class NumericIK:
         self._w = np.asarray(settings.weights, dtype=float)
 
     def residual(self, q, target) -> tuple:
-        """(e, A): the weighted residual (6,) and its Jacobian (6, nv) at q."""
+        """(e, A): the weighted residual (6,) and its Jacobian (6, nv) at q.
+
+        ``target`` is a pinocchio.SE3 or a pair (rotation (3, 3), translation (3,)).
+        """
+        R_t, p_t = (target.rotation, target.translation) if isinstance(target, pin.SE3) else target
         J = pin.computeFrameJacobian(self._model, self._data, q, self._fid, pin.LOCAL_WORLD_ALIGNED)
         M = self._data.oMf[self._fid]
-        R_err = target.rotation @ M.rotation.T
-        e = np.empty(6)
-        e[:3] = target.translation - M.translation
-        e[3:] = pin.log3(R_err)
-        A = np.empty((6, J.shape[1]))
-        A[:3] = J[:3]
-        A[3:] = pin.Jlog3(R_err) @ J[3:]
+        R_err = R_t @ M.rotation.T
+        J[3:] = pin.Jlog3(R_err) @ J[3:]
+        e = np.concatenate((p_t - M.translation, pin.log3(R_err)))
         w = self._w
-        return w * e, w[:, None] * A
+        return w * e, w[:, None] * J
+
+    @staticmethod
+    def _step(A, e, damping):
+        """(A^T A + damping I)^-1 A^T e by Cholesky (LAPACK dposv; LU if not positive definite)."""
+        H = A.T @ A
+        H.flat[:: H.shape[0] + 1] += damping
+        g = A.T @ e
+        _, x, info = dposv(H, g)
+        return x if info == 0 else np.linalg.solve(H, g)
 
     def solve(self, target, q0=None) -> IKResult:
         """Configuration placing the frame at ``target``.
@@ -150,26 +160,26 @@ class NumericIK:
             raise ConfigError(f"q0 must be finite with shape ({self.robot.nq},)")
         lo, hi = self._lower, self._upper
         rng = np.random.default_rng(s.seed)
-        eye = np.eye(self.robot.nv)
         q = np.clip(q, lo, hi)
-        e, A = self.residual(q, target)
+        goal = (target.rotation, target.translation)
+        e, A = self.residual(q, goal)
         norm = float(np.sqrt(e @ e))
         best_q, best, mu, history, it = q, norm, s.mu, [norm], 0
         while norm > s.tolerance and it < s.max_iterations:
             if (len(history) > s.stall_window and norm > s.stall_level
                     and norm > 0.5 * history[-1 - s.stall_window]):
-                q = self._restart(target, rng)
-                e, A = self.residual(q, target)
+                q = self._restart(goal, rng)
+                e, A = self.residual(q, goal)
                 norm = float(np.sqrt(e @ e))
                 mu, history = s.mu, [norm]
                 continue
             it += 1
-            dq = np.linalg.solve(A.T @ A + (mu * norm * norm + s.damping) * eye, A.T @ e)
+            dq = self._step(A, e, mu * norm * norm + s.damping)
             big = np.max(np.abs(dq))
             if big > s.max_step:
                 dq *= s.max_step / big
             q_new = np.clip(q + dq, lo, hi)
-            e_new, A_new = self.residual(q_new, target)
+            e_new, A_new = self.residual(q_new, goal)
             norm_new = float(np.sqrt(e_new @ e_new))
             if norm_new < norm:
                 q, e, A, norm, mu = q_new, e_new, A_new, norm_new, max(MU_DOWN * mu, MU_MIN)
@@ -183,7 +193,7 @@ class NumericIK:
         where = np.round(target.translation, 4).tolist()
         raise IKNotConverged(f"frame {self.frame!r} at {where} m", best_q, best, it, s.tolerance)
 
-    def _restart(self, target, rng) -> np.ndarray:
+    def _restart(self, goal, rng) -> np.ndarray:
         """The best of ``restart_samples`` random configurations (infinite limits: [-pi, pi])."""
         lo = np.where(np.isfinite(self._lower), self._lower, -np.pi)
         hi = np.where(np.isfinite(self._upper), self._upper, np.pi)
@@ -193,8 +203,7 @@ class NumericIK:
         for q in candidates:
             pin.framesForwardKinematics(model, data, q)
             M = data.oMf[fid]
-            r = w * np.concatenate([target.translation - M.translation,
-                                    pin.log3(target.rotation @ M.rotation.T)])
+            r = w * np.concatenate([goal[1] - M.translation, pin.log3(goal[0] @ M.rotation.T)])
             costs.append(r @ r)
         return candidates[int(np.argmin(costs))]
 

@@ -51,6 +51,8 @@ _DEG = math.pi / 180.0
 # A wrist centre this far [m] beyond full reach still counts as stretched
 # (rounding of a pose computed by forward kinematics).
 REACH_TOLERANCE = 1e-12
+# A tool point closer than this [m] to the waist axis is on it (theta1 free).
+AXIS_TOLERANCE = 1e-12
 # |off-plane component| of the unit tool axis below which an orientation is
 # taken as reachable (1e-9 rad of axis tilt).
 PLANE_TOLERANCE = 1e-9
@@ -148,7 +150,7 @@ def _branch(geometry, x, y, z, psi, roll, elbow, reach, waist):
     """Joint angles of one branch, or the text of the condition that fails."""
     g = geometry
     rho = math.hypot(x, y)
-    t1 = math.atan2(y, x) if rho > 0.0 else waist  # on the waist axis any theta1 will do
+    t1 = math.atan2(y, x) if rho > AXIS_TOLERANCE else waist  # on the waist axis any theta1 will do
     r = rho
     if reach == "back":
         t1, r = _wrap(t1 + math.pi), -rho
@@ -283,7 +285,7 @@ def inverse_placement(geometry: Geometry, target, elbow: str = "up", reach: str 
         raise ConfigError("target rotation is not a rotation matrix (R^T R != I or det < 0)")
     (rch,) = _choices(reach, REACHES, "reach")
     rho = math.hypot(p[0], p[1])
-    if rho > 0.0:
+    if rho > AXIS_TOLERANCE:
         t1 = math.atan2(p[1], p[0])
     else:  # tool on the waist axis: the tool axis, if not vertical, fixes the plane
         a = R[:, 2]

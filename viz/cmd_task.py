@@ -2,7 +2,9 @@
 
 - ``--reference line|circle|waypoints|quintic`` with ``--config TASK.toml``
   (format in the README, "Task-space references"; without it the defaults of
-  ``sim.cartesian.DEFAULTS``);
+  ``sim.cartesian.DEFAULTS``). When another extension defines ``--config``
+  as an experiment file (``sim.config``), the same file serves: its
+  ``[task]`` table (with ``[task.line]`` etc.) is the task;
 - ``--feedforward``: ``u_c = r'' + r' + r`` plus the law on the error
   (``ctrl.feedforward``);
 - ``--preview``: the MPC of eq. (9) with the future reference in R_s
