@@ -49,7 +49,10 @@ _SET_VISIBLE = """([paths, visible]) => {
   viewer.render();
 }"""
 
-_SEEK = """(t) => { viewer.animator.pause(); viewer.animator.seek(t); viewer.render(); }"""
+_SEEK = """(t) => {
+  viewer.animator.pause(); viewer.animator.seek(t); viewer.animator.display_progress(t);
+  viewer.render();
+}"""
 
 _NODE_POSE = """(p) => {
   const o = viewer.scene_tree.find(p.split("/").filter(x => x)).object;
@@ -172,7 +175,7 @@ def changed_pixels(png_a: bytes, png_b: bytes, threshold: int = 24):
     return int(mask.sum()), (int(cols.min()), int(rows.min()), int(cols.max()), int(rows.max()))
 
 
-def save_small_png(png: bytes, path, colours: int = 96) -> Path:
+def save_small_png(png: bytes, path, colours: int = 256) -> Path:
     """Write a screenshot as a palette PNG (a few tens of kB); returns the path."""
     import io
 
@@ -185,14 +188,21 @@ def save_small_png(png: bytes, path, colours: int = 96) -> Path:
     return path
 
 
-def screenshot_replay(html, out, t: float, width: int = 900, height: int = 560) -> Path:
-    """Screenshot of an exported replay (``viz.html_export``) at time t [s]."""
+def screenshot_replay(html, out, t: float, width: int = 900, height: int = 560,
+                      controls: bool = True) -> Path:
+    """Screenshot of an exported replay (``viz.html_export``) at time t [s].
+
+    With ``controls``, meshcat's panel is open, showing the animation's
+    play, pause, reset and time slider.
+    """
     with Browser() as browser:
         page = browser.open(str(html), width, height)
         page.wait_for_function("() => window.armlawsReady === true", timeout=30000)
         paths = page.evaluate("""() => Object.keys(viewer.scene_tree.find(["meshcat", "arm",
             "visuals"]).children).map(n => "/meshcat/arm/visuals/" + n)""")
         wait_for_meshes(page, paths)
+        if controls:
+            page.evaluate("() => viewer.gui.open()")
         seek(page, t)
         return save_small_png(page.screenshot(), out)
 
@@ -204,8 +214,9 @@ def main(argv=None) -> None:
     parser.add_argument("html")
     parser.add_argument("png")
     parser.add_argument("--time", type=float, default=0.6, help="replay time [s] (default 0.6)")
+    parser.add_argument("--no-controls", action="store_true", help="keep meshcat's panel closed")
     args = parser.parse_args(argv)
-    path = screenshot_replay(args.html, args.png, args.time)
+    path = screenshot_replay(args.html, args.png, args.time, controls=not args.no_controls)
     print(f"wrote {path} ({path.stat().st_size / 1e3:.0f} kB)")
 
 
