@@ -285,9 +285,11 @@ class MPCQP(AuxiliaryLaw):
         constraint it is the QP's solution (a convex QP's unconstrained
         minimiser, when feasible, is its optimum) and no solver is called.
         Otherwise the solver gets the rows within ``screen_margin`` of active
-        at that minimiser or active at the previous solution; its solution is
-        checked against every row, violated rows are added, and the QP solved
-        again (after ``MAX_SCREEN_ROUNDS`` rounds, with every row).
+        at that minimiser or active at the previous solution, over the joints
+        those rows involve (the others keep eq. (9)'s moves: the cost is
+        separable); the result is checked against every row, violated rows are
+        added, and the QP solved again (after ``MAX_SCREEN_ROUNDS`` rounds,
+        the whole QP).
         """
         start = time.perf_counter()
         full = self.problem.build(x, xm, self._u, r, M, bias)
@@ -304,9 +306,12 @@ class MPCQP(AuxiliaryLaw):
             rows = np.union1d(np.flatnonzero(slack0 > -margin), self._active)
             rows = np.union1d(rows, self.problem.slack_rows)
             for _ in range(MAX_SCREEN_ROUNDS):
-                z, reason = self._call(self.problem.restricted(full, rows))
-                if z is None:
-                    return z, reason
+                sub, cols = self.problem.reduced(full, rows, z0)
+                z_sub, reason = self._call(sub, cols)
+                if z_sub is None:
+                    return None, reason
+                z = z0.copy()
+                z[cols] = z_sub
                 slack = full.G @ z - full.h
                 missing = np.setdiff1d(np.flatnonzero(slack > self.settings.accept_tol), rows)
                 if missing.size == 0:
@@ -317,11 +322,14 @@ class MPCQP(AuxiliaryLaw):
         finally:
             self.solve_times.append(time.perf_counter() - start)
 
-    def _call(self, problem):
-        """One qpsolvers call: (z, None) if accepted, else (None, reason)."""
+    def _call(self, problem, cols=None):
+        """One qpsolvers call on ``problem`` (over ``z[cols]``, default all of z):
+        (solution, None) if accepted, else (None, reason)."""
         import qpsolvers
 
         warm = self._warm_start()
+        if warm is not None and cols is not None:
+            warm = warm[cols]
         options = dict(self._options)
         if warm is not None:
             options.update(self._warm_option)

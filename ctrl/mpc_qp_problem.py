@@ -220,14 +220,35 @@ class ConstrainedMPCProblem:
             worst = max(worst, float(np.max(problem.lb - z)), float(np.max(z - problem.ub)))
         return max(worst, 0.0)
 
-    @staticmethod
-    def restricted(problem, rows):
-        """The same QP keeping only the inequality rows ``rows`` (and the box)."""
+    def reduced(self, problem, rows, z_fixed):
+        """The QP on the rows ``rows`` over the joints those rows involve.
+
+        The cost is separable across joints, so a joint that no kept row
+        involves stays at ``z_fixed`` (eq. 9's minimiser) and drops out: the
+        sub-problem has the moves and slacks of the other joints only.
+
+        Returns ``(sub_problem, cols)``: ``z[cols]`` is what the sub-problem solves for.
+        """
         import qpsolvers
 
-        rows = np.asarray(rows, dtype=int)
-        G, h = (problem.G[rows], problem.h[rows]) if rows.size else (None, None)
-        return qpsolvers.Problem(problem.P, problem.q, G, h, lb=problem.lb, ub=problem.ub)
+        rows = np.setdiff1d(np.asarray(rows, dtype=int), self.slack_rows)
+        nc, n_dU = self.n_c, self.n_dU
+        touched = np.zeros(self.nv, dtype=bool)
+        if rows.size:
+            used = np.any(problem.G[rows] != 0.0, axis=0)
+            touched = used[:n_dU].reshape(self.nv, nc).any(axis=1) | used[n_dU:]
+        joints = np.flatnonzero(touched)
+        cols = np.concatenate([(j * nc + np.arange(nc)) for j in joints] + [n_dU + joints])
+        cols = cols.astype(int)
+        rows = np.concatenate([rows, self.slack_rows[joints]])
+        other = np.setdiff1d(np.arange(self.n), cols)
+        G = problem.G[rows]
+        h = problem.h[rows] - G[:, other] @ np.asarray(z_fixed)[other]
+        lb = None if problem.lb is None else problem.lb[cols]
+        ub = None if problem.ub is None else problem.ub[cols]
+        sub = qpsolvers.Problem(problem.P[np.ix_(cols, cols)], problem.q[cols], G[:, cols], h,
+                                lb=lb, ub=ub)
+        return sub, cols
 
     def unpack(self, z):
         """(dU, s): moves shape (nv, Nc) [rad], slacks shape (nv,) [rad]."""
