@@ -227,3 +227,15 @@ def test_cli_writes_tool_metrics_and_panel(tmp_path):
     assert metrics["tool"]["rms_error_mm"] < 1.0 and metrics["feedforward"] is True
     assert (out / "response.png").stat().st_size > 0
     assert main(["simulate", "--law", "pd", "--reference", "line", "--preview", "--out", str(out)]) == 2
+
+
+def test_pick_and_place_example_file(tmp_path):
+    from pathlib import Path
+
+    from viz.cli import main
+
+    example = Path(__file__).resolve().parent.parent / "examples" / "task_pick_place.toml"
+    assert main(["simulate", "--config", str(example), "--out", str(tmp_path)]) == 0
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["reference"] == "waypoints" and metrics["law"] == "mpc"
+    assert metrics["tool"]["rms_error_mm"] < 1.0
