@@ -216,3 +216,25 @@ def test_base_from_an_experiment_file(tmp_path):
     exps = [experiment_of(p) for p in spec.points()]
     assert [e.law_params for e in exps] == [{"n_c": 10, "n_p": 100}, {"n_c": 10, "n_p": 200}]
     assert {e.law for e in exps} == {"mpc"} and {e.duration for e in exps} == {0.3}
+
+
+def test_parquet_table_matches_the_csv(tmp_path):
+    import pyarrow.parquet as pq  # in the test extra; the parquet extra for users
+
+    spec = _spec(tmp_path)
+    with CountingExecutor() as ex:
+        run_sweep(spec, tmp_path / "out", ex)
+    columns, rows = read_table(tmp_path / "out" / "table.csv")
+    table = pq.read_table(tmp_path / "out" / "table.parquet").to_pylist()
+    assert list(table[0]) == columns and len(table) == len(rows) == 8
+    for csv_row, pq_row in zip(rows, table, strict=True):
+        for c in columns:
+            want, got = csv_row[c], pq_row[c]
+            if want == "":
+                assert got is None, c
+            elif isinstance(got, bool):
+                assert str(got) == want, c
+            elif isinstance(got, float):
+                assert got == pytest.approx(float(want), rel=1e-12), c
+            else:
+                assert got == want, c

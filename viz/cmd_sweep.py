@@ -41,7 +41,7 @@ def cmd_sweep(args) -> int:
 def extend(subparsers, parsers) -> None:
     p = subparsers.add_parser("sweep", help="run a parameter sweep from a TOML spec "
                                             "(process pool or Dask), table + plots")
-    p.add_argument("spec", help="sweep spec (TOML): [base], [grid], [random]; see sim/sweep.py")
+    p.add_argument("spec", help="sweep spec (TOML): [base], [grid], [random]; see sim/sweep_spec.py")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="worker processes (default: one per CPU)")
