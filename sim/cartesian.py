@@ -45,6 +45,9 @@ ORIENTATIONS = ("hold", "free")
 # A task velocity the joints reproduce worse than this (relative) means the
 # path crosses a singular configuration.
 CONSISTENCY_TOLERANCE = 1e-6
+# Iteration limit of each numeric IK solve along a path: warm-started samples
+# need a handful; the first solve, from q_seed, may need more (estimate).
+PATH_IK_ITERATIONS = 200
 
 
 @dataclass(frozen=True)
@@ -103,7 +106,7 @@ class _Numeric:
         from sim.ik import IKSettings, NumericIK
 
         weights = (1.0,) * 6 if settings.orientation == "hold" else (1.0, 1.0, 1.0, 0.0, 0.0, 0.0)
-        self.ik = NumericIK(robot, settings.frame, IKSettings(weights=weights, max_iterations=200))
+        self.ik = NumericIK(robot, settings.frame, IKSettings(weights=weights, max_iterations=PATH_IK_ITERATIONS))
         self.settings = settings
         self.robot = robot
         self.rows = 6 if settings.orientation == "hold" else 3
