@@ -24,12 +24,21 @@ problem is scaled (torque rows in fractions of the effort limit; the cost
 multiplied by ``cost_scale``, by default ``1 / max diag(H)`` so the Hessian's
 largest diagonal entry is 1, which moves no minimiser), and the solver's
 tolerances are set explicitly (``SOLVER_OPTIONS``). Every returned solution is
-checked against the constraints before use. Measured on this machine, on the
-logged ED7220C tight-limit sequence of benchmarks/bench_mpc_qp.py (401 QPs
-solved whole): with the cost multiplied by 1e-6, ProxQP 0.8.0 at its defaults
-reports 27 of them primal infeasible although each is solved at scale 1
-(their returned x violates rows by up to 17 in scaled units); at scales 1 to
-1e-4 and with the default scale, all 401 are solved.
+checked against the constraints before use. Measured on this machine with
+ProxQP 0.8.0 (dense backend):
+
+- on the logged ED7220C tight-limit sequence of benchmarks/bench_mpc_qp.py
+  (401 QPs solved whole), with the cost multiplied by 1e-6 it reports 27 of
+  them primal infeasible although each is solved at scale 1 (their returned
+  x violates rows by up to 17 in scaled units); at scales 1 to 1e-4, and at
+  the default scale, all 401 are solved;
+- the soft joint limits checked every 5 samples (20 rows per joint and side,
+  nearly parallel, all sharing the joint's slack) made it report primal
+  infeasible at 234 of the 401 steps of the default 1 rad step, where the
+  shoulder's reference lies beyond its limit (every such QP is feasible:
+  daqp, quadprog, piqp, osqp and clarabel solved each); checked every 25
+  samples (``limit_stride``, 4 rows), none fails in that run nor in any
+  scenario of ``armlaws robustness``.
 
 Fallback, when a solve fails (no solution, an exception, a non-finite or
 infeasible result): (1) the last feasible plan shifted, i.e. its move for the
@@ -84,7 +93,7 @@ class MPCQPSettings:
     u_min: float = -np.inf  # [rad] lower bound on u_c; -inf: none
     u_max: float = np.inf  # [rad] upper bound on u_c; inf: none
     torque_horizon: int = 0  # [samples] moves whose predicted torque is bounded; 0: all Nc
-    limit_stride: int = 5  # [samples] predicted outputs checked against joint limits every 25 ms
+    limit_stride: int = 25  # [samples] outputs checked against joint limits every 125 ms (below)
     slack_linear: float = 1.0e2  # [1/rad] rho_l, linear slack weight (estimate: > typical multipliers)
     slack_quadratic: float = 1.0e3  # [1/rad^2] rho_q, quadratic slack weight
     cost_scale: float = 0.0  # [1] factor on the whole cost (same minimiser); 0: 1 / max diag(H)

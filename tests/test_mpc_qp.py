@@ -90,9 +90,9 @@ def test_active_torque_limit_is_met_at_every_control_step(tight_runs):
 
 
 def test_soft_joint_limit_exceeded_only_by_the_reported_slack(ed7220c):
-    law = MPCQP(MPCQPSettings(), model=ed7220c)
-    # shoulder 0.011 rad below its 0.611 rad upper limit, at 2 rad/s towards it: no move
-    # can stop it within the first checked sample (25 ms), the slack has to open
+    law = MPCQP(MPCQPSettings(rate_limit=5.0), model=ed7220c)
+    # shoulder 0.011 rad below its 0.611 rad upper limit, at 2 rad/s towards it: with u_c's
+    # rate limited no move stops it before the first checked sample, the slack has to open
     q = np.array([0.0, 0.6, 0.0, 0.0])
     x, xm = _state(q, v=[0.0, 2.0, 0.0, 0.0], v_prev=[0.0, 1.9, 0.0, 0.0])
     r = np.array([0.0, 1.0, 0.0, 0.0])  # beyond the limit
@@ -112,6 +112,20 @@ def test_soft_joint_limit_exceeded_only_by_the_reported_slack(ed7220c):
     b = run(Experiment(law="mpc-qp", amplitude=[0.0, 1.0, 0.0, 0.0], duration=2.0))
     assert a.trajectory.q[:, 1].max() > 1.0
     assert b.trajectory.q[:, 1].max() < upper[1] + 0.05
+
+
+def test_shoulder_held_at_its_soft_limit_solves_every_step():
+    """The default 1 rad step puts the shoulder's reference 0.39 rad beyond its limit: the
+    soft-limit rows are active for most of the run. ProxQP 0.8.0 reported such feasible QPs
+    primal infeasible when the limit was checked every 5 samples (ctrl/mpc_qp.py)."""
+    result = run(Experiment(law="mpc-qp", duration=2.0))
+    assert result.controller.law.settings.solver == "proxqp"
+    assert result.metrics["qp_failures"] == 0
+    q = result.trajectory.q
+    upper = result.robot.limits.upper[1]
+    assert q[:, 1].max() < upper + 0.005  # held at the limit (the paper's MPC goes to 1.08 rad)
+    assert q[-1, 1] == pytest.approx(upper, abs=0.005)
+    np.testing.assert_allclose(q[-1, [0, 2, 3]], 1.0, atol=0.01)  # the others reach the step
 
 
 def test_infeasible_qp_falls_back_to_saturation_and_is_counted():
