@@ -73,11 +73,18 @@ MAX_SCREEN_ROUNDS = 3  # [1] restricted solves before the full problem is solved
 # what the check below accepts. Backends not listed run with their defaults.
 SOLVER_OPTIONS = {
     "proxqp": lambda eps: {"eps_abs": eps, "eps_rel": 0.0, "backend": "dense"},
-    "osqp": lambda eps: {"eps_abs": eps, "eps_rel": 0.0, "polish": True, "max_iter": 20000},
+    "osqp": lambda eps: {"eps_abs": eps, "eps_rel": 0.0, _osqp_polish(): True, "max_iter": 20000},
     "piqp": lambda eps: {"eps_abs": eps, "eps_rel": 0.0},
     "clarabel": lambda eps: {"tol_feas": eps, "tol_gap_abs": eps, "tol_gap_rel": 0.0},
     "daqp": lambda eps: {"primal_tol": eps},
 }
+
+
+def _osqp_polish() -> str:
+    """OSQP >= 1.0 renamed its ``polish`` setting ``polishing``."""
+    from importlib.metadata import version
+
+    return "polishing" if int(version("osqp").split(".")[0]) >= 1 else "polish"
 
 
 @dataclass(frozen=True)
