@@ -27,8 +27,11 @@ Every key is an ``Experiment`` field; three of them are tables::
     duration = 0.1            # [s]
     magnitude = 5.0           # [N m]
 
-An unknown key anywhere is a ``ConfigError`` naming it (``plant.viscus``) and
-the keys expected there. Command-line options override the file
+A task-space reference (``reference = "line"``, ...) takes its description
+from the same file: a ``[task]`` table and ``[line]``, ``[circle]``,
+``[waypoints]`` or ``[quintic]`` (``sim.cartesian.load_task``). An unknown
+key anywhere else is a ``ConfigError`` naming it (``plant.viscus``) and the
+keys expected there. Command-line options override the file
 (``merge``): a table given on both sides is merged key by key.
 """
 
@@ -86,12 +89,19 @@ def merge(base: dict, override: dict) -> dict:
 def experiment_from_dict(data: dict, source: str = "config"):
     """Build an ``Experiment`` from a (TOML-shaped) dict; unknown keys are ConfigErrors."""
     from ctrl.laws import parameters
+    from sim.cartesian import KINDS
     from sim.experiment import Experiment
     from sim.loop import LoopSettings
     from sim.perturbations import PlantSettings, TorqueDisturbance
 
+    # A task-space reference's description (sim.cartesian.load_task) may live in the
+    # same file: its [task] table and one table per path kind.
+    task_tables = {k: data[k] for k in ("task", *KINDS) if isinstance(data.get(k), dict)}
+    data = {k: v for k, v in data.items() if k not in task_tables}
     _check_keys(data, _field_names(Experiment), "", source)
     kwargs = {k: v for k, v in data.items() if k not in TABLES}
+    if task_tables:
+        kwargs["task"] = task_tables
     for key in TABLES:
         if key in data and not isinstance(data[key], dict):
             raise ConfigError(f"{source}: {key!r} must be a table ([{key}])")

@@ -81,6 +81,13 @@ def test_unknown_keys_are_errors_naming_the_key(data, match):
         experiment_from_dict(data, source="exp.toml")
 
 
+def test_task_tables_become_the_task_description():
+    exp = experiment_from_dict({"reference": "line", "task": {"timing": "trapezoid"},
+                                "line": {"duration": 2.0}})
+    assert exp.task == {"task": {"timing": "trapezoid"}, "line": {"duration": 2.0}}
+    assert experiment_from_dict({"law": "pd"}).task is None
+
+
 def test_missing_and_malformed_files(tmp_path):
     with pytest.raises(ConfigError, match="cannot be read"):
         load_experiment(tmp_path / "none.toml")
