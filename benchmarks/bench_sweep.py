@@ -3,7 +3,9 @@
 Each point is an 8 s MPC step on the ED7220C (Np from a grid, amplitude and
 r_w drawn). Prints the wall time of each run and the ratio 2 workers / 1
 worker (the issue's target: under 0.5), measured in one run; the tables of
-the runs must agree apart from timing columns.
+the runs must agree apart from timing columns. It first measures how much
+faster pure-Python work runs on 2 processes than on 1 here: the bound of any
+sweep speed-up on this machine.
 
 Run: python benchmarks/bench_sweep.py [--points 100] [--no-dask]
 """
@@ -40,6 +42,28 @@ def timed(sweep, out, workers, dask=None) -> float:
     return time.perf_counter() - start
 
 
+def _burn(n: int) -> int:
+    s = 0
+    for i in range(n):
+        s += i * i
+    return s
+
+
+def parallel_capacity() -> float:
+    """Time of 8 pure-Python jobs on 1 process over their time on 2: about 2 on a machine
+    with two free cores, about 1 when the two CPUs share one core's throughput."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    walls = []
+    for workers in (1, 2):
+        with ProcessPoolExecutor(workers) as pool:
+            list(pool.map(_burn, [10] * workers))  # start the workers
+            start = time.perf_counter()
+            list(pool.map(_burn, [2_000_000] * 8))
+            walls.append(time.perf_counter() - start)
+    return walls[0] / walls[1]
+
+
 def physics(path):
     columns, rows = read_table(path)
     return [{c: r[c] for c in columns if c not in TIMING} for r in rows]
@@ -52,7 +76,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     sweep = spec(args.points)
     n = len(sweep.points())
-    print(f"{n} points (8 s MPC steps on the ED7220C), {os.cpu_count()} CPUs\n")
+    capacity = parallel_capacity()
+    print(f"{n} points (8 s MPC steps on the ED7220C), {os.cpu_count()} CPUs; a pure-Python "
+          f"job runs {capacity:.2f}x faster on 2 processes than on 1 on this machine now\n")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         runs = [("process pool, 1 worker", 1, None), ("process pool, 2 workers", 2, None)]
