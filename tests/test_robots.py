@@ -256,3 +256,15 @@ def test_every_law_settles_the_same_step(law, robot, ed7220c_steps):
         assert row["settling_time_5pct_s"] is not None, (law, robot, name)
         assert row["steady_state_error_rad"] < 0.05 * STEP, (law, robot, name)
         assert row["max_abs_torque_Nm"] <= row["effort_limit_Nm"], (law, robot, name)
+
+
+def test_simulate_says_what_it_locked(tmp_path, capsys):
+    from viz.cli import main
+
+    assert main(["simulate", "--robot", "panda", "--duration", "0.05", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "locked automatically: panda_finger_joint1, panda_finger_joint2 (gripper finger)" in out
+    config = tmp_path / "exp.toml"
+    config.write_text('robot = "kinova"\nduration = 0.05\n')
+    assert main(["simulate", "--config", str(config), "--out", str(tmp_path / "k")]) == 0
+    assert "continuous joints j2s6s200_joint_1" in capsys.readouterr().out

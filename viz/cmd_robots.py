@@ -58,11 +58,23 @@ def _state_the_robot(parser) -> None:
     parser.set_defaults(func=func)
 
 
+def _state_the_config_robot(args, result) -> None:
+    """After a run whose robot came from an experiment file (--config), say how it resolved."""
+    exp = getattr(result, "experiment", None)
+    if getattr(args, "robot", None) is None and exp is not None and exp.robot is not None:
+        from sim.robots import resolve
+
+        for line in resolve(exp.robot, lock=exp.locked).notes():
+            print(line)
+
+
 def register() -> None:
     from viz import cli
 
     if extend not in cli.PARSER_EXTENSIONS:
         cli.PARSER_EXTENSIONS.append(extend)
+    if _state_the_config_robot not in cli.SIMULATE_HOOKS:
+        cli.SIMULATE_HOOKS.append(_state_the_config_robot)
 
 
 register()
