@@ -150,7 +150,6 @@ def test_a_changed_point_is_recomputed_on_resume(tmp_path):
 
 
 def test_dask_local_cluster_runs_the_same_spec(tmp_path):
-    pytest.importorskip("dask.distributed", reason="dask[distributed] is a dependency")
     from sim.executors import open_executor
 
     spec = _spec(tmp_path)
@@ -158,6 +157,9 @@ def test_dask_local_cluster_runs_the_same_spec(tmp_path):
         run_sweep(spec, tmp_path / "threads", ex)
     with open_executor(workers=2, dask="local") as ex:
         assert type(ex).__name__ == "ClientExecutor"
+        info = ex._client.scheduler_info()  # the executor's client (distributed.cfexecutor)
+        addresses = [info["address"], *info["workers"]]
+        assert len(addresses) == 3 and all(a.startswith("tcp://127.0.0.1:") for a in addresses)
         records = run_sweep(spec, tmp_path / "dask", ex)
     assert [r["status"] for r in records] == ["ok"] * 4 + ["failed"] * 4
     assert _physics(tmp_path / "dask" / "table.csv") == _physics(tmp_path / "threads" / "table.csv")
