@@ -5,8 +5,9 @@
 pool, or Dask through ``Client.get_executor()``: the same code path), and
 writes each point's record to ``OUT/points/NNNNNN.json`` as soon as it
 returns, atomically (temporary file + ``os.replace``), from the submitting
-process. A point that raises is recorded with its error; the sweep goes on.
-``resume=True`` skips points whose record exists (and whose parameters match).
+process. A point that raises is recorded with its error (status "failed"),
+one whose worker died with status "lost"; the sweep goes on. ``resume=True``
+skips points whose record exists and whose parameters match, except lost ones.
 At the end the records become one table, ``table.csv`` (and ``table.parquet``
 when pyarrow is installed).
 """
@@ -99,7 +100,7 @@ def finished(out, points) -> dict:
             rec = json.loads(path.read_text())
         except (OSError, json.JSONDecodeError):
             continue  # cannot happen with atomic writes; recompute if it does
-        if rec.get("key") == p.key:
+        if rec.get("key") == p.key and rec.get("status") != "lost":  # lost: run it again
             done[p.index] = rec
     return done
 
@@ -143,8 +144,8 @@ def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None) ->
             p = futures[future]
             try:
                 rec = future.result()
-            except Exception as exc:  # the worker itself died (not a failing point)
-                rec = {"index": p.index, "key": p.key, "params": p.params, "status": "failed",
+            except Exception as exc:  # the worker itself died: not the point's fault
+                rec = {"index": p.index, "key": p.key, "params": p.params, "status": "lost",
                        "error": f"worker lost: {type(exc).__name__}: {exc}", "metrics": {}}
             _write_atomic(record_path(out, p.index), json.dumps(rec, default=_json) + "\n")
             done[p.index] = rec

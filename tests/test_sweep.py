@@ -240,3 +240,25 @@ def test_parquet_table_matches_the_csv(tmp_path):
                 assert got == pytest.approx(float(want), rel=1e-12), c
             else:
                 assert got == want, c
+
+
+def test_a_lost_worker_is_recorded_and_rerun_on_resume(tmp_path):
+    from concurrent.futures import Executor, Future
+    from concurrent.futures.process import BrokenProcessPool
+
+    class DiesOnPoint3(Executor):
+        def submit(self, fn, point):
+            f = Future()
+            if point.index == 3:
+                f.set_exception(BrokenProcessPool("a child process terminated abruptly"))
+            else:
+                f.set_result(fn(point))
+            return f
+
+    spec = _spec(tmp_path)
+    records = run_sweep(spec, tmp_path / "out", DiesOnPoint3())
+    assert records[3]["status"] == "lost" and "BrokenProcessPool" in records[3]["error"]
+    with CountingExecutor() as ex:
+        records = run_sweep(spec, tmp_path / "out", ex, resume=True)
+        assert ex.submitted == 1
+    assert records[3]["status"] == "ok"

@@ -27,7 +27,7 @@ def cmd_sweep(args) -> int:
     plots = save_summary_plots(out / "table.csv", spec.axes,
                                [f"joints_max.{m}" for m in SUMMARY] + ["real_time_factor"],
                                out / "plots")
-    failed = [r for r in records if r["status"] == "failed"]
+    failed = [r for r in records if r["status"] in ("failed", "lost")]
     diverged = [r for r in records if r["status"] == "diverged"]
     tables = "table.csv" + (", table.parquet" if (out / "table.parquet").is_file() else "")
     print(f"wrote {out}/{tables} and {len(plots)} plots in {out}/plots: "
