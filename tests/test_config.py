@@ -112,6 +112,18 @@ def test_cli_runs_the_file_and_its_options_override_it(exp_file, tmp_path, capsy
                                [9.0, 9.0, 4.5, 1.2])
 
 
+def test_cli_option_typed_with_its_default_value_still_overrides(tmp_path):
+    """--law pd and --seed 0 are the parser's defaults; typed, they still beat the file."""
+    exp_file = tmp_path / "mpc.toml"
+    exp_file.write_text('law = "mpc"\nduration = 0.3\neffort_scale = 0.5\n[plant]\nseed = 3\npayload = 0.5\n')
+    out = tmp_path / "run"
+    assert main(["simulate", "--config", str(exp_file), "--law", "pd", "--seed", "0",
+                 "--effort-scale", "1.0", "--out", str(out)]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["law"] == "pd" and m["perturbations"]["seed"] == 0 and m["effort_scale"] == 1.0
+    assert m["duration_s"] == 0.3 and m["perturbations"]["payload"] == 0.5  # from the file
+
+
 def test_cli_perturbation_flags_without_a_file(tmp_path):
     out = tmp_path / "run"
     assert main(["simulate", "--law", "pd", "--duration", "0.2", "--payload", "1.0", "--viscous",

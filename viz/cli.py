@@ -130,8 +130,11 @@ SIMULATE_HOOKS = []
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="armlaws", description="Control laws on articulated arms")
+    # No abbreviations: ``given_on_command_line`` matches option strings exactly.
+    parser = argparse.ArgumentParser(prog="armlaws", description="Control laws on articulated arms",
+                                     allow_abbrev=False)
     sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser = _no_abbrev(sub.add_parser)
 
     sim = sub.add_parser("simulate", help="simulate one closed loop and write its log, metrics and plot")
     add_law_arguments(sim)
@@ -153,11 +156,34 @@ def build_parser() -> argparse.ArgumentParser:
 PARSER_EXTENSIONS = []
 
 
+def _no_abbrev(add_parser):
+    def add(*args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        return add_parser(*args, **kwargs)
+
+    return add
+
+
+def given_on_command_line(args, parser, dest: str) -> bool:
+    """Whether option ``dest`` of ``parser`` was typed on the command line (even with its
+    default value), as opposed to left at its default. Needs ``args.argv`` (set by ``main``)."""
+    argv = getattr(args, "argv", None)
+    if argv is None:  # parsed elsewhere: fall back to comparing with the default
+        value = getattr(args, dest, None)
+        return value is not None and value != parser.get_default(dest)
+    for action in parser._actions:
+        if action.dest == dest and action.option_strings:
+            return any(tok == opt or tok.startswith(opt + "=") for tok in argv for opt in action.option_strings)
+    return False
+
+
 def main(argv=None) -> int:
     import viz.commands  # noqa: F401  (registers the other commands)
 
     parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
+    args.argv = argv
     try:
         return args.func(args)
     except ArmlawsError as exc:

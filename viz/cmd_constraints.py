@@ -1,8 +1,8 @@
 """``armlaws simulate`` options for constraints, perturbations and experiment files.
 
 - ``--config EXP.toml``: the experiment as a TOML file (``sim.config``); options
-  given on the command line override it (an option left at its default does
-  not);
+  given on the command line override it, even when typed with its default
+  value (an option not typed does not);
 - mpc-qp: ``--solver`` (any installed qpsolvers backend), ``--rate-limit``;
 - ``--effort-scale``: factor on the URDF effort limits (the constraint of
   mpc-qp, ``--saturate`` and ``effort_limit_Nm`` in metrics.json);
@@ -91,20 +91,18 @@ def extend(subparsers, parsers) -> None:
     _run_config_files(p)
 
 
-def _given(args, parser, dest) -> bool:
-    value = getattr(args, dest, None)
-    return value is not None and value != parser.get_default(dest)
-
-
-def _plant_options(args) -> dict:
-    """The PlantSettings fields set away from their defaults on the command line."""
+def _plant_options(args, parser=None) -> dict:
+    """The PlantSettings fields given on the command line (with ``parser``: typed, whatever
+    the value; without: set away from their defaults)."""
     from sim.perturbations import PlantSettings
 
     defaults = PlantSettings()
     out = {}
     for k in PLANT_OPTIONS:
         value = getattr(args, k, None)
-        if value is not None and value != getattr(defaults, k):
+        given = (cli.given_on_command_line(args, parser, k) if parser is not None
+                 else value is not None and value != getattr(defaults, k))
+        if given and value is not None:
             out[k] = tuple(value) if k == "disturbances" else value
     return out
 
@@ -123,14 +121,14 @@ def overrides(args, parser) -> dict:
 
     out: dict = {}
     for dest, key in CORE_KEYS.items():
-        if _given(args, parser, dest):
+        if cli.given_on_command_line(args, parser, dest):
             table, _, name = key.rpartition(".")
             (out.setdefault(table, {}) if table else out)[name] = getattr(args, dest)
     law_options = {k for opts in cli.LAW_OPTIONS.values() for k in opts}
     params = {k: getattr(args, k) for k in sorted(law_options) if getattr(args, k, None) is not None}
     if params:
         out["law_params"] = params
-    plant = _plant_options(args)
+    plant = _plant_options(args, parser)
     if plant:
         out["plant"] = plant
     defaults = Experiment()
