@@ -66,7 +66,7 @@ def test_reproduce_writes_every_file(tmp_path):
     from viz.reproduce import reproduce
 
     summary = reproduce(tmp_path)
-    for name in ("table3.md", "table3.csv", "fig2.png", "fig3.png", "fig4.png", "fig5.png", "summary.md",
+    for name in ("table3.md", "table3.csv", "table3.png", "fig2.png", "fig3.png", "fig4.png", "fig5.png", "summary.md",
                  "rw_search.csv", "horizon_np.csv", "horizon_nc.csv", "wu_study.csv", "held_torque.md"):
         assert (tmp_path / name).stat().st_size > 0, name
     with open(tmp_path / "table3.csv") as f:

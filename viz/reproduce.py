@@ -1,6 +1,7 @@
 """``armlaws reproduce``: the paper's experiments on the nonlinear ED7220C, beside the paper.
 
-Writes into one folder: Table III (``table3.md``, ``table3.csv``), Figures 2-5
+Writes into one folder: Table III (``table3.md``, ``table3.csv``, bars in
+``table3.png``), Figures 2-5
 (``fig2.png`` ... ``fig5.png``), the r_w search, the horizon and W_u studies,
 the held-torque comparison and ``summary.md``, which states what matched the
 paper and what did not, with numbers. Every number is computed by this run.
@@ -101,6 +102,11 @@ def _write_table3(out, rows, ours):
     table.append({"parameter": "Steady-state error [rad] (1 rad step)",
                   "ours_hinf": ours["hinf"]["steady_state_error_rad"],
                   "ours_mpc": ours["mpc"]["steady_state_error_rad"]})
+    from viz.bars import table3_bar_chart
+
+    units = {"rise_time_s": "s", "peak_time_s": "s", "settling_time_s": "s", "overshoot_pct": "%"}
+    table3_bar_chart([{**row, "parameter": row["parameter"].split(" [")[0].split(" (")[0], "unit": units[key]}
+                      for key, row in zip(TABLE3["hinf"], table[:4], strict=True)], out / "table3.png")
     cols = ["parameter", "paper_hinf", "ours_hinf", "rel_hinf", "paper_mpc", "ours_mpc", "rel_mpc"]
     heads = ["Parameter", "H∞ paper", "H∞ ours", "H∞ diff", "MPC paper", "MPC ours", "MPC diff"]
     text = ("# Table III: comparative performance, step input (1 rad on every joint)\n\n"
