@@ -115,8 +115,10 @@ def test_killed_sweep_resumes_to_the_same_table(tmp_path):
     out = tmp_path / "killed"
     cmd = [sys.executable, "-c", "import sys; from viz.cli import main; sys.exit(main())",
            "sweep", str(spec_path), "--out", str(out), "--workers", "1"]
+    # cwd outside the checkout: "python -c" puts the cwd first on sys.path, which would import the
+    # checkout's packages instead of the installed ones the in-process sweep uses.
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
+                            start_new_session=True, cwd=tmp_path)
     deadline = time.monotonic() + 120
     try:
         while time.monotonic() < deadline:
