@@ -377,7 +377,7 @@ def main(argv=None) -> int:
                                   for _ in range(repeats))
             rows.append([n_p, n_c, f"{t_design / 1e3:.2f}", f"{t_update:.1f}",
                          f"{w / round(duration / CONTROL_PERIOD) * 1e6:.0f}", "stable"])
-    emit("## Unconstrained MPC against Np and Nc, ED7220C 4 joints (r_w = 0.631)\n\n"
+    emit(f"## Unconstrained MPC against Np and Nc, ED7220C 4 joints (r_w = {MPCSettings().r_w})\n\n"
          "Design: eq. (9) gains, once. Update: one control step of the law (4 joints). "
          "Loop step: the whole 5 ms step of the closed loop.\n\n"
          + table(["Np", "Nc", "design [ms]", "update [us]", "loop step [us]", "design"], rows))
