@@ -11,7 +11,6 @@ reference, and |tau| / limit, for every law).
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 from viz import cli
@@ -63,24 +62,17 @@ def cmd_robustness(args) -> int:
     return 0
 
 
-def _fmt(value, digits=3):
-    if value is None:
-        return "-"
-    if isinstance(value, float):
-        return f"{value:.{digits}g}"
-    return str(value)
-
-
 def write_table(rows, cases, out: Path) -> None:
     from sim.robustness import COLUMNS, STEP
+    from viz.tables import markdown, write_csv
 
-    with open(out / "robustness.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=COLUMNS)
-        writer.writeheader()
-        writer.writerows(rows)
-    head = ("| scenario | law | status | RMS error [rad] | max error [rad] | final error [rad] | "
-            "settling 5 % [s] | max abs tau [N m] | max abs tau / limit | torque violations | "
-            "position violations | QP failures |")
+    write_csv(rows, COLUMNS, out / "robustness.csv")
+    keys = ("scenario", "law", "status", "rms_error_rad", "max_error_rad", "final_error_rad",
+            "settling_time_s", "max_abs_torque_Nm", "max_torque_ratio", "torque_violations",
+            "position_violations", "qp_failures")
+    heads = ("scenario", "law", "status", "RMS error [rad]", "max error [rad]", "final error [rad]",
+             "settling 5 % [s]", "max abs tau [N m]", "max abs tau / limit", "torque violations",
+             "position violations", "QP failures")
     lines = [
         "# Robustness: the laws under plant perturbations",
         "",
@@ -91,15 +83,9 @@ def write_table(rows, cases, out: Path) -> None:
         "",
         "Scenarios: " + "; ".join(f"`{c.name}`: {c.description}" for c in cases) + ".",
         "",
-        head,
-        "|" + "---|" * 12,
+        markdown(rows, list(keys), list(heads), digits=3),
     ]
-    for r in rows:
-        lines.append("| " + " | ".join(_fmt(r[k]) for k in (
-            "scenario", "law", "status", "rms_error_rad", "max_error_rad", "final_error_rad",
-            "settling_time_s", "max_abs_torque_Nm", "max_torque_ratio", "torque_violations",
-            "position_violations", "qp_failures")) + " |")
-    (out / "robustness.md").write_text("\n".join(lines) + "\n")
+    (out / "robustness.md").write_text("\n".join(lines))
 
 
 def save_plots(rows, results, cases, laws, out: Path) -> None:

@@ -15,11 +15,12 @@ def fmt(value, digits: int = 4) -> str:
     return str(value)
 
 
-def markdown(rows, columns, headers=None) -> str:
-    """A Markdown table of ``rows`` (dicts) over ``columns`` (keys)."""
+def markdown(rows, columns, headers=None, digits: int = 4) -> str:
+    """A Markdown table of ``rows`` (dicts) over ``columns`` (keys), numbers to ``digits``
+    significant figures."""
     headers = headers or columns
     lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(columns)]
-    lines += ["| " + " | ".join(fmt(row.get(c)) for c in columns) + " |" for row in rows]
+    lines += ["| " + " | ".join(fmt(row.get(c), digits) for c in columns) + " |" for row in rows]
     return "\n".join(lines) + "\n"
 
 
