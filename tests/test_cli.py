@@ -99,3 +99,17 @@ def test_console_script_exit_status(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.startswith("armlaws simulate: error: law='nope'; expected one of pd, mpc, hinf")
     assert proc.stderr.count("\n") == 1
+
+
+@pytest.mark.parametrize("argv", [
+    ["simulate", "--amplitude", "one"],
+    ["simulate", "--linearize-at", "sample"],
+    ["simulate", "--no-such-option"],
+    ["no-such-command"],
+])
+def test_usage_errors_are_one_line_too(capsys, argv):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("armlaws") and "error:" in err, err

@@ -131,8 +131,8 @@ SIMULATE_HOOKS = []
 
 def build_parser() -> argparse.ArgumentParser:
     # No abbreviations: ``given_on_command_line`` matches option strings exactly.
-    parser = argparse.ArgumentParser(prog="armlaws", description="Control laws on articulated arms",
-                                     allow_abbrev=False)
+    parser = OneLineErrors(prog="armlaws", description="Control laws on articulated arms",
+                           allow_abbrev=False)
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser = _no_abbrev(sub.add_parser)
 
@@ -154,6 +154,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 # Functions (subparsers, parsers) adding commands or options; see viz/commands.py.
 PARSER_EXTENSIONS = []
+
+
+class OneLineErrors(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line (and exit status 2), like ours."""
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
 
 
 def _no_abbrev(add_parser):
