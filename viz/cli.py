@@ -26,7 +26,8 @@ def _floats(text: str):
     return values[0] if len(values) == 1 else values
 
 
-def _locked(text: str):
+def comma_names(text: str) -> tuple:
+    """'a, b,' -> ('a', 'b'); '' -> () (e.g. --lock '' locks nothing)."""
     return tuple(x.strip() for x in text.split(",") if x.strip())
 
 
@@ -35,7 +36,7 @@ def add_simulation_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", default=None, metavar="URDF|NAME[@TIP]",
                    help="URDF path or robot name, e.g. ur5, panda, kinova (`armlaws robots` "
                         "lists them; default: the bundled ED7220C)")
-    p.add_argument("--lock", type=_locked, default=None, metavar="JOINT,...",
+    p.add_argument("--lock", type=comma_names, default=None, metavar="JOINT,...",
                    help="joints to lock, replacing the automatic choice (default: ED7220C "
                         "wrist_roll, as the paper; another arm's fingers and off-chain joints; "
                         "'' locks none)")

@@ -30,7 +30,7 @@ def extend(subparsers, parsers) -> None:
 
 
 def _names(text, default):
-    return default if text is None else tuple(x.strip() for x in text.split(",") if x.strip())
+    return default if text is None else cli.comma_names(text)
 
 
 def cmd_robustness(args) -> int:
@@ -89,11 +89,11 @@ def write_table(rows, cases, out: Path) -> None:
 
 
 def save_plots(rows, results, cases, laws, out: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
+
+    from viz.plots import _pyplot
+
+    plt = _pyplot()
 
     colors = dict(zip(laws, plt.rcParams["axes.prop_cycle"].by_key()["color"], strict=False))
     fig, ax = plt.subplots(figsize=(10, 4))

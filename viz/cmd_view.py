@@ -56,7 +56,7 @@ def extend(subparsers, parsers) -> None:
     view = subparsers.add_parser("view", help="show a robot model at a configuration (meshcat)")
     view.add_argument("--robot", default=None, metavar="URDF|NAME",
                       help="URDF path or robot name, as for simulate (default: the ED7220C)")
-    view.add_argument("--lock", type=cli._locked, default=None, metavar="JOINT,...",
+    view.add_argument("--lock", type=cli.comma_names, default=None, metavar="JOINT,...",
                       help="joints to lock, as for simulate ('' locks none)")
     view.add_argument("--q", type=cli._floats, default=0.0, metavar="Q,...",
                       help="joint angles [rad], one value or one per joint (default 0)")

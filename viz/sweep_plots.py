@@ -22,12 +22,10 @@ def save_summary_plots(table_csv, axes, metrics, out_dir) -> list:
     Numeric axes are scatter plots; other axes (law names, lists) are categories.
     Returns the files written.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from sim.sweep import read_table
+    from viz.plots import _pyplot
+
+    plt = _pyplot()
 
     _, rows = read_table(table_csv)
     out_dir = Path(out_dir)
