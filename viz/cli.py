@@ -100,23 +100,32 @@ EXPERIMENT_FIELDS = []
 
 def write_run(result, out: Path, title: str = "") -> None:
     """trajectory.csv, metrics.json and response.png of a result, in out/."""
+    from sim.references import TASK_REFERENCES
     from viz.plots import save_response
 
     out.mkdir(parents=True, exist_ok=True)
     result.trajectory.to_csv(out / "trajectory.csv")
     (out / "metrics.json").write_text(json.dumps(result.metrics, indent=2) + "\n")
     if len(result.trajectory):
-        save_response(result.trajectory, out / "response.png", title)
+        # a task-space reference adds the tool-path panel (c)
+        task = result.experiment.reference in TASK_REFERENCES
+        save_response(result.trajectory, out / "response.png", title,
+                      tool_path=result.tool_path if task else None)
 
 
 def cmd_simulate(args) -> int:
+    return run_and_write(args, experiment_from_args(args))
+
+
+def run_and_write(args, exp, source: str = "") -> int:
+    """Run ``exp``, write its files into ``args.out``, run the hooks; re-raise a divergence
+    after the files are written. ``source`` names where the experiment came from."""
     from sim.experiment import run
 
-    exp = experiment_from_args(args)
     result = run(exp)
     out = Path(args.out)
     write_run(result, out, f"{exp.law}, {exp.reference}")
-    print(f"wrote {out}/trajectory.csv, metrics.json, response.png "
+    print(f"wrote {out}/trajectory.csv, metrics.json, response.png{source} "
           f"({result.metrics['real_time_factor'] or 0:.0f}x real time)")
     for hook in SIMULATE_HOOKS:
         hook(args, result)

@@ -15,7 +15,6 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from viz import cli
 
@@ -149,20 +148,10 @@ def _run_config_files(parser) -> None:
         if getattr(args, "config", None) is None:
             return previous(args)
         from sim.config import load_experiment
-        from sim.experiment import run
 
         exp = load_experiment(args.config, overrides(args, parser))
         args.law, args.reference = exp.law, exp.reference  # what the hooks read
-        result = run(exp)
-        out = Path(args.out)
-        cli.write_run(result, out, f"{exp.law}, {exp.reference}")
-        print(f"wrote {out}/trajectory.csv, metrics.json, response.png from {args.config} "
-              f"({result.metrics['real_time_factor'] or 0:.0f}x real time)")
-        for hook in cli.SIMULATE_HOOKS:
-            hook(args, result)
-        if result.error is not None:
-            raise result.error
-        return 0
+        return cli.run_and_write(args, exp, f" from {args.config}")
 
     parser.set_defaults(func=func)
 

@@ -10,16 +10,15 @@
 - ``--preview``: the MPC of eq. (9) with the future reference in R_s
   (``ctrl.mpc_preview``).
 
-After a task-space run, response.png is redrawn with panel (c): the tool's
-path against the reference in the plane of the motion.
+After a task-space run, response.png has panel (c), the tool's path against
+the reference in the plane of the motion (``viz.cli.write_run``).
 """
 
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
-from viz.cli import EXPERIMENT_FIELDS, PARSER_EXTENSIONS, SIMULATE_HOOKS
+from viz.cli import EXPERIMENT_FIELDS, PARSER_EXTENSIONS
 
 
 def extend(subparsers, parsers) -> None:
@@ -45,18 +44,5 @@ def fields(args) -> dict:
             "preview": bool(args.preview)}
 
 
-def redraw(args, result) -> None:
-    """response.png with the tool-path panel, for task-space references."""
-    from sim.references import TASK_REFERENCES
-    from viz.plots import save_response
-
-    exp = result.experiment
-    if result.tool_path is None or exp.reference not in TASK_REFERENCES:
-        return
-    save_response(result.trajectory, Path(args.out) / "response.png", f"{exp.law}, {exp.reference}",
-                  tool_path=result.tool_path)
-
-
 PARSER_EXTENSIONS.append(extend)
 EXPERIMENT_FIELDS.append(fields)
-SIMULATE_HOOKS.append(redraw)
