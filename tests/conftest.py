@@ -23,3 +23,13 @@ def ed7220c_full():
 @pytest.fixture
 def rng():
     return np.random.default_rng(0)
+
+
+@pytest.fixture(scope="session")
+def reproduced(tmp_path_factory):
+    """The folder ``armlaws reproduce`` wrote (run once per session: about 10 s)."""
+    from viz.reproduce import reproduce
+
+    out = tmp_path_factory.mktemp("reproduce")
+    reproduce(out)
+    return out

@@ -60,12 +60,12 @@ def test_table3_definitions_are_self_consistent():
         assert row["overshoot_pct"] < 5.0
 
 
-def test_reproduce_writes_every_file(tmp_path):
+def test_reproduce_writes_every_file(reproduced):
     import csv
+    import json
 
-    from viz.reproduce import reproduce
-
-    summary = reproduce(tmp_path)
+    tmp_path = reproduced
+    summary = json.loads((tmp_path / "summary.json").read_text())
     for name in ("table3.md", "table3.csv", "table3.png", "fig2.png", "fig3.png", "fig4.png", "fig5.png", "summary.md",
                  "rw_search.csv", "horizon_np.csv", "horizon_nc.csv", "wu_study.csv", "held_torque.md"):
         assert (tmp_path / name).stat().st_size > 0, name
