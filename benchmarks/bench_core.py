@@ -15,12 +15,11 @@ import statistics
 import timeit
 
 import numpy as np
-
-from ctrl import FeedbackLinearization
-from ctrl.laws import make
-from sim.loop import LoopSettings, simulate
-from sim.references import Step
-from sim.robot import Robot
+from armlaws.ctrl import FeedbackLinearization
+from armlaws.ctrl.laws import make
+from armlaws.sim.loop import LoopSettings, simulate
+from armlaws.sim.model.robot import Robot
+from armlaws.sim.references.joint import Step
 
 
 def per_call_us(fn, number=20_000, repeats=7) -> float:

@@ -24,12 +24,11 @@ import statistics
 import time
 
 import numpy as np
-
-from sim import cartesian
-from sim import kinematics as K
-from sim.errors import IKNotConverged
-from sim.ik import NumericIK
-from sim.robot import Robot
+from armlaws.sim.errors import IKNotConverged
+from armlaws.sim.kinematics import analytic as K
+from armlaws.sim.kinematics.numeric_ik import NumericIK
+from armlaws.sim.model.robot import Robot
+from armlaws.sim.references import cartesian
 
 
 def timed(fn) -> float:

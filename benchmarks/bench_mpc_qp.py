@@ -25,10 +25,9 @@ import time
 
 import numpy as np
 import qpsolvers
-
-from ctrl.mpc_qp import MPCQP, MPCQPSettings
-from sim.experiment import Experiment, run
-from sim.perturbations import PlantSettings
+from armlaws.ctrl.mpc_qp import MPCQP, MPCQPSettings
+from armlaws.lab.experiment import Experiment, run
+from armlaws.sim.perturbations import PlantSettings
 
 AMPLITUDE = (2.0, -1.0, 1.5, 1.5)  # [rad]
 EFFORT_SCALE = 0.3  # [1]

@@ -113,8 +113,7 @@ def rtb_ed7220c(n_joints: int = 4):
     """The Toolbox's ED7220C: MDH links from Table I (urdf/ed7220c.toml), URDF inertials."""
     import roboticstoolbox as rtb
     import tomllib
-
-    import urdf as bundled
+    from armlaws import urdf as bundled
 
     spec = tomllib.loads(bundled.parameters("ed7220c").read_text())
     lengths = spec["lengths"]
@@ -170,7 +169,7 @@ def closed_loop(inverse_dynamics, forward_dynamics, nv, duration=DURATION):
     ``tau = ID(q, v, u_c - v - q)`` and a semi-implicit step at every physics
     step. Returns (final q, wall time [s]).
     """
-    from ctrl.laws import make
+    from armlaws.ctrl.laws import make
 
     law = make("pd", control_period=CONTROL_PERIOD)
     q, v = np.zeros(nv), np.zeros(nv)
@@ -190,10 +189,10 @@ def closed_loop(inverse_dynamics, forward_dynamics, nv, duration=DURATION):
 
 def framework_loop(robot, law="pd", duration=DURATION, **params):
     """Our real closed loop, ``sim.loop.simulate`` (with logging): wall time [s]."""
-    from ctrl import FeedbackLinearization
-    from ctrl.laws import make
-    from sim.loop import LoopSettings, simulate
-    from sim.references import Step
+    from armlaws.ctrl import FeedbackLinearization
+    from armlaws.ctrl.laws import make
+    from armlaws.sim.loop import LoopSettings, simulate
+    from armlaws.sim.references.joint import Step
 
     controller = FeedbackLinearization(robot.copy(), make(law, control_period=CONTROL_PERIOD,
                                                           **params))
@@ -243,9 +242,8 @@ def main(argv=None) -> int:
               "(roboticstoolbox-python), then rerun this script", file=sys.stderr)
         return 2
     import pinocchio as pin
-
-    from ctrl.mpc import MPC, MPCSettings, design
-    from sim.robots import resolve
+    from armlaws.ctrl.mpc import MPC, MPCSettings, design
+    from armlaws.sim.model.resolve import resolve
 
     duration = 2.0 if args.quick else DURATION
     repeats = 2 if args.quick else args.repeats

@@ -19,8 +19,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from sim.executors import open_executor
-from sim.sweep import TIMING, parse_spec, read_table, run_sweep
+from armlaws.lab.sweep.executors import open_executor
+from armlaws.lab.sweep.run import TIMING, parse_spec, read_table, run_sweep
 
 
 def spec(points: int):

@@ -3,8 +3,8 @@
 Importing ``ctrl`` imports neither meshcat nor matplotlib.
 """
 
-from ctrl.auxiliary import AuxiliaryLaw
-from ctrl.computed_torque import FeedbackLinearization
-from ctrl.pd import PD
+from armlaws.ctrl.auxiliary import AuxiliaryLaw
+from armlaws.ctrl.computed_torque import FeedbackLinearization
+from armlaws.ctrl.pd import PD
 
 __all__ = ["AuxiliaryLaw", "FeedbackLinearization", "PD"]

@@ -13,9 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-
-from ctrl.auxiliary import AuxiliaryLaw
-from sim.errors import ConfigError
+from armlaws.ctrl.auxiliary import AuxiliaryLaw
+from armlaws.sim.errors import ConfigError
 
 
 class FeedbackLinearization:

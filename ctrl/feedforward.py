@@ -30,10 +30,9 @@ are refused.
 from __future__ import annotations
 
 import numpy as np
-
-from ctrl.auxiliary import AuxiliaryLaw
-from ctrl.reference_window import ReferenceWindow
-from sim.errors import ConfigError
+from armlaws.ctrl.auxiliary import AuxiliaryLaw
+from armlaws.ctrl.reference_window import ReferenceWindow
+from armlaws.sim.errors import ConfigError
 
 
 class Feedforward(AuxiliaryLaw):
@@ -98,7 +97,7 @@ def with_reference(law: AuxiliaryLaw, reference, control_period: float, feedforw
     if preview:
         if law.name != "mpc":
             raise ConfigError(f"preview fills eq. (9)'s R_s of law 'mpc'; law {law.name!r} has none")
-        from ctrl.mpc_preview import MPCPreview
+        from armlaws.ctrl.mpc_preview import MPCPreview
 
         law = MPCPreview(law.settings, reference)
     if feedforward:

@@ -19,10 +19,9 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-
-from ctrl.auxiliary import AuxiliaryLaw
-from ctrl.linear_joint import transfer_function
-from sim.errors import ConfigError, DesignError
+from armlaws.ctrl.auxiliary import AuxiliaryLaw
+from armlaws.ctrl.linear_joint import transfer_function
+from armlaws.sim.errors import ConfigError, DesignError
 
 
 @dataclass(frozen=True)

@@ -9,30 +9,30 @@ from __future__ import annotations
 
 import dataclasses
 
-from ctrl.auxiliary import AuxiliaryLaw
-from sim.errors import ConfigError
+from armlaws.ctrl.auxiliary import AuxiliaryLaw
+from armlaws.sim.errors import ConfigError
 
 
 def _pd():
-    from ctrl.pd import PD, PDSettings
+    from armlaws.ctrl.pd import PD, PDSettings
 
     return PD, PDSettings
 
 
 def _mpc():
-    from ctrl.mpc import MPC, MPCSettings
+    from armlaws.ctrl.mpc import MPC, MPCSettings
 
     return MPC, MPCSettings
 
 
 def _hinf():
-    from ctrl.hinf import Hinf, HinfSettings
+    from armlaws.ctrl.hinf import Hinf, HinfSettings
 
     return Hinf, HinfSettings
 
 
 def _mpc_qp():
-    from ctrl.mpc_qp import MPCQP, MPCQPSettings
+    from armlaws.ctrl.mpc_qp import MPCQP, MPCQPSettings
 
     return MPCQP, MPCQPSettings
 

@@ -23,10 +23,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from ctrl.auxiliary import AuxiliaryLaw
-from ctrl.linear_joint import discretize
-from sim.errors import ConfigError, DesignError
+from armlaws.ctrl.auxiliary import AuxiliaryLaw
+from armlaws.ctrl.linear_joint import discretize
+from armlaws.sim.errors import ConfigError, DesignError
 
 # r_w chosen by the search in sim/paper.py (``search_r_w``) for the value whose
 # linear closed-loop step response best reproduces the MPC row of Table III

@@ -16,9 +16,8 @@ only the reference term changes. Receding horizon and eq. (11) as in
 from __future__ import annotations
 
 import numpy as np
-
-from ctrl.mpc import MPC, MPCSettings
-from ctrl.reference_window import ReferenceWindow
+from armlaws.ctrl.mpc import MPC, MPCSettings
+from armlaws.ctrl.reference_window import ReferenceWindow
 
 
 class MPCPreview(MPC):

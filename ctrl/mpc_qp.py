@@ -59,11 +59,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-
-from ctrl.auxiliary import AuxiliaryLaw
-from ctrl.mpc import PAPER_R_W, MPCSettings, design
-from ctrl.mpc_qp_problem import ConstrainedMPCProblem
-from sim.errors import ConfigError
+from armlaws.ctrl.auxiliary import AuxiliaryLaw
+from armlaws.ctrl.mpc import PAPER_R_W, MPCSettings, design
+from armlaws.ctrl.mpc_qp_problem import ConstrainedMPCProblem
+from armlaws.sim.errors import ConfigError
 
 MAX_SCREEN_ROUNDS = 3  # [1] restricted solves before the full problem is solved
 

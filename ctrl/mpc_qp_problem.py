@@ -34,8 +34,7 @@ Constraints (a row is left out when its bound is infinite):
 from __future__ import annotations
 
 import numpy as np
-
-from ctrl.linear_joint import discretize
+from armlaws.ctrl.linear_joint import discretize
 
 
 class ConstrainedMPCProblem:

@@ -15,9 +15,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from ctrl.auxiliary import AuxiliaryLaw
-from sim.errors import ConfigError
+from armlaws.ctrl.auxiliary import AuxiliaryLaw
+from armlaws.sim.errors import ConfigError
 
 
 @dataclass(frozen=True)

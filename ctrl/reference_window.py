@@ -12,8 +12,7 @@ n / block calls.
 from __future__ import annotations
 
 import numpy as np
-
-from sim.errors import ConfigError
+from armlaws.sim.errors import ConfigError
 
 
 class ReferenceWindow:

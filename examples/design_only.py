@@ -3,10 +3,10 @@
 Run: python examples/design_only.py
 """
 
-from ctrl.hinf import HinfSettings
-from ctrl.hinf import design as design_hinf
-from ctrl.mpc import MPCSettings
-from ctrl.mpc import design as design_mpc
+from armlaws.ctrl.hinf import HinfSettings
+from armlaws.ctrl.hinf import design as design_hinf
+from armlaws.ctrl.mpc import MPCSettings
+from armlaws.ctrl.mpc import design as design_mpc
 
 mpc = design_mpc(MPCSettings(n_p=100, n_c=20))
 print(f"MPC (Np=100, Nc=20, r_w={mpc.settings.r_w}): K_y = {mpc.K_y:.6f}, "

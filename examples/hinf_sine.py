@@ -6,8 +6,8 @@ Run: python examples/hinf_sine.py [OUT_DIR]
 import sys
 from pathlib import Path
 
-from sim.experiment import Experiment, run
-from viz.plots import save_response
+from armlaws.lab.experiment import Experiment, run
+from armlaws.viz.plots import save_response
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else ".")
 result = run(Experiment(law="hinf", reference="sine", amplitude=1.0, frequency=0.1, duration=20.0))

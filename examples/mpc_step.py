@@ -6,13 +6,13 @@ Run: python examples/mpc_step.py [OUT_DIR]
 import sys
 from pathlib import Path
 
-from ctrl import FeedbackLinearization
-from ctrl.mpc import MPC, MPCSettings
-from sim.experiment import joint_metrics
-from sim.loop import simulate
-from sim.references import Step
-from sim.robot import Robot
-from viz.plots import save_response
+from armlaws.ctrl import FeedbackLinearization
+from armlaws.ctrl.mpc import MPC, MPCSettings
+from armlaws.lab.experiment import joint_metrics
+from armlaws.sim.loop import simulate
+from armlaws.sim.model.robot import Robot
+from armlaws.sim.references.joint import Step
+from armlaws.viz.plots import save_response
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else ".")
 robot = Robot.from_urdf()  # ED7220C, wrist roll locked: the paper's 4 joints

@@ -8,8 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-
-from sim.errors import ConfigError
+from armlaws.sim.errors import ConfigError
 
 
 def position_update(model):

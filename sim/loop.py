@@ -22,11 +22,10 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-
-from sim import integrators
-from sim.errors import ConfigError, SimulationDiverged
-from sim.plant import Plant
-from sim.trajectory import Trajectory
+from armlaws.sim import integrators
+from armlaws.sim.errors import ConfigError, SimulationDiverged
+from armlaws.sim.plant import Plant
+from armlaws.sim.trajectory import Trajectory
 
 LINEARIZE_AT = ("physics", "control")
 

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from sim.robot import Robot
+from armlaws.sim.model.robot import Robot
 
 
 @pytest.fixture(scope="session")
@@ -28,7 +27,7 @@ def rng():
 @pytest.fixture(scope="session")
 def reproduced(tmp_path_factory):
     """The folder ``armlaws reproduce`` wrote (run once per session: about 10 s)."""
-    from viz.reproduce import reproduce
+    from armlaws.lab.studies.reproduce import reproduce
 
     out = tmp_path_factory.mktemp("reproduce")
     reproduce(out)

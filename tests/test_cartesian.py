@@ -6,17 +6,16 @@ import json
 
 import numpy as np
 import pytest
-
-from ctrl.feedforward import Feedforward, with_reference
-from ctrl.laws import LAWS
-from ctrl.laws import make as make_law
-from ctrl.mpc import MPC, MPCSettings
-from ctrl.mpc_preview import MPCPreview
-from sim import cartesian as C
-from sim import paths
-from sim.errors import ConfigError, Unreachable
-from sim.experiment import Experiment, run
-from sim.references import Sine, Step
+from armlaws.ctrl.feedforward import Feedforward, with_reference
+from armlaws.ctrl.laws import LAWS
+from armlaws.ctrl.laws import make as make_law
+from armlaws.ctrl.mpc import MPC, MPCSettings
+from armlaws.ctrl.mpc_preview import MPCPreview
+from armlaws.lab.experiment import Experiment, run
+from armlaws.sim.errors import ConfigError, Unreachable
+from armlaws.sim.references import cartesian as C
+from armlaws.sim.references import paths
+from armlaws.sim.references.joint import Sine, Step
 
 T = 0.005  # [s] the paper's control period
 
@@ -103,11 +102,11 @@ def test_numeric_conversion_matches_the_analytic_one(ed7220c_full):
 
 
 def test_task_references_on_another_arm():
-    from sim.robots import resolve
+    from armlaws.sim.model.resolve import resolve
 
     ur5 = resolve("ur5").robot
     q_seed = [0.0, -1.2, 1.5, -1.9, -1.57, 0.0]
-    from sim.tool_tracking import tool_frame
+    from armlaws.sim.kinematics.tool import tool_frame
 
     frame = tool_frame(ur5)
     p0 = ur5.frame_placement(np.array(q_seed), frame)[:3, 3]
@@ -218,7 +217,7 @@ def test_every_law_tracks_the_line_and_the_circle(law, path, duration):
 
 
 def test_cli_writes_tool_metrics_and_panel(tmp_path):
-    from viz.cli import main
+    from armlaws.lab.cli.core import main
 
     out = tmp_path / "out"
     assert main(["simulate", "--law", "mpc", "--reference", "circle", "--duration", "4",
@@ -232,7 +231,7 @@ def test_cli_writes_tool_metrics_and_panel(tmp_path):
 def test_pick_and_place_example_file(tmp_path):
     from pathlib import Path
 
-    from viz.cli import main
+    from armlaws.lab.cli.core import main
 
     example = Path(__file__).resolve().parent.parent / "examples" / "task_pick_place.toml"
     assert main(["simulate", "--config", str(example), "--out", str(tmp_path)]) == 0

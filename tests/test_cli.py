@@ -8,8 +8,7 @@ import shutil
 import subprocess
 
 import pytest
-
-from viz.cli import main
+from armlaws.lab.cli.core import main
 
 JOINTS = ["waist", "shoulder", "elbow", "wrist_pitch"]
 JOINT_KEYS = {

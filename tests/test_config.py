@@ -6,11 +6,10 @@ import json
 
 import numpy as np
 import pytest
-
-from sim.config import experiment_from_dict, load_experiment, merge
-from sim.errors import ConfigError
-from sim.perturbations import TorqueDisturbance
-from viz.cli import main
+from armlaws.lab.cli.core import main
+from armlaws.lab.experiment_file import experiment_from_dict, load_experiment, merge
+from armlaws.sim.errors import ConfigError
+from armlaws.sim.perturbations import TorqueDisturbance
 
 EXP = """
 law = "mpc-qp"

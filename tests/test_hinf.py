@@ -5,10 +5,9 @@ from __future__ import annotations
 import control
 import numpy as np
 import pytest
-
-from ctrl.hinf import Hinf, HinfSettings, design
-from ctrl.linear_joint import discretize
-from sim.errors import ConfigError
+from armlaws.ctrl.hinf import Hinf, HinfSettings, design
+from armlaws.ctrl.linear_joint import discretize
+from armlaws.sim.errors import ConfigError
 
 
 @pytest.fixture(scope="module")

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from sim import integrators
+from armlaws.sim import integrators
 
 
 def _swing(robot, stepper, dt, duration, q0):
@@ -76,7 +75,7 @@ def test_semi_implicit_energy_error_stays_bounded(ed7220c):
 
 
 def test_unknown_integrator():
-    from sim.errors import ConfigError
+    from armlaws.sim.errors import ConfigError
 
     with pytest.raises(ConfigError, match="integrator='euler'; expected one of semi-implicit, rk4"):
         integrators.get("euler")

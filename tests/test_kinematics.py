@@ -7,10 +7,9 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
-
-from sim import kinematics as K
-from sim.errors import ArmlawsError, ConfigError, IKNotConverged, OrientationUnreachable, Unreachable
-from sim.ik import IKSettings, NumericIK
+from armlaws.sim.errors import ArmlawsError, ConfigError, IKNotConverged, OrientationUnreachable, Unreachable
+from armlaws.sim.kinematics import analytic as K
+from armlaws.sim.kinematics.numeric_ik import IKSettings, NumericIK
 
 N_POSES = 10_000
 
@@ -202,7 +201,7 @@ def test_numeric_ik_that_cannot_converge_reports_residual_and_iterations(ed7220c
 
 
 def test_analytic_ik_refuses_another_arm():
-    from sim.robots import resolve
+    from armlaws.sim.model.resolve import resolve
 
     ur5 = resolve("ur5").robot
     with pytest.raises(ConfigError, match="use sim.ik"):
@@ -211,8 +210,8 @@ def test_analytic_ik_refuses_another_arm():
 
 @pytest.mark.parametrize("name", ["ur5", "panda"])
 def test_numeric_ik_on_example_robot_data_arms(name):
-    from sim.robots import resolve
-    from sim.tool_tracking import tool_frame
+    from armlaws.sim.kinematics.tool import tool_frame
+    from armlaws.sim.model.resolve import resolve
 
     robot = resolve(name).robot
     frame = tool_frame(robot)
@@ -234,7 +233,7 @@ def test_numeric_ik_on_example_robot_data_arms(name):
 
 
 def test_cli_unreachable_path_exits_2(tmp_path, capsys):
-    from viz.cli import main
+    from armlaws.lab.cli.core import main
 
     task = tmp_path / "far.toml"
     task.write_text("[task.line]\nstart = [0.90, 0.0, 0.20]\nend = [0.30, 0.0, 0.20]\n")

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from ctrl import PD, FeedbackLinearization
-from ctrl.pd import PDSettings
-from sim.errors import ConfigError, SimulationDiverged
-from sim.experiment import Experiment, joint_metrics, run
-from sim.loop import LoopSettings, simulate
-from sim.metrics import second_order_step
-from sim.references import Step
+from armlaws.ctrl import PD, FeedbackLinearization
+from armlaws.ctrl.pd import PDSettings
+from armlaws.lab.experiment import Experiment, joint_metrics, run
+from armlaws.sim.errors import ConfigError, SimulationDiverged
+from armlaws.sim.loop import LoopSettings, simulate
+from armlaws.sim.metrics import second_order_step
+from armlaws.sim.references.joint import Step
 
 
 def _pd_run(robot, linearize_at, duration=8.0, settings=None):

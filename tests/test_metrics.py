@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from armlaws.sim.metrics import second_order_step, step_metrics
 from scipy.optimize import brentq
-
-from sim.metrics import second_order_step, step_metrics
 
 
 def unit_response(zeta, wn):

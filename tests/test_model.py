@@ -7,9 +7,8 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
-
-import urdf
-from urdf.generate import generate_string, load_params
+from armlaws import urdf
+from armlaws.urdf.generate import generate_string, load_params
 
 PARAMS = load_params(urdf.parameters("ed7220c"))
 L = {k: v for k, v in PARAMS["lengths"].items() if k != "source"}

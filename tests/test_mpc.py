@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from ctrl import FeedbackLinearization
-from ctrl.mpc import MPC, PAPER_R_W, MPCSettings, design
-from sim.errors import ConfigError, DesignError
-from sim.loop import simulate
-from sim.metrics import step_metrics
-from sim.references import Step
+from armlaws.ctrl import FeedbackLinearization
+from armlaws.ctrl.mpc import MPC, PAPER_R_W, MPCSettings, design
+from armlaws.sim.errors import ConfigError, DesignError
+from armlaws.sim.loop import simulate
+from armlaws.sim.metrics import step_metrics
+from armlaws.sim.references.joint import Step
 
 
 @pytest.fixture(scope="module")
@@ -93,7 +92,7 @@ def test_overshoot_falls_as_np_grows():
 
 def test_default_r_w_is_the_search_result():
     """PAPER_R_W is not tuned by hand: it is what the documented search returns."""
-    from sim.paper import search_r_w
+    from armlaws.lab.studies.paper import search_r_w
 
     assert search_r_w()[0].r_w == PAPER_R_W
 

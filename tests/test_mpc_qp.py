@@ -6,12 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import qpsolvers
-
-from ctrl.laws import make
-from ctrl.mpc_qp import MPCQP, MPCQPSettings
-from sim.errors import ConfigError
-from sim.experiment import Experiment, run
-from sim.perturbations import PlantSettings, scale_effort
+from armlaws.ctrl.laws import make
+from armlaws.ctrl.mpc_qp import MPCQP, MPCQPSettings
+from armlaws.lab.experiment import Experiment, run
+from armlaws.sim.errors import ConfigError
+from armlaws.sim.perturbations import PlantSettings, scale_effort
 
 TIGHT_STEP = [2.0, -1.0, 1.5, 1.5]  # [rad]: the shoulder raises the arm against gravity
 TIGHT_SCALE = 0.3  # [1]: shoulder limit 9 N m, above its 8.6 N m gravity torque at q = 0

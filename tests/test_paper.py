@@ -7,9 +7,8 @@ overshoot in % of the step.
 from __future__ import annotations
 
 import pytest
-
-from sim.experiment import Experiment, run
-from sim.paper import DEFINITIONS, TABLE3
+from armlaws.lab.experiment import Experiment, run
+from armlaws.lab.studies.paper import DEFINITIONS, TABLE3
 
 
 @pytest.fixture(scope="module")

@@ -5,10 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-
-from sim.errors import ConfigError, JointNotFound
-from sim.experiment import Experiment, run
-from sim.perturbations import (
+from armlaws.lab.experiment import Experiment, run
+from armlaws.sim.errors import ConfigError, JointNotFound
+from armlaws.sim.perturbations import (
     Disturbances,
     Encoder,
     Friction,

@@ -7,10 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from sim.errors import ConfigError, JointNotFound, URDFError
-from sim.experiment import Experiment, load_robot, run
-from sim.robots import DEFAULT_EFFORT, DEFAULT_VELOCITY, resolve
+from armlaws.lab.experiment import Experiment, load_robot, run
+from armlaws.sim.errors import ConfigError, JointNotFound, URDFError
+from armlaws.sim.model.resolve import DEFAULT_EFFORT, DEFAULT_VELOCITY, resolve
 
 # -- resolution -------------------------------------------------------------
 
@@ -157,7 +156,7 @@ def test_mimic_joint_in_the_chain_is_refused(tmp_path):
 
 
 def test_closed_chain_is_refused(tmp_path):
-    from sim.kinematic_tree import plan_locks, read_joints
+    from armlaws.sim.model.kinematic_tree import plan_locks, read_joints
 
     path = _urdf(tmp_path, ["base", "l1", "l2"],
                  [_joint("j1", "revolute", "base", "l1"), _joint("j2", "revolute", "l1", "l2"),
@@ -201,7 +200,7 @@ def test_bad_specs(spec, kwargs, error, match):
 
 
 def test_cli_robots_lists_the_arms(capsys):
-    from viz.cli import main
+    from armlaws.lab.cli.core import main
 
     assert main(["robots"]) == 0
     out = capsys.readouterr().out
@@ -214,7 +213,7 @@ def test_cli_robots_lists_the_arms(capsys):
 # -- every law on every arm ------------------------------------------------------
 
 def _laws():
-    from ctrl.laws import LAWS
+    from armlaws.ctrl.laws import LAWS
 
     return sorted(LAWS)
 
@@ -259,7 +258,7 @@ def test_every_law_settles_the_same_step(law, robot, ed7220c_steps):
 
 
 def test_simulate_says_what_it_locked(tmp_path, capsys):
-    from viz.cli import main
+    from armlaws.lab.cli.core import main
 
     assert main(["simulate", "--robot", "panda", "--duration", "0.05", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out

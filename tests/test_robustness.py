@@ -6,10 +6,9 @@ import csv
 import math
 
 import pytest
-
-from sim.perturbations import PlantSettings, TorqueDisturbance
-from sim.robustness import SCENARIOS, Scenario, run_case, scenario, study
-from viz.cli import main
+from armlaws.lab.cli.core import main
+from armlaws.lab.studies.robustness import SCENARIOS, Scenario, run_case, scenario, study
+from armlaws.sim.perturbations import PlantSettings, TorqueDisturbance
 
 STATUSES = ("tracks", "offset", "failed")
 NUMBERS = ("rms_error_rad", "max_error_rad", "final_error_rad", "max_abs_torque_Nm",

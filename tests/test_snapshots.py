@@ -23,13 +23,12 @@ import shutil
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import armlaws.lab.cli.commands  # noqa: F401  (registers the commands)
 import pytest
-
-import viz.commands  # noqa: F401  (registers the commands)
-from sim.config import experiment_from_dict
-from sim.errors import ConfigError
-from sim.sweep import load_spec, parse_spec, read_table, run_sweep
-from viz.cli import build_parser, main
+from armlaws.lab.cli.core import build_parser, main
+from armlaws.lab.experiment_file import experiment_from_dict
+from armlaws.lab.sweep.run import load_spec, parse_spec, read_table, run_sweep
+from armlaws.sim.errors import ConfigError
 
 SNAPSHOTS = Path(__file__).resolve().parent / "snapshots"
 DATA = Path(__file__).resolve().parent / "data"
@@ -157,7 +156,7 @@ def test_experiment_file_keys():
 
 
 def _task_listed(task, reference="line") -> list:
-    from sim.experiment import Experiment, run
+    from armlaws.lab.experiment import Experiment, run
 
     with pytest.raises(ConfigError) as info:
         run(Experiment(reference=reference, task=task, duration=0.1))

@@ -13,9 +13,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from sim.errors import ConfigError
-from sim.sweep import TIMING, load_spec, parse_spec, read_table, run_sweep
+from armlaws.lab.sweep.run import TIMING, load_spec, parse_spec, read_table, run_sweep
+from armlaws.sim.errors import ConfigError
 
 # Short PD steps: the grid has a point whose law does not exist (it must fail and be recorded).
 SPEC = """
@@ -113,7 +112,7 @@ def test_killed_sweep_resumes_to_the_same_table(tmp_path):
     with CountingExecutor() as ex:
         run_sweep(spec, tmp_path / "full", ex)
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-c", "import sys; from viz.cli import main; sys.exit(main())",
+    cmd = [sys.executable, "-c", "import sys; from armlaws.lab.cli import main; sys.exit(main())",
            "sweep", str(spec_path), "--out", str(out), "--workers", "1"]
     # cwd outside the checkout: "python -c" puts the cwd first on sys.path, which would import the
     # checkout's packages instead of the installed ones the in-process sweep uses.
@@ -152,7 +151,7 @@ def test_a_changed_point_is_recomputed_on_resume(tmp_path):
 
 
 def test_dask_local_cluster_runs_the_same_spec(tmp_path):
-    from sim.executors import open_executor
+    from armlaws.lab.sweep.executors import open_executor
 
     spec = _spec(tmp_path)
     with CountingExecutor() as ex:
@@ -168,7 +167,7 @@ def test_dask_local_cluster_runs_the_same_spec(tmp_path):
 
 
 def test_process_pool_path(tmp_path):
-    from sim.executors import open_executor
+    from armlaws.lab.sweep.executors import open_executor
 
     spec = _spec(tmp_path)
     with open_executor(workers=2) as ex:
@@ -193,7 +192,7 @@ def test_bad_specs_name_the_key(tmp_path, text, match):
 
 
 def test_cli_sweep(tmp_path, capsys):
-    from viz.cli import main
+    from armlaws.lab.cli.core import main
 
     path = tmp_path / "spec.toml"
     path.write_text(SPEC)
@@ -211,7 +210,7 @@ def test_parse_spec_without_random_is_one_draw():
 
 
 def test_base_from_an_experiment_file(tmp_path):
-    from sim.sweep import experiment_of
+    from armlaws.lab.sweep.run import experiment_of
 
     (tmp_path / "exp.toml").write_text('law = "mpc"\nduration = 0.2\n[law_params]\nn_c = 10\n')
     (tmp_path / "spec.toml").write_text(

@@ -5,10 +5,9 @@ from __future__ import annotations
 import re
 
 import pytest
-
-import urdf
-from sim.errors import ArmlawsError, JointNotFound, URDFError
-from sim.robot import Robot
+from armlaws import urdf
+from armlaws.sim.errors import ArmlawsError, JointNotFound, URDFError
+from armlaws.sim.model.robot import Robot
 
 GOOD = urdf.bundled("ed7220c").read_text()
 FOREARM_INERTIAL = re.search(r'(<link name="forearm">\s*<inertial>.*?</inertial>)', GOOD, re.S).group(1)

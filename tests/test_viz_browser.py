@@ -17,10 +17,9 @@ import time
 
 import numpy as np
 import pytest
-
-from sim.experiment import Experiment, run
-from viz import browser as web
-from viz.replay import frame_samples
+from armlaws.lab.experiment import Experiment, run
+from armlaws.viz import browser as web
+from armlaws.viz.replay import frame_samples
 
 pytestmark = pytest.mark.skipif(
     web.find_chromium() is None,
@@ -70,9 +69,9 @@ def _assert_drawn(page, nodes, min_pixels):
 
 
 def test_live_server_draws_the_arm_and_ghost_at_the_replayed_state(chromium, pd_3s):
-    from viz.replay import replay
-    from viz.server import start_server
-    from viz.viewer import ArmView
+    from armlaws.viz.replay import replay
+    from armlaws.viz.server import start_server
+    from armlaws.viz.viewer import ArmView
 
     traj = pd_3s.trajectory
     with start_server() as server:
@@ -104,9 +103,9 @@ def test_live_server_draws_the_arm_and_ghost_at_the_replayed_state(chromium, pd_
 
 
 def test_html_file_plays_the_run_offline(chromium, pd_3s, tmp_path):
-    from viz.html_export import export_html
-    from viz.recorder import SceneRecorder
-    from viz.viewer import ArmView, import_meshcat
+    from armlaws.viz.html_export import export_html
+    from armlaws.viz.recorder import SceneRecorder
+    from armlaws.viz.viewer import ArmView, import_meshcat
 
     meshcat = import_meshcat()
 
@@ -147,9 +146,9 @@ def _hidden(page, nodes):
 
 def test_mesh_robot_dae_visuals_render(chromium, tmp_path):
     """UR5 from example-robot-data: Collada meshes resolved and drawn, none silently missing."""
-    from sim.robot import Robot
-    from viz.html_export import view_html
-    from viz.visual_model import example_robot_data_dir, example_robot_urdf
+    from armlaws.sim.model.robot import Robot
+    from armlaws.viz.html_export import view_html
+    from armlaws.viz.visual_model import example_robot_data_dir, example_robot_urdf
 
     robot = Robot.from_urdf(example_robot_urdf("ur_description/urdf/ur5_robot.urdf"), locked=(),
                             package_dirs=(str(example_robot_data_dir()),))
@@ -172,7 +171,7 @@ def test_cli_meshcat_serves_on_loopback_replays_and_holds(chromium, tmp_path):
     from test_viz_server import LOOPBACK_IPS, descendants, listening
 
     out = tmp_path / "out"
-    cmd = [sys.executable, "-c", "import sys; from viz.cli import main; sys.exit(main())",
+    cmd = [sys.executable, "-c", "import sys; from armlaws.lab.cli import main; sys.exit(main())",
            "simulate", "--duration", "0.5", "--out", str(out), "--meshcat", "--meshcat-hold", "60"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:

@@ -5,8 +5,7 @@ from __future__ import annotations
 import socket
 
 import pytest
-
-from viz.cli import main
+from armlaws.lab.cli.core import main
 
 
 def _run(capsys, *argv):

@@ -8,10 +8,9 @@ import sys
 import numpy as np
 import pinocchio as pin
 import pytest
-
-from sim.errors import ConfigError
-from sim.experiment import Experiment, run
-from viz.replay import frame_samples
+from armlaws.lab.experiment import Experiment, run
+from armlaws.sim.errors import ConfigError
+from armlaws.viz.replay import frame_samples
 
 
 @pytest.fixture(scope="module")
@@ -21,8 +20,8 @@ def pd_8s():
 
 
 def _recorded_view(robot, ghost=True):
-    from viz.recorder import SceneRecorder
-    from viz.viewer import ArmView, import_meshcat
+    from armlaws.viz.recorder import SceneRecorder
+    from armlaws.viz.viewer import ArmView, import_meshcat
 
     meshcat = import_meshcat()
 
@@ -33,14 +32,13 @@ def _recorded_view(robot, ghost=True):
 # -- importing -----------------------------------------------------------
 
 
-def test_importing_ctrl_sim_and_the_cli_loads_no_meshcat_nor_matplotlib():
+def test_importing_every_module_loads_no_meshcat_nor_matplotlib():
+    """Optional parts stay optional at import time: every module of every layer, the CLI's too."""
     code = (
         "import importlib, pkgutil, sys\n"
-        "import ctrl, sim\n"
-        "for pkg in (ctrl, sim):\n"
-        "    for m in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + '.'):\n"
-        "        importlib.import_module(m.name)\n"
-        "import viz, viz.cli, viz.commands, viz.cmd_view\n"
+        "import armlaws\n"
+        "for m in pkgutil.walk_packages(armlaws.__path__, 'armlaws.'):\n"
+        "    importlib.import_module(m.name)\n"
         "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('meshcat', 'matplotlib'))\n"
         "print(' '.join(bad))\n"
     )
@@ -53,7 +51,7 @@ def test_importing_ctrl_sim_and_the_cli_loads_no_meshcat_nor_matplotlib():
 
 def test_visual_model_equals_the_reduced_full_geometry(ed7220c, rng):
     """Geometry built on the reduced model = full geometry reduced by buildReducedModel."""
-    from viz.visual_model import visual_model
+    from armlaws.viz.visual_model import visual_model
 
     ours = visual_model(ed7220c)
     path = str(ed7220c.urdf_path)
@@ -76,8 +74,8 @@ def test_visual_model_equals_the_reduced_full_geometry(ed7220c, rng):
 
 def test_mesh_robot_resolves_every_dae_with_example_robot_data_dirs():
     """UR5's visuals are Collada files under example-robot-data's cmeel share folder."""
-    from sim.robot import Robot
-    from viz.visual_model import example_robot_data_dir, example_robot_urdf, visual_model
+    from armlaws.sim.model.robot import Robot
+    from armlaws.viz.visual_model import example_robot_data_dir, example_robot_urdf, visual_model
 
     urdf = example_robot_urdf("ur_description/urdf/ur5_robot.urdf")
     assert example_robot_data_dir().name == "share"
@@ -107,7 +105,7 @@ def test_frame_samples_are_the_nearest_logged_samples():
 
 
 def test_replay_paces_to_the_speed_and_ends_at_the_last_sample(ed7220c, pd_8s):
-    from viz.replay import replay
+    from armlaws.viz.replay import replay
 
     traj = pd_8s.trajectory.truncated(401)  # 2 s
     recorder, view = _recorded_view(ed7220c)
@@ -127,11 +125,11 @@ def test_replay_paces_to_the_speed_and_ends_at_the_last_sample(ed7220c, pd_8s):
 
 
 def test_live_controller_is_transparent_and_draws_at_the_frame_rate(ed7220c):
-    from ctrl.computed_torque import FeedbackLinearization
-    from ctrl.laws import make
-    from sim.loop import simulate
-    from sim.references import Step
-    from viz.live import LiveController
+    from armlaws.ctrl.computed_torque import FeedbackLinearization
+    from armlaws.ctrl.laws import make
+    from armlaws.sim.loop import simulate
+    from armlaws.sim.references.joint import Step
+    from armlaws.viz.live import LiveController
 
     def controller():
         return FeedbackLinearization(ed7220c.copy(), make("pd", control_period=0.005))
@@ -152,7 +150,7 @@ def test_live_controller_is_transparent_and_draws_at_the_frame_rate(ed7220c):
 
 
 def test_animation_keys_the_run_and_drops_only_repeated_keys(ed7220c, pd_8s):
-    from viz.animation import run_animation
+    from armlaws.viz.animation import run_animation
 
     traj = pd_8s.trajectory
     _, view = _recorded_view(ed7220c)
@@ -183,7 +181,7 @@ def test_animation_keys_the_run_and_drops_only_repeated_keys(ed7220c, pd_8s):
 
 
 def test_html_replay_of_8_s_is_under_2_mb_and_self_contained(ed7220c, pd_8s, tmp_path):
-    from viz.html_export import export_html
+    from armlaws.viz.html_export import export_html
 
     path = export_html(ed7220c, pd_8s.trajectory, tmp_path / "run.html", caption="ED7220C, pd")
     text = path.read_text()
@@ -195,8 +193,8 @@ def test_html_replay_of_8_s_is_under_2_mb_and_self_contained(ed7220c, pd_8s, tmp
 
 
 def test_recorder_keeps_the_latest_state_per_path():
-    from viz.recorder import SceneRecorder
-    from viz.viewer import import_meshcat
+    from armlaws.viz.recorder import SceneRecorder
+    from armlaws.viz.viewer import import_meshcat
 
     meshcat = import_meshcat()
     mg = meshcat.geometry
@@ -220,7 +218,7 @@ def test_recorder_keeps_the_latest_state_per_path():
     ({"background": "black"}, "background"),
 ])
 def test_view_settings_reject_bad_values(kwargs, match):
-    from viz.viewer import ViewSettings
+    from armlaws.viz.viewer import ViewSettings
 
     with pytest.raises(ConfigError, match=match):
         ViewSettings(**kwargs)
@@ -230,7 +228,7 @@ def test_view_settings_reject_bad_values(kwargs, match):
 
 
 def test_table3_bar_chart_draws_the_given_numbers(tmp_path):
-    from viz.bars import table3_bar_chart, table3_figure
+    from armlaws.viz.bars import table3_bar_chart, table3_figure
 
     rows = [  # the paper's Table III and made-up "ours"
         {"parameter": "rise time", "unit": "s", "paper_hinf": 4.305, "ours_hinf": 4.1,

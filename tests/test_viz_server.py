@@ -7,8 +7,7 @@ import os
 import socket
 
 import pytest
-
-from viz.server import LOOPBACK, ViewerUnavailable, start_server
+from armlaws.viz.server import LOOPBACK, ViewerUnavailable, start_server
 
 LOOPBACK_IPS = {"127.0.0.1", "::1"}
 
@@ -103,7 +102,7 @@ def test_out_of_range_port_is_refused():
 
 
 def test_visualizer_talks_to_the_server():
-    from viz.viewer import import_meshcat
+    from armlaws.viz.viewer import import_meshcat
 
     mg = import_meshcat().geometry
     with start_server() as server:

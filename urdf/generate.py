@@ -2,7 +2,7 @@
 
 The parameter file lists the paper's Table I rows and a uniform-box estimate
 of each link; this module turns them into a ``yourdfpy`` robot and writes the
-URDF. Run ``python -m urdf.generate PARAMS.toml OUT.urdf``.
+URDF. Run ``python -m armlaws.urdf.generate PARAMS.toml OUT.urdf``.
 """
 
 from __future__ import annotations

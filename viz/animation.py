@@ -16,9 +16,8 @@ between keys and offers play, pause, reset and a time slider. Here:
 from __future__ import annotations
 
 import numpy as np
-
-from viz.replay import DEFAULT_FPS, frame_samples
-from viz.viewer import TOOL_PATH, TOOL_PATH_REF
+from armlaws.viz.replay import DEFAULT_FPS, frame_samples
+from armlaws.viz.viewer import TOOL_PATH, TOOL_PATH_REF
 
 TRAIL_CHUNK = 0.2  # [s] of tool path revealed at a time
 _SAME = 1e-9  # [m] or [-] (quaternion): closer values are one key, far below float32 steps

@@ -5,8 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-
-from sim.errors import ConfigError
+from armlaws.sim.errors import ConfigError
 
 SERIES = (  # key, label, colour, hatch
     ("paper_hinf", "H-inf, paper", "#9ecae1", "//"),
@@ -42,7 +41,7 @@ def table3_figure(rows):
     -------
     matplotlib.figure.Figure
     """
-    from viz.plots import _pyplot
+    from armlaws.viz.plots import _pyplot
 
     if not rows:
         raise ConfigError("table3_figure needs at least one row")
@@ -81,7 +80,7 @@ def table3_figure(rows):
 
 def table3_bar_chart(rows, path) -> Path:
     """Write ``table3_figure(rows)`` as a PNG; returns the path."""
-    from viz.plots import _pyplot
+    from armlaws.viz.plots import _pyplot
 
     plt = _pyplot()
     fig = table3_figure(rows)

@@ -5,7 +5,7 @@ part of the test extra) with ``executable_path``: ``playwright install`` is
 never needed. WebGL runs on SwiftShader, so no GPU or display is used. Each
 launch gets a fresh temporary profile from Playwright.
 
-    python -m viz.browser run.html docs/replay.png --time 0.6
+    python -m armlaws.viz.browser run.html docs/replay.png --time 0.6
 
 writes a screenshot of an exported replay at t = 0.6 s (how the README's
 picture is made).

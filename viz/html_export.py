@@ -11,9 +11,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from viz.animation import TRAIL_CHUNK, run_animation
-from viz.replay import DEFAULT_FPS
-from viz.viewer import ArmView, ViewSettings, import_meshcat
+from armlaws.viz.animation import TRAIL_CHUNK, run_animation
+from armlaws.viz.replay import DEFAULT_FPS
+from armlaws.viz.viewer import ArmView, ViewSettings, import_meshcat
 
 LEGEND = ("solid: the arm at q  |  transparent blue: the reference q_ref  |  "
           "red line: tool path (blue: reference tool path)\n"
@@ -43,7 +43,7 @@ def replay_html(robot, trajectory, fps: float = DEFAULT_FPS, settings: ViewSetti
     trail_chunk : float
         [s] of tool path revealed at a time.
     """
-    from viz.recorder import SceneRecorder
+    from armlaws.viz.recorder import SceneRecorder
 
     meshcat = import_meshcat()
 
@@ -68,7 +68,7 @@ def export_html(robot, trajectory, path, **kwargs) -> Path:
 def view_html(robot, q, settings: ViewSettings | None = None, title: str = "armlaws view",
               caption: str = "") -> str:
     """The HTML text of a still view of ``robot`` at q [rad], shape (nq,)."""
-    from viz.recorder import SceneRecorder
+    from armlaws.viz.recorder import SceneRecorder
 
     meshcat = import_meshcat()
 

@@ -7,7 +7,7 @@ it waits so that simulated time runs at ``speed`` times the wall clock (the
 loop is faster than real time otherwise). ``sim/`` stays free of meshcat:
 the loop only sees a controller.
 
-    from viz.live import simulate_live
+    from armlaws.viz.live import simulate_live
     run = simulate_live(view, robot, controller, reference, duration=8.0)
 """
 
@@ -16,9 +16,8 @@ from __future__ import annotations
 import time
 
 import numpy as np
-
-from sim.errors import ConfigError
-from viz.replay import DEFAULT_FPS
+from armlaws.sim.errors import ConfigError
+from armlaws.viz.replay import DEFAULT_FPS
 
 
 class LiveController:
@@ -87,7 +86,7 @@ def simulate_live(view, plant, controller, reference, duration: float, settings=
     Parameters are those of ``sim.loop.simulate`` (``settings`` defaults to
     ``LoopSettings()``) plus ``view``, ``fps`` and ``speed`` of ``LiveController``.
     """
-    from sim.loop import LoopSettings, simulate
+    from armlaws.sim.loop import LoopSettings, simulate
 
     live = LiveController(controller, view, fps=fps, speed=speed)
     return simulate(plant, live, reference, duration, settings or LoopSettings(), **kwargs)

@@ -53,7 +53,7 @@ def response_figure(trajectory, title: str = "", tool_path=None):
 
 def _tool_path_panel(ax, tool_path) -> None:
     """(c): reference and actual tool path [mm] in the plane of the motion."""
-    from sim.tool_tracking import metrics, motion_plane
+    from armlaws.sim.kinematics.tool import metrics, motion_plane
 
     origin, basis, labels = motion_plane(tool_path)
     ref = (tool_path["reference"] - origin) @ basis.T * 1e3

@@ -20,7 +20,7 @@ FLOAT_PRECISION = "single"
 
 def viewer_script() -> str:
     """meshcat's bundled browser viewer (``main.min.js``), as text."""
-    from viz.viewer import import_meshcat
+    from armlaws.viz.viewer import import_meshcat
 
     return (Path(import_meshcat().__file__).parent / "viewer" / "dist" / "main.min.js").read_text()
 

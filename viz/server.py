@@ -5,7 +5,7 @@ meshcat 0.3.2's bundled server (``meshcat.servers.zmqserver``) calls
 listens on every interface (0.0.0.0 and ::): anyone on the network could
 watch, or drive, the view. ``LoopbackBridge`` forces the address; its ZeroMQ
 port is bound to 127.0.0.1 already. ``start_server`` runs it in a child
-process (``python -m viz.server``), as meshcat does, and waits for its URLs.
+process (``python -m armlaws.viz.server``), as meshcat does, and waits for its URLs.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 
-from sim.errors import ArmlawsError
+from armlaws.sim.errors import ArmlawsError
 
 LOOPBACK = "127.0.0.1"
 DEFAULT_WEB_PORT = 7000  # meshcat's default; the next free one is taken when busy
@@ -36,7 +36,7 @@ class ViewerUnavailable(ArmlawsError, RuntimeError):
 
 
 def _bridge_class():
-    from viz.viewer import import_meshcat
+    from armlaws.viz.viewer import import_meshcat
 
     import_meshcat()
     from meshcat.servers.zmqserver import ZMQWebSocketBridge
@@ -129,8 +129,7 @@ class MeshcatServer:
             instead of blocking forever.
         """
         import zmq
-
-        from viz.viewer import import_meshcat
+        from armlaws.viz.viewer import import_meshcat
 
         meshcat = import_meshcat()
         with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL itself
@@ -190,7 +189,7 @@ def start_server(port: int | None = None, timeout: float = 20.0) -> MeshcatServe
         The port is taken, sockets cannot be opened, meshcat is missing, or
         the server did not answer in time; the message says which.
     """
-    args = [sys.executable, "-u", "-m", "viz.server"]
+    args = [sys.executable, "-u", "-m", "armlaws.viz.server"]
     if port is not None:
         if not 0 < int(port) < 65536:
             raise ViewerUnavailable(f"port={port} must be in 1..65535")

@@ -22,8 +22,8 @@ def save_summary_plots(table_csv, axes, metrics, out_dir) -> list:
     Numeric axes are scatter plots; other axes (law names, lists) are categories.
     Returns the files written.
     """
-    from sim.sweep import read_table
-    from viz.plots import _pyplot
+    from armlaws.lab.sweep.run import read_table
+    from armlaws.viz.plots import _pyplot
 
     plt = _pyplot()
 

@@ -20,8 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from sim.errors import ConfigError
+from armlaws.sim.errors import ConfigError
 
 ARM, GHOST = "arm", "ghost"
 _FRAMING = 1.64  # [-] camera distance per radius of the framed sphere (75 deg field)
@@ -115,9 +114,8 @@ class ArmView:
 
     def __init__(self, robot, viewer, settings: ViewSettings = ViewSettings(), ghost: bool = True):
         import_meshcat()
+        from armlaws.viz.visual_model import visual_model
         from pinocchio.visualize import MeshcatVisualizer
-
-        from viz.visual_model import visual_model
 
         self.robot = robot
         self.viewer = viewer

@@ -10,7 +10,7 @@ from __future__ import annotations
 from importlib import metadata
 from pathlib import Path
 
-from sim.errors import URDFError
+from armlaws.sim.errors import URDFError
 
 
 def example_robot_data_dir() -> Path:

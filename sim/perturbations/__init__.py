@@ -5,12 +5,12 @@ torque disturbances and encoder effects (all off by default, all seeded).
 experiment; each family is its own file.
 """
 
-from sim.perturbations.disturbance import Disturbances, TorqueDisturbance
-from sim.perturbations.encoder import Encoder
-from sim.perturbations.friction import Friction
-from sim.perturbations.model_changes import add_payload, scale_links
-from sim.perturbations.saturation import Saturation, scale_effort
-from sim.perturbations.settings import PlantSettings, build_plant
+from armlaws.sim.perturbations.disturbance import Disturbances, TorqueDisturbance
+from armlaws.sim.perturbations.encoder import Encoder
+from armlaws.sim.perturbations.friction import Friction
+from armlaws.sim.perturbations.model_changes import add_payload, scale_links
+from armlaws.sim.perturbations.saturation import Saturation, scale_effort
+from armlaws.sim.perturbations.settings import PlantSettings, build_plant
 
 __all__ = [
     "Disturbances", "Encoder", "Friction", "PlantSettings", "Saturation", "TorqueDisturbance",

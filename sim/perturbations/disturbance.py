@@ -15,9 +15,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from sim.errors import ConfigError, JointNotFound
-from sim.plant import Perturbation
+from armlaws.sim.errors import ConfigError, JointNotFound
+from armlaws.sim.plant import Perturbation
 
 KINDS = ("step", "pulse", "noise")
 NOISE_OVERSAMPLING = 20  # [1] noise samples per cut-off period

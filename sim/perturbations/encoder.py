@@ -9,9 +9,8 @@ resolution (0: none). The plant's true state is not changed.
 from __future__ import annotations
 
 import numpy as np
-
-from sim.errors import ConfigError
-from sim.plant import Perturbation
+from armlaws.sim.errors import ConfigError
+from armlaws.sim.plant import Perturbation
 
 
 class Encoder(Perturbation):

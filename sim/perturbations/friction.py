@@ -15,9 +15,8 @@ never positive.
 from __future__ import annotations
 
 import numpy as np
-
-from sim.errors import ConfigError
-from sim.plant import Perturbation
+from armlaws.sim.errors import ConfigError
+from armlaws.sim.plant import Perturbation
 
 DEFAULT_SMOOTHING_SPEED = 0.05  # [rad/s] v_s, estimate: 1 % of the 3 rad/s joint speed limit
 

@@ -15,9 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-
-from sim.errors import ConfigError
-from sim.perturbations.saturation import per_joint
+from armlaws.sim.errors import ConfigError
+from armlaws.sim.perturbations.saturation import per_joint
 
 
 def add_payload(robot, mass: float, frame: str = "tool"):

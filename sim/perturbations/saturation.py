@@ -9,9 +9,8 @@ one number for the plant's saturation, the constrained MPC and the metrics.
 from __future__ import annotations
 
 import numpy as np
-
-from sim.errors import ConfigError
-from sim.plant import Perturbation
+from armlaws.sim.errors import ConfigError
+from armlaws.sim.plant import Perturbation
 
 
 def per_joint(value, nv: int, name: str, unit: str) -> np.ndarray:

@@ -15,14 +15,13 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
-
-from sim.errors import ConfigError
-from sim.perturbations.disturbance import Disturbances, TorqueDisturbance
-from sim.perturbations.encoder import Encoder
-from sim.perturbations.friction import DEFAULT_SMOOTHING_SPEED, Friction
-from sim.perturbations.model_changes import add_payload, scale_links
-from sim.perturbations.saturation import Saturation, per_joint
-from sim.plant import Plant
+from armlaws.sim.errors import ConfigError
+from armlaws.sim.perturbations.disturbance import Disturbances, TorqueDisturbance
+from armlaws.sim.perturbations.encoder import Encoder
+from armlaws.sim.perturbations.friction import DEFAULT_SMOOTHING_SPEED, Friction
+from armlaws.sim.perturbations.model_changes import add_payload, scale_links
+from armlaws.sim.perturbations.saturation import Saturation, per_joint
+from armlaws.sim.plant import Plant
 
 
 @dataclass(frozen=True)

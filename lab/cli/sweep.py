@@ -1,0 +1,62 @@
+"""``armlaws sweep SPEC.toml --out DIR``: many experiments, a table and summary plots."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def _progress(total, done):
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=done, unit="point", desc="sweep", dynamic_ncols=True)
+
+
+def cmd_sweep(args) -> int:
+    from armlaws.lab.sweep.executors import open_executor
+    from armlaws.lab.sweep.run import SUMMARY, load_spec, run_sweep
+    from armlaws.viz.sweep_plots import save_summary_plots
+
+    spec = load_spec(args.spec)
+    out = Path(args.out)
+    points = spec.points()
+    where = f"Dask ({args.dask})" if args.dask else f"{args.workers or 'all'} local processes"
+    print(f"sweep {spec.name!r}: {len(points)} points over {', '.join(spec.axes) or 'no axis'}, "
+          f"on {where}")
+    with open_executor(args.workers, args.dask) as executor:
+        records = run_sweep(spec, out, executor, resume=args.resume, progress=_progress)
+    plots = save_summary_plots(out / "table.csv", spec.axes,
+                               [f"joints_max.{m}" for m in SUMMARY] + ["real_time_factor"],
+                               out / "plots")
+    failed = [r for r in records if r["status"] in ("failed", "lost")]
+    diverged = [r for r in records if r["status"] == "diverged"]
+    tables = "table.csv" + (", table.parquet" if (out / "table.parquet").is_file() else "")
+    print(f"wrote {out}/{tables} and {len(plots)} plots in {out}/plots: "
+          f"{len(records) - len(failed) - len(diverged)} ok, {len(diverged)} diverged, "
+          f"{len(failed)} failed")
+    for r in failed[:5]:
+        print(f"  point {r['index']} failed: {r['error']}")
+    return 0
+
+
+def extend(subparsers, parsers) -> None:
+    p = subparsers.add_parser("sweep", help="run a parameter sweep from a TOML spec "
+                                            "(process pool or Dask), table + plots")
+    p.add_argument("spec", help="sweep spec (TOML): [base], [grid], [random]; see sim/sweep_spec.py")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="worker processes (default: one per CPU)")
+    p.add_argument("--dask", default=None, metavar="tcp://HOST:PORT|local",
+                   help="run on a Dask scheduler, or 'local' for a LocalCluster on 127.0.0.1")
+    p.add_argument("--resume", action="store_true",
+                   help="keep the points already finished in --out and run the rest")
+    p.set_defaults(func=cmd_sweep)
+
+
+def register() -> None:
+    from armlaws.lab.cli import core as cli
+
+    if extend not in cli.PARSER_EXTENSIONS:
+        cli.PARSER_EXTENSIONS.append(extend)
+
+
+register()

@@ -1,0 +1,235 @@
+"""Parameter sweeps: many experiments from one spec (``sim.sweep_spec``), on any
+``concurrent.futures.Executor``.
+
+``run_sweep`` submits the points not yet finished to an executor (a process
+pool, or Dask through ``Client.get_executor()``: the same code path), and
+writes each point's record to ``OUT/points/NNNNNN.json`` as soon as it
+returns, atomically (temporary file + ``os.replace``), from the submitting
+process. A point that raises is recorded with its error (status "failed"),
+one whose worker died with status "lost"; the sweep goes on. ``resume=True``
+skips points whose record exists and whose parameters match, except lost ones.
+At the end the records become one table, ``table.csv`` (and ``table.parquet``
+when pyarrow is installed).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+from armlaws.lab.sweep.spec import Point, Spec, experiment_of, load_spec, parse_spec
+from armlaws.sim.errors import ConfigError
+
+__all__ = ["Point", "Spec", "experiment_of", "load_spec", "parse_spec", "run_point", "run_sweep",
+           "read_table", "write_table", "SUMMARY", "TIMING"]
+
+# Metrics of every point, reduced over joints (max), for the table's first columns and plots;
+# the table calls them joints_max.<metric>.
+SUMMARY = ("settling_time_5pct_s", "settling_time_2pct_s", "overshoot_pct", "rise_time_10_90_s",
+           "steady_state_error_rad", "rms_error_rad", "max_error_rad", "max_abs_torque_Nm")
+# Columns that measure the machine, not the physics (they differ between identical runs).
+TIMING = ("wall_time_s", "real_time_factor", "point_wall_time_s")
+
+
+def run_point(point: Point) -> dict:
+    """Run one point (in a worker): its record, with ``status`` "ok" or "failed".
+
+    Never raises for a bad point: the error is in the record.
+    """
+    from armlaws.lab.experiment import run
+
+    start = time.perf_counter()
+    record = {"index": point.index, "key": point.key, "params": point.params,
+              "status": "ok", "error": None, "metrics": {}}
+    try:
+        result = run(experiment_of(point))
+        record["metrics"] = flat_metrics(result.metrics)
+        if result.error is not None:
+            record["status"], record["error"] = "diverged", str(result.error)
+    except Exception as exc:  # a failing point is recorded, not raised
+        record["status"] = "failed"
+        record["error"] = f"{type(exc).__name__}: {exc}"
+        record["traceback"] = traceback.format_exc(limit=-3)
+    record["metrics"]["point_wall_time_s"] = time.perf_counter() - start
+    return record
+
+
+def flat_metrics(metrics: dict) -> dict:
+    """metrics.json of a run as one flat row: scalars, max over joints, then per joint."""
+    row = {}
+    for k, v in metrics.items():
+        if k != "joints" and (v is None or isinstance(v, (bool, int, float, str))):
+            row[k] = v
+    joints = metrics.get("joints", {})
+    for name in SUMMARY:
+        values = [j.get(name) for j in joints.values()]
+        if any(v is None for v in values) or not values:
+            row[f"joints_max.{name}"] = None  # undefined on some joint (e.g. never settled)
+        else:
+            row[f"joints_max.{name}"] = float(max(values))
+    for joint, values in joints.items():
+        for k, v in values.items():
+            row[f"{joint}.{k}"] = v
+    return row
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def record_path(out: Path, index: int) -> Path:
+    return Path(out) / "points" / f"{index:06d}.json"
+
+
+def finished(out, points) -> dict:
+    """Records already written for these points (index -> record), matching keys only."""
+    done = {}
+    for p in points:
+        path = record_path(out, p.index)
+        if not path.is_file():
+            continue
+        try:
+            rec = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError):
+            continue  # cannot happen with atomic writes; recompute if it does
+        if rec.get("key") == p.key and rec.get("status") != "lost":  # lost: run it again
+            done[p.index] = rec
+    return done
+
+
+def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None) -> list:
+    """Run every point of ``spec`` not yet in ``out`` on ``executor``.
+
+    Parameters
+    ----------
+    spec : Spec
+    out : str or Path
+        Output folder: ``points/`` records, ``table.csv``, ``table.parquet``.
+    executor : concurrent.futures.Executor
+        Anything with ``submit`` returning ``concurrent.futures.Future``s
+        (ProcessPoolExecutor, Dask's ``Client.get_executor()``, ...).
+    resume : bool
+        Keep the records already in ``out`` (else ``out`` must hold none).
+    progress : callable, optional
+        ``progress(total, done_before) -> bar`` with ``update(n)`` and
+        ``close()`` (e.g. tqdm); None for no bar.
+
+    Returns
+    -------
+    list of dict
+        Every point's record, in point order.
+    """
+    from concurrent.futures import as_completed
+
+    out = Path(out)
+    points = spec.points()
+    (out / "points").mkdir(parents=True, exist_ok=True)
+    done = finished(out, points)
+    if done and not resume:
+        raise ConfigError(f"{out} already holds {len(done)} finished points of this sweep; "
+                          "pass --resume to continue it, or choose another --out")
+    todo = [p for p in points if p.index not in done]
+    bar = progress(len(points), len(done)) if progress is not None else None
+    futures = {executor.submit(run_point, p): p for p in todo}
+    try:
+        for future in as_completed(futures):
+            p = futures[future]
+            try:
+                rec = future.result()
+            except Exception as exc:  # the worker itself died: not the point's fault
+                rec = {"index": p.index, "key": p.key, "params": p.params, "status": "lost",
+                       "error": f"worker lost: {type(exc).__name__}: {exc}", "metrics": {}}
+            _write_atomic(record_path(out, p.index), json.dumps(rec, default=_json) + "\n")
+            done[p.index] = rec
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+        for f in futures:
+            f.cancel()
+    records = [done[p.index] for p in points]
+    write_table(records, spec.axes, out)
+    return records
+
+
+def _json(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return str(value)
+
+
+def table_rows(records, axes) -> tuple:
+    """(columns, rows) of the sweep table: index, status, axes, summary, the rest, error."""
+    rows = []
+    for rec in records:
+        row = {"index": rec["index"], "status": rec["status"]}
+        row.update({k: _cell(rec["params"].get(k)) for k in axes})
+        row.update({k: _cell(v) for k, v in rec["metrics"].items()})
+        row["error"] = rec.get("error")
+        rows.append(row)
+    first = ["index", "status", *axes, *(f"joints_max.{m}" for m in SUMMARY)]
+    rest = []
+    for row in rows:
+        rest += [k for k in row if k not in first and k != "error" and k not in rest]
+    return first + rest + ["error"], rows
+
+
+def _cell(value):
+    """Lists (per-joint amplitudes, disturbances) go in one cell as JSON."""
+    return json.dumps(value, default=_json) if isinstance(value, (list, dict, tuple)) else value
+
+
+def write_table(records, axes, out) -> list:
+    """table.csv (and table.parquet with pyarrow); returns the files written."""
+    out = Path(out)
+    columns, rows = table_rows(records, axes)
+    buf = out / ".table.csv.tmp"
+    with buf.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=columns, restval="")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: "" if v is None else v for k, v in row.items()})
+    os.replace(buf, out / "table.csv")
+    written = [out / "table.csv"]
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        return written
+    kinds = {c: _column_kind([row.get(c) for row in rows]) for c in columns}
+    table = pa.Table.from_pylist([{c: _parquet_cell(row.get(c), kinds[c]) for c in columns}
+                                  for row in rows])
+    pq.write_table(table, out / "table.parquet")
+    written.append(out / "table.parquet")
+    return written
+
+
+def _column_kind(values) -> type:
+    """One Parquet type per column: bool, float (any number), else str."""
+    present = [v for v in values if v is not None]
+    if present and all(isinstance(v, (bool, np.bool_)) for v in present):
+        return bool
+    if all(isinstance(v, (int, float, np.number)) and not isinstance(v, bool) for v in present):
+        return float
+    return str
+
+
+def _parquet_cell(value, kind):
+    return None if value is None else kind(value)
+
+
+def read_table(path) -> tuple:
+    """(columns, rows) of a table.csv, cells as text (for comparisons and plots)."""
+    with Path(path).open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        return list(reader.fieldnames), list(reader)

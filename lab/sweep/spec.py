@@ -1,0 +1,235 @@
+"""The spec of a parameter sweep: a base experiment and its axes, and the points they make.
+
+A spec (TOML) names a base experiment and the axes::
+
+    experiment = "exp.toml"     # optional: an experiment file (sim.config) as the base
+    [base]                      # Experiment fields, as in an experiment file, on top
+    law = "mpc"
+    reference = "step"
+    duration = 4.0
+    [base.law_params]
+    n_c = 20
+
+    [grid]                      # every combination of these values
+    "law_params.n_p" = [50, 100, 150]
+    "law_params.r_w" = [0.1, 0.631, 2.0]
+
+    [random]                    # draws, each combined with every grid point
+    draws = 5
+    seed = 0
+    "plant.payload" = { uniform = [0.0, 1.0] }        # [kg]
+    "plant.seed" = { integers = [0, 1000] }
+
+A key is a dotted path into the experiment: a field (``law``, ``amplitude``,
+``robot``, ...), ``law_params.NAME``, or a field of a nested settings class
+(``loop.physics_dt``, ``plant.link_mass_scale``). Distributions:
+``uniform = [low, high]``, ``loguniform = [low, high]``, ``normal = [mean,
+std]``, ``integers = [low, high)`` and ``choice = [values]``. Draw ``d`` uses
+the generator ``default_rng([seed, d])``, so a point's values depend on its
+draw only, never on the executor or on the order points finish.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from armlaws.sim.errors import ConfigError
+
+DISTRIBUTIONS = ("uniform", "loguniform", "normal", "integers", "choice")
+SPEC_KEYS = ("name", "base", "grid", "random")  # and experiment = FILE in a spec file
+
+
+@dataclass(frozen=True)
+class Point:
+    """One experiment of a sweep."""
+
+    index: int  # [1] position in the spec's enumeration (grid-major, then draw)
+    params: dict  # axis key -> value (JSON-serialisable)
+    base: dict  # the spec's [base] table
+
+    @property
+    def key(self) -> str:
+        """Hash of base and params: a record is reused on resume only if it matches."""
+        text = json.dumps([self.base, self.params], sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A parsed sweep spec."""
+
+    base: dict  # Experiment fields (nested tables for law_params, loop, plant)
+    grid: dict  # key -> list of values
+    random: dict  # key -> {distribution: args}
+    draws: int = 1  # [1] random draws per grid point (1 without [random])
+    seed: int = 0  # [1] seed of the draws
+    name: str = "sweep"
+
+    @property
+    def axes(self) -> list:
+        return list(self.grid) + [k for k in self.random if k not in self.grid]
+
+    def points(self) -> list:
+        """Every point, grid-major then draw."""
+        keys = list(self.grid)
+        combos = list(itertools.product(*(self.grid[k] for k in keys))) if keys else [()]
+        draws = [self._draw(d) for d in range(self.draws)]
+        out = []
+        for combo in combos:
+            for drawn in draws:
+                out.append(Point(len(out), {**dict(zip(keys, combo, strict=True)), **drawn}, self.base))
+        return out
+
+    def _draw(self, d: int) -> dict:
+        rng = np.random.default_rng([self.seed, d])
+        return {key: _sample(rng, key, dist) for key, dist in self.random.items()}
+
+
+def _sample(rng, key, dist):
+    (kind, args), = dist.items()
+    if kind == "uniform":
+        return float(rng.uniform(*args))
+    if kind == "loguniform":
+        return float(np.exp(rng.uniform(np.log(args[0]), np.log(args[1]))))
+    if kind == "normal":
+        return float(rng.normal(*args))
+    if kind == "integers":
+        return int(rng.integers(*args))
+    return args[int(rng.integers(len(args)))]  # choice
+
+
+def load_spec(path) -> Spec:
+    """Read and check a spec file (TOML); ConfigError naming the bad key.
+
+    ``experiment = "FILE.toml"`` (relative to the spec) starts the base from an
+    experiment file (``armlaws simulate --config``); ``[base]`` goes on top.
+    """
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"sweep spec {str(path)!r}: file not found")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"sweep spec {str(path)!r}: not valid TOML ({exc})") from None
+    if "experiment" in data:
+        from armlaws.lab.experiment_file import merge, read
+
+        file = (path.parent / str(data.pop("experiment"))).resolve()
+        data["base"] = merge(read(file), data.get("base", {}))
+    return parse_spec(data, where=str(path))
+
+
+def parse_spec(data: dict, where: str = "spec") -> Spec:
+    """Check a spec given as a dict (the TOML's tables)."""
+    unknown = sorted(set(data) - set(SPEC_KEYS))
+    if unknown:
+        raise ConfigError(f"{where}: unknown table or key {', '.join(unknown)}; "
+                          f"expected {', '.join(SPEC_KEYS)}")
+    base = dict(data.get("base", {}))
+    for key in _flatten(base):
+        check_key(key, where, "[base]")
+    grid = dict(data.get("grid", {}))
+    for key, values in grid.items():
+        check_key(key, where, "[grid]")
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"{where}: [grid] {key!r} must be a non-empty list of values")
+    random = dict(data.get("random", {}))
+    draws = random.pop("draws", 1 if not random else None)
+    seed = random.pop("seed", 0)
+    if random and draws is None:
+        raise ConfigError(f"{where}: [random] needs draws = N (draws per grid point)")
+    if isinstance(draws, bool) or not isinstance(draws, int) or draws < 1:
+        raise ConfigError(f"{where}: [random] draws={draws!r} must be an integer >= 1")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"{where}: [random] seed={seed!r} must be an integer >= 0")
+    for key, dist in random.items():
+        check_key(key, where, "[random]")
+        _check_distribution(key, dist, where)
+    return Spec(base, grid, random, draws, seed, str(data.get("name", "sweep")))
+
+
+def _check_distribution(key, dist, where):
+    if not isinstance(dist, dict) or len(dist) != 1 or next(iter(dist)) not in DISTRIBUTIONS:
+        raise ConfigError(f"{where}: [random] {key!r} = {dist!r} must be one of "
+                          + ", ".join(f"{{ {d} = [...] }}" for d in DISTRIBUTIONS))
+    (kind, args), = dist.items()
+    if not isinstance(args, list) or (kind != "choice" and len(args) != 2) or not args:
+        raise ConfigError(f"{where}: [random] {key!r}: {kind} takes "
+                          + ("a non-empty list" if kind == "choice" else "[a, b]"))
+    if kind == "loguniform" and not (args[0] > 0 and args[1] > 0):
+        raise ConfigError(f"{where}: [random] {key!r}: loguniform bounds must be positive")
+    if kind in ("uniform", "loguniform", "integers") and not args[0] < args[1]:
+        raise ConfigError(f"{where}: [random] {key!r}: {kind} needs low < high, got {args}")
+
+
+def _flatten(table: dict) -> dict:
+    """{"law_params": {"n_p": 1}} -> {"law_params.n_p": 1}, one level, for the nested
+    fields of ``_nested_fields``; other values (lists, tables) stay as they are."""
+    nested = _nested_fields()
+    out = {}
+    for k, v in table.items():
+        if isinstance(v, dict) and k in nested:
+            out.update({f"{k}.{kk}": vv for kk, vv in v.items()})
+        else:
+            out[k] = v
+    return out
+
+
+def _nested_fields() -> dict:
+    """Experiment fields holding a table: name -> settings dataclass (None: a free dict)."""
+    from armlaws.lab.experiment import Experiment
+
+    out = {}
+    for f in dataclasses.fields(Experiment):
+        default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
+        if isinstance(default, dict):
+            out[f.name] = None
+        elif dataclasses.is_dataclass(default):
+            out[f.name] = type(default)
+    return out
+
+
+def check_key(key: str, where: str = "spec", table: str = "") -> None:
+    """ConfigError unless ``key`` names an Experiment field (dotted for nested settings)."""
+    from armlaws.lab.experiment import Experiment
+
+    fields = [f.name for f in dataclasses.fields(Experiment)]
+    nested = _nested_fields()
+    head, _, rest = key.partition(".")
+    if head not in fields:
+        raise ConfigError(f"{where}: {table} key {key!r}: {head!r} is not an experiment field; "
+                          f"expected one of {', '.join(fields)}")
+    if rest and head not in nested:
+        raise ConfigError(f"{where}: {table} key {key!r}: {head!r} has no sub-keys")
+    settings = nested.get(head)
+    if rest and settings is not None:
+        names = [f.name for f in dataclasses.fields(settings)]
+        if rest not in names:
+            raise ConfigError(f"{where}: {table} key {key!r}: {settings.__name__} has no field "
+                              f"{rest!r}; expected one of {', '.join(names)}")
+
+
+def experiment_of(point: Point):
+    """The ``Experiment`` of a point: the point's values over the base, built as an
+    experiment file is (``sim.config.experiment_from_dict``)."""
+    from armlaws.lab.experiment_file import experiment_from_dict, merge
+
+    override = {}
+    for key, value in point.params.items():
+        head, _, rest = key.partition(".")
+        if rest:
+            override.setdefault(head, {})[rest] = value
+        else:
+            override[head] = value
+    return experiment_from_dict(merge(point.base, override), source=f"sweep point {point.index}")

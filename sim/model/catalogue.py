@@ -1,0 +1,121 @@
+"""Names of the robot descriptions armlaws can load without a path.
+
+``ed7220c`` is the bundled arm of the paper. Every URDF that the installed
+``example-robot-data`` package ships is found by its file stem
+(``panda``, ``kinova``, ``ur5_robot``, ...), case-insensitively and with ``-``
+and ``_`` alike, or by a short form of ``SHORT_FORMS`` (``ur5`` ->
+``ur5_robot``). A stem that two descriptions share (``anymal``) is qualified
+by its folder: ``anymal_c_simple_description/anymal``. Files are located
+through the package's metadata (``importlib.metadata.files``), so a normal,
+non-editable install works; meshes load with ``package_dirs()`` as the
+package directories of ``package://example-robot-data/...`` URIs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from armlaws.sim.errors import ConfigError
+
+DISTRIBUTION = "example-robot-data"
+_ROBOTS = ("cmeel.prefix", "share", "example-robot-data", "robots")
+
+# Short forms -> file stems. The UR stems without "_robot" are the bare xacro
+# expansions (ur3.urdf is empty), so "ur5" means the complete ur5_robot.urdf.
+SHORT_FORMS = {
+    "ur3": "ur3_robot",
+    "ur5": "ur5_robot",
+    "ur10": "ur10_robot",
+    "jaco": "kinova",
+    "jaco2": "kinova",
+    "franka": "panda",
+    "talos_arm": "talos_left_arm",
+    "xarm": "xarm7",
+    "unitree_z1": "z1",
+}
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One loadable description."""
+
+    name: str  # what --robot accepts
+    path: Path  # the URDF file
+    package_dirs: tuple  # folders for package:// URIs
+    aliases: tuple = ()  # short forms naming it
+    bundled: bool = False  # shipped with armlaws (the ED7220C)
+
+
+def _normal(name: str) -> str:
+    return name.strip().lower().replace("-", "_")
+
+
+def package_dirs() -> tuple:
+    """Folders that resolve ``package://example-robot-data/...``: the ``share`` folder."""
+    entries = _example_robot_data()
+    return entries[0].package_dirs if entries else ()
+
+
+def _example_robot_data() -> list:
+    """Entries of every URDF in example-robot-data, file order; [] if not installed."""
+    from importlib import metadata
+
+    try:
+        files = metadata.files(DISTRIBUTION) or []
+    except metadata.PackageNotFoundError:
+        return []
+    urdfs = [f for f in files if f.suffix == ".urdf" and tuple(f.parts[:4]) == _ROBOTS]
+    if not urdfs:
+        return []
+    share = Path(urdfs[0].locate()).parents[len(urdfs[0].parts) - 3]
+    stems = [f.stem for f in urdfs]
+    out = []
+    for f in urdfs:
+        name = f.stem if stems.count(f.stem) == 1 else f"{f.parts[4]}/{f.stem}"
+        aliases = tuple(a for a, s in SHORT_FORMS.items() if s == f.stem)
+        out.append(Entry(name, Path(f.locate()), (str(share),), aliases))
+    return out
+
+
+def _bundled() -> Entry:
+    from armlaws import urdf as _urdf
+
+    return Entry("ed7220c", _urdf.bundled("ed7220c"), (), (), bundled=True)
+
+
+def entries() -> list:
+    """Every loadable description: the bundled ED7220C first, then example-robot-data's."""
+    return [_bundled(), *_example_robot_data()]
+
+
+def find(name: str) -> Entry:
+    """The description called ``name`` (a stem, a short form or folder/stem).
+
+    Raises
+    ------
+    ConfigError
+        No description has that name, or the name is ambiguous; the message
+        lists the candidates.
+    """
+    key = _normal(name)
+    key = SHORT_FORMS.get(key, key)
+    if key == "ed7220c":  # without listing the installed package (25 ms)
+        return _bundled()
+    all_entries = entries()
+    exact = [e for e in all_entries if _normal(e.name) == key]
+    if exact:
+        return exact[0]
+    by_stem = [e for e in all_entries if _normal(e.path.stem) == key]
+    if len(by_stem) == 1:
+        return by_stem[0]
+    if by_stem:
+        raise ConfigError(f"robot {name!r} is ambiguous; expected one of "
+                          f"{', '.join(e.name for e in by_stem)}")
+    known = [e.name for e in all_entries] + sorted(SHORT_FORMS)
+    if len(all_entries) == 1:
+        hint = f" ({DISTRIBUTION} is not installed)"
+    else:
+        hint = "; `armlaws robots` lists the arms"
+    raise ConfigError(f"robot {name!r} is neither a URDF file nor a known robot name{hint}; "
+                      f"known: {', '.join(known)}")

@@ -1,0 +1,186 @@
+"""A robot model: a fixed Pinocchio ``Model`` and its scratch ``Data``.
+
+``Robot.from_urdf()`` loads the bundled ED7220C with the wrist roll locked,
+which leaves the paper's 4 x 4 dynamics (eq. 6). Shapes follow Pinocchio:
+``q`` joint positions [rad] and ``v`` joint velocities [rad/s], shape (nq,)
+and (nv,); a torque ``tau`` [N m] has shape (nv,).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+from armlaws import urdf as _urdf
+from armlaws.sim.errors import ConfigError, JointNotFound
+from armlaws.sim.model.urdf_check import check_urdf
+
+PAPER_LOCKED = ("wrist_roll",)
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Joint limits read from the URDF, shape (nv,) each."""
+
+    lower: np.ndarray  # [rad]
+    upper: np.ndarray  # [rad]
+    velocity: np.ndarray  # [rad/s]
+    effort: np.ndarray  # [N m]
+
+
+class Robot:
+    """Pinocchio model of an arm, with some joints optionally locked.
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        The (possibly reduced) kinematic and dynamic model.
+    urdf_path : Path
+        Where the model was read from.
+    locked : tuple of str
+        Joints locked at ``q_locked`` and removed from the model.
+    q_full : numpy.ndarray
+        Configuration of the full model at which locked joints are held,
+        shape (nq_full,).
+    package_dirs : tuple of str
+        Folders where ``package://`` mesh paths are looked up.
+    """
+
+    def __init__(self, model, urdf_path, locked=(), q_full=None, package_dirs=()):
+        self.model = model
+        self.data = model.createData()
+        self.urdf_path = Path(urdf_path)
+        self.locked = tuple(locked)
+        self.q_full = q_full
+        self.package_dirs = tuple(package_dirs)
+        self.name = model.name
+        self._frame_ids = {}
+        self._lower = np.tril_indices(model.nv, -1)
+
+    @classmethod
+    def from_urdf(cls, path=None, locked=PAPER_LOCKED, q_locked=None, package_dirs=()):
+        """Load a URDF, check it, and lock joints.
+
+        Parameters
+        ----------
+        path : str or Path or None
+            URDF file; None loads the bundled ED7220C.
+        locked : iterable of str
+            Names of joints to lock (default: the wrist roll, as the paper).
+            Use ``()`` for all joints.
+        q_locked : dict of str to float, optional
+            Angles [rad] at which locked joints are held (default 0).
+        package_dirs : iterable of str
+            Folders for ``package://`` URIs.
+        """
+        path = Path(path) if path is not None else _urdf.bundled("ed7220c")
+        check_urdf(path)
+        full = pin.buildModelFromUrdf(str(path))
+        return cls._reduce(full, path, tuple(locked), q_locked or {}, tuple(package_dirs))
+
+    @classmethod
+    def _reduce(cls, full, path, locked, q_locked, package_dirs):
+        names = [full.names[i] for i in range(1, full.njoints)]
+        ids = []
+        for name in locked:
+            if not full.existJointName(name):
+                raise JointNotFound(name, names)
+            ids.append(full.getJointId(name))
+        q_full = pin.neutral(full)
+        for name, angle in q_locked.items():
+            if name not in locked:
+                raise ConfigError(f"q_locked names {name!r}, which is not a locked joint ({locked})")
+            q_full[full.joints[full.getJointId(name)].idx_q] = float(angle)
+        model = pin.buildReducedModel(full, ids, q_full) if ids else full
+        model.name = full.name
+        if model.nv == 0:
+            raise ConfigError(f"locking {', '.join(locked)} leaves no movable joint")
+        return cls(model, path, locked, q_full, package_dirs)
+
+    # -- description -----------------------------------------------------
+
+    @property
+    def nq(self) -> int:
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        return self.model.nv
+
+    @property
+    def joint_names(self) -> list:
+        """Names of the movable joints, in the order of ``q``."""
+        return [self.model.names[i] for i in range(1, self.model.njoints)]
+
+    @property
+    def limits(self) -> Limits:
+        """Position, velocity and effort limits from the URDF."""
+        m = self.model
+        return Limits(
+            lower=np.array(m.lowerPositionLimit),
+            upper=np.array(m.upperPositionLimit),
+            velocity=np.array(m.velocityLimit),
+            effort=np.array(m.effortLimit),
+        )
+
+    def neutral(self) -> np.ndarray:
+        """The zero configuration, shape (nq,)."""
+        return pin.neutral(self.model)
+
+    def frame_id(self, frame: str) -> int:
+        if frame not in self._frame_ids:
+            if not self.model.existFrame(frame):
+                raise JointNotFound(frame, [f.name for f in self.model.frames], what="frame")
+            self._frame_ids[frame] = self.model.getFrameId(frame)
+        return self._frame_ids[frame]
+
+    # -- dynamics, eq. (6): tau = M(q) qdd + V(q, qd) + g(q) ------------
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """Joint-space inertia M(q) by CRBA, full symmetric, shape (nv, nv)."""
+        M = pin.crba(self.model, self.data, np.asarray(q, dtype=float)).copy()
+        # Pinocchio's CRBA guarantees only the upper triangle; mirror it.
+        lower = self._lower
+        M[lower] = M.T[lower]
+        return M
+
+    def coriolis(self, q, v) -> np.ndarray:
+        """The paper's V(q, qd): Coriolis and centrifugal torques [N m], no gravity."""
+        q = np.asarray(q, dtype=float)
+        nle = pin.nonLinearEffects(self.model, self.data, q, np.asarray(v, dtype=float)).copy()
+        return nle - pin.computeGeneralizedGravity(self.model, self.data, q)
+
+    def gravity(self, q) -> np.ndarray:
+        """Gravity torques g(q) [N m], shape (nv,)."""
+        return pin.computeGeneralizedGravity(self.model, self.data, np.asarray(q, dtype=float)).copy()
+
+    def inverse_dynamics(self, q, v, a) -> np.ndarray:
+        """RNEA: M a + V + g [N m], shape (nv,)."""
+        return pin.rnea(self.model, self.data, np.asarray(q, float), np.asarray(v, float),
+                        np.asarray(a, float)).copy()
+
+    def forward_dynamics(self, q, v, tau) -> np.ndarray:
+        """ABA: joint accelerations [rad/s^2] under torques tau, shape (nv,)."""
+        return pin.aba(self.model, self.data, np.asarray(q, float), np.asarray(v, float),
+                       np.asarray(tau, float)).copy()
+
+    def kinetic_energy(self, q, v) -> float:
+        """0.5 v^T M v [J]."""
+        return float(pin.computeKineticEnergy(self.model, self.data, np.asarray(q, float),
+                                              np.asarray(v, float)))
+
+    def potential_energy(self, q) -> float:
+        """Gravitational potential energy [J] (zero at the base's height)."""
+        return float(pin.computePotentialEnergy(self.model, self.data, np.asarray(q, float)))
+
+    def frame_placement(self, q, frame: str = "tool") -> np.ndarray:
+        """Homogeneous transform of a frame in the world (DH frame 0), shape (4, 4)."""
+        fid = self.frame_id(frame)
+        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        return self.data.oMf[fid].homogeneous.copy()
+
+    def copy(self) -> Robot:
+        """An independent robot with a copy of the model and fresh data."""
+        return Robot(self.model.copy(), self.urdf_path, self.locked, self.q_full, self.package_dirs)
