@@ -15,6 +15,7 @@ import statistics
 import timeit
 
 import numpy as np
+
 from armlaws.ctrl import FeedbackLinearization
 from armlaws.ctrl.laws import make
 from armlaws.sim.loop import LoopSettings, simulate

@@ -9,7 +9,7 @@ uniform within the joint limits, seeded):
   start (the solution plus 0.1 rad std noise, as when tracking a path), from
   a start 0.5 rad (std) off, and cold from the neutral configuration (with
   the solver's restarts); with the median iterations and the share converged;
-- conversion of the 2 s line of ``sim.cartesian`` (401 samples, IK and
+- conversion of the 2 s line of ``armlaws.sim.references.tasks`` (401 samples, IK and
   Jacobian-derived q', q'').
 
 Targets of issue 7: analytic under 20 us, numeric under 1 ms per pose.
@@ -24,11 +24,12 @@ import statistics
 import time
 
 import numpy as np
+
 from armlaws.sim.errors import IKNotConverged
 from armlaws.sim.kinematics import analytic as K
 from armlaws.sim.kinematics.numeric_ik import NumericIK
 from armlaws.sim.model.robot import Robot
-from armlaws.sim.references import cartesian
+from armlaws.sim.references import tasks
 
 
 def timed(fn) -> float:
@@ -74,7 +75,7 @@ def main(argv=None) -> None:
               f"{statistics.median(iters):.0f} | {100 * ok / len(qs):.1f} % |")
 
     four = Robot.from_urdf()
-    walls = [timed(lambda: cartesian.make("line", four)) for _ in range(5)]
+    walls = [timed(lambda: tasks.make("line", four)) for _ in range(5)]
     print(f"\n2 s line -> 401 joint samples with q', q'' (analytic, 4 joints): "
           f"{statistics.median(walls) * 1e3:.1f} ms")
 

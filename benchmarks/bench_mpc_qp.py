@@ -25,6 +25,7 @@ import time
 
 import numpy as np
 import qpsolvers
+
 from armlaws.ctrl.mpc_qp import MPCQP, MPCQPSettings
 from armlaws.lab.experiment import Experiment, run
 from armlaws.sim.perturbations import PlantSettings

@@ -113,6 +113,7 @@ def rtb_ed7220c(n_joints: int = 4):
     """The Toolbox's ED7220C: MDH links from Table I (urdf/ed7220c.toml), URDF inertials."""
     import roboticstoolbox as rtb
     import tomllib
+
     from armlaws import urdf as bundled
 
     spec = tomllib.loads(bundled.parameters("ed7220c").read_text())
@@ -242,6 +243,7 @@ def main(argv=None) -> int:
               "(roboticstoolbox-python), then rerun this script", file=sys.stderr)
         return 2
     import pinocchio as pin
+
     from armlaws.ctrl.mpc import MPC, MPCSettings, design
     from armlaws.sim.model.resolve import resolve
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+
 from armlaws.ctrl.auxiliary import AuxiliaryLaw
 from armlaws.sim.errors import ConfigError
 

@@ -30,7 +30,9 @@ are refused.
 from __future__ import annotations
 
 import numpy as np
+
 from armlaws.ctrl.auxiliary import AuxiliaryLaw
+from armlaws.ctrl.mpc_preview import MPCPreview
 from armlaws.ctrl.reference_window import ReferenceWindow
 from armlaws.sim.errors import ConfigError
 
@@ -97,8 +99,6 @@ def with_reference(law: AuxiliaryLaw, reference, control_period: float, feedforw
     if preview:
         if law.name != "mpc":
             raise ConfigError(f"preview fills eq. (9)'s R_s of law 'mpc'; law {law.name!r} has none")
-        from armlaws.ctrl.mpc_preview import MPCPreview
-
         law = MPCPreview(law.settings, reference)
     if feedforward:
         law = Feedforward(law, reference, control_period)

@@ -19,22 +19,28 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
+
 from armlaws.ctrl.auxiliary import AuxiliaryLaw
 from armlaws.ctrl.linear_joint import transfer_function
 from armlaws.sim.errors import ConfigError, DesignError
+from armlaws.sim.fields import Number, Sequence, Settings, setting
 
 
 @dataclass(frozen=True)
-class HinfSettings:
+class HinfSettings(Settings):
     """Weights of eq. (17) and the sampling of K."""
 
-    wp_gain: float = 0.95  # [1] eq. (17)
-    wp_num: tuple = (1.0, 1.5, 1.0)  # coefficients of s^2, s, 1 in W_p's numerator, eq. (17)
-    wp_den: tuple = (1.0, 40.0, 0.1)  # coefficients of W_p's denominator, eq. (17)
-    wu: float = 0.01  # [1] W_u, eq. (17)
-    control_period: float = 0.005  # [s] (paper IV: 5 ms)
+    wp_gain: float = setting(0.95, unit="1", check=Number(lo=0.0, lo_open=True), help="gain of W_p, eq. (17)")
+    wp_num: tuple = setting((1.0, 1.5, 1.0), check=Sequence(Number()),
+                            help="coefficients of s^2, s, 1 in W_p's numerator, eq. (17)")
+    wp_den: tuple = setting((1.0, 40.0, 0.1), check=Sequence(Number()),
+                            help="coefficients of W_p's denominator, eq. (17)")
+    wu: float = setting(0.01, unit="1", check=Number(lo=0.0, lo_open=True), flag="--wu",
+                        why="W_u = 0 leaves K unbounded", help="W_u (default 0.01, eq. 17)")
+    control_period: float = setting(0.005, unit="s", check=Number(lo=0.0, lo_open=True),
+                                    help="sampling of K (paper IV: 5 ms)")
 
-    def __post_init__(self):
+    def validate(self):
         num = np.trim_zeros(np.asarray(self.wp_num, dtype=float), "f")
         den = np.trim_zeros(np.asarray(self.wp_den, dtype=float), "f")
         if num.size == 0 or den.size == 0 or not (np.all(np.isfinite(num)) and np.all(np.isfinite(den))):
@@ -50,16 +56,10 @@ class HinfSettings:
                 f"W_p denominator {tuple(self.wp_den)} has poles {np.round(poles, 6).tolist()}; "
                 "the weight must be stable (all poles in the open left half-plane)"
             )
-        if not (np.isfinite(self.wp_gain) and self.wp_gain > 0):
-            raise ConfigError(f"wp_gain={self.wp_gain!r} must be positive")
-        if not (np.isfinite(self.wu) and self.wu > 0):
-            raise ConfigError(f"wu={self.wu!r} must be positive (W_u = 0 leaves K unbounded)")
-        if not (np.isfinite(self.control_period) and self.control_period > 0):
-            raise ConfigError(f"control_period={self.control_period!r} must be positive [s]")
 
     def weights(self):
         """(W_p, W_u) as python-control transfer functions."""
-        import control
+        import control  # python-control + slycot load in about 1 s: only when H-infinity is used
 
         wp = control.tf(self.wp_gain * np.asarray(self.wp_num, float), np.asarray(self.wp_den, float))
         return wp, control.tf([self.wu], [1.0])
@@ -77,7 +77,7 @@ class HinfDesign:
 
     def sensitivity(self):
         """(S, K S) of the continuous loop as python-control systems."""
-        import control
+        import control  # python-control + slycot load in about 1 s: only when H-infinity is used
 
         G = control.ss(transfer_function())
         L = control.series(self.K, G)
@@ -87,7 +87,7 @@ class HinfDesign:
 
 def design(settings: HinfSettings = HinfSettings()) -> HinfDesign:
     """Synthesize K by mixsyn; DesignError if the synthesis fails or is unstable."""
-    import control
+    import control  # python-control + slycot load in about 1 s: only when H-infinity is used
 
     G = control.ss(transfer_function())
     wp, wu = settings.weights()
@@ -111,6 +111,7 @@ class Hinf(AuxiliaryLaw):
     """The paper's H-infinity auxiliary law: ``u_c = K (q_ref - q)`` per joint."""
 
     name = "hinf"
+    settings_class = HinfSettings
 
     def __init__(self, settings: HinfSettings = HinfSettings()):
         self.settings = settings

@@ -28,6 +28,6 @@ def discretize(dt: float):
 
 def transfer_function():
     """``G(s) = 1 / (s^2 + s + 1)`` as a python-control TransferFunction."""
-    import control
+    import control  # python-control loads in about 1 s: only for the H-infinity design
 
     return control.tf([1.0], [1.0, 1.0, 1.0])

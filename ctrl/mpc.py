@@ -23,9 +23,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from armlaws.ctrl.auxiliary import AuxiliaryLaw
 from armlaws.ctrl.linear_joint import discretize
 from armlaws.sim.errors import ConfigError, DesignError
+from armlaws.sim.fields import Integer, Number, Settings, setting
 
 # r_w chosen by the search in sim/paper.py (``search_r_w``) for the value whose
 # linear closed-loop step response best reproduces the MPC row of Table III
@@ -35,25 +37,22 @@ PAPER_R_W = 0.607202
 
 
 @dataclass(frozen=True)
-class MPCSettings:
+class MPCSettings(Settings):
     """Settings of the paper's MPC."""
 
-    n_p: int = 100  # [samples] prediction horizon Np (paper IV.A: 100, 0.5 s at 5 ms)
-    n_c: int = 20  # [samples] control horizon Nc (paper IV.A: 20)
-    r_w: float = PAPER_R_W  # [1] weight on du in R_bar = r_w I (unpublished; see PAPER_R_W)
-    control_period: float = 0.005  # [s] (paper IV: 5 ms)
+    n_p: int = setting(100, unit="samples", check=Integer(lo=1), flag="--np",
+                       help="prediction horizon Np (paper IV.A: 100, 0.5 s at 5 ms)")
+    n_c: int = setting(20, unit="samples", check=Integer(lo=1), flag="--nc",
+                       help="control horizon Nc (paper IV.A: 20)")
+    r_w: float = setting(PAPER_R_W, unit="1", check=Number(lo=0.0), flag="--rw",
+                         help="weight r_w of R_bar = r_w I (unpublished; default from the search "
+                              "of armlaws.lab.studies.paper)")
+    control_period: float = setting(0.005, unit="s", check=Number(lo=0.0, lo_open=True),
+                                    help="sampling time (paper IV: 5 ms)")
 
-    def __post_init__(self):
-        for name in ("n_p", "n_c"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise ConfigError(f"{name}={value!r} must be an integer >= 1 [samples]")
+    def validate(self):
         if self.n_c > self.n_p:
             raise ConfigError(f"Nc={self.n_c} must not exceed Np={self.n_p}")
-        if not (np.isfinite(self.r_w) and self.r_w >= 0):
-            raise ConfigError(f"r_w={self.r_w!r} must be finite and >= 0")
-        if not (np.isfinite(self.control_period) and self.control_period > 0):
-            raise ConfigError(f"control_period={self.control_period!r} must be positive [s]")
 
 
 @dataclass(frozen=True)
@@ -146,6 +145,7 @@ class MPC(AuxiliaryLaw):
     """
 
     name = "mpc"
+    settings_class = MPCSettings
 
     def __init__(self, settings: MPCSettings = MPCSettings()):
         self.settings = settings

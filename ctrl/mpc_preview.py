@@ -16,6 +16,7 @@ only the reference term changes. Receding horizon and eq. (11) as in
 from __future__ import annotations
 
 import numpy as np
+
 from armlaws.ctrl.mpc import MPC, MPCSettings
 from armlaws.ctrl.reference_window import ReferenceWindow
 

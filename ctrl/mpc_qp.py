@@ -56,13 +56,18 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from importlib.metadata import version
 
 import numpy as np
 import pinocchio as pin
+import qpsolvers
+from proxsuite import proxqp
+
 from armlaws.ctrl.auxiliary import AuxiliaryLaw
-from armlaws.ctrl.mpc import PAPER_R_W, MPCSettings, design
+from armlaws.ctrl.mpc import MPCSettings, design
 from armlaws.ctrl.mpc_qp_problem import ConstrainedMPCProblem
 from armlaws.sim.errors import ConfigError
+from armlaws.sim.fields import Boolean, Integer, Number, Text, setting
 
 MAX_SCREEN_ROUNDS = 3  # [1] restricted solves before the full problem is solved
 
@@ -81,59 +86,50 @@ SOLVER_OPTIONS = {
 
 def _osqp_polish() -> str:
     """OSQP >= 1.0 renamed its ``polish`` setting ``polishing``."""
-    from importlib.metadata import version
-
     return "polishing" if int(version("osqp").split(".")[0]) >= 1 else "polish"
 
 
 @dataclass(frozen=True)
-class MPCQPSettings:
-    """Settings of the constrained MPC; the first four are the paper's MPC's."""
+class MPCQPSettings(MPCSettings):
+    """Settings of the constrained MPC: the paper's MPC's (``MPCSettings``), then the QP's."""
 
-    n_p: int = 100  # [samples] prediction horizon Np (paper IV.A: 100)
-    n_c: int = 20  # [samples] control horizon Nc (paper IV.A: 20)
-    r_w: float = PAPER_R_W  # [1] weight on du in R_bar = r_w I (see ctrl.mpc.PAPER_R_W)
-    control_period: float = 0.005  # [s] (paper IV: 5 ms)
-    solver: str = "proxqp"  # qpsolvers backend (qpsolvers.available_solvers)
-    rate_limit: float = np.inf  # [rad/s] bound on |du_c| / T; inf: none
-    u_min: float = -np.inf  # [rad] lower bound on u_c; -inf: none
-    u_max: float = np.inf  # [rad] upper bound on u_c; inf: none
-    torque_horizon: int = 0  # [samples] moves whose predicted torque is bounded; 0: all Nc
-    limit_stride: int = 25  # [samples] outputs checked against joint limits every 125 ms (below)
-    slack_linear: float = 1.0e2  # [1/rad] rho_l, linear slack weight (estimate: > typical multipliers)
-    slack_quadratic: float = 1.0e3  # [1/rad^2] rho_q, quadratic slack weight
-    cost_scale: float = 0.0  # [1] factor on the whole cost (same minimiser); 0: 1 / max diag(H)
-    eps_abs: float = 1.0e-7  # [1] solver tolerance on the scaled rows (1e-7 of the effort limit)
-    accept_tol: float = 1.0e-6  # [1] largest scaled constraint residual accepted from a solver
-    torque_margin: float = 1.0e-5  # [1] fraction of the effort limit held back, so that solver
-    #   tolerance (accept_tol) never lifts |tau| above the limit itself
-    screening: bool = True  # skip the solver when eq. (9) is feasible; else solve on active rows
-    screen_margin: float = 0.05  # [1] rows within this of active (scaled: 5 % of a limit) kept
+    solver: str = setting("proxqp", check=Text(), flag="--solver",
+                          help="qpsolvers backend (default proxqp; qpsolvers.available_solvers)")
+    rate_limit: float = setting(np.inf, unit="rad/s", check=Number(lo=0.0, lo_open=True, finite=False),
+                                flag="--rate-limit", metavar="RAD_S",
+                                help="bound on |du_c| / T (default inf: none)")
+    u_min: float = setting(-np.inf, unit="rad", check=Number(finite=False), help="lower bound on u_c; -inf: none")
+    u_max: float = setting(np.inf, unit="rad", check=Number(finite=False), help="upper bound on u_c; inf: none")
+    torque_horizon: int = setting(0, unit="samples", check=Integer(lo=0),
+                                  help="moves whose predicted torque is bounded; 0: all Nc")
+    limit_stride: int = setting(25, unit="samples", check=Integer(lo=1),
+                                help="outputs checked against joint limits every 125 ms (module docstring)")
+    slack_linear: float = setting(1.0e2, unit="1/rad", check=Number(lo=0.0, lo_open=True),
+                                  help="rho_l, linear slack weight (estimate: > typical multipliers)")
+    slack_quadratic: float = setting(1.0e3, unit="1/rad^2", check=Number(lo=0.0, lo_open=True),
+                                     help="rho_q, quadratic slack weight")
+    cost_scale: float = setting(0.0, unit="1", check=Number(lo=0.0),
+                                help="factor on the whole cost (same minimiser); 0: 1 / max diag(H)")
+    eps_abs: float = setting(1.0e-7, unit="1", check=Number(lo=0.0, lo_open=True),
+                             help="solver tolerance on the scaled rows (1e-7 of the effort limit)")
+    accept_tol: float = setting(1.0e-6, unit="1", check=Number(lo=0.0, lo_open=True),
+                                help="largest scaled constraint residual accepted from a solver")
+    torque_margin: float = setting(1.0e-5, unit="1", check=Number(lo=0.0, hi=1.0, hi_open=True),
+                                   help="fraction of the effort limit held back, so that solver tolerance "
+                                        "(accept_tol) never lifts |tau| above the limit itself")
+    screening: bool = setting(True, check=Boolean(),
+                              help="skip the solver when eq. (9) is feasible; else solve on active rows")
+    screen_margin: float = setting(0.05, unit="1", check=Number(lo=0.0, lo_open=True),
+                                   help="rows within this of active (scaled: 5 % of a limit) kept")
 
-    def __post_init__(self):
-        MPCSettings(self.n_p, self.n_c, self.r_w, self.control_period)  # validates those
-        if not isinstance(self.solver, str) or not self.solver:
-            raise ConfigError(f"solver={self.solver!r} must be a qpsolvers backend name")
-        if not (self.rate_limit > 0):
-            raise ConfigError(f"rate_limit={self.rate_limit!r} must be positive [rad/s] (inf: none)")
+    def validate(self):
+        super().validate()
         if not (self.u_min < self.u_max):
             raise ConfigError(f"u_min={self.u_min!r} must be below u_max={self.u_max!r} [rad]")
-        for name in ("torque_horizon", "limit_stride"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-                raise ConfigError(f"{name}={value!r} must be an integer [samples]")
-        if not 0 <= self.torque_horizon <= self.n_c:
+        if not self.torque_horizon <= self.n_c:
             raise ConfigError(f"torque_horizon={self.torque_horizon} must lie in 0..Nc={self.n_c}")
-        if not 1 <= self.limit_stride <= self.n_p:
+        if not self.limit_stride <= self.n_p:
             raise ConfigError(f"limit_stride={self.limit_stride} must lie in 1..Np={self.n_p}")
-        if not (np.isfinite(self.cost_scale) and self.cost_scale >= 0):
-            raise ConfigError(f"cost_scale={self.cost_scale!r} must be finite and >= 0 (0: auto)")
-        if not 0 <= self.torque_margin < 1:
-            raise ConfigError(f"torque_margin={self.torque_margin!r} must lie in [0, 1)")
-        for name in ("slack_linear", "slack_quadratic", "eps_abs", "accept_tol", "screen_margin"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ConfigError(f"{name}={value!r} must be finite and positive")
 
     def mpc_settings(self) -> MPCSettings:
         return MPCSettings(self.n_p, self.n_c, self.r_w, self.control_period)
@@ -141,8 +137,6 @@ class MPCQPSettings:
 
 def check_solver(name: str) -> None:
     """ConfigError unless ``name`` is an installed qpsolvers backend."""
-    import qpsolvers
-
     if name not in qpsolvers.available_solvers:
         raise ConfigError(
             f"solver={name!r} is not an installed qpsolvers backend; installed: "
@@ -174,6 +168,7 @@ class MPCQP(AuxiliaryLaw):
     """
 
     name = "mpc-qp"
+    settings_class = MPCQPSettings
     needs_model = True
 
     def __init__(self, settings: MPCQPSettings = MPCQPSettings(), model=None):
@@ -200,8 +195,6 @@ class MPCQP(AuxiliaryLaw):
         )
         self._options = SOLVER_OPTIONS.get(settings.solver, lambda eps: {})(settings.eps_abs)
         if settings.solver == "proxqp":
-            from proxsuite import proxqp
-
             self._warm_option = {"initial_guess": proxqp.InitialGuess.WARM_START}
         else:
             self._warm_option = {}
@@ -340,8 +333,6 @@ class MPCQP(AuxiliaryLaw):
     def _call(self, problem, cols=None):
         """One qpsolvers call on ``problem`` (over ``z[cols]``, default all of z):
         (solution, None) if accepted, else (None, reason)."""
-        import qpsolvers
-
         warm = self._warm_start()
         if warm is not None and cols is not None:
             warm = warm[cols]

@@ -34,6 +34,8 @@ Constraints (a row is left out when its bound is infinite):
 from __future__ import annotations
 
 import numpy as np
+import qpsolvers
+
 from armlaws.ctrl.linear_joint import discretize
 
 
@@ -162,8 +164,6 @@ class ConstrainedMPCProblem:
         bias : array, shape (nv,)
             g(q) + V(q, v) [N m].
         """
-        import qpsolvers
-
         d = self.design
         nv, nc, nt = self.nv, self.n_c, self.n_tau
         x = np.asarray(x, float)
@@ -228,8 +228,6 @@ class ConstrainedMPCProblem:
 
         Returns ``(sub_problem, cols)``: ``z[cols]`` is what the sub-problem solves for.
         """
-        import qpsolvers
-
         rows = np.setdiff1d(np.asarray(rows, dtype=int), self.slack_rows)
         nc, n_dU = self.n_c, self.n_dU
         touched = np.zeros(self.nv, dtype=bool)

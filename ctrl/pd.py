@@ -15,20 +15,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from armlaws.ctrl.auxiliary import AuxiliaryLaw
-from armlaws.sim.errors import ConfigError
+from armlaws.sim.fields import Number, PerJoint, Settings, setting
 
 
 @dataclass(frozen=True)
-class PDSettings:
-    kp: object = 24.0  # [1/s^2] (dimensionless in u_c per rad of error); scalar or (nv,)
-    kd: object = 7.0  # [s], u_c per rad/s of velocity; scalar or (nv,)
+class PDSettings(Settings):
+    """Gains of the PD law; defaults give wn = 5 rad/s, zeta = 0.8 (module docstring)."""
 
-    def __post_init__(self):
-        for name in ("kp", "kd"):
-            value = np.asarray(getattr(self, name), dtype=float)
-            if not np.all(np.isfinite(value)) or np.any(value < 0):
-                raise ConfigError(f"{name}={getattr(self, name)!r} must be finite and >= 0")
+    kp: object = setting(24.0, unit="1/s^2", check=PerJoint(Number(lo=0.0)), flag="--kp",
+                         help="proportional gain (u_c per rad of error), one or per joint (default 24)")
+    kd: object = setting(7.0, unit="s", check=PerJoint(Number(lo=0.0)), flag="--kd",
+                         help="derivative gain (u_c per rad/s), one or per joint (default 7)")
 
     def natural_frequency(self):
         """wn [rad/s] of the closed loop."""
@@ -43,6 +42,7 @@ class PD(AuxiliaryLaw):
     """PD on the linearized joints (see module docstring)."""
 
     name = "pd"
+    settings_class = PDSettings
 
     def __init__(self, settings: PDSettings = PDSettings()):
         self.settings = settings

@@ -12,6 +12,7 @@ n / block calls.
 from __future__ import annotations
 
 import numpy as np
+
 from armlaws.sim.errors import ConfigError
 
 

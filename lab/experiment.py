@@ -10,15 +10,39 @@ This is what ``armlaws simulate`` runs, and it is as short from Python::
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, fields
+from pathlib import Path
 
 import numpy as np
+
+from armlaws.ctrl.computed_torque import FeedbackLinearization
+from armlaws.ctrl.feedforward import with_reference
+from armlaws.ctrl.laws import LAWS, check_params
+from armlaws.ctrl.laws import make as make_law
 from armlaws.sim.errors import ConfigError, SimulationDiverged
+from armlaws.sim.fields import (
+    Boolean,
+    Names,
+    Nested,
+    Number,
+    OneOf,
+    Optional,
+    PerJoint,
+    Settings,
+    Table,
+    Text,
+    setting,
+)
+from armlaws.sim.io.toml_file import read_toml
+from armlaws.sim.kinematics import tool as tool_tracking
 from armlaws.sim.loop import LoopSettings, Run, simulate
 from armlaws.sim.metrics import step_metrics
+from armlaws.sim.model.resolve import resolve
 from armlaws.sim.model.robot import Robot
 from armlaws.sim.perturbations import PlantSettings, build_plant, scale_effort
-from armlaws.sim.references.joint import Step, make
+from armlaws.sim.references.joint import Step
+from armlaws.sim.references.registry import REFERENCES, ReferenceSpec, task_references
+from armlaws.sim.references.registry import make as make_reference
 from armlaws.sim.trajectory import Trajectory
 
 METRIC_KEYS = (
@@ -27,31 +51,55 @@ METRIC_KEYS = (
 )
 
 
+def comma_names(text: str) -> tuple:
+    """'a, b,' -> ('a', 'b'); '' -> () (e.g. --lock '' locks nothing)."""
+    return tuple(x.strip() for x in text.split(",") if x.strip())
+
+
 @dataclass(frozen=True)
-class Experiment:
-    """Everything that defines a run."""
+class Experiment(Settings):
+    """Everything that defines a run: one field per experiment-file key and ``simulate`` option."""
 
-    law: str = "pd"  # auxiliary law name, see ctrl.laws.LAWS
-    law_params: dict = field(default_factory=dict)  # settings of the law (units in its class)
-    reference: str = "step"  # "step", "ramp", "sine", or a task reference (sim.references.TASK_REFERENCES)
-    amplitude: object = 1.0  # [rad] step height or sine amplitude, scalar or per joint
-    slope: object = 0.2  # [rad/s] ramp slope
-    frequency: float = 0.1  # [Hz] sine frequency
-    duration: float = 8.0  # [s]
-    robot: str | None = None  # URDF path or robot name (sim.robots); None = the bundled ED7220C
-    locked: tuple | None = None  # joints locked; None = automatic (ED7220C: the paper's wrist roll)
-    loop: LoopSettings = LoopSettings()
-    # [1] factor on the URDF effort limits, scalar or per joint: the limits of mpc-qp's
-    # torque constraint, of plant saturation and metrics' effort_limit_Nm (sim.perturbations)
-    effort_scale: object = 1.0
-    plant: PlantSettings = PlantSettings()  # plant-side perturbations, all off by default
-    task: object = None  # line/circle/waypoints/quintic description: TOML path or dict (sim.cartesian)
-    feedforward: bool = False  # add the reference feedforward r'' + r' + r (ctrl.feedforward)
-    preview: bool = False  # law "mpc": eq. (9) with the future reference (ctrl.mpc_preview)
+    law: str = setting("pd", check=OneOf(LAWS), flag="--law", help="auxiliary law (default pd)")
+    law_params: dict = setting(default_factory=dict, check=Table(),
+                               help="settings of the law ([law_params]; units in its class)")
+    reference: str = setting("step", check=OneOf(REFERENCES), flag="--reference", help="reference (default step)")
+    amplitude: object = setting(1.0, unit="rad", check=PerJoint(Number()), flag="--amplitude",
+                                help="step height / sine amplitude, one value or one per joint (default 1.0)")
+    slope: object = setting(0.2, unit="rad/s", check=PerJoint(Number()), flag="--slope",
+                            help="ramp slope, one value or one per joint (default 0.2: ours, the "
+                                 "paper's figures are missing)")
+    frequency: float = setting(0.1, unit="Hz", check=Number(lo=0.0, lo_open=True), flag="--frequency",
+                               help="sine frequency (default 0.1: ours)")
+    duration: float = setting(8.0, unit="s", check=Number(lo=0.0, lo_open=True), flag="--duration",
+                              help="simulated time (default 8)")
+    robot: str | None = setting(None, check=Optional(Text()), flag="--robot", metavar="URDF|NAME[@TIP]",
+                                help="URDF path or robot name, e.g. ur5, panda, kinova (`armlaws robots` "
+                                     "lists them; default: the bundled ED7220C)")
+    locked: tuple | None = setting(None, check=Optional(Names()), flag="--lock", metavar="JOINT,...",
+                                   parse=comma_names,
+                                   help="joints to lock, replacing the automatic choice (default: ED7220C "
+                                        "wrist_roll, as the paper; another arm's fingers and off-chain "
+                                        "joints; '' locks none)")
+    loop: LoopSettings = setting(default_factory=LoopSettings, check=Nested(LoopSettings),
+                                 help="how the loop is sampled and integrated ([loop])")
+    effort_scale: object = setting(1.0, unit="1", check=PerJoint(Number(lo=0.0, lo_open=True)),
+                                   flag="--effort-scale", metavar="F[,F...]",
+                                   help="factor on the URDF effort limits, one or per joint: the limits of "
+                                        "mpc-qp's torque constraint, of --saturate and of effort_limit_Nm")
+    plant: PlantSettings = setting(default_factory=PlantSettings, check=Nested(PlantSettings),
+                                   help="plant-side perturbations, all off by default ([plant])")
+    task: object = setting(None, help="task description of a task reference: a dict of its tables, or a "
+                                      "TOML file (armlaws.sim.references.tasks)")
+    feedforward: bool = setting(False, check=Boolean(), flag="--feedforward",
+                                help="add the reference feedforward r'' + r' + r; the law acts on the error")
+    preview: bool = setting(False, check=Boolean(), flag="--preview",
+                            help="--law mpc: fill eq. (9)'s R_s with the future reference")
 
-    def __post_init__(self):
-        if not (np.isfinite(self.duration) and self.duration > 0):
-            raise ConfigError(f"duration={self.duration!r} must be positive [s]")
+    def validate(self):
+        check_params(self.law, self.law_params)
+        if self.task is not None and not isinstance(self.task, (dict, str, Path)):
+            raise ConfigError(f"task={self.task!r} must be a table of task settings or a TOML file")
 
 
 @dataclass
@@ -69,40 +117,40 @@ class Result:
 
 
 def load_robot(robot=None, locked=None) -> Robot:
-    """The robot of an experiment: a URDF path or robot name (``sim.robots.resolve``),
+    """The robot of an experiment: a URDF path or robot name (``armlaws.sim.model.resolve``),
     None for the ED7220C; ``locked=None`` locks automatically (the ED7220C's wrist roll,
     another arm's fingers and off-chain joints)."""
-    from armlaws.sim.model.resolve import resolve
-
     return resolve(robot, lock=None if locked is None else tuple(locked)).robot
 
 
 def build_controller(exp: Experiment, model: Robot, reference=None):
     """Feedback linearization (eq. 10) around the experiment's auxiliary law (with its
     feedforward or MPC preview of ``reference`` if the experiment asks for them)."""
-    from armlaws.ctrl.computed_torque import FeedbackLinearization
-    from armlaws.ctrl.laws import make as make_law
-
     law = make_law(exp.law, control_period=exp.loop.control_period, model=model, **exp.law_params)
     if exp.feedforward or exp.preview:
-        from armlaws.ctrl.feedforward import with_reference
-
         law = with_reference(law, reference, exp.loop.control_period, exp.feedforward, exp.preview)
     return FeedbackLinearization(model, law)
 
 
+def task_description(task) -> dict | None:
+    """A task description as a dict: ``task`` itself, or the task keys of a TOML file (a task
+    file, or an experiment file whose other keys are the experiment's)."""
+    if task is None or isinstance(task, dict):
+        return task
+    data = read_toml(task, "task file")
+    experiment_keys = {f.name for f in fields(Experiment)} - {"task", "reference"}
+    return {k: v for k, v in data.items() if k not in experiment_keys}
+
+
 def build_reference(exp: Experiment, robot: Robot):
     """The experiment's reference; task references are solved by IK on ``robot``."""
-    from armlaws.sim.references.joint import TASK_REFERENCES
-
-    if exp.reference in TASK_REFERENCES:
-        from armlaws.sim.references.cartesian import make as make_task
-
-        return make_task(exp.reference, robot, exp.task, exp.loop.control_period)
-    if exp.task is not None:
-        raise ConfigError(f"a task description applies to {', '.join(TASK_REFERENCES)}, "
+    tasks = task_references()
+    if exp.task is not None and exp.reference not in tasks:
+        raise ConfigError(f"a task description applies to {', '.join(tasks)}, "
                           f"not reference={exp.reference!r}")
-    return make(exp.reference, exp.amplitude, exp.slope, exp.frequency)
+    spec = ReferenceSpec(exp.reference, exp.amplitude, exp.slope, exp.frequency,
+                         task_description(exp.task), exp.loop.control_period)
+    return make_reference(spec, robot)
 
 
 def joint_metrics(trajectory: Trajectory, reference, effort_limit) -> dict:
@@ -177,8 +225,6 @@ def run(exp: Experiment, plant=None) -> Result:
         "perturbations": exp.plant.describe(),
         "joints": joint_metrics(trajectory, reference, robot.limits.effort),
     }
-    from armlaws.sim.kinematics import tool as tool_tracking
-
     tool_path = tool_tracking.track(robot, trajectory, reference)
     metrics["tool"] = tool_tracking.metrics(tool_path)
     metrics["feedforward"], metrics["preview"] = exp.feedforward, exp.preview

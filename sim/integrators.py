@@ -1,14 +1,18 @@
-"""Time steppers for the arm's equations of motion.
+"""Time steppers for the arm's equations of motion, and their registry (``INTEGRATORS``).
 
-Each stepper advances ``(q, v)`` by ``dt`` [s] given ``accel(q, v) -> a``,
-the joint accelerations [rad/s^2] of the closed loop at a state.
+Each stepper ``step(model, accel, q, v, dt) -> (q, v)`` advances the state by ``dt`` [s] given
+``accel(q, v) -> a``, the joint accelerations [rad/s^2] of the closed loop at a state. The
+loop (``armlaws.sim.loop``) steps whatever the registry names; an entry marked
+``inline=True`` (semi-implicit Euler) is the one its hot path writes out, for speed, and the
+tests check that the two agree. Adding an integrator is a function here and one line below.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-from armlaws.sim.errors import ConfigError
+
+from armlaws.sim.registry import Registry
 
 
 def position_update(model):
@@ -46,11 +50,12 @@ def rk4(model, accel, q, v, dt):
     return shift(dq), v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
 
 
-INTEGRATORS = {"semi-implicit": semi_implicit_euler, "rk4": rk4}
+INTEGRATORS = Registry("integrator")
+INTEGRATORS.add("semi-implicit", semi_implicit_euler, inline=True,
+                help="semi-implicit (symplectic) Euler, order 1: the paper's plant stepping (default)")
+INTEGRATORS.add("rk4", rk4, help="classical Runge-Kutta, order 4: the accuracy reference")
 
 
 def get(name: str):
-    """The stepper called ``name`` (one of ``INTEGRATORS``)."""
-    if name not in INTEGRATORS:
-        raise ConfigError(f"integrator={name!r}; expected one of {', '.join(INTEGRATORS)}")
-    return INTEGRATORS[name]
+    """The stepper called ``name``; ConfigError listing ``INTEGRATORS`` otherwise."""
+    return INTEGRATORS.load(name)

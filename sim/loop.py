@@ -22,8 +22,11 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
+
 from armlaws.sim import integrators
 from armlaws.sim.errors import ConfigError, SimulationDiverged
+from armlaws.sim.fields import Number, OneOf, Settings, setting
 from armlaws.sim.plant import Plant
 from armlaws.sim.trajectory import Trajectory
 
@@ -47,24 +50,22 @@ def steps_per_period(control_period: float, physics_dt: float) -> int:
 
 
 @dataclass(frozen=True)
-class LoopSettings:
+class LoopSettings(Settings):
     """How the closed loop is sampled and integrated."""
 
-    control_period: float = 0.005  # [s], the paper's sampling time (section IV)
-    physics_dt: float = 0.001  # [s], must divide control_period
-    linearize_at: str = "physics"  # "physics" or "control" (module docstring)
-    integrator: str = "semi-implicit"  # "semi-implicit" or "rk4"
-    max_speed: float = 1.0e3  # [rad/s]: a faster joint counts as divergence
+    control_period: float = setting(0.005, unit="s", check=Number(lo=0.0, lo_open=True), flag="--control-period",
+                                    metavar="S", help="control period (default 0.005, the paper's section IV)")
+    physics_dt: float = setting(0.001, unit="s", check=Number(lo=0.0, lo_open=True), flag="--physics-dt",
+                                metavar="S", help="physics step, must divide the control period (default 0.001)")
+    linearize_at: str = setting("physics", check=OneOf(LINEARIZE_AT), flag="--linearize-at",
+                                help="where eq. (10) is evaluated (default physics: exact between samples)")
+    integrator: str = setting("semi-implicit", check=OneOf(integrators.INTEGRATORS),
+                              help="plant stepper (armlaws.sim.integrators)")
+    max_speed: float = setting(1.0e3, unit="rad/s", check=Number(lo=0.0, lo_open=True),
+                               help="a faster joint counts as divergence")
 
-    def __post_init__(self):
+    def validate(self):
         steps_per_period(self.control_period, self.physics_dt)
-        if self.linearize_at not in LINEARIZE_AT:
-            raise ConfigError(
-                f"linearize_at={self.linearize_at!r}; expected one of {', '.join(LINEARIZE_AT)}"
-            )
-        integrators.get(self.integrator)
-        if not self.max_speed > 0:
-            raise ConfigError(f"max_speed={self.max_speed!r} must be positive [rad/s]")
 
     @property
     def substeps(self) -> int:
@@ -161,18 +162,17 @@ def simulate(plant, controller, reference, duration: float, settings: LoopSettin
 def _period_stepper(plant, controller, settings):
     """``advance(t, q, v, tau, u) -> (q, v)`` over one control period.
 
-    ``tau`` is the torque computed at the sample, ``u`` the held u_c. The
-    semi-implicit step is written out (the hot path: one RNEA, one ABA and
-    two vector updates per physics step, as ``integrators.semi_implicit_euler``);
-    RK4 goes through ``integrators.rk4``.
+    ``tau`` is the torque computed at the sample, ``u`` the held u_c. The registry's inline
+    integrator (semi-implicit Euler) is written out: the hot path, one RNEA, one ABA and two
+    vector updates per physics step, as ``integrators.semi_implicit_euler``. Any other goes
+    through its stepper function.
     """
-    import pinocchio as pin
-
     dt, sub = settings.physics_dt, settings.substeps
     model = plant.robot.model
     at_physics = settings.linearize_at == "physics"
     torque_for = controller.torque_for
-    if settings.integrator == "semi-implicit":
+    entry = integrators.INTEGRATORS.entry(settings.integrator)
+    if entry.data.get("inline"):
         add = integrators.position_update(model)
         if plant.perturbations:
             accel_of = plant.acceleration
@@ -193,6 +193,7 @@ def _period_stepper(plant, controller, settings):
         return advance
 
     accel_of = plant.acceleration
+    step = integrators.INTEGRATORS.load(settings.integrator)
 
     def advance(t, q, v, tau, u):
         for i in range(sub):
@@ -203,7 +204,7 @@ def _period_stepper(plant, controller, settings):
             else:
                 def accel(qq, vv, ts=ts):
                     return accel_of(ts, qq, vv, tau)
-            q, v = integrators.rk4(model, accel, q, v, dt)
+            q, v = step(model, accel, q, v, dt)
         return q, v
 
     return advance

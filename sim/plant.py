@@ -1,7 +1,7 @@
 """The simulated arm: a model of its own, and what acts on it besides the controller.
 
 The plant's model may differ from the controller's (model error). Plant-side
-effects are ``Perturbation`` objects applied in order: each may change the
+effects are ``Perturbation`` hooks (``armlaws.sim.perturbations``) applied in order: each may change the
 torque that reaches the joints (saturation, friction, disturbances) and the
 state the controller measures (encoder noise). With none, the plant is the
 rigid-body model integrated by ABA.
@@ -11,23 +11,6 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-
-
-class Perturbation:
-    """A plant-side effect; the default methods change nothing."""
-
-    name = "perturbation"
-
-    def reset(self, rng: np.random.Generator) -> None:
-        """Start a run; random effects draw from ``rng`` (seeded by the plant)."""
-
-    def torque(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """Torque [N m] reaching the joints given the commanded ``tau``, shape (nv,)."""
-        return tau
-
-    def measure(self, t: float, q: np.ndarray, v: np.ndarray):
-        """What the encoders report, ``(q [rad], v [rad/s])``."""
-        return q, v
 
 
 class Plant:

@@ -6,15 +6,16 @@ import json
 
 import numpy as np
 import pytest
+
 from armlaws.ctrl.feedforward import Feedforward, with_reference
 from armlaws.ctrl.laws import LAWS
 from armlaws.ctrl.laws import make as make_law
 from armlaws.ctrl.mpc import MPC, MPCSettings
 from armlaws.ctrl.mpc_preview import MPCPreview
-from armlaws.lab.experiment import Experiment, run
+from armlaws.lab.experiment import Experiment, run, task_description
 from armlaws.sim.errors import ConfigError, Unreachable
-from armlaws.sim.references import cartesian as C
 from armlaws.sim.references import paths
+from armlaws.sim.references import tasks as C
 from armlaws.sim.references.joint import Sine, Step
 
 T = 0.005  # [s] the paper's control period
@@ -133,10 +134,10 @@ def test_unreachable_paths_and_bad_task_files(ed7220c, tmp_path):
         C.make("line", ed7220c, {"timing": "cubic"})
     with pytest.raises(ConfigError, match="describes reference='circle'"):
         C.make("line", ed7220c, {"reference": "circle"})
-    f = tmp_path / "exp.toml"  # an experiment file (sim.config) carrying the task
+    f = tmp_path / "exp.toml"  # an experiment file (armlaws.lab.experiment_file) carrying the task
     f.write_text('law = "mpc"\nreference = "line"\n[task]\npitch_deg = 10.0\n'
                  '[task.line]\nstart = [0.3, -0.05, 0.2]\nend = [0.3, 0.05, 0.2]\n')
-    ref = C.make("line", ed7220c, f)
+    ref = C.make("line", ed7220c, task_description(f))
     assert ref.settings.pitch == pytest.approx(np.radians(10.0))
     assert ref.path.start == pytest.approx([0.3, -0.05, 0.2])
 
@@ -217,7 +218,7 @@ def test_every_law_tracks_the_line_and_the_circle(law, path, duration):
 
 
 def test_cli_writes_tool_metrics_and_panel(tmp_path):
-    from armlaws.lab.cli.core import main
+    from armlaws.lab.cli import main
 
     out = tmp_path / "out"
     assert main(["simulate", "--law", "mpc", "--reference", "circle", "--duration", "4",
@@ -231,7 +232,7 @@ def test_cli_writes_tool_metrics_and_panel(tmp_path):
 def test_pick_and_place_example_file(tmp_path):
     from pathlib import Path
 
-    from armlaws.lab.cli.core import main
+    from armlaws.lab.cli import main
 
     example = Path(__file__).resolve().parent.parent / "examples" / "task_pick_place.toml"
     assert main(["simulate", "--config", str(example), "--out", str(tmp_path)]) == 0

@@ -8,7 +8,8 @@ import shutil
 import subprocess
 
 import pytest
-from armlaws.lab.cli.core import main
+
+from armlaws.lab.cli import main
 
 JOINTS = ["waist", "shoulder", "elbow", "wrist_pitch"]
 JOINT_KEYS = {

@@ -6,7 +6,8 @@ import json
 
 import numpy as np
 import pytest
-from armlaws.lab.cli.core import main
+
+from armlaws.lab.cli import main
 from armlaws.lab.experiment_file import experiment_from_dict, load_experiment, merge
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.perturbations import TorqueDisturbance

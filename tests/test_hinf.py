@@ -5,6 +5,7 @@ from __future__ import annotations
 import control
 import numpy as np
 import pytest
+
 from armlaws.ctrl.hinf import Hinf, HinfSettings, design
 from armlaws.ctrl.linear_joint import discretize
 from armlaws.sim.errors import ConfigError

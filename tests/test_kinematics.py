@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+
 from armlaws.sim.errors import ArmlawsError, ConfigError, IKNotConverged, OrientationUnreachable, Unreachable
 from armlaws.sim.kinematics import analytic as K
 from armlaws.sim.kinematics.numeric_ik import IKSettings, NumericIK
@@ -204,7 +205,7 @@ def test_analytic_ik_refuses_another_arm():
     from armlaws.sim.model.resolve import resolve
 
     ur5 = resolve("ur5").robot
-    with pytest.raises(ConfigError, match="use sim.ik"):
+    with pytest.raises(ConfigError, match="use armlaws.sim.kinematics.numeric_ik"):
         K.RobotKinematics(ur5)
 
 
@@ -233,7 +234,7 @@ def test_numeric_ik_on_example_robot_data_arms(name):
 
 
 def test_cli_unreachable_path_exits_2(tmp_path, capsys):
-    from armlaws.lab.cli.core import main
+    from armlaws.lab.cli import main
 
     task = tmp_path / "far.toml"
     task.write_text("[task.line]\nstart = [0.90, 0.0, 0.20]\nend = [0.30, 0.0, 0.20]\n")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from armlaws.ctrl import PD, FeedbackLinearization
 from armlaws.ctrl.pd import PDSettings
 from armlaws.lab.experiment import Experiment, joint_metrics, run

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from armlaws.sim.metrics import second_order_step, step_metrics
 from scipy.optimize import brentq
+
+from armlaws.sim.metrics import second_order_step, step_metrics
 
 
 def unit_response(zeta, wn):

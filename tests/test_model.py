@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+
 from armlaws import urdf
 from armlaws.urdf.generate import generate_string, load_params
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from armlaws.ctrl import FeedbackLinearization
 from armlaws.ctrl.mpc import MPC, PAPER_R_W, MPCSettings, design
 from armlaws.sim.errors import ConfigError, DesignError

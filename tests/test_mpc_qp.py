@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import qpsolvers
+
 from armlaws.ctrl.laws import make
 from armlaws.ctrl.mpc_qp import MPCQP, MPCQPSettings
 from armlaws.lab.experiment import Experiment, run

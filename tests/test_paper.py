@@ -7,6 +7,7 @@ overshoot in % of the step.
 from __future__ import annotations
 
 import pytest
+
 from armlaws.lab.experiment import Experiment, run
 from armlaws.lab.studies.paper import DEFINITIONS, TABLE3
 

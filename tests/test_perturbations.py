@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+
 from armlaws.lab.experiment import Experiment, run
 from armlaws.sim.errors import ConfigError, JointNotFound
 from armlaws.sim.perturbations import (
@@ -179,7 +180,7 @@ def test_perturbations_are_off_by_default(ed7220c):
 @pytest.mark.parametrize("kwargs, error, match", [
     ({"payload": -1.0}, ConfigError, "payload=-1.0 must be finite and >= 0"),
     ({"viscous": [0.1, 0.2]}, ConfigError, "viscous=.*one per joint"),
-    ({"coulomb": -0.1}, ConfigError, "coulomb friction .* must be finite and >= 0"),
+    ({"coulomb": -0.1}, ConfigError, r"coulomb=-0.1 must be finite and >= 0 \[N m\]"),
     ({"link_mass_scale": 0.0}, ConfigError, "link_mass_scale=0.0 must be finite and positive"),
     ({"payload": 1.0, "payload_frame": "nowhere"}, JointNotFound, "unknown frame 'nowhere'"),
     ({"disturbances": ({"kind": "kick"},)}, ConfigError, "disturbance kind='kick'"),

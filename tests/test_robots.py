@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from armlaws.lab.experiment import Experiment, load_robot, run
 from armlaws.sim.errors import ConfigError, JointNotFound, URDFError
 from armlaws.sim.model.resolve import DEFAULT_EFFORT, DEFAULT_VELOCITY, resolve
@@ -200,7 +201,7 @@ def test_bad_specs(spec, kwargs, error, match):
 
 
 def test_cli_robots_lists_the_arms(capsys):
-    from armlaws.lab.cli.core import main
+    from armlaws.lab.cli import main
 
     assert main(["robots"]) == 0
     out = capsys.readouterr().out
@@ -258,7 +259,7 @@ def test_every_law_settles_the_same_step(law, robot, ed7220c_steps):
 
 
 def test_simulate_says_what_it_locked(tmp_path, capsys):
-    from armlaws.lab.cli.core import main
+    from armlaws.lab.cli import main
 
     assert main(["simulate", "--robot", "panda", "--duration", "0.05", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out

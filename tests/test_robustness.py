@@ -6,7 +6,8 @@ import csv
 import math
 
 import pytest
-from armlaws.lab.cli.core import main
+
+from armlaws.lab.cli import main
 from armlaws.lab.studies.robustness import SCENARIOS, Scenario, run_case, scenario, study
 from armlaws.sim.perturbations import PlantSettings, TorqueDisturbance
 
@@ -52,9 +53,11 @@ def test_a_diverging_run_is_reported_failed_with_finite_figures():
 
 
 def test_every_scenario_is_named_and_distinct():
+    """The nominal plant, then each registered perturbation's scenarios in registry order
+    (armlaws.sim.perturbations.registry), so a new perturbation joins the study by itself."""
     names = [s.name for s in SCENARIOS]
-    assert names == ["nominal", "payload", "links+30", "links-30", "friction", "pulse",
-                     "encoder", "tight"]
+    assert names == ["nominal", "tight", "friction", "payload", "links+30", "links-30", "pulse",
+                     "encoder"]
     assert len({s.plant for s in SCENARIOS} | {s.effort_scale for s in SCENARIOS}) > 2
 
 

@@ -23,9 +23,9 @@ import shutil
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-import armlaws.lab.cli.commands  # noqa: F401  (registers the commands)
 import pytest
-from armlaws.lab.cli.core import build_parser, main
+
+from armlaws.lab.cli import build_parser, main
 from armlaws.lab.experiment_file import experiment_from_dict
 from armlaws.lab.sweep.run import load_spec, parse_spec, read_table, run_sweep
 from armlaws.sim.errors import ConfigError
@@ -55,11 +55,12 @@ def _shape(obj):
 
 
 def _options(parser) -> dict:
+    """flags (or a positional's name) -> repr of the default: what users type and get."""
     out = {}
     for action in parser._actions:
         if action.dest in ("help", "command") or action.__class__.__name__ == "_SubParsersAction":
             continue
-        out[action.dest] = {"flags": sorted(action.option_strings), "default": repr(action.default)}
+        out[" ".join(sorted(action.option_strings)) or action.dest] = repr(action.default)
     return out
 
 

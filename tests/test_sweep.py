@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from armlaws.lab.sweep.run import TIMING, load_spec, parse_spec, read_table, run_sweep
 from armlaws.sim.errors import ConfigError
 
@@ -192,7 +193,7 @@ def test_bad_specs_name_the_key(tmp_path, text, match):
 
 
 def test_cli_sweep(tmp_path, capsys):
-    from armlaws.lab.cli.core import main
+    from armlaws.lab.cli import main
 
     path = tmp_path / "spec.toml"
     path.write_text(SPEC)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 
 import pytest
+
 from armlaws import urdf
 from armlaws.sim.errors import ArmlawsError, JointNotFound, URDFError
 from armlaws.sim.model.robot import Robot

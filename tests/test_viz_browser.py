@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 import pytest
+
 from armlaws.lab.experiment import Experiment, run
 from armlaws.viz import browser as web
 from armlaws.viz.replay import frame_samples

@@ -5,7 +5,8 @@ from __future__ import annotations
 import socket
 
 import pytest
-from armlaws.lab.cli.core import main
+
+from armlaws.lab.cli import main
 
 
 def _run(capsys, *argv):

@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pinocchio as pin
 import pytest
+
 from armlaws.lab.experiment import Experiment, run
 from armlaws.sim.errors import ConfigError
 from armlaws.viz.replay import frame_samples

@@ -7,6 +7,7 @@ import os
 import socket
 
 import pytest
+
 from armlaws.viz.server import LOOPBACK, ViewerUnavailable, start_server
 
 LOOPBACK_IPS = {"127.0.0.1", "::1"}

@@ -1,7 +1,8 @@
-"""Robot descriptions shipped with armlaws.
+"""Robot descriptions shipped with armlaws: URDF files and the parameter files they are generated from.
 
-``urdf.bundled("ed7220c")`` returns the path of a bundled URDF; the files are
-package data, so a non-editable install finds them too.
+``armlaws.urdf.file("ed7220c.urdf")`` returns the path of a shipped file; the files are package
+data, so a non-editable install finds them too. Which robots exist, and how each is loaded,
+is the robot registry's business (``armlaws.sim.model.catalogue.BUNDLED``).
 """
 
 from __future__ import annotations
@@ -9,22 +10,21 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-BUNDLED = ("ed7220c",)
+
+def file(name: str) -> Path:
+    """Path of the shipped file ``name`` (e.g. ``"ed7220c.urdf"``); FileNotFoundError if absent."""
+    path = Path(str(resources.files(__name__).joinpath(name)))
+    if not path.is_file():
+        shipped = sorted(p.name for p in path.parent.iterdir() if p.suffix in (".urdf", ".toml", ".srdf"))
+        raise FileNotFoundError(f"no file {name!r} in armlaws.urdf; shipped: {', '.join(shipped)}")
+    return path
 
 
 def bundled(name: str = "ed7220c") -> Path:
-    """Path of a bundled URDF.
-
-    Parameters
-    ----------
-    name : str
-        Robot name, one of ``BUNDLED``.
-    """
-    if name not in BUNDLED:
-        raise KeyError(f"no bundled robot {name!r}; bundled: {', '.join(BUNDLED)}")
-    return Path(str(resources.files(__name__).joinpath(f"{name}.urdf")))
+    """Path of the shipped URDF ``<name>.urdf``."""
+    return file(f"{name}.urdf")
 
 
 def parameters(name: str = "ed7220c") -> Path:
-    """Path of the parameter file a bundled URDF is generated from."""
-    return bundled(name).with_suffix(".toml")
+    """Path of the parameter file ``<name>.toml`` a shipped URDF is generated from."""
+    return file(f"{name}.toml")

@@ -16,6 +16,7 @@ between keys and offers play, pause, reset and a time slider. Here:
 from __future__ import annotations
 
 import numpy as np
+
 from armlaws.viz.replay import DEFAULT_FPS, frame_samples
 from armlaws.viz.viewer import TOOL_PATH, TOOL_PATH_REF
 
@@ -89,7 +90,7 @@ def run_animation(view, trajectory, fps: float = DEFAULT_FPS, trail_chunk: float
         Its clips play the run in real time (``fps`` is the clip rate, key
         frame numbers are ``t * fps``), from t = 0 to the run's end.
     """
-    from meshcat.animation import Animation
+    from meshcat.animation import Animation  # meshcat is imported only when a view is drawn
 
     idx = frame_samples(trajectory.t, fps)
     times = trajectory.t[idx] - trajectory.t[idx[0]]

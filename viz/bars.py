@@ -5,7 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+
 from armlaws.sim.errors import ConfigError
+from armlaws.viz.plots import _pyplot
 
 SERIES = (  # key, label, colour, hatch
     ("paper_hinf", "H-inf, paper", "#9ecae1", "//"),
@@ -41,8 +43,6 @@ def table3_figure(rows):
     -------
     matplotlib.figure.Figure
     """
-    from armlaws.viz.plots import _pyplot
-
     if not rows:
         raise ConfigError("table3_figure needs at least one row")
     for row in rows:
@@ -80,8 +80,6 @@ def table3_figure(rows):
 
 def table3_bar_chart(rows, path) -> Path:
     """Write ``table3_figure(rows)`` as a PNG; returns the path."""
-    from armlaws.viz.plots import _pyplot
-
     plt = _pyplot()
     fig = table3_figure(rows)
     path = Path(path)

@@ -13,8 +13,12 @@ picture is made).
 
 from __future__ import annotations
 
+import argparse
+import io
 import shutil
 from pathlib import Path
+
+import numpy as np
 
 CHROMIUM_ARGS = (
     "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
@@ -87,6 +91,7 @@ class Browser:
 
     def __enter__(self):
         try:
+            # playwright drives a browser: only for screenshots and browser tests
             from playwright.sync_api import sync_playwright
         except ModuleNotFoundError:
             raise ModuleNotFoundError("browser checks need playwright: pip install playwright") from None
@@ -161,10 +166,7 @@ def changed_pixels(png_a: bytes, png_b: bytes, threshold: int = 24):
     box : tuple or None
         (left, top, right, bottom) of those pixels [px].
     """
-    import io
-
-    import numpy as np
-    from PIL import Image
+    from PIL import Image  # Pillow (with matplotlib) only to read screenshots
 
     a = np.asarray(Image.open(io.BytesIO(png_a)).convert("RGB"), dtype=int)
     b = np.asarray(Image.open(io.BytesIO(png_b)).convert("RGB"), dtype=int)
@@ -177,9 +179,7 @@ def changed_pixels(png_a: bytes, png_b: bytes, threshold: int = 24):
 
 def save_small_png(png: bytes, path, colours: int = 256) -> Path:
     """Write a screenshot as a palette PNG (a few tens of kB); returns the path."""
-    import io
-
-    from PIL import Image
+    from PIL import Image  # Pillow (with matplotlib) only to read screenshots
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -208,8 +208,6 @@ def screenshot_replay(html, out, t: float, width: int = 900, height: int = 560,
 
 
 def main(argv=None) -> None:
-    import argparse
-
     parser = argparse.ArgumentParser(description="screenshot of an armlaws HTML replay")
     parser.add_argument("html")
     parser.add_argument("png")

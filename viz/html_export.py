@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from armlaws.viz.animation import TRAIL_CHUNK, run_animation
+from armlaws.viz.recorder import SceneRecorder
 from armlaws.viz.replay import DEFAULT_FPS
 from armlaws.viz.viewer import ArmView, ViewSettings, import_meshcat
 
@@ -43,8 +44,6 @@ def replay_html(robot, trajectory, fps: float = DEFAULT_FPS, settings: ViewSetti
     trail_chunk : float
         [s] of tool path revealed at a time.
     """
-    from armlaws.viz.recorder import SceneRecorder
-
     meshcat = import_meshcat()
 
     recorder = SceneRecorder()
@@ -68,8 +67,6 @@ def export_html(robot, trajectory, path, **kwargs) -> Path:
 def view_html(robot, q, settings: ViewSettings | None = None, title: str = "armlaws view",
               caption: str = "") -> str:
     """The HTML text of a still view of ``robot`` at q [rad], shape (nq,)."""
-    from armlaws.viz.recorder import SceneRecorder
-
     meshcat = import_meshcat()
 
     recorder = SceneRecorder()

@@ -16,7 +16,9 @@ from __future__ import annotations
 import time
 
 import numpy as np
+
 from armlaws.sim.errors import ConfigError
+from armlaws.sim.loop import LoopSettings, simulate
 from armlaws.viz.replay import DEFAULT_FPS
 
 
@@ -86,7 +88,5 @@ def simulate_live(view, plant, controller, reference, duration: float, settings=
     Parameters are those of ``sim.loop.simulate`` (``settings`` defaults to
     ``LoopSettings()``) plus ``view``, ``fps`` and ``speed`` of ``LiveController``.
     """
-    from armlaws.sim.loop import LoopSettings, simulate
-
     live = LiveController(controller, view, fps=fps, speed=speed)
     return simulate(plant, live, reference, duration, settings or LoopSettings(), **kwargs)

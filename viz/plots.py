@@ -4,14 +4,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from armlaws.sim.kinematics.tool import metrics, motion_plane
+
 
 def _pyplot():
     try:
-        import matplotlib
+        import matplotlib  # matplotlib only when a figure is drawn
     except ModuleNotFoundError:
         raise ModuleNotFoundError("plots need matplotlib: pip install matplotlib") from None
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # matplotlib only when a figure is drawn
 
     return plt
 
@@ -53,8 +55,6 @@ def response_figure(trajectory, title: str = "", tool_path=None):
 
 def _tool_path_panel(ax, tool_path) -> None:
     """(c): reference and actual tool path [mm] in the plane of the motion."""
-    from armlaws.sim.kinematics.tool import metrics, motion_plane
-
     origin, basis, labels = motion_plane(tool_path)
     ref = (tool_path["reference"] - origin) @ basis.T * 1e3
     act = (tool_path["actual"] - origin) @ basis.T * 1e3

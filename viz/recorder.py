@@ -11,7 +11,10 @@ the network. No socket is opened.
 from __future__ import annotations
 
 import base64
+import html as _html
 from pathlib import Path
+
+from armlaws.viz.viewer import import_meshcat
 
 # Floats are packed in single precision: transforms and key frames need no more
 # than ~1e-7 relative precision on screen, and it halves an animation's size.
@@ -20,8 +23,6 @@ FLOAT_PRECISION = "single"
 
 def viewer_script() -> str:
     """meshcat's bundled browser viewer (``main.min.js``), as text."""
-    from armlaws.viz.viewer import import_meshcat
-
     return (Path(import_meshcat().__file__).parent / "viewer" / "dist" / "main.min.js").read_text()
 
 
@@ -50,7 +51,7 @@ class SceneRecorder:
 
     def send(self, command) -> None:
         """Record one meshcat command (anything with ``lower() -> dict``)."""
-        import umsgpack
+        import umsgpack  # meshcat's message packer, only when a scene is recorded
 
         data = command.lower()
         kind, path = data["type"], _split(data.get("path", ""))
@@ -126,8 +127,6 @@ class SceneRecorder:
             Text shown in a box at the bottom left (HTML-escaped), e.g. what the
             colours mean.
         """
-        import html as _html
-
         commands = ",\n".join(
             '"' + base64.b64encode(c).decode("ascii") + '"' for c in self.packed_commands())
         box = (f'<div id="armlaws-caption">{_html.escape(caption)}</div>' if caption else "")

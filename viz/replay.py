@@ -10,6 +10,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+
 from armlaws.sim.errors import ConfigError
 
 DEFAULT_FPS = 30.0  # [1/s]: smooth to the eye, and what the HTML export keys at

@@ -10,6 +10,7 @@ process (``python -m armlaws.viz.server``), as meshcat does, and waits for its U
 
 from __future__ import annotations
 
+import argparse
 import atexit
 import contextlib
 import io
@@ -22,6 +23,7 @@ import time
 from dataclasses import dataclass
 
 from armlaws.sim.errors import ArmlawsError
+from armlaws.viz.viewer import import_meshcat
 
 LOOPBACK = "127.0.0.1"
 DEFAULT_WEB_PORT = 7000  # meshcat's default; the next free one is taken when busy
@@ -36,10 +38,8 @@ class ViewerUnavailable(ArmlawsError, RuntimeError):
 
 
 def _bridge_class():
-    from armlaws.viz.viewer import import_meshcat
-
     import_meshcat()
-    from meshcat.servers.zmqserver import ZMQWebSocketBridge
+    from meshcat.servers.zmqserver import ZMQWebSocketBridge  # meshcat only in the server process
 
     class LoopbackBridge(ZMQWebSocketBridge):
         """meshcat's bridge with the web server bound to 127.0.0.1."""
@@ -101,8 +101,6 @@ def _first_free(bridge_cls):
 
 
 def main(argv=None) -> None:
-    import argparse
-
     parser = argparse.ArgumentParser(description="meshcat server on 127.0.0.1 only")
     parser.add_argument("--port", type=int, default=None, help="web port (default: first free from 7000)")
     _serve(parser.parse_args(argv).port)
@@ -128,8 +126,7 @@ class MeshcatServer:
             [s] a command not answered within this time raises ``ViewerUnavailable``
             instead of blocking forever.
         """
-        import zmq
-        from armlaws.viz.viewer import import_meshcat
+        import zmq  # meshcat's transport, only when a server is used
 
         meshcat = import_meshcat()
         with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL itself
@@ -160,7 +157,7 @@ def _guard(window) -> None:
 
     Every ``Visualizer`` view shares its window, so one patch covers them all.
     """
-    import zmq
+    import zmq  # meshcat's transport, only when a server is used
 
     send = window.send
 

@@ -5,6 +5,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from armlaws.sim.io.csv_table import read_table
+from armlaws.viz.plots import _pyplot
+
 
 def _value(text):
     """A table cell as a number when it is one, else its text (None for empty)."""
@@ -22,9 +25,6 @@ def save_summary_plots(table_csv, axes, metrics, out_dir) -> list:
     Numeric axes are scatter plots; other axes (law names, lists) are categories.
     Returns the files written.
     """
-    from armlaws.lab.sweep.run import read_table
-    from armlaws.viz.plots import _pyplot
-
     plt = _pyplot()
 
     _, rows = read_table(table_csv)

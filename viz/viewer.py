@@ -17,10 +17,14 @@ meshcat's own paths: ``/Cameras/default`` (the point it orbits) and
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
+
 from armlaws.sim.errors import ConfigError
+from armlaws.viz.visual_model import visual_model
 
 ARM, GHOST = "arm", "ghost"
 _FRAMING = 1.64  # [-] camera distance per radius of the framed sphere (75 deg field)
@@ -58,15 +62,13 @@ def import_meshcat():
     meshcat 0.3.2 imports ``zmq.eventloop.ioloop``, deprecated since pyzmq 17,
     and warns on every first import; that warning is about meshcat, not us.
     """
-    import warnings
-
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", "zmq.eventloop.ioloop is deprecated",
                                     DeprecationWarning)
-            import meshcat
-            import meshcat.animation  # noqa: F401
-            import meshcat.geometry  # noqa: F401
+            import meshcat  # meshcat only when a view is drawn
+            import meshcat.animation  # noqa: F401  (meshcat only when a view is drawn)
+            import meshcat.geometry  # noqa: F401  (meshcat only when a view is drawn)
     except ModuleNotFoundError:
         raise ModuleNotFoundError("the 3D view needs meshcat: pip install meshcat") from None
     return meshcat
@@ -91,8 +93,6 @@ def _as_triangle_meshes(visuals):
 
 def reach(robot) -> float:
     """Largest distance [m] of a frame from the world origin at the neutral configuration."""
-    import pinocchio as pin
-
     data = robot.model.createData()
     pin.framesForwardKinematics(robot.model, data, robot.neutral())
     return max(float(np.linalg.norm(f.translation)) for f in data.oMf)
@@ -114,8 +114,7 @@ class ArmView:
 
     def __init__(self, robot, viewer, settings: ViewSettings = ViewSettings(), ghost: bool = True):
         import_meshcat()
-        from armlaws.viz.visual_model import visual_model
-        from pinocchio.visualize import MeshcatVisualizer
+        from pinocchio.visualize import MeshcatVisualizer  # it imports meshcat: only when a view is drawn
 
         self.robot = robot
         self.viewer = viewer
@@ -145,8 +144,6 @@ class ArmView:
 
     def geometry_nodes(self, ghost: bool = False) -> list:
         """Scene paths of the visual geometry, e.g. ``"/meshcat/arm/visuals/forearm_0"``."""
-        import pinocchio as pin
-
         vis = self.ghost if ghost else self.arm
         if vis is None:
             return []
@@ -186,8 +183,6 @@ class ArmView:
         """
         if self.settings.camera_target is not None or self.settings.camera_offset is not None:
             return
-        import pinocchio as pin
-
         model, data = self.robot.model, self.robot.model.createData()
         points = [np.zeros(3)]
         for q in paths:
@@ -214,8 +209,6 @@ class ArmView:
         The mesh scale is left out (it is set once by ``display``): meshcat's
         animation tracks carry position and orientation only.
         """
-        import pinocchio as pin
-
         vis = self.ghost if ghost else self.arm
         pin.forwardKinematics(vis.model, vis.data, np.asarray(q, dtype=float))
         pin.updateGeometryPlacements(vis.model, vis.data, vis.visual_model, vis.visual_data)
@@ -224,8 +217,6 @@ class ArmView:
 
     def tool_positions(self, q) -> np.ndarray:
         """Tool frame positions [m] along a path of configurations q, shape (n, 3)."""
-        import pinocchio as pin
-
         model, data = self.robot.model, self.robot.model.createData()
         out = np.empty((len(q), 3))
         for k, qk in enumerate(np.asarray(q, dtype=float)):

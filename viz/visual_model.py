@@ -10,6 +10,8 @@ from __future__ import annotations
 from importlib import metadata
 from pathlib import Path
 
+import pinocchio as pin
+
 from armlaws.sim.errors import URDFError
 
 
@@ -80,8 +82,6 @@ def visual_model(robot):
     URDFError
         A mesh file cannot be found in the package directories.
     """
-    import pinocchio as pin
-
     path = str(robot.urdf_path)
     dirs = package_dirs_for(robot)
     try:

@@ -4,12 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from armlaws.lab.cli import core as cli
+from armlaws.lab.studies.reproduce import reproduce
 
 
-def cmd_reproduce(args) -> int:
-    from armlaws.lab.studies.reproduce import reproduce
-
+def run(args) -> int:
     summary = reproduce(Path(args.out))
     print(f"wrote {args.out}/: table3.md, table3.csv, fig2-5.png, studies, summary.md "
           f"({summary['wall_time_s']:.1f} s)")
@@ -17,10 +15,5 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
-def extend(subparsers, parsers) -> None:
-    p = subparsers.add_parser("reproduce", help="reproduce the paper's Table III and Figures 2-5")
+def add_arguments(p) -> None:
     p.add_argument("--out", default="results", help="output folder (default ./results)")
-    p.set_defaults(func=cmd_reproduce)
-
-
-cli.PARSER_EXTENSIONS.append(extend)

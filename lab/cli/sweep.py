@@ -4,18 +4,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from armlaws.lab.sweep.executors import open_executor
+from armlaws.lab.sweep.run import SUMMARY, load_spec, run_sweep
+from armlaws.viz.sweep_plots import save_summary_plots
+
 
 def _progress(total, done):
-    from tqdm import tqdm
+    from tqdm import tqdm  # the progress bar, only when a sweep runs
 
     return tqdm(total=total, initial=done, unit="point", desc="sweep", dynamic_ncols=True)
 
 
-def cmd_sweep(args) -> int:
-    from armlaws.lab.sweep.executors import open_executor
-    from armlaws.lab.sweep.run import SUMMARY, load_spec, run_sweep
-    from armlaws.viz.sweep_plots import save_summary_plots
-
+def run(args) -> int:
     spec = load_spec(args.spec)
     out = Path(args.out)
     points = spec.points()
@@ -38,9 +38,7 @@ def cmd_sweep(args) -> int:
     return 0
 
 
-def extend(subparsers, parsers) -> None:
-    p = subparsers.add_parser("sweep", help="run a parameter sweep from a TOML spec "
-                                            "(process pool or Dask), table + plots")
+def add_arguments(p) -> None:
     p.add_argument("spec", help="sweep spec (TOML): [base], [grid], [random]; see sim/sweep_spec.py")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--workers", type=int, default=None, metavar="N",
@@ -49,14 +47,3 @@ def extend(subparsers, parsers) -> None:
                    help="run on a Dask scheduler, or 'local' for a LocalCluster on 127.0.0.1")
     p.add_argument("--resume", action="store_true",
                    help="keep the points already finished in --out and run the rest")
-    p.set_defaults(func=cmd_sweep)
-
-
-def register() -> None:
-    from armlaws.lab.cli import core as cli
-
-    if extend not in cli.PARSER_EXTENSIONS:
-        cli.PARSER_EXTENSIONS.append(extend)
-
-
-register()

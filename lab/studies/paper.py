@@ -20,6 +20,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from armlaws.ctrl.mpc import MPCSettings, design
 from armlaws.sim.errors import DesignError
 from armlaws.sim.metrics import step_metrics
 
@@ -104,8 +106,6 @@ def search_r_w(grid=None, n_p: int = 100, n_c: int = 20, control_period: float =
     -------
     list of RwCandidate, best first.
     """
-    from armlaws.ctrl.mpc import MPCSettings, design
-
     grid = np.round(np.logspace(-3, 1, 241), 6) if grid is None else np.asarray(grid, dtype=float)
     n = int(round(duration / control_period)) + 1
     t = np.arange(n) * control_period

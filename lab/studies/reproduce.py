@@ -14,9 +14,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+
 from armlaws.lab.experiment import Experiment, run
 from armlaws.lab.studies.claims import STUDY_KEYS, held_torque_comparison, horizon_study, wu_study
 from armlaws.lab.studies.paper import LABELS, TABLE3, search_r_w, table3_rows
+from armlaws.viz.bars import table3_bar_chart
 from armlaws.viz.plots import save_lines, save_response
 from armlaws.viz.tables import fmt, markdown, write_csv
 
@@ -101,8 +103,6 @@ def _write_table3(out, rows, ours):
     table.append({"parameter": "Steady-state error [rad] (1 rad step)",
                   "ours_hinf": ours["hinf"]["steady_state_error_rad"],
                   "ours_mpc": ours["mpc"]["steady_state_error_rad"]})
-    from armlaws.viz.bars import table3_bar_chart
-
     units = {"rise_time_s": "s", "peak_time_s": "s", "settling_time_s": "s", "overshoot_pct": "%"}
     table3_bar_chart([{**row, "parameter": row["parameter"].split(" [")[0].split(" (")[0], "unit": units[key]}
                       for key, row in zip(TABLE3["hinf"], table[:4], strict=True)], out / "table3.png")

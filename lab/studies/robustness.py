@@ -18,46 +18,30 @@ Every case ends in one of three statuses, never in a silent NaN:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import replace
 
 import numpy as np
-from armlaws.lab.experiment import Experiment, run
-from armlaws.sim.errors import ArmlawsError
-from armlaws.sim.perturbations import PlantSettings, TorqueDisturbance
 
-LAWS = ("pd", "mpc", "mpc-qp", "hinf")
+from armlaws.ctrl.laws import LAWS as KNOWN_LAWS
+from armlaws.lab.experiment import Experiment, run
+from armlaws.sim.errors import ArmlawsError, ConfigError
+from armlaws.sim.perturbations import PlantSettings, Scenario
+from armlaws.sim.perturbations.registry import effects
+
+# The built-in laws, in registry order (plug-in laws join with --laws).
+LAWS = tuple(e.name for e in KNOWN_LAWS.entries() if e.distribution == "armlaws")
 STEP = (2.0, -1.0, 1.5, 1.5)  # [rad] waist, shoulder (raising the arm), elbow, wrist pitch
 DURATION = 6.0  # [s]: H-infinity's step settles in 3.6 s
 BAND = 0.05  # [1] "tracks": final error within 5 % of the step
-PULSE = TorqueDisturbance("pulse", ("shoulder",), start=3.0, duration=0.1, magnitude=2.0)
 
 
-@dataclass(frozen=True)
-class Scenario:
-    """One perturbation of the plant (the controller keeps the nominal model)."""
-
-    name: str
-    description: str
-    effort_scale: float = 1.0  # [1] factor on the URDF effort limits
-    plant: PlantSettings = PlantSettings()
+def scenarios() -> tuple:
+    """The nominal plant, then every scenario the registered perturbations contribute, in registry order."""
+    return (Scenario("nominal", "plant = controller model"),
+            *(case for effect in effects() for case in effect.scenarios))
 
 
-SCENARIOS = (
-    Scenario("nominal", "plant = controller model"),
-    Scenario("payload", "+1 kg point mass at the tool", plant=PlantSettings(payload=1.0)),
-    Scenario("links+30", "link masses and inertias x 1.3", plant=PlantSettings(link_mass_scale=1.3)),
-    Scenario("links-30", "link masses and inertias x 0.7", plant=PlantSettings(link_mass_scale=0.7)),
-    # estimate: a geared educational arm; b = 0.05 N m s/rad, f_c = 0.1 N m on every joint
-    Scenario("friction", "viscous 0.05 N m s/rad + Coulomb 0.1 N m per joint",
-             plant=PlantSettings(viscous=0.05, coulomb=0.1)),
-    Scenario("pulse", "2 N m on the shoulder for 0.1 s at t = 3 s",
-             plant=PlantSettings(disturbances=(PULSE,))),
-    # estimate: 13-bit encoder (2 pi / 8192 rad), 0.5 mrad and 5 mrad/s white noise
-    Scenario("encoder", "noise 5e-4 rad / 5e-3 rad/s, quantum 2 pi / 8192 rad",
-             plant=PlantSettings(q_noise=5e-4, v_noise=5e-3, q_resolution=2 * np.pi / 8192)),
-    Scenario("tight", "effort limits x 0.3, actuator saturation", effort_scale=0.3,
-             plant=PlantSettings(saturation=True)),
-)
+SCENARIOS = scenarios()
 
 COLUMNS = ("scenario", "law", "status", "rms_error_rad", "max_error_rad", "final_error_rad",
            "settling_time_s", "max_abs_torque_Nm", "max_torque_ratio", "torque_violations",
@@ -65,8 +49,6 @@ COLUMNS = ("scenario", "law", "status", "rms_error_rad", "max_error_rad", "final
 
 
 def scenario(name: str) -> Scenario:
-    from armlaws.sim.errors import ConfigError
-
     for s in SCENARIOS:
         if s.name == name:
             return s
@@ -77,7 +59,8 @@ def run_case(law: str, case: Scenario, duration: float = DURATION, step=STEP, se
     """(row, result) of one law under one scenario; result is None if it could not start."""
     row = dict.fromkeys(COLUMNS)
     row.update(scenario=case.name, law=law)
-    plant = case.plant if seed == case.plant.seed else _reseeded(case.plant, seed)
+    plant = replace(case.plant, seed=seed) if isinstance(case.plant, PlantSettings) else \
+        PlantSettings(**dict(case.plant), seed=seed)
     exp = Experiment(law=law, amplitude=list(step), duration=duration,
                      effort_scale=case.effort_scale, plant=plant)
     try:
@@ -87,12 +70,6 @@ def run_case(law: str, case: Scenario, duration: float = DURATION, step=STEP, se
         return row, None
     row.update(measure(result, step))
     return row, result
-
-
-def _reseeded(plant: PlantSettings, seed: int) -> PlantSettings:
-    from dataclasses import replace
-
-    return replace(plant, seed=seed)
 
 
 def measure(result, step=STEP) -> dict:

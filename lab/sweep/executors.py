@@ -37,7 +37,7 @@ def open_executor(workers: int | None = None, dask: str | None = None):
             yield pool
         return
     try:
-        from dask.distributed import Client, LocalCluster
+        from dask.distributed import Client, LocalCluster  # dask only for --dask
     except ImportError:
         raise ConfigError("--dask needs dask.distributed: pip install 'dask[distributed]'") from None
     if dask == LOCAL:

@@ -14,16 +14,19 @@ when pyarrow is installed).
 
 from __future__ import annotations
 
-import csv
 import json
-import os
 import time
 import traceback
+from concurrent.futures import as_completed
 from pathlib import Path
 
 import numpy as np
+
+from armlaws.lab.experiment import run
 from armlaws.lab.sweep.spec import Point, Spec, experiment_of, load_spec, parse_spec
 from armlaws.sim.errors import ConfigError
+from armlaws.sim.io.atomic import write_text
+from armlaws.sim.io.csv_table import read_table, write_dict_rows
 
 __all__ = ["Point", "Spec", "experiment_of", "load_spec", "parse_spec", "run_point", "run_sweep",
            "read_table", "write_table", "SUMMARY", "TIMING"]
@@ -41,8 +44,6 @@ def run_point(point: Point) -> dict:
 
     Never raises for a bad point: the error is in the record.
     """
-    from armlaws.lab.experiment import run
-
     start = time.perf_counter()
     record = {"index": point.index, "key": point.key, "params": point.params,
               "status": "ok", "error": None, "metrics": {}}
@@ -76,12 +77,6 @@ def flat_metrics(metrics: dict) -> dict:
         for k, v in values.items():
             row[f"{joint}.{k}"] = v
     return row
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def record_path(out: Path, index: int) -> Path:
@@ -126,8 +121,6 @@ def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None) ->
     list of dict
         Every point's record, in point order.
     """
-    from concurrent.futures import as_completed
-
     out = Path(out)
     points = spec.points()
     (out / "points").mkdir(parents=True, exist_ok=True)
@@ -146,7 +139,7 @@ def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None) ->
             except Exception as exc:  # the worker itself died: not the point's fault
                 rec = {"index": p.index, "key": p.key, "params": p.params, "status": "lost",
                        "error": f"worker lost: {type(exc).__name__}: {exc}", "metrics": {}}
-            _write_atomic(record_path(out, p.index), json.dumps(rec, default=_json) + "\n")
+            write_text(record_path(out, p.index), json.dumps(rec, default=_json) + "\n")
             done[p.index] = rec
             if bar is not None:
                 bar.update(1)
@@ -193,17 +186,11 @@ def write_table(records, axes, out) -> list:
     """table.csv (and table.parquet with pyarrow); returns the files written."""
     out = Path(out)
     columns, rows = table_rows(records, axes)
-    buf = out / ".table.csv.tmp"
-    with buf.open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=columns, restval="")
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: "" if v is None else v for k, v in row.items()})
-    os.replace(buf, out / "table.csv")
+    write_dict_rows(out / "table.csv", columns, rows)
     written = [out / "table.csv"]
-    try:
+    try:  # the optional Parquet table: pyarrow is an extra
         import pyarrow as pa
-        import pyarrow.parquet as pq
+        import pyarrow.parquet as pq  # (the same extra)
     except ImportError:
         return written
     kinds = {c: _column_kind([row.get(c) for row in rows]) for c in columns}
@@ -226,10 +213,3 @@ def _column_kind(values) -> type:
 
 def _parquet_cell(value, kind):
     return None if value is None else kind(value)
-
-
-def read_table(path) -> tuple:
-    """(columns, rows) of a table.csv, cells as text (for comparisons and plots)."""
-    with Path(path).open(newline="") as fh:
-        reader = csv.DictReader(fh)
-        return list(reader.fieldnames), list(reader)

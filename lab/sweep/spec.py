@@ -39,7 +39,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from armlaws.lab.experiment import Experiment
+from armlaws.lab.experiment_file import experiment_from_dict, merge, read
 from armlaws.sim.errors import ConfigError
+from armlaws.sim.io.toml_file import read_toml
 
 DISTRIBUTIONS = ("uniform", "loguniform", "normal", "integers", "choice")
 SPEC_KEYS = ("name", "base", "grid", "random")  # and experiment = FILE in a spec file
@@ -110,21 +114,11 @@ def load_spec(path) -> Spec:
     ``experiment = "FILE.toml"`` (relative to the spec) starts the base from an
     experiment file (``armlaws simulate --config``); ``[base]`` goes on top.
     """
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # Python 3.10
-        import tomli as tomllib
-
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"sweep spec {str(path)!r}: file not found")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"sweep spec {str(path)!r}: not valid TOML ({exc})") from None
+    data = read_toml(path, "sweep spec")
     if "experiment" in data:
-        from armlaws.lab.experiment_file import merge, read
-
         file = (path.parent / str(data.pop("experiment"))).resolve()
         data["base"] = merge(read(file), data.get("base", {}))
     return parse_spec(data, where=str(path))
@@ -188,8 +182,6 @@ def _flatten(table: dict) -> dict:
 
 def _nested_fields() -> dict:
     """Experiment fields holding a table: name -> settings dataclass (None: a free dict)."""
-    from armlaws.lab.experiment import Experiment
-
     out = {}
     for f in dataclasses.fields(Experiment):
         default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
@@ -202,8 +194,6 @@ def _nested_fields() -> dict:
 
 def check_key(key: str, where: str = "spec", table: str = "") -> None:
     """ConfigError unless ``key`` names an Experiment field (dotted for nested settings)."""
-    from armlaws.lab.experiment import Experiment
-
     fields = [f.name for f in dataclasses.fields(Experiment)]
     nested = _nested_fields()
     head, _, rest = key.partition(".")
@@ -222,9 +212,7 @@ def check_key(key: str, where: str = "spec", table: str = "") -> None:
 
 def experiment_of(point: Point):
     """The ``Experiment`` of a point: the point's values over the base, built as an
-    experiment file is (``sim.config.experiment_from_dict``)."""
-    from armlaws.lab.experiment_file import experiment_from_dict, merge
-
+    experiment file is (``armlaws.lab.experiment_file.experiment_from_dict``)."""
     override = {}
     for key, value in point.params.items():
         head, _, rest = key.partition(".")

@@ -41,6 +41,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
+
 from armlaws.sim.errors import ConfigError, OrientationUnreachable, Unreachable
 
 JOINTS = ("waist", "shoulder", "elbow", "wrist_pitch", "wrist_roll")
@@ -344,13 +346,11 @@ class RobotKinematics:
             raise ConfigError(
                 f"analytic IK needs the joints {', '.join(JOINTS)} (only wrist_roll may be "
                 f"locked); {robot.name} lacks {missing or 'none'} and has extra {extra or 'none'}; "
-                "use sim.ik for numeric IK")
+                "use armlaws.sim.kinematics.numeric_ik for numeric IK")
         self.index = [names.index(j) if j in names else None for j in JOINTS]  # theta i -> q index
         self.roll_locked = self.index[4] is None
         self.locked_roll = float(robot.q_full[4]) if self.roll_locked else None
         model, data = robot.model, robot.model.createData()
-        import pinocchio as pin
-
         q = robot.neutral()
         pin.framesForwardKinematics(model, data, q)
         origin = {n: data.oMf[robot.frame_id(n)].translation.copy()
@@ -371,7 +371,7 @@ class RobotKinematics:
             if not np.allclose(robot.frame_placement(q, frame), placement(self.geometry, self.theta(q)),
                                atol=1e-9):
                 raise ConfigError(f"{robot.name} does not follow eq. (2) (modified DH of Table I) "
-                                  f"at its frame {frame!r}; use sim.ik for numeric IK")
+                                  f"at its frame {frame!r}; use armlaws.sim.kinematics.numeric_ik for numeric IK")
 
     def theta(self, q) -> np.ndarray:
         """Table I joint angles [rad], shape (5,), of the robot configuration q (nq,)."""

@@ -30,8 +30,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-from armlaws.sim.errors import ConfigError, IKNotConverged
 from scipy.linalg.lapack import dposv
+
+from armlaws.sim.errors import ConfigError, IKNotConverged
 
 # Levenberg-Marquardt schedule of mu: halved on an accepted step (not below
 # MU_MIN, keeping a trace of damping near singularities), quadrupled on a rejected one.

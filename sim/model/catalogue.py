@@ -1,6 +1,8 @@
 """Names of the robot descriptions armlaws can load without a path.
 
-``ed7220c`` is the bundled arm of the paper. Every URDF that the installed
+``BUNDLED`` is the registry of the robots shipped in ``armlaws.urdf``: ``ed7220c``, the arm of
+the paper, with the joints it locks by default. Adding a bundled robot is its files in
+``urdf/`` and one line below. Every URDF that the installed
 ``example-robot-data`` package ships is found by its file stem
 (``panda``, ``kinova``, ``ur5_robot``, ...), case-insensitively and with ``-``
 and ``_`` alike, or by a short form of ``SHORT_FORMS`` (``ur5`` ->
@@ -14,9 +16,18 @@ package directories of ``package://example-robot-data/...`` URIs.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from importlib import metadata
 from pathlib import Path
 
+from armlaws import urdf as _urdf
 from armlaws.sim.errors import ConfigError
+from armlaws.sim.registry import Registry
+
+BUNDLED = Registry("bundled robot")
+BUNDLED.add("ed7220c", "ed7220c.urdf", parameters="ed7220c.toml", lock=("wrist_roll",),
+            lock_reason="the paper's 4-joint model",
+            help="the ED7220C of the paper (Table I, estimated inertias); wrist roll locked, as the paper")
+DEFAULT_ROBOT = "ed7220c"  # what no --robot means
 
 DISTRIBUTION = "example-robot-data"
 _ROBOTS = ("cmeel.prefix", "share", "example-robot-data", "robots")
@@ -44,7 +55,9 @@ class Entry:
     path: Path  # the URDF file
     package_dirs: tuple  # folders for package:// URIs
     aliases: tuple = ()  # short forms naming it
-    bundled: bool = False  # shipped with armlaws (the ED7220C)
+    bundled: bool = False  # shipped with armlaws (BUNDLED)
+    lock: tuple | None = None  # joints locked by default (bundled robots), None: automatic
+    lock_reason: str = ""  # why, for the notes
 
 
 def _normal(name: str) -> str:
@@ -59,8 +72,6 @@ def package_dirs() -> tuple:
 
 def _example_robot_data() -> list:
     """Entries of every URDF in example-robot-data, file order; [] if not installed."""
-    from importlib import metadata
-
     try:
         files = metadata.files(DISTRIBUTION) or []
     except metadata.PackageNotFoundError:
@@ -78,15 +89,16 @@ def _example_robot_data() -> list:
     return out
 
 
-def _bundled() -> Entry:
-    from armlaws import urdf as _urdf
-
-    return Entry("ed7220c", _urdf.bundled("ed7220c"), (), (), bundled=True)
+def bundled_entry(name: str = DEFAULT_ROBOT) -> Entry:
+    """The catalogue entry of a bundled robot (``BUNDLED``)."""
+    e = BUNDLED.entry(name)
+    return Entry(name, _urdf.file(e.target), (), (), bundled=True, lock=tuple(e.data.get("lock", ())),
+                 lock_reason=e.data.get("lock_reason", ""))
 
 
 def entries() -> list:
-    """Every loadable description: the bundled ED7220C first, then example-robot-data's."""
-    return [_bundled(), *_example_robot_data()]
+    """Every loadable description: the bundled robots first, then example-robot-data's."""
+    return [*(bundled_entry(n) for n in BUNDLED.names()), *_example_robot_data()]
 
 
 def find(name: str) -> Entry:
@@ -100,8 +112,8 @@ def find(name: str) -> Entry:
     """
     key = _normal(name)
     key = SHORT_FORMS.get(key, key)
-    if key == "ed7220c":  # without listing the installed package (25 ms)
-        return _bundled()
+    if key in BUNDLED:  # without listing the installed package (25 ms)
+        return bundled_entry(key)
     all_entries = entries()
     exact = [e for e in all_entries if _normal(e.name) == key]
     if exact:

@@ -26,6 +26,8 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from lxml import etree
+
 from armlaws.sim.errors import JointNotFound, URDFError
 
 MOVABLE = ("revolute", "prismatic", "continuous")
@@ -85,8 +87,6 @@ class LockPlan:
 
 def read_joints(path) -> list:
     """The joints of a URDF file in file order, as ``URDFJoint``."""
-    from lxml import etree
-
     path = Path(path)
     try:
         root = etree.parse(str(path)).getroot()

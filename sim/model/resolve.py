@@ -23,9 +23,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from armlaws.sim.errors import ConfigError
+import pinocchio as pin
+from lxml import etree
+
+from armlaws.sim.errors import ArmlawsError, ConfigError
+from armlaws.sim.model.catalogue import DEFAULT_ROBOT, Entry, entries, find, package_dirs
 from armlaws.sim.model.kinematic_tree import LockPlan, plan_locks, read_joints
-from armlaws.sim.model.robot import PAPER_LOCKED, Robot
+from armlaws.sim.model.robot import Robot
 from armlaws.sim.model.urdf_check import check_urdf
 
 # Defaults for a kept joint whose URDF gives no limit. Estimate: about twice
@@ -95,16 +99,13 @@ def split_spec(spec) -> tuple:
 
 
 def locate(spec):
-    """``(name, urdf path, package_dirs, bundled)`` of a robot name or URDF path."""
-    from armlaws.sim.model.catalogue import find, package_dirs
-
+    """The catalogue entry (``armlaws.sim.model.catalogue.Entry``) of a robot name or URDF path."""
     if spec is None:
-        spec = "ed7220c"
+        spec = DEFAULT_ROBOT
     path = Path(spec).expanduser()
     if path.suffix.lower() == ".urdf" or path.is_file():  # check_urdf says if it is missing
-        return path.stem, path, package_dirs(), False
-    entry = find(str(spec))
-    return entry.name, entry.path, entry.package_dirs, entry.bundled
+        return Entry(path.stem, path, package_dirs())
+    return find(str(spec))
 
 
 def resolve(spec=None, lock=None, tip=None, q_locked=None) -> Resolution:
@@ -131,13 +132,12 @@ def resolve(spec=None, lock=None, tip=None, q_locked=None) -> Resolution:
     JointNotFound
         A locked joint or the tip does not exist.
     """
-    import pinocchio as pin
-
     name_spec, spec_tip = split_spec(spec)
-    name, path, package_dirs, bundled = locate(name_spec)
+    entry = locate(name_spec)
+    name, path = entry.name, entry.path
     reason = "--lock"
-    if lock is None and bundled:
-        lock, reason = PAPER_LOCKED, "the paper's 4-joint model"
+    if lock is None and entry.lock is not None:
+        lock, reason = entry.lock, entry.lock_reason
     check_urdf(path)
     joints = read_joints(path)
     plan = plan_locks(path, joints, tip=tip or spec_tip, lock=lock, reason=reason)
@@ -161,7 +161,7 @@ def resolve(spec=None, lock=None, tip=None, q_locked=None) -> Resolution:
         q_full[full.joints[full.getJointId(built_name[j])].idx_q] = float(value)
     model = pin.buildReducedModel(full, ids, q_full) if ids else full
     model.name = full.name
-    robot = Robot(model, path, locked, q_full, package_dirs)
+    robot = Robot(model, path, locked, q_full, entry.package_dirs)
     kept = set(robot.joint_names)
     defaults = {k: [j for j in v if j in kept] for k, v in defaults.items()}
     return Resolution(robot, name, plan, {k: v for k, v in defaults.items() if v})
@@ -170,8 +170,6 @@ def resolve(spec=None, lock=None, tip=None, q_locked=None) -> Resolution:
 def _as_one_dof(path, rename) -> str:
     """The URDF text with every continuous joint made revolute (limits are set after)
     and the joints of ``rename`` (old -> new name) renamed."""
-    from lxml import etree
-
     tree = etree.parse(str(path))
     for el in tree.getroot().iter("joint"):
         if el.getparent() is tree.getroot() and el.get("name") in rename:
@@ -221,9 +219,6 @@ def available(include_failures: bool = False) -> list:
     ``error`` (None, or why the description cannot be loaded; such rows only
     with ``include_failures``).
     """
-    from armlaws.sim.errors import ArmlawsError
-    from armlaws.sim.model.catalogue import entries
-
     rows = []
     for entry in entries():
         row = {"name": entry.name, "aliases": list(entry.aliases), "path": str(entry.path),

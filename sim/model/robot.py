@@ -1,7 +1,8 @@
 """A robot model: a fixed Pinocchio ``Model`` and its scratch ``Data``.
 
-``Robot.from_urdf()`` loads the bundled ED7220C with the wrist roll locked,
-which leaves the paper's 4 x 4 dynamics (eq. 6). Shapes follow Pinocchio:
+``Robot.from_urdf()`` loads the default bundled robot (``catalogue.DEFAULT_ROBOT``, the
+ED7220C) with its default locks (the wrist roll), which leaves the paper's 4 x 4 dynamics
+(eq. 6). Shapes follow Pinocchio:
 ``q`` joint positions [rad] and ``v`` joint velocities [rad/s], shape (nq,)
 and (nv,); a torque ``tau`` [N m] has shape (nv,).
 """
@@ -13,11 +14,10 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-from armlaws import urdf as _urdf
-from armlaws.sim.errors import ConfigError, JointNotFound
-from armlaws.sim.model.urdf_check import check_urdf
 
-PAPER_LOCKED = ("wrist_roll",)
+from armlaws.sim.errors import ConfigError, JointNotFound
+from armlaws.sim.model.catalogue import DEFAULT_ROBOT, bundled_entry
+from armlaws.sim.model.urdf_check import check_urdf
 
 
 @dataclass(frozen=True)
@@ -60,22 +60,25 @@ class Robot:
         self._lower = np.tril_indices(model.nv, -1)
 
     @classmethod
-    def from_urdf(cls, path=None, locked=PAPER_LOCKED, q_locked=None, package_dirs=()):
+    def from_urdf(cls, path=None, locked=None, q_locked=None, package_dirs=()):
         """Load a URDF, check it, and lock joints.
 
         Parameters
         ----------
         path : str or Path or None
-            URDF file; None loads the bundled ED7220C.
-        locked : iterable of str
-            Names of joints to lock (default: the wrist roll, as the paper).
-            Use ``()`` for all joints.
+            URDF file; None loads the default bundled robot (the ED7220C).
+        locked : iterable of str, optional
+            Names of joints to lock; None: the bundled robot's default (the ED7220C's wrist
+            roll, as the paper), nothing for another file. Use ``()`` for all joints.
         q_locked : dict of str to float, optional
             Angles [rad] at which locked joints are held (default 0).
         package_dirs : iterable of str
             Folders for ``package://`` URIs.
         """
-        path = Path(path) if path is not None else _urdf.bundled("ed7220c")
+        default = bundled_entry(DEFAULT_ROBOT)
+        path = Path(path) if path is not None else default.path
+        if locked is None:
+            locked = default.lock if path == default.path else ()
         check_urdf(path)
         full = pin.buildModelFromUrdf(str(path))
         return cls._reduce(full, path, tuple(locked), q_locked or {}, tuple(package_dirs))

@@ -12,6 +12,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from lxml import etree
+
 from armlaws.sim.errors import URDFError
 
 # Relative tolerance of the inertia checks (eigenvalues, triangle inequality):
@@ -66,8 +68,7 @@ def check_urdf(path) -> yourdfpy.URDF:  # noqa: F821 (yourdfpy imported lazily)
         by a joint has no inertial, a non-positive mass, or an inertia that is
         not positive definite.
     """
-    import yourdfpy
-    from lxml import etree
+    import yourdfpy  # yourdfpy loads trimesh (about 0.5 s): only when a URDF is checked
 
     path = Path(path)
     if not path.is_file():

@@ -15,39 +15,50 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from armlaws.sim.errors import ConfigError, JointNotFound
-from armlaws.sim.plant import Perturbation
+from armlaws.sim.fields import Check, Number, SettingError, Settings, field_names, setting
+from armlaws.sim.perturbations.perturbation import Perturbation, PlantEffect, Scenario
 
 KINDS = ("step", "pulse", "noise")
 NOISE_OVERSAMPLING = 20  # [1] noise samples per cut-off period
 NOISE_BLOCK = 1.0  # [s] of noise generated at a time
 
 
+class _JointNames(Check):
+    """A joint name, or a list of them; () is every joint."""
+
+    expected = "a joint name or a list of joint names"
+
+    def __call__(self, value):
+        if isinstance(value, str):
+            return (value,)
+        if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) and v for v in value):
+            raise SettingError(self.expected)
+        return tuple(value)
+
+
+class _Kind(Check):
+    expected = "one of " + ", ".join(KINDS)
+
+    def __call__(self, value):
+        if not isinstance(value, str) or value not in KINDS:
+            raise SettingError(self.expected)
+        return value
+
+
 @dataclass(frozen=True)
-class TorqueDisturbance:
+class TorqueDisturbance(Settings):
     """One disturbance (see module docstring)."""
 
-    kind: str = "pulse"  # "step", "pulse" or "noise"
-    joints: tuple = ()  # joint names; () = every joint
-    start: float = 1.0  # [s]
-    duration: float = 0.1  # [s] pulse width / noise window (ignored by "step"; inf allowed)
-    magnitude: float = 1.0  # [N m] step or pulse height, noise standard deviation
-    bandwidth: float = 5.0  # [Hz] noise cut-off
-
-    def __post_init__(self):
-        if self.kind not in KINDS:
-            raise ConfigError(f"disturbance kind={self.kind!r}; expected one of {', '.join(KINDS)}")
-        if isinstance(self.joints, str):
-            object.__setattr__(self, "joints", (self.joints,))
-        object.__setattr__(self, "joints", tuple(self.joints))
-        if not (np.isfinite(self.start) and self.start >= 0):
-            raise ConfigError(f"disturbance start={self.start!r} must be >= 0 [s]")
-        if not (self.duration > 0):
-            raise ConfigError(f"disturbance duration={self.duration!r} must be positive [s]")
-        if not np.isfinite(self.magnitude):
-            raise ConfigError(f"disturbance magnitude={self.magnitude!r} must be finite [N m]")
-        if self.kind == "noise" and not (np.isfinite(self.bandwidth) and self.bandwidth > 0):
-            raise ConfigError(f"noise bandwidth={self.bandwidth!r} must be positive [Hz]")
+    label = "disturbance"
+    kind: str = setting("pulse", check=_Kind(), help="step, pulse or noise")
+    joints: tuple = setting((), check=_JointNames(), help="joint names; () = every joint")
+    start: float = setting(1.0, unit="s", check=Number(lo=0.0), help="when it starts")
+    duration: float = setting(0.1, unit="s", check=Number(lo=0.0, lo_open=True, finite=False),
+                              help='pulse width / noise window (ignored by "step"; inf allowed)')
+    magnitude: float = setting(1.0, unit="N m", check=Number(), help="step or pulse height, noise standard deviation")
+    bandwidth: float = setting(5.0, unit="Hz", check=Number(lo=0.0, lo_open=True), help="noise cut-off")
 
     def indices(self, joint_names) -> list:
         """Indices of the disturbed joints in ``joint_names``; JointNotFound for a stranger."""
@@ -66,11 +77,12 @@ class _Noise:
     """Band-limited noise of unit variance, evaluated at any time t >= 0 [s]."""
 
     def __init__(self, bandwidth: float, rng: np.random.Generator):
-        from scipy import signal
+        from scipy import signal  # scipy.signal loads in about 0.7 s: only when a noise is used
 
         self.dt = 1.0 / (NOISE_OVERSAMPLING * bandwidth)
+        self._lfilter = signal.lfilter
         self._b, self._a = signal.butter(2, 2.0 * bandwidth * self.dt)  # cut-off / Nyquist
-        impulse = signal.lfilter(self._b, self._a, np.r_[1.0, np.zeros(4000)])
+        impulse = self._lfilter(self._b, self._a, np.r_[1.0, np.zeros(4000)])
         self._gain = 1.0 / np.sqrt(np.sum(impulse * impulse))
         self._zi = np.zeros(2)
         self._rng = rng
@@ -80,10 +92,8 @@ class _Noise:
         x = t / self.dt
         i = int(x)
         while i + 1 >= self._values.size:
-            from scipy import signal
-
             white = self._rng.standard_normal(int(round(NOISE_BLOCK / self.dt)))
-            block, self._zi = signal.lfilter(self._b, self._a, white, zi=self._zi)
+            block, self._zi = self._lfilter(self._b, self._a, white, zi=self._zi)
             self._values = np.concatenate([self._values, self._gain * block])
         w = x - i
         return float((1.0 - w) * self._values[i] + w * self._values[i + 1])
@@ -132,3 +142,78 @@ class Disturbances(Perturbation):
 
     def torque(self, t, q, v, tau):
         return tau + self.disturbance(t)
+
+
+def parse(text: str) -> dict:
+    """``KIND:JOINTS:START:DURATION:MAGNITUDE[:BANDWIDTH]`` (``--disturbance``), JOINTS ``all`` or
+    names joined by ``+``, as the fields of a ``TorqueDisturbance``; ConfigError otherwise."""
+    parts = text.split(":")
+    if len(parts) not in (5, 6):
+        raise ConfigError(f"{text!r}: expected KIND:JOINTS:START:DURATION:MAGNITUDE[:BANDWIDTH], "
+                          "e.g. pulse:shoulder:1.0:0.1:5 or noise:all:0:8:0.2:5")
+    kind, joints = parts[0], parts[1]
+    try:
+        numbers = [float(x) for x in parts[2:]]
+    except ValueError:
+        raise ConfigError(f"{text!r}: START, DURATION, MAGNITUDE and BANDWIDTH must be numbers") from None
+    out = {"kind": kind, "joints": () if joints in ("", "all") else tuple(joints.split("+")),
+           "start": numbers[0], "duration": numbers[1], "magnitude": numbers[2]}
+    if len(numbers) == 4:
+        out["bandwidth"] = numbers[3]
+    return out
+
+
+class _Disturbances(Check):
+    """A list of disturbances: ``TorqueDisturbance`` objects or tables of their fields."""
+
+    expected = "a list of disturbance tables ([[plant.disturbances]])"
+
+    def __call__(self, value):
+        if isinstance(value, (dict, TorqueDisturbance)):
+            value = [value]
+        if not isinstance(value, (list, tuple)):
+            raise SettingError(self.expected)
+        out = []
+        for i, d in enumerate(value):
+            if isinstance(d, TorqueDisturbance):
+                out.append(d)
+            elif isinstance(d, dict):
+                out.append(build_disturbance(d, i))
+            else:
+                raise SettingError(self.expected)
+        return tuple(out)
+
+
+def build_disturbance(table: dict, index: int = 0) -> TorqueDisturbance:
+    """A ``TorqueDisturbance`` from a table, unknown keys named (``disturbances[0].when``)."""
+    allowed = field_names(TorqueDisturbance)
+    for key in table:
+        if key not in allowed:
+            raise ConfigError(f"unknown key 'disturbances[{index}].{key}'; expected one of "
+                              f"{', '.join(sorted(allowed))}")
+    return TorqueDisturbance(**table)
+
+
+@dataclass(frozen=True)
+class DisturbanceSettings(Settings):
+    disturbances: tuple = setting((), check=_Disturbances(), flag="--disturbance",
+                                  metavar="KIND:JOINTS:START:DUR:MAG[:BW]", parse=parse, repeat=True,
+                                  help="plant: torque step|pulse|noise [s, s, N m, Hz]; repeatable")
+
+
+class DisturbanceEffect(PlantEffect):
+    name = "disturbances"
+    settings_class = DisturbanceSettings
+    stage = "joint"
+    scenarios = (Scenario("pulse", "2 N m on the shoulder for 0.1 s at t = 3 s",
+                          {"disturbances": (TorqueDisturbance("pulse", ("shoulder",), start=3.0, duration=0.1,
+                                                              magnitude=2.0),)}),)
+
+    def active(self, s):
+        return bool(s.disturbances)
+
+    def hooks(self, robot, s):
+        return [Disturbances(s.disturbances, robot.joint_names)]
+
+
+EFFECT = DisturbanceEffect()

@@ -8,9 +8,13 @@ resolution (0: none). The plant's true state is not changed.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+
 from armlaws.sim.errors import ConfigError
-from armlaws.sim.plant import Perturbation
+from armlaws.sim.fields import Number, PerJoint, Settings, per_joint, setting
+from armlaws.sim.perturbations.perturbation import Perturbation, PlantEffect, Scenario
 
 
 class Encoder(Perturbation):
@@ -58,3 +62,36 @@ class Encoder(Perturbation):
         if np.any(self.v_noise > 0):
             v = v + self.v_noise * self._rng.standard_normal(v.shape)
         return self._quantize(q, self.q_resolution), self._quantize(v, self.v_resolution)
+
+
+@dataclass(frozen=True)
+class EncoderSettings(Settings):
+    q_noise: object = setting(0.0, unit="rad", check=PerJoint(Number(lo=0.0)), flag="--q-noise", metavar="RAD",
+                              help="encoder position noise (std), one or per joint")
+    v_noise: object = setting(0.0, unit="rad/s", check=PerJoint(Number(lo=0.0)), flag="--v-noise",
+                              metavar="RAD_S", help="velocity noise (std), one or per joint")
+    q_resolution: float = setting(0.0, unit="rad", check=Number(lo=0.0), flag="--q-resolution", metavar="RAD",
+                                  help="encoder quantum (default 0: none)")
+    v_resolution: float = setting(0.0, unit="rad/s", check=Number(lo=0.0), flag="--v-resolution",
+                                  metavar="RAD_S", help="velocity quantum (default 0: none)")
+
+
+class EncoderEffect(PlantEffect):
+    name = "encoder"
+    settings_class = EncoderSettings
+    stage = "sensor"
+    # estimate: 13-bit encoder (2 pi / 8192 rad), 0.5 mrad and 5 mrad/s white noise
+    scenarios = (Scenario("encoder", "noise 5e-4 rad / 5e-3 rad/s, quantum 2 pi / 8192 rad",
+                          {"q_noise": 5e-4, "v_noise": 5e-3, "q_resolution": 2 * np.pi / 8192}),)
+
+    def active(self, s):
+        return bool(np.any(np.asarray(s.q_noise, float) > 0) or np.any(np.asarray(s.v_noise, float) > 0)
+                    or s.q_resolution > 0 or s.v_resolution > 0)
+
+    def hooks(self, robot, s):
+        nv = robot.nv
+        return [Encoder(per_joint(s.q_noise, nv, "q_noise", "rad"), per_joint(s.v_noise, nv, "v_noise", "rad/s"),
+                        s.q_resolution, s.v_resolution)]
+
+
+EFFECT = EncoderEffect()

@@ -14,9 +14,13 @@ never positive.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+
 from armlaws.sim.errors import ConfigError
-from armlaws.sim.plant import Perturbation
+from armlaws.sim.fields import Number, PerJoint, Settings, per_joint, setting
+from armlaws.sim.perturbations.perturbation import Perturbation, PlantEffect, Scenario
 
 DEFAULT_SMOOTHING_SPEED = 0.05  # [rad/s] v_s, estimate: 1 % of the 3 rad/s joint speed limit
 
@@ -52,3 +56,33 @@ class Friction(Perturbation):
 
     def torque(self, t, q, v, tau):
         return tau + self.friction_torque(v)
+
+
+@dataclass(frozen=True)
+class FrictionSettings(Settings):
+    viscous: object = setting(0.0, unit="N m s/rad", check=PerJoint(Number(lo=0.0)), flag="--viscous",
+                              metavar="B[,B...]", help="plant: viscous friction b, one or per joint")
+    coulomb: object = setting(0.0, unit="N m", check=PerJoint(Number(lo=0.0)), flag="--coulomb",
+                              metavar="F[,F...]", help="plant: Coulomb friction f_c, one or per joint")
+    coulomb_speed: float = setting(DEFAULT_SMOOTHING_SPEED, unit="rad/s", check=Number(lo=0.0, lo_open=True),
+                                   help="v_s, smoothing of sign(v) (module docstring)")
+
+
+class FrictionEffect(PlantEffect):
+    name = "friction"
+    settings_class = FrictionSettings
+    stage = "joint"
+    # estimate: a geared educational arm; b = 0.05 N m s/rad, f_c = 0.1 N m on every joint
+    scenarios = (Scenario("friction", "viscous 0.05 N m s/rad + Coulomb 0.1 N m per joint",
+                          {"viscous": 0.05, "coulomb": 0.1}),)
+
+    def active(self, s):
+        return bool(np.any(np.asarray(s.viscous, float) != 0) or np.any(np.asarray(s.coulomb, float) != 0))
+
+    def hooks(self, robot, s):
+        nv = robot.nv
+        return [Friction(per_joint(s.viscous, nv, "viscous", "N m s/rad"),
+                         per_joint(s.coulomb, nv, "coulomb", "N m"), s.coulomb_speed)]
+
+
+EFFECT = FrictionEffect()

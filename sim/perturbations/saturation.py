@@ -8,22 +8,13 @@ one number for the plant's saturation, the constrained MPC and the metrics.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+
 from armlaws.sim.errors import ConfigError
-from armlaws.sim.plant import Perturbation
-
-
-def per_joint(value, nv: int, name: str, unit: str) -> np.ndarray:
-    """A scalar or a (nv,) sequence as an array of shape (nv,); ConfigError otherwise."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name}={value!r} must be a number or {nv} numbers [{unit}]") from None
-    if arr.ndim == 0:
-        return np.full(nv, float(arr))
-    if arr.shape != (nv,):
-        raise ConfigError(f"{name}={value!r} must be one number or {nv} numbers (one per joint) [{unit}]")
-    return arr.copy()
+from armlaws.sim.fields import Boolean, Settings, per_joint, setting
+from armlaws.sim.perturbations.perturbation import Perturbation, PlantEffect, Scenario
 
 
 def scale_effort(robot, factor):
@@ -61,3 +52,27 @@ class Saturation(Perturbation):
 
     def torque(self, t, q, v, tau):
         return np.clip(tau, -self.limit, self.limit)
+
+
+@dataclass(frozen=True)
+class SaturationSettings(Settings):
+    saturation: bool = setting(False, check=Boolean(), flag="--saturate",
+                               help="plant: clip torque at the (scaled) effort limits")
+
+
+class SaturationEffect(PlantEffect):
+    name = "saturation"
+    settings_class = SaturationSettings
+    stage = "actuator"
+    # effort limits x 0.3: the shoulder's 9 N m just above its 8.6 N m gravity torque at q = 0
+    scenarios = (Scenario("tight", "effort limits x 0.3, actuator saturation", {"saturation": True},
+                          effort_scale=0.3),)
+
+    def active(self, s):
+        return s.saturation
+
+    def hooks(self, robot, s):
+        return [Saturation(robot.limits.effort)]
+
+
+EFFECT = SaturationEffect()

@@ -29,16 +29,18 @@ read by ``load_task`` / ``make``; the README shows the format.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
-from pathlib import Path
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pinocchio as pin
-from armlaws.sim.errors import ConfigError, Unreachable
-from armlaws.sim.references import paths
-from armlaws.sim.references.joint import Reference
 
-KINDS = ("line", "circle", "waypoints", "quintic")
+from armlaws.sim.errors import ConfigError, Unreachable
+from armlaws.sim.kinematics.analytic import RobotKinematics
+from armlaws.sim.kinematics.numeric_ik import IKSettings, NumericIK
+from armlaws.sim.kinematics.tool import tool_frame
+from armlaws.sim.references import paths
+from armlaws.sim.references.base import Reference
+
 SOLVERS = ("auto", "analytic", "numeric")
 ORIENTATIONS = ("hold", "free")
 # A task velocity the joints reproduce worse than this (relative) means the
@@ -76,8 +78,6 @@ class _Analytic:
     """Closed-form IK and the (p, psi[, roll]) task Jacobian of an ED7220C-like arm."""
 
     def __init__(self, robot, settings: TaskSettings):
-        from armlaws.sim.kinematics.analytic import RobotKinematics
-
         self.kin = RobotKinematics(robot, settings.frame)
         self.settings = settings
         self.robot = robot
@@ -102,8 +102,6 @@ class _Numeric:
     """Damped-least-squares IK, warm-started, and the 6-D (or 3-D) task Jacobian."""
 
     def __init__(self, robot, settings: TaskSettings):
-        from armlaws.sim.kinematics.numeric_ik import IKSettings, NumericIK
-
         weights = (1.0,) * 6 if settings.orientation == "hold" else (1.0, 1.0, 1.0, 0.0, 0.0, 0.0)
         self.ik = NumericIK(robot, settings.frame, IKSettings(weights=weights, max_iterations=PATH_IK_ITERATIONS))
         self.settings = settings
@@ -155,8 +153,6 @@ class CartesianReference(Reference):
             raise ConfigError(f"Cartesian references need nq == nv; {robot.name} has nq={robot.nq}")
         self.robot = robot
         self.path = path
-        from armlaws.sim.kinematics.tool import tool_frame
-
         if settings.frame is None:
             settings = replace(settings, frame=tool_frame(robot))
         self.settings = settings
@@ -265,175 +261,3 @@ class CartesianReference(Reference):
     def tool_positions(self, t) -> np.ndarray:
         """The path's tool positions [m] at times t [s], shape (n, 3)."""
         return self.path.evaluate(t)[0]
-
-
-@dataclass(frozen=True)
-class JointQuintic(Reference):
-    """Joint-space point-to-point move: ``q0 + displacement s(t - t_start)``, s quintic (sim.paths).
-
-    Rest to rest in ``move_time`` [s]; ``sample_derivatives`` gives the exact
-    velocity and acceleration.
-    """
-
-    displacement: object = 0.5  # [rad], scalar or shape (nv,)
-    move_time: float = 2.0  # [s]
-    t_start: float = 0.0  # [s]
-    name = "quintic"
-
-    def __post_init__(self):
-        if not (np.isfinite(self.move_time) and self.move_time > 0):
-            raise ConfigError(f"move_time={self.move_time!r} must be positive [s]")
-        if not np.all(np.isfinite(np.asarray(self.displacement, dtype=float))):
-            raise ConfigError(f"displacement={self.displacement!r} must be finite [rad]")
-
-    def offsets(self, t):
-        return self._profile(t)[0]
-
-    def _profile(self, t):
-        t = np.asarray(t, dtype=float).reshape(-1, 1)
-        s, sd, sdd = paths.Timing("quintic").profile(t[:, 0] - self.t_start, self.move_time)
-        d = np.asarray(self.displacement, dtype=float)
-        return s[:, None] * d, sd[:, None] * d, sdd[:, None] * d
-
-    def sample_derivatives(self, t, q0):
-        q0 = np.asarray(q0, dtype=float)
-        n = np.asarray(t).size
-        q, qd, qdd = (np.broadcast_to(x, (n, q0.shape[0])) for x in self._profile(t))
-        return q0 + q, qd.copy(), qdd.copy()
-
-
-# -- task files --------------------------------------------------------------
-
-# Defaults that fit the ED7220C's workspace (tool pointing down, elbow up);
-# every key can be overridden in a task file.
-DEFAULTS = {
-    "line": {"start": [0.30, -0.10, 0.20], "end": [0.30, 0.10, 0.20], "duration": 2.0},
-    "circle": {"center": [0.30, 0.0, 0.20], "radius": 0.10, "normal": [0.0, 0.0, 1.0],
-               "duration": 4.0, "start_angle_deg": 0.0, "sweep_deg": 360.0},
-    "waypoints": {"points": [[0.30, -0.15, 0.25], [0.30, -0.15, 0.15], [0.30, -0.15, 0.25],
-                             [0.30, 0.15, 0.25], [0.30, 0.15, 0.15], [0.30, 0.15, 0.25]],
-                  "segment_duration": 1.0, "dwell": 0.25},
-    "quintic": {"displacement": 0.5, "move_time": 2.0, "t_start": 0.0},
-}
-TASK_KEYS = {"reference", "timing", "accel_fraction", "pitch_deg", "roll_deg", "elbow", "reach",
-             "solver", "orientation", "q_seed", "frame", "check_velocity"}
-
-
-def load_task(source) -> dict:
-    """A task description, flattened: ``TASK_KEYS`` settings and one table per path kind.
-
-    Parameters
-    ----------
-    source : None, dict or path
-        None: the defaults. A dict: settings keys and ``line`` / ``circle`` /
-        ``waypoints`` / ``quintic`` tables (overriding ``DEFAULTS``), the
-        settings possibly in a nested ``task`` table. A TOML file of the same
-        shape; it may also be an experiment file (``sim.config``): its
-        ``[task]`` table is read (path tables inside it, ``[task.line]``, or at
-        the top) and its other Experiment keys are left to the experiment.
-
-    Raises
-    ------
-    ConfigError
-        Missing or malformed file, an unknown key (named, with those expected).
-    """
-    if source is None:
-        return {}
-    if isinstance(source, dict):
-        return _flatten(source, "task")
-    path = Path(source)
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # Python 3.10
-        import tomli as tomllib
-    try:
-        with open(path, "rb") as f:
-            data = tomllib.load(f)
-    except FileNotFoundError:
-        raise ConfigError(f"task file {path} not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"task file {path}: {exc}") from None
-    from armlaws.lab.experiment import Experiment
-
-    experiment_keys = {f.name for f in fields(Experiment)} - {"task", "reference"}
-    return _flatten({k: v for k, v in data.items() if k not in experiment_keys}, str(path))
-
-
-def _flatten(task: dict, source: str) -> dict:
-    flat = {k: v for k, v in task.items() if k != "task"}
-    nested = task.get("task", {})
-    if not isinstance(nested, dict):
-        raise ConfigError(f"{source}: 'task' must be a table of task settings")
-    flat.update(nested)
-    unknown = sorted(set(flat) - TASK_KEYS - set(KINDS))
-    if unknown:
-        raise ConfigError(f"{source}: unknown key {', '.join(unknown)}; expected "
-                          f"{', '.join(sorted(TASK_KEYS | set(KINDS)))}")
-    return flat
-
-
-def _table(task: dict, name: str) -> dict:
-    table = task.get(name, {})
-    if not isinstance(table, dict):
-        raise ConfigError(f"task: {name!r} must be a table ([task.{name}])")
-    unknown = sorted(set(table) - set(DEFAULTS[name]))
-    if unknown:
-        raise ConfigError(f"task: [{name}] has unknown key {', '.join(unknown)}; expected "
-                          f"{', '.join(sorted(DEFAULTS[name]))}")
-    return {**DEFAULTS[name], **table}
-
-
-def task_settings(task: dict) -> tuple:
-    """(TaskSettings, Timing) from a flattened task description (``load_task``)."""
-    t = task
-    timing = paths.Timing(t.get("timing", "quintic"), float(t.get("accel_fraction", 0.25)))
-    roll = t.get("roll_deg")
-    seed = t.get("q_seed")
-    settings = TaskSettings(
-        pitch=float(np.radians(float(t.get("pitch_deg", 0.0)))),
-        roll=None if roll is None else float(np.radians(roll)),
-        elbow=t.get("elbow", "up"), reach=t.get("reach", "front"), solver=t.get("solver", "auto"),
-        orientation=t.get("orientation", "hold"), q_seed=None if seed is None else tuple(seed),
-        frame=t.get("frame"), check_velocity=bool(t.get("check_velocity", True)),
-    )
-    return settings, timing
-
-
-def build_path(kind: str, task: dict, timing: paths.Timing) -> paths.ToolPath:
-    """The tool path of kind "line", "circle" or "waypoints" from a flattened task description."""
-    if kind not in DEFAULTS or kind == "quintic":
-        raise ConfigError(f"path kind {kind!r}; expected line, circle or waypoints")
-    spec = _table(task, kind)
-    if kind == "line":
-        return paths.line(spec["start"], spec["end"], float(spec["duration"]), timing)
-    if kind == "circle":
-        return paths.circle(spec["center"], float(spec["radius"]), spec["normal"], float(spec["duration"]),
-                            timing, np.radians(float(spec["start_angle_deg"])),
-                            np.radians(float(spec["sweep_deg"])))
-    return paths.waypoints(spec["points"], spec["segment_duration"], float(spec["dwell"]), timing)
-
-
-def make(name: str, robot, task=None, control_period: float = 0.005) -> Reference:
-    """A task-space (or joint quintic) reference by name.
-
-    Parameters
-    ----------
-    name : {"line", "circle", "waypoints", "quintic"}
-    robot : sim.robot.Robot
-    task : None, dict or path
-        Task description (``load_task``); None uses ``DEFAULTS``.
-    control_period : float
-        [s], the grid the IK is solved on.
-    """
-    if name not in KINDS:
-        raise ConfigError(f"reference={name!r}; expected one of {', '.join(KINDS)}")
-    task = load_task(task)
-    declared = task.get("reference")
-    if declared is not None and declared != name:
-        raise ConfigError(f"the task file describes reference={declared!r} but {name!r} was asked for")
-    if name == "quintic":
-        spec = _table(task, "quintic")
-        return JointQuintic(spec["displacement"], float(spec["move_time"]), float(spec["t_start"]))
-    settings, timing = task_settings(task)
-    return CartesianReference(robot, build_path(name, task, timing), settings, control_period)
-

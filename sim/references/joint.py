@@ -1,45 +1,19 @@
-"""Joint references q_ref(t): the paper's step, ramp and sinusoid (Figures 2-5).
+"""Joint references q_ref(t): the paper's step, ramp and sinusoid (Figures 2-5), and a joint quintic.
 
-A reference is sampled for all control instants at once: ``sample(t)`` takes
-times [s] of shape (n,) and returns q_ref [rad] of shape (n, nv). Amplitudes
-broadcast: a scalar applies to every joint, an array of shape (nv,) per joint.
-The paper's figures are missing from its text, so ramp slope and sine
-frequency defaults are ours (stated below).
+Each is an offset from the start configuration q0. Amplitudes broadcast: a scalar applies to
+every joint, an array of shape (nv,) per joint. The paper's figures are missing from its text,
+so ramp slope and sine frequency defaults are ours (stated below).
 """
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
+
 from armlaws.sim.errors import ConfigError
-
-
-class Reference(ABC):
-    """A joint-space reference trajectory."""
-
-    name = "reference"
-
-    @abstractmethod
-    def offsets(self, t: np.ndarray) -> np.ndarray:
-        """Displacement from the start configuration [rad], shape (n, nv) or (n, 1)."""
-
-    def sample(self, t, q0) -> np.ndarray:
-        """q_ref at times t [s], shape (n, nv), starting from q0 [rad], shape (nv,)."""
-        t = np.asarray(t, dtype=float).reshape(-1, 1)
-        q0 = np.asarray(q0, dtype=float)
-        return np.broadcast_to(q0 + self.offsets(t), (t.shape[0], q0.shape[0])).copy()
-
-    def rates(self, t: np.ndarray):
-        """(d/dt, d2/dt2) of ``offsets`` [rad/s, rad/s^2], for feedforward (ctrl.feedforward)."""
-        raise ConfigError(f"reference {self.name!r} has no velocity and acceleration for feedforward")
-
-    def sample_derivatives(self, t, q0):
-        """(q_ref [rad], q'_ref [rad/s], q''_ref [rad/s^2]) at times t [s], each (n, nv)."""
-        t = np.asarray(t, dtype=float).reshape(-1, 1)
-        shape = (t.shape[0], np.asarray(q0).shape[0])
-        return (self.sample(t[:, 0], q0), *(np.broadcast_to(x, shape).copy() for x in self.rates(t)))
+from armlaws.sim.references import paths
+from armlaws.sim.references.base import Reference
 
 
 @dataclass(frozen=True)
@@ -91,35 +65,36 @@ class Sine(Reference):
         return w * np.cos(w * t) * a, -w * w * np.sin(w * t) * a
 
 
-REFERENCES = {"step": Step, "ramp": Ramp, "sine": Sine}
-# Task-space paths and the joint quintic need the robot (IK) or a task file:
-# built by sim.cartesian.make, which sim.experiment.run calls for these names.
-TASK_REFERENCES = ("line", "circle", "waypoints", "quintic")
+@dataclass(frozen=True)
+class JointQuintic(Reference):
+    """Joint-space point-to-point move: ``q0 + displacement s(t - t_start)``, s quintic (``paths.Timing``).
 
-
-def make(name: str, amplitude=1.0, slope=0.2, frequency=0.1) -> Reference:
-    """Build a reference by name.
-
-    Parameters
-    ----------
-    name : {"step", "ramp", "sine"}
-    amplitude : float or array
-        Step height or sine amplitude [rad].
-    slope : float or array
-        Ramp slope [rad/s].
-    frequency : float
-        Sine frequency [Hz], positive.
+    Rest to rest in ``move_time`` [s]; ``sample_derivatives`` gives the exact
+    velocity and acceleration.
     """
-    if name in TASK_REFERENCES:
-        raise ConfigError(f"reference={name!r} needs a robot and a task: use sim.cartesian.make")
-    if name not in REFERENCES:
-        raise ConfigError(f"reference={name!r}; expected one of {', '.join((*REFERENCES, *TASK_REFERENCES))}")
-    if not np.all(np.isfinite(np.asarray(amplitude, dtype=float))):
-        raise ConfigError(f"amplitude={amplitude!r} must be finite [rad]")
-    if name == "step":
-        return Step(amplitude=amplitude)
-    if name == "ramp":
-        return Ramp(slope=slope)
-    if not frequency > 0:
-        raise ConfigError(f"frequency={frequency!r} must be positive [Hz]")
-    return Sine(amplitude=amplitude, frequency=frequency)
+
+    displacement: object = 0.5  # [rad], scalar or shape (nv,)
+    move_time: float = 2.0  # [s]
+    t_start: float = 0.0  # [s]
+    name = "quintic"
+
+    def __post_init__(self):
+        if not (np.isfinite(self.move_time) and self.move_time > 0):
+            raise ConfigError(f"move_time={self.move_time!r} must be positive [s]")
+        if not np.all(np.isfinite(np.asarray(self.displacement, dtype=float))):
+            raise ConfigError(f"displacement={self.displacement!r} must be finite [rad]")
+
+    def offsets(self, t):
+        return self._profile(t)[0]
+
+    def _profile(self, t):
+        t = np.asarray(t, dtype=float).reshape(-1, 1)
+        s, sd, sdd = paths.Timing("quintic").profile(t[:, 0] - self.t_start, self.move_time)
+        d = np.asarray(self.displacement, dtype=float)
+        return s[:, None] * d, sd[:, None] * d, sdd[:, None] * d
+
+    def sample_derivatives(self, t, q0):
+        q0 = np.asarray(q0, dtype=float)
+        n = np.asarray(t).size
+        q, qd, qdd = (np.broadcast_to(x, (n, q0.shape[0])) for x in self._profile(t))
+        return q0 + q, qd.copy(), qdd.copy()

@@ -1,0 +1,1 @@
+"""Reading and writing files: one TOML reader, one CSV writer, atomic writes."""

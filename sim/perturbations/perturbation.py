@@ -1,0 +1,78 @@
+"""What a plant perturbation is: a hook on the torque or the measurement, and the effect that builds it.
+
+- ``Perturbation``: a hook the ``Plant`` calls, on the commanded torque (saturation, friction,
+  disturbances) or on the measured state (the encoder); the default methods change nothing.
+- ``PlantEffect``: one family of perturbation as the registry knows it (``registry.PERTURBATIONS``):
+  its settings fields (a frozen ``Settings`` dataclass, merged into ``PlantSettings``), when it
+  is on, the model change or hooks it makes, the stage it acts at, and the robustness scenarios
+  it contributes (``armlaws.lab.studies.robustness``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+STAGES = ("model", "actuator", "joint", "sensor")  # the order the plant applies them in
+
+
+class Perturbation:
+    """A plant-side hook; the default methods change nothing."""
+
+    name = "perturbation"
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """Start a run; random effects draw from ``rng`` (seeded by the plant)."""
+
+    def torque(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Torque [N m] reaching the joints given the commanded ``tau``, shape (nv,)."""
+        return tau
+
+    def measure(self, t: float, q: np.ndarray, v: np.ndarray):
+        """What the encoders report, ``(q [rad], v [rad/s])``."""
+        return q, v
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A robustness case: plant settings (and an effort-limit factor) on the nominal step.
+
+    ``plant`` is a ``PlantSettings``, or a table of its fields (kept as sorted ``(key, value)``
+    pairs, so that a scenario is hashable).
+    """
+
+    name: str
+    description: str
+    plant: object = ()  # PlantSettings, or its fields set
+    effort_scale: float = 1.0  # [1] factor on the URDF effort limits
+
+    def __post_init__(self):
+        if isinstance(self.plant, dict):
+            object.__setattr__(self, "plant", tuple(sorted(self.plant.items())))
+
+
+class PlantEffect:
+    """One family of plant perturbation (module docstring).
+
+    Subclasses set ``name``, ``settings_class``, ``stage`` (one of ``STAGES``) and optionally
+    ``scenarios``, and override ``active`` and ``model`` or ``hooks``. The methods read the
+    effect's own fields from the run's ``PlantSettings``.
+    """
+
+    name = "effect"
+    settings_class = None
+    stage = "joint"
+    scenarios: tuple = ()
+
+    def active(self, settings) -> bool:
+        """Whether ``settings`` switch this effect on."""
+        return False
+
+    def model(self, robot, settings):
+        """The plant's robot after this effect (a copy when changed); stage ``model`` only."""
+        return robot
+
+    def hooks(self, robot, settings) -> list:
+        """The ``Perturbation`` hooks this effect adds to the plant of ``robot``."""
+        return []

@@ -1,0 +1,31 @@
+"""The plant perturbations by name: one table (``PERTURBATIONS``) for settings, options and studies.
+
+Each entry's object is a ``PlantEffect`` (``perturbation``): its settings fields become fields of
+``PlantSettings`` (the ``[plant]`` table of an experiment file, the ``--saturate``, ``--viscous``,
+... options), and its scenarios rows of ``armlaws robustness``. The order here is the order of
+``PlantSettings``' fields, of ``active()`` and of the robustness scenarios. Adding a perturbation
+is one file (its settings, hook and effect) and one line here.
+"""
+
+from __future__ import annotations
+
+from armlaws.sim.registry import Registry
+
+PERTURBATIONS = Registry("perturbation")
+PERTURBATIONS.add("saturation", "armlaws.sim.perturbations.saturation:EFFECT",
+                  help="clip the torque at the (scaled) effort limits")
+PERTURBATIONS.add("friction", "armlaws.sim.perturbations.friction:EFFECT",
+                  help="viscous and Coulomb joint friction")
+PERTURBATIONS.add("payload", "armlaws.sim.perturbations.payload:EFFECT",
+                  help="a point mass at a frame, in the plant's model only")
+PERTURBATIONS.add("link_mass_scale", "armlaws.sim.perturbations.link_mass:EFFECT",
+                  help="link masses and inertias scaled in the plant's model only")
+PERTURBATIONS.add("disturbances", "armlaws.sim.perturbations.disturbance:EFFECT",
+                  help="torque steps, pulses and band-limited noise on chosen joints")
+PERTURBATIONS.add("encoder", "armlaws.sim.perturbations.encoder:EFFECT",
+                  help="noise and quantization of the measured q and v")
+
+
+def effects() -> list:
+    """Every registered ``PlantEffect``, in registry order."""
+    return [PERTURBATIONS.load(name) for name in PERTURBATIONS.names()]
