@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from armlaws.sim.errors import ConfigError
+from armlaws.sim.fields import POSITIVE, require
 
 
 class ReferenceWindow:
@@ -36,8 +37,7 @@ class ReferenceWindow:
         if not hasattr(reference, "sample_derivatives"):
             raise ConfigError(f"reference {getattr(reference, 'name', reference)!r} has no "
                               "sample_derivatives(t, q0): it cannot be fed forward or previewed")
-        if not (np.isfinite(control_period) and control_period > 0):
-            raise ConfigError(f"control_period={control_period!r} must be positive [s]")
+        control_period = require("control_period", control_period, POSITIVE, "s")
         self.reference = reference
         self.period = float(control_period)
         self.offset = float(offset)

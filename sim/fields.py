@@ -318,6 +318,19 @@ def refusal(name: str, value, expected: str, unit: str = "", why: str = "") -> s
     return text
 
 
+def require(name: str, value, check: Check, unit: str = "", why: str = ""):
+    """``check(value)``, or ConfigError in the one shape of a refused setting: the same checks and
+    messages for a function's argument (``control_period``, ``fps``) as for a settings field."""
+    try:
+        return check(value)
+    except SettingError as exc:
+        raise ConfigError(refusal(name, value, exc.expected, unit, why)) from None
+
+
+POSITIVE = Number(lo=0.0, lo_open=True)
+NONNEGATIVE = Number(lo=0.0)
+
+
 class Settings:
     """Base of the frozen settings dataclasses: fields checked at construction, then ``validate``.
 

@@ -26,7 +26,7 @@ import pinocchio as pin
 
 from armlaws.sim import integrators
 from armlaws.sim.errors import ConfigError, SimulationDiverged
-from armlaws.sim.fields import Number, OneOf, Settings, setting
+from armlaws.sim.fields import POSITIVE, Number, OneOf, Settings, require, setting
 from armlaws.sim.plant import Plant
 from armlaws.sim.trajectory import Trajectory
 
@@ -35,10 +35,8 @@ LINEARIZE_AT = ("physics", "control")
 
 def steps_per_period(control_period: float, physics_dt: float) -> int:
     """Physics steps per control period; ConfigError unless it divides exactly."""
-    if not (np.isfinite(control_period) and control_period > 0):
-        raise ConfigError(f"control_period={control_period!r} must be positive [s]")
-    if not (np.isfinite(physics_dt) and physics_dt > 0):
-        raise ConfigError(f"physics_dt={physics_dt!r} must be positive [s]")
+    control_period = require("control_period", control_period, POSITIVE, "s")
+    physics_dt = require("physics_dt", physics_dt, POSITIVE, "s")
     ratio = control_period / physics_dt
     n = round(ratio)
     if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
@@ -112,8 +110,7 @@ def simulate(plant, controller, reference, duration: float, settings: LoopSettin
     """
     if not isinstance(plant, Plant):
         plant = Plant(plant)
-    if not (np.isfinite(duration) and duration > 0):
-        raise ConfigError(f"duration={duration!r} must be positive [s]")
+    duration = require("duration", duration, POSITIVE, "s")
     robot = plant.robot
     nv = robot.nv
     q = robot.neutral() if q0 is None else np.array(q0, dtype=float)

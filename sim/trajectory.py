@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from armlaws.sim.io.csv_table import write_csv
+
 QUANTITIES = ("q_ref", "q", "v", "tau", "u_c")
 UNITS = {"t": "s", "q_ref": "rad", "q": "rad", "v": "rad/s", "tau": "N m", "u_c": "rad"}
 
@@ -71,11 +73,7 @@ class Trajectory:
                 table[:, 1 + len(QUANTITIES) * i + k] = getattr(self, name)[:, i]
         for k, col in enumerate(self.events.values()):
             table[:, 1 + len(QUANTITIES) * nv + k] = col
-        with open(path, "w", newline="") as f:
-            writer = csv.writer(f)
-            writer.writerow(self.columns())
-            writer.writerows(table.tolist())
-        return path
+        return write_csv(path, self.columns(), table.tolist())
 
     @classmethod
     def from_csv(cls, path) -> Trajectory:

@@ -126,9 +126,9 @@ def test_unreachable_paths_and_bad_task_files(ed7220c, tmp_path):
                                  "check_velocity": False})
     with pytest.raises(ConfigError, match="above its limit"):
         C.make("line", ed7220c, {"line": {"duration": 0.05}})
-    with pytest.raises(ConfigError, match="unknown key speed"):
+    with pytest.raises(ConfigError, match="unknown key 'task.speed'"):
         C.make("line", ed7220c, {"speed": 1.0})
-    with pytest.raises(ConfigError, match=r"\[circle\] has unknown key centre"):
+    with pytest.raises(ConfigError, match="unknown key 'task.circle.centre'"):
         C.make("circle", ed7220c, {"circle": {"centre": [0, 0, 0]}})
     with pytest.raises(ConfigError, match="timing='cubic'"):
         C.make("line", ed7220c, {"timing": "cubic"})

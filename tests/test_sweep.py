@@ -183,7 +183,7 @@ def test_process_pool_path(tmp_path):
     ("[random]\ndraws = 2\namplitude = { gauss = [0, 1] }\n", "must be one of"),
     ("[random]\namplitude = { uniform = [0, 1] }\n", "needs draws = N"),
     ("[random]\ndraws = 2\namplitude = { uniform = [1, 0] }\n", "needs low < high"),
-    ("[axes]\nx = 1\n", "unknown table or key axes"),
+    ("[axes]\nx = 1\n", "unknown key 'axes'; expected one of base, grid, name, random"),
 ])
 def test_bad_specs_name_the_key(tmp_path, text, match):
     path = tmp_path / "bad.toml"

@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from armlaws.sim.errors import ConfigError
+from armlaws.sim.fields import POSITIVE, Optional, require
 from armlaws.sim.loop import LoopSettings, simulate
 from armlaws.viz.replay import DEFAULT_FPS
 
@@ -40,10 +40,8 @@ class LiveController:
 
     def __init__(self, controller, view, fps: float = DEFAULT_FPS, speed: float | None = 1.0,
                  clock=time.perf_counter, sleep=time.sleep):
-        if not (np.isfinite(fps) and fps > 0):
-            raise ConfigError(f"fps={fps!r} must be positive [1/s]")
-        if speed is not None and not (np.isfinite(speed) and speed > 0):
-            raise ConfigError(f"speed={speed!r} must be positive (1 = real time)")
+        fps = require("fps", fps, POSITIVE, "1/s")
+        speed = require("speed", speed, Optional(POSITIVE), why="1 = real time")
         self.controller = controller
         self.view = view
         self.period = 1.0 / fps  # [s] of simulated time between frames

@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from armlaws.sim.errors import ConfigError
+from armlaws.sim.fields import POSITIVE, Optional, require
 
 DEFAULT_FPS = 30.0  # [1/s]: smooth to the eye, and what the HTML export keys at
 
@@ -32,8 +32,7 @@ def frame_samples(t, fps: float = DEFAULT_FPS) -> np.ndarray:
         Increasing, unique, starting at 0 and ending at n_steps - 1.
     """
     t = np.asarray(t, dtype=float)
-    if not (np.isfinite(fps) and fps > 0):
-        raise ConfigError(f"fps={fps!r} must be positive [1/s]")
+    fps = require("fps", fps, POSITIVE, "1/s")
     if len(t) == 0:
         return np.zeros(0, dtype=int)
     span = t[-1] - t[0]
@@ -65,8 +64,7 @@ def replay(view, trajectory, speed: float | None = 1.0, fps: float = DEFAULT_FPS
     int
         Number of frames drawn.
     """
-    if speed is not None and not (np.isfinite(speed) and speed > 0):
-        raise ConfigError(f"speed={speed!r} must be positive (1 = real time)")
+    speed = require("speed", speed, Optional(POSITIVE), why="1 = real time")
     idx = frame_samples(trajectory.t, fps)
     if len(idx) == 0:
         return 0

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
+
+from armlaws.sim.io.csv_table import write_dict_rows
 
 
 def fmt(value, digits: int = 4) -> str:
@@ -25,10 +26,6 @@ def markdown(rows, columns, headers=None, digits: int = 4) -> str:
 
 
 def write_csv(rows, columns, path) -> Path:
-    """Write ``rows`` (dicts) as CSV with the given columns; None becomes an empty cell."""
-    with open(path, "w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(columns)
-        for row in rows:
-            writer.writerow(["" if row.get(c) is None else row.get(c) for c in columns])
-    return Path(path)
+    """Write ``rows`` (dicts) as CSV with the given columns; None becomes an empty cell
+    (``armlaws.sim.io.csv_table``, the one CSV writer)."""
+    return write_dict_rows(path, columns, rows)

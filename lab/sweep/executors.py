@@ -11,6 +11,7 @@ from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 
 from armlaws.sim.errors import ConfigError
+from armlaws.sim.fields import Integer, require
 
 LOCAL = "local"
 
@@ -29,9 +30,7 @@ def open_executor(workers: int | None = None, dask: str | None = None):
         start a ``dask.distributed.LocalCluster`` bound to 127.0.0.1 (one
         thread per worker process, no dashboard). None: the process pool.
     """
-    n = workers if workers is not None else (os.cpu_count() or 1)
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise ConfigError(f"workers={workers!r} must be an integer >= 1")
+    n = require("workers", workers if workers is not None else (os.cpu_count() or 1), Integer(lo=1))
     if dask is None:
         with ProcessPoolExecutor(max_workers=n) as pool:
             yield pool

@@ -43,6 +43,7 @@ import numpy as np
 from armlaws.lab.experiment import Experiment
 from armlaws.lab.experiment_file import experiment_from_dict, merge, read
 from armlaws.sim.errors import ConfigError
+from armlaws.sim.fields import Integer, check_keys, require
 from armlaws.sim.io.toml_file import read_toml
 
 DISTRIBUTIONS = ("uniform", "loguniform", "normal", "integers", "choice")
@@ -126,10 +127,7 @@ def load_spec(path) -> Spec:
 
 def parse_spec(data: dict, where: str = "spec") -> Spec:
     """Check a spec given as a dict (the TOML's tables)."""
-    unknown = sorted(set(data) - set(SPEC_KEYS))
-    if unknown:
-        raise ConfigError(f"{where}: unknown table or key {', '.join(unknown)}; "
-                          f"expected {', '.join(SPEC_KEYS)}")
+    check_keys(data, SPEC_KEYS, "", where)
     base = dict(data.get("base", {}))
     for key in _flatten(base):
         check_key(key, where, "[base]")
@@ -143,10 +141,11 @@ def parse_spec(data: dict, where: str = "spec") -> Spec:
     seed = random.pop("seed", 0)
     if random and draws is None:
         raise ConfigError(f"{where}: [random] needs draws = N (draws per grid point)")
-    if isinstance(draws, bool) or not isinstance(draws, int) or draws < 1:
-        raise ConfigError(f"{where}: [random] draws={draws!r} must be an integer >= 1")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ConfigError(f"{where}: [random] seed={seed!r} must be an integer >= 0")
+    try:
+        draws = require("draws", draws, Integer(lo=1))
+        seed = require("seed", seed, Integer(lo=0))
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: [random] {exc}") from None
     for key, dist in random.items():
         check_key(key, where, "[random]")
         _check_distribution(key, dist, where)

@@ -44,6 +44,7 @@ import numpy as np
 import pinocchio as pin
 
 from armlaws.sim.errors import ConfigError, OrientationUnreachable, Unreachable
+from armlaws.sim.fields import NONNEGATIVE, Number, Sequence, Settings, setting
 
 JOINTS = ("waist", "shoulder", "elbow", "wrist_pitch", "wrist_roll")
 ELBOWS = ("up", "down")
@@ -60,21 +61,19 @@ PLANE_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
-class Geometry:
+class Geometry(Settings):
     """Link lengths of Table I and joint limits; defaults from urdf/ed7220c.toml."""
 
-    l1: float = 0.385  # [m] base plate to shoulder axis, d_1 of Table I
-    l2: float = 0.220  # [m] shoulder to elbow, a_2
-    l3: float = 0.220  # [m] elbow to wrist pitch axis, a_3
-    l4: float = 0.155  # [m] wrist pitch axis to tool point, d_6
-    lower: tuple = (-155 * _DEG, -130 * _DEG, -130 * _DEG, -130 * _DEG, -360 * _DEG)  # [rad] (5,)
-    upper: tuple = (155 * _DEG, 35 * _DEG, 130 * _DEG, 130 * _DEG, 360 * _DEG)  # [rad] (5,)
+    l1: float = setting(0.385, unit="m", check=NONNEGATIVE, help="base plate to shoulder axis, d_1 of Table I")
+    l2: float = setting(0.220, unit="m", check=NONNEGATIVE, help="shoulder to elbow, a_2")
+    l3: float = setting(0.220, unit="m", check=NONNEGATIVE, help="elbow to wrist pitch axis, a_3")
+    l4: float = setting(0.155, unit="m", check=NONNEGATIVE, help="wrist pitch axis to tool point, d_6")
+    lower: tuple = setting((-155 * _DEG, -130 * _DEG, -130 * _DEG, -130 * _DEG, -360 * _DEG), unit="rad",
+                           check=Sequence(Number(finite=False), length=5), help="lower joint limits")
+    upper: tuple = setting((155 * _DEG, 35 * _DEG, 130 * _DEG, 130 * _DEG, 360 * _DEG), unit="rad",
+                           check=Sequence(Number(finite=False), length=5), help="upper joint limits")
 
-    def __post_init__(self):
-        for name in ("l1", "l2", "l3", "l4"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise ConfigError(f"{name}={value!r} must be finite and >= 0 [m]")
+    def validate(self):
         if not (self.l2 > 0 and self.l3 > 0):
             raise ConfigError(f"l2={self.l2}, l3={self.l3} must be positive [m]")
         lo, hi = np.asarray(self.lower, float), np.asarray(self.upper, float)

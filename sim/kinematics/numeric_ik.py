@@ -33,6 +33,7 @@ import pinocchio as pin
 from scipy.linalg.lapack import dposv
 
 from armlaws.sim.errors import ConfigError, IKNotConverged
+from armlaws.sim.fields import POSITIVE, Integer, Number, Sequence, Settings, setting
 
 # Levenberg-Marquardt schedule of mu: halved on an accepted step (not below
 # MU_MIN, keeping a trace of damping near singularities), quadrupled on a rejected one.
@@ -41,38 +42,29 @@ MU_DOWN, MU_UP = 0.5, 4.0
 
 
 @dataclass(frozen=True)
-class IKSettings:
+class IKSettings(Settings):
     """Stopping rule and step of the damped least squares."""
 
-    tolerance: float = 1e-10  # [m and rad] norm of the weighted residual at which to stop
-    max_iterations: int = 50  # [1] proposed steps, over all restarts
-    damping: float = 1e-10  # [m^2] floor of the Levenberg-Marquardt damping (estimate)
-    mu: float = 0.1  # [1] initial factor of |e|^2 in the damping (tuned on the ED7220C)
-    max_step: float = 1.0  # [rad] largest joint change per step (max norm)
-    weights: tuple = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)  # [1] on (x, y, z [m], rx, ry, rz [rad]) residuals
-    stall_window: int = 3  # [iterations] a start stalls if |e| is not halved over this many
-    stall_level: float = 1e-4  # [m and rad] below this residual a start never counts as stalled
-    restart_samples: int = 16  # [1] random configurations a restart picks its start from
-    seed: int = 0  # seed of the restart generator
+    tolerance: float = setting(1e-10, unit="m and rad", check=POSITIVE,
+                               help="norm of the weighted residual at which to stop")
+    max_iterations: int = setting(50, unit="1", check=Integer(lo=1), help="proposed steps, over all restarts")
+    damping: float = setting(1e-10, unit="m^2", check=Number(lo=0.0),
+                             help="floor of the Levenberg-Marquardt damping (estimate)")
+    mu: float = setting(0.1, unit="1", check=POSITIVE, help="initial factor of |e|^2 in the damping "
+                                                          "(tuned on the ED7220C)")
+    max_step: float = setting(1.0, unit="rad", check=POSITIVE, help="largest joint change per step (max norm)")
+    weights: tuple = setting((1.0, 1.0, 1.0, 1.0, 1.0, 1.0), unit="1", check=Sequence(Number(lo=0.0), length=6),
+                             help="on the (x, y, z [m], rx, ry, rz [rad]) residuals")
+    stall_window: int = setting(3, unit="iterations", check=Integer(lo=1),
+                                help="a start stalls if |e| is not halved over this many")
+    stall_level: float = setting(1e-4, unit="m and rad", check=Number(lo=0.0),
+                                 help="below this residual a start never counts as stalled")
+    restart_samples: int = setting(16, unit="1", check=Integer(lo=1),
+                                   help="random configurations a restart picks its start from")
+    seed: int = setting(0, unit="1", check=Integer(lo=0), help="seed of the restart generator")
 
-    def __post_init__(self):
-        if not (np.isfinite(self.tolerance) and self.tolerance > 0):
-            raise ConfigError(f"tolerance={self.tolerance!r} must be positive [m, rad]")
-        n = self.max_iterations
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-            raise ConfigError(f"max_iterations={n!r} must be an integer >= 1")
-        if not (np.isfinite(self.damping) and self.damping >= 0):
-            raise ConfigError(f"damping={self.damping!r} must be finite and >= 0")
-        for name in ("stall_window", "restart_samples"):
-            k = getattr(self, name)
-            if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
-                raise ConfigError(f"{name}={k!r} must be an integer >= 1")
-        if not (np.isfinite(self.mu) and self.mu > 0):
-            raise ConfigError(f"mu={self.mu!r} must be positive")
-        if not (np.isfinite(self.max_step) and self.max_step > 0):
-            raise ConfigError(f"max_step={self.max_step!r} must be positive [rad]")
-        w = np.asarray(self.weights, dtype=float)
-        if w.shape != (6,) or not np.all(np.isfinite(w)) or np.any(w < 0) or not np.any(w > 0):
+    def validate(self):
+        if not any(w > 0 for w in self.weights):
             raise ConfigError(f"weights={self.weights!r} must be 6 finite values >= 0, not all 0")
 
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Number, PerJoint, Settings, per_joint, setting
+from armlaws.sim.fields import NONNEGATIVE, Number, PerJoint, Settings, per_joint, require, setting
 from armlaws.sim.perturbations.perturbation import Perturbation, PlantEffect, Scenario
 
 
@@ -35,16 +35,10 @@ class Encoder(Perturbation):
     name = "encoder"
 
     def __init__(self, q_noise=0.0, v_noise=0.0, q_resolution=0.0, v_resolution=0.0):
-        values = {"q_noise": q_noise, "v_noise": v_noise, "q_resolution": q_resolution,
-                  "v_resolution": v_resolution}
-        for name, value in values.items():
-            arr = np.asarray(value, dtype=float)
-            if not np.all(np.isfinite(arr) & (arr >= 0)):
-                raise ConfigError(f"{name}={value!r} must be finite and >= 0")
-        self.q_noise = np.asarray(q_noise, dtype=float)
-        self.v_noise = np.asarray(v_noise, dtype=float)
-        self.q_resolution = float(q_resolution)
-        self.v_resolution = float(v_resolution)
+        self.q_noise = np.asarray(require("q_noise", q_noise, PerJoint(NONNEGATIVE), "rad"), dtype=float)
+        self.v_noise = np.asarray(require("v_noise", v_noise, PerJoint(NONNEGATIVE), "rad/s"), dtype=float)
+        self.q_resolution = require("q_resolution", q_resolution, NONNEGATIVE, "rad")
+        self.v_resolution = require("v_resolution", v_resolution, NONNEGATIVE, "rad/s")
         self._rng = None
 
     def reset(self, rng):

@@ -18,8 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Number, PerJoint, Settings, per_joint, setting
+from armlaws.sim.fields import NONNEGATIVE, POSITIVE, Number, PerJoint, Settings, per_joint, require, setting
 from armlaws.sim.perturbations.perturbation import Perturbation, PlantEffect, Scenario
 
 DEFAULT_SMOOTHING_SPEED = 0.05  # [rad/s] v_s, estimate: 1 % of the 3 rad/s joint speed limit
@@ -41,14 +40,9 @@ class Friction(Perturbation):
     name = "friction"
 
     def __init__(self, viscous, coulomb, smoothing_speed: float = DEFAULT_SMOOTHING_SPEED):
-        self.viscous = np.asarray(viscous, dtype=float)
-        self.coulomb = np.asarray(coulomb, dtype=float)
-        for name, value in (("viscous", self.viscous), ("coulomb", self.coulomb)):
-            if not np.all(np.isfinite(value) & (value >= 0)):
-                raise ConfigError(f"{name} friction {value.tolist()} must be finite and >= 0")
-        if not (np.isfinite(smoothing_speed) and smoothing_speed > 0):
-            raise ConfigError(f"coulomb_speed={smoothing_speed!r} must be positive [rad/s]")
-        self.smoothing_speed = float(smoothing_speed)
+        self.viscous = np.asarray(require("viscous", viscous, PerJoint(NONNEGATIVE), "N m s/rad"), dtype=float)
+        self.coulomb = np.asarray(require("coulomb", coulomb, PerJoint(NONNEGATIVE), "N m"), dtype=float)
+        self.smoothing_speed = require("coulomb_speed", smoothing_speed, POSITIVE, "rad/s")
 
     def friction_torque(self, v) -> np.ndarray:
         """The friction torque [N m], shape (nv,), opposing v [rad/s]."""

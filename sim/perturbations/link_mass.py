@@ -11,9 +11,10 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Number, PerJoint, Settings, per_joint, setting
+from armlaws.sim.fields import Number, PerJoint, Settings, per_joint, require, setting
 from armlaws.sim.perturbations.perturbation import PlantEffect, Scenario
+
+SCALE = PerJoint(Number(lo=0.0, lo_open=True, text="finite and positive"))  # [1] per body
 
 
 def scale_links(robot, factor):
@@ -24,9 +25,8 @@ def scale_links(robot, factor):
     factor : float or array, shape (nv,)
         [1] s_j for the body moved by each joint (in the order of q), > 0.
     """
+    require("link_mass_scale", factor, SCALE)
     scale = per_joint(factor, robot.nv, "link_mass_scale", "1")
-    if not np.all(np.isfinite(scale) & (scale > 0)):
-        raise ConfigError(f"link_mass_scale={factor!r} must be finite and positive")
     out = robot.copy()
     model = out.model
     for j in range(1, model.njoints):
@@ -40,7 +40,7 @@ def scale_links(robot, factor):
 @dataclass(frozen=True)
 class LinkMassSettings(Settings):
     link_mass_scale: object = setting(1.0, unit="1",
-                                      check=PerJoint(Number(lo=0.0, lo_open=True, text="finite and positive")),
+                                      check=SCALE,
                                       flag="--link-mass-scale", metavar="S[,S...]",
                                       help="plant: factor on link masses and inertias, one or per joint")
 

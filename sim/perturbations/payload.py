@@ -14,14 +14,13 @@ import numpy as np
 import pinocchio as pin
 
 from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Number, Settings, Text, setting
+from armlaws.sim.fields import NONNEGATIVE, Number, Settings, Text, require, setting
 from armlaws.sim.perturbations.perturbation import PlantEffect, Scenario
 
 
 def add_payload(robot, mass: float, frame: str = "tool"):
     """A copy of ``robot`` carrying a point mass ``mass`` [kg] at ``frame``'s origin."""
-    if not (np.isfinite(mass) and mass >= 0):
-        raise ConfigError(f"payload={mass!r} must be finite and >= 0 [kg]")
+    mass = require("payload", mass, NONNEGATIVE, "kg")
     out = robot.copy()
     f = out.model.frames[out.frame_id(frame)]
     joint = f.parentJoint

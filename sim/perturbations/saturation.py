@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Boolean, Settings, per_joint, setting
+from armlaws.sim.fields import Boolean, Number, PerJoint, Settings, per_joint, require, setting
 from armlaws.sim.perturbations.perturbation import Perturbation, PlantEffect, Scenario
 
 
@@ -26,9 +26,8 @@ def scale_effort(robot, factor):
     factor : float or array, shape (nv,)
         [1] positive scale of the URDF effort limits.
     """
+    require("effort_scale", factor, PerJoint(Number(lo=0.0, lo_open=True, text="finite and positive")))
     scale = per_joint(factor, robot.nv, "effort_scale", "1")
-    if not np.all(np.isfinite(scale) & (scale > 0)):
-        raise ConfigError(f"effort_scale={factor!r} must be finite and positive")
     out = robot.copy()
     out.model.effortLimit = np.asarray(out.model.effortLimit, dtype=float) * scale
     return out

@@ -35,6 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 from armlaws.sim.errors import ConfigError, Unreachable
+from armlaws.sim.fields import POSITIVE, Boolean, Number, OneOf, Optional, Sequence, Settings, Text, require, setting
 from armlaws.sim.kinematics.analytic import RobotKinematics
 from armlaws.sim.kinematics.numeric_ik import IKSettings, NumericIK
 from armlaws.sim.kinematics.tool import tool_frame
@@ -52,26 +53,25 @@ PATH_IK_ITERATIONS = 200
 
 
 @dataclass(frozen=True)
-class TaskSettings:
+class TaskSettings(Settings):
     """How a tool path is turned into joint references."""
 
-    pitch: float = 0.0  # [rad] approach pitch psi = theta2 + theta3 + theta4 (sim.kinematics), analytic IK
-    roll: float | None = None  # [rad] tool roll theta5; None = 0, or the locked wrist roll's angle
-    elbow: str = "up"  # analytic IK branch: "up" or "down"
-    reach: str = "front"  # analytic IK waist branch: "front" or "back"
-    solver: str = "auto"  # "analytic" (ED7220C-like arms), "numeric" (any arm), or "auto"
-    orientation: str = "hold"  # numeric IK: "hold" the seed's tool orientation, or "free" (position only)
-    q_seed: tuple | None = None  # [rad] numeric IK: configuration the first solve starts from (default neutral)
-    frame: str | None = None  # the frame that follows the path; None: "tool", else the model's last frame
-    check_velocity: bool = True  # refuse a reference faster than the URDF velocity limits
-
-    def __post_init__(self):
-        if self.solver not in SOLVERS:
-            raise ConfigError(f"solver={self.solver!r}; expected one of {', '.join(SOLVERS)}")
-        if self.orientation not in ORIENTATIONS:
-            raise ConfigError(f"orientation={self.orientation!r}; expected one of {', '.join(ORIENTATIONS)}")
-        if not np.isfinite(self.pitch):
-            raise ConfigError(f"pitch={self.pitch!r} must be finite [rad]")
+    pitch: float = setting(0.0, unit="rad", check=Number(),
+                           help="approach pitch psi = theta2 + theta3 + theta4 (analytic IK)")
+    roll: float | None = setting(None, unit="rad", check=Optional(Number()),
+                                 help="tool roll theta5; None = 0, or the locked wrist roll's angle")
+    elbow: str = setting("up", check=OneOf(("up", "down")), help="analytic IK branch")
+    reach: str = setting("front", check=OneOf(("front", "back")), help="analytic IK waist branch")
+    solver: str = setting("auto", check=OneOf(SOLVERS),
+                          help='"analytic" (ED7220C-like arms), "numeric" (any arm), or "auto"')
+    orientation: str = setting("hold", check=OneOf(ORIENTATIONS),
+                               help='numeric IK: "hold" the seed\'s tool orientation, or "free" (position only)')
+    q_seed: tuple | None = setting(None, unit="rad", check=Optional(Sequence(Number())),
+                                   help="numeric IK: configuration the first solve starts from (default neutral)")
+    frame: str | None = setting(None, check=Optional(Text()),
+                                help='the frame that follows the path; None: "tool", else the model\'s last frame')
+    check_velocity: bool = setting(True, check=Boolean(),
+                                   help="refuse a reference faster than the URDF velocity limits")
 
 
 class _Analytic:
@@ -147,8 +147,7 @@ class CartesianReference(Reference):
 
     def __init__(self, robot, path: paths.ToolPath, settings: TaskSettings = TaskSettings(),
                  control_period: float = 0.005):
-        if not (np.isfinite(control_period) and control_period > 0):
-            raise ConfigError(f"control_period={control_period!r} must be positive [s]")
+        control_period = require("control_period", control_period, POSITIVE, "s")
         if robot.nq != robot.nv:
             raise ConfigError(f"Cartesian references need nq == nv; {robot.name} has nq={robot.nq}")
         self.robot = robot

@@ -11,17 +11,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from armlaws.sim.errors import ConfigError
+from armlaws.sim.fields import POSITIVE, Number, PerJoint, Settings, setting
 from armlaws.sim.references import paths
 from armlaws.sim.references.base import Reference
 
 
 @dataclass(frozen=True)
-class Step(Reference):
+class Step(Reference, Settings):
     """Step of ``amplitude`` [rad] at ``t_step`` [s] (paper Fig. 3, Table III)."""
 
-    amplitude: object = 1.0  # [rad], scalar or shape (nv,)
-    t_step: float = 0.0  # [s]
+    amplitude: object = setting(1.0, unit="rad", check=PerJoint(Number()), help="step height, one or per joint")
+    t_step: float = setting(0.0, unit="s", check=Number(lo=0.0), help="step instant")
     name = "step"
 
     def offsets(self, t):
@@ -32,14 +32,14 @@ class Step(Reference):
 
 
 @dataclass(frozen=True)
-class Ramp(Reference):
+class Ramp(Reference, Settings):
     """Ramp of ``slope`` [rad/s] from ``t_start`` [s] (paper Figs. 2, 4).
 
     The default slope, 0.2 rad/s, is ours: the figures are missing from the text.
     """
 
-    slope: object = 0.2  # [rad/s], scalar or shape (nv,)
-    t_start: float = 0.0  # [s]
+    slope: object = setting(0.2, unit="rad/s", check=PerJoint(Number()), help="slope, one or per joint")
+    t_start: float = setting(0.0, unit="s", check=Number(lo=0.0), help="start of the ramp")
     name = "ramp"
 
     def offsets(self, t):
@@ -50,11 +50,11 @@ class Ramp(Reference):
 
 
 @dataclass(frozen=True)
-class Sine(Reference):
+class Sine(Reference, Settings):
     """``amplitude sin(2 pi f t)`` (paper Fig. 5); the default 0.1 Hz is ours."""
 
-    amplitude: object = 1.0  # [rad], scalar or shape (nv,)
-    frequency: float = 0.1  # [Hz]
+    amplitude: object = setting(1.0, unit="rad", check=PerJoint(Number()), help="amplitude, one or per joint")
+    frequency: float = setting(0.1, unit="Hz", check=POSITIVE, help="frequency")
     name = "sine"
 
     def offsets(self, t):
@@ -66,23 +66,17 @@ class Sine(Reference):
 
 
 @dataclass(frozen=True)
-class JointQuintic(Reference):
+class JointQuintic(Reference, Settings):
     """Joint-space point-to-point move: ``q0 + displacement s(t - t_start)``, s quintic (``paths.Timing``).
 
     Rest to rest in ``move_time`` [s]; ``sample_derivatives`` gives the exact
     velocity and acceleration.
     """
 
-    displacement: object = 0.5  # [rad], scalar or shape (nv,)
-    move_time: float = 2.0  # [s]
-    t_start: float = 0.0  # [s]
+    displacement: object = setting(0.5, unit="rad", check=PerJoint(Number()), help="move, one or per joint")
+    move_time: float = setting(2.0, unit="s", check=POSITIVE, help="duration of the move")
+    t_start: float = setting(0.0, unit="s", check=Number(lo=0.0), help="start of the move")
     name = "quintic"
-
-    def __post_init__(self):
-        if not (np.isfinite(self.move_time) and self.move_time > 0):
-            raise ConfigError(f"move_time={self.move_time!r} must be positive [s]")
-        if not np.all(np.isfinite(np.asarray(self.displacement, dtype=float))):
-            raise ConfigError(f"displacement={self.displacement!r} must be finite [rad]")
 
     def offsets(self, t):
         return self._profile(t)[0]

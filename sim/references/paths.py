@@ -23,23 +23,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from armlaws.sim.errors import ConfigError
+from armlaws.sim.fields import POSITIVE, Number, OneOf, Sequence, Settings, require, setting
 
 TIMINGS = ("quintic", "trapezoid")
 
 
 @dataclass(frozen=True)
-class Timing:
+class Timing(Settings):
     """A rest-to-rest timing law s(t) from 0 to 1."""
 
-    kind: str = "quintic"  # "quintic" or "trapezoid"
-    accel_fraction: float = 0.25  # [1] trapezoid: share of the move spent accelerating, in (0, 0.5]
+    kind: str = setting("quintic", help="quintic or trapezoid")
+    accel_fraction: float = setting(0.25, unit="1", check=Number(lo=0.0, hi=0.5, lo_open=True),
+                                    help="trapezoid: share of the move spent accelerating")
 
-    def __post_init__(self):
-        if self.kind not in TIMINGS:
-            raise ConfigError(f"timing={self.kind!r}; expected one of {', '.join(TIMINGS)}")
-        f = self.accel_fraction
-        if not (np.isfinite(f) and 0.0 < f <= 0.5):
-            raise ConfigError(f"accel_fraction={f!r} must lie in (0, 0.5]")
+    def validate(self):
+        require("timing", self.kind, OneOf(TIMINGS))  # the task file's key is "timing"
 
     def profile(self, t, duration: float):
         """(s, s' [1/s], s'' [1/s^2]) at times t [s] (shape (n,)) of a move lasting ``duration``."""
@@ -61,17 +59,16 @@ class Timing:
         return s, np.where(inside, sd, 0.0), np.where(inside, sdd, 0.0)
 
 
+POINT = Sequence(Number(), length=3)
+
+
 def _point(value, name) -> np.ndarray:
-    p = np.asarray(value, dtype=float)
-    if p.shape != (3,) or not np.all(np.isfinite(p)):
-        raise ConfigError(f"{name}={value!r} must be 3 finite coordinates [m]")
-    return p
+    return np.array(require(name, value, POINT, "m"))
 
 
 def _positive(value, name) -> float:
-    if not (np.isfinite(value) and value > 0):
-        raise ConfigError(f"{name}={value!r} must be positive")
-    return float(value)
+    name, _, unit = name.partition(" [")
+    return require(name, value, POSITIVE, unit.rstrip("]"))
 
 
 @dataclass(frozen=True)
@@ -186,9 +183,10 @@ def circle(center, radius: float, normal=(0.0, 0.0, 1.0), duration: float = 4.0,
     u = ref - (ref @ n) * n
     u /= np.linalg.norm(u)
     w = np.cross(n, u)
-    if not (np.isfinite(sweep) and sweep != 0):
+    if require("sweep", sweep, Number(), "rad") == 0:
         raise ConfigError(f"sweep={sweep!r} must be finite and non-zero [rad]")
-    shape = ArcShape(c, _positive(radius, "radius [m]"), u, w, float(start_angle), float(sweep))
+    start = require("start_angle", start_angle, Number(), "rad")
+    shape = ArcShape(c, _positive(radius, "radius [m]"), u, w, start, float(sweep))
     return ToolPath([Segment(shape, 0.0, _positive(duration, "duration [s]"), timing)], "circle")
 
 
@@ -202,12 +200,14 @@ def waypoints(points, segment_duration=1.0, dwell: float = 0.0, timing: Timing =
     dwell : float
         [s] rest at every intermediate waypoint (pick, place).
     """
-    pts = np.asarray(points, dtype=float)
-    if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] < 2 or not np.all(np.isfinite(pts)):
-        raise ConfigError(f"waypoints must be k >= 2 finite points of 3 coordinates [m], got {points!r}")
-    durations = np.broadcast_to(np.asarray(segment_duration, dtype=float), (pts.shape[0] - 1,))
-    if not (np.isfinite(dwell) and dwell >= 0):
-        raise ConfigError(f"dwell={dwell!r} must be >= 0 [s]")
+    pts = np.array(require("points", points, Sequence(POINT, min_length=2), "m"))
+    durations = segment_duration if isinstance(segment_duration, (list, tuple)) else [segment_duration]
+    durations = [require("segment_duration", d, POSITIVE, "s") for d in durations]
+    if len(durations) not in (1, pts.shape[0] - 1):
+        raise ConfigError(f"segment_duration={segment_duration!r} must be one value or {pts.shape[0] - 1} "
+                          "values (one per move) [s]")
+    durations = np.broadcast_to(np.asarray(durations), (pts.shape[0] - 1,))
+    dwell = require("dwell", dwell, Number(lo=0.0), "s")
     segments, t = [], 0.0
     for i, T in enumerate(durations):
         if np.allclose(pts[i], pts[i + 1]):

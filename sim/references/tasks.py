@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from armlaws.sim.errors import ConfigError
+from armlaws.sim.fields import Number, Optional, check_keys, require
 from armlaws.sim.references import paths
 from armlaws.sim.references.base import Reference
 from armlaws.sim.references.cartesian import CartesianReference, TaskSettings
@@ -62,10 +63,7 @@ def _flatten(task: dict, source: str) -> dict:
     if not isinstance(nested, dict):
         raise ConfigError(f"{source}: 'task' must be a table of task settings")
     flat.update(nested)
-    unknown = sorted(set(flat) - TASK_KEYS - set(KINDS))
-    if unknown:
-        raise ConfigError(f"{source}: unknown key {', '.join(unknown)}; expected "
-                          f"{', '.join(sorted(TASK_KEYS | set(KINDS)))}")
+    check_keys(flat, TASK_KEYS | set(KINDS), "task", source)
     return flat
 
 
@@ -73,25 +71,21 @@ def _table(task: dict, name: str) -> dict:
     table = task.get(name, {})
     if not isinstance(table, dict):
         raise ConfigError(f"task: {name!r} must be a table ([task.{name}])")
-    unknown = sorted(set(table) - set(DEFAULTS[name]))
-    if unknown:
-        raise ConfigError(f"task: [{name}] has unknown key {', '.join(unknown)}; expected "
-                          f"{', '.join(sorted(DEFAULTS[name]))}")
+    check_keys(table, DEFAULTS[name], f"task.{name}", "task")
     return {**DEFAULTS[name], **table}
 
 
 def task_settings(task: dict) -> tuple:
     """(TaskSettings, Timing) from a flattened task description (``load_task``)."""
     t = task
-    timing = paths.Timing(t.get("timing", "quintic"), float(t.get("accel_fraction", 0.25)))
-    roll = t.get("roll_deg")
-    seed = t.get("q_seed")
+    timing = paths.Timing(t.get("timing", "quintic"), t.get("accel_fraction", 0.25))
+    roll = require("roll_deg", t.get("roll_deg"), Optional(Number()), "deg")
     settings = TaskSettings(
-        pitch=float(np.radians(float(t.get("pitch_deg", 0.0)))),
+        pitch=float(np.radians(require("pitch_deg", t.get("pitch_deg", 0.0), Number(), "deg"))),
         roll=None if roll is None else float(np.radians(roll)),
         elbow=t.get("elbow", "up"), reach=t.get("reach", "front"), solver=t.get("solver", "auto"),
-        orientation=t.get("orientation", "hold"), q_seed=None if seed is None else tuple(seed),
-        frame=t.get("frame"), check_velocity=bool(t.get("check_velocity", True)),
+        orientation=t.get("orientation", "hold"), q_seed=t.get("q_seed"),
+        frame=t.get("frame"), check_velocity=t.get("check_velocity", True),
     )
     return settings, timing
 
@@ -102,12 +96,11 @@ def build_path(kind: str, task: dict, timing: paths.Timing) -> paths.ToolPath:
         raise ConfigError(f"path kind {kind!r}; expected line, circle or waypoints")
     spec = _table(task, kind)
     if kind == "line":
-        return paths.line(spec["start"], spec["end"], float(spec["duration"]), timing)
+        return paths.line(spec["start"], spec["end"], spec["duration"], timing)
     if kind == "circle":
-        return paths.circle(spec["center"], float(spec["radius"]), spec["normal"], float(spec["duration"]),
-                            timing, np.radians(float(spec["start_angle_deg"])),
-                            np.radians(float(spec["sweep_deg"])))
-    return paths.waypoints(spec["points"], spec["segment_duration"], float(spec["dwell"]), timing)
+        angles = [np.radians(require(k, spec[k], Number(), "deg")) for k in ("start_angle_deg", "sweep_deg")]
+        return paths.circle(spec["center"], spec["radius"], spec["normal"], spec["duration"], timing, *angles)
+    return paths.waypoints(spec["points"], spec["segment_duration"], spec["dwell"], timing)
 
 
 def make(name: str, robot, task=None, control_period: float = 0.005) -> Reference:
@@ -130,7 +123,7 @@ def make(name: str, robot, task=None, control_period: float = 0.005) -> Referenc
         raise ConfigError(f"the task file describes reference={declared!r} but {name!r} was asked for")
     if name == "quintic":
         spec = _table(task, "quintic")
-        return JointQuintic(spec["displacement"], float(spec["move_time"]), float(spec["t_start"]))
+        return JointQuintic(spec["displacement"], spec["move_time"], spec["t_start"])
     settings, timing = task_settings(task)
     return CartesianReference(robot, build_path(name, task, timing), settings, control_period)
 
