@@ -3,9 +3,9 @@
 Prints the median time per pose over random reachable poses (configurations
 uniform within the joint limits, seeded):
 
-- analytic: ``sim.kinematics.inverse`` for one branch (position, pitch, roll);
-- analytic, all branches: ``sim.kinematics.branches`` (four attempts);
-- numeric: ``sim.ik.NumericIK.solve`` of the 6-D tool placement, from a warm
+- analytic: ``armlaws.sim.kinematics.analytic.inverse`` for one branch (position, pitch, roll);
+- analytic, all branches: ``armlaws.sim.kinematics.analytic.branches`` (four attempts);
+- numeric: ``armlaws.sim.kinematics.numeric_ik.NumericIK.solve`` of the 6-D tool placement, from a warm
   start (the solution plus 0.1 rad std noise, as when tracking a path), from
   a start 0.5 rad (std) off, and cold from the neutral configuration (with
   the solver's restarts); with the median iterations and the share converged;

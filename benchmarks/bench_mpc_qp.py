@@ -42,7 +42,7 @@ def logged_sequence(duration: float):
     tr = result.trajectory
     q_prev = np.vstack([tr.q[:1], tr.q[:-1]])
     v_prev = np.vstack([tr.v[:1], tr.v[:-1]])
-    u_prev = np.vstack([tr.q[:1], tr.u_c[:-1]])  # u_c starts at q0 (ctrl.mpc)
+    u_prev = np.vstack([tr.q[:1], tr.u_c[:-1]])  # u_c starts at q0 (armlaws.ctrl.mpc)
     steps = []
     for k in range(len(tr)):
         x = np.column_stack([tr.q[k] - q_prev[k], tr.v[k] - v_prev[k], tr.q[k]])

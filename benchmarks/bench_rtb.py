@@ -189,7 +189,7 @@ def closed_loop(inverse_dynamics, forward_dynamics, nv, duration=DURATION):
 
 
 def framework_loop(robot, law="pd", duration=DURATION, **params):
-    """Our real closed loop, ``sim.loop.simulate`` (with logging): wall time [s]."""
+    """Our real closed loop, ``armlaws.sim.loop.simulate`` (with logging): wall time [s]."""
     from armlaws.ctrl import FeedbackLinearization
     from armlaws.ctrl.laws import make
     from armlaws.sim.loop import LoopSettings, simulate
@@ -351,7 +351,7 @@ def main(argv=None) -> int:
                     cells.append(f"{step * round(CONTROL_PERIOD / PHYSICS_DT):.0f}")
             rows.append(cells)
     emit("## One 5 ms control step against the number of joints [us]\n\n"
-         "armlaws: the whole `sim.loop.simulate` step (law, 5 physics steps of RNEA + ABA, "
+         "armlaws: the whole `armlaws.sim.loop.simulate` step (law, 5 physics steps of RNEA + ABA, "
          "logging), per law. Toolbox: its 5 x (rne + accel) alone, without law or loop "
          "(UR5 and Panda from `roboticstoolbox.models.DH`).\n\n"
          + table(["arm", "joints", "PD", "MPC", "H-inf", "Toolbox dynamics only"], rows))

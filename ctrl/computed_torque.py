@@ -23,7 +23,7 @@ class FeedbackLinearization:
 
     Parameters
     ----------
-    model : sim.robot.Robot
+    model : armlaws.sim.model.robot.Robot
         The controller's model of the arm (its M, V, g).
     law : AuxiliaryLaw
         Produces u_c once per control period.

@@ -29,7 +29,7 @@ from armlaws.ctrl.linear_joint import discretize
 from armlaws.sim.errors import ConfigError, DesignError
 from armlaws.sim.fields import Integer, Number, Settings, setting
 
-# r_w chosen by the search in sim/paper.py (``search_r_w``) for the value whose
+# r_w chosen by the search in lab/studies/paper.py (``search_r_w``) for the value whose
 # linear closed-loop step response best reproduces the MPC row of Table III
 # (least RMS log-ratio over rise, peak and settling time and overshoot); a
 # test reruns the search and checks that it still lands here.

@@ -8,9 +8,9 @@ optimal sequence of eq. (9) uses the reference at the predicted instants::
     du(k) = L R_s - K_mpc x(k),   L = first row of (Phi^T Phi + R_bar)^-1 Phi^T
 
 ``L`` sums to the paper's ``K_y``, so for a constant reference the law is the
-paper's MPC exactly. The design (F, Phi, H, K_mpc) is ``ctrl.mpc.design``'s;
+paper's MPC exactly. The design (F, Phi, H, K_mpc) is ``armlaws.ctrl.mpc.design``'s;
 only the reference term changes. Receding horizon and eq. (11) as in
-``ctrl.mpc.MPC``.
+``armlaws.ctrl.mpc.MPC``.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from armlaws.ctrl.reference_window import ReferenceWindow
 
 
 class MPCPreview(MPC):
-    """``ctrl.mpc.MPC`` whose reference term previews the next Np samples.
+    """``armlaws.ctrl.mpc.MPC`` whose reference term previews the next Np samples.
 
     Parameters
     ----------

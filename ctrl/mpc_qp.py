@@ -2,16 +2,16 @@
 
 The paper motivates MPC by its "better tracking performance in constrained
 environment" but solves eq. (9) in closed form, unconstrained. This law keeps
-the paper's prediction model and cost (``ctrl.mpc.design``: the same F, Phi,
+the paper's prediction model and cost (``armlaws.ctrl.mpc.design``: the same F, Phi,
 H = Phi^T Phi + r_w I) and solves, at every control step, a quadratic program
-over the moves dU of all joints at once (``ctrl.mpc_qp_problem``), through
+over the moves dU of all joints at once (``armlaws.ctrl.mpc_qp_problem``), through
 ``qpsolvers`` with ProxQP (``proxsuite``) as the default backend. Constraints:
 torque (the controller model's effort limits), rate of u_c, u_c, and soft joint
 position limits on the predicted outputs with slack. Only the first move is
 applied; u_c accumulates it (eq. 11).
 
 Approximation: the torque constraint holds M(q) and the bias g + V at their
-values at the current state over the horizon (``ctrl.mpc_qp_problem``), so
+values at the current state over the horizon (``armlaws.ctrl.mpc_qp_problem``), so
 only the first move's torque, the one applied, is exact.
 
 Each solve is warm-started from the previous solution shifted by one move.
@@ -150,7 +150,7 @@ class MPCQP(AuxiliaryLaw):
     Parameters
     ----------
     settings : MPCQPSettings
-    model : sim.robot.Robot
+    model : armlaws.sim.model.robot.Robot
         The controller's model: M(q) and g + V for the torque constraint, the
         effort limits [N m] (as set in the model, e.g. scaled by
         ``--effort-scale``) and the joint position limits [rad].
@@ -209,7 +209,7 @@ class MPCQP(AuxiliaryLaw):
         nv = self.problem.nv
         self._q_prev = np.array(q0, dtype=float)
         self._v_prev = np.array(v0, dtype=float)
-        self._u = np.array(q0, dtype=float)  # holds the joints at rest at q0 (as ctrl.mpc)
+        self._u = np.array(q0, dtype=float)  # holds the joints at rest at q0 (as armlaws.ctrl.mpc)
         self._plan = None  # (nv, Nc) last feasible moves
         self._plan_age = 0  # control steps since that plan was solved
         self._z = None  # last accepted QP solution

@@ -44,7 +44,7 @@ class ConstrainedMPCProblem:
 
     Parameters
     ----------
-    design : ctrl.mpc.MPCDesign
+    design : armlaws.ctrl.mpc.MPCDesign
         The paper's MPC (prediction matrices F, Phi and H of eq. 9).
     effort_limit : array, shape (nv,)
         [N m] bound on |tau| of every joint.

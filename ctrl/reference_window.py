@@ -1,10 +1,10 @@
 """The reference ahead of the current sample, for laws that look forward.
 
 The loop hands an auxiliary law only ``q_ref`` at the current sample. The
-reference feedforward (``ctrl.feedforward``) also needs ``q'_ref`` and
-``q''_ref``, and the MPC preview (``ctrl.mpc_preview``) the next Np values.
+reference feedforward (``armlaws.ctrl.feedforward``) also needs ``q'_ref`` and
+``q''_ref``, and the MPC preview (``armlaws.ctrl.mpc_preview``) the next Np values.
 A ``ReferenceWindow`` asks the reference object for them
-(``sample_derivatives(t, q0)``, as ``sim.references`` and ``sim.cartesian``
+(``sample_derivatives(t, q0)``, as ``armlaws.sim.references`` and ``armlaws.sim.references.tasks``
 provide) in blocks of control samples, so a run of n steps costs about
 n / block calls.
 """

@@ -113,7 +113,7 @@ class Result:
     wall_time: float  # [s]
     metrics: dict
     error: SimulationDiverged | None = None
-    tool_path: dict | None = None  # reference and actual tool positions (sim.tool_tracking.track)
+    tool_path: dict | None = None  # reference and actual tool positions (armlaws.sim.kinematics.tool.track)
 
 
 def load_robot(robot=None, locked=None) -> Robot:
@@ -181,9 +181,9 @@ def run(exp: Experiment, plant=None) -> Result:
     Parameters
     ----------
     exp : Experiment
-    plant : sim.plant.Plant, optional
+    plant : armlaws.sim.plant.Plant, optional
         The simulated arm (default: built from ``exp.plant`` by
-        ``sim.perturbations.build_plant``). The controller always uses its own
+        ``armlaws.sim.perturbations.build_plant``). The controller always uses its own
         copy of the nominal model; both see the limits scaled by ``exp.effort_scale``.
 
     A diverging run does not raise: the result carries the log up to the

@@ -58,7 +58,7 @@ class SimulationDiverged(ArmlawsError, RuntimeError):
     ----------
     time : float
         Simulation time of the first bad sample [s].
-    trajectory : sim.trajectory.Trajectory
+    trajectory : armlaws.sim.trajectory.Trajectory
         Everything logged up to (not including) that sample.
     """
 

@@ -89,12 +89,12 @@ def simulate(plant, controller, reference, duration: float, settings: LoopSettin
 
     Parameters
     ----------
-    plant : sim.plant.Plant or sim.robot.Robot
+    plant : armlaws.sim.plant.Plant or armlaws.sim.model.robot.Robot
         The arm being simulated (a Robot is wrapped in a nominal Plant).
     controller : ctrl.FeedbackLinearization
         Has ``reset(q0, v0)``, ``update(t, q, v, q_ref) -> u_c`` and
         ``torque_for(q, v, u_c) -> tau``.
-    reference : sim.references.Reference
+    reference : armlaws.sim.references.base.Reference
         Sampled at the control instants, starting from ``q0``.
     duration : float
         Simulated time [s]; the log has ``round(duration / control_period) + 1``

@@ -18,7 +18,7 @@ class Plant:
 
     Parameters
     ----------
-    robot : sim.robot.Robot
+    robot : armlaws.sim.model.robot.Robot
         The plant's model (copy it before changing masses: ``robot.copy()``).
     perturbations : sequence of Perturbation
         Applied in order to the torque, and to the measurement.

@@ -1,6 +1,6 @@
 """Table III of the paper against our nonlinear ED7220C, and the paper's qualitative claims.
 
-Definitions (README, sim/paper.py): rise 0-100 %, settling +-5 % of the desired angle,
+Definitions (README, lab/studies/paper.py): rise 0-100 %, settling +-5 % of the desired angle,
 overshoot in % of the step.
 """
 
@@ -53,7 +53,7 @@ def test_mpc_row_differences_as_reported(steps):
 
 def test_table3_definitions_are_self_consistent():
     """Table III's settling time precedes its rise time for both laws: only possible with
-    overshoot under the 5 % band, the reading sim/paper.py adopts."""
+    overshoot under the 5 % band, the reading lab/studies/paper.py adopts."""
     for law in ("hinf", "mpc"):
         row = TABLE3[law]
         assert row["settling_time_s"] < row["rise_time_s"] < row["peak_time_s"]

@@ -76,9 +76,9 @@ def run_animation(view, trajectory, fps: float = DEFAULT_FPS, trail_chunk: float
 
     Parameters
     ----------
-    view : viz.viewer.ArmView
+    view : armlaws.viz.viewer.ArmView
         The scene; the tool-path segments are drawn into it.
-    trajectory : sim.trajectory.Trajectory
+    trajectory : armlaws.sim.trajectory.Trajectory
     fps : float
         Key frames per second of simulated time [1/s].
     trail_chunk : float

@@ -190,7 +190,7 @@ def save_small_png(png: bytes, path, colours: int = 256) -> Path:
 
 def screenshot_replay(html, out, t: float, width: int = 900, height: int = 560,
                       controls: bool = True) -> Path:
-    """Screenshot of an exported replay (``viz.html_export``) at time t [s].
+    """Screenshot of an exported replay (``armlaws.viz.html_export``) at time t [s].
 
     With ``controls``, meshcat's panel is open, showing the animation's
     play, pause, reset and time slider.

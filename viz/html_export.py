@@ -28,12 +28,12 @@ def replay_html(robot, trajectory, fps: float = DEFAULT_FPS, settings: ViewSetti
 
     Parameters
     ----------
-    robot : sim.robot.Robot
+    robot : armlaws.sim.model.robot.Robot
         The model the trajectory was logged on (same joints, shape (nq,)).
-    trajectory : sim.trajectory.Trajectory
+    trajectory : armlaws.sim.trajectory.Trajectory
     fps : float
         Key frames per second of simulated time [1/s].
-    settings : viz.viewer.ViewSettings, optional
+    settings : armlaws.viz.viewer.ViewSettings, optional
         Colours and camera (default ``ViewSettings()``).
     title : str
         Page title.

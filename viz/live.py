@@ -29,7 +29,7 @@ class LiveController:
     ----------
     controller : ctrl.FeedbackLinearization
         The controller to run (``reset``, ``update``, ``torque_for``, ``law``).
-    view : viz.viewer.ArmView
+    view : armlaws.viz.viewer.ArmView
     fps : float
         Frames per second of simulated time [1/s].
     speed : float or None
@@ -81,9 +81,9 @@ class LiveController:
 
 def simulate_live(view, plant, controller, reference, duration: float, settings=None,
                   fps: float = DEFAULT_FPS, speed: float | None = 1.0, **kwargs):
-    """``sim.loop.simulate`` with the view following the run.
+    """``armlaws.sim.loop.simulate`` with the view following the run.
 
-    Parameters are those of ``sim.loop.simulate`` (``settings`` defaults to
+    Parameters are those of ``armlaws.sim.loop.simulate`` (``settings`` defaults to
     ``LoopSettings()``) plus ``view``, ``fps`` and ``speed`` of ``LiveController``.
     """
     live = LiveController(controller, view, fps=fps, speed=speed)

@@ -24,10 +24,10 @@ def response_figure(trajectory, title: str = "", tool_path=None):
 
     Parameters
     ----------
-    trajectory : sim.trajectory.Trajectory
+    trajectory : armlaws.sim.trajectory.Trajectory
     title : str
     tool_path : dict, optional
-        ``sim.tool_tracking.track`` of the run.
+        ``armlaws.sim.kinematics.tool.track`` of the run.
     """
     plt = _pyplot()
     if tool_path is None:

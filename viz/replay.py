@@ -49,8 +49,8 @@ def replay(view, trajectory, speed: float | None = 1.0, fps: float = DEFAULT_FPS
 
     Parameters
     ----------
-    view : viz.viewer.ArmView
-    trajectory : sim.trajectory.Trajectory
+    view : armlaws.viz.viewer.ArmView
+    trajectory : armlaws.sim.trajectory.Trajectory
     speed : float or None
         Playback speed [-]: 1 is real time, 0.5 half speed; None draws as fast
         as the viewer takes the frames.

@@ -1,8 +1,8 @@
 """A meshcat scene of one arm: the arm, a transparent ghost at q_ref, and tool paths.
 
 ``ArmView`` draws through Pinocchio's ``MeshcatVisualizer`` into any meshcat
-window: a served one (``viz.server``) for a live view, or a
-``viz.recorder.SceneRecorder`` for an offline HTML file. Scene paths, below
+window: a served one (``armlaws.viz.server``) for a live view, or a
+``armlaws.viz.recorder.SceneRecorder`` for an offline HTML file. Scene paths, below
 meshcat's root ``/meshcat``::
 
     arm/visuals/<geometry>      the arm at q (the URDF's visual elements)
@@ -103,7 +103,7 @@ class ArmView:
 
     Parameters
     ----------
-    robot : sim.robot.Robot
+    robot : armlaws.sim.model.robot.Robot
         The model whose ``q`` (shape (nq,)) is drawn.
     viewer : meshcat.Visualizer
         Where to draw: served, or over a ``SceneRecorder``.

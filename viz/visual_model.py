@@ -1,6 +1,6 @@
 """The visual geometry of a robot, matched to its (possibly reduced) model.
 
-``sim.robot.Robot`` keeps only the kinematic and dynamic model. Drawing needs
+``armlaws.sim.model.robot.Robot`` keeps only the kinematic and dynamic model. Drawing needs
 the URDF's ``<visual>`` elements too, attached to the same joints, so that
 geometry placements follow ``robot.model``'s ``q`` of shape (nq,).
 """
@@ -66,11 +66,11 @@ def visual_model(robot):
     (fixed at ``robot.q_full``), so building on ``robot.model`` itself gives
     the same placements as reducing a full geometry model with
     ``pinocchio.buildReducedModel`` (tests check both), and also suits models
-    built from an edited URDF (renamed or one-DOF joints, ``sim.robots``).
+    built from an edited URDF (renamed or one-DOF joints, ``armlaws.sim.model.resolve``).
 
     Parameters
     ----------
-    robot : sim.robot.Robot
+    robot : armlaws.sim.model.robot.Robot
 
     Returns
     -------

@@ -1,5 +1,5 @@
 """``armlaws robustness --out DIR``: PD, MPC, mpc-qp and H-infinity under the
-perturbations of ``sim.robustness.SCENARIOS``, as a table and plots.
+perturbations of ``armlaws.lab.studies.robustness.SCENARIOS``, as a table and plots.
 
 Writes ``DIR/robustness.md`` and ``.csv`` (one row per scenario and law:
 status, RMS / max / final tracking error, settling time, max |tau| and its

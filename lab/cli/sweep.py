@@ -39,7 +39,7 @@ def run(args) -> int:
 
 
 def add_arguments(p) -> None:
-    p.add_argument("spec", help="sweep spec (TOML): [base], [grid], [random]; see sim/sweep_spec.py")
+    p.add_argument("spec", help="sweep spec (TOML): [base], [grid], [random]; see lab/sweep/spec.py")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="worker processes (default: one per CPU)")

@@ -51,7 +51,7 @@ def table3_rows(ours: dict) -> list:
     Parameters
     ----------
     ours : dict
-        law ("hinf", "mpc") -> step metrics of one joint (``sim.metrics.step_metrics``).
+        law ("hinf", "mpc") -> step metrics of one joint (``armlaws.sim.metrics.step_metrics``).
 
     Returns
     -------

@@ -1,6 +1,6 @@
 """Where sweep points run: a local process pool, or a Dask cluster through its executor.
 
-Both are ``concurrent.futures.Executor``s, so ``sim.sweep.run_sweep`` has one
+Both are ``concurrent.futures.Executor``s, so ``armlaws.lab.sweep.run.run_sweep`` has one
 code path. Dask is imported only when asked for.
 """
 

@@ -1,4 +1,4 @@
-"""Parameter sweeps: many experiments from one spec (``sim.sweep_spec``), on any
+"""Parameter sweeps: many experiments from one spec (``armlaws.lab.sweep.spec``), on any
 ``concurrent.futures.Executor``.
 
 ``run_sweep`` submits the points not yet finished to an executor (a process

@@ -2,7 +2,7 @@
 
 A spec (TOML) names a base experiment and the axes::
 
-    experiment = "exp.toml"     # optional: an experiment file (sim.config) as the base
+    experiment = "exp.toml"     # optional: an experiment file (armlaws.lab.experiment_file) as the base
     [base]                      # Experiment fields, as in an experiment file, on top
     law = "mpc"
     reference = "step"

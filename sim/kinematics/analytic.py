@@ -325,14 +325,14 @@ class RobotKinematics:
 
     Parameters
     ----------
-    robot : sim.robot.Robot
+    robot : armlaws.sim.model.robot.Robot
     frame : str
         The tool frame (default "tool").
 
     Raises
     ------
     ConfigError
-        The robot is not an ED7220C-like arm (use ``sim.ik`` instead).
+        The robot is not an ED7220C-like arm (use ``armlaws.sim.kinematics.numeric_ik`` instead).
     """
 
     def __init__(self, robot, frame: str = "tool"):

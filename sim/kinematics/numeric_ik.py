@@ -82,7 +82,7 @@ class NumericIK:
 
     Parameters
     ----------
-    robot : sim.robot.Robot
+    robot : armlaws.sim.model.robot.Robot
         Any arm with 1-DoF joints (nq == nv).
     frame : str
         The frame to place (default "tool").

@@ -1,7 +1,7 @@
 """Tool-position tracking of a finished run: where the tool was against where it should be.
 
 The reference tool position is the path itself for a task-space reference
-(``sim.cartesian.CartesianReference.tool_positions``) and the forward
+(``armlaws.sim.references.tasks.CartesianReference.tool_positions``) and the forward
 kinematics of q_ref for a joint reference; the actual one is the forward
 kinematics of the logged q. Errors are Euclidean distances, reported in mm.
 """

@@ -5,9 +5,9 @@
     arm.robot.joint_names           # panda_joint1 ... panda_joint7
 
 A spec is ``None`` (the bundled ED7220C), a URDF path, or a name of
-``sim.robot_catalogue`` (``ur5``, ``panda``, ``kinova``, any example-robot-data
+``armlaws.sim.model.catalogue`` (``ur5``, ``panda``, ``kinova``, any example-robot-data
 stem), optionally followed by ``@TIP_LINK`` to choose the chain of a branching
-robot (``baxter@right_gripper``). Then, as ``sim.kinematic_tree`` explains,
+robot (``baxter@right_gripper``). Then, as ``armlaws.sim.model.kinematic_tree`` explains,
 gripper fingers and movable joints off the chain are locked (at 0, or at the
 limit nearest 0), unless ``lock`` names the locked joints instead; the
 bundled ED7220C locks the wrist roll, as the paper. Kept continuous joints
@@ -47,10 +47,10 @@ class Resolution:
 
     Attributes
     ----------
-    robot : sim.robot.Robot
+    robot : armlaws.sim.model.robot.Robot
     name : str
         The catalogue name, or the file stem of a path.
-    plan : sim.kinematic_tree.LockPlan
+    plan : armlaws.sim.model.kinematic_tree.LockPlan
         Chain, locked joints and their reasons.
     defaults : dict of str to list of str
         ``{"effort": [joints], "velocity": [joints]}`` that got a default limit.
@@ -82,7 +82,7 @@ class Resolution:
             if joints:
                 given = ", ".join(f"{j} {values[r.joint_names.index(j)]:g}" for j in joints)
                 lines.append(f"no {kind} limit in the URDF: using the default of "
-                             f"sim.robots.DEFAULT_{kind.upper()} for {given} "
+                             f"armlaws.sim.model.resolve.DEFAULT_{kind.upper()} for {given} "
                              f"[{UNITS[kind]}]")
         return lines
 

@@ -22,7 +22,7 @@ def scale_effort(robot, factor):
 
     Parameters
     ----------
-    robot : sim.robot.Robot
+    robot : armlaws.sim.model.robot.Robot
     factor : float or array, shape (nv,)
         [1] positive scale of the URDF effort limits.
     """

@@ -30,7 +30,7 @@ class Reference(ABC):
         return np.broadcast_to(q0 + self.offsets(t), (t.shape[0], q0.shape[0])).copy()
 
     def rates(self, t: np.ndarray):
-        """(d/dt, d2/dt2) of ``offsets`` [rad/s, rad/s^2], for feedforward (ctrl.feedforward)."""
+        """(d/dt, d2/dt2) of ``offsets`` [rad/s, rad/s^2], for feedforward (armlaws.ctrl.feedforward)."""
         raise ConfigError(f"reference {self.name!r} has no velocity and acceleration for feedforward")
 
     def sample_derivatives(self, t, q0):

@@ -1,6 +1,6 @@
 """Task-space references: a tool path turned into joint references by inverse kinematics.
 
-``CartesianReference`` solves the IK of a ``sim.paths.ToolPath`` at every
+``CartesianReference`` solves the IK of a ``armlaws.sim.references.paths.ToolPath`` at every
 control instant (``k * control_period``) and derives the joint velocity and
 acceleration references from the task velocity and acceleration through the
 task Jacobian, so the three are consistent (``q'`` is the derivative of the
@@ -8,12 +8,12 @@ IK solution ``q(t)``, not a finite difference)::
 
     J(q) q' = x'        J(q) q'' = x'' - J'(q, q') q'
 
-- ED7220C-like arms (``sim.kinematics.RobotKinematics``): closed-form IK;
+- ED7220C-like arms (``armlaws.sim.kinematics.analytic.RobotKinematics``): closed-form IK;
   the task is ``x = (p, psi[, roll])``, tool position, approach pitch and (if
   the wrist roll moves) roll, held constant along the path; J stacks the
   tool's linear Jacobian, the pitch row (d psi = dq2 + dq3 + dq4) and the
   roll row; J is square (4 x 4 or 5 x 5).
-- Any other arm: numeric IK (``sim.ik``) warm-started from the previous
+- Any other arm: numeric IK (``armlaws.sim.kinematics.numeric_ik``) warm-started from the previous
   sample; the task is the tool position and either the tool orientation of
   the seed configuration held fixed (``orientation="hold"``) or the position
   alone (``"free"``); ``q'`` and ``q''`` are the least-squares (minimum
@@ -23,7 +23,7 @@ IK solution ``q(t)``, not a finite difference)::
 A path that needs a tool velocity the arm cannot produce (a singular
 configuration on the way) or a joint faster than its URDF velocity limit
 raises an error naming the time. The arm should start at rest at
-``reference.q_start`` (``sim.experiment.run`` does so). Task files (TOML) are
+``reference.q_start`` (``armlaws.lab.experiment.run`` does so). Task files (TOML) are
 read by ``load_task`` / ``make``; the README shows the format.
 """
 
@@ -128,9 +128,9 @@ class CartesianReference(Reference):
 
     Parameters
     ----------
-    robot : sim.robot.Robot
+    robot : armlaws.sim.model.robot.Robot
         The model the IK is solved on.
-    path : sim.paths.ToolPath
+    path : armlaws.sim.references.paths.ToolPath
     settings : TaskSettings
     control_period : float
         [s]; the IK is solved at every multiple of it up to the path's end.

@@ -109,7 +109,7 @@ def make(name: str, robot, task=None, control_period: float = 0.005) -> Referenc
     Parameters
     ----------
     name : {"line", "circle", "waypoints", "quintic"}
-    robot : sim.robot.Robot
+    robot : armlaws.sim.model.robot.Robot
     task : None, dict or path
         Task description (``load_task``); None uses ``DEFAULTS``.
     control_period : float
