@@ -127,10 +127,10 @@ def test_a_sweep_folder_written_before_the_change_resumes(tmp_path):
     folder = tmp_path / "sweep"
     shutil.copytree(DATA / "sweep_v0", folder)
     with _Counting() as ex:
-        records = run_sweep(load_spec(folder / "spec.toml"), folder / "out", ex, resume=True)
+        records = run_sweep(load_spec(folder / "spec.toml"), folder / "written", ex, resume=True)
     assert ex.submitted == 0
     assert [r["status"] for r in records] == ["ok", "ok"]
-    _, rows = read_table(folder / "out" / "table.csv")
+    _, rows = read_table(folder / "written" / "table.csv")
     assert len(rows) == 2
 
 

@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pinocchio as pin
 import pytest
+from test_layers import modules
 
 from armlaws.lab.experiment import Experiment, run
 from armlaws.sim.errors import ConfigError
@@ -35,11 +36,14 @@ def _recorded_view(robot, ghost=True):
 
 def test_importing_every_module_loads_no_meshcat_nor_matplotlib():
     """Optional parts stay optional at import time: every module of every layer, the CLI's too."""
+    # module names from the repository's files: pkgutil.walk_packages sees nothing through an
+    # editable install's finder, which made this test pass vacuously there
+    names = [m for m in modules() if not m.endswith("__main__")]
+    assert len(names) > 50
     code = (
-        "import importlib, pkgutil, sys\n"
-        "import armlaws\n"
-        "for m in pkgutil.walk_packages(armlaws.__path__, 'armlaws.'):\n"
-        "    importlib.import_module(m.name)\n"
+        "import importlib, sys\n"
+        f"for name in {names!r}:\n"
+        "    importlib.import_module(name)\n"
         "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('meshcat', 'matplotlib'))\n"
         "print(' '.join(bad))\n"
     )
