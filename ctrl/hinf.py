@@ -11,6 +11,13 @@ K maps the tracking error ``e = q_ref - q`` [rad] to u_c [rad]. It is
 discretized by Tustin at the control period and its state stepped inside the
 loop, one copy per joint. K has no integrator (W_p is finite at s = 0), so a
 step leaves a small steady-state error (0.47 % with the paper's weights).
+
+The law is ``u_c = q0 + K e``: after eq. (10) a joint is at rest only where
+``u_c = q``, so the offset q0 (the start, fixed at ``reset``) holds it at rest
+there, and the loop from q0 is the paper's loop from 0 (the MPC starts its
+sum of eq. 11 at q0 for the same reason). From q0 = 0 it is the paper's
+``u_c = K e`` exactly. Without it, a run starting elsewhere (a task-space path,
+an arm whose default start is not 0) first falls towards q = 0.
 """
 
 from __future__ import annotations
@@ -108,7 +115,7 @@ def design(settings: HinfSettings = HinfSettings()) -> HinfDesign:
 
 
 class Hinf(AuxiliaryLaw):
-    """The paper's H-infinity auxiliary law: ``u_c = K (q_ref - q)`` per joint."""
+    """The paper's H-infinity auxiliary law: ``u_c = q0 + K (q_ref - q)`` per joint (module docstring)."""
 
     name = "hinf"
     settings_class = HinfSettings
@@ -124,11 +131,12 @@ class Hinf(AuxiliaryLaw):
         self._x = None
 
     def reset(self, q0, v0) -> None:
-        self._x = np.zeros((np.asarray(q0).shape[0], self._At.shape[0]))
+        self._u0 = np.array(q0, dtype=float)  # holds the joints at rest at q0 (module docstring)
+        self._x = np.zeros((self._u0.shape[0], self._At.shape[0]))
 
     def update(self, t, q, v, q_ref):
         e = q_ref - q
-        u = self._x @ self._Ct + self._D * e
+        u = self._u0 + self._x @ self._Ct + self._D * e
         self._x = self._x @ self._At + np.outer(e, self._B)
         return u
 

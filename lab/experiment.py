@@ -10,7 +10,7 @@ This is what ``armlaws simulate`` runs, and it is as short from Python::
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +19,7 @@ from armlaws.ctrl.computed_torque import FeedbackLinearization
 from armlaws.ctrl.feedforward import with_reference
 from armlaws.ctrl.laws import LAWS, check_params
 from armlaws.ctrl.laws import make as make_law
-from armlaws.sim.errors import ConfigError, SimulationDiverged
+from armlaws.sim.errors import ConfigError, RunStopped, SimulationDiverged
 from armlaws.sim.fields import (
     Boolean,
     Names,
@@ -91,6 +91,9 @@ class Experiment(Settings):
                                    help="plant-side perturbations, all off by default ([plant])")
     task: object = setting(None, help="task description of a task reference: a dict of its tables, or a "
                                       "TOML file (armlaws.sim.references.tasks)")
+    q0: object = setting(None, unit="rad", check=Optional(PerJoint(Number())), flag="--q0", metavar="Q[,Q...]",
+                         help="start configuration, one value or one per joint (default: the robot's "
+                              "default start, inside its limits; a task reference starts on its path)")
     feedforward: bool = setting(False, check=Boolean(), flag="--feedforward",
                                 help="add the reference feedforward r'' + r' + r; the law acts on the error")
     preview: bool = setting(False, check=Boolean(), flag="--preview",
@@ -98,6 +101,9 @@ class Experiment(Settings):
 
     def validate(self):
         check_params(self.law, self.law_params)
+        if self.q0 is not None and self.reference in task_references():
+            raise ConfigError(f"q0 does not apply to reference={self.reference!r}: a task reference "
+                              "starts at rest on its path")
         if self.task is not None and not isinstance(self.task, (dict, str, Path)):
             raise ConfigError(f"task={self.task!r} must be a table of task settings or a TOML file")
 
@@ -114,6 +120,7 @@ class Result:
     metrics: dict
     error: SimulationDiverged | None = None
     tool_path: dict | None = None  # reference and actual tool positions (armlaws.sim.kinematics.tool.track)
+    events: list = field(default_factory=list)  # one line per first event (a joint at its stop, a contact)
 
 
 def load_robot(robot=None, locked=None) -> Robot:
@@ -175,6 +182,20 @@ def joint_metrics(trajectory: Trajectory, reference, effort_limit) -> dict:
     return out
 
 
+def start_of(exp: Experiment, robot: Robot, reference) -> tuple:
+    """(q0 [rad] shape (nq,), where it came from) of a run."""
+    if getattr(reference, "q_start", None) is not None:
+        return np.asarray(reference.q_start, float), f"the start of the {exp.reference} path (at rest on it)"
+    if exp.q0 is None:
+        return robot.start
+    q0 = np.asarray(exp.q0, dtype=float)
+    if q0.ndim == 0:
+        q0 = np.full(robot.nq, float(q0))
+    if q0.shape != (robot.nq,):
+        raise ConfigError(f"q0 has {q0.size} values; expected 1 or {robot.nq} ({', '.join(robot.joint_names)}) [rad]")
+    return q0, "q0 of the experiment (--q0)"
+
+
 def run(exp: Experiment, plant=None) -> Result:
     """Run an experiment.
 
@@ -186,24 +207,23 @@ def run(exp: Experiment, plant=None) -> Result:
         ``armlaws.sim.perturbations.build_plant``). The controller always uses its own
         copy of the nominal model; both see the limits scaled by ``exp.effort_scale``.
 
-    A diverging run does not raise: the result carries the log up to the
-    divergence and ``error`` says when and why.
+    A diverging run, or one a monitor stopped (``--collisions stop``), does not raise: the
+    result carries the log up to that point and ``error`` says when and why.
     """
     robot = load_robot(exp.robot, exp.locked)
     if np.any(np.asarray(exp.effort_scale, dtype=float) != 1.0):
         robot = scale_effort(robot, exp.effort_scale)
     reference = build_reference(exp, robot)
     controller = build_controller(exp, robot.copy(), reference)
+    q0, q0_source = start_of(exp, robot, reference)
     if plant is None:
-        plant = build_plant(robot, exp.plant)
+        plant = build_plant(robot, exp.plant, exp.loop.physics_dt, q0)
     start = time.perf_counter()
     error = None
     try:
-        # a task reference starts the arm at rest on its path (q_start)
-        result: Run = simulate(plant, controller, reference, exp.duration, exp.loop,
-                               q0=getattr(reference, "q_start", None))
+        result: Run = simulate(plant, controller, reference, exp.duration, exp.loop, q0=q0)
         trajectory, wall = result.trajectory, result.wall_time
-    except SimulationDiverged as exc:
+    except (SimulationDiverged, RunStopped) as exc:
         error, trajectory, wall = exc, exc.trajectory, time.perf_counter() - start
     simulated = float(trajectory.t[-1]) if len(trajectory) else 0.0
     metrics = {
@@ -220,7 +240,9 @@ def run(exp: Experiment, plant=None) -> Result:
         "simulated_s": simulated,
         "wall_time_s": wall,
         "real_time_factor": simulated / wall if wall > 0 else None,
-        "diverged": None if error is None else str(error),
+        "diverged": str(error) if isinstance(error, SimulationDiverged) else None,
+        "stopped": str(error) if isinstance(error, RunStopped) else None,
+        "start": {"q0_rad": np.asarray(q0, float).tolist(), "source": q0_source},
         "effort_scale": np.asarray(exp.effort_scale, dtype=float).tolist(),
         "perturbations": exp.plant.describe(),
         "joints": joint_metrics(trajectory, reference, robot.limits.effort),
@@ -230,4 +252,12 @@ def run(exp: Experiment, plant=None) -> Result:
     metrics["feedforward"], metrics["preview"] = exp.feedforward, exp.preview
     for name, column in trajectory.events.items():
         metrics[f"{name}s"] = int(np.sum(column))
-    return Result(exp, robot, controller, trajectory, wall, metrics, error, tool_path)
+    events = []
+    if plant.stops is not None:
+        metrics["joint_limits"] = plant.stops.summary()
+        events.append(plant.stops.first_event_line())
+    for monitor in plant.monitors:
+        metrics["collisions"] = monitor.summary()
+        events.append(monitor.first_event_line())
+    return Result(exp, robot, controller, trajectory, wall, metrics, error, tool_path,
+                  [e for e in events if e is not None])

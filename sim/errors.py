@@ -68,6 +68,28 @@ class SimulationDiverged(ArmlawsError, RuntimeError):
         super().__init__(f"simulation diverged at t={time:.4f} s: {reason}")
 
 
+class RunStopped(ArmlawsError, RuntimeError):
+    """A monitor ended the run on purpose (e.g. the first collision under ``--collisions stop``).
+
+    Not bad input: the CLI exits with ``exit_status`` (3) after writing what was logged.
+
+    Attributes
+    ----------
+    time : float
+        Simulation time of the sample that stopped the run [s].
+    trajectory : armlaws.sim.trajectory.Trajectory or None
+        Everything logged up to and including that sample.
+    """
+
+    exit_status = 3
+
+    def __init__(self, time, reason, trajectory=None):
+        self.time = time
+        self.reason = reason
+        self.trajectory = trajectory
+        super().__init__(f"run stopped at t={time:.4f} s: {reason}")
+
+
 class Unreachable(ArmlawsError, ValueError):
     """No joint configuration puts the tool at the requested pose.
 

@@ -25,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from armlaws.sim import integrators
-from armlaws.sim.errors import ConfigError, SimulationDiverged
+from armlaws.sim.errors import ConfigError, RunStopped, SimulationDiverged
 from armlaws.sim.fields import POSITIVE, Number, OneOf, Settings, require, setting
 from armlaws.sim.plant import Plant
 from armlaws.sim.trajectory import Trajectory
@@ -102,11 +102,19 @@ def simulate(plant, controller, reference, duration: float, settings: LoopSettin
     q0, v0 : array, shape (nv,), optional
         Initial state (default: zero configuration, at rest).
 
+    The plant's joint stops (``plant.stops``) act after every physics step; its monitors
+    (``plant.monitors``) see every logged sample.
+
     Raises
     ------
     SimulationDiverged
         A state became non-finite or a joint faster than ``max_speed``; the
         exception carries the log up to that point.
+    RunStopped
+        A monitor ended the run (e.g. a collision under ``--collisions stop``); the exception
+        carries the log up to and including the sample that stopped it.
+    ConfigError
+        The start is outside the joint limits while they are enforced.
     """
     if not isinstance(plant, Plant):
         plant = Plant(plant)
@@ -131,9 +139,12 @@ def simulate(plant, controller, reference, duration: float, settings: LoopSettin
         return traj.truncated(k)
 
     plant.reset()
+    if plant.stops is not None:
+        plant.stops.check_start(q)
     controller.reset(q, v)
     advance = _period_stepper(plant, controller, settings)
     torque_for, update, measure = controller.torque_for, controller.update, plant.measure
+    monitors = plant.monitors
     max_speed = settings.max_speed
     start = time.perf_counter()
     for k in range(n):
@@ -142,6 +153,11 @@ def simulate(plant, controller, reference, duration: float, settings: LoopSettin
         u = update(t, qm, vm, q_ref[k])
         tau = torque_for(qm, vm, u)
         log_q[k], log_v[k], log_tau[k], log_u[k] = q, v, tau, u
+        for monitor in monitors:
+            try:
+                monitor.sample(k, t, q, v)
+            except RunStopped as exc:
+                raise RunStopped(float(t), exc.reason, partial(k + 1)) from None
         if k == n - 1:
             break
         q, v = advance(t, q, v, tau, u)
@@ -168,6 +184,7 @@ def _period_stepper(plant, controller, settings):
     model = plant.robot.model
     at_physics = settings.linearize_at == "physics"
     torque_for = controller.torque_for
+    stops = plant.stops.apply if plant.stops is not None else None
     entry = integrators.INTEGRATORS.entry(settings.integrator)
     if entry.data.get("inline"):
         add = integrators.position_update(model)
@@ -185,6 +202,8 @@ def _period_stepper(plant, controller, settings):
                     tau = torque_for(q, v, u)  # eq. (10) at every physics step
                 v = v + dt * accel_of(t + i * dt, q, v, tau)
                 q = add(q, dt * v)
+                if stops is not None:
+                    q, v = stops(t + (i + 1) * dt, q, v)
             return q, v
 
         return advance
@@ -202,6 +221,8 @@ def _period_stepper(plant, controller, settings):
                 def accel(qq, vv, ts=ts):
                     return accel_of(ts, qq, vv, tau)
             q, v = step(model, accel, q, v, dt)
+            if stops is not None:
+                q, v = stops(ts + dt, q, v)
         return q, v
 
     return advance

@@ -24,12 +24,20 @@ class Plant:
         Applied in order to the torque, and to the measurement.
     seed : int
         Seed of the generator handed to random perturbations at ``reset``.
+    stops : armlaws.sim.joint_stops.JointStops, optional
+        Joint limits as stops (or watched), applied after every physics step; None: the paper's
+        idealized plant, whose joints pass their limits.
+    monitors : sequence
+        Checks of every logged sample (``reset()``, ``sample(k, t, q, v)``), e.g. collisions
+        (``armlaws.sim.collision_monitor``); one may end the run by raising ``RunStopped``.
     """
 
-    def __init__(self, robot, perturbations=(), seed: int = 0):
+    def __init__(self, robot, perturbations=(), seed: int = 0, stops=None, monitors=()):
         self.robot = robot
         self.perturbations = tuple(perturbations)
         self.seed = seed
+        self.stops = stops
+        self.monitors = tuple(monitors)
         self._model = robot.model
         self._data = robot.model.createData()
 
@@ -41,6 +49,10 @@ class Plant:
         rng = np.random.default_rng(self.seed)
         for p in self.perturbations:
             p.reset(rng)
+        if self.stops is not None:
+            self.stops.reset()
+        for m in self.monitors:
+            m.reset()
 
     def applied_torque(self, t, q, v, tau) -> np.ndarray:
         """Torque [N m] that reaches the joints, shape (nv,)."""

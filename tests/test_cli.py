@@ -23,8 +23,9 @@ TOP_KEYS = {"robot", "law", "reference", "control_period_s", "physics_dt_s", "du
 
 def test_simulate_writes_schema(tmp_path):
     out = tmp_path / "run"
+    # the paper's idealized plant: the 1 rad step passes the shoulder's +35 deg stop
     assert main(["simulate", "--law", "pd", "--reference", "step", "--amplitude", "1.0",
-                 "--duration", "8", "--out", str(out)]) == 0
+                 "--duration", "8", "--joint-limits", "off", "--out", str(out)]) == 0
     with open(out / "trajectory.csv") as f:
         header = next(csv.reader(f))
         rows = sum(1 for _ in f)
@@ -83,7 +84,8 @@ def test_invalid_urdf_one_line(tmp_path, capsys):
 
 def test_diverged_run_writes_its_log_and_exits_2(tmp_path, capsys):
     out = tmp_path / "div"
-    assert main(["simulate", "--kp", "4e5", "--kd", "0", "--duration", "5", "--out", str(out)]) == 2
+    assert main(["simulate", "--kp", "4e5", "--kd", "0", "--duration", "5", "--joint-limits", "off",
+                 "--collisions", "off", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "simulation diverged at t=" in err and err.count("\n") == 1
     metrics = json.loads((out / "metrics.json").read_text())

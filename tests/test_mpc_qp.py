@@ -107,9 +107,10 @@ def test_soft_joint_limit_exceeded_only_by_the_reported_slack(ed7220c):
     assert np.all(excess <= slack[:, None] + 1e-6)  # ... by no more than the slack
     assert np.max(excess[1]) == pytest.approx(slack[1], abs=1e-5)
     np.testing.assert_allclose(slack[[0, 2, 3]], 0.0, atol=1e-6)
-    # closed loop: the unconstrained MPC overshoots the shoulder limit by the full step
-    a = run(Experiment(law="mpc", amplitude=[0.0, 1.0, 0.0, 0.0], duration=2.0))
-    b = run(Experiment(law="mpc-qp", amplitude=[0.0, 1.0, 0.0, 0.0], duration=2.0))
+    # closed loop on the idealized plant (no stops: the controller alone keeps the limit): the
+    # unconstrained MPC overshoots the shoulder limit by the full step
+    a = run(Experiment(law="mpc", amplitude=[0.0, 1.0, 0.0, 0.0], duration=2.0, plant=PlantSettings.idealized()))
+    b = run(Experiment(law="mpc-qp", amplitude=[0.0, 1.0, 0.0, 0.0], duration=2.0, plant=PlantSettings.idealized()))
     assert a.trajectory.q[:, 1].max() > 1.0
     assert b.trajectory.q[:, 1].max() < upper[1] + 0.05
 

@@ -10,13 +10,16 @@ import pytest
 
 from armlaws.lab.experiment import Experiment, run
 from armlaws.lab.studies.paper import DEFINITIONS, TABLE3
+from armlaws.sim.perturbations import PlantSettings
 
 
 @pytest.fixture(scope="module")
 def steps():
+    """Table III's step on the paper's idealized plant (joints pass their limits, no contacts)."""
+    paper = PlantSettings.idealized()
     return {
-        "hinf": run(Experiment(law="hinf", reference="step", duration=15.0)),
-        "mpc": run(Experiment(law="mpc", reference="step", duration=8.0)),
+        "hinf": run(Experiment(law="hinf", reference="step", duration=15.0, plant=paper)),
+        "mpc": run(Experiment(law="mpc", reference="step", duration=8.0, plant=paper)),
     }
 
 

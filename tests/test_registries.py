@@ -163,7 +163,7 @@ def test_a_law_in_one_file_and_one_registry_line(proportional_law, tmp_path, cap
     out = tmp_path / "run"
     # sampled at 1 ms so that the zero-order hold (0.8 pp more overshoot at 5 ms) stays under 0.5 pp
     assert main(["simulate", "--config", str(exp_file), "--gain", "15", "--control-period", "0.001",
-                 "--out", str(out)]) == 0
+                 "--joint-limits", "off", "--out", str(out)]) == 0
     m = json.loads((out / "metrics.json").read_text())
     assert m["law"] == "proportional"
     # q'' + q' + (1 + gain) q = (1 + gain) r: unit DC gain, zeta = 1 / (2 sqrt(16)) = 0.125 (the

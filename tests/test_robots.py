@@ -230,7 +230,7 @@ def _normalized_step(law, robot, amplitude):
     result = run(exp)
     assert result.error is None, result.error
     traj = result.trajectory
-    return traj.q / np.asarray(amplitude, dtype=float), result
+    return (traj.q - traj.q[0]) / np.asarray(amplitude, dtype=float), result
 
 
 @pytest.fixture(scope="module")
@@ -244,10 +244,11 @@ def test_every_law_settles_the_same_step(law, robot, ed7220c_steps):
     """Under eq. (10) with the exact model every joint of every arm is q'' + q' + q = u_c:
     the normalized response equals the ED7220C's, joint by joint, whatever the step's sign
     (a per-joint amplitude)."""
-    limits = load_robot(robot).limits
+    arm = load_robot(robot)
+    limits, q0 = arm.limits, arm.start[0]  # the default start: inside the limits (SRDF, or 0)
     nv = len(limits.upper)
-    # Per joint: a step up where the upper limit allows it, else down (Panda's joint 4).
-    amplitude = np.where(limits.upper >= STEP, STEP, -STEP)
+    # Per joint: a step up from the start where the upper limit allows it, else down.
+    amplitude = np.where(limits.upper >= q0 + STEP, STEP, -STEP)
     y, result = _normalized_step(law, robot, amplitude)
     y_ref, ref = ed7220c_steps[law]
     if law not in LIMIT_AWARE:

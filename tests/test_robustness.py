@@ -44,7 +44,8 @@ def test_constrained_mpc_keeps_the_tight_limits_the_paper_mpc_breaks(tight_rows)
 
 
 def test_a_diverging_run_is_reported_failed_with_finite_figures():
-    kick = Scenario("kick", "1e4 N m on the wrist", plant=PlantSettings(disturbances=(
+    # on the idealized plant: the wrist's stop would otherwise catch the kick
+    kick = Scenario("kick", "1e4 N m on the wrist", plant=PlantSettings.idealized(disturbances=(
         TorqueDisturbance("pulse", ("wrist_pitch",), start=0.1, duration=0.2, magnitude=1e4),)))
     row, result = run_case("pd", kick, duration=1.0)
     assert row["status"].startswith("failed: simulation diverged at t=")

@@ -34,8 +34,9 @@ def test_meshcat_on_a_taken_port_says_why_in_one_line_after_writing_the_files(tm
         busy.bind(("127.0.0.1", 0))
         busy.listen()
         port = busy.getsockname()[1]
-        code, out, err = _run(capsys, "simulate", "--duration", "0.5", "--out", str(out_dir),
-                              "--meshcat", "--meshcat-port", str(port), "--meshcat-hold", "0")
+        code, out, err = _run(capsys, "simulate", "--duration", "0.5", "--out", str(out_dir), "--joint-limits",
+                              "off", "--collisions", "off", "--meshcat", "--meshcat-port", str(port),
+                              "--meshcat-hold", "0")
     assert code == 2
     lines = err.strip().splitlines()
     assert len(lines) == 1

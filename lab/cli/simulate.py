@@ -10,6 +10,7 @@ do not.
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from armlaws.ctrl.laws import LAWS, parameters, settings_class, summary
@@ -103,6 +104,8 @@ def run_and_write(args, exp) -> int:
     source = f" from {args.config}" if args.config else ""
     print(f"wrote {out}/trajectory.csv, metrics.json, response.png{source} "
           f"({result.metrics['real_time_factor'] or 0:.0f}x real time)")
+    for line in result.events:  # the physical arm's first events: one line each
+        print(f"armlaws simulate: {line}", file=sys.stderr)
     views.after_simulate(args, result)
     if result.error is not None:
         raise result.error

@@ -18,6 +18,7 @@ import numpy as np
 from armlaws.lab.experiment import Experiment, run
 from armlaws.lab.studies.claims import STUDY_KEYS, held_torque_comparison, horizon_study, wu_study
 from armlaws.lab.studies.paper import LABELS, TABLE3, search_r_w, table3_rows
+from armlaws.sim.perturbations import PlantSettings
 from armlaws.viz.bars import table3_bar_chart
 from armlaws.viz.plots import save_lines, save_response
 from armlaws.viz.tables import fmt, markdown, write_csv
@@ -39,8 +40,14 @@ SEVERAL = 2.0  # [1] "several times shorter": at least this ratio
 IDENTICAL_RAD = 1e-9  # [rad] joints whose responses differ by less are "identical"
 
 
+# The paper's plant: its Simulink model has no joint stops and no contacts (section IV). The
+# physical arm's answer to the same experiment is physical_arm.md's.
+PAPER_PLANT = PlantSettings.idealized()
+
+
 def _step(law: str, **changes) -> Experiment:
-    return Experiment(law=law, reference="step", amplitude=1.0, duration=STEP_DURATION[law], **changes)
+    return Experiment(law=law, reference="step", amplitude=1.0, duration=STEP_DURATION[law], plant=PAPER_PLANT,
+                      **changes)
 
 
 def reproduce(out) -> dict:
@@ -60,7 +67,7 @@ def reproduce(out) -> dict:
     figures = {}
     for name, (law, reference, duration) in FIGURES.items():
         result = steps[law] if reference == "step" else run(
-            Experiment(law=law, reference=reference, duration=duration))
+            Experiment(law=law, reference=reference, duration=duration, plant=PAPER_PLANT))
         traj = result.trajectory if reference != "step" else result.trajectory.truncated(
             int(round(duration / result.experiment.loop.control_period)) + 1)
         save_response(traj, out / f"{name}.png", f"{LAW_TITLES[law]}, {reference} (paper Fig. {name[3:]})")

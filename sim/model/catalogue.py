@@ -25,7 +25,7 @@ from armlaws.sim.registry import Registry
 
 BUNDLED = Registry("bundled robot")
 BUNDLED.add("ed7220c", "ed7220c.urdf", parameters="ed7220c.toml", lock=("wrist_roll",),
-            lock_reason="the paper's 4-joint model",
+            lock_reason="the paper's 4-joint model", start_reason="q = 0, the paper's zero (arm stretched, tool down)",
             help="the ED7220C of the paper (Table I, estimated inertias); wrist roll locked, as the paper")
 DEFAULT_ROBOT = "ed7220c"  # what no --robot means
 
@@ -58,6 +58,7 @@ class Entry:
     bundled: bool = False  # shipped with armlaws (BUNDLED)
     lock: tuple | None = None  # joints locked by default (bundled robots), None: automatic
     lock_reason: str = ""  # why, for the notes
+    start_reason: str | None = None  # bundled robots start at q = 0, for this reason; None: the rule of sim.model.start
 
 
 def _normal(name: str) -> str:
@@ -93,7 +94,7 @@ def bundled_entry(name: str = DEFAULT_ROBOT) -> Entry:
     """The catalogue entry of a bundled robot (``BUNDLED``)."""
     e = BUNDLED.entry(name)
     return Entry(name, _urdf.file(e.target), (), (), bundled=True, lock=tuple(e.data.get("lock", ())),
-                 lock_reason=e.data.get("lock_reason", ""))
+                 lock_reason=e.data.get("lock_reason", ""), start_reason=e.data.get("start_reason"))
 
 
 def entries() -> list:

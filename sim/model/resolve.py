@@ -30,6 +30,7 @@ from armlaws.sim.errors import ArmlawsError, ConfigError
 from armlaws.sim.model.catalogue import DEFAULT_ROBOT, Entry, entries, find, package_dirs
 from armlaws.sim.model.kinematic_tree import LockPlan, plan_locks, read_joints
 from armlaws.sim.model.robot import Robot
+from armlaws.sim.model.start import find_srdf
 from armlaws.sim.model.urdf_check import check_urdf
 
 # Defaults for a kept joint whose URDF gives no limit. Estimate: about twice
@@ -146,7 +147,8 @@ def resolve(spec=None, lock=None, tip=None, q_locked=None) -> Resolution:
     # "gripper"): such a joint is renamed in the model it builds.
     links = {j.child for j in joints} | {j.parent for j in joints}
     built_name = {j: f"{j}__locked" if j in links else j for j in locked}
-    full = pin.buildModelFromXML(_as_one_dof(path, built_name))
+    xml = _as_one_dof(path, built_name)
+    full = pin.buildModelFromXML(xml)
     full.name = full.name or name
     defaults = _fill_limits(full, joints, built_name)
     ids = [full.getJointId(built_name[j]) for j in locked]
@@ -161,7 +163,10 @@ def resolve(spec=None, lock=None, tip=None, q_locked=None) -> Resolution:
         q_full[full.joints[full.getJointId(built_name[j])].idx_q] = float(value)
     model = pin.buildReducedModel(full, ids, q_full) if ids else full
     model.name = full.name
-    robot = Robot(model, path, locked, q_full, entry.package_dirs)
+    robot = Robot(model, path, locked, q_full, entry.package_dirs, xml=xml, locked_ids=tuple(ids),
+                  srdf=find_srdf(path))
+    if entry.start_reason is not None:
+        robot.start = (np.zeros(robot.nq), entry.start_reason)
     kept = set(robot.joint_names)
     defaults = {k: [j for j in v if j in kept] for k, v in defaults.items()}
     return Resolution(robot, name, plan, {k: v for k, v in defaults.items() if v})

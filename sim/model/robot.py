@@ -17,6 +17,7 @@ import pinocchio as pin
 
 from armlaws.sim.errors import ConfigError, JointNotFound
 from armlaws.sim.model.catalogue import DEFAULT_ROBOT, bundled_entry
+from armlaws.sim.model.start import default_start, find_srdf
 from armlaws.sim.model.urdf_check import check_urdf
 
 
@@ -46,18 +47,36 @@ class Robot:
         shape (nq_full,).
     package_dirs : tuple of str
         Folders where ``package://`` mesh paths are looked up.
+    xml : str, optional
+        The URDF text the full model was built from (default: the file's); the collision
+        geometry is built from the same text (``armlaws.sim.model.collision``).
+    locked_ids : tuple of int
+        Joint ids of the locked joints in the full model built from ``xml``.
+    srdf : Path, optional
+        The robot's SRDF (reference configurations, disabled collision pairs).
+    start : tuple, optional
+        ``(q0 [rad] shape (nq,), source)``: where a run starts by default and why
+        (``armlaws.sim.model.start``); default: the nearest point of the ranges to q = 0.
     """
 
-    def __init__(self, model, urdf_path, locked=(), q_full=None, package_dirs=()):
+    def __init__(self, model, urdf_path, locked=(), q_full=None, package_dirs=(), xml=None, locked_ids=(),
+                 srdf=None, start=None):
         self.model = model
         self.data = model.createData()
         self.urdf_path = Path(urdf_path)
         self.locked = tuple(locked)
         self.q_full = q_full
         self.package_dirs = tuple(package_dirs)
+        self.xml = xml
+        self.locked_ids = tuple(locked_ids)
+        self.srdf = None if srdf is None else Path(srdf)
         self.name = model.name
         self._frame_ids = {}
         self._lower = np.tril_indices(model.nv, -1)
+        if start is None:
+            lim = self.limits
+            start = default_start(self.joint_names, lim.lower, lim.upper, self.srdf)
+        self.start = (np.asarray(start[0], float).copy(), start[1])
 
     @classmethod
     def from_urdf(cls, path=None, locked=None, q_locked=None, package_dirs=()):
@@ -77,11 +96,15 @@ class Robot:
         """
         default = bundled_entry(DEFAULT_ROBOT)
         path = Path(path) if path is not None else default.path
+        bundled = path == default.path
         if locked is None:
-            locked = default.lock if path == default.path else ()
+            locked = default.lock if bundled else ()
         check_urdf(path)
         full = pin.buildModelFromUrdf(str(path))
-        return cls._reduce(full, path, tuple(locked), q_locked or {}, tuple(package_dirs))
+        robot = cls._reduce(full, path, tuple(locked), q_locked or {}, tuple(package_dirs))
+        if bundled:
+            robot.start = (np.zeros(robot.nq), default.start_reason)
+        return robot
 
     @classmethod
     def _reduce(cls, full, path, locked, q_locked, package_dirs):
@@ -100,7 +123,7 @@ class Robot:
         model.name = full.name
         if model.nv == 0:
             raise ConfigError(f"locking {', '.join(locked)} leaves no movable joint")
-        return cls(model, path, locked, q_full, package_dirs)
+        return cls(model, path, locked, q_full, package_dirs, locked_ids=tuple(ids), srdf=find_srdf(path))
 
     # -- description -----------------------------------------------------
 
@@ -186,4 +209,9 @@ class Robot:
 
     def copy(self) -> Robot:
         """An independent robot with a copy of the model and fresh data."""
-        return Robot(self.model.copy(), self.urdf_path, self.locked, self.q_full, self.package_dirs)
+        return Robot(self.model.copy(), self.urdf_path, self.locked, self.q_full, self.package_dirs, self.xml,
+                     self.locked_ids, self.srdf, self.start)
+
+    def source_xml(self) -> str:
+        """The URDF text the full model was built from."""
+        return self.xml if self.xml is not None else self.urdf_path.read_text()

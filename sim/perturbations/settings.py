@@ -18,14 +18,75 @@ from dataclasses import asdict
 
 import numpy as np
 
-from armlaws.sim.fields import Integer, Settings, setting
+from armlaws.sim import collision_monitor, joint_stops
+from armlaws.sim.collision_monitor import CollisionMonitor
+from armlaws.sim.errors import ConfigError
+from armlaws.sim.fields import Check, Integer, Number, OneOf, SettingError, Settings, setting
+from armlaws.sim.joint_stops import JointStops
+from armlaws.sim.model.collision import CollisionModel
 from armlaws.sim.perturbations.perturbation import STAGES
 from armlaws.sim.perturbations.registry import effects
 from armlaws.sim.plant import Plant
 
 
+class _TableHeight(Check):
+    """The table's top: a number [m], "base" (the base's lowest collision point) or "none"."""
+
+    expected = 'a height [m], "base" (the base\'s lowest collision point) or "none" (no table)'
+
+    def __call__(self, value):
+        if value in ("base", "none"):
+            return value
+        try:
+            return Number()(value)
+        except SettingError:
+            raise SettingError(self.expected) from None
+
+
+def _table_height(text: str):
+    """``--table-height``: a number, or the words base and none."""
+    if text in ("base", "none"):
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise ConfigError(f"--table-height {text!r}: expected a height [m], base or none") from None
+
+
+# The physical arm's own limits and checks (not perturbations: on by default). The paper's
+# idealized plant is joint_limits = "off", collisions = "off".
+PHYSICAL = [
+    ("seed", int, setting(0, unit="1", check=Integer(lo=0), flag="--seed",
+                          help="seed of the plant's random effects (default 0)")),
+    ("joint_limits", str, setting("enforce", check=OneOf(joint_stops.MODES), flag="--joint-limits",
+                                  help="URDF position limits as hard stops (enforce, default), reported "
+                                       "only (warn), or ignored as in the paper's plant (off)")),
+    ("restitution", float, setting(0.0, unit="1", check=Number(lo=0.0, hi=1.0, hi_open=True),
+                                   help="share of the speed into a joint stop that bounces back (0: inelastic)")),
+    ("collisions", str, setting("warn", check=OneOf(collision_monitor.MODES), flag="--collisions",
+                                help="self- and table collisions: report the first contacts (warn, default), "
+                                     "end the run at the first (stop, exit status 3), or ignore (off)")),
+    ("table_height", object, setting("base", unit="m", check=_TableHeight(), flag="--table-height",
+                                     metavar="M|base|none", parse=_table_height,
+                                     help="top of a table under the base (default base: the base's lowest "
+                                          "collision point; none: no table)")),
+    ("collision_stride", int, setting(1, unit="samples", check=Integer(lo=1),
+                                      help="check collisions every this many logged samples (1: at the "
+                                           "control period)")),
+]
+
+
+IDEALIZED = {"joint_limits": "off", "collisions": "off"}  # the paper's plant: no stops, no contacts
+
+
 class _PlantSettingsBase(Settings):
     """Methods of ``PlantSettings`` (its fields come from the registry)."""
+
+    @classmethod
+    def idealized(cls, **changes):
+        """The paper's idealized plant (joints pass their limits, links pass through each other),
+        with ``changes`` on top."""
+        return cls(**{**IDEALIZED, **changes})
 
     def active(self) -> list:
         """Names of the perturbations switched on, in registry order."""
@@ -42,8 +103,7 @@ class _PlantSettingsBase(Settings):
 
 
 def _plant_settings_class():
-    fields = [("seed", int, setting(0, unit="1", check=Integer(lo=0), flag="--seed",
-                                    help="seed of the plant's random effects (default 0)"))]
+    fields = list(PHYSICAL)
     for effect in effects():
         for f in dataclasses.fields(effect.settings_class):
             default = dict(default=f.default) if f.default is not dataclasses.MISSING else \
@@ -60,7 +120,7 @@ def _plant_settings_class():
 PlantSettings = _plant_settings_class()
 
 
-def build_plant(robot, settings=None) -> Plant:
+def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None) -> Plant:
     """The plant for ``robot`` under ``settings`` (``PlantSettings``; on a copy of the robot).
 
     Parameters
@@ -68,7 +128,12 @@ def build_plant(robot, settings=None) -> Plant:
     robot : armlaws.sim.model.robot.Robot
         The nominal arm (its effort limits are the ones saturation uses).
     settings : PlantSettings, optional
-        Default: none of the perturbations.
+        Default: none of the perturbations; joint stops enforced, collisions reported.
+    physics_dt : float
+        [s] the physics step (the joint stops count time in steps).
+    q_start : array, shape (nq,), optional
+        [rad] the run's start: collision pairs already in contact there are not checked
+        (default: the robot's default start).
     """
     settings = PlantSettings() if settings is None else settings
     on = [e for e in effects() if e.active(settings)]
@@ -81,4 +146,13 @@ def build_plant(robot, settings=None) -> Plant:
         for effect in on:
             if effect.stage == stage:
                 hooks += effect.hooks(plant_robot, settings)
-    return Plant(plant_robot, hooks, seed=int(settings.seed))
+    stops = None
+    if settings.joint_limits != "off":
+        stops = JointStops(plant_robot, settings.joint_limits, settings.restitution, physics_dt)
+    monitors = []
+    if settings.collisions != "off":
+        q_ref = plant_robot.start[0] if q_start is None else q_start
+        table = None if settings.table_height == "none" else settings.table_height
+        model = CollisionModel(plant_robot, q_ref, table)
+        monitors.append(CollisionMonitor(model, settings.collisions, settings.collision_stride))
+    return Plant(plant_robot, hooks, seed=int(settings.seed), stops=stops, monitors=monitors)
