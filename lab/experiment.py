@@ -19,15 +19,18 @@ from armlaws.ctrl.computed_torque import FeedbackLinearization
 from armlaws.ctrl.feedforward import with_reference
 from armlaws.ctrl.laws import LAWS, check_params
 from armlaws.ctrl.laws import make as make_law
+from armlaws.sim.actuators.build import actuator
 from armlaws.sim.errors import ConfigError, RunStopped, SimulationDiverged
 from armlaws.sim.fields import (
     Boolean,
+    Check,
     Names,
     Nested,
     Number,
     OneOf,
     Optional,
     PerJoint,
+    SettingError,
     Settings,
     Table,
     Text,
@@ -54,6 +57,33 @@ METRIC_KEYS = (
 def comma_names(text: str) -> tuple:
     """'a, b,' -> ('a', 'b'); '' -> () (e.g. --lock '' locks nothing)."""
     return tuple(x.strip() for x in text.split(",") if x.strip())
+
+
+def yes_no(text: str) -> bool:
+    """``--armature-in-controller yes``: yes/no, true/false."""
+    words = {"yes": True, "true": True, "no": False, "false": False}
+    if text.lower() not in words:
+        raise ConfigError(f"{text!r}: expected yes or no")
+    return words[text.lower()]
+
+
+def actuators_option(text: str):
+    """``--actuators none|robot|FILE.toml``: none, the robot parameter file's block, or a file's."""
+    if text in ("none", "robot"):
+        return None if text == "none" else "robot"
+    data = read_toml(text, "actuator file")
+    return data.get("actuators", data)
+
+
+class _ActuatorSpec(Check):
+    expected = 'none, "robot" (the robot parameter file\'s [actuators]) or an [actuators] table'
+
+    def __call__(self, value):
+        if value is None or value == "robot" or isinstance(value, dict):
+            return value
+        if value == "none":
+            return None
+        raise SettingError(self.expected)
 
 
 @dataclass(frozen=True)
@@ -94,6 +124,14 @@ class Experiment(Settings):
     q0: object = setting(None, unit="rad", check=Optional(PerJoint(Number())), flag="--q0", metavar="Q[,Q...]",
                          help="start configuration, one value or one per joint (default: the robot's "
                               "default start, inside its limits; a task reference starts on its path)")
+    actuators: object = setting(None, check=_ActuatorSpec(), flag="--actuators", metavar="none|robot|FILE.toml",
+                                parse=actuators_option,
+                                help="joint actuators: ideal torque sources (none, default), the robot "
+                                     "parameter file's motors (robot), or an [actuators] block")
+    armature_in_controller: bool = setting(True, check=Boolean(), flag="--armature-in-controller",
+                                           metavar="yes|no", parse=yes_no,
+                                           help="eq. (10) includes the motors' reflected inertia N^2 J_m "
+                                                "(default yes)")
     feedforward: bool = setting(False, check=Boolean(), flag="--feedforward",
                                 help="add the reference feedforward r'' + r' + r; the law acts on the error")
     preview: bool = setting(False, check=Boolean(), flag="--preview",
@@ -214,10 +252,14 @@ def run(exp: Experiment, plant=None) -> Result:
     if np.any(np.asarray(exp.effort_scale, dtype=float) != 1.0):
         robot = scale_effort(robot, exp.effort_scale)
     reference = build_reference(exp, robot)
-    controller = build_controller(exp, robot.copy(), reference)
+    motors = actuator(exp.actuators, robot, exp.loop.physics_dt)
+    model = robot.copy()
+    if motors is not None and exp.armature_in_controller:
+        model.model.armature = motors.armature()  # eq. (10) with N^2 J_m on M's diagonal
+    controller = build_controller(exp, model, reference)
     q0, q0_source = start_of(exp, robot, reference)
     if plant is None:
-        plant = build_plant(robot, exp.plant, exp.loop.physics_dt, q0)
+        plant = build_plant(robot, exp.plant, exp.loop.physics_dt, q0, actuator=motors)
     start = time.perf_counter()
     error = None
     try:
@@ -253,6 +295,9 @@ def run(exp: Experiment, plant=None) -> Result:
     for name, column in trajectory.events.items():
         metrics[f"{name}s"] = int(np.sum(column))
     events = []
+    if motors is not None:
+        metrics["actuators"] = {**motors.summary(), "armature_in_controller": exp.armature_in_controller}
+        events.append(motors.first_event_line())
     if plant.stops is not None:
         metrics["joint_limits"] = plant.stops.summary()
         events.append(plant.stops.first_event_line())

@@ -142,7 +142,7 @@ class Registry:
     def entry(self, name) -> Entry:
         """The entry ``name``; ConfigError listing the names otherwise."""
         self._read_plugins()
-        if name not in self._entries:
+        if not isinstance(name, str) or name not in self._entries:
             raise ConfigError(f"{self.family}={name!r}; expected one of {self.expected()}")
         return self._entries[name]
 

@@ -58,7 +58,7 @@ def test_every_scenario_is_named_and_distinct():
     (armlaws.sim.perturbations.registry), so a new perturbation joins the study by itself."""
     names = [s.name for s in SCENARIOS]
     assert names == ["nominal", "tight", "friction", "payload", "links+30", "links-30", "pulse",
-                     "encoder"]
+                     "encoder", "motors", "motors-unaware"]
     assert len({s.plant for s in SCENARIOS} | {s.effort_scale for s in SCENARIOS}) > 2
 
 

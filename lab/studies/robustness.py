@@ -24,6 +24,7 @@ import numpy as np
 
 from armlaws.ctrl.laws import LAWS as KNOWN_LAWS
 from armlaws.lab.experiment import Experiment, run
+from armlaws.sim.actuators.registry import ACTUATORS
 from armlaws.sim.errors import ArmlawsError, ConfigError
 from armlaws.sim.perturbations import PlantSettings, Scenario
 from armlaws.sim.perturbations.registry import effects
@@ -36,9 +37,11 @@ BAND = 0.05  # [1] "tracks": final error within 5 % of the step
 
 
 def scenarios() -> tuple:
-    """The nominal plant, then every scenario the registered perturbations contribute, in registry order."""
+    """The nominal plant, then every scenario the registered perturbations contribute, then the
+    actuator models', each in registry order."""
     return (Scenario("nominal", "plant = controller model"),
-            *(case for effect in effects() for case in effect.scenarios))
+            *(case for effect in effects() for case in effect.scenarios),
+            *(case for entry in ACTUATORS.entries() for case in entry.data.get("scenarios", ())))
 
 
 SCENARIOS = scenarios()
@@ -62,7 +65,7 @@ def run_case(law: str, case: Scenario, duration: float = DURATION, step=STEP, se
     plant = replace(case.plant, seed=seed) if isinstance(case.plant, PlantSettings) else \
         PlantSettings(**dict(case.plant), seed=seed)
     exp = Experiment(law=law, amplitude=list(step), duration=duration,
-                     effort_scale=case.effort_scale, plant=plant)
+                     effort_scale=case.effort_scale, plant=plant, **dict(case.experiment))
     try:
         result = run(exp)
     except ArmlawsError as exc:

@@ -46,10 +46,12 @@ class Scenario:
     description: str
     plant: object = ()  # PlantSettings, or its fields set
     effort_scale: float = 1.0  # [1] factor on the URDF effort limits
+    experiment: object = ()  # other Experiment fields set (e.g. actuators)
 
     def __post_init__(self):
-        if isinstance(self.plant, dict):
-            object.__setattr__(self, "plant", tuple(sorted(self.plant.items())))
+        for name in ("plant", "experiment"):
+            if isinstance(getattr(self, name), dict):
+                object.__setattr__(self, name, tuple(sorted(getattr(self, name).items())))
 
 
 class PlantEffect:

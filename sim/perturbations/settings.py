@@ -120,7 +120,7 @@ def _plant_settings_class():
 PlantSettings = _plant_settings_class()
 
 
-def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None) -> Plant:
+def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None, actuator=None) -> Plant:
     """The plant for ``robot`` under ``settings`` (``PlantSettings``; on a copy of the robot).
 
     Parameters
@@ -134,6 +134,9 @@ def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None) -
     q_start : array, shape (nq,), optional
         [rad] the run's start: collision pairs already in contact there are not checked
         (default: the robot's default start).
+    actuator : armlaws.sim.actuators.actuator.Actuator, optional
+        The joints' motors: their armature goes into the plant's model, their torque limits
+        act first on the commanded torque. None: ideal torque sources.
     """
     settings = PlantSettings() if settings is None else settings
     on = [e for e in effects() if e.active(settings)]
@@ -142,6 +145,9 @@ def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None) -
         if effect.stage == "model":
             plant_robot = effect.model(plant_robot, settings)
     hooks = []
+    if actuator is not None:
+        plant_robot.model.armature = actuator.armature()
+        hooks.append(actuator)
     for stage in STAGES[1:]:
         for effect in on:
             if effect.stage == stage:
