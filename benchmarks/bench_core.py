@@ -3,7 +3,10 @@
 Prints the per-call cost of M (CRBA), V, g and forward dynamics (ABA), the
 per-step cost of each auxiliary law for 4 joints, and the real-time factor of
 the 8 s closed loop (1,600 control steps of 5 ms, 8,000 physics steps of 1 ms)
-with each law. Figures are medians over repeats, measured in one run.
+with each law. Then the physical arm (issue 11): the cost of one collision check,
+and the paper's 8 s MPC step on the idealized plant, with joint stops, with
+collision checks, and with both (interleaved within each repeat). Figures are
+medians over repeats, measured in one run.
 
 Run: python benchmarks/bench_core.py [--repeats N]
 """
@@ -19,7 +22,9 @@ import numpy as np
 from armlaws.ctrl import FeedbackLinearization
 from armlaws.ctrl.laws import make
 from armlaws.sim.loop import LoopSettings, simulate
+from armlaws.sim.model.collision import CollisionModel
 from armlaws.sim.model.robot import Robot
+from armlaws.sim.perturbations import PlantSettings, build_plant
 from armlaws.sim.references.joint import Step
 
 
@@ -64,6 +69,35 @@ def main(argv=None) -> None:
     wall = statistics.median(run.wall_time for run in held)
     print(f"\nPD with the torque held at the control period (--linearize-at control): "
           f"{wall * 1e3:.1f} ms, {8.0 / wall:.0f}x real time")
+    physical_arm(robot, args.repeats)
+
+
+def physical_arm(robot, repeats: int) -> None:
+    """Collision-check cost, and the MPC step's real-time factor with stops and collisions on."""
+    model = CollisionModel(robot, np.zeros(robot.nv))
+    free, touching = np.zeros(robot.nv), np.array([0.0, 1.5, 0.0, 0.0])
+    print(f"\nCollision check ({len(model.pairs)} pairs of boxes and the table): "
+          f"{per_call_us(lambda: model.touching(free), repeats=repeats):.2f} us with no contact, "
+          f"{per_call_us(lambda: model.touching(touching), repeats=repeats):.2f} us with "
+          f"{len(model.touching(touching))} pairs in contact; depth of one pair "
+          f"{per_call_us(lambda: model.depth(model.touching(touching)[0]), repeats=repeats):.1f} us (a pair's "
+          "first contact only)")
+    plants = {
+        "idealized (the paper's)": PlantSettings.idealized(),
+        "joint stops (enforce)": PlantSettings(joint_limits="enforce", collisions="off"),
+        "collision checks (warn)": PlantSettings(joint_limits="off", collisions="warn"),
+        "stops and collision checks": PlantSettings(),
+    }
+    walls = {name: [] for name in plants}
+    for _ in range(repeats):
+        for name, settings in plants.items():
+            plant = build_plant(robot, settings)
+            controller = FeedbackLinearization(robot.copy(), make("mpc"))
+            walls[name].append(simulate(plant, controller, Step(1.0), 8.0, LoopSettings()).wall_time)
+    print("\n| MPC 8 s step, plant | wall [ms] | real-time factor |\n|---|---|---|")
+    for name, ws in walls.items():
+        w = statistics.median(ws)
+        print(f"| {name} | {w * 1e3:.1f} | {8.0 / w:.0f}x |")
 
 
 if __name__ == "__main__":

@@ -70,7 +70,8 @@ def test_reproduce_writes_every_file(reproduced):
     tmp_path = reproduced
     summary = json.loads((tmp_path / "summary.json").read_text())
     for name in ("table3.md", "table3.csv", "table3.png", "fig2.png", "fig3.png", "fig4.png", "fig5.png", "summary.md",
-                 "rw_search.csv", "horizon_np.csv", "horizon_nc.csv", "wu_study.csv", "held_torque.md"):
+                 "rw_search.csv", "horizon_np.csv", "horizon_nc.csv", "wu_study.csv", "held_torque.md",
+                 "physical_arm.md", "physical_arm.csv", "physical_arm.png"):
         assert (tmp_path / name).stat().st_size > 0, name
     with open(tmp_path / "table3.csv") as f:
         rows = list(csv.DictReader(f))
@@ -80,3 +81,25 @@ def test_reproduce_writes_every_file(reproduced):
     assert summary["hinf_within_target"] is True
     assert summary["overshoot_falls_with_np"] is True
     assert "does NOT" not in (tmp_path / "summary.md").read_text()
+
+
+def test_the_papers_step_on_the_physical_arm(reproduced):
+    """physical_arm.md: Table III's step with stops, collisions and motors; the summary says whether
+    the step is feasible on the ED7220C as modelled and the largest step that is."""
+    import json
+
+    summary = json.loads((reproduced / "summary.json").read_text())["physical_arm"]
+    first = summary["first_events"]
+    assert first["mpc/paper"] is None and first["hinf/paper"] is None
+    assert first["mpc/stops"]["where"] == "shoulder (upper limit)"
+    assert first["mpc/collisions"]["where"] == "base_link and gripper"
+    assert summary["paper_step_feasible"] == {"mpc": False, "hinf": False}
+    for law in ("mpc", "hinf"):
+        step = summary["largest_feasible_step_rad"][law]
+        assert 0.0 < step < 1.0
+        assert summary["limiting_event"][law] is not None
+    text = (reproduced / "summary.md").read_text()
+    assert "The paper's step is not feasible on the ED7220C as modelled" in text
+    assert "joint limits off" in text
+    table = (reproduced / "physical_arm.csv").read_text().splitlines()
+    assert len(table) == 1 + 2 * 5 * 4  # laws x models x joints

@@ -16,10 +16,12 @@ from pathlib import Path
 import numpy as np
 
 from armlaws.lab.experiment import Experiment, run
+from armlaws.lab.studies import physical_arm
 from armlaws.lab.studies.claims import STUDY_KEYS, held_torque_comparison, horizon_study, wu_study
 from armlaws.lab.studies.paper import LABELS, TABLE3, search_r_w, table3_rows
 from armlaws.sim.perturbations import PlantSettings
 from armlaws.viz.bars import table3_bar_chart
+from armlaws.viz.physical_arm_plot import save_physical_arm
 from armlaws.viz.plots import save_lines, save_response
 from armlaws.viz.tables import fmt, markdown, write_csv
 
@@ -84,9 +86,12 @@ def reproduce(out) -> dict:
     _write_wu(out, wu_rows)
     held = held_torque_comparison({law: _step(law) for law in ("hinf", "mpc")})
     _write_held(out, held)
+    physical = physical_arm.study()
+    _write_physical_arm(out, physical)
 
     summary = _summary(rows, ours, spread, candidates, horizons, wu_rows, held, steps)
     summary["figures"] = figures
+    summary["physical_arm"] = _physical_facts(physical)
     summary["wall_time_s"] = time.perf_counter() - start
     (out / "summary.md").write_text(_summary_markdown(summary))
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
@@ -179,6 +184,44 @@ def _write_held(out, held):
         "# Step per joint: eq. (10) exact between samples vs torque held over 5 ms\n\n"
         + markdown(rows, cols, heads))
     return rows
+
+
+def _write_physical_arm(out, physical) -> None:
+    """physical_arm.md, .csv and .png: Table III's step with stops, collisions and motors."""
+    keys = ["law", "config", "joint", *physical_arm.FIGURES, "first_event"]
+    write_csv(physical["rows"], keys, out / "physical_arm.csv")
+    heads = ["law", "model of the arm", "joint", "t_r [s]", "t_p [s]", "t_s [s]", "OS [%]", "first event"]
+    configs = "; ".join(f"`{name}`" for name in physical_arm.CONFIGS)
+    lines = ["# Table III's step on the physical arm", "",
+             "The paper's plant (`paper`) has no joint stops, no contacts and ideal torque sources. The same "
+             f"step (1 rad on every joint) with each part of the ED7220C as modelled, alone and together ({configs}; "
+             "`collisions` reports contacts, the trajectory after one is the contact-free one: no contact forces "
+             "are modelled; `motors`: the parameter file's estimated DC motors, eq. (10) aware of their "
+             "armature). Figures as Table III's (README); '—' where a joint never reaches its reference.", ""]
+    for law in physical_arm.LAWS:
+        lines += [f"## {LAW_TITLES[law]}", "", markdown([r for r in physical["rows"] if r["law"] == law], keys,
+                                                        heads, digits=4)]
+    lines += ["## First events", ""]
+    for (law, config), event in physical["events"].items():
+        lines.append(f"- {LAW_TITLES[law]}, `{config}`: {'none' if event is None else event.text()}")
+    lines += ["", "## Largest feasible step", "",
+              "The largest step on all joints at once that runs on the whole model (`all`) with no event, by "
+              f"bisection on (0, 1] rad ({physical_arm.SEARCH_ITERATIONS} steps):", ""]
+    for law, s in physical["search"].items():
+        limit = f"; at {s['infeasible_rad']:.4f} rad: {s['limiting_event']}" if s["infeasible_rad"] else ""
+        lines.append(f"- {LAW_TITLES[law]}: {s['feasible_rad']:.4f} rad{limit}")
+    (out / "physical_arm.md").write_text("\n".join(lines) + "\n")
+    save_physical_arm(physical["results"], physical["events"], out / "physical_arm.png", LAW_TITLES)
+
+
+def _physical_facts(physical) -> dict:
+    return {
+        "paper_step_feasible": physical["paper_step_feasible"],
+        "first_events": {f"{law}/{config}": None if e is None else {"kind": e.kind, "time_s": e.time, "where": e.where}
+                         for (law, config), e in physical["events"].items()},
+        "largest_feasible_step_rad": {law: s["feasible_rad"] for law, s in physical["search"].items()},
+        "limiting_event": {law: s["limiting_event"] for law, s in physical["search"].items()},
+    }
 
 
 def _figure_facts(traj, law, reference) -> dict:
@@ -285,6 +328,19 @@ def _summary_markdown(s) -> str:
                  f"H-infinity {s['joint_spread_rad']['hinf']:.1e} rad, MPC {s['joint_spread_rad']['mpc']:.1e} rad): "
                  f"**{'holds' if identical else 'does not hold'}** with eq. (10) evaluated at every physics step "
                  f"(threshold {IDENTICAL_RAD:g} rad).")
+    p = s["physical_arm"]
+    feasible = [LAW_TITLES[law] for law, ok in p["paper_step_feasible"].items() if ok]
+    lines += ["", "## The paper's plant and the physical arm", "",
+              "Table III and Figures 2-5 above run the paper's idealized plant: joint limits off (the 1 rad "
+              "step takes the shoulder 0.39 rad past its +35 deg travel), no contacts, ideal torque sources. "
+              + (f"The paper's step is feasible on the ED7220C as modelled for {', '.join(feasible)} only. " if feasible
+                 else "The paper's step is not feasible on the ED7220C as modelled, for either law: ")
+              + "; ".join(f"{LAW_TITLES[law]} first meets a {e['kind']} ({e['where']}) at t = {e['time_s']:.3f} s"
+                          for law in LAW_TITLES if (e := p["first_events"][f"{law}/all"]) is not None)
+              + ". The largest step on all joints at once that is: "
+              + "; ".join(f"{LAW_TITLES[law]} {p['largest_feasible_step_rad'][law]:.3f} rad (limited by "
+                          f"{p['limiting_event'][law]})" for law in LAW_TITLES if p["limiting_event"][law])
+              + " (`physical_arm.md`)."]
     lines += ["", "## What the idealized setting hides", ""]
     spread = s["held_rise_spread_s"]
     lines.append("With the torque of eq. (10) held over each 5 ms period, as a digital torque controller "
