@@ -34,10 +34,12 @@ from armlaws.sim.fields import (
     Settings,
     Table,
     Text,
+    check_lengths,
     setting,
 )
 from armlaws.sim.io.toml_file import read_toml
 from armlaws.sim.kinematics import tool as tool_tracking
+from armlaws.sim.limits import check_samples
 from armlaws.sim.loop import LoopSettings, Run, simulate
 from armlaws.sim.metrics import step_metrics
 from armlaws.sim.model.resolve import resolve
@@ -138,6 +140,7 @@ class Experiment(Settings):
                             help="--law mpc: fill eq. (9)'s R_s with the future reference")
 
     def validate(self):
+        check_samples(self.duration, self.loop.control_period)
         check_params(self.law, self.law_params)
         if self.q0 is not None and self.reference in task_references():
             raise ConfigError(f"q0 does not apply to reference={self.reference!r}: a task reference "
@@ -251,6 +254,8 @@ def run(exp: Experiment, plant=None) -> Result:
     robot = load_robot(exp.robot, exp.locked)
     if np.any(np.asarray(exp.effort_scale, dtype=float) != 1.0):
         robot = scale_effort(robot, exp.effort_scale)
+    for settings, prefix in ((exp, ""), (exp.plant, "plant."), (check_params(exp.law, exp.law_params), "law_params.")):
+        check_lengths(settings, robot.joint_names, prefix)  # one value or one per joint, before anything runs
     reference = build_reference(exp, robot)
     motors = actuator(exp.actuators, robot, exp.loop.physics_dt)
     model = robot.copy()

@@ -47,6 +47,10 @@ class JointNotFound(ArmlawsError, KeyError):
         return self.args[0]
 
 
+class OutputError(ArmlawsError, OSError):
+    """An output file or folder cannot be written (the message names it and says why)."""
+
+
 class DesignError(ArmlawsError, ValueError):
     """A controller design failed or produced an unstable closed loop."""
 

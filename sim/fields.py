@@ -83,7 +83,10 @@ class Number(Check):
             raise SettingError("a number" if self.expected.startswith("a ") else f"a number, {self.expected}")
         x = float(value)
         if math.isnan(x) or (self.finite and math.isinf(x)):
-            raise SettingError(self.expected if self.finite else "a number (not NaN)")
+            if not self.finite:
+                raise SettingError("a number (not NaN)")
+            raise SettingError(self.expected if self.expected.startswith(("finite", "a finite")) else
+                               f"finite and {self.expected}")
         if self.lo is not None and (x < self.lo or (self.lo_open and x == self.lo)):
             raise SettingError(self.expected)
         if self.hi is not None and (x > self.hi or (self.hi_open and x == self.hi)):
@@ -250,6 +253,20 @@ class Names(Check):
         if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
             raise SettingError(self.expected)
         return tuple(value)
+
+
+def check_lengths(settings, joint_names, prefix: str = "") -> None:
+    """ConfigError unless every per-joint field of ``settings`` (a ``PerJoint`` check) holds one value or one
+    per joint of ``joint_names``: the check that needs the robot, made before anything runs."""
+    nv = len(joint_names)
+    for f in dataclasses.fields(settings):
+        check = f.metadata.get("check")
+        inner = check.check if isinstance(check, Optional) else check
+        value = getattr(settings, f.name)
+        if isinstance(inner, PerJoint) and isinstance(value, tuple) and len(value) != nv:
+            unit = f.metadata.get("unit", "")
+            raise ConfigError(f"{prefix}{f.name} has {len(value)} values; expected 1 or {nv} "
+                              f"({', '.join(joint_names)})" + (f" [{unit}]" if unit and unit != "1" else ""))
 
 
 def per_joint(value, nv: int, name: str, unit: str) -> np.ndarray:

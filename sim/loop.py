@@ -27,6 +27,7 @@ import pinocchio as pin
 from armlaws.sim import integrators
 from armlaws.sim.errors import ConfigError, RunStopped, SimulationDiverged
 from armlaws.sim.fields import POSITIVE, Number, OneOf, Settings, require, setting
+from armlaws.sim.limits import check_samples
 from armlaws.sim.plant import Plant
 from armlaws.sim.trajectory import Trajectory
 
@@ -127,7 +128,7 @@ def simulate(plant, controller, reference, duration: float, settings: LoopSettin
         raise ConfigError(f"q0 and v0 must have shapes ({robot.nq},) and ({nv},)")
 
     Tc = settings.control_period
-    n = int(round(duration / Tc)) + 1
+    n = check_samples(duration, Tc)  # refused before allocating the log (armlaws.sim.limits)
     t_log = np.arange(n) * Tc
     q_ref = reference.sample(t_log, q)
     log_q, log_v = np.empty((n, nv)), np.empty((n, nv))

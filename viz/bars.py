@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from armlaws.sim.errors import ConfigError
-from armlaws.viz.plots import _pyplot
+from armlaws.viz.plots import _pyplot, save_figure
 
 SERIES = (  # key, label, colour, hatch
     ("paper_hinf", "H-inf, paper", "#9ecae1", "//"),
@@ -84,6 +84,6 @@ def table3_bar_chart(rows, path) -> Path:
     fig = table3_figure(rows)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from armlaws.sim.io.atomic import write_text
 from armlaws.viz.animation import TRAIL_CHUNK, run_animation
 from armlaws.viz.recorder import SceneRecorder
 from armlaws.viz.replay import DEFAULT_FPS
@@ -60,7 +61,7 @@ def export_html(robot, trajectory, path, **kwargs) -> Path:
     """Write ``replay_html(robot, trajectory, **kwargs)`` to ``path``; returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(replay_html(robot, trajectory, **kwargs), encoding="utf-8")
+    write_text(path, replay_html(robot, trajectory, **kwargs))
     return path
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from armlaws.viz.plots import _pyplot
+from armlaws.viz.plots import _pyplot, save_figure
 
 JOINTS = ("shoulder", "elbow")
 
@@ -44,6 +44,6 @@ def save_physical_arm(results: dict, events: dict, path, titles=None) -> Path:
     axes[0][0].legend(fontsize="small", ncol=2)
     fig.suptitle("Table III's step on the physical arm (dots: each run's first event)")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     plt.close(fig)
     return Path(path)

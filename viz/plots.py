@@ -2,9 +2,19 @@
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
+from armlaws.sim.io.atomic import write_bytes
 from armlaws.sim.kinematics.tool import metrics, motion_plane
+
+
+def save_figure(fig, path, dpi: int = 110) -> Path:
+    """Write ``fig`` as a PNG atomically (``armlaws.sim.io.atomic``): a failed write leaves no
+    truncated file and says which file in one line."""
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=dpi)
+    return write_bytes(path, buffer.getvalue())
 
 
 def _pyplot():
@@ -75,7 +85,7 @@ def save_response(trajectory, path, title: str = "", tool_path=None) -> Path:
     """Write ``response_figure`` as a PNG; returns the path."""
     plt = _pyplot()
     fig = response_figure(trajectory, title, tool_path)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return Path(path)
 
@@ -99,6 +109,6 @@ def save_lines(x, series: dict, path, xlabel: str, ylabel: str, title: str = "",
     if len(series) > 1:
         ax.legend(fontsize="small")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return Path(path)

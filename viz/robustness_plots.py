@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armlaws.viz.plots import _pyplot
+from armlaws.viz.plots import _pyplot, save_figure
 
 
 def save_plots(rows, results, cases, laws, out: Path) -> None:
@@ -30,7 +30,7 @@ def save_plots(rows, results, cases, laws, out: Path) -> None:
     ax.set_title("RMS error per scenario (o: offset at the end, x: failed)")
     ax.legend(ncol=len(laws))
     fig.tight_layout()
-    fig.savefig(out / "summary.png", dpi=110)
+    save_figure(fig, out / "summary.png", dpi=110)
     plt.close(fig)
 
     for case in cases:
@@ -56,5 +56,5 @@ def save_plots(rows, results, cases, laws, out: Path) -> None:
         axes[0].legend(ncol=len(laws) + 1, fontsize=7)
         axes[0].set_title(f"{case.name}: {case.description}")
         fig.tight_layout()
-        fig.savefig(out / f"{case.name}.png", dpi=90)
+        save_figure(fig, out / f"{case.name}.png", dpi=90)
         plt.close(fig)

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from armlaws.sim.io.csv_table import read_table
-from armlaws.viz.plots import _pyplot
+from armlaws.viz.plots import _pyplot, save_figure
 
 
 def _value(text):
@@ -54,7 +54,7 @@ def save_summary_plots(table_csv, axes, metrics, out_dir) -> list:
             ax.grid(True, alpha=0.3)
             fig.tight_layout()
             path = out_dir / f"{metric.replace('.', '_')}__vs__{axis.replace('.', '_')}.png"
-            fig.savefig(path, dpi=90)
+            save_figure(fig, path, dpi=90)
             plt.close(fig)
             written.append(path)
     return written

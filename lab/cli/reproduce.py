@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from armlaws.lab.outputs import prepare_folder
 from armlaws.lab.studies.reproduce import reproduce
 
 
 def run(args) -> int:
-    summary = reproduce(Path(args.out))
+    summary = reproduce(prepare_folder(args.out))
     print(f"wrote {args.out}/: table3.md, table3.csv, fig2-5.png, studies, summary.md "
           f"({summary['wall_time_s']:.1f} s)")
     print((Path(args.out) / "table3.md").read_text())

@@ -15,8 +15,11 @@ from pathlib import Path
 
 from armlaws.ctrl.laws import LAWS as KNOWN
 from armlaws.lab.experiment import comma_names
+from armlaws.lab.outputs import prepare_folder
 from armlaws.lab.studies.robustness import COLUMNS, DURATION, LAWS, SCENARIOS, STEP, scenario, study
 from armlaws.sim.errors import ConfigError
+from armlaws.sim.fields import POSITIVE, require
+from armlaws.sim.io.atomic import write_text
 from armlaws.viz.robustness_plots import save_plots
 from armlaws.viz.tables import markdown, write_csv
 
@@ -41,12 +44,9 @@ def run(args) -> int:
         if law not in KNOWN:
             raise ConfigError(f"--laws names {law!r}; expected some of {KNOWN.expected()}")
     cases = tuple(scenario(n) for n in _names(args.scenarios, tuple(s.name for s in SCENARIOS)))
-    duration = DURATION if args.duration is None else args.duration
-    if not duration > 0:
-        raise ConfigError(f"--duration {duration} must be positive [s]")
+    duration = require("--duration", DURATION if args.duration is None else args.duration, POSITIVE, "s")
+    out = prepare_folder(args.out)  # before any run: a bad folder is refused up front
     rows, results = study(laws, cases, duration, seed=args.seed)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     write_table(rows, cases, out)
     names = ["robustness.md", "robustness.csv"]
     if not args.no_plots:
@@ -80,4 +80,4 @@ def write_table(rows, cases, out: Path) -> None:
         "",
         markdown(rows, list(keys), list(heads), digits=3),
     ]
-    (out / "robustness.md").write_text("\n".join(lines))
+    write_text(out / "robustness.md", "\n".join(lines))

@@ -18,7 +18,7 @@ from armlaws.lab import experiment
 from armlaws.lab.cli import options, views
 from armlaws.lab.experiment import Experiment
 from armlaws.lab.experiment_file import experiment_from_dict, merge, read
-from armlaws.lab.outputs import write_run
+from armlaws.lab.outputs import prepare_file, prepare_folder, write_run
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.fields import field_info
 from armlaws.sim.loop import LoopSettings
@@ -113,4 +113,8 @@ def run_and_write(args, exp) -> int:
 
 
 def run(args) -> int:
-    return run_and_write(args, experiment_of(args))
+    exp = experiment_of(args)
+    prepare_folder(args.out)  # before the run: a bad folder costs no simulation time
+    if args.html is not None:
+        prepare_file(args.html)
+    return run_and_write(args, exp)

@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
+from armlaws.lab.outputs import prepare_folder
 from armlaws.lab.sweep.executors import open_executor
 from armlaws.lab.sweep.run import SUMMARY, load_spec, run_sweep
 from armlaws.viz.sweep_plots import save_summary_plots
@@ -17,7 +16,7 @@ def _progress(total, done):
 
 def run(args) -> int:
     spec = load_spec(args.spec)
-    out = Path(args.out)
+    out = prepare_folder(args.out)
     points = spec.points()
     where = f"Dask ({args.dask})" if args.dask else f"{args.workers or 'all'} local processes"
     print(f"sweep {spec.name!r}: {len(points)} points over {', '.join(spec.axes) or 'no axis'}, "

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from armlaws.lab.cli.options import floats
 from armlaws.lab.cli.views import add_meshcat_arguments, hold, needs_meshcat, wants_meshcat
 from armlaws.lab.experiment import comma_names, load_robot
+from armlaws.lab.outputs import prepare_file
 from armlaws.sim.errors import ConfigError
+from armlaws.sim.io.atomic import write_text
 from armlaws.viz.html_export import view_html
 from armlaws.viz.server import start_server
 from armlaws.viz.viewer import ArmView
@@ -39,13 +39,12 @@ def _configuration(robot, q) -> np.ndarray:
 
 
 def run(args) -> int:
+    path = prepare_file(args.html) if args.html is not None else None
     robot = load_robot(args.robot, args.lock)
     q = _configuration(robot, args.q)
     caption = f"{robot.name} at q = [{', '.join(f'{x:.3g}' for x in q)}] rad"
-    if args.html is not None:
-        path = Path(args.html)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(needs_meshcat(view_html, robot, q, caption=caption), encoding="utf-8")
+    if path is not None:
+        write_text(path, needs_meshcat(view_html, robot, q, caption=caption))
         print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB; open it in a browser)")
         if not wants_meshcat(args):
             return 0

@@ -9,7 +9,6 @@ paper and what did not, with numbers. Every number is computed by this run.
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
@@ -19,6 +18,8 @@ from armlaws.lab.experiment import Experiment, run
 from armlaws.lab.studies import physical_arm
 from armlaws.lab.studies.claims import STUDY_KEYS, held_torque_comparison, horizon_study, wu_study
 from armlaws.lab.studies.paper import LABELS, TABLE3, search_r_w, table3_rows
+from armlaws.sim.io import strict_json
+from armlaws.sim.io.atomic import write_text
 from armlaws.sim.perturbations import PlantSettings
 from armlaws.viz.bars import table3_bar_chart
 from armlaws.viz.physical_arm_plot import save_physical_arm
@@ -93,8 +94,8 @@ def reproduce(out) -> dict:
     summary["figures"] = figures
     summary["physical_arm"] = _physical_facts(physical)
     summary["wall_time_s"] = time.perf_counter() - start
-    (out / "summary.md").write_text(_summary_markdown(summary))
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    write_text(out / "summary.md", _summary_markdown(summary))
+    write_text(out / "summary.json", strict_json.dumps(summary, indent=2) + "\n")
     return summary
 
 
@@ -125,7 +126,7 @@ def _write_table3(out, rows, ours):
             + "\nOurs: the nonlinear ED7220C (wrist roll locked), eq. (10) at every 1 ms physics step, "
               "auxiliary law at 5 ms. Definitions: see README (rise 0-100 %, settling +-5 % of the "
               "desired angle, overshoot in % of the step).\n")
-    (out / "table3.md").write_text(text)
+    write_text(out / "table3.md", text)
     write_csv(rows, ["parameter", "law", "paper", "ours", "difference", "relative_pct"], out / "table3.csv")
 
 
@@ -144,7 +145,7 @@ def _write_horizons(out, horizons):
         write_csv(horizons[axis], cols, out / f"horizon_{axis}.csv")
     text = "# MPC horizons (shoulder step, r_w fixed)\n\n## Np at Nc = 20\n\n" + markdown(
         horizons["np"], cols) + "\n## Nc at Np = 100\n\n" + markdown(horizons["nc"], cols)
-    (out / "horizons.md").write_text(text)
+    write_text(out / "horizons.md", text)
     for axis, label in (("np", "Np (Nc = 20)"), ("nc", "Nc (Np = 100)")):
         rows = horizons[axis]
         save_lines([r["n_p" if axis == "np" else "n_c"] for r in rows], {
@@ -157,7 +158,7 @@ def _write_horizons(out, horizons):
 def _write_wu(out, rows):
     cols = ["wu", "gamma", *STUDY_KEYS, "status"]
     write_csv(rows, cols, out / "wu_study.csv")
-    (out / "wu_study.md").write_text("# H-infinity: W_u study (W_p of eq. 17)\n\n" + markdown(rows, cols))
+    write_text(out / "wu_study.md", "# H-infinity: W_u study (W_p of eq. 17)\n\n" + markdown(rows, cols))
     save_lines([r["wu"] for r in rows], {
         "rise time 0-100 % [s]": [r.get("rise_time_0_100_s") for r in rows],
         "overshoot [%]": [r.get("overshoot_pct") for r in rows],
@@ -180,7 +181,7 @@ def _write_held(out, held):
     write_csv(rows, cols, out / "held_torque.csv")
     heads = ["law", "joint", "t_r exact", "t_s exact", "OS exact", "max tau exact",
              "t_r held", "t_s held", "OS held", "max tau held"]
-    (out / "held_torque.md").write_text(
+    write_text(out / "held_torque.md",
         "# Step per joint: eq. (10) exact between samples vs torque held over 5 ms\n\n"
         + markdown(rows, cols, heads))
     return rows
@@ -210,7 +211,7 @@ def _write_physical_arm(out, physical) -> None:
     for law, s in physical["search"].items():
         limit = f"; at {s['infeasible_rad']:.4f} rad: {s['limiting_event']}" if s["infeasible_rad"] else ""
         lines.append(f"- {LAW_TITLES[law]}: {s['feasible_rad']:.4f} rad{limit}")
-    (out / "physical_arm.md").write_text("\n".join(lines) + "\n")
+    write_text(out / "physical_arm.md", "\n".join(lines) + "\n")
     save_physical_arm(physical["results"], physical["events"], out / "physical_arm.png", LAW_TITLES)
 
 

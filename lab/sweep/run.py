@@ -25,6 +25,7 @@ import numpy as np
 from armlaws.lab.experiment import run
 from armlaws.lab.sweep.spec import Point, Spec, experiment_of, load_spec, parse_spec
 from armlaws.sim.errors import ConfigError
+from armlaws.sim.io import strict_json
 from armlaws.sim.io.atomic import write_text
 from armlaws.sim.io.csv_table import read_table, write_dict_rows
 
@@ -139,7 +140,7 @@ def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None) ->
             except Exception as exc:  # the worker itself died: not the point's fault
                 rec = {"index": p.index, "key": p.key, "params": p.params, "status": "lost",
                        "error": f"worker lost: {type(exc).__name__}: {exc}", "metrics": {}}
-            write_text(record_path(out, p.index), json.dumps(rec, default=_json) + "\n")
+            write_text(record_path(out, p.index), strict_json.dumps(rec) + "\n")
             done[p.index] = rec
             if bar is not None:
                 bar.update(1)

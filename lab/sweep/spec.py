@@ -45,6 +45,7 @@ from armlaws.lab.experiment_file import experiment_from_dict, merge, read
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.fields import Integer, check_keys, require
 from armlaws.sim.io.toml_file import read_toml
+from armlaws.sim.limits import ENVIRONMENT, limit
 
 DISTRIBUTIONS = ("uniform", "loguniform", "normal", "integers", "choice")
 SPEC_KEYS = ("name", "base", "grid", "random")  # and experiment = FILE in a spec file
@@ -82,6 +83,13 @@ class Spec:
 
     def points(self) -> list:
         """Every point, grid-major then draw."""
+        size = self.draws
+        for values in self.grid.values():
+            size *= len(values)
+        cap = limit("max_sweep_points")
+        if size > cap:  # refused before enumerating
+            raise ConfigError(f"sweep {self.name!r} has {size:,} points; the limit is {cap:,} "
+                              f"({ENVIRONMENT['max_sweep_points']} raises it)")
         keys = list(self.grid)
         combos = list(itertools.product(*(self.grid[k] for k in keys))) if keys else [()]
         draws = [self._draw(d) for d in range(self.draws)]

@@ -10,9 +10,18 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from armlaws.sim.errors import OutputError
+
 
 def write_bytes(path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically; returns the path."""
+    """Write ``data`` to ``path`` atomically; returns the path.
+
+    Raises
+    ------
+    OutputError
+        The file cannot be written (full disk, read-only folder, ...): one line naming it. The
+        temporary file is removed and a previous file of that name is untouched.
+    """
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
@@ -21,11 +30,13 @@ def write_bytes(path, data: bytes) -> Path:
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         try:
             os.unlink(tmp)
         except OSError:
             pass
+        if isinstance(exc, OSError):
+            raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from None
         raise
     return path
 

@@ -152,6 +152,11 @@ def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None, a
         for effect in on:
             if effect.stage == stage:
                 hooks += effect.hooks(plant_robot, settings)
+    nyquist = 0.5 / physics_dt
+    for d in settings.disturbances:
+        if d.kind == "noise" and d.bandwidth > nyquist:
+            raise ConfigError(f"disturbance bandwidth={d.bandwidth:g} Hz must not exceed {nyquist:g} Hz, the "
+                              f"Nyquist frequency of physics_dt={physics_dt:g} s (the plant cannot represent it)")
     stops = None
     if settings.joint_limits != "off":
         stops = JointStops(plant_robot, settings.joint_limits, settings.restitution, physics_dt)

@@ -39,6 +39,7 @@ from armlaws.sim.fields import POSITIVE, Boolean, Number, OneOf, Optional, Seque
 from armlaws.sim.kinematics.analytic import RobotKinematics
 from armlaws.sim.kinematics.numeric_ik import IKSettings, NumericIK
 from armlaws.sim.kinematics.tool import tool_frame
+from armlaws.sim.limits import check_samples
 from armlaws.sim.references import paths
 from armlaws.sim.references.base import Reference
 
@@ -161,6 +162,7 @@ class CartesianReference(Reference):
         self._model, self._data = robot.model, robot.model.createData()
         self._fid = robot.frame_id(settings.frame)
         self.solver = self._make_solver(robot, settings)
+        check_samples(path.duration, control_period, f"{path.kind} path duration")
         n = int(np.ceil(path.duration / control_period - 1e-9)) + 1
         self.times = np.arange(n) * self.control_period
         self.q, self.qd, self.qdd = self._solve(self.times, None)
