@@ -39,7 +39,7 @@ from armlaws.sim.fields import (
 )
 from armlaws.sim.io.toml_file import read_toml
 from armlaws.sim.kinematics import tool as tool_tracking
-from armlaws.sim.limits import check_samples
+from armlaws.sim.limits import check_physics_steps, check_samples
 from armlaws.sim.loop import LoopSettings, Run, simulate
 from armlaws.sim.metrics import step_metrics
 from armlaws.sim.model.resolve import resolve
@@ -141,6 +141,7 @@ class Experiment(Settings):
 
     def validate(self):
         check_samples(self.duration, self.loop.control_period)
+        check_physics_steps(self.duration, self.loop.physics_dt)
         check_params(self.law, self.law_params)
         if self.q0 is not None and self.reference in task_references():
             raise ConfigError(f"q0 does not apply to reference={self.reference!r}: a task reference "

@@ -188,9 +188,18 @@ class PerJoint(Check):
                 raise SettingError(self.expected)
             try:
                 return tuple(self.check(v) for v in values)
-            except SettingError:
-                raise SettingError(self.expected) from None
-        return self.check(value)  # a single value out of range: the range says it all
+            except SettingError as exc:
+                raise self._per_joint(exc) from None
+        if _is_number(value):
+            return self.check(value)  # a single number out of range: the range says it all
+        try:
+            return self.check(value)
+        except SettingError as exc:
+            raise self._per_joint(exc) from None
+
+    @staticmethod
+    def _per_joint(exc):
+        return SettingError(f"{exc.expected} (one value, or a list of one per joint)")
 
 
 class Sequence(Check):

@@ -6,9 +6,11 @@
   machine's 24 GiB with room.
 - ``max_sweep_points``: points of one sweep spec (grid combinations x draws), 1,000,000: a
   record per point is a few kB on disk and in the table.
+- ``max_physics_steps``: physics steps of one run (duration / physics_dt), 200,000,000: about 20
+  minutes of wall time at the loop's few microseconds per step.
 
-Override with the environment variables ``ARMLAWS_MAX_SAMPLES`` and
-``ARMLAWS_MAX_SWEEP_POINTS`` (read when a check runs). A disturbance's noise bandwidth is
+Override with the environment variables ``ARMLAWS_MAX_SAMPLES``, ``ARMLAWS_MAX_SWEEP_POINTS``
+and ``ARMLAWS_MAX_PHYSICS_STEPS`` (read when a check runs). A disturbance's noise bandwidth is
 bounded by physics instead (``armlaws.sim.perturbations.disturbance``): above the physics step's
 Nyquist frequency the plant cannot represent it.
 """
@@ -19,8 +21,9 @@ import os
 
 from armlaws.sim.errors import ConfigError
 
-DEFAULTS = {"max_samples": 2_000_000, "max_sweep_points": 1_000_000}
-ENVIRONMENT = {"max_samples": "ARMLAWS_MAX_SAMPLES", "max_sweep_points": "ARMLAWS_MAX_SWEEP_POINTS"}
+DEFAULTS = {"max_samples": 2_000_000, "max_sweep_points": 1_000_000, "max_physics_steps": 200_000_000}
+ENVIRONMENT = {"max_samples": "ARMLAWS_MAX_SAMPLES", "max_sweep_points": "ARMLAWS_MAX_SWEEP_POINTS",
+               "max_physics_steps": "ARMLAWS_MAX_PHYSICS_STEPS"}
 
 
 def limit(name: str) -> int:
@@ -36,6 +39,15 @@ def limit(name: str) -> int:
     if value < 1:
         raise ConfigError(f"{variable}={value} must be >= 1")
     return value
+
+
+def check_physics_steps(duration: float, physics_dt: float) -> None:
+    """ConfigError when a run of ``duration`` [s] at ``physics_dt`` [s] has too many physics steps."""
+    steps = duration / physics_dt
+    cap = limit("max_physics_steps")
+    if not steps <= cap:  # also inf: a physics step of 5e-324 s
+        raise ConfigError(f"duration={duration:g} s at physics_dt={physics_dt:g} s is {steps:,.0f} physics steps; "
+                          f"the limit is {cap:,} ({ENVIRONMENT['max_physics_steps']} raises it)")
 
 
 def samples(duration: float, control_period: float) -> int:

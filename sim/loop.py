@@ -27,7 +27,7 @@ import pinocchio as pin
 from armlaws.sim import integrators
 from armlaws.sim.errors import ConfigError, RunStopped, SimulationDiverged
 from armlaws.sim.fields import POSITIVE, Number, OneOf, Settings, require, setting
-from armlaws.sim.limits import check_samples
+from armlaws.sim.limits import check_physics_steps, check_samples, limit
 from armlaws.sim.plant import Plant
 from armlaws.sim.trajectory import Trajectory
 
@@ -39,6 +39,9 @@ def steps_per_period(control_period: float, physics_dt: float) -> int:
     control_period = require("control_period", control_period, POSITIVE, "s")
     physics_dt = require("physics_dt", physics_dt, POSITIVE, "s")
     ratio = control_period / physics_dt
+    if not ratio <= limit("max_physics_steps"):  # physics_dt = 5e-324 s makes it inf
+        raise ConfigError(f"physics_dt={physics_dt!r} s is too small for control_period={control_period} s "
+                          f"({ratio:.3g} steps per period)")
     n = round(ratio)
     if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
         raise ConfigError(
@@ -129,6 +132,7 @@ def simulate(plant, controller, reference, duration: float, settings: LoopSettin
 
     Tc = settings.control_period
     n = check_samples(duration, Tc)  # refused before allocating the log (armlaws.sim.limits)
+    check_physics_steps(duration, settings.physics_dt)
     t_log = np.arange(n) * Tc
     q_ref = reference.sample(t_log, q)
     log_q, log_v = np.empty((n, nv)), np.empty((n, nv))

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
@@ -14,6 +12,7 @@ from armlaws.ctrl.mpc import MPC, MPCSettings
 from armlaws.ctrl.mpc_preview import MPCPreview
 from armlaws.lab.experiment import Experiment, run, task_description
 from armlaws.sim.errors import ConfigError, Unreachable
+from armlaws.sim.io import strict_json
 from armlaws.sim.references import paths
 from armlaws.sim.references import tasks as C
 from armlaws.sim.references.joint import Sine, Step
@@ -223,7 +222,7 @@ def test_cli_writes_tool_metrics_and_panel(tmp_path):
     out = tmp_path / "out"
     assert main(["simulate", "--law", "mpc", "--reference", "circle", "--duration", "4",
                  "--feedforward", "--out", str(out)]) == 0
-    metrics = json.loads((out / "metrics.json").read_text())
+    metrics = strict_json.loads((out / "metrics.json").read_text())
     assert metrics["tool"]["rms_error_mm"] < 1.0 and metrics["feedforward"] is True
     assert (out / "response.png").stat().st_size > 0
     assert main(["simulate", "--law", "pd", "--reference", "line", "--preview", "--out", str(out)]) == 2
@@ -236,6 +235,6 @@ def test_pick_and_place_example_file(tmp_path):
 
     example = Path(__file__).resolve().parent.parent / "examples" / "task_pick_place.toml"
     assert main(["simulate", "--config", str(example), "--out", str(tmp_path)]) == 0
-    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    metrics = strict_json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["reference"] == "waypoints" and metrics["law"] == "mpc"
     assert metrics["tool"]["rms_error_mm"] < 1.0

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import csv
-import json
 import shutil
 import subprocess
 
 import pytest
 
 from armlaws.lab.cli import main
+from armlaws.sim.io import strict_json
 
 JOINTS = ["waist", "shoulder", "elbow", "wrist_pitch"]
 JOINT_KEYS = {
@@ -32,7 +32,7 @@ def test_simulate_writes_schema(tmp_path):
     expected = ["t"] + [f"{k}_{j}" for j in JOINTS for k in ("q_ref", "q", "v", "tau", "u_c")]
     assert header == expected
     assert rows == 1601
-    metrics = json.loads((out / "metrics.json").read_text())
+    metrics = strict_json.loads((out / "metrics.json").read_text())
     assert TOP_KEYS <= set(metrics)
     assert metrics["robot"] == "ed7220c" and metrics["law"] == "pd"
     assert metrics["control_period_s"] == 0.005 and metrics["physics_dt_s"] == 0.001
@@ -47,7 +47,7 @@ def test_simulate_writes_schema(tmp_path):
 
 def test_lock_nothing_gives_five_joints(tmp_path):
     assert main(["simulate", "--lock", "", "--duration", "0.5", "--out", str(tmp_path)]) == 0
-    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    metrics = strict_json.loads((tmp_path / "metrics.json").read_text())
     assert list(metrics["joints"]) == JOINTS + ["wrist_roll"]
 
 
@@ -88,7 +88,7 @@ def test_diverged_run_writes_its_log_and_exits_2(tmp_path, capsys):
                  "--collisions", "off", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "simulation diverged at t=" in err and err.count("\n") == 1
-    metrics = json.loads((out / "metrics.json").read_text())
+    metrics = strict_json.loads((out / "metrics.json").read_text())
     assert metrics["diverged"].startswith("simulation diverged")
     with open(out / "trajectory.csv") as f:
         assert 1 < sum(1 for _ in f) < 1002

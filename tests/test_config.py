@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
 from armlaws.lab.cli import main
 from armlaws.lab.experiment_file import experiment_from_dict, load_experiment, merge
 from armlaws.sim.errors import ConfigError
+from armlaws.sim.io import strict_json
 from armlaws.sim.perturbations import TorqueDisturbance
 
 EXP = """
@@ -101,7 +100,7 @@ def test_cli_runs_the_file_and_its_options_override_it(exp_file, tmp_path, capsy
     out = tmp_path / "run"
     assert main(["simulate", "--config", str(exp_file), "--duration", "0.2", "--seed", "5",
                  "--out", str(out)]) == 0
-    m = json.loads((out / "metrics.json").read_text())
+    m = strict_json.loads((out / "metrics.json").read_text())
     assert m["law"] == "mpc-qp" and m["duration_s"] == 0.2  # from the command line
     assert m["perturbations"]["seed"] == 5 and m["perturbations"]["payload"] == 0.5
     assert m["effort_scale"] == 0.3
@@ -119,7 +118,7 @@ def test_cli_option_typed_with_its_default_value_still_overrides(tmp_path):
     out = tmp_path / "run"
     assert main(["simulate", "--config", str(exp_file), "--law", "pd", "--seed", "0",
                  "--effort-scale", "1.0", "--out", str(out)]) == 0
-    m = json.loads((out / "metrics.json").read_text())
+    m = strict_json.loads((out / "metrics.json").read_text())
     assert m["law"] == "pd" and m["perturbations"]["seed"] == 0 and m["effort_scale"] == 1.0
     assert m["duration_s"] == 0.3 and m["perturbations"]["payload"] == 0.5  # from the file
 
@@ -129,7 +128,7 @@ def test_cli_perturbation_flags_without_a_file(tmp_path):
     assert main(["simulate", "--law", "pd", "--duration", "0.2", "--payload", "1.0", "--viscous",
                  "0.1", "--disturbance", "pulse:shoulder+elbow:0.05:0.05:3", "--q-noise", "1e-4",
                  "--out", str(out)]) == 0
-    m = json.loads((out / "metrics.json").read_text())
+    m = strict_json.loads((out / "metrics.json").read_text())
     p = m["perturbations"]
     assert p["active"] == ["friction", "payload", "disturbances", "encoder"]
     assert p["disturbances"][0]["joints"] == ["shoulder", "elbow"]

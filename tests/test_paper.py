@@ -10,6 +10,7 @@ import pytest
 
 from armlaws.lab.experiment import Experiment, run
 from armlaws.lab.studies.paper import DEFINITIONS, TABLE3
+from armlaws.sim.io import strict_json
 from armlaws.sim.perturbations import PlantSettings
 
 
@@ -65,10 +66,9 @@ def test_table3_definitions_are_self_consistent():
 
 def test_reproduce_writes_every_file(reproduced):
     import csv
-    import json
 
     tmp_path = reproduced
-    summary = json.loads((tmp_path / "summary.json").read_text())
+    summary = strict_json.loads((tmp_path / "summary.json").read_text())
     for name in ("table3.md", "table3.csv", "table3.png", "fig2.png", "fig3.png", "fig4.png", "fig5.png", "summary.md",
                  "rw_search.csv", "horizon_np.csv", "horizon_nc.csv", "wu_study.csv", "held_torque.md",
                  "physical_arm.md", "physical_arm.csv", "physical_arm.png"):
@@ -86,9 +86,8 @@ def test_reproduce_writes_every_file(reproduced):
 def test_the_papers_step_on_the_physical_arm(reproduced):
     """physical_arm.md: Table III's step with stops, collisions and motors; the summary says whether
     the step is feasible on the ED7220C as modelled and the largest step that is."""
-    import json
 
-    summary = json.loads((reproduced / "summary.json").read_text())["physical_arm"]
+    summary = strict_json.loads((reproduced / "summary.json").read_text())["physical_arm"]
     first = summary["first_events"]
     assert first["mpc/paper"] is None and first["hinf/paper"] is None
     assert first["mpc/stops"]["where"] == "shoulder (upper limit)"

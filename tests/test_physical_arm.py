@@ -23,6 +23,7 @@ from armlaws.sim.actuators.build import actuator
 from armlaws.sim.actuators.dc_motor import DCMotors, DCMotorSettings
 from armlaws.sim.collision_monitor import CollisionMonitor
 from armlaws.sim.errors import ConfigError, RunStopped
+from armlaws.sim.io import strict_json
 from armlaws.sim.joint_stops import JointStops
 from armlaws.sim.loop import LoopSettings, simulate
 from armlaws.sim.model.collision import CollisionModel
@@ -134,7 +135,7 @@ def _mpc():
 def test_the_papers_step_reports_the_stop_and_the_first_contact(tmp_path, capsys):
     out = tmp_path / "mpc"
     assert main(["simulate", "--law", "mpc", "--out", str(out)]) == 0
-    m = json.loads((out / "metrics.json").read_text())
+    m = strict_json.loads((out / "metrics.json").read_text())
     first = m["joint_limits"]["first_event"]
     assert first["joint"] == "shoulder" and first["side"] == "upper"
     traj = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
@@ -157,7 +158,7 @@ def test_a_start_outside_the_limits_is_refused_in_one_line(tmp_path, capsys):
                        "range [-3.072, -0.0698] rad (joint limits enforced; set q0, or joint_limits warn or off)")
     assert main(["simulate", "--robot", "panda", "--amplitude", "0.05", "--duration", "0.1", "--out",
                  str(tmp_path / "ok")]) == 0
-    m = json.loads((tmp_path / "ok" / "metrics.json").read_text())
+    m = strict_json.loads((tmp_path / "ok" / "metrics.json").read_text())
     assert m["start"]["source"] == "the SRDF reference configuration 'default' of panda.srdf"
     assert m["start"]["q0_rad"][3] == pytest.approx(-2.35619)
 
@@ -201,7 +202,7 @@ def test_collisions_stop_ends_the_run_writes_the_log_and_exits_3(tmp_path, capsy
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith("armlaws simulate: error: run stopped at t=0.3450 s: first contact: "
                               "base_link and gripper (depth")
-    m = json.loads((out / "metrics.json").read_text())
+    m = strict_json.loads((out / "metrics.json").read_text())
     assert m["stopped"].startswith("run stopped at t=0.3450 s")
     rows = (out / "trajectory.csv").read_text().splitlines()
     assert len(rows) == 1 + int(round(0.345 / 0.005)) + 1  # up to and including the contact sample

@@ -7,7 +7,6 @@ knowing only ``simulate``, and an added integrator silently replaced by RK4.
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -20,6 +19,7 @@ from armlaws.ctrl.laws import LAWS
 from armlaws.lab.cli import build_parser, main
 from armlaws.lab.experiment_file import load_experiment
 from armlaws.sim import integrators
+from armlaws.sim.io import strict_json
 from armlaws.sim.loop import LoopSettings, simulate
 from armlaws.sim.model.robot import Robot
 from armlaws.sim.references.joint import Step
@@ -164,7 +164,7 @@ def test_a_law_in_one_file_and_one_registry_line(proportional_law, tmp_path, cap
     # sampled at 1 ms so that the zero-order hold (0.8 pp more overshoot at 5 ms) stays under 0.5 pp
     assert main(["simulate", "--config", str(exp_file), "--gain", "15", "--control-period", "0.001",
                  "--joint-limits", "off", "--out", str(out)]) == 0
-    m = json.loads((out / "metrics.json").read_text())
+    m = strict_json.loads((out / "metrics.json").read_text())
     assert m["law"] == "proportional"
     # q'' + q' + (1 + gain) q = (1 + gain) r: unit DC gain, zeta = 1 / (2 sqrt(16)) = 0.125 (the
     # command line's gain 15, not the file's 8, which gives 58.8 %)
@@ -203,7 +203,7 @@ def test_a_plugin_law_installed_by_another_package(tmp_path):
     assert "plugin-p: P only: u_c = q_ref + gain (q_ref - q)." in flat and "--gain" in flat
     run = _armlaws(["simulate", "--law", "plugin-p", "--gain", "8", "--duration", "0.5", "--out", "o"], site, tmp_path)
     assert run.returncode == 0, run.stderr
-    assert json.loads((tmp_path / "o" / "metrics.json").read_text())["law"] == "plugin-p"
+    assert strict_json.loads((tmp_path / "o" / "metrics.json").read_text())["law"] == "plugin-p"
 
 
 def test_a_broken_plugin_is_one_line_and_the_builtins_still_work(tmp_path):

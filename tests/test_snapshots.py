@@ -29,6 +29,7 @@ from armlaws.lab.cli import build_parser, main
 from armlaws.lab.experiment_file import experiment_from_dict
 from armlaws.lab.sweep.run import load_spec, parse_spec, read_table, run_sweep
 from armlaws.sim.errors import ConfigError
+from armlaws.sim.io import strict_json
 
 SNAPSHOTS = Path(__file__).resolve().parent / "snapshots"
 DATA = Path(__file__).resolve().parent / "data"
@@ -40,8 +41,8 @@ def _check(name: str, value) -> None:
     if RECORD:
         SNAPSHOTS.mkdir(exist_ok=True)
         path.write_text(json.dumps(value, indent=1, sort_keys=True) + "\n")
-    expected = json.loads(path.read_text())
-    assert json.loads(json.dumps(value, sort_keys=True)) == expected
+    expected = strict_json.loads(path.read_text())
+    assert strict_json.loads(json.dumps(value, sort_keys=True)) == expected
 
 
 def _shape(obj):
@@ -87,14 +88,14 @@ RUNS = {
 def test_metrics_keys_and_trajectory_columns(tmp_path, name):
     out = tmp_path / name
     assert main(["simulate", *RUNS[name], "--duration", "0.2", "--out", str(out)]) == 0
-    metrics = json.loads((out / "metrics.json").read_text())
+    metrics = strict_json.loads((out / "metrics.json").read_text())
     with open(out / "trajectory.csv") as f:
         columns = next(csv.reader(f))
     _check(f"run_{name}", {"metrics": _shape(metrics), "trajectory_columns": columns})
 
 
 def test_summary_json_keys(reproduced):
-    summary = json.loads((reproduced / "summary.json").read_text())
+    summary = strict_json.loads((reproduced / "summary.json").read_text())
     _check("summary_keys", _shape(summary))
 
 

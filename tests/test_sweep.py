@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -16,6 +15,7 @@ import pytest
 
 from armlaws.lab.sweep.run import TIMING, load_spec, parse_spec, read_table, run_sweep
 from armlaws.sim.errors import ConfigError
+from armlaws.sim.io import strict_json
 
 # Short PD steps: the grid has a point whose law does not exist (it must fail and be recorded).
 SPEC = """
@@ -133,7 +133,7 @@ def test_killed_sweep_resumes_to_the_same_table(tmp_path):
     assert 4 <= done < 16, f"kill came at {done} of 16 points"
     assert not (out / "table.csv").exists()
     for path in (out / "points").glob("*.json"):
-        json.loads(path.read_text())  # every record is whole (atomic writes)
+        strict_json.loads(path.read_text())  # every record is whole (atomic writes)
     with CountingExecutor() as ex:
         run_sweep(spec, out, ex, resume=True)
         assert ex.submitted == 16 - done

@@ -98,6 +98,12 @@ def test_mesh_robot_resolves_every_dae_with_example_robot_data_dirs():
 # -- frames and replay ---------------------------------------------------
 
 
+def test_frame_samples_of_a_log_of_one_sample():
+    """A run that diverged at its first step logged one sample: one frame, no IndexError."""
+    assert frame_samples(np.array([0.0])).tolist() == [0]
+    assert frame_samples(np.array([])).tolist() == []
+
+
 def test_frame_samples_are_the_nearest_logged_samples():
     t = np.arange(1601) * 0.005  # 8 s at the paper's 5 ms
     idx = frame_samples(t, 30.0)

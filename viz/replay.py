@@ -33,8 +33,8 @@ def frame_samples(t, fps: float = DEFAULT_FPS) -> np.ndarray:
     """
     t = np.asarray(t, dtype=float)
     fps = require("fps", fps, POSITIVE, "1/s")
-    if len(t) == 0:
-        return np.zeros(0, dtype=int)
+    if len(t) <= 1:  # nothing logged, or one sample (a run that diverged at its first step)
+        return np.arange(len(t))
     span = t[-1] - t[0]
     times = t[0] + np.arange(int(np.floor(span * fps + 1e-9)) + 1) / fps
     right = np.clip(np.searchsorted(t, times), 1, max(len(t) - 1, 1))
