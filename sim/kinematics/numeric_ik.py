@@ -109,6 +109,7 @@ class NumericIK:
         """
         R_t, p_t = (target.rotation, target.translation) if isinstance(target, pin.SE3) else target
         J = pin.computeFrameJacobian(self._model, self._data, q, self._fid, pin.LOCAL_WORLD_ALIGNED)
+        J = J.reshape(6, self._model.nv)  # eigenpy returns a 6 x 1 matrix as a vector (6,)
         M = self._data.oMf[self._fid]
         R_err = R_t @ M.rotation.T
         J[3:] = pin.Jlog3(R_err) @ J[3:]

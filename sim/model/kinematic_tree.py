@@ -17,11 +17,14 @@ and decides, before Pinocchio builds anything:
 A URDF describes a tree, so a closed chain can only appear as a link with two
 parent joints (invalid URDF) or as mimic joints (a coupled linkage). Both are
 refused where they would be simulated, as are floating and planar joints
-(floating base) and a chain with no movable joint.
+(floating base) and a chain with no movable joint. ``check_tree`` also refuses
+what is not a tree at all: a cycle of joints (a link its own ancestor), a
+second root, two joints with one name.
 """
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -104,26 +107,50 @@ def read_joints(path) -> list:
         joints.append(URDFJoint(
             name=el.get("name"), type=el.get("type"), parent=parent.get("link"),
             child=child.get("link"), mimic=None if mimic is None else mimic.get("joint"),
-            effort=_positive(limit, "effort"), velocity=_positive(limit, "velocity"),
+            effort=_positive(path, el, limit, "effort"), velocity=_positive(path, el, limit, "velocity"),
         ))
     return joints
 
 
-def _positive(limit, attribute):
-    """A limit attribute as a float; None if absent or <= 0 (URDFs write 0 for 'unknown')."""
+def _positive(path, joint, limit, attribute):
+    """A limit attribute as a float; None if absent or <= 0 (URDFs write 0 for 'unknown');
+    URDFError if it is not a finite number."""
     if limit is None or limit.get(attribute) is None:
         return None
     try:
         value = float(limit.get(attribute))
     except ValueError:
-        return None
+        value = math.nan
+    if not math.isfinite(value):
+        raise URDFError(path, f"joint {joint.get('name')!r} <limit> {attribute}",
+                        f"{limit.get(attribute)!r} must be a finite number")
     return value if value > 0 else None
 
 
-def check_tree(path, joints) -> None:
-    """Refuse closed chains (a link with two parents) and multi-DoF joints (floating base)."""
-    parents = {}
+def check_tree(path, joints, links=None) -> None:
+    """Refuse what is not one open tree of known joint types.
+
+    Parameters
+    ----------
+    path : str or Path
+        The URDF, for messages.
+    joints : list of URDFJoint
+        From ``read_joints``.
+    links : iterable of str, optional
+        Every link the file defines (a link no joint attaches is then a second root).
+
+    Raises
+    ------
+    URDFError
+        Two joints with one name, a closed chain (a link with two parent joints), a cycle of
+        joints, more than one root link, a multi-DoF joint (floating base), an unknown joint
+        type.
+    """
+    parents, seen = {}, {}
     for j in joints:
+        if j.name in seen:
+            raise URDFError(path, f"joint {j.name!r}", "defined twice; joint names must be unique")
+        seen[j.name] = j
         if j.child in parents:
             raise URDFError(
                 path, f"link {j.child!r}",
@@ -139,21 +166,46 @@ def check_tree(path, joints) -> None:
             )
         if j.type not in MOVABLE and j.type != "fixed":
             raise URDFError(path, f"joint {j.name!r}", f"unknown joint type {j.type!r}")
+    _check_acyclic(path, joints)
+    every = set(links or ()) | {j.parent for j in joints} | {j.child for j in joints}
+    roots = sorted(every - set(parents))
+    if len(roots) > 1:
+        raise URDFError(path, None, f"{len(roots)} root links ({', '.join(roots)}): a URDF is one tree, "
+                        "every link but the root must be the child of a joint")
+
+
+def _check_acyclic(path, joints) -> None:
+    """URDFError naming the joints of a cycle (each link has one parent joint at most here)."""
+    by_child = {j.child: j for j in joints}
+    done = set()
+    for start in by_child:
+        walk, link = [], start
+        while link in by_child and link not in done:
+            if link in walk:
+                cycle = walk[walk.index(link):]
+                names = [by_child[k].name for k in reversed(cycle)]
+                raise URDFError(path, f"link {link!r}",
+                                f"joint cycle {' -> '.join(names + names[:1])}: the link is its own "
+                                "ancestor; a URDF is a tree")
+            walk.append(link)
+            link = by_child[link].parent
+        done.update(walk)
 
 
 def _paths(joints):
-    """For each link, the joints from the root to it (root first)."""
+    """For each link, the joints from the root to it (root first); ``check_tree`` first."""
     by_child = {j.child: j for j in joints}
     memo = {}
-
-    def path_to(link):
-        if link not in memo:
-            j = by_child.get(link)
-            memo[link] = () if j is None else path_to(j.parent) + (j,)
-        return memo[link]
-
     links = {j.child for j in joints} | {j.parent for j in joints}
-    return {link: path_to(link) for link in links}
+    for link in links:
+        up = []  # iterative: a long chain must not hit Python's recursion limit
+        while link not in memo and link in by_child:
+            up.append(link)
+            link = by_child[link].parent
+        base = memo.setdefault(link, ())
+        for k in reversed(up):
+            base = memo[k] = base + (by_child[k],)
+    return {link: memo[link] for link in links}
 
 
 def plan_locks(path, joints, tip=None, lock=None, reason="--lock") -> LockPlan:

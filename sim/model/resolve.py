@@ -30,7 +30,7 @@ from armlaws.sim.errors import ArmlawsError, ConfigError
 from armlaws.sim.model.catalogue import DEFAULT_ROBOT, Entry, entries, find, package_dirs
 from armlaws.sim.model.kinematic_tree import LockPlan, plan_locks, read_joints
 from armlaws.sim.model.robot import Robot
-from armlaws.sim.model.urdf_check import check_urdf
+from armlaws.sim.model.urdf_check import build_model, check_urdf
 
 # Defaults for a kept joint whose URDF gives no limit. Estimate: about twice
 # the largest limits of the example-robot-data arms (UR10 shoulder 330 N m,
@@ -146,7 +146,7 @@ def resolve(spec=None, lock=None, tip=None, q_locked=None) -> Resolution:
     # "gripper"): such a joint is renamed in the model it builds.
     links = {j.child for j in joints} | {j.parent for j in joints}
     built_name = {j: f"{j}__locked" if j in links else j for j in locked}
-    full = pin.buildModelFromXML(_as_one_dof(path, built_name))
+    full = build_model(path, _as_one_dof(path, built_name))
     full.name = full.name or name
     defaults = _fill_limits(full, joints, built_name)
     ids = [full.getJointId(built_name[j]) for j in locked]

@@ -17,7 +17,8 @@ import pinocchio as pin
 
 from armlaws.sim.errors import ConfigError, JointNotFound
 from armlaws.sim.model.catalogue import DEFAULT_ROBOT, bundled_entry
-from armlaws.sim.model.urdf_check import check_urdf
+from armlaws.sim.model.kinematic_tree import plan_locks, read_joints
+from armlaws.sim.model.urdf_check import build_model, check_urdf
 
 
 @dataclass(frozen=True)
@@ -80,7 +81,8 @@ class Robot:
         if locked is None:
             locked = default.lock if path == default.path else ()
         check_urdf(path)
-        full = pin.buildModelFromUrdf(str(path))
+        plan_locks(path, read_joints(path), lock=tuple(locked))  # refuses a kept mimic joint
+        full = build_model(path)
         return cls._reduce(full, path, tuple(locked), q_locked or {}, tuple(package_dirs))
 
     @classmethod
@@ -91,6 +93,7 @@ class Robot:
             if not full.existJointName(name):
                 raise JointNotFound(name, names)
             ids.append(full.getJointId(name))
+            _rename_if_shared(full, name)
         q_full = pin.neutral(full)
         for name, angle in q_locked.items():
             if name not in locked:
@@ -133,10 +136,14 @@ class Robot:
         return pin.neutral(self.model)
 
     def frame_id(self, frame: str) -> int:
+        """Index of the frame named ``frame``; a name a joint and a link share (so100's
+        "gripper") means the link's frame."""
         if frame not in self._frame_ids:
             if not self.model.existFrame(frame):
                 raise JointNotFound(frame, [f.name for f in self.model.frames], what="frame")
-            self._frame_ids[frame] = self.model.getFrameId(frame)
+            matches = [i for i, f in enumerate(self.model.frames) if f.name == frame]
+            bodies = [i for i in matches if self.model.frames[i].type == pin.FrameType.BODY]
+            self._frame_ids[frame] = (bodies or matches)[0]
         return self._frame_ids[frame]
 
     # -- dynamics, eq. (6): tau = M(q) qdd + V(q, qd) + g(q) ------------
@@ -187,3 +194,20 @@ class Robot:
     def copy(self) -> Robot:
         """An independent robot with a copy of the model and fresh data."""
         return Robot(self.model.copy(), self.urdf_path, self.locked, self.q_full, self.package_dirs)
+
+
+def _rename_if_shared(model, joint: str) -> None:
+    """Rename a joint to lock (and its frame) ``JOINT__locked`` when a link has its name:
+    Pinocchio's ``buildReducedModel`` finds the joint's frame by name and fails on two
+    frames of one name (``armlaws.sim.model.resolve`` renames such joints in the URDF)."""
+    jid = model.getJointId(joint)
+    frames = [i for i, f in enumerate(model.frames) if f.name == joint]
+    if len(frames) < 2:
+        return
+    new = f"{joint}__locked"
+    model.names[jid] = new
+    for i in frames:
+        f = model.frames[i]
+        if f.type == pin.FrameType.JOINT and f.parentJoint == jid:
+            f.name = new
+            model.frames[i] = f

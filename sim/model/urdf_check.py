@@ -1,20 +1,55 @@
 """Check a URDF before Pinocchio sees it.
 
 Pinocchio accepts many broken descriptions silently (a missing inertial
-becomes a massless link, a negative inertia an unphysical one) or fails deep
-inside its parser. ``check_urdf`` reads the file with ``yourdfpy``, runs its
+becomes a massless link, a negative inertia an unphysical one, a NaN in an
+inertial origin drops the inertial) or fails deep inside its parser with a
+generic message and lines of its own on stderr. ``check_urdf`` first checks
+the structure on the XML (``check_structure``: unique link and joint names,
+links that exist, one tree without cycles, every number finite, axes
+non-zero, lower <= upper), then reads the file with ``yourdfpy``, runs its
 validation, then checks the physics of every link a movable joint carries,
-and raises ``URDFError`` naming the file and the element.
+and raises ``URDFError`` naming the file and the element. ``build_model``
+builds the Pinocchio model with urdfdom's own error lines captured, so what
+still fails there is one ``URDFError`` too.
 """
 
 from __future__ import annotations
 
+import contextlib
+import math
+import os
+import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 from lxml import etree
 
 from armlaws.sim.errors import URDFError
+from armlaws.sim.model.kinematic_tree import MOVABLE, check_tree, read_joints
+
+# Numeric attributes of URDF elements: element tag -> attribute -> (how many numbers, unit).
+_ANGLE_OR_LENGTH = "rad, or m for a prismatic joint"
+NUMBERS = {
+    "origin": {"xyz": (3, "m"), "rpy": (3, "rad")},
+    "axis": {"xyz": (3, "1")},
+    "limit": {"lower": (1, _ANGLE_OR_LENGTH), "upper": (1, _ANGLE_OR_LENGTH),
+              "effort": (1, "N m, or N for a prismatic joint"),
+              "velocity": (1, "rad/s, or m/s for a prismatic joint")},
+    "dynamics": {"damping": (1, "N m s/rad"), "friction": (1, "N m")},
+    "mimic": {"multiplier": (1, "1"), "offset": (1, _ANGLE_OR_LENGTH)},
+    "safety_controller": {"soft_lower_limit": (1, _ANGLE_OR_LENGTH),
+                          "soft_upper_limit": (1, _ANGLE_OR_LENGTH),
+                          "k_position": (1, "1/s"), "k_velocity": (1, "N m s/rad")},
+    "calibration": {"rising": (1, _ANGLE_OR_LENGTH), "falling": (1, _ANGLE_OR_LENGTH)},
+    "mass": {"value": (1, "kg")},
+    "inertia": {k: (1, "kg m^2") for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")},
+    "box": {"size": (3, "m")},
+    "cylinder": {"radius": (1, "m"), "length": (1, "m")},
+    "sphere": {"radius": (1, "m")},
+    "mesh": {"scale": (3, "1")},
+}
 
 # Relative tolerance of the inertia checks (eigenvalues, triangle inequality):
 # URDFs print inertias with a few significant digits.
@@ -58,15 +93,133 @@ def check_inertial(path, link) -> None:
         )
 
 
+def _numbers(path, where, el) -> None:
+    """URDFError unless every numeric attribute of ``el`` (see ``NUMBERS``) is finite."""
+    for attribute, (count, unit) in NUMBERS.get(el.tag, {}).items():
+        text = el.get(attribute)
+        if text is None:
+            continue
+        try:
+            values = [float(x) for x in text.split()]
+        except ValueError:
+            values = None
+        if values is None or len(values) != count or not all(map(math.isfinite, values)):
+            what = "a finite number" if count == 1 else f"{count} finite numbers"
+            raise URDFError(path, f"{where} <{el.tag}> {attribute}", f"{text!r} must be {what} [{unit}]")
+
+
+def _named(path, elements, kind) -> dict:
+    """name -> element of the links (or joints); URDFError for a missing or repeated name."""
+    named = {}
+    for el in elements:
+        name = el.get("name")
+        if not name:
+            raise URDFError(path, f"{kind} on line {el.sourceline}", "has no name")
+        if name in named:
+            raise URDFError(path, f"{kind} {name!r}",
+                            f"defined twice (lines {named[name].sourceline} and {el.sourceline}); "
+                            f"{kind} names must be unique")
+        named[name] = el
+    return named
+
+
+def check_structure(path, root) -> None:
+    """Refuse what Pinocchio misreads or fails on obscurely, from the XML alone.
+
+    Parameters
+    ----------
+    path : str or Path
+        The URDF file, for the message.
+    root : lxml.etree._Element
+        Its ``<robot>`` element.
+
+    Raises
+    ------
+    URDFError
+        Two links or two joints with one name, an unnamed one, a joint whose
+        parent or child link is not defined, a link attached to nothing (a
+        second root), a closed chain or a cycle of joints, a floating base, a
+        number that is not finite (origin, axis, limits, mass, inertia,
+        geometry...), an all-zero axis of a moving joint, or ``lower > upper``.
+    """
+    links = _named(path, root.findall("link"), "link")
+    joints = _named(path, root.findall("joint"), "joint")
+    for kind, elements in (("link", links), ("joint", joints)):
+        for name, el in elements.items():
+            for sub in el.iter():
+                _numbers(path, f"{kind} {name!r}", sub)
+    for name, el in joints.items():
+        for end in ("parent", "child"):
+            sub = el.find(end)
+            link = None if sub is None else sub.get("link")
+            if link is not None and link not in links:
+                raise URDFError(path, f"joint {name!r}", f"{end} link {link!r} is not defined")
+        axis = el.find("axis")
+        if el.get("type") in MOVABLE and axis is not None and axis.get("xyz") is not None \
+                and not any(float(x) for x in axis.get("xyz").split()):
+            raise URDFError(path, f"joint {name!r} <axis>", f"xyz={axis.get('xyz')!r} must be a non-zero "
+                            "direction (a fixed joint's axis is ignored, a moving one's is not)")
+        limit = el.find("limit")
+        if el.get("type") in ("revolute", "prismatic") and limit is not None:
+            lower, upper = float(limit.get("lower", 0.0)), float(limit.get("upper", 0.0))
+            if lower > upper:
+                raise URDFError(path, f"joint {name!r} <limit>", f"lower={lower:g} > upper={upper:g}")
+    check_tree(path, read_joints(path), links)
+
+
+@contextlib.contextmanager
+def _captured_stderr():
+    """Collect what C++ code writes on file descriptor 2 (urdfdom's "Error: ..." lines).
+
+    Yields a list that holds the captured lines once the block ends.
+    """
+    lines = []
+    with tempfile.TemporaryFile(mode="w+b") as sink:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            lines.extend(ln.strip() for ln in sink.read().decode(errors="replace").splitlines() if ln.strip())
+
+
+def build_model(path, xml: str | None = None):
+    """Pinocchio's model of a URDF (``xml``: its text, possibly edited; None reads ``path``).
+
+    Raises
+    ------
+    URDFError
+        Pinocchio refuses the description; the message carries urdfdom's
+        first error line instead of letting it print its own lines.
+    """
+    with _captured_stderr() as lines:
+        try:
+            model = pin.buildModelFromXML(xml) if xml is not None else pin.buildModelFromUrdf(str(path))
+        except (ValueError, RuntimeError) as exc:
+            error = exc
+        else:
+            error = None
+    if error is not None:
+        why = next((ln.removeprefix("Error:").strip() for ln in lines if ln.startswith("Error:")), None)
+        raise URDFError(path, None, f"Pinocchio cannot build the model ({why or error})") from None
+    for line in lines:  # warnings of a model that built: keep them visible
+        print(line, file=sys.stderr)
+    return model
+
+
 def check_urdf(path) -> yourdfpy.URDF:  # noqa: F821 (yourdfpy imported lazily)
     """Validate a URDF file and return the parsed ``yourdfpy.URDF``.
 
     Raises
     ------
     URDFError
-        The file is missing, is not XML, is not a valid URDF, or a link moved
-        by a joint has no inertial, a non-positive mass, or an inertia that is
-        not positive definite.
+        The file is missing, is not XML, fails ``check_structure``, is not a
+        valid URDF, or a link moved by a joint has no inertial, a
+        non-positive mass, or an inertia that is not positive definite.
     """
     import yourdfpy  # yourdfpy loads trimesh (about 0.5 s): only when a URDF is checked
 
@@ -74,9 +227,14 @@ def check_urdf(path) -> yourdfpy.URDF:  # noqa: F821 (yourdfpy imported lazily)
     if not path.is_file():
         raise URDFError(path, None, "file not found")
     try:
-        etree.parse(str(path))
+        tree = etree.parse(str(path))
     except etree.XMLSyntaxError as exc:
         raise URDFError(path, f"XML line {exc.lineno}", str(exc.msg)) from None
+    except OSError as exc:
+        raise URDFError(path, None, f"cannot read the file ({exc})") from None
+    if tree.getroot().tag != "robot":
+        raise URDFError(path, None, f"the root element is <{tree.getroot().tag}>, not <robot>")
+    check_structure(path, tree.getroot())
     try:
         urdf = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
                                   load_collision_meshes=False)

@@ -50,6 +50,9 @@ CONSISTENCY_TOLERANCE = 1e-6
 # Iteration limit of each numeric IK solve along a path: warm-started samples
 # need a handful; the first solve, from q_seed, may need more (estimate).
 PATH_IK_ITERATIONS = 200
+# Joints a tool path needs: one joint moves the tool along one fixed curve (a circle about a
+# revolute axis, a line along a prismatic one), which a path set in space leaves at once.
+MIN_JOINTS = 2
 
 
 @dataclass(frozen=True)
@@ -150,6 +153,11 @@ class CartesianReference(Reference):
         control_period = require("control_period", control_period, POSITIVE, "s")
         if robot.nq != robot.nv:
             raise ConfigError(f"Cartesian references need nq == nv; {robot.name} has nq={robot.nq}")
+        if robot.nv < MIN_JOINTS:
+            raise ConfigError(
+                f"the {path.kind} reference moves the tool through space, which needs at least "
+                f"{MIN_JOINTS} joints; {robot.name} has {robot.nv} ({', '.join(robot.joint_names)}), whose "
+                "tool can only follow one fixed curve; use a joint reference (step, ramp, sine, quintic)")
         self.robot = robot
         self.path = path
         if settings.frame is None:
@@ -182,7 +190,8 @@ class CartesianReference(Reference):
     def _task_jacobian(self, q, v):
         """(J, drift): task Jacobian (m, nv) and J' v (m,) at (q, v)."""
         model, data, fid = self._model, self._data, self._fid
-        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+        # reshape: eigenpy returns a 6 x 1 matrix as a vector of shape (6,)
+        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED).reshape(6, model.nv)
         pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
         drift = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).vector
         if self.solver.extra is not None:  # (p, psi[, roll]): constant rows, no drift
