@@ -11,10 +11,23 @@ K maps the tracking error ``e = q_ref - q`` [rad] to u_c [rad]. It is
 discretized by Tustin at the control period and its state stepped inside the
 loop, one copy per joint. K has no integrator (W_p is finite at s = 0), so a
 step leaves a small steady-state error (0.47 % with the paper's weights).
+
+slycot's ``sb10ad`` (Fortran, under ``mixsyn``) does not return for some
+weights (``W_u = 1e-10``) and fails for others (``W_u = 1e300``). ``W_u`` and
+the gain of ``W_p`` are therefore held to ``WU_RANGE`` and ``WP_GAIN_RANGE``,
+where it was measured to return a consistent design quickly
+(``benchmarks/bench_hinf_weights.py``), and the synthesis runs in a forked
+child process under ``SYNTHESIS_TIME_LIMIT``: a call into Fortran cannot be
+interrupted from a thread, a child process can be killed.
 """
 
 from __future__ import annotations
 
+import os
+import pickle
+import selectors
+import signal
+import time
 import warnings
 from dataclasses import dataclass
 
@@ -24,6 +37,20 @@ from armlaws.ctrl.auxiliary import AuxiliaryLaw
 from armlaws.ctrl.linear_joint import transfer_function
 from armlaws.sim.errors import ConfigError, DesignError
 from armlaws.sim.fields import Number, Sequence, Settings, setting
+from armlaws.sim.orphans import die_with_thread
+
+# Where mixsyn behaves with W_p of eq. (17)'s shape: measured by
+# benchmarks/bench_hinf_weights.py on the paper's G(s) (python-control 0.10.2, slycot 0.7.1).
+# With wp_gain = 0.95, sb10ad did not return within 10 s for W_u <= 10^-7.75, returned
+# erratic gamma (0.97 to 1.45 instead of 0.95 = |W_p(inf)|) for 10^-7.5 <= W_u <= 10^-6.25,
+# and failed ("had not full column rank") for W_u >= 1e15; for wp_gain = 1e6 it never
+# returned. Inside these ranges every design of the scan returned in well under a second.
+WU_RANGE = (1e-5, 1e10)  # [1]
+WP_GAIN_RANGE = (1e-2, 1e2)  # [1]
+# [s] wall time a synthesis may take: designs take about 0.05 s on a quiet machine and were
+# seen to take up to 8 s on a heavily loaded one; past this, the child is killed and the
+# design refused.
+SYNTHESIS_TIME_LIMIT = 30.0
 
 
 @dataclass(frozen=True)
@@ -56,6 +83,12 @@ class HinfSettings(Settings):
                 f"W_p denominator {tuple(self.wp_den)} has poles {np.round(poles, 6).tolist()}; "
                 "the weight must be stable (all poles in the open left half-plane)"
             )
+        for name, value, (lo, hi) in (("wu", self.wu, WU_RANGE), ("wp_gain", self.wp_gain, WP_GAIN_RANGE)):
+            if not lo <= value <= hi:
+                raise ConfigError(
+                    f"{name}={value:g} is outside [{lo:g}, {hi:g}], the range where the H-infinity "
+                    "synthesis (mixsyn, slycot sb10ad) was measured to behave: beyond it, it fails "
+                    "or never returns (armlaws.ctrl.hinf.WU_RANGE, WP_GAIN_RANGE)")
 
     def weights(self):
         """(W_p, W_u) as python-control transfer functions."""
@@ -85,20 +118,123 @@ class HinfDesign:
         return S, control.series(S, self.K)
 
 
-def design(settings: HinfSettings = HinfSettings()) -> HinfDesign:
-    """Synthesize K by mixsyn; DesignError if the synthesis fails or is unstable."""
+def _polynomial(coefficients) -> str:
+    """(1, 1.5, 1) -> "s^2 + 1.5 s + 1"."""
+    c = np.asarray(coefficients, dtype=float)
+    n = len(c) - 1
+    text = ""
+    for k, x in enumerate(c):
+        if not x:
+            continue
+        power = n - k
+        s = "" if power == 0 else "s" if power == 1 else f"s^{power}"
+        magnitude = "" if abs(x) == 1 and s else f"{abs(x):g}"
+        term = " ".join(t for t in (magnitude, s) if t)
+        text += (" - " if x < 0 else " + ") + term if text else ("-" if x < 0 else "") + term
+    return text or "0"
+
+
+def weights_text(settings: HinfSettings) -> str:
+    """The weights on one line, for messages."""
+    return (f"W_p = {settings.wp_gain:g} ({_polynomial(settings.wp_num)}) / ({_polynomial(settings.wp_den)}), "
+            f"W_u = {settings.wu:g}")
+
+
+def _mixsyn(settings: HinfSettings):
+    """(A, B, C, D, gamma) of K from python-control's mixsyn (eq. 16)."""
     import control  # python-control + slycot load in about 1 s: only when H-infinity is used
 
     G = control.ss(transfer_function())
     wp, wu = settings.weights()
+    with warnings.catch_warnings():
+        # python-control 0.10 calls its own deprecated connect() inside mixsyn.
+        warnings.simplefilter("ignore", FutureWarning)
+        K, _, info = control.mixsyn(G, w1=control.ss(wp), w2=control.ss(wu))
+    return np.asarray(K.A), np.asarray(K.B), np.asarray(K.C), np.asarray(K.D), float(info[0])
+
+
+def _in_child(settings: HinfSettings, time_limit: float):
+    """``_mixsyn`` in a forked child killed after ``time_limit`` [s]: ("ok", result) or
+    ("error", one line), or ("timeout", None)."""
+    parent = os.getpid()
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: never returns
+        status = 0
+        try:
+            os.close(read_end)
+            die_with_thread(signal.SIGKILL, parent)  # killed with the thread waiting for it
+            quiet = os.open(os.devnull, os.O_WRONLY)  # slycot may write on 1 and 2 itself
+            os.dup2(quiet, 1)
+            os.dup2(quiet, 2)
+            try:
+                answer = ("ok", _mixsyn(settings))
+            except Exception as exc:  # slycot raises its own kinds (e.g. SlycotArithmeticError)
+                answer = ("error", " ".join(str(exc).split()) or type(exc).__name__)
+            data = pickle.dumps(answer)
+            while data:
+                data = data[os.write(write_end, data):]
+        except BaseException:
+            status = 1
+        finally:
+            os._exit(status)
+    os.close(write_end)
+    chunks, deadline, answered = [], time.monotonic() + time_limit, False
     try:
-        with warnings.catch_warnings():
-            # python-control 0.10 calls its own deprecated connect() inside mixsyn.
-            warnings.simplefilter("ignore", FutureWarning)
-            K, _, info = control.mixsyn(G, w1=control.ss(wp), w2=control.ss(wu))
-    except Exception as exc:  # slycot raises its own kinds (e.g. SlycotArithmeticError)
-        raise DesignError(f"H-infinity synthesis failed for W_p={wp}, W_u={settings.wu}: {exc}") from None
-    gamma = float(info[0])
+        with selectors.DefaultSelector() as sel:
+            sel.register(read_end, selectors.EVENT_READ)
+            while True:
+                left = deadline - time.monotonic()
+                if left <= 0 or not sel.select(left):
+                    return "timeout", None
+                chunk = os.read(read_end, 1 << 16)
+                if not chunk:
+                    answered = True
+                    break
+                chunks.append(chunk)
+    finally:  # also on a timeout or Ctrl-C: the child must not outlive the wait
+        os.close(read_end)
+        if not answered:
+            os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+    if not chunks:
+        return "error", "the synthesis process ended without an answer"
+    return pickle.loads(b"".join(chunks))
+
+
+def design(settings: HinfSettings = HinfSettings(), time_limit: float | None = SYNTHESIS_TIME_LIMIT) -> HinfDesign:
+    """Synthesize K by mixsyn.
+
+    Parameters
+    ----------
+    settings : HinfSettings
+    time_limit : float or None
+        [s] wall time the synthesis may take, in a forked child process (``None``, or a
+        platform without ``fork``: in this process, without a limit).
+
+    Raises
+    ------
+    DesignError
+        The synthesis fails, takes longer than ``time_limit``, or gives an unstable loop;
+        one line naming the weights.
+    """
+    import control  # python-control + slycot load in about 1 s: only when H-infinity is used
+
+    G = control.ss(transfer_function())
+    if time_limit is None or not hasattr(os, "fork"):
+        try:
+            kind, answer = "ok", _mixsyn(settings)
+        except Exception as exc:  # slycot raises its own kinds (e.g. SlycotArithmeticError)
+            kind, answer = "error", " ".join(str(exc).split())
+    else:
+        kind, answer = _in_child(settings, time_limit)
+    if kind == "timeout":
+        raise DesignError(f"H-infinity synthesis did not finish within {time_limit:g} s for "
+                          f"{weights_text(settings)} (slycot's sb10ad does not return for some weights)")
+    if kind == "error":
+        raise DesignError(f"H-infinity synthesis failed for {weights_text(settings)}: {answer}")
+    A, B, C, D, gamma = answer
+    K = control.ss(A, B, C, D)
     closed = control.feedback(control.series(K, G), 1)
     poles = np.asarray(closed.poles())
     if not np.all(poles.real < 0):

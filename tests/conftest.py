@@ -33,3 +33,27 @@ def reproduced(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduce")
     reproduce(out)
     return out
+
+
+@pytest.fixture
+def still_running():
+    """``still_running(processes, timeout)``: which of these psutil processes still run after
+    waiting up to ``timeout`` [s]; a zombie (ended, not yet reaped by whoever adopted it) has
+    ended."""
+    import time
+
+    import psutil
+
+    def running(p):
+        try:
+            return p.status() != psutil.STATUS_ZOMBIE
+        except psutil.NoSuchProcess:
+            return False
+
+    def wait(processes, timeout):
+        deadline = time.monotonic() + timeout
+        while any(map(running, processes)) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        return [p for p in processes if running(p)]
+
+    return wait
