@@ -2,11 +2,44 @@
 
 from __future__ import annotations
 
+import contextlib
+import signal
+import sys
 from pathlib import Path
 
 from armlaws.lab.sweep.executors import open_executor
-from armlaws.lab.sweep.run import SUMMARY, load_spec, run_sweep
+from armlaws.lab.sweep.lock import folder_lock
+from armlaws.lab.sweep.run import SUMMARY, finished, load_spec, run_sweep
 from armlaws.viz.sweep_plots import save_summary_plots
+
+# Signals that stop a sweep cleanly: no new point starts, the workers end, the records already
+# written stay and --resume continues; exit status 128 + the signal's number. (SIGINT, Ctrl-C,
+# is KeyboardInterrupt: the same path, status 130.)
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+
+
+class Stopped(Exception):
+    """A stop signal arrived (``signum``)."""
+
+    def __init__(self, signum):
+        self.signum = signum
+        super().__init__(signal.Signals(signum).name)
+
+
+@contextlib.contextmanager
+def _stop_on_signals():
+    """Turn STOP_SIGNALS into ``Stopped`` in the main thread for the duration of the block."""
+    def stop(signum, frame):
+        for sig in STOP_SIGNALS:  # a second signal must not interrupt the cleanup
+            signal.signal(sig, signal.SIG_IGN)
+        raise Stopped(signum)
+
+    previous = {sig: signal.signal(sig, stop) for sig in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _progress(total, done):
@@ -22,8 +55,17 @@ def run(args) -> int:
     where = f"Dask ({args.dask})" if args.dask else f"{args.workers or 'all'} local processes"
     print(f"sweep {spec.name!r}: {len(points)} points over {', '.join(spec.axes) or 'no axis'}, "
           f"on {where}")
-    with open_executor(args.workers, args.dask) as executor:
-        records = run_sweep(spec, out, executor, resume=args.resume, progress=_progress)
+    (out / "points").mkdir(parents=True, exist_ok=True)
+    try:
+        # The lock before the executor: a busy folder is refused before any worker starts.
+        with _stop_on_signals(), folder_lock(out, print), open_executor(args.workers, args.dask) as executor:
+            records = run_sweep(spec, out, executor, resume=args.resume, progress=_progress,
+                                notify=print, lock=False)
+    except Stopped as stop:
+        kept = len(finished(out, points))
+        print(f"armlaws sweep: stopped by {stop}: {kept} of {len(points)} points are recorded in "
+              f"{out / 'points'}; run the same command with --resume to continue", file=sys.stderr)
+        return 128 + stop.signum
     plots = save_summary_plots(out / "table.csv", spec.axes,
                                [f"joints_max.{m}" for m in SUMMARY] + ["real_time_factor"],
                                out / "plots")

@@ -7,13 +7,26 @@ code path. Dask is imported only when asked for.
 from __future__ import annotations
 
 import os
+import signal
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.fields import Integer, require
+from armlaws.sim.orphans import exit_with_parent
 
 LOCAL = "local"
+
+
+def worker_init(parent_pid: int) -> None:
+    """Start of every local worker: end with the parent (``armlaws.sim.orphans``), take the
+    default action on SIGTERM and SIGHUP (a forked worker inherits the CLI's handlers, which
+    turn them into a clean stop of the parent), and ignore SIGINT (Ctrl-C reaches the whole
+    process group; the parent stops the workers itself)."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGHUP, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    exit_with_parent(parent_pid)
 
 
 @contextmanager
@@ -32,8 +45,14 @@ def open_executor(workers: int | None = None, dask: str | None = None):
     """
     n = require("workers", workers if workers is not None else (os.cpu_count() or 1), Integer(lo=1))
     if dask is None:
-        with ProcessPoolExecutor(max_workers=n) as pool:
+        # Workers end with this process however it ends (armlaws.sim.orphans).
+        pool = ProcessPoolExecutor(max_workers=n, initializer=worker_init, initargs=(os.getpid(),))
+        try:
             yield pool
+        except BaseException:  # interrupted, stopped, or failed: do not wait for running points
+            _terminate(pool)
+            raise
+        pool.shutdown(wait=True)
         return
     try:
         from dask.distributed import Client, LocalCluster  # dask only for --dask
@@ -57,3 +76,15 @@ def open_executor(workers: int | None = None, dask: str | None = None):
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _terminate(pool: ProcessPoolExecutor) -> None:
+    """Cancel what is queued and end the workers now (their running points are lost; the
+    records already written stay)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # no public API before 3.14
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in processes:
+        proc.join(timeout=5)

@@ -14,6 +14,7 @@ when pyarrow is installed).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 import traceback
@@ -23,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from armlaws.lab.experiment import run
+from armlaws.lab.sweep.lock import folder_lock
 from armlaws.lab.sweep.spec import Point, Spec, experiment_of, load_spec, parse_spec
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.io.atomic import write_text
@@ -83,23 +85,42 @@ def record_path(out: Path, index: int) -> Path:
     return Path(out) / "points" / f"{index:06d}.json"
 
 
+STATUSES = ("ok", "failed", "diverged")  # of a finished point ("lost" ones run again)
+
+
+def is_record_of(rec, point: Point) -> bool:
+    """Whether ``rec`` (parsed JSON) is a finished record of ``point``: a table with its index
+    and key, its params, a known status and a metrics table."""
+    return (isinstance(rec, dict) and rec.get("index") == point.index and rec.get("key") == point.key
+            and isinstance(rec.get("params"), dict) and rec.get("status") in STATUSES
+            and isinstance(rec.get("metrics"), dict))
+
+
 def finished(out, points) -> dict:
-    """Records already written for these points (index -> record), matching keys only."""
+    """Records already written for these points (index -> record).
+
+    A file that is not a finished record of its point (unreadable, not JSON, a JSON list, a
+    record of another spec or of an edited point, a lost point) is not one: the point runs
+    again and its new record replaces the file. Refusing instead would leave the user to
+    delete files by hand, and ``points/`` belongs to the sweep (written by ``run_sweep``
+    only, atomically), so such a file is stale, never the only copy of a result.
+    """
     done = {}
     for p in points:
         path = record_path(out, p.index)
         if not path.is_file():
             continue
         try:
-            rec = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError):
-            continue  # cannot happen with atomic writes; recompute if it does
-        if rec.get("key") == p.key and rec.get("status") != "lost":  # lost: run it again
+            rec = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError):  # ValueError: JSONDecodeError
+            continue
+        if is_record_of(rec, p):
             done[p.index] = rec
     return done
 
 
-def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None) -> list:
+def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None, notify=None,
+              lock: bool = True) -> list:
     """Run every point of ``spec`` not yet in ``out`` on ``executor``.
 
     Parameters
@@ -115,19 +136,41 @@ def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None) ->
     progress : callable, optional
         ``progress(total, done_before) -> bar`` with ``update(n)`` and
         ``close()`` (e.g. tqdm); None for no bar.
+    notify : callable, optional
+        ``notify(line)`` for what a user should know (a stale lock taken over, records
+        replaced); None says nothing.
+    lock : bool
+        Hold ``out``'s lock (``armlaws.lab.sweep.lock.folder_lock``) while running; False
+        when the caller holds it already.
 
     Returns
     -------
     list of dict
         Every point's record, in point order.
+
+    Raises
+    ------
+    FolderBusy
+        Another sweep is running in ``out`` (``armlaws.lab.sweep.lock``).
+    ConfigError
+        ``out`` holds finished points and ``resume`` is False.
     """
     out = Path(out)
     points = spec.points()
     (out / "points").mkdir(parents=True, exist_ok=True)
+    with folder_lock(out, notify) if lock else contextlib.nullcontext():
+        return _run_locked(spec, points, out, executor, resume, progress, notify)
+
+
+def _run_locked(spec, points, out, executor, resume, progress, notify) -> list:
     done = finished(out, points)
     if done and not resume:
         raise ConfigError(f"{out} already holds {len(done)} finished points of this sweep; "
                           "pass --resume to continue it, or choose another --out")
+    stale = sum(record_path(out, p.index).is_file() for p in points if p.index not in done)
+    if stale and notify is not None:
+        notify(f"{stale} record(s) in {out / 'points'} are not finished records of this spec's "
+               "points (unreadable, edited point, lost worker): they are run again and replaced")
     todo = [p for p in points if p.index not in done]
     bar = progress(len(points), len(done)) if progress is not None else None
     futures = {executor.submit(run_point, p): p for p in todo}

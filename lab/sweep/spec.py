@@ -43,11 +43,13 @@ import numpy as np
 from armlaws.lab.experiment import Experiment
 from armlaws.lab.experiment_file import experiment_from_dict, merge, read
 from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Integer, check_keys, require
+from armlaws.sim.fields import Integer, Number, check_keys, require
 from armlaws.sim.io.toml_file import read_toml
 
 DISTRIBUTIONS = ("uniform", "loguniform", "normal", "integers", "choice")
 SPEC_KEYS = ("name", "base", "grid", "random")  # and experiment = FILE in a spec file
+TABLE_CONTENT = {"base": "experiment keys", "grid": "KEY = [values]",
+                 "random": "draws = N and KEY = { distribution = [...] }"}
 
 
 @dataclass(frozen=True)
@@ -128,6 +130,10 @@ def load_spec(path) -> Spec:
 def parse_spec(data: dict, where: str = "spec") -> Spec:
     """Check a spec given as a dict (the TOML's tables)."""
     check_keys(data, SPEC_KEYS, "", where)
+    for table in ("base", "grid", "random"):
+        if not isinstance(data.get(table, {}), dict):
+            raise ConfigError(f"{where}: {table} = {data[table]!r} must be a table ([{table}] "
+                              f"with {TABLE_CONTENT[table]})")
     base = dict(data.get("base", {}))
     for key in _flatten(base):
         check_key(key, where, "[base]")
@@ -137,6 +143,11 @@ def parse_spec(data: dict, where: str = "spec") -> Spec:
         if not isinstance(values, list) or not values:
             raise ConfigError(f"{where}: [grid] {key!r} must be a non-empty list of values")
     random = dict(data.get("random", {}))
+    both = [k for k in random if k in grid]
+    if both:
+        # Spec.points would let the draw overwrite the grid value: the grid axis would vanish.
+        raise ConfigError(f"{where}: {both[0]!r} is an axis of both [grid] and [random]; "
+                          "a point takes one value per key: keep it in one table")
     draws = random.pop("draws", 1 if not random else None)
     seed = random.pop("seed", 0)
     if random and draws is None:
@@ -152,6 +163,15 @@ def parse_spec(data: dict, where: str = "spec") -> Spec:
     return Spec(base, grid, random, draws, seed, str(data.get("name", "sweep")))
 
 
+# What each distribution's two numbers must be (choice takes any non-empty list).
+_ARGUMENTS = {
+    "uniform": ("low", Number(), "high", Number()),
+    "loguniform": ("low", Number(lo=0.0, lo_open=True), "high", Number(lo=0.0, lo_open=True)),
+    "normal": ("mean", Number(), "std", Number(lo=0.0)),
+    "integers": ("low", Integer(), "high", Integer()),
+}
+
+
 def _check_distribution(key, dist, where):
     if not isinstance(dist, dict) or len(dist) != 1 or next(iter(dist)) not in DISTRIBUTIONS:
         raise ConfigError(f"{where}: [random] {key!r} = {dist!r} must be one of "
@@ -160,10 +180,19 @@ def _check_distribution(key, dist, where):
     if not isinstance(args, list) or (kind != "choice" and len(args) != 2) or not args:
         raise ConfigError(f"{where}: [random] {key!r}: {kind} takes "
                           + ("a non-empty list" if kind == "choice" else "[a, b]"))
-    if kind == "loguniform" and not (args[0] > 0 and args[1] > 0):
-        raise ConfigError(f"{where}: [random] {key!r}: loguniform bounds must be positive")
-    if kind in ("uniform", "loguniform", "integers") and not args[0] < args[1]:
+    if kind == "choice":
+        return
+    first, first_check, second, second_check = _ARGUMENTS[kind]
+    try:
+        a, b = require(first, args[0], first_check), require(second, args[1], second_check)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: [random] {key!r}: {kind} = {args!r}: {exc}") from None
+    if kind != "normal" and not a < b:
         raise ConfigError(f"{where}: [random] {key!r}: {kind} needs low < high, got {args}")
+    if kind == "integers" and not (-2**63 <= a and b <= 2**63):
+        raise ConfigError(f"{where}: [random] {key!r}: integers = {args!r} must fit in 64 bits")
+    if kind == "uniform" and not np.isfinite(b - a):
+        raise ConfigError(f"{where}: [random] {key!r}: uniform = {args!r}: high - low overflows a float")
 
 
 def _flatten(table: dict) -> dict:
