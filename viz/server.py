@@ -5,7 +5,8 @@ meshcat 0.3.2's bundled server (``meshcat.servers.zmqserver``) calls
 listens on every interface (0.0.0.0 and ::): anyone on the network could
 watch, or drive, the view. ``LoopbackBridge`` forces the address; its ZeroMQ
 port is bound to 127.0.0.1 already. ``start_server`` runs it in a child
-process (``python -m armlaws.viz.server``), as meshcat does, and waits for its URLs.
+process (``python -m armlaws.viz.server``), as meshcat does, and waits for its URLs; the child
+ends when the process that started it ends, however it ends (``armlaws.sim.orphans``).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import time
 from dataclasses import dataclass
 
 from armlaws.sim.errors import ArmlawsError
+from armlaws.sim.orphans import exit_with_parent
 from armlaws.viz.viewer import import_meshcat
 
 LOOPBACK = "127.0.0.1"
@@ -103,7 +105,12 @@ def _first_free(bridge_cls):
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description="meshcat server on 127.0.0.1 only")
     parser.add_argument("--port", type=int, default=None, help="web port (default: first free from 7000)")
-    _serve(parser.parse_args(argv).port)
+    parser.add_argument("--parent-pid", type=int, default=None,
+                        help="end when this process (the one that started the server) ends")
+    args = parser.parse_args(argv)
+    if args.parent_pid is not None:
+        exit_with_parent(args.parent_pid)
+    _serve(args.port)
 
 
 # -- the parent side -------------------------------------------------------
@@ -186,7 +193,9 @@ def start_server(port: int | None = None, timeout: float = 20.0) -> MeshcatServe
         The port is taken, sockets cannot be opened, meshcat is missing, or
         the server did not answer in time; the message says which.
     """
-    args = [sys.executable, "-u", "-m", "armlaws.viz.server"]
+    # --parent-pid: the server ends with this process however it ends (SIGKILL, SIGTERM, SIGHUP:
+    # no atexit runs then); it has its own session, so no terminal signal reaches it.
+    args = [sys.executable, "-u", "-m", "armlaws.viz.server", "--parent-pid", str(os.getpid())]
     if port is not None:
         if not 0 < int(port) < 65536:
             raise ViewerUnavailable(f"port={port} must be in 1..65535")
@@ -222,7 +231,8 @@ def start_server(port: int | None = None, timeout: float = 20.0) -> MeshcatServe
                     raise ViewerUnavailable(value)
     errors.close()
     server = MeshcatServer(proc, lines["zmq_url"], lines["web_url"])
-    atexit.register(server.close)  # the child has its own session: no signal reaches it
+    atexit.register(server.close)  # a normal exit stops it at once; a killed parent, within
+    # armlaws.sim.orphans.POLL_INTERVAL
     return server
 
 
