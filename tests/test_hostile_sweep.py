@@ -286,9 +286,16 @@ def test_sigterm_then_resume_gives_the_full_table(tmp_path, capfd, still_running
 
 
 @pytest.mark.slow
-def test_no_dask_worker_outlives_a_killed_sweep(tmp_path, still_running):
-    _, _, proc, children = _start(tmp_path, SLOW, "--workers", "2", "--dask", "local")
-    assert _stop(proc, signal.SIGKILL, children, still_running, tmp_path)[1] == []
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=lambda s: s.name)
+def test_no_dask_worker_outlives_the_sweep(tmp_path, still_running, sig):
+    """A LocalCluster's workers end by distributed's own parent check (SIGKILL), or by the
+    clean stop closing the cluster (SIGTERM; SIGHUP takes the same path)."""
+    _, out, proc, children = _start(tmp_path, SLOW, "--workers", "2", "--dask", "local")
+    err, left = _stop(proc, sig, children, still_running, tmp_path)
+    assert not left
+    if sig == signal.SIGTERM:
+        assert proc.returncode == 143 and "armlaws sweep: stopped by SIGTERM: " in err
+        assert not (out / LOCK_NAME).exists()
 
 
 def test_workers_ignore_the_parents_stop_handlers():
