@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import errno
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -42,17 +43,22 @@ def prepare_folder(path, option: str = "--out") -> Path:
 
 
 def _prepare_folder(path: Path, text: str, option: str) -> Path:
+    """Check, creating nothing: a refused run leaves no trace (the folder is made when written)."""
     if path.exists() and not path.is_dir():
         raise OutputError(f"{option} {text}: exists and is not a folder")
-    for parent in path.parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise OutputError(f"{option} {text}: {parent} is a file, not a folder")
-            break
+    existing = path if path.exists() else next((p for p in path.parents if p.exists()), Path("."))
+    if not existing.is_dir():
+        raise OutputError(f"{option} {text}: {existing} is a file, not a folder")
     try:
-        path.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=path):
+        # a probe file where the first missing folder would be made (or in the folder itself)
+        with tempfile.TemporaryFile(dir=existing):
             pass
+        if existing != path:  # the folders to create: a name too long, /proc, ...
+            probe = tempfile.mkdtemp(dir=existing)
+            try:
+                (Path(probe) / path.relative_to(existing)).mkdir(parents=True)
+            finally:
+                shutil.rmtree(probe, ignore_errors=True)
     except OSError as exc:
         raise OutputError(f"{option} {text}: cannot write there: {_reason(exc)}") from None
     return path

@@ -16,15 +16,14 @@ from armlaws.sim.errors import OutputError
 def write_bytes(path, data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically; returns the path.
 
-    Raises
-    ------
-    OutputError
-        The file cannot be written (full disk, read-only folder, ...): one line naming it. The
-        temporary file is removed and a previous file of that name is untouched.
+    The folder is created if needed. Raises ``OutputError`` when the file cannot be written
+    (full disk, read-only folder, ...): one line naming it. The temporary file is removed and
+    a previous file of that name is untouched.
     """
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)  # the output folder, made when first written
         with open(tmp, "wb") as f:
             f.write(data)
             f.flush()

@@ -17,8 +17,9 @@ import pinocchio as pin
 
 from armlaws.sim.errors import ConfigError, JointNotFound
 from armlaws.sim.model.catalogue import DEFAULT_ROBOT, bundled_entry
+from armlaws.sim.model.kinematic_tree import plan_locks, read_joints
 from armlaws.sim.model.start import default_start, find_srdf
-from armlaws.sim.model.urdf_check import check_urdf
+from armlaws.sim.model.urdf_check import build_model, check_urdf
 
 
 @dataclass(frozen=True)
@@ -100,7 +101,8 @@ class Robot:
         if locked is None:
             locked = default.lock if bundled else ()
         check_urdf(path)
-        full = pin.buildModelFromUrdf(str(path))
+        plan_locks(path, read_joints(path), lock=tuple(locked))  # refuses a kept mimic joint
+        full = build_model(path)
         robot = cls._reduce(full, path, tuple(locked), q_locked or {}, tuple(package_dirs))
         if bundled:
             robot.start = (np.zeros(robot.nq), default.start_reason)
@@ -114,6 +116,7 @@ class Robot:
             if not full.existJointName(name):
                 raise JointNotFound(name, names)
             ids.append(full.getJointId(name))
+            _rename_if_shared(full, name)
         q_full = pin.neutral(full)
         for name, angle in q_locked.items():
             if name not in locked:
@@ -156,10 +159,14 @@ class Robot:
         return pin.neutral(self.model)
 
     def frame_id(self, frame: str) -> int:
+        """Index of the frame named ``frame``; a name a joint and a link share (so100's
+        "gripper") means the link's frame."""
         if frame not in self._frame_ids:
             if not self.model.existFrame(frame):
                 raise JointNotFound(frame, [f.name for f in self.model.frames], what="frame")
-            self._frame_ids[frame] = self.model.getFrameId(frame)
+            matches = [i for i, f in enumerate(self.model.frames) if f.name == frame]
+            bodies = [i for i in matches if self.model.frames[i].type == pin.FrameType.BODY]
+            self._frame_ids[frame] = (bodies or matches)[0]
         return self._frame_ids[frame]
 
     # -- dynamics, eq. (6): tau = M(q) qdd + V(q, qd) + g(q) ------------
@@ -215,3 +222,20 @@ class Robot:
     def source_xml(self) -> str:
         """The URDF text the full model was built from."""
         return self.xml if self.xml is not None else self.urdf_path.read_text()
+
+
+def _rename_if_shared(model, joint: str) -> None:
+    """Rename a joint to lock (and its frame) ``JOINT__locked`` when a link has its name:
+    Pinocchio's ``buildReducedModel`` finds the joint's frame by name and fails on two
+    frames of one name (``armlaws.sim.model.resolve`` renames such joints in the URDF)."""
+    jid = model.getJointId(joint)
+    frames = [i for i, f in enumerate(model.frames) if f.name == joint]
+    if len(frames) < 2:
+        return
+    new = f"{joint}__locked"
+    model.names[jid] = new
+    for i in frames:
+        f = model.frames[i]
+        if f.type == pin.FrameType.JOINT and f.parentJoint == jid:
+            f.name = new
+            model.frames[i] = f
