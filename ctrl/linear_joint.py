@@ -17,13 +17,18 @@ B_C = np.array([[0.0], [1.0]])
 C_C = np.array([[1.0, 0.0]])
 
 
-def discretize(dt: float):
-    """Zero-order-hold discretization at period dt [s]: (Am, Bm, Cm), eq. (7)-(8)."""
-    n, m = B_C.shape
+def discretize(dt: float, A_c=A_C, B_c=B_C, C_c=C_C):
+    """Zero-order-hold discretization at period dt [s]: (Am, Bm, Cm), eq. (7)-(8).
+
+    ``A_c``, ``B_c``, ``C_c`` (shapes (n, n), (n, m), (1, n)) default to the linearized
+    joint; another continuous model gives a controller's (mismatched) model of it.
+    """
+    A_c, B_c = np.asarray(A_c, dtype=float), np.asarray(B_c, dtype=float)
+    n, m = B_c.shape
     block = np.zeros((n + m, n + m))
-    block[:n, :n], block[:n, n:] = A_C, B_C
+    block[:n, :n], block[:n, n:] = A_c, B_c
     E = scipy.linalg.expm(block * dt)
-    return E[:n, :n], E[:n, n:], C_C.copy()
+    return E[:n, :n], E[:n, n:], np.array(C_c, dtype=float)
 
 
 def transfer_function():

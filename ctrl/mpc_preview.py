@@ -11,6 +11,11 @@ optimal sequence of eq. (9) uses the reference at the predicted instants::
 paper's MPC exactly. The design (F, Phi, H, K_mpc) is ``armlaws.ctrl.mpc.design``'s;
 only the reference term changes. Receding horizon and eq. (11) as in
 ``armlaws.ctrl.mpc.MPC``.
+
+Both forms: for the positional one (``form = "positional"``) the same ``L``
+previews the reference in ``u(k) = L R_s - K_mpc x(k)`` (U instead of dU in
+eq. 9, no sum), so it too equals the plain positional law for a constant
+reference.
 """
 
 from __future__ import annotations
@@ -47,11 +52,7 @@ class MPCPreview(MPC):
     def update(self, t, q, v, q_ref):
         k = self._window.index(t)
         future = self._window.get(k + 1, self.settings.n_p)[0]  # r(k+1) .. r(k+Np), (Np, nv)
-        du = (self.L @ future - self._K_q * q
-              - self._K_dq * (q - self._q_prev) - self._K_dv * (v - self._v_prev))
-        self._q_prev, self._v_prev = q.copy(), v.copy()
-        self._u = self._u + du
-        return self._u
+        return self._apply(self.L @ future, q, v)
 
     def describe(self) -> dict:
         return {**super().describe(), "preview": True, "preview_samples": self.settings.n_p}

@@ -8,7 +8,9 @@ over the moves dU of all joints at once (``armlaws.ctrl.mpc_qp_problem``), throu
 ``qpsolvers`` with ProxQP (``proxsuite``) as the default backend. Constraints:
 torque (the controller model's effort limits), rate of u_c, u_c, and soft joint
 position limits on the predicted outputs with slack. Only the first move is
-applied; u_c accumulates it (eq. 11).
+applied; u_c accumulates it (eq. 11). With ``form = "positional"``
+(``armlaws.ctrl.mpc``) the QP is over the inputs U instead, and the first one
+is u_c.
 
 Approximation: the torque constraint holds M(q) and the bias g + V at their
 values at the current state over the horizon (``armlaws.ctrl.mpc_qp_problem``), so
@@ -132,7 +134,8 @@ class MPCQPSettings(MPCSettings):
             raise ConfigError(f"limit_stride={self.limit_stride} must lie in 1..Np={self.n_p}")
 
     def mpc_settings(self) -> MPCSettings:
-        return MPCSettings(self.n_p, self.n_c, self.r_w, self.control_period)
+        return MPCSettings(n_p=self.n_p, n_c=self.n_c, r_w=self.r_w, control_period=self.control_period,
+                           form=self.form, beyond_nc=self.beyond_nc)
 
 
 def check_solver(name: str) -> None:
@@ -201,6 +204,7 @@ class MPCQP(AuxiliaryLaw):
         self._pin_model = model.model
         self._pin_data = model.model.createData()
         self._K_y, self._K_mpc = self.design.K_y, self.design.K_mpc
+        self._incremental = settings.incremental
         self.reset(np.zeros(model.nv), np.zeros(model.nv))
 
     # -- the AuxiliaryLaw interface -----------------------------------------
@@ -223,13 +227,13 @@ class MPCQP(AuxiliaryLaw):
     def update(self, t, q, v, q_ref):
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
-        x = np.column_stack([q - self._q_prev, v - self._v_prev, q])
         xm = np.column_stack([q, v])
+        x = np.column_stack([q - self._q_prev, v - self._v_prev, q]) if self._incremental else xm
         M, bias = self.dynamics(q, v)
         r = np.broadcast_to(np.asarray(q_ref, dtype=float), q.shape)
         z, reason = self.solve(x, xm, self._u, r, M, bias)
         if z is not None:
-            u = self._u + self._plan[:, 0]
+            u = self._u + self._plan[:, 0] if self._incremental else self._plan[:, 0].copy()
         else:
             self.failures.append((float(t), reason))
             u = self._fallback(x, xm, r, M, bias)
@@ -243,6 +247,7 @@ class MPCQP(AuxiliaryLaw):
         reasons = sorted({reason for _, reason in self.failures})
         return {
             "n_p": s.n_p, "n_c": s.n_c, "r_w": s.r_w, "control_period_s": s.control_period,
+            "form": s.form, "beyond_nc": s.beyond_nc,
             "K_y": d.K_y, "K_mpc": d.K_mpc.tolist(), "spectral_radius": d.spectral_radius,
             "solver": s.solver, "solver_options": {k: v for k, v in self._options.items()},
             "effort_limit_Nm": self.effort_limit.tolist(),
@@ -264,12 +269,15 @@ class MPCQP(AuxiliaryLaw):
         return M, pin.nonLinearEffects(m, d, q, v).copy()
 
     def _warm_start(self):
-        """The previous solution shifted by one move (last move repeated as 0)."""
+        """The previous solution shifted by one move; the new last move is what the
+        prediction assumed beyond Nc (dU = 0; positional: U held, or 0)."""
         if self._z is None:
             return None
         dU, slack = self.problem.unpack(self._z)
         shifted = np.zeros_like(dU)
         shifted[:, :-1] = dU[:, 1:]
+        if not self._incremental and self.settings.beyond_nc == "hold":
+            shifted[:, -1] = dU[:, -1]
         return self.problem.pack(shifted, slack)
 
     def solve(self, x, xm, u_prev, r, M, bias):
@@ -294,8 +302,9 @@ class MPCQP(AuxiliaryLaw):
         minimiser, when feasible, is its optimum) and no solver is called.
         Otherwise the solver gets the rows within ``screen_margin`` of active
         at that minimiser or active at the previous solution, over the joints
-        those rows involve (the others keep eq. (9)'s moves: the cost is
-        separable); the result is checked against every row, violated rows are
+        those rows involve and the joints whose box bounds (rate, or the
+        positional form's u_c) are near active (the others keep eq. (9)'s
+        moves: the cost is separable); the result is checked against every row, violated rows are
         added, and the QP solved again (after ``MAX_SCREEN_ROUNDS`` rounds,
         the whole QP).
         """
@@ -313,8 +322,9 @@ class MPCQP(AuxiliaryLaw):
             margin = self.settings.screen_margin
             rows = np.union1d(np.flatnonzero(slack0 > -margin), self._active)
             rows = np.union1d(rows, self.problem.slack_rows)
+            boxed = self.problem.box_joints(full, z0, margin)  # bounds that are no rows
             for _ in range(MAX_SCREEN_ROUNDS):
-                sub, cols = self.problem.reduced(full, rows, z0)
+                sub, cols = self.problem.reduced(full, rows, z0, boxed)
                 z_sub, reason = self._call(sub, cols)
                 if z_sub is None:
                     return None, reason
@@ -332,10 +342,19 @@ class MPCQP(AuxiliaryLaw):
 
     def _call(self, problem, cols=None):
         """One qpsolvers call on ``problem`` (over ``z[cols]``, default all of z):
-        (solution, None) if accepted, else (None, reason)."""
+        (solution, None) if accepted, else (None, reason). A warm-started call that is not
+        accepted is retried once cold: ProxQP 0.8.0 reports some feasible QPs primal
+        infeasible from a shifted warm start that it solves from a cold one (seen with the
+        positional form under rate and u_c limits)."""
         warm = self._warm_start()
         if warm is not None and cols is not None:
             warm = warm[cols]
+        z, reason = self._call_once(problem, warm)
+        if z is None and warm is not None:
+            z, reason = self._call_once(problem, None)
+        return z, reason
+
+    def _call_once(self, problem, warm):
         options = dict(self._options)
         if warm is not None:
             options.update(self._warm_option)
@@ -359,10 +378,11 @@ class MPCQP(AuxiliaryLaw):
         """u_c [rad] after a failed solve (module docstring: plan, then saturation)."""
         self._plan_age += 1
         if self._plan is not None and self._plan_age < self.settings.n_c:
-            du = self._plan[:, self._plan_age].copy()  # the last feasible plan, shifted
+            move = self._plan[:, self._plan_age].copy()  # the last feasible plan, shifted
         else:
             self._plan = None
-            du = self._K_y * r - x @ self._K_mpc  # the paper's unconstrained move
+            move = self._K_y * r - x @ self._K_mpc  # the paper's unconstrained move (or input)
+        du = move if self._incremental else move - self._u
         p = self.problem
         du = np.clip(du, -p.du_max, p.du_max)
         u = np.clip(self._u + du, p.u_min, p.u_max)

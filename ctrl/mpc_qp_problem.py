@@ -1,9 +1,13 @@
-"""The quadratic program of the constrained MPC: eq. (9)'s cost over dU, with constraints.
+"""The quadratic program of the constrained MPC: eq. (9)'s cost over dU (or U), with constraints.
 
 Decision vector, shape (nv Nc + nv,): the moves of every joint, joint-major,
 then one slack per joint,
 
     z = [dU_0 (Nc), dU_1 (Nc), ..., dU_{nv-1} (Nc), s (nv)]
+
+For the positional form (``MPCSettings.form``) the decision variables are the
+inputs themselves, ``U = [u(k) ... u(k+Nc-1)]`` per joint, in the same place;
+below, "moves" then means inputs and ``u_i = U_i``.
 
 Cost, per joint, half eq. (9)'s ``J = ||R_s - F x - Phi dU||^2 + r_w ||dU||^2``
 (the same minimiser) plus the slack penalty::
@@ -23,8 +27,10 @@ Constraints (a row is left out when its bound is infinite):
   is affine in dU; for the first move (i = 0) the state is the measured one,
   so the torque applied at this sample is exact (to the controller's model).
   Rows are divided by the effort limit (each row in fractions of its limit).
-- rate: ``|du_i| <= rate_limit * T`` (a box on dU);
-- u_c: ``u_min <= u_prev + du_0 + ... + du_i <= u_max`` over the Nc moves;
+- rate: ``|du_i| <= rate_limit * T`` (a box on dU); positional form:
+  ``|U_i - U_{i-1}| <= rate_limit * T`` with ``U_{-1} = u_prev`` (rows);
+- u_c: ``u_min <= u_prev + du_0 + ... + du_i <= u_max`` over the Nc moves
+  (rows); positional form: ``u_min <= U_i <= u_max`` (a box on U);
 - soft joint limits on the predicted outputs ``y = F x + Phi dU`` (the
   prediction of eq. (9)), every ``limit_stride`` samples over Np:
   ``lower - s <= y <= upper + s``, ``s >= 0``: the QP stays feasible and
@@ -72,6 +78,7 @@ class ConstrainedMPCProblem:
                  slack_quadratic=1.0e3, cost_scale=1.0, torque_margin=0.0):
         s = design.settings
         self.design = design
+        self.incremental = s.incremental
         self.n_c, self.n_p, self.T = s.n_c, s.n_p, s.control_period
         self.effort_limit = np.asarray(effort_limit, dtype=float)
         nv = self.nv = self.effort_limit.shape[0]
@@ -96,8 +103,10 @@ class ConstrainedMPCProblem:
         self._q = np.empty(self.n)
         self._q[self.n_dU:] = self.cost_scale * self.slack_linear
 
-        self._alpha, self._beta, self.Gamma = _acceleration_prediction(self.T, nc, self.n_tau)
-        self._tri = np.tril(np.ones((nc, nc)))
+        self._alpha, self._beta, self.Gamma = _acceleration_prediction(self.T, nc, self.n_tau,
+                                                                       self.incremental)
+        self._tri = np.tril(np.ones((nc, nc)))  # incremental: u_i - u_prev = tri[i] dU
+        self._diff = np.eye(nc) - np.eye(nc, k=-1)  # positional: u_i - u_{i-1} = diff[i] U - [i=0] u_prev
 
         # Soft joint limits at the strided samples i = stride, 2 stride, ..., Np.
         idx = np.arange(limit_stride, self.n_p + 1, limit_stride) - 1
@@ -132,16 +141,25 @@ class ConstrainedMPCProblem:
         neg_s = np.zeros((nv, n))
         neg_s[:, self.n_dU:] = -np.eye(nv)
         blocks.append(neg_s)
-        # u_c bounds over the control horizon, only where finite
+        # incremental: u_c bounds over the control horizon, only where finite;
+        # positional: rate bounds (u_c bounds are then a box on U)
         self._u_rows = []
+        self._rate_rows = []
         for j in range(nv):
-            for sign, bound in ((1.0, self.u_max[j]), (-1.0, self.u_min[j])):
+            if self.incremental:
+                pairs = ((1.0, self.u_max[j]), (-1.0, self.u_min[j]))
+                matrix, kept = self._tri, self._u_rows
+            else:
+                pairs = ((1.0, self.du_max[j]), (-1.0, self.du_max[j]))
+                matrix, kept = self._diff, self._rate_rows
+            for sign, bound in pairs:
                 if np.isfinite(bound):
                     rows = np.zeros((nc, n))
-                    rows[:, j * nc:(j + 1) * nc] = sign * self._tri
+                    rows[:, j * nc:(j + 1) * nc] = sign * matrix
                     blocks.append(rows)
-                    self._u_rows.append((j, sign, bound))
-        self._has_box = bool(np.any(np.isfinite(self.du_max)))
+                    kept.append((j, sign, bound))
+        box = self.du_max if self.incremental else np.concatenate([self.u_min, self.u_max])
+        self._has_box = bool(np.any(np.isfinite(box)))
         return np.vstack(blocks)
 
     # -- one control step ---------------------------------------------------
@@ -151,8 +169,8 @@ class ConstrainedMPCProblem:
 
         Parameters
         ----------
-        x : array, shape (nv, 3)
-            Augmented state per joint, ``[q - q_prev, v - v_prev, q]``.
+        x : array, shape (nv, 3), or (nv, 2) for the positional form
+            Augmented state per joint, ``[q - q_prev, v - v_prev, q]``, or ``[q, v]``.
         xm : array, shape (nv, 2)
             Measured ``[q, v]`` per joint [rad, rad/s].
         u_prev : array, shape (nv,)
@@ -198,10 +216,15 @@ class ConstrainedMPCProblem:
         for j, sign, bound in self._u_rows:
             h[i:i + nc] = sign * (bound - u_prev[j])
             i += nc
+        for j, sign, bound in self._rate_rows:  # sign (U_0 - u_prev) <= du_max, then differences
+            h[i:i + nc] = bound
+            h[i] += sign * u_prev[j]
+            i += nc
         lb = ub = None
         if self._has_box:
-            lb = np.concatenate([np.repeat(-self.du_max, nc), np.zeros(nv)])
-            ub = np.concatenate([np.repeat(self.du_max, nc), np.full(nv, np.inf)])
+            low, high = (-self.du_max, self.du_max) if self.incremental else (self.u_min, self.u_max)
+            lb = np.concatenate([np.repeat(low, nc), np.zeros(nv)])
+            ub = np.concatenate([np.repeat(high, nc), np.full(nv, np.inf)])
         return qpsolvers.Problem(self.P, q, G, h, lb=lb, ub=ub)
 
     def unconstrained(self, x, r):
@@ -219,21 +242,35 @@ class ConstrainedMPCProblem:
             worst = max(worst, float(np.max(problem.lb - z)), float(np.max(z - problem.ub)))
         return max(worst, 0.0)
 
-    def reduced(self, problem, rows, z_fixed):
-        """The QP on the rows ``rows`` over the joints those rows involve.
+    def box_joints(self, problem, z, margin: float) -> np.ndarray:
+        """Joints whose moves at ``z`` lie beyond their box bounds (``lb``/``ub``: the rate of
+        the incremental form, u_c of the positional one) or within ``margin`` [1] of a bound's
+        magnitude inside them."""
+        if problem.lb is None:
+            return np.zeros(0, dtype=int)
+        n = self.n_dU
+        lb, ub, moves = problem.lb[:n], problem.ub[:n], np.asarray(z, float)[:n]
+        with np.errstate(invalid="ignore"):  # inf - inf where a side is unbounded
+            near = (moves >= ub - margin * np.abs(ub)) | (moves <= lb + margin * np.abs(lb))
+        return np.flatnonzero(near.reshape(self.nv, self.n_c).any(axis=1))
+
+    def reduced(self, problem, rows, z_fixed, joints=()):
+        """The QP on the rows ``rows`` over the joints those rows involve, and ``joints``.
 
         The cost is separable across joints, so a joint that no kept row
-        involves stays at ``z_fixed`` (eq. 9's minimiser) and drops out: the
-        sub-problem has the moves and slacks of the other joints only.
+        involves (nor its box bounds, which the caller names in ``joints``:
+        ``box_joints``) stays at ``z_fixed`` (eq. 9's minimiser) and drops out:
+        the sub-problem has the moves and slacks of the other joints only.
 
         Returns ``(sub_problem, cols)``: ``z[cols]`` is what the sub-problem solves for.
         """
         rows = np.setdiff1d(np.asarray(rows, dtype=int), self.slack_rows)
         nc, n_dU = self.n_c, self.n_dU
         touched = np.zeros(self.nv, dtype=bool)
+        touched[np.asarray(joints, dtype=int)] = True
         if rows.size:
             used = np.any(problem.G[rows] != 0.0, axis=0)
-            touched = used[:n_dU].reshape(self.nv, nc).any(axis=1) | used[n_dU:]
+            touched |= used[:n_dU].reshape(self.nv, nc).any(axis=1) | used[n_dU:]
         joints = np.flatnonzero(touched)
         cols = np.concatenate([(j * nc + np.arange(nc)) for j in joints] + [n_dU + joints])
         cols = cols.astype(int)
@@ -248,7 +285,7 @@ class ConstrainedMPCProblem:
         return sub, cols
 
     def unpack(self, z):
-        """(dU, s): moves shape (nv, Nc) [rad], slacks shape (nv,) [rad]."""
+        """(dU, s): moves (inputs, positional form) shape (nv, Nc) [rad], slacks shape (nv,) [rad]."""
         z = np.asarray(z, float)
         return z[: self.n_dU].reshape(self.nv, self.n_c), z[self.n_dU:]
 
@@ -265,17 +302,19 @@ class ConstrainedMPCProblem:
         return (M @ a + np.asarray(bias, float)[:, None]).T
 
 
-def _acceleration_prediction(T, n_c, n_tau):
+def _acceleration_prediction(T, n_c, n_tau, incremental=True):
     """Per-joint acceleration ``a_i = u_i - q_i - v_i`` over i = 0..n_tau-1 as
     ``alpha_i . [q, v] + beta_i u_prev + Gamma_i . dU``.
 
     Returns alpha (n_tau, 2), beta (n_tau,), Gamma (n_tau, Nc); ``u_i = u_prev +
-    du_0 + ... + du_i`` and ``[q_i, v_i]`` follow the ZOH linearized joint.
+    du_0 + ... + du_i`` (incremental) or ``u_i = U_i`` (positional: beta = 0) and
+    ``[q_i, v_i]`` follow the ZOH linearized joint.
     """
     Am, Bm, _ = discretize(T)
     Bm = Bm[:, 0]
     e = np.ones(2)  # a = u - [1, 1] . [q, v]
-    S = np.tril(np.ones((n_c, n_c)))  # u_l = u_prev + S[l] dU
+    S = np.tril(np.ones((n_c, n_c))) if incremental else np.eye(n_c)  # u_l = [u_prev +] S[l] dU
+    carry = 1.0 if incremental else 0.0  # d u_l / d u_prev
     alpha = np.empty((n_tau, 2))
     beta = np.empty(n_tau)
     Gamma = np.empty((n_tau, n_c))
@@ -284,10 +323,10 @@ def _acceleration_prediction(T, n_c, n_tau):
     XdU = np.zeros((2, n_c))  # d xm_i / d dU
     for i in range(n_tau):
         alpha[i] = -e @ Ai
-        beta[i] = 1.0 - e @ Xu
+        beta[i] = carry - e @ Xu
         Gamma[i] = S[min(i, n_c - 1)] - e @ XdU
         # advance to i + 1: xm_{i+1} = Am xm_i + Bm u_i
         Ai = Am @ Ai
-        Xu = Am @ Xu + Bm
+        Xu = Am @ Xu + Bm * carry
         XdU = Am @ XdU + np.outer(Bm, S[min(i, n_c - 1)])
     return alpha, beta, Gamma

@@ -165,8 +165,9 @@ def test_feedforward_pd_is_kp_e_plus_kd_edot():
     assert np.allclose(law.update(t, q, v, r), expected, atol=1e-12)
 
 
-def test_preview_mpc_equals_the_papers_mpc_for_a_constant_reference():
-    s = MPCSettings()
+@pytest.mark.parametrize("s", [MPCSettings(), MPCSettings(form="positional", r_w=0.003, beyond_nc="zero")],
+                         ids=["incremental", "positional"])
+def test_preview_mpc_equals_the_papers_mpc_for_a_constant_reference(s):
     preview = MPCPreview(s, Step(amplitude=1.0))
     assert preview.L.sum() == pytest.approx(preview.design.K_y, rel=1e-12)
     plain = MPC(s)

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from armlaws.ctrl import FeedbackLinearization
-from armlaws.ctrl.mpc import MPC, PAPER_R_W, MPCSettings, design
+from armlaws.ctrl.linear_joint import discretize
+from armlaws.ctrl.mpc import MPC, PAPER_R_W, MPCSettings, design, horizon_of
 from armlaws.sim.errors import ConfigError, DesignError
 from armlaws.sim.loop import simulate
 from armlaws.sim.metrics import step_metrics
@@ -104,3 +105,90 @@ def test_update_holds_at_rest_and_vectorizes(rng):
     law.reset(q0, np.zeros(4))
     for _ in range(10):  # at rest on the reference: no move
         np.testing.assert_allclose(law.update(0.0, q0, np.zeros(4), q0), q0, atol=1e-12)
+
+
+# -- the positional form (issue 12) -------------------------------------------------------
+
+
+@pytest.mark.parametrize("beyond_nc", ["hold", "zero"])
+def test_positional_prediction_is_the_joint_model_with_the_stated_tail(beyond_nc, rng):
+    """Y = F x + Phi U predicts the joint itself (state x = [q, v]) with u beyond Nc held at
+    u(k+Nc-1) or zero, as beyond_nc states."""
+    d = design(MPCSettings(form="positional", beyond_nc=beyond_nc, r_w=0.003))
+    Am, Bm, Cm = discretize(d.settings.control_period)
+    n_p, n_c = d.settings.n_p, d.settings.n_c
+    x0, U = rng.normal(size=2), rng.normal(size=n_c)
+    x, y = x0.copy(), []
+    for k in range(n_p):
+        u = U[k] if k < n_c else (U[-1] if beyond_nc == "hold" else 0.0)
+        x = Am @ x + Bm[:, 0] * u
+        y.append((Cm @ x)[0])
+    np.testing.assert_allclose(d.F @ x0 + d.Phi @ U, y, rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("beyond_nc", ["hold", "zero"])
+def test_positional_gains_equal_a_direct_least_squares_solve(beyond_nc, rng):
+    """min_U ||R_s - F x - Phi U||^2 + r_w ||U||^2 by lstsq on the stacked system; the first
+    move is u = K_y r - K_mpc x."""
+    d = design(MPCSettings(form="positional", beyond_nc=beyond_nc, r_w=0.003))
+    n_p, n_c, r_w = d.settings.n_p, d.settings.n_c, d.settings.r_w
+    assert d.K_mpc.shape == (2,) and d.F.shape == (n_p, 2)
+    for _ in range(5):
+        x, r = rng.normal(size=2), rng.normal()
+        A_ls = np.vstack([d.Phi, np.sqrt(r_w) * np.eye(n_c)])
+        b_ls = np.concatenate([np.full(n_p, r) - d.F @ x, np.zeros(n_c)])
+        U = np.linalg.lstsq(A_ls, b_ls, rcond=None)[0]
+        np.testing.assert_allclose(d.plan(x, r), U, rtol=1e-8, atol=1e-10)
+        assert U[0] == pytest.approx(d.K_y * r - d.K_mpc @ x, rel=1e-8, abs=1e-10)
+
+
+def test_the_two_tails_differ_and_the_incremental_form_holds_u():
+    """For the incremental form, dU = 0 beyond Nc (the printed Phi) is u held; the positional
+    form's two tails give different laws; u = 0 beyond Nc is refused for the incremental form."""
+    hold = design(MPCSettings(form="positional", r_w=0.003))
+    zero = design(MPCSettings(form="positional", beyond_nc="zero", r_w=0.003))
+    assert not np.allclose(hold.K_mpc, zero.K_mpc)
+    np.testing.assert_array_equal(hold.Phi[:, :-1], zero.Phi[:, :-1])  # only the last column differs
+    with pytest.raises(ConfigError, match=r"beyond_nc='zero' needs form='positional'"):
+        MPCSettings(beyond_nc="zero")
+    with pytest.raises(ConfigError, match=r"form='velocity'; expected one of incremental, positional"):
+        MPCSettings(form="velocity")
+
+
+def test_a_u_penalty_leaves_a_steady_state_offset_the_law_reports(ed7220c):
+    """With the cost on u, y(inf)/r = K_y Cm (I - Am + Bm K)^-1 Bm < 1 on the joint (static gain 1);
+    the feedback-linearized arm stops where the linear loop says. The incremental form has none."""
+    s = MPCSettings(form="positional", n_p=400, n_c=400, r_w=0.003)
+    d = design(s)
+    Am, Bm, Cm = discretize(s.control_period)
+    gain = d.K_y * (Cm @ np.linalg.solve(np.eye(2) - Am + Bm @ d.K_mpc[None, :], Bm))[0, 0]
+    assert d.steady_state_gain == pytest.approx(gain, rel=1e-10)
+    assert 0.99 < gain < 1.0
+    assert design(MPCSettings()).steady_state_gain == pytest.approx(1.0, abs=1e-10)
+    controller = FeedbackLinearization(ed7220c.copy(), MPC(s))
+    traj = simulate(ed7220c, controller, Step(1.0), 8.0).trajectory
+    np.testing.assert_allclose(traj.q[-1], gain, atol=1e-5)
+    linear = d.step_response(len(traj))
+    assert np.max(np.abs(traj.q[:, 0] - linear)) < 2e-3
+
+
+def test_step_response_is_the_closed_loop_iterated(rng):
+    """The block-doubling step response equals z(k+1) = A z + b iterated sample by sample."""
+    for s in (MPCSettings(), MPCSettings(form="positional", beyond_nc="zero", r_w=0.003)):
+        loop = design(s).closed_loop(delay=1)
+        z, y = np.zeros(loop.A.shape[0]), []
+        for _ in range(777):
+            y.append(loop.c @ z)
+            z = loop.A @ z + loop.b
+        np.testing.assert_allclose(loop.step_response(777), y, atol=1e-12)
+
+
+def test_a_search_reuses_the_horizon_and_gets_the_same_gains():
+    """design(precomputed=horizon_of(..., spectral=True)) (the searches' path) equals the direct solve."""
+    for s in (MPCSettings(r_w=0.05), MPCSettings(form="positional", n_p=300, n_c=300, r_w=0.002)):
+        direct = design(s)
+        fast = design(s, precomputed=horizon_of(s, spectral=True))
+        assert fast.K_y == pytest.approx(direct.K_y, rel=1e-9)
+        np.testing.assert_allclose(fast.K_mpc, direct.K_mpc, rtol=1e-9)
+    with pytest.raises(ConfigError, match="the precomputed horizon is 100 x 20, the settings Np=100, Nc=10"):
+        design(MPCSettings(n_c=10), precomputed=horizon_of(MPCSettings()))

@@ -187,3 +187,72 @@ def test_bad_settings_are_refused(ed7220c, kwargs, match):
 def test_law_needs_the_model():
     with pytest.raises(ConfigError, match="needs the controller's robot model"):
         make("mpc-qp")
+
+
+# -- the positional form (issue 12): the QP over U instead of dU ----------------------------
+
+POSITIONAL = {"form": "positional", "r_w": 0.003}
+
+
+@pytest.mark.parametrize("beyond_nc", ["hold", "zero"])
+def test_positional_qp_equals_its_closed_form_when_no_constraint_is_active(ed7220c, beyond_nc):
+    law = MPCQP(MPCQPSettings(**POSITIONAL, beyond_nc=beyond_nc, screening=False), model=ed7220c)
+    assert law.design.settings.form == "positional" and law.design.K_mpc.shape == (2,)
+    q = np.array([0.1, -0.2, 0.3, 0.1])
+    xm = np.column_stack([q, [0.05, 0.0, -0.1, 0.2]])
+    r = np.array([0.15, -0.25, 0.32, 0.12])  # small steps: no torque limit near
+    M, bias = law.dynamics(q, xm[:, 1])
+    z, reason = law.solve(xm, xm, q, r, M, bias)
+    assert reason is None
+    U, slack = law.problem.unpack(z)
+    np.testing.assert_allclose(U, [law.design.plan(xm[j], r[j]) for j in range(4)], atol=1e-5)
+    np.testing.assert_allclose(slack, 0.0, atol=1e-6)
+    # the first input is the law's u_c itself (no sum)
+    assert U[:, 0] == pytest.approx(law.design.K_y * r - xm @ law.design.K_mpc, abs=1e-5)
+
+
+def test_positional_closed_loop_equals_the_positional_mpc_inside_the_limits():
+    amp = [1.0, -0.5, 1.0, 1.0]
+    a = run(Experiment(law="mpc", amplitude=amp, duration=1.5, law_params=POSITIONAL))
+    b = run(Experiment(law="mpc-qp", amplitude=amp, duration=1.5, law_params={**POSITIONAL, "screening": False}))
+    assert b.metrics["qp_failures"] == 0
+    np.testing.assert_allclose(b.trajectory.q, a.trajectory.q, atol=1e-6)
+    np.testing.assert_allclose(b.trajectory.u_c, a.trajectory.u_c, atol=1e-5)
+
+
+def test_positional_torque_limit_is_met_at_every_control_step():
+    exp = Experiment(law="mpc-qp", amplitude=TIGHT_STEP, duration=2.0, effort_scale=TIGHT_SCALE,
+                     plant=PlantSettings(saturation=True), law_params=POSITIONAL)
+    qp = run(exp)
+    assert qp.metrics["qp_failures"] == 0 and qp.error is None
+    for m in qp.metrics["joints"].values():
+        assert m["max_abs_torque_Nm"] <= m["effort_limit_Nm"]
+    shoulder = qp.metrics["joints"]["shoulder"]
+    assert shoulder["max_abs_torque_Nm"] == pytest.approx(shoulder["effort_limit_Nm"], rel=1e-4)
+
+
+@pytest.mark.parametrize("limits", [
+    {"rate_limit": 3.0, "u_min": -0.2, "u_max": 0.45},  # rate rows (U_i - U_i-1) and the box on U
+    {"u_max": 0.45},  # the box alone: screening must keep the boxed joints (no row involves them)
+])
+def test_positional_rate_and_u_limits_are_met(limits):
+    result = run(Experiment(law="mpc-qp", amplitude=[0.5, -0.3, 0.4, 0.2], duration=1.0,
+                            law_params={**POSITIONAL, **limits}))
+    assert result.metrics["qp_failures"] == 0
+    u = result.trajectory.u_c
+    tol = 1e-6  # [rad] solver tolerance
+    if "rate_limit" in limits:  # from u_c = q0 = 0 at reset, then sample to sample
+        assert np.max(np.abs(np.diff(np.vstack([np.zeros(4), u]), axis=0))) <= limits["rate_limit"] * 0.005 + tol
+    assert u.max() <= limits["u_max"] + tol
+    assert u.min() >= limits.get("u_min", -np.inf) - tol
+    assert np.any(np.isclose(u, limits["u_max"], atol=1e-6))  # the bound is active, not merely met
+
+
+def test_incremental_rate_limit_alone_is_solved_with_screening():
+    """A rate limit is a box on dU and no row: screening keeps the joints whose box is near active
+    (before, their sub-problem had no variables and every solve failed)."""
+    result = run(Experiment(law="mpc-qp", amplitude=[0.5, -0.3, 0.4, 0.2], duration=1.0,
+                            law_params={"rate_limit": 2.0}))
+    assert result.metrics["qp_failures"] == 0
+    du = np.diff(result.trajectory.u_c, axis=0)
+    assert np.max(np.abs(du)) <= 2.0 * 0.005 + 1e-6
