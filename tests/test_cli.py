@@ -113,3 +113,41 @@ def test_usage_errors_are_one_line_too(capsys, argv):
     assert info.value.code == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("armlaws") and "error:" in err, err
+
+
+def test_mpc_form_from_the_cli_an_experiment_file_and_a_sweep(tmp_path, capsys):
+    """--mpc-form (generated from MPCSettings.form) on the command line, law_params.form in an
+    experiment file, and a law_params.form axis of a sweep all reach the law."""
+    from armlaws.lab.sweep.run import load_spec, read_table, run_sweep
+
+    out = tmp_path / "cli"
+    assert main(["simulate", "--law", "mpc", "--mpc-form", "positional", "--rw", "0.003", "--np", "400",
+                 "--nc", "400", "--duration", "1.0", "--out", str(out)]) == 0
+    design = json.loads((out / "metrics.json").read_text())["law_design"]
+    assert design["form"] == "positional" and design["n_p"] == 400 and len(design["K_mpc"]) == 2
+    assert 0.99 < design["steady_state_gain"] < 1.0
+    # the same law from a file, and mpc-qp accepts the form too
+    for law in ("mpc", "mpc-qp"):
+        exp = tmp_path / f"{law}.toml"
+        exp.write_text(f'law = "{law}"\nduration = 0.3\n[law_params]\nform = "positional"\nr_w = 0.003\n'
+                       'beyond_nc = "zero"\n')
+        assert main(["simulate", "--config", str(exp), "--out", str(tmp_path / law)]) == 0
+        m = json.loads((tmp_path / law / "metrics.json").read_text())
+        assert m["law_design"]["form"] == "positional" and m["law_design"]["beyond_nc"] == "zero"
+    # a sweep over the form
+    spec = tmp_path / "spec.toml"
+    spec.write_text('name = "forms"\n[base]\nlaw = "mpc"\nduration = 0.3\n[base.law_params]\nr_w = 0.05\n'
+                    '[grid]\n"law_params.form" = ["incremental", "positional"]\n')
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(1) as ex:
+        records = run_sweep(load_spec(spec), tmp_path / "sw", ex)
+    assert [r["status"] for r in records] == ["ok", "ok"]
+    columns, rows = read_table(tmp_path / "sw" / "table.csv")
+    assert sorted(r["law_params.form"] for r in rows) == ["incremental", "positional"]
+    # a wrong form is one line naming the choices (argparse: a fixed set)
+    assert main(["simulate", "--law", "pd", "--mpc-form", "positional", "--out", str(tmp_path / "x")]) == 2
+    assert "--mpc-form does not apply to --law pd" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["simulate", "--law", "mpc", "--mpc-form", "velocity", "--out", str(tmp_path / "y")])
+    assert "invalid choice: 'velocity'" in capsys.readouterr().err

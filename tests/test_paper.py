@@ -67,11 +67,12 @@ def test_reproduce_writes_every_file(reproduced):
     tmp_path = reproduced
     summary = json.loads((tmp_path / "summary.json").read_text())
     for name in ("table3.md", "table3.csv", "table3.png", "fig2.png", "fig3.png", "fig4.png", "fig5.png", "summary.md",
-                 "rw_search.csv", "horizon_np.csv", "horizon_nc.csv", "wu_study.csv", "held_torque.md"):
+                 "rw_search.csv", "horizon_np.csv", "horizon_nc.csv", "wu_study.csv", "held_torque.md",
+                 "mpc_reading.md", "mpc_reading.png", "mpc_readings.csv"):
         assert (tmp_path / name).stat().st_size > 0, name
     with open(tmp_path / "table3.csv") as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) == 8
+    assert len(rows) == 4 * 5  # four figures: H-infinity and four MPC readings
     hinf = {r["parameter"]: float(r["relative_pct"]) for r in rows if r["law"] == "hinf"}
     assert all(abs(v) < 5 for k, v in hinf.items() if k != "overshoot_pct")
     assert summary["hinf_within_target"] is True

@@ -245,3 +245,17 @@ def test_table3_bar_chart_draws_the_given_numbers(tmp_path):
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with pytest.raises(ConfigError, match="not a number"):
         table3_figure([{"parameter": "x", "paper_hinf": "fast"}])
+
+
+def test_table3_bands_draw_hinf_above_and_the_mpc_readings_below(tmp_path):
+    from armlaws.viz.bars import mpc_reading_series, table3_figure
+
+    rows = [{"parameter": "rise time", "unit": "s", "paper_hinf": 4.305, "ours_hinf": 4.2, "paper_mpc": 0.77,
+             "ours_mpc": 0.65, "ours_mpc_b": 0.71, "ours_mpc_c": None}]
+    bands = mpc_reading_series([("ours_mpc", "(1) a", "(1)"), ("ours_mpc_b", "(2) b", "(2)"),
+                                ("ours_mpc_c", "(3) c", "(3)")])
+    fig = table3_figure(rows, bands=bands)
+    heights = [[p.get_height() for p in ax.patches] for ax in fig.axes]
+    assert heights == [[4.305, 4.2], [0.77, 0.65, 0.71, 0.0]]  # each band on its own scale
+    assert [t.get_text() for t in fig.axes[1].get_xticklabels()] == ["MPC\npaper", "(1)", "(2)", "(3)"]
+    assert len(fig.legends[0].get_texts()) == 6

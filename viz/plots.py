@@ -102,3 +102,30 @@ def save_lines(x, series: dict, path, xlabel: str, ylabel: str, title: str = "",
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def save_curves(curves: dict, path, xlabel: str, ylabel: str, title: str = "", points=None,
+                xlim=None, ylim=None) -> Path:
+    """Plot curves with their own x (label -> (x, y) arrays) and marked points
+    (label -> (x, y)) into a PNG; returns the path."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    for name, (xs, ys) in curves.items():
+        if len(xs):
+            ax.plot(xs, ys, lw=1.4, label=name)
+    for name, (px, py) in (points or {}).items():
+        ax.plot([px], [py], "k*", ms=12, label=name)
+    if xlim is not None:
+        ax.set_xlim(*xlim)
+    if ylim is not None:
+        ax.set_ylim(*ylim)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize="small")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

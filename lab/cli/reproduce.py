@@ -9,7 +9,7 @@ from armlaws.lab.studies.reproduce import reproduce
 
 def run(args) -> int:
     summary = reproduce(Path(args.out))
-    print(f"wrote {args.out}/: table3.md, table3.csv, fig2-5.png, studies, summary.md "
+    print(f"wrote {args.out}/: table3.md, table3.csv, mpc_reading.md, fig2-5.png, studies, summary.md "
           f"({summary['wall_time_s']:.1f} s)")
     print((Path(args.out) / "table3.md").read_text())
     return 0

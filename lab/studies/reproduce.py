@@ -1,7 +1,9 @@
 """``armlaws reproduce``: the paper's experiments on the nonlinear ED7220C, beside the paper.
 
 Writes into one folder: Table III (``table3.md``, ``table3.csv``, bars in
-``table3.png``), Figures 2-5
+``table3.png``) with H-infinity and several readings of the MPC side by side,
+the study of those readings (``mpc_reading.md``, ``mpc_readings.csv``,
+``mpc_reading.png``: ``armlaws.lab.studies.mpc_reading``), Figures 2-5
 (``fig2.png`` ... ``fig5.png``), the r_w search, the horizon and W_u studies,
 the held-torque comparison and ``summary.md``, which states what matched the
 paper and what did not, with numbers. Every number is computed by this run.
@@ -16,9 +18,12 @@ from pathlib import Path
 import numpy as np
 
 from armlaws.lab.experiment import Experiment, run
+from armlaws.lab.studies import mpc_reading as reading
 from armlaws.lab.studies.claims import STUDY_KEYS, held_torque_comparison, horizon_study, wu_study
-from armlaws.lab.studies.paper import LABELS, TABLE3, search_r_w, table3_rows
-from armlaws.viz.bars import table3_bar_chart
+from armlaws.lab.studies.mpc_reading import TABLE3_READINGS as MPC_READINGS
+from armlaws.lab.studies.mpc_reading_report import conclusion, mpc_reading_study, write_mpc_reading
+from armlaws.lab.studies.paper import LABELS, TABLE3, table3_rows
+from armlaws.viz.bars import mpc_reading_series, table3_bar_chart
 from armlaws.viz.plots import save_lines, save_response
 from armlaws.viz.tables import fmt, markdown, write_csv
 
@@ -49,12 +54,23 @@ def reproduce(out) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
 
+    # Readings of the MPC (issue 12): each r_w from the documented search on the linear loop.
+    tried = reading.readings_tried()
+    scan = reading.control_horizon_scan()
+    readings = reading.table3_readings(tried, scan)
+
     # Table III: step on every joint; all joints respond identically (checked below).
-    steps = {law: run(_step(law)) for law in ("hinf", "mpc")}
+    # The MPC readings run on the arm with the r_w their search found.
+    steps = {"hinf": run(_step("hinf"))}
+    for key, (name, _) in MPC_READINGS.items():
+        result = readings[key]
+        steps[name] = run(_step("mpc", law_params=result.reading.law_params(result.best.r_w)))
     spread = {law: float(np.max(np.abs(r.trajectory.q - r.trajectory.q[:, :1]))) for law, r in steps.items()}
     ours = {law: r.metrics["joints"]["shoulder"] for law, r in steps.items()}
     rows = table3_rows(ours)
-    _write_table3(out, rows, ours)
+    _write_table3(out, rows, ours, readings, steps)
+    study = mpc_reading_study(tried, scan, readings, ours)
+    write_mpc_reading(out, tried, scan, readings, study)
 
     # Figures 2-5.
     figures = {}
@@ -66,8 +82,8 @@ def reproduce(out) -> dict:
         save_response(traj, out / f"{name}.png", f"{LAW_TITLES[law]}, {reference} (paper Fig. {name[3:]})")
         figures[name] = _figure_facts(traj, law, reference)
 
-    # The r_w search behind the MPC default.
-    candidates = search_r_w()
+    # The r_w search behind the MPC default (reading (1)'s).
+    candidates = tried["paper"].candidates
     _write_rw_search(out, candidates)
 
     # Studies of the paper's claims.
@@ -79,6 +95,8 @@ def reproduce(out) -> dict:
     _write_held(out, held)
 
     summary = _summary(rows, ours, spread, candidates, horizons, wu_rows, held, steps)
+    summary["mpc_readings"] = study["readings"]
+    summary["mpc_reading"] = {k: v for k, v in study.items() if k != "readings"}
     summary["figures"] = figures
     summary["wall_time_s"] = time.perf_counter() - start
     (out / "summary.md").write_text(_summary_markdown(summary))
@@ -86,35 +104,62 @@ def reproduce(out) -> dict:
     return summary
 
 
-def _write_table3(out, rows, ours):
+def _reading_names():
+    return [name for name, _ in MPC_READINGS.values()]
+
+
+def _write_table3(out, rows, ours, readings, steps):
+    names = _reading_names()
     table = []
     for key in TABLE3["hinf"]:
         row = {"parameter": LABELS[key]}
         for r in rows:
             if r["parameter"] == key:
-                row[f"paper_{r['law']}"] = r["paper"]
-                row[f"ours_{r['law']}"] = r["ours"]
-                row[f"rel_{r['law']}"] = None if r["relative_pct"] is None else f"{r['relative_pct']:+.1f} %"
+                name = r["reading"]
+                if name == "hinf" or name == "mpc":
+                    row[f"paper_{r['law']}"] = r["paper"]
+                row[f"ours_{name}"] = r["ours"]
+                if r["relative_pct"] is None:
+                    row[f"rel_{name}"] = None
+                elif key == "overshoot_pct":
+                    row[f"rel_{name}"] = f"{r['difference']:+.2f} pp"
+                else:
+                    row[f"rel_{name}"] = f"{r['relative_pct']:+.1f} %"
         table.append(row)
-    table.append({"parameter": "Rise time 10-90 % [s] (not Table III's definition)",
-                  "ours_hinf": ours["hinf"]["rise_time_10_90_s"], "ours_mpc": ours["mpc"]["rise_time_10_90_s"]})
-    table.append({"parameter": "Settling time +-2 % [s]", "ours_hinf": ours["hinf"]["settling_time_2pct_s"],
-                  "ours_mpc": ours["mpc"]["settling_time_2pct_s"]})
-    table.append({"parameter": "Steady-state error [rad] (1 rad step)",
-                  "ours_hinf": ours["hinf"]["steady_state_error_rad"],
-                  "ours_mpc": ours["mpc"]["steady_state_error_rad"]})
+    extra = [("Rise time 10-90 % [s] (not Table III's definition)", "rise_time_10_90_s"),
+             ("Settling time +-2 % [s]", "settling_time_2pct_s"),
+             ("Steady-state error [rad] (1 rad step, at 8 s; H-inf at 15 s)", "steady_state_error_rad")]
+    for label, metric in extra:
+        table.append({"parameter": label, **{f"ours_{n}": ours[n][metric] for n in ["hinf", *names]}})
+    design = {"parameter": "MPC design (r_w from its search)"}
+    for name, _ in MPC_READINGS.values():
+        s = steps[name].metrics["law_design"]
+        design[f"ours_{name}"] = f"{s['form']}, Np {s['n_p']}, Nc {s['n_c']}, r_w {s['r_w']:g}"
+    table.append(design)
     units = {"rise_time_s": "s", "peak_time_s": "s", "settling_time_s": "s", "overshoot_pct": "%"}
+    bands = mpc_reading_series([(f"ours_{name}", title, title[:3]) for name, title in MPC_READINGS.values()])
     table3_bar_chart([{**row, "parameter": row["parameter"].split(" [")[0].split(" (")[0], "unit": units[key]}
-                      for key, row in zip(TABLE3["hinf"], table[:4], strict=True)], out / "table3.png")
-    cols = ["parameter", "paper_hinf", "ours_hinf", "rel_hinf", "paper_mpc", "ours_mpc", "rel_mpc"]
-    heads = ["Parameter", "H∞ paper", "H∞ ours", "H∞ diff", "MPC paper", "MPC ours", "MPC diff"]
+                      for key, row in zip(TABLE3["hinf"], table[:4], strict=True)], out / "table3.png",
+                     bands=bands, title="Table III: step response, paper vs. this reproduction "
+                                        "(H-infinity above, MPC readings (1)-(4) below)")
+    cols = ["parameter", "paper_hinf", "ours_hinf", "rel_hinf", "paper_mpc"]
+    heads = ["Parameter", "H∞ paper", "H∞ ours", "H∞ diff", "MPC paper"]
+    for name, title in MPC_READINGS.values():
+        cols += [f"ours_{name}", f"rel_{name}"]
+        heads += [f"MPC {title[:3]}", f"{title[:3]} diff"]
+    legend = "\n".join(f"- **{title}**: {readings[key].reading.title}."
+                        for key, (_, title) in MPC_READINGS.items())
     text = ("# Table III: comparative performance, step input (1 rad on every joint)\n\n"
             + markdown(table, cols, heads)
+            + "\nMPC readings (`mpc_reading.md`; each r_w found by the same documented search, "
+              "`armlaws.lab.studies.paper.search`):\n\n" + legend + "\n"
             + "\nOurs: the nonlinear ED7220C (wrist roll locked), eq. (10) at every 1 ms physics step, "
               "auxiliary law at 5 ms. Definitions: see README (rise 0-100 %, settling +-5 % of the "
-              "desired angle, overshoot in % of the step).\n")
+              "desired angle, overshoot in % of the step). Differences: relative for times, "
+              "percentage points (pp) for overshoot.\n")
     (out / "table3.md").write_text(text)
-    write_csv(rows, ["parameter", "law", "paper", "ours", "difference", "relative_pct"], out / "table3.csv")
+    write_csv(rows, ["parameter", "law", "reading", "paper", "ours", "difference", "relative_pct"],
+              out / "table3.csv")
 
 
 def _write_rw_search(out, candidates):
@@ -229,30 +274,34 @@ def _summary_markdown(s) -> str:
     lines += ["Every number below was computed by this run (`armlaws reproduce`); "
               f"it took {s['wall_time_s']:.1f} s.", ""]
     lines += ["## Table III", ""]
-    for law in ("hinf", "mpc"):
+    titles = {"hinf": LAW_TITLES["hinf"], **{name: f"MPC {title}" for name, title in MPC_READINGS.values()}}
+    for name, title in titles.items():
         parts = []
         for r in s["table3"]:
-            if r["law"] != law:
+            if r["reading"] != name or r["ours"] is None:
                 continue
             if r["parameter"] == "overshoot_pct":
                 parts.append(f"overshoot {fmt(r['ours'])} % vs {r['paper']} % ({r['difference']:+.2f} pp)")
             else:
                 parts.append(f"{r['parameter'].replace('_s', '').replace('_', ' ')} {fmt(r['ours'])} s vs "
                              f"{r['paper']} s ({r['relative_pct']:+.1f} %)")
-        lines.append(f"- **{LAW_TITLES[law]}**: " + "; ".join(parts) + ".")
+        lines.append(f"- **{title}**: " + "; ".join(parts) + ".")
     verdict = "match" if s["hinf_within_target"] else "do NOT all match"
     lines += ["", f"H-infinity (weights of eq. 17, gamma = {s['hinf_gamma']:.4f}): the four figures {verdict} "
               f"the paper within {TOLERANCE_PCT:.0f} % (overshoot within {OVERSHOOT_TOLERANCE_PP} pp).", ""]
-    mpc = {r["parameter"]: r for r in s["table3"] if r["law"] == "mpc"}
-    lines += [f"MPC (Np = 100, Nc = 20, r_w = {s['mpc_r_w']}): the paper does not publish R_bar. r_w was "
-              f"chosen by a search over 241 values in [1e-3, 10] for the least RMS log-ratio to the MPC row "
-              f"(`rw_search.csv`; best {s['r_w_search_best']}, RMS log-ratio {s['r_w_search_error']:.3f}). "
-              "No r_w reproduces the row: the best is "
+    mpc = {r["parameter"]: r for r in s["table3"] if r["reading"] == "mpc"}
+    grid = s["mpc_reading"]["r_w_grid"]
+    lines += [f"MPC (1), the paper's equations (Np = 100, Nc = 20, r_w = {s['mpc_r_w']}): the paper does not "
+              f"publish R_bar. r_w was chosen by a search over {grid[2]} values in [{grid[0]:g}, {grid[1]:g}] for "
+              f"the least RMS log-ratio to the MPC row (`rw_search.csv`; best {s['r_w_search_best']}, RMS "
+              f"log-ratio {s['r_w_search_error']:.3f}). No r_w reproduces the row: the best is "
               f"{abs(mpc['rise_time_s']['relative_pct']):.0f} % faster in rise time, "
               f"{abs(mpc['peak_time_s']['relative_pct']):.0f} % earlier at the peak, "
               f"{mpc['settling_time_s']['relative_pct']:+.0f} % in settling time and "
               f"{mpc['overshoot_pct']['difference']:+.1f} pp in overshoot. With more than 5 % overshoot our "
               "settling time comes after the rise time, unlike the paper's.", ""]
+    lines += ["Readings (2)-(4) and the others tried are in `mpc_reading.md`. In short: "
+              + conclusion(s["mpc_reading"] | {"readings": s["mpc_readings"]}), ""]
     lines += ["## The paper's qualitative claims", ""]
     several = min(s["rise_ratio_hinf_over_mpc"], s["settling_ratio_hinf_over_mpc"]) >= SEVERAL
     lines.append(f"- MPC rise time is {s['rise_ratio_hinf_over_mpc']:.1f}x and settling time "
