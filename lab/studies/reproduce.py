@@ -382,7 +382,8 @@ def _summary_markdown(s) -> str:
     feasible = [LAW_TITLES[law] for law, ok in p["paper_step_feasible"].items() if ok]
     lines += ["", "## The paper's plant and the physical arm", "",
               "Table III and Figures 2-5 above run the paper's idealized plant: joint limits off (the 1 rad "
-              "step holds the shoulder 0.39 rad past its +35 deg travel, 0.47 rad at the MPC's peak), no contacts, ideal torque sources. "
+              "step holds the shoulder 0.39 rad past its +35 deg travel, 0.47 rad at the MPC's peak), no contacts, "
+              "ideal torque sources. "
               + (f"The paper's step is feasible on the ED7220C as modelled for {', '.join(feasible)} only. " if feasible
                  else "The paper's step is not feasible on the ED7220C as modelled, for either law: ")
               + "; ".join(f"{LAW_TITLES[law]} first meets a {e['kind']} ({e['where']}) at t = {e['time_s']:.3f} s"
