@@ -193,8 +193,8 @@ LAWS_TRACKED = [law for law in ("pd", "mpc", "mpc-qp", "hinf") if law in LAWS]
 # Tool RMS error [mm] without feedforward over the motion, as measured (README): the
 # paper's laws see only r(k) and lag a moving reference; the bound is 20 % above.
 LAG_RMS_MM = {("line", "pd"): 37.3, ("line", "mpc"): 39.8, ("line", "mpc-qp"): 39.8,
-              ("line", "hinf"): 116.3, ("circle", "pd"): 56.3, ("circle", "mpc"): 63.5,
-              ("circle", "mpc-qp"): 63.5, ("circle", "hinf"): 133.3}
+              ("line", "hinf"): 115.2, ("circle", "pd"): 56.3, ("circle", "mpc"): 63.5,
+              ("circle", "mpc-qp"): 63.5, ("circle", "hinf"): 114.6}
 
 
 @pytest.mark.parametrize("path, duration", [("line", 2.0), ("circle", 4.0)])

@@ -64,10 +64,10 @@ def write_table(rows, cases, out: Path) -> None:
     write_csv(rows, COLUMNS, out / "robustness.csv")
     keys = ("scenario", "law", "status", "rms_error_rad", "max_error_rad", "final_error_rad",
             "settling_time_s", "max_abs_torque_Nm", "max_torque_ratio", "torque_violations",
-            "position_violations", "qp_failures")
+            "position_violations", "qp_failures", "first_event")
     heads = ("scenario", "law", "status", "RMS error [rad]", "max error [rad]", "final error [rad]",
              "settling 5 % [s]", "max abs tau [N m]", "max abs tau / limit", "torque violations",
-             "position violations", "QP failures")
+             "position violations", "QP failures", "first event of the physical arm")
     lines = [
         "# Robustness: the laws under plant perturbations",
         "",

@@ -24,6 +24,7 @@ import numpy as np
 
 from armlaws.ctrl.laws import LAWS as KNOWN_LAWS
 from armlaws.lab.experiment import Experiment, run
+from armlaws.lab.studies.physical_arm import first_event
 from armlaws.sim.actuators.registry import ACTUATORS
 from armlaws.sim.errors import ArmlawsError, ConfigError
 from armlaws.sim.perturbations import PlantSettings, Scenario
@@ -48,7 +49,8 @@ SCENARIOS = scenarios()
 
 COLUMNS = ("scenario", "law", "status", "rms_error_rad", "max_error_rad", "final_error_rad",
            "settling_time_s", "max_abs_torque_Nm", "max_torque_ratio", "torque_violations",
-           "position_violations", "qp_failures")
+           "position_violations", "qp_failures",
+           "first_event")
 
 
 def scenario(name: str) -> Scenario:
@@ -96,6 +98,8 @@ def measure(result, step=STEP) -> dict:
     outside = (tr.q < limit.lower) | (tr.q > limit.upper)
     out["position_violations"] = int(np.count_nonzero(np.any(outside, axis=1)))
     out["qp_failures"] = result.metrics.get("qp_failures")
+    event = first_event(result.metrics)  # the physical arm's first intervention: a stop, a contact, a motor
+    out["first_event"] = None if event is None else event.text()
     finite = all(np.isfinite(v) for k, v in out.items()
                  if isinstance(v, float) and k != "settling_time_s")
     if result.error is not None:
