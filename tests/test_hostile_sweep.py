@@ -9,15 +9,16 @@ import signal
 import subprocess
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
 
 import psutil
 import pytest
+from helpers import CountingExecutor
 
 from armlaws.lab.cli import main
 from armlaws.lab.sweep.lock import LOCK_NAME, FolderBusy, folder_lock
 from armlaws.lab.sweep.run import load_spec, read_table, record_path, run_sweep
 from armlaws.sim.errors import ConfigError
+from armlaws.sim.io import strict_json
 
 FAST = """
 name = "fast"
@@ -32,22 +33,6 @@ amplitude = { uniform = [0.1, 0.5] }
 # About 0.2 s a point on a quiet machine: a signal lands while points run.
 SLOW = FAST.replace("duration = 0.2", "duration = 20.0").replace("draws = 6", "draws = 40")
 CLI = [sys.executable, "-c", "import sys; from armlaws.lab.cli import main; sys.exit(main())"]
-
-
-def _strict(text):
-    def refuse(name):
-        raise ValueError(f"{name} is not JSON")
-    return json.loads(text, parse_constant=refuse)
-
-
-class Counting(ThreadPoolExecutor):
-    def __init__(self):
-        super().__init__(max_workers=2)
-        self.submitted = 0
-
-    def submit(self, fn, *args, **kwargs):
-        self.submitted += 1
-        return super().submit(fn, *args, **kwargs)
 
 
 def _write(tmp_path, text, name="spec.toml"):
@@ -114,9 +99,9 @@ def test_resume_recomputes_what_is_not_a_record_of_the_point(tmp_path):
     spec = load_spec(_write(tmp_path, FAST))
     other = load_spec(_write(tmp_path, FAST.replace("seed = 3", "seed = 4"), "other.toml"))
     out = tmp_path / "out"
-    with Counting() as ex:
+    with CountingExecutor() as ex:
         reference = run_sweep(spec, out, ex)
-    with Counting() as ex:
+    with CountingExecutor() as ex:
         foreign = run_sweep(other, tmp_path / "other", ex)
     record_path(out, 0).write_text("{not json")
     record_path(out, 1).write_text("[1, 2, 3]\n")
@@ -124,14 +109,14 @@ def test_resume_recomputes_what_is_not_a_record_of_the_point(tmp_path):
     record_path(out, 3).write_text(json.dumps({"index": 3, "key": reference[3]["key"]}))
     record_path(out, 4).write_bytes(b"\xff\xfe\x00")
     notes = []
-    with Counting() as ex:
+    with CountingExecutor() as ex:
         records = run_sweep(spec, out, ex, resume=True, notify=notes.append)
         assert ex.submitted == 5
     assert notes == [f"5 record(s) in {out / 'points'} are not finished records of this spec's points "
                      "(unreadable, edited point, lost worker): they are run again and replaced"]
     assert [r["params"] for r in records] == [r["params"] for r in reference]
     for i in range(6):
-        rec = _strict(record_path(out, i).read_text())
+        rec = strict_json.loads(record_path(out, i).read_text())
         assert rec["key"] == reference[i]["key"] and rec["status"] == "ok"
     assert len(read_table(out / "table.csv")[1]) == 6
 
@@ -143,7 +128,7 @@ def test_cli_resume_over_garbage_is_fine(tmp_path, capfd):
     record_path(out, 2).write_text("[]")
     assert main(["sweep", str(path), "--out", str(out), "--workers", "1", "--resume"]) == 0
     assert "1 record(s) in" in capfd.readouterr().out
-    assert _strict(record_path(out, 2).read_text())["status"] == "ok"
+    assert strict_json.loads(record_path(out, 2).read_text())["status"] == "ok"
 
 
 # -- one sweep per folder ---------------------------------------------------------------
@@ -165,7 +150,7 @@ def test_a_held_folder_is_refused_in_one_line(tmp_path, capfd):
     holder = _hold_lock(out, tmp_path)
     try:
         with pytest.raises(FolderBusy, match=rf"in use by another sweep \(pid {holder.pid} on "):
-            run_sweep(load_spec(path), out, Counting(), resume=True)
+            run_sweep(load_spec(path), out, CountingExecutor(), resume=True)
         assert main(["sweep", str(path), "--out", str(out), "--resume", "--workers", "1"]) == 2
         err = capfd.readouterr().err
         assert err.count("\n") == 1 and f"pid {holder.pid}" in err and "choose another --out" in err, err
@@ -185,7 +170,7 @@ def test_a_stale_lock_is_taken_over(tmp_path):
     holder.wait()
     assert f'"pid": {holder.pid}' in (out / LOCK_NAME).read_text()
     notes = []
-    with Counting() as ex:
+    with CountingExecutor() as ex:
         run_sweep(load_spec(path), out, ex, resume=True, notify=notes.append)
     assert any(f"taking over the lock {out / LOCK_NAME} of a sweep no longer running (pid {holder.pid}" in n
                for n in notes), notes
@@ -269,7 +254,7 @@ def test_no_worker_outlives_the_sweep(tmp_path, still_running, sig):
         assert not (out / LOCK_NAME).exists()
         assert "Traceback" not in err
     for rec in (out / "points").glob("*.json"):
-        _strict(rec.read_text())  # whole records only
+        strict_json.loads(rec.read_text())  # whole records only
 
 
 @pytest.mark.slow

@@ -24,6 +24,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
+from helpers import CountingExecutor
 
 from armlaws.lab.cli import build_parser, main
 from armlaws.lab.experiment_file import experiment_from_dict
@@ -113,21 +114,11 @@ def test_sweep_table_columns(tmp_path):
     _check("sweep_columns", columns)
 
 
-class _Counting(ThreadPoolExecutor):
-    def __init__(self):
-        super().__init__(max_workers=1)
-        self.submitted = 0
-
-    def submit(self, fn, *args, **kwargs):
-        self.submitted += 1
-        return super().submit(fn, *args, **kwargs)
-
-
 def test_a_sweep_folder_written_before_the_change_resumes(tmp_path):
     """tests/data/sweep_v0 was written by the code before issue 10; resuming it reruns nothing."""
     folder = tmp_path / "sweep"
     shutil.copytree(DATA / "sweep_v0", folder)
-    with _Counting() as ex:
+    with CountingExecutor(1) as ex:
         records = run_sweep(load_spec(folder / "spec.toml"), folder / "written", ex, resume=True)
     assert ex.submitted == 0
     assert [r["status"] for r in records] == ["ok", "ok"]

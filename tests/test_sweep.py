@@ -7,11 +7,11 @@ import signal
 import subprocess
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import CountingExecutor
 
 from armlaws.lab.sweep.run import TIMING, load_spec, parse_spec, read_table, run_sweep
 from armlaws.sim.errors import ConfigError
@@ -38,18 +38,6 @@ def _spec(tmp_path, text=SPEC):
     path = tmp_path / "spec.toml"
     path.write_text(text)
     return load_spec(path)
-
-
-class CountingExecutor(ThreadPoolExecutor):
-    """A thread pool that counts what it is asked to run."""
-
-    def __init__(self):
-        super().__init__(max_workers=2)
-        self.submitted = 0
-
-    def submit(self, fn, *args, **kwargs):
-        self.submitted += 1
-        return super().submit(fn, *args, **kwargs)
 
 
 def _physics(path):
