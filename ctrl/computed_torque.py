@@ -54,7 +54,21 @@ class FeedbackLinearization:
 
     def torque_for(self, q, v, u_c) -> np.ndarray:
         """eq. (10): tau = M(q)(u_c - v - q) + g(q) + V(q, v) [N m], shape (nv,)."""
-        return pin.rnea(self._pin_model, self._pin_data, q, v, u_c - v - q).copy()
+        # rnea returns a new array (Pinocchio copies data.tau out): nothing to copy here
+        return pin.rnea(self._pin_model, self._pin_data, q, v, u_c - v - q)
+
+    @property
+    def inline_rnea(self):
+        """``(model, data)`` of eq. (10)'s one RNEA, for a caller that writes it out.
+
+        The loop's hot path (``armlaws.sim.loop``) evaluates eq. (10) at every physics step as
+        ``rnea(model, data, q, v, (u_c - v) - q)`` into its own buffers instead of calling
+        ``torque_for``: the same operations in the same order, so the same torque bit for bit
+        (tests/test_loop.py). None when a subclass redefines ``torque_for``: then it is called.
+        """
+        if type(self).torque_for is not FeedbackLinearization.torque_for:
+            return None
+        return self._pin_model, self._pin_data
 
     def torque(self, t, q, v, q_ref) -> np.ndarray:
         """One control step: the auxiliary law, then eq. (10)."""

@@ -90,23 +90,24 @@ class JointStops:
             self.worst_excess[j] = max(self.worst_excess[j], excess)
             self.steps_at_stop[j] += 1
 
-    def apply(self, t: float, q: np.ndarray, v: np.ndarray):
-        """After a physics step ending at time t [s]: the state at the stops (enforce) or as is (warn)."""
+    def apply(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """After a physics step ending at time t [s]: put the joints past a limit at their stop and
+        remove their speed into it (enforce), or record them (warn). ``q`` and ``v`` [rad, rad/s],
+        shape (nv,), are changed in place."""
+        # one pass over plain floats: on a few joints 3x cheaper than numpy's comparisons
         joints = [j for j, (x, (lo, hi)) in enumerate(zip(q.tolist(), self._bounds, strict=True)) if x > hi or x < lo]
         if not joints:
-            return q, v
+            return
         if not self.enforce:
             self._record(t, q, joints)
-            return q, v
+            return
         above = {j: q[j] > self.upper[j] for j in joints}
-        q = q.copy()
         for j in joints:
             q[j] = self.upper[j] if above[j] else self.lower[j]
         self._record(t, q, joints)  # at the stop: excess 0
         into = [j for j in joints if (v[j] > 0.0 if above[j] else v[j] < 0.0)]
         if into:
-            v = self._impulse(q, v, np.asarray(into))
-        return q, v
+            v[:] = self._impulse(q, v, np.asarray(into))
 
     def _impulse(self, q, v, J):
         """Velocities after the stops' impulse on joints J (module docstring).

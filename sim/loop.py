@@ -27,7 +27,7 @@ import pinocchio as pin
 from armlaws.sim import integrators
 from armlaws.sim.errors import ConfigError, RunStopped, SimulationDiverged
 from armlaws.sim.fields import POSITIVE, Number, OneOf, Settings, require, setting
-from armlaws.sim.plant import Plant
+from armlaws.sim.plant import ABA_CONVENTION, Plant
 from armlaws.sim.trajectory import Trajectory
 
 LINEARIZE_AT = ("physics", "control")
@@ -93,7 +93,7 @@ def simulate(plant, controller, reference, duration: float, settings: LoopSettin
         The arm being simulated (a Robot is wrapped in a nominal Plant).
     controller : ctrl.FeedbackLinearization
         Has ``reset(q0, v0)``, ``update(t, q, v, q_ref) -> u_c`` and
-        ``torque_for(q, v, u_c) -> tau``.
+        ``torque_for(q, v, u_c) -> tau``; optionally ``inline_rnea`` (see ``_period_stepper``).
     reference : armlaws.sim.references.base.Reference
         Sampled at the control instants, starting from ``q0``.
     duration : float
@@ -103,7 +103,8 @@ def simulate(plant, controller, reference, duration: float, settings: LoopSettin
         Initial state (default: zero configuration, at rest).
 
     The plant's joint stops (``plant.stops``) act after every physics step; its monitors
-    (``plant.monitors``) see every logged sample.
+    (``plant.monitors``) see every logged sample. The law and the monitors are handed the
+    logged rows of q and v (or the plant's measurement of them), which never change afterwards.
 
     Raises
     ------
@@ -121,6 +122,7 @@ def simulate(plant, controller, reference, duration: float, settings: LoopSettin
     duration = require("duration", duration, POSITIVE, "s")
     robot = plant.robot
     nv = robot.nv
+    # the state: two buffers the stepper advances in place
     q = robot.neutral() if q0 is None else np.array(q0, dtype=float)
     v = np.zeros(nv) if v0 is None else np.array(v0, dtype=float)
     if q.shape != (robot.nq,) or v.shape != (nv,):
@@ -142,43 +144,54 @@ def simulate(plant, controller, reference, duration: float, settings: LoopSettin
     if plant.stops is not None:
         plant.stops.check_start(q)
     controller.reset(q, v)
-    advance = _period_stepper(plant, controller, settings)
-    torque_for, update, measure = controller.torque_for, controller.update, plant.measure
+    advance = _period_stepper(plant, controller, settings, q, v)
+    torque_for, update = controller.torque_for, controller.update
+    measure = plant.measure if plant.perturbations else None  # the ideal sensor: the state itself
     monitors = plant.monitors
     max_speed = settings.max_speed
+    bound = max_speed * max_speed
+    times = t_log.tolist()
     start = time.perf_counter()
     for k in range(n):
-        t = t_log[k]
-        qm, vm = measure(t, q, v)
+        t = times[k]
+        qk, vk = log_q[k], log_v[k]
+        qk[:] = q
+        vk[:] = v
+        qm, vm = (qk, vk) if measure is None else measure(t, qk, vk)
         u = update(t, qm, vm, q_ref[k])
         tau = torque_for(qm, vm, u)
-        log_q[k], log_v[k], log_tau[k], log_u[k] = q, v, tau, u
+        log_tau[k], log_u[k] = tau, u
         for monitor in monitors:
             try:
-                monitor.sample(k, t, q, v)
+                monitor.sample(k, t, qk, vk)
             except RunStopped as exc:
                 raise RunStopped(float(t), exc.reason, partial(k + 1)) from None
         if k == n - 1:
             break
-        q, v = advance(t, q, v, tau, u)
-        # A NaN speed fails the comparison too; q stays finite while v is.
-        fastest = np.abs(v).max()
-        if not fastest <= max_speed:
-            reason = ("non-finite state" if not np.isfinite(fastest) else
-                      f"joint speed {fastest:.3g} rad/s exceeds max_speed={max_speed} rad/s")
-            raise SimulationDiverged(t + Tc, reason, partial(k + 1))
+        advance(t, tau, u)
+        # |v|^2 <= max_speed^2 bounds every joint; only past it is the exact check needed. A NaN
+        # fails the comparison too; q stays finite while v is.
+        if not v.dot(v) <= bound:
+            fastest = np.abs(v).max()
+            if not fastest <= max_speed:
+                reason = ("non-finite state" if not np.isfinite(fastest) else
+                          f"joint speed {fastest:.3g} rad/s exceeds max_speed={max_speed} rad/s")
+                raise SimulationDiverged(t + Tc, reason, partial(k + 1))
     wall = time.perf_counter() - start
     return Run(Trajectory(robot.joint_names, t_log, q_ref, log_q, log_v, log_tau, log_u,
                           events=_event_columns(controller, n)), wall, float(t_log[-1]))
 
 
-def _period_stepper(plant, controller, settings):
-    """``advance(t, q, v, tau, u) -> (q, v)`` over one control period.
+def _period_stepper(plant, controller, settings, q, v):
+    """``advance(t, tau, u)``: the state buffers ``q``, ``v`` over one control period, in place.
 
     ``tau`` is the torque computed at the sample, ``u`` the held u_c. The registry's inline
-    integrator (semi-implicit Euler) is written out: the hot path, one RNEA, one ABA and two
-    vector updates per physics step, as ``integrators.semi_implicit_euler``. Any other goes
-    through its stepper function.
+    integrator (semi-implicit Euler) is written out: the hot path, one RNEA (eq. 10), one ABA
+    (the plant) and two in-place vector updates per physics step, the operations of
+    ``integrators.semi_implicit_euler`` in the same order (the tests check the two agree bit
+    for bit). On the nominal plant the ABA is called directly, skipping the perturbation hooks,
+    and on a controller with ``inline_rnea`` (``ctrl.computed_torque``) eq. (10) is written out
+    too, into a preallocated buffer. Any other integrator goes through its stepper function.
     """
     dt, sub = settings.physics_dt, settings.substeps
     model = plant.robot.model
@@ -186,32 +199,13 @@ def _period_stepper(plant, controller, settings):
     torque_for = controller.torque_for
     stops = plant.stops.apply if plant.stops is not None else None
     entry = integrators.INTEGRATORS.entry(settings.integrator)
-    if entry.data.get("inline"):
-        add = integrators.position_update(model)
-        if plant.perturbations:
-            accel_of = plant.acceleration
-        else:  # the nominal plant: ABA on the plant's own model, skipping the perturbation hooks
-            pm, pd, aba = model, model.createData(), pin.aba
-
-            def accel_of(ts, q, v, tau):
-                return aba(pm, pd, q, v, tau)
-
-        def advance(t, q, v, tau, u):
-            for i in range(sub):
-                if at_physics and i:
-                    tau = torque_for(q, v, u)  # eq. (10) at every physics step
-                v = v + dt * accel_of(t + i * dt, q, v, tau)
-                q = add(q, dt * v)
-                if stops is not None:
-                    q, v = stops(t + (i + 1) * dt, q, v)
-            return q, v
-
-        return advance
+    if entry.data.get("inline") and model.nq == model.nv:
+        return _inline_stepper(plant, controller, dt, sub, at_physics, stops, q, v)
 
     accel_of = plant.acceleration
     step = integrators.INTEGRATORS.load(settings.integrator)
 
-    def advance(t, q, v, tau, u):
+    def advance(t, tau, u):
         for i in range(sub):
             ts = t + i * dt
             if at_physics:
@@ -220,10 +214,60 @@ def _period_stepper(plant, controller, settings):
             else:
                 def accel(qq, vv, ts=ts):
                     return accel_of(ts, qq, vv, tau)
-            q, v = step(model, accel, q, v, dt)
+            q[:], v[:] = step(model, accel, q, v, dt)
             if stops is not None:
-                q, v = stops(ts + dt, q, v)
-        return q, v
+                stops(ts + dt, q, v)
+
+    return advance
+
+
+def _inline_stepper(plant, controller, dt, sub, at_physics, stops, q, v):
+    """The written-out semi-implicit Euler of ``_period_stepper`` (revolute and prismatic
+    joints: the position update is a plain vector add)."""
+    nv = q.shape[0]
+    dv, dq, a_des = np.empty(nv), np.empty(nv), np.empty(nv)
+    step = np.full(nv, dt)  # dt [s] as a vector: numpy converts a float operand on every call
+    add, subtract, multiply = np.add, np.subtract, np.multiply
+    inline = getattr(controller, "inline_rnea", None) if at_physics else None
+    if plant.perturbations:
+        accel_of = plant.acceleration
+    else:  # the nominal plant: ABA on the plant's own model, skipping the perturbation hooks
+        pm, pd, aba, world = plant.robot.model, plant.robot.model.createData(), pin.aba, ABA_CONVENTION
+
+        def accel_of(ts, q, v, tau):
+            return aba(pm, pd, q, v, tau, world)
+
+    if inline is not None and not plant.perturbations:
+        cm, cd = inline
+        rnea = pin.rnea
+
+        def advance(t, tau, u):  # the hot path: eq. (10), the plant, semi-implicit Euler
+            for i in range(sub):
+                if i:
+                    subtract(u, v, out=a_des)
+                    subtract(a_des, q, out=a_des)  # eq. (10): a = u_c - v - q
+                    tau = rnea(cm, cd, q, v, a_des)
+                multiply(aba(pm, pd, q, v, tau, world), step, out=dv)
+                add(v, dv, out=v)
+                multiply(v, step, out=dq)
+                add(q, dq, out=q)
+                if stops is not None:
+                    stops(t + (i + 1) * dt, q, v)
+
+        return advance
+
+    torque_for = controller.torque_for
+
+    def advance(t, tau, u):
+        for i in range(sub):
+            if at_physics and i:
+                tau = torque_for(q, v, u)  # eq. (10) at every physics step
+            multiply(accel_of(t + i * dt, q, v, tau), step, out=dv)
+            add(v, dv, out=v)
+            multiply(v, step, out=dq)
+            add(q, dq, out=q)
+            if stops is not None:
+                stops(t + (i + 1) * dt, q, v)
 
     return advance
 

@@ -12,6 +12,10 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+# ABA's convention for the plant: WORLD, the one pinocchio.abaInParallel uses (armlaws.sim.batch),
+# so a batched column steps its plant with the same operations as the single loop.
+ABA_CONVENTION = pin.Convention.WORLD
+
 
 class Plant:
     """The arm being simulated.
@@ -64,7 +68,7 @@ class Plant:
         """Joint accelerations [rad/s^2] under commanded torque ``tau``, shape (nv,)."""
         if self.perturbations:
             tau = self.applied_torque(t, q, v, tau)
-        return pin.aba(self._model, self._data, q, v, tau)
+        return pin.aba(self._model, self._data, q, v, tau, ABA_CONVENTION)
 
     def measure(self, t, q, v):
         """The measured ``(q, v)`` the controller sees."""

@@ -72,7 +72,7 @@ class Robot:
         self.srdf = None if srdf is None else Path(srdf)
         self.name = model.name
         self._frame_ids = {}
-        self._lower = np.tril_indices(model.nv, -1)
+        self._no_gravity = None  # (model, data) without gravity, for V (coriolis)
         if start is None:
             lim = self.limits
             start = default_start(self.joint_names, lim.lower, lim.upper, self.srdf)
@@ -163,34 +163,39 @@ class Robot:
         return self._frame_ids[frame]
 
     # -- dynamics, eq. (6): tau = M(q) qdd + V(q, qd) + g(q) ------------
+    # One Pinocchio call each, handed the arrays as they are: the Python binding copies its result
+    # out of Data (a new array, nothing to copy again), and a list or an integer array is converted
+    # only when Pinocchio refuses it (Boost.Python's ArgumentError is a TypeError).
 
     def mass_matrix(self, q) -> np.ndarray:
-        """Joint-space inertia M(q) by CRBA, full symmetric, shape (nv, nv)."""
-        M = pin.crba(self.model, self.data, np.asarray(q, dtype=float)).copy()
-        # Pinocchio's CRBA guarantees only the upper triangle; mirror it.
-        lower = self._lower
-        M[lower] = M.T[lower]
-        return M
+        """Joint-space inertia M(q) by CRBA, full symmetric, shape (nv, nv).
+
+        Pinocchio's CRBA fills the upper triangle; its Python binding mirrors it and returns a copy
+        of the full matrix (about 0.1 us of the call for nv = 4: benchmarks/bench_peers.py)."""
+        return _call(pin.crba, self.model, self.data, q)
 
     def coriolis(self, q, v) -> np.ndarray:
-        """The paper's V(q, qd): Coriolis and centrifugal torques [N m], no gravity."""
-        q = np.asarray(q, dtype=float)
-        nle = pin.nonLinearEffects(self.model, self.data, q, np.asarray(v, dtype=float)).copy()
-        return nle - pin.computeGeneralizedGravity(self.model, self.data, q)
+        """The paper's V(q, qd): Coriolis and centrifugal torques [N m], no gravity, shape (nv,).
+
+        One call: the non-linear effects of a copy of the model without gravity (made at the first
+        call; change a robot's model before its first dynamics call, as ``copy()`` users do)."""
+        if self._no_gravity is None:
+            model = self.model.copy()
+            model.gravity = pin.Motion.Zero()
+            self._no_gravity = (model, model.createData())
+        return _call(pin.nonLinearEffects, *self._no_gravity, q, v)
 
     def gravity(self, q) -> np.ndarray:
         """Gravity torques g(q) [N m], shape (nv,)."""
-        return pin.computeGeneralizedGravity(self.model, self.data, np.asarray(q, dtype=float)).copy()
+        return _call(pin.computeGeneralizedGravity, self.model, self.data, q)
 
     def inverse_dynamics(self, q, v, a) -> np.ndarray:
         """RNEA: M a + V + g [N m], shape (nv,)."""
-        return pin.rnea(self.model, self.data, np.asarray(q, float), np.asarray(v, float),
-                        np.asarray(a, float)).copy()
+        return _call(pin.rnea, self.model, self.data, q, v, a)
 
     def forward_dynamics(self, q, v, tau) -> np.ndarray:
         """ABA: joint accelerations [rad/s^2] under torques tau, shape (nv,)."""
-        return pin.aba(self.model, self.data, np.asarray(q, float), np.asarray(v, float),
-                       np.asarray(tau, float)).copy()
+        return _call(pin.aba, self.model, self.data, q, v, tau)
 
     def kinetic_energy(self, q, v) -> float:
         """0.5 v^T M v [J]."""
@@ -215,3 +220,12 @@ class Robot:
     def source_xml(self) -> str:
         """The URDF text the full model was built from."""
         return self.xml if self.xml is not None else self.urdf_path.read_text()
+
+
+def _call(algorithm, model, data, *vectors):
+    """``algorithm(model, data, *vectors)``; vectors Pinocchio refuses (lists, integers) are
+    converted to float arrays and passed again."""
+    try:
+        return algorithm(model, data, *vectors)
+    except TypeError:  # Boost.Python.ArgumentError
+        return algorithm(model, data, *(np.asarray(x, dtype=float) for x in vectors))
