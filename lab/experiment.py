@@ -225,6 +225,13 @@ def run(exp: Experiment, plant=None) -> Result:
         trajectory, wall = result.trajectory, result.wall_time
     except (SimulationDiverged, RunStopped) as exc:
         error, trajectory, wall = exc, exc.trajectory, time.perf_counter() - start
+    return result_of(exp, robot, controller, plant, reference, trajectory, wall, error, q0, q0_source)
+
+
+def result_of(exp: Experiment, robot: Robot, controller, plant, reference, trajectory: Trajectory, wall: float,
+              error, q0, q0_source: str) -> Result:
+    """The ``Result`` of a finished (or diverged, or stopped) run of ``exp``: its metrics, tool path
+    and first events (also for the runs of a batch, ``armlaws.lab.batch``)."""
     simulated = float(trajectory.t[-1]) if len(trajectory) else 0.0
     metrics = {
         "robot": robot.name,

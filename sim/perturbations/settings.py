@@ -120,7 +120,7 @@ def _plant_settings_class():
 PlantSettings = _plant_settings_class()
 
 
-def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None) -> Plant:
+def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None, collisions=None) -> Plant:
     """The plant for ``robot`` under ``settings`` (``PlantSettings``; on a copy of the robot).
 
     Parameters
@@ -134,6 +134,9 @@ def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None) -
     q_start : array, shape (nq,), optional
         [rad] the run's start: collision pairs already in contact there are not checked
         (default: the robot's default start).
+    collisions : armlaws.sim.model.collision.CollisionModel, optional
+        The collision model to check, already built for this plant's model, start and table (the
+        runs of a batch share one: ``armlaws.lab.batch``); default: built here.
     """
     settings = PlantSettings() if settings is None else settings
     on = [e for e in effects() if e.active(settings)]
@@ -153,6 +156,6 @@ def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None) -
     if settings.collisions != "off":
         q_ref = plant_robot.start[0] if q_start is None else q_start
         table = None if settings.table_height == "none" else settings.table_height
-        model = CollisionModel(plant_robot, q_ref, table)
+        model = CollisionModel(plant_robot, q_ref, table) if collisions is None else collisions
         monitors.append(CollisionMonitor(model, settings.collisions, settings.collision_stride))
     return Plant(plant_robot, hooks, seed=int(settings.seed), stops=stops, monitors=monitors)
