@@ -30,7 +30,7 @@ from armlaws.sim import integrators
 from armlaws.sim.batch.loop import simulate_batch
 from armlaws.sim.batch.perturbations import BATCHED, NotBatchable
 from armlaws.sim.batch.plant import BatchPlant
-from armlaws.sim.errors import ArmlawsError
+from armlaws.sim.errors import ArmlawsError, ConfigError
 from armlaws.sim.fields import Integer, require
 from armlaws.sim.model.collision import CollisionModel
 from armlaws.sim.perturbations import build_plant, scale_effort
@@ -45,6 +45,19 @@ def default_threads() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # not on every platform
         return max(1, os.cpu_count() or 1)
+
+
+def batch_size(text) -> int | None:
+    """``--batch``: a number of runs, ``auto`` (``AUTO_BATCH``) or ``off`` (None: no batches)."""
+    if text in (None, "auto"):
+        return AUTO_BATCH
+    if text == "off":
+        return None
+    try:
+        value = int(text)
+    except (TypeError, ValueError):
+        raise ConfigError(f"--batch {text!r}: expected a number of runs, auto or off") from None
+    return require("--batch", value, Integer(lo=1), "runs")
 
 
 def model_key(exp: Experiment) -> dict:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from armlaws.lab.batch import batch_size, default_threads
+from armlaws.lab.sweep import batched
 from armlaws.lab.sweep.executors import open_executor
 from armlaws.lab.sweep.run import SUMMARY, load_spec, run_sweep
 from armlaws.viz.sweep_plots import save_summary_plots
@@ -20,10 +22,16 @@ def run(args) -> int:
     out = Path(args.out)
     points = spec.points()
     where = f"Dask ({args.dask})" if args.dask else f"{args.workers or 'all'} local processes"
+    batch = batch_size(args.batch)
+    workers = args.workers or default_threads()
+    threads = args.threads or max(1, default_threads() // workers)
+    how = "one point per task" if batch is None else (f"{batched.tasks(points, batch)[1]}, "
+                                                     f"{threads} thread{'s' if threads != 1 else ''} per batch")
     print(f"sweep {spec.name!r}: {len(points)} points over {', '.join(spec.axes) or 'no axis'}, "
-          f"on {where}")
+          f"on {where}; {how}")
     with open_executor(args.workers, args.dask) as executor:
-        records = run_sweep(spec, out, executor, resume=args.resume, progress=_progress)
+        records = run_sweep(spec, out, executor, resume=args.resume, progress=_progress, batch=batch,
+                            threads=threads)
     plots = save_summary_plots(out / "table.csv", spec.axes,
                                [f"joints_max.{m}" for m in SUMMARY] + ["real_time_factor"],
                                out / "plots")
@@ -45,5 +53,11 @@ def add_arguments(p) -> None:
                    help="worker processes (default: one per CPU)")
     p.add_argument("--dask", default=None, metavar="tcp://HOST:PORT|local",
                    help="run on a Dask scheduler, or 'local' for a LocalCluster on 127.0.0.1")
+    p.add_argument("--batch", default="auto", metavar="N|auto|off",
+                   help="points sharing a plant model run as batches of up to N in lock-step (auto: up to "
+                        "256; off: one point per task)")
+    p.add_argument("--threads", type=int, default=None, metavar="N",
+                   help="threads of a batch's parallel dynamics (default: the cores the process may use, "
+                        "shared among the workers)")
     p.add_argument("--resume", action="store_true",
                    help="keep the points already finished in --out and run the rest")

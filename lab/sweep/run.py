@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from armlaws.lab.experiment import run
+from armlaws.lab.sweep import batched
 from armlaws.lab.sweep.spec import Point, Spec, experiment_of, load_spec, parse_spec
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.io.atomic import write_text
@@ -99,7 +100,7 @@ def finished(out, points) -> dict:
     return done
 
 
-def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None) -> list:
+def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None, batch=None, threads=None) -> list:
     """Run every point of ``spec`` not yet in ``out`` on ``executor``.
 
     Parameters
@@ -115,6 +116,11 @@ def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None) ->
     progress : callable, optional
         ``progress(total, done_before) -> bar`` with ``update(n)`` and
         ``close()`` (e.g. tqdm); None for no bar.
+    batch : int, optional
+        [points] submit the points sharing a plant model as batches of up to this many, stepped
+        in lock-step (``armlaws.lab.sweep.batched``); None: one task per point.
+    threads : int, optional
+        Threads of a batch's parallel algorithms (default: the cores a worker may use).
 
     Returns
     -------
@@ -130,19 +136,24 @@ def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None) ->
                           "pass --resume to continue it, or choose another --out")
     todo = [p for p in points if p.index not in done]
     bar = progress(len(points), len(done)) if progress is not None else None
-    futures = {executor.submit(run_point, p): p for p in todo}
+    if batch:  # one task per batch of points sharing a plant model
+        futures = {executor.submit(batched.run_points, task, flat_metrics, threads): task
+                   for task in batched.tasks(todo, batch)[0]}
+    else:
+        futures = {executor.submit(run_point, p): [p] for p in todo}
     try:
         for future in as_completed(futures):
-            p = futures[future]
             try:
-                rec = future.result()
-            except Exception as exc:  # the worker itself died: not the point's fault
-                rec = {"index": p.index, "key": p.key, "params": p.params, "status": "lost",
-                       "error": f"worker lost: {type(exc).__name__}: {exc}", "metrics": {}}
-            write_text(record_path(out, p.index), json.dumps(rec, default=_json) + "\n")
-            done[p.index] = rec
+                recs = future.result()
+                recs = recs if isinstance(recs, list) else [recs]
+            except Exception as exc:  # the worker itself died: not the points' fault
+                recs = [{"index": p.index, "key": p.key, "params": p.params, "status": "lost",
+                         "error": f"worker lost: {type(exc).__name__}: {exc}", "metrics": {}} for p in futures[future]]
+            for p, rec in zip(futures[future], recs, strict=True):
+                write_text(record_path(out, p.index), json.dumps(rec, default=_json) + "\n")
+                done[p.index] = rec
             if bar is not None:
-                bar.update(1)
+                bar.update(len(recs))
     finally:
         if bar is not None:
             bar.close()

@@ -20,13 +20,21 @@ def tool_frame(robot) -> str:
 
 
 def positions(robot, q, frame: str) -> np.ndarray:
-    """Positions [m] of ``frame`` at configurations q (n, nq), shape (n, 3)."""
+    """Positions [m] of ``frame`` at configurations q (n, nq), shape (n, 3).
+
+    A row equal to the one before it is not computed again (a step reference holds its value),
+    and only the joint placements and the one frame's are computed."""
     model, data, fid = robot.model, robot.model.createData(), robot.frame_id(frame)
-    out = np.empty((len(q), 3))
-    for k, qk in enumerate(np.asarray(q, dtype=float)):
-        pin.framesForwardKinematics(model, data, qk)
-        out[k] = data.oMf[fid].translation
-    return out
+    q = np.asarray(q, dtype=float)
+    if len(q) == 0:
+        return np.empty((0, 3))
+    new = np.r_[True, np.any(q[1:] != q[:-1], axis=1)]  # rows unlike the one before
+    out = np.empty((int(new.sum()), 3))
+    forward, place = pin.forwardKinematics, pin.updateFramePlacement
+    for k, i in enumerate(np.flatnonzero(new)):
+        forward(model, data, q[i])
+        out[k] = place(model, data, fid).translation
+    return out[np.cumsum(new) - 1]
 
 
 def track(robot, trajectory, reference) -> dict | None:
