@@ -81,13 +81,16 @@ class JointStops:
 
     def _record(self, t, q, joints):
         for j in joints:
-            excess = max(q[j] - self.upper[j], self.lower[j] - q[j], 0.0)
+            lo, hi = self._bounds[j]
+            x = float(q[j])
+            excess = max(x - hi, lo - x, 0.0)
             if self.first_time[j] is None:
                 self.first_time[j] = float(t)
-                self.side[j] = "upper" if q[j] >= self.upper[j] else "lower"
+                self.side[j] = "upper" if x >= hi else "lower"
                 if self.first_event is None:
                     self.first_event = (float(t), int(j))
-            self.worst_excess[j] = max(self.worst_excess[j], excess)
+            if excess > self.worst_excess[j]:
+                self.worst_excess[j] = excess
             self.steps_at_stop[j] += 1
 
     def apply(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
@@ -95,19 +98,23 @@ class JointStops:
         remove their speed into it (enforce), or record them (warn). ``q`` and ``v`` [rad, rad/s],
         shape (nv,), are changed in place."""
         # one pass over plain floats: on a few joints 3x cheaper than numpy's comparisons
-        joints = [j for j, (x, (lo, hi)) in enumerate(zip(q.tolist(), self._bounds, strict=True)) if x > hi or x < lo]
+        ql = q.tolist()
+        joints = [j for j, (x, (lo, hi)) in enumerate(zip(ql, self._bounds, strict=True)) if x > hi or x < lo]
         if not joints:
             return
         if not self.enforce:
             self._record(t, q, joints)
             return
-        above = {j: q[j] > self.upper[j] for j in joints}
+        into = []
         for j in joints:
-            q[j] = self.upper[j] if above[j] else self.lower[j]
+            lo, hi = self._bounds[j]
+            above = ql[j] > hi
+            q[j] = hi if above else lo
+            if (v[j] > 0.0) if above else (v[j] < 0.0):
+                into.append(j)
         self._record(t, q, joints)  # at the stop: excess 0
-        into = [j for j in joints if (v[j] > 0.0 if above[j] else v[j] < 0.0)]
         if into:
-            v[:] = self._impulse(q, v, np.asarray(into))
+            v[:] = self._impulse(q, v, into)
 
     def _impulse(self, q, v, J):
         """Velocities after the stops' impulse on joints J (module docstring).
@@ -116,14 +123,17 @@ class JointStops:
         v + (M^-1)_:J lambda, and the kinetic energy removed 0.5 (1 - e^2) v_J^T A^-1 v_J.
         """
         Minv = pin.computeMinverse(self._model, self._data, q)  # full and symmetric
-        vJ = v[J]
-        self.impact_speed[J] = np.maximum(self.impact_speed[J], np.abs(vJ))
         e = self.restitution
         if len(J) == 1:  # the usual case: one joint at its stop, no linear solve
             j = J[0]
-            w = vJ[0] / Minv[j, j]
-            self.energy_removed += 0.5 * (1.0 - e * e) * vJ[0] * w
+            vj = float(v[j])
+            self.impact_speed[j] = max(self.impact_speed[j], abs(vj))
+            w = vj / Minv[j, j]
+            self.energy_removed += 0.5 * (1.0 - e * e) * vj * w
             return v - (1.0 + e) * w * Minv[:, j]
+        J = np.asarray(J)
+        vJ = v[J]
+        self.impact_speed[J] = np.maximum(self.impact_speed[J], np.abs(vJ))
         w = np.linalg.solve(Minv[np.ix_(J, J)], vJ)  # A^-1 v_J
         self.energy_removed += 0.5 * (1.0 - e * e) * float(vJ @ w)
         return v - (1.0 + e) * (Minv[:, J] @ w)
