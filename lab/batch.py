@@ -105,9 +105,10 @@ class Plan:
         return f"batched: {batched}; {len(self.single)} on the single loop ({'; '.join(reasons)})"
 
 
-def plan(experiments, batch: int | None = None) -> Plan:
-    """Group ``experiments`` into batches of at most ``batch`` runs (default ``AUTO_BATCH``)."""
-    size = AUTO_BATCH if batch is None else require("batch", batch, Integer(lo=1), "runs")
+def plan(experiments, batch: int | None = None, spread: int = 1) -> Plan:
+    """Group ``experiments`` into batches of at most ``batch`` runs (default ``AUTO_BATCH``), a group
+    cut into at least ``spread`` batches when it has that many runs (one per worker of a pool)."""
+    limit = AUTO_BATCH if batch is None else require("batch", batch, Integer(lo=1), "runs")
     groups, single = {}, []
     for i, exp in enumerate(experiments):
         reason = single_reason(exp)
@@ -115,7 +116,10 @@ def plan(experiments, batch: int | None = None) -> Plan:
             single.append((i, reason))
             continue
         groups.setdefault(group_key(exp), []).append(i)
-    batches = [members[k:k + size] for members in groups.values() for k in range(0, len(members), size)]
+    batches = []
+    for members in groups.values():
+        size = max(1, min(limit, -(-len(members) // max(1, spread))))
+        batches += [members[k:k + size] for k in range(0, len(members), size)]
     return Plan(batches, single)
 
 

@@ -14,8 +14,18 @@ from __future__ import annotations
 from pathlib import Path
 
 from armlaws.ctrl.laws import LAWS as KNOWN
+from armlaws.lab.batch import batch_size
 from armlaws.lab.experiment import comma_names
-from armlaws.lab.studies.robustness import COLUMNS, DURATION, LAWS, SCENARIOS, STEP, scenario, study
+from armlaws.lab.studies.robustness import (
+    COLUMNS,
+    DURATION,
+    LAWS,
+    SCENARIOS,
+    STEP,
+    batched_study,
+    scenario,
+    study,
+)
 from armlaws.sim.errors import ConfigError
 from armlaws.viz.robustness_plots import save_plots
 from armlaws.viz.tables import markdown, write_csv
@@ -29,6 +39,11 @@ def add_arguments(p) -> None:
                    help="default nominal,payload,links+30,links-30,friction,pulse,encoder,tight")
     p.add_argument("--seed", type=int, default=0, help="seed of the plants' random effects")
     p.add_argument("--no-plots", action="store_true", help="write the table only")
+    p.add_argument("--batch", default="auto", metavar="N|auto|off",
+                   help="cases sharing a plant model run as batches of up to N in lock-step (auto: up to 256; "
+                        "off: one after the other)")
+    p.add_argument("--threads", type=int, default=None, metavar="N",
+                   help="threads of a batch's parallel dynamics (default: the cores the process may use)")
 
 
 def _names(text, default):
@@ -44,7 +59,13 @@ def run(args) -> int:
     duration = DURATION if args.duration is None else args.duration
     if not duration > 0:
         raise ConfigError(f"--duration {duration} must be positive [s]")
-    rows, results = study(laws, cases, duration, seed=args.seed)
+    batch = batch_size(args.batch)
+    if batch is None:
+        rows, results = study(laws, cases, duration, seed=args.seed)
+        how = "one case after the other"
+    else:
+        rows, results, how = batched_study(laws, cases, duration, seed=args.seed, batch=batch, threads=args.threads)
+    print(f"{len(rows)} cases ({len(cases)} scenarios x {len(laws)} laws); {how}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     write_table(rows, cases, out)

@@ -25,13 +25,13 @@ def run(args) -> int:
     batch = batch_size(args.batch)
     workers = args.workers or default_threads()
     threads = args.threads or max(1, default_threads() // workers)
-    how = "one point per task" if batch is None else (f"{batched.tasks(points, batch)[1]}, "
+    how = "one point per task" if batch is None else (f"{batched.tasks(points, batch, workers)[1]}, "
                                                      f"{threads} thread{'s' if threads != 1 else ''} per batch")
     print(f"sweep {spec.name!r}: {len(points)} points over {', '.join(spec.axes) or 'no axis'}, "
           f"on {where}; {how}")
     with open_executor(args.workers, args.dask) as executor:
         records = run_sweep(spec, out, executor, resume=args.resume, progress=_progress, batch=batch,
-                            threads=threads)
+                            threads=threads, workers=workers)
     plots = save_summary_plots(out / "table.csv", spec.axes,
                                [f"joints_max.{m}" for m in SUMMARY] + ["real_time_factor"],
                                out / "plots")

@@ -23,6 +23,7 @@ from dataclasses import replace
 import numpy as np
 
 from armlaws.ctrl.laws import LAWS as KNOWN_LAWS
+from armlaws.lab.batch import run_experiments
 from armlaws.lab.experiment import Experiment, run
 from armlaws.sim.errors import ArmlawsError, ConfigError
 from armlaws.sim.perturbations import PlantSettings, Scenario
@@ -55,21 +56,31 @@ def scenario(name: str) -> Scenario:
     raise ConfigError(f"scenario={name!r}; expected one of {', '.join(s.name for s in SCENARIOS)}")
 
 
-def run_case(law: str, case: Scenario, duration: float = DURATION, step=STEP, seed: int = 0):
-    """(row, result) of one law under one scenario; result is None if it could not start."""
-    row = dict.fromkeys(COLUMNS)
-    row.update(scenario=case.name, law=law)
+def case_experiment(law: str, case: Scenario, duration: float = DURATION, step=STEP, seed: int = 0) -> Experiment:
+    """The experiment of one law under one scenario."""
     plant = replace(case.plant, seed=seed) if isinstance(case.plant, PlantSettings) else \
         PlantSettings(**dict(case.plant), seed=seed)
-    exp = Experiment(law=law, amplitude=list(step), duration=duration,
-                     effort_scale=case.effort_scale, plant=plant)
+    return Experiment(law=law, amplitude=list(step), duration=duration, effort_scale=case.effort_scale, plant=plant)
+
+
+def run_case(law: str, case: Scenario, duration: float = DURATION, step=STEP, seed: int = 0):
+    """(row, result) of one law under one scenario; result is None if it could not start."""
     try:
-        result = run(exp)
+        result = run(case_experiment(law, case, duration, step, seed))
     except ArmlawsError as exc:
-        row["status"] = f"failed: {exc}"
-        return row, None
-    row.update(measure(result, step))
-    return row, result
+        return case_row(law, case, exc, step), None
+    return case_row(law, case, result, step), result
+
+
+def case_row(law: str, case: Scenario, outcome, step=STEP) -> dict:
+    """The table row of one case from its result, or from the error that kept it from starting."""
+    row = dict.fromkeys(COLUMNS)
+    row.update(scenario=case.name, law=law)
+    if isinstance(outcome, Exception):
+        row["status"] = f"failed: {outcome}"
+    else:
+        row.update(measure(outcome, step))
+    return row
 
 
 def measure(result, step=STEP) -> dict:
@@ -107,7 +118,7 @@ def measure(result, step=STEP) -> dict:
 
 
 def study(laws=LAWS, scenarios=SCENARIOS, duration: float = DURATION, step=STEP, seed: int = 0):
-    """Every law under every scenario: (rows, results keyed by (scenario, law))."""
+    """Every law under every scenario, one run after the other: (rows, results keyed by (scenario, law))."""
     rows, results = [], {}
     for case in scenarios:
         for law in laws:
@@ -115,3 +126,16 @@ def study(laws=LAWS, scenarios=SCENARIOS, duration: float = DURATION, step=STEP,
             rows.append(row)
             results[(case.name, law)] = result
     return rows, results
+
+
+def batched_study(laws=LAWS, scenarios=SCENARIOS, duration: float = DURATION, step=STEP, seed: int = 0,
+                  batch: int | None = None, threads: int | None = None):
+    """``study`` with the cases sharing a plant model in batches of up to ``batch`` runs
+    (``armlaws.lab.batch``; ``mpc-qp`` on the single loop): (rows, results, plan line)."""
+    cases = [(case, law) for case in scenarios for law in laws]
+    outcomes, plan = run_experiments([case_experiment(law, case, duration, step, seed) for case, law in cases],
+                                     batch=batch, threads=threads)
+    rows = [case_row(law, case, outcome, step) for (case, law), outcome in zip(cases, outcomes, strict=True)]
+    results = {(case.name, law): None if isinstance(outcome, Exception) else outcome
+               for (case, law), outcome in zip(cases, outcomes, strict=True)}
+    return rows, results, plan.describe()

@@ -16,15 +16,16 @@ from armlaws.lab.sweep.spec import experiment_of
 from armlaws.sim.errors import ArmlawsError
 
 
-def tasks(points, batch: int | None = None) -> tuple:
-    """``(tasks, plan line)``: lists of points, those of one batch together, the others alone."""
+def tasks(points, batch: int | None = None, workers: int = 1) -> tuple:
+    """``(tasks, plan line)``: lists of points, those of one batch together (a group cut into at
+    least ``workers`` batches), the others alone."""
     readable, tasks_ = [], []
     for p in points:
         try:
             readable.append((p, experiment_of(p)))
         except ArmlawsError:
             tasks_.append([p])  # recorded as failed by run_points, as run_point records it
-    the_plan = plan([exp for _, exp in readable], batch)
+    the_plan = plan([exp for _, exp in readable], batch, spread=workers)
     tasks_ += [[readable[i][0] for i in members] for members in the_plan.batches]
     tasks_ += [[readable[i][0]] for i, _ in the_plan.single]
     return tasks_, the_plan.describe()

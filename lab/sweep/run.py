@@ -100,7 +100,8 @@ def finished(out, points) -> dict:
     return done
 
 
-def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None, batch=None, threads=None) -> list:
+def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None, batch=None, threads=None,
+              workers: int = 1) -> list:
     """Run every point of ``spec`` not yet in ``out`` on ``executor``.
 
     Parameters
@@ -121,6 +122,8 @@ def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None, ba
         in lock-step (``armlaws.lab.sweep.batched``); None: one task per point.
     threads : int, optional
         Threads of a batch's parallel algorithms (default: the cores a worker may use).
+    workers : int
+        Workers of ``executor``: a group of points is cut into at least this many batches.
 
     Returns
     -------
@@ -138,7 +141,7 @@ def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None, ba
     bar = progress(len(points), len(done)) if progress is not None else None
     if batch:  # one task per batch of points sharing a plant model
         futures = {executor.submit(batched.run_points, task, flat_metrics, threads): task
-                   for task in batched.tasks(todo, batch)[0]}
+                   for task in batched.tasks(todo, batch, workers)[0]}
     else:
         futures = {executor.submit(run_point, p): [p] for p in todo}
     try:

@@ -1,0 +1,160 @@
+"""Throughput of batched closed-loop rollouts, and a 1,000-point Monte Carlo robustness sweep.
+
+Throughput: arm-seconds simulated per wall-clock second on the paper's 8 s MPC step (ED7220C,
+idealized plant, 5 ms control / 1 ms physics, eq. 10 at every physics step), for
+
+- the per-point loop (``armlaws.sim.loop.simulate``, one process);
+- a process pool of one worker per core running per-point loops;
+- batches of N = 1, 16, 256, 4096 columns (``armlaws.sim.batch.loop.simulate_batch``), on one
+  thread and on every core the process may use. Each column has its own amplitude and
+  encoder-noise seed (the batch's per-column perturbations are exercised).
+
+"per core" divides by the cores a contender uses (the pool's workers, the batch's threads).
+Contenders are interleaved within each repeat.
+
+Monte Carlo: ``armlaws sweep``'s engine (``run_sweep`` on a process pool, ``--batch auto``) on
+1,000 points: the paper's 1 rad step under the MPC on the idealized plant, with encoder noise
+(5e-4 rad, 5e-3 rad/s) and band-limited torque noise (0.2 N m, 5 Hz) on every joint, each point
+its own plant seed. Target: under 15 s here. The machine's load is printed with the figures.
+
+Run: python benchmarks/bench_batch.py [--sizes 1,16,256,4096] [--repeats 3] [--points 1000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from armlaws.ctrl import FeedbackLinearization
+from armlaws.ctrl.batch import BatchLinearization
+from armlaws.ctrl.laws import make
+from armlaws.lab.batch import default_threads
+from armlaws.lab.sweep.executors import open_executor
+from armlaws.lab.sweep.run import parse_spec, run_sweep
+from armlaws.sim.batch.loop import simulate_batch
+from armlaws.sim.batch.plant import BatchPlant
+from armlaws.sim.loop import LoopSettings, simulate
+from armlaws.sim.model.robot import Robot
+from armlaws.sim.perturbations import PlantSettings, build_plant
+from armlaws.sim.plant import Plant
+from armlaws.sim.references.joint import Step
+
+DURATION = 8.0  # [s]
+
+
+def single_run(amplitude: float = 1.0) -> float:
+    """One per-point 8 s MPC step; its wall time [s]."""
+    robot = Robot.from_urdf() if not hasattr(single_run, "robot") else single_run.robot
+    single_run.robot = robot
+    controller = FeedbackLinearization(robot.copy(), make("mpc"))
+    start = time.perf_counter()
+    simulate(Plant(robot), controller, Step(amplitude), DURATION, LoopSettings())
+    return time.perf_counter() - start
+
+
+def batch_parts(robot, law, n: int, threads: int):
+    """A batch of n 8 s MPC steps: amplitudes 0.5-1.5 rad, each column its encoder-noise seed."""
+    amplitudes = np.linspace(0.5, 1.5, n)
+    plants = [build_plant(robot, PlantSettings.idealized(seed=c, q_noise=5e-4, v_noise=5e-3)) for c in range(n)]
+    plant = BatchPlant(plants, threads)
+    controller = BatchLinearization(robot, [law] * n, threads)
+    steps = int(round(DURATION / 0.005)) + 1
+    t = np.arange(steps) * 0.005
+    q_ref = np.stack([Step(float(a)).sample(t, np.zeros(robot.nv)) for a in amplitudes], axis=2)
+    return plant, controller, q_ref
+
+
+def batch_wall(robot, law, n: int, threads: int) -> float:
+    plant, controller, q_ref = batch_parts(robot, law, n, threads)
+    return simulate_batch(plant, controller, q_ref, DURATION, LoopSettings()).wall_time
+
+
+def pool_wall(workers: int, runs: int) -> float:
+    """Wall time [s] of ``runs`` per-point loops on a pool of ``workers`` (started beforehand)."""
+    with ProcessPoolExecutor(workers) as pool:
+        list(pool.map(single_run, [1.0] * workers))  # start and warm the workers
+        start = time.perf_counter()
+        list(pool.map(single_run, np.linspace(0.5, 1.5, runs).tolist()))
+        return time.perf_counter() - start
+
+
+def monte_carlo_spec(points: int):
+    return parse_spec({
+        "name": "monte-carlo",
+        "base": {"law": "mpc", "reference": "step", "duration": DURATION,
+                 "plant": {"joint_limits": "off", "collisions": "off", "q_noise": 5e-4, "v_noise": 5e-3,
+                           "disturbances": [{"kind": "noise", "joints": [], "start": 0.0, "duration": DURATION,
+                                             "magnitude": 0.2, "bandwidth": 5.0}]}},
+        "random": {"draws": points, "seed": 0, "plant.seed": {"integers": [0, 1_000_000]}},
+    })
+
+
+def load() -> str:
+    one, five, _ = os.getloadavg()
+    return f"load average {one:.2f} (1 min), {five:.2f} (5 min) on {os.cpu_count()} CPUs"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", default="1,16,256,4096", help="batch sizes N (default 1,16,256,4096)")
+    parser.add_argument("--repeats", type=int, default=3, help="interleaved repeats (default 3)")
+    parser.add_argument("--points", type=int, default=1000, help="Monte Carlo points (default 1000); 0 skips it")
+    args = parser.parse_args(argv)
+    sizes = [int(x) for x in args.sizes.split(",")]
+    cores = default_threads()
+    robot, law = Robot.from_urdf(), make("mpc")
+    print(f"paper's 8 s MPC step on the ED7220C, idealized plant; {cores} cores this process may use")
+    print(f"before: {load()}\n")
+    pool_runs = 4 * cores
+    thread_counts = sorted({1, cores})
+    walls = {"per-point loop": [], f"process pool, {cores} workers": []}
+    walls.update({(n, k): [] for n in sizes for k in thread_counts})
+    for _ in range(args.repeats):
+        walls["per-point loop"].append(single_run())
+        walls[f"process pool, {cores} workers"].append(pool_wall(cores, pool_runs) / pool_runs)
+        for n in sizes:
+            for k in thread_counts:
+                walls[(n, k)].append(batch_wall(robot, law, n, k) / n)
+    single = statistics.median(walls["per-point loop"])
+    base = DURATION / single
+    print("| contender | cores | arm-s per wall-s | per core | per core / per-point loop |\n|---|---|---|---|---|")
+    rows = [("per-point loop", 1, walls["per-point loop"]),
+            (f"process pool, {cores} workers", cores, walls[f"process pool, {cores} workers"])]
+    rows += [(f"batch N = {n}, {k} thread{'s' if k != 1 else ''}", k, walls[(n, k)]) for n in sizes
+             for k in thread_counts]
+    per_core_256 = []
+    for name, used, w in rows:
+        rate = DURATION / statistics.median(w)
+        print(f"| {name} | {used} | {rate:.0f} | {rate / used:.0f} | {rate / used / base:.2f} |")
+        if name.startswith("batch N = ") and int(name.split()[3].rstrip(",")) >= 256:
+            per_core_256.append(rate / used / base)
+    if per_core_256:
+        best = max(per_core_256)
+        print(f"\nper core at N >= 256: {best:.2f}x the per-point loop (target at least 4x: "
+              f"{'met' if best >= 4 else 'not met'})")
+
+    if args.points:
+        spec = monte_carlo_spec(args.points)
+        with tempfile.TemporaryDirectory() as out:
+            start = time.perf_counter()
+            with open_executor(cores) as executor:
+                records = run_sweep(spec, out, executor, batch=256, threads=1, workers=cores)
+            wall = time.perf_counter() - start
+        ok = sum(r["status"] == "ok" for r in records)
+        print(f"\nMonte Carlo: {args.points} points (8 s MPC steps, encoder noise and torque-noise seeds), "
+              f"{cores} workers, batches of up to 256 (at least one per worker), 1 thread each: {wall:.1f} s, {ok} ok "
+              f"(target under 15 s: {'met' if wall < 15 else 'not met'}); "
+              f"{args.points * DURATION / wall:.0f} arm-s per wall-s")
+    print(f"\nafter: {load()}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
