@@ -97,3 +97,44 @@ def test_log_shape_and_zero_order_hold(ed7220c):
     assert traj.q.shape == (201, 4) and traj.t[-1] == pytest.approx(1.0)
     np.testing.assert_allclose(np.diff(traj.t), 0.005)
     assert r.real_time_factor > 0
+
+
+def test_a_law_keeping_the_arrays_it_is_given_sees_the_logged_samples(ed7220c):
+    """The loop advances its state in place; what the law is handed never changes afterwards."""
+    from armlaws.ctrl.auxiliary import AuxiliaryLaw
+
+    class Keeper(AuxiliaryLaw):
+        def reset(self, q0, v0):
+            self.seen = []
+
+        def update(self, t, q, v, q_ref):
+            self.seen.append((q, v))  # no copy
+            return q_ref
+
+    law = Keeper()
+    traj = simulate(ed7220c, FeedbackLinearization(ed7220c.copy(), law), Step(0.5), 0.2).trajectory
+    np.testing.assert_array_equal(np.array([q for q, _ in law.seen]), traj.q)
+    np.testing.assert_array_equal(np.array([v for _, v in law.seen]), traj.v)
+
+
+def test_the_inline_path_with_stops_and_hooks_equals_the_registered_stepper(ed7220c):
+    """Joint stops (in place) and torque hooks on the written-out path, against the registry's
+    stepper: the same trajectory and stop records bit for bit."""
+    from armlaws.sim import integrators
+    from armlaws.sim.perturbations import PlantSettings, build_plant
+
+    entry = integrators.INTEGRATORS.entry("semi-implicit")
+    integrators.INTEGRATORS.add("semi-implicit-generic", entry.target, help="test only")
+    settings = PlantSettings(viscous=0.05, coulomb=0.1, saturation=True, restitution=0.3, collisions="off")
+    try:
+        runs, stops = [], []
+        for name in ("semi-implicit", "semi-implicit-generic"):
+            plant = build_plant(ed7220c, settings)
+            runs.append(simulate(plant, FeedbackLinearization(ed7220c.copy(), PD()), Step(1.0), 1.5,
+                                 LoopSettings(integrator=name)).trajectory)
+            stops.append(plant.stops.summary())
+    finally:
+        integrators.INTEGRATORS.remove("semi-implicit-generic")
+    np.testing.assert_array_equal(runs[0].q, runs[1].q)
+    np.testing.assert_array_equal(runs[0].tau, runs[1].tau)
+    assert stops[0] == stops[1] and stops[0]["first_event"]["joint"] == "shoulder"
