@@ -23,6 +23,7 @@ from armlaws.ctrl.hinf import Hinf
 from armlaws.ctrl.mpc import MPC
 from armlaws.ctrl.pd import PD
 from armlaws.sim.batch.perturbations import NotBatchable
+from armlaws.sim.batch.threads import usable
 
 
 def _rows(values, nv: int) -> np.ndarray:
@@ -119,7 +120,7 @@ class BatchLinearization:
     def __init__(self, model, laws, threads: int):
         if model.nq != model.nv:
             raise NotBatchable(f"feedback linearization needs nq == nv; {model.name} has nq={model.nq}")
-        self.model, self.laws, self.threads = model, list(laws), int(threads)
+        self.model, self.laws, self.threads = model, list(laws), usable(int(threads))
         self.nv, self.n = model.nv, len(self.laws)
         self.pool = pin.ModelPool(model.model, self.threads)
         groups = {}

@@ -128,3 +128,22 @@ def test_a_hook_without_batched_form_is_refused_in_one_line():
 
     with pytest.raises(NotBatchable, match="Backlash has no batched form"):
         batch_hooks([[Backlash()]], 4, 1.0, 10)
+
+
+def _batch_in_a_worker() -> int:
+    outcomes, _ = run_experiments([Experiment(law="pd", duration=0.2, plant=IDEAL())] * 2, threads=2)
+    assert all(o.error is None for o in outcomes)
+    from armlaws.sim.batch import threads
+
+    return threads.usable(2)
+
+
+def test_a_worker_forked_after_a_threaded_batch_runs_on_one_thread():
+    """OpenMP is not fork-safe: a pool worker forked after this process ran threads would hang in
+    its first threaded batch; it runs its batches on one thread instead."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    run_experiments([Experiment(law="pd", duration=0.2, plant=IDEAL())] * 2, threads=2)
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")) as pool:
+        assert pool.submit(_batch_in_a_worker).result(timeout=300) == 1
