@@ -83,3 +83,16 @@ def test_cli_writes_table_and_plots(tmp_path, capsys):
 def test_cli_bad_input_exits_2(tmp_path, capsys, argv, message):
     assert main(["robustness", "--out", str(tmp_path / "o"), *argv]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_the_batched_study_gives_the_same_table():
+    """Cases sharing a plant model in batches (mpc-qp on the single loop): the same rows, every
+    figure equal, as the study run case by case."""
+    from armlaws.lab.studies.robustness import batched_study
+
+    laws = ("pd", "mpc", "mpc-qp")
+    cases = (scenario("nominal"), scenario("payload"), scenario("encoder"), scenario("tight"))
+    rows, _ = study(laws, cases, duration=1.0)
+    batched, _, plan = batched_study(laws, cases, duration=1.0, batch=8, threads=1)
+    assert batched == rows
+    assert "on the single loop" in plan and "mpc-qp" in plan
