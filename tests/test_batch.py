@@ -147,3 +147,22 @@ def test_a_worker_forked_after_a_threaded_batch_runs_on_one_thread():
     run_experiments([Experiment(law="pd", duration=0.2, plant=IDEAL())] * 2, threads=2)
     with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")) as pool:
         assert pool.submit(_batch_in_a_worker).result(timeout=300) == 1
+
+
+def test_a_batched_sweep_writes_the_table_of_one_point_per_task(tmp_path):
+    from concurrent.futures import ThreadPoolExecutor
+
+    from armlaws.lab.sweep.run import TIMING as SWEEP_TIMING
+    from armlaws.lab.sweep.run import parse_spec, read_table, run_sweep
+
+    spec = parse_spec({"base": {"law": "mpc", "duration": 0.5, "plant": {"q_noise": 1e-3}},
+                       "grid": {"law": ["pd", "mpc", "mpc-qp"], "plant.payload": [0.0, 0.5]},
+                       "random": {"draws": 2, "seed": 1, "plant.seed": {"integers": [0, 100]},
+                                  "amplitude": {"uniform": [0.2, 0.8]}}})
+    tables = []
+    for name, batch in (("alone", None), ("batched", 4)):
+        with ThreadPoolExecutor(1) as executor:
+            run_sweep(spec, tmp_path / name, executor, batch=batch, threads=1)
+        columns, rows = read_table(tmp_path / name / "table.csv")
+        tables.append([{c: r[c] for c in columns if c not in SWEEP_TIMING} for r in rows])
+    assert tables[0] == tables[1] and len(tables[0]) == 12
