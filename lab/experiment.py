@@ -19,6 +19,7 @@ from armlaws.ctrl.computed_torque import FeedbackLinearization
 from armlaws.ctrl.feedforward import with_reference
 from armlaws.ctrl.laws import LAWS, check_params
 from armlaws.ctrl.laws import make as make_law
+from armlaws.sim.actuators.actuator import Actuator
 from armlaws.sim.actuators.build import actuator
 from armlaws.sim.errors import ConfigError, RunStopped, SimulationDiverged
 from armlaws.sim.fields import (
@@ -273,6 +274,13 @@ def run(exp: Experiment, plant=None) -> Result:
         trajectory, wall = result.trajectory, result.wall_time
     except (SimulationDiverged, RunStopped) as exc:
         error, trajectory, wall = exc, exc.trajectory, time.perf_counter() - start
+    return result_of(exp, robot, controller, plant, reference, trajectory, wall, error, q0, q0_source)
+
+
+def result_of(exp: Experiment, robot: Robot, controller, plant, reference, trajectory: Trajectory, wall: float,
+              error, q0, q0_source: str) -> Result:
+    """The ``Result`` of a finished (or diverged, or stopped) run of ``exp``: its metrics, tool path
+    and first events (also for the runs of a batch, ``armlaws.lab.batch``)."""
     simulated = float(trajectory.t[-1]) if len(trajectory) else 0.0
     metrics = {
         "robot": robot.name,
@@ -301,6 +309,7 @@ def run(exp: Experiment, plant=None) -> Result:
     for name, column in trajectory.events.items():
         metrics[f"{name}s"] = int(np.sum(column))
     events = []
+    motors = next((p for p in plant.perturbations if isinstance(p, Actuator)), None)  # the joints' motors, if any
     if motors is not None:
         metrics["actuators"] = {**motors.summary(), "armature_in_controller": exp.armature_in_controller}
         events.append(motors.first_event_line())

@@ -63,10 +63,9 @@ def test_a_falling_arm_stops_exactly_at_its_limit_and_the_energy_balances(ed7220
     seen = []
     apply = stops.apply
 
-    def watched(t, q, v):
-        q, v = apply(t, q, v)
+    def watched(t, q, v):  # apply works in place
+        apply(t, q, v)
         seen.append(q.copy())
-        return q, v
 
     stops.apply = watched
     plant = Plant(ed7220c, stops=stops)
@@ -98,7 +97,8 @@ def test_the_stop_impulse_acts_through_the_inertia():
     stops = JointStops(robot, "enforce", restitution=0.3)
     q = robot.limits.upper * np.array([0.0, 1.0, 0.0, 0.0]) + np.array([0.1, 0.01, 0.2, -0.1])
     v = np.array([0.2, 1.5, -0.4, 0.3])
-    q_new, v_new = stops.apply(0.001, q, v)
+    q_new, v_new = q.copy(), v.copy()
+    stops.apply(0.001, q_new, v_new)  # in place
     assert q_new[1] == robot.limits.upper[1]
     assert v_new[1] == pytest.approx(-0.3 * v[1])
     Minv = pin.computeMinverse(robot.model, robot.model.createData(), q_new)

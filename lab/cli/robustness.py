@@ -14,9 +14,19 @@ from __future__ import annotations
 from pathlib import Path
 
 from armlaws.ctrl.laws import LAWS as KNOWN
+from armlaws.lab.batch import batch_size
 from armlaws.lab.experiment import comma_names
 from armlaws.lab.outputs import prepare_folder
-from armlaws.lab.studies.robustness import COLUMNS, DURATION, LAWS, SCENARIOS, STEP, scenario, study
+from armlaws.lab.studies.robustness import (
+    COLUMNS,
+    DURATION,
+    LAWS,
+    SCENARIOS,
+    STEP,
+    batched_study,
+    scenario,
+    study,
+)
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.fields import POSITIVE, require
 from armlaws.sim.io.atomic import write_text
@@ -32,6 +42,11 @@ def add_arguments(p) -> None:
                    help="default nominal,payload,links+30,links-30,friction,pulse,encoder,tight")
     p.add_argument("--seed", type=int, default=0, help="seed of the plants' random effects")
     p.add_argument("--no-plots", action="store_true", help="write the table only")
+    p.add_argument("--batch", default="auto", metavar="N|auto|off",
+                   help="cases sharing a plant model run as batches of up to N in lock-step (auto: up to 256; "
+                        "off: one after the other)")
+    p.add_argument("--threads", type=int, default=None, metavar="N",
+                   help="threads of a batch's parallel dynamics (default: the cores the process may use)")
 
 
 def _names(text, default):
@@ -46,7 +61,13 @@ def run(args) -> int:
     cases = tuple(scenario(n) for n in _names(args.scenarios, tuple(s.name for s in SCENARIOS)))
     duration = require("--duration", DURATION if args.duration is None else args.duration, POSITIVE, "s")
     out = prepare_folder(args.out)  # before any run: a bad folder is refused up front
-    rows, results = study(laws, cases, duration, seed=args.seed)
+    batch = batch_size(args.batch)
+    if batch is None:
+        rows, results = study(laws, cases, duration, seed=args.seed)
+        how = "one case after the other"
+    else:
+        rows, results, how = batched_study(laws, cases, duration, seed=args.seed, batch=batch, threads=args.threads)
+    print(f"{len(rows)} cases ({len(cases)} scenarios x {len(laws)} laws); {how}")
     write_table(rows, cases, out)
     names = ["robustness.md", "robustness.csv"]
     if not args.no_plots:

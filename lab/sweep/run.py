@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from armlaws.lab.experiment import run
+from armlaws.lab.sweep import batched
 from armlaws.lab.sweep.lock import folder_lock
 from armlaws.lab.sweep.spec import Point, Spec, experiment_of, load_spec, parse_spec
 from armlaws.sim.errors import ConfigError
@@ -121,7 +122,7 @@ def finished(out, points) -> dict:
 
 
 def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None, notify=None,
-              lock: bool = True) -> list:
+              lock: bool = True, batch=None, threads=None, workers: int = 1) -> list:
     """Run every point of ``spec`` not yet in ``out`` on ``executor``.
 
     Parameters
@@ -143,6 +144,13 @@ def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None, no
     lock : bool
         Hold ``out``'s lock (``armlaws.lab.sweep.lock.folder_lock``) while running; False
         when the caller holds it already.
+    batch : int, optional
+        [points] submit the points sharing a plant model as batches of up to this many, stepped
+        in lock-step (``armlaws.lab.sweep.batched``); None: one task per point.
+    threads : int, optional
+        Threads of a batch's parallel algorithms (default: the cores a worker may use).
+    workers : int
+        Workers of ``executor``: a group of points is cut into at least this many batches.
 
     Returns
     -------
@@ -160,10 +168,10 @@ def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None, no
     points = spec.points()
     (out / "points").mkdir(parents=True, exist_ok=True)
     with folder_lock(out, notify) if lock else contextlib.nullcontext():
-        return _run_locked(spec, points, out, executor, resume, progress, notify)
+        return _run_locked(spec, points, out, executor, resume, progress, notify, batch, threads, workers)
 
 
-def _run_locked(spec, points, out, executor, resume, progress, notify) -> list:
+def _run_locked(spec, points, out, executor, resume, progress, notify, batch, threads, workers) -> list:
     done = finished(out, points)
     if done and not resume:
         raise ConfigError(f"{out} already holds {len(done)} finished points of this sweep; "
@@ -174,19 +182,24 @@ def _run_locked(spec, points, out, executor, resume, progress, notify) -> list:
                "points (unreadable, edited point, lost worker): they are run again and replaced")
     todo = [p for p in points if p.index not in done]
     bar = progress(len(points), len(done)) if progress is not None else None
-    futures = {executor.submit(run_point, p): p for p in todo}
+    if batch:  # one task per batch of points sharing a plant model
+        futures = {executor.submit(batched.run_points, task, flat_metrics, threads): task
+                   for task in batched.tasks(todo, batch, workers)[0]}
+    else:
+        futures = {executor.submit(run_point, p): [p] for p in todo}
     try:
         for future in as_completed(futures):
-            p = futures[future]
             try:
-                rec = future.result()
-            except Exception as exc:  # the worker itself died: not the point's fault
-                rec = {"index": p.index, "key": p.key, "params": p.params, "status": "lost",
-                       "error": f"worker lost: {type(exc).__name__}: {exc}", "metrics": {}}
-            write_text(record_path(out, p.index), strict_json.dumps(rec) + "\n")
-            done[p.index] = rec
+                recs = future.result()
+                recs = recs if isinstance(recs, list) else [recs]
+            except Exception as exc:  # the worker itself died: not the points' fault
+                recs = [{"index": p.index, "key": p.key, "params": p.params, "status": "lost",
+                         "error": f"worker lost: {type(exc).__name__}: {exc}", "metrics": {}} for p in futures[future]]
+            for p, rec in zip(futures[future], recs, strict=True):
+                write_text(record_path(out, p.index), strict_json.dumps(rec) + "\n")
+                done[p.index] = rec
             if bar is not None:
-                bar.update(1)
+                bar.update(len(recs))
     finally:
         if bar is not None:
             bar.close()

@@ -120,7 +120,8 @@ def _plant_settings_class():
 PlantSettings = _plant_settings_class()
 
 
-def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None, actuator=None) -> Plant:
+def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None, actuator=None,
+                collisions=None) -> Plant:
     """The plant for ``robot`` under ``settings`` (``PlantSettings``; on a copy of the robot).
 
     Parameters
@@ -137,6 +138,9 @@ def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None, a
     actuator : armlaws.sim.actuators.actuator.Actuator, optional
         The joints' motors: their armature goes into the plant's model, their torque limits
         act first on the commanded torque. None: ideal torque sources.
+    collisions : armlaws.sim.model.collision.CollisionModel, optional
+        The collision model to check, already built for this plant's model, start and table (the
+        runs of a batch share one: ``armlaws.lab.batch``); default: built here.
     """
     settings = PlantSettings() if settings is None else settings
     on = [e for e in effects() if e.active(settings)]
@@ -164,6 +168,6 @@ def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None, a
     if settings.collisions != "off":
         q_ref = plant_robot.start[0] if q_start is None else q_start
         table = None if settings.table_height == "none" else settings.table_height
-        model = CollisionModel(plant_robot, q_ref, table)
+        model = CollisionModel(plant_robot, q_ref, table) if collisions is None else collisions
         monitors.append(CollisionMonitor(model, settings.collisions, settings.collision_stride))
     return Plant(plant_robot, hooks, seed=int(settings.seed), stops=stops, monitors=monitors)
