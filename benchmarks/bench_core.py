@@ -53,15 +53,18 @@ def main(argv=None) -> None:
         print(f"| {name} | {per_call_us(fn, repeats=args.repeats):.2f} |")
 
     print("\n| law | update, 4 joints [us] | 8 s loop wall [ms] | real-time factor |\n|---|---|---|---|")
-    for law_name in ("pd", "mpc", "hinf"):
-        law = make(law_name)
+    laws = {name: make(name) for name in ("pd", "mpc", "hinf")}
+    controllers = {name: FeedbackLinearization(robot.copy(), law) for name, law in laws.items()}
+    walls = {name: [] for name in laws}
+    for _ in range(args.repeats):  # interleaved: the machine's drift hits every law alike
+        for name, controller in controllers.items():
+            walls[name].append(simulate(robot, controller, Step(1.0), 8.0, LoopSettings()).wall_time)
+    for name, law in laws.items():
         law.reset(np.zeros(robot.nv), np.zeros(robot.nv))
         r = np.ones(robot.nv)
         step_us = per_call_us(lambda law=law, r=r: law.update(0.0, q, v, r), repeats=args.repeats)
-        controller = FeedbackLinearization(robot.copy(), law)
-        runs = [simulate(robot, controller, Step(1.0), 8.0, LoopSettings()) for _ in range(args.repeats)]
-        wall = statistics.median(run.wall_time for run in runs)
-        print(f"| {law_name} | {step_us:.2f} | {wall * 1e3:.1f} | {8.0 / wall:.0f}x |")
+        wall = statistics.median(walls[name])
+        print(f"| {name} | {step_us:.2f} | {wall * 1e3:.1f} | {8.0 / wall:.0f}x |")
 
     controller = FeedbackLinearization(robot.copy(), make("pd"))
     held = [simulate(robot, controller, Step(1.0), 8.0, LoopSettings(linearize_at="control"))
