@@ -27,7 +27,7 @@ def rng():
 
 @pytest.fixture(scope="session")
 def reproduced(tmp_path_factory):
-    """The folder ``armlaws reproduce`` wrote (run once per session: about 10 s)."""
+    """The folder ``armlaws reproduce`` wrote (run once per session: about 20 s)."""
     from armlaws.lab.studies.reproduce import reproduce
 
     out = tmp_path_factory.mktemp("reproduce")
