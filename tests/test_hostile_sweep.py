@@ -260,11 +260,13 @@ def test_no_worker_outlives_the_sweep(tmp_path, still_running, sig):
 @pytest.mark.slow
 def test_sigterm_then_resume_gives_the_full_table(tmp_path, capfd, still_running):
     medium = SLOW.replace("duration = 20.0", "duration = 10.0").replace("draws = 40", "draws = 16")
-    path, out, proc, workers = _start(tmp_path, medium, "--workers", "2")
+    # batches of 2: records land two at a time, so the sweep is still mid-way when signalled
+    # (by default its 16 points ran as two batches of 8, the second landing just after the first)
+    path, out, proc, workers = _start(tmp_path, medium, "--workers", "2", "--batch", "2")
     assert _stop(proc, signal.SIGTERM, workers, still_running, tmp_path)[1] == []
     done = len(list((out / "points").glob("*.json")))
     assert 3 <= done < 16
-    assert main(["sweep", str(path), "--out", str(out), "--workers", "2", "--resume"]) == 0
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "2", "--batch", "2", "--resume"]) == 0
     assert "16 ok, 0 diverged, 0 failed" in capfd.readouterr().out
     columns, rows = read_table(out / "table.csv")
     assert [r["status"] for r in rows] == ["ok"] * 16
