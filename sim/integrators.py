@@ -11,25 +11,35 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.blas import daxpy
 
 from armlaws.sim.registry import Registry
 
 
-def position_update(model):
-    """``q_next = f(q, dv)``: plain addition when every joint is a 1-DoF
-    revolute or prismatic joint (nq == nv), Pinocchio's ``integrate`` otherwise."""
-    if model.nq == model.nv:
-        return np.add
-    return lambda q, dq: pin.integrate(model, q, dq)
+def add_scaled(x, y, a: float) -> np.ndarray:
+    """``y += a x`` in place, one BLAS ``daxpy`` call (numpy needs two: a multiply and an add,
+    about 0.25 us each on a 4-vector). ``y`` must be a C-contiguous float64 array: daxpy
+    silently returns a copy otherwise, which this refuses. BLAS may fuse the multiply and the
+    add (one rounding instead of numpy's two): the result can differ from ``y + a * x`` in the
+    last bit."""
+    out = daxpy(x, y, a=a)
+    if out is not y:
+        raise TypeError(f"add_scaled needs y as a C-contiguous float64 array, got {y.dtype} "
+                        f"{'contiguous' if y.flags.c_contiguous else 'strided'}")
+    return y
 
 
 def semi_implicit_euler(model, accel, q, v, dt):
     """Semi-implicit (symplectic) Euler: ``v += dt a(q, v); q = integrate(q, dt v)``.
 
     Order 1, and its energy error stays bounded for conservative systems.
-    Returns the new ``(q, v)``; the inputs are not modified.
+    Returns the new ``(q, v)``; the inputs are not modified. When every joint is 1-DoF
+    revolute or prismatic (nq == nv) the position update is ``q + dt v``, computed as the
+    loop's hot path computes it (``add_scaled``); otherwise Pinocchio's ``integrate``.
     """
-    v = v + dt * accel(q, v)
+    v = add_scaled(accel(q, v), np.array(v, dtype=float), dt)
+    if model.nq == model.nv:
+        return add_scaled(v, np.array(q, dtype=float), dt), v
     return pin.integrate(model, q, dt * v), v
 
 

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.blas import daxpy
 
 from armlaws.sim import integrators
 from armlaws.sim.errors import ConfigError, RunStopped, SimulationDiverged
@@ -192,7 +193,7 @@ def _period_stepper(plant, controller, settings, q, v):
 
     ``tau`` is the torque computed at the sample, ``u`` the held u_c. The registry's inline
     integrator (semi-implicit Euler) is written out: the hot path, one RNEA (eq. 10), one ABA
-    (the plant) and two in-place vector updates per physics step, the operations of
+    (the plant) and two in-place vector updates per physics step (one BLAS call each), the operations of
     ``integrators.semi_implicit_euler`` in the same order (the tests check the two agree bit
     for bit). On the nominal plant the ABA is called directly, skipping the perturbation hooks,
     and on a controller with ``inline_rnea`` (``ctrl.computed_torque``) eq. (10) is written out
@@ -230,9 +231,11 @@ def _inline_stepper(plant, controller, dt, sub, at_physics, stops, q, v):
     """The written-out semi-implicit Euler of ``_period_stepper`` (revolute and prismatic
     joints: the position update is a plain vector add)."""
     nv = q.shape[0]
-    dv, dq, a_des = np.empty(nv), np.empty(nv), np.empty(nv)
-    step = np.full(nv, dt)  # dt [s] as a vector: numpy converts a float operand on every call
-    add, subtract, multiply = np.add, np.subtract, np.multiply
+    a_des = np.empty(nv)
+    subtract = np.subtract
+    for buffer in (q, v):  # updated in place by BLAS (integrators.add_scaled)
+        integrators.add_scaled(np.zeros(nv), buffer, 0.0)
+    axpy = daxpy  # y += a x: add_scaled's call, without its per-call check (done above)
     inline = getattr(controller, "inline_rnea", None) if at_physics else None
     if plant.perturbations:
         accel_of = plant.acceleration
@@ -252,10 +255,8 @@ def _inline_stepper(plant, controller, dt, sub, at_physics, stops, q, v):
                     subtract(u, v, out=a_des)
                     subtract(a_des, q, out=a_des)  # eq. (10): a = u_c - v - q
                     tau = rnea(cm, cd, q, v, a_des)
-                multiply(aba(pm, pd, q, v, tau, world), step, out=dv)
-                add(v, dv, out=v)
-                multiply(v, step, out=dq)
-                add(q, dq, out=q)
+                axpy(aba(pm, pd, q, v, tau, world), v, a=dt)  # semi-implicit Euler: v += dt a,
+                axpy(v, q, a=dt)  # then q += dt v
                 if stops is not None:
                     stops(t + (i + 1) * dt, q, v)
 
@@ -267,10 +268,8 @@ def _inline_stepper(plant, controller, dt, sub, at_physics, stops, q, v):
         for i in range(sub):
             if at_physics and i:
                 tau = torque_for(q, v, u)  # eq. (10) at every physics step
-            multiply(accel_of(t + i * dt, q, v, tau), step, out=dv)
-            add(v, dv, out=v)
-            multiply(v, step, out=dq)
-            add(q, dq, out=q)
+            axpy(accel_of(t + i * dt, q, v, tau), v, a=dt)
+            axpy(v, q, a=dt)
             if stops is not None:
                 stops(t + (i + 1) * dt, q, v)
 

@@ -24,6 +24,7 @@ from armlaws.sim import integrators
 from armlaws.sim.batch.perturbations import NotBatchable
 from armlaws.sim.errors import ConfigError, RunStopped, SimulationDiverged
 from armlaws.sim.fields import POSITIVE, require
+from armlaws.sim.integrators import add_scaled
 from armlaws.sim.loop import LoopSettings
 from armlaws.sim.trajectory import Trajectory
 
@@ -80,8 +81,10 @@ def simulate_batch(plant, controller, q_ref, duration: float, settings: LoopSett
     q_ref = np.asarray(q_ref, dtype=float)
     if q_ref.shape != (n, nv, N):
         raise ConfigError(f"q_ref has shape {q_ref.shape}; expected ({n}, {nv}, {N})")
-    q = np.zeros((N, nv)).T if q0 is None else np.array(np.asarray(q0, float).T, order="C").T
-    v = np.zeros((N, nv)).T if v0 is None else np.array(np.asarray(v0, float).T, order="C").T
+    # the state: (N, nv) row-major buffers, seen as (nv, N) columns (Pinocchio's batch layout)
+    q_rows = np.zeros((N, nv)) if q0 is None else np.array(np.asarray(q0, float).T, order="C")
+    v_rows = np.zeros((N, nv)) if v0 is None else np.array(np.asarray(v0, float).T, order="C")
+    q, v = q_rows.T, v_rows.T
     if q.shape != (nv, N) or v.shape != (nv, N):
         raise ConfigError(f"q0 and v0 must have shapes ({nv}, {N})")
     rest_q = q.copy()
@@ -96,8 +99,10 @@ def simulate_batch(plant, controller, q_ref, duration: float, settings: LoopSett
             stops.check_start(q[:, c])
     controller.reset(q, v)
     at_physics = settings.linearize_at == "physics"
-    tau, acc, dv, dq = (np.empty((N, nv)).T for _ in range(4))
-    add, multiply = np.add, np.multiply
+    tau, acc = (np.empty((N, nv)).T for _ in range(2))
+    # flat views of the state for the semi-implicit Euler update in place by BLAS, as the single
+    # loop does it (integrators.add_scaled: per element the same arithmetic, whatever N)
+    q_flat, v_flat = q_rows.reshape(-1), v_rows.reshape(-1)
     max_speed = settings.max_speed
 
     def end(c, k, error):
@@ -120,10 +125,9 @@ def simulate_batch(plant, controller, q_ref, duration: float, settings: LoopSett
         for i in range(sub):
             if at_physics and i:
                 torque = controller.torque_for(q, v, u, tau)  # eq. (10) at every physics step
-            multiply(plant.acceleration(t + i * dt, q, v, torque, acc), dt, out=dv)
-            add(v, dv, out=v)
-            multiply(v, dt, out=dq)
-            add(q, dq, out=q)
+            a = plant.acceleration(t + i * dt, q, v, torque, acc)
+            add_scaled(a.T.reshape(-1), v_flat, dt)  # v += dt a
+            add_scaled(v_flat, q_flat, dt)  # q += dt v
             if plant.stops is not None:
                 plant.apply_stops(t + (i + 1) * dt, q, v, active)
         fastest = np.abs(v).max(axis=0)
