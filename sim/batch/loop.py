@@ -28,6 +28,11 @@ from armlaws.sim.integrators import add_scaled
 from armlaws.sim.loop import LoopSettings
 from armlaws.sim.trajectory import Trajectory
 
+# Elements per BLAS call in the Euler update: OpenBLAS runs a daxpy of more than 10,000 on its
+# own threads, which then compete with the batch's OpenMP threads (measured: N = 4096 on two
+# threads fell to a quarter of its speed). Below that it runs on the calling thread.
+BLAS_CHUNK = 8192
+
 
 @dataclass
 class BatchRun:
@@ -103,6 +108,7 @@ def simulate_batch(plant, controller, q_ref, duration: float, settings: LoopSett
     # flat views of the state for the semi-implicit Euler update in place by BLAS, as the single
     # loop does it (integrators.add_scaled: per element the same arithmetic, whatever N)
     q_flat, v_flat = q_rows.reshape(-1), v_rows.reshape(-1)
+    spans = [slice(i, i + BLAS_CHUNK) for i in range(0, N * nv, BLAS_CHUNK)]
     max_speed = settings.max_speed
 
     def end(c, k, error):
@@ -125,9 +131,11 @@ def simulate_batch(plant, controller, q_ref, duration: float, settings: LoopSett
         for i in range(sub):
             if at_physics and i:
                 torque = controller.torque_for(q, v, u, tau)  # eq. (10) at every physics step
-            a = plant.acceleration(t + i * dt, q, v, torque, acc)
-            add_scaled(a.T.reshape(-1), v_flat, dt)  # v += dt a
-            add_scaled(v_flat, q_flat, dt)  # q += dt v
+            a = plant.acceleration(t + i * dt, q, v, torque, acc).T.reshape(-1)
+            for s in spans:
+                add_scaled(a[s], v_flat[s], dt)  # v += dt a
+            for s in spans:
+                add_scaled(v_flat[s], q_flat[s], dt)  # q += dt v
             if plant.stops is not None:
                 plant.apply_stops(t + (i + 1) * dt, q, v, active)
         fastest = np.abs(v).max(axis=0)
