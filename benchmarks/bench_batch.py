@@ -117,10 +117,13 @@ def main(argv=None) -> int:
     walls = {"per-point loop": [], f"process pool, {cores} workers": []}
     walls.update({(n, k): [] for n in sizes for k in thread_counts})
     for _ in range(args.repeats):
+        # the per-point loop is timed beside every contender: this machine's speed changes for
+        # seconds at a time, and a batch of 4,096 takes a minute
         walls["per-point loop"].append(single_run())
         walls[f"process pool, {cores} workers"].append(pool_wall(cores, pool_runs) / pool_runs)
         for n in sizes:
             for k in thread_counts:
+                walls["per-point loop"].append(single_run())
                 walls[(n, k)].append(batch_wall(robot, law, n, k) / n)
     single = statistics.median(walls["per-point loop"])
     base = DURATION / single
