@@ -76,8 +76,6 @@ def prepare_file(path, option: str = "--html") -> Path:
         raise OutputError(f"{option} {text}: is a folder; expected a file name")
     if path.exists() and not path.is_file():
         raise OutputError(f"{option} {text}: exists and is not a regular file")
-    if len(path.name.encode()) > os.pathconf("/", "PC_NAME_MAX"):
-        raise OutputError(f"{option} {text[:80]}...: the name is too long")
     prepare_folder(path.parent if str(path.parent) else ".", option=f"{option}'s folder")
     return path
 
