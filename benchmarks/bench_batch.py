@@ -31,6 +31,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
+from argtypes import count, counts
 
 from armlaws.ctrl import FeedbackLinearization
 from armlaws.ctrl.batch import BatchLinearization
@@ -103,11 +104,13 @@ def load() -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sizes", default="1,16,256,4096", help="batch sizes N (default 1,16,256,4096)")
-    parser.add_argument("--repeats", type=int, default=3, help="interleaved repeats (default 3)")
-    parser.add_argument("--points", type=int, default=1000, help="Monte Carlo points (default 1000); 0 skips it")
+    parser.add_argument("--sizes", type=counts(1, 65536, "runs"), default="1,16,256,4096",
+                        help="batch sizes N (default 1,16,256,4096)")
+    parser.add_argument("--repeats", type=count(1, 1000), default=3, help="interleaved repeats (default 3)")
+    parser.add_argument("--points", type=count(0, 100_000), default=1000,
+                        help="Monte Carlo points (default 1000); 0 skips it")
     args = parser.parse_args(argv)
-    sizes = [int(x) for x in args.sizes.split(",")]
+    sizes = args.sizes
     cores = default_threads()
     robot, law = Robot.from_urdf(), make("mpc")
     print(f"paper's 8 s MPC step on the ED7220C, idealized plant; {cores} cores this process may use")

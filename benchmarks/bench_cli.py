@@ -15,6 +15,8 @@ import subprocess
 import sys
 import time
 
+from argtypes import count
+
 CASES = {
     "armlaws --help": ["--help"],
     "armlaws simulate --help": ["simulate", "--help"],
@@ -31,7 +33,7 @@ def run(argv) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=15)
+    parser.add_argument("--repeat", type=count(1, 1000), default=15)
     args = parser.parse_args()
     times = {name: [] for name in CASES}
     for _ in range(args.repeat):  # interleaved, so load changes hit every case alike

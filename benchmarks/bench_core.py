@@ -18,6 +18,7 @@ import statistics
 import timeit
 
 import numpy as np
+from argtypes import count
 
 from armlaws.ctrl import FeedbackLinearization
 from armlaws.ctrl.laws import make
@@ -35,7 +36,7 @@ def per_call_us(fn, number=20_000, repeats=7) -> float:
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=7, help="repeats per figure (default 7)")
+    parser.add_argument("--repeats", type=count(1, 1000), default=7, help="repeats per figure (default 7)")
     args = parser.parse_args(argv)
     robot = Robot.from_urdf()
     rng = np.random.default_rng(0)

@@ -19,6 +19,7 @@ import statistics
 import time
 
 import numpy as np
+from argtypes import count, number, numbers, span
 
 from armlaws.ctrl import hinf
 
@@ -42,18 +43,18 @@ def point(wu: float, wp_gain: float, limit: float) -> tuple:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--limit", type=float, default=10.0, help="[s] per design")
-    parser.add_argument("--gains", default="0.001,0.01,0.1,0.95,10,100,1000,1e6")
-    parser.add_argument("--exponents", default="-12:16", help="log10 W_u from:to, half decades")
-    parser.add_argument("--repeat", type=int, default=20)
+    parser.add_argument("--limit", type=number("s", positive=True, hi=600), default=10.0, help="[s] per design")
+    parser.add_argument("--gains", type=numbers("1", positive=True), default="0.001,0.01,0.1,0.95,10,100,1000,1e6")
+    parser.add_argument("--exponents", type=span("log10 W_u"), default="-12:16", help="log10 W_u from:to, half decades")
+    parser.add_argument("--repeat", type=count(1, 1000), default=20)
     args = parser.parse_args()
-    lo, hi = (float(x) for x in args.exponents.split(":"))
+    lo, hi = args.exponents
     exponents = np.arange(lo, hi + 0.25, 0.5)
     hinf.design(hinf.HinfSettings())  # imports and first call outside the timings
     print("| wp_gain \\ log10 W_u | " + " | ".join(f"{e:g}" for e in exponents) + " |")
     print("|---" * (len(exponents) + 1) + "|")
     slowest = {}
-    for gain in (float(g) for g in args.gains.split(",")):
+    for gain in args.gains:
         cells = []
         for e in exponents:
             text, elapsed = point(10.0 ** e, gain, args.limit)

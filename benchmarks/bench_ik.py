@@ -24,6 +24,7 @@ import statistics
 import time
 
 import numpy as np
+from argtypes import count
 
 from armlaws.sim.errors import IKNotConverged
 from armlaws.sim.kinematics import analytic as K
@@ -40,7 +41,7 @@ def timed(fn) -> float:
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--poses", type=int, default=2000, help="random poses (default 2000)")
+    parser.add_argument("--poses", type=count(1, 1_000_000), default=2000, help="random poses (default 2000)")
     args = parser.parse_args(argv)
     robot = Robot.from_urdf(locked=())
     kin = K.RobotKinematics(robot)

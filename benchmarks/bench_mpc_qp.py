@@ -25,6 +25,7 @@ import time
 
 import numpy as np
 import qpsolvers
+from argtypes import count, number
 
 from armlaws.ctrl.mpc_qp import MPCQP, MPCQPSettings
 from armlaws.lab.experiment import Experiment, run
@@ -69,8 +70,9 @@ def time_backend(model, solver: str, steps, screening: bool):
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--duration", type=float, default=2.0, help="simulated time [s] (default 2)")
-    parser.add_argument("--repeat", type=int, default=3,
+    parser.add_argument("--duration", type=number("s", positive=True, hi=600), default=2.0,
+                        help="simulated time [s] (default 2)")
+    parser.add_argument("--repeat", type=count(1, 1000), default=3,
                         help="timing passes per backend; per step the fastest is kept (default 3)")
     args = parser.parse_args(argv)
     result, steps = logged_sequence(args.duration)

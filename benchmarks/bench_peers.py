@@ -41,6 +41,7 @@ from importlib import metadata
 
 import numpy as np
 import pinocchio as pin
+from argtypes import count
 
 from armlaws.ctrl import FeedbackLinearization
 from armlaws.ctrl.laws import make
@@ -337,8 +338,9 @@ def load() -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=21, help="interleaved repeats (default 21)")
-    parser.add_argument("--states", type=int, default=200, help="random states for the agreement (default 200)")
+    parser.add_argument("--repeats", type=count(1, 1000), default=21, help="interleaved repeats (default 21)")
+    parser.add_argument("--states", type=count(1, 100_000), default=200,
+                        help="random states for the agreement (default 200)")
     args = parser.parse_args(argv)
     try:
         import mujoco

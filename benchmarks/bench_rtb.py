@@ -34,6 +34,9 @@ import timeit
 from pathlib import Path
 
 import numpy as np
+from argtypes import count, output_file
+
+from armlaws.sim.io.atomic import write_text
 
 HERE = Path(__file__).resolve().parent
 TOLERANCE = 1e-8  # agreement of M, V, g, forward dynamics [SI units]
@@ -231,10 +234,11 @@ def table(header, rows) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=5, help="repeats per figure (default 5)")
+    parser.add_argument("--repeats", type=count(1, 1000), default=5, help="repeats per figure (default 5)")
     parser.add_argument("--quick", action="store_true",
                         help="2 s loops and fewer repeats (a smoke run, not the reported figures)")
-    parser.add_argument("--out", default=str(HERE / "results_rtb.md"), help="markdown output")
+    parser.add_argument("--out", type=output_file("--out"), default=str(HERE / "results_rtb.md"),
+                        help="markdown output")
     args = parser.parse_args(argv)
     try:
         import roboticstoolbox as rtb
@@ -382,7 +386,7 @@ def main(argv=None) -> int:
          "Loop step: the whole 5 ms step of the closed loop.\n\n"
          + table(["Np", "Nc", "design [ms]", "update [us]", "loop step [us]", "design"], rows))
 
-    Path(args.out).write_text("\n".join(out))
+    write_text(args.out, "\n".join(out))
     print(f"wrote {args.out}")
     return 0
 

@@ -19,6 +19,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from argtypes import count
+
 from armlaws.lab.sweep.executors import open_executor
 from armlaws.lab.sweep.run import TIMING, parse_spec, read_table, run_sweep
 
@@ -71,7 +73,7 @@ def physics(path):
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--points", type=int, default=100)
+    parser.add_argument("--points", type=count(1, 100_000), default=100)
     parser.add_argument("--no-dask", action="store_true", help="skip the Dask LocalCluster run")
     args = parser.parse_args(argv)
     sweep = spec(args.points)
