@@ -35,8 +35,8 @@ class BatchPD:
     """``u_c = q_ref + kp (q_ref - q) - kd q'`` per column (``armlaws.ctrl.pd.PD``)."""
 
     def __init__(self, laws, nv):
-        self.kp = _rows([law._kp for law in laws], nv)
-        self.kd = _rows([law._kd for law in laws], nv)
+        self.kp = _rows([law.settings.kp for law in laws], nv)
+        self.kd = _rows([law.settings.kd for law in laws], nv)
 
     def reset(self, q0, v0):
         pass  # memoryless
@@ -46,23 +46,34 @@ class BatchPD:
 
 
 class BatchMPC:
-    """The paper's MPC per column: ``u_c += K_y r - K_mpc x`` (eq. 11, ``armlaws.ctrl.mpc.MPC``),
-    each column with the gains of its own design (horizons, r_w)."""
+    """The MPC per column (``armlaws.ctrl.mpc.MPC``), for columns of one form, each with the
+    gains of its own design (horizons, r_w): incremental (the paper's eq. 11),
+    ``x = [q - q_prev, v - v_prev, q]`` and ``u_c += K_y r - K_mpc x``; positional,
+    ``x = [q, v]`` and ``u_c = K_y r - K_mpc x``. The single law's operations in the same order."""
 
     def __init__(self, laws, nv):
-        self.K_y = np.array([[law._K_y for law in laws]])
-        self.K_dq, self.K_dv, self.K_q = (np.array([[getattr(law, name) for law in laws]])
-                                          for name in ("_K_dq", "_K_dv", "_K_q"))
+        forms = {law.settings.incremental for law in laws}
+        if len(forms) != 1:
+            raise ValueError("BatchMPC takes columns of one MPC form")  # BATCH_LAWS groups by form
+        self.incremental = forms.pop()
+        self.K_y = np.array([[law.design.K_y for law in laws]])
+        gains = np.array([law.design.K_mpc for law in laws]).T[:, None, :]  # (n, 1, N)
+        if self.incremental:
+            self.K_dq, self.K_dv, self.K_q = gains
+        else:
+            self.K_q, self.K_v = gains
         self._q_prev = self._v_prev = self._u = None
 
     def reset(self, q0, v0):
         self._q_prev, self._v_prev, self._u = np.array(q0), np.array(v0), np.array(q0)
 
     def update(self, t, q, v, q_ref):
-        du = (self.K_y * q_ref - self.K_q * q
-              - self.K_dq * (q - self._q_prev) - self.K_dv * (v - self._v_prev))
-        self._q_prev, self._v_prev = q.copy(), v.copy()
-        self._u = self._u + du
+        if self.incremental:  # eq. (11): u_c accumulates the moves
+            self._u = self._u + (self.K_y * q_ref - self.K_q * q
+                                 - self.K_dq * (q - self._q_prev) - self.K_dv * (v - self._v_prev))
+            self._q_prev, self._v_prev = q.copy(), v.copy()
+        else:
+            self._u = self.K_y * q_ref - self.K_q * q - self.K_v * v
         return self._u
 
 
@@ -72,7 +83,7 @@ class BatchHinf:
 
     def __init__(self, laws, nv):
         law = laws[0]
-        self.At, self.B, self.Ct, self.D = law._At, law._B, law._Ct, law._D
+        self.At, self.B, self.Ct, self.D = law.row_form
         self.nv, self.n = nv, len(laws)
         self._x = self._u0 = None
 
@@ -94,7 +105,8 @@ def _hinf_key(law):
 
 # The law classes a batch vectorizes (exactly these types: subclasses change the update), the
 # vectorized form, and what makes columns share one instance of it.
-BATCH_LAWS = {PD: (BatchPD, lambda law: None), MPC: (BatchMPC, lambda law: None), Hinf: (BatchHinf, _hinf_key)}
+BATCH_LAWS = {PD: (BatchPD, lambda law: None), MPC: (BatchMPC, lambda law: law.settings.incremental),
+              Hinf: (BatchHinf, _hinf_key)}
 
 
 def batchable_law(law) -> str | None:

@@ -266,6 +266,12 @@ class Hinf(AuxiliaryLaw):
         self._D = float(np.asarray(Kd.D)[0, 0])
         self._x = None
 
+    @property
+    def row_form(self) -> tuple:
+        """``(A^T, B, C, D)`` of the discrete K in the row-vector form ``update`` steps (the
+        states of all joints as the rows of one matrix X: ``X @ A^T + outer(e, B)``)."""
+        return self._At, self._B, self._Ct, self._D
+
     def reset(self, q0, v0) -> None:
         self._u0 = np.array(q0, dtype=float)  # holds the joints at rest at q0 (module docstring)
         self._x = np.zeros((self._u0.shape[0], self._At.shape[0]))

@@ -30,6 +30,11 @@ MIXED = [  # one plant model (the nominal ED7220C), everything else varies per c
     Experiment(law="hinf", duration=3.0, law_params={"wu": 0.05}, plant=IDEAL(seed=2, v_noise=1e-2)),
     Experiment(law="mpc", duration=3.0, plant=IDEAL(seed=5, q_noise=1e-3,
                disturbances=(TorqueDisturbance("noise", ("waist", "wrist_pitch"), 0.0, 3.0, 0.3, 8.0),))),
+    # the positional form (cost on u, u_c = K_y r - K_mpc x, not accumulated) beside the paper's
+    Experiment(law="mpc", duration=3.0, law_params={"form": "positional", "r_w": 0.00292864, "beyond_nc": "zero"},
+               plant=IDEAL(seed=6, q_noise=5e-4)),
+    Experiment(law="mpc", duration=3.0, amplitude=0.6, law_params={"form": "positional", "r_w": 0.01},
+               plant=IDEAL()),
 ]
 
 
