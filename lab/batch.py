@@ -25,7 +25,15 @@ from armlaws.ctrl.batch import BATCH_LAWS, BatchLinearization
 from armlaws.ctrl.computed_torque import FeedbackLinearization
 from armlaws.ctrl.laws import law_class
 from armlaws.ctrl.laws import make as make_law
-from armlaws.lab.experiment import Experiment, build_reference, load_robot, result_of, run, start_of
+from armlaws.lab.experiment import (
+    Experiment,
+    build_reference,
+    check_per_joint,
+    load_robot,
+    result_of,
+    run,
+    start_of,
+)
 from armlaws.sim import integrators
 from armlaws.sim.batch.loop import simulate_batch
 from armlaws.sim.batch.perturbations import BATCHED, NotBatchable
@@ -82,6 +90,8 @@ def single_reason(exp: Experiment) -> str | None:
         return f"law {exp.law!r} has no batched form"
     if exp.feedforward or exp.preview:
         return "the reference feedforward and the MPC preview are not batched"
+    if exp.actuators is not None:  # their armature changes both models, their envelope the torque
+        return "actuator models are not batched"
     if not integrators.INTEGRATORS.entry(exp.loop.integrator).data.get("inline"):
         return f"integrator {exp.loop.integrator!r}: batches step semi-implicit Euler only"
     return None
@@ -142,6 +152,7 @@ class _Prepared:
         robot = robots[key]
         if np.any(np.asarray(exp.effort_scale, dtype=float) != 1.0):
             robot = scale_effort(robot, exp.effort_scale)
+        check_per_joint(exp, robot)  # as lab.experiment.run, before anything is built
         self.robot = robot
         self.reference = build_reference(exp, robot)
         self.law = make_law_cached(exp, laws)

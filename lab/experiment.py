@@ -173,6 +173,13 @@ def load_robot(robot=None, locked=None) -> Robot:
     return resolve(robot, lock=None if locked is None else tuple(locked)).robot
 
 
+def check_per_joint(exp: Experiment, robot: Robot) -> None:
+    """Every per-joint setting of ``exp`` (its own, the plant's, the law's) has one value or
+    one per joint of ``robot``: one line naming the setting otherwise, before anything runs."""
+    for settings, prefix in ((exp, ""), (exp.plant, "plant."), (check_params(exp.law, exp.law_params), "law_params.")):
+        check_lengths(settings, robot.joint_names, prefix)
+
+
 def build_controller(exp: Experiment, model: Robot, reference=None):
     """Feedback linearization (eq. 10) around the experiment's auxiliary law (with its
     feedforward or MPC preview of ``reference`` if the experiment asks for them)."""
@@ -256,8 +263,7 @@ def run(exp: Experiment, plant=None) -> Result:
     robot = load_robot(exp.robot, exp.locked)
     if np.any(np.asarray(exp.effort_scale, dtype=float) != 1.0):
         robot = scale_effort(robot, exp.effort_scale)
-    for settings, prefix in ((exp, ""), (exp.plant, "plant."), (check_params(exp.law, exp.law_params), "law_params.")):
-        check_lengths(settings, robot.joint_names, prefix)  # one value or one per joint, before anything runs
+    check_per_joint(exp, robot)
     reference = build_reference(exp, robot)
     motors = actuator(exp.actuators, robot, exp.loop.physics_dt)
     model = robot.copy()

@@ -8,7 +8,7 @@ import pytest
 from armlaws.lab.batch import run_experiments
 from armlaws.lab.experiment import Experiment, run
 from armlaws.sim.batch.perturbations import NotBatchable, batch_hooks
-from armlaws.sim.errors import RunStopped, SimulationDiverged
+from armlaws.sim.errors import ConfigError, RunStopped, SimulationDiverged
 from armlaws.sim.perturbations import Perturbation, PlantSettings, TorqueDisturbance
 
 TIMING = ("wall_time_s", "real_time_factor")
@@ -111,12 +111,15 @@ def test_runs_are_grouped_by_plant_model_and_refused_laws_run_alone():
     group = [Experiment(law="pd", duration=0.5), Experiment(law="pd", duration=0.5, plant=PlantSettings(payload=1.0)),
              Experiment(law="mpc", duration=0.5, plant=PlantSettings(payload=1.0)),
              Experiment(law="pd", duration=0.5, plant=PlantSettings(link_mass_scale=1.3)),
-             Experiment(law="mpc", duration=0.5, feedforward=True), Experiment(law="mpc-qp", duration=0.2)]
+             Experiment(law="mpc", duration=0.5, feedforward=True), Experiment(law="mpc-qp", duration=0.2),
+             Experiment(law="mpc", duration=0.5, actuators="robot")]
     outcomes, plan = run_experiments(group, batch=8, threads=1)
     assert sorted(len(b) for b in plan.batches) == [1, 1, 2]
-    assert sorted(i for i, _ in plan.single) == [4, 5]
+    assert sorted(i for i, _ in plan.single) == [4, 5, 6]
     line = plan.describe()
-    assert "4 in 3 batches" in line and "2 on the single loop" in line and "mpc-qp" in line
+    assert "4 in 3 batches" in line and "3 on the single loop" in line and "mpc-qp" in line
+    assert "actuator models are not batched" in line
+    assert outcomes[6].metrics["actuators"]["armature_in_controller"] is True
     for exp, batched in zip(group, outcomes, strict=True):
         _same(batched, run(exp))
 
@@ -171,3 +174,15 @@ def test_a_batched_sweep_writes_the_table_of_one_point_per_task(tmp_path):
         columns, rows = read_table(tmp_path / name / "table.csv")
         tables.append([{c: r[c] for c in columns if c not in SWEEP_TIMING} for r in rows])
     assert tables[0] == tables[1] and len(tables[0]) == 12
+
+
+def test_a_wrong_length_is_the_single_runs_error():
+    """Per-joint settings are checked as the single loop checks them, before a batch is built."""
+    group = [Experiment(law="pd", duration=0.2, amplitude=[0.1, 0.2]), Experiment(law="pd", duration=0.2)]
+    outcomes, plan = run_experiments(group, threads=1)
+    assert not plan.single
+    with pytest.raises(ConfigError) as single:
+        run(group[0])
+    assert type(outcomes[0]) is ConfigError and str(outcomes[0]) == str(single.value)
+    assert "amplitude has 2 values; expected 1 or 4" in str(single.value)
+    _same(outcomes[1], run(group[1]))
