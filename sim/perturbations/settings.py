@@ -32,7 +32,7 @@ from armlaws.sim.plant import Plant
 class _TableHeight(Check):
     """The table's top: a number [m], "base" (the base's lowest collision point) or "none"."""
 
-    expected = 'a height [m], "base" (the base\'s lowest collision point) or "none" (no table)'
+    expected = 'a height, "base" (the base\'s lowest collision point) or "none" (no table)'
 
     def __call__(self, value):
         if value in ("base", "none"):
