@@ -132,7 +132,7 @@ class BatchLinearization:
     def __init__(self, model, laws, threads: int):
         if model.nq != model.nv:
             raise NotBatchable(f"feedback linearization needs nq == nv; {model.name} has nq={model.nq}")
-        self.model, self.laws, self.threads = model, list(laws), usable(int(threads))
+        self.model, self.laws, self.threads = model, list(laws), usable(threads)
         self.nv, self.n = model.nv, len(self.laws)
         self.pool = pin.ModelPool(model.model, self.threads)
         groups = {}

@@ -38,6 +38,7 @@ from armlaws.sim import integrators
 from armlaws.sim.batch.loop import simulate_batch
 from armlaws.sim.batch.perturbations import BATCHED, NotBatchable
 from armlaws.sim.batch.plant import BatchPlant
+from armlaws.sim.batch.threads import check_threads
 from armlaws.sim.errors import ArmlawsError, ConfigError
 from armlaws.sim.fields import Integer, require
 from armlaws.sim.model.collision import CollisionModel
@@ -187,7 +188,7 @@ def run_experiments(experiments, batch: int | None = None, threads: int | None =
         Threads of Pinocchio's parallel algorithms (default: the cores this process may use).
     """
     experiments = list(experiments)
-    threads = default_threads() if threads is None else require("threads", threads, Integer(lo=1))
+    threads = default_threads() if threads is None else check_threads(threads)
     the_plan = plan(experiments, batch)
     outcomes = [None] * len(experiments)
     robots, laws, collisions = {}, {}, {}

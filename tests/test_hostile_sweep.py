@@ -5,6 +5,7 @@ without leaving a worker behind."""
 from __future__ import annotations
 
 import json
+import re
 import signal
 import subprocess
 import sys
@@ -71,6 +72,37 @@ def test_bad_spec_is_one_line_exit_2(tmp_path, capfd, name, text, pattern):
     assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--workers", "1"]) == 2
     err = capfd.readouterr().err
     assert err.count("\n") == 1 and err.startswith("armlaws sweep: error: "), err
+    assert not (tmp_path / "o").exists()
+
+
+BAD_COUNTS = [  # each refused before a line of the plan is printed or a worker starts
+    (["--threads", "0"], r"threads=0 must be an integer in \[1, 256\]"),  # was read as the default
+    (["--threads", "-2"], r"threads=-2 must be an integer in \[1, 256\]"),  # failed every point
+    (["--threads", "100000"], r"threads=100000 must be"),  # crashed the workers
+    (["--workers", "0"], r"workers=0 must be an integer in \[1, \d+\]"),
+    (["--workers", "100000"], r"workers=100000 must be"),  # got the sweep killed
+]
+
+
+@pytest.mark.parametrize(("flags", "pattern"), BAD_COUNTS, ids=[" ".join(c[0]) for c in BAD_COUNTS])
+def test_bad_workers_and_threads_are_one_line_before_the_plan(tmp_path, capfd, flags, pattern):
+    path = _write(tmp_path, FAST)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o"), *flags]) == 2
+    out, err = capfd.readouterr()
+    assert out == "" and err.count("\n") == 1 and err.startswith("armlaws sweep: error: "), (out, err)
+    assert re.search(pattern, err), err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(("flags", "message"), [
+    (["--laws", ""], "--laws is empty; expected one name or more, separated by commas"),
+    (["--laws", "pd,pd"], "--laws names 'pd' more than once"),  # ran every case twice
+    (["--scenarios", ",,"], "--scenarios is empty; expected one name or more, separated by commas"),
+    (["--threads", "100000"], "threads=100000 must be an integer in [1, 256]"),  # a segmentation fault
+])
+def test_bad_robustness_lists_and_threads_are_one_line(tmp_path, capfd, flags, message):
+    assert main(["robustness", "--out", str(tmp_path / "o"), "--no-plots", *flags]) == 2
+    assert capfd.readouterr().err == f"armlaws robustness: error: {message}\n"
     assert not (tmp_path / "o").exists()
 
 

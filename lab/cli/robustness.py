@@ -27,6 +27,7 @@ from armlaws.lab.studies.robustness import (
     scenario,
     study,
 )
+from armlaws.sim.batch.threads import check_threads
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.fields import POSITIVE, require
 from armlaws.sim.io.atomic import write_text
@@ -49,24 +50,34 @@ def add_arguments(p) -> None:
                    help="threads of a batch's parallel dynamics (default: the cores the process may use)")
 
 
-def _names(text, default):
-    return default if text is None else comma_names(text)
+def _names(option, text, default):
+    """A comma-separated list of distinct names (``default`` when the option is not given)."""
+    if text is None:
+        return default
+    names = comma_names(text)
+    if not names:
+        raise ConfigError(f"{option} is empty; expected one name or more, separated by commas")
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ConfigError(f"{option} names {', '.join(map(repr, twice))} more than once")
+    return names
 
 
 def run(args) -> int:
-    laws = _names(args.laws, LAWS)
+    laws = _names("--laws", args.laws, LAWS)
     for law in laws:
         if law not in KNOWN:
             raise ConfigError(f"--laws names {law!r}; expected some of {KNOWN.expected()}")
-    cases = tuple(scenario(n) for n in _names(args.scenarios, tuple(s.name for s in SCENARIOS)))
+    cases = tuple(scenario(n) for n in _names("--scenarios", args.scenarios, tuple(s.name for s in SCENARIOS)))
     duration = require("--duration", DURATION if args.duration is None else args.duration, POSITIVE, "s")
-    out = prepare_folder(args.out)  # before any run: a bad folder is refused up front
     batch = batch_size(args.batch)
+    threads = None if args.threads is None else check_threads(args.threads)
+    out = prepare_folder(args.out)  # before any run: a bad folder is refused up front
     if batch is None:
         rows, results = study(laws, cases, duration, seed=args.seed)
         how = "one case after the other"
     else:
-        rows, results, how = batched_study(laws, cases, duration, seed=args.seed, batch=batch, threads=args.threads)
+        rows, results, how = batched_study(laws, cases, duration, seed=args.seed, batch=batch, threads=threads)
     print(f"{len(rows)} cases ({len(cases)} scenarios x {len(laws)} laws); {how}")
     write_table(rows, cases, out)
     names = ["robustness.md", "robustness.csv"]

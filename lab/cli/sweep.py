@@ -9,9 +9,10 @@ import sys
 from armlaws.lab.batch import batch_size, default_threads
 from armlaws.lab.outputs import prepare_folder
 from armlaws.lab.sweep import batched
-from armlaws.lab.sweep.executors import open_executor
+from armlaws.lab.sweep.executors import check_workers, open_executor
 from armlaws.lab.sweep.lock import folder_lock
 from armlaws.lab.sweep.run import SUMMARY, finished, load_spec, run_sweep
+from armlaws.sim.batch.threads import check_threads
 from armlaws.viz.sweep_plots import save_summary_plots
 
 # Signals that stop a sweep cleanly: no new point starts, the workers end, the records already
@@ -52,12 +53,13 @@ def _progress(total, done):
 
 def run(args) -> int:
     spec = load_spec(args.spec)
+    # checked before anything is written, printed or started (0 is refused, not read as the default)
+    workers = default_threads() if args.workers is None else check_workers(args.workers, args.dask)
+    threads = max(1, default_threads() // workers) if args.threads is None else check_threads(args.threads)
+    batch = batch_size(args.batch)
     out = prepare_folder(args.out)
     points = spec.points()
     where = f"Dask ({args.dask})" if args.dask else f"{args.workers or 'all'} local processes"
-    batch = batch_size(args.batch)
-    workers = args.workers or default_threads()
-    threads = args.threads or max(1, default_threads() // workers)
     how = "one point per task" if batch is None else (f"{batched.tasks(points, batch, workers)[1]}, "
                                                      f"{threads} thread{'s' if threads != 1 else ''} per batch")
     print(f"sweep {spec.name!r}: {len(points)} points over {', '.join(spec.axes) or 'no axis'}, "

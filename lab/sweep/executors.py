@@ -29,6 +29,20 @@ def worker_init(parent_pid: int) -> None:
     exit_with_parent(parent_pid)
 
 
+# [processes] per CPU of this machine that --workers may start here (a process pool or a Dask
+# LocalCluster): each imports Pinocchio (about 150 MB); asking for 100,000 got the sweep killed.
+MAX_WORKERS_PER_CPU = 8
+# [workers] for a remote Dask scheduler, where --workers only sets how many batches a sweep is cut into
+MAX_REMOTE_WORKERS = 4096
+
+
+def check_workers(workers, dask: str | None = None) -> int:
+    """``--workers`` as an integer in [1, MAX_WORKERS_PER_CPU x CPUs] for local processes (the pool
+    or ``dask="local"``), [1, MAX_REMOTE_WORKERS] for a remote scheduler; else one line."""
+    most = MAX_REMOTE_WORKERS if dask not in (None, LOCAL) else MAX_WORKERS_PER_CPU * (os.cpu_count() or 1)
+    return require("workers", workers, Integer(lo=1, hi=most))
+
+
 @contextmanager
 def open_executor(workers: int | None = None, dask: str | None = None):
     """Yield an executor, and shut it (and a cluster it started) down after.
@@ -43,7 +57,7 @@ def open_executor(workers: int | None = None, dask: str | None = None):
         start a ``dask.distributed.LocalCluster`` bound to 127.0.0.1 (one
         thread per worker process, no dashboard). None: the process pool.
     """
-    n = require("workers", workers if workers is not None else (os.cpu_count() or 1), Integer(lo=1))
+    n = check_workers(workers if workers is not None else (os.cpu_count() or 1), dask)
     if dask is None:
         # Workers end with this process however it ends (armlaws.sim.orphans).
         pool = ProcessPoolExecutor(max_workers=n, initializer=worker_init, initargs=(os.getpid(),))

@@ -44,7 +44,7 @@ class BatchPlant:
         self.robot = self.plants[0].robot
         self.model = self.robot.model
         self.nv, self.n = self.model.nv, len(self.plants)
-        self.threads = usable(int(threads))
+        self.threads = usable(threads)
         self.pool = pin.ModelPool(self.model, self.threads)
         if ABA_CONVENTION != pin.Convention.WORLD:  # abaInParallel's convention
             raise NotBatchable("the batch's ABA is Pinocchio's WORLD convention, the single plant's is not")
