@@ -10,7 +10,10 @@ from armlaws.lab.cli import main
 
 
 def _run(capsys, *argv):
-    code = main(list(argv))
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:  # argparse refuses an option's value itself, with status 2
+        code = exc.code
     out, err = capsys.readouterr()
     return code, out, err
 
@@ -51,13 +54,20 @@ def test_meshcat_on_a_taken_port_says_why_in_one_line_after_writing_the_files(tm
      "armlaws view: error: --q has 2 values; expected 1 or 4 (waist, shoulder, elbow, "
      "wrist_pitch) [rad]"),
     (["simulate", "--duration", "0.1", "--meshcat-speed", "0", "--meshcat-hold", "0"],
-     "armlaws simulate: error: --meshcat-speed 0.0 must be positive (1 = real time)"),
+     "armlaws simulate: error: argument --meshcat-speed: '0' must be a finite number > 0 (1 = real time)"),
+    (["simulate", "--duration", "0.1", "--meshcat-speed", "nan", "--meshcat-hold", "0"],
+     "armlaws simulate: error: argument --meshcat-speed: 'nan' must be a finite number > 0 (1 = real time)"),
+    (["simulate", "--duration", "0.1", "--meshcat-port", "0", "--meshcat-hold", "0"],
+     "armlaws simulate: error: argument --meshcat-port: '0' must be a port number in 1..65535"),
+    (["view", "--meshcat-hold", "inf"],
+     "armlaws view: error: argument --meshcat-hold: 'inf' must be a finite number >= 0"),
 ])
 def test_bad_view_options_are_one_line(tmp_path, capsys, monkeypatch, argv, message):
     monkeypatch.chdir(tmp_path)
     code, _, err = _run(capsys, *argv)
     assert code == 2
     assert err.strip() == message
+    assert list(tmp_path.iterdir()) == []  # refused before the run: nothing written
 
 
 def test_view_html_shows_the_model_at_q(tmp_path, capsys):

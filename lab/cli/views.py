@@ -14,7 +14,6 @@ import time
 
 import numpy as np
 
-from armlaws.sim.errors import ConfigError
 from armlaws.viz.animation import run_animation
 from armlaws.viz.html_export import export_html
 from armlaws.viz.replay import replay
@@ -28,7 +27,28 @@ def _positive(text: str) -> float:
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
     if not (np.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a non-negative number")
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number >= 0")
+    return value
+
+
+def _speed(text: str) -> float:
+    """``--meshcat-speed``: refused before the run (it was checked after it, when the replay began)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (np.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0 (1 = real time)")
+    return value
+
+
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if not 1 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a port number in 1..65535")
     return value
 
 
@@ -39,10 +59,10 @@ def add_meshcat_arguments(p, replay: bool) -> None:
                    (", replay the run" if replay else "") + ", wait for Enter")
     p.add_argument("--meshcat-hold", type=_positive, default=None, metavar="SECONDS",
                    help="with the view served, wait this long instead of for Enter (implies --meshcat)")
-    p.add_argument("--meshcat-port", type=int, default=None, metavar="PORT",
+    p.add_argument("--meshcat-port", type=_port, default=None, metavar="PORT",
                    help="web port of the view (default: the first free one from 7000)")
     if replay:
-        p.add_argument("--meshcat-speed", type=float, default=1.0, metavar="X",
+        p.add_argument("--meshcat-speed", type=_speed, default=1.0, metavar="X",
                        help="replay speed, 1 = real time (default 1)")
 
 
@@ -91,9 +111,7 @@ def needs_meshcat(func, *a, **kw):
 
 
 def _serve_replay(args, result) -> None:
-    speed = args.meshcat_speed
-    if not (np.isfinite(speed) and speed > 0):
-        raise ConfigError(f"--meshcat-speed {speed!r} must be positive (1 = real time)")
+    speed = args.meshcat_speed  # positive and finite (``_speed``, before the run)
     with needs_meshcat(start_server, args.meshcat_port) as server:
         print(f"meshcat: view at {server.web_url} (127.0.0.1 only)", flush=True)
         view = ArmView(result.robot, server.visualizer())
@@ -110,7 +128,9 @@ def hold(seconds) -> None:
     """Keep the server up: for ``seconds``, or until Enter (or end of input)."""
     if seconds is not None:
         print(f"meshcat: serving for {seconds:g} s", flush=True)
-        time.sleep(seconds)
+        deadline = time.monotonic() + seconds
+        while (left := deadline - time.monotonic()) > 0:
+            time.sleep(min(left, 86400.0))  # one sleep of 1e12 s overflows the platform's time_t
         return
     try:
         input("meshcat: press Enter to stop the viewer ")
