@@ -26,17 +26,19 @@ def count(lo: int, hi: int, unit: str = ""):
     return parse
 
 
-def counts(lo: int, hi: int, unit: str = ""):
-    """A comma-separated list of integers in [lo, hi]."""
-    one = count(lo, hi, unit)
-
-    def parse(text: str) -> list[int]:
+def _listed(one, expected: str):
+    """A comma-separated list of values ``one`` reads; a bad one refuses the list: ``expected``."""
+    def parse(text: str) -> list:
         try:
             return [one(part) for part in text.split(",")]
         except argparse.ArgumentTypeError:
-            raise argparse.ArgumentTypeError(
-                f"{text!r} must be integers from {lo} to {hi:,}, separated by commas{unit and f' [{unit}]'}") from None
+            raise argparse.ArgumentTypeError(f"{text!r} must be {expected}") from None
     return parse
+
+
+def counts(lo: int, hi: int, unit: str = ""):
+    """A comma-separated list of integers in [lo, hi]."""
+    return _listed(count(lo, hi, unit), f"integers from {lo} to {hi:,}, separated by commas{unit and f' [{unit}]'}")
 
 
 def number(unit: str, positive: bool = False, hi: float = math.inf):
@@ -55,16 +57,8 @@ def number(unit: str, positive: bool = False, hi: float = math.inf):
 
 def numbers(unit: str, positive: bool = False):
     """A comma-separated list of finite floats."""
-    one = number(unit, positive)
-
-    def parse(text: str) -> list[float]:
-        try:
-            return [one(part) for part in text.split(",")]
-        except argparse.ArgumentTypeError:
-            bound = " > 0" if positive else ""
-            raise argparse.ArgumentTypeError(
-                f"{text!r} must be finite numbers{bound}, separated by commas [{unit}]") from None
-    return parse
+    bound = " > 0" if positive else ""
+    return _listed(number(unit, positive), f"finite numbers{bound}, separated by commas [{unit}]")
 
 
 def output_file(option: str):

@@ -21,25 +21,17 @@ from armlaws.viz.server import ViewerUnavailable, start_server
 from armlaws.viz.viewer import ArmView
 
 
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (np.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number >= 0")
-    return value
-
-
-def _speed(text: str) -> float:
-    """``--meshcat-speed``: refused before the run (it was checked after it, when the replay began)."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not (np.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0 (1 = real time)")
-    return value
+def _finite(above_zero: bool, note: str = ""):
+    """A finite number >= 0 (> 0 if ``above_zero``), refused by argparse before the run."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = float("nan")
+        if not (np.isfinite(value) and (value > 0 if above_zero else value >= 0)):
+            raise argparse.ArgumentTypeError(f"{text!r} must be a finite number {'>' if above_zero else '>='} 0{note}")
+        return value
+    return parse
 
 
 def _port(text: str) -> int:
@@ -57,12 +49,12 @@ def add_meshcat_arguments(p, replay: bool) -> None:
     p.add_argument("--meshcat", action="store_true",
                    help="serve the 3D view on 127.0.0.1, print its URL" +
                    (", replay the run" if replay else "") + ", wait for Enter")
-    p.add_argument("--meshcat-hold", type=_positive, default=None, metavar="SECONDS",
+    p.add_argument("--meshcat-hold", type=_finite(False), default=None, metavar="SECONDS",
                    help="with the view served, wait this long instead of for Enter (implies --meshcat)")
     p.add_argument("--meshcat-port", type=_port, default=None, metavar="PORT",
                    help="web port of the view (default: the first free one from 7000)")
     if replay:
-        p.add_argument("--meshcat-speed", type=_speed, default=1.0, metavar="X",
+        p.add_argument("--meshcat-speed", type=_finite(True, " (1 = real time)"), default=1.0, metavar="X",
                        help="replay speed, 1 = real time (default 1)")
 
 
@@ -111,7 +103,7 @@ def needs_meshcat(func, *a, **kw):
 
 
 def _serve_replay(args, result) -> None:
-    speed = args.meshcat_speed  # positive and finite (``_speed``, before the run)
+    speed = args.meshcat_speed  # finite and > 0 (checked by argparse, before the run)
     with needs_meshcat(start_server, args.meshcat_port) as server:
         print(f"meshcat: view at {server.web_url} (127.0.0.1 only)", flush=True)
         view = ArmView(result.robot, server.visualizer())
