@@ -5,7 +5,9 @@ linearization (eq. 10), a 1 rad step on every joint from q = 0, 8 s; the MPC at 
 plant and eq. (10) at 1 ms, each engine's own M and bias at every physics step and each
 engine's semi-implicit Euler. The paper's idealized plant: no joint limits, no contacts.
 
-- armlaws: ``armlaws.sim.loop.simulate`` on ``Plant(robot)``.
+- armlaws: ``armlaws.sim.loop.simulate`` on ``Plant(robot)``, its hot path compiled
+  (``armlaws.sim.compiled``; the line under the versions says whether it is), and the same
+  with ``ARMLAWS_COMPILED_STEP=off`` (its Python stepper).
 - a bare Pinocchio loop: ``rnea``, ``aba`` and numpy updates, written as a user would.
 - MuJoCo: the URDF with the locked joint fixed, 1 ms timestep, joint limits and contact off,
   a Python loop around ``mj_step1`` / ``mj_step2``: eq. (10) as ``mj_mulM(u_c - v - q) +
@@ -45,6 +47,7 @@ from argtypes import count
 
 from armlaws.ctrl import FeedbackLinearization
 from armlaws.ctrl.laws import make
+from armlaws.sim import compiled
 from armlaws.sim.loop import LoopSettings, simulate
 from armlaws.sim.model.robot import Robot
 from armlaws.sim.perturbations import PlantSettings, build_plant
@@ -97,6 +100,23 @@ def armlaws_runner(job):
     def run():
         return simulate(plant, controller, job.reference, DURATION, LoopSettings(), q0=job.q0).trajectory.q
     return run
+
+
+def python_stepper_runner(job):
+    """armlaws simulate with its Python stepper (ARMLAWS_COMPILED_STEP=off during the run)."""
+    run = armlaws_runner(job)
+
+    def off():
+        before = os.environ.get(compiled.VARIABLE)
+        os.environ[compiled.VARIABLE] = "off"
+        try:
+            return run()
+        finally:
+            if before is None:
+                del os.environ[compiled.VARIABLE]
+            else:
+                os.environ[compiled.VARIABLE] = before
+    return off
 
 
 def physical_runner(job):
@@ -352,10 +372,13 @@ def main(argv=None) -> int:
     job = Job()
     print(f"ED7220C (nv={job.nv}), 8 s MPC step, 5 ms control / 1 ms physics; Pinocchio {pin.__version__}, "
           f"MuJoCo {mujoco.__version__}, Drake {metadata.version('drake')}, numpy {np.__version__}")
+    print(f"armlaws' hot path: {compiled.status()}")
     print(f"before: {load()}\n")
 
     worst, scale = agreement(job, args.states)
-    runners = {"armlaws simulate": armlaws_runner(job), "bare Pinocchio loop": bare_runner(job),
+    runners = {"armlaws simulate": armlaws_runner(job),
+               "armlaws simulate, Python stepper": python_stepper_runner(job),
+               "bare Pinocchio loop": bare_runner(job),
                "MuJoCo, Python loop around mj_step1/mj_step2": mujoco_runner(job),
                "Drake, Simulator + InverseDynamicsController": drake_runner(job)}
     trajectories = {name: (run(run.prepare()) if hasattr(run, "prepare") else run()) for name, run in runners.items()}
@@ -370,7 +393,8 @@ def main(argv=None) -> int:
     print(f"| q over the 8 s loop [rad] | {np.max(np.abs(q_ours)):.3g} | "
           f"{gaps['MuJoCo, Python loop around mj_step1/mj_step2']:.1e} | "
           f"{gaps['Drake, Simulator + InverseDynamicsController']:.1e} |")
-    print(f"\n(the bare Pinocchio loop: {gaps['bare Pinocchio loop']:.1e} rad)\n")
+    print(f"\n(armlaws' Python stepper: {gaps['armlaws simulate, Python stepper']:.1e} rad; "
+          f"the bare Pinocchio loop: {gaps['bare Pinocchio loop']:.1e} rad)\n")
 
     walls = interleaved(runners, args.repeats)
     ours = walls["armlaws simulate"]

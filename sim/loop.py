@@ -25,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.blas import daxpy
 
-from armlaws.sim import integrators
+from armlaws.sim import compiled, integrators
 from armlaws.sim.errors import ConfigError, RunStopped, SimulationDiverged
 from armlaws.sim.fields import POSITIVE, Number, OneOf, Settings, require, setting
 from armlaws.sim.limits import check_physics_steps, check_samples, limit
@@ -197,16 +197,19 @@ def _period_stepper(plant, controller, settings, q, v):
     ``integrators.semi_implicit_euler`` in the same order (the tests check the two agree bit
     for bit). On the nominal plant the ABA is called directly, skipping the perturbation hooks,
     and on a controller with ``inline_rnea`` (``ctrl.computed_torque``) eq. (10) is written out
-    too, into a preallocated buffer. Any other integrator goes through its stepper function.
+    too, into a preallocated buffer; there, without joint stops, the period runs in one call of
+    the compiled step when it is built (``armlaws.sim.compiled``: the same RNEA, ABA and
+    updates, bit for bit). Any other integrator goes through its stepper function.
     """
     dt, sub = settings.physics_dt, settings.substeps
     model = plant.robot.model
     at_physics = settings.linearize_at == "physics"
     torque_for = controller.torque_for
     stops = plant.stops.apply if plant.stops is not None else None
+    step = compiled.advance_function()  # checks ARMLAWS_COMPILED_STEP (ConfigError) on every path
     entry = integrators.INTEGRATORS.entry(settings.integrator)
     if entry.data.get("inline") and model.nq == model.nv:
-        return _inline_stepper(plant, controller, dt, sub, at_physics, stops, q, v)
+        return _inline_stepper(plant, controller, dt, sub, at_physics, stops, q, v, step)
 
     accel_of = plant.acceleration
     step = integrators.INTEGRATORS.load(settings.integrator)
@@ -227,13 +230,13 @@ def _period_stepper(plant, controller, settings, q, v):
     return advance
 
 
-def _inline_stepper(plant, controller, dt, sub, at_physics, stops, q, v):
+def _inline_stepper(plant, controller, dt, sub, at_physics, stops, q, v, step):
     """The written-out semi-implicit Euler of ``_period_stepper`` (revolute and prismatic
     joints: the position update is a plain vector add)."""
     nv = q.shape[0]
     a_des = np.empty(nv)
     subtract = np.subtract
-    for buffer in (q, v):  # updated in place by BLAS (integrators.add_scaled)
+    for buffer in (q, v):  # updated in place by BLAS (integrators.add_scaled) or by _advance
         integrators.add_scaled(np.zeros(nv), buffer, 0.0)
     axpy = daxpy  # y += a x: add_scaled's call, without its per-call check (done above)
     inline = getattr(controller, "inline_rnea", None) if at_physics else None
@@ -248,6 +251,8 @@ def _inline_stepper(plant, controller, dt, sub, at_physics, stops, q, v):
     if inline is not None and not plant.perturbations:
         cm, cd = inline
         rnea = pin.rnea
+        if step is not None:
+            return _compiled_stepper(step, cm, cd, pm, pd, dt, sub, q, v, a_des, plant.stops)
 
         def advance(t, tau, u):  # the hot path: eq. (10), the plant, semi-implicit Euler
             for i in range(sub):
@@ -272,6 +277,33 @@ def _inline_stepper(plant, controller, dt, sub, at_physics, stops, q, v):
             axpy(v, q, a=dt)
             if stops is not None:
                 stops(t + (i + 1) * dt, q, v)
+
+    return advance
+
+
+def _compiled_stepper(step, cm, cd, pm, pd, dt, sub, q, v, a_des, stops):
+    """The hot path of ``_inline_stepper`` in one compiled call per control period
+    (``armlaws.sim.compiled``): the same RNEA, ABA and Euler updates. With joint stops the call
+    returns after a step that ends past a limit (its number, from 1; 0 if none did), the stops
+    act there, and the period resumes at the next step."""
+    contiguous = np.ascontiguousarray
+    if stops is None:
+        lower = upper = apply = None
+    else:
+        lower, upper, apply = contiguous(stops.lower, dtype=float), contiguous(stops.upper, dtype=float), stops.apply
+    fused = compiled.blas_fuses(q.shape[0])  # round the Euler update as the Python stepper's daxpy
+
+    def advance(t, tau, u):
+        try:
+            hit = step(cm, cd, pm, pd, q, v, u, tau, a_des, dt, sub, 0, lower, upper, fused)
+        except (TypeError, ValueError):  # a law's u_c not a float64 vector: checked before stepping
+            u, tau = contiguous(u, dtype=float), contiguous(tau, dtype=float)
+            hit = step(cm, cd, pm, pd, q, v, u, tau, a_des, dt, sub, 0, lower, upper, fused)
+        while hit:
+            apply(t + hit * dt, q, v)
+            if hit == sub:
+                break
+            hit = step(cm, cd, pm, pd, q, v, u, tau, a_des, dt, sub, hit, lower, upper, fused)
 
     return advance
 

@@ -1,0 +1,86 @@
+"""The compiled physics step (``sim/_advance.cpp``): which stepper the loop's hot path runs.
+
+The hot path of ``armlaws.sim.loop`` (nominal plant, eq. (10) at every physics step,
+semi-implicit Euler, nq == nv, no joint stops) advances one control period per call. Written in
+Python it costs six Python-level calls per physics step (two subtractions, RNEA, ABA, two
+daxpy); ``armlaws.sim._advance.advance`` makes the same Pinocchio calls (its compiled RNEA and
+ABA, the ones ``pinocchio.rnea``/``pinocchio.aba`` run) and the same updates in one call per
+period, and rounds the Euler update as BLAS daxpy does here (``blas_fuses``): the trajectory
+is the Python stepper's bit for bit (``tests/test_compiled_step.py``).
+
+The environment variable ``ARMLAWS_COMPILED_STEP`` chooses, read when a run starts:
+
+- ``auto`` (default): the compiled step when it was built against the Pinocchio that runs,
+  the Python stepper otherwise;
+- ``off``: always the Python stepper;
+- ``require``: the compiled step, or a ConfigError saying why it is not there (CI sets it, so
+  that a build that silently left the extension out fails the tests).
+
+``status()`` says which one runs and why (the benchmark scripts print it). The batched
+rollouts (``armlaws.sim.batch``) do not use it: they step through Pinocchio's parallel calls.
+"""
+
+from __future__ import annotations
+
+import os
+from functools import cache
+
+import numpy as np
+import pinocchio as pin  # first: it loads libpinocchio and libboost_python, which _advance links to
+from scipy.linalg.blas import daxpy
+
+from armlaws.sim.errors import ConfigError
+
+try:
+    from armlaws.sim import _advance
+except ImportError as exc:  # not built (no C++ compiler at install time) or not loadable
+    _advance, _MISSING = None, f"not built or not loadable ({exc})"
+else:
+    _MISSING = None
+    if _advance.pinocchio_version != pin.__version__:
+        _advance, _MISSING = None, (f"built against Pinocchio {_advance.pinocchio_version}, "
+                                    f"running {pin.__version__}: reinstall armlaws")
+
+VARIABLE = "ARMLAWS_COMPILED_STEP"
+CHOICES = ("auto", "off", "require")
+
+
+def _choice() -> str:
+    text = os.environ.get(VARIABLE, "auto")
+    if text not in CHOICES:
+        raise ConfigError(f"{VARIABLE}={text!r} must be one of {', '.join(CHOICES)}")
+    return text
+
+
+def advance_function():
+    """``advance(cm, cd, pm, pd, q, v, u, tau, a_des, dt, substeps)`` when the hot path is to
+    run compiled, else None; ConfigError for a bad ``ARMLAWS_COMPILED_STEP`` or, under
+    ``require``, a missing extension."""
+    choice = _choice()
+    if choice == "off":
+        return None
+    if _advance is None and choice == "require":
+        raise ConfigError(f"{VARIABLE}=require, but the compiled physics step is {_MISSING}")
+    return None if _advance is None else _advance.advance
+
+
+@cache
+def blas_fuses(n: int) -> bool:
+    """Whether BLAS ``daxpy`` on n-vectors rounds ``y + a x`` once (a fused multiply-add, as
+    OpenBLAS's kernels do on CPUs with FMA) rather than twice, probed where the two differ:
+    with a = x = 1 + 2^-30 and y = -(1 + 2^-29), a x + y is 2^-60 exactly, and 0 when a x is
+    rounded first."""
+    a = 1.0 + 2.0**-30
+    x, y = np.full(n, a), np.full(n, -(1.0 + 2.0**-29))
+    daxpy(x, y, a=a)
+    return bool(y[-1] != 0.0)
+
+
+def status() -> str:
+    """One line: which stepper the hot path runs, and why."""
+    choice = _choice()
+    if choice == "off":
+        return f"Python stepper ({VARIABLE}=off)"
+    if _advance is None:
+        return f"Python stepper: the compiled physics step is {_MISSING}"
+    return f"compiled physics step (armlaws.sim._advance, Pinocchio {_advance.pinocchio_version})"
