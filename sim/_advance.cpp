@@ -1,8 +1,9 @@
 // armlaws.sim._advance: the physics steps of one control period in one call.
 //
 // The hot path of armlaws.sim.loop (``_inline_stepper``) in compiled code: for each of the
-// period's physics steps (from step ``first``), eq. (10) by RNEA on the controller's model (after the first step,
-// whose torque the loop computed at the sample), the plant by ABA on the plant's model (WORLD
+// period's physics steps (from step ``first``), eq. (10) by RNEA on the controller's model
+// (after the first step, whose torque the loop computed at the sample; never, with ``hold``:
+// linearize_at = "control" holds that torque), the plant by ABA on the plant's model (WORLD
 // convention, as armlaws.sim.plant.ABA_CONVENTION), then semi-implicit Euler, v += dt a and
 // q += dt v (revolute and prismatic joints only: nq == nv). RNEA and ABA are Pinocchio's own
 // compiled instantiations (Eigen::Ref arguments, the ones its Python bindings call), so the
@@ -98,7 +99,7 @@ private:
 
 const char ADVANCE_DOC[] =
   "advance(control_model, control_data, plant_model, plant_data, q, v, u, tau, a_des, dt, substeps,\n"
-  "        first=0, lower=None, upper=None, fused=False) -> int\n"
+  "        first=0, lower=None, upper=None, fused=False, hold=False) -> int\n"
   "\n"
   "The physics steps of one control period, q and v updated in place: step 0 applies tau (the\n"
   "torque of eq. (10) at the sample), every later step recomputes eq. (10) by RNEA on the\n"
@@ -107,6 +108,8 @@ const char ADVANCE_DOC[] =
   "Steps first .. substeps - 1 run; with lower and upper [rad] it returns after the first step\n"
   "that ends with q > upper or q < lower: that step's number, counted from 1; 0 when the steps\n"
   "ran to the end without one. fused: the Euler update as fused multiply-adds (one rounding).\n"
+  "hold: tau for every step, no RNEA (the torque held over the period; the controller's model\n"
+  "and data are then not used).\n"
   "dt [s] > 0, 0 <= first < substeps; all vectors float64, contiguous, of length nv (nq == nv).";
 
 PyObject * advance(PyObject *, PyObject * args)
@@ -116,11 +119,11 @@ PyObject * advance(PyObject *, PyObject * args)
   PyObject *lower_object = Py_None, *upper_object = Py_None;
   double dt;
   long substeps, first = 0;
-  int fused = 0;
+  int fused = 0, hold = 0;
   if (!PyArg_ParseTuple(
-        args, "OOOOOOOOOdl|lOOp:advance", &cm_object, &cd_object, &pm_object, &pd_object, &q_object,
+        args, "OOOOOOOOOdl|lOOpp:advance", &cm_object, &cd_object, &pm_object, &pd_object, &q_object,
         &v_object, &u_object, &tau_object, &a_object, &dt, &substeps, &first, &lower_object,
-        &upper_object, &fused))
+        &upper_object, &fused, &hold))
     return nullptr;
   Model * cm = unwrap<Model>(cm_object);
   Data * cd = unwrap<Data>(cd_object);
@@ -176,13 +179,14 @@ PyObject * advance(PyObject *, PyObject * args)
   {
     for (long i = first; i < substeps; ++i)
     {
-      if (i)
+      const bool recompute = i && !hold;
+      if (recompute)
       {
         am = um - vm;
         am -= qm;  // eq. (10): a = u_c - v - q, in the Python loop's order
         pinocchio::rnea(*cm, *cd, qr, vr, ar);
       }
-      const ConstRef torque(i ? ConstRef(cd->tau) : tau0);
+      const ConstRef torque(recompute ? ConstRef(cd->tau) : tau0);
       pinocchio::aba(*pm, *pd, qr, vr, torque, pinocchio::Convention::WORLD);
       if (fused)
       {

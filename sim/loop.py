@@ -248,6 +248,9 @@ def _inline_stepper(plant, controller, dt, sub, at_physics, stops, q, v, step):
         def accel_of(ts, q, v, tau):
             return aba(pm, pd, q, v, tau, world)
 
+        if step is not None and not at_physics:  # the sample's torque held: ABA only
+            return _compiled_stepper(step, pm, pd, pm, pd, dt, sub, q, v, a_des, plant.stops, hold=True)
+
     if inline is not None and not plant.perturbations:
         cm, cd = inline
         rnea = pin.rnea
@@ -281,9 +284,10 @@ def _inline_stepper(plant, controller, dt, sub, at_physics, stops, q, v, step):
     return advance
 
 
-def _compiled_stepper(step, cm, cd, pm, pd, dt, sub, q, v, a_des, stops):
+def _compiled_stepper(step, cm, cd, pm, pd, dt, sub, q, v, a_des, stops, hold=False):
     """The hot path of ``_inline_stepper`` in one compiled call per control period
-    (``armlaws.sim.compiled``): the same RNEA, ABA and Euler updates. With joint stops the call
+    (``armlaws.sim.compiled``): the same RNEA, ABA and Euler updates (``hold``: the sample's
+    torque for every step, no RNEA: ``linearize_at="control"``). With joint stops the call
     returns after a step that ends past a limit (its number, from 1; 0 if none did), the stops
     act there, and the period resumes at the next step."""
     contiguous = np.ascontiguousarray
@@ -295,15 +299,15 @@ def _compiled_stepper(step, cm, cd, pm, pd, dt, sub, q, v, a_des, stops):
 
     def advance(t, tau, u):
         try:
-            hit = step(cm, cd, pm, pd, q, v, u, tau, a_des, dt, sub, 0, lower, upper, fused)
+            hit = step(cm, cd, pm, pd, q, v, u, tau, a_des, dt, sub, 0, lower, upper, fused, hold)
         except (TypeError, ValueError):  # a law's u_c not a float64 vector: checked before stepping
             u, tau = contiguous(u, dtype=float), contiguous(tau, dtype=float)
-            hit = step(cm, cd, pm, pd, q, v, u, tau, a_des, dt, sub, 0, lower, upper, fused)
+            hit = step(cm, cd, pm, pd, q, v, u, tau, a_des, dt, sub, 0, lower, upper, fused, hold)
         while hit:
             apply(t + hit * dt, q, v)
             if hit == sub:
                 break
-            hit = step(cm, cd, pm, pd, q, v, u, tau, a_des, dt, sub, hit, lower, upper, fused)
+            hit = step(cm, cd, pm, pd, q, v, u, tau, a_des, dt, sub, hit, lower, upper, fused, hold)
 
     return advance
 

@@ -249,3 +249,21 @@ def test_the_blas_probe_names_what_daxpy_does():
             np.testing.assert_array_equal(out, exact)
         else:
             np.testing.assert_array_equal(out, y + a * x)
+
+
+@needs_extension
+@pytest.mark.parametrize("joint_limits", ["off", "enforce"])
+def test_the_held_torque_runs_compiled_and_equals_the_python_stepper(ed7220c, monkeypatch, joint_limits):
+    """linearize_at = "control" (eq. 10 at the sample, its torque held over the period: ABA only)."""
+    from armlaws.sim.perturbations import PlantSettings, build_plant
+
+    runs = []
+    for choice in ("off", "require"):
+        monkeypatch.setenv(compiled.VARIABLE, choice)
+        plant = build_plant(ed7220c, PlantSettings(joint_limits=joint_limits, collisions="off"))
+        runs.append(simulate(plant, FeedbackLinearization(ed7220c.copy(), make("pd")), Step(1.0), 2.0,
+                             LoopSettings(linearize_at="control")).trajectory)
+    np.testing.assert_array_equal(runs[1].q, runs[0].q)
+    np.testing.assert_array_equal(runs[1].tau, runs[0].tau)
+    spread = np.ptp(runs[1].q, axis=1).max()  # held torques couple the joints: they no longer move alike
+    assert spread > 1e-3, spread
