@@ -248,14 +248,13 @@ def _inline_stepper(plant, controller, dt, sub, at_physics, stops, q, v, step):
         def accel_of(ts, q, v, tau):
             return aba(pm, pd, q, v, tau, world)
 
-        if step is not None and not at_physics:  # the sample's torque held: ABA only
-            return _compiled_stepper(step, pm, pd, pm, pd, dt, sub, q, v, a_des, plant.stops, hold=True)
+        if step is not None and (inline is not None or not at_physics):  # held torque: ABA only
+            cm, cd = inline if inline is not None else (pm, pd)
+            return _compiled_stepper(step, cm, cd, pm, pd, dt, sub, q, v, a_des, plant.stops, hold=not at_physics)
 
     if inline is not None and not plant.perturbations:
         cm, cd = inline
         rnea = pin.rnea
-        if step is not None:
-            return _compiled_stepper(step, cm, cd, pm, pd, dt, sub, q, v, a_des, plant.stops)
 
         def advance(t, tau, u):  # the hot path: eq. (10), the plant, semi-implicit Euler
             for i in range(sub):
