@@ -1,7 +1,8 @@
 """The compiled physics step (``sim/_advance.cpp``): which stepper the loop's hot path runs.
 
-The hot path of ``armlaws.sim.loop`` (nominal plant, eq. (10) at every physics step,
-semi-implicit Euler, nq == nv, no joint stops) advances one control period per call. Written in
+The hot path of ``armlaws.sim.loop`` (nominal plant, semi-implicit Euler, nq == nv, eq. (10)
+by feedback linearization at every physics step or its torque held over the period; joint
+stops or not) advances one control period per call. Written in
 Python it costs six Python-level calls per physics step (two subtractions, RNEA, ABA, two
 daxpy); ``armlaws.sim._advance.advance`` makes the same Pinocchio calls (its compiled RNEA and
 ABA, the ones ``pinocchio.rnea``/``pinocchio.aba`` run) and the same updates in one call per

@@ -197,19 +197,20 @@ def _period_stepper(plant, controller, settings, q, v):
     ``integrators.semi_implicit_euler`` in the same order (the tests check the two agree bit
     for bit). On the nominal plant the ABA is called directly, skipping the perturbation hooks,
     and on a controller with ``inline_rnea`` (``ctrl.computed_torque``) eq. (10) is written out
-    too, into a preallocated buffer; there, without joint stops, the period runs in one call of
-    the compiled step when it is built (``armlaws.sim.compiled``: the same RNEA, ABA and
-    updates, bit for bit). Any other integrator goes through its stepper function.
+    too, into a preallocated buffer. On the nominal plant, with eq. (10) written out or the
+    sample's torque held (``linearize_at="control"``), joint stops or not, the period runs in
+    one call of the compiled step when it is built (``armlaws.sim.compiled``: the same RNEA, ABA
+    and updates, bit for bit). Any other integrator goes through its stepper function.
     """
     dt, sub = settings.physics_dt, settings.substeps
     model = plant.robot.model
     at_physics = settings.linearize_at == "physics"
     torque_for = controller.torque_for
     stops = plant.stops.apply if plant.stops is not None else None
-    step = compiled.advance_function()  # checks ARMLAWS_COMPILED_STEP (ConfigError) on every path
+    compiled_step = compiled.advance_function()  # checks ARMLAWS_COMPILED_STEP (ConfigError) on every path
     entry = integrators.INTEGRATORS.entry(settings.integrator)
     if entry.data.get("inline") and model.nq == model.nv:
-        return _inline_stepper(plant, controller, dt, sub, at_physics, stops, q, v, step)
+        return _inline_stepper(plant, controller, dt, sub, at_physics, stops, q, v, compiled_step)
 
     accel_of = plant.acceleration
     step = integrators.INTEGRATORS.load(settings.integrator)
@@ -230,9 +231,9 @@ def _period_stepper(plant, controller, settings, q, v):
     return advance
 
 
-def _inline_stepper(plant, controller, dt, sub, at_physics, stops, q, v, step):
+def _inline_stepper(plant, controller, dt, sub, at_physics, stops, q, v, compiled_step):
     """The written-out semi-implicit Euler of ``_period_stepper`` (revolute and prismatic
-    joints: the position update is a plain vector add)."""
+    joints: the position update is a plain vector add), or ``compiled_step`` (None: not used)."""
     nv = q.shape[0]
     a_des = np.empty(nv)
     subtract = np.subtract
@@ -248,9 +249,10 @@ def _inline_stepper(plant, controller, dt, sub, at_physics, stops, q, v, step):
         def accel_of(ts, q, v, tau):
             return aba(pm, pd, q, v, tau, world)
 
-        if step is not None and (inline is not None or not at_physics):  # held torque: ABA only
-            cm, cd = inline if inline is not None else (pm, pd)
-            return _compiled_stepper(step, cm, cd, pm, pd, dt, sub, q, v, a_des, plant.stops, hold=not at_physics)
+        if compiled_step is not None and (inline is not None or not at_physics):
+            cm, cd = inline if inline is not None else (pm, pd)  # a held torque needs no RNEA
+            return _compiled_stepper(compiled_step, cm, cd, pm, pd, dt, sub, q, v, a_des, plant.stops,
+                                     hold=not at_physics)
 
     if inline is not None and not plant.perturbations:
         cm, cd = inline
