@@ -9,13 +9,13 @@ ABA, the ones ``pinocchio.rnea``/``pinocchio.aba`` run) and the same updates in 
 period, and rounds the Euler update as BLAS daxpy does here (``blas_fuses``): the trajectory
 is the Python stepper's bit for bit (``tests/test_compiled_step.py``).
 
-The environment variable ``ARMLAWS_COMPILED_STEP`` chooses, read when a run starts:
+The environment variable ``ARMLAWS_COMPILED_STEP`` (``armlaws.sim.stepper_choice``) chooses,
+read when a run starts:
 
 - ``auto`` (default): the compiled step when it was built against the Pinocchio that runs,
   the Python stepper otherwise;
 - ``off``: always the Python stepper;
-- ``require``: the compiled step, or a ConfigError saying why it is not there (CI sets it, so
-  that a build that silently left the extension out fails the tests).
+- ``require``: the compiled step, or a ConfigError saying why it is not there.
 
 ``status()`` says which one runs and why (the benchmark scripts print it). The batched
 rollouts (``armlaws.sim.batch``) do not use it: they step through Pinocchio's parallel calls.
@@ -23,7 +23,6 @@ rollouts (``armlaws.sim.batch``) do not use it: they step through Pinocchio's pa
 
 from __future__ import annotations
 
-import os
 from functools import cache
 
 import numpy as np
@@ -31,6 +30,7 @@ import pinocchio as pin  # first: it loads libpinocchio and libboost_python, whi
 from scipy.linalg.blas import daxpy
 
 from armlaws.sim.errors import ConfigError
+from armlaws.sim.stepper_choice import VARIABLE, choice
 
 try:
     from armlaws.sim import _advance
@@ -39,28 +39,18 @@ except ImportError as exc:  # not built (no C++ compiler at install time) or not
 else:
     _MISSING = None
     if _advance.pinocchio_version != pin.__version__:
-        _advance, _MISSING = None, (f"built against Pinocchio {_advance.pinocchio_version}, "
-                                    f"running {pin.__version__}: reinstall armlaws")
-
-VARIABLE = "ARMLAWS_COMPILED_STEP"
-CHOICES = ("auto", "off", "require")
-
-
-def _choice() -> str:
-    text = os.environ.get(VARIABLE, "auto")
-    if text not in CHOICES:
-        raise ConfigError(f"{VARIABLE}={text!r} must be one of {', '.join(CHOICES)}")
-    return text
-
+        _advance, _MISSING = None, (f"built against Pinocchio {_advance.pinocchio_version}, but "
+                                    f"Pinocchio {pin.__version__} runs (reinstall armlaws where the "
+                                    "two match)")
 
 def advance_function():
     """``advance(cm, cd, pm, pd, q, v, u, tau, a_des, dt, substeps)`` when the hot path is to
     run compiled, else None; ConfigError for a bad ``ARMLAWS_COMPILED_STEP`` or, under
     ``require``, a missing extension."""
-    choice = _choice()
-    if choice == "off":
+    chosen = choice()
+    if chosen == "off":
         return None
-    if _advance is None and choice == "require":
+    if _advance is None and chosen == "require":
         raise ConfigError(f"{VARIABLE}=require, but the compiled physics step is {_MISSING}")
     return None if _advance is None else _advance.advance
 
@@ -79,8 +69,8 @@ def blas_fuses(n: int) -> bool:
 
 def status() -> str:
     """One line: which stepper the hot path runs, and why."""
-    choice = _choice()
-    if choice == "off":
+    chosen = choice()
+    if chosen == "off":
         return f"Python stepper ({VARIABLE}=off)"
     if _advance is None:
         return f"Python stepper: the compiled physics step is {_MISSING}"

@@ -3,10 +3,7 @@
 from __future__ import annotations
 
 import importlib
-import os
 import shutil
-import subprocess
-import sys
 
 import numpy as np
 import pinocchio as pin
@@ -190,21 +187,29 @@ def test_an_extension_built_against_another_pinocchio_is_not_used(monkeypatch):
     try:
         importlib.reload(compiled)
         assert compiled._advance is None
-        assert "built against Pinocchio" in compiled._MISSING and "running 0.0.1" in compiled._MISSING
+        assert "built against Pinocchio" in compiled._MISSING and "Pinocchio 0.0.1 runs" in compiled._MISSING
     finally:
         monkeypatch.undo()
         importlib.reload(compiled)
     assert compiled._advance is not None
 
 
-def test_the_cli_refuses_a_bad_choice_in_one_line(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "armlaws.lab.cli", "simulate", "--duration", "0.1", "--out",
-                           str(tmp_path / "out")], capture_output=True, text=True,
-                          env={**os.environ, "ARMLAWS_COMPILED_STEP": "yes"})
-    assert proc.returncode == 2, proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "ARMLAWS_COMPILED_STEP='yes' must be one of auto, off, require" in lines[0]
-    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+@pytest.mark.parametrize("command", ["simulate", "sweep", "robots"])
+def test_the_cli_refuses_a_bad_choice_before_any_command_runs(tmp_path, monkeypatch, capsys, command):
+    """One line and exit 2 before anything is written; a sweep would otherwise have recorded a
+    failure for each point on the single loop (and none for the batched ones)."""
+    from armlaws.lab.cli import main
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text('duration = 0.1\nlaw = "pd"\n[grid]\namplitude = [0.1, 0.2]\n')
+    argv = {"simulate": ["simulate", "--duration", "0.1", "--out", str(tmp_path / "out")],
+            "sweep": ["sweep", str(spec), "--out", str(tmp_path / "out"), "--workers", "1"],
+            "robots": ["robots"]}[command]
+    monkeypatch.setenv(compiled.VARIABLE, "yes")
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"armlaws {command}: error: ARMLAWS_COMPILED_STEP='yes' must be one of auto, off, require"]
+    assert not (tmp_path / "out").exists()
 
 
 @needs_extension

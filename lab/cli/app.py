@@ -12,6 +12,7 @@ import argparse
 import sys
 
 from armlaws.lab.cli.commands import COMMANDS
+from armlaws.sim import stepper_choice
 from armlaws.sim.errors import ArmlawsError
 
 EXIT_BAD_INPUT = 2
@@ -56,6 +57,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     args.argv = argv
     try:
+        stepper_choice.choice()  # ARMLAWS_COMPILED_STEP, before a command writes or starts anything
         return args.run(args)
     except ArmlawsError as exc:
         print(f"armlaws {args.command}: error: {exc}", file=sys.stderr)
