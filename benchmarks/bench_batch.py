@@ -39,6 +39,7 @@ from armlaws.ctrl.laws import make
 from armlaws.lab.batch import default_threads
 from armlaws.lab.sweep.executors import open_executor
 from armlaws.lab.sweep.run import parse_spec, run_sweep
+from armlaws.sim import compiled
 from armlaws.sim.batch.loop import simulate_batch
 from armlaws.sim.batch.plant import BatchPlant
 from armlaws.sim.loop import LoopSettings, simulate
@@ -114,6 +115,7 @@ def main(argv=None) -> int:
     cores = default_threads()
     robot, law = Robot.from_urdf(), make("mpc")
     print(f"paper's 8 s MPC step on the ED7220C, idealized plant; {cores} cores this process may use")
+    print(f"the per-point loop's hot path: {compiled.status()}")
     print(f"before: {load()}\n")
     pool_runs = 4 * cores
     thread_counts = sorted({1, cores})

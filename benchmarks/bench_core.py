@@ -22,6 +22,7 @@ from argtypes import count
 
 from armlaws.ctrl import FeedbackLinearization
 from armlaws.ctrl.laws import make
+from armlaws.sim import compiled
 from armlaws.sim.loop import LoopSettings, simulate
 from armlaws.sim.model.collision import CollisionModel
 from armlaws.sim.model.robot import Robot
@@ -42,7 +43,7 @@ def main(argv=None) -> None:
     rng = np.random.default_rng(0)
     q, v, tau = rng.uniform(-1, 1, (3, robot.nv))
     linearization = FeedbackLinearization(robot, make("pd"))
-    print(f"ED7220C, nv={robot.nv}; medians of {args.repeats} repeats\n")
+    print(f"ED7220C, nv={robot.nv}; medians of {args.repeats} repeats; the loop's hot path: {compiled.status()}\n")
     print("| quantity | per call [us] |\n|---|---|")
     for name, fn in [
         ("M(q), CRBA (symmetrised)", lambda: robot.mass_matrix(q)),
