@@ -64,7 +64,9 @@ def _extensions() -> list[Extension]:
         library_dirs=libraries,
         libraries=["pinocchio_default", boost_python],
         define_macros=PINOCCHIO_DEFINES,
-        extra_compile_args=["-std=c++17", "-O2", "-fvisibility=hidden"],
+        # after Python's own flags: -g0 drops the debug information its -g adds (the file is
+        # 29 kB without it, 2.9 MB with)
+        extra_compile_args=["-std=c++17", "-O2", "-g0", "-fvisibility=hidden"],
         # installed: armlaws/sim/ beside cmeel.prefix/lib in site-packages; importing pinocchio
         # first (armlaws.sim.compiled does) has loaded both libraries in any case
         runtime_library_dirs=["$ORIGIN/../../cmeel.prefix/lib"],
