@@ -43,9 +43,10 @@ else:
                                     f"Pinocchio {pin.__version__} runs (reinstall armlaws where the "
                                     "two match)")
 
+
 def advance_function():
-    """``advance(cm, cd, pm, pd, q, v, u, tau, a_des, dt, substeps)`` when the hot path is to
-    run compiled, else None; ConfigError for a bad ``ARMLAWS_COMPILED_STEP`` or, under
+    """``armlaws.sim._advance.advance`` (its docstring gives the arguments) when the hot path is
+    to run compiled, else None; ConfigError for a bad ``ARMLAWS_COMPILED_STEP`` or, under
     ``require``, a missing extension."""
     chosen = choice()
     if chosen == "off":
