@@ -7,6 +7,11 @@ With the controller's model equal to the plant, every joint then obeys
 ``rnea(q, v, a)`` with ``a = u_c - v - q``, since RNEA returns
 ``M a + V + g``. The model inside the controller is its own ``Robot`` and may
 differ from the plant's (model error).
+
+The closed loop steps N runs as (nv, N) columns: ``FeedbackLinearization.stack`` gives one
+controller over the columns of several (their laws stacked, ``armlaws.ctrl.auxiliary``), whose
+``torque_for`` computes eq. (10) column by column with the same RNEA (``rneaInParallel`` for
+N > 1, the same algorithm per column).
 """
 
 from __future__ import annotations
@@ -14,8 +19,10 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from armlaws.ctrl.auxiliary import AuxiliaryLaw
-from armlaws.sim.errors import ConfigError
+from armlaws.ctrl.auxiliary import AuxiliaryLaw, stack_laws
+from armlaws.sim.errors import ConfigError, NotBatchable
+from armlaws.sim.plant import same_dynamics
+from armlaws.sim.threads import usable
 
 
 class FeedbackLinearization:
@@ -39,6 +46,8 @@ class FeedbackLinearization:
         self.law = law
         self._pin_model = model.model
         self._pin_data = model.model.createData()
+        self._pool = None  # ModelPool of a stacked controller (N > 1)
+        self._threads = 1
 
     @property
     def name(self) -> str:
@@ -53,18 +62,25 @@ class FeedbackLinearization:
         return self.law.update(t, q, v, q_ref)
 
     def torque_for(self, q, v, u_c) -> np.ndarray:
-        """eq. (10): tau = M(q)(u_c - v - q) + g(q) + V(q, v) [N m], shape (nv,)."""
-        # rnea returns a new array (Pinocchio copies data.tau out): nothing to copy here
-        return pin.rnea(self._pin_model, self._pin_data, q, v, u_c - v - q)
+        """eq. (10): tau = M(q)(u_c - v - q) + g(q) + V(q, v) [N m], shape (nv,) or (nv, N)."""
+        if q.ndim == 1:  # rnea returns a new array (Pinocchio copies data.tau out)
+            return pin.rnea(self._pin_model, self._pin_data, q, v, u_c - v - q)
+        a = u_c - v - q
+        if q.shape[1] == 1:
+            return pin.rnea(self._pin_model, self._pin_data, q[:, 0], v[:, 0], a[:, 0]).reshape(-1, 1)
+        out = np.empty(q.shape[::-1]).T  # columns contiguous: Pinocchio's batch layout
+        pin.rneaInParallel(self._threads, self._pool, q, v, a, out)
+        return out
 
     @property
     def inline_rnea(self):
         """``(model, data)`` of eq. (10)'s one RNEA, for a caller that writes it out.
 
-        The loop's hot path (``armlaws.sim.loop``) evaluates eq. (10) at every physics step as
-        ``rnea(model, data, q, v, (u_c - v) - q)`` into its own buffers instead of calling
-        ``torque_for``: the same operations in the same order, so the same torque bit for bit
-        (tests/test_loop.py). None when a subclass redefines ``torque_for``: then it is called.
+        The loop's hot path (``armlaws.sim.stepping``) evaluates eq. (10) at every physics step
+        as ``rnea(model, data, q, v, (u_c - v) - q)`` into its own buffers (or in compiled code)
+        instead of calling ``torque_for``: the same operations in the same order, so the same
+        torque bit for bit (tests/test_loop.py). None when a subclass redefines ``torque_for``:
+        then it is called.
         """
         if type(self).torque_for is not FeedbackLinearization.torque_for:
             return None
@@ -73,3 +89,26 @@ class FeedbackLinearization:
     def torque(self, t, q, v, q_ref) -> np.ndarray:
         """One control step: the auxiliary law, then eq. (10)."""
         return self.torque_for(q, v, self.update(t, q, v, q_ref))
+
+    @classmethod
+    def stack(cls, controllers, threads: int = 1) -> FeedbackLinearization:
+        """One controller stepping the columns of ``controllers`` (their ``update`` and
+        ``torque_for`` on (nv, N) arrays): their laws stacked (``stack_laws``), eq. (10) on the
+        first one's model, which every column must share (``NotBatchable`` otherwise).
+
+        Parameters
+        ----------
+        controllers : sequence of FeedbackLinearization
+        threads : int
+            Threads of Pinocchio's ``rneaInParallel`` when there is more than one column.
+        """
+        controllers = list(controllers)
+        first = controllers[0]
+        for c in controllers:
+            if type(c) is not cls or not same_dynamics(c.model.model, first.model.model):
+                raise NotBatchable("the columns of a batch need one controller model and plain eq. (10)")
+        out = cls(first.model, stack_laws([c.law for c in controllers]))
+        if len(controllers) > 1:
+            out._threads = usable(threads)
+            out._pool = pin.ModelPool(first.model.model, out._threads)
+        return out

@@ -103,3 +103,15 @@ def with_reference(law: AuxiliaryLaw, reference, control_period: float, feedforw
     if feedforward:
         law = Feedforward(law, reference, control_period)
     return law
+
+
+def steps_columns(law_columns: bool, feedforward: bool = False, preview: bool = False) -> bool:
+    """Whether ``with_reference`` of a law that does (``law_columns``) or does not step columns
+    gives a law that steps columns (``AuxiliaryLaw.columns``): the preview and the feedforward
+    follow one run's reference, one column at a time."""
+    if preview and not MPCPreview.columns:
+        return False
+    if feedforward and not Feedforward.columns:
+        return False
+    return law_columns
+

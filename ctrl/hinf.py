@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from armlaws.ctrl.auxiliary import AuxiliaryLaw
+from armlaws.ctrl.auxiliary import AuxiliaryLaw, per_column
 from armlaws.ctrl.linear_joint import transfer_function
 from armlaws.sim.errors import ConfigError, DesignError
 from armlaws.sim.fields import Number, Sequence, Settings, setting
@@ -251,41 +251,68 @@ def design(settings: HinfSettings = HinfSettings(), time_limit: float | None = S
 
 
 class Hinf(AuxiliaryLaw):
-    """The paper's H-infinity auxiliary law: ``u_c = q0 + K (q_ref - q)`` per joint (module docstring)."""
+    """The paper's H-infinity auxiliary law: ``u_c = q0 + K (q_ref - q)`` per joint (module docstring).
+
+    The discrete K (Tustin), ``x' = A x + B e``, ``u = C x + D e``, is stepped for every joint
+    (and column) at once, its nk states as the leading axis of one array X, shape (nk, *q.shape),
+    written out elementwise (each state a sum over the others in a fixed order): no matrix
+    product, so a column of a stacked law (laws of one controller order, each with its own K,
+    coefficients of shape (..., 1, N)) is computed by the operations of its single run.
+    """
 
     name = "hinf"
     settings_class = HinfSettings
+    columns = True
 
     def __init__(self, settings: HinfSettings = HinfSettings()):
         self.settings = settings
         self.design = design(settings)
         Kd = self.design.K_discrete
-        self._At = np.asarray(Kd.A).T.copy()  # row-vector form: X (nv, nk) @ A^T
-        self._B = np.asarray(Kd.B)[:, 0].copy()
-        self._Ct = np.asarray(Kd.C)[0].copy()
+        A, B = np.asarray(Kd.A, float), np.asarray(Kd.B, float)[:, 0]
+        self._order = A.shape[0]
+        self._A = [A[:, j].reshape(-1, 1) for j in range(self._order)]  # column j of A, (nk, 1)
+        self._B = B.reshape(-1, 1)  # (nk, 1)
+        self._C = [float(c) for c in np.asarray(Kd.C, float)[0]]
         self._D = float(np.asarray(Kd.D)[0, 0])
-        self._x = None
+        self._x = self._u0 = None
 
-    @property
-    def row_form(self) -> tuple:
-        """``(A^T, B, C, D)`` of the discrete K in the row-vector form ``update`` steps (the
-        states of all joints as the rows of one matrix X: ``X @ A^T + outer(e, B)``)."""
-        return self._At, self._B, self._Ct, self._D
+    def stack_key(self):
+        return self._order
+
+    @classmethod
+    def stack(cls, laws):
+        out = object.__new__(cls)
+        out.settings, out.design, out._order = laws[0].settings, laws[0].design, laws[0]._order
+        nk = out._order
+        out._A = [per_column([law._A[j] for law in laws], (nk, 1)) for j in range(nk)]  # (nk, 1, N)
+        out._B = per_column([law._B for law in laws], (nk, 1))
+        out._C = [per_column([law._C[i] for law in laws], (1,)) for i in range(nk)]  # (1, N)
+        out._D = per_column([law._D for law in laws], (1,))
+        out._x = out._u0 = None
+        return out
 
     def reset(self, q0, v0) -> None:
         self._u0 = np.array(q0, dtype=float)  # holds the joints at rest at q0 (module docstring)
-        self._x = np.zeros((self._u0.shape[0], self._At.shape[0]))
+        self._x = np.zeros((self._order, *self._u0.shape))
 
     def update(self, t, q, v, q_ref):
         e = q_ref - q
-        u = self._u0 + self._x @ self._Ct + self._D * e
-        self._x = self._x @ self._At + np.outer(e, self._B)
+        x = self._x
+        cx = x[0] * self._C[0]
+        for i in range(1, self._order):
+            cx += x[i] * self._C[i]
+        u = self._u0 + cx + self._D * e
+        nxt = self._A[0] * x[0]
+        for j in range(1, self._order):
+            nxt += self._A[j] * x[j]
+        nxt += self._B * e
+        self._x = nxt
         return u
 
     def describe(self) -> dict:
         s = self.settings
         return {
             "gamma": self.design.gamma, "wp_gain": s.wp_gain, "wp_num": list(s.wp_num),
-            "wp_den": list(s.wp_den), "wu": s.wu, "controller_order": int(self._At.shape[0]),
+            "wp_den": list(s.wp_den), "wu": s.wu, "controller_order": int(self._order),
             "control_period_s": s.control_period,
         }

@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from armlaws.ctrl.auxiliary import AuxiliaryLaw
+from armlaws.ctrl.auxiliary import AuxiliaryLaw, per_column
 from armlaws.ctrl.linear_joint import discretize
 from armlaws.ctrl.linear_loop import ClosedLoop, closed_loop
 from armlaws.sim.errors import ConfigError, DesignError
@@ -299,11 +299,13 @@ class MPC(AuxiliaryLaw):
 
     Incremental form, per joint ``x = [q - q_prev, v - v_prev, q]`` and
     ``u_c += K_y r - K_mpc x`` (eq. 11); positional form ``x = [q, v]`` and
-    ``u_c = K_y r - K_mpc x``.
+    ``u_c = K_y r - K_mpc x``. Steps (nv, N) columns; stacked laws (one form) keep each
+    column's gains, shape (1, N).
     """
 
     name = "mpc"
     settings_class = MPCSettings
+    columns = True
 
     def __init__(self, settings: MPCSettings = MPCSettings()):
         self.settings = settings
@@ -317,6 +319,18 @@ class MPC(AuxiliaryLaw):
             self._K_q, self._K_v = self.design.K_mpc
             self._K_dq = self._K_dv = 0.0
         self._q_prev = self._v_prev = self._u = None
+
+    def stack_key(self):
+        return self.settings.form  # one form per stacked law: the update differs
+
+    @classmethod
+    def stack(cls, laws):
+        out = object.__new__(cls)
+        out.settings, out.design, out._incremental = laws[0].settings, laws[0].design, laws[0]._incremental
+        for name in ("_K_y", "_K_q", "_K_v", "_K_dq", "_K_dv"):
+            setattr(out, name, per_column([getattr(law, name) for law in laws], (1,)))  # (1, N)
+        out._q_prev = out._v_prev = out._u = None
+        return out
 
     def reset(self, q0, v0) -> None:
         self._q_prev = np.array(q0, dtype=float)

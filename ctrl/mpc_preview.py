@@ -37,6 +37,7 @@ class MPCPreview(MPC):
     """
 
     name = "mpc-preview"
+    columns = False  # its reference window follows one run's reference: one column at a time
 
     def __init__(self, settings: MPCSettings, reference):
         super().__init__(settings)

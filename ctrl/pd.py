@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from armlaws.ctrl.auxiliary import AuxiliaryLaw
+from armlaws.ctrl.auxiliary import AuxiliaryLaw, per_column
 from armlaws.sim.fields import Number, PerJoint, Settings, setting
 
 
@@ -39,15 +39,25 @@ class PDSettings(Settings):
 
 
 class PD(AuxiliaryLaw):
-    """PD on the linearized joints (see module docstring)."""
+    """PD on the linearized joints (see module docstring); steps (nv, N) columns, each with its
+    own gains once stacked (``stack``)."""
 
     name = "pd"
     settings_class = PDSettings
+    columns = True
 
     def __init__(self, settings: PDSettings = PDSettings()):
         self.settings = settings
         self._kp = np.asarray(settings.kp, dtype=float)
         self._kd = np.asarray(settings.kd, dtype=float)
+
+    @classmethod
+    def stack(cls, laws):
+        nv = max(np.size(law._kp) for law in laws), max(np.size(law._kd) for law in laws)
+        out = cls(laws[0].settings)
+        out._kp = per_column([law._kp for law in laws], (nv[0],))  # (nv or 1, N)
+        out._kd = per_column([law._kd for law in laws], (nv[1],))
+        return out
 
     def reset(self, q0, v0) -> None:
         pass  # memoryless

@@ -9,6 +9,8 @@ This is what ``armlaws simulate`` runs, and it is as short from Python::
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import time
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -17,7 +19,7 @@ import numpy as np
 
 from armlaws.ctrl.computed_torque import FeedbackLinearization
 from armlaws.ctrl.feedforward import with_reference
-from armlaws.ctrl.laws import LAWS, check_params
+from armlaws.ctrl.laws import LAWS, check_params, law_class
 from armlaws.ctrl.laws import make as make_law
 from armlaws.sim.actuators.actuator import Actuator
 from armlaws.sim.actuators.build import actuator
@@ -46,6 +48,7 @@ from armlaws.sim.metrics import step_metrics
 from armlaws.sim.model.resolve import resolve
 from armlaws.sim.model.robot import Robot
 from armlaws.sim.perturbations import PlantSettings, build_plant, scale_effort
+from armlaws.sim.perturbations.registry import effects
 from armlaws.sim.references.joint import Step
 from armlaws.sim.references.registry import REFERENCES, ReferenceSpec, task_references
 from armlaws.sim.references.registry import make as make_reference
@@ -246,6 +249,74 @@ def start_of(exp: Experiment, robot: Robot, reference) -> tuple:
     return q0, "q0 of the experiment (--q0)"
 
 
+def model_key(exp: Experiment) -> dict:
+    """What makes the plant's model: the robot, its locks, the model-changing perturbations and
+    the motors (their armature)."""
+    p = exp.plant
+    changes = {f.name: getattr(p, f.name) for effect in effects() if effect.stage == "model"
+               for f in dataclasses.fields(effect.settings_class)}
+    return {"robot": exp.robot, "locked": exp.locked, "model": changes, "actuators": exp.actuators}
+
+
+@dataclass
+class Prepared:
+    """One run of an experiment before the loop: everything ``run`` builds for it."""
+
+    experiment: Experiment
+    robot: Robot  # the plant's nominal robot (effort limits scaled)
+    reference: object
+    controller: FeedbackLinearization
+    plant: object  # armlaws.sim.plant.Plant
+    q0: np.ndarray  # [rad], shape (nq,)
+    q0_source: str
+
+
+def prepare(exp: Experiment, plant=None, cache: dict | None = None) -> Prepared:
+    """Everything a run of ``exp`` needs, built and checked before the loop: the robot, the
+    reference, the controller (eq. 10 around the law, on its own copy of the nominal model, with
+    the motors' armature when it knows them), the start and the plant (default: built from
+    ``exp.plant`` by ``armlaws.sim.perturbations.build_plant``). Per-joint settings are checked
+    first (one line naming the setting). ``run`` and the batches (``armlaws.lab.batch``) prepare
+    their runs here; ``cache`` (a dict the caller keeps) lets runs share what is only read: the
+    loaded robots, the designs of laws that step columns, and collision models.
+    """
+    cache = {} if cache is None else cache
+    robots, laws, collisions = (cache.setdefault(name, {}) for name in ("robots", "laws", "collisions"))
+    key = (exp.robot, None if exp.locked is None else tuple(exp.locked))
+    if key not in robots:
+        robots[key] = load_robot(exp.robot, exp.locked)
+    robot = robots[key]
+    if np.any(np.asarray(exp.effort_scale, dtype=float) != 1.0):
+        robot = scale_effort(robot, exp.effort_scale)
+    check_per_joint(exp, robot)
+    reference = build_reference(exp, robot)
+    motors = actuator(exp.actuators, robot, exp.loop.physics_dt)
+    model = robot.copy()
+    if motors is not None and exp.armature_in_controller:
+        model.model.armature = motors.armature()  # eq. (10) with N^2 J_m on M's diagonal
+    if exp.feedforward or exp.preview or not law_class(exp.law).columns:
+        controller = build_controller(exp, model, reference)
+    else:  # a design that is only read: one per distinct setting
+        law_key = (exp.law, exp.loop.control_period, json.dumps(exp.law_params, sort_keys=True, default=str))
+        if law_key not in laws:
+            laws[law_key] = make_law(exp.law, control_period=exp.loop.control_period, model=model, **exp.law_params)
+        controller = FeedbackLinearization(model, laws[law_key])
+    q0, q0_source = start_of(exp, robot, reference)
+    if plant is None:
+        shared = None
+        if exp.plant.collisions != "off":
+            table = None if exp.plant.table_height == "none" else exp.plant.table_height
+            ckey = (json.dumps(model_key(exp), sort_keys=True, default=str), str(table),
+                    np.asarray(q0, float).tobytes())
+            shared = collisions.get(ckey)
+        plant = build_plant(robot, exp.plant, exp.loop.physics_dt, q0, actuator=motors, collisions=shared)
+        if exp.plant.collisions != "off" and shared is None:
+            collisions[ckey] = plant.monitors[0].collisions
+    if plant.stops is not None:
+        plant.stops.check_start(q0)
+    return Prepared(exp, robot, reference, controller, plant, q0, q0_source)
+
+
 def run(exp: Experiment, plant=None) -> Result:
     """Run an experiment.
 
@@ -260,33 +331,22 @@ def run(exp: Experiment, plant=None) -> Result:
     A diverging run, or one a monitor stopped (``--collisions stop``), does not raise: the
     result carries the log up to that point and ``error`` says when and why.
     """
-    robot = load_robot(exp.robot, exp.locked)
-    if np.any(np.asarray(exp.effort_scale, dtype=float) != 1.0):
-        robot = scale_effort(robot, exp.effort_scale)
-    check_per_joint(exp, robot)
-    reference = build_reference(exp, robot)
-    motors = actuator(exp.actuators, robot, exp.loop.physics_dt)
-    model = robot.copy()
-    if motors is not None and exp.armature_in_controller:
-        model.model.armature = motors.armature()  # eq. (10) with N^2 J_m on M's diagonal
-    controller = build_controller(exp, model, reference)
-    q0, q0_source = start_of(exp, robot, reference)
-    if plant is None:
-        plant = build_plant(robot, exp.plant, exp.loop.physics_dt, q0, actuator=motors)
+    p = prepare(exp, plant)
     start = time.perf_counter()
     error = None
     try:
-        result: Run = simulate(plant, controller, reference, exp.duration, exp.loop, q0=q0)
+        result: Run = simulate(p.plant, p.controller, p.reference, exp.duration, exp.loop, q0=p.q0)
         trajectory, wall = result.trajectory, result.wall_time
     except (SimulationDiverged, RunStopped) as exc:
         error, trajectory, wall = exc, exc.trajectory, time.perf_counter() - start
-    return result_of(exp, robot, controller, plant, reference, trajectory, wall, error, q0, q0_source)
+    return result_of(p, trajectory, wall, error)
 
 
-def result_of(exp: Experiment, robot: Robot, controller, plant, reference, trajectory: Trajectory, wall: float,
-              error, q0, q0_source: str) -> Result:
-    """The ``Result`` of a finished (or diverged, or stopped) run of ``exp``: its metrics, tool path
-    and first events (also for the runs of a batch, ``armlaws.lab.batch``)."""
+def result_of(prepared: Prepared, trajectory: Trajectory, wall: float, error) -> Result:
+    """The ``Result`` of a finished (or diverged, or stopped) run: its metrics, tool path and
+    first events (also for the runs of a batch, ``armlaws.lab.batch``)."""
+    exp, robot, controller, plant = prepared.experiment, prepared.robot, prepared.controller, prepared.plant
+    reference, q0, q0_source = prepared.reference, prepared.q0, prepared.q0_source
     simulated = float(trajectory.t[-1]) if len(trajectory) else 0.0
     metrics = {
         "robot": robot.name,

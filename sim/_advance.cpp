@@ -1,24 +1,24 @@
-// armlaws.sim._advance: the physics steps of one control period in one call.
+// armlaws.sim._advance: the physics steps of one control period, for N columns, in one call.
 //
-// The hot path of armlaws.sim.loop (``_inline_stepper``) in compiled code: for each of the
-// period's physics steps (from step ``first``), eq. (10) by RNEA on the controller's model
-// (after the first step, whose torque the loop computed at the sample; never, with ``hold``:
-// linearize_at = "control" holds that torque), the plant by ABA on the plant's model (WORLD
-// convention, as armlaws.sim.plant.ABA_CONVENTION), then semi-implicit Euler, v += dt a and
-// q += dt v (revolute and prismatic joints only: nq == nv). RNEA and ABA are Pinocchio's own
-// compiled instantiations (Eigen::Ref arguments, the ones its Python bindings call), so the
-// dynamics are exactly those of pinocchio.rnea / pinocchio.aba. The Euler update rounds as the
-// Python loop's BLAS daxpy does on this machine: once (a fused multiply-add, std::fma) when
-// ``fused`` is true, as OpenBLAS's kernels do on CPUs with FMA, twice otherwise (armlaws.sim.
-// compiled probes which). So the trajectory is the Python stepper's bit for bit. Python-level
-// call overhead, about 1.8 us per physics step, is what this saves.
-// Given joint bounds (the plant's joint stops), it returns after the first step that ends with a
-// joint past one (q > upper or q < lower, the test of armlaws.sim.joint_stops), so that the loop
-// applies the stop there and resumes: a run that never reaches a limit takes the same steps as
-// one without stops, bit for bit.
+// The written-out stepper of armlaws.sim.stepping (``_inline``) in compiled code. For each active
+// column (a row of the (N, nv) state) and each of the period's physics steps: eq. (10) by RNEA on
+// the controller's model, a = (u - v) - q (after the first step, whose torque the loop computed
+// at the sample; never, with ``hold``: linearize_at = "control" holds that torque), the plant by
+// ABA on the plant's model (WORLD convention, as armlaws.sim.plant.ABA_CONVENTION), semi-implicit
+// Euler v = v + dt a, q = q + dt v (nq == nv), then the joint stops of armlaws.sim.joint_stops:
+// a joint past a limit is recorded (warn) or put at its stop, its speed into it removed by the
+// impulse dv = M^-1 e_J lambda (enforce), with the same records.
 //
-// The extension is optional: armlaws.sim.compiled loads it when it was built against the
-// Pinocchio that is running, and the loop falls back to the Python stepper otherwise.
+// Bit for bit the Python stepper's, by construction: RNEA, ABA and computeMinverse are
+// Pinocchio's own (its compiled instantiations where it has them, Eigen::Ref arguments, the ones
+// its Python bindings call), and every other operation is the Python stepper's in the same order
+// with IEEE-754 double rounding: setup.py builds this file with -ffp-contract=off, so no multiply
+// and add are fused (numpy never fuses them either), and the impulse's small solve is the
+// Gaussian elimination written out in armlaws.sim.joint_stops._solve. No BLAS is called.
+//
+// Columns run on ``len(control_datas)`` threads (std::thread, one Data pair each), the GIL
+// released. The extension is optional: armlaws.sim.compiled loads it when it was built against
+// the Pinocchio that is running, and the loop falls back to the Python stepper otherwise.
 
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -28,10 +28,15 @@
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/multibody.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <exception>
+#include <memory>
 #include <string>
+#include <thread>
+#include <vector>
 
 namespace {
 
@@ -51,25 +56,39 @@ T * unwrap(PyObject * object)
     bp::converter::get_lvalue_from_python(object, bp::converter::registered<T>::converters));
 }
 
-// A float64 C-contiguous vector of length n, or a Python error (false).
+// A C-contiguous array of ``format`` ("d" float64, "q"/"l" int64, "B" uint8) and the given
+// shape, or a Python error (ok() false).
 class Buffer
 {
 public:
-  Buffer(const char * name, PyObject * object, Py_ssize_t n, bool writable)
+  Buffer(const char * name, PyObject * object, const char * kind, Py_ssize_t rows, Py_ssize_t cols,
+         bool writable)
   {
     int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
     if (PyObject_GetBuffer(object, &view_, flags) != 0)
     {
       PyErr_Clear();
       PyErr_Format(
-        PyExc_TypeError, "%s must be a %scontiguous float64 array", name, writable ? "writable " : "");
+        PyExc_TypeError, "%s must be a %scontiguous %s array", name, writable ? "writable " : "", kind);
       return;
     }
     held_ = true;
-    if (view_.format == nullptr || std::string(view_.format) != "d" || view_.ndim != 1
-        || view_.shape[0] != n)
+    const std::string format = view_.format ? view_.format : "";
+    bool type_ok = false;
+    if (std::string(kind) == "float64")
+      type_ok = format == "d" && view_.itemsize == 8;
+    else if (std::string(kind) == "int64")
+      type_ok = (format == "q" || format == "l") && view_.itemsize == 8;
+    else
+      type_ok = (format == "B" || format == "?") && view_.itemsize == 1;
+    const bool shape_ok = cols < 0 ? (view_.ndim == 1 && view_.shape[0] == rows)
+                                   : (view_.ndim == 2 && view_.shape[0] == rows && view_.shape[1] == cols);
+    if (!type_ok || !shape_ok)
     {
-      PyErr_Format(PyExc_ValueError, "%s must be a float64 vector of length %zd", name, n);
+      if (cols < 0)
+        PyErr_Format(PyExc_ValueError, "%s must be a %s vector of length %zd", name, kind, rows);
+      else
+        PyErr_Format(PyExc_ValueError, "%s must be a %s array of shape (%zd, %zd)", name, kind, rows, cols);
       return;
     }
     ok_ = true;
@@ -86,9 +105,10 @@ public:
   {
     return ok_;
   }
-  Map map() const
+  template <class T>
+  T * data() const
   {
-    return Map(static_cast<double *>(view_.buf), view_.shape[0]);
+    return static_cast<T *>(view_.buf);
   }
 
 private:
@@ -97,129 +117,357 @@ private:
   bool ok_ = false;
 };
 
+// The joint stops' bounds, per-column settings and records (armlaws.sim.joint_stops.JointStops).
+struct Stops
+{
+  const double * lower;
+  const double * upper;
+  const uint8_t * enforced;  // (N,)
+  const double * restitution;  // (N,)
+  double * first_time;  // (N, nv), NaN: none yet
+  int64_t * side;  // (N, nv): -1 lower, +1 upper
+  double * worst;  // (N, nv)
+  int64_t * steps;  // (N, nv)
+  double * impact;  // (N, nv)
+  double * energy;  // (N,)
+};
+
+// JointStops._record: joints J of column c at time t, at positions q.
+void record(const Stops & s, Py_ssize_t nv, Py_ssize_t c, double t, const double * q, const std::vector<int> & J)
+{
+  for (int j : J)
+  {
+    const double lo = s.lower[j], hi = s.upper[j], x = q[j];
+    const double excess = std::max(std::max(x - hi, lo - x), 0.0);  // Python's max(x - hi, lo - x, 0.0)
+    const Py_ssize_t k = c * nv + j;
+    if (std::isnan(s.first_time[k]))
+    {
+      s.first_time[k] = t;
+      s.side[k] = x >= hi ? 1 : -1;
+    }
+    if (excess > s.worst[k])
+      s.worst[k] = excess;
+    s.steps[k] += 1;
+  }
+}
+
+// JointStops._solve: A^-1 b by Gaussian elimination without pivoting, then back substitution.
+std::vector<double> solve(std::vector<std::vector<double>> a, std::vector<double> b)
+{
+  const size_t n = b.size();
+  for (size_t p = 0; p < n; ++p)
+    for (size_t r = p + 1; r < n; ++r)
+    {
+      const double f = a[r][p] / a[p][p];
+      for (size_t k = p; k < n; ++k)
+        a[r][k] = a[r][k] - f * a[p][k];
+      b[r] = b[r] - f * b[p];
+    }
+  std::vector<double> w(n, 0.0);
+  for (size_t r = n; r-- > 0;)
+  {
+    double sum = b[r];
+    for (size_t k = r + 1; k < n; ++k)
+      sum = sum - a[r][k] * w[k];
+    w[r] = sum / a[r][r];
+  }
+  return w;
+}
+
+// JointStops._apply_column: column c's joints past a limit after a step ending at time t.
+void apply_stops(
+  const Stops & s, const Model & model, Data & data, Py_ssize_t nv, Py_ssize_t c, double t, double * q, double * v)
+{
+  std::vector<int> J;
+  for (Py_ssize_t j = 0; j < nv; ++j)
+    if (q[j] > s.upper[j] || q[j] < s.lower[j])
+      J.push_back(static_cast<int>(j));
+  if (J.empty())
+    return;
+  if (!s.enforced[c])
+  {
+    record(s, nv, c, t, q, J);
+    return;
+  }
+  std::vector<int> into;
+  for (int j : J)
+  {
+    const bool above = q[j] > s.upper[j];
+    q[j] = above ? s.upper[j] : s.lower[j];
+    if (above ? (v[j] > 0.0) : (v[j] < 0.0))
+      into.push_back(j);
+  }
+  record(s, nv, c, t, q, J);  // at the stop: excess 0
+  if (into.empty())
+    return;
+  pinocchio::computeMinverse(model, data, Map(q, nv));
+  const auto & upper_m = data.Minv;  // its upper triangle; the Python binding mirrors it
+  auto M = [&](Py_ssize_t i, Py_ssize_t j) { return i <= j ? upper_m(i, j) : upper_m(j, i); };
+  const double e = s.restitution[c];
+  std::vector<double> out(v, v + nv);
+  if (into.size() == 1)
+  {
+    const int j = into[0];
+    const double vj = v[j];
+    double & impact = s.impact[c * nv + j];
+    impact = std::max(impact, std::fabs(vj));
+    const double w = vj / M(j, j);
+    s.energy[c] = s.energy[c] + 0.5 * (1.0 - e * e) * vj * w;
+    const double scale = (1.0 + e) * w;
+    for (Py_ssize_t i = 0; i < nv; ++i)
+      out[i] = v[i] - scale * M(i, j);
+  }
+  else
+  {
+    std::vector<double> vJ;
+    for (int j : into)
+    {
+      vJ.push_back(v[j]);
+      double & impact = s.impact[c * nv + j];
+      impact = std::max(impact, std::fabs(v[j]));
+    }
+    std::vector<std::vector<double>> A;
+    for (int r : into)
+    {
+      std::vector<double> row;
+      for (int k : into)
+        row.push_back(M(r, k));
+      A.push_back(row);
+    }
+    const std::vector<double> w = solve(A, vJ);
+    double dot = 0.0;
+    for (size_t k = 0; k < vJ.size(); ++k)
+      dot = dot + vJ[k] * w[k];
+    s.energy[c] = s.energy[c] + 0.5 * (1.0 - e * e) * dot;
+    for (Py_ssize_t i = 0; i < nv; ++i)
+    {
+      double acc = 0.0;
+      for (size_t k = 0; k < into.size(); ++k)
+        acc = acc + M(i, into[k]) * w[k];
+      out[i] = v[i] - (1.0 + e) * acc;
+    }
+  }
+  std::copy(out.begin(), out.end(), v);
+}
+
+struct Period
+{
+  const Model * cm;
+  const Model * pm;
+  double *q, *v;
+  const double *u, *tau;
+  const uint8_t * active;
+  Py_ssize_t n, nv;
+  double dt, t0;
+  long substeps;
+  bool hold;
+  const Stops * stops;
+};
+
+// The period of columns c = first, first + stride, ... on one thread with its own Data pair.
+void run_columns(const Period & p, Data & cd, Data & pd, Py_ssize_t first, Py_ssize_t stride)
+{
+  const Py_ssize_t nv = p.nv;
+  Vector a_des(nv);
+  for (Py_ssize_t c = first; c < p.n; c += stride)
+  {
+    if (p.active && !p.active[c])
+      continue;
+    double * q = p.q + c * nv;
+    double * v = p.v + c * nv;
+    const double * u = p.u + c * nv;
+    Map qm(q, nv), vm(v, nv);
+    const ConstRef qr(qm), vr(vm), tau0(Eigen::Map<const Vector>(p.tau + c * nv, nv));
+    for (long i = 0; i < p.substeps; ++i)
+    {
+      const bool recompute = i && !p.hold;
+      if (recompute)
+      {
+        for (Py_ssize_t j = 0; j < nv; ++j)
+          a_des[j] = (u[j] - v[j]) - q[j];  // eq. (10): a = u_c - v - q
+        pinocchio::rnea(*p.cm, cd, qr, vr, ConstRef(a_des));
+      }
+      const ConstRef torque(recompute ? ConstRef(cd.tau) : tau0);
+      pinocchio::aba(*p.pm, pd, qr, vr, torque, pinocchio::Convention::WORLD);
+      for (Py_ssize_t j = 0; j < nv; ++j)  // semi-implicit Euler: v = v + dt a,
+        v[j] = v[j] + p.dt * pd.ddq[j];
+      for (Py_ssize_t j = 0; j < nv; ++j)  // then q = q + dt v
+        q[j] = q[j] + p.dt * v[j];
+      if (p.stops)
+        apply_stops(*p.stops, *p.pm, pd, nv, c, p.t0 + static_cast<double>(i + 1) * p.dt, q, v);
+    }
+  }
+}
+
 const char ADVANCE_DOC[] =
-  "advance(control_model, control_data, plant_model, plant_data, q, v, u, tau, a_des, dt, substeps,\n"
-  "        first=0, lower=None, upper=None, fused=False, hold=False) -> int\n"
+  "advance(control_model, control_datas, plant_model, plant_datas, q, v, u, tau, dt, substeps, t0,\n"
+  "        hold=False, active=None, stops=None) -> None\n"
   "\n"
-  "The physics steps of one control period, q and v updated in place: step 0 applies tau (the\n"
-  "torque of eq. (10) at the sample), every later step recomputes eq. (10) by RNEA on the\n"
-  "controller's model with a_des = u - v - q into the scratch vector a_des; the plant's\n"
-  "acceleration is ABA (WORLD convention) on the plant's model; then v += dt a, q += dt v.\n"
-  "Steps first .. substeps - 1 run; with lower and upper [rad] it returns after the first step\n"
-  "that ends with q > upper or q < lower: that step's number, counted from 1; 0 when the steps\n"
-  "ran to the end without one. fused: the Euler update as fused multiply-adds (one rounding).\n"
-  "hold: tau for every step, no RNEA (the torque held over the period; the controller's model\n"
-  "and data are then not used).\n"
-  "dt [s] > 0, 0 <= first < substeps; all vectors float64, contiguous, of length nv (nq == nv).";
+  "The physics steps of one control period for every active column, q and v updated in place.\n"
+  "q, v (writable), u, tau: float64 C-contiguous (N, nv), one row per column (nq == nv). Step 0\n"
+  "applies tau (the torque of eq. (10) at the sample); every later step recomputes eq. (10) by\n"
+  "RNEA on the controller's model with a = (u - v) - q (hold: tau for every step, no RNEA);\n"
+  "the plant's acceleration is ABA (WORLD) on the plant's model; then v = v + dt a,\n"
+  "q = q + dt v; then the joint stops at time t0 + (i + 1) dt. control_datas and plant_datas:\n"
+  "lists of one Data per thread (equal lengths). active: uint8 (N,), 0 skips a column.\n"
+  "stops: (lower (nv,), upper (nv,), enforced uint8 (N,), restitution (N,), first_time (N, nv),\n"
+  "side int64 (N, nv), worst_excess (N, nv), steps int64 (N, nv), impact_speed (N, nv),\n"
+  "energy (N,)), the records of armlaws.sim.joint_stops.JointStops, updated in place.\n"
+  "dt [s] > 0, substeps >= 1.";
 
 PyObject * advance(PyObject *, PyObject * args)
 {
-  PyObject *cm_object, *cd_object, *pm_object, *pd_object;
-  PyObject *q_object, *v_object, *u_object, *tau_object, *a_object;
-  PyObject *lower_object = Py_None, *upper_object = Py_None;
-  double dt;
-  long substeps, first = 0;
-  int fused = 0, hold = 0;
+  PyObject *cm_object, *cds_object, *pm_object, *pds_object;
+  PyObject *q_object, *v_object, *u_object, *tau_object;
+  PyObject *active_object = Py_None, *stops_object = Py_None;
+  double dt, t0;
+  long substeps;
+  int hold = 0;
   if (!PyArg_ParseTuple(
-        args, "OOOOOOOOOdl|lOOpp:advance", &cm_object, &cd_object, &pm_object, &pd_object, &q_object,
-        &v_object, &u_object, &tau_object, &a_object, &dt, &substeps, &first, &lower_object,
-        &upper_object, &fused, &hold))
+        args, "OOOOOOOOdld|pOO:advance", &cm_object, &cds_object, &pm_object, &pds_object, &q_object,
+        &v_object, &u_object, &tau_object, &dt, &substeps, &t0, &hold, &active_object, &stops_object))
     return nullptr;
   Model * cm = unwrap<Model>(cm_object);
-  Data * cd = unwrap<Data>(cd_object);
   Model * pm = unwrap<Model>(pm_object);
-  Data * pd = unwrap<Data>(pd_object);
-  if (!cm || !cd || !pm || !pd)
+  if (!cm || !pm)
   {
-    PyErr_SetString(
-      PyExc_TypeError, "advance takes a pinocchio Model and Data for the controller, then for the plant");
+    PyErr_SetString(PyExc_TypeError, "advance takes a pinocchio Model for the controller, then for the plant");
     return nullptr;
   }
-  const Py_ssize_t n = pm->nv;
+  if (!PyList_Check(cds_object) || !PyList_Check(pds_object) || PyList_Size(cds_object) < 1
+      || PyList_Size(cds_object) != PyList_Size(pds_object))
+  {
+    PyErr_SetString(PyExc_TypeError, "advance takes two lists of pinocchio Data of one length (one per thread)");
+    return nullptr;
+  }
+  const Py_ssize_t threads = PyList_Size(cds_object);
+  std::vector<Data *> cds, pds;
+  for (Py_ssize_t i = 0; i < threads; ++i)
+  {
+    Data * cd = unwrap<Data>(PyList_GetItem(cds_object, i));
+    Data * pd = unwrap<Data>(PyList_GetItem(pds_object, i));
+    if (!cd || !pd)
+    {
+      PyErr_SetString(PyExc_TypeError, "advance takes two lists of pinocchio Data of one length (one per thread)");
+      return nullptr;
+    }
+    cds.push_back(cd);
+    pds.push_back(pd);
+  }
+  const Py_ssize_t nv = pm->nv;
   if (pm->nq != pm->nv || cm->nq != pm->nq || cm->nv != pm->nv)
   {
     PyErr_Format(
-      PyExc_ValueError, "advance needs nq == nv on both models (got controller %d/%d, plant %d/%d)",
-      cm->nq, cm->nv, pm->nq, pm->nv);
+      PyExc_ValueError, "advance needs nq == nv on both models (got controller %d/%d, plant %d/%d)", cm->nq,
+      cm->nv, pm->nq, pm->nv);
     return nullptr;
   }
-  if (!(std::isfinite(dt) && dt > 0.0) || substeps < 1 || first < 0 || first >= substeps)
+  if (!(std::isfinite(dt) && dt > 0.0) || substeps < 1 || !std::isfinite(t0))
   {
     char message[200];  // PyErr_Format has no %g
     std::snprintf(
       message, sizeof message,
-      "advance needs finite dt > 0 [s] and 0 <= first < substeps (got dt=%g, first=%ld, substeps=%ld)", dt,
-      first, substeps);
+      "advance needs finite dt > 0 [s], finite t0 [s] and substeps >= 1 (got dt=%g, t0=%g, substeps=%ld)", dt,
+      t0, substeps);
     PyErr_SetString(PyExc_ValueError, message);
     return nullptr;
   }
-  Buffer q("q", q_object, n, true), v("v", v_object, n, true), u("u", u_object, n, false),
-    tau("tau", tau_object, n, false), a_des("a_des", a_object, n, true);
-  if (!(q.ok() && v.ok() && u.ok() && tau.ok() && a_des.ok()))
-    return nullptr;
-  const bool bounded = lower_object != Py_None || upper_object != Py_None;
-  if (bounded && (lower_object == Py_None || upper_object == Py_None))
+  Py_buffer probe;
+  if (PyObject_GetBuffer(q_object, &probe, PyBUF_ND) != 0)
   {
-    PyErr_SetString(PyExc_TypeError, "advance takes both lower and upper, or neither");
+    PyErr_Clear();
+    PyErr_SetString(PyExc_TypeError, "q must be a writable contiguous float64 array");
     return nullptr;
   }
-  // unbounded: views of q itself, never read
-  Buffer lower("lower", bounded ? lower_object : q_object, n, false),
-    upper("upper", bounded ? upper_object : q_object, n, false);
-  if (!(lower.ok() && upper.ok()))
-    return nullptr;
-  const Map lo = lower.map(), hi = upper.map();
-
-  Map qm = q.map(), vm = v.map(), um = u.map(), taum = tau.map(), am = a_des.map();
-  const ConstRef qr(qm), vr(vm), ur(um), tau0(taum), ar(am);
-  std::string error;
-  long hit = 0;
-  Py_BEGIN_ALLOW_THREADS;
-  try
+  const Py_ssize_t n = probe.ndim == 2 ? probe.shape[0] : -1;
+  PyBuffer_Release(&probe);
+  if (n < 1)
   {
-    for (long i = first; i < substeps; ++i)
+    PyErr_Format(PyExc_ValueError, "q must be a float64 array of shape (N, %zd)", nv);
+    return nullptr;
+  }
+  Buffer q("q", q_object, "float64", n, nv, true), v("v", v_object, "float64", n, nv, true),
+    u("u", u_object, "float64", n, nv, false), tau("tau", tau_object, "float64", n, nv, false);
+  if (!(q.ok() && v.ok() && u.ok() && tau.ok()))
+    return nullptr;
+  std::unique_ptr<Buffer> active;
+  if (active_object != Py_None)
+  {
+    active.reset(new Buffer("active", active_object, "uint8", n, -1, false));
+    if (!active->ok())
+      return nullptr;
+  }
+  Stops stops{};
+  std::vector<std::unique_ptr<Buffer>> held;
+  if (stops_object != Py_None)
+  {
+    if (!PyTuple_Check(stops_object) || PyTuple_Size(stops_object) != 10)
     {
-      const bool recompute = i && !hold;
-      if (recompute)
-      {
-        am = um - vm;
-        am -= qm;  // eq. (10): a = u_c - v - q, in the Python loop's order
-        pinocchio::rnea(*cm, *cd, qr, vr, ar);
-      }
-      const ConstRef torque(recompute ? ConstRef(cd->tau) : tau0);
-      pinocchio::aba(*pm, *pd, qr, vr, torque, pinocchio::Convention::WORLD);
-      if (fused)
-      {
-        for (Py_ssize_t j = 0; j < n; ++j)  // semi-implicit Euler: v += dt a,
-          vm[j] = std::fma(dt, pd->ddq[j], vm[j]);
-        for (Py_ssize_t j = 0; j < n; ++j)  // then q += dt v
-          qm[j] = std::fma(dt, vm[j], qm[j]);
-      }
-      else
-      {
-        vm += dt * pd->ddq;
-        qm += dt * vm;
-      }
-      if (bounded && ((qm.array() > hi.array()) || (qm.array() < lo.array())).any())
-      {
-        hit = i + 1;
-        break;
-      }
+      PyErr_SetString(PyExc_TypeError, "stops must be a tuple of the 10 arrays of JointStops (see the docstring)");
+      return nullptr;
     }
+    struct Spec
+    {
+      const char * name;
+      const char * kind;
+      Py_ssize_t rows, cols;
+      bool writable;
+    };
+    const Spec specs[10] = {{"stops lower", "float64", nv, -1, false}, {"stops upper", "float64", nv, -1, false},
+                            {"stops enforced", "uint8", n, -1, false},  {"stops restitution", "float64", n, -1, false},
+                            {"stops first_time", "float64", n, nv, true}, {"stops side", "int64", n, nv, true},
+                            {"stops worst_excess", "float64", n, nv, true}, {"stops steps", "int64", n, nv, true},
+                            {"stops impact_speed", "float64", n, nv, true}, {"stops energy", "float64", n, -1, true}};
+    for (int i = 0; i < 10; ++i)
+    {
+      held.emplace_back(new Buffer(
+        specs[i].name, PyTuple_GetItem(stops_object, i), specs[i].kind, specs[i].rows, specs[i].cols,
+        specs[i].writable));
+      if (!held.back()->ok())
+        return nullptr;
+    }
+    stops = Stops{held[0]->data<double>(), held[1]->data<double>(), held[2]->data<uint8_t>(),
+                  held[3]->data<double>(), held[4]->data<double>(), held[5]->data<int64_t>(),
+                  held[6]->data<double>(), held[7]->data<int64_t>(), held[8]->data<double>(),
+                  held[9]->data<double>()};
   }
-  catch (const std::exception & exc)
+  const Period period{cm, pm, q.data<double>(), v.data<double>(), u.data<double>(), tau.data<double>(),
+                      active ? active->data<uint8_t>() : nullptr, n, nv, dt, t0, substeps, hold != 0,
+                      stops_object != Py_None ? &stops : nullptr};
+  const Py_ssize_t workers = std::min<Py_ssize_t>(threads, n);
+  std::vector<std::string> errors(workers);
+  Py_BEGIN_ALLOW_THREADS;
+  auto work = [&](Py_ssize_t w) {
+    try
+    {
+      run_columns(period, *cds[w], *pds[w], w, workers);
+    }
+    catch (const std::exception & exc)
+    {
+      errors[w] = exc.what();
+      if (errors[w].empty())
+        errors[w] = "unknown Pinocchio error";
+    }
+  };
+  if (workers == 1)
+    work(0);
+  else
   {
-    error = exc.what();
-    if (error.empty())
-      error = "unknown Pinocchio error";
+    std::vector<std::thread> pool;
+    for (Py_ssize_t w = 1; w < workers; ++w)
+      pool.emplace_back(work, w);
+    work(0);
+    for (auto & thread : pool)
+      thread.join();
   }
   Py_END_ALLOW_THREADS;
-  if (!error.empty())
-  {
-    PyErr_SetString(PyExc_RuntimeError, error.c_str());
-    return nullptr;
-  }
-  return PyLong_FromLong(hit);
+  for (const auto & error : errors)
+    if (!error.empty())
+    {
+      PyErr_SetString(PyExc_RuntimeError, error.c_str());
+      return nullptr;
+    }
+  Py_RETURN_NONE;
 }
 
 PyMethodDef METHODS[] = {
@@ -227,7 +475,7 @@ PyMethodDef METHODS[] = {
 
 PyModuleDef MODULE = {
   PyModuleDef_HEAD_INIT, "_advance",
-  "The compiled physics steps of one control period (see armlaws.sim.compiled).", -1, METHODS};
+  "The compiled physics steps of one control period for N columns (see armlaws.sim.compiled).", -1, METHODS};
 
 }  // namespace
 

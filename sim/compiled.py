@@ -1,13 +1,14 @@
 """The compiled physics step (``sim/_advance.cpp``): which stepper the loop's hot path runs.
 
-The hot path of ``armlaws.sim.loop`` (nominal plant, semi-implicit Euler, nq == nv, eq. (10)
-by feedback linearization at every physics step or its torque held over the period; joint
-stops or not) advances one control period per call. Written in
-Python it costs six Python-level calls per physics step (two subtractions, RNEA, ABA, two
-daxpy); ``armlaws.sim._advance.advance`` makes the same Pinocchio calls (its compiled RNEA and
-ABA, the ones ``pinocchio.rnea``/``pinocchio.aba`` run) and the same updates in one call per
-period, and rounds the Euler update as BLAS daxpy does here (``blas_fuses``): the trajectory
-is the Python stepper's bit for bit (``tests/test_compiled_step.py``).
+The loop's stepper (``armlaws.sim.stepping``; a plant without torque hooks, semi-implicit Euler,
+nq == nv, eq. (10) by feedback linearization at every physics step or its torque held over the
+period; joint stops or not) advances one control period of N columns per call. Written in
+Python it costs about six Python-level calls per physics step and column;
+``armlaws.sim._advance.advance`` makes the same Pinocchio calls (its compiled RNEA and ABA, the
+ones ``pinocchio.rnea``/``pinocchio.aba`` run), the same elementwise updates and the same joint
+stops in one call per period, built with ``-ffp-contract=off`` (no fused multiply-add, as numpy
+computes): the trajectory is the Python stepper's bit for bit on any machine
+(``tests/test_compiled_step.py``).
 
 The environment variable ``ARMLAWS_COMPILED_STEP`` (``armlaws.sim.stepper_choice``) chooses,
 read when a run starts:
@@ -17,17 +18,12 @@ read when a run starts:
 - ``off``: always the Python stepper;
 - ``require``: the compiled step, or a ConfigError saying why it is not there.
 
-``status()`` says which one runs and why (the benchmark scripts print it). The batched
-rollouts (``armlaws.sim.batch``) do not use it: they step through Pinocchio's parallel calls.
+``status()`` says which one runs and why (the benchmark scripts print it).
 """
 
 from __future__ import annotations
 
-from functools import cache
-
-import numpy as np
 import pinocchio as pin  # first: it loads libpinocchio and libboost_python, which _advance links to
-from scipy.linalg.blas import daxpy
 
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.stepper_choice import VARIABLE, choice
@@ -54,18 +50,6 @@ def advance_function():
     if _advance is None and chosen == "require":
         raise ConfigError(f"{VARIABLE}=require, but the compiled physics step is {_MISSING}")
     return None if _advance is None else _advance.advance
-
-
-@cache
-def blas_fuses(n: int) -> bool:
-    """Whether BLAS ``daxpy`` on n-vectors rounds ``y + a x`` once (a fused multiply-add, as
-    OpenBLAS's kernels do on CPUs with FMA) rather than twice, probed where the two differ:
-    with a = x = 1 + 2^-30 and y = -(1 + 2^-29), a x + y is 2^-60 exactly, and 0 when a x is
-    rounded first."""
-    a = 1.0 + 2.0**-30
-    x, y = np.full(n, a), np.full(n, -(1.0 + 2.0**-29))
-    daxpy(x, y, a=a)
-    return bool(y[-1] != 0.0)
 
 
 def status() -> str:

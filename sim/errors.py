@@ -51,6 +51,11 @@ class OutputError(ArmlawsError, OSError):
     """An output file or folder cannot be written (the message names it and says why)."""
 
 
+class NotBatchable(ArmlawsError, ValueError):
+    """Runs that cannot share one stepped batch of columns (a law or plant hook that steps one
+    column at a time, or columns whose models differ); the caller runs them on their own."""
+
+
 class DesignError(ArmlawsError, ValueError):
     """A controller design failed or produced an unstable closed loop."""
 

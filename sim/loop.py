@@ -14,6 +14,12 @@ physics step (default 1 ms). Where eq. (10) is evaluated is a setting:
   and held, as a digital torque controller would. Inertia and gravity change
   within a period, so the joints couple and light distal joints respond
   differently from the waist.
+
+One loop serves one run and many: ``simulate_columns`` steps N runs as the columns of (nv, N)
+arrays (their plants through ``armlaws.sim.plant.PlantColumns``, their controllers stacked, the
+period by ``armlaws.sim.stepping``); ``simulate`` is its N = 1 case. Each law and plant effect
+computes a column with the operations of its single run, so column c of N is its single run bit
+for bit (``tests/test_batch.py``).
 """
 
 from __future__ import annotations
@@ -22,14 +28,13 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
-from scipy.linalg.blas import daxpy
 
-from armlaws.sim import compiled, integrators
-from armlaws.sim.errors import ConfigError, RunStopped, SimulationDiverged
+from armlaws.sim import integrators
+from armlaws.sim.errors import ConfigError, NotBatchable, RunStopped, SimulationDiverged
 from armlaws.sim.fields import POSITIVE, Number, OneOf, Settings, require, setting
 from armlaws.sim.limits import check_physics_steps, check_samples, limit
-from armlaws.sim.plant import ABA_CONVENTION, Plant
+from armlaws.sim.plant import Plant, PlantColumns
+from armlaws.sim.stepping import period_stepper
 from armlaws.sim.trajectory import Trajectory
 
 LINEARIZE_AT = ("physics", "control")
@@ -88,6 +93,21 @@ class Run:
         return self.duration / self.wall_time if self.wall_time > 0 else float("inf")
 
 
+@dataclass
+class BatchRun:
+    """A finished batch: one trajectory and one error (None, or why it ended early) per column."""
+
+    trajectories: list
+    errors: list
+    wall_time: float  # [s] of the whole batch
+    duration: float  # [s] simulated per column
+
+    @property
+    def arm_seconds_per_second(self) -> float:
+        """Simulated seconds of all columns per wall-clock second."""
+        return len(self.trajectories) * self.duration / self.wall_time if self.wall_time > 0 else float("inf")
+
+
 def simulate(plant, controller, reference, duration: float, settings: LoopSettings = LoopSettings(),
              q0=None, v0=None) -> Run:
     """Simulate the closed loop for ``duration`` [s].
@@ -98,7 +118,8 @@ def simulate(plant, controller, reference, duration: float, settings: LoopSettin
         The arm being simulated (a Robot is wrapped in a nominal Plant).
     controller : ctrl.FeedbackLinearization
         Has ``reset(q0, v0)``, ``update(t, q, v, q_ref) -> u_c`` and
-        ``torque_for(q, v, u_c) -> tau``; optionally ``inline_rnea`` (see ``_period_stepper``).
+        ``torque_for(q, v, u_c) -> tau``; optionally ``inline_rnea`` (``armlaws.sim.stepping``)
+        and ``stack`` (how several step as columns).
     reference : armlaws.sim.references.base.Reference
         Sampled at the control instants, starting from ``q0``.
     duration : float
@@ -126,191 +147,159 @@ def simulate(plant, controller, reference, duration: float, settings: LoopSettin
         plant = Plant(plant)
     duration = require("duration", duration, POSITIVE, "s")
     robot = plant.robot
-    nv = robot.nv
-    # the state: two buffers the stepper advances in place
     q = robot.neutral() if q0 is None else np.array(q0, dtype=float)
-    v = np.zeros(nv) if v0 is None else np.array(v0, dtype=float)
-    if q.shape != (robot.nq,) or v.shape != (nv,):
-        raise ConfigError(f"q0 and v0 must have shapes ({robot.nq},) and ({nv},)")
+    v = np.zeros(robot.nv) if v0 is None else np.array(v0, dtype=float)
+    if q.shape != (robot.nq,) or v.shape != (robot.nv,):
+        raise ConfigError(f"q0 and v0 must have shapes ({robot.nq},) and ({robot.nv},)")
+    n = check_samples(duration, settings.control_period)  # refused before allocating the log
+    q_ref = reference.sample(np.arange(n) * settings.control_period, q)
+    batch = simulate_columns([plant], [controller], np.asarray(q_ref, float)[:, :, None], duration, settings,
+                             q[:, None], v[:, None])
+    if batch.errors[0] is not None:
+        raise batch.errors[0]
+    return Run(batch.trajectories[0], batch.wall_time, batch.duration)
 
+
+def simulate_columns(plants, controllers, q_ref, duration: float, settings: LoopSettings | None = None,
+                     q0=None, v0=None, threads: int = 1) -> BatchRun:
+    """Simulate N closed loops, one per column of (nv, N) arrays, in lock-step for ``duration`` [s].
+
+    Parameters
+    ----------
+    plants : sequence of armlaws.sim.plant.Plant
+        One per column, sharing one model (``NotBatchable`` otherwise).
+    controllers : sequence
+        One per column (``simulate``'s ``controller``); stacked with their class's ``stack``
+        (``NotBatchable`` where they cannot be), one column runs as it is.
+    q_ref : array, shape (n_steps, nv, N)
+        Each column's reference at the control samples, ``n_steps = round(duration /
+        control_period) + 1``.
+    settings : LoopSettings, optional
+        The loop's sampling (default ``LoopSettings()``); every column has the same.
+    q0, v0 : array, shape (nv, N), optional
+        Initial states (default: zero configuration, at rest).
+    threads : int
+        Threads of Pinocchio's parallel algorithms and of the compiled step (N > 1).
+
+    Returns
+    -------
+    BatchRun
+        Each column's trajectory (cut where it diverged or was stopped) and error, as
+        ``simulate`` would return or raise them. A column that ends early is stepped no further
+        (the compiled step skips it; the Python steppers step it from rest, unused).
+    """
+    duration = require("duration", duration, POSITIVE, "s")
+    settings = LoopSettings() if settings is None else settings
+    plant = PlantColumns(plants, threads)
+    controller = _stack_controllers(list(controllers), threads)
+    nv, N = plant.nv, plant.n
     Tc = settings.control_period
     n = check_samples(duration, Tc)  # refused before allocating the log (armlaws.sim.limits)
     check_physics_steps(duration, settings.physics_dt)
+    q_ref = np.asarray(q_ref, dtype=float)
+    if q_ref.shape != (n, nv, N):
+        raise ConfigError(f"q_ref has shape {q_ref.shape}; expected ({n}, {nv}, {N})")
+    ref_rows = np.ascontiguousarray(q_ref.transpose(0, 2, 1))  # (n, N, nv): ref_rows[k].T is (nv, N)
+    # the state: (N, nv) row-major buffers, seen as (nv, N) columns (Pinocchio's batch layout)
+    q_rows = np.zeros((N, plant.model.nq)) if q0 is None else np.array(np.asarray(q0, float).T, order="C")
+    v_rows = np.zeros((N, nv)) if v0 is None else np.array(np.asarray(v0, float).T, order="C")
+    if q_rows.shape != (N, plant.model.nq) or v_rows.shape != (N, nv):
+        raise ConfigError(f"q0 and v0 must have shapes ({plant.model.nq}, {N}) and ({nv}, {N})")
+    q, v = q_rows.T, v_rows.T
+    rest_q = q_rows.copy()
     t_log = np.arange(n) * Tc
-    q_ref = reference.sample(t_log, q)
-    log_q, log_v = np.empty((n, nv)), np.empty((n, nv))
-    log_tau, log_u = np.empty((n, nv)), np.empty((n, nv))
+    times = t_log.tolist()
+    log_q = np.empty((N, n, plant.model.nq))
+    log_v, log_tau, log_u = (np.empty((N, n, nv)) for _ in range(3))
+    errors, lengths, active = [None] * N, np.full(N, n), np.ones(N, dtype=bool)
 
-    def partial(k):
-        traj = Trajectory(robot.joint_names, t_log, q_ref, log_q, log_v, log_tau, log_u,
-                          events=_event_columns(controller, n))
-        return traj.truncated(k)
-
-    plant.reset()
+    plant.reset(n, duration)
     if plant.stops is not None:
         plant.stops.check_start(q)
     controller.reset(q, v)
-    advance = _period_stepper(plant, controller, settings, q, v)
-    torque_for, update = controller.torque_for, controller.update
-    measure = plant.measure if plant.perturbations else None  # the ideal sensor: the state itself
-    monitors = plant.monitors
+    advance = period_stepper(plant, controller, settings, q_rows, v_rows, active)
+    update, torque_for = controller.update, controller.torque_for
+    sensors = plant.measure if plant.sensor_hooks else None  # none: the ideal sensor, the state itself
+    stop_mode = plant.stop_mode
     max_speed = settings.max_speed
-    bound = max_speed * max_speed
-    times = t_log.tolist()
+
+    def end(c, k, error):
+        errors[c], lengths[c], active[c] = error, k, False
+        plant.end_column(c)
+        q_rows[c], v_rows[c] = rest_q[c], 0.0
+
     start = time.perf_counter()
     for k in range(n):
         t = times[k]
-        qk, vk = log_q[k], log_v[k]
-        qk[:] = q
-        vk[:] = v
-        qm, vm = (qk, vk) if measure is None else measure(t, qk, vk)
-        u = update(t, qm, vm, q_ref[k])
+        rows_q, rows_v = log_q[:, k], log_v[:, k]
+        rows_q[:] = q_rows
+        rows_v[:] = v_rows
+        qk, vk = rows_q.T, rows_v.T
+        qm, vm = (qk, vk) if sensors is None else sensors(k, t, qk, vk)
+        u = update(t, qm, vm, ref_rows[k].T)
         tau = torque_for(qm, vm, u)
-        log_tau[k], log_u[k] = tau, u
-        for monitor in monitors:
-            try:
-                monitor.sample(k, t, qk, vk)
-            except RunStopped as exc:
-                raise RunStopped(float(t), exc.reason, partial(k + 1)) from None
-        if k == n - 1:
+        log_tau[:, k], log_u[:, k] = tau.T, u.T
+        if stop_mode:
+            for c, exc in plant.check_sample(k, t, qk, vk, active):
+                end(c, k + 1, RunStopped(float(t), exc.reason))
+        if k == n - 1 or not active.any():
             break
         advance(t, tau, u)
-        # |v|^2 <= max_speed^2 bounds every joint; only past it is the exact check needed. A NaN
-        # fails the comparison too; q stays finite while v is.
-        if not v.dot(v) <= bound:
-            fastest = np.abs(v).max()
-            if not fastest <= max_speed:
-                reason = ("non-finite state" if not np.isfinite(fastest) else
-                          f"joint speed {fastest:.3g} rad/s exceeds max_speed={max_speed} rad/s")
-                raise SimulationDiverged(t + Tc, reason, partial(k + 1))
-    wall = time.perf_counter() - start
-    return Run(Trajectory(robot.joint_names, t_log, q_ref, log_q, log_v, log_tau, log_u,
-                          events=_event_columns(controller, n)), wall, float(t_log[-1]))
-
-
-def _period_stepper(plant, controller, settings, q, v):
-    """``advance(t, tau, u)``: the state buffers ``q``, ``v`` over one control period, in place.
-
-    ``tau`` is the torque computed at the sample, ``u`` the held u_c. The registry's inline
-    integrator (semi-implicit Euler) is written out: the hot path, one RNEA (eq. 10), one ABA
-    (the plant) and two in-place vector updates per physics step (one BLAS call each), the operations of
-    ``integrators.semi_implicit_euler`` in the same order (the tests check the two agree bit
-    for bit). On the nominal plant the ABA is called directly, skipping the perturbation hooks,
-    and on a controller with ``inline_rnea`` (``ctrl.computed_torque``) eq. (10) is written out
-    too, into a preallocated buffer. On the nominal plant, with eq. (10) written out or the
-    sample's torque held (``linearize_at="control"``), joint stops or not, the period runs in
-    one call of the compiled step when it is built (``armlaws.sim.compiled``: the same RNEA, ABA
-    and updates, bit for bit). Any other integrator goes through its stepper function.
-    """
-    dt, sub = settings.physics_dt, settings.substeps
-    model = plant.robot.model
-    at_physics = settings.linearize_at == "physics"
-    torque_for = controller.torque_for
-    stops = plant.stops.apply if plant.stops is not None else None
-    compiled_step = compiled.advance_function()  # checks ARMLAWS_COMPILED_STEP (ConfigError) on every path
-    entry = integrators.INTEGRATORS.entry(settings.integrator)
-    if entry.data.get("inline") and model.nq == model.nv:
-        return _inline_stepper(plant, controller, dt, sub, at_physics, stops, q, v, compiled_step)
-
-    accel_of = plant.acceleration
-    step = integrators.INTEGRATORS.load(settings.integrator)
-
-    def advance(t, tau, u):
-        for i in range(sub):
-            ts = t + i * dt
-            if at_physics:
-                def accel(qq, vv, ts=ts):
-                    return accel_of(ts, qq, vv, torque_for(qq, vv, u))
-            else:
-                def accel(qq, vv, ts=ts):
-                    return accel_of(ts, qq, vv, tau)
-            q[:], v[:] = step(model, accel, q, v, dt)
-            if stops is not None:
-                stops(ts + dt, q, v)
-
-    return advance
-
-
-def _inline_stepper(plant, controller, dt, sub, at_physics, stops, q, v, compiled_step):
-    """The written-out semi-implicit Euler of ``_period_stepper`` (revolute and prismatic
-    joints: the position update is a plain vector add), or ``compiled_step`` (None: not used)."""
-    nv = q.shape[0]
-    a_des = np.empty(nv)
-    subtract = np.subtract
-    for buffer in (q, v):  # updated in place by BLAS (integrators.add_scaled) or by _advance
-        integrators.add_scaled(np.zeros(nv), buffer, 0.0)
-    axpy = daxpy  # y += a x: add_scaled's call, without its per-call check (done above)
-    inline = getattr(controller, "inline_rnea", None) if at_physics else None
-    if plant.perturbations:
-        accel_of = plant.acceleration
-    else:  # the nominal plant: ABA on the plant's own model, skipping the perturbation hooks
-        pm, pd, aba, world = plant.robot.model, plant.robot.model.createData(), pin.aba, ABA_CONVENTION
-
-        def accel_of(ts, q, v, tau):
-            return aba(pm, pd, q, v, tau, world)
-
-        if compiled_step is not None and (inline is not None or not at_physics):
-            cm, cd = inline if inline is not None else (pm, pd)  # a held torque needs no RNEA
-            return _compiled_stepper(compiled_step, cm, cd, pm, pd, dt, sub, q, v, a_des, plant.stops,
-                                     hold=not at_physics)
-
-    if inline is not None and not plant.perturbations:
-        cm, cd = inline
-        rnea = pin.rnea
-
-        def advance(t, tau, u):  # the hot path: eq. (10), the plant, semi-implicit Euler
-            for i in range(sub):
-                if i:
-                    subtract(u, v, out=a_des)
-                    subtract(a_des, q, out=a_des)  # eq. (10): a = u_c - v - q
-                    tau = rnea(cm, cd, q, v, a_des)
-                axpy(aba(pm, pd, q, v, tau, world), v, a=dt)  # semi-implicit Euler: v += dt a,
-                axpy(v, q, a=dt)  # then q += dt v
-                if stops is not None:
-                    stops(t + (i + 1) * dt, q, v)
-
-        return advance
-
-    torque_for = controller.torque_for
-
-    def advance(t, tau, u):
-        for i in range(sub):
-            if at_physics and i:
-                tau = torque_for(q, v, u)  # eq. (10) at every physics step
-            axpy(accel_of(t + i * dt, q, v, tau), v, a=dt)
-            axpy(v, q, a=dt)
-            if stops is not None:
-                stops(t + (i + 1) * dt, q, v)
-
-    return advance
-
-
-def _compiled_stepper(step, cm, cd, pm, pd, dt, sub, q, v, a_des, stops, hold=False):
-    """The hot path of ``_inline_stepper`` in one compiled call per control period
-    (``armlaws.sim.compiled``): the same RNEA, ABA and Euler updates (``hold``: the sample's
-    torque for every step, no RNEA: ``linearize_at="control"``). With joint stops the call
-    returns after a step that ends past a limit (its number, from 1; 0 if none did), the stops
-    act there, and the period resumes at the next step."""
-    contiguous = np.ascontiguousarray
-    if stops is None:
-        lower = upper = apply = None
-    else:
-        lower, upper, apply = contiguous(stops.lower, dtype=float), contiguous(stops.upper, dtype=float), stops.apply
-    fused = compiled.blas_fuses(q.shape[0])  # round the Euler update as the Python stepper's daxpy
-
-    def advance(t, tau, u):
-        try:
-            hit = step(cm, cd, pm, pd, q, v, u, tau, a_des, dt, sub, 0, lower, upper, fused, hold)
-        except (TypeError, ValueError):  # a law's u_c not a float64 vector: checked before stepping
-            u, tau = contiguous(u, dtype=float), contiguous(tau, dtype=float)
-            hit = step(cm, cd, pm, pd, q, v, u, tau, a_des, dt, sub, 0, lower, upper, fused, hold)
-        while hit:
-            apply(t + hit * dt, q, v)
-            if hit == sub:
+        # one reduction bounds every column; only past it is the per-column check needed (a NaN
+        # fails the comparison too)
+        if not np.abs(v_rows).max() <= max_speed:
+            fastest = np.abs(v_rows).max(axis=1)
+            for c in np.flatnonzero(~(fastest <= max_speed) & active):
+                reason = ("non-finite state" if not np.isfinite(fastest[c]) else
+                          f"joint speed {fastest[c]:.3g} rad/s exceeds max_speed={max_speed} rad/s")
+                end(c, k + 1, SimulationDiverged(t + Tc, reason, None))
+            if not active.any():
                 break
-            hit = step(cm, cd, pm, pd, q, v, u, tau, a_des, dt, sub, hit, lower, upper, fused, hold)
+    wall = time.perf_counter() - start
+    plant.replay_monitors(log_q, lengths, times)
+    plant.finish(active)
+    trajectories = []
+    for c in range(N):
+        m = int(lengths[c])
+        traj = Trajectory(list(plant.robot.joint_names), t_log[:m], q_ref[:m, :, c].copy(), log_q[c, :m],
+                          log_v[c, :m], log_tau[c, :m], log_u[c, :m], events=_event_columns(controllers[c], m))
+        trajectories.append(traj)
+        if errors[c] is not None:
+            errors[c].trajectory = traj
+    return BatchRun(trajectories, errors, wall, float(t_log[-1]))
 
-    return advance
+
+class _OneColumnController:
+    """A controller that has no column form, on the one column of an N = 1 run ((nv,) views)."""
+
+    inline_rnea = None
+
+    def __init__(self, controller):
+        self.controller = controller
+
+    def reset(self, q0, v0) -> None:
+        self.controller.reset(q0[:, 0], v0[:, 0])
+
+    def update(self, t, q, v, q_ref):
+        return np.asarray(self.controller.update(t, q[:, 0], v[:, 0], q_ref[:, 0]), dtype=float).reshape(-1, 1)
+
+    def torque_for(self, q, v, u):
+        return np.asarray(self.controller.torque_for(q[:, 0], v[:, 0], u[:, 0]), dtype=float).reshape(-1, 1)
+
+
+def _stack_controllers(controllers, threads: int):
+    """The controllers of the columns as one (their class's ``stack``); a single controller
+    without one runs as it is (``_OneColumnController``)."""
+    stack = getattr(type(controllers[0]), "stack", None)
+    if stack is not None:
+        try:
+            return stack(controllers, threads)
+        except NotBatchable:
+            if len(controllers) > 1:
+                raise
+    if len(controllers) > 1:
+        raise NotBatchable(f"controllers of type {type(controllers[0]).__name__} do not step as columns")
+    return _OneColumnController(controllers[0])
 
 
 def _event_columns(controller, n) -> dict:

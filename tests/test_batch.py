@@ -1,4 +1,4 @@
-"""Batched closed-loop rollouts: every column is its single run, records and all."""
+"""Batched closed-loop rollouts: every column is its single run, bit for bit, records and all."""
 
 from __future__ import annotations
 
@@ -7,12 +7,10 @@ import pytest
 
 from armlaws.lab.batch import run_experiments
 from armlaws.lab.experiment import Experiment, run
-from armlaws.sim.batch.perturbations import NotBatchable, batch_hooks
-from armlaws.sim.errors import ConfigError, RunStopped, SimulationDiverged
+from armlaws.sim.errors import ConfigError, NotBatchable, RunStopped, SimulationDiverged
 from armlaws.sim.perturbations import Perturbation, PlantSettings, TorqueDisturbance
 
 TIMING = ("wall_time_s", "real_time_factor")
-TOL = 1e-12  # [rad, rad/s, N m] the issue's bound between a column and its single run
 
 IDEAL = PlantSettings.idealized
 MIXED = [  # one plant model (the nominal ED7220C), everything else varies per column
@@ -39,20 +37,18 @@ MIXED = [  # one plant model (the nominal ED7220C), everything else varies per c
 
 
 def _same(batched, single):
-    """A batched result equals its single run: trajectory to TOL, every metric but the timing."""
+    """A batched result equals its single run: the trajectory bit for bit (column c performs the
+    operations of its single run), every metric but the timing exactly."""
     for name in ("q", "v", "tau", "u_c", "q_ref"):
         a, b = getattr(batched.trajectory, name), getattr(single.trajectory, name)
         assert a.shape == b.shape, name
-        assert np.max(np.abs(a - b), initial=0.0) <= TOL, name
+        np.testing.assert_array_equal(a, b, err_msg=name)
     for key, value in single.metrics.items():
         if key == "law_design":  # mpc-qp reports its solve times
             value = {k: x for k, x in value.items() if "time" not in k}
             assert {k: x for k, x in batched.metrics[key].items() if "time" not in k} == value
-        elif key not in TIMING and key != "joints":
+        elif key not in TIMING:
             assert batched.metrics[key] == value, key
-    for joint, row in single.metrics["joints"].items():
-        for key, value in row.items():
-            assert batched.metrics["joints"][joint][key] == pytest.approx(value, abs=1e-9), (joint, key)
     assert batched.events == single.events
     assert (batched.error is None) == (single.error is None)
     if single.error is not None:
@@ -107,19 +103,42 @@ def test_a_diverging_column_ends_alone():
     assert len(outcomes[0].trajectory) == len(outcomes[2].trajectory) == 401
 
 
-def test_runs_are_grouped_by_plant_model_and_refused_laws_run_alone():
+def test_runs_are_grouped_by_plant_model_and_one_column_laws_run_alone():
+    """Plant models (payload, link masses, motors) make groups; the feedforward and mpc-qp step
+    one column at a time (their own declaration) and run alone; the counts add up."""
     group = [Experiment(law="pd", duration=0.5), Experiment(law="pd", duration=0.5, plant=PlantSettings(payload=1.0)),
              Experiment(law="mpc", duration=0.5, plant=PlantSettings(payload=1.0)),
              Experiment(law="pd", duration=0.5, plant=PlantSettings(link_mass_scale=1.3)),
              Experiment(law="mpc", duration=0.5, feedforward=True), Experiment(law="mpc-qp", duration=0.2),
-             Experiment(law="mpc", duration=0.5, actuators="robot")]
+             Experiment(law="mpc", duration=0.5, actuators="robot"),
+             Experiment(law="hinf", duration=0.5, actuators="robot", armature_in_controller=False)]
     outcomes, plan = run_experiments(group, batch=8, threads=1)
-    assert sorted(len(b) for b in plan.batches) == [1, 1, 2]
-    assert sorted(i for i, _ in plan.single) == [4, 5, 6]
+    assert sorted(len(b) for b in plan.batches) == [1, 1, 1, 1, 2]
+    assert sorted(i for i, _ in plan.single) == [4, 5]
+    assert sum(len(b) for b in plan.batches) + len(plan.single) == len(group)
     line = plan.describe()
-    assert "4 in 3 batches" in line and "3 on the single loop" in line and "mpc-qp" in line
-    assert "actuator models are not batched" in line
+    assert "6 in 5 batches" in line and "2 on the single loop" in line and "mpc-qp" in line
+    assert "feedforward steps one column at a time" in line
     assert outcomes[6].metrics["actuators"]["armature_in_controller"] is True
+    assert outcomes[7].metrics["actuators"]["armature_in_controller"] is False
+    for exp, batched in zip(group, outcomes, strict=True):
+        _same(batched, run(exp))
+
+
+def test_a_hook_that_steps_one_run_leaves_its_batch_and_the_counts_add_up(monkeypatch):
+    """A plant hook declaring no column form (here friction, its declaration switched off) moves
+    its run from its batch to the single loop: counted once, the result still its single run's."""
+    from armlaws.sim.perturbations.friction import Friction
+
+    monkeypatch.setattr(Friction, "columns", False)
+    group = [Experiment(law="pd", duration=0.3, plant=IDEAL()), Experiment(law="mpc", duration=0.3, plant=IDEAL()),
+             Experiment(law="pd", duration=0.3, plant=IDEAL(viscous=0.05)),
+             Experiment(law="hinf", duration=0.3, plant=IDEAL(coulomb=0.1))]
+    outcomes, plan = run_experiments(group, threads=1)
+    assert [len(b) for b in plan.batches] == [2] and sorted(i for i, _ in plan.single) == [2, 3]
+    line = plan.describe()
+    assert line == ("batched: 2 in 1 batch of up to 2 sharing a plant model; 2 on the single loop (plant hook "
+                    "Friction steps one run at a time)")
     for exp, batched in zip(group, outcomes, strict=True):
         _same(batched, run(exp))
 
@@ -130,18 +149,22 @@ def test_batches_are_cut_at_the_batch_size():
     assert [len(b) for b in plan.batches] == [2, 2, 1]
 
 
-def test_a_hook_without_batched_form_is_refused_in_one_line():
+def test_a_hook_without_column_form_runs_alone_and_is_refused_in_a_batch():
+    from armlaws.sim.plant import stack_hooks
+
     class Backlash(Perturbation):
         name = "backlash"
 
-    with pytest.raises(NotBatchable, match="Backlash has no batched form"):
-        batch_hooks([[Backlash()]], 4, 1.0, 10)
+    alone = stack_hooks([[Backlash()]], 4, 10, 1.0)
+    assert len(alone) == 1 and alone[0].torque(0.0, np.zeros((4, 1)), np.zeros((4, 1)), np.ones((4, 1))).shape == (4, 1)
+    with pytest.raises(NotBatchable, match="^the plant hook Backlash steps one run at a time$"):
+        stack_hooks([[Backlash()], []], 4, 10, 1.0)
 
 
 def _batch_in_a_worker() -> int:
     outcomes, _ = run_experiments([Experiment(law="pd", duration=0.2, plant=IDEAL())] * 2, threads=2)
     assert all(o.error is None for o in outcomes)
-    from armlaws.sim.batch import threads
+    from armlaws.sim import threads
 
     return threads.usable(2)
 

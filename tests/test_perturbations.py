@@ -149,12 +149,12 @@ def test_noise_disturbance_is_band_limited_and_seeded(ed7220c):
 def test_encoder_quantizes_and_adds_seeded_noise():
     enc = Encoder(q_resolution=0.01, v_resolution=0.1)
     enc.reset(np.random.default_rng(0))
-    q, v = enc.measure(0.0, np.array([0.123, -0.456]), np.array([1.26, -0.04]))
+    q, v = enc.measure(0, 0.0, np.array([0.123, -0.456]), np.array([1.26, -0.04]))
     np.testing.assert_allclose(q, [0.12, -0.46])
     np.testing.assert_allclose(v, [1.3, -0.0])
     noisy = Encoder(q_noise=1e-3)
     noisy.reset(np.random.default_rng(3))
-    samples = np.array([noisy.measure(0.0, np.zeros(4), np.zeros(4))[0] for _ in range(4000)])
+    samples = np.array([noisy.measure(k, 0.0, np.zeros(4), np.zeros(4))[0] for k in range(4000)])
     assert np.std(samples) == pytest.approx(1e-3, rel=0.05)
 
 

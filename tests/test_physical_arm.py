@@ -55,19 +55,19 @@ def _energy(robot, q, v) -> float:
 # -- joint stops ---------------------------------------------------------------------
 
 
-def test_a_falling_arm_stops_exactly_at_its_limit_and_the_energy_balances(ed7220c):
+def test_a_falling_arm_stops_exactly_at_its_limit_and_the_energy_balances(ed7220c, monkeypatch):
     """No torque: the arm falls under gravity, the shoulder (positive lowers it) into its +35 deg
     stop. It ends every step at or inside the limit, sits exactly at it after the impact, and
     E_start = E_end + the energy the stop removed, to the integrator's own error."""
     stops = JointStops(ed7220c, "enforce", dt=0.0005)
     seen = []
-    apply = stops.apply
+    apply = JointStops.apply
 
-    def watched(t, q, v):  # apply works in place
-        apply(t, q, v)
-        seen.append(q.copy())
+    def watched(self, t, q, v, active=None):  # apply works in place, on the loop's (nv, 1) column
+        apply(self, t, q, v, active)
+        seen.append(q[:, 0].copy())
 
-    stops.apply = watched
+    monkeypatch.setattr(JointStops, "apply", watched)  # the loop stacks the plant's stops: the class's method
     plant = Plant(ed7220c, stops=stops)
     settings = LoopSettings(control_period=0.005, physics_dt=0.0005)
     q0 = np.zeros(4)

@@ -27,10 +27,10 @@ from armlaws.lab.studies.robustness import (
     scenario,
     study,
 )
-from armlaws.sim.batch.threads import check_threads
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.fields import POSITIVE, require
 from armlaws.sim.io.atomic import write_text
+from armlaws.sim.threads import check_threads
 from armlaws.viz.robustness_plots import save_plots
 from armlaws.viz.tables import markdown, write_csv
 

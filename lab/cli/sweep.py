@@ -12,7 +12,7 @@ from armlaws.lab.sweep import batched
 from armlaws.lab.sweep.executors import check_workers, open_executor
 from armlaws.lab.sweep.lock import folder_lock
 from armlaws.lab.sweep.run import SUMMARY, finished, load_spec, run_sweep
-from armlaws.sim.batch.threads import check_threads
+from armlaws.sim.threads import check_threads
 from armlaws.viz.sweep_plots import save_summary_plots
 
 # Signals that stop a sweep cleanly: no new point starts, the workers end, the records already

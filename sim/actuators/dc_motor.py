@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from armlaws.sim.actuators.actuator import Actuator
+from armlaws.sim.errors import NotBatchable
 from armlaws.sim.fields import Number, Optional, Settings, setting
 
 POSITIVE = Number(lo=0.0, lo_open=True)
@@ -69,6 +70,7 @@ class DCMotors(Actuator):
     """
 
     name = "dc-motor"
+    columns = True
 
     def __init__(self, motors, joint_names, dt: float = 0.001):
         self.motors = tuple(motors)
@@ -83,15 +85,30 @@ class DCMotors(Actuator):
         self.eta = np.array([m.efficiency for m in self.motors])
         self.I_max = np.array([np.inf if m.current_limit is None else m.current_limit for m in self.motors])
         self._gain = self.N * self.eta * self.kt  # joint torque per ampere [N m/A]
+        self.members = None  # stacked: the hooks whose columns these are
         self.reset(None)
 
+    @classmethod
+    def stack(cls, hooks, nv, samples, duration):
+        """Each column's motors, parameters and records (nv, N); every column must have motors
+        (runs with and without them have different models and never share a batch)."""
+        if any(h is None for h in hooks):
+            raise NotBatchable("runs with and without actuator models cannot share a batch")
+        out = object.__new__(cls)
+        out.motors, out.names, out.dt, out.members = hooks[0].motors, hooks[0].names, hooks[0].dt, list(hooks)
+        for name in ("N", "Jm", "kt", "ke", "R", "V", "eta", "I_max", "_gain"):
+            setattr(out, name, np.stack([getattr(h, name) for h in hooks], axis=-1))
+        out.reset(None)
+        return out
+
     def reset(self, rng) -> None:
-        nv = len(self.names)
-        self.steps_at_envelope = np.zeros(nv, dtype=int)
-        self.peak_voltage = np.zeros(nv)  # [V] the commanded torque needed
-        self.peak_current = np.zeros(nv)  # [A]
-        self.peak_delivered = np.zeros(nv)  # [N m]
+        shape = self.N.shape
+        self.steps_at_envelope = np.zeros(shape, dtype=int)
+        self.peak_voltage = np.zeros(shape)  # [V] the commanded torque needed
+        self.peak_current = np.zeros(shape)  # [A]
+        self.peak_delivered = np.zeros(shape)  # [N m]
         self.first_event = None  # (time [s], joint index)
+        self._first = np.full((2, *shape[1:]), np.nan)  # stacked: per column, time [s] and joint
 
     def armature(self) -> np.ndarray:
         return self.N**2 * self.Jm
@@ -107,16 +124,29 @@ class DCMotors(Actuator):
         lo, hi = self.envelope(v)
         current = tau / self._gain
         voltage = self.R * current + self.ke * self.N * v
-        self.peak_voltage = np.maximum(self.peak_voltage, np.abs(voltage))
-        self.peak_current = np.maximum(self.peak_current, np.abs(current))
+        np.maximum(self.peak_voltage, np.abs(voltage), out=self.peak_voltage)
+        np.maximum(self.peak_current, np.abs(current), out=self.peak_current)
         out = np.minimum(np.maximum(tau, lo), hi)
         clipped = out != tau
         if clipped.any():
             self.steps_at_envelope += clipped
-            if self.first_event is None:
-                self.first_event = (float(t), int(np.flatnonzero(clipped)[0]))
-        self.peak_delivered = np.maximum(self.peak_delivered, np.abs(out))
+            if clipped.ndim == 1:
+                if self.first_event is None:
+                    self.first_event = (float(t), int(np.flatnonzero(clipped)[0]))
+            else:
+                new = np.flatnonzero(clipped.any(axis=0) & np.isnan(self._first[0]))
+                self._first[0, new] = t
+                self._first[1, new] = np.argmax(clipped[:, new], axis=0)
+        np.maximum(self.peak_delivered, np.abs(out), out=self.peak_delivered)
         return out
+
+    def scatter(self, columns) -> None:
+        for c in columns:
+            member = self.members[c]
+            for name in ("steps_at_envelope", "peak_voltage", "peak_current", "peak_delivered"):
+                setattr(member, name, getattr(self, name)[:, c].copy())
+            t, j = self._first[:, c]
+            member.first_event = None if np.isnan(t) else (float(t), int(j))
 
     def summary(self) -> dict:
         joints = {}

@@ -107,41 +107,98 @@ class Disturbances(Perturbation):
     disturbances : sequence of TorqueDisturbance
     joint_names : list of str
         The plant's joints, in the order of tau.
+
+    The disturbances are evaluated slot by slot (a run's j-th disturbance in slot j) on (nv, N)
+    columns, added in the run's order; a stacked hook (``stack``) holds the slots of every
+    column (a column without a j-th disturbance: none there) and the noise sampled ahead for
+    the whole run from each column's own streams.
     """
 
     name = "disturbances"
+    columns = True
+    STEP, PULSE, NOISE = 1, 2, 3
 
     def __init__(self, disturbances, joint_names):
         self.disturbances = tuple(disturbances)
         self.nv = len(joint_names)
         self._indices = [d.indices(joint_names) for d in self.disturbances]
         self._noise = [None] * len(self.disturbances)
+        self._slots = []
 
     def reset(self, rng):
         # One independent stream per noise, spawned in order: the same seed
         # gives the same noise whatever else draws from the plant's generator.
         self._noise = [_Noise(d.bandwidth, np.random.default_rng(rng.integers(2**63)))
                        if d.kind == "noise" else None for d in self.disturbances]
+        self._slots = _slots([self], self.nv, None)
 
-    def disturbance(self, t: float) -> np.ndarray:
-        """The disturbance torque [N m] at time t [s], shape (nv,)."""
-        out = np.zeros(self.nv)
-        for d, idx, noise in zip(self.disturbances, self._indices, self._noise, strict=True):
-            if t < d.start:
-                continue
-            if d.kind == "step":
-                out[idx] += d.magnitude
-            elif t < d.start + d.duration:
-                if d.kind == "pulse":
-                    out[idx] += d.magnitude
-                else:
-                    if noise is None:
-                        raise ConfigError("noise disturbance used before Plant.reset()")
-                    out[idx] += d.magnitude * noise(t - d.start)
+    @classmethod
+    def stack(cls, hooks, nv, samples, duration):
+        out = object.__new__(cls)
+        out.disturbances, out.nv, out._indices, out._noise = (), nv, [], []
+        out._slots = _slots(hooks, nv, duration)
         return out
 
+    def _columns(self, t: float) -> np.ndarray:
+        """The disturbance torque [N m] of every column at time t [s], shape (nv, N)."""
+        out = None
+        for kind, start, end, magnitude, joints, table, dts, noises in self._slots:
+            on = (kind > 0) & (t >= start) & ((kind == self.STEP) | (t < end))
+            value = magnitude.copy()
+            noisy = np.flatnonzero(on & (kind == self.NOISE))
+            if noisy.size and table is None:  # a hook of its own: the noise extended as t grows
+                for c in noisy:
+                    if noises[c] is None:
+                        raise ConfigError("noise disturbance used before Plant.reset()")
+                    value[c] = magnitude[c] * noises[c](t - start[c])
+            elif noisy.size:  # _Noise's linear interpolation, elementwise, on the samples drawn ahead
+                x = (t - start[noisy]) / dts[noisy]
+                i = x.astype(int)
+                w = x - i
+                value[noisy] = magnitude[noisy] * ((1.0 - w) * table[noisy, i] + w * table[noisy, i + 1])
+            term = joints * np.where(on, value, 0.0)
+            out = term if out is None else out + term
+        return np.zeros((self.nv, 1)) if out is None else out
+
+    def disturbance(self, t: float) -> np.ndarray:
+        """The disturbance torque [N m] at time t [s] of a hook of its own, shape (nv,)."""
+        return self._columns(t)[:, 0]
+
     def torque(self, t, q, v, tau):
-        return tau + self.disturbance(t)
+        out = self._columns(t)
+        return tau + (out[:, 0] if tau.ndim == 1 else out)
+
+
+def _slots(hooks, nv: int, duration: float | None) -> list:
+    """The slots of ``Disturbances._columns`` for the columns of ``hooks`` (None: no disturbance);
+    with ``duration`` [s], each noise sampled ahead far enough for it (``_Noise``'s blocks)."""
+    n = len(hooks)
+    count = max((len(h.disturbances) for h in hooks if h is not None), default=0)
+    slots = []
+    for j in range(count):
+        kind, start, end = np.zeros(n, int), np.zeros(n), np.zeros(n)
+        magnitude, joints = np.zeros(n), np.zeros((nv, n))
+        noises, tables, dts = [None] * n, [None] * n, np.ones(n)
+        for c, h in enumerate(hooks):
+            if h is None or j >= len(h.disturbances):
+                continue
+            d = h.disturbances[j]
+            kind[c] = {"step": Disturbances.STEP, "pulse": Disturbances.PULSE, "noise": Disturbances.NOISE}[d.kind]
+            start[c], end[c], magnitude[c] = d.start, d.start + d.duration, d.magnitude
+            joints[h._indices[j], c] = 1.0
+            if d.kind == "noise":
+                noises[c] = noise = h._noise[j]
+                if duration is not None and noise is not None:
+                    noise(max(0.0, min(duration, end[c]) - d.start) + noise.dt)  # generate far enough
+                    tables[c], dts[c] = noise._values, noise.dt
+        table = None
+        if duration is not None and any(t is not None for t in tables):
+            table = np.zeros((n, max(len(t) for t in tables if t is not None)))
+            for c, t in enumerate(tables):
+                if t is not None:
+                    table[c, :len(t)] = t
+        slots.append((kind, start, end, magnitude, joints, table, dts, noises))
+    return slots
 
 
 def parse(text: str) -> dict:

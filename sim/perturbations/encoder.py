@@ -33,28 +33,67 @@ class Encoder(Perturbation):
     """
 
     name = "encoder"
+    columns = True
+    acts_on = "sensor"
 
     def __init__(self, q_noise=0.0, v_noise=0.0, q_resolution=0.0, v_resolution=0.0):
         self.q_noise = np.asarray(require("q_noise", q_noise, PerJoint(NONNEGATIVE), "rad"), dtype=float)
         self.v_noise = np.asarray(require("v_noise", v_noise, PerJoint(NONNEGATIVE), "rad/s"), dtype=float)
-        self.q_resolution = require("q_resolution", q_resolution, NONNEGATIVE, "rad")
-        self.v_resolution = require("v_resolution", v_resolution, NONNEGATIVE, "rad/s")
+        self.q_resolution = np.asarray(require("q_resolution", q_resolution, NONNEGATIVE, "rad"), dtype=float)
+        self.v_resolution = np.asarray(require("v_resolution", v_resolution, NONNEGATIVE, "rad/s"), dtype=float)
         self._rng = None
+        self._drawn = None  # stacked: (q noise, v noise), each (samples, nv, N)
 
     def reset(self, rng):
         self._rng = np.random.default_rng(rng.integers(2**63))
 
+    @classmethod
+    def stack(cls, hooks, nv, samples, duration):
+        """Each column's noise drawn ahead for every sample from its own stream, in the order a
+        hook of its own draws it (q's draw, then v's, per sample: ``Generator.standard_normal``
+        fills one large draw as successive small ones); quanta (1, N), 0 where a column has none."""
+        out = cls()
+        n = len(hooks)
+        noise = [None, None]  # q's and v's, (samples, nv, N), allocated when a column draws it
+        q_res, v_res = np.zeros((1, n)), np.zeros((1, n))
+        for c, h in enumerate(hooks):
+            if h is None:
+                continue
+            draws = [bool(np.any(h.q_noise > 0)), bool(np.any(h.v_noise > 0))]
+            if any(draws):
+                if h._rng is None:
+                    raise ConfigError("encoder noise used before Plant.reset()")
+                z = h._rng.standard_normal((samples, sum(draws), nv))
+                for which, (drawn, std) in enumerate(zip(draws, (h.q_noise, h.v_noise), strict=True)):
+                    if drawn:
+                        if noise[which] is None:
+                            noise[which] = np.zeros((samples, nv, n))
+                        noise[which][:, :, c] = std * z[:, which if draws[0] else 0]
+            q_res[0, c], v_res[0, c] = h.q_resolution, h.v_resolution
+        out._drawn, out.q_resolution, out.v_resolution = tuple(noise), q_res, v_res
+        return out
+
     @staticmethod
     def _quantize(x, quantum):
-        return quantum * np.round(x / quantum) if quantum > 0 else x
+        """x to the nearest multiple of quantum (elementwise; 0: x itself)."""
+        if not np.any(quantum > 0):
+            return x
+        safe = np.where(quantum > 0, quantum, 1.0)
+        return np.where(quantum > 0, safe * np.round(x / safe), x)
 
-    def measure(self, t, q, v):
-        if self._rng is None:
-            raise ConfigError("encoder noise used before Plant.reset()")
-        if np.any(self.q_noise > 0):
-            q = q + self.q_noise * self._rng.standard_normal(q.shape)
-        if np.any(self.v_noise > 0):
-            v = v + self.v_noise * self._rng.standard_normal(v.shape)
+    def measure(self, k, t, q, v):
+        if self._drawn is not None:
+            if self._drawn[0] is not None:
+                q = q + self._drawn[0][k]
+            if self._drawn[1] is not None:
+                v = v + self._drawn[1][k]
+        else:  # a hook of its own: drawn as it goes
+            if self._rng is None:
+                raise ConfigError("encoder noise used before Plant.reset()")
+            if np.any(self.q_noise > 0):
+                q = q + self.q_noise * self._rng.standard_normal(q.shape)
+            if np.any(self.v_noise > 0):
+                v = v + self.v_noise * self._rng.standard_normal(v.shape)
         return self._quantize(q, self.q_resolution), self._quantize(v, self.v_resolution)
 
 

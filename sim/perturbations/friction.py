@@ -38,11 +38,24 @@ class Friction(Perturbation):
     """
 
     name = "friction"
+    columns = True
 
     def __init__(self, viscous, coulomb, smoothing_speed: float = DEFAULT_SMOOTHING_SPEED):
         self.viscous = np.asarray(require("viscous", viscous, PerJoint(NONNEGATIVE), "N m s/rad"), dtype=float)
         self.coulomb = np.asarray(require("coulomb", coulomb, PerJoint(NONNEGATIVE), "N m"), dtype=float)
         self.smoothing_speed = require("coulomb_speed", smoothing_speed, POSITIVE, "rad/s")
+
+    @classmethod
+    def stack(cls, hooks, nv, samples, duration):
+        """Each column's b and f_c, (nv, N), and v_s, (1, N); zero friction where a column has none."""
+        out = object.__new__(cls)
+        n = len(hooks)
+        viscous, coulomb, speed = np.zeros((n, nv)), np.zeros((n, nv)), np.ones((1, n))
+        for c, h in enumerate(hooks):
+            if h is not None:
+                viscous[c], coulomb[c], speed[0, c] = h.viscous, h.coulomb, h.smoothing_speed
+        out.viscous, out.coulomb, out.smoothing_speed = viscous.T, coulomb.T, speed
+        return out
 
     def friction_torque(self, v) -> np.ndarray:
         """The friction torque [N m], shape (nv,), opposing v [rad/s]."""

@@ -1,7 +1,12 @@
 """What a plant perturbation is: a hook on the torque or the measurement, and the effect that builds it.
 
 - ``Perturbation``: a hook the ``Plant`` calls, on the commanded torque (saturation, friction,
-  disturbances) or on the measured state (the encoder); the default methods change nothing.
+  disturbances) or on the measured state (the encoder); the default methods change nothing. The
+  loop steps N runs as (nv, N) columns (N = 1: a single run): a hook whose methods are
+  elementwise in such arrays declares ``columns = True`` and says in ``stack`` how the hooks of
+  several runs (None where a run has none of its kind: the identity) become one hook over their
+  columns; the loop uses that stacked hook for one run and for many, so every column is computed
+  by the operations of its single run. A hook without a column form keeps its run on its own.
 - ``PlantEffect``: one family of perturbation as the registry knows it (``registry.PERTURBATIONS``):
   its settings fields (a frozen ``Settings`` dataclass, merged into ``PlantSettings``), when it
   is on, the model change or hooks it makes, the stage it acts at, and the robustness scenarios
@@ -18,20 +23,38 @@ STAGES = ("model", "actuator", "joint", "sensor")  # the order the plant applies
 
 
 class Perturbation:
-    """A plant-side hook; the default methods change nothing."""
+    """A plant-side hook; the default methods change nothing.
+
+    Arrays are (nv,) for a hook built for one run, (nv, N) for a stacked one (``stack``).
+    """
 
     name = "perturbation"
+    #: the hook's methods are elementwise on (nv, N) columns and ``stack`` merges hooks
+    columns = False
+    #: "torque": the hook changes the torque; "sensor": the measurement
+    acts_on = "torque"
 
     def reset(self, rng: np.random.Generator) -> None:
         """Start a run; random effects draw from ``rng`` (seeded by the plant)."""
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """Torque [N m] reaching the joints given the commanded ``tau``, shape (nv,)."""
+        """Torque [N m] reaching the joints given the commanded ``tau``."""
         return tau
 
-    def measure(self, t: float, q: np.ndarray, v: np.ndarray):
-        """What the encoders report, ``(q [rad], v [rad/s])``."""
+    def measure(self, k: int, t: float, q: np.ndarray, v: np.ndarray):
+        """What the encoders report at sample k (time t [s]), ``(q [rad], v [rad/s])``."""
         return q, v
+
+    @classmethod
+    def stack(cls, hooks: list, nv: int, samples: int, duration: float) -> Perturbation:
+        """One hook of this class over the columns of ``hooks`` (reset already; None where a
+        column has none of this kind: the identity there), for a run of ``samples`` control
+        samples over ``duration`` [s] (random streams may be drawn ahead for it); only for
+        ``columns = True``."""
+        raise NotImplementedError(f"{cls.__name__} steps one run at a time")
+
+    def scatter(self, columns) -> None:
+        """After a run of a stacked hook: hand the member hooks of ``columns`` their records."""
 
 
 @dataclass(frozen=True)

@@ -43,14 +43,25 @@ class Saturation(Perturbation):
     """
 
     name = "saturation"
+    columns = True
 
     def __init__(self, limit):
         self.limit = np.asarray(limit, dtype=float)
         if not np.all(self.limit > 0):
             raise ConfigError(f"saturation limits {self.limit.tolist()} N m must be positive")
+        self._low = -self.limit
+
+    @classmethod
+    def stack(cls, hooks, nv, samples, duration):
+        """Each column's limits, (nv, N); infinite where a column has no saturation."""
+        limit = np.full((len(hooks), nv), np.inf)
+        for c, h in enumerate(hooks):
+            if h is not None:
+                limit[c] = h.limit
+        return cls(limit.T)
 
     def torque(self, t, q, v, tau):
-        return np.clip(tau, -self.limit, self.limit)
+        return np.clip(tau, self._low, self.limit)
 
 
 @dataclass(frozen=True)

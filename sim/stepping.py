@@ -1,0 +1,124 @@
+"""How the loop advances its columns over one control period: the steppers of ``armlaws.sim.loop``.
+
+``period_stepper`` returns ``advance(t, tau, u)``, which moves the state rows ``q_rows``,
+``v_rows`` (N, nv) (seen by the laws as (nv, N) columns) over one control period in place;
+``tau`` is the torque computed at the sample and ``u`` the held u_c, both (nv, N). Three kinds:
+
+- **compiled** (``armlaws.sim.compiled``): one call per period runs every column's physics
+  steps (eq. 10 by RNEA, or the sample's torque held; the plant by ABA; semi-implicit Euler;
+  the joint stops and their impulse), when the plant has no torque hooks, the controller is
+  plain eq. (10) (``inline_rnea``) or the torque is held, and the integrator is the registry's
+  inline one (semi-implicit Euler) on nq == nv;
+- **inline** (Python): the same operations written out, with the plant's torque hooks;
+- **generic**: any registered integrator through its stepper function.
+
+The state update is elementwise numpy (``v += dt a`` as ``dt * a`` then an add: two roundings,
+IEEE-754's), never a BLAS call, and the compiled step performs the same operations in the same
+order (built with ``-ffp-contract=off``): the steppers agree bit for bit on any machine, and
+column c of N is its single run (``tests/test_compiled_step.py``, ``tests/test_batch.py``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from armlaws.sim import compiled, integrators
+
+
+def period_stepper(plant, controller, settings, q_rows, v_rows, active):
+    """``advance(t, tau, u)`` for a ``PlantColumns`` and a column controller (module docstring).
+
+    ``active`` (N,) bool marks the columns still running: the compiled step skips the others,
+    and their stops act no more (the Python steppers step them from rest, unused).
+    """
+    dt, sub = settings.physics_dt, settings.substeps
+    model = plant.model
+    at_physics = settings.linearize_at == "physics"
+    compiled_step = compiled.advance_function()  # checks ARMLAWS_COMPILED_STEP (ConfigError) on every path
+    entry = integrators.INTEGRATORS.entry(settings.integrator)
+    inline = entry.data.get("inline") and model.nq == model.nv
+    rnea = getattr(controller, "inline_rnea", None) if at_physics else None
+    if inline and compiled_step is not None and not plant.torque_hooks and (rnea is not None or not at_physics):
+        return _compiled(compiled_step, plant, controller, dt, sub, q_rows, v_rows, active, hold=not at_physics)
+    if inline:
+        return _inline(plant, controller, dt, sub, at_physics, q_rows, v_rows, active)
+    return _generic(plant, controller, integrators.INTEGRATORS.load(settings.integrator), dt, sub, at_physics,
+                    q_rows, v_rows, active)
+
+
+def _inline(plant, controller, dt, sub, at_physics, q_rows, v_rows, active):
+    """Semi-implicit Euler written out: per physics step eq. (10) (after the first), the torque
+    hooks and ABA (``PlantColumns.acceleration``), ``v += dt a``, ``q += dt v``, the stops."""
+    q, v = q_rows.T, v_rows.T
+    n, nv = q_rows.shape
+    acc, step = np.empty((n, nv)).T, np.empty((nv, n))
+    torque_for, acceleration = controller.torque_for, plant.acceleration
+    stops = plant.stops.apply if plant.stops is not None else None
+    multiply, add = np.multiply, np.add
+
+    def advance(t, tau, u):
+        for i in range(sub):
+            if at_physics and i:
+                tau = torque_for(q, v, u)  # eq. (10) at every physics step
+            a = acceleration(t + i * dt, q, v, tau, acc)
+            add(v, multiply(dt, a, out=step), out=v)  # semi-implicit Euler: v += dt a,
+            add(q, multiply(dt, v, out=step), out=q)  # then q += dt v
+            if stops is not None:
+                stops(t + (i + 1) * dt, q, v, active)
+
+    return advance
+
+
+def _generic(plant, controller, step, dt, sub, at_physics, q_rows, v_rows, active):
+    """Any registered integrator ``step(model, accel, q, v, dt)`` on the (nv, N) columns."""
+    q, v = q_rows.T, v_rows.T
+    n, nv = q_rows.shape
+    model = plant.model
+    torque_for, acceleration = controller.torque_for, plant.acceleration
+    stops = plant.stops.apply if plant.stops is not None else None
+    if model.nq != model.nv and n != 1:
+        raise ValueError("the loop steps several columns of 1-DoF joints only (nq == nv)")
+
+    def advance(t, tau, u):
+        for i in range(sub):
+            ts = t + i * dt
+            if at_physics:
+                def accel(qq, vv, ts=ts):
+                    return acceleration(ts, qq, vv, torque_for(qq, vv, u), np.empty((n, nv)).T)
+            else:
+                def accel(qq, vv, ts=ts):
+                    return acceleration(ts, qq, vv, tau, np.empty((n, nv)).T)
+            if model.nq == model.nv:
+                q[:], v[:] = step(model, accel, q, v, dt)
+            else:  # Pinocchio's integrate on one column: the stepper sees (nq,) and (nv,) vectors
+                def accel_1(qq, vv, accel=accel):
+                    return accel(qq[:, None], vv[:, None])[:, 0]
+                q[:, 0], v[:, 0] = step(model, accel_1, q[:, 0], v[:, 0], dt)
+            if stops is not None:
+                stops(ts + dt, q, v, active)
+
+    return advance
+
+
+def _compiled(step, plant, controller, dt, sub, q_rows, v_rows, active, hold):
+    """One compiled call per period for every active column (``armlaws.sim.compiled``)."""
+    threads = plant.threads
+    if hold:  # the sample's torque for every step: no RNEA, the controller's model is not used
+        cm = plant.model
+    else:
+        cm = controller.inline_rnea[0]
+    control_datas = [cm.createData() for _ in range(threads)]
+    plant_datas = [plant.model.createData() for _ in range(threads)]
+    stops = plant.stops
+    stop_args = None if stops is None else (
+        np.ascontiguousarray(stops.lower, dtype=float), np.ascontiguousarray(stops.upper, dtype=float),
+        stops.enforced.astype(np.uint8), stops.restitutions, stops.first_time, stops.side, stops.worst_excess,
+        stops.steps_at_stop, stops.impact_speed, stops.energy_removed)
+    mask = active.view(np.uint8)
+    contiguous = np.ascontiguousarray
+
+    def advance(t, tau, u):
+        step(cm, control_datas, plant.model, plant_datas, q_rows, v_rows, contiguous(u.T, dtype=float),
+             contiguous(tau.T, dtype=float), dt, sub, t, hold, mask, stop_args)
+
+    return advance
