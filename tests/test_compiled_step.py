@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import re
 import shutil
 
 import numpy as np
@@ -85,78 +86,116 @@ def test_a_diverging_run_on_the_compiled_step_stops_and_keeps_its_log(ed7220c, m
     assert 1 <= len(kept.t) < 1001 and np.isfinite(kept.q).all()
 
 
+def _advance_args(robot, n=1, threads=1):
+    """Arguments of one compiled call on ``n`` columns of the ED7220C (state rows (n, nv))."""
+    cm, pm = robot.model, robot.copy().model
+    nv = robot.nv
+    q, v, u, tau = np.full((n, nv), 0.1), np.full((n, nv), 0.2), np.ones((n, nv)), np.zeros((n, nv))
+    return [cm, [cm.createData() for _ in range(threads)], pm, [pm.createData() for _ in range(threads)],
+            q, v, u, tau, 1e-3, 5, 0.0]
+
+
 @needs_extension
 def test_the_extension_refuses_bad_arguments_without_touching_the_state():
     robot = Robot.from_urdf()
-    cm, pm = robot.model, robot.copy().model
-    cd, pd = cm.createData(), pm.createData()
-    n = robot.nv
-    q, v, u, tau, a = np.full(n, 0.1), np.full(n, 0.2), np.ones(n), np.zeros(n), np.empty(n)
+    good = _advance_args(robot, n=2)
     advance = compiled._advance.advance
-    good = (cm, cd, pm, pd, q, v, u, tau, a, 1e-3, 5, 0, np.full(n, -9.0), np.full(n, 9.0))
+    q, v = good[4], good[5]
     read_only = q.copy()
     read_only.flags.writeable = False
     cases = {
-        4: (q[:-1], ValueError, "q must be a float64 vector of length 4"),
-        5: (v.astype(np.float32), ValueError, "v must be a float64 vector of length 4"),
-        6: (u[::-1], TypeError, "u must be a contiguous float64 array"),
-        7: (tau[:2], ValueError, "tau must be a float64 vector of length 4"),
-        8: (np.empty(2 * n)[::2], TypeError, "a_des must be a writable contiguous float64 array"),
-        0: (1, TypeError, "advance takes a pinocchio Model and Data"),
-        9: (float("nan"), ValueError, "advance needs finite dt > 0 [s] and 0 <= first < substeps (got dt=nan, first=0, "
-                                      "substeps=5)"),
-        10: (0, ValueError, "0 <= first < substeps (got dt=0.001, first=0, substeps=0)"),
-        11: (5, ValueError, "(got dt=0.001, first=5, substeps=5)"),
-        12: (np.zeros(n + 1), ValueError, "lower must be a float64 vector of length 4"),
+        0: (1, TypeError, "advance takes a pinocchio Model for the controller, then for the plant"),
+        1: ([], TypeError, "advance takes two lists of pinocchio Data of one length"),
+        3: ([1], TypeError, "advance takes two lists of pinocchio Data of one length"),
+        4: (q[:, :-1].copy(), ValueError, "q must be a float64 array of shape (2, 4)"),
+        5: (v.astype(np.float32), ValueError, "v must be a float64 array of shape (2, 4)"),
+        6: (np.ones((4, 2)).T, TypeError, "u must be a contiguous float64 array"),
+        7: (np.zeros((3, 4)), ValueError, "tau must be a float64 array of shape (2, 4)"),
+        8: (float("nan"), ValueError, "advance needs finite dt > 0 [s], finite t0 [s] and substeps >= 1 (got "
+                                      "dt=nan, t0=0, substeps=5)"),
+        9: (0, ValueError, "(got dt=0.001, t0=0, substeps=0)"),
+        10: (float("inf"), ValueError, "(got dt=0.001, t0=inf, substeps=5)"),
     }
     for index, (value, error, message) in cases.items():
         args = list(good)
         args[index] = value
-        with pytest.raises(error, match=message.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[")
-                           .replace("]", r"\]").replace("+", r"\+")):
+        with pytest.raises(error, match=re.escape(message)):
             advance(*args)
     with pytest.raises(TypeError, match="q must be a writable"):
-        advance(cm, cd, pm, pd, read_only, v, u, tau, a, 1e-3, 5)
-    with pytest.raises(TypeError, match="advance takes both lower and upper, or neither"):
-        advance(cm, cd, pm, pd, q, v, u, tau, a, 1e-3, 5, 0, np.zeros(n))
+        advance(*good[:4], read_only, *good[5:])
+    with pytest.raises(ValueError, match=re.escape("active must be a uint8 vector of length 2")):
+        advance(*good, False, np.ones(3, dtype=np.uint8))
+    with pytest.raises(TypeError, match="stops must be a tuple of the 10 arrays"):
+        advance(*good, False, None, (1, 2))
     np.testing.assert_array_equal(q, 0.1)
     np.testing.assert_array_equal(v, 0.2)
-    assert advance(*good) == 0  # no bound reached: ran to the end
-    assert np.isfinite(q).all() and not np.array_equal(q, np.full(n, 0.1))
-    below = q.copy()
-    assert advance(cm, cd, pm, pd, q, v, u, tau, a, 1e-3, 5, 2, below - 1.0, below + 1e-9) == 3  # past upper
-    assert advance(cm, cd, pm, pd, q, v, u, tau, a, 1e-3, 5) == 0  # without bounds: never stops early
+    assert advance(*good) is None
+    assert np.isfinite(q).all() and not np.array_equal(q, np.full((2, 4), 0.1))
+    moved = q.copy()
+    advance(*good, False, np.array([1, 0], dtype=np.uint8))  # column 1 is skipped
+    assert not np.array_equal(q[0], moved[0]) and np.array_equal(q[1], moved[1])
 
 
 @needs_extension
-@pytest.mark.parametrize("fused", [False, True])
-def test_one_compiled_step_is_pinocchios_rnea_aba_and_euler(fused):
-    """Against the operations written out with pinocchio.rnea / pinocchio.aba: the dynamics are
-    Pinocchio's own calls (equal bit for bit), the update v + dt a, q + dt v rounded as numpy
-    does (twice) or as a fused multiply-add (once; emulated exactly with fractions)."""
-    from fractions import Fraction
-
-    def fma(a, x, y):
-        return np.array([float(Fraction(a) * Fraction(xi) + Fraction(yi)) for xi, yi in zip(x, y, strict=True)])
-
+def test_one_compiled_step_is_pinocchios_rnea_aba_and_numpys_euler():
+    """Against the operations written out with pinocchio.rnea / pinocchio.aba and numpy: the
+    dynamics are Pinocchio's own calls, the update v + dt a, q + dt v rounded as numpy does
+    (twice: the extension is built without fused multiply-adds). Equal bit for bit, for every
+    column of a call on several threads."""
     robot = Robot.from_urdf()
     rng = np.random.default_rng(3)
     cm, pm = robot.model, robot.copy().model
     cd, pd = cm.createData(), pm.createData()
-    n = robot.nv
-    for _ in range(20):
-        q, v, u = rng.uniform(-1, 1, n), rng.uniform(-2, 2, n), rng.uniform(-1, 1, n)
-        tau = pin.rnea(cm, cd, q, v, u - v - q)
-        qq, vv = q.copy(), v.copy()
-        compiled._advance.advance(cm, cd, pm, pd, qq, vv, u, tau, np.empty(n), 1e-3, 2, 0, None, None, fused)
-        for i in range(2):
+    n, nv = 7, robot.nv
+    q, v, u = rng.uniform(-1, 1, (n, nv)), rng.uniform(-2, 2, (n, nv)), rng.uniform(-1, 1, (n, nv))
+    tau = np.array([pin.rnea(cm, cd, q[c], v[c], u[c] - v[c] - q[c]) for c in range(n)])
+    qq, vv = q.copy(), v.copy()
+    compiled._advance.advance(cm, [cm.createData(), cm.createData()], pm, [pm.createData(), pm.createData()],
+                              qq, vv, u, tau, 1e-3, 3, 0.0)
+    for c in range(n):
+        qc, vc, torque = q[c], v[c], tau[c]
+        for i in range(3):
             if i:
-                tau = pin.rnea(cm, cd, q, v, (u - v) - q)
-            a = pin.aba(pm, pd, q, v, tau, pin.Convention.WORLD)
-            v = fma(1e-3, a, v) if fused else v + 1e-3 * a
-            q = fma(1e-3, v, q) if fused else q + 1e-3 * v
-        np.testing.assert_array_equal(vv, v)
-        np.testing.assert_array_equal(qq, q)
+                torque = pin.rnea(cm, cd, qc, vc, (u[c] - vc) - qc)
+            a = pin.aba(pm, pd, qc, vc, torque, pin.Convention.WORLD)
+            vc = vc + 1e-3 * a
+            qc = qc + 1e-3 * vc
+        np.testing.assert_array_equal(vv[c], vc)
+        np.testing.assert_array_equal(qq[c], qc)
+
+
+@needs_extension
+@pytest.mark.parametrize("threads", [1, 2])
+def test_columns_of_a_compiled_batch_are_their_single_runs(ed7220c, monkeypatch, threads):
+    """simulate_columns on the compiled step: each column (its own law, gains and start) equals
+    its single run bit for bit, on one thread or two, joint stops enforced with two joints at
+    their stops at once (the impulse's written-out solve)."""
+    from armlaws.sim.loop import simulate_columns
+    from armlaws.sim.perturbations import PlantSettings, build_plant
+
+    monkeypatch.setenv(compiled.VARIABLE, "require")
+    settings = PlantSettings(collisions="off", restitution=0.2)
+    # [2.5, 1.5, 2.5, 2.5] rad drives the shoulder, elbow and wrist into their stops together
+    cases = [("mpc", {}, 1.0), ("pd", {"kp": 40.0}, [2.5, 1.5, 2.5, 2.5]), ("hinf", {}, 0.8), ("pd", {}, -1.2)]
+    n = 401
+    t = np.arange(n) * 0.005
+    plants, controllers, refs = [], [], []
+    for law, params, amplitude in cases:
+        plants.append(build_plant(ed7220c, settings))
+        controllers.append(FeedbackLinearization(ed7220c.copy(), make(law, **params)))
+        refs.append(Step(amplitude).sample(t, np.zeros(4)))
+    batch = simulate_columns(plants, controllers, np.stack(refs, axis=2), 2.0, threads=threads)
+    for c, (law, params, amplitude) in enumerate(cases):
+        for choice in ("require", "off"):  # the single run on the compiled step and the Python one
+            monkeypatch.setenv(compiled.VARIABLE, choice)
+            plant = build_plant(ed7220c, settings)
+            single = simulate(plant, FeedbackLinearization(ed7220c.copy(), make(law, **params)), Step(amplitude),
+                              2.0)
+            np.testing.assert_array_equal(batch.trajectories[c].q, single.trajectory.q)
+            np.testing.assert_array_equal(batch.trajectories[c].tau, single.trajectory.tau)
+            assert plants[c].stops.summary() == plant.stops.summary()
+    at_stop = plants[1].stops.summary()["joints"]
+    assert sum(row["time_at_stop_s"] > 0.5 for row in at_stop.values()) == 3
 
 
 def test_the_choice_variable_is_checked(ed7220c, monkeypatch):
@@ -215,8 +254,8 @@ def test_the_cli_refuses_a_bad_choice_before_any_command_runs(tmp_path, monkeypa
 @needs_extension
 @pytest.mark.parametrize("restitution", [0.0, 0.3])
 def test_joint_stops_on_the_compiled_step_equal_the_python_stepper(ed7220c, monkeypatch, restitution):
-    """The 1 rad step drives the shoulder into its +35 deg stop: the compiled period returns at
-    each step past the limit, the stop acts, the period resumes; against the Python stepper."""
+    """The 1 rad step drives the shoulder into its +35 deg stop: the compiled period applies the
+    stop and its impulse itself (``sim/_advance.cpp``); against the Python stepper."""
     from armlaws.sim.perturbations import PlantSettings, build_plant
 
     runs, summaries = [], []
@@ -235,25 +274,6 @@ def test_joint_stops_on_the_compiled_step_equal_the_python_stepper(ed7220c, monk
     first = [s["first_event"] for s in summaries]
     assert first[0] == first[1] and first[0]["joint"] == "shoulder"
     assert summaries[1] == summaries[0]
-
-
-def test_the_blas_probe_names_what_daxpy_does():
-    """blas_fuses says whether daxpy's y + a x matches the exactly rounded fused result on random
-    numbers (where the two roundings differ in most of them)."""
-    from fractions import Fraction
-
-    from scipy.linalg.blas import daxpy
-
-    rng = np.random.default_rng(5)
-    for n in (1, 4, 7, 33):
-        x, y, a = rng.standard_normal(n), rng.standard_normal(n) * 1e-3, 1e-3
-        exact = np.array([float(Fraction(a) * Fraction(xi) + Fraction(yi)) for xi, yi in zip(x, y, strict=True)])
-        out = y.copy()
-        daxpy(x, out, a=a)
-        if compiled.blas_fuses(n):
-            np.testing.assert_array_equal(out, exact)
-        else:
-            np.testing.assert_array_equal(out, y + a * x)
 
 
 @needs_extension

@@ -83,24 +83,30 @@ def test_unknown_integrator():
 
 
 def test_semi_implicit_step_is_the_formula_and_leaves_its_inputs(ed7220c):
-    """One step is v + dt a, then q + dt v_new (to round-off: BLAS may fuse multiply and add),
-    and the caller's arrays are not modified."""
+    """One step is v + dt a, then q + dt v_new, as numpy rounds them (bit for bit), and the
+    caller's arrays are not modified."""
     q, v, dt = np.array([0.1, -0.2, 0.3, 0.4]), np.array([1.0, -2.0, 0.5, 0.0]), 1e-3
     a = np.array([3.0, 1.0, -4.0, 2.0])
     q_in, v_in = q.copy(), v.copy()
     q1, v1 = integrators.semi_implicit_euler(ed7220c.model, lambda qq, vv: a, q, v, dt)
-    np.testing.assert_allclose(v1, v + dt * a, rtol=0, atol=1e-15)
-    np.testing.assert_allclose(q1, q + dt * (v + dt * a), rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(v1, v + dt * a)
+    np.testing.assert_array_equal(q1, q + dt * (v + dt * a))
     np.testing.assert_array_equal(q, q_in)
     np.testing.assert_array_equal(v, v_in)
 
 
-def test_add_scaled_updates_in_place_and_refuses_a_strided_target():
-    y = np.array([1.0, 2.0, 3.0])
-    out = integrators.add_scaled(np.array([1.0, 1.0, 1.0]), y, 0.5)
-    assert out is y
-    np.testing.assert_array_equal(y, [1.5, 2.5, 3.5])
-    strided = np.zeros(6)[::2]  # daxpy would silently update a copy of it
-    with pytest.raises(TypeError, match="C-contiguous float64"):
-        integrators.add_scaled(np.ones(3), strided, 1.0)
-    np.testing.assert_array_equal(strided, 0.0)
+@pytest.mark.parametrize("name", ["semi-implicit", "rk4"])
+def test_a_stepper_on_columns_steps_each_column_as_alone(ed7220c, name):
+    """(nv, N) columns in one call: each column is its (nv,) call, bit for bit (elementwise)."""
+    rng = np.random.default_rng(1)
+    q, v = rng.uniform(-1, 1, (4, 5)), rng.uniform(-1, 1, (4, 5))
+    step = integrators.get(name)
+
+    def accel(qq, vv):
+        return np.sin(qq) - 0.5 * vv  # elementwise, like the loop's per-column dynamics
+
+    qn, vn = step(ed7220c.model, accel, q, v, 1e-3)
+    for c in range(5):
+        qc, vc = step(ed7220c.model, accel, q[:, c].copy(), v[:, c].copy(), 1e-3)
+        np.testing.assert_array_equal(qn[:, c], qc)
+        np.testing.assert_array_equal(vn[:, c], vc)
