@@ -5,9 +5,13 @@ idealized plant, 5 ms control / 1 ms physics, eq. 10 at every physics step), for
 
 - the per-point loop (``armlaws.sim.loop.simulate``, one process);
 - a process pool of one worker per core running per-point loops;
-- batches of N = 1, 16, 256, 4096 columns (``armlaws.sim.batch.loop.simulate_batch``), on one
-  thread and on every core the process may use. Each column has its own amplitude and
-  encoder-noise seed (the batch's per-column perturbations are exercised).
+- batches of N = 1, 16, 256, 4096 columns (``armlaws.sim.loop.simulate_columns``, the one loop),
+  on one thread and on every core the process may use. Each column has its own amplitude and
+  encoder-noise seed (the per-column sensor hooks are exercised; the physics runs on the
+  compiled step when it is built).
+
+Where the time goes: the batch's cost per arm and physics step against one RNEA plus one ABA per
+column (``rneaInParallel`` + ``abaInParallel`` at N = 4096 on one thread, measured in the same run).
 
 "per core" divides by the cores a contender uses (the pool's workers, the batch's threads).
 Contenders are interleaved within each repeat.
@@ -15,7 +19,8 @@ Contenders are interleaved within each repeat.
 Monte Carlo: ``armlaws sweep``'s engine (``run_sweep`` on a process pool, ``--batch auto``) on
 1,000 points: the paper's 1 rad step under the MPC on the idealized plant, with encoder noise
 (5e-4 rad, 5e-3 rad/s) and band-limited torque noise (0.2 N m, 5 Hz) on every joint, each point
-its own plant seed. Target: under 15 s here. The machine's load is printed with the figures.
+its own plant seed (a torque hook: the Python stepper). Target: under 10 s here. The machine's
+load is printed with the figures.
 
 Run: python benchmarks/bench_batch.py [--sizes 1,16,256,4096] [--repeats 3] [--points 1000]
 """
@@ -31,18 +36,16 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
+import pinocchio as pin
 from argtypes import count, counts
 
 from armlaws.ctrl import FeedbackLinearization
-from armlaws.ctrl.batch import BatchLinearization
 from armlaws.ctrl.laws import make
 from armlaws.lab.batch import default_threads
 from armlaws.lab.sweep.executors import open_executor
 from armlaws.lab.sweep.run import parse_spec, run_sweep
 from armlaws.sim import compiled
-from armlaws.sim.batch.loop import simulate_batch
-from armlaws.sim.batch.plant import BatchPlant
-from armlaws.sim.loop import LoopSettings, simulate
+from armlaws.sim.loop import LoopSettings, simulate, simulate_columns
 from armlaws.sim.model.robot import Robot
 from armlaws.sim.perturbations import PlantSettings, build_plant
 from armlaws.sim.plant import Plant
@@ -61,21 +64,36 @@ def single_run(amplitude: float = 1.0) -> float:
     return time.perf_counter() - start
 
 
-def batch_parts(robot, law, n: int, threads: int):
+def batch_parts(robot, n: int):
     """A batch of n 8 s MPC steps: amplitudes 0.5-1.5 rad, each column its encoder-noise seed."""
     amplitudes = np.linspace(0.5, 1.5, n)
     plants = [build_plant(robot, PlantSettings.idealized(seed=c, q_noise=5e-4, v_noise=5e-3)) for c in range(n)]
-    plant = BatchPlant(plants, threads)
-    controller = BatchLinearization(robot, [law] * n, threads)
+    law = make("mpc")
+    controllers = [FeedbackLinearization(robot, law) for _ in range(n)]
     steps = int(round(DURATION / 0.005)) + 1
     t = np.arange(steps) * 0.005
     q_ref = np.stack([Step(float(a)).sample(t, np.zeros(robot.nv)) for a in amplitudes], axis=2)
-    return plant, controller, q_ref
+    return plants, controllers, q_ref
 
 
-def batch_wall(robot, law, n: int, threads: int) -> float:
-    plant, controller, q_ref = batch_parts(robot, law, n, threads)
-    return simulate_batch(plant, controller, q_ref, DURATION, LoopSettings()).wall_time
+def batch_wall(robot, n: int, threads: int) -> float:
+    plants, controllers, q_ref = batch_parts(robot, n)
+    return simulate_columns(plants, controllers, q_ref, DURATION, LoopSettings(), threads=threads).wall_time
+
+
+def dynamics_cost(robot, n: int = 4096, repeats: int = 20) -> float:
+    """[us] of one RNEA plus one ABA per column, Pinocchio's parallel calls on one thread."""
+    pool = pin.ModelPool(robot.model, 1)
+    rng = np.random.default_rng(0)
+    q, v, a = (np.asfortranarray(rng.uniform(-1, 1, (robot.nv, n))) for _ in range(3))
+    out = np.empty((robot.nv, n), order="F")
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        pin.rneaInParallel(1, pool, q, v, a, out)
+        pin.abaInParallel(1, pool, q, v, out, a)
+        times.append(time.perf_counter() - start)
+    return statistics.median(times) / n * 1e6
 
 
 def pool_wall(workers: int, runs: int) -> float:
@@ -113,7 +131,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     sizes = args.sizes
     cores = default_threads()
-    robot, law = Robot.from_urdf(), make("mpc")
+    robot = Robot.from_urdf()
     print(f"paper's 8 s MPC step on the ED7220C, idealized plant; {cores} cores this process may use")
     print(f"the per-point loop's hot path: {compiled.status()}")
     print(f"before: {load()}\n")
@@ -129,7 +147,7 @@ def main(argv=None) -> int:
         for n in sizes:
             for k in thread_counts:
                 walls["per-point loop"].append(single_run())
-                walls[(n, k)].append(batch_wall(robot, law, n, k) / n)
+                walls[(n, k)].append(batch_wall(robot, n, k) / n)
     single = statistics.median(walls["per-point loop"])
     base = DURATION / single
     print("| contender | cores | arm-s per wall-s | per core | per core / per-point loop |\n|---|---|---|---|---|")
@@ -145,8 +163,13 @@ def main(argv=None) -> int:
             per_core_256.append(rate / used / base)
     if per_core_256:
         best = max(per_core_256)
-        print(f"\nper core at N >= 256: {best:.2f}x the per-point loop (target at least 4x: "
-              f"{'met' if best >= 4 else 'not met'})")
+        print(f"\nper core at N >= 256: {best:.2f}x the per-point loop")
+    big = max(sizes)
+    arm_step = statistics.median(walls[(big, 1)]) / (DURATION / 0.001) * 1e6  # [us] per arm and physics step
+    bound = dynamics_cost(robot)
+    print(f"where the time goes at N = {big}, 1 thread: {arm_step:.2f} us per arm and physics step (the law, "
+          f"eq. 10, the plant and the log included), against {bound:.2f} us for one RNEA + one ABA per column "
+          f"(rneaInParallel + abaInParallel, N = 4096, 1 thread): {arm_step / bound:.2f}x")
 
     if args.points:
         spec = monte_carlo_spec(args.points)
@@ -158,7 +181,7 @@ def main(argv=None) -> int:
         ok = sum(r["status"] == "ok" for r in records)
         print(f"\nMonte Carlo: {args.points} points (8 s MPC steps, encoder noise and torque-noise seeds), "
               f"{cores} workers, batches of up to 256 (at least one per worker), 1 thread each: {wall:.1f} s, {ok} ok "
-              f"(target under 15 s: {'met' if wall < 15 else 'not met'}); "
+              f"(target under 10 s: {'met' if wall < 10 else 'not met'}); "
               f"{args.points * DURATION / wall:.0f} arm-s per wall-s")
     print(f"\nafter: {load()}")
     return 0
