@@ -209,3 +209,91 @@ def test_a_wrong_length_is_the_single_runs_error():
     assert type(outcomes[0]) is ConfigError and str(outcomes[0]) == str(single.value)
     assert "amplitude has 2 values; expected 1 or 4" in str(single.value)
     _same(outcomes[1], run(group[1]))
+
+
+def _law_stacks_its_own_columns(name):
+    """A law class that declares columns stacks two differently set instances into one whose
+    columns are each instance's own update, bit for bit."""
+    from armlaws.ctrl.auxiliary import AuxiliaryLaw
+    from armlaws.ctrl.laws import law_class, make
+
+    cls = law_class(name)
+    assert isinstance(cls.columns, bool), name
+    if not cls.columns:
+        with pytest.raises(NotBatchable, match="runs one column at a time"):
+            cls.stack([])  # the declaration: no instance needed
+        return False
+    assert cls.stack.__func__ is not AuxiliaryLaw.stack.__func__, f"{name} declares columns but has no stack"
+    variants = {"pd": {"kp": [10.0, 20.0, 30.0, 40.0]}, "mpc": {"r_w": 2.0}, "hinf": {"wu": 0.05}}
+    laws = [make(name), make(name, **variants.get(name, {}))]
+    stacked = cls.stack(laws)
+    rng = np.random.default_rng(2)
+    q0, v0 = rng.uniform(-1, 1, (2, 4, 2))
+    stacked.reset(q0, v0)
+    for c, law in enumerate(laws):
+        law.reset(q0[:, c], v0[:, c])
+    for k in range(5):
+        q, v, r = rng.uniform(-1, 1, (3, 4, 2))
+        u = stacked.update(0.005 * k, q, v, r)
+        for c, law in enumerate(laws):
+            np.testing.assert_array_equal(u[:, c], law.update(0.005 * k, q[:, c], v[:, c], r[:, c]))
+    return True
+
+
+def test_every_registered_law_and_plant_effect_steps_columns_or_says_it_does_not(ed7220c):
+    """Walks the registries: each law and each hook an effect (or an actuator model) builds either
+    steps columns through its own update (a stacked hook with an empty column is the identity
+    there, and its other column is the hook alone) or declares that it does not."""
+    from armlaws.ctrl.laws import LAWS
+    from armlaws.sim.actuators.build import actuator
+    from armlaws.sim.perturbations import PlantSettings
+    from armlaws.sim.perturbations.registry import effects
+
+    batchable_laws = [name for name in LAWS.names() if _law_stacks_its_own_columns(name)]
+    assert {"pd", "mpc", "hinf"} <= set(batchable_laws)
+    hooks = []
+    for effect in effects():
+        for scenario in effect.scenarios:
+            settings = PlantSettings(**dict(scenario.plant))
+            assert effect.active(settings), (effect.name, scenario.name)
+            hooks += [(effect.name, h) for h in effect.hooks(ed7220c, settings)]
+    hooks.append(("dc-motor", actuator("robot", ed7220c)))
+    assert {name for name, _ in hooks} >= {"saturation", "friction", "disturbances", "encoder", "dc-motor"}
+    rng = np.random.default_rng(4)
+    for name, hook in hooks:
+        assert isinstance(hook.columns, bool), name
+        if not hook.columns:
+            continue
+        other = None if name != "dc-motor" else hook  # motors: every column of a batch has them
+        hook.reset(np.random.default_rng(0))  # both stacks draw the hook's noise from the same seed
+        stacked = type(hook).stack([hook, other], 4, 10, 1.0)
+        hook.reset(np.random.default_rng(0))
+        alone = type(hook).stack([hook], 4, 10, 1.0)
+        for k in range(5):
+            q, v, tau = rng.uniform(-2, 2, (3, 4, 2))
+            if getattr(hook, "acts_on", "torque") == "sensor":
+                both, one = stacked.measure(k, 0.3, q, v)[0], alone.measure(k, 0.3, q[:, :1], v[:, :1])[0]
+            else:
+                both, one = stacked.torque(0.3, q, v, tau), alone.torque(0.3, q[:, :1], v[:, :1], tau[:, :1])
+            np.testing.assert_array_equal(both[:, :1], one, err_msg=name)
+            if other is None and name != "encoder":
+                np.testing.assert_array_equal(both[:, 1], tau[:, 1], err_msg=name)  # the identity
+
+
+@pytest.mark.slow
+def test_a_batch_of_every_column_law_and_effect_equals_its_single_runs_and_the_plan_adds_up():
+    """Every law that steps columns under every plant effect's robustness scenario that keeps the
+    model (and none), in one batch: each column its single run bit for bit."""
+    from armlaws.ctrl.laws import LAWS, law_class
+    from armlaws.sim.perturbations.registry import effects
+
+    laws = [name for name in LAWS.names() if law_class(name).columns]
+    scenarios = [{}] + [dict(s.plant) for e in effects() if e.stage != "model" for s in e.scenarios]
+    group = [Experiment(law=law, duration=0.6, amplitude=0.4 + 0.1 * i, plant=IDEAL(seed=i, **plant))
+             for i, (law, plant) in enumerate((law, plant) for law in laws for plant in scenarios)]
+    group.append(Experiment(law="mpc-qp", duration=0.2, plant=IDEAL()))  # one column at a time
+    outcomes, plan = run_experiments(group, threads=2)
+    assert [len(b) for b in plan.batches] == [len(group) - 1] and [i for i, _ in plan.single] == [len(group) - 1]
+    assert sum(len(b) for b in plan.batches) + len(plan.single) == len(group)
+    for exp, batched in zip(group, outcomes, strict=True):
+        _same(batched, run(exp))
