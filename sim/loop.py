@@ -255,8 +255,8 @@ def simulate_columns(plants, controllers, q_ref, duration: float, settings: Loop
                 end(c, k + 1, SimulationDiverged(t + Tc, reason, None))
             if not active.any():
                 break
+    plant.replay_monitors(log_q, lengths, times)  # inside the wall time: the checks are the run's
     wall = time.perf_counter() - start
-    plant.replay_monitors(log_q, lengths, times)
     plant.finish(active)
     trajectories = []
     for c in range(N):
