@@ -261,6 +261,7 @@ def run(exp: Experiment, plant=None) -> Result:
     result carries the log up to that point and ``error`` says when and why.
     """
     robot = load_robot(exp.robot, exp.locked)
+    check_samples(exp.duration, exp.loop.control_period, nv=robot.nv)  # the log's memory, now nv is known
     if np.any(np.asarray(exp.effort_scale, dtype=float) != 1.0):
         robot = scale_effort(robot, exp.effort_scale)
     check_per_joint(exp, robot)

@@ -28,7 +28,7 @@ from scipy.linalg.blas import daxpy
 from armlaws.sim import compiled, integrators
 from armlaws.sim.errors import ConfigError, RunStopped, SimulationDiverged
 from armlaws.sim.fields import POSITIVE, Number, OneOf, Settings, require, setting
-from armlaws.sim.limits import check_physics_steps, check_samples, limit
+from armlaws.sim.limits import MAX_COUNT, check_physics_steps, check_samples
 from armlaws.sim.plant import ABA_CONVENTION, Plant
 from armlaws.sim.trajectory import Trajectory
 
@@ -40,7 +40,9 @@ def steps_per_period(control_period: float, physics_dt: float) -> int:
     control_period = require("control_period", control_period, POSITIVE, "s")
     physics_dt = require("physics_dt", physics_dt, POSITIVE, "s")
     ratio = control_period / physics_dt
-    if not ratio <= limit("max_physics_steps"):  # physics_dt = 5e-324 s makes it inf
+    # Not ARMLAWS_MAX_PHYSICS_STEPS: that bounds a run's steps (check_physics_steps), and a default
+    # LoopSettings() must not read the environment. Above 2^53 a float ratio is no whole number.
+    if not ratio <= MAX_COUNT:  # physics_dt = 5e-324 s makes it inf
         raise ConfigError(f"physics_dt={physics_dt!r} s is too small for control_period={control_period} s "
                           f"({ratio:.3g} steps per period)")
     n = round(ratio)

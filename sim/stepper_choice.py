@@ -19,9 +19,10 @@ VARIABLE = "ARMLAWS_COMPILED_STEP"
 CHOICES = ("auto", "off", "require")
 
 
-def choice() -> str:
-    """The value of ``ARMLAWS_COMPILED_STEP`` (``auto`` when unset); ConfigError for another."""
-    text = os.environ.get(VARIABLE, "auto")
+def choice(environ=None) -> str:
+    """The value of ``ARMLAWS_COMPILED_STEP`` in ``environ`` (default ``os.environ``; ``auto``
+    when unset); ConfigError for another."""
+    text = (os.environ if environ is None else environ).get(VARIABLE, "auto")
     if text not in CHOICES:
         raise ConfigError(f"{VARIABLE}={text!r} must be one of {', '.join(CHOICES)}")
     return text

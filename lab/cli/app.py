@@ -4,19 +4,35 @@ Every ``ArmlawsError`` (bad input, a refused design, a diverged run) becomes one
 stderr and its exit status (2 for bad input, refused designs and diverged runs); a diverged
 run still writes what it logged. Usage errors are one line too. Only the command being run
 is imported: ``armlaws --help`` reads the command registry alone.
+
+Before the command runs, every environment variable armlaws reads is checked
+(``armlaws.sim.environment``). SIGTERM, SIGHUP and Ctrl-C stop any command at any stage with one
+line saying where (``armlaws.lab.cli.stops``) and exit status 128 + the signal. numpy's
+floating-point warnings (overflow, invalid value) are not printed: a run that produces them
+diverges, and its one line says when and why.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 
 from armlaws.lab.cli.commands import COMMANDS
-from armlaws.sim import stepper_choice
+from armlaws.sim import environment, stops
 from armlaws.sim.errors import ArmlawsError
 
 EXIT_BAD_INPUT = 2
-EXIT_INTERRUPTED = 130
+EXIT_INTERRUPTED = 130  # 128 + SIGINT; SIGTERM 143, SIGHUP 129 (armlaws.sim.stops)
+
+# numpy's floating-point RuntimeWarnings (a diverging run overflows before the loop sees it):
+# the divergence line replaces them. Also set in sweep workers (armlaws.lab.sweep.executors).
+NUMPY_WARNINGS = r"(overflow|invalid value|divide by zero|underflow) encountered"
+
+
+def quiet_numpy_warnings() -> None:
+    """Ignore numpy's floating-point RuntimeWarnings in this process (all threads)."""
+    warnings.filterwarnings("ignore", message=NUMPY_WARNINGS, category=RuntimeWarning)
 
 
 class OneLineErrors(argparse.ArgumentParser):
@@ -57,11 +73,18 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     args.argv = argv
     try:
-        stepper_choice.choice()  # ARMLAWS_COMPILED_STEP, before a command writes or starts anything
-        return args.run(args)
+        with stops.on_signals(), warnings.catch_warnings():
+            quiet_numpy_warnings()
+            environment.check()  # every ARMLAWS_* variable, before a command writes or starts anything
+            return args.run(args)
     except ArmlawsError as exc:
         print(f"armlaws {args.command}: error: {exc}", file=sys.stderr)
         return getattr(exc, "exit_status", EXIT_BAD_INPUT)
-    except KeyboardInterrupt:
-        print(f"armlaws {args.command}: interrupted", file=sys.stderr)
+    except stops.Stopped as exc:
+        print(f"armlaws {args.command}: stopped by {exc}{stops.where(exc)}; the files already "
+              "complete are kept", file=sys.stderr)
+        return stops.exit_status(exc)
+    except KeyboardInterrupt as exc:
+        print(f"armlaws {args.command}: interrupted{stops.where(exc)}; the files already complete "
+              "are kept", file=sys.stderr)
         return EXIT_INTERRUPTED

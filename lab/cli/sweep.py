@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
-import signal
 import sys
 
 from armlaws.lab.batch import batch_size, default_threads
@@ -12,37 +10,9 @@ from armlaws.lab.sweep import batched
 from armlaws.lab.sweep.executors import check_workers, open_executor
 from armlaws.lab.sweep.lock import folder_lock
 from armlaws.lab.sweep.run import SUMMARY, finished, load_spec, run_sweep
+from armlaws.sim import stops
 from armlaws.sim.batch.threads import check_threads
 from armlaws.viz.sweep_plots import save_summary_plots
-
-# Signals that stop a sweep cleanly: no new point starts, the workers end, the records already
-# written stay and --resume continues; exit status 128 + the signal's number. (SIGINT, Ctrl-C,
-# is KeyboardInterrupt: the same path, status 130.)
-STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
-
-
-class Stopped(Exception):
-    """A stop signal arrived (``signum``)."""
-
-    def __init__(self, signum):
-        self.signum = signum
-        super().__init__(signal.Signals(signum).name)
-
-
-@contextlib.contextmanager
-def _stop_on_signals():
-    """Turn STOP_SIGNALS into ``Stopped`` in the main thread for the duration of the block."""
-    def stop(signum, frame):
-        for sig in STOP_SIGNALS:  # a second signal must not interrupt the cleanup
-            signal.signal(sig, signal.SIG_IGN)
-        raise Stopped(signum)
-
-    previous = {sig: signal.signal(sig, stop) for sig in STOP_SIGNALS}
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
 
 
 def _progress(total, done):
@@ -67,17 +37,21 @@ def run(args) -> int:
     (out / "points").mkdir(parents=True, exist_ok=True)
     try:
         # The lock before the executor: a busy folder is refused before any worker starts.
-        with _stop_on_signals(), folder_lock(out, print), open_executor(args.workers, args.dask) as executor:
+        # SIGTERM and SIGHUP stop it cleanly (armlaws.sim.stops): no new point starts, the
+        # workers end, the records already written stay and --resume continues.
+        with stops.stage("running the points"), folder_lock(out, print), \
+                open_executor(args.workers, args.dask) as executor:
             records = run_sweep(spec, out, executor, resume=args.resume, progress=_progress,
                                 notify=print, lock=False, batch=batch, threads=threads, workers=workers)
-    except Stopped as stop:
+    except stops.Stopped as stop:
         kept = len(finished(out, points))
-        print(f"armlaws sweep: stopped by {stop}: {kept} of {len(points)} points are recorded in "
-              f"{out / 'points'}; run the same command with --resume to continue", file=sys.stderr)
-        return 128 + stop.signum
-    plots = save_summary_plots(out / "table.csv", spec.axes,
-                               [f"joints_max.{m}" for m in SUMMARY] + ["real_time_factor"],
-                               out / "plots")
+        print(f"armlaws sweep: stopped by {stop}: {kept} of {len(points)} points are "
+              f"recorded in {out / 'points'}; run the same command with --resume to continue", file=sys.stderr)
+        return stops.exit_status(stop)
+    with stops.stage(f"plotting into {out / 'plots'} (the table and every record are written)"):
+        plots = save_summary_plots(out / "table.csv", spec.axes,
+                                   [f"joints_max.{m}" for m in SUMMARY] + ["real_time_factor"],
+                                   out / "plots")
     failed = [r for r in records if r["status"] in ("failed", "lost")]
     diverged = [r for r in records if r["status"] == "diverged"]
     tables = "table.csv" + (", table.parquet" if (out / "table.parquet").is_file() else "")

@@ -35,6 +35,7 @@ import dataclasses
 import hashlib
 import itertools
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -126,7 +127,7 @@ def load_spec(path) -> Spec:
     experiment file (``armlaws simulate --config``); ``[base]`` goes on top.
     """
     path = Path(path)
-    if not path.is_file():
+    if not os.path.lexists(path):  # a folder, a FIFO, /dev/zero: read_toml names what it is
         raise ConfigError(f"sweep spec {str(path)!r}: file not found")
     data = read_toml(path, "sweep spec")
     if "experiment" in data:

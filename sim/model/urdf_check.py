@@ -26,7 +26,9 @@ import numpy as np
 import pinocchio as pin
 from lxml import etree
 
-from armlaws.sim.errors import URDFError
+from armlaws.sim.errors import ConfigError, URDFError
+from armlaws.sim.io.input_file import InputFileError, read_input
+from armlaws.sim.limits import ENVIRONMENT, check_memory, limit
 from armlaws.sim.model.kinematic_tree import MOVABLE, check_tree, read_joints
 
 # Numeric attributes of URDF elements: element tag -> attribute -> (how many numbers, unit).
@@ -208,7 +210,74 @@ def build_model(path, xml: str | None = None):
         raise URDFError(path, None, f"Pinocchio cannot build the model ({why or error})") from None
     for line in lines:  # warnings of a model that built: keep them visible
         print(line, file=sys.stderr)
+    try:
+        check_memory(DATA_COPIES * data_bytes(model.nv), f"a model of {model.nv} joints ({DATA_COPIES} Pinocchio "
+                     "Data of it in a run)")
+    except ConfigError as exc:
+        raise URDFError(path, None, str(exc)) from None
     return model
+
+
+# A Pinocchio Data grows as nv^3 (its per-joint nv x nv blocks). Measured with Pinocchio 4.1 on
+# revolute chains: 34 MB at nv = 100, 235 MB at nv = 200 (about 30 nv^3 bytes).
+DATA_BYTES_PER_NV3 = 32
+# Data a run creates: the robot's, the controller's copy, the plant's, their gravity-free twins
+# (measured: a PD run of a 500-joint chain reached 24 GB, about 6 of 3.9 GB), with a margin.
+DATA_COPIES = 8
+
+
+def data_bytes(nv: int) -> int:
+    """[B] estimated memory of one ``pinocchio.Data`` of a model with ``nv`` joints."""
+    return DATA_BYTES_PER_NV3 * nv ** 3
+
+
+# No entities, no network, libxml2's own depth and size guards on (huge_tree=False).
+_PARSER = dict(resolve_entities=False, no_network=True, huge_tree=False, remove_comments=True)
+
+
+def check_size(path, root) -> None:
+    """URDFError when the XML nests deeper than ``ARMLAWS_MAX_NESTING`` or has more links or joints
+    than ``ARMLAWS_MAX_URDF_LINKS`` (``armlaws.sim.limits``): Pinocchio and urdfdom recurse once per
+    link of a chain, and a chain of 5,000 links overflows their stack (a crash, no message)."""
+    most = limit("max_nesting")
+    depth = 0
+    for event, _ in etree.iterwalk(root, events=("start", "end")):
+        depth += 1 if event == "start" else -1
+        if depth > most:
+            raise URDFError(path, None, f"elements nest deeper than {most} levels; the limit is {most} "
+                                        f"({ENVIRONMENT['max_nesting']} raises it)")
+    cap = limit("max_urdf_links")
+    for kind in ("link", "joint"):
+        count = sum(1 for _ in root.iterchildren(kind))
+        if count > cap:
+            raise URDFError(path, None, f"{count:,} {kind}s; the limit is {cap:,} "
+                                        f"({ENVIRONMENT['max_urdf_links']} raises it)")
+
+
+def read_urdf(path):
+    """The ``<robot>`` element of the URDF file ``path``, read by
+    ``armlaws.sim.io.input_file.read_input`` (a regular file within the size limit) and checked
+    by ``check_size`` before anything else parses it.
+
+    Raises
+    ------
+    URDFError
+        Not a readable regular file, too large, not XML, not ``<robot>``, too deep or too many links.
+    """
+    if not os.path.lexists(path):
+        raise URDFError(path, None, "file not found")
+    try:
+        raw = read_input(path, "URDF")
+    except InputFileError as exc:
+        raise URDFError(path, None, exc.reason.removeprefix("cannot be read: ")) from None
+    try:
+        root = etree.fromstring(raw, etree.XMLParser(**_PARSER))
+    except etree.XMLSyntaxError as exc:
+        raise URDFError(path, f"XML line {exc.lineno}", str(exc.msg)) from None
+    if root is None or root.tag != "robot":
+        raise URDFError(path, None, f"the root element is <{getattr(root, 'tag', None)}>, not <robot>")
+    check_size(path, root)
+    return root
 
 
 def check_urdf(path) -> yourdfpy.URDF:  # noqa: F821 (yourdfpy imported lazily)
@@ -217,24 +286,16 @@ def check_urdf(path) -> yourdfpy.URDF:  # noqa: F821 (yourdfpy imported lazily)
     Raises
     ------
     URDFError
-        The file is missing, is not XML, fails ``check_structure``, is not a
+        The file is missing, is not a regular file, is too large (``read_urdf``), is not XML,
+        nests too deep or has too many links (``check_size``), fails ``check_structure``, is not a
         valid URDF, or a link moved by a joint has no inertial, a
         non-positive mass, or an inertia that is not positive definite.
     """
     import yourdfpy  # yourdfpy loads trimesh (about 0.5 s): only when a URDF is checked
 
+    root = read_urdf(path)
     path = Path(path)
-    if not path.is_file():
-        raise URDFError(path, None, "file not found")
-    try:
-        tree = etree.parse(str(path))
-    except etree.XMLSyntaxError as exc:
-        raise URDFError(path, f"XML line {exc.lineno}", str(exc.msg)) from None
-    except OSError as exc:
-        raise URDFError(path, None, f"cannot read the file ({exc})") from None
-    if tree.getroot().tag != "robot":
-        raise URDFError(path, None, f"the root element is <{tree.getroot().tag}>, not <robot>")
-    check_structure(path, tree.getroot())
+    check_structure(path, root)
     try:
         urdf = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
                                   load_collision_meshes=False)
