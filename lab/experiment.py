@@ -70,12 +70,22 @@ def yes_no(text: str) -> bool:
     return words[text.lower()]
 
 
+class ActuatorBlock(dict):
+    """An ``[actuators]`` block read from a file: the table, and ``source`` (the file), which the
+    actuator's refusals name (``armlaws.sim.actuators.build.actuator``)."""
+
+    def __init__(self, table, source: str):
+        super().__init__(table)
+        self.source = source
+
+
 def actuators_option(text: str):
     """``--actuators none|robot|FILE.toml``: none, the robot parameter file's block, or a file's."""
     if text in ("none", "robot"):
         return None if text == "none" else "robot"
     data = read_toml(text, "actuator file")
-    return data.get("actuators", data)
+    block = data.get("actuators", data)
+    return ActuatorBlock(block, text) if isinstance(block, dict) else block
 
 
 class _ActuatorSpec(Check):

@@ -103,6 +103,9 @@ def experiment_from_dict(data: dict, source: str | None = "config"):
     kwargs["loop"] = _build(LoopSettings, data.get("loop", {}), "loop", where, source)
     plant = dict(data.get("plant", {}))
     disturbances = plant.get("disturbances", ())
+    if isinstance(disturbances, dict) and not disturbances:  # not a default 1 N m pulse on every joint
+        raise ConfigError(say("[plant] disturbances = {} is an empty table; give one "
+                              "[[plant.disturbances]] table per disturbance (with its kind), or [] for none"))
     if isinstance(disturbances, dict):
         disturbances = [disturbances]
     if isinstance(disturbances, (list, tuple)):

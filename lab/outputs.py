@@ -3,7 +3,9 @@
 ``prepare_folder`` and ``prepare_file`` run before any simulation time is spent: a path that
 exists as a file, lies under a file, cannot be created or written (a read-only file system,
 ``/proc``, ``/dev/null``) or whose name is too long is refused in one line (``OutputError``,
-exit status 2). Every file is then written atomically (``armlaws.sim.io.atomic``), so a full
+exit status 2). Symbolic links are resolved once (``resolve_output``) and the place they lead
+to is checked like any other path and returned: the command writes there (a link to nothing
+or a loop of links is refused). Every file is then written atomically (``armlaws.sim.io.atomic``), so a full
 disk or a kill never leaves a truncated file under its final name, and the files already
 complete stay.
 """
@@ -18,7 +20,8 @@ from pathlib import Path
 
 from armlaws.sim.errors import OutputError
 from armlaws.sim.io import strict_json
-from armlaws.sim.io.atomic import write_text
+from armlaws.sim.io.atomic import make_folder, write_text
+from armlaws.sim.io.input_file import NAME_MAX, PATH_MAX
 from armlaws.sim.references.registry import task_references
 from armlaws.viz.plots import save_response
 
@@ -29,17 +32,43 @@ def _reason(exc: OSError) -> str:
     return exc.strerror or type(exc).__name__
 
 
+def _shown(text: str) -> str:
+    return f"{text[:80]}{'...' if len(text) > 80 else ''}"
+
+
+def resolve_output(path, option: str) -> Path:
+    """``path`` with its symbolic links resolved, once: the outputs are checked and written
+    where they land. OutputError for a name the file system refuses (before asking it), and
+    for a link to nothing or a loop of links at the end of the path (the path itself would
+    report "does not exist" then fail when written)."""
+    text = str(path)
+    encoded = os.fsencode(text)
+    if len(encoded) >= PATH_MAX or any(len(part) > NAME_MAX for part in encoded.split(b"/")):
+        raise OutputError(f"{option} {_shown(text)}: the name is too long")
+    if os.path.islink(text):
+        try:
+            target = os.path.realpath(text, strict=True)
+        except OSError as exc:
+            why = "a loop of symbolic links" if exc.errno == errno.ELOOP else \
+                f"a symbolic link to {os.readlink(text)!r}, which does not exist"
+            raise OutputError(f"{option} {_shown(text)}: is {why}") from None
+        return Path(target)
+    resolved = os.path.realpath(text)  # links along the way; the end may not exist yet
+    return Path(text) if resolved == os.path.abspath(text) else Path(resolved)  # no link: as given
+
+
 def prepare_folder(path, option: str = "--out") -> Path:
-    """Create the output folder ``path`` if needed and check that files can be written in it."""
+    """Check that the output folder ``path`` can be created and written; returns it, symbolic
+    links resolved (``resolve_output``): write there."""
     text = str(path)
     if not text.strip():
         raise OutputError(f"{option} is empty; expected a folder")
     try:
-        return _prepare_folder(Path(path), text, option)
+        return _prepare_folder(resolve_output(path, option), text, option)
     except OSError as exc:  # stat() itself fails on a name too long, a loop of links, ...
         if isinstance(exc, OutputError):
             raise
-        raise OutputError(f"{option} {text[:80]}{'...' if len(text) > 80 else ''}: {_reason(exc)}") from None
+        raise OutputError(f"{option} {_shown(text)}: {_reason(exc)}") from None
 
 
 def _prepare_folder(path: Path, text: str, option: str) -> Path:
@@ -69,22 +98,19 @@ def prepare_file(path, option: str = "--html") -> Path:
     text = str(path)
     if not text.strip():
         raise OutputError(f"{option} is empty; expected a file name")
-    path = Path(path)
-    if len(path.name.encode()) > os.pathconf("/", "PC_NAME_MAX"):
-        raise OutputError(f"{option} {text[:80]}...: the name is too long")
+    path = resolve_output(path, option)
     if path.is_dir():
         raise OutputError(f"{option} {text}: is a folder; expected a file name")
     if path.exists() and not path.is_file():
         raise OutputError(f"{option} {text}: exists and is not a regular file")
-    prepare_folder(path.parent if str(path.parent) else ".", option=f"{option}'s folder")
+    prepare_folder(path.parent, option=f"{option}'s folder")
     return path
-
 
 
 def write_run(result, out, title: str = "") -> list:
     """Write a result's log, metrics and plot into the folder ``out``; returns the files."""
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     files = [result.trajectory.to_csv(out / "trajectory.csv"),
              write_text(out / "metrics.json", strict_json.dumps(result.metrics, indent=2) + "\n")]
     if len(result.trajectory):

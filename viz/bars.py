@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from armlaws.sim.errors import ConfigError
+from armlaws.sim.io.atomic import make_folder
 from armlaws.viz.plots import _pyplot, save_figure
 
 SERIES = (  # key, label, colour, hatch, tick label
@@ -119,7 +120,7 @@ def table3_bar_chart(rows, path, series=SERIES, **kwargs) -> Path:
     plt = _pyplot()
     fig = table3_figure(rows, series, **kwargs)
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_folder(path.parent)
     save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path

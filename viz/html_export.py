@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from armlaws.sim.io.atomic import write_text
+from armlaws.sim.io.atomic import make_folder, write_text
 from armlaws.viz.animation import TRAIL_CHUNK, run_animation
 from armlaws.viz.recorder import SceneRecorder
 from armlaws.viz.replay import DEFAULT_FPS
@@ -60,7 +60,7 @@ def replay_html(robot, trajectory, fps: float = DEFAULT_FPS, settings: ViewSetti
 def export_html(robot, trajectory, path, **kwargs) -> Path:
     """Write ``replay_html(robot, trajectory, **kwargs)`` to ``path``; returns the path."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_folder(path.parent)
     write_text(path, replay_html(robot, trajectory, **kwargs))
     return path
 

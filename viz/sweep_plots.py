@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from armlaws.sim.io.atomic import make_folder
 from armlaws.sim.io.csv_table import read_table
 from armlaws.viz.plots import _pyplot, save_figure
 
@@ -29,7 +30,7 @@ def save_summary_plots(table_csv, axes, metrics, out_dir) -> list:
 
     _, rows = read_table(table_csv)
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    make_folder(out_dir)
     written = []
     for axis in axes:
         xs_all = [_value(r.get(axis)) for r in rows]

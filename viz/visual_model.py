@@ -13,6 +13,7 @@ from pathlib import Path
 import pinocchio as pin
 
 from armlaws.sim.errors import URDFError
+from armlaws.sim.model.urdf_check import check_meshes, library_message
 
 
 def example_robot_data_dir() -> Path:
@@ -84,7 +85,8 @@ def visual_model(robot):
     """
     path = str(robot.urdf_path)
     dirs = package_dirs_for(robot)
+    check_meshes(path, None, dirs, "visual")  # regular files within the size limit, before the mesh loader
     try:
         return pin.buildGeomFromUrdf(robot.model, path, pin.GeometryType.VISUAL, package_dirs=dirs)
     except (ValueError, RuntimeError, OSError) as exc:
-        raise URDFError(path, "visual geometry", f"{exc} (package dirs: {', '.join(dirs)})") from None
+        raise URDFError(path, "visual geometry", f"{library_message(exc)} (package dirs: {', '.join(dirs)})") from None

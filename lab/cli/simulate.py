@@ -114,7 +114,7 @@ def run_and_write(args, exp) -> int:
 
 def run(args) -> int:
     exp = experiment_of(args)
-    prepare_folder(args.out)  # before the run: a bad folder costs no simulation time
+    args.out = prepare_folder(args.out)  # before the run: a bad folder costs no simulation time
     if args.html is not None:
-        prepare_file(args.html)
+        args.html = prepare_file(args.html)  # symbolic links resolved: written where they lead
     return run_and_write(args, exp)

@@ -9,7 +9,7 @@ from armlaws.lab.outputs import prepare_folder
 from armlaws.lab.sweep import batched
 from armlaws.lab.sweep.executors import check_workers, open_executor
 from armlaws.lab.sweep.lock import folder_lock
-from armlaws.lab.sweep.run import SUMMARY, finished, load_spec, run_sweep
+from armlaws.lab.sweep.run import SUMMARY, finished, load_spec, points_folder, run_sweep
 from armlaws.sim import stops
 from armlaws.sim.batch.threads import check_threads
 from armlaws.viz.sweep_plots import save_summary_plots
@@ -34,7 +34,7 @@ def run(args) -> int:
                                                      f"{threads} thread{'s' if threads != 1 else ''} per batch")
     print(f"sweep {spec.name!r}: {len(points)} points over {', '.join(spec.axes) or 'no axis'}, "
           f"on {where}; {how}")
-    (out / "points").mkdir(parents=True, exist_ok=True)
+    points_folder(out)
     try:
         # The lock before the executor: a busy folder is refused before any worker starts.
         # SIGTERM and SIGHUP stop it cleanly (armlaws.sim.stops): no new point starts, the
@@ -54,10 +54,11 @@ def run(args) -> int:
                                    out / "plots")
     failed = [r for r in records if r["status"] in ("failed", "lost")]
     diverged = [r for r in records if r["status"] == "diverged"]
+    stopped = [r for r in records if r["status"] == "stopped"]
     tables = "table.csv" + (", table.parquet" if (out / "table.parquet").is_file() else "")
     print(f"wrote {out}/{tables} and {len(plots)} plots in {out}/plots: "
-          f"{len(records) - len(failed) - len(diverged)} ok, {len(diverged)} diverged, "
-          f"{len(failed)} failed")
+          f"{len(records) - len(failed) - len(diverged) - len(stopped)} ok, {len(diverged)} diverged, "
+          + (f"{len(stopped)} stopped (--collisions stop), " if stopped else "") + f"{len(failed)} failed")
     for r in failed[:5]:
         print(f"  point {r['index']} failed: {r['error']}")
     return 0

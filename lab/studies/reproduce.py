@@ -24,7 +24,7 @@ from armlaws.lab.studies.mpc_reading import TABLE3_READINGS as MPC_READINGS
 from armlaws.lab.studies.mpc_reading_report import conclusion, mpc_reading_study, write_mpc_reading
 from armlaws.lab.studies.paper import LABELS, TABLE3, table3_rows
 from armlaws.sim.io import strict_json
-from armlaws.sim.io.atomic import write_text
+from armlaws.sim.io.atomic import make_folder, write_text
 from armlaws.sim.perturbations import PlantSettings
 from armlaws.viz.bars import mpc_reading_series, table3_bar_chart
 from armlaws.viz.physical_arm_plot import save_physical_arm
@@ -61,7 +61,7 @@ def _step(law: str, **changes) -> Experiment:
 def reproduce(out) -> dict:
     """Run everything and write the files; returns the summary figures as a dict."""
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     start = time.perf_counter()
 
     # Readings of the MPC (issue 12): each r_w from the documented search on the linear loop.

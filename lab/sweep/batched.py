@@ -13,7 +13,7 @@ import traceback
 
 from armlaws.lab.batch import plan, run_experiments
 from armlaws.lab.sweep.spec import experiment_of
-from armlaws.sim.errors import ArmlawsError
+from armlaws.sim.errors import ArmlawsError, RunStopped
 
 
 def tasks(points, batch: int | None = None, workers: int = 1) -> tuple:
@@ -56,7 +56,7 @@ def run_points(points, flat_metrics, threads: int | None = None) -> list:
             continue
         rec["metrics"] = flat_metrics(outcome.metrics)
         if outcome.error is not None:
-            rec["status"], rec["error"] = "diverged", str(outcome.error)
+            rec["status"], rec["error"] = status_of(outcome.error), str(outcome.error)
     share = (time.perf_counter() - start) / max(1, len(points))
     for rec in records:
         rec["metrics"]["point_wall_time_s"] = share
@@ -67,3 +67,9 @@ def _failed(record, exc) -> None:
     record["status"] = "failed"
     record["error"] = f"{type(exc).__name__}: {exc}"
     record["traceback"] = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__, limit=-3))
+
+
+def status_of(error) -> str:
+    """A finished point's status from its result's error: "stopped" by a monitor (``--collisions
+    stop``, a contact, not a failure of the law), else "diverged"."""
+    return "stopped" if isinstance(error, RunStopped) else "diverged"

@@ -12,10 +12,12 @@ run ends normally.
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
 import json
 import os
 import socket
+import stat
 import time
 from pathlib import Path
 
@@ -37,6 +39,36 @@ def _owner(text: str) -> str:
         return "owner unknown"
 
 
+class LockRefused(ArmlawsError, OSError):
+    """``sweep.lock`` is not a lock file this sweep may use (a symbolic link, a folder, a FIFO)."""
+
+
+def _open_lock(path: Path) -> int:
+    """A descriptor of the lock file ``path``: created with ``O_CREAT | O_EXCL | O_NOFOLLOW``, or,
+    when it exists, opened without following a link and without blocking, and kept only if it is
+    a regular file. A link planted as ``sweep.lock`` would otherwise make the sweep overwrite the
+    file it points to with the lock's JSON."""
+    flags = os.O_RDWR | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC
+    try:
+        return os.open(path, flags | os.O_CREAT | os.O_EXCL, 0o644)
+    except FileExistsError:
+        pass
+    except OSError as exc:
+        raise LockRefused(f"cannot create the lock {path}: {exc.strerror}") from None
+    try:
+        fd = os.open(path, flags)
+    except FileNotFoundError:  # removed by its owner meanwhile: create it
+        return _open_lock(path)
+    except OSError as exc:
+        what = {errno.ELOOP: "is a symbolic link", errno.EISDIR: "is a folder"}.get(exc.errno, exc.strerror)
+        raise LockRefused(f"the lock {path} {what}, not a lock file; remove it, or choose another "
+                          "--out") from None
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise LockRefused(f"the lock {path} is not a regular file; remove it, or choose another --out")
+    return fd
+
+
 @contextlib.contextmanager
 def folder_lock(folder, notify=None):
     """Hold ``folder``'s sweep lock for the duration of the block.
@@ -52,10 +84,12 @@ def folder_lock(folder, notify=None):
     ------
     FolderBusy
         Another process holds the lock; the message names it.
+    LockRefused
+        ``sweep.lock`` is a symbolic link, a folder or another file that is not a lock.
     """
     path = Path(folder) / LOCK_NAME
     while True:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        fd = _open_lock(path)
         try:
             fcntl.lockf(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:

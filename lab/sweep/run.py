@@ -27,9 +27,9 @@ from armlaws.lab.experiment import run
 from armlaws.lab.sweep import batched
 from armlaws.lab.sweep.lock import folder_lock
 from armlaws.lab.sweep.spec import Point, Spec, experiment_of, load_spec, parse_spec
-from armlaws.sim.errors import ConfigError
+from armlaws.sim.errors import ConfigError, OutputError
 from armlaws.sim.io import strict_json
-from armlaws.sim.io.atomic import write_text
+from armlaws.sim.io.atomic import write_bytes, write_text
 from armlaws.sim.io.csv_table import read_table, write_dict_rows
 
 __all__ = ["Point", "Spec", "experiment_of", "load_spec", "parse_spec", "run_point", "run_sweep",
@@ -44,7 +44,8 @@ TIMING = ("wall_time_s", "real_time_factor", "point_wall_time_s")
 
 
 def run_point(point: Point) -> dict:
-    """Run one point (in a worker): its record, with ``status`` "ok" or "failed".
+    """Run one point (in a worker): its record, with ``status`` "ok", "diverged", "stopped" (by a
+    monitor: ``--collisions stop``) or "failed".
 
     Never raises for a bad point: the error is in the record.
     """
@@ -55,7 +56,7 @@ def run_point(point: Point) -> dict:
         result = run(experiment_of(point))
         record["metrics"] = flat_metrics(result.metrics)
         if result.error is not None:
-            record["status"], record["error"] = "diverged", str(result.error)
+            record["status"], record["error"] = batched.status_of(result.error), str(result.error)
     except Exception as exc:  # a failing point is recorded, not raised
         record["status"] = "failed"
         record["error"] = f"{type(exc).__name__}: {exc}"
@@ -87,7 +88,7 @@ def record_path(out: Path, index: int) -> Path:
     return Path(out) / "points" / f"{index:06d}.json"
 
 
-STATUSES = ("ok", "failed", "diverged")  # of a finished point ("lost" ones run again)
+STATUSES = ("ok", "failed", "diverged", "stopped")  # of a finished point ("lost" ones run again)
 
 
 def is_record_of(rec, point: Point) -> bool:
@@ -119,6 +120,20 @@ def finished(out, points) -> dict:
         if is_record_of(rec, p):
             done[p.index] = rec
     return done
+
+
+def points_folder(out) -> Path:
+    """``out/points``, created if missing; OutputError if it is a symbolic link or not a folder
+    (the records would land wherever it leads)."""
+    folder = Path(out) / "points"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot create {folder}: {exc.strerror or exc}") from None
+    if folder.is_symlink() or not folder.is_dir():
+        raise OutputError(f"{folder} is {'a symbolic link' if folder.is_symlink() else 'not a folder'}; "
+                          "a sweep writes its records in a folder of its own: remove it, or choose another --out")
+    return folder
 
 
 def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None, notify=None,
@@ -166,7 +181,7 @@ def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None, no
     """
     out = Path(out)
     points = spec.points()
-    (out / "points").mkdir(parents=True, exist_ok=True)
+    points_folder(out)
     with folder_lock(out, notify) if lock else contextlib.nullcontext():
         return _run_locked(spec, points, out, executor, resume, progress, notify, batch, threads, workers)
 
@@ -253,8 +268,9 @@ def write_table(records, axes, out) -> list:
     kinds = {c: _column_kind([row.get(c) for row in rows]) for c in columns}
     table = pa.Table.from_pylist([{c: _parquet_cell(row.get(c), kinds[c]) for c in columns}
                                   for row in rows])
-    pq.write_table(table, out / "table.parquet")
-    written.append(out / "table.parquet")
+    buffer = pa.BufferOutputStream()  # then written atomically: a full disk names the file, table.csv stays
+    pq.write_table(table, buffer)
+    written.append(write_bytes(out / "table.parquet", buffer.getvalue().to_pybytes()))
     return written
 
 

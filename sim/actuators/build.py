@@ -82,8 +82,8 @@ def actuator(spec, robot, dt: float = 0.001):
         return None
     if spec == "robot":
         block, source = robot_block(robot)
-    elif isinstance(spec, dict):
-        block, source = spec, "the experiment's [actuators]"
+    elif isinstance(spec, dict):  # a block read from a file carries it as .source (named in refusals)
+        block, source = spec, getattr(spec, "source", None) or "the experiment's [actuators]"
     else:
         raise ConfigError(f"actuators={spec!r}; expected none, \"robot\" or an [actuators] table")
     model = block.get("model")

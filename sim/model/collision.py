@@ -24,6 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from armlaws.sim.errors import ConfigError
+from armlaws.sim.model.urdf_check import check_meshes, library_message
 
 TABLE = "table"
 
@@ -73,10 +74,12 @@ class CollisionModel:
     def __init__(self, robot, q_ref, table_height="base"):
         xml = robot.source_xml()
         full = pin.buildModelFromXML(xml)
+        check_meshes(robot.urdf_path, xml, robot.package_dirs)  # no /dev/zero or FIFO to the mesh loader
         try:
             geom_full = pin.buildGeomFromUrdfString(full, xml, pin.COLLISION, package_dirs=list(robot.package_dirs))
         except Exception as exc:  # a mesh that will not load: say which robot, in one line
-            raise ConfigError(f"{robot.urdf_path}: collision geometry cannot be built: {exc}") from None
+            raise ConfigError(f"{robot.urdf_path}: collision geometry cannot be built: "
+                              f"{library_message(exc)}") from None
         if robot.locked_ids:
             model, (geom,) = pin.buildReducedModel(full, [geom_full], list(robot.locked_ids), robot.q_full)
         else:

@@ -19,6 +19,7 @@ limit (absent, or 0 as many URDFs write for "unknown") gets
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -93,10 +94,26 @@ def split_spec(spec) -> tuple:
     if spec is None:
         return None, None
     text = str(spec)
-    if "@" in text and not Path(text).is_file():
+    if "@" in text and not _is_file(text):
         name, tip = text.rsplit("@", 1)
         return name, tip or None
     return text, None
+
+
+def _is_file(path) -> bool:
+    """Whether ``path`` names a file; False for a name the system refuses (too long: a robot
+    name of 300 characters is an unknown name, not an OSError)."""
+    try:
+        return Path(path).is_file()
+    except OSError:
+        return False
+
+
+def _exists(path) -> bool:
+    try:
+        return os.path.lexists(path)
+    except (OSError, ValueError):
+        return False
 
 
 def locate(spec):
@@ -104,9 +121,14 @@ def locate(spec):
     if spec is None:
         spec = DEFAULT_ROBOT
     path = Path(spec).expanduser()
-    if path.suffix.lower() == ".urdf" or path.is_file():  # check_urdf says if it is missing
+    if path.suffix.lower() == ".urdf" or _is_file(path):  # check_urdf says if it is missing
         return Entry(path.stem, path, package_dirs())
-    return find(str(spec))
+    try:
+        return find(str(spec))
+    except ConfigError:
+        if _exists(path):  # a folder, a FIFO, /dev/zero: check_urdf says what it is
+            return Entry(path.stem or str(path), path, package_dirs())
+        raise
 
 
 def resolve(spec=None, lock=None, tip=None, q_locked=None) -> Resolution:

@@ -27,7 +27,7 @@ import pinocchio as pin
 from lxml import etree
 
 from armlaws.sim.errors import ConfigError, URDFError
-from armlaws.sim.io.input_file import InputFileError, read_input
+from armlaws.sim.io.input_file import InputFileError, check_input, check_name, read_input
 from armlaws.sim.limits import ENVIRONMENT, check_memory, limit
 from armlaws.sim.model.kinematic_tree import MOVABLE, check_tree, read_joints
 
@@ -254,6 +254,12 @@ def check_size(path, root) -> None:
                                         f"({ENVIRONMENT['max_urdf_links']} raises it)")
 
 
+def shown_path(path) -> str:
+    """A path as a message shows it: cut to 80 characters when longer."""
+    text = str(path)
+    return text if len(text) <= 80 else f"{text[:60]}... ({len(text)} characters)"
+
+
 def read_urdf(path):
     """The ``<robot>`` element of the URDF file ``path``, read by
     ``armlaws.sim.io.input_file.read_input`` (a regular file within the size limit) and checked
@@ -264,12 +270,13 @@ def read_urdf(path):
     URDFError
         Not a readable regular file, too large, not XML, not ``<robot>``, too deep or too many links.
     """
-    if not os.path.lexists(path):
-        raise URDFError(path, None, "file not found")
     try:
+        check_name(path, "URDF")
+        if not os.path.lexists(path):
+            raise URDFError(path, None, "file not found")
         raw = read_input(path, "URDF")
     except InputFileError as exc:
-        raise URDFError(path, None, exc.reason.removeprefix("cannot be read: ")) from None
+        raise URDFError(shown_path(path), None, exc.reason.removeprefix("cannot be read: ")) from None
     try:
         root = etree.fromstring(raw, etree.XMLParser(**_PARSER))
     except etree.XMLSyntaxError as exc:
@@ -312,3 +319,55 @@ def check_urdf(path) -> yourdfpy.URDF:  # noqa: F821 (yourdfpy imported lazily)
             raise URDFError(path, f"joint {joint.name!r}", f"child link {joint.child!r} does not exist")
         check_inertial(path, links[joint.child])
     return urdf
+
+
+def mesh_candidates(filename: str, urdf_dir, package_dirs) -> list:
+    """Where a ``<mesh filename=...>`` may be read from: ``package://PKG/REST`` in each package
+    folder, ``file://`` and absolute paths as they are, a relative path beside the URDF and in
+    each package folder (as Pinocchio looks them up)."""
+    if filename.startswith("package://"):
+        rest = filename[len("package://"):]
+        return [Path(d) / rest for d in package_dirs]
+    if filename.startswith("file://"):
+        return [Path(filename[len("file://"):])]
+    if Path(filename).is_absolute():
+        return [Path(filename)]
+    return [Path(urdf_dir) / filename] + [Path(d) / filename for d in package_dirs]
+
+
+def check_meshes(path, xml: str | None, package_dirs, tag: str = "collision") -> None:
+    """URDFError unless every mesh file the URDF's ``<tag>`` elements name, where it exists, is
+    a regular file within ``ARMLAWS_MAX_INPUT_BYTES`` (``armlaws.sim.io.input_file``): the mesh
+    loader would read ``/dev/zero`` or a FIFO forever. A mesh found nowhere is left to the
+    loader's own message."""
+    try:
+        root = etree.fromstring(xml.encode(), etree.XMLParser(**_PARSER)) if xml is not None else read_urdf(path)
+    except etree.XMLSyntaxError as exc:
+        raise URDFError(path, f"XML line {exc.lineno}", str(exc.msg)) from None
+    for el in root.iter(tag):
+        for mesh in el.iter("mesh"):
+            filename = mesh.get("filename") or ""
+            for candidate in mesh_candidates(filename, Path(path).parent, package_dirs):
+                try:
+                    exists = os.path.lexists(candidate)
+                except (OSError, ValueError):
+                    exists = False
+                if exists:
+                    try:
+                        check_input(candidate, "mesh")
+                    except InputFileError as exc:
+                        raise URDFError(path, f"{tag} mesh {shown_path(filename)}",
+                                        f"{shown_path(candidate)} {exc.reason}") from None
+                    break
+
+
+def library_message(exc) -> str:
+    """One line from a C++ library's multi-line error (coal's mesh loader writes "From file: ...
+    in function: ... at line: ... message: ... Hint: ..."): the message lines, joined."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    start = next((i for i, ln in enumerate(lines) if ln.startswith("message:")), None)
+    if start is None:
+        return lines[0] if lines else type(exc).__name__
+    body = [lines[start].removeprefix("message:").strip()]
+    body += [ln for ln in lines[start + 1:] if not ln.startswith("Hint:")]
+    return "; ".join(b.rstrip(".") for b in body if b)
