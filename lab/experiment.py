@@ -73,12 +73,22 @@ def yes_no(text: str) -> bool:
     return words[text.lower()]
 
 
+class ActuatorBlock(dict):
+    """An ``[actuators]`` block read from a file: the table, and ``source`` (the file), which the
+    actuator's refusals name (``armlaws.sim.actuators.build.actuator``)."""
+
+    def __init__(self, table, source: str):
+        super().__init__(table)
+        self.source = source
+
+
 def actuators_option(text: str):
     """``--actuators none|robot|FILE.toml``: none, the robot parameter file's block, or a file's."""
     if text in ("none", "robot"):
         return None if text == "none" else "robot"
     data = read_toml(text, "actuator file")
-    return data.get("actuators", data)
+    block = data.get("actuators", data)
+    return ActuatorBlock(block, text) if isinstance(block, dict) else block
 
 
 class _ActuatorSpec(Check):
@@ -286,6 +296,7 @@ def prepare(exp: Experiment, plant=None, cache: dict | None = None) -> Prepared:
     if key not in robots:
         robots[key] = load_robot(exp.robot, exp.locked)
     robot = robots[key]
+    check_samples(exp.duration, exp.loop.control_period, nv=robot.nv)  # the log's memory, now nv is known
     if np.any(np.asarray(exp.effort_scale, dtype=float) != 1.0):
         robot = scale_effort(robot, exp.effort_scale)
     check_per_joint(exp, robot)

@@ -32,7 +32,7 @@ import numpy as np
 from armlaws.sim import integrators
 from armlaws.sim.errors import ConfigError, NotBatchable, RunStopped, SimulationDiverged
 from armlaws.sim.fields import POSITIVE, Number, OneOf, Settings, require, setting
-from armlaws.sim.limits import check_physics_steps, check_samples, limit
+from armlaws.sim.limits import MAX_COUNT, check_physics_steps, check_samples
 from armlaws.sim.plant import Plant, PlantColumns
 from armlaws.sim.stepping import period_stepper
 from armlaws.sim.trajectory import Trajectory
@@ -45,7 +45,9 @@ def steps_per_period(control_period: float, physics_dt: float) -> int:
     control_period = require("control_period", control_period, POSITIVE, "s")
     physics_dt = require("physics_dt", physics_dt, POSITIVE, "s")
     ratio = control_period / physics_dt
-    if not ratio <= limit("max_physics_steps"):  # physics_dt = 5e-324 s makes it inf
+    # Not ARMLAWS_MAX_PHYSICS_STEPS: that bounds a run's steps (check_physics_steps), and a default
+    # LoopSettings() must not read the environment. Above 2^53 a float ratio is no whole number.
+    if not ratio <= MAX_COUNT:  # physics_dt = 5e-324 s makes it inf
         raise ConfigError(f"physics_dt={physics_dt!r} s is too small for control_period={control_period} s "
                           f"({ratio:.3g} steps per period)")
     n = round(ratio)
@@ -151,7 +153,7 @@ def simulate(plant, controller, reference, duration: float, settings: LoopSettin
     v = np.zeros(robot.nv) if v0 is None else np.array(v0, dtype=float)
     if q.shape != (robot.nq,) or v.shape != (robot.nv,):
         raise ConfigError(f"q0 and v0 must have shapes ({robot.nq},) and ({robot.nv},)")
-    n = check_samples(duration, settings.control_period)  # refused before allocating the log
+    n = check_samples(duration, settings.control_period, nv=robot.nv)  # refused before allocating the log
     q_ref = reference.sample(np.arange(n) * settings.control_period, q)
     batch = simulate_columns([plant], [controller], np.asarray(q_ref, float)[:, :, None], duration, settings,
                              q[:, None], v[:, None])
@@ -194,7 +196,7 @@ def simulate_columns(plants, controllers, q_ref, duration: float, settings: Loop
     controller = _stack_controllers(list(controllers), threads)
     nv, N = plant.nv, plant.n
     Tc = settings.control_period
-    n = check_samples(duration, Tc)  # refused before allocating the log (armlaws.sim.limits)
+    n = check_samples(duration, Tc, nv=nv, runs=N)  # refused before allocating the log (armlaws.sim.limits)
     check_physics_steps(duration, settings.physics_dt)
     q_ref = np.asarray(q_ref, dtype=float)
     if q_ref.shape != (n, nv, N):
