@@ -22,3 +22,6 @@ COMMANDS.add("sweep", "armlaws.lab.cli.sweep",
 COMMANDS.add("robots", "armlaws.lab.cli.robots",
              help="list the arms --robot can name (example-robot-data and the bundled ED7220C)")
 COMMANDS.add("view", "armlaws.lab.cli.view", help="show a robot model at a configuration (meshcat)")
+COMMANDS.add("run", "armlaws.lab.cli.run",
+             help="run a law on a device in wall-clock time: a twin, a serial bridge or an ED-MK4")
+COMMANDS.add("twin", "armlaws.lab.cli.twin", help="start a software arm on a pseudo-terminal and print its port")

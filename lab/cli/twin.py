@@ -1,0 +1,44 @@
+"""``armlaws twin``: start a twin (``armlaws.lab.device.twin``) in the foreground, print its port.
+
+Another process (``armlaws run --device serial:PORT``, a test, a firmware author's own host
+code) then opens the port. It runs until Ctrl-C, SIGTERM or ``--for`` seconds.
+"""
+
+from __future__ import annotations
+
+from armlaws.lab.cli import options
+from armlaws.lab.cli.run import _settings, add_device_arguments
+from armlaws.lab.device.calibration import Calibration
+from armlaws.lab.device.process import serve
+from armlaws.lab.device.twin import TwinSettings, twin_for
+from armlaws.lab.experiment import Experiment, load_robot
+from armlaws.lab.experiment_file import experiment_from_dict
+from armlaws.sim.fields import Number, field_info, require
+from armlaws.sim.perturbations import PlantSettings
+
+ARM_FIELDS = ("robot", "locked", "q0", "actuators", "effort_scale")  # the experiment's fields a twin takes
+
+
+def add_arguments(p) -> None:
+    p.add_argument("--for", dest="seconds", type=float, default=None, metavar="S",
+                   help="end after this many seconds (default: at Ctrl-C or SIGTERM)")
+    p.add_argument("--log", default=None, metavar="FILE", help="the twin's log (default: none)")
+    skip = [n for n, _, _ in field_info(Experiment) if n not in ARM_FIELDS]
+    opts = options.add_settings(p.add_argument_group("the arm"), Experiment, skip=skip)
+    opts += options.add_settings(p.add_argument_group("plant perturbations (all off by default)"),
+                                 PlantSettings, ("plant",))
+    twin_opts = add_device_arguments(p)
+    p.set_defaults(options=opts, device_options=twin_opts)
+
+
+def run(args) -> int:
+    if args.seconds is not None:
+        require("--for", args.seconds, Number(lo=0.0, lo_open=True), "s")
+    exp = experiment_from_dict(options.typed(args, args.options))
+    settings = _settings(args, TwinSettings, "twin")
+    robot = load_robot(exp.robot, exp.locked)
+    calibration = Calibration.from_file(args.calibration, robot.joint_names) if args.calibration else None
+    twin = twin_for(exp, settings, calibration, log=args.log)
+    serve(twin, lambda port: print(f"twin: {port} ({settings.baud} bit/s, {twin.nv} joints); "
+                                      "Ctrl-C to stop", flush=True), args.seconds)
+    return 0

@@ -1,0 +1,121 @@
+"""Joint zero and direction: encoder counts <-> joint angles, from a settings file.
+
+Per joint: ``counts = zero + direction * counts_per_rad * q`` with ``q`` [rad] in the model's
+(the paper's DH) convention, ``zero`` [counts] the reading at q = 0 and ``direction`` +1 or -1
+(the encoder counts up when q goes down). A calibration file is TOML, one table per joint::
+
+    [joints.waist]
+    zero = 120            # [counts] the reading at the model's q = 0
+    direction = -1        # +1 or -1
+    counts_per_rad = 2758.8
+
+A joint without a table keeps the defaults (zero 0, direction +1, its counts per radian below).
+
+Counts per radian of the ED7220C, estimated from the open-source ED7220C simulator's encoder
+ranges (mateusns12/ED7220C_SIMULATOR, ``robot.lua``: motor F, the base, +-135 deg = +-6500
+counts; E, the shoulder, -60..10 deg = -2100..450; D, the elbow, -5..45 deg = -200..2000;
+C, the wrist pitch, -40..165 deg = -900..3000; B, the wrist roll, +-180 deg = +-1500): an
+estimate until a real arm's figures replace it. Another arm's joints default to the base's.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from armlaws.sim.errors import ConfigError, JointNotFound
+from armlaws.sim.fields import Integer, Number, Settings, build, check_keys, setting
+from armlaws.sim.io.toml_file import read_toml
+
+# [counts/rad] estimates (module docstring), keyed by the bundled model's joint names
+ED7220C_COUNTS_PER_RAD = {
+    "waist": 13000 / math.radians(270.0),  # F: 2758.6
+    "shoulder": 2550 / math.radians(70.0),  # E: 2087.2
+    "elbow": 2200 / math.radians(50.0),  # D: 2521.0
+    "wrist_pitch": 3900 / math.radians(205.0),  # C: 1090.0
+    "wrist_roll": 3000 / math.radians(360.0),  # B: 477.5
+}
+DEFAULT_COUNTS_PER_RAD = ED7220C_COUNTS_PER_RAD["waist"]
+MAX_FILE_BYTES = 1 << 20  # a calibration file is a few lines: anything larger is refused unread
+
+
+@dataclass(frozen=True)
+class JointCalibration(Settings):
+    """One joint's encoder mapping (module docstring)."""
+
+    label = "calibration"
+    zero: int = setting(0, unit="counts", check=Integer(lo=-(2**31), hi=2**31 - 1),
+                        help="the encoder's reading at the model's q = 0")
+    direction: int = setting(1, unit="1", check=Integer(lo=-1, hi=1), help="+1: counts grow with q; -1: they fall")
+    counts_per_rad: float = setting(DEFAULT_COUNTS_PER_RAD, unit="counts/rad",
+                                    check=Number(lo=1e-3, hi=1e9), help="encoder resolution at the joint")
+
+    def validate(self):
+        if self.direction == 0:
+            raise ConfigError("direction=0; expected +1 or -1")
+
+
+class Calibration:
+    """The mapping of every joint (module docstring); arrays of shape (nv,).
+
+    Parameters
+    ----------
+    joint_names : list of str
+    joints : dict of str to JointCalibration, optional
+        Joints not named keep the defaults.
+    """
+
+    def __init__(self, joint_names, joints=None):
+        joints = dict(joints or {})
+        self.joint_names = list(joint_names)
+        for name in joints:
+            if name not in self.joint_names:
+                raise JointNotFound(name, self.joint_names)
+        rows = [joints.get(j) or JointCalibration(counts_per_rad=ED7220C_COUNTS_PER_RAD.get(j, DEFAULT_COUNTS_PER_RAD))
+                for j in self.joint_names]
+        self.joints = rows
+        self.zero = np.array([r.zero for r in rows], dtype=float)
+        self.scale = np.array([r.direction * r.counts_per_rad for r in rows], dtype=float)  # [counts/rad]
+
+    @classmethod
+    def from_file(cls, path, joint_names) -> Calibration:
+        """Read a calibration file (module docstring); ConfigError in one line if it is not one."""
+        path = Path(path)
+        if not path.is_file():
+            what = "is a folder" if path.is_dir() else "is not a regular file" if path.exists() else "does not exist"
+            raise ConfigError(f"calibration file {str(path)!r} {what}")
+        if path.stat().st_size > MAX_FILE_BYTES:
+            raise ConfigError(f"calibration file {str(path)!r} is larger than {MAX_FILE_BYTES} bytes")
+        data = read_toml(path, "calibration file")
+        check_keys(data, ("joints",), "calibration", str(path))
+        tables = data.get("joints", {})
+        if not isinstance(tables, dict):
+            raise ConfigError(f"{path}: joints must be a table of [joints.<name>] tables")
+        joints = {}
+        for name, table in tables.items():
+            if name not in joint_names:
+                raise JointNotFound(name, joint_names)
+            if not isinstance(table, dict):
+                raise ConfigError(f"{path}: joints.{name} must be a table (zero, direction, counts_per_rad)")
+            table = {"counts_per_rad": ED7220C_COUNTS_PER_RAD.get(name, DEFAULT_COUNTS_PER_RAD), **table}
+            joints[name] = build(JointCalibration, table, f"joints.{name}", str(path))
+        return cls(joint_names, joints)
+
+    def to_q(self, counts) -> np.ndarray:
+        """Joint angles [rad], shape (nv,), of encoder ``counts``, shape (nv,)."""
+        return (np.asarray(counts, dtype=float) - self.zero) / self.scale
+
+    def to_counts(self, q) -> np.ndarray:
+        """The counts [counts] (integers, as floats) the encoders read at angles ``q`` [rad]."""
+        return np.rint(self.zero + self.scale * np.asarray(q, dtype=float))
+
+    def resolution(self) -> np.ndarray:
+        """[rad] one count, per joint."""
+        return 1.0 / np.abs(self.scale)
+
+    def describe(self) -> dict:
+        return {j: {"zero": r.zero, "direction": r.direction, "counts_per_rad": r.counts_per_rad}
+                for j, r in zip(self.joint_names, self.joints, strict=True)}

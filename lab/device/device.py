@@ -1,0 +1,130 @@
+"""What a device is to the runtime: a small lifecycle, time-stamped samples, typed commands.
+
+As ros2_control's ``SystemInterface`` (configure, activate, read, write, deactivate), a device
+is driven through ``connect`` -> ``enable`` -> (``read`` -> ``write``)* -> ``disable`` ->
+``close``. Each device declares the command kinds it takes (``kinds``) and the shortest control
+period it sustains (``min_period``); the runtime refuses, in one line, a law it cannot serve
+(``check_serves``). The twin (``armlaws.lab.device.twin``), a microcontroller bridge
+(``armlaws.lab.device.serial_device``) and the ED-MK4 (``armlaws.lab.device.mk4``) all
+implement it, so the runtime and its tests do not know which one they drive.
+
+Command kinds (the sensing issue's):
+
+- ``torque``: joint torques [N m], eq. (10)'s output;
+- ``voltage``: motor voltages [V] (the law's torque through an inverse DC-motor model);
+- ``position``: joint position set-points [counts] for the device's own position servo.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from armlaws.sim.errors import ArmlawsError, ConfigError
+
+KINDS = ("torque", "voltage", "position")
+UNITS = {"torque": "N m", "voltage": "V", "position": "counts"}
+# what the device is told to do when the run stops, per command kind: zero torque or voltage
+# (outputs off), or hold the position it is at
+SAFE_ACTION = {"torque": "zero", "voltage": "zero", "position": "hold"}
+
+
+class DeviceError(ArmlawsError, RuntimeError):
+    """The device failed: its port closed, it stopped answering, it reported a fault.
+
+    The runtime stops safely on it and exits with ``exit_status``.
+    """
+
+    exit_status = 5
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One reading of a device.
+
+    Attributes
+    ----------
+    host_time : float
+        [s] ``time.monotonic()`` when the reading arrived.
+    device_time : float
+        [s] the device's own clock when it sampled (None: the device has none).
+    counts : numpy.ndarray
+        Encoder counts per joint, shape (nv,), integers.
+    status : int
+        Status flags (``armlaws.lab.device.protocol`` bits).
+    fresh : bool
+        False when no new reading arrived this period (a dropped or corrupted frame): ``counts``
+        are then the last good ones.
+    """
+
+    host_time: float
+    device_time: float | None
+    counts: np.ndarray
+    status: int = 0
+    fresh: bool = True
+
+
+@dataclass(frozen=True)
+class Command:
+    """One command: ``values`` of ``kind`` (``KINDS``) per joint, shape (nv,), in ``UNITS[kind]``."""
+
+    kind: str
+    values: np.ndarray
+
+
+class Device(ABC):
+    """A joint-level device (module docstring)."""
+
+    name = "device"
+    kinds: tuple = ()  # command kinds it takes
+    min_period: float = 0.0  # [s] the shortest control period it sustains
+
+    @abstractmethod
+    def connect(self) -> None:
+        """Open the link (the port); DeviceError if it cannot."""
+
+    @abstractmethod
+    def read(self) -> Sample:
+        """The latest reading (blocking for at most about half a period)."""
+
+    @abstractmethod
+    def write(self, command: Command) -> None:
+        """Send one command (not blocking for its effect)."""
+
+    @abstractmethod
+    def enable(self, period: float) -> None:
+        """Arm the outputs for a run at control period ``period`` [s]."""
+
+    @abstractmethod
+    def disable(self) -> None:
+        """Outputs off (or hold, per device): what a stop does after its last command."""
+
+    @abstractmethod
+    def close(self) -> None:
+        """Release the link; safe to call twice."""
+
+    def counters(self) -> dict:
+        """Link statistics for the log (frames sent, rejected, timed out, ...)."""
+        return {}
+
+    def check_serves(self, kind: str, period: float) -> None:
+        """ConfigError in one line unless this device takes commands of ``kind`` at ``period`` [s]."""
+        if kind not in self.kinds:
+            raise ConfigError(f"{self.name} takes {' or '.join(self.kinds)} commands, not {kind} "
+                              f"({self.refusal(kind)})")
+        if period < self.min_period:
+            raise ConfigError(f"{self.name}: control_period={period:g} s is shorter than the {self.min_period:.3g} s "
+                              "it sustains")
+
+    def refusal(self, kind: str) -> str:
+        """Why ``kind`` is refused (a device may say more)."""
+        return "run it on a device that takes them"
+
+    def safe_command(self, kind: str, last_counts) -> Command:
+        """What is sent on a stop: zero torque or voltage, or the position it is at (``SAFE_ACTION``)."""
+        nv = len(last_counts)
+        if SAFE_ACTION[kind] == "hold":
+            return Command(kind, np.asarray(last_counts, dtype=float))
+        return Command(kind, np.zeros(nv))

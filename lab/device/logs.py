@@ -1,0 +1,61 @@
+"""The files of a run on a device, in ``simulate``'s format: ``trajectory.csv``, ``metrics.json``,
+``response.png`` (``armlaws.lab.outputs.write_run``), plus ``timing.json``.
+
+``metrics.json`` has ``simulate``'s keys (robot, law, reference, periods, per-joint figures with
+Table III's step metrics, tool path) and ``device``, ``stop``, ``supervisor`` and ``timing``
+(the summary; every period's figures are in ``timing.json``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from armlaws.lab.device.runtime import EXIT_STATUSES
+from armlaws.lab.experiment import Result, joint_metrics
+from armlaws.lab.outputs import write_run
+from armlaws.sim.io import strict_json
+from armlaws.sim.io.atomic import write_text
+from armlaws.sim.kinematics import tool as tool_tracking
+
+
+def result_of(exp, robot, controller, reference, run, device_info: dict) -> Result:
+    """A ``lab.experiment.Result`` of a device run, for ``write_run`` and its readers."""
+    trajectory = run.trajectory
+    simulated = float(trajectory.t[-1]) if len(trajectory) else 0.0
+    law = getattr(controller, "law", controller)
+    timing = {k: v for k, v in run.timing.items() if k != "per_period"}
+    metrics = {
+        "robot": robot.name,
+        "urdf": str(robot.urdf_path),
+        "joints_locked": list(robot.locked),
+        "law": getattr(law, "name", exp.law),
+        "law_design": law.describe(),
+        "reference": exp.reference,
+        "control_period_s": exp.loop.control_period,
+        "duration_s": exp.duration,
+        "simulated_s": simulated,
+        "wall_time_s": run.wall_time,
+        "real_time_factor": simulated / run.wall_time if run.wall_time > 0 else None,
+        "diverged": None,
+        "stopped": run.reason,
+        "start": {"q0_rad": np.asarray(run.q0, float).tolist(), "source": "the device's first reading"},
+        "effort_scale": np.asarray(exp.effort_scale, dtype=float).tolist(),
+        "joints": joint_metrics(trajectory, reference, robot.limits.effort),
+        "device": {**device_info, "link": run.counters},
+        "stop": {"status": run.status, "meaning": EXIT_STATUSES.get(run.status), "reason": run.reason},
+        "supervisor": run.supervisor,
+        "timing": timing,
+    }
+    tool_path = tool_tracking.track(robot, trajectory, reference) if len(trajectory) else None
+    metrics["tool"] = tool_tracking.metrics(tool_path) if tool_path is not None else None
+    return Result(exp, robot, controller, trajectory, run.wall_time, metrics, None, tool_path, [])
+
+
+def write_device_run(result: Result, run, out, title: str = "") -> list:
+    """Write the run's files into ``out``; returns them."""
+    out = Path(out)
+    files = write_run(result, out, title)
+    files.append(write_text(out / "timing.json", strict_json.dumps(run.timing, indent=1) + "\n"))
+    return files

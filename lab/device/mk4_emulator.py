@@ -1,0 +1,141 @@
+"""An ED-MK4 on a pseudo-terminal, for tests: the command set of ``armlaws.lab.device.mk4``.
+
+Each motor moves at a constant speed (``speed`` [counts/s]) towards its target once ``mc``
+starts the move (a new ``mc`` retargets a moving motor); ``pa`` answers its position rounded to
+a count, ``ss`` 128 while a motor moves and 0 otherwise, ``hh`` sends every motor to 0. The
+line's 9600 bit/s are kept in both directions: a command acts once its last character would
+have arrived, an answer leaves when the line is free and takes its characters' time. Anything
+else is logged and ignored.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import time
+
+import numpy as np
+
+from armlaws.lab.device.mk4 import BAUD
+from armlaws.lab.device.pseudo_terminal import open_pair, wire_time
+
+MOTOR_LETTERS = "BCDEF"
+
+
+class MK4Emulator:
+    """The emulated controller (module docstring).
+
+    Parameters
+    ----------
+    start : dict of str to int, optional
+        Counts of each motor at start (default 0).
+    speed : float
+        [counts/s] of every motor while moving (default 2000: about 0.7 rad/s on the base).
+    log : str or Path, optional
+    """
+
+    def __init__(self, start=None, speed: float = 2000.0, baud: int = BAUD, log=None):
+        self.position = {m: float((start or {}).get(m, 0)) for m in MOTOR_LETTERS}
+        self.target = dict(self.position)
+        self.goal = dict(self.position)  # where mc sends each motor
+        self.speed, self.baud = float(speed), baud
+        self.master, self._slave, self.port = open_pair()
+        self._log = open(log, "w", buffering=1) if log is not None else None  # noqa: SIM115 - lives with it
+        self.t0 = time.monotonic()
+        self.t = 0.0
+        self.line_in = self.line_out = 0.0
+        self.inbox, self.outbox, self.buffer = [], [], b""
+        self.commands = 0
+
+    def now(self) -> float:
+        return time.monotonic() - self.t0
+
+    def log(self, text: str) -> None:
+        if self._log is not None:
+            self._log.write(f"{self.now():10.4f} s  {text}\n")
+
+    def banner(self) -> str:
+        return f"ED-MK4 emulator on {self.port} at {self.baud} bit/s"
+
+    def advance(self, t: float) -> None:
+        h = t - self.t
+        if h <= 0:
+            return
+        step = self.speed * h
+        for m in MOTOR_LETTERS:
+            d = self.goal[m] - self.position[m]
+            self.position[m] += float(np.clip(d, -step, step))
+        self.t = t
+
+    def moving(self) -> bool:
+        return any(abs(self.goal[m] - self.position[m]) > 0.5 for m in MOTOR_LETTERS)
+
+    def execute(self, line: str) -> str | None:
+        """The answer to one command line (without its ``\\r``), or None."""
+        self.commands += 1
+        parts = line.strip().split(",")
+        op = parts[0].lower()
+        try:
+            if op == "pa" and len(parts) == 2 and parts[1] in MOTOR_LETTERS:
+                return str(int(round(self.position[parts[1]])))
+            if op == "ss" and len(parts) == 1:
+                return "128" if self.moving() else "0"
+            if op in ("pd", "pr") and len(parts) == 3 and parts[1] in MOTOR_LETTERS:
+                value = int(parts[2])
+                self.target[parts[1]] = value if op == "pd" else self.target[parts[1]] + value
+                return None
+            if op == "mc" and len(parts) == 1:
+                self.goal = dict(self.target)
+                return None
+            if op == "hh" and len(parts) == 1:
+                self.target = dict.fromkeys(MOTOR_LETTERS, 0.0)
+                self.goal = dict(self.target)
+                return None
+        except ValueError:
+            pass
+        self.log(f"ignored {line!r}")
+        return None
+
+    def serve(self, duration: float | None = None) -> None:
+        while duration is None or self.now() < duration:
+            now = self.now()
+            while self.inbox and self.inbox[0][0] <= now:
+                at, line = self.inbox.pop(0)
+                self.advance(at)
+                answer = self.execute(line)
+                if answer is not None:
+                    data = (answer + "\r").encode("ascii")
+                    self.line_out = max(at, self.line_out) + wire_time(len(data), self.baud)
+                    self.outbox.append((self.line_out, data))
+            while self.outbox and self.outbox[0][0] <= now:
+                os.write(self.master, self.outbox.pop(0)[1])
+            self.advance(now)
+            wake = now + 0.01
+            for box in (self.inbox, self.outbox):
+                if box:
+                    wake = min(wake, box[0][0])
+            if select.select([self.master], [], [], max(0.0, wake - self.now()))[0]:
+                try:
+                    data = os.read(self.master, 4096)
+                except (BlockingIOError, OSError):
+                    continue
+                arrived = self.now()
+                for byte in data:
+                    self.line_in = max(arrived, self.line_in) + wire_time(1, self.baud)
+                    if byte == 0x0D:
+                        line = self.buffer.decode("ascii", "replace")
+                        self.buffer = b""
+                        self.inbox.append((self.line_in, line))
+                    else:
+                        self.buffer += bytes((byte,))
+
+    def close(self) -> None:
+        self.log(f"end: {self.commands} commands")
+        for fd in (self.master, self._slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+        if self._log is not None:
+            self._log.close()
+            self._log = None

@@ -1,0 +1,103 @@
+"""An emulated device (the twin, the ED-MK4 emulator) in a process of its own, and its signals.
+
+``serve(device, announce, duration)`` runs an emulated device in the foreground until
+``duration``, SIGTERM or Ctrl-C, and closes it (its log's last line). ``DeviceProcess`` forks a
+child that builds the device and serves it: the parent learns its port through a pipe and ends
+it with ``stop()``; the child also ends by itself, within ``orphans.POLL_INTERVAL``, if its
+parent dies (``armlaws.sim.orphans.exit_with_parent``), so no emulator outlives the runtime
+that started it; its watchdog acts first (3 periods).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+
+from armlaws.lab.device.device import DeviceError
+from armlaws.sim import orphans
+from armlaws.sim.errors import ConfigError
+
+START_TIMEOUT = 60.0  # [s] for a child to build its device and open its port
+
+
+class _Terminated(Exception):
+    pass
+
+
+def _raise_terminated(signum, frame):
+    raise _Terminated()
+
+
+def serve(device, announce=None, duration: float | None = None) -> None:
+    """Serve ``device`` (``banner()``, ``log()``, ``port``, ``serve(duration)``, ``close()``) until
+    ``duration`` [s], SIGTERM or Ctrl-C; ``announce(port)`` first."""
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    device.log(device.banner())
+    try:
+        if announce is not None:
+            announce(device.port)
+        device.serve(duration)
+    except (_Terminated, KeyboardInterrupt):
+        device.log("stopped by a signal")
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        device.close()
+
+
+def _child(make, conn, parent_pid: int, duration) -> None:
+    orphans.exit_with_parent(parent_pid)  # no emulator outlives the process that started it
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: it stops the child itself
+    try:
+        device = make()
+    except Exception as exc:  # noqa: BLE001 - reported to the parent in one line
+        conn.send(("error", f"{type(exc).__name__}: {exc}"))
+        return
+    serve(device, lambda port: conn.send(("port", port)), duration)
+
+
+class DeviceProcess:
+    """An emulated device in a forked child: ``port``, ``pid``, ``alive()``, ``stop()``.
+
+    Parameters
+    ----------
+    make : callable
+        ``() -> device``, called in the child (the plant is built there).
+    duration : float, optional
+        [s] the child ends by itself after this long (default: when stopped, or its parent ends).
+    """
+
+    def __init__(self, make, duration: float | None = None):
+        ctx = multiprocessing.get_context("fork")
+        here, there = ctx.Pipe(duplex=False)
+        self.process = ctx.Process(target=_child, args=(make, there, os.getpid(), duration),
+                                   name="armlaws-device", daemon=False)
+        self.process.start()
+        there.close()
+        if not here.poll(START_TIMEOUT):
+            self.stop()
+            raise DeviceError(f"the emulated device did not open its port within {START_TIMEOUT:g} s")
+        try:
+            what, value = here.recv()
+        except EOFError:
+            self.stop()
+            raise DeviceError("the emulated device ended before opening its port "
+                              f"(exit status {self.process.exitcode})") from None
+        if what == "error":
+            self.stop()
+            raise ConfigError(f"emulated device: {value}")
+        self.port = value
+        self.pid = self.process.pid
+
+    def alive(self) -> bool:
+        return self.process.is_alive()
+
+    def stop(self, timeout: float = 2.0) -> int | None:
+        """End the child (SIGTERM, then SIGKILL after ``timeout`` [s]); its exit status."""
+        if self.process.is_alive():
+            self.process.terminate()
+            self.process.join(timeout)
+        if self.process.is_alive():
+            self.process.kill()
+            self.process.join(timeout)
+        return self.process.exitcode

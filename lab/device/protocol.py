@@ -1,0 +1,188 @@
+"""The wire protocol between the runtime and a microcontroller bridge (or the twin): framed binary messages.
+
+Every message is one frame; all multi-byte fields are little-endian::
+
+    offset  size  field
+    0       1     START    0xA5
+    1       1     LEN      bytes from TYPE to the end of PAYLOAD: 3 + len(PAYLOAD) (3..255)
+    2       1     TYPE     one of the frame types below
+    3       2     SEQ      uint16, the sender's sequence number (wraps at 65536); a reply repeats
+                           the SEQ of the frame it answers
+    5       N     PAYLOAD  N = LEN - 3 bytes, by TYPE
+    5+N     2     CRC      CRC-16/CCITT-FALSE (polynomial 0x1021, initial value 0xFFFF, no
+                           reflection, no final XOR) of bytes 1 .. 4+N (LEN through PAYLOAD):
+                           Python's ``binascii.crc_hqx(data, 0xFFFF)``; check value of b"123456789": 0x29B1
+
+Frame types and payloads:
+
+- ``STATE`` (0x01, device -> host): ``device_time_us`` uint32 (microseconds since the device
+  started, wraps after 71.6 min), ``status`` uint16 (bits below), ``n`` uint8 (joints), then
+  ``counts`` int32 x n (encoder counts per joint). Sent in reply to REQUEST, ENABLE and DISABLE.
+- ``COMMAND`` (0x02, host -> device): ``kind`` uint8 (1 torque [N m], 2 voltage [V],
+  3 position set-point [counts]), ``n`` uint8, then ``values`` float32 x n. No reply. The
+  device applies it until the next one (zero-order hold) while enabled.
+- ``REQUEST`` (0x03, host -> device): empty; the device answers with a STATE sampled on receipt.
+- ``ENABLE`` (0x04, host -> device): ``period_us`` uint32, the host's control period, which
+  arms the device's watchdog; answered by STATE.
+- ``DISABLE`` (0x05, host -> device): empty; outputs off; answered by STATE.
+
+Status bits of STATE: bit 0 ``ENABLED``; bit 1 ``WATCHDOG`` (the watchdog turned the outputs
+off: no valid COMMAND for ``WATCHDOG_PERIODS`` periods; cleared by the next ENABLE); bit 2
+``AT_LIMIT`` (a joint is at its stop); bit 3 ``BAD_FRAME`` (the device rejected a frame, bad CRC
+or malformed, since its last STATE); bit 4 ``KIND_REFUSED`` (a COMMAND of a kind or joint
+count the device does not take, ignored); bit 5 ``FAULT`` (any other device fault).
+
+A receiver scans for START, reads LEN, waits for the whole frame, and checks the CRC; on a bad
+CRC or a LEN below 3 it drops the START byte only and scans again from the next byte (a
+corrupted frame costs that frame, never the stream).
+"""
+
+from __future__ import annotations
+
+import binascii
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+
+START = 0xA5
+CRC_INIT = 0xFFFF
+HEADER = 5  # START, LEN, TYPE, SEQ
+OVERHEAD = HEADER + 2  # + CRC
+MAX_LEN = 255
+WATCHDOG_PERIODS = 3  # [periods] without a valid COMMAND before the device turns its outputs off
+
+STATE, COMMAND, REQUEST, ENABLE, DISABLE = 0x01, 0x02, 0x03, 0x04, 0x05
+TYPES = {STATE: "STATE", COMMAND: "COMMAND", REQUEST: "REQUEST", ENABLE: "ENABLE", DISABLE: "DISABLE"}
+
+# command kinds on the wire
+KIND_TORQUE, KIND_VOLTAGE, KIND_POSITION = 1, 2, 3
+KIND_CODES = {"torque": KIND_TORQUE, "voltage": KIND_VOLTAGE, "position": KIND_POSITION}
+
+# status bits
+ENABLED, WATCHDOG, AT_LIMIT, BAD_FRAME, KIND_REFUSED, FAULT = (1 << b for b in range(6))
+STATUS_NAMES = {ENABLED: "enabled", WATCHDOG: "watchdog", AT_LIMIT: "at_limit", BAD_FRAME: "bad_frame",
+                KIND_REFUSED: "kind_refused", FAULT: "fault"}
+
+MAX_JOINTS = (MAX_LEN - 3 - 2) // 4  # 62: a COMMAND of float32 values fits LEN
+
+
+def crc16(data: bytes) -> int:
+    """CRC-16/CCITT-FALSE of ``data`` (module docstring)."""
+    return binascii.crc_hqx(data, CRC_INIT)
+
+
+def encode(kind: int, seq: int, payload: bytes = b"") -> bytes:
+    """One frame of type ``kind`` with sequence number ``seq`` (taken modulo 65536)."""
+    length = 3 + len(payload)
+    if length > MAX_LEN:
+        raise ValueError(f"payload of {len(payload)} bytes does not fit a frame (at most {MAX_LEN - 3})")
+    body = struct.pack("<BBH", length, kind, seq & 0xFFFF) + payload
+    return bytes((START,)) + body + struct.pack("<H", crc16(body))
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A received frame whose CRC was right."""
+
+    kind: int
+    seq: int
+    payload: bytes
+
+
+@dataclass(frozen=True)
+class State:
+    """The payload of a STATE frame."""
+
+    device_time_us: int
+    status: int
+    counts: tuple  # int per joint
+
+
+def state_payload(device_time_us: int, status: int, counts) -> bytes:
+    counts = [int(c) for c in counts]
+    return struct.pack(f"<IHB{len(counts)}i", int(device_time_us) & 0xFFFFFFFF, status & 0xFFFF, len(counts),
+                       *counts)
+
+
+def parse_state(payload: bytes) -> State:
+    """A STATE payload; ValueError if malformed."""
+    if len(payload) < 7:
+        raise ValueError(f"STATE payload of {len(payload)} bytes; expected at least 7")
+    time_us, status, n = struct.unpack_from("<IHB", payload)
+    if len(payload) != 7 + 4 * n:
+        raise ValueError(f"STATE payload of {len(payload)} bytes for {n} joints; expected {7 + 4 * n}")
+    return State(time_us, status, struct.unpack_from(f"<{n}i", payload, 7))
+
+
+def command_payload(kind: int, values) -> bytes:
+    values = np.asarray(values, dtype="<f4")
+    return struct.pack("<BB", kind, values.size) + values.tobytes()
+
+
+def parse_command(payload: bytes) -> tuple:
+    """(kind, values as float64 array) of a COMMAND payload; ValueError if malformed."""
+    if len(payload) < 2:
+        raise ValueError(f"COMMAND payload of {len(payload)} bytes; expected at least 2")
+    kind, n = payload[0], payload[1]
+    if len(payload) != 2 + 4 * n:
+        raise ValueError(f"COMMAND payload of {len(payload)} bytes for {n} joints; expected {2 + 4 * n}")
+    return kind, np.frombuffer(payload, dtype="<f4", count=n, offset=2).astype(float)
+
+
+def enable_payload(period_s: float) -> bytes:
+    return struct.pack("<I", int(round(period_s * 1e6)))
+
+
+def parse_enable(payload: bytes) -> float:
+    """The period [s] of an ENABLE payload; ValueError if malformed."""
+    if len(payload) != 4:
+        raise ValueError(f"ENABLE payload of {len(payload)} bytes; expected 4")
+    return struct.unpack("<I", payload)[0] * 1e-6
+
+
+def status_text(status: int) -> str:
+    names = [name for bit, name in STATUS_NAMES.items() if status & bit]
+    return ",".join(names) if names else "none"
+
+
+class FrameReader:
+    """Frames out of a byte stream, however it is cut (module docstring: resynchronisation).
+
+    ``feed(data)`` returns the complete frames with a right CRC, in order; ``rejected``
+    counts the frames dropped for a bad CRC or a bad LEN.
+    """
+
+    def __init__(self):
+        self._buffer = bytearray()
+        self.rejected = 0
+
+    def feed(self, data: bytes) -> list:
+        buf = self._buffer
+        buf += data
+        frames = []
+        while True:
+            start = buf.find(START)
+            if start < 0:
+                buf.clear()
+                return frames
+            if start:
+                del buf[:start]
+            if len(buf) < 2:
+                return frames
+            length = buf[1]
+            if length < 3:
+                self.rejected += 1
+                del buf[:1]
+                continue
+            end = 1 + 1 + length + 2
+            if len(buf) < end:
+                return frames
+            body = bytes(buf[1:end - 2])
+            (crc,) = struct.unpack_from("<H", buf, end - 2)
+            if crc != crc16(body):
+                self.rejected += 1
+                del buf[:1]
+                continue
+            frames.append(Frame(body[1], struct.unpack_from("<H", body, 2)[0], body[4:]))
+            del buf[:end]

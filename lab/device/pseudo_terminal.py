@@ -1,0 +1,38 @@
+"""A pseudo-terminal pair standing for a serial cable, for the twin and the ED-MK4 emulator.
+
+``open_pair()`` makes the pair with ``os.openpty``: the emulated device keeps the master end
+and hands out the slave's path (``/dev/pts/N``), which pyserial opens as it would a USB serial
+adapter. Both ends are put in raw mode (no echo, no line editing, 8 bits) before anyone opens
+the path, so no byte is ever echoed back or translated. The device also keeps the slave open
+itself: then the master never reads end-of-file while the host closes and reopens the port
+(a host that died is found by the watchdog, as on a real bridge).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+import tty
+
+
+def open_pair() -> tuple:
+    """(master fd, slave fd, slave path) of a new raw pseudo-terminal pair."""
+    master, slave = os.openpty()
+    tty.setraw(master)
+    tty.setraw(slave)
+    os.set_blocking(master, False)
+    return master, slave, os.ttyname(slave)
+
+
+def wire_time(n_bytes: int, baud: float) -> float:
+    """[s] ``n_bytes`` take on a serial line at ``baud`` bit/s (8N1: 10 bits a byte)."""
+    return 10.0 * n_bytes / baud
+
+
+def sleep_until(deadline: float, spin: float = 0.0) -> None:
+    """Sleep until ``time.monotonic()`` reaches ``deadline`` [s]; the last ``spin`` [s] busy-wait."""
+    now = time.monotonic()
+    if deadline - now > spin:
+        time.sleep(deadline - now - spin)
+    while time.monotonic() < deadline:
+        pass

@@ -1,0 +1,281 @@
+"""The runtime: a law closing the loop on a device in wall-clock time, at the control period.
+
+Per period k, at the absolute deadline ``t_start + k T`` on the monotonic clock (sleep, then
+spin the last ``spin`` seconds, so the wake-up is not left to the scheduler's timer slack):
+
+1. ``device.read()``: the encoder counts, to angles by the calibration;
+2. the estimator (``armlaws.lab.device.velocity``): ``q_hat``, ``v_hat``; the supervisor checks them;
+3. the law: ``u_c = update(t, q_hat, v_hat, q_ref)`` and, for a torque device, eq. (10)'s torque
+   (``FeedbackLinearization.torque_for``); a position device gets the set-point;
+4. the supervisor clips the command into the limits, then ``device.write()``.
+
+Recorded per period: the wake-up lateness, the read, compute and write times, and whether the
+period's work ended after the next deadline (a missed deadline). The garbage collector is frozen
+and disabled during the run, so no collection lands in a period. A limit violation, a device
+error, too many missed deadlines, Ctrl-C or SIGTERM stop the run: the device is sent its safe
+command (zero torque, or hold its position) and disabled, and the run returns with its exit
+status (``EXIT_STATUSES``) and what was logged up to then.
+"""
+
+from __future__ import annotations
+
+import gc
+import signal
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from armlaws.lab.device.device import DeviceError
+from armlaws.lab.device.pseudo_terminal import sleep_until
+from armlaws.lab.device.supervisor import DeadlineBudget, LimitViolation
+from armlaws.lab.device.velocity import BackwardDifference
+from armlaws.sim.errors import ArmlawsError
+from armlaws.sim.fields import Number, Settings, setting
+from armlaws.sim.limits import check_samples
+from armlaws.sim.trajectory import Trajectory
+
+EXIT_DONE, EXIT_BAD_INPUT, EXIT_LIMIT, EXIT_DEVICE, EXIT_DEADLINE = 0, 2, 4, 5, 6
+EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143  # 128 + SIGINT, 128 + SIGTERM, as a shell reports them
+EXIT_STATUSES = {
+    EXIT_DONE: "the run completed",
+    EXIT_BAD_INPUT: "bad input (an option, a file, a law the device cannot serve): nothing was commanded",
+    EXIT_LIMIT: "the supervisor stopped the run: a joint-limit margin, velocity, estimator or command limit",
+    EXIT_DEVICE: "the device failed: its port closed, it stopped answering, or it reported a watchdog or fault",
+    EXIT_DEADLINE: "the supervisor stopped the run: too many missed deadlines",
+    EXIT_INTERRUPTED: "Ctrl-C (SIGINT)",
+    EXIT_TERMINATED: "SIGTERM",
+}
+DEVICE_TIME_WRAP = 2.0**32 * 1e-6  # [s] the protocol's uint32 microsecond clock
+
+
+class Terminated(ArmlawsError, RuntimeError):
+    """SIGTERM arrived during a run."""
+
+    exit_status = EXIT_TERMINATED
+
+
+@dataclass(frozen=True)
+class RuntimeSettings(Settings):
+    """How the runtime keeps time."""
+
+    spin: float = setting(3e-4, unit="s", check=Number(lo=0.0, hi=0.01), flag="--spin",
+                          help="busy-wait this long before each deadline instead of sleeping (default 0.0003)")
+    lead: float = setting(0.001, unit="s", check=Number(lo=0.0, hi=10.0),
+                          help="the first deadline comes this long after the device is enabled (at most one "
+                               "period: the device's watchdog expects a command within 3)")
+
+
+@dataclass
+class DeviceRun:
+    """A finished (or stopped) run on a device."""
+
+    trajectory: Trajectory
+    timing: dict
+    status: int
+    reason: str | None
+    wall_time: float  # [s]
+    q0: np.ndarray
+    counters: dict = field(default_factory=dict)
+    supervisor: dict = field(default_factory=dict)
+
+
+def _percentiles(x: np.ndarray) -> dict:
+    if x.size == 0:
+        return {"p50": None, "p99": None, "max": None}
+    p50, p99 = np.percentile(x, [50.0, 99.0])
+    return {"p50": float(p50) * 1e6, "p99": float(p99) * 1e6, "max": float(np.max(x)) * 1e6}
+
+
+def timing_summary(period: float, lateness, read, compute, write, missed, wall: float) -> dict:
+    """The timing of a run: per period arrays [s] -> figures [us] and counts (``timing.json``)."""
+    n = len(lateness)
+    return {
+        "control_period_s": period,
+        "periods": n,
+        "deadline_misses": int(np.sum(missed)),
+        "missed_share": float(np.mean(missed)) if n else None,
+        "achieved_rate_hz": (n - 1) / wall if n > 1 and wall > 0 else None,
+        "lateness_us": _percentiles(np.asarray(lateness)),
+        "read_us": _percentiles(np.asarray(read)),
+        "compute_us": _percentiles(np.asarray(compute)),
+        "write_us": _percentiles(np.asarray(write)),
+        "per_period": {"lateness_s": list(map(float, lateness)), "read_s": list(map(float, read)),
+                       "compute_s": list(map(float, compute)), "write_s": list(map(float, write)),
+                       "missed": [int(m) for m in missed]},
+    }
+
+
+class _Signals:
+    """SIGTERM -> ``Terminated`` during the run (main thread only; restored after)."""
+
+    def __enter__(self):
+        self.previous = None
+        if threading.current_thread() is threading.main_thread():
+            self.previous = signal.signal(signal.SIGTERM, self._raise)
+        return self
+
+    @staticmethod
+    def _raise(signum, frame):
+        raise Terminated("SIGTERM")
+
+    def __exit__(self, *exc):
+        if self.previous is not None:
+            signal.signal(signal.SIGTERM, self.previous)
+        return False
+
+
+def run(device, controller, reference, duration: float, period: float, supervisor, calibration, *,
+        kind: str = "torque", estimator=None, settings: RuntimeSettings = RuntimeSettings(),
+        joint_names=None) -> DeviceRun:
+    """Run ``controller`` on ``device`` for ``duration`` [s] at ``period`` [s] (module docstring).
+
+    Parameters
+    ----------
+    device : armlaws.lab.device.device.Device
+        Connected here, closed before returning.
+    controller : object
+        ``reset(q0, v0)``, ``update(t, q, v, q_ref) -> u_c`` and, for ``kind="torque"``,
+        ``torque_for(q, v, u_c) -> tau`` (``ctrl.computed_torque.FeedbackLinearization``); for
+        ``kind="position"`` ``u_c`` [rad] is the set-point.
+    reference : armlaws.sim.references.base.Reference
+        Sampled at the control instants from the device's first reading.
+    supervisor : armlaws.lab.device.supervisor.Supervisor
+    calibration : armlaws.lab.device.calibration.Calibration
+    estimator : optional
+        ``reset(q0)``, ``update(t, q_meas, u_prev) -> (q_hat, v_hat)``; default: a backward difference.
+
+    Returns
+    -------
+    DeviceRun
+        Its ``status`` is one of ``EXIT_STATUSES``; a stop still returns the log up to then.
+        Only a device that cannot be connected raises (DeviceError).
+    """
+    n = check_samples(duration, period)
+    estimator = estimator or BackwardDifference()
+    names = list(joint_names or calibration.joint_names)
+    device.connect()
+    try:
+        return _run(device, controller, reference, n, period, supervisor, calibration, kind, estimator,
+                    settings, names)
+    finally:
+        device.close()
+
+
+def _run(device, controller, reference, n, period, supervisor, calibration, kind, estimator, settings, names):
+    nv = len(names)
+    first = device.read()
+    q0 = calibration.to_q(first.counts)
+    t_log = np.arange(n) * period
+    q_ref = reference.sample(t_log, q0)
+    log_q, log_v, log_tau, log_u = (np.zeros((n, nv)) for _ in range(4))
+    lateness, read_t, compute_t, write_t = (np.zeros(n) for _ in range(4))
+    missed = np.zeros(n, dtype=bool)
+    controller.reset(q0, np.zeros(nv))
+    estimator.reset(q0)
+    supervisor.reset()
+    u_prev = np.array(q0, dtype=float)
+    q_hat, v_hat = np.array(q0, dtype=float), np.zeros(nv)
+    last_counts = np.asarray(first.counts)
+    status, reason, k_done = EXIT_DONE, None, 0
+    torque = kind != "position"
+    clock = time.monotonic
+    spin = settings.spin
+    wrap, last_dev = 0.0, None
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    start = clock()
+    try:
+        with _Signals():
+            device.enable(period)
+            t_start = clock() + min(settings.lead, period)
+            start = t_start
+            for k in range(n):
+                deadline = t_start + k * period
+                sleep_until(deadline, spin)
+                wake = clock()
+                sample = device.read()
+                t_read = clock()
+                t = k * period
+                supervisor.sample(t, sample)
+                if sample.fresh:
+                    last_counts = sample.counts
+                    if sample.device_time is None:
+                        t_meas = sample.host_time - t_start
+                    else:
+                        if last_dev is not None and sample.device_time < last_dev:
+                            wrap += DEVICE_TIME_WRAP
+                        last_dev = sample.device_time
+                        t_meas = sample.device_time + wrap
+                    q_hat, v_hat = estimator.update(t_meas, calibration.to_q(sample.counts), u_prev)
+                else:  # no reading this period: the estimate moves on at its last velocity
+                    q_hat = q_hat + period * v_hat
+                supervisor.state(t, q_hat, v_hat)
+                u = controller.update(t, q_hat, v_hat, q_ref[k])
+                values = controller.torque_for(q_hat, v_hat, u) if torque else u
+                command = supervisor.command(t, values)
+                t_compute = clock()
+                device.write(command)
+                t_end = clock()
+                log_q[k], log_v[k], log_u[k] = q_hat, v_hat, u
+                if torque:
+                    log_tau[k] = command.values
+                u_prev = u
+                lateness[k], read_t[k] = wake - deadline, t_read - wake
+                compute_t[k], write_t[k] = t_compute - t_read, t_end - t_compute
+                missed[k] = t_end > deadline + period
+                k_done = k + 1
+                supervisor.deadline(t, bool(missed[k]))
+    except (LimitViolation, DeadlineBudget, DeviceError, Terminated) as exc:
+        status, reason = exc.exit_status, str(exc)
+    except KeyboardInterrupt:
+        status, reason = EXIT_INTERRUPTED, "interrupted (Ctrl-C)"
+    finally:
+        gc.enable()
+        gc.unfreeze()
+    wall = clock() - start
+    _safe_stop(device, kind, last_counts)  # the end of a run is a stop too: zero torque or hold, disable
+    trajectory = Trajectory(names, t_log[:k_done], q_ref[:k_done], log_q[:k_done], log_v[:k_done],
+                            log_tau[:k_done], log_u[:k_done])
+    timing = timing_summary(period, lateness[:k_done], read_t[:k_done], compute_t[:k_done], write_t[:k_done],
+                            missed[:k_done], wall)
+    return DeviceRun(trajectory, timing, status, reason, wall, q0, device.counters(), supervisor.summary())
+
+
+def _safe_stop(device, kind, last_counts) -> None:
+    """The safe command, then disable; a dead link is left to the device's watchdog."""
+    try:
+        device.write(device.safe_command(kind, last_counts))
+    except DeviceError:
+        pass
+    try:
+        device.disable()
+    except DeviceError:
+        pass
+
+
+def dry_run(device, calibration, seconds: float = 1.0, period: float = 0.005) -> dict:
+    """Connect, read for ``seconds`` [s] every ``period`` [s], command nothing: the state and rate.
+
+    Returns ``{"q_rad", "counts", "status", "reads", "rate_hz", "read_us"}``.
+    """
+    device.connect()
+    try:
+        times, sample = [], None
+        t0 = time.monotonic()
+        k = 0
+        while time.monotonic() - t0 < seconds:
+            sleep_until(t0 + k * period)
+            begin = time.monotonic()
+            sample = device.read()
+            if sample.fresh:
+                times.append(time.monotonic() - begin)
+            k += 1
+        wall = time.monotonic() - t0
+    finally:
+        device.close()
+    return {"q_rad": calibration.to_q(sample.counts).tolist(), "counts": np.asarray(sample.counts).tolist(),
+            "status": int(sample.status), "reads": len(times), "rate_hz": len(times) / wall,
+            "read_us": _percentiles(np.asarray(times))}

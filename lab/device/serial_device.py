@@ -1,0 +1,154 @@
+"""A device behind a serial port speaking ``armlaws.lab.device.protocol``: a microcontroller
+bridge to the motor drives, or the twin (``armlaws.lab.device.twin``) on a pseudo-terminal.
+
+Per period the runtime calls ``read`` (a REQUEST, then waiting for its STATE) and ``write`` (a
+COMMAND). A reply that does not come within ``timeout`` [s], or comes with a bad CRC, leaves
+the period with the last good counts (``Sample.fresh`` False) and is counted; a port that
+closes or fails raises ``DeviceError`` at once.
+"""
+
+from __future__ import annotations
+
+import select
+import time
+
+import numpy as np
+import serial
+
+from armlaws.lab.device import protocol
+from armlaws.lab.device.device import Command, Device, DeviceError, Sample
+
+
+class SerialDevice(Device):
+    """A bridge on ``port`` (module docstring).
+
+    Parameters
+    ----------
+    port : str
+        The serial port (``/dev/ttyUSB0``, a pty's ``/dev/pts/N``).
+    nv : int
+        Joints the device drives.
+    baud : int
+        [bit/s] line speed.
+    kinds : tuple of str
+        Command kinds the bridge's firmware takes (default: torque).
+    name : str
+        How it is named in messages.
+    """
+
+    def __init__(self, port: str, nv: int, baud: int = 1_000_000, kinds=("torque",), name: str | None = None):
+        self.port, self.nv, self.baud = str(port), int(nv), int(baud)
+        self.kinds = tuple(kinds)
+        self.name = name or f"serial:{port}"
+        # a REQUEST (7 bytes) and its STATE out and back, a COMMAND out, at the line's speed
+        self.min_period = 10.0 * (protocol.OVERHEAD + protocol.OVERHEAD + 7 + 4 * nv
+                                  + protocol.OVERHEAD + 2 + 4 * nv) / self.baud
+        self.timeout = 0.002  # [s] for a reply; set by enable() from the period
+        self._serial = None
+        self._reader = protocol.FrameReader()
+        self._seq = 0
+        self._last = None
+        self.sent = self.received = self.timeouts = 0
+
+    # -- lifecycle -----------------------------------------------------------------------
+
+    def connect(self) -> None:
+        try:
+            self._serial = serial.Serial(self.port, self.baud, timeout=0, write_timeout=1.0)
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise DeviceError(f"{self.name}: cannot open the port: {_reason(exc)}") from None
+        self._serial.reset_input_buffer()
+        self._last = self._transact(protocol.REQUEST, b"", timeout=1.0)
+        if self._last is None:
+            raise DeviceError(f"{self.name}: no STATE frame within 1 s of a REQUEST (is a device there, "
+                              f"at {self.baud} bit/s?)")
+        if len(self._last.counts) != self.nv:
+            raise DeviceError(f"{self.name}: the device reports {len(self._last.counts)} joints; expected {self.nv}")
+
+    def enable(self, period: float) -> None:
+        self.timeout = 0.5 * period
+        sample = self._transact(protocol.ENABLE, protocol.enable_payload(period), timeout=max(0.1, 10 * period))
+        if sample is None or not sample.status & protocol.ENABLED:
+            raise DeviceError(f"{self.name}: the device did not confirm ENABLE")
+        self._last = sample
+
+    def disable(self) -> None:
+        if self._serial is None:
+            return
+        try:
+            self._transact(protocol.DISABLE, b"", timeout=0.05)
+        except DeviceError:
+            pass  # the link is gone: the device's watchdog turns its outputs off
+
+    def close(self) -> None:
+        if self._serial is not None:
+            try:
+                self._serial.close()
+            except (serial.SerialException, OSError):
+                pass
+            self._serial = None
+
+    # -- per period ------------------------------------------------------------------------
+
+    def read(self) -> Sample:
+        sample = self._transact(protocol.REQUEST, b"", self.timeout)
+        if sample is None:
+            self.timeouts += 1
+            last = self._last
+            return Sample(time.monotonic(), last.device_time, last.counts, last.status, fresh=False)
+        self._last = sample
+        return sample
+
+    def write(self, command: Command) -> None:
+        code = protocol.KIND_CODES[command.kind]
+        self._send(protocol.COMMAND, protocol.command_payload(code, command.values))
+
+    def counters(self) -> dict:
+        return {"frames_sent": self.sent, "states_received": self.received, "timeouts": self.timeouts,
+                "frames_rejected": self._reader.rejected}
+
+    # -- the link --------------------------------------------------------------------------
+
+    def _send(self, kind: int, payload: bytes) -> int:
+        self._seq = (self._seq + 1) & 0xFFFF
+        try:
+            self._serial.write(protocol.encode(kind, self._seq, payload))
+        except (serial.SerialException, OSError) as exc:
+            raise DeviceError(f"{self.name}: the port failed on write: {_reason(exc)}") from None
+        self.sent += 1
+        return self._seq
+
+    def _transact(self, kind: int, payload: bytes, timeout: float):
+        """Send a frame and wait for the STATE that answers it; None on a timeout or a rejected reply."""
+        seq = self._send(kind, payload)
+        port = self._serial
+        fd = port.fileno()
+        deadline = time.monotonic() + timeout
+        rejected = self._reader.rejected
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return None
+            try:
+                if not select.select([fd], [], [], remaining)[0]:
+                    return None
+                data = port.read(port.in_waiting or 1)
+            except (serial.SerialException, OSError, ValueError) as exc:
+                raise DeviceError(f"{self.name}: the port failed on read: {_reason(exc)}") from None
+            for frame in self._reader.feed(data):
+                if frame.kind == protocol.STATE and frame.seq == seq:
+                    try:
+                        state = protocol.parse_state(frame.payload)
+                    except ValueError:
+                        self._reader.rejected += 1
+                        return None
+                    self.received += 1
+                    return Sample(time.monotonic(), state.device_time_us * 1e-6,
+                                  np.asarray(state.counts, dtype=np.int64), state.status)
+            if self._reader.rejected != rejected:
+                return None  # the reply was corrupted: it will not come again this period
+
+
+def _reason(exc: Exception) -> str:
+    text = str(exc).strip() or type(exc).__name__
+    return text.splitlines()[0]

@@ -1,0 +1,172 @@
+"""The safety supervisor: between the law and the device, on every period.
+
+It checks what the runtime is about to act on and clips what it is about to send, so that no
+command outside the limits ever reaches a device (the laws know nothing of it: safety sits
+outside them). Per period:
+
+- ``sample``: the device answered (at most ``max_missing`` periods in a row without a fresh
+  reading) and reports no watchdog or fault flag;
+- ``state``: the estimate is finite, every joint is at least ``limit_margin`` inside its
+  position limits, no joint faster than ``velocity_scale`` times its velocity limit, and no
+  position jumped more than that speed allows between two samples (estimator sanity);
+- ``command``: a torque or voltage inside +-its limit (the robot's effort limits, or the
+  motors' supply voltage), a position set-point inside the limits less the margin: finite
+  values are clipped there (and counted), a non-finite one stops the run;
+- ``deadline``: at most ``max_late`` periods in a row finished after their deadline, and at most
+  ``miss_budget`` of all periods once ``budget_after`` periods have run.
+
+A violation raises ``LimitViolation`` (exit status 4), ``DeviceError`` (5) or ``DeadlineBudget``
+(6); the runtime then stops the device safely.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from armlaws.lab.device import protocol
+from armlaws.lab.device.device import Command, DeviceError
+from armlaws.sim.errors import ArmlawsError
+from armlaws.sim.fields import Integer, Number, Settings, setting
+
+
+class LimitViolation(ArmlawsError, RuntimeError):
+    """The supervisor stopped the run: a limit was violated (the message says which)."""
+
+    exit_status = 4
+
+
+class DeadlineBudget(ArmlawsError, RuntimeError):
+    """The supervisor stopped the run: too many control periods missed their deadline."""
+
+    exit_status = 6
+
+
+@dataclass(frozen=True)
+class SupervisorSettings(Settings):
+    """The supervisor's limits (module docstring)."""
+
+    limit_margin: float = setting(0.02, unit="rad", check=Number(lo=0.0, hi=1.0), flag="--limit-margin",
+                                  help="stop a joint this far inside its position limits (default 0.02)")
+    velocity_scale: float = setting(1.0, unit="1", check=Number(lo=0.0, lo_open=True, hi=100.0),
+                                    flag="--velocity-scale",
+                                    help="stop past this factor on the URDF velocity limits (default 1)")
+    max_missing: int = setting(3, unit="periods", check=Integer(lo=1, hi=1000),
+                               help="stop after this many periods in a row without a fresh reading")
+    max_late: int = setting(10, unit="periods", check=Integer(lo=1, hi=1_000_000),
+                            help="stop after this many periods in a row past their deadline")
+    miss_budget: float = setting(0.05, unit="1", check=Number(lo=0.0, hi=1.0), flag="--miss-budget",
+                                 help="stop when this share of the periods missed their deadline (default 0.05)")
+    budget_after: int = setting(200, unit="periods", check=Integer(lo=1),
+                                help="the share counts from this many periods on")
+
+
+class Supervisor:
+    """The checks of one run (module docstring); arrays of shape (nv,).
+
+    Parameters
+    ----------
+    robot : armlaws.sim.model.robot.Robot
+        Its position, velocity and effort limits.
+    kind : str
+        The command kind the run sends.
+    period : float
+        [s] the control period.
+    settings : SupervisorSettings
+    command_limit : array, shape (nv,), optional
+        |command| bound for torque or voltage; default: the robot's effort limits [N m].
+    calibration : armlaws.lab.device.calibration.Calibration, optional
+        Needed for position set-points (sent in counts).
+    """
+
+    def __init__(self, robot, kind: str, period: float, settings: SupervisorSettings = SupervisorSettings(),
+                 command_limit=None, calibration=None):
+        self.settings, self.kind, self.period = settings, kind, float(period)
+        self.names = list(robot.joint_names)
+        lim = robot.limits
+        margin = settings.limit_margin
+        self.lower = np.asarray(lim.lower, float) + margin
+        self.upper = np.asarray(lim.upper, float) - margin
+        self.v_max = settings.velocity_scale * np.asarray(lim.velocity, float)
+        self.limit = np.asarray(lim.effort if command_limit is None else command_limit, float)
+        self.calibration = calibration
+        self.reset()
+
+    def reset(self) -> None:
+        self.missing = 0
+        self.late = 0
+        self.misses = 0
+        self.periods = 0
+        self.clipped = 0  # commands with a value clipped
+        self._q = None
+
+    def sample(self, t: float, sample) -> None:
+        """The reading of the period at ``t`` [s]: DeviceError if the device stopped answering or flagged."""
+        if sample.fresh:
+            self.missing = 0
+        else:
+            self.missing += 1
+            if self.missing >= self.settings.max_missing:
+                raise DeviceError(f"no reading from the device for {self.missing} periods in a row at t={t:.3f} s")
+        if sample.status & (protocol.WATCHDOG | protocol.FAULT):
+            raise DeviceError(f"the device reports {protocol.status_text(sample.status)} at t={t:.3f} s")
+
+    def state(self, t: float, q, v) -> None:
+        """LimitViolation unless ``q`` [rad], ``v`` [rad/s] are sane and inside the limits."""
+        q, v = np.asarray(q, float), np.asarray(v, float)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            raise LimitViolation(f"estimator: non-finite state at t={t:.3f} s")
+        out = np.flatnonzero((q < self.lower) | (q > self.upper))
+        if out.size:
+            j, margin = int(out[0]), self.settings.limit_margin
+            raise LimitViolation(f"{self.names[j]} at {q[j]:.4g} rad at t={t:.3f} s, within {margin:g} rad of its "
+                                 f"range [{self.lower[j] - margin:.4g}, {self.upper[j] + margin:.4g}] rad")
+        fast = np.flatnonzero(np.abs(v) > self.v_max)
+        if fast.size:
+            j = int(fast[0])
+            raise LimitViolation(f"{self.names[j]} at {v[j]:.3g} rad/s at t={t:.3f} s, past its limit "
+                                 f"{self.v_max[j]:.3g} rad/s")
+        if self._q is not None:
+            jump = np.abs(q - self._q)
+            bad = np.flatnonzero(jump > 2.0 * self.v_max * self.period + 1e-9)
+            if bad.size:
+                j = int(bad[0])
+                raise LimitViolation(f"estimator: {self.names[j]} jumped {jump[j]:.3g} rad in one period at "
+                                     f"t={t:.3f} s (more than twice its velocity limit allows)")
+        self._q = q
+
+    def command(self, t: float, values) -> Command:
+        """The command to send: ``values`` (torque [N m] / voltage [V] / set-point [rad]) clipped into
+        the limits; LimitViolation if one is not finite. Set-points leave in counts."""
+        values = np.asarray(values, float)
+        if not np.all(np.isfinite(values)):
+            raise LimitViolation(f"the law produced a non-finite {self.kind} command at t={t:.3f} s")
+        if self.kind == "position":
+            out = np.minimum(np.maximum(values, self.lower), self.upper)
+        else:
+            out = np.minimum(np.maximum(values, -self.limit), self.limit)
+        if np.any(out != values):
+            self.clipped += 1
+        if self.kind == "position":
+            out = self.calibration.to_counts(out)
+        return Command(self.kind, out)
+
+    def deadline(self, t: float, missed: bool) -> None:
+        """After a period: DeadlineBudget past the budget (module docstring)."""
+        s = self.settings
+        self.periods += 1
+        if missed:
+            self.misses += 1
+            self.late += 1
+            if self.late >= s.max_late:
+                raise DeadlineBudget(f"{self.late} control periods in a row missed their deadline at t={t:.3f} s")
+        else:
+            self.late = 0
+        if self.periods >= s.budget_after and self.misses > s.miss_budget * self.periods:
+            raise DeadlineBudget(f"{self.misses} of {self.periods} control periods missed their deadline "
+                                 f"({100.0 * self.misses / self.periods:.2g} %, budget {100.0 * s.miss_budget:g} %)")
+
+    def summary(self) -> dict:
+        return {"limit_margin_rad": self.settings.limit_margin, "commands_clipped": self.clipped,
+                "velocity_limit_rad_s": self.v_max.tolist(), "command_limit": self.limit.tolist()}

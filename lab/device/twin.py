@@ -1,0 +1,327 @@
+"""The twin: a software ED7220C behind the wire protocol, on a pseudo-terminal, in real time.
+
+The twin is a device as the runtime sees it: a process of its own that holds the master end of
+a pseudo-terminal pair (``armlaws.lab.device.pseudo_terminal``) and speaks
+``armlaws.lab.device.protocol`` on it, so the runtime reaches it through pyserial exactly as it
+would a microcontroller bridge on ``/dev/ttyUSB0``. Behind the protocol runs the physical-arm
+plant (``armlaws.sim.perturbations.build_plant``: joint stops, optional DC motors from the
+robot's parameter file, every plant perturbation) integrated by semi-implicit Euler in real time
+on the monotonic clock, in steps of at most ``physics_dt`` (an event, a request or a command
+taking effect, ends a step early, so a sample is the state at the instant the request arrived);
+positions leave it as encoder counts (``armlaws.lab.device.calibration``).
+
+What a real line and a real bridge add is settable: a transport delay each way and a random
+jitter on it, the line's baud rate (a frame takes 10 bits a byte on the wire, in each
+direction), and a share of frames dropped or corrupted (one byte changed, so the receiver's CRC
+rejects it), on the frames it sends and on those it receives. Randomness is seeded.
+
+The device side keeps the bridge's rules: while disabled the outputs are off and the brake holds
+the joints (``brake``; the ED7220C's gearboxes do not back-drive, estimate); a COMMAND acts from
+its arrival until the next (zero-order hold); with no valid COMMAND for
+``protocol.WATCHDOG_PERIODS`` periods of the period ENABLE gave, the watchdog turns the outputs
+off, and says so in the twin's log.
+
+The twin's log (``log``) is one line per event, flushed as written: start, port, ENABLE,
+DISABLE, watchdog, refused commands, and a summary of its counters when it ends.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from armlaws.lab import experiment
+from armlaws.lab.device import protocol
+from armlaws.lab.device.calibration import Calibration
+from armlaws.lab.device.pseudo_terminal import open_pair, wire_time
+from armlaws.sim.actuators.build import actuator
+from armlaws.sim.fields import Boolean, Integer, Number, Settings, setting
+from armlaws.sim.perturbations import build_plant, scale_effort
+
+SHARE = Number(lo=0.0, hi=1.0)
+
+
+@dataclass(frozen=True)
+class TwinSettings(Settings):
+    """The twin's line and its faults (module docstring)."""
+
+    physics_dt: float = setting(0.001, unit="s", check=Number(lo=1e-5, hi=0.01),
+                                help="longest physics step of the twin's plant")
+    baud: int = setting(1_000_000, unit="bit/s", check=Integer(lo=1200, hi=100_000_000), flag="--baud",
+                        help="line speed the twin emulates (default 1000000)")
+    delay: float = setting(0.0, unit="s", check=Number(lo=0.0, hi=1.0), flag="--twin-delay",
+                           help="twin: transport delay each way (default 0)")
+    jitter: float = setting(0.0, unit="s", check=Number(lo=0.0, hi=1.0), flag="--twin-jitter",
+                            help="twin: random extra delay, uniform in [0, jitter] (default 0)")
+    drop: float = setting(0.0, unit="1", check=SHARE, flag="--twin-drop",
+                          help="twin: share of frames lost, each way (default 0)")
+    corrupt: float = setting(0.0, unit="1", check=SHARE, flag="--twin-corrupt",
+                             help="twin: share of frames with a corrupted byte, each way (default 0)")
+    seed: int = setting(0, unit="1", check=Integer(lo=0), flag="--twin-seed",
+                        help="twin: seed of its delays and faults (default 0)")
+    brake: bool = setting(True, check=Boolean(),
+                          help="while disabled, hold the joints at rest (non-back-drivable gears)")
+
+
+class Twin:
+    """The device side (module docstring): a plant, its encoders, a pty and the protocol.
+
+    Parameters
+    ----------
+    plant : armlaws.sim.plant.Plant
+        The simulated arm (``build_plant``).
+    q0 : array, shape (nv,)
+        [rad] where it starts, at rest.
+    calibration : Calibration
+        Its encoders: angles to counts.
+    settings : TwinSettings
+    log : str or Path, optional
+        The twin's log file (default: none).
+    """
+
+    def __init__(self, plant, q0, calibration: Calibration, settings: TwinSettings = TwinSettings(), log=None):
+        self.plant, self.settings, self.calibration = plant, settings, calibration
+        self.q = np.array(q0, dtype=float)
+        self.v = np.zeros_like(self.q)
+        self.nv = self.q.size
+        self.tau = np.zeros(self.nv)
+        self.rng = np.random.default_rng(settings.seed)
+        self._log = open(log, "w", buffering=1) if log is not None else None  # noqa: SIM115 - lives with the twin
+        self.master, self._slave, self.port = open_pair()
+        self.reader = protocol.FrameReader()
+        self.enabled, self.status, self.period = False, 0, None
+        self.last_command = None  # [s] device time of the last valid COMMAND (or the ENABLE)
+        self.pending = []  # (device time it acts [s], torque)
+        self.outbox = []  # (device time it is released [s], bytes)
+        self.line_out = 0.0  # [s] when the outgoing line is free
+        self.counters = dict(requests=0, commands=0, rejected_in=0, dropped_in=0, corrupted_in=0, sent=0,
+                             dropped_out=0, corrupted_out=0, refused=0, watchdog=0, host_gone=0)
+        self.t = 0.0
+        self.t0 = time.monotonic()
+        plant.reset()
+        if plant.stops is not None:
+            plant.stops.check_start(self.q)
+        self.lower = plant.stops.lower if plant.stops is not None and plant.stops.enforce else None
+        self.upper = plant.stops.upper if self.lower is not None else None
+
+    # -- the log -------------------------------------------------------------------------
+
+    def log(self, text: str) -> None:
+        if self._log is not None:
+            self._log.write(f"{self.now():10.4f} s  {text}\n")
+
+    def now(self) -> float:
+        return time.monotonic() - self.t0
+
+    # -- physics ---------------------------------------------------------------------------
+
+    def _integrate(self, t_end: float) -> None:
+        dt = self.settings.physics_dt
+        plant, q, v = self.plant, self.q, self.v
+        held = not self.enabled and self.settings.brake
+        while t_end - self.t > 1e-9:  # a step shorter than 1 ns is none (and could not advance t)
+            h = min(dt, t_end - self.t)
+            if held:
+                v[:] = 0.0
+            else:
+                a = plant.acceleration(self.t, q, v, self.tau)
+                v += h * a  # semi-implicit Euler, elementwise
+                q += h * v
+                if plant.stops is not None:
+                    plant.stops.apply(self.t + h, q, v)
+            self.t += h
+
+    def advance(self, t_end: float) -> None:
+        """The plant up to device time ``t_end`` [s], commands taking effect on the way."""
+        while self.pending and self.pending[0][0] <= t_end:
+            at, tau = self.pending.pop(0)
+            self._integrate(at)
+            if self.enabled:
+                self.tau = tau
+        self._integrate(t_end)
+
+    # -- the line ----------------------------------------------------------------------------
+
+    def _delay(self) -> float:
+        s = self.settings
+        return s.delay + (s.jitter * self.rng.random() if s.jitter > 0 else 0.0)
+
+    def send(self, frame: bytes) -> None:
+        s, c = self.settings, self.counters
+        if s.drop > 0 and self.rng.random() < s.drop:
+            c["dropped_out"] += 1
+            return
+        if s.corrupt > 0 and self.rng.random() < s.corrupt:
+            frame = bytearray(frame)
+            i = int(self.rng.integers(1, len(frame)))
+            frame[i] ^= 1 << int(self.rng.integers(0, 8))
+            frame = bytes(frame)
+            c["corrupted_out"] += 1
+        now = self.now()
+        release = max(now + self._delay(), self.line_out) + wire_time(len(frame), s.baud)
+        self.line_out = release
+        self.outbox.append((release, frame))
+
+    def flush(self) -> None:
+        now = self.now()
+        while self.outbox and self.outbox[0][0] <= now:
+            _, frame = self.outbox.pop(0)
+            try:
+                os.write(self.master, frame)
+                self.counters["sent"] += 1
+            except BlockingIOError:
+                self.outbox.insert(0, (now, frame))  # the pty's buffer is full: the host is not reading
+                return
+
+    def receive(self, data: bytes) -> None:
+        s, c = self.settings, self.counters
+        if s.drop > 0 and self.rng.random() < s.drop:
+            c["dropped_in"] += 1
+            return
+        if s.corrupt > 0 and self.rng.random() < s.corrupt:
+            data = bytearray(data)
+            i = int(self.rng.integers(0, len(data)))
+            data[i] ^= 1 << int(self.rng.integers(0, 8))
+            data = bytes(data)
+            c["corrupted_in"] += 1
+        before = self.reader.rejected
+        frames = self.reader.feed(data)
+        if self.reader.rejected != before:
+            c["rejected_in"] += self.reader.rejected - before
+            self.status |= protocol.BAD_FRAME
+        for frame in frames:
+            self.handle(frame, wire_time(len(frame.payload) + protocol.OVERHEAD, s.baud))
+
+    def handle(self, frame, wire: float) -> None:
+        now = self.now()
+        kind = frame.kind
+        try:
+            if kind == protocol.COMMAND:
+                code, values = protocol.parse_command(frame.payload)
+                if code != protocol.KIND_TORQUE or values.size != self.nv:
+                    self.counters["refused"] += 1
+                    self.status |= protocol.KIND_REFUSED
+                    if self.counters["refused"] == 1:
+                        self.log(f"refused a COMMAND of kind {code} for {values.size} joints (takes torque, "
+                                 f"{self.nv} joints)")
+                    return
+                self.counters["commands"] += 1
+                if self.enabled:
+                    self.last_command = now
+                    self.pending.append((now + self._delay() + wire, values))
+                return
+            if kind == protocol.ENABLE:
+                self.period = protocol.parse_enable(frame.payload)
+                if not self.period > 0:
+                    raise ValueError("ENABLE with a zero period")
+                self.advance(now)
+                self.enabled, self.last_command = True, now
+                self.status = (self.status | protocol.ENABLED) & ~protocol.WATCHDOG
+                self.log(f"ENABLE: period {self.period * 1e3:g} ms, watchdog after "
+                         f"{protocol.WATCHDOG_PERIODS} periods")
+            elif kind == protocol.DISABLE:
+                self.advance(now)
+                self.outputs_off()
+                self.log("DISABLE: outputs off")
+            elif kind == protocol.REQUEST:
+                self.counters["requests"] += 1
+            else:
+                return
+        except ValueError as exc:
+            self.status |= protocol.BAD_FRAME
+            self.counters["rejected_in"] += 1
+            self.log(f"malformed {protocol.TYPES.get(kind, kind)} frame: {exc}")
+            return
+        self.advance(now)
+        self.send(protocol.encode(protocol.STATE, frame.seq, self.state_payload(now)))
+
+    def state_payload(self, now: float) -> bytes:
+        status = self.status
+        if self.lower is not None and np.any((self.q <= self.lower) | (self.q >= self.upper)):
+            status |= protocol.AT_LIMIT
+        self.status &= ~protocol.BAD_FRAME  # reported once
+        return protocol.state_payload(int(now * 1e6), status, self.calibration.to_counts(self.q))
+
+    def outputs_off(self) -> None:
+        self.enabled = False
+        self.tau = np.zeros(self.nv)
+        self.pending.clear()
+        self.status &= ~protocol.ENABLED
+
+    def watchdog(self, now: float) -> None:
+        if self.enabled and now - self.last_command > protocol.WATCHDOG_PERIODS * self.period:
+            self.advance(now)
+            silent = now - self.last_command
+            self.outputs_off()
+            self.status |= protocol.WATCHDOG
+            self.counters["watchdog"] += 1
+            self.log(f"watchdog: no valid COMMAND for {silent * 1e3:.1f} ms ({protocol.WATCHDOG_PERIODS} periods of "
+                     f"{self.period * 1e3:g} ms): outputs off")
+
+    # -- the loop ----------------------------------------------------------------------------
+
+    def serve(self, duration: float | None = None, stop=None) -> None:
+        """Run in real time until ``duration`` [s] of device time, or ``stop()`` is true, or SIGTERM."""
+        dt = self.settings.physics_dt
+        master = self.master
+        while duration is None or self.t < duration:
+            if stop is not None and stop():
+                break
+            now = self.now()
+            self.advance(now)
+            self.flush()
+            if self.enabled:
+                self.watchdog(now)
+            wake = now + dt
+            if self.outbox:
+                wake = min(wake, self.outbox[0][0])
+            if self.enabled:
+                wake = min(wake, self.last_command + protocol.WATCHDOG_PERIODS * self.period + 1e-6)
+            try:
+                ready = select.select([master], [], [], max(0.0, wake - self.now()))[0]
+            except InterruptedError:
+                continue
+            if ready:
+                try:
+                    data = os.read(master, 4096)
+                except BlockingIOError:
+                    continue
+                except OSError:  # EIO: no process has the slave open (cannot happen while we hold it)
+                    self.counters["host_gone"] += 1
+                    time.sleep(dt)
+                    continue
+                if data:
+                    self.receive(data)
+
+    def banner(self) -> str:
+        return (f"twin on {self.port} at {self.settings.baud} bit/s, {self.nv} joints, physics step "
+                f"{self.settings.physics_dt * 1e3:g} ms")
+
+    def close(self) -> None:
+        self.log("end: " + ", ".join(f"{k}={v}" for k, v in self.counters.items()))
+        for fd in (self.master, self._slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+        if self._log is not None:
+            self._log.close()
+            self._log = None
+
+
+def twin_for(exp, settings: TwinSettings = TwinSettings(), calibration=None, log=None) -> Twin:
+    """The twin of experiment ``exp`` (``armlaws.lab.experiment.Experiment``): its robot, effort
+    scale, plant settings (``exp.plant``), actuators and start, as ``simulate`` would build them."""
+    robot = experiment.load_robot(exp.robot, exp.locked)
+    if np.any(np.asarray(exp.effort_scale, dtype=float) != 1.0):
+        robot = scale_effort(robot, exp.effort_scale)
+    motors = actuator(exp.actuators, robot, settings.physics_dt)
+    reference = experiment.build_reference(exp, robot)
+    q0, _ = experiment.start_of(exp, robot, reference)
+    plant = build_plant(robot, exp.plant, settings.physics_dt, q0, actuator=motors)
+    calibration = calibration or Calibration(robot.joint_names)
+    return Twin(plant, q0, calibration, settings, log)
