@@ -67,7 +67,7 @@ def add_arguments(p) -> None:
     p.add_argument("--device", required=True, type=_device_type, metavar="|".join(DEVICES),
                    help="where the law runs: a twin started for this run, a bridge speaking the wire protocol "
                         "on a serial port, or an ED-MK4 controller on one")
-    p.add_argument("--command", default=None, choices=KINDS,
+    p.add_argument("--command", dest="command_kind", default=None, choices=KINDS,
                    help="command kind (default: the device's first: torque on twin and serial, position on mk4)")
     p.add_argument("--dry-run", action="store_true",
                    help="connect, read for 1 s, report the state and the rate achieved; command nothing")
@@ -110,7 +110,7 @@ def run(args) -> int:
     period = exp.loop.control_period
     device = build_device(spec, robot.joint_names, twin_settings)
     probe = device if device is not None else SerialDevice("twin", robot.nv, twin_settings.baud, name="twin")
-    kind = args.command or probe.kinds[0]
+    kind = args.command_kind or probe.kinds[0]
     probe.check_serves(kind, period)
     law_typed = "law" in simulate_command.typed_top(args)
     if kind == "position" and law_typed:

@@ -90,14 +90,14 @@ class Calibration:
         if path.stat().st_size > MAX_FILE_BYTES:
             raise ConfigError(f"calibration file {str(path)!r} is larger than {MAX_FILE_BYTES} bytes")
         data = read_toml(path, "calibration file")
-        check_keys(data, ("joints",), "calibration", str(path))
+        check_keys(data, ("joints",), "", str(path))
         tables = data.get("joints", {})
         if not isinstance(tables, dict):
             raise ConfigError(f"{path}: joints must be a table of [joints.<name>] tables")
         joints = {}
         for name, table in tables.items():
             if name not in joint_names:
-                raise JointNotFound(name, joint_names)
+                raise ConfigError(f"{path}: {JointNotFound(name, joint_names)}")
             if not isinstance(table, dict):
                 raise ConfigError(f"{path}: joints.{name} must be a table (zero, direction, counts_per_rad)")
             table = {"counts_per_rad": ED7220C_COUNTS_PER_RAD.get(name, DEFAULT_COUNTS_PER_RAD), **table}

@@ -44,7 +44,8 @@ def result_of(exp, robot, controller, reference, run, device_info: dict) -> Resu
         "effort_scale": np.asarray(exp.effort_scale, dtype=float).tolist(),
         "joints": joint_metrics(trajectory, reference, robot.limits.effort),
         "device": {**device_info, "link": run.counters},
-        "stop": {"status": run.status, "meaning": EXIT_STATUSES.get(run.status), "reason": run.reason},
+        "stop": {"status": run.status, "meaning": EXIT_STATUSES.get(run.status), "reason": run.reason,
+                 "monotonic_s": run.stopped_at},
         "supervisor": run.supervisor,
         "timing": timing,
     }

@@ -34,7 +34,9 @@ count the device does not take, ignored); bit 5 ``FAULT`` (any other device faul
 
 A receiver scans for START, reads LEN, waits for the whole frame, and checks the CRC; on a bad
 CRC or a LEN below 3 it drops the START byte only and scans again from the next byte (a
-corrupted frame costs that frame, never the stream).
+corrupted frame costs that frame, never the stream). While it waits for the rest of a frame, a
+complete frame with a right CRC starting later in what it holds shows that the first START was
+noise (a stray 0xA5, or a corrupted LEN announcing a long frame): it resumes there at once.
 """
 
 from __future__ import annotations
@@ -177,12 +179,36 @@ class FrameReader:
                 continue
             end = 1 + 1 + length + 2
             if len(buf) < end:
-                return frames
-            body = bytes(buf[1:end - 2])
-            (crc,) = struct.unpack_from("<H", buf, end - 2)
-            if crc != crc16(body):
+                later = self._valid_after(buf)
+                if later is None:
+                    return frames  # wait for the rest
+                self.rejected += 1  # a complete good frame starts inside this one: this START was noise
+                del buf[:later]
+                continue
+            if not _valid(buf, 0):
                 self.rejected += 1
                 del buf[:1]
                 continue
+            body = bytes(buf[1:end - 2])
             frames.append(Frame(body[1], struct.unpack_from("<H", body, 2)[0], body[4:]))
             del buf[:end]
+
+    @staticmethod
+    def _valid_after(buf) -> int | None:
+        """The offset of the first complete frame with a right CRC after offset 0, or None."""
+        i = buf.find(START, 1)
+        while i >= 0:
+            if _valid(buf, i):
+                return i
+            i = buf.find(START, i + 1)
+        return None
+
+
+def _valid(buf, i: int) -> bool:
+    """Whether a complete frame with a right CRC starts at ``buf[i]``."""
+    if len(buf) < i + 2 or buf[i + 1] < 3:
+        return False
+    end = i + 1 + 1 + buf[i + 1] + 2
+    if len(buf) < end:
+        return False
+    return struct.unpack_from("<H", buf, end - 2)[0] == crc16(bytes(buf[i + 1:end - 2]))

@@ -29,10 +29,11 @@ import numpy as np
 
 from armlaws.lab.device.device import DeviceError
 from armlaws.lab.device.pseudo_terminal import sleep_until
+from armlaws.lab.device.realtime import raise_priority
 from armlaws.lab.device.supervisor import DeadlineBudget, LimitViolation
 from armlaws.lab.device.velocity import BackwardDifference
 from armlaws.sim.errors import ArmlawsError
-from armlaws.sim.fields import Number, Settings, setting
+from armlaws.sim.fields import Integer, Number, Settings, setting
 from armlaws.sim.limits import check_samples
 from armlaws.sim.trajectory import Trajectory
 
@@ -62,6 +63,9 @@ class RuntimeSettings(Settings):
 
     spin: float = setting(3e-4, unit="s", check=Number(lo=0.0, hi=0.01), flag="--spin",
                           help="busy-wait this long before each deadline instead of sleeping (default 0.0003)")
+    priority: int = setting(10, unit="1", check=Integer(lo=0, hi=99), flag="--priority",
+                            help="SCHED_FIFO priority of the loop while it runs, if granted (0: the normal "
+                                 "scheduler; default 10)")
     lead: float = setting(0.001, unit="s", check=Number(lo=0.0, hi=10.0),
                           help="the first deadline comes this long after the device is enabled (at most one "
                                "period: the device's watchdog expects a command within 3)")
@@ -77,6 +81,7 @@ class DeviceRun:
     reason: str | None
     wall_time: float  # [s]
     q0: np.ndarray
+    stopped_at: float = 0.0  # [s] time.monotonic() when the loop ended (before the safe stop)
     counters: dict = field(default_factory=dict)
     supervisor: dict = field(default_factory=dict)
 
@@ -186,6 +191,7 @@ def _run(device, controller, reference, n, period, supervisor, calibration, kind
     gc.collect()
     gc.freeze()
     gc.disable()
+    scheduler, restore = raise_priority(settings.priority)
     start = clock()
     try:
         with _Signals():
@@ -233,15 +239,18 @@ def _run(device, controller, reference, n, period, supervisor, calibration, kind
     except KeyboardInterrupt:
         status, reason = EXIT_INTERRUPTED, "interrupted (Ctrl-C)"
     finally:
+        restore()
         gc.enable()
         gc.unfreeze()
-    wall = clock() - start
+    stopped_at = clock()
+    wall = stopped_at - start
     _safe_stop(device, kind, last_counts)  # the end of a run is a stop too: zero torque or hold, disable
     trajectory = Trajectory(names, t_log[:k_done], q_ref[:k_done], log_q[:k_done], log_v[:k_done],
                             log_tau[:k_done], log_u[:k_done])
     timing = timing_summary(period, lateness[:k_done], read_t[:k_done], compute_t[:k_done], write_t[:k_done],
                             missed[:k_done], wall)
-    return DeviceRun(trajectory, timing, status, reason, wall, q0, device.counters(), supervisor.summary())
+    timing["scheduler"] = scheduler
+    return DeviceRun(trajectory, timing, status, reason, wall, q0, stopped_at, device.counters(), supervisor.summary())
 
 
 def _safe_stop(device, kind, last_counts) -> None:

@@ -38,6 +38,7 @@ from armlaws.lab import experiment
 from armlaws.lab.device import protocol
 from armlaws.lab.device.calibration import Calibration
 from armlaws.lab.device.pseudo_terminal import open_pair, wire_time
+from armlaws.lab.device.realtime import raise_priority
 from armlaws.sim.actuators.build import actuator
 from armlaws.sim.fields import Boolean, Integer, Number, Settings, setting
 from armlaws.sim.perturbations import build_plant, scale_effort
@@ -63,6 +64,8 @@ class TwinSettings(Settings):
                              help="twin: share of frames with a corrupted byte, each way (default 0)")
     seed: int = setting(0, unit="1", check=Integer(lo=0), flag="--twin-seed",
                         help="twin: seed of its delays and faults (default 0)")
+    priority: int = setting(10, unit="1", check=Integer(lo=0, hi=99),
+                            help="SCHED_FIFO priority of the twin's process, if granted (0: normal)")
     brake: bool = setting(True, check=Boolean(),
                           help="while disabled, hold the joints at rest (non-back-drivable gears)")
 
@@ -268,6 +271,8 @@ class Twin:
         """Run in real time until ``duration`` [s] of device time, or ``stop()`` is true, or SIGTERM."""
         dt = self.settings.physics_dt
         master = self.master
+        granted, _ = raise_priority(self.settings.priority)
+        self.log(f"scheduler: {granted}")
         while duration is None or self.t < duration:
             if stop is not None and stop():
                 break

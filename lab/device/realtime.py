@@ -1,0 +1,34 @@
+"""A real-time scheduling class for the loop's process, when the system grants it.
+
+``SCHED_FIFO`` (Linux, man 7 sched) lets a ready process run before every normal one, so on a
+loaded machine the runtime and the twin are not left waiting behind other work for tens of
+milliseconds (longer than the device watchdog's 3 periods). Both sleep most of each period, so
+they take little from the others. Refused (no privilege, not Linux): the run goes on under the
+normal scheduler, and the log says so.
+"""
+
+from __future__ import annotations
+
+import os
+
+
+def raise_priority(priority: int) -> tuple:
+    """Ask for ``SCHED_FIFO`` at ``priority`` (1-99; 0 asks nothing).
+
+    Returns ``(what was granted, as text; restore())``.
+    """
+    if priority <= 0 or not hasattr(os, "sched_setscheduler"):
+        return "normal", lambda: None
+    try:
+        policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, PermissionError) as exc:
+        return f"normal (SCHED_FIFO refused: {exc.strerror or exc})", lambda: None
+
+    def restore():
+        try:
+            os.sched_setscheduler(0, policy, param)
+        except OSError:
+            pass
+
+    return f"SCHED_FIFO {priority}", restore

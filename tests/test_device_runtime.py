@@ -1,0 +1,195 @@
+"""The runtime on the twin over a pseudo-terminal: a clean run, and the faults of the issue.
+
+Each run is short (1-2 s of wall clock); the twin is a forked process, so every test here is
+marked slow. Timing figures on this shared machine vary with its load: the tests check what the
+design guarantees (statuses, logs, bounds in periods), the benchmark measures the rest.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import psutil
+import pytest
+
+from armlaws.lab.cli.app import main
+from armlaws.lab.device import runtime
+from armlaws.lab.device.calibration import Calibration
+from armlaws.lab.device.offline import offline_run
+from armlaws.lab.device.process import DeviceProcess
+from armlaws.lab.device.serial_device import SerialDevice
+from armlaws.lab.device.supervisor import Supervisor
+from armlaws.lab.device.twin import TwinSettings, twin_for
+from armlaws.lab.experiment import Experiment, build_controller, build_reference, joint_metrics, load_robot
+from armlaws.lab.experiment import run as simulate_experiment
+from armlaws.sim.loop import LoopSettings
+from armlaws.sim.perturbations import PlantSettings
+
+pytestmark = pytest.mark.slow
+PERIOD = 0.005  # [s]
+STEP = 0.3  # [rad] a step the physical arm takes without reaching a stop or its motors' envelope
+PLANT = PlantSettings(joint_limits="enforce", collisions="off")
+
+
+def experiment(duration=1.5, law="mpc"):
+    return Experiment(law=law, reference="step", amplitude=STEP, duration=duration, plant=PLANT,
+                      loop=LoopSettings(control_period=PERIOD, linearize_at="control"))
+
+
+def start_twin(tmp_path, exp, **twin):
+    log = tmp_path / "twin.log"
+    return DeviceProcess(lambda: twin_for(exp, TwinSettings(**twin), log=log)), log
+
+
+def run_on(port, exp):
+    robot = load_robot()
+    reference = build_reference(exp, robot)
+    controller = build_controller(exp, robot.copy(), reference)
+    cal = Calibration(robot.joint_names)
+    return runtime.run(SerialDevice(port, robot.nv), controller, reference, exp.duration, PERIOD,
+                       Supervisor(robot, "torque", PERIOD), cal)
+
+
+def counters(log) -> dict:
+    line = [x for x in log.read_text().splitlines() if " end: " in x][-1]
+    return {k: int(v) for k, v in re.findall(r"(\w+)=(\d+)", line)}
+
+
+def test_a_clean_run_follows_simulate(tmp_path):
+    exp = experiment()
+    twin, log = start_twin(tmp_path, exp)
+    try:
+        result = run_on(twin.port, exp)
+    finally:
+        twin.stop()
+    assert result.status == runtime.EXIT_DONE, result.reason
+    assert len(result.trajectory) == round(exp.duration / PERIOD) + 1
+    c = counters(log)
+    assert c["commands"] >= len(result.trajectory) and c["watchdog"] == 0
+    sim = simulate_experiment(exp).trajectory
+    # the same law on the same plant: the twin's counts (3.6e-4 rad) and a fraction of a period
+    # of transport keep the responses within a few hundredths of a radian
+    assert np.max(np.abs(result.trajectory.q - sim.q)) < 0.03
+
+
+def measured_delay(result) -> float:
+    """[s] from a sample to its command acting: the run's median read + compute + write, and the
+    COMMAND's 24 bytes at 1 Mbit/s."""
+    t = result.timing
+    return (t["read_us"]["p50"] + t["compute_us"]["p50"] + t["write_us"]["p50"]) * 1e-6 + 240e-6
+
+
+def test_offline_twin_is_simulate_when_nothing_is_in_between():
+    exp = experiment(duration=1.0)
+    ours, theirs = offline_run(exp, 0.0, sensed=False), simulate_experiment(exp).trajectory
+    # the same plant and the same semi-implicit Euler, written elementwise here and with daxpy there
+    assert np.max(np.abs(ours.q - theirs.q)) < 1e-12
+    assert np.max(np.abs(ours.tau - theirs.tau)) < 1e-9
+
+
+def test_one_percent_corrupted_frames_are_counted_and_the_run_goes_on(tmp_path):
+    exp = experiment()
+    twin, log = start_twin(tmp_path, exp, corrupt=0.01, seed=3)
+    try:
+        result = run_on(twin.port, exp)
+    finally:
+        twin.stop()
+    assert result.status == runtime.EXIT_DONE, result.reason
+    c = counters(log)
+    assert c["corrupted_out"] + c["corrupted_in"] > 0
+    assert c["rejected_in"] == c["corrupted_in"]  # what the twin received corrupted, it rejected
+    # what it sent corrupted, the runtime rejected (or, a LEN byte hit, waited for in vain)
+    assert result.counters["frames_rejected"] + result.counters["timeouts"] >= c["corrupted_out"]
+    robot = load_robot()
+    reference = build_reference(exp, robot)
+    ours = joint_metrics(result.trajectory, reference, robot.limits.effort)
+    same = joint_metrics(offline_run(exp, measured_delay(result)), reference, robot.limits.effort)
+    for joint in ours:  # against simulate with the same sensing and delay
+        for key in ("rise_time_0_100_s", "peak_time_s", "settling_time_5pct_s"):
+            assert ours[joint][key] == pytest.approx(same[joint][key], rel=0.05), (joint, key)
+        assert abs(ours[joint]["overshoot_pct"] - same[joint]["overshoot_pct"]) < 1.0, joint  # [pp]
+
+
+def test_twin_killed_mid_run_stops_within_three_periods_with_its_status_and_log(tmp_path, capsys):
+    exp = experiment(duration=3.0)
+    twin, _ = start_twin(tmp_path, exp)
+    killed = {}
+
+    def kill():
+        killed["at"] = time.monotonic()
+        os.kill(twin.pid, signal.SIGKILL)
+
+    timer = threading.Timer(0.6, kill)
+    timer.start()
+    out = tmp_path / "out"
+    try:
+        status = main(["run", "--device", f"serial:{twin.port}", "--law", "mpc", "--amplitude", str(STEP),
+                       "--duration", "3", "--linearize-at", "control", "--out", str(out)])
+    finally:
+        timer.cancel()
+        twin.stop()
+    assert status == runtime.EXIT_DEVICE == 5
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["stop"]["status"] == 5 and "port" in metrics["stop"]["reason"]
+    assert metrics["stop"]["monotonic_s"] - killed["at"] <= 3 * PERIOD
+    assert (out / "trajectory.csv").is_file() and (out / "timing.json").is_file()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "exit status 5" in err[0]
+
+
+def test_port_closed_one_line_and_a_safe_stop(tmp_path, capsys):
+    exp = experiment(duration=3.0)
+    twin, log = start_twin(tmp_path, exp)
+    timer = threading.Timer(0.6, lambda: os.kill(twin.pid, signal.SIGTERM))  # the twin closes its end
+    timer.start()
+    try:
+        status = main(["run", "--device", f"serial:{twin.port}", "--law", "pd", "--amplitude", str(STEP),
+                       "--duration", "3", "--out", str(tmp_path / "out")])
+    finally:
+        timer.cancel()
+        twin.stop()
+    assert status == 5
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "the port failed" in err[0], err
+    assert "stopped by a signal" in log.read_text()
+
+
+def test_runtime_sigkilled_the_twins_watchdog_turns_outputs_off(tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "armlaws.lab.cli", "run", "--device", "twin", "--law", "pd",
+                             "--amplitude", str(STEP), "--duration", "20", "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    log = out / "twin.log"
+    try:
+        deadline = time.monotonic() + 60
+        while not (log.is_file() and "ENABLE" in log.read_text()):
+            assert time.monotonic() < deadline and proc.poll() is None, "the run did not start"
+            time.sleep(0.05)
+        time.sleep(0.3)
+        twins = psutil.Process(proc.pid).children()
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+        deadline = time.monotonic() + 5
+        while "watchdog" not in log.read_text():
+            assert time.monotonic() < deadline, log.read_text()
+            time.sleep(0.05)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    silent = float(re.search(r"no valid COMMAND for ([\d.]+) ms", log.read_text()).group(1))
+    # 3 periods of 5 ms, and the twin's wake-up after it (its select timeout aims at the instant)
+    assert 15.0 <= silent <= 15.0 + 2.0
+    gone = [p for p in twins if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
+    deadline = time.monotonic() + 2.0
+    while gone and time.monotonic() < deadline:
+        time.sleep(0.05)
+        gone = [p for p in gone if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
+    assert not gone, "the twin outlived the runtime"
