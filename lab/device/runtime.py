@@ -96,12 +96,15 @@ def _percentiles(x: np.ndarray) -> dict:
 def timing_summary(period: float, lateness, read, compute, write, missed, wall: float) -> dict:
     """The timing of a run: per period arrays [s] -> figures [us] and counts (``timing.json``)."""
     n = len(lateness)
+    # periods per second between the first and the last wake-up
+    span = (n - 1) * period + float(lateness[-1] - lateness[0]) if n > 1 else 0.0
     return {
         "control_period_s": period,
         "periods": n,
+        "wall_s": wall,
         "deadline_misses": int(np.sum(missed)),
         "missed_share": float(np.mean(missed)) if n else None,
-        "achieved_rate_hz": (n - 1) / wall if n > 1 and wall > 0 else None,
+        "achieved_rate_hz": (n - 1) / span if span > 0 else None,
         "lateness_us": _percentiles(np.asarray(lateness)),
         "read_us": _percentiles(np.asarray(read)),
         "compute_us": _percentiles(np.asarray(compute)),

@@ -1,0 +1,79 @@
+"""``armlaws run`` and ``armlaws twin`` on the command line: bad input, a dry run, a short run's files."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+
+import pytest
+
+from armlaws.lab.cli.app import main
+from armlaws.sim.trajectory import Trajectory
+
+
+def one_line_error(capsys, argv, match) -> None:
+    try:
+        status = main(argv)
+    except SystemExit as exc:  # argparse's usage errors
+        status = exc.code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1 and re.search(match, err[0]), err
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--device", "foo"], r"--device 'foo': expected one of twin, serial:PORT, mk4:PORT"),
+    (["--device", "serial:"], r"expected one of twin"),
+    (["--device", "serial:/dev/nonexistent-port"], r"serial:/dev/nonexistent-port: no such port"),
+    (["--device", "mk4:/dev/nonexistent-port"], r"no such port"),
+    (["--device", "mk4:/dev/null", "--law", "mpc", "--control-period", "0.2"],
+     r"--law mpc computes a torque .* takes position set-points only"),
+    (["--device", "mk4:/dev/null", "--command", "torque", "--control-period", "0.2"],
+     r"takes position commands, not torque .*ED-MK4 closes its motors' position loops"),
+    (["--device", "mk4:/dev/null"], r"control_period=0.005 s is shorter than the 0.103 s it sustains"),
+    (["--device", "twin", "--command", "position"], r"twin takes torque commands, not position"),
+    (["--device", "twin", "--command", "voltage"], r"not voltage"),
+    (["--device", "twin", "--calibration", "/dev/zero"], r"not a regular file"),
+    (["--device", "twin", "--twin-drop", "2"], r"drop=2.0"),
+    (["--device", "twin", "--limit-margin", "nan"], r"limit_margin=nan"),
+])
+def test_bad_input_one_line_exit_2(capsys, tmp_path, argv, match):
+    one_line_error(capsys, ["run", *argv, "--out", str(tmp_path / "out")], match)
+    assert not (tmp_path / "out").exists()  # refused before anything was started or written
+
+
+@pytest.mark.slow
+def test_twin_command_prints_its_port_and_dry_run_commands_nothing(tmp_path, capsys):
+    log = tmp_path / "twin.log"
+    twin = subprocess.Popen([sys.executable, "-m", "armlaws.lab.cli", "twin", "--for", "20", "--log", str(log)],
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        line = twin.stdout.readline()
+        port = re.match(r"twin: (/dev/\S+) \(1000000 bit/s, 4 joints\)", line).group(1)
+        assert main(["run", "--device", f"serial:{port}", "--dry-run"]) == 0
+    finally:
+        twin.terminate()
+        twin.wait(10)
+    out = capsys.readouterr().out
+    assert re.search(r"q = \[waist=0\.0000, shoulder=0\.0000, elbow=0\.0000, wrist_pitch=0\.0000\] rad", out), out
+    reads = int(re.search(r"(\d+) reads at", out).group(1))
+    assert 150 <= reads <= 201  # every 5 ms for 1 s
+    text = log.read_text()
+    assert "ENABLE" not in text and re.search(r"commands=0\b", text)  # nothing was commanded
+
+
+@pytest.mark.slow
+def test_a_short_run_writes_simulates_files(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["run", "--device", "twin", "--law", "pd", "--amplitude", "0.2", "--duration", "0.5",
+                 "--out", str(out)]) == 0
+    assert re.search(r"101 periods at 20\d\.\d Hz", capsys.readouterr().out)
+    trajectory = Trajectory.from_csv(out / "trajectory.csv")  # the format simulate writes and views replay
+    assert len(trajectory) == 101 and trajectory.joint_names == ["waist", "shoulder", "elbow", "wrist_pitch"]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["stop"]["status"] == 0 and metrics["law"] == "pd" and set(metrics["joints"]) == set(
+        trajectory.joint_names)
+    timing = json.loads((out / "timing.json").read_text())
+    assert len(timing["per_period"]["lateness_s"]) == 101
+    assert (out / "response.png").is_file() and "ENABLE" in (out / "twin.log").read_text()
