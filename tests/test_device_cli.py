@@ -33,7 +33,7 @@ def one_line_error(capsys, argv, match) -> None:
      r"takes position commands, not torque .*ED-MK4 closes its motors' position loops"),
     (["--device", "mk4:/dev/null"], r"control_period=0.005 s is shorter than the 0.103 s it sustains"),
     (["--device", "twin", "--command", "position"], r"twin takes torque commands, not position"),
-    (["--device", "twin", "--command", "voltage"], r"not voltage"),
+    (["--device", "twin", "--command", "voltage"], r"not voltage \(voltage commands need the inverse DC-motor model"),
     (["--device", "twin", "--calibration", "/dev/zero"], r"not a regular file"),
     (["--device", "twin", "--twin-drop", "2"], r"drop=2.0"),
     (["--device", "twin", "--limit-margin", "nan"], r"limit_margin=nan"),
@@ -77,3 +77,11 @@ def test_a_short_run_writes_simulates_files(tmp_path, capsys):
     timing = json.loads((out / "timing.json").read_text())
     assert len(timing["per_period"]["lateness_s"]) == 101
     assert (out / "response.png").is_file() and "ENABLE" in (out / "twin.log").read_text()
+    assert main(["view", "--replay", str(out / "trajectory.csv"), "--html", str(tmp_path / "replay.html")]) == 0
+    assert (tmp_path / "replay.html").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("path, match", [("/dev/zero", "is not a regular file"), (".", "is a folder"),
+                                         ("/nonexistent.csv", "no such file"), (__file__, "not a trajectory.csv")])
+def test_view_replay_refuses_what_is_no_log(capsys, tmp_path, path, match):
+    one_line_error(capsys, ["view", "--replay", path, "--html", str(tmp_path / "r.html")], match)

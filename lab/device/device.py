@@ -120,6 +120,9 @@ class Device(ABC):
 
     def refusal(self, kind: str) -> str:
         """Why ``kind`` is refused (a device may say more)."""
+        if kind == "voltage":
+            return ("voltage commands need the inverse DC-motor model of the sensing issue (22), which is not "
+                    "here yet")
         return "run it on a device that takes them"
 
     def safe_command(self, kind: str, last_counts) -> Command:
