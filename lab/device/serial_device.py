@@ -66,7 +66,7 @@ class SerialDevice(Device):
             raise DeviceError(f"{self.name}: the device reports {len(self._last.counts)} joints; expected {self.nv}")
 
     def enable(self, period: float) -> None:
-        self.timeout = 0.6 * period
+        self.timeout = 0.75 * period  # the rest of the period: compute (~0.1 ms) and write
         sample = self._transact(protocol.ENABLE, protocol.enable_payload(period), timeout=max(0.1, 10 * period))
         if sample is None or not sample.status & protocol.ENABLED:
             raise DeviceError(f"{self.name}: the device did not confirm ENABLE")
