@@ -193,3 +193,30 @@ def test_runtime_sigkilled_the_twins_watchdog_turns_outputs_off(tmp_path):
         time.sleep(0.05)
         gone = [p for p in gone if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
     assert not gone, "the twin outlived the runtime"
+
+
+@pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_sigterm_and_ctrl_c_stop_safely_with_their_status(tmp_path, sig, status):
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "armlaws.lab.cli", "run", "--device", "twin", "--law", "pd",
+                             "--amplitude", str(STEP), "--duration", "20", "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    log = out / "twin.log"
+    try:
+        deadline = time.monotonic() + 60
+        while not (log.is_file() and "ENABLE" in log.read_text()):
+            assert time.monotonic() < deadline and proc.poll() is None, "the run did not start"
+            time.sleep(0.05)
+        time.sleep(0.3)
+        twins = psutil.Process(proc.pid).children()
+        proc.send_signal(sig)
+        assert proc.wait(20) == status
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["stop"]["status"] == status
+    text = log.read_text()
+    assert text.index("DISABLE") < text.index("stopped by a signal")  # disabled by the runtime, then ended
+    assert len(proc.stderr.read().strip().splitlines()) == 1
+    assert not [p for p in twins if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]

@@ -125,7 +125,7 @@ def run(args) -> int:
     try:
         if device is None:
             out.mkdir(parents=True, exist_ok=True)
-            twin = DeviceProcess(lambda: twin_for(exp, twin_settings, calibration, log=out / "twin.log"))
+            twin = DeviceProcess(lambda: twin_for(exp, twin_settings, calibration, log=out / "twin.log"), name="twin")
             device = SerialDevice(twin.port, robot.nv, twin_settings.baud, name=f"twin ({twin.port})")
         if args.dry_run:
             report = runtime.dry_run(device, calibration, 1.0, period)

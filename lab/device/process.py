@@ -16,7 +16,7 @@ import signal
 
 from armlaws.lab.device.device import DeviceError
 from armlaws.sim import orphans
-from armlaws.sim.errors import ConfigError
+from armlaws.sim.errors import ArmlawsError, ConfigError
 
 START_TIMEOUT = 60.0  # [s] for a child to build its device and open its port
 
@@ -50,6 +50,9 @@ def _child(make, conn, parent_pid: int, duration) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: it stops the child itself
     try:
         device = make()
+    except ArmlawsError as exc:  # bad input: the parent reports it in one line
+        conn.send(("error", str(exc)))
+        return
     except Exception as exc:  # noqa: BLE001 - reported to the parent in one line
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
         return
@@ -65,9 +68,11 @@ class DeviceProcess:
         ``() -> device``, called in the child (the plant is built there).
     duration : float, optional
         [s] the child ends by itself after this long (default: when stopped, or its parent ends).
+    name : str
+        How it is named in messages.
     """
 
-    def __init__(self, make, duration: float | None = None):
+    def __init__(self, make, duration: float | None = None, name: str = "emulated device"):
         ctx = multiprocessing.get_context("fork")
         here, there = ctx.Pipe(duplex=False)
         self.process = ctx.Process(target=_child, args=(make, there, os.getpid(), duration),
@@ -85,7 +90,7 @@ class DeviceProcess:
                               f"(exit status {self.process.exitcode})") from None
         if what == "error":
             self.stop()
-            raise ConfigError(f"emulated device: {value}")
+            raise ConfigError(f"{name}: {value}")
         self.port = value
         self.pid = self.process.pid
 
