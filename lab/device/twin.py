@@ -303,8 +303,8 @@ class Twin:
                     self.receive(data)
 
     def banner(self) -> str:
-        return (f"twin on {self.port} at {self.settings.baud} bit/s, {self.nv} joints, physics step "
-                f"{self.settings.physics_dt * 1e3:g} ms")
+        return (f"twin (pid {os.getpid()}) on {self.port} at {self.settings.baud} bit/s, {self.nv} joints, "
+                f"physics step {self.settings.physics_dt * 1e3:g} ms")
 
     def close(self) -> None:
         self.log("end: " + ", ".join(f"{k}={v}" for k, v in self.counters.items()))
