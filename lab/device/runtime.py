@@ -93,7 +93,7 @@ def _percentiles(x: np.ndarray) -> dict:
     return {"p50": float(p50) * 1e6, "p99": float(p99) * 1e6, "max": float(np.max(x)) * 1e6}
 
 
-def timing_summary(period: float, lateness, read, compute, write, missed, wall: float) -> dict:
+def timing_summary(period: float, lateness, read, compute, write, missed, wall: float, fresh=None) -> dict:
     """The timing of a run: per period arrays [s] -> figures [us] and counts (``timing.json``)."""
     n = len(lateness)
     # periods per second between the first and the last wake-up
@@ -104,6 +104,7 @@ def timing_summary(period: float, lateness, read, compute, write, missed, wall: 
         "wall_s": wall,
         "deadline_misses": int(np.sum(missed)),
         "missed_share": float(np.mean(missed)) if n else None,
+        "periods_without_reading": int(n - np.sum(fresh)) if fresh is not None else 0,
         "achieved_rate_hz": (n - 1) / span if span > 0 else None,
         "lateness_us": _percentiles(np.asarray(lateness)),
         "read_us": _percentiles(np.asarray(read)),
@@ -111,7 +112,8 @@ def timing_summary(period: float, lateness, read, compute, write, missed, wall: 
         "write_us": _percentiles(np.asarray(write)),
         "per_period": {"lateness_s": list(map(float, lateness)), "read_s": list(map(float, read)),
                        "compute_s": list(map(float, compute)), "write_s": list(map(float, write)),
-                       "missed": [int(m) for m in missed]},
+                       "missed": [int(m) for m in missed],
+                       "fresh": [int(f) for f in (np.ones(n, bool) if fresh is None else fresh)]},
     }
 
 
@@ -180,6 +182,7 @@ def _run(device, controller, reference, n, period, supervisor, calibration, kind
     log_q, log_v, log_tau, log_u = (np.zeros((n, nv)) for _ in range(4))
     lateness, read_t, compute_t, write_t = (np.zeros(n) for _ in range(4))
     missed = np.zeros(n, dtype=bool)
+    fresh = np.zeros(n, dtype=bool)  # a reading came this period
     controller.reset(q0, np.zeros(nv))
     estimator.reset(q0)
     supervisor.reset()
@@ -235,6 +238,7 @@ def _run(device, controller, reference, n, period, supervisor, calibration, kind
                 lateness[k], read_t[k] = wake - deadline, t_read - wake
                 compute_t[k], write_t[k] = t_compute - t_read, t_end - t_compute
                 missed[k] = t_end > deadline + period
+                fresh[k] = sample.fresh
                 k_done = k + 1
                 supervisor.deadline(t, bool(missed[k]))
     except (LimitViolation, DeadlineBudget, DeviceError, Terminated) as exc:
@@ -242,16 +246,18 @@ def _run(device, controller, reference, n, period, supervisor, calibration, kind
     except KeyboardInterrupt:
         status, reason = EXIT_INTERRUPTED, "interrupted (Ctrl-C)"
     finally:
+        stopped_at = clock()
+        # the end of a run is a stop too: zero torque or hold, then disable, still at the loop's priority
+        # (back under the normal scheduler a loaded machine can keep the process waiting for milliseconds)
+        _safe_stop(device, kind, last_counts)
         restore()
         gc.enable()
         gc.unfreeze()
-    stopped_at = clock()
     wall = stopped_at - start
-    _safe_stop(device, kind, last_counts)  # the end of a run is a stop too: zero torque or hold, disable
     trajectory = Trajectory(names, t_log[:k_done], q_ref[:k_done], log_q[:k_done], log_v[:k_done],
                             log_tau[:k_done], log_u[:k_done])
     timing = timing_summary(period, lateness[:k_done], read_t[:k_done], compute_t[:k_done], write_t[:k_done],
-                            missed[:k_done], wall)
+                            missed[:k_done], wall, fresh[:k_done])
     timing["scheduler"] = scheduler
     return DeviceRun(trajectory, timing, status, reason, wall, q0, stopped_at, device.counters(), supervisor.summary())
 
