@@ -15,6 +15,7 @@ import subprocess
 import sys
 import threading
 import time
+from dataclasses import replace
 
 import numpy as np
 import psutil
@@ -109,8 +110,9 @@ def measured_delay(result) -> float:
     return (t["read_us"]["p50"] + t["compute_us"]["p50"] + t["write_us"]["p50"]) * 1e-6 + 240e-6
 
 
-def test_offline_twin_is_simulate_when_nothing_is_in_between():
-    exp = experiment(duration=1.0)
+@pytest.mark.parametrize("actuators", [None, "robot"])
+def test_offline_twin_is_simulate_when_nothing_is_in_between(actuators):
+    exp = replace(experiment(duration=1.0), actuators=actuators)  # ideal torques, or the DC motors
     ours, theirs = offline_run(exp, 0.0, sensed=False), simulate_experiment(exp).trajectory
     # the same plant and the same semi-implicit Euler, written elementwise here and with daxpy there
     assert np.max(np.abs(ours.q - theirs.q)) < 1e-12

@@ -23,14 +23,14 @@ from armlaws.lab.cli import simulate as simulate_command
 from armlaws.lab.device import runtime
 from armlaws.lab.device.calibration import Calibration
 from armlaws.lab.device.device import KINDS
+from armlaws.lab.device.law import controller_for
 from armlaws.lab.device.logs import result_of, write_device_run
 from armlaws.lab.device.mk4 import MK4Device, motors_of
 from armlaws.lab.device.process import DeviceProcess
 from armlaws.lab.device.serial_device import SerialDevice
-from armlaws.lab.device.setpoint import ReferenceSetpoints
 from armlaws.lab.device.supervisor import Supervisor, SupervisorSettings
 from armlaws.lab.device.twin import TwinSettings, twin_for
-from armlaws.lab.experiment import build_controller, build_reference, check_per_joint, load_robot
+from armlaws.lab.experiment import build_reference, check_per_joint, load_robot
 from armlaws.lab.outputs import prepare_folder
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.perturbations import scale_effort
@@ -117,7 +117,7 @@ def run(args) -> int:
         raise ConfigError(f"--law {exp.law} computes a torque (eq. 10) and {probe.name} takes position set-points "
                           "only: drop --law to send the reference as set-points, or run the law on a torque device")
     reference = build_reference(exp, robot)
-    controller = ReferenceSetpoints() if kind == "position" else build_controller(exp, robot.copy(), reference)
+    controller = controller_for(exp, robot, reference, kind)
     supervisor = Supervisor(robot, kind, period, sup_settings, calibration=calibration)
     out = Path(args.out)
     prepare_folder(out)

@@ -16,6 +16,7 @@ import numpy as np
 
 from armlaws.lab import experiment
 from armlaws.lab.device.calibration import Calibration
+from armlaws.lab.device.law import controller_for
 from armlaws.lab.device.sensed import Sensed
 from armlaws.lab.device.twin import Twin, TwinSettings
 from armlaws.sim.actuators.build import actuator
@@ -43,7 +44,7 @@ def offline_run(exp, delay: float = 0.0, sensed: bool = True, calibration=None) 
     n = check_samples(exp.duration, period)
     reference = experiment.build_reference(exp, robot)
     q0, _ = experiment.start_of(exp, robot, reference)
-    controller = experiment.build_controller(exp, robot.copy(), reference)
+    controller = controller_for(exp, robot, reference)
     calibration = calibration or Calibration(robot.joint_names)
     if sensed:
         controller = Sensed(controller, calibration)
