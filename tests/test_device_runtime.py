@@ -142,7 +142,7 @@ def test_one_percent_corrupted_frames_are_counted_and_the_run_goes_on(tmp_path):
         assert abs(ours[joint]["overshoot_pct"] - same[joint]["overshoot_pct"]) < 1.0, joint  # [pp]
 
 
-def test_twin_killed_mid_run_stops_after_three_silent_periods_with_its_status_and_log(tmp_path, capsys):
+def test_twin_killed_mid_run_stops_within_three_periods_with_its_status_and_log(tmp_path, capsys):
     exp = experiment(duration=3.0)
     twin, log = start_twin(tmp_path, exp)
     killed = {}
@@ -163,14 +163,14 @@ def test_twin_killed_mid_run_stops_after_three_silent_periods_with_its_status_an
     metrics = json.loads((out / "metrics.json").read_text())
     reason = metrics["stop"]["reason"]
     # A killed process closes its end of the pty only once its memory is torn down (20-40 ms here):
-    # the runtime stops before, at the third period in a row without a reply (two logged, the third
-    # stops the run at its read), 3.75 periods after the last reply at most (each is waited for 0.75
-    # of a period).
-    assert metrics["stop"]["status"] == 5 and ("3 periods in a row" in reason or "the port failed" in reason)
+    # the runtime stops before, at the second period in a row without a reply (each asked twice,
+    # waited for 0.75 of a period): one logged, the second stops the run at its read, at most 2.75
+    # periods after the last reply.
+    assert metrics["stop"]["status"] == 5 and ("2 periods in a row" in reason or "the port failed" in reason)
     fresh = json.loads((out / "timing.json").read_text())["per_period"]["fresh"]
-    if "3 periods in a row" in reason:
-        assert fresh[-3:] == [1, 0, 0]
-    assert metrics["stop"]["monotonic_s"] - killed["at"] <= 3.75 * PERIOD + 0.001
+    if "2 periods in a row" in reason:
+        assert fresh[-2:] == [1, 0]
+    assert metrics["stop"]["monotonic_s"] - killed["at"] <= 3 * PERIOD
     assert (out / "trajectory.csv").is_file() and (out / "timing.json").is_file()
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "exit status 5" in err[0]

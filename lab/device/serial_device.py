@@ -2,9 +2,10 @@
 bridge to the motor drives, or the twin (``armlaws.lab.device.twin``) on a pseudo-terminal.
 
 Per period the runtime calls ``read`` (a REQUEST, then waiting for its STATE) and ``write`` (a
-COMMAND). A reply that does not come within ``timeout`` [s], or comes with a bad CRC, leaves
-the period with the last good counts (``Sample.fresh`` False) and is counted; a port that
-closes or fails raises ``DeviceError`` at once.
+COMMAND). A reply that does not come within half of ``timeout`` (0.75 of the period), or comes
+with a bad CRC, is asked for once more; if neither answer comes, the period goes on with the last
+good counts (``Sample.fresh`` False), counted; a port that closes or fails raises
+``DeviceError`` at once.
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ class SerialDevice(Device):
         self._reader = protocol.FrameReader()
         self._seq = 0
         self._last = None
-        self.sent = self.received = self.timeouts = 0
+        self.sent = self.received = self.timeouts = self.retries = 0
 
     # -- lifecycle -----------------------------------------------------------------------
 
@@ -91,7 +92,7 @@ class SerialDevice(Device):
     # -- per period ------------------------------------------------------------------------
 
     def read(self) -> Sample:
-        sample = self._transact(protocol.REQUEST, b"", self.timeout)
+        sample = self._transact(protocol.REQUEST, b"", self.timeout, retry=True)
         if sample is None:
             self.timeouts += 1
             last = self._last
@@ -104,8 +105,8 @@ class SerialDevice(Device):
         self._send(protocol.COMMAND, protocol.command_payload(code, command.values))
 
     def counters(self) -> dict:
-        return {"frames_sent": self.sent, "states_received": self.received, "timeouts": self.timeouts,
-                "frames_rejected": self._reader.rejected}
+        return {"frames_sent": self.sent, "states_received": self.received, "retries": self.retries,
+                "timeouts": self.timeouts, "frames_rejected": self._reader.rejected}
 
     # -- the link --------------------------------------------------------------------------
 
@@ -118,35 +119,47 @@ class SerialDevice(Device):
         self.sent += 1
         return self._seq
 
-    def _transact(self, kind: int, payload: bytes, timeout: float):
-        """Send a frame and wait for the STATE that answers it; None on a timeout or a rejected reply."""
-        seq = self._send(kind, payload)
+    def _transact(self, kind: int, payload: bytes, timeout: float, retry: bool = False):
+        """Send a frame and wait up to ``timeout`` [s] for the STATE that answers it; None if none came.
+
+        ``retry``: if no answer came within half the time, or it came corrupted, send the frame once
+        more and take the answer to either (a lost or corrupted frame then costs no period).
+        """
+        seqs = [self._send(kind, payload)]
         port = self._serial
         fd = port.fileno()
-        deadline = time.monotonic() + timeout
+        start = time.monotonic()
+        deadline = start + timeout
+        retry_at = start + 0.5 * timeout if retry else float("inf")
         rejected = self._reader.rejected
         while True:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
+            now = time.monotonic()
+            if now >= deadline:
                 return None
+            if len(seqs) == 1 and now >= retry_at:
+                seqs.append(self._send(kind, payload))
+                self.retries += 1
+            wake = min(retry_at, deadline) if len(seqs) == 1 else deadline
             try:
-                if not select.select([fd], [], [], remaining)[0]:
-                    return None
-                data = port.read(port.in_waiting or 1)
+                ready = select.select([fd], [], [], max(wake - now, 0.0))[0]
+                data = port.read(port.in_waiting or 1) if ready else b""
             except (serial.SerialException, OSError, ValueError) as exc:
                 raise DeviceError(f"{self.name}: the port failed on read: {_reason(exc)}") from None
             for frame in self._reader.feed(data):
-                if frame.kind == protocol.STATE and frame.seq == seq:
+                if frame.kind == protocol.STATE and frame.seq in seqs:
                     try:
                         state = protocol.parse_state(frame.payload)
                     except ValueError:
                         self._reader.rejected += 1
-                        return None
+                        continue
                     self.received += 1
                     return Sample(time.monotonic(), state.device_time_us * 1e-6,
                                   np.asarray(state.counts, dtype=np.int64), state.status)
             if self._reader.rejected != rejected:
-                return None  # the reply was corrupted: it will not come again this period
+                rejected = self._reader.rejected
+                if not retry or len(seqs) > 1:
+                    return None  # the reply was corrupted: it will not come again this period
+                retry_at = time.monotonic()  # ask again at once
 
 
 def _reason(exc: Exception) -> str:

@@ -52,8 +52,9 @@ class SupervisorSettings(Settings):
     velocity_scale: float = setting(1.0, unit="1", check=Number(lo=0.0, lo_open=True, hi=100.0),
                                     flag="--velocity-scale",
                                     help="stop past this factor on the URDF velocity limits (default 1)")
-    max_missing: int = setting(3, unit="periods", check=Integer(lo=1, hi=1000),
-                               help="stop after this many periods in a row without a fresh reading")
+    max_missing: int = setting(2, unit="periods", check=Integer(lo=1, hi=1000),
+                               help="stop after this many periods in a row without a fresh reading (each asked "
+                                    "twice: 2 stops within 3 periods of the last reply)")
     max_late: int = setting(10, unit="periods", check=Integer(lo=1, hi=1_000_000),
                             help="stop after this many periods in a row past their deadline")
     miss_budget: float = setting(0.05, unit="1", check=Number(lo=0.0, hi=1.0), flag="--miss-budget",
