@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armlaws.lab.cli import options
+from armlaws.lab.cli import options, views
 from armlaws.lab.cli import simulate as simulate_command
 from armlaws.lab.device import runtime
 from armlaws.lab.device.calibration import Calibration
@@ -31,7 +31,7 @@ from armlaws.lab.device.serial_device import SerialDevice
 from armlaws.lab.device.supervisor import Supervisor, SupervisorSettings
 from armlaws.lab.device.twin import TwinSettings, twin_for
 from armlaws.lab.experiment import build_reference, check_per_joint, load_robot
-from armlaws.lab.outputs import prepare_folder
+from armlaws.lab.outputs import prepare_file, prepare_folder
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.perturbations import scale_effort
 
@@ -121,6 +121,8 @@ def run(args) -> int:
     supervisor = Supervisor(robot, kind, period, sup_settings, calibration=calibration)
     out = Path(args.out)
     prepare_folder(out)
+    if args.html is not None:
+        prepare_file(args.html)
     twin = None
     try:
         if device is None:
@@ -149,6 +151,7 @@ def run(args) -> int:
     print(f"wrote {out}/trajectory.csv, metrics.json, timing.json, response.png: {t['periods']} periods at "
           f"{t['achieved_rate_hz'] or 0:.1f} Hz, {t['deadline_misses']} deadline misses, wake-up lateness p50 "
           f"{late['p50'] or 0:.0f} us p99 {late['p99'] or 0:.0f} us")
+    views.after_simulate(args, res)  # --html, --meshcat: the run's 3D replay, as simulate's
     if result.status != runtime.EXIT_DONE:
         print(f"armlaws run: stopped: {result.reason} (exit status {result.status}: "
               f"{runtime.EXIT_STATUSES[result.status]})", file=sys.stderr)

@@ -247,7 +247,10 @@ class Twin:
         if self.lower is not None and np.any((self.q <= self.lower) | (self.q >= self.upper)):
             status |= protocol.AT_LIMIT
         self.status &= ~protocol.BAD_FRAME  # reported once
-        return protocol.state_payload(int(now * 1e6), status, self.calibration.to_counts(self.q))
+        q = self.q
+        if self.plant.perturbations:  # the plant's sensor effects (encoder noise, resolution), then counts
+            q, _ = self.plant.measure(self.t, self.q.copy(), self.v.copy())
+        return protocol.state_payload(int(now * 1e6), status, self.calibration.to_counts(q))
 
     def outputs_off(self) -> None:
         self.enabled = False
