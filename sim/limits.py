@@ -36,7 +36,7 @@ import os
 from dataclasses import dataclass
 
 from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Integer, Settings, field_info, require, setting
+from armlaws.sim.fields import Integer, SettingError, Settings, field_info, setting
 
 # Counts are Python ints, but numpy indexes with int64 and float64 holds integers exactly to 2^53:
 # a cap above that would only move the overflow elsewhere.
@@ -80,7 +80,10 @@ def parse_count(name: str, text: str, check: Integer, unit: str = "") -> int:
         value = int(text.strip())
     except ValueError:
         raise ConfigError(f"{name}={text!r} must be {check.expected}") from None
-    return require(name, value, check, unit)
+    try:
+        return check(value)
+    except SettingError as exc:
+        raise ConfigError(f"{name}={text!r} must be {exc.expected}") from None
 
 
 def read_environment(environ=None) -> Limits:

@@ -18,21 +18,13 @@ import argparse
 import sys
 import warnings
 
+from armlaws.lab import numeric_warnings
 from armlaws.lab.cli.commands import COMMANDS
 from armlaws.sim import environment, stops
 from armlaws.sim.errors import ArmlawsError
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130  # 128 + SIGINT; SIGTERM 143, SIGHUP 129 (armlaws.sim.stops)
-
-# numpy's floating-point RuntimeWarnings (a diverging run overflows before the loop sees it):
-# the divergence line replaces them. Also set in sweep workers (armlaws.lab.sweep.executors).
-NUMPY_WARNINGS = r"(overflow|invalid value|divide by zero|underflow) encountered"
-
-
-def quiet_numpy_warnings() -> None:
-    """Ignore numpy's floating-point RuntimeWarnings in this process (all threads)."""
-    warnings.filterwarnings("ignore", message=NUMPY_WARNINGS, category=RuntimeWarning)
 
 
 class OneLineErrors(argparse.ArgumentParser):
@@ -74,7 +66,7 @@ def main(argv=None) -> int:
     args.argv = argv
     try:
         with stops.on_signals(), warnings.catch_warnings():
-            quiet_numpy_warnings()
+            numeric_warnings.quiet()  # a diverging run says so in one line
             environment.check()  # every ARMLAWS_* variable, before a command writes or starts anything
             return args.run(args)
     except ArmlawsError as exc:

@@ -6,10 +6,13 @@ from pathlib import Path
 
 from armlaws.lab.outputs import prepare_folder
 from armlaws.lab.studies.reproduce import reproduce
+from armlaws.sim import stops
 
 
 def run(args) -> int:
-    summary = reproduce(prepare_folder(args.out))
+    out = prepare_folder(args.out)
+    with stops.stage(f"reproducing the paper into {out} (the files already written stay)"):
+        summary = reproduce(out)
     print(f"wrote {args.out}/: table3.md, table3.csv, mpc_reading.md, physical_arm.md, fig2-5.png, studies, "
           "summary.md "
           f"({summary['wall_time_s']:.1f} s)")

@@ -27,6 +27,7 @@ from armlaws.lab.studies.robustness import (
     scenario,
     study,
 )
+from armlaws.sim import stops
 from armlaws.sim.batch.threads import check_threads
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.fields import POSITIVE, require
@@ -73,16 +74,19 @@ def run(args) -> int:
     batch = batch_size(args.batch)
     threads = None if args.threads is None else check_threads(args.threads)
     out = prepare_folder(args.out)  # before any run: a bad folder is refused up front
-    if batch is None:
-        rows, results = study(laws, cases, duration, seed=args.seed)
-        how = "one case after the other"
-    else:
-        rows, results, how = batched_study(laws, cases, duration, seed=args.seed, batch=batch, threads=threads)
+    with stops.stage("running the cases (nothing written yet)"):
+        if batch is None:
+            rows, results = study(laws, cases, duration, seed=args.seed)
+            how = "one case after the other"
+        else:
+            rows, results, how = batched_study(laws, cases, duration, seed=args.seed, batch=batch, threads=threads)
     print(f"{len(rows)} cases ({len(cases)} scenarios x {len(laws)} laws); {how}")
-    write_table(rows, cases, out)
+    with stops.stage(f"writing the table into {out}"):
+        write_table(rows, cases, out)
     names = ["robustness.md", "robustness.csv"]
     if not args.no_plots:
-        save_plots(rows, results, cases, laws, out)
+        with stops.stage(f"plotting into {out} (the table is written)"):
+            save_plots(rows, results, cases, laws, out)
         names += ["summary.png"] + [f"{c.name}.png" for c in cases]
     failing = [r for r in rows if r["status"] != "tracks"]
     print(f"wrote {out}/" + ", ".join(names))

@@ -19,6 +19,7 @@ from armlaws.lab.cli import options, views
 from armlaws.lab.experiment import Experiment
 from armlaws.lab.experiment_file import experiment_from_dict, merge, read
 from armlaws.lab.outputs import prepare_file, prepare_folder, write_run
+from armlaws.sim import stops
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.fields import field_info
 from armlaws.sim.loop import LoopSettings
@@ -96,24 +97,29 @@ def run_and_write(args, exp) -> int:
     """Run ``exp``, write its files into ``args.out``, show it if asked; re-raise a divergence
     after the files are written."""
     if exp.robot is not None:
-        for line in resolve(exp.robot, lock=exp.locked).notes():
-            print(line)
-    result = experiment.run(exp)
+        with stops.stage(f"loading the robot {exp.robot}"):
+            for line in resolve(exp.robot, lock=exp.locked).notes():
+                print(line)
+    with stops.stage("running the experiment (nothing written yet)"):
+        result = experiment.run(exp)
     out = Path(args.out)
-    write_run(result, out, f"{exp.law}, {exp.reference}")
+    with stops.stage(f"writing the run's files into {out}"):
+        write_run(result, out, f"{exp.law}, {exp.reference}")
     source = f" from {args.config}" if args.config else ""
     print(f"wrote {out}/trajectory.csv, metrics.json, response.png{source} "
           f"({result.metrics['real_time_factor'] or 0:.0f}x real time)")
     for line in result.events:  # the physical arm's first events: one line each
         print(f"armlaws simulate: {line}", file=sys.stderr)
-    views.after_simulate(args, result)
+    with stops.stage(f"showing the run (its files in {out} are written)"):
+        views.after_simulate(args, result)
     if result.error is not None:
         raise result.error
     return 0
 
 
 def run(args) -> int:
-    exp = experiment_of(args)
+    with stops.stage("reading the experiment"):
+        exp = experiment_of(args)
     args.out = prepare_folder(args.out)  # before the run: a bad folder costs no simulation time
     if args.html is not None:
         args.html = prepare_file(args.html)  # symbolic links resolved: written where they lead

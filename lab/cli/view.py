@@ -8,6 +8,7 @@ from armlaws.lab.cli.options import floats
 from armlaws.lab.cli.views import add_meshcat_arguments, hold, needs_meshcat, wants_meshcat
 from armlaws.lab.experiment import comma_names, load_robot
 from armlaws.lab.outputs import prepare_file
+from armlaws.sim import stops
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.io.atomic import write_text
 from armlaws.viz.html_export import view_html
@@ -40,15 +41,17 @@ def _configuration(robot, q) -> np.ndarray:
 
 def run(args) -> int:
     path = prepare_file(args.html) if args.html is not None else None
-    robot = load_robot(args.robot, args.lock)
+    with stops.stage("loading the robot"):
+        robot = load_robot(args.robot, args.lock)
     q = _configuration(robot, args.q)
     caption = f"{robot.name} at q = [{', '.join(f'{x:.3g}' for x in q)}] rad"
     if path is not None:
-        write_text(path, needs_meshcat(view_html, robot, q, caption=caption))
+        with stops.stage(f"writing {path}"):
+            write_text(path, needs_meshcat(view_html, robot, q, caption=caption))
         print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB; open it in a browser)")
         if not wants_meshcat(args):
             return 0
-    with needs_meshcat(start_server, args.meshcat_port) as server:
+    with stops.stage("serving the view"), needs_meshcat(start_server, args.meshcat_port) as server:
         view = ArmView(robot, server.visualizer(), ghost=False)
         view.display(q)
         print(f"meshcat: {caption}, view at {server.web_url} (127.0.0.1 only)", flush=True)

@@ -11,6 +11,7 @@ import signal
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 
+from armlaws.lab import numeric_warnings
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.fields import Integer, require
 from armlaws.sim.orphans import exit_with_parent
@@ -26,6 +27,7 @@ def worker_init(parent_pid: int) -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGHUP, signal.SIG_DFL)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    numeric_warnings.quiet()  # a diverging point is recorded as such; no numpy lines on the terminal
     exit_with_parent(parent_pid)
 
 

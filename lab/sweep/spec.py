@@ -45,6 +45,7 @@ from armlaws.lab.experiment import Experiment
 from armlaws.lab.experiment_file import experiment_from_dict, merge, read
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.fields import Integer, Number, check_keys, require
+from armlaws.sim.io.input_file import check_name
 from armlaws.sim.io.toml_file import read_toml
 from armlaws.sim.limits import ENVIRONMENT, limit
 
@@ -127,11 +128,12 @@ def load_spec(path) -> Spec:
     experiment file (``armlaws simulate --config``); ``[base]`` goes on top.
     """
     path = Path(path)
+    check_name(path, "sweep spec")
     if not os.path.lexists(path):  # a folder, a FIFO, /dev/zero: read_toml names what it is
         raise ConfigError(f"sweep spec {str(path)!r}: file not found")
     data = read_toml(path, "sweep spec")
     if "experiment" in data:
-        file = (path.parent / str(data.pop("experiment"))).resolve()
+        file = Path(os.path.abspath(path.parent / str(data.pop("experiment"))))  # read_toml checks it
         data["base"] = merge(read(file), data.get("base", {}))
     return parse_spec(data, where=str(path))
 

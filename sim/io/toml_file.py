@@ -62,7 +62,8 @@ def check_shape(text: str, source: str) -> None:
 
 def check_depth(data, source: str) -> None:
     """ConfigError when the parsed tables and arrays nest deeper than ``ARMLAWS_MAX_NESTING``
-    (dotted keys ``a.b.c = 1`` nest without brackets). Iterative: no recursion limit."""
+    (dotted keys ``a.b.c = 1`` nest without brackets): the file's table is level 0, each table
+    or array in it one more. Iterative: no recursion limit."""
     most = limit("max_nesting")
     stack = [(data, 0)]
     while stack:
@@ -70,10 +71,8 @@ def check_depth(data, source: str) -> None:
         if depth > most:
             raise ConfigError(f"{source}: tables and arrays nest deeper than {most} levels; "
                               f"the limit is {most} ({ENVIRONMENT['max_nesting']} raises it)")
-        if isinstance(value, dict):
-            stack.extend((v, depth + 1) for v in value.values())
-        elif isinstance(value, list):
-            stack.extend((v, depth + 1) for v in value)
+        children = value.values() if isinstance(value, dict) else value if isinstance(value, list) else ()
+        stack.extend((v, depth + 1) for v in children if isinstance(v, (dict, list)))  # containers count
 
 
 def read_toml(path, what: str = "config file") -> dict:

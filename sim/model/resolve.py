@@ -126,7 +126,8 @@ def locate(spec):
     try:
         return find(str(spec))
     except ConfigError:
-        if _exists(path):  # a folder, a FIFO, /dev/zero: check_urdf says what it is
+        # a folder, a FIFO, /dev/zero, a path too long: check_urdf says what it is
+        if _exists(path) or os.sep in str(spec):
             return Entry(path.stem or str(path), path, package_dirs())
         raise
 
