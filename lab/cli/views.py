@@ -21,8 +21,14 @@ from armlaws.viz.server import ViewerUnavailable, start_server
 from armlaws.viz.viewer import ArmView
 
 
-def _finite(above_zero: bool, note: str = ""):
-    """A finite number >= 0 (> 0 if ``above_zero``), refused by argparse before the run."""
+# [1] replay speeds --meshcat-speed accepts: slower than 1/1000 real time, an 8 s run replays for
+# over 2 hours, and at 1e-300 each frame's wait (t / speed) overflowed time.sleep.
+SPEEDS = (1e-3, 1e6)
+
+
+def _finite(above_zero: bool, note: str = "", bounds=None):
+    """A finite number >= 0 (> 0 if ``above_zero``; within ``bounds`` if given), refused by
+    argparse before the run."""
     def parse(text: str) -> float:
         try:
             value = float(text)
@@ -30,6 +36,8 @@ def _finite(above_zero: bool, note: str = ""):
             value = float("nan")
         if not (np.isfinite(value) and (value > 0 if above_zero else value >= 0)):
             raise argparse.ArgumentTypeError(f"{text!r} must be a finite number {'>' if above_zero else '>='} 0{note}")
+        if bounds is not None and not bounds[0] <= value <= bounds[1]:
+            raise argparse.ArgumentTypeError(f"{text!r} must be in [{bounds[0]:g}, {bounds[1]:g}]{note}")
         return value
     return parse
 
@@ -54,7 +62,7 @@ def add_meshcat_arguments(p, replay: bool) -> None:
     p.add_argument("--meshcat-port", type=_port, default=None, metavar="PORT",
                    help="web port of the view (default: the first free one from 7000)")
     if replay:
-        p.add_argument("--meshcat-speed", type=_finite(True, " (1 = real time)"), default=1.0, metavar="X",
+        p.add_argument("--meshcat-speed", type=_finite(True, " (1 = real time)", SPEEDS), default=1.0, metavar="X",
                        help="replay speed, 1 = real time (default 1)")
 
 
