@@ -20,7 +20,6 @@ from armlaws.viz.replay import replay
 from armlaws.viz.server import ViewerUnavailable, start_server
 from armlaws.viz.viewer import ArmView
 
-
 # [1] replay speeds --meshcat-speed accepts: slower than 1/1000 real time, an 8 s run replays for
 # over 2 hours, and at 1e-300 each frame's wait (t / speed) overflowed time.sleep.
 SPEEDS = (1e-3, 1e6)
