@@ -20,7 +20,7 @@ import warnings
 
 from armlaws.lab import numeric_warnings
 from armlaws.lab.cli.commands import COMMANDS
-from armlaws.sim import environment, stops
+from armlaws.sim import stops
 from armlaws.sim.errors import ArmlawsError
 
 EXIT_BAD_INPUT = 2
@@ -67,6 +67,9 @@ def main(argv=None) -> int:
     try:
         with stops.on_signals(), warnings.catch_warnings():
             numeric_warnings.quiet()  # a diverging run says so in one line
+            # numpy (the settings fields) is imported once a command runs: --help reads the registry alone
+            from armlaws.sim import environment
+
             environment.check()  # every ARMLAWS_* variable, before a command writes or starts anything
             return args.run(args)
     except ArmlawsError as exc:
