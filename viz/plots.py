@@ -28,6 +28,11 @@ def _pyplot():
     return plt
 
 
+# [joints] a legend of more names than this fills panel (a) (a 100-joint chain's covered the figure
+# and made matplotlib warn that the layout could not be applied); the CSV names every joint.
+MAX_LEGEND = 12
+
+
 def response_figure(trajectory, title: str = "", tool_path=None):
     """Each joint's angle against its reference (a), and its torque (b), as the paper's figures;
     with ``tool_path``, the tool's path against its reference in the plane of the motion (c).
@@ -53,7 +58,8 @@ def response_figure(trajectory, title: str = "", tool_path=None):
         ax_tau.plot(trajectory.t, trajectory.tau[:, j], color=line.get_color(), label=name)
     ax_q.set_ylabel("joint angle [rad] (dashed: reference)")
     ax_q.set_title(f"(a) Trajectory tracking{': ' + title if title else ''}")
-    ax_q.legend(loc="best", fontsize="small")
+    if len(trajectory.joint_names) <= MAX_LEGEND:
+        ax_q.legend(loc="best", fontsize="small")
     ax_q.grid(alpha=0.3)
     ax_tau.set_ylabel("torque [N m]")
     ax_tau.set_xlabel("time [s]")
@@ -61,6 +67,7 @@ def response_figure(trajectory, title: str = "", tool_path=None):
     ax_tau.grid(alpha=0.3)
     fig.tight_layout()
     return fig
+
 
 
 def _tool_path_panel(ax, tool_path) -> None:
