@@ -42,6 +42,8 @@ def resolve_output(path, option: str) -> Path:
     for a link to nothing or a loop of links at the end of the path (the path itself would
     report "does not exist" then fail when written)."""
     text = str(path)
+    if "\x00" in text:
+        raise OutputError(f"{option} {_shown(text)!r}: has a NUL character in its name")
     encoded = os.fsencode(text)
     if len(encoded) >= PATH_MAX or any(len(part) > NAME_MAX for part in encoded.split(b"/")):
         raise OutputError(f"{option} {_shown(text)}: the name is too long")

@@ -309,3 +309,18 @@ def test_fuzz_file_kinds_and_nesting(tmp_path_factory, capsys, monkeypatch, kind
     assert code == 2, err
     assert len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("text, command, message", [
+    ('robot = "x\\u0000.urdf"\n', "simulate", "x\\x00.urdf: has a NUL character in its name"),
+    ('reference = "line"\ntask = "t\\u0000.toml"\n', "simulate", "task file 't\\x00.toml' has a NUL character"),
+    ('experiment = "e\\u0000.toml"\n', "sweep", "has a NUL character in its name"),
+])
+def test_a_nul_in_a_file_name_from_a_file_is_one_line(tmp_path, capsys, text, command, message):
+    """A TOML string may hold NUL, which no file name can: ValueError("embedded null byte") before."""
+    f = tmp_path / "f.toml"
+    f.write_text(text)
+    argv = ["simulate", "--config", str(f)] if command == "simulate" else ["sweep", str(f)]
+    code, _, err = _cli(capsys, *argv, "--out", str(tmp_path / "o"))
+    assert code == 2
+    assert message in _one_error(err, command)

@@ -48,10 +48,12 @@ def shown(path) -> str:
 
 def check_name(path, what: str = "file") -> Path:
     """``path`` as a Path, or InputFileError for an empty name or one the file system refuses
-    (a component over 255 bytes, a path over 4096)."""
+    (a NUL character, a component over 255 bytes, a path over 4096)."""
     text = str(path)
     if not text.strip():
         raise InputFileError(what, text, "is an empty name; expected a file")
+    if "\x00" in text:  # the system cannot take it (Python raises ValueError, not OSError)
+        raise InputFileError(what, text, "has a NUL character in its name")
     encoded = os.fsencode(text)
     if len(encoded) >= PATH_MAX or any(len(part) > NAME_MAX for part in encoded.split(b"/")):
         raise InputFileError(what, text, "has a name too long for the file system")

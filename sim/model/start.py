@@ -17,6 +17,9 @@ from pathlib import Path
 import numpy as np
 from lxml import etree
 
+from armlaws.sim.errors import ConfigError
+from armlaws.sim.io.input_file import read_input
+
 PREFERRED_STATES = ("default", "home", "ready", "neutral")
 
 
@@ -27,7 +30,10 @@ def nearest_to_zero(lower, upper) -> np.ndarray:
 
 def srdf_states(path) -> dict:
     """``{state name: {joint: value}}`` of an SRDF's ``<group_state>`` elements, file order."""
-    root = etree.parse(str(path)).getroot()
+    try:
+        root = etree.fromstring(read_input(path, "SRDF"), etree.XMLParser(resolve_entities=False, no_network=True))
+    except etree.XMLSyntaxError as exc:
+        raise ConfigError(f"SRDF {path}: XML line {exc.lineno}: {exc.msg}") from None
     out = {}
     for state in root.iter("group_state"):
         values = {}

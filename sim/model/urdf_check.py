@@ -256,7 +256,7 @@ def check_size(path, root) -> None:
 
 def shown_path(path) -> str:
     """A path as a message shows it: cut to 80 characters when longer."""
-    text = str(path)
+    text = str(path).replace("\x00", "\\x00")
     return text if len(text) <= 80 else f"{text[:60]}... ({len(text)} characters)"
 
 
