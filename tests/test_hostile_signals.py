@@ -170,3 +170,15 @@ def test_sigterm_from_outside_stops_a_running_simulate(tmp_path):
     assert err.strip().splitlines() == ["armlaws simulate: stopped by SIGTERM while running the experiment "
                                         "(nothing written yet); the files already complete are kept"]
     assert not out.exists()
+
+
+def test_a_stop_while_the_command_loads(tmp_path, capsys, monkeypatch):
+    """The handlers are installed on main's first line: a signal while the command's modules
+    load (a second or more) was the default action, 143 and no line."""
+    import armlaws.lab.cli.app as app
+
+    _signal_in(monkeypatch, app, "build_parser", signal.SIGTERM)
+    code, out, err = _cli(capsys, "simulate", "--out", str(tmp_path / "o"))
+    assert code == 143 and out == ""
+    assert _last_line(err) == ("armlaws simulate: stopped by SIGTERM while starting (nothing read or written "
+                               "yet); the files already complete are kept")

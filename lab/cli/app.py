@@ -59,13 +59,16 @@ def _report_plugins(module) -> None:
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     command = argv[0] if argv and argv[0] in COMMANDS else ""
-    parser = build_parser(only=command)
-    if command:
-        _report_plugins(COMMANDS.load(command))
-    args = parser.parse_args(argv)
-    args.argv = argv
+    who = f"armlaws {command}" if command else "armlaws"
     try:
+        # From the first line: a signal while the command's modules load is a stop like any other.
         with stops.on_signals(), warnings.catch_warnings():
+            with stops.stage("starting (nothing read or written yet)"):
+                parser = build_parser(only=command)
+                if command:
+                    _report_plugins(COMMANDS.load(command))
+                args = parser.parse_args(argv)  # usage errors and --help exit here (SystemExit)
+            args.argv = argv
             numeric_warnings.quiet()  # a diverging run says so in one line
             # numpy (the settings fields) is imported once a command runs: --help reads the registry alone
             from armlaws.sim import environment
@@ -73,13 +76,11 @@ def main(argv=None) -> int:
             environment.check()  # every ARMLAWS_* variable, before a command writes or starts anything
             return args.run(args)
     except ArmlawsError as exc:
-        print(f"armlaws {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{who}: error: {exc}", file=sys.stderr)
         return getattr(exc, "exit_status", EXIT_BAD_INPUT)
     except stops.Stopped as exc:
-        print(f"armlaws {args.command}: stopped by {exc}{stops.where(exc)}; the files already "
-              "complete are kept", file=sys.stderr)
+        print(f"{who}: stopped by {exc}{stops.where(exc)}; the files already complete are kept", file=sys.stderr)
         return stops.exit_status(exc)
     except KeyboardInterrupt as exc:
-        print(f"armlaws {args.command}: interrupted{stops.where(exc)}; the files already complete "
-              "are kept", file=sys.stderr)
+        print(f"{who}: interrupted{stops.where(exc)}; the files already complete are kept", file=sys.stderr)
         return EXIT_INTERRUPTED
