@@ -93,6 +93,7 @@ def test_the_parser_and_default_settings_read_no_variable(monkeypatch):
         environment.check()
 
 
+@pytest.mark.slow
 def test_the_physics_step_limit_bounds_the_run_not_the_period(tmp_path, capsys, monkeypatch):
     """ARMLAWS_MAX_PHYSICS_STEPS=3 was refused as "physics_dt too small" (5 steps per period)."""
     assert steps_per_period(0.005, 0.001) == 5
@@ -163,6 +164,7 @@ texts = st.one_of(st.integers(-10 ** 20, 10 ** 20).map(str), st.floats(allow_nan
                   st.text(st.characters(blacklist_categories=("Cs",)), max_size=6))
 
 
+@pytest.mark.slow
 @settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(entries=st.lists(st.tuples(st.sampled_from(VARIABLES), texts), min_size=1, max_size=3))
 def test_fuzz_environment_fails_in_one_line_or_runs(tmp_path, capsys, monkeypatch, entries):

@@ -199,6 +199,7 @@ def test_a_full_disk_in_the_html_replay(tmp_path, capsys, monkeypatch):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, kept", [("table.parquet", {"table.csv", "points"}),
                                         ("table.csv", {"points"})])
 def test_a_full_disk_in_a_sweep_keeps_the_records(tmp_path, capsys, monkeypatch, name, kept):
@@ -215,6 +216,7 @@ def test_a_full_disk_in_a_sweep_keeps_the_records(tmp_path, capsys, monkeypatch,
     assert len(list((out / "points").iterdir())) == 3
 
 
+@pytest.mark.slow
 def test_a_full_disk_in_the_plots(tmp_path, capsys, monkeypatch):
     _full_at(monkeypatch, "real_time_factor__vs__amplitude.png")
     spec = tmp_path / "spec.toml"

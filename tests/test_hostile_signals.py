@@ -90,6 +90,7 @@ def test_simulate_stopped_at_each_stage(tmp_path, capsys, monkeypatch, sig, modu
     _no_temporaries(tmp_path)
 
 
+@pytest.mark.slow
 def test_a_sweep_stopped_while_plotting_says_so(tmp_path, capsys, monkeypatch):
     """SIGTERM while a sweep wrote its plots exited 143 with no message."""
     spec = tmp_path / "spec.toml"
@@ -105,6 +106,7 @@ def test_a_sweep_stopped_while_plotting_says_so(tmp_path, capsys, monkeypatch):
     _no_temporaries(out)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP], ids=lambda s: s.name)
 def test_a_sweep_stopped_while_resuming_keeps_its_records(tmp_path, capsys, monkeypatch, sig):
     spec = tmp_path / "spec.toml"
@@ -124,10 +126,11 @@ def test_a_sweep_stopped_while_resuming_keeps_its_records(tmp_path, capsys, monk
 
 ROBUSTNESS = [("batched_study", "running the cases (nothing written yet)", []),
               ("write_table", "writing the table into {out}", []),
-              ("save_plots", "plotting into {out} (the table is written)", ["robustness.csv", "robustness.md"])]
+              pytest.param("save_plots", "plotting into {out} (the table is written)",
+                           ["robustness.csv", "robustness.md"], marks=pytest.mark.slow)]
 
 
-@pytest.mark.parametrize("name, stage, kept", ROBUSTNESS, ids=[c[0] for c in ROBUSTNESS])
+@pytest.mark.parametrize("name, stage, kept", ROBUSTNESS, ids=["batched_study", "write_table", "save_plots"])
 def test_robustness_stopped_at_each_stage(tmp_path, capsys, monkeypatch, name, stage, kept):
     _signal_in(monkeypatch, robustness_cli, name, signal.SIGTERM)
     out = tmp_path / "rb"
