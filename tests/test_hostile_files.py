@@ -324,3 +324,31 @@ def test_a_nul_in_a_file_name_from_a_file_is_one_line(tmp_path, capsys, text, co
     code, _, err = _cli(capsys, *argv, "--out", str(tmp_path / "o"))
     assert code == 2
     assert message in _one_error(err, command)
+
+
+def _stl_box(path: Path, half: float = 0.15) -> None:
+    """A binary STL of a 0.3 x 0.3 x 0.1 m box (the ED7220C base's collision box)."""
+    import struct
+
+    v = [(x, y, z) for x in (-half, half) for y in (-half, half) for z in (-0.05, 0.05)]
+    faces = [(0, 1, 3), (0, 3, 2), (4, 6, 7), (4, 7, 5), (0, 4, 5), (0, 5, 1), (2, 3, 7), (2, 7, 6), (0, 2, 6),
+             (0, 6, 4), (1, 5, 7), (1, 7, 3)]
+    data = b"\0" * 80 + struct.pack("<I", len(faces))
+    for face in faces:
+        data += struct.pack("<3f", 0, 0, 0) + b"".join(struct.pack("<3f", *v[i]) for i in face) + b"\0\0"
+    path.write_bytes(data)
+
+
+def test_a_mesh_beside_the_urdf_is_found_by_the_collision_model_too(tmp_path, capsys, monkeypatch):
+    """The viewer found a mesh named relative to its URDF; the collision model said it "could not
+    be found" (it looked in the package folders only)."""
+    _stl_box(tmp_path / "box.stl")
+    urdf = _with_mesh(tmp_path, "box.stl")
+    monkeypatch.chdir("/")
+    code, _, err = _cli(capsys, "simulate", "--robot", str(urdf), "--duration", "0.05", "--joint-limits", "off",
+                        "--out", str(tmp_path / "o"))
+    assert code == 0, err
+    metrics = strict_json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert len(metrics["collisions"]["checked_pairs"]) > 0
+    # the table is the base's lowest collision point: the mesh box's bottom, z = 0.05 - 0.05 m (float32 mesh)
+    assert metrics["collisions"]["table_z_m"] == pytest.approx(0.0, abs=1e-6)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from armlaws.sim import stops
 from armlaws.sim.model.resolve import available, resolve
 
 
@@ -10,7 +11,8 @@ def run(args) -> int:
         for line in resolve(args.name).notes():
             print(line)
         return 0
-    rows = available(include_failures=args.all)
+    with stops.stage("loading the robots to list them"):
+        rows = available(include_failures=args.all)
     width = max(len(r["name"]) for r in rows)
     print(f"{'name':<{width}}  {'short forms':<12} {'joints':>6}  locked automatically")
     for r in rows:

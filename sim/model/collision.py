@@ -74,9 +74,13 @@ class CollisionModel:
     def __init__(self, robot, q_ref, table_height="base"):
         xml = robot.source_xml()
         full = pin.buildModelFromXML(xml)
-        check_meshes(robot.urdf_path, xml, robot.package_dirs)  # no /dev/zero or FIFO to the mesh loader
+        # The URDF's folder and its parent too, as for the visual geometry: a mesh named relative to
+        # the URDF was "could not be found" here while the viewer showed it.
+        here = robot.urdf_path.resolve().parent
+        dirs = [*map(str, robot.package_dirs), str(here), str(here.parent)]
+        check_meshes(robot.urdf_path, xml, dirs)  # no /dev/zero or FIFO to the mesh loader
         try:
-            geom_full = pin.buildGeomFromUrdfString(full, xml, pin.COLLISION, package_dirs=list(robot.package_dirs))
+            geom_full = pin.buildGeomFromUrdfString(full, xml, pin.COLLISION, package_dirs=dirs)
         except Exception as exc:  # a mesh that will not load: say which robot, in one line
             raise ConfigError(f"{robot.urdf_path}: collision geometry cannot be built: "
                               f"{library_message(exc)}") from None
