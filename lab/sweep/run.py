@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from armlaws.lab import numeric_warnings
 from armlaws.lab.experiment import run
 from armlaws.lab.sweep import batched
 from armlaws.lab.sweep.lock import folder_lock
@@ -49,6 +50,7 @@ def run_point(point: Point) -> dict:
 
     Never raises for a bad point: the error is in the record.
     """
+    numeric_warnings.quiet()  # also on a Dask worker, which armlaws did not start: the record says it diverged
     start = time.perf_counter()
     record = {"index": point.index, "key": point.key, "params": point.params,
               "status": "ok", "error": None, "metrics": {}}
