@@ -6,7 +6,9 @@ Two sweeps writing one folder would race on its records and tables, so ``run_swe
 kernel drops such a lock when its process ends, however it ends (SIGKILL included), and a
 forked child (a pool worker) does not inherit it: a lock file left by a killed run is stale by
 construction, and the next run takes it over, saying whose it was. The file is removed when the
-run ends normally.
+run ends normally. It is created with ``O_CREAT | O_EXCL | O_NOFOLLOW`` and an existing one is
+opened without following a link and kept only if it is a regular file (``LockRefused``
+otherwise): a ``sweep.lock`` planted as a link would make the sweep overwrite its target.
 """
 
 from __future__ import annotations

@@ -1,1 +1,2 @@
-"""Reading and writing files: one TOML reader, one CSV writer, atomic writes."""
+"""Reading and writing files: one way to open an input (``input_file``), one TOML reader, one CSV
+writer, atomic writes."""
