@@ -1,4 +1,4 @@
-"""Imports go one way: urdf < sim < ctrl | viz < lab, with no cycle and no import hidden in a function.
+"""Imports go one way: urdf < sim < ctrl | viz < lab < armlaws, with no cycle and no import hidden in a function.
 
 The source of every module is read with ``ast`` (nothing is imported), so the rule covers code
 paths no test executes.
@@ -10,6 +10,9 @@ paths no test executes.
 - An import of a heavy optional third-party package inside a function is allowed (it keeps
   ``import armlaws.ctrl`` light) when a comment on that line, or the line above, says why.
 - The module-level import graph has no cycle.
+- ``armlaws`` itself (``api/__init__.py``, the front door) sits on top: it names the public
+  objects by module path and imports them lazily; no module of a layer imports it (they import
+  exact modules), except to reach a sub-package (``from armlaws import urdf``).
 """
 
 from __future__ import annotations
@@ -20,11 +23,13 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-LAYERS = {"urdf": 0, "sim": 1, "ctrl": 2, "viz": 2, "lab": 3}
+LAYERS = {"urdf": 0, "sim": 1, "ctrl": 2, "viz": 2, "lab": 3, "api": 4}
+FRONT = "api"  # the folder that installs as the package armlaws itself
 SIBLINGS = {frozenset({"ctrl", "viz"})}
 # Heavy or optional third-party packages that may be imported inside a function.
 LAZY_THIRD_PARTY = {"control", "slycot", "meshcat", "zmq", "umsgpack", "pinocchio.visualize", "matplotlib", "PIL",
-                    "dask", "distributed", "playwright", "pyarrow", "tqdm", "yourdfpy", "scipy"}
+                    "dask", "distributed", "playwright", "pyarrow", "tqdm", "yourdfpy", "scipy",
+                    "importlib.metadata"}  # stdlib, but 30 ms: the front door's __version__ only
 
 
 def modules() -> dict:
@@ -35,6 +40,8 @@ def modules() -> dict:
             parts = list(path.relative_to(ROOT).with_suffix("").parts)
             if parts[-1] == "__init__":
                 parts = parts[:-1]
+            if parts[0] == FRONT:
+                parts = parts[1:]
             out[".".join(["armlaws", *parts])] = path
     return out
 
@@ -70,7 +77,9 @@ def _imports(tree: ast.Module, module: str, is_package: bool):
 
 def _layer(module: str) -> str | None:
     parts = module.split(".")
-    return parts[1] if len(parts) > 1 and parts[0] == "armlaws" and parts[1] in LAYERS else None
+    if parts == ["armlaws"] or (parts[0] == "armlaws" and len(parts) > 1 and parts[1] not in LAYERS):
+        return FRONT
+    return parts[1] if len(parts) > 1 and parts[0] == "armlaws" else None
 
 
 def _first_party(target: str, known: dict) -> str | None:
@@ -107,6 +116,9 @@ def _graph():
                 continue
             if own == module:
                 continue
+            if own == "armlaws" and not expanded and isinstance(node, ast.ImportFrom) and \
+                    all(f"armlaws.{a.name}" in MODULES for a in node.names):
+                continue  # from armlaws import urdf: a sub-package (its expanded entry is checked)
             other = _layer(own)
             if in_function:
                 problems.append(f"{where}: first-party import of {own} inside a function")
@@ -172,6 +184,8 @@ def test_no_import_cycle():
 
 @pytest.mark.parametrize("source, problem", [
     ("from armlaws.lab.experiment import run\n", "sim imports armlaws.lab.experiment"),
+    ("from armlaws import Robot\n", "sim imports armlaws (api is not below sim)"),
+    ("import armlaws\n", "sim imports armlaws (api is not below sim)"),
     ("def f():\n    from armlaws.sim.errors import ConfigError\n", "inside a function"),
     ("def f():\n    import meshcat\n", "without a comment"),
     ("def f():\n    import json\n", "not a heavy optional package"),
