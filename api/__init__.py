@@ -32,6 +32,8 @@ EXPORTS = {
     "Run": "armlaws.sim.loop",
     "Plant": "armlaws.sim.plant",
     "PlantSettings": "armlaws.sim.perturbations.settings",
+    "PLANTS": "armlaws.sim.plant_choice",
+    "plant_settings": "armlaws.sim.plant_choice",
     "Trajectory": "armlaws.sim.trajectory",
     "step_metrics": "armlaws.sim.metrics",
     # the laws and their settings

@@ -60,7 +60,7 @@ def main(argv=None) -> None:
     walls = {name: [] for name in laws}
     for _ in range(args.repeats):  # interleaved: the machine's drift hits every law alike
         for name, controller in controllers.items():
-            walls[name].append(simulate(robot, controller, Step(1.0), 8.0, LoopSettings()).wall_time)
+            walls[name].append(simulate(robot, controller, Step(1.0), 8.0, LoopSettings(), plant="paper").wall_time)
     for name, law in laws.items():
         law.reset(np.zeros(robot.nv), np.zeros(robot.nv))
         r = np.ones(robot.nv)
@@ -69,7 +69,7 @@ def main(argv=None) -> None:
         print(f"| {name} | {step_us:.2f} | {wall * 1e3:.1f} | {8.0 / wall:.0f}x |")
 
     controller = FeedbackLinearization(robot.copy(), make("pd"))
-    held = [simulate(robot, controller, Step(1.0), 8.0, LoopSettings(linearize_at="control"))
+    held = [simulate(robot, controller, Step(1.0), 8.0, LoopSettings(linearize_at="control"), plant="paper")
             for _ in range(args.repeats)]
     wall = statistics.median(run.wall_time for run in held)
     print(f"\nPD with the torque held at the control period (--linearize-at control): "

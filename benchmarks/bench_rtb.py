@@ -201,7 +201,7 @@ def framework_loop(robot, law="pd", duration=DURATION, **params):
     controller = FeedbackLinearization(robot.copy(), make(law, control_period=CONTROL_PERIOD,
                                                           **params))
     run = simulate(robot, controller, Step(1.0), duration,
-                   LoopSettings(control_period=CONTROL_PERIOD, physics_dt=PHYSICS_DT))
+                   LoopSettings(control_period=CONTROL_PERIOD, physics_dt=PHYSICS_DT), plant="paper")
     return run.wall_time, run.trajectory.q[-1]
 
 

@@ -2,9 +2,12 @@
 
 This is what ``armlaws simulate`` runs, and it is as short from Python::
 
-    from armlaws.lab.experiment import Experiment, run
-    result = run(Experiment(law="mpc", reference="step", duration=8.0))
-    result.metrics["joints"]["shoulder"]["overshoot_pct"]
+    import armlaws
+    result = armlaws.run(armlaws.Experiment(law="mpc", plant="paper"))
+    result.metrics["joints"]["shoulder"]["overshoot_pct"]   # 7.8 on the paper's plant
+
+``plant`` names the plant (``armlaws.sim.plant_choice``: ``"physical"``, the default, or
+``"paper"``); ``metrics["plant"]`` and ``metrics["start"]`` record which plant and start ran.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from armlaws.ctrl.computed_torque import FeedbackLinearization
 from armlaws.ctrl.feedforward import with_reference
 from armlaws.ctrl.laws import LAWS, check_params
 from armlaws.ctrl.laws import make as make_law
+from armlaws.sim import plant_choice
 from armlaws.sim.actuators.actuator import Actuator
 from armlaws.sim.actuators.build import actuator
 from armlaws.sim.errors import ConfigError, RunStopped, SimulationDiverged
@@ -45,7 +49,8 @@ from armlaws.sim.loop import LoopSettings, Run, simulate
 from armlaws.sim.metrics import step_metrics
 from armlaws.sim.model.resolve import resolve
 from armlaws.sim.model.robot import Robot
-from armlaws.sim.perturbations import PlantSettings, build_plant, scale_effort
+from armlaws.sim.perturbations import PlantSettings, scale_effort
+from armlaws.sim.plant_choice import PlantChoice
 from armlaws.sim.references.joint import Step
 from armlaws.sim.references.registry import REFERENCES, ReferenceSpec, task_references
 from armlaws.sim.references.registry import make as make_reference
@@ -120,8 +125,10 @@ class Experiment(Settings):
                                    flag="--effort-scale", metavar="F[,F...]",
                                    help="factor on the URDF effort limits, one or per joint: the limits of "
                                         "mpc-qp's torque constraint, of --saturate and of effort_limit_Nm")
-    plant: PlantSettings = setting(default_factory=PlantSettings, check=Nested(PlantSettings),
-                                   help="plant-side perturbations, all off by default ([plant])")
+    plant: PlantSettings = setting(default_factory=PlantSettings, check=PlantChoice(),
+                                   help="which plant: a name of armlaws.sim.plant_choice.PLANTS (physical, "
+                                        "the default, or paper), or a table of PlantSettings fields on top "
+                                        "of its preset ([plant], on the command line --plant)")
     task: object = setting(None, help="task description of a task reference: a dict of its tables, or a "
                                       "TOML file (armlaws.sim.references.tasks)")
     q0: object = setting(None, unit="rad", check=Optional(PerJoint(Number())), flag="--q0", metavar="Q[,Q...]",
@@ -272,7 +279,7 @@ def run(exp: Experiment, plant=None) -> Result:
     controller = build_controller(exp, model, reference)
     q0, q0_source = start_of(exp, robot, reference)
     if plant is None:
-        plant = build_plant(robot, exp.plant, exp.loop.physics_dt, q0, actuator=motors)
+        plant = plant_choice.build(robot, exp.plant, exp.loop.physics_dt, q0, actuator=motors)
     start = time.perf_counter()
     error = None
     try:
@@ -304,6 +311,7 @@ def result_of(exp: Experiment, robot: Robot, controller, plant, reference, traje
         "real_time_factor": simulated / wall if wall > 0 else None,
         "diverged": str(error) if isinstance(error, SimulationDiverged) else None,
         "stopped": str(error) if isinstance(error, RunStopped) else None,
+        "plant": plant_choice.name_of(exp.plant) if getattr(plant, "name", None) is None else plant.name,
         "start": {"q0_rad": np.asarray(q0, float).tolist(), "source": q0_source},
         "effort_scale": np.asarray(exp.effort_scale, dtype=float).tolist(),
         "perturbations": exp.plant.describe(),

@@ -15,7 +15,8 @@ Every key is an ``Experiment`` field; three of them are tables::
     [loop]                    # armlaws.sim.loop.LoopSettings
     control_period = 0.005    # [s]
 
-    [plant]                   # armlaws.sim.perturbations.PlantSettings
+    [plant]                   # armlaws.sim.plant_choice: a preset, then PlantSettings fields
+    preset = "physical"       # the default; "paper": the paper's idealized plant
     seed = 1
     saturation = true
     payload = 1.0             # [kg] at the tool
@@ -33,7 +34,8 @@ a ``[task]`` table and ``[line]``, ``[circle]``, ``[waypoints]`` or ``[quintic]`
 fields (``armlaws.sim.fields``): an unknown key is a ``ConfigError`` naming it
 (``plant.viscus``) and the keys expected there; a value of the wrong type or out of range
 names the table, the key and what it must be. Command-line options override the file
-(``merge``): a table given on both sides is merged key by key.
+(``merge``): a table given on both sides is merged key by key. ``plant = "paper"`` is short for
+``[plant] preset = "paper"``.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ from armlaws.sim.fields import build, check_keys, field_names
 from armlaws.sim.io.toml_file import read_toml
 from armlaws.sim.loop import LoopSettings
 from armlaws.sim.perturbations import PlantSettings, TorqueDisturbance
+from armlaws.sim.plant_choice import PRESET_KEY, plant_settings
 from armlaws.sim.references.tasks import KINDS
 
 TABLES = ("law_params", "loop", "plant")
@@ -55,8 +58,16 @@ def read(path) -> dict:
     return read_toml(path, "config file")
 
 
+def _plant_as_table(data: dict) -> dict:
+    """``plant = "paper"`` -> ``[plant] preset = "paper"``: one shape to merge and check."""
+    if isinstance(data, dict) and isinstance(data.get("plant"), str):
+        return {**data, "plant": {PRESET_KEY: data["plant"]}}
+    return data
+
+
 def merge(base: dict, override: dict) -> dict:
     """``base`` with ``override`` on top; the tables of ``TABLES`` merge key by key."""
+    base, override = _plant_as_table(base), _plant_as_table(override)
     out = dict(base)
     for key, value in override.items():
         if key in TABLES and isinstance(value, dict) and isinstance(out.get(key), dict):
@@ -77,6 +88,7 @@ def experiment_from_dict(data: dict, source: str | None = "config"):
     where = source or "the experiment"
     if not isinstance(data, dict):
         raise ConfigError(say("an experiment must be a table of keys"))
+    data = _plant_as_table(data)
     # A task-space reference's description (armlaws.sim.references.tasks) may live in the
     # same file: its [task] table and one table per path kind.
     task_tables = {k: data[k] for k in ("task", *KINDS) if isinstance(data.get(k), dict)}
@@ -111,7 +123,11 @@ def experiment_from_dict(data: dict, source: str | None = "config"):
                 check_keys(d, field_names(TorqueDisturbance), f"plant.disturbances[{i}]", where)
             elif not isinstance(d, TorqueDisturbance):
                 raise ConfigError(say(f"plant.disturbances[{i}] must be a table ([[plant.disturbances]])"))
-    kwargs["plant"] = _build(PlantSettings, plant, "plant", where, source)
+    check_keys(plant, [PRESET_KEY, *field_names(PlantSettings)], "plant", where)
+    try:
+        kwargs["plant"] = plant_settings(plant)
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: [plant] {exc}" if source else str(exc)) from None
     try:
         return Experiment(**kwargs)
     except ConfigError as exc:

@@ -25,11 +25,11 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.blas import daxpy
 
-from armlaws.sim import compiled, integrators
+from armlaws.sim import compiled, integrators, plant_choice
 from armlaws.sim.errors import ConfigError, RunStopped, SimulationDiverged
 from armlaws.sim.fields import POSITIVE, Number, OneOf, Settings, require, setting
 from armlaws.sim.limits import check_physics_steps, check_samples, limit
-from armlaws.sim.plant import ABA_CONVENTION, Plant
+from armlaws.sim.plant import ABA_CONVENTION
 from armlaws.sim.trajectory import Trajectory
 
 LINEARIZE_AT = ("physics", "control")
@@ -82,20 +82,22 @@ class Run:
     trajectory: Trajectory
     wall_time: float  # [s]
     duration: float  # [s] of simulated time
+    plant: str | None = None  # which plant ran (armlaws.sim.plant_choice; None: a Plant built by hand)
+    start: tuple | None = None  # (q0 [rad] shape (nq,), where it came from)
 
     @property
     def real_time_factor(self) -> float:
         return self.duration / self.wall_time if self.wall_time > 0 else float("inf")
 
 
-def simulate(plant, controller, reference, duration: float, settings: LoopSettings = LoopSettings(),
-             q0=None, v0=None) -> Run:
+def simulate(arm, controller, reference, duration: float, settings: LoopSettings = LoopSettings(),
+             q0=None, v0=None, *, plant=None) -> Run:
     """Simulate the closed loop for ``duration`` [s].
 
     Parameters
     ----------
-    plant : armlaws.sim.plant.Plant or armlaws.sim.model.robot.Robot
-        The arm being simulated (a Robot is wrapped in a nominal Plant).
+    arm : armlaws.sim.model.robot.Robot or armlaws.sim.plant.Plant
+        The arm being simulated: a Robot becomes the plant ``plant`` names, a Plant runs as it is.
     controller : ctrl.FeedbackLinearization
         Has ``reset(q0, v0)``, ``update(t, q, v, q_ref) -> u_c`` and
         ``torque_for(q, v, u_c) -> tau``; optionally ``inline_rnea`` (see ``_period_stepper``).
@@ -105,7 +107,11 @@ def simulate(plant, controller, reference, duration: float, settings: LoopSettin
         Simulated time [s]; the log has ``round(duration / control_period) + 1``
         rows, from t = 0 to t = duration.
     q0, v0 : array, shape (nv,), optional
-        Initial state (default: zero configuration, at rest).
+        Initial state (default: the robot's default start ``Robot.start``, at rest).
+    plant : str or dict or PlantSettings, optional
+        Which plant a Robot becomes (``armlaws.sim.plant_choice``): ``"physical"`` (default: joint
+        stops enforced, collisions reported) or ``"paper"`` (the paper's idealized plant), or
+        ``PlantSettings`` / a table of its fields. ``Run.plant`` and ``Run.start`` record it.
 
     The plant's joint stops (``plant.stops``) act after every physics step; its monitors
     (``plant.monitors``) see every logged sample. The law and the monitors are handed the
@@ -122,13 +128,12 @@ def simulate(plant, controller, reference, duration: float, settings: LoopSettin
     ConfigError
         The start is outside the joint limits while they are enforced.
     """
-    if not isinstance(plant, Plant):
-        plant = Plant(plant)
+    plant, q0, start_source = plant_choice.arm_and_start(arm, plant, q0, settings.physics_dt)
     duration = require("duration", duration, POSITIVE, "s")
     robot = plant.robot
     nv = robot.nv
     # the state: two buffers the stepper advances in place
-    q = robot.neutral() if q0 is None else np.array(q0, dtype=float)
+    q = np.array(q0, dtype=float)
     v = np.zeros(nv) if v0 is None else np.array(v0, dtype=float)
     if q.shape != (robot.nq,) or v.shape != (nv,):
         raise ConfigError(f"q0 and v0 must have shapes ({robot.nq},) and ({nv},)")
@@ -185,7 +190,8 @@ def simulate(plant, controller, reference, duration: float, settings: LoopSettin
                 raise SimulationDiverged(t + Tc, reason, partial(k + 1))
     wall = time.perf_counter() - start
     return Run(Trajectory(robot.joint_names, t_log, q_ref, log_q, log_v, log_tau, log_u,
-                          events=_event_columns(controller, n)), wall, float(t_log[-1]))
+                          events=_event_columns(controller, n)), wall, float(t_log[-1]),
+               plant.name, (q0, start_source))
 
 
 def _period_stepper(plant, controller, settings, q, v):

@@ -34,10 +34,14 @@ class Plant:
     monitors : sequence
         Checks of every logged sample (``reset()``, ``sample(k, t, q, v)``), e.g. collisions
         (``armlaws.sim.collision_monitor``); one may end the run by raising ``RunStopped``.
+    name : str, optional
+        Which plant this is (``armlaws.sim.plant_choice``: ``"physical"``, ``"paper"``, ...), for
+        the records; None: built by hand.
     """
 
-    def __init__(self, robot, perturbations=(), seed: int = 0, stops=None, monitors=()):
+    def __init__(self, robot, perturbations=(), seed: int = 0, stops=None, monitors=(), name=None):
         self.robot = robot
+        self.name = name
         self.perturbations = tuple(perturbations)
         self.seed = seed
         self.stops = stops

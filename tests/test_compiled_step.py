@@ -23,7 +23,7 @@ needs_extension = pytest.mark.skipif(compiled._advance is None, reason=f"compile
 def _run(robot, law, monkeypatch, choice, duration=2.0, controller_robot=None, **settings):
     monkeypatch.setenv(compiled.VARIABLE, choice)
     controller = FeedbackLinearization((controller_robot or robot).copy(), law)
-    return simulate(robot, controller, Step(1.0), duration, LoopSettings(**settings)).trajectory
+    return simulate(robot, controller, Step(1.0), duration, LoopSettings(**settings), plant="paper").trajectory
 
 
 def test_the_install_built_the_compiled_step_when_a_compiler_is_here():

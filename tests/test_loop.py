@@ -16,7 +16,7 @@ from armlaws.sim.references.joint import Step
 
 def _pd_run(robot, linearize_at, duration=8.0, settings=None):
     controller = FeedbackLinearization(robot.copy(), PD(settings or PDSettings()))
-    return simulate(robot, controller, Step(1.0), duration, LoopSettings(linearize_at=linearize_at))
+    return simulate(robot, controller, Step(1.0), duration, LoopSettings(linearize_at=linearize_at), plant="paper")
 
 
 def test_pd_settles_every_joint_both_modes(ed7220c):
@@ -57,8 +57,8 @@ def test_rk4_and_semi_implicit_agree(ed7220c):
     """The loop's semi-implicit physics against the RK4 reference, same control."""
     c1 = FeedbackLinearization(ed7220c.copy(), PD())
     c2 = FeedbackLinearization(ed7220c.copy(), PD())
-    a = simulate(ed7220c, c1, Step(1.0), 2.0, LoopSettings()).trajectory
-    b = simulate(ed7220c, c2, Step(1.0), 2.0, LoopSettings(integrator="rk4")).trajectory
+    a = simulate(ed7220c, c1, Step(1.0), 2.0, LoopSettings(), plant="paper").trajectory
+    b = simulate(ed7220c, c2, Step(1.0), 2.0, LoopSettings(integrator="rk4"), plant="paper").trajectory
     assert np.max(np.abs(a.q - b.q)) < 2e-3
 
 
@@ -112,7 +112,7 @@ def test_a_law_keeping_the_arrays_it_is_given_sees_the_logged_samples(ed7220c):
             return q_ref
 
     law = Keeper()
-    traj = simulate(ed7220c, FeedbackLinearization(ed7220c.copy(), law), Step(0.5), 0.2).trajectory
+    traj = simulate(ed7220c, FeedbackLinearization(ed7220c.copy(), law), Step(0.5), 0.2, plant="paper").trajectory
     np.testing.assert_array_equal(np.array([q for q, _ in law.seen]), traj.q)
     np.testing.assert_array_equal(np.array([v for _, v in law.seen]), traj.v)
 

@@ -72,7 +72,7 @@ def test_bad_settings(kwargs, pattern):
 def test_nonlinear_loop_reproduces_the_linear_closed_loop(ed7220c, paper_design):
     """Controller model = plant: the feedback-linearized arm follows the designed linear loop."""
     controller = FeedbackLinearization(ed7220c.copy(), MPC())
-    traj = simulate(ed7220c, controller, Step(1.0), 8.0).trajectory
+    traj = simulate(ed7220c, controller, Step(1.0), 8.0, plant="paper").trajectory
     linear = paper_design.step_response(len(traj))
     for j in range(ed7220c.nv):
         assert np.max(np.abs(traj.q[:, j] - linear)) < 2e-3  # 1 ms semi-implicit physics vs exact ZOH
@@ -166,7 +166,7 @@ def test_a_u_penalty_leaves_a_steady_state_offset_the_law_reports(ed7220c):
     assert 0.99 < gain < 1.0
     assert design(MPCSettings()).steady_state_gain == pytest.approx(1.0, abs=1e-10)
     controller = FeedbackLinearization(ed7220c.copy(), MPC(s))
-    traj = simulate(ed7220c, controller, Step(1.0), 8.0).trajectory
+    traj = simulate(ed7220c, controller, Step(1.0), 8.0, plant="paper").trajectory
     np.testing.assert_allclose(traj.q[-1], gain, atol=1e-5)
     linear = d.step_response(len(traj))
     assert np.max(np.abs(traj.q[:, 0] - linear)) < 2e-3

@@ -86,9 +86,9 @@ def test_an_added_integrator_is_the_one_the_loop_uses(ed7220c):
         from armlaws.ctrl import PD, FeedbackLinearization
 
         settings = LoopSettings(integrator="explicit-euler")
-        run = simulate(ed7220c, FeedbackLinearization(ed7220c.copy(), PD()), Step(0.5), 0.1, settings)
+        run = simulate(ed7220c, FeedbackLinearization(ed7220c.copy(), PD()), Step(0.5), 0.1, settings, plant="paper")
         rk4 = simulate(ed7220c, FeedbackLinearization(ed7220c.copy(), PD()), Step(0.5), 0.1,
-                       LoopSettings(integrator="rk4"))
+                       LoopSettings(integrator="rk4"), plant="paper")
     finally:
         integrators.INTEGRATORS.remove("explicit-euler")
     assert len(calls) == 100  # 0.1 s at 1 ms, every physics step through the registered stepper
@@ -104,7 +104,8 @@ def test_the_inline_hot_path_equals_its_registered_stepper(ed7220c):
     integrators.INTEGRATORS.add("semi-implicit-generic", entry.target, help="test only")
     try:
         runs = [simulate(ed7220c, FeedbackLinearization(ed7220c.copy(), PD()), Step(1.0), 0.5,
-                         LoopSettings(integrator=name)) for name in ("semi-implicit", "semi-implicit-generic")]
+                         LoopSettings(integrator=name), plant="paper")
+                for name in ("semi-implicit", "semi-implicit-generic")]
     finally:
         integrators.INTEGRATORS.remove("semi-implicit-generic")
     np.testing.assert_array_equal(runs[0].trajectory.q, runs[1].trajectory.q)

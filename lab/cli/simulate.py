@@ -19,11 +19,13 @@ from armlaws.lab.cli import options, views
 from armlaws.lab.experiment import Experiment
 from armlaws.lab.experiment_file import experiment_from_dict, merge, read
 from armlaws.lab.outputs import prepare_file, prepare_folder, write_run
+from armlaws.sim import plant_choice
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.fields import field_info
 from armlaws.sim.loop import LoopSettings
 from armlaws.sim.model.resolve import resolve
 from armlaws.sim.perturbations import PlantSettings
+from armlaws.sim.plant_choice import DEFAULT_PLANT, PRESET_FIELD, PRESET_KEY
 from armlaws.sim.references.registry import REFERENCES
 from armlaws.sim.registry import PluginError
 
@@ -60,8 +62,9 @@ def add_arguments(p) -> None:
     p.add_argument("--out", default="out", help="output folder (default ./out)")
     opts = options.add_settings(p.add_argument_group("experiment"), Experiment)
     opts += options.add_settings(p.add_argument_group("loop"), LoopSettings, ("loop",))
-    opts += options.add_settings(p.add_argument_group("plant perturbations (all off by default)"),
-                                 PlantSettings, ("plant",))
+    plant = p.add_argument_group("plant (armlaws.sim.plant_choice) and its perturbations (all off by default)")
+    opts.append(options.add_field(plant, "plant_preset", DEFAULT_PLANT, PRESET_FIELD.metadata, ("plant", PRESET_KEY)))
+    opts += options.add_settings(plant, PlantSettings, ("plant",))
     law_opts = add_law_options(p.add_argument_group("law settings (default: the law's own)"))
     views.add_simulate_arguments(p)
     p.set_defaults(options=opts + law_opts, law_options=law_opts)
@@ -99,6 +102,8 @@ def run_and_write(args, exp) -> int:
         for line in resolve(exp.robot, lock=exp.locked).notes():
             print(line)
     result = experiment.run(exp)
+    start = result.metrics["start"]
+    print(f"{plant_choice.describe(exp.plant)}; start {_rounded(start['q0_rad'])} rad ({start['source']})")
     out = Path(args.out)
     write_run(result, out, f"{exp.law}, {exp.reference}")
     source = f" from {args.config}" if args.config else ""
@@ -110,6 +115,10 @@ def run_and_write(args, exp) -> int:
     if result.error is not None:
         raise result.error
     return 0
+
+
+def _rounded(q) -> str:
+    return "[" + ", ".join(f"{x:.4g}" for x in q) + "]"
 
 
 def run(args) -> int:

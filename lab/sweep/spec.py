@@ -46,6 +46,7 @@ from armlaws.sim.errors import ConfigError
 from armlaws.sim.fields import Integer, Number, check_keys, require
 from armlaws.sim.io.toml_file import read_toml
 from armlaws.sim.limits import ENVIRONMENT, limit
+from armlaws.sim.plant_choice import PRESET_KEY
 
 DISTRIBUTIONS = ("uniform", "loguniform", "normal", "integers", "choice")
 SPEC_KEYS = ("name", "base", "grid", "random")  # and experiment = FILE in a spec file
@@ -241,6 +242,8 @@ def check_key(key: str, where: str = "spec", table: str = "") -> None:
     settings = nested.get(head)
     if rest and settings is not None:
         names = [f.name for f in dataclasses.fields(settings)]
+        if head == "plant":
+            names = [PRESET_KEY, *names]  # plant.preset names the plant (armlaws.sim.plant_choice)
         if rest not in names:
             raise ConfigError(f"{where}: {table} key {key!r}: {settings.__name__} has no field "
                               f"{rest!r}; expected one of {', '.join(names)}")
