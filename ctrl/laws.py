@@ -5,7 +5,7 @@ dataclass (``settings_class``), whose fields carry unit, default, help and check
 (``armlaws.sim.fields``); the command-line options and experiment-file keys of a law are read
 from it. Adding a law in this package is one file (the class and its settings) and one line
 below; a law in another package registers itself through the entry-point group
-``armlaws.laws`` (README, "Add a law").
+``armlaws.laws`` (docs/extending.md, "A law").
 """
 
 from __future__ import annotations

@@ -58,7 +58,7 @@ def add_law_options(group) -> list:
 def add_arguments(p) -> None:
     p.epilog = _epilog()
     p.add_argument("--config", default=None, metavar="EXP.toml",
-                   help="experiment file (TOML, see README); command-line options override it")
+                   help="experiment file (TOML, see docs/guide/physical-arm.md); command-line options override it")
     p.add_argument("--out", default="out", help="output folder (default ./out)")
     opts = options.add_settings(p.add_argument_group("experiment"), Experiment)
     opts += options.add_settings(p.add_argument_group("loop"), LoopSettings, ("loop",))

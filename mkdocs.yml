@@ -1,0 +1,59 @@
+# The docs site: mkdocs-material and mkdocstrings (pip install ".[docs]"; `mkdocs serve`).
+# `.ci/run` builds it with --strict after the tests. Every Python block of these pages is run
+# by tests/test_doc_examples.py (docs/extending.md, "Examples are checked").
+site_name: armlaws
+site_description: Design, simulate and compare control laws on articulated robot arms, built on Pinocchio
+docs_dir: docs
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - content.code.copy
+markdown_extensions:
+  - tables
+  - admonition
+  - toc:
+      permalink: true
+  - pymdownx.highlight
+  - pymdownx.superfences
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          options:
+            docstring_style: numpy
+            docstring_options:  # prose after a Parameters list reads as more parameters to griffe
+              warn_unknown_params: false
+              warn_missing_types: false
+            show_source: false
+            show_root_heading: true
+            members_order: source
+hooks:
+  - mkdocs_hooks.py  # the package's source laid out as installed, for mkdocstrings (package-dir)
+validation:
+  nav:
+    omitted_files: info  # a page not in the nav yet is built, not an error
+  links:
+    not_found: warn
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - User guide:
+      - The paper and its findings: guide/paper.md
+      - The physical arm: guide/physical-arm.md
+      - Constraints and robustness: guide/constraints-robustness.md
+      - Task space: guide/task-space.md
+      - Any arm and sweeps: guide/any-arm-sweeps.md
+      - Visualization: guide/visualization.md
+      - Speed: guide/speed.md
+      # --- pages of the issues filed with this one: the lead enables these lines at merge, as
+      # --- each page lands (mkdocs --strict fails on a nav entry whose file is missing; until
+      # --- then a page that exists is still built, listed as "not in the nav").
+      # - Joint and actuator limits: limits.md
+      # - Sensing: sensing.md
+      # - Hardware: hardware.md
+      # - Identification: identification.md
+  - Extending: extending.md
+  - API reference: reference.md
+  - Changelog: changelog.md
