@@ -21,10 +21,10 @@ from armlaws.lab.studies.robustness import (
     COLUMNS,
     DURATION,
     LAWS,
-    SCENARIOS,
     STEP,
     batched_study,
     scenario,
+    scenarios,
     study,
 )
 from armlaws.sim.batch.threads import check_threads
@@ -38,9 +38,11 @@ from armlaws.viz.tables import markdown, write_csv
 def add_arguments(p) -> None:
     p.add_argument("--out", default="robustness", help="output folder (default ./robustness)")
     p.add_argument("--duration", type=float, default=None, help="simulated time [s] (default 6)")
-    p.add_argument("--laws", default=None, metavar="LAW,...", help="default pd,mpc,mpc-qp,hinf")
+    # both lists read from the registries (laws; perturbations and actuators: their scenarios)
+    p.add_argument("--laws", default=None, metavar="LAW,...",
+                   help=f"default {','.join(LAWS)} (the built-in laws; known: {KNOWN.expected()})")
     p.add_argument("--scenarios", default=None, metavar="NAME,...",
-                   help="default nominal,payload,links+30,links-30,friction,pulse,encoder,tight")
+                   help=f"default {','.join(s.name for s in scenarios())}")
     p.add_argument("--seed", type=int, default=0, help="seed of the plants' random effects")
     p.add_argument("--no-plots", action="store_true", help="write the table only")
     p.add_argument("--batch", default="auto", metavar="N|auto|off",
@@ -68,7 +70,7 @@ def run(args) -> int:
     for law in laws:
         if law not in KNOWN:
             raise ConfigError(f"--laws names {law!r}; expected some of {KNOWN.expected()}")
-    cases = tuple(scenario(n) for n in _names("--scenarios", args.scenarios, tuple(s.name for s in SCENARIOS)))
+    cases = tuple(scenario(n) for n in _names("--scenarios", args.scenarios, tuple(s.name for s in scenarios())))
     duration = require("--duration", DURATION if args.duration is None else args.duration, POSITIVE, "s")
     batch = batch_size(args.batch)
     threads = None if args.threads is None else check_threads(args.threads)

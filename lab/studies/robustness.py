@@ -55,10 +55,12 @@ COLUMNS = ("scenario", "law", "status", "rms_error_rad", "max_error_rad", "final
 
 
 def scenario(name: str) -> Scenario:
-    for s in SCENARIOS:
+    """The scenario ``name``, read from the registries now (an effect registered after import too)."""
+    known = scenarios()
+    for s in known:
         if s.name == name:
             return s
-    raise ConfigError(f"scenario={name!r}; expected one of {', '.join(s.name for s in SCENARIOS)}")
+    raise ConfigError(f"scenario={name!r}; expected one of {', '.join(s.name for s in known)}")
 
 
 def case_experiment(law: str, case: Scenario, duration: float = DURATION, step=STEP, seed: int = 0) -> Experiment:
