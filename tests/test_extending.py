@@ -149,3 +149,47 @@ def test_this_process_is_left_as_it_was():
     for effect in PERTURBATIONS.names():
         for case in PERTURBATIONS.load(effect).scenarios:
             assert case.name in names
+
+
+def _chain_urdf(path, n=3):
+    links = ['<link name="base"/>']
+    joints = []
+    for i in range(1, n + 1):
+        links.append(f'<link name="l{i}"><inertial><origin xyz="0 0 0.05"/><mass value="1"/>'
+                     '<inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>')
+        parent = "base" if i == 1 else f"l{i - 1}"
+        axis = "0 0 1" if i % 2 else "0 1 0"
+        joints.append(f'<joint name="j{i}" type="revolute"><parent link="{parent}"/><child link="l{i}"/>'
+                      f'<origin xyz="0 0 0.1"/><axis xyz="{axis}"/>'
+                      '<limit lower="-2" upper="2" effort="20" velocity="3"/></joint>')
+    path.write_text(f'<robot name="mini">{"".join(links)}{"".join(joints)}</robot>')
+    return path
+
+
+@pytest.mark.slow
+def test_a_bundled_robot_resolves_its_own_urdf_locks_and_start(tmp_path, capsys):
+    """One catalogue line: --robot, Robot.from_urdf and armlaws robots use its own file, locks and
+    start (they used to give it the ED7220C's)."""
+    from armlaws.lab.cli import main
+    from armlaws.sim.model.catalogue import BUNDLED
+    from armlaws.sim.model.resolve import available, resolve
+    from armlaws.sim.model.robot import Robot
+
+    urdf = _chain_urdf(tmp_path / "mini.urdf")
+    BUNDLED.add("mini", str(urdf), lock=("j3",), lock_reason="the test's choice", start_reason="q = 0, its zero",
+                help="a three-joint test chain")
+    try:
+        arm = resolve("mini").robot
+        assert arm.joint_names == ["j1", "j2"] and arm.locked == ("j3",)
+        assert arm.start[1] == "q = 0, its zero"
+        direct = Robot.from_urdf(urdf)
+        assert direct.locked == ("j3",) and direct.start[1] == "q = 0, its zero"
+        row = next(r for r in available() if r["name"] == "mini")
+        assert row["nv"] == 2 and row["locked"] == {"j3": "the test's choice"}
+        assert row["description"] == "a three-joint test chain"
+        assert main(["robots"]) == 0
+        line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("mini"))
+        assert line.split()[1:] == ["2", "j3", "(the", "test's", "choice)"]
+        assert Robot.from_urdf().locked == ("wrist_roll",)  # the ED7220C keeps its own
+    finally:
+        BUNDLED.remove("mini")

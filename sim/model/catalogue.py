@@ -59,6 +59,7 @@ class Entry:
     lock: tuple | None = None  # joints locked by default (bundled robots), None: automatic
     lock_reason: str = ""  # why, for the notes
     start_reason: str | None = None  # bundled robots start at q = 0, for this reason; None: the rule of sim.model.start
+    description: str = ""  # a bundled robot's help line (armlaws robots)
 
 
 def _normal(name: str) -> str:
@@ -91,10 +92,24 @@ def _example_robot_data() -> list:
 
 
 def bundled_entry(name: str = DEFAULT_ROBOT) -> Entry:
-    """The catalogue entry of a bundled robot (``BUNDLED``)."""
+    """The catalogue entry of a bundled robot (``BUNDLED``): its own URDF (a file of
+    ``armlaws.urdf``, or an absolute path), locks, start and description."""
     e = BUNDLED.entry(name)
-    return Entry(name, _urdf.file(e.target), (), (), bundled=True, lock=tuple(e.data.get("lock", ())),
-                 lock_reason=e.data.get("lock_reason", ""), start_reason=e.data.get("start_reason"))
+    target = Path(e.target)
+    path = target if target.is_absolute() else _urdf.file(e.target)
+    return Entry(name, path, (), (), bundled=True, lock=tuple(e.data.get("lock", ())),
+                 lock_reason=e.data.get("lock_reason", ""), start_reason=e.data.get("start_reason"),
+                 description=e.help)
+
+
+def bundled_at(path) -> Entry | None:
+    """The bundled robot whose URDF is the file ``path``, or None."""
+    path = Path(path).resolve()
+    for name in BUNDLED.names():
+        entry = bundled_entry(name)
+        if entry.path.resolve() == path:
+            return entry
+    return None
 
 
 def entries() -> list:

@@ -227,9 +227,9 @@ def available(include_failures: bool = False) -> list:
     rows = []
     for entry in entries():
         row = {"name": entry.name, "aliases": list(entry.aliases), "path": str(entry.path),
-               "nv": None, "locked": {}, "kind": None, "error": None}
+               "nv": None, "locked": {}, "kind": None, "error": None, "description": entry.description}
         try:
-            res = resolve(entry.path if not entry.bundled else None)
+            res = resolve(entry.name if entry.bundled else entry.path)  # a bundled robot: its own entry
         except ArmlawsError as exc:
             if not include_failures:
                 continue

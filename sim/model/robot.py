@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from armlaws.sim.errors import ConfigError, JointNotFound
-from armlaws.sim.model.catalogue import DEFAULT_ROBOT, bundled_entry
+from armlaws.sim.model.catalogue import DEFAULT_ROBOT, bundled_at, bundled_entry
 from armlaws.sim.model.kinematic_tree import plan_locks, read_joints
 from armlaws.sim.model.start import default_start, find_srdf
 from armlaws.sim.model.urdf_check import build_model, check_urdf
@@ -88,24 +88,23 @@ class Robot:
         path : str or Path or None
             URDF file; None loads the default bundled robot (the ED7220C).
         locked : iterable of str, optional
-            Names of joints to lock; None: the bundled robot's default (the ED7220C's wrist
-            roll, as the paper), nothing for another file. Use ``()`` for all joints.
+            Names of joints to lock; None: a bundled robot's own (``catalogue.BUNDLED``: the
+            ED7220C's wrist roll, as the paper), nothing for another file. Use ``()`` for all joints.
         q_locked : dict of str to float, optional
             Angles [rad] at which locked joints are held (default 0).
         package_dirs : iterable of str
             Folders for ``package://`` URIs.
         """
-        default = bundled_entry(DEFAULT_ROBOT)
-        path = Path(path) if path is not None else default.path
-        bundled = path == default.path
+        path = Path(path) if path is not None else bundled_entry(DEFAULT_ROBOT).path
+        bundled = bundled_at(path) if path.is_file() else None  # a bundled robot's file: its locks and start
         if locked is None:
-            locked = default.lock if bundled else ()
+            locked = bundled.lock if bundled is not None else ()
         check_urdf(path)
         plan_locks(path, read_joints(path), lock=tuple(locked))  # refuses a kept mimic joint
         full = build_model(path)
         robot = cls._reduce(full, path, tuple(locked), q_locked or {}, tuple(package_dirs))
-        if bundled:
-            robot.start = (np.zeros(robot.nq), default.start_reason)
+        if bundled is not None and bundled.start_reason is not None:
+            robot.start = (np.zeros(robot.nq), bundled.start_reason)
         return robot
 
     @classmethod
