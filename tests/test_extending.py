@@ -1,11 +1,11 @@
-"""The recipes of docs/extending.md: a law and a command added in a temporary module, each one
-registry line, are seen in ``--help``, in the files and in the outputs (in a fresh process).
+"""The recipes of docs/extending.md: a law, a plant effect, a command, a robot and a study added
+from a temporary module, each by one registry line, are seen in ``--help``, files and outputs.
 
-Not covered yet: a plant effect (``PlantSettings`` is assembled from the perturbation registry
-when ``armlaws.sim.perturbations`` is first imported, and importing the registry imports that
-package, so an effect registered from outside the package's registry file arrives too late),
-a bundled robot (its URDF must be package data of ``armlaws.urdf``) and a study (no studies
-registry yet).
+They run in fresh processes. The plant effect comes in through the entry-point group
+``armlaws.perturbations`` of a temporary distribution: ``PlantSettings`` is assembled from the
+perturbation registry when ``armlaws.sim.perturbations`` is first imported, which importing the
+registry itself does, so a line added at run time would come too late (a line in
+``sim/perturbations/registry.py`` is read in time).
 """
 
 from __future__ import annotations
@@ -109,6 +109,10 @@ sys.exit(main(sys.argv[1:]))
 
 def _run(tmp_path, *argv):
     (tmp_path / "my_extension.py").write_text(textwrap.dedent(EXTENSION))
+    info = tmp_path / "my_extension-0.1.dist-info"
+    info.mkdir(exist_ok=True)
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: my_extension\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[armlaws.perturbations]\nbias = my_extension:EFFECT\n")
     env = {**os.environ, "PYTHONPATH": str(tmp_path), "MPLBACKEND": "Agg"}
     return subprocess.run([sys.executable, "-c", DRIVER, *argv], capture_output=True, text=True, cwd=tmp_path,
                           env=env, timeout=300)
@@ -119,24 +123,26 @@ def test_a_law_an_effect_and_a_command_added_in_a_module_are_everywhere(tmp_path
     top = _run(tmp_path, "--help")
     assert top.returncode == 0, top.stderr
     assert "hello" in top.stdout and "greet" in top.stdout  # the command, listed
+    assert '"bias"' in top.stdout.splitlines()[0]  # the effect's scenario joins robustness by itself
 
     help_ = _run(tmp_path, "simulate", "--help")
     assert help_.returncode == 0, help_.stderr
-    assert "--gain" in help_.stdout and "my-law" in help_.stdout
+    assert "--gain" in help_.stdout and "my-law" in help_.stdout and "--bias" in help_.stdout
 
     rob = _run(tmp_path, "robustness", "--help")
     assert "my-law" in rob.stdout.split("--laws", 2)[-1]  # among the known laws
+    assert "bias" in " ".join(rob.stdout.split("--scenarios", 2)[-1].split())
 
     hello = _run(tmp_path, "hello", "--what", "arm")
     assert hello.returncode == 0 and hello.stdout.splitlines()[-1] == "hello arm"
 
     out = tmp_path / "run"
-    sim = _run(tmp_path, "simulate", "--law", "my-law", "--gain", "8", "--plant", "paper",
+    sim = _run(tmp_path, "simulate", "--law", "my-law", "--gain", "8", "--bias", "0.5", "--plant", "paper",
                "--duration", "0.2", "--out", str(out))
     assert sim.returncode == 0, sim.stderr
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["law"] == "my-law" and metrics["plant"] == "paper"
-    assert metrics["law_design"] is not None and metrics["perturbations"]["active"] == []
+    assert metrics["perturbations"]["active"] == ["bias"] and metrics["perturbations"]["bias"] == 0.5
     assert (out / "trajectory.csv").read_text().splitlines()[0].startswith("t,q_ref_waist")
 
 
@@ -193,3 +199,21 @@ def test_a_bundled_robot_resolves_its_own_urdf_locks_and_start(tmp_path, capsys)
         assert Robot.from_urdf().locked == ("wrist_roll",)  # the ED7220C keeps its own
     finally:
         BUNDLED.remove("mini")
+
+
+@pytest.mark.slow
+def test_a_broken_plant_effect_plugin_is_one_line_and_the_builtins_still_work(tmp_path):
+    (tmp_path / "broken_effect.py").write_text("raise ImportError('needs a missing library')\n")
+    info = tmp_path / "broken_effect-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: broken_effect\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[armlaws.perturbations]\nwobble = broken_effect:EFFECT\n")
+    env = {**os.environ, "PYTHONPATH": str(tmp_path), "MPLBACKEND": "Agg"}
+    proc = subprocess.run([sys.executable, "-m", "armlaws.lab.cli", "simulate", "--viscous", "0.05", "--duration",
+                           "0.2", "--out", "o"], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr.strip().splitlines()[0] == (
+        "armlaws: warning: plug-in perturbation 'wobble' from broken_effect cannot be loaded "
+        "(broken_effect:EFFECT): ImportError: needs a missing library")
+    metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert metrics["perturbations"]["active"] == ["friction"]

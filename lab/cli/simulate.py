@@ -25,11 +25,12 @@ from armlaws.sim.fields import field_info
 from armlaws.sim.loop import LoopSettings
 from armlaws.sim.model.resolve import resolve
 from armlaws.sim.perturbations import PlantSettings
+from armlaws.sim.perturbations.registry import PERTURBATIONS
 from armlaws.sim.plant_choice import DEFAULT_PLANT, PRESET_FIELD, PRESET_KEY
 from armlaws.sim.references.registry import REFERENCES
 from armlaws.sim.registry import PluginError
 
-REGISTRIES = (LAWS,)  # plug-ins whose failures this command reports
+REGISTRIES = (LAWS, PERTURBATIONS)  # plug-ins whose failures this command reports
 
 
 def _epilog() -> str:

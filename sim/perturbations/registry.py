@@ -4,14 +4,17 @@ Each entry's object is a ``PlantEffect`` (``perturbation``): its settings fields
 ``PlantSettings`` (the ``[plant]`` table of an experiment file, the ``--saturate``, ``--viscous``,
 ... options), and its scenarios rows of ``armlaws robustness``. The order here is the order of
 ``PlantSettings``' fields, of ``active()`` and of the robustness scenarios. Adding a perturbation
-is one file (its settings, hook and effect) and one line here.
+is one file (its settings, hook and effect) and one line here; another package adds one through
+the entry-point group ``armlaws.perturbations`` (read when ``PlantSettings`` is assembled, at the
+first import of ``armlaws.sim.perturbations``; a plug-in that cannot be loaded is left out and
+reported in one line, ``PERTURBATIONS.broken``).
 """
 
 from __future__ import annotations
 
 from armlaws.sim.registry import Registry
 
-PERTURBATIONS = Registry("perturbation")
+PERTURBATIONS = Registry("perturbation", entry_points="armlaws.perturbations")
 PERTURBATIONS.add("saturation", "armlaws.sim.perturbations.saturation:EFFECT",
                   help="clip the torque at the (scaled) effort limits")
 PERTURBATIONS.add("friction", "armlaws.sim.perturbations.friction:EFFECT",
@@ -28,4 +31,4 @@ PERTURBATIONS.add("encoder", "armlaws.sim.perturbations.encoder:EFFECT",
 
 def effects() -> list:
     """Every registered ``PlantEffect``, in registry order."""
-    return [PERTURBATIONS.load(name) for name in PERTURBATIONS.names()]
+    return [PERTURBATIONS.load(name) for name in PERTURBATIONS.names(loadable=True)]
