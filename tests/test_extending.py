@@ -217,3 +217,45 @@ def test_a_broken_plant_effect_plugin_is_one_line_and_the_builtins_still_work(tm
         "(broken_effect:EFFECT): ImportError: needs a missing library")
     metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
     assert metrics["perturbations"]["active"] == ["friction"]
+
+
+STUDY = '''
+from dataclasses import replace
+
+from armlaws.lab.experiment import run
+from armlaws.lab.studies.study import Written
+from armlaws.sim.io.atomic import write_text
+
+
+def tiny(ctx):
+    """The MPC step's shoulder overshoot on the paper's plant, 1 s."""
+    result = run(replace(ctx.step("mpc"), duration=1.0))
+    os_ = result.metrics["joints"]["shoulder"]["overshoot_pct"]
+    write_text(ctx.out / "tiny.md", f"# Tiny\\n\\novershoot {os_}\\n")
+    return Written(["tiny.md"], {"tiny_overshoot_pct": os_}, "A tiny study", [f"- MPC overshoot: {os_:.1f} %."])
+'''
+
+
+def test_a_study_added_in_a_module_runs_writes_and_is_summarized(tmp_path, monkeypatch):
+    """One registry line: reproduce's study loop runs it, its file is written, its facts and its
+    section join the summary (the whole reproduce run is the session fixture's, tests/test_paper.py)."""
+    from armlaws.lab.studies.registry import STUDIES
+    from armlaws.lab.studies.reproduce import _signatures, _step, files_written, run_studies, study_lines
+    from armlaws.lab.studies.study import Context
+
+    (tmp_path / "my_study.py").write_text(textwrap.dedent(STUDY))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    out = tmp_path / "out"
+    out.mkdir()
+    STUDIES.add("tiny", "my_study:tiny", help="a tiny study")
+    try:
+        assert STUDIES.names()[-1] == "tiny"
+        before = _signatures(out)
+        written = run_studies(Context(out, _step), names=("tiny",))
+        assert files_written(out, before) == ["tiny.md"] == written["tiny"].files
+        overshoot = written["tiny"].facts["tiny_overshoot_pct"]
+        assert f"overshoot {overshoot}" in (out / "tiny.md").read_text()
+        assert study_lines(written) == ["", "## A tiny study", "", f"- MPC overshoot: {overshoot:.1f} %."]
+        assert overshoot == pytest.approx(7.8, abs=0.05)  # Table III's MPC (1), as 8 s give it: peak at 0.86 s
+    finally:
+        STUDIES.remove("tiny")

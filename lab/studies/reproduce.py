@@ -7,6 +7,11 @@ the study of those readings (``mpc_reading.md``, ``mpc_readings.csv``,
 (``fig2.png`` ... ``fig5.png``), the r_w search, the horizon and W_u studies,
 the held-torque comparison and ``summary.md``, which states what matched the
 paper and what did not, with numbers. Every number is computed by this run.
+
+After Table III, the MPC readings and Figures 2-5 it runs the registered studies
+(``armlaws.lab.studies.registry.STUDIES``: horizons, W_u, the physical arm, the held torque),
+whose files, facts and lines it composes (``summary.json`` ``studies`` lists each one's files);
+``armlaws reproduce`` prints every file the run wrote.
 """
 
 from __future__ import annotations
@@ -18,20 +23,19 @@ import numpy as np
 
 from armlaws.lab.experiment import Experiment, run
 from armlaws.lab.studies import mpc_reading as reading
-from armlaws.lab.studies import physical_arm
-from armlaws.lab.studies.claims import STUDY_KEYS, held_torque_comparison, horizon_study, wu_study
+from armlaws.lab.studies.claims import STUDY_KEYS
 from armlaws.lab.studies.mpc_reading import TABLE3_READINGS as MPC_READINGS
 from armlaws.lab.studies.mpc_reading_report import conclusion, mpc_reading_study, write_mpc_reading
 from armlaws.lab.studies.paper import LABELS, TABLE3, table3_rows
+from armlaws.lab.studies.registry import STUDIES
+from armlaws.lab.studies.study import CLAIMS, LAW_TITLES, Context
 from armlaws.sim.io import strict_json
 from armlaws.sim.io.atomic import write_text
 from armlaws.sim.perturbations import PlantSettings
 from armlaws.viz.bars import mpc_reading_series, table3_bar_chart
-from armlaws.viz.physical_arm_plot import save_physical_arm
 from armlaws.viz.plots import save_lines, save_response
 from armlaws.viz.tables import fmt, markdown, write_csv
 
-LAW_TITLES = {"mpc": "MPC", "hinf": "H-infinity"}
 # Simulated time per experiment [s]: long enough for each law to settle
 # (H-infinity's step peaks after about 5 s).
 STEP_DURATION = {"mpc": 8.0, "hinf": 15.0}
@@ -58,10 +62,40 @@ def _step(law: str, **changes) -> Experiment:
                       **changes)
 
 
+def _signatures(out: Path) -> dict:
+    """name -> (inode, mtime [ns]) of the files in ``out``: a file written anew changes both or one."""
+    return {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in out.iterdir() if p.is_file()}
+
+
+def files_written(out: Path, before: dict) -> list:
+    """The files of ``out`` created or rewritten since ``before`` (``_signatures``), sorted."""
+    return sorted(name for name, sig in _signatures(out).items() if before.get(name) != sig)
+
+
+def run_studies(context: Context, names=None) -> dict:
+    """name -> ``Written`` of the registered studies (``STUDIES``, in order; ``names``: those only)."""
+    names = STUDIES.names(loadable=True) if names is None else names
+    return {name: STUDIES.load(name)(context) for name in names}
+
+
+def study_lines(written: dict) -> list:
+    """The studies' lines of ``summary.md``: those of the claims' section first (they follow its
+    bullets), then one section per heading, in the order the studies ran."""
+    sections = {CLAIMS: []}
+    for result in written.values():
+        sections.setdefault(result.section, []).extend(result.lines)
+    lines = sections.pop(CLAIMS)
+    for title, body in sections.items():
+        lines += ["", f"## {title}", "", *body]
+    return lines
+
+
 def reproduce(out) -> dict:
-    """Run everything and write the files; returns the summary figures as a dict."""
+    """Run everything and write the files; returns the summary figures as a dict, with
+    ``files``: every file the run wrote (not in ``summary.json``)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    before = _signatures(out)
     start = time.perf_counter()
 
     # Readings of the MPC (issue 12): each r_w from the documented search on the linear loop.
@@ -96,24 +130,20 @@ def reproduce(out) -> dict:
     candidates = tried["paper"].candidates
     _write_rw_search(out, candidates)
 
-    # Studies of the paper's claims.
-    horizons = horizon_study(_step("mpc"))
-    _write_horizons(out, horizons)
-    wu_rows = wu_study(_step("hinf"))
-    _write_wu(out, wu_rows)
-    held = held_torque_comparison({law: _step(law) for law in ("hinf", "mpc")})
-    _write_held(out, held)
-    physical = physical_arm.study()
-    _write_physical_arm(out, physical)
+    # The registered studies (armlaws.lab.studies.registry), in order.
+    written = run_studies(Context(out, _step))
 
-    summary = _summary(rows, ours, spread, candidates, horizons, wu_rows, held, steps)
+    summary = _summary(rows, ours, spread, candidates, steps)
     summary["mpc_readings"] = study["readings"]
     summary["mpc_reading"] = {k: v for k, v in study.items() if k != "readings"}
     summary["figures"] = figures
-    summary["physical_arm"] = _physical_facts(physical)
+    for result in written.values():
+        summary.update(result.facts)
+    summary["studies"] = {name: result.files for name, result in written.items()}
     summary["wall_time_s"] = time.perf_counter() - start
-    write_text(out / "summary.md", _summary_markdown(summary))
+    write_text(out / "summary.md", _summary_markdown(summary, written))
     write_text(out / "summary.json", strict_json.dumps(summary, indent=2) + "\n")
+    summary["files"] = files_written(out, before)
     return summary
 
 
@@ -184,92 +214,6 @@ def _write_rw_search(out, candidates):
         "r_w", "fit error", "MPC weight search (Np = 100, Nc = 20)", logx=True, marker="")
 
 
-def _write_horizons(out, horizons):
-    cols = ["n_p", "n_c", *STUDY_KEYS, "status"]
-    for axis in ("np", "nc"):
-        write_csv(horizons[axis], cols, out / f"horizon_{axis}.csv")
-    text = "# MPC horizons (shoulder step, r_w fixed)\n\n## Np at Nc = 20\n\n" + markdown(
-        horizons["np"], cols) + "\n## Nc at Np = 100\n\n" + markdown(horizons["nc"], cols)
-    write_text(out / "horizons.md", text)
-    for axis, label in (("np", "Np (Nc = 20)"), ("nc", "Nc (Np = 100)")):
-        rows = horizons[axis]
-        save_lines([r["n_p" if axis == "np" else "n_c"] for r in rows], {
-            "overshoot [%]": [r.get("overshoot_pct") for r in rows],
-            "settling time 5 % [s] x10": [None if r.get("settling_time_5pct_s") is None
-                                          else 10 * r["settling_time_5pct_s"] for r in rows],
-        }, out / f"horizon_{axis}.png", label, "value", f"MPC step against {label}")
-
-
-def _write_wu(out, rows):
-    cols = ["wu", "gamma", *STUDY_KEYS, "status"]
-    write_csv(rows, cols, out / "wu_study.csv")
-    write_text(out / "wu_study.md", "# H-infinity: W_u study (W_p of eq. 17)\n\n" + markdown(rows, cols))
-    save_lines([r["wu"] for r in rows], {
-        "rise time 0-100 % [s]": [r.get("rise_time_0_100_s") for r in rows],
-        "overshoot [%]": [r.get("overshoot_pct") for r in rows],
-    }, out / "wu_study.png", "W_u", "value", "H-infinity step against W_u", logx=True)
-
-
-def _write_held(out, held):
-    rows = []
-    for law, modes in held.items():
-        for joint in modes["physics"]:
-            row = {"law": law, "joint": joint}
-            for mode in ("physics", "control"):
-                m = modes[mode].get(joint, {})
-                for key in ("rise_time_0_100_s", "settling_time_5pct_s", "overshoot_pct", "max_abs_torque_Nm"):
-                    row[f"{key}_{mode}"] = m.get(key)
-            rows.append(row)
-    cols = ["law", "joint"] + [f"{k}_{m}" for m in ("physics", "control")
-                               for k in ("rise_time_0_100_s", "settling_time_5pct_s", "overshoot_pct",
-                                         "max_abs_torque_Nm")]
-    write_csv(rows, cols, out / "held_torque.csv")
-    heads = ["law", "joint", "t_r exact", "t_s exact", "OS exact", "max tau exact",
-             "t_r held", "t_s held", "OS held", "max tau held"]
-    write_text(out / "held_torque.md",
-        "# Step per joint: eq. (10) exact between samples vs torque held over 5 ms\n\n"
-        + markdown(rows, cols, heads))
-    return rows
-
-
-def _write_physical_arm(out, physical) -> None:
-    """physical_arm.md, .csv and .png: Table III's step with stops, collisions and motors."""
-    keys = ["law", "config", "joint", *physical_arm.FIGURES, "first_event"]
-    write_csv(physical["rows"], keys, out / "physical_arm.csv")
-    heads = ["law", "model of the arm", "joint", "t_r [s]", "t_p [s]", "t_s [s]", "OS [%]", "first event"]
-    configs = "; ".join(f"`{name}`" for name in physical_arm.CONFIGS)
-    lines = ["# Table III's step on the physical arm", "",
-             "The paper's plant (`paper`) has no joint stops, no contacts and ideal torque sources. The same "
-             f"step (1 rad on every joint) with each part of the ED7220C as modelled, alone and together ({configs}; "
-             "`collisions` reports contacts, the trajectory after one is the contact-free one: no contact forces "
-             "are modelled; `motors`: the parameter file's estimated DC motors, eq. (10) aware of their "
-             "armature). Figures as Table III's (README); '—' where a joint never reaches its reference.", ""]
-    for law in physical_arm.LAWS:
-        lines += [f"## {LAW_TITLES[law]}", "", markdown([r for r in physical["rows"] if r["law"] == law], keys,
-                                                        heads, digits=4)]
-    lines += ["## First events", ""]
-    for (law, config), event in physical["events"].items():
-        lines.append(f"- {LAW_TITLES[law]}, `{config}`: {'none' if event is None else event.text()}")
-    lines += ["", "## Largest feasible step", "",
-              "The largest step on all joints at once that runs on the whole model (`all`) with no event, by "
-              f"bisection on (0, 1] rad ({physical_arm.SEARCH_ITERATIONS} steps):", ""]
-    for law, s in physical["search"].items():
-        limit = f"; at {s['infeasible_rad']:.4f} rad: {s['limiting_event']}" if s["infeasible_rad"] else ""
-        lines.append(f"- {LAW_TITLES[law]}: {s['feasible_rad']:.4f} rad{limit}")
-    write_text(out / "physical_arm.md", "\n".join(lines) + "\n")
-    save_physical_arm(physical["results"], physical["events"], out / "physical_arm.png", LAW_TITLES)
-
-
-def _physical_facts(physical) -> dict:
-    return {
-        "paper_step_feasible": physical["paper_step_feasible"],
-        "first_events": {f"{law}/{config}": None if e is None else {"kind": e.kind, "time_s": e.time, "where": e.where}
-                         for (law, config), e in physical["events"].items()},
-        "largest_feasible_step_rad": {law: s["feasible_rad"] for law, s in physical["search"].items()},
-        "limiting_event": {law: s["limiting_event"] for law, s in physical["search"].items()},
-    }
-
-
 def _figure_facts(traj, law, reference) -> dict:
     """What a figure shows, in numbers: the joint needing the most torque, the RMS tracking
     error, and for a ramp the final lag behind the reference [s]."""
@@ -286,18 +230,12 @@ def _figure_facts(traj, law, reference) -> dict:
     return facts
 
 
-def _summary(rows, ours, spread, candidates, horizons, wu_rows, held, steps) -> dict:
+def _summary(rows, ours, spread, candidates, steps) -> dict:
     hinf_rows = [r for r in rows if r["law"] == "hinf"]
     hinf_ok = all(
         r["ours"] is not None and (abs(r["difference"]) <= OVERSHOOT_TOLERANCE_PP if r["parameter"] == "overshoot_pct"
                                    else abs(r["relative_pct"]) <= TOLERANCE_PCT)
         for r in hinf_rows)
-    np_rows = [r for r in horizons["np"] if r["status"] == "ok"]
-    os_np = [r["overshoot_pct"] for r in np_rows]
-    held_spread = {}
-    for law, modes in held.items():
-        rise = [m["rise_time_0_100_s"] for m in modes["control"].values() if m["rise_time_0_100_s"] is not None]
-        held_spread[law] = (max(rise) - min(rise)) if rise else None
     best = candidates[0]
     return {
         "table3": rows,
@@ -310,17 +248,10 @@ def _summary(rows, ours, spread, candidates, horizons, wu_rows, held, steps) -> 
         "rise_ratio_hinf_over_mpc": ours["hinf"]["rise_time_0_100_s"] / ours["mpc"]["rise_time_0_100_s"],
         "settling_ratio_hinf_over_mpc": ours["hinf"]["settling_time_5pct_s"] / ours["mpc"]["settling_time_5pct_s"],
         "mpc_overshoot_above_hinf": ours["mpc"]["overshoot_pct"] > ours["hinf"]["overshoot_pct"],
-        "overshoot_vs_np": [(r["n_p"], r["overshoot_pct"]) for r in np_rows],
-        "overshoot_falls_with_np": bool(np.all(np.diff(os_np) <= 0)) if len(os_np) > 1 else None,
-        "refused_np": [r["n_p"] for r in horizons["np"] if r["status"] != "ok"],
-        "wu": [(r["wu"], r.get("rise_time_0_100_s"), r.get("overshoot_pct"), r.get("steady_state_error_rad"),
-                r.get("gamma")) for r in wu_rows],
-        "held_rise_spread_s": held_spread,
-        "held_metrics": {law: modes["control"] for law, modes in held.items()},
     }
 
 
-def _summary_markdown(s) -> str:
+def _summary_markdown(s, written: dict) -> str:
     lines = ["# Reproduction of Iqbal (2019) on the nonlinear ED7220C: summary", ""]
     lines += ["Every number below was computed by this run (`armlaws reproduce`); "
               f"it took {s['wall_time_s']:.1f} s.", ""]
@@ -353,7 +284,7 @@ def _summary_markdown(s) -> str:
               "settling time comes after the rise time, unlike the paper's.", ""]
     lines += ["Readings (2)-(4) and the others tried are in `mpc_reading.md`. In short: "
               + conclusion(s["mpc_reading"] | {"readings": s["mpc_readings"]}), ""]
-    lines += ["## The paper's qualitative claims", ""]
+    lines += [f"## {CLAIMS}", ""]
     several = min(s["rise_ratio_hinf_over_mpc"], s["settling_ratio_hinf_over_mpc"]) >= SEVERAL
     lines.append(f"- MPC rise time is {s['rise_ratio_hinf_over_mpc']:.1f}x and settling time "
                  f"{s['settling_ratio_hinf_over_mpc']:.1f}x shorter than H-infinity's "
@@ -361,43 +292,12 @@ def _summary_markdown(s) -> str:
                  f"(\"several times\" read as at least {SEVERAL:g}x).")
     lines.append("- MPC overshoot is higher than H-infinity's: "
                  f"**{'holds' if s['mpc_overshoot_above_hinf'] else 'does not hold'}**.")
-    os_np = ", ".join(f"Np={n}: {fmt(v, 3)} %" for n, v in s["overshoot_vs_np"])
-    falls = {True: "holds", False: "does not hold monotonically", None: "untested"}[s["overshoot_falls_with_np"]]
-    lines.append(f"- A larger prediction window reduces MPC overshoot (Nc = 20, r_w fixed): {os_np}: **{falls}**."
-                 + (f" Np = {', '.join(map(str, s['refused_np']))} gave unstable designs and were refused."
-                    if s["refused_np"] else ""))
-    wu = "; ".join(f"W_u={w}: t_r {fmt(tr, 3)} s, OS {fmt(os_, 3)} %, e_ss {fmt(e, 2)} rad"
-                   for w, tr, os_, e, _ in s["wu"])
-    gammas = sorted({round(g, 4) for *_, g in s["wu"] if g is not None})
-    lines.append(f"- \"W_u = 0.01 is a good choice\" (a judgement, not a testable claim): {wu} "
-                 f"(t_r '—': the step never reaches the reference). gamma is {', '.join(map(str, gammas))} "
-                 "throughout: W_p(inf) = 0.95 and S -> 1 at high frequency bound it from below. "
-                 "See `wu_study.md`.")
     identical = max(s["joint_spread_rad"].values()) < IDENTICAL_RAD
     lines.append(f"- All joints respond identically (max spread across joints: "
                  f"H-infinity {s['joint_spread_rad']['hinf']:.1e} rad, MPC {s['joint_spread_rad']['mpc']:.1e} rad): "
                  f"**{'holds' if identical else 'does not hold'}** with eq. (10) evaluated at every physics step "
                  f"(threshold {IDENTICAL_RAD:g} rad).")
-    p = s["physical_arm"]
-    feasible = [LAW_TITLES[law] for law, ok in p["paper_step_feasible"].items() if ok]
-    lines += ["", "## The paper's plant and the physical arm", "",
-              "Table III and Figures 2-5 above run the paper's idealized plant: joint limits off (the 1 rad "
-              "step holds the shoulder 0.39 rad past its +35 deg travel, 0.47 rad at the MPC's peak), no contacts, "
-              "ideal torque sources. "
-              + (f"The paper's step is feasible on the ED7220C as modelled for {', '.join(feasible)} only. " if feasible
-                 else "The paper's step is not feasible on the ED7220C as modelled, for either law: ")
-              + "; ".join(f"{LAW_TITLES[law]} first meets a {e['kind']} ({e['where']}) at t = {e['time_s']:.3f} s"
-                          for law in LAW_TITLES if (e := p["first_events"][f"{law}/all"]) is not None)
-              + ". The largest step on all joints at once that is: "
-              + "; ".join(f"{LAW_TITLES[law]} {p['largest_feasible_step_rad'][law]:.3f} rad (limited by "
-                          f"{p['limiting_event'][law]})" for law in LAW_TITLES if p["limiting_event"][law])
-              + " (`physical_arm.md`)."]
-    lines += ["", "## What the idealized setting hides", ""]
-    spread = s["held_rise_spread_s"]
-    lines.append("With the torque of eq. (10) held over each 5 ms period, as a digital torque controller "
-                 "would, the joints no longer respond alike: the 0-100 % rise times spread over "
-                 + ", ".join(f"{fmt(v, 3)} s for {LAW_TITLES[k]}" for k, v in spread.items() if v is not None)
-                 + " (`held_torque.md`).")
+    lines += study_lines(written)
     lines += ["", "## Figures", "",
               "The paper's figures are missing from its text, so only what it says of them can be checked. "
               "Ramp slope 0.2 rad/s and sine 1 rad at 0.1 Hz are our choices.", ""]
