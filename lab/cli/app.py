@@ -15,6 +15,7 @@ diverges, and its one line says when and why.
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 import warnings
 
@@ -70,10 +71,10 @@ def main(argv=None) -> int:
                 args = parser.parse_args(argv)  # usage errors and --help exit here (SystemExit)
             args.argv = argv
             numeric_warnings.quiet()  # a diverging run says so in one line
-            # numpy (the settings fields) is imported once a command runs: --help reads the registry alone
-            from armlaws.sim import environment
-
-            environment.check()  # every ARMLAWS_* variable, before a command writes or starts anything
+            # Every ARMLAWS_* variable, before a command writes or starts anything. Their typed fields
+            # need numpy, which `armlaws --help` must not load: the module is loaded by name once a
+            # command runs, as the registries load their entries.
+            importlib.import_module("armlaws.sim.environment").check()
             return args.run(args)
     except ArmlawsError as exc:
         print(f"{who}: error: {exc}", file=sys.stderr)

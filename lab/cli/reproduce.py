@@ -13,9 +13,7 @@ def run(args) -> int:
     out = prepare_folder(args.out)
     with stops.stage(f"reproducing the paper into {out} (the files already written stay)"):
         summary = reproduce(out)
-    print(f"wrote {args.out}/: table3.md, table3.csv, mpc_reading.md, physical_arm.md, fig2-5.png, studies, "
-          "summary.md "
-          f"({summary['wall_time_s']:.1f} s)")
+    print(f"wrote {args.out}/: {', '.join(summary['files'])} ({summary['wall_time_s']:.1f} s)")
     print((Path(args.out) / "table3.md").read_text())
     return 0
 
