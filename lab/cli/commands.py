@@ -19,6 +19,8 @@ COMMANDS.add("robustness", "armlaws.lab.cli.robustness",
                   "tight effort limits")
 COMMANDS.add("sweep", "armlaws.lab.cli.sweep",
              help="run a parameter sweep from a TOML spec (process pool or Dask), table + plots")
+COMMANDS.add("identify", "armlaws.lab.cli.identify",
+             help="identify the arm's dynamic, friction and armature parameters from a run's log")
 COMMANDS.add("robots", "armlaws.lab.cli.robots",
              help="list the arms --robot can name (example-robot-data and the bundled ED7220C)")
 COMMANDS.add("view", "armlaws.lab.cli.view", help="show a robot model at a configuration (meshcat)")

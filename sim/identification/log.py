@@ -1,0 +1,125 @@
+"""A run's log as identification reads it: time, joint positions, and the command.
+
+The log is ``trajectory.csv`` as ``armlaws simulate --out`` writes it (``armlaws.sim.trajectory``:
+``t``, then per joint ``q_ref_<j>``, ``q_<j>``, ``v_<j>``, ``tau_<j>``, ``u_c_<j>``), or any CSV
+with a header holding, per joint of the model,
+
+- the position: ``q_<j>`` [rad], or ``counts_<j>`` [counts] with counts per radian given;
+- the command: ``tau_<j>`` [N m] (a torque command or a measured joint torque), or
+  ``voltage_<j>`` [V] (a voltage/duty command, identified in voltage space).
+
+The logged velocity is not used: an encoder gives none, so q' and q'' come from q
+(``armlaws.sim.identification.filtering``). Every defect is one line (``NotIdentifiable``): a
+folder without ``trajectory.csv``, a column missing or not a number, a non-finite value.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from armlaws.sim.identification.errors import NotIdentifiable
+
+MAX_LOG_BYTES = 2_000_000_000  # [B] 2 GB: far above any run's log, below what would exhaust memory
+
+
+@dataclass(frozen=True)
+class Log:
+    """Samples of a run, shape (n,) for t and (n, nv) per joint quantity."""
+
+    path: Path
+    joint_names: list
+    t: np.ndarray  # [s]
+    q: np.ndarray  # [rad]
+    command: np.ndarray  # [N m] or [V]
+    kind: str  # "torque" or "voltage"
+    from_counts: bool
+
+
+def log_file(path) -> Path:
+    """The CSV of a run: ``path`` itself, or ``path/trajectory.csv`` for a run folder."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "trajectory.csv"
+        if not path.is_file():
+            raise NotIdentifiable(f"{path.parent}: no trajectory.csv in this folder (a run folder of armlaws "
+                                  "simulate --out, or the CSV itself)")
+    if not path.exists():
+        raise NotIdentifiable(f"{path}: no such file")
+    if not path.is_file():
+        raise NotIdentifiable(f"{path}: not a regular file")
+    if path.stat().st_size > MAX_LOG_BYTES:
+        raise NotIdentifiable(f"{path}: larger than {MAX_LOG_BYTES} bytes")
+    return path
+
+
+def read_log(path, joint_names, counts_per_rad=None) -> Log:
+    """The log at ``path`` (module docstring) for a model with ``joint_names``.
+
+    Parameters
+    ----------
+    path : str or Path
+        A run folder or its CSV.
+    joint_names : list of str
+    counts_per_rad : float or array (nv,), optional
+        [counts/rad] to read ``counts_<j>`` columns (used only where ``q_<j>`` is absent).
+    """
+    path = log_file(path)
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            reader = csv.reader(f)
+            header = next(reader, None)
+            rows = list(reader)
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise NotIdentifiable(f"{path}: cannot be read as CSV: {exc}") from None
+    if not header:
+        raise NotIdentifiable(f"{path}: empty (no header)")
+    col = {h.strip(): i for i, h in enumerate(header)}
+    expected = (f"expected t, q_<joint> (or counts_<joint>) and tau_<joint> (or voltage_<joint>) for each of "
+                f"{', '.join(joint_names)}")
+    if "t" not in col:
+        raise NotIdentifiable(f"{path}: no column 't'; {expected}")
+    kind = "torque" if all(f"tau_{j}" in col for j in joint_names) else \
+        "voltage" if all(f"voltage_{j}" in col for j in joint_names) else None
+    if kind is None:
+        missing = [f"tau_{j}" for j in joint_names if f"tau_{j}" not in col]
+        raise NotIdentifiable(f"{path}: column {missing[0]!r} is missing; {expected}")
+    counts = [j for j in joint_names if f"q_{j}" not in col]
+    for j in counts:
+        if f"counts_{j}" not in col:
+            raise NotIdentifiable(f"{path}: column 'q_{j}' (or 'counts_{j}') is missing; {expected}")
+    if counts and counts_per_rad is None:
+        raise NotIdentifiable(f"{path}: joint {counts[0]!r} is logged in counts; give its counts per radian "
+                              "(--counts-per-rad)")
+    table = _numbers(path, header, rows)
+    nv = len(joint_names)
+    cpr = None if counts_per_rad is None else np.broadcast_to(np.asarray(counts_per_rad, float), (nv,))
+    if cpr is not None and not np.all(np.isfinite(cpr) & (cpr > 0)):
+        raise NotIdentifiable(f"counts per radian {list(cpr)!r} must be finite and positive [counts/rad]")
+    q = np.empty((len(table), nv))
+    for i, j in enumerate(joint_names):
+        q[:, i] = table[:, col[f"q_{j}"]] if j not in counts else table[:, col[f"counts_{j}"]] / cpr[i]
+    prefix = "tau_" if kind == "torque" else "voltage_"
+    command = table[:, [col[prefix + j] for j in joint_names]]
+    return Log(path, list(joint_names), table[:, col["t"]], q, command, kind, bool(counts))
+
+
+def _numbers(path, header, rows) -> np.ndarray:
+    width = len(header)
+    table = np.empty((len(rows), width))
+    for k, row in enumerate(rows):
+        if len(row) != width:
+            raise NotIdentifiable(f"{path}: row {k + 2} has {len(row)} values; the header has {width}")
+        for i, cell in enumerate(row):
+            try:
+                x = float(cell)
+            except ValueError:
+                raise NotIdentifiable(f"{path}: row {k + 2}, column {header[i]!r}: {cell[:40]!r} is not a number") \
+                    from None
+            if not np.isfinite(x):
+                raise NotIdentifiable(f"{path}: row {k + 2}, column {header[i]!r}: {cell!r} is not finite")
+            table[k, i] = x
+    return table
