@@ -17,6 +17,7 @@ import numpy as np
 
 from armlaws.ctrl.computed_torque import FeedbackLinearization
 from armlaws.ctrl.feedforward import with_reference
+from armlaws.ctrl.friction_compensation import FrictionCompensation
 from armlaws.ctrl.laws import LAWS, check_params
 from armlaws.ctrl.laws import make as make_law
 from armlaws.sim.actuators.actuator import Actuator
@@ -38,6 +39,7 @@ from armlaws.sim.fields import (
     check_lengths,
     setting,
 )
+from armlaws.sim.identification import parameters_file
 from armlaws.sim.io.toml_file import read_toml
 from armlaws.sim.kinematics import tool as tool_tracking
 from armlaws.sim.limits import check_physics_steps, check_samples
@@ -139,6 +141,9 @@ class Experiment(Settings):
                                 help="add the reference feedforward r'' + r' + r; the law acts on the error")
     preview: bool = setting(False, check=Boolean(), flag="--preview",
                             help="--law mpc: fill eq. (9)'s R_s with the future reference")
+    model: str | None = setting(None, check=Optional(Text()), flag="--model", metavar="FILE",
+                                help="eq. (10)'s model from an identified parameter file (armlaws identify; its "
+                                     "friction is compensated); default: the robot's own estimates")
 
     def validate(self):
         check_samples(self.duration, self.loop.control_period)
@@ -180,12 +185,15 @@ def check_per_joint(exp: Experiment, robot: Robot) -> None:
         check_lengths(settings, robot.joint_names, prefix)
 
 
-def build_controller(exp: Experiment, model: Robot, reference=None):
+def build_controller(exp: Experiment, model: Robot, reference=None, identified=None):
     """Feedback linearization (eq. 10) around the experiment's auxiliary law (with its
-    feedforward or MPC preview of ``reference`` if the experiment asks for them)."""
+    feedforward or MPC preview of ``reference`` if the experiment asks for them); with
+    ``identified`` parameters that have friction, eq. (10) compensates it."""
     law = make_law(exp.law, control_period=exp.loop.control_period, model=model, **exp.law_params)
     if exp.feedforward or exp.preview:
         law = with_reference(law, reference, exp.loop.control_period, exp.feedforward, exp.preview)
+    if identified is not None and identified.has_friction:
+        return FrictionCompensation(model, law, *identified.friction(model.joint_names), identified.coulomb_speed)
     return FeedbackLinearization(model, law)
 
 
@@ -269,7 +277,10 @@ def run(exp: Experiment, plant=None) -> Result:
     model = robot.copy()
     if motors is not None and exp.armature_in_controller:
         model.model.armature = motors.armature()  # eq. (10) with N^2 J_m on M's diagonal
-    controller = build_controller(exp, model, reference)
+    identified = None if exp.model is None else parameters_file.read(exp.model)
+    if identified is not None:  # eq. (10)'s model from the identified file, the plant unchanged
+        model = identified.applied_to(model)
+    controller = build_controller(exp, model, reference, identified)
     q0, q0_source = start_of(exp, robot, reference)
     if plant is None:
         plant = build_plant(robot, exp.plant, exp.loop.physics_dt, q0, actuator=motors)

@@ -267,8 +267,9 @@ def consistent(base: BaseParameters, values, prior, nv: int, settings: FitSettin
                     rows.append(g)
                     lows.append(settings.inertia_margin)
                     added += 1
-            if not added:
-                return phi, realizable, len(rows) - len(finite)
+            if not added:  # bounds met to the solver's tolerance: a friction of -1e-19 is 0
+                return np.maximum(phi, np.where(np.isfinite(bounds), bounds, -np.inf)), realizable, \
+                    len(rows) - len(finite)
         else:
             raise FitDiverged(f"physical consistency not reached after {settings.max_cuts} rounds of cuts")
     raise FitDiverged("no physically consistent parameters found: the consistency QP is infeasible "
