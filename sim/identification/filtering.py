@@ -11,8 +11,10 @@ derivatives, which a causal filter would add):
 - ``savgol``: a Savitzky-Golay fit of degree ``degree`` over ``window`` [s], whose derivatives
   give q' and q'' (``scipy.signal.savgol_filter``).
 
-The torque is filtered by the same filter (``smooth``), so both sides of ``tau = Y phi`` see the
-same frequency response and the filter's attenuation cancels out of the fit. The first and last
+A measured torque (a current) is noisy too: with ``filter_torque`` it goes through the same
+filter (``smooth``), so both sides of ``tau = Y phi`` see the same frequency response. A torque
+command is known exactly and is not filtered by default: filtering it would smear Coulomb
+friction's sign changes, which ``sat(q'/v_s)`` of the filtered q' does not. The first and last
 ``trim`` seconds are dropped: forward-backward filters are not reliable at the ends.
 """
 
@@ -24,7 +26,7 @@ import numpy as np
 import scipy.signal
 
 from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Integer, Number, OneOf, Settings, setting
+from armlaws.sim.fields import Boolean, Integer, Number, OneOf, Settings, setting
 from armlaws.sim.identification.errors import NotIdentifiable
 
 METHODS = ("butterworth", "savgol")
@@ -44,6 +46,9 @@ class FilterSettings(Settings):
     window: float = setting(0.25, unit="s", check=Number(lo=0.0, lo_open=True),
                             help="savgol: length of the fitting window")
     degree: int = setting(4, unit="1", check=Integer(lo=2, hi=8), help="savgol: polynomial degree (>= 2 for q'')")
+    filter_torque: bool = setting(False, check=Boolean(), flag="--filter-torque",
+                                  help="filter the torque column too (a measured current; default: a command, "
+                                       "exact)")
     trim: float = setting(0.5, unit="s", check=Number(lo=0.0), flag="--trim", metavar="S",
                           help="seconds dropped at each end of the log after filtering (default 0.5)")
 
@@ -126,6 +131,6 @@ def kept(t, settings: FilterSettings = FilterSettings()) -> np.ndarray:
     t = np.asarray(t, float)
     keep = (t >= t[0] + settings.trim) & (t <= t[-1] - settings.trim)
     if not np.any(keep):
-        raise NotIdentifiable(f"the log ({t[-1] - t[0]:.3g} s) is shorter than the {2 * settings.trim:g} s "
-                              "trimmed at its ends")
+        raise NotIdentifiable(f"the log is too short: {t[-1] - t[0]:.3g} s, not more than the "
+                              f"{2 * settings.trim:g} s trimmed at its ends (trim={settings.trim:g} s)")
     return keep

@@ -1,7 +1,7 @@
 """The whole identification of a torque log in one function: filter, differentiate, fit.
 
-``identify(robot, t, q, tau)`` filters q and tau with the same zero-phase filter
-(``filtering``), differentiates q twice, drops the ends, and fits (``fit``). Each step's
+``identify(robot, t, q, tau)`` filters q with a zero-phase filter (``filtering``; tau too when
+it is a measurement), differentiates q twice, drops the ends, and fits (``fit``). Each step's
 refusal is one line (``NotIdentifiable``); a failed fit raises ``FitDiverged``.
 """
 
@@ -36,7 +36,7 @@ def identify(robot, t, q, tau, filter_settings: FilterSettings | None = None, fi
     q, tau = np.asarray(q, float), np.asarray(tau, float)
     check_motion(q, robot.joint_names, fit_settings.min_motion)  # before filtering: names the joint
     qf, v, a = filtering.differentiate(t, q, filter_settings)
-    tau_f = filtering.smooth(t, tau, filter_settings)
+    tau_f = filtering.smooth(t, tau, filter_settings) if filter_settings.filter_torque else tau
     keep = filtering.kept(t, filter_settings)
     return fit(robot.model, robot.joint_names, qf[keep], v[keep], a[keep], tau_f[keep], fit_settings,
                regressor_settings.coulomb_speed)
