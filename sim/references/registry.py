@@ -25,6 +25,8 @@ REFERENCES.add("circle", "armlaws.sim.references.builders:task", kind="task",
                help="the tool around a circle, by IK (task [circle])")
 REFERENCES.add("waypoints", "armlaws.sim.references.builders:task", kind="task",
                help="the tool through waypoints, by IK (task [waypoints])")
+REFERENCES.add("excitation", "armlaws.sim.references.excitation:build", kind="task",
+               help="a finite Fourier series per joint from an excitation file (task = FILE), for identification")
 REFERENCES.add("quintic", "armlaws.sim.references.builders:task", kind="task",
                help="joint point-to-point quintic move (task [quintic])")
 

@@ -1,0 +1,183 @@
+"""Excitation design: the Fourier coefficients that make the base parameters best identifiable.
+
+The trajectory is ``armlaws.sim.references.excitation.FourierExcitation`` (L harmonics of
+``base_frequency`` per joint, starting and ending each period at rest). Its free coefficients
+(``sum_l a_jl = 0`` and ``sum_l l b_jl = 0`` are eliminated: a_j1 and b_j1 follow from the
+others) are chosen by SLSQP (``scipy.optimize``) to minimize the condition number of the stacked
+base regressor W_1 over ``samples`` points of one period, its columns scaled to unit norm (Swevers
+et al. 1997; scaling makes the figure independent of the parameters' units), subject at every
+point to
+
+- the joint position limits less ``position_margin`` [rad],
+- ``velocity_fraction`` of the URDF velocity limits,
+- ``effort_fraction`` of the URDF effort limits for the torque the nominal model needs
+  (``armlaws.sim.model.robot.Robot.inverse_dynamics``).
+
+The optimum is then checked for self- and table collisions
+(``armlaws.sim.model.collision.CollisionModel``, the pairs a run would check) at
+``collision_samples`` points; a colliding design is shrunk towards the start by
+``SHRINK`` until it is free, or refused in one line.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import scipy.optimize
+
+from armlaws.sim.errors import ConfigError
+from armlaws.sim.fields import Boolean, Integer, Number, Settings, setting
+from armlaws.sim.identification.base import BaseParameters, base_parameters
+from armlaws.sim.identification.parameters_file import _value
+from armlaws.sim.identification.regressor import RegressorSettings, stacked
+from armlaws.sim.io.atomic import write_text
+from armlaws.sim.model.collision import CollisionModel
+from armlaws.sim.references.excitation import FourierExcitation
+
+SHRINK = 0.85  # [1] factor on the coefficients of a design that collides, per try
+SHRINK_TRIES = 12  # [1] 0.85^12 = 0.14 of the optimum's amplitude at most
+
+
+@dataclass(frozen=True)
+class ExcitationSettings(Settings):
+    """What the excitation may do, and how hard the optimizer tries (module docstring)."""
+
+    base_frequency: float = setting(0.1, unit="Hz", check=Number(lo=0.0, lo_open=True),
+                                    help="the series' fundamental (default 0.1 Hz: one period is 10 s)")
+    harmonics: int = setting(5, unit="1", check=Integer(lo=2, hi=20), help="harmonics per joint")
+    samples: int = setting(100, unit="1", check=Integer(lo=10, hi=10000),
+                           help="points of one period where the regressor and the limits are evaluated")
+    position_margin: float = setting(0.1, unit="rad", check=Number(lo=0.0), help="kept from each position limit")
+    velocity_fraction: float = setting(0.6, unit="1", check=Number(lo=0.0, hi=1.0, lo_open=True),
+                                       help="share of the URDF velocity limit allowed")
+    effort_fraction: float = setting(0.6, unit="1", check=Number(lo=0.0, hi=1.0, lo_open=True),
+                                     help="share of the URDF effort limit the nominal model may need")
+    amplitude: float = setting(0.3, unit="rad/s", check=Number(lo=0.0, lo_open=True),
+                               help="scale of the seeded random starting coefficients")
+    iterations: int = setting(60, unit="1", check=Integer(lo=0, hi=100000), help="SLSQP iterations at most")
+    seed: int = setting(0, unit="1", check=Integer(lo=0), help="seed of the starting coefficients")
+    collisions: bool = setting(True, check=Boolean(), help="refuse designs with self- or table contacts")
+    collision_samples: int = setting(400, unit="1", check=Integer(lo=10, hi=100000),
+                                     help="points of one period checked for contacts")
+
+
+@dataclass
+class Design:
+    """An optimized excitation."""
+
+    reference: FourierExcitation
+    condition_number: float  # [1] of the column-scaled W_1 at the design's samples
+    start_condition_number: float  # [1] of the starting coefficients
+    shrunk: int  # times the optimum was shrunk to clear contacts
+    iterations: int
+
+
+def _unpack(x, nv, L):
+    """Free coefficients (nv, 2 (L - 1)) -> sine, cosine (nv, L) satisfying the rest conditions."""
+    x = x.reshape(nv, 2, L - 1)
+    a_rest, b_rest = x[:, 0], x[:, 1]
+    l = np.arange(2, L + 1)
+    a = np.column_stack([-a_rest.sum(axis=1), a_rest])
+    b = np.column_stack([-(b_rest * l).sum(axis=1), b_rest])
+    return a, b
+
+
+def condition_number(robot, reference: FourierExcitation, base: BaseParameters, coulomb_speed: float,
+                     samples: int) -> float:
+    """cond of the column-scaled W_1 at ``samples`` points of one period [1] (inf if a column is zero)."""
+    t = np.arange(samples) * reference.period / samples
+    q, v, a = reference.sample_derivatives(t)
+    W1 = base.columns(stacked(robot.model, q, v, a, coulomb_speed))
+    norms = np.linalg.norm(W1, axis=0)
+    if np.any(norms == 0):
+        return float("inf")
+    s = np.linalg.svd(W1 / norms, compute_uv=False)
+    return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
+
+
+def _limits(robot, settings):
+    lim = robot.limits
+    lo = np.where(np.isfinite(lim.lower), lim.lower + settings.position_margin, -np.inf)
+    hi = np.where(np.isfinite(lim.upper), lim.upper - settings.position_margin, np.inf)
+    return lo, hi, settings.velocity_fraction * lim.velocity, settings.effort_fraction * lim.effort
+
+
+def constraint_values(robot, reference: FourierExcitation, settings: ExcitationSettings, t) -> np.ndarray:
+    """The design's margins at times t [s], all >= 0 when it is inside the limits, shape (6 n nv,) [rad, rad/s, N m]."""
+    lo, hi, vmax, effort = _limits(robot, settings)
+    q, v, a = reference.sample_derivatives(t)
+    tau = np.array([robot.inverse_dynamics(q[k], v[k], a[k]) for k in range(len(t))])
+    parts = [q - lo, hi - q, vmax - v, vmax + v, effort - tau, effort + tau]
+    return np.concatenate([np.where(np.isfinite(p), p, 1.0).ravel() for p in parts])
+
+
+def design(robot, settings: ExcitationSettings | None = None, regressor_settings: RegressorSettings | None = None,
+           q_start=None) -> Design:
+    """The optimized excitation of ``robot`` (module docstring), starting at rest at ``q_start``
+    [rad] (default the robot's start)."""
+    settings = ExcitationSettings() if settings is None else settings
+    regressor_settings = RegressorSettings() if regressor_settings is None else regressor_settings
+    nv, L = robot.nv, settings.harmonics
+    q_start = np.asarray(robot.start[0] if q_start is None else q_start, float)
+    base = base_parameters(robot.model, robot.joint_names, regressor_settings.coulomb_speed)
+    t = np.arange(settings.samples) * (1.0 / settings.base_frequency) / settings.samples
+    names, f0 = robot.joint_names, settings.base_frequency
+
+    def reference_of(x):
+        a, b = _unpack(np.asarray(x, float), nv, L)
+        return FourierExcitation(names, f0, q_start, a, b)
+
+    def cost(x):
+        return np.log(condition_number(robot, reference_of(x), base, regressor_settings.coulomb_speed,
+                                       settings.samples))
+
+    def margins(x):
+        return constraint_values(robot, reference_of(x), settings, t)
+
+    rng = np.random.default_rng(settings.seed)
+    x0 = settings.amplitude * rng.standard_normal(nv * 2 * (L - 1)) / np.tile(np.arange(2, L + 1), 2 * nv)
+    for _ in range(30):  # a start inside the limits: shrink the random coefficients until it is
+        if np.all(margins(x0) >= 0):
+            break
+        x0 = 0.7 * x0
+    else:
+        raise ConfigError(f"no excitation inside the limits of {robot.name} near q_start={q_start.tolist()} rad "
+                          "(position_margin too large?)")
+    start_cond = float(np.exp(cost(x0)))
+    x, iterations = x0, 0
+    if settings.iterations:
+        result = scipy.optimize.minimize(cost, x0, method="SLSQP", constraints=[{"type": "ineq", "fun": margins}],
+                                         options={"maxiter": settings.iterations, "ftol": 1e-6})
+        iterations = int(result.nit)
+        if np.all(np.isfinite(result.x)) and np.all(margins(result.x) >= -1e-9) and result.fun <= cost(x0):
+            x = result.x
+    shrunk = 0
+    if settings.collisions:
+        monitor = CollisionModel(robot, q_start, "base")
+        dense = np.arange(settings.collision_samples) / settings.collision_samples / settings.base_frequency
+        while True:
+            q = reference_of(x).sample(dense)
+            hits = next(((k, c) for k in range(len(q)) if (c := monitor.contacts(q[k]))), None)
+            if hits is None:
+                break
+            if shrunk == SHRINK_TRIES:
+                k, contacts = hits
+                raise ConfigError(f"no collision-free excitation found: {contacts[0][0][0]} and {contacts[0][0][1]} "
+                                  f"touch at t = {dense[k]:.2f} s even at {SHRINK ** shrunk:.2f} of the optimum")
+            x, shrunk = SHRINK * x, shrunk + 1
+    reference = reference_of(x)
+    return Design(reference, float(np.exp(cost(x))), start_cond, shrunk, iterations)
+
+
+def write(design_: Design, path, robot_name: str) -> Path:
+    """The excitation file of a design (``armlaws.sim.references.excitation``), written atomically."""
+    table = design_.reference.to_table()
+    lines = ["# Excitation trajectory for identification (armlaws.sim.identification.excitation).",
+             "# Follow it with: reference = \"excitation\", task = \"<this file>\" in an experiment file.",
+             "# base_frequency [Hz], q_start [rad], sine and cosine coefficients [rad/s] per joint and harmonic.",
+             "[excitation]", f"robot = {_value(robot_name)}"]
+    lines += [f"{k} = {_value(v)}" for k, v in table.items()]
+    lines += [f"condition_number = {_value(design_.condition_number)}", ""]
+    return write_text(Path(path), "\n".join(lines))
