@@ -138,10 +138,12 @@ def design(robot, settings: ExcitationSettings | None = None, regressor_settings
 
     rng = np.random.default_rng(settings.seed)
     x0 = settings.amplitude * rng.standard_normal(nv * 2 * (L - 1)) / np.tile(np.arange(2, L + 1), 2 * nv)
-    for _ in range(30):  # a start inside the limits: shrink the random coefficients until it is
-        if np.all(margins(x0) >= 0):
+    for _ in range(30):  # a start inside the limits: shrink the coefficients of each joint outside them
+        m = margins(x0).reshape(6, settings.samples, nv)
+        if np.all(m >= 0):
             break
-        x0 = 0.7 * x0
+        outside = np.any(m < 0, axis=(0, 1))
+        x0 = (x0.reshape(nv, -1) * np.where(outside, 0.8, 1.0)[:, None]).ravel()
     else:
         raise ConfigError(f"no excitation inside the limits of {robot.name} near q_start={q_start.tolist()} rad "
                           "(position_margin too large?)")
