@@ -7,15 +7,18 @@ motors times a factor in [0.7, 1.3], and joint friction (viscous 0.03-0.08 N m s
 0.05-0.15 N m, the plant's ``friction`` model). The estimates are the nominal bodies with the
 motors' nominal armature and no friction.
 
-1. An excitation is designed on the estimates (``armlaws.sim.identification.excitation``) and
-   followed for two periods by PD with eq. (10) on the estimates, on the true arm.
+1. An excitation designed on the estimates (``armlaws.sim.identification.excitation``; shipped as
+   ``urdf/ed7220c_excitation.toml``, ``redesign`` designs it again) is followed for two periods by
+   PD with eq. (10) on the estimates, on the true arm.
 2. The logged q is read as the ED7220C's encoders would give it (``ENCODER``: the counts per
    radian of the open-source ED7220C simulator's joint ranges, quantized and with one count of
    noise, the ``encoder`` plant effect per joint), and identified (``armlaws identify``'s
    workflow: Butterworth forward-backward at 4 Hz, weighted least squares, a consistent fit).
 3. The base parameters are compared with the true ones; the torque predicted by the identified
-   model on a fresh trajectory (another seed, not optimized) is compared with the torque that
-   trajectory took (NRMSE per joint), beside the estimates' prediction.
+   model on fresh trajectories, read through the same encoders, is compared with the torque they
+   took (NRMSE per joint), beside the estimates' prediction: an excitation of another seed
+   (``urdf/ed7220c_validation.toml``, the headline) and a random series of a third seed, not
+   optimized (inside the same limits, but exciting the waist mostly through its friction).
 4. The paper's step (1 rad on every joint, MPC, 8 s) runs on the true arm with eq. (10) built on
    (a) the estimates, (b) the identified parameters, (c) the true ones, each loaded with
    ``--model``; Table III's four figures of (b) are compared with (c).
@@ -32,18 +35,22 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from armlaws import urdf as shipped_urdf
 from armlaws.lab.experiment import Experiment, load_robot, run
 from armlaws.lab.studies.paper import DEFINITIONS
 from armlaws.sim.actuators.build import actuator
 from armlaws.sim.identification import excitation, filtering, parameters_file
+from armlaws.sim.identification.base import base_parameters
 from armlaws.sim.identification.excitation import ExcitationSettings
 from armlaws.sim.identification.fit import predict, torque_nrmse
 from armlaws.sim.identification.regressor import standard_parameters
 from armlaws.sim.identification.workflow import identify
 from armlaws.sim.io.atomic import write_text
+from armlaws.sim.io.toml_file import read_toml
 from armlaws.sim.perturbations.encoder import Encoder
 from armlaws.sim.perturbations.friction import DEFAULT_SMOOTHING_SPEED, Friction
 from armlaws.sim.plant import Plant
+from armlaws.sim.references.excitation import FourierExcitation
 from armlaws.viz.identification_plots import save_identification
 
 # [counts/rad] estimate: the joint ranges of the open-source ED7220C simulator
@@ -63,6 +70,10 @@ TARGET_NRMSE = 0.05  # [1] the issue's validation target, per joint
 TARGET_STEP = 0.10  # [1] identified-model figures within 10 % of the true-model ones
 FIGURES = tuple(DEFINITIONS)
 MODELS = ("estimates", "identified", "true")
+EXCITATION_FILE = "ed7220c_excitation.toml"  # armlaws.urdf: design(estimates, iterations=60, seed=0)
+VALIDATION_FILE = "ed7220c_validation.toml"  # armlaws.urdf: design(estimates, iterations=20, seed=1)
+DESIGN_ITERATIONS = 60  # [1] SLSQP iterations of the identification excitation
+VALIDATION_ITERATIONS = 20  # [1] and of the validation one
 
 
 @dataclass
@@ -84,6 +95,7 @@ class StudyResult:
     files: dict = field(default_factory=dict)
     validation: dict = field(default_factory=dict)  # t, measured and predicted torques, for the figure
     responses: dict = field(default_factory=dict)  # model -> (t, q) of the step
+    random: dict = field(default_factory=dict)  # the same figures on a random (not optimized) series
 
 
 def true_arm(seed: int = 0):
@@ -129,11 +141,12 @@ def _parameters(robot, phi, name, source, path):
     return parameters_file.write(params, path)
 
 
-def study(out, quick: bool = False, seed: int = 0) -> StudyResult:
+def study(out, quick: bool = False, seed: int = 0, redesign: bool = False) -> StudyResult:
     """Run the study (module docstring), writing its parameter and excitation files into ``out``.
 
-    ``quick``: a few optimizer iterations and shorter step runs (a check of the pipeline, not the
-    figures)."""
+    ``quick``: shorter step runs (a check of the pipeline, not the figures). ``redesign``: design
+    the excitation and validation trajectories again (about a minute each) instead of following
+    the shipped ones (``EXCITATION_FILE``, ``VALIDATION_FILE``, designed by the same calls)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     estimated, true, viscous, coulomb = true_arm(seed)
@@ -146,12 +159,16 @@ def study(out, quick: bool = False, seed: int = 0) -> StudyResult:
                                       out / "estimates.toml")}
 
     # 1. excitation on the estimates, logged on the true arm
-    settings = ExcitationSettings(iterations=3 if quick else 60, seed=seed)
-    design = excitation.design(estimated, settings)
-    files["excitation"] = excitation.write(design, out / "excitation.toml", estimated.name)
-    period = design.reference.period
+    if redesign:
+        design = excitation.design(estimated, ExcitationSettings(iterations=DESIGN_ITERATIONS, seed=seed))
+        files["excitation"] = excitation.write(design, out / "excitation.toml", estimated.name)
+    else:
+        files["excitation"] = shipped_urdf.file(EXCITATION_FILE)
+    reference = FourierExcitation.from_table(read_toml(files["excitation"], "excitation file")["excitation"])
+    condition = excitation.condition_number(estimated, reference, base_parameters(
+        estimated.model, names, DEFAULT_SMOOTHING_SPEED), DEFAULT_SMOOTHING_SPEED, ExcitationSettings().samples)
     log = run(Experiment(law="pd", reference="excitation", task=str(files["excitation"]),
-                         duration=PERIODS * period, model=str(files["estimates"])), plant=plant).trajectory
+                         duration=PERIODS * reference.period, model=str(files["estimates"])), plant=plant).trajectory
 
     # 2. encoder reading and identification
     q_enc = encoder_reading(log.q, names, seed)
@@ -160,17 +177,16 @@ def study(out, quick: bool = False, seed: int = 0) -> StudyResult:
         parameters_file.from_standard(fit.standard, names, estimated.name, "the study's excitation log",
                                       fit.coulomb_speed), out / "identified.toml")
 
-    # 3. validation on a fresh trajectory (another seed, not optimized)
-    fresh = excitation.design(estimated, ExcitationSettings(iterations=0, seed=seed + 1))
-    fresh_path = excitation.write(fresh, out / "validation.toml", estimated.name)
-    vlog = run(Experiment(law="pd", reference="excitation", task=str(fresh_path), duration=period,
-                          model=str(files["estimates"])), plant=plant).trajectory
-    vq = encoder_reading(vlog.q, names, seed + 1)
-    qf, v, a = filtering.differentiate(vlog.t, vq)
-    keep = filtering.kept(vlog.t)
-    measured = vlog.tau[keep]
-    predicted = predict(estimated.model, fit.standard, qf[keep], v[keep], a[keep], fit.coulomb_speed)
-    predicted_est = predict(estimated.model, phi_est, qf[keep], v[keep], a[keep], fit.coulomb_speed)
+    # 3. validation on fresh trajectories: an excitation of another seed, and a random series
+    if redesign:
+        fresh = excitation.design(estimated, ExcitationSettings(iterations=VALIDATION_ITERATIONS, seed=seed + 1))
+        files["validation"] = excitation.write(fresh, out / "validation.toml", estimated.name)
+    else:
+        files["validation"] = shipped_urdf.file(VALIDATION_FILE)
+    random = excitation.design(estimated, ExcitationSettings(iterations=0, seed=seed + 2))
+    files["random"] = excitation.write(random, out / "random.toml", estimated.name)
+    validation = {name: _validate(estimated, plant, files[name], fit, phi_est, files["estimates"], seed + k + 1)
+                  for k, name in enumerate(("validation", "random"))}
 
     # 4. the paper's step on the three models
     step, responses = {}, {}
@@ -180,11 +196,27 @@ def study(out, quick: bool = False, seed: int = 0) -> StudyResult:
         step[model_name] = step_figures(result.metrics, names)
         responses[model_name] = (result.trajectory.t, result.trajectory.q)
     base = fit.base
+    main = validation["validation"]
     return StudyResult(names, base.base_names(), base.of(phi_true), base.of(phi_est), fit.values, fit.std,
-                       base.combinations(), torque_nrmse(predicted, measured), torque_nrmse(predicted_est, measured),
-                       fit.nrmse, design.condition_number, step, files,
-                       {"t": vlog.t[keep], "measured": measured, "predicted": predicted, "estimated": predicted_est},
-                       responses)
+                       base.combinations(), main["nrmse_identified"], main["nrmse_estimated"], fit.nrmse, condition,
+                       step, files, main, responses, validation["random"])
+
+
+def _validate(estimated, plant, path, fit, phi_est, estimates_file, seed) -> dict:
+    """Run the trajectory of excitation file ``path`` on the plant, read its encoders, and compare its
+    torque with the identified model's and the estimates' predictions."""
+    reference = FourierExcitation.from_table(read_toml(path, "excitation file")["excitation"])
+    vlog = run(Experiment(law="pd", reference="excitation", task=str(path), duration=reference.period,
+                          model=str(estimates_file)), plant=plant).trajectory
+    vq = encoder_reading(vlog.q, estimated.joint_names, seed)
+    qf, v, a = filtering.differentiate(vlog.t, vq)
+    keep = filtering.kept(vlog.t)
+    measured = vlog.tau[keep]
+    predicted = predict(estimated.model, fit.standard, qf[keep], v[keep], a[keep], fit.coulomb_speed)
+    predicted_est = predict(estimated.model, phi_est, qf[keep], v[keep], a[keep], fit.coulomb_speed)
+    return {"t": vlog.t[keep], "measured": measured, "predicted": predicted, "estimated": predicted_est,
+            "nrmse_identified": torque_nrmse(predicted, measured),
+            "nrmse_estimated": torque_nrmse(predicted_est, measured)}
 
 
 def step_differences(result: StudyResult) -> dict:
@@ -226,6 +258,13 @@ def report(result: StudyResult) -> str:
             f"missed by {100 * (result.nrmse_identified[j] - TARGET_NRMSE):.2f} pp"
         lines.append(f"| {name} | {100 * result.nrmse_identified[j]:.2f} % | {100 * result.nrmse_estimated[j]:.2f} % "
                      f"| <= {100 * TARGET_NRMSE:.0f} % ({ok}) |")
+    lines += ["", "On a random series (another seed, not optimized; same limits), for comparison:", "",
+              "| joint | identified | estimates | target |", "|---|---|---|---|"]
+    for j, name in enumerate(result.joint_names):
+        e = result.random["nrmse_identified"][j]
+        ok = "met" if e <= TARGET_NRMSE else f"missed by {100 * (e - TARGET_NRMSE):.2f} pp"
+        lines.append(f"| {name} | {100 * e:.2f} % | {100 * result.random['nrmse_estimated'][j]:.2f} % "
+                     f"| <= {100 * TARGET_NRMSE:.0f} % ({ok}) |")
     lines += ["", "## The paper's step (1 rad, MPC) with eq. (10) on each model", "",
               "| joint | figure | (a) estimates | (b) identified | (c) true | (b) vs (c) |",
               "|---|---|---|---|---|---|"]
@@ -243,11 +282,12 @@ def report(result: StudyResult) -> str:
     return "\n".join(lines)
 
 
-def write_study(out, quick: bool = False, seed: int = 0) -> list:
+def write_study(out, quick: bool = False, seed: int = 0, redesign: bool = False) -> list:
     """Run the study and write ``identification.md`` and ``identification.png`` into ``out``;
     returns one line per file written."""
     out = Path(out)
-    result = study(out, quick, seed)
+    result = study(out, quick, seed, redesign)
     md = write_text(out / "identification.md", report(result))
     png = save_identification(result, out / "identification.png")
-    return [f"wrote {md}", f"wrote {png}", *(f"wrote {p}" for p in result.files.values())]
+    written = [p for p in result.files.values() if Path(p).parent == out]  # not the shipped trajectories
+    return [f"wrote {md}", f"wrote {png}", *(f"wrote {p}" for p in written)]

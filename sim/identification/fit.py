@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 import qpsolvers
 import scipy.linalg
+import scipy.optimize
 
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.fields import Boolean, Integer, Number, OneOf, Settings, setting
@@ -45,8 +46,10 @@ RANK_TOLERANCE = 1e-8  # [1] singular value ratio of the log's column-scaled W_1
 # a tenth of the ED7220C's lightest link's figures)
 PRIOR_FLOOR = {"m": 0.1, "mx": 0.01, "my": 0.01, "mz": 0.01, "Ixx": 1e-4, "Ixy": 1e-4, "Iyy": 1e-4,
                "Ixz": 1e-4, "Iyz": 1e-4, "Izz": 1e-4, "Ia": 1e-2, "fv": 1e-2, "fc": 1e-2}
-QP_TOLERANCES = (1e-10, 1e-8, 1e-6)  # [1] ProxQP's absolute tolerances tried in turn, on the scaled problem
-QP_ITERATIONS = 100000  # [1]
+QP_TOLERANCE = 1e-9  # [1] ProxQP's absolute tolerance, on the scaled problem
+QP_FEASIBILITY = 1e-7  # [1] a scaled constraint violated by less counts as met (the cuts then tighten)
+QP_ITERATIONS = 50  # [1] ProxQP's outer iterations (an infeasible cut set costs it 10^4 inner ones per iteration)
+SLSQP_ITERATIONS = 500  # [1]
 PENALTY = 1e-6  # [1] weight of the prior against the data misfit when the base parameters are not realizable
 FIXED_ROW = 1e-12  # [1] a constraint row this small (relative) in the null space is fixed by the base parameters
 CONSISTENCY_TOLERANCE = 1e-9  # [1] an eigenvalue this far (relative to the largest) below the margin counts as met
@@ -202,18 +205,25 @@ def _bounds(names, nv, settings):
 
 
 def _solve_qp(P, c, G, h):
-    """argmin 1/2 z^T P z + c^T z subject to G z <= h (ProxQP through qpsolvers), or None.
+    """argmin 1/2 z^T P z + c^T z subject to G z <= h, or None.
 
-    ProxQP's infeasibility test is fragile at tight tolerances on nearly parallel cuts: a problem
-    it calls infeasible is solved again at the next tolerance of ``QP_TOLERANCES``."""
-    for eps in QP_TOLERANCES:
-        try:
-            solution = qpsolvers.solve_problem(qpsolvers.Problem(P, c, G, h), solver="proxqp", eps_abs=eps,
-                                               eps_rel=0.0, max_iter=QP_ITERATIONS)
-        except Exception as exc:  # the backend's own errors, re-raised as ours
-            raise FitDiverged(f"the consistency QP failed: {type(exc).__name__}: {exc}") from None
-        if solution.found and solution.x is not None and np.all(np.isfinite(solution.x)):
-            return solution.x
+    ProxQP (through qpsolvers) first, with a bounded number of iterations; its infeasibility test
+    is fragile on nearly parallel cuts at tight tolerances, so a problem it does not solve goes to
+    SLSQP (``scipy.optimize``; a small dense QP: a few tens of variables and cuts)."""
+    try:
+        solution = qpsolvers.solve_problem(qpsolvers.Problem(P, c, G, h), solver="proxqp", eps_abs=QP_TOLERANCE,
+                                           eps_rel=0.0, max_iter=QP_ITERATIONS)
+    except Exception as exc:  # the backend's own errors, re-raised as ours
+        raise FitDiverged(f"the consistency QP failed: {type(exc).__name__}: {exc}") from None
+    if solution.found and solution.x is not None and np.all(np.isfinite(solution.x)) and \
+            np.all(G @ solution.x <= h + QP_FEASIBILITY):
+        return solution.x
+    result = scipy.optimize.minimize(lambda z: 0.5 * z @ P @ z + c @ z, np.zeros(len(c)), jac=lambda z: P @ z + c,
+                                     method="SLSQP", constraints=[{"type": "ineq", "fun": lambda z: h - G @ z,
+                                                                   "jac": lambda z: -G}],
+                                     options={"maxiter": SLSQP_ITERATIONS, "ftol": 1e-15})
+    if np.all(np.isfinite(result.x)) and np.all(G @ result.x <= h + QP_FEASIBILITY):
+        return result.x
     return None
 
 
