@@ -291,3 +291,136 @@ def test_a_diverging_fit_writes_no_file(tmp_path, exact_log, monkeypatch, capsys
     assert main(["identify", str(tmp_path), "--out", str(tmp_path / "id")]) == 2
     assert "physical consistency not reached" in capsys.readouterr().err
     assert not (tmp_path / "id" / "parameters.toml").exists()
+
+
+# -- excitation, the model file in a run, and the study ------------------------------------------
+
+def shipped_excitation(name="ed7220c_excitation.toml"):
+    from armlaws import urdf
+    from armlaws.sim.io.toml_file import read_toml
+    from armlaws.sim.references.excitation import FourierExcitation
+
+    return FourierExcitation.from_table(read_toml(urdf.file(name))["excitation"])
+
+
+def test_excitation_starts_at_rest_and_its_rates_are_its_derivatives():
+    ref = shipped_excitation()
+    q, v, a = ref.sample_derivatives(np.array([0.0, ref.period]))
+    np.testing.assert_allclose(q, [ref.q_start, ref.q_start], atol=1e-12)
+    np.testing.assert_allclose(v, 0.0, atol=1e-12)
+    np.testing.assert_allclose(a, 0.0, atol=1e-12)
+    h, t = 1e-5, np.linspace(0.3, 9.7, 17)
+    q_plus, q_minus = ref.sample(t + h), ref.sample(t - h)
+    _, v, a = ref.sample_derivatives(t)
+    np.testing.assert_allclose((q_plus - q_minus) / (2 * h), v, atol=1e-8)
+    np.testing.assert_allclose((q_plus - 2 * ref.sample(t) + q_minus) / h ** 2, a, atol=1e-3)
+
+
+@pytest.mark.parametrize("name", ["ed7220c_excitation.toml", "ed7220c_validation.toml"])
+def test_shipped_excitations_keep_the_limits_and_touch_nothing(name):
+    from armlaws.lab.studies.identification import true_arm
+    from armlaws.sim.identification.excitation import ExcitationSettings, constraint_values
+    from armlaws.sim.model.collision import CollisionModel
+
+    estimated = true_arm()[0]
+    ref = shipped_excitation(name)
+    t = np.linspace(0.0, ref.period, 1001)
+    assert constraint_values(estimated, ref, ExcitationSettings(), t).min() >= -1e-9
+    contacts = CollisionModel(estimated, ref.q_start, "base")
+    assert not any(contacts.touching(q) for q in ref.sample(t))
+
+
+def test_excitation_design_improves_the_condition_inside_the_limits():
+    from armlaws.sim.identification.excitation import ExcitationSettings, constraint_values, design
+
+    robot = Robot.from_urdf()
+    settings = ExcitationSettings(iterations=3, samples=30, collision_samples=50)
+    d = design(robot, settings)
+    assert d.condition_number <= d.start_condition_number
+    t = np.linspace(0.0, d.reference.period, 30, endpoint=False)
+    assert constraint_values(robot, d.reference, settings, t).min() >= -1e-9
+
+
+def test_a_model_file_of_the_robot_itself_changes_nothing(tmp_path):
+    from armlaws.lab.experiment import Experiment, run
+
+    robot = Robot.from_urdf()
+    path = parameters_file.write(parameters_file.from_standard(standard_parameters(robot.model), robot.joint_names,
+                                                               robot.name, "itself", V_S), tmp_path / "self.toml")
+    plain = run(Experiment(law="pd", duration=1.0))
+    loaded = run(Experiment(law="pd", duration=1.0, model=str(path)))
+    np.testing.assert_allclose(loaded.trajectory.q, plain.trajectory.q, rtol=0, atol=1e-9)
+
+
+def test_compensated_friction_gives_back_the_linear_joints(tmp_path):
+    """Plant friction equal to the model file's: with eq. (10) compensating it, the run is the
+    frictionless one (every joint obeys q'' + q' + q = u_c again)."""
+    from armlaws.lab.experiment import Experiment, run
+    from armlaws.sim.perturbations import PlantSettings
+
+    robot = Robot.from_urdf()
+    fv, fc = 0.05, 0.1
+    path = parameters_file.write(parameters_file.from_standard(standard_parameters(robot.model, fv, fc),
+                                                               robot.joint_names, robot.name, "friction", V_S),
+                                 tmp_path / "f.toml")
+    idealized = PlantSettings.idealized()
+    plain = run(Experiment(law="pd", duration=2.0, plant=idealized))
+    rough = run(Experiment(law="pd", duration=2.0, plant=PlantSettings.idealized(viscous=fv, coulomb=fc)))
+    compensated = run(Experiment(law="pd", duration=2.0, plant=PlantSettings.idealized(viscous=fv, coulomb=fc),
+                                 model=str(path)))
+    assert np.abs(rough.trajectory.q - plain.trajectory.q).max() > 1e-3
+    np.testing.assert_allclose(compensated.trajectory.q, plain.trajectory.q, rtol=0, atol=1e-9)
+
+
+@pytest.mark.slow
+def test_the_study_meets_the_targets(tmp_path):
+    """The ED7220C at its encoders' resolution and noise: validation NRMSE <= 5 % per joint and the
+    step on the identified model within 10 % of the true model's figures (lab/studies/identification.py)."""
+    from armlaws.lab.studies.identification import TARGET_NRMSE, TARGET_STEP, step_differences, study
+
+    result = study(tmp_path)
+    assert np.all(result.nrmse_identified <= TARGET_NRMSE), result.nrmse_identified
+    assert np.all(result.nrmse_identified < result.nrmse_estimated)
+    worst = max(abs(d) for row in step_differences(result).values() for d in row.values() if d is not None)
+    assert worst <= TARGET_STEP, worst
+    assert (tmp_path / "identified.toml").exists()
+
+
+def test_voltage_log_recovers_the_motor_gains():
+    """u = tau / K + k_e N q' (a drive without current loop): with the waist's K known, the other
+    joints' K and the base parameters (viscous: friction plus back-EMF damping) from exact data."""
+    from armlaws.sim.actuators.build import actuator
+    from armlaws.sim.identification.voltage import fit_voltage
+
+    robot = Robot.from_urdf()
+    motors = actuator("robot", robot, 0.001).motors
+    K = np.array([m.gear_ratio * m.efficiency * m.torque_constant / m.resistance for m in motors])
+    keN = np.array([m.back_emf * m.gear_ratio for m in motors])
+    fv, fc = np.array([0.05, 0.06, 0.04, 0.03]), np.array([0.1, 0.12, 0.08, 0.05])
+    true = perturbed(robot)
+    t = np.arange(0.0, 10.0, 0.02)
+    q, v, a = fourier(t, robot.nv)
+    tau = (stacked(true.model, q, v, a, V_S) @ standard_parameters(true.model, fv, fc)).reshape(q.shape)
+    u = tau / K + keN * v
+    result = fit_voltage(robot.model, robot.joint_names, q, v, a, u, gain_reference=K[0], coulomb_speed=V_S)
+    np.testing.assert_allclose(result.gains, K, rtol=1e-6)
+    truth = result.torque.base.of(standard_parameters(true.model, fv + K * keN, fc))
+    scale = np.linalg.norm(truth)
+    assert np.all(np.abs(result.torque.values - truth) <= 1e-6 * np.maximum(np.abs(truth), 1e-3 * scale))
+
+
+def test_cli_identifies_a_voltage_log(tmp_path, exact_log):
+    import json
+
+    from armlaws.sim.actuators.build import actuator
+
+    robot, t, q, tau = exact_log
+    motors = actuator("robot", robot, 0.001).motors
+    K = np.array([m.gear_ratio * m.efficiency * m.torque_constant / m.resistance for m in motors])
+    u = tau / K  # exact data at rest-free speeds: the back-EMF term is part of the fitted damping
+    log = write_log(tmp_path / "trajectory.csv", t, q, u, robot.joint_names)
+    log.write_text(log.read_text().replace("tau_", "voltage_"))
+    assert main(["identify", str(log), "--out", str(tmp_path / "id")]) == 0
+    gains = json.loads((tmp_path / "id" / "identification.json").read_text())["motors"]["gain_N_m_per_V"]
+    # through the 4 Hz filter and central differences: 1e-3 relative (exact data: the test above, 1e-6)
+    np.testing.assert_allclose(gains, K, rtol=5e-3)

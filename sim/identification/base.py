@@ -79,8 +79,8 @@ class BaseParameters:
         out = []
         for k, i in enumerate(self.independent):
             terms = [self.names[i]]
-            for c, j in enumerate(self.dependent):
-                b = self.beta[k, c]
+            for c in np.argsort(self.dependent, kind="stable"):  # in phi's order, whatever the pivoting
+                j, b = self.dependent[c], self.beta[k, c]
                 if b == 0:
                     continue
                 sign = "-" if b < 0 else "+"

@@ -13,10 +13,10 @@ point to
 - ``effort_fraction`` of the URDF effort limits for the torque the nominal model needs
   (``armlaws.sim.model.robot.Robot.inverse_dynamics``).
 
-The optimum is then checked for self- and table collisions
-(``armlaws.sim.model.collision.CollisionModel``, the pairs a run would check) at
-``collision_samples`` points; a colliding design is shrunk towards the start by
-``SHRINK`` until it is free, or refused in one line.
+The optimum is then checked on a dense grid of ``collision_samples`` points, for the limits
+(which the optimizer saw only at its samples) and for self- and table collisions
+(``armlaws.sim.model.collision.CollisionModel``, the pairs a run would check); a design that
+fails is shrunk towards the start by ``SHRINK`` until it passes, or refused in one line.
 """
 
 from __future__ import annotations
@@ -59,8 +59,9 @@ class ExcitationSettings(Settings):
     iterations: int = setting(60, unit="1", check=Integer(lo=0, hi=100000), help="SLSQP iterations at most")
     seed: int = setting(0, unit="1", check=Integer(lo=0), help="seed of the starting coefficients")
     collisions: bool = setting(True, check=Boolean(), help="refuse designs with self- or table contacts")
-    collision_samples: int = setting(400, unit="1", check=Integer(lo=10, hi=100000),
-                                     help="points of one period checked for contacts")
+    collision_samples: int = setting(1000, unit="1", check=Integer(lo=10, hi=100000),
+                                     help="points of one period where the final design's limits and contacts are "
+                                          "checked")
 
 
 @dataclass
@@ -113,6 +114,22 @@ def constraint_values(robot, reference: FourierExcitation, settings: ExcitationS
     return np.concatenate([np.where(np.isfinite(p), p, 1.0).ravel() for p in parts])
 
 
+def _dense_problem(robot, reference, settings, t, monitor) -> str | None:
+    """What is wrong with a design on the dense grid t [s] (a limit passed, a contact), or None."""
+    margins = constraint_values(robot, reference, settings, t)
+    if margins.min() < 0:
+        kind, k, j = np.unravel_index(int(np.argmin(margins)), (6, len(t), robot.nv))
+        what = ("position", "position", "velocity", "velocity", "effort", "effort")[kind]
+        return f"{robot.joint_names[j]} passes its {what} limit at t = {t[k]:.2f} s"
+    if monitor is not None:
+        for q, tk in zip(reference.sample(t), t, strict=True):
+            contacts = monitor.contacts(q)
+            if contacts:
+                (a, b), _ = contacts[0]
+                return f"{a} and {b} touch at t = {tk:.2f} s"
+    return None
+
+
 def design(robot, settings: ExcitationSettings | None = None, regressor_settings: RegressorSettings | None = None,
            q_start=None) -> Design:
     """The optimized excitation of ``robot`` (module docstring), starting at rest at ``q_start``
@@ -155,20 +172,19 @@ def design(robot, settings: ExcitationSettings | None = None, regressor_settings
         iterations = int(result.nit)
         if np.all(np.isfinite(result.x)) and np.all(margins(result.x) >= -1e-9) and result.fun <= cost(x0):
             x = result.x
+    # between the design's samples the limits may be passed slightly, and contacts are not in the
+    # optimization: check both on the dense grid, shrinking towards the start until they hold
     shrunk = 0
-    if settings.collisions:
-        monitor = CollisionModel(robot, q_start, "base")
-        dense = np.arange(settings.collision_samples) / settings.collision_samples / settings.base_frequency
-        while True:
-            q = reference_of(x).sample(dense)
-            hits = next(((k, c) for k in range(len(q)) if (c := monitor.contacts(q[k]))), None)
-            if hits is None:
-                break
-            if shrunk == SHRINK_TRIES:
-                k, contacts = hits
-                raise ConfigError(f"no collision-free excitation found: {contacts[0][0][0]} and {contacts[0][0][1]} "
-                                  f"touch at t = {dense[k]:.2f} s even at {SHRINK ** shrunk:.2f} of the optimum")
-            x, shrunk = SHRINK * x, shrunk + 1
+    monitor = CollisionModel(robot, q_start, "base") if settings.collisions else None
+    dense = np.arange(settings.collision_samples) / settings.collision_samples / settings.base_frequency
+    while True:
+        problem = _dense_problem(robot, reference_of(x), settings, dense, monitor)
+        if problem is None:
+            break
+        if shrunk == SHRINK_TRIES:
+            raise ConfigError(f"no excitation found inside the limits and free of contacts: {problem} even at "
+                              f"{SHRINK ** shrunk:.2f} of the optimum")
+        x, shrunk = SHRINK * x, shrunk + 1
     reference = reference_of(x)
     return Design(reference, float(np.exp(cost(x))), start_cond, shrunk, iterations)
 

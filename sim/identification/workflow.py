@@ -3,6 +3,7 @@
 ``identify(robot, t, q, tau)`` filters q with a zero-phase filter (``filtering``; tau too when
 it is a measurement), differentiates q twice, drops the ends, and fits (``fit``). Each step's
 refusal is one line (``NotIdentifiable``); a failed fit raises ``FitDiverged``.
+``identify_voltage`` does the same for a voltage log, with the motor gains.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from armlaws.sim.identification import filtering
 from armlaws.sim.identification.filtering import FilterSettings
 from armlaws.sim.identification.fit import Fit, FitSettings, check_motion, fit
 from armlaws.sim.identification.regressor import RegressorSettings, check_model
+from armlaws.sim.identification.voltage import VoltageFit, fit_voltage
 
 
 def identify(robot, t, q, tau, filter_settings: FilterSettings | None = None, fit_settings: FitSettings | None = None,
@@ -40,3 +42,21 @@ def identify(robot, t, q, tau, filter_settings: FilterSettings | None = None, fi
     keep = filtering.kept(t, filter_settings)
     return fit(robot.model, robot.joint_names, qf[keep], v[keep], a[keep], tau_f[keep], fit_settings,
                regressor_settings.coulomb_speed)
+
+
+def identify_voltage(robot, t, q, u, gain_reference: float, reference_joint: int = 0,
+                     filter_settings: FilterSettings | None = None, fit_settings: FitSettings | None = None,
+                     regressor_settings: RegressorSettings | None = None) -> VoltageFit:
+    """``identify`` for a voltage log: u [V] (n, nv) commanded, ``gain_reference`` [N m/V] the K of
+    ``reference_joint`` (``armlaws.sim.identification.voltage``)."""
+    filter_settings = FilterSettings() if filter_settings is None else filter_settings
+    fit_settings = FitSettings() if fit_settings is None else fit_settings
+    regressor_settings = RegressorSettings() if regressor_settings is None else regressor_settings
+    check_model(robot.model)
+    q, u = np.asarray(q, float), np.asarray(u, float)
+    check_motion(q, robot.joint_names, fit_settings.min_motion)
+    qf, v, a = filtering.differentiate(t, q, filter_settings)
+    uf = filtering.smooth(t, u, filter_settings) if filter_settings.filter_torque else u
+    keep = filtering.kept(t, filter_settings)
+    return fit_voltage(robot.model, robot.joint_names, qf[keep], v[keep], a[keep], uf[keep], gain_reference,
+                       reference_joint, fit_settings, regressor_settings.coulomb_speed)
