@@ -93,6 +93,8 @@ def single_reason(exp: Experiment) -> str | None:
         return "the reference feedforward and the MPC preview are not batched"
     if exp.actuators is not None:  # their armature changes both models, their envelope the torque
         return "actuator models are not batched"
+    if exp.model is not None:  # eq. (10)'s model from a file: lab.experiment.run builds it
+        return "an identified controller model (--model) is not batched"
     if not integrators.INTEGRATORS.entry(exp.loop.integrator).data.get("inline"):
         return f"integrator {exp.loop.integrator!r}: batches step semi-implicit Euler only"
     return None

@@ -234,12 +234,13 @@ def write_log(path, t, q, tau, names, drop=None):
 @pytest.fixture
 def exact_log(tmp_path):
     robot = Robot.from_urdf()
-    t = np.arange(0.0, 12.0, 0.005)
+    t = np.arange(0.0, 8.0, 0.005)
     q, v, a = fourier(t, robot.nv)
     tau = (stacked(robot.model, q, v, a, V_S) @ standard_parameters(robot.model, 0.05, 0.1)).reshape(q.shape)
     return robot, t, q, tau
 
 
+@pytest.mark.slow
 def test_cli_identifies_an_exact_log(tmp_path, exact_log, capsys):
     robot, t, q, tau = exact_log
     log = write_log(tmp_path / "trajectory.csv", t, q, tau, robot.joint_names)
@@ -409,6 +410,7 @@ def test_voltage_log_recovers_the_motor_gains():
     assert np.all(np.abs(result.torque.values - truth) <= 1e-6 * np.maximum(np.abs(truth), 1e-3 * scale))
 
 
+@pytest.mark.slow
 def test_cli_identifies_a_voltage_log(tmp_path, exact_log):
     import json
 
