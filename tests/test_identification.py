@@ -234,7 +234,7 @@ def write_log(path, t, q, tau, names, drop=None):
 @pytest.fixture
 def exact_log(tmp_path):
     robot = Robot.from_urdf()
-    t = np.arange(0.0, 8.0, 0.005)
+    t = np.arange(0.0, 12.0, 0.005)  # more than one 10 s period of the series, after trimming
     q, v, a = fourier(t, robot.nv)
     tau = (stacked(robot.model, q, v, a, V_S) @ standard_parameters(robot.model, 0.05, 0.1)).reshape(q.shape)
     return robot, t, q, tau
