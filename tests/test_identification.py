@@ -426,3 +426,18 @@ def test_cli_identifies_a_voltage_log(tmp_path, exact_log):
     gains = json.loads((tmp_path / "id" / "identification.json").read_text())["motors"]["gain_N_m_per_V"]
     # through the 4 Hz filter and central differences: 1e-3 relative (exact data: the test above, 1e-6)
     np.testing.assert_allclose(gains, K, rtol=5e-3)
+
+
+def test_a_log_in_encoder_counts(tmp_path, exact_log):
+    from armlaws.sim.identification.log import read_log
+
+    robot, t, q, tau = exact_log
+    cpr = np.array([2759.0, 2087.0, 2521.0, 1090.0])  # [counts/rad]
+    log = write_log(tmp_path / "trajectory.csv", t, np.round(q * cpr), tau, robot.joint_names)
+    log.write_text(log.read_text().replace("q_", "counts_"))
+    read = read_log(tmp_path, robot.joint_names, cpr)
+    assert read.from_counts and read.kind == "torque"
+    np.testing.assert_allclose(read.q, np.round(q * cpr) / cpr, rtol=0, atol=1e-15)
+    assert np.max(np.abs(read.q - q)) <= 0.5 / cpr.min() + 1e-12  # half a count
+    with pytest.raises(NotIdentifiable, match="joint 'waist' is logged in counts; give its counts per radian"):
+        read_log(tmp_path, robot.joint_names)

@@ -24,6 +24,7 @@ from armlaws.lab.outputs import prepare_folder
 from armlaws.lab.studies import identification
 from armlaws.sim.actuators.build import actuator
 from armlaws.sim.errors import ConfigError
+from armlaws.sim.fields import POSITIVE, Integer, require
 from armlaws.sim.identification import excitation, parameters_file
 from armlaws.sim.identification.excitation import ExcitationSettings
 from armlaws.sim.identification.filtering import FilterSettings
@@ -100,6 +101,9 @@ def summary(fit) -> dict:
 
 def run(args) -> int:
     filter_settings, fit_settings, regressor_settings = _settings(args)
+    if args.gain_reference is not None:
+        require("--gain-reference", args.gain_reference, POSITIVE, "N m/V")
+    require("--iterations", args.iterations, Integer(lo=0, hi=100000), "1")
     out = prepare_folder(args.out)
     if args.study or args.excite:
         if args.log is not None:

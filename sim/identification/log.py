@@ -98,7 +98,8 @@ def read_log(path, joint_names, counts_per_rad=None) -> Log:
     nv = len(joint_names)
     cpr = None if counts_per_rad is None else np.broadcast_to(np.asarray(counts_per_rad, float), (nv,))
     if cpr is not None and not np.all(np.isfinite(cpr) & (cpr > 0)):
-        raise NotIdentifiable(f"counts per radian {list(cpr)!r} must be finite and positive [counts/rad]")
+        raise NotIdentifiable(f"counts per radian {', '.join(f'{x:g}' for x in cpr)} must be finite and positive "
+                              "[counts/rad]")
     q = np.empty((len(table), nv))
     for i, j in enumerate(joint_names):
         q[:, i] = table[:, col[f"q_{j}"]] if j not in counts else table[:, col[f"counts_{j}"]] / cpr[i]
