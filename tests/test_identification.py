@@ -91,6 +91,9 @@ def test_noise_free_data_recover_the_base_parameters():
     np.testing.assert_allclose(result.consistent_values, truth, rtol=0, atol=1e-8 * scale)
     assert np.all(result.nrmse < 1e-8)
     assert np.all(result.standard[np.arange(nominal.nv) * 10] > 0)  # masses
+    unconstrained = fit(nominal.model, nominal.joint_names, q, v, a, tau, FitSettings(consistent=False),
+                        coulomb_speed=V_S)
+    np.testing.assert_allclose(unconstrained.base.of(unconstrained.standard), truth, rtol=0, atol=1e-8 * scale)
 
 
 def pendulum(axis_length=0.4, mass=1.5):

@@ -16,8 +16,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from armlaws.lab.cli import options
 from armlaws.lab.experiment import comma_names, load_robot
 from armlaws.lab.outputs import prepare_folder
@@ -138,8 +136,6 @@ def run(args) -> int:
                            "note": "viscous = friction plus back-EMF damping K k_e N (one log cannot tell them apart)"}
     else:
         fit = identify(robot, log.t, log.q, log.command, filter_settings, fit_settings, regressor_settings)
-    if not np.all(np.isfinite(fit.standard)):
-        raise ConfigError("the fit produced non-finite parameters; nothing written")
     params = parameters_file.from_standard(fit.standard, robot.joint_names, robot.name, f"armlaws identify {log.path}",
                                            fit.coulomb_speed,
                                            {"fit": {"torque_nrmse": fit.nrmse.tolist(), "samples": fit.samples,
@@ -151,5 +147,8 @@ def run(args) -> int:
     print(f"identified {fit.base.size} base parameters of {robot.name} from {fit.samples} samples of {log.path}")
     print("torque NRMSE per joint: " + ", ".join(f"{j} {100 * e:.2f} %"
                                                  for j, e in zip(fit.joint_names, fit.nrmse, strict=True)))
+    if not fit.realizable:
+        print("the least-squares base parameters are not physically consistent: the file has the nearest "
+              "consistent ones (identification.json: value and consistent)")
     print("wrote " + ", ".join(str(f) for f in files))
     return 0

@@ -14,7 +14,8 @@
    a positive mass and an inertia about the centre of mass that satisfies the triangle
    inequalities, Wensing et al. 2017), non-negative armature and friction, and otherwise as near
    the prior estimates as possible (the non-identifiable directions keep the estimates). The
-   semidefinite constraint is met by cutting planes: a QP (qpsolvers, ProxQP) is solved, every
+   semidefinite constraint is met by cutting planes: a QP (qpsolvers, ProxQP; SLSQP from
+   ``scipy.optimize`` where ProxQP gives up) is solved, every
    body whose J has an eigenvalue below the margin gets the linear cut ``x^T J(phi) x >=
    margin`` along that eigenvector, and the QP is solved again. When no consistent phi meets the
    base parameters exactly (noise can put them outside the consistent set), the equality becomes
@@ -62,7 +63,8 @@ class FitSettings(Settings):
     weighting: str = setting("joint", check=OneOf(WEIGHTINGS), flag="--weighting",
                              help="joint: rows weighted by 1/sigma_j of a first pass (default); none: OLS")
     consistent: bool = setting(True, check=Boolean(),
-                               help="find physically consistent standard parameters (else: the prior's)")
+                               help="find physically consistent standard parameters (else: the prior changed "
+                                    "least to meet the base parameters, consistent or not)")
     min_mass: float = setting(1e-3, unit="kg", check=Number(lo=0.0, lo_open=True),
                               help="smallest mass of a body in a consistent fit")
     inertia_margin: float = setting(1e-9, unit="kg m^2", check=Number(lo=0.0),
@@ -327,8 +329,9 @@ def fit(model, joint_names, q, v, a, tau, settings: FitSettings = FitSettings(),
     prior = standard_parameters(model) if prior is None else np.asarray(prior, float)
     if settings.consistent:
         standard, realizable, cuts = consistent(base, values, prior, nv, settings, Ww)
-    else:
-        standard, realizable, cuts = prior.copy(), False, 0
+    else:  # the base parameters met by the smallest change of the prior, consistent or not
+        standard = prior + np.linalg.lstsq(base.matrix, values - base.of(prior), rcond=None)[0]
+        realizable, cuts = True, 0
     predicted = W @ standard
     nrmse = torque_nrmse(predicted.reshape(n, nv), tau)
     return Fit(list(joint_names), base, values, std, standard, sigma, nrmse, realizable, cuts, n, coulomb_speed)

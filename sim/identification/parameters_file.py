@@ -30,6 +30,7 @@ import pinocchio as pin
 
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.fields import Number, Sequence, SettingError
+from armlaws.sim.identification.errors import FitDiverged
 from armlaws.sim.io.atomic import write_text
 from armlaws.sim.io.toml_file import read_toml
 
@@ -99,6 +100,13 @@ def from_standard(phi, joint_names, robot: str, source: str, coulomb_speed: floa
     """IdentifiedParameters of standard parameters phi (``armlaws.sim.identification.regressor`` order)."""
     phi = np.asarray(phi, float)
     nv = len(joint_names)
+    if phi.shape != (13 * nv,) or not np.all(np.isfinite(phi)):
+        raise FitDiverged(f"the standard parameters are not {13 * nv} finite values; no parameter file")
+    masses = phi[np.arange(nv) * 10]
+    if np.any(masses <= 0):
+        j = int(np.argmin(masses))
+        raise FitDiverged(f"the body of joint {joint_names[j]!r} has mass {masses[j]:.3g} kg, not positive: no "
+                          "parameter file (fit with consistent = true)")
     joints = {}
     for j, name in enumerate(joint_names):
         inertia = pin.Inertia.FromDynamicParameters(phi[10 * j:10 * j + 10])
