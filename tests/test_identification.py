@@ -444,3 +444,10 @@ def test_a_log_in_encoder_counts(tmp_path, exact_log):
     assert np.max(np.abs(read.q - q)) <= 0.5 / cpr.min() + 1e-12  # half a count
     with pytest.raises(NotIdentifiable, match="joint 'waist' is logged in counts; give its counts per radian"):
         read_log(tmp_path, robot.joint_names)
+
+
+def test_an_excitation_task_that_is_a_device_is_refused(tmp_path, capsys):
+    config = tmp_path / "e.toml"
+    config.write_text('reference = "excitation"\ntask = "/dev/zero"\n')
+    assert main(["simulate", "--config", str(config), "--out", str(tmp_path / "out")]) == 2
+    assert "task file '/dev/zero' is not a regular file" in capsys.readouterr().err

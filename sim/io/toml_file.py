@@ -24,6 +24,8 @@ def read_toml(path, what: str = "config file") -> dict:
         What the file is, for messages (``"config file"``, ``"sweep spec"``).
     """
     path = Path(path)
+    if path.exists() and not path.is_file() and not path.is_dir():  # /dev/zero would be read forever
+        raise ConfigError(f"{what} {str(path)!r} is not a regular file")
     try:
         raw = path.read_bytes()
     except OSError as exc:
