@@ -36,6 +36,10 @@ class FeedbackLinearization:
         Produces u_c once per control period.
     """
 
+    #: ``torque_for`` steps (nv, N) columns and ``stack`` merges controllers (a subclass that
+    #: redefines ``torque_for`` for (nv,) vectors says False: its runs go one at a time)
+    columns = True
+
     def __init__(self, model, law: AuxiliaryLaw):
         if model.nq != model.nv:
             raise ConfigError(
@@ -104,6 +108,8 @@ class FeedbackLinearization:
         """
         controllers = list(controllers)
         first = controllers[0]
+        if not cls.columns:
+            raise NotBatchable(f"{cls.__name__} steps one run at a time")
         for c in controllers:
             if type(c) is not cls or not same_dynamics(c.model.model, first.model.model):
                 raise NotBatchable("the columns of a batch need one controller model and plain eq. (10)")

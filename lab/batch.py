@@ -58,6 +58,7 @@ def group_key(exp: Experiment) -> str:
     and duration, and whether the joints have stops (their mode, restitution and the collision
     checks are per run)."""
     shared = {**model_key(exp), "armature_in_controller": exp.armature_in_controller if exp.actuators else None,
+              "controller_model": exp.model,
               "loop": dataclasses.asdict(exp.loop), "duration": exp.duration,
               "stops": exp.plant.joint_limits != "off"}
     return json.dumps(shared, sort_keys=True, default=str)
@@ -120,8 +121,11 @@ def plan(experiments, batch: int | None = None, spread: int = 1) -> Plan:
     return Plan(batches, single)
 
 
-def _hooks_reason(prepared) -> str | None:
-    """Why a prepared run cannot be a column of a batch: a plant hook without a column form."""
+def _columns_reason(prepared) -> str | None:
+    """Why a prepared run cannot be a column of a batch: its controller or a plant hook steps one
+    run at a time (their declaration, ``columns``)."""
+    if not getattr(prepared.controller, "columns", False):
+        return f"the controller {type(prepared.controller).__name__} steps one run at a time"
     for hook in prepared.plant.perturbations:
         if not getattr(hook, "columns", False):
             return f"plant hook {type(hook).__name__} steps one run at a time"
@@ -154,7 +158,7 @@ def run_experiments(experiments, batch: int | None = None, threads: int | None =
             except ArmlawsError as exc:
                 outcomes[i] = exc
                 continue
-            reason = _hooks_reason(prepared)
+            reason = _columns_reason(prepared)
             if reason is not None:
                 the_plan.move_to_single(i, reason)
             else:
