@@ -93,6 +93,8 @@ def single_reason(exp: Experiment) -> str | None:
         return "the reference feedforward and the MPC preview are not batched"
     if exp.actuators is not None:  # their armature changes both models, their envelope the torque
         return "actuator models are not batched"
+    if not exp.sensing.is_default() or {"counts", "measurement_delay", "actuation_delay"} & set(exp.plant.active()):
+        return "estimators, delays, counts and command interfaces are not batched (armlaws.lab.sensing)"
     if not integrators.INTEGRATORS.entry(exp.loop.integrator).data.get("inline"):
         return f"integrator {exp.loop.integrator!r}: batches step semi-implicit Euler only"
     return None

@@ -9,6 +9,7 @@ This is what ``armlaws simulate`` runs, and it is as short from Python::
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -19,6 +20,8 @@ from armlaws.ctrl.computed_torque import FeedbackLinearization
 from armlaws.ctrl.feedforward import with_reference
 from armlaws.ctrl.laws import LAWS, check_params
 from armlaws.ctrl.laws import make as make_law
+from armlaws.lab import sensing
+from armlaws.lab.sensing import SensingSettings
 from armlaws.sim.actuators.actuator import Actuator
 from armlaws.sim.actuators.build import actuator
 from armlaws.sim.errors import ConfigError, RunStopped, SimulationDiverged
@@ -139,6 +142,9 @@ class Experiment(Settings):
                                 help="add the reference feedforward r'' + r' + r; the law acts on the error")
     preview: bool = setting(False, check=Boolean(), flag="--preview",
                             help="--law mpc: fill eq. (9)'s R_s with the future reference")
+    sensing: SensingSettings = setting(default_factory=SensingSettings, check=Nested(SensingSettings),
+                                       help="estimator, computation delay and command interface, defaults "
+                                            "today's controller ([sensing], armlaws.lab.sensing)")
 
     def validate(self):
         check_samples(self.duration, self.loop.control_period)
@@ -149,6 +155,7 @@ class Experiment(Settings):
                               "starts at rest on its path")
         if self.task is not None and not isinstance(self.task, (dict, str, Path)):
             raise ConfigError(f"task={self.task!r} must be a table of task settings or a TOML file")
+        sensing.check_experiment(self)
 
 
 @dataclass
@@ -269,10 +276,11 @@ def run(exp: Experiment, plant=None) -> Result:
     model = robot.copy()
     if motors is not None and exp.armature_in_controller:
         model.model.armature = motors.armature()  # eq. (10) with N^2 J_m on M's diagonal
-    controller = build_controller(exp, model, reference)
+    controller = sensing.wrap_controller(exp, build_controller(exp, model, reference), robot, motors)
     q0, q0_source = start_of(exp, robot, reference)
     if plant is None:
-        plant = build_plant(robot, exp.plant, exp.loop.physics_dt, q0, actuator=motors)
+        plant = build_plant(robot, sensing.plant_settings(exp), exp.loop.physics_dt, q0,
+                            actuator=sensing.plant_input(exp, robot, motors, q0))
     start = time.perf_counter()
     error = None
     try:
@@ -307,6 +315,7 @@ def result_of(exp: Experiment, robot: Robot, controller, plant, reference, traje
         "start": {"q0_rad": np.asarray(q0, float).tolist(), "source": q0_source},
         "effort_scale": np.asarray(exp.effort_scale, dtype=float).tolist(),
         "perturbations": exp.plant.describe(),
+        **({} if exp.sensing.is_default() else {"sensing": dataclasses.asdict(exp.sensing)}),
         "joints": joint_metrics(trajectory, reference, robot.limits.effort),
     }
     tool_path = tool_tracking.track(robot, trajectory, reference)

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 from armlaws.ctrl.laws import LAWS, check_params, parameters
 from armlaws.lab.experiment import Experiment
+from armlaws.lab.sensing import SensingSettings
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.fields import build, check_keys, field_names
 from armlaws.sim.io.toml_file import read_toml
@@ -47,7 +48,7 @@ from armlaws.sim.loop import LoopSettings
 from armlaws.sim.perturbations import PlantSettings, TorqueDisturbance
 from armlaws.sim.references.tasks import KINDS
 
-TABLES = ("law_params", "loop", "plant")
+TABLES = ("law_params", "loop", "plant", "sensing")
 
 
 def read(path) -> dict:
@@ -112,6 +113,7 @@ def experiment_from_dict(data: dict, source: str | None = "config"):
             elif not isinstance(d, TorqueDisturbance):
                 raise ConfigError(say(f"plant.disturbances[{i}] must be a table ([[plant.disturbances]])"))
     kwargs["plant"] = _build(PlantSettings, plant, "plant", where, source)
+    kwargs["sensing"] = _build(SensingSettings, data.get("sensing", {}), "sensing", where, source)
     try:
         return Experiment(**kwargs)
     except ConfigError as exc:

@@ -19,6 +19,7 @@ from armlaws.lab.cli import options, views
 from armlaws.lab.experiment import Experiment
 from armlaws.lab.experiment_file import experiment_from_dict, merge, read
 from armlaws.lab.outputs import prepare_file, prepare_folder, write_run
+from armlaws.lab.sensing import SensingSettings
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.fields import field_info
 from armlaws.sim.loop import LoopSettings
@@ -62,6 +63,8 @@ def add_arguments(p) -> None:
     opts += options.add_settings(p.add_argument_group("loop"), LoopSettings, ("loop",))
     opts += options.add_settings(p.add_argument_group("plant perturbations (all off by default)"),
                                  PlantSettings, ("plant",))
+    opts += options.add_settings(p.add_argument_group("sensing: estimator, computation delay, command "
+                                                      "(default: today's controller)"), SensingSettings, ("sensing",))
     law_opts = add_law_options(p.add_argument_group("law settings (default: the law's own)"))
     views.add_simulate_arguments(p)
     p.set_defaults(options=opts + law_opts, law_options=law_opts)

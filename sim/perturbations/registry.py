@@ -24,6 +24,12 @@ PERTURBATIONS.add("disturbances", "armlaws.sim.perturbations.disturbance:EFFECT"
                   help="torque steps, pulses and band-limited noise on chosen joints")
 PERTURBATIONS.add("encoder", "armlaws.sim.perturbations.encoder:EFFECT",
                   help="noise and quantization of the measured q and v")
+PERTURBATIONS.add("counts", "armlaws.sim.perturbations.counts:EFFECT",
+                  help="encoder counts per joint instead of q and v (v not measured)")
+PERTURBATIONS.add("measurement_delay", "armlaws.sim.perturbations.measurement_delay:EFFECT",
+                  help="the controller sees the measurement of some time ago")
+PERTURBATIONS.add("actuation_delay", "armlaws.sim.perturbations.actuation_delay:EFFECT",
+                  help="the joints receive the torque of some time ago (physics grid), with jitter")
 
 
 def effects() -> list:

@@ -1,0 +1,156 @@
+"""The ``[sensing]`` table of an experiment: estimator, computation delay and command interface,
+and how ``run`` builds the controller and the plant input from it.
+
+``SensingSettings`` is assembled from the registries, like ``PlantSettings``: ``estimator``,
+``computation_delay`` and ``interface`` (the command interface), then every field of every estimator's and command's
+settings class (``armlaws.ctrl.estimators.registry.ESTIMATORS``,
+``armlaws.ctrl.commands.registry.COMMANDS``). The sensor itself (encoder counts), the measurement
+delay and the actuation delay are plant effects (``[plant]``: ``counts_per_rad``,
+``measurement_delay``, ``actuation_delay``, ``delay_jitter``). With the defaults (``true``, no
+delay, ``torque``) nothing is wrapped: runs are those of before, bit for bit.
+
+A computation delay of d whole control periods is the controller's queue of d samples
+(``armlaws.ctrl.sensed``); the rest of it (a set time within a period) delays the command on the
+physics grid, added to the plant's ``actuation_delay``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from armlaws.ctrl.commands.registry import COMMANDS
+from armlaws.ctrl.commands.registry import classes as command_classes
+from armlaws.ctrl.estimators.registry import ESTIMATORS
+from armlaws.ctrl.estimators.registry import classes as estimator_classes
+from armlaws.ctrl.estimators.registry import make as make_estimator
+from armlaws.ctrl.sensed import SensedController
+from armlaws.sim.actuators.position_servo import PositionServo
+from armlaws.sim.actuators.voltage_drive import VoltageDrive
+from armlaws.sim.errors import ConfigError
+from armlaws.sim.fields import Number, OneOf, Settings, field_names, setting
+from armlaws.sim.perturbations.counts import counts_per_rad_of
+
+TIME_TOLERANCE = 1e-9  # [s]
+
+CORE = [
+    ("estimator", str, setting("true", check=OneOf(ESTIMATORS), flag="--estimator",
+                               help="what the law reads: the measured state (true, default) or an estimate")),
+    ("computation_delay", float, setting(0.0, unit="s", check=Number(lo=0.0), flag="--computation-delay",
+                                         help="u_c computed at a sample acts this much later: whole control "
+                                              "periods as samples, the rest on the physics grid (default 0)")),
+    ("interface", str, setting("torque", check=OneOf(COMMANDS), flag="--command",
+                             help="what the controller sends: torque (default), voltage, position set-points")),
+]
+
+
+class _SensingBase(Settings):
+    def is_default(self) -> bool:
+        """True when nothing is wrapped (today's controller)."""
+        return self.estimator == "true" and self.computation_delay == 0 and self.interface == "torque"
+
+    def delay_split(self, control_period: float) -> tuple:
+        """(whole control periods [samples], the rest [s]) of the computation delay."""
+        d = self.computation_delay / control_period
+        whole = math.floor(d + 1e-9)
+        rest = max(0.0, self.computation_delay - whole * control_period)
+        return whole, (rest if rest > TIME_TOLERANCE else 0.0)
+
+
+def _sensing_settings_class():
+    fields = list(CORE)
+    seen = {name for name, *_ in CORE}
+    for cls in estimator_classes() + command_classes():
+        for f in dataclasses.fields(cls.settings_class):
+            if f.name in seen:
+                continue
+            seen.add(f.name)
+            fields.append((f.name, f.type, dataclasses.field(default=f.default, metadata=f.metadata)))
+    cls = dataclasses.make_dataclass("SensingSettings", fields, bases=(_SensingBase,), frozen=True,
+                                     namespace={"__module__": __name__})
+    cls.__doc__ = "Estimator, computation delay and command interface (defaults: today's controller)."
+    return cls
+
+
+SensingSettings = _sensing_settings_class()
+
+
+def check_experiment(exp) -> None:
+    """Rules across the experiment's tables: ConfigError naming the settings that clash."""
+    s, plant = exp.sensing, exp.plant
+    counts = "counts" in plant.active()
+    if s.estimator == "true" and counts and not plant.measure_velocity:
+        raise ConfigError("estimator 'true' reads the measured velocity, which encoder counts do not give: "
+                          "choose an estimator (--estimator) or measure_velocity")
+    if s.estimator != "true" and exp.loop.linearize_at == "physics":
+        raise ConfigError(f"estimator {s.estimator!r} knows the state at the samples only, so eq. (10) cannot be "
+                          "evaluated between them: use linearize_at = \"control\" (--linearize-at control)")
+    for name, value in (("sensing.computation_delay", s.computation_delay),
+                        ("plant.measurement_delay", plant.measurement_delay),
+                        ("plant.actuation_delay", plant.actuation_delay),
+                        ("plant.delay_jitter", plant.delay_jitter)):
+        if value >= exp.duration:
+            raise ConfigError(f"{name}={value!r} s must be shorter than the run (duration={exp.duration!r} s)")
+    if s.interface == "voltage" and exp.actuators is None:
+        raise ConfigError("command 'voltage' needs the joints' motors: set actuators (--actuators robot)")
+    if s.interface == "position":
+        ratio = s.servo_period / exp.loop.physics_dt
+        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+            raise ConfigError(f"servo_period={s.servo_period!r} s must be a whole number of physics steps "
+                              f"(physics_dt={exp.loop.physics_dt!r} s)")
+
+
+def plant_settings(exp):
+    """The experiment's plant settings with the sub-period part of the computation delay added
+    to the actuation delay."""
+    _, rest = exp.sensing.delay_split(exp.loop.control_period)
+    if rest == 0.0:
+        return exp.plant
+    return dataclasses.replace(exp.plant, actuation_delay=exp.plant.actuation_delay + rest)
+
+
+def counts_of(exp, robot) -> np.ndarray:
+    """[counts/rad] per joint of the experiment's sensor (zeros: no counts)."""
+    value = exp.plant.counts_per_rad
+    if isinstance(value, str) or np.any(np.asarray(value, float) > 0):
+        return counts_per_rad_of(robot, value)
+    return np.zeros(robot.nv)
+
+
+def wrap_controller(exp, controller, robot, motors):
+    """``controller`` with the experiment's estimator, computation delay and command interface;
+    ``controller`` itself when the sensing settings are the defaults."""
+    s = exp.sensing
+    if s.is_default():
+        return controller
+    counts = counts_of(exp, robot)
+    quantum = np.where(counts > 0, 1.0 / np.where(counts > 0, counts, 1.0), 0.0)
+    params = {k: getattr(s, k) for k in field_names(type(s))}
+    estimator = None if s.estimator == "true" else make_estimator(
+        s.estimator, exp.loop.control_period, quantum, **params)
+    whole, _ = s.delay_split(exp.loop.control_period)
+    command = None
+    if s.interface == "voltage":
+        command = COMMANDS.load("voltage")(motors)
+    elif s.interface == "position":
+        command = COMMANDS.load("position")(counts)
+    return SensedController(controller, estimator, whole, command)
+
+
+def plant_input(exp, robot, motors, q0):
+    """What the plant takes the command with: ``motors`` (a torque, or None: ideal torque
+    sources), the motors driven by a voltage, or the arm's own position servo."""
+    s = exp.sensing
+    if s.interface == "voltage":
+        return VoltageDrive(motors)
+    if s.interface == "position":
+        model = pin.Model(robot.model)
+        if motors is not None:
+            model.armature = motors.armature()
+        inertia = np.diag(pin.crba(model, model.createData(), np.asarray(q0, float))).copy()
+        return PositionServo(inertia, s.servo_bandwidth, s.servo_damping, s.servo_integral, s.servo_period,
+                             counts_of(exp, robot), motors)
+    return motors
