@@ -58,7 +58,8 @@ class SensedController:
         """u_c [rad], shape (nv,), from the measurement ``(q, v)`` (module docstring)."""
         if self.estimator is not None:
             q, v = self.estimator.update(t, q, self._held, v_meas=v)
-            self._estimate = (q, v)
+            if not self.estimator.passes_state:  # an estimate exists at the samples only: held
+                self._estimate = (q, v)
         u = self.inner.update(t, q, v, q_ref)
         if self.delay:
             self._queue.append(np.array(u, dtype=float))

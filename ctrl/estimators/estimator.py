@@ -41,6 +41,7 @@ class Estimator:
 
     name = "estimator"
     settings_class = None
+    passes_state = False  # True: the estimate is the measured state itself, at any instant (``true``)
 
     def __init__(self, settings, control_period: float, q_quantum):
         self.settings = settings

@@ -19,6 +19,7 @@ class TrueState(Estimator):
 
     name = "true"
     settings_class = TrueStateSettings
+    passes_state = True
 
     def reset(self, q0) -> None:
         pass
