@@ -19,6 +19,7 @@ import numpy as np
 from armlaws.lab.experiment import Experiment, run
 from armlaws.lab.studies import mpc_reading as reading
 from armlaws.lab.studies import physical_arm
+from armlaws.lab.studies import sensing as sensing_study
 from armlaws.lab.studies.claims import STUDY_KEYS, held_torque_comparison, horizon_study, wu_study
 from armlaws.lab.studies.mpc_reading import TABLE3_READINGS as MPC_READINGS
 from armlaws.lab.studies.mpc_reading_report import conclusion, mpc_reading_study, write_mpc_reading
@@ -105,6 +106,7 @@ def reproduce(out) -> dict:
     _write_held(out, held)
     physical = physical_arm.study()
     _write_physical_arm(out, physical)
+    sensing_study.write(out)  # sensing.md, .csv, .png: counts, estimators, delays, the MK4 route
 
     summary = _summary(rows, ours, spread, candidates, horizons, wu_rows, held, steps)
     summary["mpc_readings"] = study["readings"]

@@ -1,0 +1,125 @@
+"""The linear loop of a law on one feedback-linearized joint with a delayed, held torque command.
+
+The nonlinear loop with eq. (10) evaluated at the sample and held (``linearize_at="control"``)
+commands per joint the acceleration ``a(k) = u_c(k) - v(k) - q(k)`` (eq. 10: the torque
+``M a + h`` makes ``q'' = a`` while it acts); a delay tau of the command (computation plus
+actuation) makes ``a(k)`` act on ``[kT + tau, (k+1)T + tau]``. With ``tau = m T + theta``
+(``0 <= theta < T``) the joint (``q'' = a``, exact between samples) moves over one period as
+
+    x(k+1) = Phi x(k) + g(theta) a(k-m-1) + h(theta) a(k-m),      Phi = [[1, T], [0, 1]]
+    g = [(T^2 - (T - theta)^2) / 2, theta],   h = [(T - theta)^2 / 2, T - theta]
+
+A law is a discrete linear controller from ``(q, v, r)`` to u_c (``law_controller``); the loop's
+state is the joint's, the law's and the queue of commands. Broken at the command a, the loop
+gain ``L(z) = -K(z) P(z)`` (P the undelayed joint, K the law with the ``- v - q`` of eq. 10)
+gives python-control's margins (``control.margin``): a delay consumes the phase margin PM at
+the crossover w_c, so ``tau_max = PM / w_c``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class LawController:
+    """``xc(k+1) = A xc + B [q, v, r]``, ``u(k) = C xc + D [q, v, r]``; shapes (n, n), (n, 3), (n,), (3,)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+
+
+def law_controller(law) -> LawController:
+    """The linear form of an MPC (``armlaws.ctrl.mpc.MPC``) or H-infinity (``armlaws.ctrl.hinf.Hinf``) law
+    around rest at 0 (both are linear: ``ctrl.linear_loop``, ``Hinf.update``)."""
+    name = law.name
+    if name == "mpc":
+        d = law.design
+        K = np.asarray(d.K_mpc, float)
+        if law.settings.incremental:  # u(k) = u(k-1) + K_y r - K_x x(k) - K_p x(k-1); xc = [x(k-1), u(k-1)]
+            K_x, K_p = K[:2] + K[2] * np.array([1.0, 0.0]), -K[:2]
+            A = np.zeros((3, 3))
+            A[2, :2], A[2, 2] = -K_p, 1.0
+            B = np.zeros((3, 3))
+            B[0, 0] = B[1, 1] = 1.0
+            B[2, :2], B[2, 2] = -K_x, d.K_y
+            C = np.array([-K_p[0], -K_p[1], 1.0])
+            D = np.array([-K_x[0], -K_x[1], d.K_y])
+            return LawController(A, B, C, D)
+        return LawController(np.zeros((0, 0)), np.zeros((0, 3)), np.zeros(0), np.array([-K[0], -K[1], d.K_y]))
+    if name == "hinf":  # u = K_d(z) e, e = r - q
+        At, Bk, Ct, Dk = law.row_form
+        A = np.asarray(At).T
+        n = A.shape[0]
+        B = np.zeros((n, 3))
+        B[:, 0], B[:, 2] = -Bk, Bk
+        return LawController(A, B, np.asarray(Ct), np.array([-Dk, 0.0, Dk]))
+    raise ValueError(f"no linear form for law {name!r}")
+
+
+def delayed_loop(ctrl: LawController, T: float, tau: float):
+    """``(A, b, c)``: ``z(k+1) = A z(k) + b r``, ``q(k) = c z(k)``, the loop with command delay tau [s]."""
+    m = int(np.floor(tau / T + 1e-9))
+    theta = max(0.0, tau - m * T)
+    g = np.array([(T * T - (T - theta) ** 2) / 2, theta])
+    h = np.array([(T - theta) ** 2 / 2, T - theta])
+    nc = ctrl.A.shape[0]
+    nq = m + 1  # a(k-1) .. a(k-m-1)
+    n = 2 + nc + nq
+    A = np.zeros((n, n))
+    b = np.zeros(n)
+    # a(k) as a row over z and r: u(k) - v - q
+    a_row = np.zeros(n)
+    a_row[:2] = ctrl.D[:2] - 1.0
+    a_row[2:2 + nc] = ctrl.C
+    a_r = ctrl.D[2]
+    A[:2, :2] = [[1.0, T], [0.0, 1.0]]
+    oldest = 2 + nc + m  # a(k-m-1)
+    A[:2, oldest] += g
+    if m == 0:  # a(k-m) = a(k), computed now
+        A[:2] += np.outer(h, a_row)
+        b[:2] += h * a_r
+    else:
+        A[:2, 2 + nc + m - 1] += h
+    A[2:2 + nc, :2] = ctrl.B[:, :2]
+    A[2:2 + nc, 2:2 + nc] = ctrl.A
+    b[2:2 + nc] = ctrl.B[:, 2]
+    A[2 + nc] = a_row  # the queue: a(k) enters, the others move on
+    b[2 + nc] = a_r
+    for i in range(1, nq):
+        A[2 + nc + i, 2 + nc + i - 1] = 1.0
+    c = np.zeros(n)
+    c[0] = 1.0
+    return A, b, c
+
+
+def loop_gain(ctrl: LawController, T: float):
+    """``L(z) = -K(z) P(z)`` broken at the command a (undelayed), a python-control discrete system."""
+    import control  # python-control loads in about 1 s: only for this analysis
+
+    P = control.ss(np.array([[1.0, T], [0.0, 1.0]]), np.array([[T * T / 2], [T]]), np.eye(2), np.zeros((2, 1)), T)
+    nc = ctrl.A.shape[0]
+    if nc:
+        K = control.ss(ctrl.A, ctrl.B[:, :2], ctrl.C[None, :], ctrl.D[None, :2], T)
+    else:
+        K = control.ss([], [], [], ctrl.D[None, :2], T)
+    K_full = K + control.ss([], [], [], np.array([[-1.0, -1.0]]), T)
+    return -control.series(P, K_full)
+
+
+def delay_margin(ctrl: LawController, T: float) -> dict:
+    """python-control's margins of ``loop_gain`` and the delay margin PM / w_c [s].
+
+    ``control.margin`` is ``control.stability_margins``' first four figures; its default method
+    (``poly``) finds no gain crossover on the MPC's loop (whose gain is large and of phase near
+    +90 deg at low frequency: conditionally stable), so the frequency-response method is used.
+    """
+    import control  # python-control loads in about 1 s: only for this analysis
+
+    gm, pm, _, wcg, wcp, _ = control.stability_margins(loop_gain(ctrl, T), method="frd")
+    return {"gain_margin": float(gm), "phase_margin_deg": float(pm), "crossover_rad_s": float(wcp),
+            "delay_margin_s": float(np.radians(pm) / wcp)}

@@ -1,0 +1,329 @@
+"""Table III's step as the controller sees the arm: encoder counts, estimators, delays, the MK4 route.
+
+Three parts, all on the paper's plant (no joint stops, no contacts) with eq. (10) evaluated at
+the sample and held (``linearize_at = "control"``: a digital torque controller, the only kind
+that can read an estimate; the paper's own row, eq. (10) between samples, is shown first):
+
+1. ``SENSING``: Table III's four figures (shoulder) for MPC and H-infinity with (1) the true
+   state, (2) the ED7220C's encoder counts (``urdf/ed7220c.toml``, ``counts_per_rad = "robot"``)
+   and a backward difference, (3) counts and a filtered difference, (4) counts and the Kalman
+   filter.
+2. The delay margin of each law: the largest delay of the command (computation plus actuation,
+   on the 1 ms physics grid) before the step's overshoot exceeds 25 %, and before the loop loses
+   stability, from the nonlinear loop (bisection on the grid) and from the linear loop of
+   ``armlaws.ctrl.delay_loop`` (the same sweep on its exact discrete model, and python-control's
+   phase margin over the crossover, PM / w_c).
+3. The MK4 route: outer laws sending u_c as position set-points (in counts) to the arm's own
+   PID servo at the ED-MK4's rate (one ``pa`` query and reply about 11 ms at 9600 bit/s, five
+   joints about 55 ms: a 55 ms outer period, and the set-points of one poll sent during the next:
+   one period of computation delay), with counts and a backward difference; the best step found.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from armlaws.ctrl.delay_loop import delay_margin, delayed_loop, law_controller
+from armlaws.ctrl.laws import make as make_law
+from armlaws.ctrl.linear_loop import step_response
+from armlaws.lab.experiment import Experiment, run
+from armlaws.lab.studies.paper import DEFINITIONS
+from armlaws.sim.io.atomic import write_text
+from armlaws.sim.loop import LoopSettings
+from armlaws.sim.perturbations import PlantSettings
+from armlaws.viz.sensing_plot import save_sensing
+from armlaws.viz.tables import write_csv
+
+LAWS = {"mpc": 8.0, "hinf": 15.0}  # [s] simulated, as Table III's runs
+JOINT = "shoulder"  # Table III's figures are the shoulder's (all joints respond alike)
+FIGURES = tuple(DEFINITIONS.values())  # rise 0-100 %, peak, settling 5 %, overshoot
+HELD = LoopSettings(linearize_at="control")
+COUNTS = {"counts_per_rad": "robot"}
+# name -> (title, plant fields, sensing fields, loop)
+SENSING = {
+    "paper": ("true state, eq. (10) between samples (the paper's loop)", {}, {}, LoopSettings()),
+    "true": ("(1) true state", {}, {}, HELD),
+    "backward": ("(2) counts + backward difference", COUNTS, {"estimator": "backward-difference"}, HELD),
+    "filtered": ("(3) counts + filtered difference", COUNTS, {"estimator": "filtered-difference"}, HELD),
+    "kalman": ("(4) counts + Kalman", COUNTS, {"estimator": "kalman"}, HELD),
+}
+TARGET_PCT, TARGET_PP = 5.0, 0.5  # issue 22: within 5 % (0.5 pp for overshoot) of the true state
+OVERSHOOT_LIMIT = 25.0  # [%] the delay margin's first criterion
+DELAY_GRID = 0.001  # [s] the physics step: delays are searched on it
+DELAY_MAX = {"mpc": 0.256, "hinf": 1.024}  # [s] upper ends of the searches
+MK4_PERIOD = 0.055  # [s] five `pa` queries and replies at 9600 bit/s, about 11 ms each
+MK4_OUTER = {  # outer law -> law_params: u_c = r + kp (r - q) - kd v sent as the set-point
+    "set-point = reference": {"kp": 0.0, "kd": 0.0},
+    "PD kp 0.5": {"kp": 0.5, "kd": 0.0},
+    "PD kp 1, kd 0.2": {"kp": 1.0, "kd": 0.2},
+    "PD kp 2, kd 0.5": {"kp": 2.0, "kd": 0.5},
+}
+PAPER_PLANT = {"joint_limits": "off", "collisions": "off"}
+
+
+def figures(result) -> dict:
+    m = result.metrics["joints"][JOINT]
+    return {k: m[k] for k in FIGURES}
+
+
+def sensing_experiment(law: str, config: str) -> Experiment:
+    _, plant, sensing, loop = SENSING[config]
+    return Experiment(law=law, reference="step", amplitude=1.0, duration=LAWS[law],
+                      plant=PlantSettings(**PAPER_PLANT, **plant), sensing=sensing, loop=loop)
+
+
+def sensing_rows() -> list:
+    """One row per law and configuration: the four figures, and their differences from (1)."""
+    rows = []
+    for law in LAWS:
+        base = None
+        for config, (title, *_) in SENSING.items():
+            result = run(sensing_experiment(law, config))
+            f = figures(result)
+            if config == "true":
+                base = f
+            row = {"law": law, "config": config, "title": title, **f, "diverged": result.error is not None,
+                   "result": result}
+            if base is not None and config != "true":
+                row.update(_differences(f, base))
+            rows.append(row)
+    return rows
+
+
+def _differences(f, base) -> dict:
+    out = {}
+    for k in FIGURES:
+        if f[k] is None or base[k] is None:
+            out[f"d_{k}"] = None
+        elif k == "overshoot_pct":
+            out[f"d_{k}"] = f[k] - base[k]  # [pp]
+        else:
+            out[f"d_{k}"] = 100.0 * (f[k] - base[k]) / base[k]  # [%]
+    return out
+
+
+def within_target(row) -> bool:
+    return all(row.get(f"d_{k}") is not None and abs(row[f"d_{k}"]) <= (TARGET_PP if k == "overshoot_pct"
+                                                                        else TARGET_PCT) for k in FIGURES)
+
+
+# -- delay margins ------------------------------------------------------------------------
+
+
+def _delay_run(law: str, delay: float):
+    exp = Experiment(law=law, reference="step", amplitude=1.0, duration=LAWS[law],
+                     plant=PlantSettings(**PAPER_PLANT, actuation_delay=delay), loop=HELD)
+    return run(exp)
+
+
+def _swing(q) -> float:
+    """Peak-to-peak [rad] of ``q`` about its straight-line fit (a slow creep is not a swing)."""
+    k = np.arange(len(q), dtype=float)
+    return float(np.ptp(q - np.polyval(np.polyfit(k, q, 1), k)))
+
+
+def unstable(q) -> bool:
+    """The response does not settle: non-finite, or its swing about a straight line over the last
+    quarter of the run is at least SUSTAINED (0.9) of the swing over the quarter before and above 1 mrad (a
+    growing or sustained oscillation; H-infinity's slow creep to its target is not one)."""
+    if not np.all(np.isfinite(q)):
+        return True
+    n = len(q)
+    late, before = _swing(q[3 * n // 4:]), _swing(q[n // 2:3 * n // 4])
+    return bool(late >= SUSTAINED * before and late > 1e-3)
+
+
+SUSTAINED = 0.9  # [1] a swing that keeps this share of itself over a quarter of the run does not decay
+_CACHE: dict = {}
+
+
+def nonlinear_verdicts(law: str, delay: float, joint: str = JOINT) -> tuple:
+    """(overshoot [%] or None, unstable) of ``joint``'s nonlinear step with command delay ``delay`` [s]."""
+    key = (law, round(delay / DELAY_GRID))
+    if key not in _CACHE:  # the searches (criteria, joints) share their runs
+        result = _delay_run(law, delay)
+        traj = result.trajectory
+        full = len(traj) == int(round(LAWS[law] / HELD.control_period)) + 1
+        _CACHE[key] = {j: (result.metrics["joints"][j]["overshoot_pct"],
+                           result.error is not None or not full or unstable(traj.q[:, i]))
+                       for i, j in enumerate(traj.joint_names)}
+    return _CACHE[key][joint]
+
+
+def linear_verdicts(law: str, delay: float, joint: str = JOINT) -> tuple:
+    """(overshoot [%], unstable) of the linear loop (``armlaws.ctrl.delay_loop``: any joint)."""
+    ctrl = law_controller(make_law(law))
+    A, b, c = delayed_loop(ctrl, HELD.control_period, delay)
+    n = int(round(LAWS[law] / HELD.control_period)) + 1
+    y = step_response(A, b, c, n)
+    rho = float(np.max(np.abs(np.linalg.eigvals(A))))
+    overshoot = max(0.0, 100.0 * (float(np.max(y)) - 1.0)) if np.all(np.isfinite(y)) else math.inf
+    return overshoot, rho >= 1.0
+
+
+def largest_delay(verdict, law: str, criterion: str, joint: str = JOINT) -> float:
+    """The largest delay on the 1 ms grid that passes ``criterion`` ("overshoot": at most 25 %,
+    "stable"), by bisection on [0, DELAY_MAX] (the criteria fail from one delay on: checked at
+    the ends)."""
+    def ok(steps):
+        overshoot, bad = verdict(law, steps * DELAY_GRID, joint)
+        if criterion == "stable":
+            return not bad
+        return not bad and overshoot is not None and overshoot <= OVERSHOOT_LIMIT
+
+    lo, hi = 0, int(round(DELAY_MAX[law] / DELAY_GRID))
+    if not ok(lo):
+        return 0.0
+    if ok(hi):
+        return math.inf
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo * DELAY_GRID
+
+
+DELAY_JOINTS = ("waist", "shoulder")  # the waist carries no gravity load; the shoulder the most
+
+
+def delay_rows() -> list:
+    """Per law: the largest delays from the nonlinear loop (per joint), the linear loop's sweep and
+    python-control's PM / w_c."""
+    rows = []
+    for law in LAWS:
+        margin = delay_margin(law_controller(make_law(law)), HELD.control_period)
+        row = {"law": law,
+               "overshoot_linear_s": largest_delay(linear_verdicts, law, "overshoot"),
+               "stable_linear_s": largest_delay(linear_verdicts, law, "stable"),
+               "pm_over_wc_s": margin["delay_margin_s"],
+               "phase_margin_deg": margin["phase_margin_deg"], "crossover_rad_s": margin["crossover_rad_s"]}
+        for joint in DELAY_JOINTS:
+            row[f"overshoot_{joint}_s"] = largest_delay(nonlinear_verdicts, law, "overshoot", joint)
+            row[f"stable_{joint}_s"] = largest_delay(nonlinear_verdicts, law, "stable", joint)
+        rows.append(row)
+    return rows
+
+
+# -- the MK4 route ------------------------------------------------------------------------
+
+
+def mk4_experiment(params: dict) -> Experiment:
+    return Experiment(law="pd", law_params=params, reference="step", amplitude=1.0, duration=LAWS["mpc"],
+                      plant=PlantSettings(**PAPER_PLANT, **COUNTS),
+                      loop=LoopSettings(control_period=MK4_PERIOD, linearize_at="control"),
+                      sensing={"estimator": "backward-difference", "interface": "position",
+                               "computation_delay": MK4_PERIOD})
+
+
+def mk4_rows() -> list:
+    rows = []
+    for name, params in MK4_OUTER.items():
+        result = run(mk4_experiment(params))
+        rows.append({"outer_law": name, **figures(result), "diverged": result.error is not None,
+                     "result": result})
+    return rows
+
+
+def best_mk4(rows) -> dict:
+    """The outer law with the shortest settling time (5 %) among those that settle with at most 25 %
+    overshoot."""
+    settled = [r for r in rows if r["settling_time_5pct_s"] is not None and not r["diverged"]
+               and r["overshoot_pct"] <= OVERSHOOT_LIMIT]
+    return min(settled, key=lambda r: r["settling_time_5pct_s"]) if settled else None
+
+
+def study() -> dict:
+    """Everything ``write`` reports: the sensing table, the delay margins, the MK4 route."""
+    return {"sensing": sensing_rows(), "delays": delay_rows(), "mk4": mk4_rows()}
+
+
+# -- the report -----------------------------------------------------------------------------
+
+TITLES = {"mpc": "MPC", "hinf": "H-infinity"}
+
+
+def _fmt(x, digits=3) -> str:
+    if x is None:
+        return "—"
+    if isinstance(x, float) and math.isinf(x):
+        return "> max"
+    return f"{x:.{digits}g}"
+
+
+def _diff(row, k) -> str:
+    d = row.get(f"d_{k}")
+    if d is None:
+        return ""
+    return f" ({d:+.2f} pp)" if k == "overshoot_pct" else f" ({d:+.1f} %)"
+
+
+def markdown(s: dict) -> str:
+    """sensing.md: the three tables and what they say, every number from ``s``."""
+    lines = ["# Table III's step as the controller sees the arm", "",
+             "The paper's plant (no joint stops, no contacts), 1 rad step on every joint, shoulder figures "
+             "(rise 0-100 %, peak, settling 5 %, overshoot). Rows (1)-(4): eq. (10) evaluated at the sample "
+             "and held over the 5 ms period (`linearize_at = \"control\"`), the only loop that can read an "
+             "estimate; the first row is the paper's loop. Counts: the ED7220C's estimated resolution "
+             "(`urdf/ed7220c.toml`, shoulder 2087 counts/rad). Differences from row (1): relative for times, "
+             "percentage points for overshoot.", ""]
+    lines += ["| law | sensing | t_r [s] | t_p [s] | t_s [s] | OS [%] |", "|---|---|---|---|---|---|"]
+    for r in s["sensing"]:
+        cells = [f"{_fmt(r[k], 4)}{_diff(r, k)}" for k in FIGURES]
+        lines.append(f"| {TITLES[r['law']]} | {r['title']} | " + " | ".join(cells) + " |")
+    lines.append("")
+    for law in LAWS:
+        kalman = next(r for r in s["sensing"] if r["law"] == law and r["config"] == "kalman")
+        verdict = "within" if within_target(kalman) else "NOT within"
+        lines.append(f"- {TITLES[law]}, counts + Kalman: {verdict} {TARGET_PCT:g} % ({TARGET_PP} pp for overshoot) "
+                     "of the true state.")
+    lines += ["", "## Delay margins", "",
+              "The largest delay of the command (computation plus actuation, one torque delay on the 1 ms "
+              f"physics grid, `actuation_delay`) before the step overshoots {OVERSHOOT_LIMIT:g} %, and before "
+              "it stops settling (a swing that does not decay), per law. Nonlinear: bisection on the grid, "
+              "per joint (the waist carries no gravity load, the shoulder the most). Linear: the exact "
+              "discrete loop of `armlaws.ctrl.delay_loop` (the joint `q'' = a`, the command "
+              "`a = u_c - v - q` held and delayed), and python-control's phase margin PM over the "
+              "crossover w_c of the same loop broken at the command.", "",
+              "| law | 25 % OS: waist | shoulder | linear | stable: waist | shoulder | linear | PM / w_c "
+              "(PM, w_c) |", "|---|---|---|---|---|---|---|---|"]
+    for r in s["delays"]:
+        ms = {k: (None if r[k] is None else 1000 * r[k]) for k in r if k.endswith("_s")}
+        lines.append(f"| {TITLES[r['law']]} | {_fmt(ms['overshoot_waist_s'])} ms | "
+                     f"{_fmt(ms['overshoot_shoulder_s'])} ms | {_fmt(ms['overshoot_linear_s'])} ms | "
+                     f"{_fmt(ms['stable_waist_s'])} ms | {_fmt(ms['stable_shoulder_s'])} ms | "
+                     f"{_fmt(ms['stable_linear_s'])} ms | {_fmt(ms['pm_over_wc_s'])} ms "
+                     f"({r['phase_margin_deg']:.1f} deg, {r['crossover_rad_s']:.3g} rad/s) |")
+    lines += ["", "The linear figures agree with each other (the sweep of the exact discrete loop and PM / w_c). "
+              "The nonlinear loop loses stability at a fraction of the linear margin: a delayed command "
+              "carries eq. (10)'s cancellation of gravity and inertia from where the arm was, so the joint "
+              "also feels `M^-1 (g(q(t - tau)) - g(q(t)))`, a spring of the order of the gravity stiffness "
+              "`M^-1 dg/dq` (against the unit stiffness of `q'' + q' + q = u_c`) acting through the delay, "
+              "which the linear loop of the linearized joint does not have; the waist feels it through the "
+              "coupling of M. This explanation is not yet checked by a linear loop that includes the term.", ""]
+    lines += ["## The MK4 route", "",
+              f"Outer laws sending u_c as position set-points, in whole counts, at the ED-MK4's rate "
+              f"({1000 * MK4_PERIOD:g} ms: five `pa` queries and replies at 9600 bit/s, about 11 ms each; "
+              "the set-points of one poll sent during the next, one period of computation delay), to the "
+              "arm's own PID servo (1 ms, bandwidth 20 rad/s, estimated gains), with counts and a backward "
+              "difference.", "",
+              "| outer law | t_r [s] | t_p [s] | t_s [s] | OS [%] |", "|---|---|---|---|---|"]
+    for r in s["mk4"]:
+        lines.append(f"| {r['outer_law']} | " + " | ".join(_fmt(r[k], 4) for k in FIGURES) + " |")
+    best = best_mk4(s["mk4"])
+    text = (f"{best['outer_law']}, settling in {best['settling_time_5pct_s']:.3g} s with "
+            f"{best['overshoot_pct']:.3g} % overshoot." if best else "none settles.")
+    lines += ["", f"Best (shortest settling, at most {OVERSHOOT_LIMIT:g} % overshoot): " + text, ""]
+    return "\n".join(lines)
+
+
+def write(out, s: dict | None = None) -> dict:
+    """Run the study (unless given) and write ``sensing.md``, ``sensing.csv`` and ``sensing.png``."""
+    out = Path(out)
+    s = study() if s is None else s
+    write_text(out / "sensing.md", markdown(s))
+    keys = ["law", "config", "title", *FIGURES, *(f"d_{k}" for k in FIGURES)]
+    write_csv(s["sensing"], keys, out / "sensing.csv")
+    save_sensing(s, out / "sensing.png", TITLES, JOINT)
+    return s
