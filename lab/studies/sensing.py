@@ -25,15 +25,25 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 from armlaws.ctrl.delay_loop import delay_margin, delayed_loop, law_controller
 from armlaws.ctrl.laws import make as make_law
 from armlaws.ctrl.linear_loop import step_response
-from armlaws.lab.experiment import Experiment, run
+from armlaws.lab.experiment import (
+    Experiment,
+    build_controller,
+    build_reference,
+    joint_metrics,
+    load_robot,
+    run,
+    start_of,
+)
 from armlaws.lab.studies.paper import DEFINITIONS
+from armlaws.sim.errors import SimulationDiverged
 from armlaws.sim.io.atomic import write_text
-from armlaws.sim.loop import LoopSettings
-from armlaws.sim.perturbations import PlantSettings
+from armlaws.sim.loop import LoopSettings, simulate
+from armlaws.sim.perturbations import PlantSettings, build_plant
 from armlaws.viz.sensing_plot import save_sensing
 from armlaws.viz.tables import write_csv
 
@@ -52,6 +62,7 @@ SENSING = {
 }
 TARGET_PCT, TARGET_PP = 5.0, 0.5  # issue 22: within 5 % (0.5 pp for overshoot) of the true state
 OVERSHOOT_LIMIT = 25.0  # [%] the delay margin's first criterion
+SMALL_STEP = 0.05  # [rad] a step small enough for the loop to stay near its linearization
 DELAY_GRID = 0.001  # [s] the physics step: delays are searched on it
 DELAY_MAX = {"mpc": 0.256, "hinf": 1.024}  # [s] upper ends of the searches
 MK4_PERIOD = 0.055  # [s] five `pa` queries and replies at 9600 bit/s, about 11 ms each
@@ -113,10 +124,27 @@ def within_target(row) -> bool:
 # -- delay margins ------------------------------------------------------------------------
 
 
-def _delay_run(law: str, delay: float):
-    exp = Experiment(law=law, reference="step", amplitude=1.0, duration=LAWS[law],
+def _delay_run(law: str, delay: float, gravity: bool = True, amplitude: float = 1.0):
+    """(trajectory, per-joint metrics, error) of the step with command delay ``delay`` [s]; without
+    ``gravity``, plant and controller both on the arm with its gravity set to zero (the check of
+    the explanation in ``markdown``)."""
+    exp = Experiment(law=law, reference="step", amplitude=amplitude, duration=LAWS[law],
                      plant=PlantSettings(**PAPER_PLANT, actuation_delay=delay), loop=HELD)
-    return run(exp)
+    if gravity:
+        result = run(exp)
+        return result.trajectory, result.metrics["joints"], result.error
+    robot = load_robot()
+    robot.model.gravity = pin.Motion.Zero()
+    reference = build_reference(exp, robot)
+    q0, _ = start_of(exp, robot, reference)
+    controller = build_controller(exp, robot.copy(), reference)
+    plant = build_plant(robot, exp.plant, exp.loop.physics_dt, q0)
+    error = None
+    try:
+        trajectory = simulate(plant, controller, reference, exp.duration, exp.loop, q0=q0).trajectory
+    except SimulationDiverged as exc:
+        trajectory, error = exc.trajectory, exc
+    return trajectory, joint_metrics(trajectory, reference, robot.limits.effort), error
 
 
 def _swing(q) -> float:
@@ -125,35 +153,46 @@ def _swing(q) -> float:
     return float(np.ptp(q - np.polyval(np.polyfit(k, q, 1), k)))
 
 
-def unstable(q) -> bool:
+def unstable(q, scale: float = 1.0) -> bool:
     """The response does not settle: non-finite, or its swing about a straight line over the last
     quarter of the run is at least SUSTAINED (0.9) of the swing over the quarter before and above 1 mrad (a
-    growing or sustained oscillation; H-infinity's slow creep to its target is not one)."""
+    growing or sustained oscillation; H-infinity's slow creep to its target is not one); 1 mrad per
+    radian of step (``scale``)."""
     if not np.all(np.isfinite(q)):
         return True
     n = len(q)
     late, before = _swing(q[3 * n // 4:]), _swing(q[n // 2:3 * n // 4])
-    return bool(late >= SUSTAINED * before and late > 1e-3)
+    return bool(late >= SUSTAINED * before and late > 1e-3 * scale)
 
 
 SUSTAINED = 0.9  # [1] a swing that keeps this share of itself over a quarter of the run does not decay
 _CACHE: dict = {}
 
 
-def nonlinear_verdicts(law: str, delay: float, joint: str = JOINT) -> tuple:
-    """(overshoot [%] or None, unstable) of ``joint``'s nonlinear step with command delay ``delay`` [s]."""
-    key = (law, round(delay / DELAY_GRID))
+# name -> (gravity, step amplitude [rad]): the nonlinear loops whose delay margins are searched
+VARIANTS = {"arm": (True, 1.0), "no_gravity": (False, 1.0), "small_step": (True, SMALL_STEP)}
+
+
+def nonlinear_verdicts(law: str, delay: float, joint: str | None = JOINT, variant: str = "arm") -> tuple:
+    """(overshoot [%] or None, unstable) of the nonlinear step with command delay ``delay`` [s]:
+    ``joint``'s, or with ``joint=None`` the arm's (the largest overshoot, unstable if any joint is)."""
+    key = (law, round(delay / DELAY_GRID), variant)
     if key not in _CACHE:  # the searches (criteria, joints) share their runs
-        result = _delay_run(law, delay)
-        traj = result.trajectory
+        gravity, amplitude = VARIANTS[variant]
+        traj, joints, error = _delay_run(law, delay, gravity, amplitude)
         full = len(traj) == int(round(LAWS[law] / HELD.control_period)) + 1
-        _CACHE[key] = {j: (result.metrics["joints"][j]["overshoot_pct"],
-                           result.error is not None or not full or unstable(traj.q[:, i]))
+        _CACHE[key] = {j: (joints[j]["overshoot_pct"],
+                           error is not None or not full or unstable(traj.q[:, i], amplitude))
                        for i, j in enumerate(traj.joint_names)}
-    return _CACHE[key][joint]
+    verdicts = _CACHE[key]
+    if joint is not None:
+        return verdicts[joint]
+    overshoots = [o for o, _ in verdicts.values()]
+    worst = None if any(o is None for o in overshoots) else max(overshoots)
+    return worst, any(bad for _, bad in verdicts.values())
 
 
-def linear_verdicts(law: str, delay: float, joint: str = JOINT) -> tuple:
+def linear_verdicts(law: str, delay: float, joint: str | None = JOINT, variant: str = "arm") -> tuple:
     """(overshoot [%], unstable) of the linear loop (``armlaws.ctrl.delay_loop``: any joint)."""
     ctrl = law_controller(make_law(law))
     A, b, c = delayed_loop(ctrl, HELD.control_period, delay)
@@ -164,12 +203,12 @@ def linear_verdicts(law: str, delay: float, joint: str = JOINT) -> tuple:
     return overshoot, rho >= 1.0
 
 
-def largest_delay(verdict, law: str, criterion: str, joint: str = JOINT) -> float:
+def largest_delay(verdict, law: str, criterion: str, joint: str | None = JOINT, variant: str = "arm") -> float:
     """The largest delay on the 1 ms grid that passes ``criterion`` ("overshoot": at most 25 %,
     "stable"), by bisection on [0, DELAY_MAX] (the criteria fail from one delay on: checked at
     the ends)."""
     def ok(steps):
-        overshoot, bad = verdict(law, steps * DELAY_GRID, joint)
+        overshoot, bad = verdict(law, steps * DELAY_GRID, joint, variant)
         if criterion == "stable":
             return not bad
         return not bad and overshoot is not None and overshoot <= OVERSHOOT_LIMIT
@@ -202,6 +241,9 @@ def delay_rows() -> list:
         for joint in DELAY_JOINTS:
             row[f"overshoot_{joint}_s"] = largest_delay(nonlinear_verdicts, law, "overshoot", joint)
             row[f"stable_{joint}_s"] = largest_delay(nonlinear_verdicts, law, "stable", joint)
+        for variant in ("no_gravity", "small_step"):
+            for criterion in ("overshoot", "stable"):
+                row[f"{criterion}_{variant}_s"] = largest_delay(nonlinear_verdicts, law, criterion, None, variant)
         rows.append(row)
     return rows
 
@@ -252,6 +294,10 @@ def _fmt(x, digits=3) -> str:
     return f"{x:.{digits}g}"
 
 
+def _ms(x) -> str:
+    return "—" if x is None else ("> max" if math.isinf(x) else f"{1000 * x:.0f}")
+
+
 def _diff(row, k) -> str:
     d = row.get(f"d_{k}")
     if d is None:
@@ -286,22 +332,25 @@ def markdown(s: dict) -> str:
               "discrete loop of `armlaws.ctrl.delay_loop` (the joint `q'' = a`, the command "
               "`a = u_c - v - q` held and delayed), and python-control's phase margin PM over the "
               "crossover w_c of the same loop broken at the command.", "",
-              "| law | 25 % OS: waist | shoulder | linear | stable: waist | shoulder | linear | PM / w_c "
-              "(PM, w_c) |", "|---|---|---|---|---|---|---|---|"]
-    for r in s["delays"]:
-        ms = {k: (None if r[k] is None else 1000 * r[k]) for k in r if k.endswith("_s")}
-        lines.append(f"| {TITLES[r['law']]} | {_fmt(ms['overshoot_waist_s'])} ms | "
-                     f"{_fmt(ms['overshoot_shoulder_s'])} ms | {_fmt(ms['overshoot_linear_s'])} ms | "
-                     f"{_fmt(ms['stable_waist_s'])} ms | {_fmt(ms['stable_shoulder_s'])} ms | "
-                     f"{_fmt(ms['stable_linear_s'])} ms | {_fmt(ms['pm_over_wc_s'])} ms "
-                     f"({r['phase_margin_deg']:.1f} deg, {r['crossover_rad_s']:.3g} rad/s) |")
-    lines += ["", "The linear figures agree with each other (the sweep of the exact discrete loop and PM / w_c). "
-              "The nonlinear loop loses stability at a fraction of the linear margin: a delayed command "
-              "carries eq. (10)'s cancellation of gravity and inertia from where the arm was, so the joint "
-              "also feels `M^-1 (g(q(t - tau)) - g(q(t)))`, a spring of the order of the gravity stiffness "
-              "`M^-1 dg/dq` (against the unit stiffness of `q'' + q' + q = u_c`) acting through the delay, "
-              "which the linear loop of the linearized joint does not have; the waist feels it through the "
-              "coupling of M. This explanation is not yet checked by a linear loop that includes the term.", ""]
+              "Nonlinear columns: the 1 rad step, per joint; the whole arm (every joint) without gravity "
+              f"(plant and eq. (10) both); the whole arm with a {SMALL_STEP:g} rad step. Delays in ms.", ""]
+    for criterion, title in (("overshoot", f"at most {OVERSHOOT_LIMIT:g} % overshoot"), ("stable", "settles")):
+        lines += [f"Largest delay at which the step {title}:", "",
+                  "| law | waist | shoulder | arm, no gravity | arm, small step | linear loop | PM / w_c (PM, w_c) |",
+                  "|---|---|---|---|---|---|---|"]
+        for r in s["delays"]:
+            cells = [r[f"{criterion}_{k}_s"] for k in ("waist", "shoulder", "no_gravity", "small_step", "linear")]
+            lines.append(f"| {TITLES[r['law']]} | " + " | ".join(_ms(c) for c in cells)
+                         + f" | {_ms(r['pm_over_wc_s'])} ({r['phase_margin_deg']:.1f} deg, "
+                           f"{r['crossover_rad_s']:.3g} rad/s) |")
+        lines.append("")
+    lines += ["The two linear figures agree with each other (the sweep of the exact discrete loop and "
+              "PM / w_c). The nonlinear loop under the 1 rad step loses its margin well before them: a "
+              "delayed command carries eq. (10)'s M(q), V(q, q') and g(q) from where the arm was, and during a "
+              "large, fast transient the arm has moved on (by q' tau), a residual the linear loop of the "
+              "linearized joint does not have. Checked: without gravity the margin grows, and with a "
+              f"{SMALL_STEP:g} rad step (the loop near its linearization) it approaches the linear one "
+              "(columns above).", ""]
     lines += ["## The MK4 route", "",
               f"Outer laws sending u_c as position set-points, in whole counts, at the ED-MK4's rate "
               f"({1000 * MK4_PERIOD:g} ms: five `pa` queries and replies at 9600 bit/s, about 11 ms each; "
