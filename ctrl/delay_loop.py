@@ -21,6 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 
 
 @dataclass(frozen=True)
@@ -61,26 +62,49 @@ def law_controller(law) -> LawController:
     raise ValueError(f"no linear form for law {name!r}")
 
 
-def delayed_loop(ctrl: LawController, T: float, tau: float):
-    """``(A, b, c)``: ``z(k+1) = A z(k) + b r``, ``q(k) = c z(k)``, the loop with command delay tau [s]."""
+def _held(T: float, theta: float, stiffness: float):
+    """``(Phi, g, h)`` of the joint ``q'' = b - kappa q`` over one period: b(k-m-1) held on
+    ``[0, theta]`` enters through g, b(k-m) on ``[theta, T]`` through h (shapes (2, 2), (2,), (2,))."""
+    Ap = np.array([[0.0, 1.0], [-stiffness, 0.0]])
+
+    def integral(span):  # (e^{Ap span}, int_0^span e^{Ap s} ds B)
+        block = np.zeros((3, 3))
+        block[:2, :2], block[1, 2] = Ap, 1.0
+        E = scipy.linalg.expm(block * span)
+        return E[:2, :2], E[:2, 2]
+
+    Phi, _ = integral(T)
+    E_rest, h = integral(T - theta)
+    _, g0 = integral(theta)
+    return Phi, E_rest @ g0, h
+
+
+def delayed_loop(ctrl: LawController, T: float, tau: float, stiffness: float = 0.0):
+    """``(A, b, c)``: ``z(k+1) = A z(k) + b r``, ``q(k) = c z(k)``, the loop with command delay tau [s].
+
+    ``stiffness`` kappa [1/s^2]: the joint's gravity stiffness ``(M^-1 dg/dq)_jj`` at the
+    operating point. Eq. (10) cancels gravity at the sample the command was computed at, so with
+    a delay the joint feels ``q'' = a(k-m) + kappa (q(k-m) - q(t))``: the command is
+    ``b = a + kappa q`` and the joint ``q'' = b - kappa q`` (module docstring for kappa = 0).
+    """
     m = int(np.floor(tau / T + 1e-9))
     theta = max(0.0, tau - m * T)
-    g = np.array([(T * T - (T - theta) ** 2) / 2, theta])
-    h = np.array([(T - theta) ** 2 / 2, T - theta])
+    Phi, g, h = _held(T, theta, stiffness)
     nc = ctrl.A.shape[0]
-    nq = m + 1  # a(k-1) .. a(k-m-1)
+    nq = m + 1  # b(k-1) .. b(k-m-1)
     n = 2 + nc + nq
     A = np.zeros((n, n))
     b = np.zeros(n)
-    # a(k) as a row over z and r: u(k) - v - q
+    # b(k) as a row over z and r: u(k) - v - q + kappa q
     a_row = np.zeros(n)
     a_row[:2] = ctrl.D[:2] - 1.0
+    a_row[0] += stiffness
     a_row[2:2 + nc] = ctrl.C
     a_r = ctrl.D[2]
-    A[:2, :2] = [[1.0, T], [0.0, 1.0]]
-    oldest = 2 + nc + m  # a(k-m-1)
+    A[:2, :2] = Phi
+    oldest = 2 + nc + m  # b(k-m-1)
     A[:2, oldest] += g
-    if m == 0:  # a(k-m) = a(k), computed now
+    if m == 0:  # b(k-m) = b(k), computed now
         A[:2] += np.outer(h, a_row)
         b[:2] += h * a_r
     else:
@@ -88,7 +112,7 @@ def delayed_loop(ctrl: LawController, T: float, tau: float):
     A[2:2 + nc, :2] = ctrl.B[:, :2]
     A[2:2 + nc, 2:2 + nc] = ctrl.A
     b[2:2 + nc] = ctrl.B[:, 2]
-    A[2 + nc] = a_row  # the queue: a(k) enters, the others move on
+    A[2 + nc] = a_row  # the queue: b(k) enters, the others move on
     b[2 + nc] = a_r
     for i in range(1, nq):
         A[2 + nc + i, 2 + nc + i - 1] = 1.0
@@ -97,21 +121,22 @@ def delayed_loop(ctrl: LawController, T: float, tau: float):
     return A, b, c
 
 
-def loop_gain(ctrl: LawController, T: float):
-    """``L(z) = -K(z) P(z)`` broken at the command a (undelayed), a python-control discrete system."""
+def loop_gain(ctrl: LawController, T: float, stiffness: float = 0.0):
+    """``L(z) = -K(z) P(z)`` broken at the command b (undelayed), a python-control discrete system."""
     import control  # python-control loads in about 1 s: only for this analysis
 
-    P = control.ss(np.array([[1.0, T], [0.0, 1.0]]), np.array([[T * T / 2], [T]]), np.eye(2), np.zeros((2, 1)), T)
+    Phi, _, h = _held(T, 0.0, stiffness)
+    P = control.ss(Phi, h[:, None], np.eye(2), np.zeros((2, 1)), T)
     nc = ctrl.A.shape[0]
     if nc:
         K = control.ss(ctrl.A, ctrl.B[:, :2], ctrl.C[None, :], ctrl.D[None, :2], T)
     else:
         K = control.ss([], [], [], ctrl.D[None, :2], T)
-    K_full = K + control.ss([], [], [], np.array([[-1.0, -1.0]]), T)
+    K_full = K + control.ss([], [], [], np.array([[stiffness - 1.0, -1.0]]), T)
     return -control.series(P, K_full)
 
 
-def delay_margin(ctrl: LawController, T: float) -> dict:
+def delay_margin(ctrl: LawController, T: float, stiffness: float = 0.0) -> dict:
     """python-control's margins of ``loop_gain`` and the delay margin PM / w_c [s].
 
     ``control.margin`` is ``control.stability_margins``' first four figures; its default method
@@ -120,6 +145,6 @@ def delay_margin(ctrl: LawController, T: float) -> dict:
     """
     import control  # python-control loads in about 1 s: only for this analysis
 
-    gm, pm, _, wcg, wcp, _ = control.stability_margins(loop_gain(ctrl, T), method="frd")
+    gm, pm, _, wcg, wcp, _ = control.stability_margins(loop_gain(ctrl, T, stiffness), method="frd")
     return {"gain_margin": float(gm), "phase_margin_deg": float(pm), "crossover_rad_s": float(wcp),
             "delay_margin_s": float(np.radians(pm) / wcp)}

@@ -334,3 +334,46 @@ def _value(v) -> str:
     if isinstance(v, list):
         return "[" + ", ".join(_value(x) for x in v) + "]"
     return repr(v)
+
+
+# -- the linear loop with a delay (the study's linear analysis) ----------------------------
+
+
+@pytest.mark.parametrize("law, d", [("mpc", 15), ("mpc", 16), ("hinf", 90), ("hinf", 100)])
+def test_the_delayed_loop_is_pythoncontrols_loop_with_a_discrete_delay(law, d):
+    """Whole-sample delays: the poles of the lifted loop are those of python-control's
+    ``feedback(L z^-d)`` (L broken at the command), so both say the same about stability."""
+    import control
+
+    from armlaws.ctrl.delay_loop import delayed_loop, law_controller, loop_gain
+
+    T = 0.005
+    ctrl = law_controller(make_law(law))
+    A, _, _ = delayed_loop(ctrl, T, d * T)
+    delay = control.tf([1.0], [1.0] + [0.0] * d, T)
+    closed = control.feedback(control.series(delay, loop_gain(ctrl, T)), 1)
+    ours = np.sort(np.abs(np.linalg.eigvals(A)))[-3:]
+    theirs = np.sort(np.abs(control.poles(closed)))[-3:]
+    np.testing.assert_allclose(ours, theirs, rtol=1e-6)
+
+
+@pytest.mark.parametrize("law", ["mpc", "hinf"])
+def test_the_linear_delay_margin_is_the_phase_margin_over_the_crossover(law):
+    """The lifted loop loses stability at PM / w_c (within the 1 ms grid and 2 %)."""
+    from armlaws.ctrl.delay_loop import delay_margin, delayed_loop, law_controller
+
+    T = 0.005
+    ctrl = law_controller(make_law(law))
+    tau = delay_margin(ctrl, T)["delay_margin_s"]
+    rho = [max(abs(np.linalg.eigvals(delayed_loop(ctrl, T, x)[0]))) for x in (0.98 * tau - 1e-3, 1.02 * tau + 1e-3)]
+    assert rho[0] < 1.0 < rho[1]
+
+
+def test_a_voltage_command_reproduces_the_torque_command_inside_the_envelope():
+    """With eq. (10) at every physics step, the inverse motor model then the forward one give back the
+    torque: the voltage-commanded run is the torque-commanded one through the same motors."""
+    common = dict(law="pd", amplitude=0.05, duration=0.3, plant=IDEAL, actuators="robot")
+    torque = run(Experiment(**common))
+    voltage = run(Experiment(**common, sensing={"interface": "voltage"}))
+    assert torque.metrics["actuators"]["joints"]["shoulder"]["time_at_envelope_s"] == 0.0
+    np.testing.assert_allclose(voltage.trajectory.q, torque.trajectory.q, rtol=0, atol=1e-12)

@@ -170,7 +170,8 @@ _CACHE: dict = {}
 
 
 # name -> (gravity, step amplitude [rad]): the nonlinear loops whose delay margins are searched
-VARIANTS = {"arm": (True, 1.0), "no_gravity": (False, 1.0), "small_step": (True, SMALL_STEP)}
+VARIANTS = {"arm": (True, 1.0), "no_gravity": (False, 1.0), "small_step": (True, SMALL_STEP),
+            "small_no_gravity": (False, SMALL_STEP)}
 
 
 def nonlinear_verdicts(law: str, delay: float, joint: str | None = JOINT, variant: str = "arm") -> tuple:
@@ -192,15 +193,37 @@ def nonlinear_verdicts(law: str, delay: float, joint: str | None = JOINT, varian
     return worst, any(bad for _, bad in verdicts.values())
 
 
+def gravity_stiffness(amplitude: float) -> np.ndarray:
+    """kappa = diag(M^-1 dg/dq) [1/s^2] per joint where the step ends (start + ``amplitude`` on every
+    joint): the spring a delayed gravity compensation leaves (``armlaws.ctrl.delay_loop``)."""
+    robot = load_robot()
+    model, data = robot.model, robot.model.createData()
+    q = np.asarray(robot.start[0], float) + amplitude
+    G = pin.computeGeneralizedGravityDerivatives(model, data, q)
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
+    return np.diag(np.linalg.solve(M, G)).copy()
+
+
 def linear_verdicts(law: str, delay: float, joint: str | None = JOINT, variant: str = "arm") -> tuple:
-    """(overshoot [%], unstable) of the linear loop (``armlaws.ctrl.delay_loop``: any joint)."""
-    ctrl = law_controller(make_law(law))
-    A, b, c = delayed_loop(ctrl, HELD.control_period, delay)
-    n = int(round(LAWS[law] / HELD.control_period)) + 1
-    y = step_response(A, b, c, n)
-    rho = float(np.max(np.abs(np.linalg.eigvals(A))))
-    overshoot = max(0.0, 100.0 * (float(np.max(y)) - 1.0)) if np.all(np.isfinite(y)) else math.inf
-    return overshoot, rho >= 1.0
+    """(overshoot [%], unstable) of the linear loop (``armlaws.ctrl.delay_loop``): the linearized
+    joint for ``variant="joint_model"``, else every joint with its gravity stiffness where the
+    variant's step ends (zero without gravity); the largest overshoot, unstable if any joint is."""
+    key = ("linear", law, round(delay / DELAY_GRID), variant)
+    if key not in _CACHE:
+        gravity, amplitude = VARIANTS.get(variant, (False, 1.0))
+        kappas = gravity_stiffness(amplitude) if gravity else np.zeros(1)
+        ctrl = law_controller(make_law(law))
+        n = int(round(LAWS[law] / HELD.control_period)) + 1
+        worst, bad = 0.0, False
+        for kappa in np.unique(kappas):
+            A, b, c = delayed_loop(ctrl, HELD.control_period, delay, float(kappa))
+            y = step_response(A, b, c, n)
+            rho = float(np.max(np.abs(np.linalg.eigvals(A))))
+            overshoot = max(0.0, 100.0 * (float(np.max(y)) - 1.0)) if np.all(np.isfinite(y)) else math.inf
+            worst, bad = max(worst, overshoot), bad or rho >= 1.0
+        _CACHE[key] = (worst, bad)
+    return _CACHE[key]
 
 
 def largest_delay(verdict, law: str, criterion: str, joint: str | None = JOINT, variant: str = "arm") -> float:
@@ -228,22 +251,22 @@ DELAY_JOINTS = ("waist", "shoulder")  # the waist carries no gravity load; the s
 
 
 def delay_rows() -> list:
-    """Per law: the largest delays from the nonlinear loop (per joint), the linear loop's sweep and
-    python-control's PM / w_c."""
+    """Per law and criterion: the largest delays from the nonlinear loop (per joint and per variant)
+    and from the linear loop (the linearized joint, and with each joint's gravity stiffness), and
+    python-control's PM / w_c of the linearized joint."""
     rows = []
     for law in LAWS:
         margin = delay_margin(law_controller(make_law(law)), HELD.control_period)
-        row = {"law": law,
-               "overshoot_linear_s": largest_delay(linear_verdicts, law, "overshoot"),
-               "stable_linear_s": largest_delay(linear_verdicts, law, "stable"),
-               "pm_over_wc_s": margin["delay_margin_s"],
+        row = {"law": law, "pm_over_wc_s": margin["delay_margin_s"],
                "phase_margin_deg": margin["phase_margin_deg"], "crossover_rad_s": margin["crossover_rad_s"]}
-        for joint in DELAY_JOINTS:
-            row[f"overshoot_{joint}_s"] = largest_delay(nonlinear_verdicts, law, "overshoot", joint)
-            row[f"stable_{joint}_s"] = largest_delay(nonlinear_verdicts, law, "stable", joint)
-        for variant in ("no_gravity", "small_step"):
-            for criterion in ("overshoot", "stable"):
+        for criterion in ("overshoot", "stable"):
+            for joint in DELAY_JOINTS:
+                row[f"{criterion}_{joint}_s"] = largest_delay(nonlinear_verdicts, law, criterion, joint)
+            for variant in VARIANTS:
                 row[f"{criterion}_{variant}_s"] = largest_delay(nonlinear_verdicts, law, criterion, None, variant)
+            for variant in ("joint_model", "arm", "small_step"):
+                row[f"{criterion}_linear_{variant}_s"] = largest_delay(linear_verdicts, law, criterion, None,
+                                                                         variant)
         rows.append(row)
     return rows
 
@@ -305,6 +328,34 @@ def _diff(row, k) -> str:
     return f" ({d:+.2f} pp)" if k == "overshoot_pct" else f" ({d:+.1f} %)"
 
 
+AGREE_PCT = 10.0  # [%] issue 22: nonlinear and linear delay margins agree within this
+
+
+def _agree(a, b) -> bool:
+    return a is not None and b is not None and math.isfinite(a) and math.isfinite(b) and b > 0 and \
+        abs(a - b) <= AGREE_PCT / 100.0 * b
+
+
+def delay_verdict(rows) -> str:
+    """What the delay table says, from its numbers: which nonlinear and linear margins agree."""
+    parts = []
+    for r in rows:
+        law = TITLES[r["law"]]
+        pairs = [("the 1 rad step", r["stable_arm_s"], "the linearized joint", r["stable_linear_joint_model_s"]),
+                 ("the small step without gravity", r["stable_small_no_gravity_s"], "the linearized joint",
+                  r["stable_linear_joint_model_s"]),
+                 ("the small step", r["stable_small_step_s"], "the joints with gravity stiffness",
+                  r["stable_linear_small_step_s"]),
+                 ("the 1 rad step", r["stable_arm_s"], "the joints with gravity stiffness",
+                  r["stable_linear_arm_s"])]
+        said = [f"{nl_name} {_ms(nl)} ms vs {lin_name} {_ms(lin)} ms: "
+                f"{'agree' if _agree(nl, lin) else 'differ'}"
+                + ("" if nl is None or lin is None or not lin or not math.isfinite(lin)
+                   else f" ({100 * (nl - lin) / lin:+.0f} %)") for nl_name, nl, lin_name, lin in pairs]
+        parts.append(f"- {law} (stability, within {AGREE_PCT:g} %): " + "; ".join(said) + ".")
+    return "\n".join(parts)
+
+
 def markdown(s: dict) -> str:
     """sensing.md: the three tables and what they say, every number from ``s``."""
     lines = ["# Table III's step as the controller sees the arm", "",
@@ -332,25 +383,31 @@ def markdown(s: dict) -> str:
               "discrete loop of `armlaws.ctrl.delay_loop` (the joint `q'' = a`, the command "
               "`a = u_c - v - q` held and delayed), and python-control's phase margin PM over the "
               "crossover w_c of the same loop broken at the command.", "",
-              "Nonlinear columns: the 1 rad step, per joint; the whole arm (every joint) without gravity "
-              f"(plant and eq. (10) both); the whole arm with a {SMALL_STEP:g} rad step. Delays in ms.", ""]
+              "Nonlinear (the arm, 1 ms physics): the 1 rad step per joint and for the whole arm (the first "
+              f"joint to fail), then the whole arm without gravity (plant and eq. (10) both), with a {SMALL_STEP:g} "
+              "rad step, and both. Linear (`armlaws.ctrl.delay_loop`): the linearized joint of the laws' design, "
+              "then every joint with the gravity stiffness kappa = diag(M^-1 dg/dq) where the step ends (a "
+              "delayed command carries eq. (10)'s gravity compensation from where the arm was: "
+              "`q'' = a(t - tau) + kappa (q(t - tau) - q(t))`); python-control's PM / w_c is the linearized "
+              "joint's. Delays in ms.", ""]
+    heads = ("| law | waist | shoulder | arm | arm, no gravity | arm, small step | arm, small, no gravity "
+             "| linear: joint model | linear, kappa (1 rad) | linear, kappa (small) | PM / w_c (PM, w_c) |")
     for criterion, title in (("overshoot", f"at most {OVERSHOOT_LIMIT:g} % overshoot"), ("stable", "settles")):
-        lines += [f"Largest delay at which the step {title}:", "",
-                  "| law | waist | shoulder | arm, no gravity | arm, small step | linear loop | PM / w_c (PM, w_c) |",
-                  "|---|---|---|---|---|---|---|"]
+        lines += [f"Largest delay at which the step {title}:", "", heads, "|---" * 11 + "|"]
         for r in s["delays"]:
-            cells = [r[f"{criterion}_{k}_s"] for k in ("waist", "shoulder", "no_gravity", "small_step", "linear")]
-            lines.append(f"| {TITLES[r['law']]} | " + " | ".join(_ms(c) for c in cells)
+            keys = [*DELAY_JOINTS, *VARIANTS, "linear_joint_model", "linear_arm", "linear_small_step"]
+            lines.append(f"| {TITLES[r['law']]} | " + " | ".join(_ms(r[f"{criterion}_{k}_s"]) for k in keys)
                          + f" | {_ms(r['pm_over_wc_s'])} ({r['phase_margin_deg']:.1f} deg, "
                            f"{r['crossover_rad_s']:.3g} rad/s) |")
         lines.append("")
-    lines += ["The two linear figures agree with each other (the sweep of the exact discrete loop and "
-              "PM / w_c). The nonlinear loop under the 1 rad step loses its margin well before them: a "
-              "delayed command carries eq. (10)'s M(q), V(q, q') and g(q) from where the arm was, and during a "
-              "large, fast transient the arm has moved on (by q' tau), a residual the linear loop of the "
-              "linearized joint does not have. Checked: without gravity the margin grows, and with a "
-              f"{SMALL_STEP:g} rad step (the loop near its linearization) it approaches the linear one "
-              "(columns above).", ""]
+    lines += [delay_verdict(s["delays"]), "",
+              "Why the 1 rad step's margin is not the linearized joint's: the linear loop of the laws' design "
+              "assumes eq. (10) cancels the arm's dynamics exactly. A delayed command cancels them as they "
+              "were tau earlier: gravity leaves the spring kappa (q(t - tau) - q(t)), of the order of tens "
+              "of 1/s^2 on the shoulder, elbow and wrist pitch against the unit stiffness of "
+              "`q'' + q' + q = u_c`, and during the large, fast transient M(q) and V(q, q') are those of "
+              "where the arm was. The columns without gravity and with a small step take these away one by "
+              "one.", ""]
     lines += ["## The MK4 route", "",
               f"Outer laws sending u_c as position set-points, in whole counts, at the ED-MK4's rate "
               f"({1000 * MK4_PERIOD:g} ms: five `pa` queries and replies at 9600 bit/s, about 11 ms each; "
