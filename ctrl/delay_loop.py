@@ -148,3 +148,63 @@ def delay_margin(ctrl: LawController, T: float, stiffness: float = 0.0) -> dict:
     gm, pm, _, wcg, wcp, _ = control.stability_margins(loop_gain(ctrl, T, stiffness), method="frd")
     return {"gain_margin": float(gm), "phase_margin_deg": float(pm), "crossover_rad_s": float(wcp),
             "delay_margin_s": float(np.radians(pm) / wcp)}
+
+
+def coupled_loop(ctrl: LawController, T: float, tau: float, stiffness):
+    """``delayed_loop`` for all joints at once, coupled through the gravity stiffness matrix
+    ``K = M^-1 dg/dq`` [1/s^2], shape (nv, nv), at the operating point: the joints obey
+    ``q'' = b(t - tau) - K q``, ``b = u_c - v - q + K q`` (eq. 10's gravity compensation of
+    the sample the command was computed at); the law acts on every joint alike.
+
+    Returns ``(A, b, C)``: ``z(k+1) = A z(k) + b r`` for the same step r on every joint, and
+    ``q(k) = C z(k)``, shapes (n, n), (n,), (nv, n).
+    """
+    K = np.atleast_2d(np.asarray(stiffness, dtype=float))
+    nv = K.shape[0]
+    m = int(np.floor(tau / T + 1e-9))
+    theta = max(0.0, tau - m * T)
+    I, Z = np.eye(nv), np.zeros((nv, nv))
+    Ap = np.block([[Z, I], [-K, Z]])
+
+    def integral(span):  # (e^{Ap span}, int_0^span e^{Ap s} ds B), B = [0; I]
+        block = np.zeros((3 * nv, 3 * nv))
+        block[:2 * nv, :2 * nv], block[nv:2 * nv, 2 * nv:] = Ap, I
+        E = scipy.linalg.expm(block * span)
+        return E[:2 * nv, :2 * nv], E[:2 * nv, 2 * nv:]
+
+    Phi, _ = integral(T)
+    E_rest, h = integral(T - theta)
+    _, g0 = integral(theta)
+    g = E_rest @ g0
+    nc = ctrl.A.shape[0]
+    ix, ic, iq = 0, 2 * nv, 2 * nv + nc * nv  # offsets: [q, v], controller states, queue
+    n = iq + (m + 1) * nv
+    A = np.zeros((n, n))
+    b = np.zeros(n)
+    # b(k) = u(k) - v - q + K q as rows over z, and its r column
+    b_rows = np.zeros((nv, n))
+    b_rows[:, ix:ix + nv] = (ctrl.D[0] - 1.0) * I + K
+    b_rows[:, ix + nv:ix + 2 * nv] = (ctrl.D[1] - 1.0) * I
+    if nc:
+        b_rows[:, ic:iq] = np.kron(I, ctrl.C[None, :])
+    b_r = np.full(nv, ctrl.D[2])
+    A[:2 * nv, :2 * nv] = Phi
+    oldest = iq + m * nv  # b(k-m-1)
+    A[:2 * nv, oldest:oldest + nv] += g
+    if m == 0:
+        A[:2 * nv] += h @ b_rows
+        b[:2 * nv] += h @ b_r
+    else:
+        A[:2 * nv, iq + (m - 1) * nv:iq + m * nv] += h
+    if nc:  # each joint's law: xc_j(k+1) = A_c xc_j + B_c [q_j, v_j, r]
+        A[ic:iq, ic:iq] = np.kron(I, ctrl.A)
+        A[ic:iq, ix:ix + nv] = np.kron(I, ctrl.B[:, :1])
+        A[ic:iq, ix + nv:ix + 2 * nv] = np.kron(I, ctrl.B[:, 1:2])
+        b[ic:iq] = np.tile(ctrl.B[:, 2], nv)
+    A[iq:iq + nv] = b_rows  # the queue: b(k) enters, the others move on
+    b[iq:iq + nv] = b_r
+    for i in range(1, m + 1):
+        A[iq + i * nv:iq + (i + 1) * nv, iq + (i - 1) * nv:iq + i * nv] = I
+    C = np.zeros((nv, n))
+    C[:, :nv] = I
+    return A, b, C

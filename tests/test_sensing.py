@@ -377,3 +377,17 @@ def test_a_voltage_command_reproduces_the_torque_command_inside_the_envelope():
     voltage = run(Experiment(**common, sensing={"interface": "voltage"}))
     assert torque.metrics["actuators"]["joints"]["shoulder"]["time_at_envelope_s"] == 0.0
     np.testing.assert_allclose(voltage.trajectory.q, torque.trajectory.q, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("tau", [0.0, 0.0123, 0.05])
+def test_the_coupled_loop_of_uncoupled_joints_is_the_single_joint_loop(tau):
+    """A diagonal gravity stiffness decouples the joints: the coupled loop's poles are those of the
+    single-joint loops together."""
+    from armlaws.ctrl.delay_loop import coupled_loop, delayed_loop, law_controller
+
+    ctrl = law_controller(make_law("mpc"))
+    kappas = (33.0, 0.0, -20.0)
+    A, _, C = coupled_loop(ctrl, 0.005, tau, np.diag(kappas))
+    single = np.concatenate([np.linalg.eigvals(delayed_loop(ctrl, 0.005, tau, k)[0]) for k in kappas])
+    np.testing.assert_allclose(np.sort(np.abs(np.linalg.eigvals(A))), np.sort(np.abs(single)), atol=1e-7)
+    assert C.shape[0] == 3

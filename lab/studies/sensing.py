@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from armlaws.ctrl.delay_loop import delay_margin, delayed_loop, law_controller
+from armlaws.ctrl.delay_loop import coupled_loop, delay_margin, delayed_loop, law_controller
 from armlaws.ctrl.laws import make as make_law
 from armlaws.ctrl.linear_loop import step_response
 from armlaws.lab.experiment import (
@@ -64,7 +64,7 @@ TARGET_PCT, TARGET_PP = 5.0, 0.5  # issue 22: within 5 % (0.5 pp for overshoot) 
 OVERSHOOT_LIMIT = 25.0  # [%] the delay margin's first criterion
 SMALL_STEP = 0.05  # [rad] a step small enough for the loop to stay near its linearization
 DELAY_GRID = 0.001  # [s] the physics step: delays are searched on it
-DELAY_MAX = {"mpc": 0.256, "hinf": 1.024}  # [s] upper ends of the searches
+DELAY_MAX = {"mpc": 0.256, "hinf": 0.512}  # [s] upper ends of the searches
 MK4_PERIOD = 0.055  # [s] five `pa` queries and replies at 9600 bit/s, about 11 ms each
 MK4_OUTER = {  # outer law -> law_params: u_c = r + kp (r - q) - kd v sent as the set-point
     "set-point = reference": {"kp": 0.0, "kd": 0.0},
@@ -174,6 +174,11 @@ VARIANTS = {"arm": (True, 1.0), "no_gravity": (False, 1.0), "small_step": (True,
             "small_no_gravity": (False, SMALL_STEP)}
 
 
+# The nonlinear variants searched per law. H-infinity's small steps are left out: its slow coupled modes
+# (periods of about 10 s under gravity stiffness) cannot be judged within its 15 s run.
+NONLINEAR_VARIANTS = {"mpc": tuple(VARIANTS), "hinf": ("arm", "no_gravity")}
+
+
 def nonlinear_verdicts(law: str, delay: float, joint: str | None = JOINT, variant: str = "arm") -> tuple:
     """(overshoot [%] or None, unstable) of the nonlinear step with command delay ``delay`` [s]:
     ``joint``'s, or with ``joint=None`` the arm's (the largest overshoot, unstable if any joint is)."""
@@ -194,7 +199,7 @@ def nonlinear_verdicts(law: str, delay: float, joint: str | None = JOINT, varian
 
 
 def gravity_stiffness(amplitude: float) -> np.ndarray:
-    """kappa = diag(M^-1 dg/dq) [1/s^2] per joint where the step ends (start + ``amplitude`` on every
+    """K = M^-1 dg/dq [1/s^2], shape (nv, nv), where the step ends (start + ``amplitude`` on every
     joint): the spring a delayed gravity compensation leaves (``armlaws.ctrl.delay_loop``)."""
     robot = load_robot()
     model, data = robot.model, robot.model.createData()
@@ -202,27 +207,27 @@ def gravity_stiffness(amplitude: float) -> np.ndarray:
     G = pin.computeGeneralizedGravityDerivatives(model, data, q)
     M = pin.crba(model, data, q)
     M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
-    return np.diag(np.linalg.solve(M, G)).copy()
+    return np.linalg.solve(M, G)
 
 
 def linear_verdicts(law: str, delay: float, joint: str | None = JOINT, variant: str = "arm") -> tuple:
     """(overshoot [%], unstable) of the linear loop (``armlaws.ctrl.delay_loop``): the linearized
-    joint for ``variant="joint_model"``, else every joint with its gravity stiffness where the
-    variant's step ends (zero without gravity); the largest overshoot, unstable if any joint is."""
+    joint for ``variant="joint_model"``, else all joints coupled by the gravity stiffness where the
+    variant's step ends (``coupled_loop``); the largest overshoot of any joint."""
     key = ("linear", law, round(delay / DELAY_GRID), variant)
     if key not in _CACHE:
-        gravity, amplitude = VARIANTS.get(variant, (False, 1.0))
-        kappas = gravity_stiffness(amplitude) if gravity else np.zeros(1)
         ctrl = law_controller(make_law(law))
         n = int(round(LAWS[law] / HELD.control_period)) + 1
-        worst, bad = 0.0, False
-        for kappa in np.unique(kappas):
-            A, b, c = delayed_loop(ctrl, HELD.control_period, delay, float(kappa))
-            y = step_response(A, b, c, n)
-            rho = float(np.max(np.abs(np.linalg.eigvals(A))))
-            overshoot = max(0.0, 100.0 * (float(np.max(y)) - 1.0)) if np.all(np.isfinite(y)) else math.inf
-            worst, bad = max(worst, overshoot), bad or rho >= 1.0
-        _CACHE[key] = (worst, bad)
+        if variant == "joint_model":
+            A, b, c = delayed_loop(ctrl, HELD.control_period, delay)
+            C = c[None, :]
+        else:
+            gravity, amplitude = VARIANTS[variant]
+            A, b, C = coupled_loop(ctrl, HELD.control_period, delay, gravity_stiffness(amplitude) * gravity)
+        y = np.array([step_response(A, b, row, n) for row in C])
+        rho = float(np.max(np.abs(np.linalg.eigvals(A))))
+        overshoot = max(0.0, 100.0 * (float(np.max(y)) - 1.0)) if np.all(np.isfinite(y)) else math.inf
+        _CACHE[key] = (overshoot, rho >= 1.0)
     return _CACHE[key]
 
 
@@ -263,7 +268,8 @@ def delay_rows() -> list:
             for joint in DELAY_JOINTS:
                 row[f"{criterion}_{joint}_s"] = largest_delay(nonlinear_verdicts, law, criterion, joint)
             for variant in VARIANTS:
-                row[f"{criterion}_{variant}_s"] = largest_delay(nonlinear_verdicts, law, criterion, None, variant)
+                row[f"{criterion}_{variant}_s"] = (largest_delay(nonlinear_verdicts, law, criterion, None, variant)
+                                                   if variant in NONLINEAR_VARIANTS[law] else None)
             for variant in ("joint_model", "arm", "small_step"):
                 row[f"{criterion}_linear_{variant}_s"] = largest_delay(linear_verdicts, law, criterion, None,
                                                                          variant)
@@ -318,7 +324,7 @@ def _fmt(x, digits=3) -> str:
 
 
 def _ms(x) -> str:
-    return "—" if x is None else ("> max" if math.isinf(x) else f"{1000 * x:.0f}")
+    return "not run" if x is None else ("> max" if math.isinf(x) else f"{1000 * x:.0f}")
 
 
 def _diff(row, k) -> str:
@@ -331,28 +337,32 @@ def _diff(row, k) -> str:
 AGREE_PCT = 10.0  # [%] issue 22: nonlinear and linear delay margins agree within this
 
 
-def _agree(a, b) -> bool:
-    return a is not None and b is not None and math.isfinite(a) and math.isfinite(b) and b > 0 and \
-        abs(a - b) <= AGREE_PCT / 100.0 * b
+def _agreement(a, b) -> str:
+    """How nonlinear margin ``a`` and linear margin ``b`` [s] compare: within 10 %, within the 1 ms
+    grid (a margin of a few ms), or not."""
+    if not (math.isfinite(a) and math.isfinite(b)):
+        return "differ"
+    if b > 0 and abs(a - b) <= AGREE_PCT / 100.0 * b:
+        return f"agree ({100 * (a - b) / b:+.0f} %)"
+    if abs(a - b) <= DELAY_GRID + 1e-12:
+        return "agree within the 1 ms grid"
+    return "differ" + (f" ({100 * (a - b) / b:+.0f} %)" if b > 0 else "")
 
 
 def delay_verdict(rows) -> str:
     """What the delay table says, from its numbers: which nonlinear and linear margins agree."""
     parts = []
     for r in rows:
-        law = TITLES[r["law"]]
         pairs = [("the 1 rad step", r["stable_arm_s"], "the linearized joint", r["stable_linear_joint_model_s"]),
-                 ("the small step without gravity", r["stable_small_no_gravity_s"], "the linearized joint",
-                  r["stable_linear_joint_model_s"]),
-                 ("the small step", r["stable_small_step_s"], "the joints with gravity stiffness",
+                 ("the 1 rad step", r["stable_arm_s"], "the joints coupled by gravity stiffness",
+                  r["stable_linear_arm_s"]),
+                 ("the small step", r["stable_small_step_s"], "the joints coupled by gravity stiffness",
                   r["stable_linear_small_step_s"]),
-                 ("the 1 rad step", r["stable_arm_s"], "the joints with gravity stiffness",
-                  r["stable_linear_arm_s"])]
-        said = [f"{nl_name} {_ms(nl)} ms vs {lin_name} {_ms(lin)} ms: "
-                f"{'agree' if _agree(nl, lin) else 'differ'}"
-                + ("" if nl is None or lin is None or not lin or not math.isfinite(lin)
-                   else f" ({100 * (nl - lin) / lin:+.0f} %)") for nl_name, nl, lin_name, lin in pairs]
-        parts.append(f"- {law} (stability, within {AGREE_PCT:g} %): " + "; ".join(said) + ".")
+                 ("the small step without gravity", r["stable_small_no_gravity_s"], "the linearized joint",
+                  r["stable_linear_joint_model_s"])]
+        said = [f"{nl_name} {_ms(nl)} ms vs {lin_name} {_ms(lin)} ms: {_agreement(nl, lin)}"
+                for nl_name, nl, lin_name, lin in pairs if nl is not None]
+        parts.append(f"- {TITLES[r['law']]} (stability, within {AGREE_PCT:g} %): " + "; ".join(said) + ".")
     return "\n".join(parts)
 
 
@@ -386,12 +396,12 @@ def markdown(s: dict) -> str:
               "Nonlinear (the arm, 1 ms physics): the 1 rad step per joint and for the whole arm (the first "
               f"joint to fail), then the whole arm without gravity (plant and eq. (10) both), with a {SMALL_STEP:g} "
               "rad step, and both. Linear (`armlaws.ctrl.delay_loop`): the linearized joint of the laws' design, "
-              "then every joint with the gravity stiffness kappa = diag(M^-1 dg/dq) where the step ends (a "
+              "then all joints coupled by the gravity stiffness K = M^-1 dg/dq where the step ends (a "
               "delayed command carries eq. (10)'s gravity compensation from where the arm was: "
-              "`q'' = a(t - tau) + kappa (q(t - tau) - q(t))`); python-control's PM / w_c is the linearized "
+              "`q'' = a(t - tau) + K (q(t - tau) - q(t))`); python-control's PM / w_c is the linearized "
               "joint's. Delays in ms.", ""]
     heads = ("| law | waist | shoulder | arm | arm, no gravity | arm, small step | arm, small, no gravity "
-             "| linear: joint model | linear, kappa (1 rad) | linear, kappa (small) | PM / w_c (PM, w_c) |")
+             "| linear: joint model | linear, K (1 rad) | linear, K (small) | PM / w_c (PM, w_c) |")
     for criterion, title in (("overshoot", f"at most {OVERSHOOT_LIMIT:g} % overshoot"), ("stable", "settles")):
         lines += [f"Largest delay at which the step {title}:", "", heads, "|---" * 11 + "|"]
         for r in s["delays"]:
@@ -403,11 +413,16 @@ def markdown(s: dict) -> str:
     lines += [delay_verdict(s["delays"]), "",
               "Why the 1 rad step's margin is not the linearized joint's: the linear loop of the laws' design "
               "assumes eq. (10) cancels the arm's dynamics exactly. A delayed command cancels them as they "
-              "were tau earlier: gravity leaves the spring kappa (q(t - tau) - q(t)), of the order of tens "
-              "of 1/s^2 on the shoulder, elbow and wrist pitch against the unit stiffness of "
+              "were tau earlier: gravity leaves the spring K (q(t - tau) - q(t)) (its diagonal where the 1 rad "
+              "step ends: " + ", ".join(f"{k:.0f}" for k in np.diag(gravity_stiffness(1.0))) + " 1/s^2 per "
+              "joint) against the unit stiffness of "
               "`q'' + q' + q = u_c`, and during the large, fast transient M(q) and V(q, q') are those of "
               "where the arm was. The columns without gravity and with a small step take these away one by "
-              "one.", ""]
+              "one. The nonlinear criterion compares the swings of the last two quarters of the run; "
+              "H-infinity's small steps are not run: under gravity stiffness its slow coupled modes have "
+              "periods of about 10 s, longer than a quarter of its 15 s run, so they cannot be judged there "
+              "(the linear loop's eigenvalues can). A figure of 1-2 ms is at the resolution of the 1 ms "
+              "grid.", ""]
     lines += ["## The MK4 route", "",
               f"Outer laws sending u_c as position set-points, in whole counts, at the ED-MK4's rate "
               f"({1000 * MK4_PERIOD:g} ms: five `pa` queries and replies at 9600 bit/s, about 11 ms each; "
