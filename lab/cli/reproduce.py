@@ -10,8 +10,8 @@ from armlaws.lab.studies.reproduce import reproduce
 
 def run(args) -> int:
     summary = reproduce(prepare_folder(args.out))
-    print(f"wrote {args.out}/: table3.md, table3.csv, mpc_reading.md, physical_arm.md, fig2-5.png, studies, "
-          "summary.md "
+    print(f"wrote {args.out}/: table3.md, table3.csv, mpc_reading.md, physical_arm.md, sensing.md, fig2-5.png, "
+          "studies, summary.md "
           f"({summary['wall_time_s']:.1f} s)")
     print((Path(args.out) / "table3.md").read_text())
     return 0

@@ -7,7 +7,7 @@ that can read an estimate; the paper's own row, eq. (10) between samples, is sho
 1. ``SENSING``: Table III's four figures (shoulder) for MPC and H-infinity with (1) the true
    state, (2) the ED7220C's encoder counts (``urdf/ed7220c.toml``, ``counts_per_rad = "robot"``)
    and a backward difference, (3) counts and a filtered difference, (4) counts and the Kalman
-   filter.
+   filter; and (5) counts and the Luenberger observer.
 2. The delay margin of each law: the largest delay of the command (computation plus actuation,
    on the 1 ms physics grid) before the step's overshoot exceeds 25 %, and before the loop loses
    stability, from the nonlinear loop (bisection on the grid) and from the linear loop of
@@ -59,6 +59,7 @@ SENSING = {
     "backward": ("(2) counts + backward difference", COUNTS, {"estimator": "backward-difference"}, HELD),
     "filtered": ("(3) counts + filtered difference", COUNTS, {"estimator": "filtered-difference"}, HELD),
     "kalman": ("(4) counts + Kalman", COUNTS, {"estimator": "kalman"}, HELD),
+    "luenberger": ("(5) counts + Luenberger", COUNTS, {"estimator": "luenberger"}, HELD),
 }
 TARGET_PCT, TARGET_PP = 5.0, 0.5  # issue 22: within 5 % (0.5 pp for overshoot) of the true state
 OVERSHOOT_LIMIT = 25.0  # [%] the delay margin's first criterion
