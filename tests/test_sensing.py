@@ -391,3 +391,38 @@ def test_the_coupled_loop_of_uncoupled_joints_is_the_single_joint_loop(tau):
     single = np.concatenate([np.linalg.eigvals(delayed_loop(ctrl, 0.005, tau, k)[0]) for k in kappas])
     np.testing.assert_allclose(np.sort(np.abs(np.linalg.eigvals(A))), np.sort(np.abs(single)), atol=1e-7)
     assert C.shape[0] == 3
+
+
+# -- the study's judgements -------------------------------------------------------------
+
+
+def test_the_stability_criterion_tells_a_decaying_swing_from_a_sustained_one():
+    from armlaws.lab.studies.sensing import unstable
+
+    t = np.arange(1601) * 0.005
+    decaying = 1.0 - np.exp(-0.8 * t) * np.cos(6.0 * t)
+    sustained = 1.0 + 0.01 * np.sin(6.0 * t)
+    growing = 1.0 + 1e-3 * np.exp(0.2 * t) * np.sin(6.0 * t)
+    creep = 0.995 + 0.004 * (1.0 - np.exp(-t / 20.0))  # H-infinity's slow approach: not a swing
+    assert not unstable(decaying) and unstable(sustained) and unstable(growing) and not unstable(creep)
+    assert unstable(np.array([0.0, np.nan]))
+
+
+def test_agreement_is_within_ten_percent_or_the_grid():
+    from armlaws.lab.studies.sensing import _agreement
+
+    assert _agreement(0.046, 0.045).startswith("agree (+2 %")
+    assert _agreement(0.001, 0.002) == "agree within the 1 ms grid"
+    assert _agreement(0.046, 0.079).startswith("differ (-42 %")
+    assert _agreement(math.inf, 0.079) == "differ"
+
+
+def test_the_kalman_target_reads_every_figure():
+    from armlaws.lab.studies.sensing import FIGURES, within_target
+
+    row = {f"d_{k}": 1.0 for k in FIGURES}
+    row["d_overshoot_pct"] = 0.4
+    assert within_target(row)
+    assert not within_target({**row, "d_overshoot_pct": 0.6})
+    assert not within_target({**row, "d_peak_time_s": -5.5})
+    assert not within_target({**row, "d_rise_time_0_100_s": None})
