@@ -25,6 +25,8 @@ from armlaws.ctrl.feedforward import with_reference
 from armlaws.ctrl.friction_compensation import FrictionCompensation
 from armlaws.ctrl.laws import LAWS, check_params, law_class
 from armlaws.ctrl.laws import make as make_law
+from armlaws.lab import sensing
+from armlaws.lab.sensing import SensingSettings
 from armlaws.sim import plant_choice
 from armlaws.sim.actuators.actuator import Actuator
 from armlaws.sim.actuators.build import actuator
@@ -164,6 +166,9 @@ class Experiment(Settings):
     model: str | None = setting(None, check=Optional(Text()), flag="--model", metavar="FILE",
                                 help="eq. (10)'s model from an identified parameter file (armlaws identify; its "
                                      "friction is compensated); default: the robot's own estimates")
+    sensing: SensingSettings = setting(default_factory=SensingSettings, check=Nested(SensingSettings),
+                                       help="estimator, computation delay and command interface, defaults "
+                                            "today's controller ([sensing], armlaws.lab.sensing)")
 
     def validate(self):
         check_samples(self.duration, self.loop.control_period)
@@ -174,6 +179,7 @@ class Experiment(Settings):
                               "starts at rest on its path")
         if self.task is not None and not isinstance(self.task, (dict, str, Path)):
             raise ConfigError(f"task={self.task!r} must be a table of task settings or a TOML file")
+        sensing.check_experiment(self)
 
 
 @dataclass
@@ -330,6 +336,7 @@ def prepare(exp: Experiment, plant=None, cache: dict | None = None) -> Prepared:
         if law_key not in laws:
             laws[law_key] = make_law(exp.law, control_period=exp.loop.control_period, model=model, **exp.law_params)
         controller = FeedbackLinearization(model, laws[law_key])
+    controller = sensing.wrap_controller(exp, controller, robot, motors)  # itself with the default sensing
     q0, q0_source = start_of(exp, robot, reference)
     if plant is None:
         shared = None
@@ -338,7 +345,8 @@ def prepare(exp: Experiment, plant=None, cache: dict | None = None) -> Prepared:
             ckey = (json.dumps(model_key(exp), sort_keys=True, default=str), str(table),
                     np.asarray(q0, float).tobytes())
             shared = collisions.get(ckey)
-        plant = plant_choice.build(robot, exp.plant, exp.loop.physics_dt, q0, actuator=motors, collisions=shared)
+        plant = plant_choice.build(robot, sensing.plant_settings(exp), exp.loop.physics_dt, q0,
+                                   actuator=sensing.plant_input(exp, robot, motors, q0), collisions=shared)
         if exp.plant.collisions != "off" and shared is None:
             collisions[ckey] = plant.monitors[0].collisions
     if plant.stops is not None:
@@ -397,6 +405,7 @@ def result_of(prepared: Prepared, trajectory: Trajectory, wall: float, error) ->
         "start": {"q0_rad": np.asarray(q0, float).tolist(), "source": q0_source},
         "effort_scale": np.asarray(exp.effort_scale, dtype=float).tolist(),
         "perturbations": exp.plant.describe(),
+        **({} if exp.sensing.is_default() else {"sensing": dataclasses.asdict(exp.sensing)}),
         "joints": joint_metrics(trajectory, reference, robot.limits.effort),
     }
     tool_path = tool_tracking.track(robot, trajectory, reference)

@@ -42,6 +42,7 @@ from __future__ import annotations
 
 from armlaws.ctrl.laws import LAWS, check_params, parameters
 from armlaws.lab.experiment import Experiment
+from armlaws.lab.sensing import SensingSettings
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.fields import build, check_keys, field_names
 from armlaws.sim.io.toml_file import read_toml
@@ -50,7 +51,7 @@ from armlaws.sim.perturbations import PlantSettings, TorqueDisturbance
 from armlaws.sim.plant_choice import PRESET_KEY, plant_settings
 from armlaws.sim.references.tasks import KINDS
 
-TABLES = ("law_params", "loop", "plant")
+TABLES = ("law_params", "loop", "plant", "sensing")
 
 
 def read(path) -> dict:
@@ -131,6 +132,7 @@ def experiment_from_dict(data: dict, source: str | None = "config"):
         kwargs["plant"] = plant_settings(plant)
     except ConfigError as exc:
         raise ConfigError(f"{source}: [plant] {exc}" if source else str(exc)) from None
+    kwargs["sensing"] = _build(SensingSettings, data.get("sensing", {}), "sensing", where, source)
     try:
         return Experiment(**kwargs)
     except ConfigError as exc:

@@ -22,7 +22,6 @@ from armlaws.lab.cli import options, views
 from armlaws.lab.cli import simulate as simulate_command
 from armlaws.lab.device import runtime
 from armlaws.lab.device.calibration import Calibration
-from armlaws.lab.device.device import KINDS
 from armlaws.lab.device.law import controller_for
 from armlaws.lab.device.logs import result_of, write_device_run
 from armlaws.lab.device.mk4 import MK4Device, motors_of
@@ -67,8 +66,6 @@ def add_arguments(p) -> None:
     p.add_argument("--device", required=True, type=_device_type, metavar="|".join(DEVICES),
                    help="where the law runs: a twin started for this run, a bridge speaking the wire protocol "
                         "on a serial port, or an ED-MK4 controller on one")
-    p.add_argument("--command", dest="command_kind", default=None, choices=KINDS,
-                   help="command kind (default: the device's first: torque on twin and serial, position on mk4)")
     p.add_argument("--dry-run", action="store_true",
                    help="connect, read for 1 s, report the state and the rate achieved; command nothing")
     simulate_command.add_arguments(p)
@@ -110,7 +107,10 @@ def run(args) -> int:
     period = exp.loop.control_period
     device = build_device(spec, robot.joint_names, twin_settings)
     probe = device if device is not None else SerialDevice("twin", robot.nv, twin_settings.baud, name="twin")
-    kind = args.command_kind or probe.kinds[0]
+    # the command kind is simulate's --command ([sensing] interface) when it is given, else the
+    # device's first: torque on twin and serial, position on mk4
+    given = options.typed(args, args.options).get("sensing", {})
+    kind = exp.sensing.interface if "interface" in given else probe.kinds[0]
     probe.check_serves(kind, period)
     law_typed = "law" in simulate_command.typed_top(args)
     if kind == "position" and law_typed:

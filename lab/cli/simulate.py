@@ -19,6 +19,7 @@ from armlaws.lab.cli import options, views
 from armlaws.lab.experiment import Experiment
 from armlaws.lab.experiment_file import experiment_from_dict, merge, read
 from armlaws.lab.outputs import prepare_file, prepare_folder, write_run
+from armlaws.lab.sensing import SensingSettings
 from armlaws.sim import plant_choice, stops
 from armlaws.sim.errors import ConfigError
 from armlaws.sim.fields import field_info
@@ -66,6 +67,8 @@ def add_arguments(p) -> None:
     plant = p.add_argument_group("plant (armlaws.sim.plant_choice) and its perturbations (all off by default)")
     opts.append(options.add_field(plant, "plant_preset", DEFAULT_PLANT, PRESET_FIELD.metadata, ("plant", PRESET_KEY)))
     opts += options.add_settings(plant, PlantSettings, ("plant",))
+    opts += options.add_settings(p.add_argument_group("sensing: estimator, computation delay, command "
+                                                      "(default: today's controller)"), SensingSettings, ("sensing",))
     law_opts = add_law_options(p.add_argument_group("law settings (default: the law's own)"))
     views.add_simulate_arguments(p)
     p.set_defaults(options=opts + law_opts, law_options=law_opts)

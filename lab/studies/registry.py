@@ -19,3 +19,5 @@ STUDIES.add("physical_arm", "armlaws.lab.studies.physical_arm_report:physical_ar
             help="Table III's step with joint stops, collisions and DC motors")
 STUDIES.add("held_torque", "armlaws.lab.studies.claim_reports:held_torque",
             help="eq. (10) exact between samples against the torque held over a control period")
+STUDIES.add("sensing", "armlaws.lab.studies.sensing:reproduced",
+            help="Table III with encoder counts and estimators, the delay margins, the ED-MK4 set-point route")
