@@ -67,11 +67,13 @@ SMALL_STEP = 0.05  # [rad] a step small enough for the loop to stay near its lin
 DELAY_GRID = 0.001  # [s] the physics step: delays are searched on it
 DELAY_MAX = {"mpc": 0.256, "hinf": 0.512}  # [s] upper ends of the searches
 MK4_PERIOD = 0.055  # [s] five `pa` queries and replies at 9600 bit/s, about 11 ms each
-MK4_OUTER = {  # outer law -> law_params: u_c = r + kp (r - q) - kd v sent as the set-point
-    "set-point = reference": {"kp": 0.0, "kd": 0.0},
-    "PD kp 0.5": {"kp": 0.5, "kd": 0.0},
-    "PD kp 1, kd 0.2": {"kp": 1.0, "kd": 0.2},
-    "PD kp 2, kd 0.5": {"kp": 2.0, "kd": 0.5},
+MK4_OUTER = {  # outer law -> (law, law_params); PD: u_c = r + kp (r - q) - kd v sent as the set-point
+    "set-point = reference": ("pd", {"kp": 0.0, "kd": 0.0}),
+    "PD kp 0.5": ("pd", {"kp": 0.5, "kd": 0.0}),
+    "PD kp 1, kd 0.2": ("pd", {"kp": 1.0, "kd": 0.2}),
+    "PD kp 2, kd 0.5": ("pd", {"kp": 2.0, "kd": 0.5}),
+    "the paper's MPC at 55 ms": ("mpc", {}),
+    "the paper's H-infinity at 55 ms": ("hinf", {}),
 }
 PAPER_PLANT = {"joint_limits": "off", "collisions": "off"}
 
@@ -281,8 +283,8 @@ def delay_rows() -> list:
 # -- the MK4 route ------------------------------------------------------------------------
 
 
-def mk4_experiment(params: dict) -> Experiment:
-    return Experiment(law="pd", law_params=params, reference="step", amplitude=1.0, duration=LAWS["mpc"],
+def mk4_experiment(params: dict, law: str = "pd") -> Experiment:
+    return Experiment(law=law, law_params=params, reference="step", amplitude=1.0, duration=LAWS["mpc"],
                       plant=PlantSettings(**PAPER_PLANT, **COUNTS),
                       loop=LoopSettings(control_period=MK4_PERIOD, linearize_at="control"),
                       sensing={"estimator": "backward-difference", "interface": "position",
@@ -291,8 +293,8 @@ def mk4_experiment(params: dict) -> Experiment:
 
 def mk4_rows() -> list:
     rows = []
-    for name, params in MK4_OUTER.items():
-        result = run(mk4_experiment(params))
+    for name, (law, params) in MK4_OUTER.items():
+        result = run(mk4_experiment(params, law))
         rows.append({"outer_law": name, **figures(result), "diverged": result.error is not None,
                      "result": result})
     return rows
@@ -430,9 +432,10 @@ def markdown(s: dict) -> str:
               "the set-points of one poll sent during the next, one period of computation delay), to the "
               "arm's own PID servo (1 ms, bandwidth 20 rad/s, estimated gains), with counts and a backward "
               "difference.", "",
-              "| outer law | t_r [s] | t_p [s] | t_s [s] | OS [%] |", "|---|---|---|---|---|"]
+              "| outer law | t_r [s] | t_p [s] | t_s [s] | OS [%] | run |", "|---|---|---|---|---|---|"]
     for r in s["mk4"]:
-        lines.append(f"| {r['outer_law']} | " + " | ".join(_fmt(r[k], 4) for k in FIGURES) + " |")
+        lines.append(f"| {r['outer_law']} | " + " | ".join(_fmt(r[k], 4) for k in FIGURES)
+                     + f" | {'diverged' if r['diverged'] else 'ran'} |")
     best = best_mk4(s["mk4"])
     text = (f"{best['outer_law']}, settling in {best['settling_time_5pct_s']:.3g} s with "
             f"{best['overshoot_pct']:.3g} % overshoot." if best else "none settles.")
