@@ -19,7 +19,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from armlaws.sim.errors import NotBatchable
+from armlaws.core.errors import NotBatchable
 
 
 class AuxiliaryLaw(ABC):

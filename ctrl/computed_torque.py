@@ -19,10 +19,10 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from armlaws.core.errors import ConfigError, NotBatchable
+from armlaws.core.threads import usable
 from armlaws.ctrl.auxiliary import AuxiliaryLaw, stack_laws
-from armlaws.sim.errors import ConfigError, NotBatchable
 from armlaws.sim.plant import same_dynamics
-from armlaws.sim.threads import usable
 
 
 class FeedbackLinearization:
@@ -83,7 +83,7 @@ class FeedbackLinearization:
         The loop's hot path (``armlaws.sim.stepping``) evaluates eq. (10) at every physics step
         as ``rnea(model, data, q, v, (u_c - v) - q)`` into its own buffers (or in compiled code)
         instead of calling ``torque_for``: the same operations in the same order, so the same
-        torque bit for bit (tests/test_loop.py). None when a subclass redefines ``torque_for``:
+        torque bit for bit (tests/sim/test_loop.py). None when a subclass redefines ``torque_for``:
         then it is called.
         """
         if type(self).torque_for is not FeedbackLinearization.torque_for:

@@ -9,7 +9,7 @@ group, stepped as batches of up to ``batch`` columns by the one loop
 amplitude, start, seed and plant hooks. A run whose law or hooks step one column at a time
 (their own declaration, ``columns``) runs on its own; ``plan`` says which and why, and its counts
 add up to the number of runs. Each batched run's result equals its single run's bit for bit
-(tests/test_batch.py); its wall time is its share of the batch's.
+(tests/lab/test_batch.py); its wall time is its share of the batch's.
 """
 
 from __future__ import annotations
@@ -21,13 +21,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armlaws.core.errors import ArmlawsError, ConfigError
+from armlaws.core.fields import Integer, require
+from armlaws.core.threads import check_threads
 from armlaws.ctrl.feedforward import steps_columns
 from armlaws.ctrl.laws import law_class
 from armlaws.lab.experiment import Experiment, model_key, prepare, result_of, run
-from armlaws.sim.errors import ArmlawsError, ConfigError
-from armlaws.sim.fields import Integer, require
 from armlaws.sim.loop import simulate_columns
-from armlaws.sim.threads import check_threads
 
 AUTO_BATCH = 256  # [runs] per batch by default: an 8 s run logs 4 x 1601 x nv floats (205 kB for nv = 4)
 

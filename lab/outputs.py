@@ -5,7 +5,7 @@ exists as a file, lies under a file, cannot be created or written (a read-only f
 ``/proc``, ``/dev/null``) or whose name is too long is refused in one line (``OutputError``,
 exit status 2). Symbolic links are resolved once (``resolve_output``) and the place they lead
 to is checked like any other path and returned: the command writes there (a link to nothing
-or a loop of links is refused). Every file is then written atomically (``armlaws.sim.io.atomic``), so a full
+or a loop of links is refused). Every file is then written atomically (``armlaws.core.io.atomic``), so a full
 disk or a kill never leaves a truncated file under its final name, and the files already
 complete stay.
 """
@@ -18,10 +18,10 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from armlaws.sim.errors import OutputError
-from armlaws.sim.io import strict_json
-from armlaws.sim.io.atomic import make_folder, write_text
-from armlaws.sim.io.input_file import NAME_MAX, PATH_MAX
+from armlaws.core.errors import OutputError
+from armlaws.core.io import strict_json
+from armlaws.core.io.atomic import make_folder, write_text
+from armlaws.core.io.input_file import NAME_MAX, PATH_MAX
 from armlaws.sim.references.registry import task_references
 from armlaws.viz.plots import save_response
 

@@ -22,6 +22,8 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import Number, OneOf, Settings, field_names, setting
 from armlaws.ctrl.commands.registry import COMMANDS
 from armlaws.ctrl.commands.registry import classes as command_classes
 from armlaws.ctrl.estimators.registry import ESTIMATORS
@@ -30,8 +32,6 @@ from armlaws.ctrl.estimators.registry import make as make_estimator
 from armlaws.ctrl.sensed import SensedController
 from armlaws.sim.actuators.position_servo import PositionServo
 from armlaws.sim.actuators.voltage_drive import VoltageDrive
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Number, OneOf, Settings, field_names, setting
 from armlaws.sim.perturbations.counts import counts_per_rad_of
 
 TIME_TOLERANCE = 1e-9  # [s]

@@ -8,9 +8,9 @@ Python it costs about six Python-level calls per physics step and column;
 ones ``pinocchio.rnea``/``pinocchio.aba`` run), the same elementwise updates and the same joint
 stops in one call per period, built with ``-ffp-contract=off`` (no fused multiply-add, as numpy
 computes): the trajectory is the Python stepper's bit for bit on any machine
-(``tests/test_compiled_step.py``).
+(``tests/sim/test_compiled_step.py``).
 
-The environment variable ``ARMLAWS_COMPILED_STEP`` (``armlaws.sim.stepper_choice``) chooses,
+The environment variable ``ARMLAWS_COMPILED_STEP`` (``armlaws.core.stepper_choice``) chooses,
 read when a run starts:
 
 - ``auto`` (default): the compiled step when it was built against the Pinocchio that runs,
@@ -25,8 +25,8 @@ from __future__ import annotations
 
 import pinocchio as pin  # first: it loads libpinocchio and libboost_python, which _advance links to
 
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.stepper_choice import VARIABLE, choice
+from armlaws.core.errors import ConfigError
+from armlaws.core.stepper_choice import VARIABLE, choice
 
 try:
     from armlaws.sim import _advance

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from armlaws.sim.registry import Registry
+from armlaws.core.registry import Registry
 
 
 def _position(model, q, dq):

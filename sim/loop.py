@@ -19,7 +19,7 @@ One loop serves one run and many: ``simulate_columns`` steps N runs as the colum
 arrays (their plants through ``armlaws.sim.plant.PlantColumns``, their controllers stacked, the
 period by ``armlaws.sim.stepping``); ``simulate`` is its N = 1 case. Each law and plant effect
 computes a column with the operations of its single run, so column c of N is its single run bit
-for bit (``tests/test_batch.py``).
+for bit (``tests/lab/test_batch.py``).
 """
 
 from __future__ import annotations
@@ -29,10 +29,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armlaws.core.caps import MAX_COUNT, check_physics_steps, check_samples
+from armlaws.core.errors import ConfigError, NotBatchable, RunStopped, SimulationDiverged
+from armlaws.core.fields import POSITIVE, Number, OneOf, Settings, require, setting
 from armlaws.sim import integrators, plant_choice
-from armlaws.sim.errors import ConfigError, NotBatchable, RunStopped, SimulationDiverged
-from armlaws.sim.fields import POSITIVE, Number, OneOf, Settings, require, setting
-from armlaws.sim.limits import MAX_COUNT, check_physics_steps, check_samples
 from armlaws.sim.plant import PlantColumns
 from armlaws.sim.stepping import period_stepper
 from armlaws.sim.trajectory import Trajectory
@@ -202,7 +202,7 @@ def simulate_columns(plants, controllers, q_ref, duration: float, settings: Loop
     controller = _stack_controllers(list(controllers), threads)
     nv, N = plant.nv, plant.n
     Tc = settings.control_period
-    n = check_samples(duration, Tc, nv=nv, runs=N)  # refused before allocating the log (armlaws.sim.limits)
+    n = check_samples(duration, Tc, nv=nv, runs=N)  # refused before allocating the log (armlaws.core.caps)
     check_physics_steps(duration, settings.physics_dt)
     q_ref = np.asarray(q_ref, dtype=float)
     if q_ref.shape != (n, nv, N):

@@ -20,9 +20,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from armlaws.sim.errors import NotBatchable, RunStopped
+from armlaws.core.errors import NotBatchable, RunStopped
+from armlaws.core.threads import usable
 from armlaws.sim.joint_stops import JointStops
-from armlaws.sim.threads import usable
 
 # ABA's convention for the plant: WORLD, the one pinocchio.abaInParallel uses, so that one
 # column and N columns step their plant with the same operations.

@@ -15,7 +15,7 @@
 The state update is elementwise numpy (``v += dt a`` as ``dt * a`` then an add: two roundings,
 IEEE-754's), never a BLAS call, and the compiled step performs the same operations in the same
 order (built with ``-ffp-contract=off``): the steppers agree bit for bit on any machine, and
-column c of N is its single run (``tests/test_compiled_step.py``, ``tests/test_batch.py``).
+column c of N is its single run (``tests/sim/test_compiled_step.py``, ``tests/lab/test_batch.py``).
 """
 
 from __future__ import annotations

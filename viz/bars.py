@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.io.atomic import make_folder
+from armlaws.core.errors import ConfigError
+from armlaws.core.io.atomic import make_folder
 from armlaws.viz.plots import _pyplot, save_figure
 
 SERIES = (  # key, label, colour, hatch, tick label

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from armlaws.sim.fields import Settings
+from armlaws.core.fields import Settings
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armlaws.core.fields import Number, Settings, setting
 from armlaws.ctrl.commands.command import Command
-from armlaws.sim.fields import Number, Settings, setting
 
 
 @dataclass(frozen=True)

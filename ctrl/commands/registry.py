@@ -6,7 +6,7 @@ of the experiment's ``[sensing]`` table); ``plant`` names what the plant takes t
 
 from __future__ import annotations
 
-from armlaws.sim.registry import Registry
+from armlaws.core.registry import Registry
 
 COMMANDS = Registry("command interface")
 COMMANDS.add("torque", "armlaws.ctrl.commands.command:Torque", plant="torque",

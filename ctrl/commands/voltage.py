@@ -11,9 +11,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from armlaws.core.fields import Settings
 from armlaws.ctrl.commands.command import Command
 from armlaws.sim.actuators.voltage_drive import voltage_for_torque
-from armlaws.sim.fields import Settings
 
 
 @dataclass(frozen=True)

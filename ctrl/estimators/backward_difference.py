@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import Settings
 from armlaws.ctrl.estimators.estimator import Estimator
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Settings
 
 
 @dataclass(frozen=True)

@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import POSITIVE, require
 from armlaws.ctrl.linear_joint import discretize
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import POSITIVE, require
 
 
 def per_joint_column(values, like: np.ndarray) -> np.ndarray:

@@ -17,9 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import Integer, Number, Settings, setting
 from armlaws.ctrl.estimators.backward_difference import BackwardDifference
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Integer, Number, Settings, setting
 
 
 @dataclass(frozen=True)

@@ -19,9 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import Number, Settings, setting
 from armlaws.ctrl.estimators.estimator import JointObserver
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Number, Settings, setting
 
 
 @dataclass(frozen=True)

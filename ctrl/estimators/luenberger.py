@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armlaws.core.fields import Number, Settings, setting
 from armlaws.ctrl.estimators.estimator import JointObserver
-from armlaws.sim.fields import Number, Settings, setting
 
 
 @dataclass(frozen=True)

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from armlaws.sim.fields import check_keys, field_names
-from armlaws.sim.registry import Registry
+from armlaws.core.fields import check_keys, field_names
+from armlaws.core.registry import Registry
 
 ESTIMATORS = Registry("estimator")
 ESTIMATORS.add("true", "armlaws.ctrl.estimators.true_state:TrueState",

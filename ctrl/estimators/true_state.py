@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import Settings
 from armlaws.ctrl.estimators.estimator import Estimator
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Settings
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ run still writes what it logged. Usage errors are one line too. Only the command
 is imported: ``armlaws --help`` reads the command registry alone.
 
 Before the command runs, every environment variable armlaws reads is checked
-(``armlaws.sim.environment``). SIGTERM, SIGHUP and Ctrl-C stop any command at any stage with one
+(``armlaws.core.environment``). SIGTERM, SIGHUP and Ctrl-C stop any command at any stage with one
 line saying where (``armlaws.lab.cli.stops``) and exit status 128 + the signal. numpy's
 floating-point warnings (overflow, invalid value) are not printed: a run that produces them
 diverges, and its one line says when and why.
@@ -19,13 +19,13 @@ import importlib
 import sys
 import warnings
 
+from armlaws.core import stops
+from armlaws.core.errors import ArmlawsError
 from armlaws.lab import numeric_warnings
 from armlaws.lab.cli.commands import COMMANDS
-from armlaws.sim import stops
-from armlaws.sim.errors import ArmlawsError
 
 EXIT_BAD_INPUT = 2
-EXIT_INTERRUPTED = 130  # 128 + SIGINT; SIGTERM 143, SIGHUP 129 (armlaws.sim.stops)
+EXIT_INTERRUPTED = 130  # 128 + SIGINT; SIGTERM 143, SIGHUP 129 (armlaws.core.stops)
 
 
 class OneLineErrors(argparse.ArgumentParser):
@@ -74,7 +74,7 @@ def main(argv=None) -> int:
             # Every ARMLAWS_* variable, before a command writes or starts anything. Their typed fields
             # need numpy, which `armlaws --help` must not load: the module is loaded by name once a
             # command runs, as the registries load their entries.
-            importlib.import_module("armlaws.sim.environment").check()
+            importlib.import_module("armlaws.core.environment").check()
             return args.run(args)
     except ArmlawsError as exc:
         print(f"{who}: error: {exc}", file=sys.stderr)

@@ -16,13 +16,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import POSITIVE, Integer, require
+from armlaws.core.io import strict_json
+from armlaws.core.io.atomic import write_text
+from armlaws.core.parsers import comma_names
 from armlaws.lab.cli import options
-from armlaws.lab.experiment import comma_names, load_robot
+from armlaws.lab.experiment import load_robot
 from armlaws.lab.outputs import prepare_folder
 from armlaws.lab.studies import identification
 from armlaws.sim.actuators.build import actuator
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import POSITIVE, Integer, require
 from armlaws.sim.identification import excitation, parameters_file
 from armlaws.sim.identification.excitation import ExcitationSettings
 from armlaws.sim.identification.filtering import FilterSettings
@@ -30,8 +33,6 @@ from armlaws.sim.identification.fit import FitSettings
 from armlaws.sim.identification.log import read_log
 from armlaws.sim.identification.regressor import RegressorSettings
 from armlaws.sim.identification.workflow import identify, identify_voltage
-from armlaws.sim.io import strict_json
-from armlaws.sim.io.atomic import write_text
 
 
 def add_arguments(p) -> None:

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from armlaws.core import stops
 from armlaws.lab.outputs import prepare_folder
 from armlaws.lab.studies.reproduce import reproduce
-from armlaws.sim import stops
 
 
 def run(args) -> int:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from armlaws.sim import stops
+from armlaws.core import stops
 from armlaws.sim.model.resolve import available, resolve
 
 

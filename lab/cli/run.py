@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from armlaws.core.errors import ConfigError
 from armlaws.lab.cli import options, views
 from armlaws.lab.cli import simulate as simulate_command
 from armlaws.lab.device import runtime
@@ -31,7 +32,6 @@ from armlaws.lab.device.supervisor import Supervisor, SupervisorSettings
 from armlaws.lab.device.twin import TwinSettings, twin_for
 from armlaws.lab.experiment import build_reference, check_per_joint, load_robot
 from armlaws.lab.outputs import prepare_file, prepare_folder
-from armlaws.sim.errors import ConfigError
 from armlaws.sim.perturbations import scale_effort
 
 REGISTRIES = simulate_command.REGISTRIES

@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import sys
 
+from armlaws.core import stops
+from armlaws.core.threads import check_threads
 from armlaws.lab.batch import batch_size, default_threads
 from armlaws.lab.outputs import prepare_folder
 from armlaws.lab.sweep import batched
 from armlaws.lab.sweep.executors import check_workers, open_executor
 from armlaws.lab.sweep.lock import folder_lock
 from armlaws.lab.sweep.run import SUMMARY, finished, load_spec, points_folder, run_sweep
-from armlaws.sim import stops
-from armlaws.sim.threads import check_threads
 from armlaws.viz.sweep_plots import save_summary_plots
 
 
@@ -37,7 +37,7 @@ def run(args) -> int:
     points_folder(out)
     try:
         # The lock before the executor: a busy folder is refused before any worker starts.
-        # SIGTERM and SIGHUP stop it cleanly (armlaws.sim.stops): no new point starts, the
+        # SIGTERM and SIGHUP stop it cleanly (armlaws.core.stops): no new point starts, the
         # workers end, the records already written stay and --resume continues.
         with stops.stage("running the points"), folder_lock(out, print), \
                 open_executor(args.workers, args.dask) as executor:

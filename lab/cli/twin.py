@@ -6,6 +6,7 @@ code) then opens the port. It runs until Ctrl-C, SIGTERM or ``--for`` seconds.
 
 from __future__ import annotations
 
+from armlaws.core.fields import Number, field_info, require
 from armlaws.lab.cli import options
 from armlaws.lab.cli.run import _settings, add_device_arguments
 from armlaws.lab.device.calibration import Calibration
@@ -13,7 +14,6 @@ from armlaws.lab.device.process import serve
 from armlaws.lab.device.twin import TwinSettings, twin_for
 from armlaws.lab.experiment import Experiment, load_robot
 from armlaws.lab.experiment_file import experiment_from_dict
-from armlaws.sim.fields import Number, field_info, require
 from armlaws.sim.perturbations import PlantSettings
 
 ARM_FIELDS = ("robot", "locked", "q0", "actuators", "effort_scale")  # the experiment's fields a twin takes

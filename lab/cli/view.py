@@ -10,13 +10,14 @@ from pathlib import Path
 
 import numpy as np
 
+from armlaws.core import stops
+from armlaws.core.errors import ConfigError
+from armlaws.core.io.atomic import write_text
+from armlaws.core.parsers import comma_names
 from armlaws.lab.cli.options import floats
 from armlaws.lab.cli.views import add_meshcat_arguments, hold, needs_meshcat, wants_meshcat
-from armlaws.lab.experiment import comma_names, load_robot
+from armlaws.lab.experiment import load_robot
 from armlaws.lab.outputs import prepare_file
-from armlaws.sim import stops
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.io.atomic import write_text
 from armlaws.sim.trajectory import Trajectory
 from armlaws.viz.html_export import export_html, view_html
 from armlaws.viz.replay import replay

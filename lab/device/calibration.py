@@ -26,9 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from armlaws.sim.errors import ConfigError, JointNotFound
-from armlaws.sim.fields import Integer, Number, Settings, build, check_keys, setting
-from armlaws.sim.io.toml_file import read_toml
+from armlaws.core.errors import ConfigError, JointNotFound
+from armlaws.core.fields import Integer, Number, Settings, build, check_keys, setting
+from armlaws.core.io.toml_file import read_toml
 
 # [counts/rad] estimates (module docstring), keyed by the bundled model's joint names
 ED7220C_COUNTS_PER_RAD = {

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from armlaws.sim.errors import ArmlawsError, ConfigError
+from armlaws.core.errors import ArmlawsError, ConfigError
 
 KINDS = ("torque", "voltage", "position")
 UNITS = {"torque": "N m", "voltage": "V", "position": "counts"}

@@ -20,9 +20,9 @@ import time
 import numpy as np
 import serial
 
+from armlaws.core.errors import ConfigError
 from armlaws.lab.device.device import Command, Device, DeviceError, Sample
 from armlaws.lab.device.pseudo_terminal import wire_time
-from armlaws.sim.errors import ConfigError
 
 BAUD = 9600
 MOTORS = {"waist": "F", "shoulder": "E", "elbow": "D", "wrist_pitch": "C", "wrist_roll": "B"}

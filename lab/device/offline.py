@@ -7,20 +7,20 @@ the command's time on the line). ``offline_run`` steps the twin's own plant and 
 (``armlaws.lab.device.twin.Twin``, no process, no pseudo-terminal, no clock) with both, at the
 control instants exactly: the "simulate with the same sensing, delay and command settings" a
 twin run is compared with. With no delay and the true state it is ``simulate`` with the torque
-held over the period (``linearize_at="control"``; tests/test_device_runtime.py).
+held over the period (``linearize_at="control"``; tests/lab/test_device_runtime.py).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from armlaws.core.caps import check_samples
 from armlaws.lab import experiment
 from armlaws.lab.device.calibration import Calibration
 from armlaws.lab.device.law import controller_for
 from armlaws.lab.device.sensed import Sensed
 from armlaws.lab.device.twin import Twin, TwinSettings
 from armlaws.sim.actuators.build import actuator
-from armlaws.sim.limits import check_samples
 from armlaws.sim.perturbations import build_plant
 from armlaws.sim.trajectory import Trajectory
 

@@ -4,7 +4,7 @@
 ``duration``, SIGTERM or Ctrl-C, and closes it (its log's last line). ``DeviceProcess`` forks a
 child that builds the device and serves it: the parent learns its port through a pipe and ends
 it with ``stop()``; the child also ends by itself, within ``orphans.POLL_INTERVAL``, if its
-parent dies (``armlaws.sim.orphans.exit_with_parent``), so no emulator outlives the runtime
+parent dies (``armlaws.core.orphans.exit_with_parent``), so no emulator outlives the runtime
 that started it; its watchdog acts first (3 periods).
 """
 
@@ -14,9 +14,9 @@ import multiprocessing
 import os
 import signal
 
+from armlaws.core import orphans
+from armlaws.core.errors import ArmlawsError, ConfigError
 from armlaws.lab.device.device import DeviceError
-from armlaws.sim import orphans
-from armlaws.sim.errors import ArmlawsError, ConfigError
 
 START_TIMEOUT = 60.0  # [s] for a child to build its device and open its port
 

@@ -27,14 +27,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from armlaws.core.caps import check_samples
+from armlaws.core.errors import ArmlawsError
+from armlaws.core.fields import Integer, Number, Settings, setting
 from armlaws.lab.device.device import DeviceError
 from armlaws.lab.device.pseudo_terminal import sleep_until
 from armlaws.lab.device.realtime import raise_priority
 from armlaws.lab.device.supervisor import DeadlineBudget, LimitViolation
 from armlaws.lab.device.velocity import BackwardDifference
-from armlaws.sim.errors import ArmlawsError
-from armlaws.sim.fields import Integer, Number, Settings, setting
-from armlaws.sim.limits import check_samples
 from armlaws.sim.trajectory import Trajectory
 
 EXIT_DONE, EXIT_BAD_INPUT, EXIT_LIMIT, EXIT_DEVICE, EXIT_DEADLINE = 0, 2, 4, 5, 6

@@ -25,10 +25,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armlaws.core.errors import ArmlawsError
+from armlaws.core.fields import Integer, Number, Settings, setting
 from armlaws.lab.device import protocol
 from armlaws.lab.device.device import Command, DeviceError
-from armlaws.sim.errors import ArmlawsError
-from armlaws.sim.fields import Integer, Number, Settings, setting
 
 
 class LimitViolation(ArmlawsError, RuntimeError):

@@ -34,13 +34,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armlaws.core.fields import Boolean, Integer, Number, Settings, setting
 from armlaws.lab import experiment
 from armlaws.lab.device import protocol
 from armlaws.lab.device.calibration import Calibration
 from armlaws.lab.device.pseudo_terminal import open_pair, wire_time
 from armlaws.lab.device.realtime import raise_priority
 from armlaws.sim.actuators.build import actuator
-from armlaws.sim.fields import Boolean, Integer, Number, Settings, setting
 from armlaws.sim.perturbations import build_plant, scale_effort
 
 SHARE = Number(lo=0.0, hi=1.0)

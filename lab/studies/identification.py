@@ -36,6 +36,8 @@ import numpy as np
 import pinocchio as pin
 
 from armlaws import urdf as shipped_urdf
+from armlaws.core.io.atomic import write_text
+from armlaws.core.io.toml_file import read_toml
 from armlaws.lab.experiment import Experiment, load_robot, run
 from armlaws.lab.studies.paper import DEFINITIONS
 from armlaws.sim.actuators.build import actuator
@@ -45,8 +47,6 @@ from armlaws.sim.identification.excitation import ExcitationSettings
 from armlaws.sim.identification.fit import predict, torque_nrmse
 from armlaws.sim.identification.regressor import standard_parameters
 from armlaws.sim.identification.workflow import identify
-from armlaws.sim.io.atomic import write_text
-from armlaws.sim.io.toml_file import read_toml
 from armlaws.sim.perturbations.encoder import Encoder
 from armlaws.sim.perturbations.friction import DEFAULT_SMOOTHING_SPEED, Friction
 from armlaws.sim.plant import Plant

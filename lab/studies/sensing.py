@@ -27,6 +27,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from armlaws.core.errors import SimulationDiverged
+from armlaws.core.io.atomic import write_text
 from armlaws.ctrl.delay_loop import coupled_loop, delay_margin, delayed_loop, law_controller
 from armlaws.ctrl.laws import make as make_law
 from armlaws.ctrl.linear_loop import step_response
@@ -41,8 +43,6 @@ from armlaws.lab.experiment import (
 )
 from armlaws.lab.studies.paper import DEFINITIONS
 from armlaws.lab.studies.study import Context, Written
-from armlaws.sim.errors import SimulationDiverged
-from armlaws.sim.io.atomic import write_text
 from armlaws.sim.loop import LoopSettings, simulate
 from armlaws.sim.perturbations import PlantSettings, build_plant
 from armlaws.viz.sensing_plot import save_sensing

@@ -23,7 +23,7 @@ import stat
 import time
 from pathlib import Path
 
-from armlaws.sim.errors import ArmlawsError
+from armlaws.core.errors import ArmlawsError
 
 LOCK_NAME = "sweep.lock"
 

@@ -23,9 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armlaws.core.errors import NotBatchable
+from armlaws.core.fields import Number, Optional, Settings, setting
 from armlaws.sim.actuators.actuator import Actuator
-from armlaws.sim.errors import NotBatchable
-from armlaws.sim.fields import Number, Optional, Settings, setting
 
 POSITIVE = Number(lo=0.0, lo_open=True)
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from armlaws.sim.errors import ArmlawsError, ConfigError
+from armlaws.core.errors import ArmlawsError, ConfigError
 
 
 class NotIdentifiable(ConfigError):

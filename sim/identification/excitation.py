@@ -27,12 +27,12 @@ from pathlib import Path
 import numpy as np
 import scipy.optimize
 
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Boolean, Integer, Number, Settings, setting
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import Boolean, Integer, Number, Settings, setting
+from armlaws.core.io.atomic import write_text
 from armlaws.sim.identification.base import BaseParameters, base_parameters
 from armlaws.sim.identification.parameters_file import _value
 from armlaws.sim.identification.regressor import RegressorSettings, stacked
-from armlaws.sim.io.atomic import write_text
 from armlaws.sim.model.collision import CollisionModel
 from armlaws.sim.references.excitation import FourierExcitation
 

@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal
 
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Boolean, Integer, Number, OneOf, Settings, setting
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import Boolean, Integer, Number, OneOf, Settings, setting
 from armlaws.sim.identification.errors import NotIdentifiable
 
 METHODS = ("butterworth", "savgol")

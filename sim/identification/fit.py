@@ -35,8 +35,8 @@ import qpsolvers
 import scipy.linalg
 import scipy.optimize
 
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Boolean, Integer, Number, OneOf, Settings, setting
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import Boolean, Integer, Number, OneOf, Settings, setting
 from armlaws.sim.identification.base import BaseParameters, base_parameters
 from armlaws.sim.identification.errors import FitDiverged, NotIdentifiable
 from armlaws.sim.identification.regressor import joint_of_row, stacked, standard_parameters

@@ -28,11 +28,11 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Number, Sequence, SettingError
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import Number, Sequence, SettingError
+from armlaws.core.io.atomic import write_text
+from armlaws.core.io.toml_file import read_toml
 from armlaws.sim.identification.errors import FitDiverged
-from armlaws.sim.io.atomic import write_text
-from armlaws.sim.io.toml_file import read_toml
 
 POSITIVE = Number(lo=0.0, lo_open=True)
 NONNEGATIVE = Number(lo=0.0)

@@ -34,8 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Number, Settings, setting
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import Number, Settings, setting
 from armlaws.sim.perturbations.friction import DEFAULT_SMOOTHING_SPEED
 
 BODY = ("m", "mx", "my", "mz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")  # Pinocchio's order

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from armlaws.sim.errors import ConfigError
+from armlaws.core.errors import ConfigError
 from armlaws.sim.identification.base import base_parameters
 from armlaws.sim.identification.errors import FitDiverged, NotIdentifiable
 from armlaws.sim.identification.fit import (

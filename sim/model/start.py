@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 from lxml import etree
 
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.io.input_file import read_input
+from armlaws.core.errors import ConfigError
+from armlaws.core.io.input_file import read_input
 
 PREFERRED_STATES = ("default", "home", "ready", "neutral")
 

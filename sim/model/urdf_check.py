@@ -26,9 +26,9 @@ import numpy as np
 import pinocchio as pin
 from lxml import etree
 
-from armlaws.sim.errors import ConfigError, URDFError
-from armlaws.sim.io.input_file import InputFileError, check_input, check_name, read_input
-from armlaws.sim.limits import ENVIRONMENT, check_memory, limit
+from armlaws.core.caps import ENVIRONMENT, check_memory, limit
+from armlaws.core.errors import ConfigError, URDFError
+from armlaws.core.io.input_file import InputFileError, check_input, check_name, read_input
 from armlaws.sim.model.kinematic_tree import MOVABLE, check_tree, read_joints
 
 # Numeric attributes of URDF elements: element tag -> attribute -> (how many numbers, unit).
@@ -237,7 +237,7 @@ _PARSER = dict(resolve_entities=False, no_network=True, huge_tree=False, remove_
 
 def check_size(path, root) -> None:
     """URDFError when the XML nests deeper than ``ARMLAWS_MAX_NESTING`` or has more links or joints
-    than ``ARMLAWS_MAX_URDF_LINKS`` (``armlaws.sim.limits``): Pinocchio and urdfdom recurse once per
+    than ``ARMLAWS_MAX_URDF_LINKS`` (``armlaws.core.caps``): Pinocchio and urdfdom recurse once per
     link of a chain, and a chain of 5,000 links overflows their stack (a crash, no message)."""
     most = limit("max_nesting")
     depth = 0
@@ -262,7 +262,7 @@ def shown_path(path) -> str:
 
 def read_urdf(path):
     """The ``<robot>`` element of the URDF file ``path``, read by
-    ``armlaws.sim.io.input_file.read_input`` (a regular file within the size limit) and checked
+    ``armlaws.core.io.input_file.read_input`` (a regular file within the size limit) and checked
     by ``check_size`` before anything else parses it.
 
     Raises
@@ -337,7 +337,7 @@ def mesh_candidates(filename: str, urdf_dir, package_dirs) -> list:
 
 def check_meshes(path, xml: str | None, package_dirs, tag: str = "collision") -> None:
     """URDFError unless every mesh file the URDF's ``<tag>`` elements name, where it exists, is
-    a regular file within ``ARMLAWS_MAX_INPUT_BYTES`` (``armlaws.sim.io.input_file``): the mesh
+    a regular file within ``ARMLAWS_MAX_INPUT_BYTES`` (``armlaws.core.io.input_file``): the mesh
     loader would read ``/dev/zero`` or a FIFO forever. A mesh found nowhere is left to the
     loader's own message."""
     try:

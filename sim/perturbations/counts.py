@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from armlaws.sim.errors import ConfigError, JointNotFound
-from armlaws.sim.fields import (
+from armlaws.core.errors import ConfigError, JointNotFound
+from armlaws.core.fields import (
     Boolean,
     Check,
     Number,
@@ -31,7 +31,7 @@ from armlaws.sim.fields import (
     require,
     setting,
 )
-from armlaws.sim.io.toml_file import read_toml
+from armlaws.core.io.toml_file import read_toml
 from armlaws.sim.perturbations.perturbation import Perturbation, PlantEffect
 
 

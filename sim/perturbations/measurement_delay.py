@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 
-from armlaws.sim.fields import NONNEGATIVE, Number, Settings, require, setting
+from armlaws.core.fields import NONNEGATIVE, Number, Settings, require, setting
 from armlaws.sim.perturbations.perturbation import Perturbation, PlantEffect
 
 TIME_TOLERANCE = 1e-9  # [s] sample times closer than this count as equal (t is k * T in floating point)

@@ -22,8 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Number, Sequence, SettingError, Text
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import Number, Sequence, SettingError, Text
 from armlaws.sim.references.base import Reference
 
 REST_TOLERANCE = 1e-9  # [rad/s] sum_l a_jl (the start velocity) allowed by round-off

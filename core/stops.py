@@ -1,0 +1,72 @@
+"""Signals that stop a command, and where it was when they came.
+
+SIGTERM and SIGHUP become ``Stopped`` in the main thread (SIGINT, Ctrl-C, is Python's
+``KeyboardInterrupt``): the exception unwinds through the command, so every file being
+written is removed from its temporary name (``armlaws.core.io.atomic``), the files already
+complete stay, worker processes end, and the command line says in one line where it stopped
+and exits with 128 + the signal's number (143, 129; 130 for Ctrl-C).
+
+Where: each stage of a command runs in ``stage("writing the outputs to out")``; the innermost
+stage an interruption passes through is recorded on it (``where(exc)``). No state is kept
+outside the exception.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+
+# Signals that stop a command cleanly (SIGINT is KeyboardInterrupt: the same path).
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+
+
+class Stopped(BaseException):
+    """A stop signal arrived (``signum``).
+
+    A ``BaseException``, as ``KeyboardInterrupt``: code that records or converts ``Exception``
+    (a failed sweep point, a viewer that cannot start) must not swallow a stop.
+    """
+
+    def __init__(self, signum):
+        self.signum = signum
+        super().__init__(signal.Signals(signum).name)
+
+
+@contextlib.contextmanager
+def on_signals():
+    """Turn STOP_SIGNALS into ``Stopped`` in the main thread for the duration of the block; a
+    second signal during the cleanup is ignored (the cleanup must finish)."""
+    def stop(signum, frame):
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, signal.SIG_IGN)
+        raise Stopped(signum)
+
+    previous = {sig: signal.signal(sig, stop) for sig in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+@contextlib.contextmanager
+def stage(name: str):
+    """Run a block as the stage ``name`` ("running the experiment"): a stop or an interruption
+    passing through it is marked with it, unless an inner stage marked it first."""
+    try:
+        yield
+    except (Stopped, KeyboardInterrupt) as exc:
+        if getattr(exc, "stage", None) is None:
+            exc.stage = name
+        raise
+
+
+def where(exc) -> str:
+    """``" while <stage>"`` of a stop or interruption, or ``""`` when it came outside any stage."""
+    name = getattr(exc, "stage", None)
+    return f" while {name}" if name else ""
+
+
+def exit_status(exc) -> int:
+    """128 + the signal's number: 143 for SIGTERM, 129 for SIGHUP, 130 for Ctrl-C."""
+    return 128 + (exc.signum if isinstance(exc, Stopped) else signal.SIGINT)

@@ -1,0 +1,155 @@
+"""The armlaws CLI: files and schema written, and bad input as one line with exit status 2."""
+
+from __future__ import annotations
+
+import csv
+import shutil
+import subprocess
+
+import pytest
+
+from armlaws.core.io import strict_json
+from armlaws.lab.cli import main
+
+JOINTS = ["waist", "shoulder", "elbow", "wrist_pitch"]
+JOINT_KEYS = {
+    "rise_time_10_90_s", "rise_time_0_100_s", "peak_time_s", "settling_time_5pct_s",
+    "settling_time_2pct_s", "overshoot_pct", "steady_state_error_rad", "max_abs_torque_Nm",
+    "effort_limit_Nm",
+}
+TOP_KEYS = {"robot", "law", "reference", "control_period_s", "physics_dt_s", "duration_s",
+            "wall_time_s", "real_time_factor", "joints"}
+
+
+def test_simulate_writes_schema(tmp_path):
+    out = tmp_path / "run"
+    # the paper's idealized plant: the 1 rad step passes the shoulder's +35 deg stop
+    assert main(["simulate", "--law", "pd", "--reference", "step", "--amplitude", "1.0",
+                 "--duration", "8", "--joint-limits", "off", "--out", str(out)]) == 0
+    with open(out / "trajectory.csv") as f:
+        header = next(csv.reader(f))
+        rows = sum(1 for _ in f)
+    expected = ["t"] + [f"{k}_{j}" for j in JOINTS for k in ("q_ref", "q", "v", "tau", "u_c")]
+    assert header == expected
+    assert rows == 1601
+    metrics = strict_json.loads((out / "metrics.json").read_text())
+    assert TOP_KEYS <= set(metrics)
+    assert metrics["robot"] == "ed7220c" and metrics["law"] == "pd"
+    assert metrics["control_period_s"] == 0.005 and metrics["physics_dt_s"] == 0.001
+    assert list(metrics["joints"]) == JOINTS
+    for joint in JOINTS:
+        row = metrics["joints"][joint]
+        assert JOINT_KEYS <= set(row)
+        assert row["settling_time_5pct_s"] < 1.0  # PD settles every joint
+        assert row["steady_state_error_rad"] < 1e-4
+    assert (out / "response.png").stat().st_size > 10_000
+
+
+def test_lock_nothing_gives_five_joints(tmp_path):
+    assert main(["simulate", "--lock", "", "--duration", "0.5", "--out", str(tmp_path)]) == 0
+    metrics = strict_json.loads((tmp_path / "metrics.json").read_text())
+    assert list(metrics["joints"]) == JOINTS + ["wrist_roll"]
+
+
+BAD = [
+    (["--law", "lqr"], r"law='lqr'; expected one of"),
+    (["--reference", "square"], r"reference='square'; expected one of step, ramp, sine"),
+    (["--control-period", "0"], r"control_period=0.0 must be positive"),
+    (["--physics-dt", "0.003"], r"physics_dt=0.003 s must divide control_period=0.005 s"),
+    (["--duration", "-1"], r"duration=-1.0 must be positive"),
+    (["--robot", "/nonexistent/arm.urdf"], r"/nonexistent/arm.urdf: file not found"),
+    (["--lock", "wrist_yaw"], r"unknown joint 'wrist_yaw'"),
+    (["--law", "pd", "--np", "50"], r"--np does not apply to --law pd"),
+]
+
+
+@pytest.mark.parametrize(("argv", "pattern"), BAD, ids=[" ".join(a) for a, _ in BAD])
+def test_bad_input_one_line_exit_2(tmp_path, capsys, argv, pattern):
+    import re
+
+    assert main(["simulate", "--out", str(tmp_path), "--duration", "0.2", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert re.search(pattern, err), err
+    assert "Traceback" not in err
+
+
+def test_invalid_urdf_one_line(tmp_path, capsys):
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot name='x'><link name='a'></robot>")
+    assert main(["simulate", "--robot", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "bad.urdf: XML line" in err
+
+
+def test_diverged_run_writes_its_log_and_exits_2(tmp_path, capsys):
+    out = tmp_path / "div"
+    assert main(["simulate", "--kp", "4e5", "--kd", "0", "--duration", "5", "--joint-limits", "off",
+                 "--collisions", "off", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "simulation diverged at t=" in err and err.count("\n") == 1
+    metrics = strict_json.loads((out / "metrics.json").read_text())
+    assert metrics["diverged"].startswith("simulation diverged")
+    with open(out / "trajectory.csv") as f:
+        assert 1 < sum(1 for _ in f) < 1002
+
+
+@pytest.mark.skipif(shutil.which("armlaws") is None, reason="console script not on PATH")
+def test_console_script_exit_status(tmp_path):
+    proc = subprocess.run(["armlaws", "simulate", "--law", "nope", "--out", str(tmp_path)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("armlaws simulate: error: law='nope'; expected one of pd, mpc, hinf")
+    assert proc.stderr.count("\n") == 1
+
+
+@pytest.mark.parametrize("argv", [
+    ["simulate", "--amplitude", "one"],
+    ["simulate", "--linearize-at", "sample"],
+    ["simulate", "--no-such-option"],
+    ["no-such-command"],
+])
+def test_usage_errors_are_one_line_too(capsys, argv):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("armlaws") and "error:" in err, err
+
+
+def test_mpc_form_from_the_cli_an_experiment_file_and_a_sweep(tmp_path, capsys):
+    """--mpc-form (generated from MPCSettings.form) on the command line, law_params.form in an
+    experiment file, and a law_params.form axis of a sweep all reach the law."""
+    from armlaws.lab.sweep.run import load_spec, read_table, run_sweep
+
+    out = tmp_path / "cli"
+    assert main(["simulate", "--law", "mpc", "--mpc-form", "positional", "--rw", "0.003", "--np", "400",
+                 "--nc", "400", "--duration", "1.0", "--out", str(out)]) == 0
+    design = strict_json.loads((out / "metrics.json").read_text())["law_design"]
+    assert design["form"] == "positional" and design["n_p"] == 400 and len(design["K_mpc"]) == 2
+    assert 0.99 < design["steady_state_gain"] < 1.0
+    # the same law from a file, and mpc-qp accepts the form too
+    for law in ("mpc", "mpc-qp"):
+        exp = tmp_path / f"{law}.toml"
+        exp.write_text(f'law = "{law}"\nduration = 0.3\n[law_params]\nform = "positional"\nr_w = 0.003\n'
+                       'beyond_nc = "zero"\n')
+        assert main(["simulate", "--config", str(exp), "--out", str(tmp_path / law)]) == 0
+        m = strict_json.loads((tmp_path / law / "metrics.json").read_text())
+        assert m["law_design"]["form"] == "positional" and m["law_design"]["beyond_nc"] == "zero"
+    # a sweep over the form
+    spec = tmp_path / "spec.toml"
+    spec.write_text('name = "forms"\n[base]\nlaw = "mpc"\nduration = 0.3\n[base.law_params]\nr_w = 0.05\n'
+                    '[grid]\n"law_params.form" = ["incremental", "positional"]\n')
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(1) as ex:
+        records = run_sweep(load_spec(spec), tmp_path / "sw", ex)
+    assert [r["status"] for r in records] == ["ok", "ok"]
+    columns, rows = read_table(tmp_path / "sw" / "table.csv")
+    assert sorted(r["law_params.form"] for r in rows) == ["incremental", "positional"]
+    # a wrong form is one line naming the choices (argparse: a fixed set)
+    assert main(["simulate", "--law", "pd", "--mpc-form", "positional", "--out", str(tmp_path / "x")]) == 2
+    assert "--mpc-form does not apply to --law pd" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["simulate", "--law", "mpc", "--mpc-form", "velocity", "--out", str(tmp_path / "y")])
+    assert "invalid choice: 'velocity'" in capsys.readouterr().err
