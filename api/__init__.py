@@ -62,10 +62,10 @@ EXPORTS = {
     "replay": "armlaws.viz.replay",
     "export_html": "armlaws.viz.html_export",
     # errors
-    "ArmlawsError": "armlaws.sim.errors",
-    "ConfigError": "armlaws.sim.errors",
-    "SimulationDiverged": "armlaws.sim.errors",
-    "RunStopped": "armlaws.sim.errors",
+    "ArmlawsError": "armlaws.core.errors",
+    "ConfigError": "armlaws.core.errors",
+    "SimulationDiverged": "armlaws.core.errors",
+    "RunStopped": "armlaws.core.errors",
 }
 
 __all__ = sorted([*EXPORTS, "__version__"])

@@ -9,8 +9,8 @@ from __future__ import annotations
 import argparse
 import math
 
+from armlaws.core.errors import OutputError
 from armlaws.lab.outputs import prepare_file
-from armlaws.sim.errors import OutputError
 
 
 def count(lo: int, hi: int, unit: str = ""):

@@ -26,7 +26,7 @@ import time
 import numpy as np
 from argtypes import count
 
-from armlaws.sim.errors import IKNotConverged
+from armlaws.core.errors import IKNotConverged
 from armlaws.sim.kinematics import analytic as K
 from armlaws.sim.kinematics.numeric_ik import NumericIK
 from armlaws.sim.model.robot import Robot

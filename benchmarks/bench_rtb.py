@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 from argtypes import count, output_file
 
-from armlaws.sim.io.atomic import write_text
+from armlaws.core.io.atomic import write_text
 
 HERE = Path(__file__).resolve().parent
 TOLERANCE = 1e-8  # agreement of M, V, g, forward dynamics [SI units]

@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from armlaws.core.errors import ConfigError
 from armlaws.ctrl.auxiliary import AuxiliaryLaw
-from armlaws.sim.errors import ConfigError
 
 
 class FeedbackLinearization:

@@ -31,10 +31,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from armlaws.core.errors import ConfigError
 from armlaws.ctrl.auxiliary import AuxiliaryLaw
 from armlaws.ctrl.mpc_preview import MPCPreview
 from armlaws.ctrl.reference_window import ReferenceWindow
-from armlaws.sim.errors import ConfigError
 
 
 class Feedforward(AuxiliaryLaw):

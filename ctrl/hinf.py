@@ -40,11 +40,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armlaws.core.errors import ConfigError, DesignError
+from armlaws.core.fields import Number, Sequence, Settings, setting
+from armlaws.core.orphans import die_with_thread
 from armlaws.ctrl.auxiliary import AuxiliaryLaw
 from armlaws.ctrl.linear_joint import transfer_function
-from armlaws.sim.errors import ConfigError, DesignError
-from armlaws.sim.fields import Number, Sequence, Settings, setting
-from armlaws.sim.orphans import die_with_thread
 
 # Where mixsyn behaves with W_p of eq. (17)'s shape: measured by
 # benchmarks/bench_hinf_weights.py on the paper's G(s) (python-control 0.10.2, slycot 0.7.1).

@@ -2,7 +2,7 @@
 
 ``make("mpc", control_period=0.005, n_p=100)`` builds a law. Each law class names its settings
 dataclass (``settings_class``), whose fields carry unit, default, help and checks
-(``armlaws.sim.fields``); the command-line options and experiment-file keys of a law are read
+(``armlaws.core.fields``); the command-line options and experiment-file keys of a law are read
 from it. Adding a law in this package is one file (the class and its settings) and one line
 below; a law in another package registers itself through the entry-point group
 ``armlaws.laws`` (docs/extending.md, "A law").
@@ -10,10 +10,10 @@ below; a law in another package registers itself through the entry-point group
 
 from __future__ import annotations
 
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import field_info
+from armlaws.core.registry import PluginError, Registry
 from armlaws.ctrl.auxiliary import AuxiliaryLaw
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import field_info
-from armlaws.sim.registry import PluginError, Registry
 
 LAWS = Registry("law", entry_points="armlaws.laws")
 LAWS.add("pd", "armlaws.ctrl.pd:PD", help="PD baseline on the linearized joints")

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armlaws.core.fields import Integer, require
 from armlaws.ctrl.linear_joint import discretize
-from armlaws.sim.fields import Integer, require
 
 
 @dataclass(frozen=True)

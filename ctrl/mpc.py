@@ -43,11 +43,11 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from armlaws.core.errors import ConfigError, DesignError
+from armlaws.core.fields import Integer, Number, OneOf, Settings, setting
 from armlaws.ctrl.auxiliary import AuxiliaryLaw
 from armlaws.ctrl.linear_joint import discretize
 from armlaws.ctrl.linear_loop import ClosedLoop, closed_loop
-from armlaws.sim.errors import ConfigError, DesignError
-from armlaws.sim.fields import Integer, Number, OneOf, Settings, setting
 
 # r_w chosen by the search in lab/studies/paper.py (``search_r_w``) for the value whose
 # linear closed-loop step response best reproduces the MPC row of Table III

@@ -40,9 +40,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from armlaws.core.errors import DesignError
 from armlaws.ctrl.linear_loop import ClosedLoop, closed_loop
 from armlaws.ctrl.mpc import MPCSettings, prediction
-from armlaws.sim.errors import DesignError
 
 
 @dataclass(frozen=True)

@@ -65,11 +65,11 @@ import pinocchio as pin
 import qpsolvers
 from proxsuite import proxqp
 
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import Boolean, Integer, Number, Text, setting
 from armlaws.ctrl.auxiliary import AuxiliaryLaw
 from armlaws.ctrl.mpc import MPCSettings, design
 from armlaws.ctrl.mpc_qp_problem import ConstrainedMPCProblem
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Boolean, Integer, Number, Text, setting
 
 MAX_SCREEN_ROUNDS = 3  # [1] restricted solves before the full problem is solved
 

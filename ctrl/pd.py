@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armlaws.core.fields import Number, PerJoint, Settings, setting
 from armlaws.ctrl.auxiliary import AuxiliaryLaw
-from armlaws.sim.fields import Number, PerJoint, Settings, setting
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import POSITIVE, require
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import POSITIVE, require
 
 
 class ReferenceWindow:

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armlaws.core.errors import ArmlawsError, ConfigError
+from armlaws.core.fields import Integer, require
 from armlaws.ctrl.batch import BATCH_LAWS, BatchLinearization
 from armlaws.ctrl.computed_torque import FeedbackLinearization
 from armlaws.ctrl.laws import law_class
@@ -39,8 +41,6 @@ from armlaws.sim.batch.loop import simulate_batch
 from armlaws.sim.batch.perturbations import BATCHED, NotBatchable
 from armlaws.sim.batch.plant import BatchPlant
 from armlaws.sim.batch.threads import check_threads
-from armlaws.sim.errors import ArmlawsError, ConfigError
-from armlaws.sim.fields import Integer, require
 from armlaws.sim.model.collision import CollisionModel
 from armlaws.sim.perturbations import build_plant, scale_effort
 from armlaws.sim.perturbations.registry import effects

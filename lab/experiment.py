@@ -18,15 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from armlaws.ctrl.computed_torque import FeedbackLinearization
-from armlaws.ctrl.feedforward import with_reference
-from armlaws.ctrl.laws import LAWS, check_params
-from armlaws.ctrl.laws import make as make_law
-from armlaws.sim import plant_choice
-from armlaws.sim.actuators.actuator import Actuator
-from armlaws.sim.actuators.build import actuator
-from armlaws.sim.errors import ConfigError, RunStopped, SimulationDiverged
-from armlaws.sim.fields import (
+from armlaws.core.caps import check_physics_steps, check_samples
+from armlaws.core.errors import ConfigError, RunStopped, SimulationDiverged
+from armlaws.core.fields import (
     Boolean,
     Check,
     Names,
@@ -42,9 +36,16 @@ from armlaws.sim.fields import (
     check_lengths,
     setting,
 )
-from armlaws.sim.io.toml_file import read_toml
+from armlaws.core.io.toml_file import read_toml
+from armlaws.core.parsers import actuators_option, comma_names, yes_no
+from armlaws.ctrl.computed_torque import FeedbackLinearization
+from armlaws.ctrl.feedforward import with_reference
+from armlaws.ctrl.laws import LAWS, check_params
+from armlaws.ctrl.laws import make as make_law
+from armlaws.sim import plant_choice
+from armlaws.sim.actuators.actuator import Actuator
+from armlaws.sim.actuators.build import actuator
 from armlaws.sim.kinematics import tool as tool_tracking
-from armlaws.sim.limits import check_physics_steps, check_samples
 from armlaws.sim.loop import LoopSettings, Run, simulate
 from armlaws.sim.metrics import step_metrics
 from armlaws.sim.model.resolve import resolve
@@ -60,27 +61,6 @@ METRIC_KEYS = (
     "rise_time_10_90_s", "rise_time_0_100_s", "peak_time_s", "settling_time_5pct_s",
     "settling_time_2pct_s", "overshoot_pct", "steady_state_error_rad", "max_abs_torque_Nm",
 )
-
-
-def comma_names(text: str) -> tuple:
-    """'a, b,' -> ('a', 'b'); '' -> () (e.g. --lock '' locks nothing)."""
-    return tuple(x.strip() for x in text.split(",") if x.strip())
-
-
-def yes_no(text: str) -> bool:
-    """``--armature-in-controller yes``: yes/no, true/false."""
-    words = {"yes": True, "true": True, "no": False, "false": False}
-    if text.lower() not in words:
-        raise ConfigError(f"{text!r}: expected yes or no")
-    return words[text.lower()]
-
-
-def actuators_option(text: str):
-    """``--actuators none|robot|FILE.toml``: none, the robot parameter file's block, or a file's."""
-    if text in ("none", "robot"):
-        return None if text == "none" else "robot"
-    data = read_toml(text, "actuator file")
-    return data.get("actuators", data)
 
 
 class _ActuatorSpec(Check):

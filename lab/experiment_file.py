@@ -31,7 +31,7 @@ Every key is an ``Experiment`` field; three of them are tables::
 A task-space reference (``reference = "line"``, ...) takes its description from the same file:
 a ``[task]`` table and ``[line]``, ``[circle]``, ``[waypoints]`` or ``[quintic]``
 (``armlaws.sim.references.tasks``). Keys and values are checked by the settings classes'
-fields (``armlaws.sim.fields``): an unknown key is a ``ConfigError`` naming it
+fields (``armlaws.core.fields``): an unknown key is a ``ConfigError`` naming it
 (``plant.viscus``) and the keys expected there; a value of the wrong type or out of range
 names the table, the key and what it must be. Command-line options override the file
 (``merge``): a table given on both sides is merged key by key. ``plant = "paper"`` is short for
@@ -40,11 +40,11 @@ names the table, the key and what it must be. Command-line options override the 
 
 from __future__ import annotations
 
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import build, check_keys, field_names
+from armlaws.core.io.toml_file import read_toml
 from armlaws.ctrl.laws import LAWS, check_params, parameters
 from armlaws.lab.experiment import Experiment
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import build, check_keys, field_names
-from armlaws.sim.io.toml_file import read_toml
 from armlaws.sim.loop import LoopSettings
 from armlaws.sim.perturbations import PlantSettings, TorqueDisturbance
 from armlaws.sim.plant_choice import PRESET_KEY, plant_settings

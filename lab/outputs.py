@@ -3,7 +3,7 @@
 ``prepare_folder`` and ``prepare_file`` run before any simulation time is spent: a path that
 exists as a file, lies under a file, cannot be created or written (a read-only file system,
 ``/proc``, ``/dev/null``) or whose name is too long is refused in one line (``OutputError``,
-exit status 2). Every file is then written atomically (``armlaws.sim.io.atomic``), so a full
+exit status 2). Every file is then written atomically (``armlaws.core.io.atomic``), so a full
 disk or a kill never leaves a truncated file under its final name, and the files already
 complete stay.
 """
@@ -16,9 +16,9 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from armlaws.sim.errors import OutputError
-from armlaws.sim.io import strict_json
-from armlaws.sim.io.atomic import write_text
+from armlaws.core.errors import OutputError
+from armlaws.core.io import strict_json
+from armlaws.core.io.atomic import write_text
 from armlaws.sim.references.registry import task_references
 from armlaws.viz.plots import save_response
 

@@ -9,7 +9,7 @@ every other pair; the trajectory goes on contact-free (contact forces are not mo
 
 from __future__ import annotations
 
-from armlaws.sim.errors import ConfigError, RunStopped
+from armlaws.core.errors import ConfigError, RunStopped
 
 MODES = ("stop", "warn", "off")
 

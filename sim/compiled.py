@@ -9,7 +9,7 @@ ABA, the ones ``pinocchio.rnea``/``pinocchio.aba`` run) and the same updates in 
 period, and rounds the Euler update as BLAS daxpy does here (``blas_fuses``): the trajectory
 is the Python stepper's bit for bit (``tests/test_compiled_step.py``).
 
-The environment variable ``ARMLAWS_COMPILED_STEP`` (``armlaws.sim.stepper_choice``) chooses,
+The environment variable ``ARMLAWS_COMPILED_STEP`` (``armlaws.core.stepper_choice``) chooses,
 read when a run starts:
 
 - ``auto`` (default): the compiled step when it was built against the Pinocchio that runs,
@@ -29,8 +29,8 @@ import numpy as np
 import pinocchio as pin  # first: it loads libpinocchio and libboost_python, which _advance links to
 from scipy.linalg.blas import daxpy
 
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.stepper_choice import VARIABLE, choice
+from armlaws.core.errors import ConfigError
+from armlaws.core.stepper_choice import VARIABLE, choice
 
 try:
     from armlaws.sim import _advance

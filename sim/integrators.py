@@ -13,7 +13,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.blas import daxpy
 
-from armlaws.sim.registry import Registry
+from armlaws.core.registry import Registry
 
 
 def add_scaled(x, y, a: float) -> np.ndarray:

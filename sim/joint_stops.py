@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from armlaws.sim.errors import ConfigError
+from armlaws.core.errors import ConfigError
 
 MODES = ("enforce", "warn", "off")
 

@@ -25,10 +25,10 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.blas import daxpy
 
+from armlaws.core.caps import check_physics_steps, check_samples, limit
+from armlaws.core.errors import ConfigError, RunStopped, SimulationDiverged
+from armlaws.core.fields import POSITIVE, Number, OneOf, Settings, require, setting
 from armlaws.sim import compiled, integrators, plant_choice
-from armlaws.sim.errors import ConfigError, RunStopped, SimulationDiverged
-from armlaws.sim.fields import POSITIVE, Number, OneOf, Settings, require, setting
-from armlaws.sim.limits import check_physics_steps, check_samples, limit
 from armlaws.sim.plant import ABA_CONVENTION
 from armlaws.sim.trajectory import Trajectory
 
@@ -139,7 +139,7 @@ def simulate(arm, controller, reference, duration: float, settings: LoopSettings
         raise ConfigError(f"q0 and v0 must have shapes ({robot.nq},) and ({nv},)")
 
     Tc = settings.control_period
-    n = check_samples(duration, Tc)  # refused before allocating the log (armlaws.sim.limits)
+    n = check_samples(duration, Tc)  # refused before allocating the log (armlaws.core.caps)
     check_physics_steps(duration, settings.physics_dt)
     t_log = np.arange(n) * Tc
     q_ref = reference.sample(t_log, q)

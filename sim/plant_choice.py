@@ -24,11 +24,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Check, OneOf, SettingError, check_keys, field_names, setting
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import Check, OneOf, SettingError, check_keys, field_names, setting
+from armlaws.core.registry import Registry
 from armlaws.sim.perturbations.settings import PlantSettings, build_plant
 from armlaws.sim.plant import Plant
-from armlaws.sim.registry import Registry
 
 PLANTS = Registry("plant")
 PLANTS.add("physical", None, changes={},

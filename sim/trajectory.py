@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armlaws.sim.io.csv_table import write_csv
+from armlaws.core.io.csv_table import write_csv
 
 QUANTITIES = ("q_ref", "q", "v", "tau", "u_c")
 UNITS = {"t": "s", "q_ref": "rad", "q": "rad", "v": "rad/s", "tau": "N m", "u_c": "rad"}

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from armlaws.core.errors import ConfigError, RunStopped, SimulationDiverged
 from armlaws.lab.batch import run_experiments
 from armlaws.lab.experiment import Experiment, run
 from armlaws.sim.batch.perturbations import NotBatchable, batch_hooks
-from armlaws.sim.errors import ConfigError, RunStopped, SimulationDiverged
 from armlaws.sim.perturbations import Perturbation, PlantSettings, TorqueDisturbance
 
 TIMING = ("wall_time_s", "real_time_factor")

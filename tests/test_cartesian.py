@@ -5,14 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from armlaws.core.errors import ConfigError, Unreachable
+from armlaws.core.io import strict_json
 from armlaws.ctrl.feedforward import Feedforward, with_reference
 from armlaws.ctrl.laws import LAWS
 from armlaws.ctrl.laws import make as make_law
 from armlaws.ctrl.mpc import MPC, MPCSettings
 from armlaws.ctrl.mpc_preview import MPCPreview
 from armlaws.lab.experiment import Experiment, run, task_description
-from armlaws.sim.errors import ConfigError, Unreachable
-from armlaws.sim.io import strict_json
 from armlaws.sim.references import paths
 from armlaws.sim.references import tasks as C
 from armlaws.sim.references.joint import Sine, Step

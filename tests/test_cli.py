@@ -8,8 +8,8 @@ import subprocess
 
 import pytest
 
+from armlaws.core.io import strict_json
 from armlaws.lab.cli import main
-from armlaws.sim.io import strict_json
 
 JOINTS = ["waist", "shoulder", "elbow", "wrist_pitch"]
 JOINT_KEYS = {

@@ -9,10 +9,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from armlaws.core.errors import ConfigError, SimulationDiverged
 from armlaws.ctrl import FeedbackLinearization
 from armlaws.ctrl.laws import make
 from armlaws.sim import compiled
-from armlaws.sim.errors import ConfigError, SimulationDiverged
 from armlaws.sim.loop import LoopSettings, simulate
 from armlaws.sim.model.robot import Robot
 from armlaws.sim.references.joint import Step

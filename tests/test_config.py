@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from armlaws.core.errors import ConfigError
+from armlaws.core.io import strict_json
 from armlaws.lab.cli import main
 from armlaws.lab.experiment_file import experiment_from_dict, load_experiment, merge
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.io import strict_json
 from armlaws.sim.perturbations import TorqueDisturbance
 
 EXP = """

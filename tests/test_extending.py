@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from armlaws.ctrl.auxiliary import AuxiliaryLaw
-from armlaws.sim.fields import Number, PerJoint, Settings, setting
+from armlaws.core.fields import Number, PerJoint, Settings, setting
 from armlaws.sim.perturbations.perturbation import Perturbation, PlantEffect, Scenario
 
 
@@ -224,7 +224,7 @@ from dataclasses import replace
 
 from armlaws.lab.experiment import run
 from armlaws.lab.studies.study import Written
-from armlaws.sim.io.atomic import write_text
+from armlaws.core.io.atomic import write_text
 
 
 def tiny(ctx):

@@ -6,9 +6,9 @@ import control
 import numpy as np
 import pytest
 
+from armlaws.core.errors import ConfigError
 from armlaws.ctrl.hinf import Hinf, HinfSettings, design
 from armlaws.ctrl.linear_joint import discretize
-from armlaws.sim.errors import ConfigError
 
 
 @pytest.fixture(scope="module")

@@ -13,10 +13,10 @@ import numpy as np
 import psutil
 import pytest
 
+from armlaws.core.errors import ConfigError, DesignError
 from armlaws.ctrl import hinf
 from armlaws.ctrl.hinf import WP_GAIN_RANGE, WU_RANGE, HinfSettings, design
 from armlaws.lab.cli import main
-from armlaws.sim.errors import ConfigError, DesignError
 
 
 def _unchecked(**values) -> HinfSettings:

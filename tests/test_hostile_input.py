@@ -16,11 +16,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from armlaws.core.errors import ArmlawsError, ConfigError, OutputError
+from armlaws.core.io import atomic, strict_json
 from armlaws.lab.cli import main
 from armlaws.lab.experiment import Experiment
 from armlaws.lab.experiment_file import experiment_from_dict
-from armlaws.sim.errors import ArmlawsError, ConfigError, OutputError
-from armlaws.sim.io import atomic, strict_json
 
 QUIET = ["--joint-limits", "off", "--collisions", "off"]  # no event lines: stderr is the error alone
 

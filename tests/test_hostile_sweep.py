@@ -15,11 +15,11 @@ import psutil
 import pytest
 from helpers import CountingExecutor
 
+from armlaws.core.errors import ConfigError
+from armlaws.core.io import strict_json
 from armlaws.lab.cli import main
 from armlaws.lab.sweep.lock import LOCK_NAME, FolderBusy, folder_lock
 from armlaws.lab.sweep.run import load_spec, read_table, record_path, run_sweep
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.io import strict_json
 
 FAST = """
 name = "fast"

@@ -10,8 +10,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from armlaws.core.errors import ConfigError, URDFError
 from armlaws.lab.cli import main
-from armlaws.sim.errors import ConfigError, URDFError
 from armlaws.sim.model.kinematic_tree import _paths, check_tree, plan_locks, read_joints
 from armlaws.sim.model.resolve import resolve
 from armlaws.sim.model.robot import Robot

@@ -57,7 +57,7 @@ def test_exit_with_parent_ends_an_orphan(tmp_path, still_running):
     """The mechanism alone: a grandchild whose parent is SIGKILLed ends within the poll."""
     code = ("import os, subprocess, sys, time\n"
             "child = subprocess.Popen([sys.executable, '-c', 'import os, sys, time; "
-            "from armlaws.sim.orphans import exit_with_parent; exit_with_parent(int(sys.argv[1])); "
+            "from armlaws.core.orphans import exit_with_parent; exit_with_parent(int(sys.argv[1])); "
             "print(\"ready\", flush=True); time.sleep(600)', str(os.getpid())], stdout=subprocess.PIPE, text=True)\n"
             "assert child.stdout.readline() == 'ready\\n'\n"
             "print(child.pid, flush=True); time.sleep(600)\n")
@@ -74,6 +74,6 @@ def test_exit_with_parent_ends_an_orphan(tmp_path, still_running):
 
 def test_exit_with_parent_of_an_already_dead_parent(tmp_path):
     """Started after its parent died (pid given, but no longer the parent): ends at once."""
-    code = "import os; from armlaws.sim.orphans import exit_with_parent; exit_with_parent(1); print('alive')"
+    code = "import os; from armlaws.core.orphans import exit_with_parent; exit_with_parent(1); print('alive')"
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path)
     assert proc.returncode == 1 and proc.stdout == ""

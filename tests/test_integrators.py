@@ -76,7 +76,7 @@ def test_semi_implicit_energy_error_stays_bounded(ed7220c):
 
 
 def test_unknown_integrator():
-    from armlaws.sim.errors import ConfigError
+    from armlaws.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match="integrator='euler'; expected one of semi-implicit, rk4"):
         integrators.get("euler")

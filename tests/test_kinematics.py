@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from armlaws.sim.errors import ArmlawsError, ConfigError, IKNotConverged, OrientationUnreachable, Unreachable
+from armlaws.core.errors import ArmlawsError, ConfigError, IKNotConverged, OrientationUnreachable, Unreachable
 from armlaws.sim.kinematics import analytic as K
 from armlaws.sim.kinematics.numeric_ik import IKSettings, NumericIK
 

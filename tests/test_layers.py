@@ -1,8 +1,10 @@
-"""Imports go one way: urdf < sim < ctrl | viz < lab < armlaws, with no cycle and no import hidden in a function.
+"""Imports go one way: core < urdf < sim < ctrl | viz < lab < armlaws, with no cycle and no import hidden in a function.
 
 The source of every module is read with ``ast`` (nothing is imported), so the rule covers code
 paths no test executes.
 
+- ``core`` (errors, settings fields, registries, file I/O, size caps, process hygiene) is the
+  bottom: it imports no other layer, and every layer may import it.
 - A module may import its own layer and the layers below it; ``ctrl`` and ``viz`` are siblings
   that never import each other (Drake keeps controllers and simulator apart the same way).
 - A first-party import inside a function is refused: it is how a cycle gets hidden. Registries
@@ -23,7 +25,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-LAYERS = {"urdf": 0, "sim": 1, "ctrl": 2, "viz": 2, "lab": 3, "api": 4}
+LAYERS = {"core": 0, "urdf": 1, "sim": 2, "ctrl": 3, "viz": 3, "lab": 4, "api": 5}
 FRONT = "api"  # the folder that installs as the package armlaws itself
 SIBLINGS = {frozenset({"ctrl", "viz"})}
 # Heavy or optional third-party packages that may be imported inside a function.
@@ -186,7 +188,7 @@ def test_no_import_cycle():
     ("from armlaws.lab.experiment import run\n", "sim imports armlaws.lab.experiment"),
     ("from armlaws import Robot\n", "sim imports armlaws (api is not below sim)"),
     ("import armlaws\n", "sim imports armlaws (api is not below sim)"),
-    ("def f():\n    from armlaws.sim.errors import ConfigError\n", "inside a function"),
+    ("def f():\n    from armlaws.core.errors import ConfigError\n", "inside a function"),
     ("def f():\n    import meshcat\n", "without a comment"),
     ("def f():\n    import json\n", "not a heavy optional package"),
 ])
@@ -201,3 +203,15 @@ def test_the_rule_catches_what_it_should(tmp_path, monkeypatch, source, problem)
 
 def test_a_cycle_is_found():
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+@pytest.mark.parametrize("source, problem", [
+    ("from armlaws.sim.loop import simulate\n", "core imports armlaws.sim.loop (sim is not below core)"),
+    ("import armlaws.urdf\n", "core imports armlaws.urdf (urdf is not below core)"),
+])
+def test_core_imports_no_other_layer(tmp_path, monkeypatch, source, problem):
+    path = tmp_path / "planted_core.py"
+    path.write_text(source)
+    monkeypatch.setitem(MODULES, "armlaws.core.planted_core", path)
+    _, problems = _graph()
+    assert any(problem in p and "planted_core.py" in p for p in problems), problems

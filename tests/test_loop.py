@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from armlaws.core.errors import ConfigError, SimulationDiverged
 from armlaws.ctrl import PD, FeedbackLinearization
 from armlaws.ctrl.pd import PDSettings
 from armlaws.lab.experiment import Experiment, joint_metrics, run
-from armlaws.sim.errors import ConfigError, SimulationDiverged
 from armlaws.sim.loop import LoopSettings, simulate
 from armlaws.sim.metrics import second_order_step
 from armlaws.sim.references.joint import Step

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from armlaws.core.errors import ConfigError, DesignError
 from armlaws.ctrl import FeedbackLinearization
 from armlaws.ctrl.linear_joint import discretize
 from armlaws.ctrl.mpc import MPC, PAPER_R_W, MPCSettings, design, horizon_of
-from armlaws.sim.errors import ConfigError, DesignError
 from armlaws.sim.loop import simulate
 from armlaws.sim.metrics import step_metrics
 from armlaws.sim.references.joint import Step

@@ -6,9 +6,9 @@ import control
 import numpy as np
 import pytest
 
+from armlaws.core.errors import DesignError
 from armlaws.ctrl.mpc import MPCSettings, design
 from armlaws.ctrl.mpc_lq import lq_limit
-from armlaws.sim.errors import DesignError
 
 CASES = [  # form, r_w: the paper's r_w for the incremental form, reading (3)'s order for the positional
     ("incremental", 0.607202),

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 import qpsolvers
 
+from armlaws.core.errors import ConfigError
 from armlaws.ctrl.laws import make
 from armlaws.ctrl.mpc_qp import MPCQP, MPCQPSettings
 from armlaws.lab.experiment import Experiment, run
-from armlaws.sim.errors import ConfigError
 from armlaws.sim.perturbations import PlantSettings, scale_effort
 
 TIGHT_STEP = [2.0, -1.0, 1.5, 1.5]  # [rad]: the shoulder raises the arm against gravity

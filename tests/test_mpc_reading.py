@@ -11,6 +11,7 @@ import json
 import numpy as np
 import pytest
 
+from armlaws.core.errors import DesignError
 from armlaws.ctrl.mpc import MPCSettings
 from armlaws.lab.experiment import Experiment, run
 from armlaws.lab.studies.mpc_reading import (
@@ -27,7 +28,6 @@ from armlaws.lab.studies.mpc_reading import (
     table3_readings,
 )
 from armlaws.lab.studies.paper import DEFINITIONS, TABLE3, r_w_grid
-from armlaws.sim.errors import DesignError
 from armlaws.sim.metrics import second_order_step
 from armlaws.sim.perturbations import PlantSettings
 

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import pytest
 
+from armlaws.core.io import strict_json
 from armlaws.lab.experiment import Experiment, run
 from armlaws.lab.studies.paper import DEFINITIONS, TABLE3
-from armlaws.sim.io import strict_json
 from armlaws.sim.perturbations import PlantSettings
 
 

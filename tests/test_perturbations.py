@@ -6,8 +6,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from armlaws.core.errors import ConfigError, JointNotFound
 from armlaws.lab.experiment import Experiment, run
-from armlaws.sim.errors import ConfigError, JointNotFound
 from armlaws.sim.perturbations import (
     Disturbances,
     Encoder,

@@ -16,14 +16,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from armlaws.core.errors import ConfigError, RunStopped
+from armlaws.core.io import strict_json
 from armlaws.ctrl import FeedbackLinearization
 from armlaws.lab.cli import main
 from armlaws.lab.experiment import Experiment, run
 from armlaws.sim.actuators.build import actuator
 from armlaws.sim.actuators.dc_motor import DCMotors, DCMotorSettings
 from armlaws.sim.collision_monitor import CollisionMonitor
-from armlaws.sim.errors import ConfigError, RunStopped
-from armlaws.sim.io import strict_json
 from armlaws.sim.joint_stops import JointStops
 from armlaws.sim.loop import LoopSettings, simulate
 from armlaws.sim.model.collision import CollisionModel

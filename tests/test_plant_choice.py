@@ -8,6 +8,7 @@ import json
 import numpy as np
 import pytest
 
+from armlaws.core.errors import ConfigError
 from armlaws.ctrl.computed_torque import FeedbackLinearization
 from armlaws.ctrl.laws import make
 from armlaws.lab.cli import main
@@ -15,7 +16,6 @@ from armlaws.lab.experiment import Experiment, run
 from armlaws.lab.experiment_file import experiment_from_dict
 from armlaws.lab.sweep.spec import check_key
 from armlaws.sim import plant_choice
-from armlaws.sim.errors import ConfigError
 from armlaws.sim.loop import simulate
 from armlaws.sim.perturbations import PlantSettings
 from armlaws.sim.plant import Plant

@@ -15,11 +15,11 @@ import textwrap
 import numpy as np
 import pytest
 
+from armlaws.core.io import strict_json
 from armlaws.ctrl.laws import LAWS
 from armlaws.lab.cli import build_parser, main
 from armlaws.lab.experiment_file import load_experiment
 from armlaws.sim import integrators
-from armlaws.sim.io import strict_json
 from armlaws.sim.loop import LoopSettings, simulate
 from armlaws.sim.model.robot import Robot
 from armlaws.sim.references.joint import Step
@@ -119,7 +119,7 @@ LAW_FILE = '''
 from dataclasses import dataclass
 
 from armlaws.ctrl.auxiliary import AuxiliaryLaw
-from armlaws.sim.fields import Number, Settings, setting
+from armlaws.core.fields import Number, Settings, setting
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from armlaws.core.errors import ConfigError, JointNotFound, URDFError
 from armlaws.lab.experiment import Experiment, load_robot, run
-from armlaws.sim.errors import ConfigError, JointNotFound, URDFError
 from armlaws.sim.model.resolve import DEFAULT_EFFORT, DEFAULT_VELOCITY, resolve
 
 # -- resolution -------------------------------------------------------------

@@ -26,11 +26,11 @@ from pathlib import Path
 import pytest
 from helpers import CountingExecutor
 
+from armlaws.core.errors import ConfigError
+from armlaws.core.io import strict_json
 from armlaws.lab.cli import build_parser, main
 from armlaws.lab.experiment_file import experiment_from_dict
 from armlaws.lab.sweep.run import load_spec, parse_spec, read_table, run_sweep
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.io import strict_json
 
 SNAPSHOTS = Path(__file__).resolve().parent / "snapshots"
 DATA = Path(__file__).resolve().parent / "data"

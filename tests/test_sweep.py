@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from helpers import CountingExecutor
 
+from armlaws.core.errors import ConfigError
+from armlaws.core.io import strict_json
 from armlaws.lab.sweep.run import TIMING, load_spec, parse_spec, read_table, run_sweep
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.io import strict_json
 
 # Short PD steps: the grid has a point whose law does not exist (it must fail and be recorded).
 SPEC = """

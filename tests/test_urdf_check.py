@@ -7,7 +7,7 @@ import re
 import pytest
 
 from armlaws import urdf
-from armlaws.sim.errors import ArmlawsError, JointNotFound, URDFError
+from armlaws.core.errors import ArmlawsError, JointNotFound, URDFError
 from armlaws.sim.model.robot import Robot
 
 GOOD = urdf.bundled("ed7220c").read_text()

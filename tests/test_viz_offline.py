@@ -10,8 +10,8 @@ import pinocchio as pin
 import pytest
 from test_layers import modules
 
+from armlaws.core.errors import ConfigError
 from armlaws.lab.experiment import Experiment, run
-from armlaws.sim.errors import ConfigError
 from armlaws.viz.replay import frame_samples
 
 

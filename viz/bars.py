@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armlaws.sim.errors import ConfigError
+from armlaws.core.errors import ConfigError
 from armlaws.viz.plots import _pyplot, save_figure
 
 SERIES = (  # key, label, colour, hatch, tick label

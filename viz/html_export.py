@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from armlaws.sim.io.atomic import write_text
+from armlaws.core.io.atomic import write_text
 from armlaws.viz.animation import TRAIL_CHUNK, run_animation
 from armlaws.viz.recorder import SceneRecorder
 from armlaws.viz.replay import DEFAULT_FPS

@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from armlaws.sim.fields import POSITIVE, Optional, require
+from armlaws.core.fields import POSITIVE, Optional, require
 from armlaws.sim.loop import LoopSettings, simulate
 from armlaws.viz.replay import DEFAULT_FPS
 

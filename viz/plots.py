@@ -5,12 +5,12 @@ from __future__ import annotations
 import io
 from pathlib import Path
 
-from armlaws.sim.io.atomic import write_bytes
+from armlaws.core.io.atomic import write_bytes
 from armlaws.sim.kinematics.tool import metrics, motion_plane
 
 
 def save_figure(fig, path, dpi: int = 110) -> Path:
-    """Write ``fig`` as a PNG atomically (``armlaws.sim.io.atomic``): a failed write leaves no
+    """Write ``fig`` as a PNG atomically (``armlaws.core.io.atomic``): a failed write leaves no
     truncated file and says which file in one line."""
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=dpi)

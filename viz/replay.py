@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from armlaws.sim.fields import POSITIVE, Optional, require
+from armlaws.core.fields import POSITIVE, Optional, require
 
 DEFAULT_FPS = 30.0  # [1/s]: smooth to the eye, and what the HTML export keys at
 

@@ -6,7 +6,7 @@ listens on every interface (0.0.0.0 and ::): anyone on the network could
 watch, or drive, the view. ``LoopbackBridge`` forces the address; its ZeroMQ
 port is bound to 127.0.0.1 already. ``start_server`` runs it in a child
 process (``python -m armlaws.viz.server``), as meshcat does, and waits for its URLs; the child
-ends when the process that started it ends, however it ends (``armlaws.sim.orphans``).
+ends when the process that started it ends, however it ends (``armlaws.core.orphans``).
 """
 
 from __future__ import annotations
@@ -23,8 +23,8 @@ import tempfile
 import time
 from dataclasses import dataclass
 
-from armlaws.sim.errors import ArmlawsError
-from armlaws.sim.orphans import exit_with_parent
+from armlaws.core.errors import ArmlawsError
+from armlaws.core.orphans import exit_with_parent
 from armlaws.viz.viewer import import_meshcat
 
 LOOPBACK = "127.0.0.1"
@@ -232,7 +232,7 @@ def start_server(port: int | None = None, timeout: float = 20.0) -> MeshcatServe
     errors.close()
     server = MeshcatServer(proc, lines["zmq_url"], lines["web_url"])
     atexit.register(server.close)  # a normal exit stops it at once; a killed parent, within
-    # armlaws.sim.orphans.POLL_INTERVAL
+    # armlaws.core.orphans.POLL_INTERVAL
     return server
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from armlaws.sim.io.csv_table import read_table
+from armlaws.core.io.csv_table import read_table
 from armlaws.viz.plots import _pyplot, save_figure
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from armlaws.sim.io.csv_table import write_dict_rows
+from armlaws.core.io.csv_table import write_dict_rows
 
 
 def fmt(value, digits: int = 4) -> str:
@@ -27,5 +27,5 @@ def markdown(rows, columns, headers=None, digits: int = 4) -> str:
 
 def write_csv(rows, columns, path) -> Path:
     """Write ``rows`` (dicts) as CSV with the given columns; None becomes an empty cell
-    (``armlaws.sim.io.csv_table``, the one CSV writer)."""
+    (``armlaws.core.io.csv_table``, the one CSV writer)."""
     return write_dict_rows(path, columns, rows)

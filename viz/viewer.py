@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from armlaws.sim.errors import ConfigError
+from armlaws.core.errors import ConfigError
 from armlaws.viz.visual_model import visual_model
 
 ARM, GHOST = "arm", "ghost"

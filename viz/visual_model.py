@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pinocchio as pin
 
-from armlaws.sim.errors import URDFError
+from armlaws.core.errors import URDFError
 
 
 def example_robot_data_dir() -> Path:

@@ -11,9 +11,9 @@ from __future__ import annotations
 import argparse
 import sys
 
+from armlaws.core import stepper_choice
+from armlaws.core.errors import ArmlawsError
 from armlaws.lab.cli.commands import COMMANDS
-from armlaws.sim import stepper_choice
-from armlaws.sim.errors import ArmlawsError
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130

@@ -8,7 +8,7 @@ one line below.
 
 from __future__ import annotations
 
-from armlaws.sim.registry import Registry
+from armlaws.core.registry import Registry
 
 COMMANDS = Registry("command")
 COMMANDS.add("simulate", "armlaws.lab.cli.simulate",

@@ -1,6 +1,6 @@
 """Command-line options generated from settings fields, and read back as experiment-file keys.
 
-A field of a settings class (``armlaws.sim.fields.setting``) with a ``flag`` becomes an option:
+A field of a settings class (``armlaws.core.fields.setting``) with a ``flag`` becomes an option:
 its type, choices, repetition and help come from the field's check and metadata, its unit is
 shown in brackets, and its place in an experiment file is recorded (``Option.path``), so that
 what the command line sets is merged over ``--config`` key by key (``typed``). The help lists,
@@ -12,8 +12,8 @@ from __future__ import annotations
 import argparse
 from dataclasses import dataclass
 
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Boolean, Integer, Number, OneOf, Optional, PerJoint, Text, field_info
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import Boolean, Integer, Number, OneOf, Optional, PerJoint, Text, field_info
 
 
 def floats(text: str):

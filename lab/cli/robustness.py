@@ -13,9 +13,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import POSITIVE, require
+from armlaws.core.io.atomic import write_text
+from armlaws.core.parsers import comma_names
 from armlaws.ctrl.laws import LAWS as KNOWN
 from armlaws.lab.batch import batch_size
-from armlaws.lab.experiment import comma_names
 from armlaws.lab.outputs import prepare_folder
 from armlaws.lab.studies.robustness import (
     COLUMNS,
@@ -28,9 +31,6 @@ from armlaws.lab.studies.robustness import (
     study,
 )
 from armlaws.sim.batch.threads import check_threads
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import POSITIVE, require
-from armlaws.sim.io.atomic import write_text
 from armlaws.viz.robustness_plots import save_plots
 from armlaws.viz.tables import markdown, write_csv
 

@@ -13,6 +13,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import field_info
+from armlaws.core.registry import PluginError
 from armlaws.ctrl.laws import LAWS, parameters, settings_class, summary
 from armlaws.lab import experiment
 from armlaws.lab.cli import options, views
@@ -20,15 +23,12 @@ from armlaws.lab.experiment import Experiment
 from armlaws.lab.experiment_file import experiment_from_dict, merge, read
 from armlaws.lab.outputs import prepare_file, prepare_folder, write_run
 from armlaws.sim import plant_choice
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import field_info
 from armlaws.sim.loop import LoopSettings
 from armlaws.sim.model.resolve import resolve
 from armlaws.sim.perturbations import PlantSettings
 from armlaws.sim.perturbations.registry import PERTURBATIONS
 from armlaws.sim.plant_choice import DEFAULT_PLANT, PRESET_FIELD, PRESET_KEY
 from armlaws.sim.references.registry import REFERENCES
-from armlaws.sim.registry import PluginError
 
 REGISTRIES = (LAWS, PERTURBATIONS)  # plug-ins whose failures this command reports
 

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from armlaws.core.errors import ConfigError
+from armlaws.core.io.atomic import write_text
+from armlaws.core.parsers import comma_names
 from armlaws.lab.cli.options import floats
 from armlaws.lab.cli.views import add_meshcat_arguments, hold, needs_meshcat, wants_meshcat
-from armlaws.lab.experiment import comma_names, load_robot
+from armlaws.lab.experiment import load_robot
 from armlaws.lab.outputs import prepare_file
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.io.atomic import write_text
 from armlaws.viz.html_export import view_html
 from armlaws.viz.server import start_server
 from armlaws.viz.viewer import ArmView

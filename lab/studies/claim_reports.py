@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from armlaws.core.io.atomic import write_text
 from armlaws.lab.studies.claims import STUDY_KEYS, held_torque_comparison, horizon_study, wu_study
 from armlaws.lab.studies.study import CLAIMS, LAW_TITLES, Context, Written
-from armlaws.sim.io.atomic import write_text
 from armlaws.viz.plots import save_lines
 from armlaws.viz.tables import fmt, markdown, write_csv
 

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+from armlaws.core.errors import DesignError
 from armlaws.lab.experiment import Experiment, run
-from armlaws.sim.errors import DesignError
 
 STUDY_KEYS = ("rise_time_0_100_s", "peak_time_s", "settling_time_5pct_s", "overshoot_pct",
               "steady_state_error_rad")

@@ -28,11 +28,11 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import scipy.optimize
 
+from armlaws.core.errors import DesignError
 from armlaws.ctrl.linear_joint import A_C, B_C, C_C, discretize
 from armlaws.ctrl.mpc import MPCSettings, design, horizon, prediction
 from armlaws.ctrl.mpc_lq import lq_limit
 from armlaws.lab.studies.paper import DEFINITIONS, R_W_PER_DECADE, TABLE3, RwCandidate, search
-from armlaws.sim.errors import DesignError
 from armlaws.sim.metrics import second_order_step, step_metrics
 
 ROW = TABLE3["mpc"]

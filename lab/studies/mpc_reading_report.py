@@ -11,10 +11,10 @@ from dataclasses import replace
 
 import numpy as np
 
+from armlaws.core.io.atomic import write_text
 from armlaws.lab.studies import mpc_reading as reading
 from armlaws.lab.studies.mpc_reading import TABLE3_READINGS as MPC_READINGS
 from armlaws.lab.studies.paper import TABLE3, r_w_grid
-from armlaws.sim.io.atomic import write_text
 from armlaws.viz.plots import save_curves
 from armlaws.viz.tables import markdown, write_csv
 

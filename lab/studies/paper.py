@@ -21,8 +21,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from armlaws.core.errors import DesignError
 from armlaws.ctrl.mpc import MPCSettings, design, horizon_of
-from armlaws.sim.errors import DesignError
 from armlaws.sim.metrics import step_metrics
 
 # Table III of the paper, step input.

@@ -4,9 +4,9 @@ registered study, ``armlaws.lab.studies.registry``)."""
 
 from __future__ import annotations
 
+from armlaws.core.io.atomic import write_text
 from armlaws.lab.studies import physical_arm as arm
 from armlaws.lab.studies.study import LAW_TITLES, Context, Written
-from armlaws.sim.io.atomic import write_text
 from armlaws.viz.physical_arm_plot import save_physical_arm
 from armlaws.viz.tables import markdown, write_csv
 

@@ -8,7 +8,7 @@ the entry-point group ``armlaws.studies``.
 
 from __future__ import annotations
 
-from armlaws.sim.registry import Registry
+from armlaws.core.registry import Registry
 
 STUDIES = Registry("study", entry_points="armlaws.studies")
 STUDIES.add("horizons", "armlaws.lab.studies.claim_reports:horizons",

@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from armlaws.core.io import strict_json
+from armlaws.core.io.atomic import write_text
 from armlaws.lab.experiment import Experiment, run
 from armlaws.lab.studies import mpc_reading as reading
 from armlaws.lab.studies.claims import STUDY_KEYS
@@ -29,8 +31,6 @@ from armlaws.lab.studies.mpc_reading_report import conclusion, mpc_reading_study
 from armlaws.lab.studies.paper import LABELS, TABLE3, table3_rows
 from armlaws.lab.studies.registry import STUDIES
 from armlaws.lab.studies.study import CLAIMS, LAW_TITLES, Context
-from armlaws.sim.io import strict_json
-from armlaws.sim.io.atomic import write_text
 from armlaws.sim.perturbations import PlantSettings
 from armlaws.viz.bars import mpc_reading_series, table3_bar_chart
 from armlaws.viz.plots import save_lines, save_response

@@ -22,12 +22,12 @@ from dataclasses import replace
 
 import numpy as np
 
+from armlaws.core.errors import ArmlawsError, ConfigError
 from armlaws.ctrl.laws import LAWS as KNOWN_LAWS
 from armlaws.lab.batch import run_experiments
 from armlaws.lab.experiment import Experiment, run
 from armlaws.lab.studies.physical_arm import first_event
 from armlaws.sim.actuators.registry import ACTUATORS
-from armlaws.sim.errors import ArmlawsError, ConfigError
 from armlaws.sim.perturbations import PlantSettings, Scenario
 from armlaws.sim.perturbations.registry import effects
 

@@ -11,9 +11,9 @@ from __future__ import annotations
 import time
 import traceback
 
+from armlaws.core.errors import ArmlawsError
 from armlaws.lab.batch import plan, run_experiments
 from armlaws.lab.sweep.spec import experiment_of
-from armlaws.sim.errors import ArmlawsError
 
 
 def tasks(points, batch: int | None = None, workers: int = 1) -> tuple:

@@ -11,15 +11,15 @@ import signal
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Integer, require
-from armlaws.sim.orphans import exit_with_parent
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import Integer, require
+from armlaws.core.orphans import exit_with_parent
 
 LOCAL = "local"
 
 
 def worker_init(parent_pid: int) -> None:
-    """Start of every local worker: end with the parent (``armlaws.sim.orphans``), take the
+    """Start of every local worker: end with the parent (``armlaws.core.orphans``), take the
     default action on SIGTERM and SIGHUP (a forked worker inherits the CLI's handlers, which
     turn them into a clean stop of the parent), and ignore SIGINT (Ctrl-C reaches the whole
     process group; the parent stops the workers itself)."""
@@ -59,7 +59,7 @@ def open_executor(workers: int | None = None, dask: str | None = None):
     """
     n = check_workers(workers if workers is not None else (os.cpu_count() or 1), dask)
     if dask is None:
-        # Workers end with this process however it ends (armlaws.sim.orphans).
+        # Workers end with this process however it ends (armlaws.core.orphans).
         pool = ProcessPoolExecutor(max_workers=n, initializer=worker_init, initargs=(os.getpid(),))
         try:
             yield pool

@@ -19,7 +19,7 @@ import socket
 import time
 from pathlib import Path
 
-from armlaws.sim.errors import ArmlawsError
+from armlaws.core.errors import ArmlawsError
 
 LOCK_NAME = "sweep.lock"
 

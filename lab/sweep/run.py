@@ -23,14 +23,14 @@ from pathlib import Path
 
 import numpy as np
 
+from armlaws.core.errors import ConfigError
+from armlaws.core.io import strict_json
+from armlaws.core.io.atomic import write_text
+from armlaws.core.io.csv_table import read_table, write_dict_rows
 from armlaws.lab.experiment import run
 from armlaws.lab.sweep import batched
 from armlaws.lab.sweep.lock import folder_lock
 from armlaws.lab.sweep.spec import Point, Spec, experiment_of, load_spec, parse_spec
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.io import strict_json
-from armlaws.sim.io.atomic import write_text
-from armlaws.sim.io.csv_table import read_table, write_dict_rows
 
 __all__ = ["Point", "Spec", "experiment_of", "load_spec", "parse_spec", "run_point", "run_sweep",
            "read_table", "write_table", "SUMMARY", "TIMING"]

@@ -40,12 +40,12 @@ from pathlib import Path
 
 import numpy as np
 
+from armlaws.core.caps import ENVIRONMENT, limit
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import Integer, Number, check_keys, require
+from armlaws.core.io.toml_file import read_toml
 from armlaws.lab.experiment import Experiment
 from armlaws.lab.experiment_file import experiment_from_dict, merge, read
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Integer, Number, check_keys, require
-from armlaws.sim.io.toml_file import read_toml
-from armlaws.sim.limits import ENVIRONMENT, limit
 from armlaws.sim.plant_choice import PRESET_KEY
 
 DISTRIBUTIONS = ("uniform", "loguniform", "normal", "integers", "choice")

@@ -18,11 +18,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from armlaws.core.errors import ConfigError, JointNotFound
+from armlaws.core.fields import build, check_keys
+from armlaws.core.io.toml_file import read_toml
 from armlaws.sim.actuators.dc_motor import DCMotors, DCMotorSettings
 from armlaws.sim.actuators.registry import ACTUATORS
-from armlaws.sim.errors import ConfigError, JointNotFound
-from armlaws.sim.fields import build, check_keys
-from armlaws.sim.io.toml_file import read_toml
 
 BLOCK_KEYS = ("model", "source", "joints")
 

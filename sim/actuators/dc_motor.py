@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armlaws.core.fields import Number, Optional, Settings, setting
 from armlaws.sim.actuators.actuator import Actuator
-from armlaws.sim.fields import Number, Optional, Settings, setting
 
 POSITIVE = Number(lo=0.0, lo_open=True)
 

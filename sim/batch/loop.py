@@ -20,10 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armlaws.core.errors import ConfigError, RunStopped, SimulationDiverged
+from armlaws.core.fields import POSITIVE, require
 from armlaws.sim import integrators
 from armlaws.sim.batch.perturbations import NotBatchable
-from armlaws.sim.errors import ConfigError, RunStopped, SimulationDiverged
-from armlaws.sim.fields import POSITIVE, require
 from armlaws.sim.integrators import add_scaled
 from armlaws.sim.loop import LoopSettings
 from armlaws.sim.trajectory import Trajectory

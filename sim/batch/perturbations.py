@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from armlaws.sim.errors import ArmlawsError
+from armlaws.core.errors import ArmlawsError
 from armlaws.sim.perturbations.disturbance import Disturbances
 from armlaws.sim.perturbations.encoder import Encoder
 from armlaws.sim.perturbations.friction import Friction

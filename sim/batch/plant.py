@@ -20,9 +20,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from armlaws.core.errors import RunStopped
 from armlaws.sim.batch.perturbations import NotBatchable, batch_hooks
 from armlaws.sim.batch.threads import usable
-from armlaws.sim.errors import RunStopped
 from armlaws.sim.plant import ABA_CONVENTION
 
 

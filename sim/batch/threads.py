@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import os
 
-from armlaws.sim.fields import Integer, require
+from armlaws.core.fields import Integer, require
 
 # [threads] a batch may ask for. OpenMP ran 1,024 threads here, but a ModelPool of 100,000
 # crashed the process (a segmentation fault): the bound keeps a typo from doing that.

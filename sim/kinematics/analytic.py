@@ -43,8 +43,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from armlaws.sim.errors import ConfigError, OrientationUnreachable, Unreachable
-from armlaws.sim.fields import NONNEGATIVE, Number, Sequence, Settings, setting
+from armlaws.core.errors import ConfigError, OrientationUnreachable, Unreachable
+from armlaws.core.fields import NONNEGATIVE, Number, Sequence, Settings, setting
 
 JOINTS = ("waist", "shoulder", "elbow", "wrist_pitch", "wrist_roll")
 ELBOWS = ("up", "down")

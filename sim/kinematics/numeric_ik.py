@@ -32,8 +32,8 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dposv
 
-from armlaws.sim.errors import ConfigError, IKNotConverged
-from armlaws.sim.fields import POSITIVE, Integer, Number, Sequence, Settings, setting
+from armlaws.core.errors import ConfigError, IKNotConverged
+from armlaws.core.fields import POSITIVE, Integer, Number, Sequence, Settings, setting
 
 # Levenberg-Marquardt schedule of mu: halved on an accepted step (not below
 # MU_MIN, keeping a trace of damping near singularities), quadrupled on a rejected one.

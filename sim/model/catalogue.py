@@ -20,8 +20,8 @@ from importlib import metadata
 from pathlib import Path
 
 from armlaws import urdf as _urdf
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.registry import Registry
+from armlaws.core.errors import ConfigError
+from armlaws.core.registry import Registry
 
 BUNDLED = Registry("bundled robot")
 BUNDLED.add("ed7220c", "ed7220c.urdf", parameters="ed7220c.toml", lock=("wrist_roll",),

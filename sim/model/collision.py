@@ -23,7 +23,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from armlaws.sim.errors import ConfigError
+from armlaws.core.errors import ConfigError
 
 TABLE = "table"
 

@@ -31,7 +31,7 @@ from pathlib import Path
 
 from lxml import etree
 
-from armlaws.sim.errors import JointNotFound, URDFError
+from armlaws.core.errors import JointNotFound, URDFError
 
 MOVABLE = ("revolute", "prismatic", "continuous")
 MULTI_DOF = ("floating", "planar")

@@ -26,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 from lxml import etree
 
-from armlaws.sim.errors import ArmlawsError, ConfigError
+from armlaws.core.errors import ArmlawsError, ConfigError
 from armlaws.sim.model.catalogue import DEFAULT_ROBOT, Entry, entries, find, package_dirs
 from armlaws.sim.model.kinematic_tree import LockPlan, plan_locks, read_joints
 from armlaws.sim.model.robot import Robot

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from armlaws.sim.errors import ConfigError, JointNotFound
+from armlaws.core.errors import ConfigError, JointNotFound
 from armlaws.sim.model.catalogue import DEFAULT_ROBOT, bundled_at, bundled_entry
 from armlaws.sim.model.kinematic_tree import plan_locks, read_joints
 from armlaws.sim.model.start import default_start, find_srdf

@@ -26,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 from lxml import etree
 
-from armlaws.sim.errors import URDFError
+from armlaws.core.errors import URDFError
 from armlaws.sim.model.kinematic_tree import MOVABLE, check_tree, read_joints
 
 # Numeric attributes of URDF elements: element tag -> attribute -> (how many numbers, unit).

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from armlaws.sim.errors import ConfigError, JointNotFound
-from armlaws.sim.fields import Check, Number, SettingError, Settings, field_names, setting
+from armlaws.core.errors import ConfigError, JointNotFound
+from armlaws.core.fields import Check, Number, SettingError, Settings, field_names, setting
 from armlaws.sim.perturbations.perturbation import Perturbation, PlantEffect, Scenario
 
 KINDS = ("step", "pulse", "noise")

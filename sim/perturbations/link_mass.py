@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from armlaws.sim.fields import Number, PerJoint, Settings, per_joint, require, setting
+from armlaws.core.fields import Number, PerJoint, Settings, per_joint, require, setting
 from armlaws.sim.perturbations.perturbation import PlantEffect, Scenario
 
 SCALE = PerJoint(Number(lo=0.0, lo_open=True, text="finite and positive"))  # [1] per body

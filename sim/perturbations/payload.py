@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import NONNEGATIVE, Number, Settings, Text, require, setting
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import NONNEGATIVE, Number, Settings, Text, require, setting
 from armlaws.sim.perturbations.perturbation import PlantEffect, Scenario
 
 

@@ -12,7 +12,7 @@ reported in one line, ``PERTURBATIONS.broken``).
 
 from __future__ import annotations
 
-from armlaws.sim.registry import Registry
+from armlaws.core.registry import Registry
 
 PERTURBATIONS = Registry("perturbation", entry_points="armlaws.perturbations")
 PERTURBATIONS.add("saturation", "armlaws.sim.perturbations.saturation:EFFECT",

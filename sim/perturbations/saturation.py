@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Boolean, Number, PerJoint, Settings, per_joint, require, setting
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import Boolean, Number, PerJoint, Settings, per_joint, require, setting
 from armlaws.sim.perturbations.perturbation import Perturbation, PlantEffect, Scenario
 
 

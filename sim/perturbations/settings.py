@@ -18,10 +18,10 @@ from dataclasses import asdict
 
 import numpy as np
 
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import Check, Integer, Number, OneOf, SettingError, Settings, setting
 from armlaws.sim import collision_monitor, joint_stops
 from armlaws.sim.collision_monitor import CollisionMonitor
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Check, Integer, Number, OneOf, SettingError, Settings, setting
 from armlaws.sim.joint_stops import JointStops
 from armlaws.sim.model.collision import CollisionModel
 from armlaws.sim.perturbations.perturbation import STAGES

@@ -11,7 +11,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from armlaws.sim.errors import ConfigError
+from armlaws.core.errors import ConfigError
 
 
 class Reference(ABC):

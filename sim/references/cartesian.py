@@ -34,12 +34,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pinocchio as pin
 
-from armlaws.sim.errors import ConfigError, Unreachable
-from armlaws.sim.fields import POSITIVE, Boolean, Number, OneOf, Optional, Sequence, Settings, Text, require, setting
+from armlaws.core.caps import check_samples
+from armlaws.core.errors import ConfigError, Unreachable
+from armlaws.core.fields import POSITIVE, Boolean, Number, OneOf, Optional, Sequence, Settings, Text, require, setting
 from armlaws.sim.kinematics.analytic import RobotKinematics
 from armlaws.sim.kinematics.numeric_ik import IKSettings, NumericIK
 from armlaws.sim.kinematics.tool import tool_frame
-from armlaws.sim.limits import check_samples
 from armlaws.sim.references import paths
 from armlaws.sim.references.base import Reference
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from armlaws.sim.fields import POSITIVE, Number, PerJoint, Settings, setting
+from armlaws.core.fields import POSITIVE, Number, PerJoint, Settings, setting
 from armlaws.sim.references import paths
 from armlaws.sim.references.base import Reference
 

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import POSITIVE, Number, OneOf, Sequence, Settings, require, setting
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import POSITIVE, Number, OneOf, Sequence, Settings, require, setting
 
 TIMINGS = ("quintic", "trapezoid")
 

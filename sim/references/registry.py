@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from armlaws.sim.registry import Registry
+from armlaws.core.registry import Registry
 
 REFERENCES = Registry("reference")
 REFERENCES.add("step", "armlaws.sim.references.builders:step", kind="joint",

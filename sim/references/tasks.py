@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from armlaws.sim.errors import ConfigError
-from armlaws.sim.fields import Number, Optional, check_keys, require
+from armlaws.core.errors import ConfigError
+from armlaws.core.fields import Number, Optional, check_keys, require
 from armlaws.sim.references import paths
 from armlaws.sim.references.base import Reference
 from armlaws.sim.references.cartesian import CartesianReference, TaskSettings

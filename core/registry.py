@@ -24,7 +24,7 @@ import importlib
 from dataclasses import dataclass, field
 from importlib import metadata
 
-from armlaws.sim.errors import ConfigError
+from armlaws.core.errors import ConfigError
 
 
 class PluginError(ConfigError):

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import os
 
-from armlaws.sim.errors import ConfigError
+from armlaws.core.errors import ConfigError
 
 VARIABLE = "ARMLAWS_COMPILED_STEP"
 CHOICES = ("auto", "off", "require")

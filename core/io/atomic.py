@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from armlaws.sim.errors import OutputError
+from armlaws.core.errors import OutputError
 
 
 def write_bytes(path, data: bytes) -> Path:

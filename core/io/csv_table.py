@@ -6,7 +6,7 @@ import csv
 import io
 from pathlib import Path
 
-from armlaws.sim.io.atomic import write_text
+from armlaws.core.io.atomic import write_text
 
 
 def write_csv(path, header, rows) -> Path:

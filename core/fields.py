@@ -26,7 +26,7 @@ from dataclasses import MISSING
 
 import numpy as np
 
-from armlaws.sim.errors import ConfigError
+from armlaws.core.errors import ConfigError
 
 
 class SettingError(ConfigError):

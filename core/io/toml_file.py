@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from armlaws.sim.errors import ConfigError
+from armlaws.core.errors import ConfigError
 
 try:  # Python >= 3.11
     import tomllib

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import os
 
-from armlaws.sim.errors import ConfigError
+from armlaws.core.errors import ConfigError
 
 DEFAULTS = {"max_samples": 2_000_000, "max_sweep_points": 1_000_000, "max_physics_steps": 200_000_000}
 ENVIRONMENT = {"max_samples": "ARMLAWS_MAX_SAMPLES", "max_sweep_points": "ARMLAWS_MAX_SWEEP_POINTS",
