@@ -7,7 +7,7 @@ The front door: the names a user needs, importable from the top::
     result.metrics["joints"]["shoulder"]["overshoot_pct"]
 
 Each name is imported when first used (PEP 562 ``__getattr__``), so ``import armlaws``
-imports no dynamics (no Pinocchio, numpy or scipy): ``tests/test_front.py`` measures it. The
+imports no dynamics (no Pinocchio, numpy or scipy): ``tests/contracts/test_front.py`` measures it. The
 package's own modules import exact modules (``armlaws.sim.loop``), never this one.
 """
 

@@ -2,5 +2,5 @@
 process hygiene, the stepper choice and the command-line text parsers.
 
 ``core`` imports no other armlaws layer (``core < urdf < sim < ctrl | viz < lab``,
-``tests/test_layers.py``), and neither Pinocchio nor meshcat nor matplotlib.
+``tests/contracts/test_layers.py``), and neither Pinocchio nor meshcat nor matplotlib.
 """

@@ -64,7 +64,7 @@ class FeedbackLinearization:
         The loop's hot path (``armlaws.sim.loop``) evaluates eq. (10) at every physics step as
         ``rnea(model, data, q, v, (u_c - v) - q)`` into its own buffers instead of calling
         ``torque_for``: the same operations in the same order, so the same torque bit for bit
-        (tests/test_loop.py). None when a subclass redefines ``torque_for``: then it is called.
+        (tests/sim/test_loop.py). None when a subclass redefines ``torque_for``: then it is called.
         """
         if type(self).torque_for is not FeedbackLinearization.torque_for:
             return None

@@ -27,7 +27,7 @@ reference gain K_y sums the closed loop's response over the horizon, so its
 error shrinks only about like ``rho^N``; both oscillate with the loop's damped
 frequency. At 5 ms and the speed of Table III's MPC row, rho is about 0.985:
 measured over N = 100..600 (``armlaws.lab.studies.mpc_reading.convergence``,
-tests/test_mpc_lq.py), K_mpc's error falls by 0.970-0.972 per sample (rho^2 =
+tests/ctrl/test_mpc_lq.py), K_mpc's error falls by 0.970-0.972 per sample (rho^2 =
 0.969-0.970), a decade every 75-80 samples, the positional K_y's by about
 0.986 per sample (rho = 0.985), a decade every 170; at N = 400 they are about
 3e-5 and 5e-4.

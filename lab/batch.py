@@ -9,7 +9,7 @@ amplitude, start, seed and torque or sensor perturbations. What a batch does not
 on the single loop (``plan`` says which and why): ``mpc-qp`` (one QP per point and sample), the
 MPC preview and the reference feedforward, integrators other than semi-implicit Euler, and plant
 hooks without a batched form (e.g. an actuator model). Each batched run's result equals its
-single run's to round-off (tests/test_batch.py); its wall time is its share of the batch's.
+single run's to round-off (tests/lab/test_batch.py); its wall time is its share of the batch's.
 """
 
 from __future__ import annotations

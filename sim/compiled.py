@@ -7,7 +7,7 @@ Python it costs six Python-level calls per physics step (two subtractions, RNEA,
 daxpy); ``armlaws.sim._advance.advance`` makes the same Pinocchio calls (its compiled RNEA and
 ABA, the ones ``pinocchio.rnea``/``pinocchio.aba`` run) and the same updates in one call per
 period, and rounds the Euler update as BLAS daxpy does here (``blas_fuses``): the trajectory
-is the Python stepper's bit for bit (``tests/test_compiled_step.py``).
+is the Python stepper's bit for bit (``tests/sim/test_compiled_step.py``).
 
 The environment variable ``ARMLAWS_COMPILED_STEP`` (``armlaws.core.stepper_choice``) chooses,
 read when a run starts:

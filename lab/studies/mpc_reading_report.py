@@ -152,7 +152,7 @@ def _mpc_reading_markdown(table_rows, scan_rows, readings, s) -> str:
     lines.append(f"- The paper's incremental form in its infinite-horizon (LQ) limit overshoots by "
                  f"{lo:.2f}-{hi:.2f} % over the whole grid (rise times {s['incremental_lq_rise_range_s'][0]:.2f}-"
                  f"{s['incremental_lq_rise_range_s'][1]:.2f} s); at the row's rise time, {at_text}: above 8 %, "
-                 "against the row's 4.5 % (tests/test_mpc_reading.py).")
+                 "against the row's 4.5 % (tests/lab/test_mpc_reading.py).")
     pr = s["published_rise_range_s"]
     near = s["published_overshoot_near_row_rise_pct"]
     near_text = ("no r_w" if near is None else

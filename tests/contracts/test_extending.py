@@ -238,7 +238,7 @@ def tiny(ctx):
 
 def test_a_study_added_in_a_module_runs_writes_and_is_summarized(tmp_path, monkeypatch):
     """One registry line: reproduce's study loop runs it, its file is written, its facts and its
-    section join the summary (the whole reproduce run is the session fixture's, tests/test_paper.py)."""
+    section join the summary (the whole reproduce run is the session fixture's, tests/lab/test_paper.py)."""
     from armlaws.lab.studies.registry import STUDIES
     from armlaws.lab.studies.reproduce import _signatures, _step, files_written, run_studies, study_lines
     from armlaws.lab.studies.study import Context

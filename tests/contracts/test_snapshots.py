@@ -9,7 +9,7 @@ before the architecture change (issue 10) and is compared with what the code pro
 - the keys experiment files and sweep specs accept, read from the errors that list them;
 - the exact one-line error of each bad command line the tests assert.
 
-A deliberate change re-records them: ``ARMLAWS_RECORD_SNAPSHOTS=1 pytest tests/test_snapshots.py``,
+A deliberate change re-records them: ``ARMLAWS_RECORD_SNAPSHOTS=1 pytest tests/contracts/test_snapshots.py``,
 then the diff of ``tests/snapshots/`` is reviewed and committed with the reason.
 """
 
@@ -32,8 +32,8 @@ from armlaws.lab.cli import build_parser, main
 from armlaws.lab.experiment_file import experiment_from_dict
 from armlaws.lab.sweep.run import load_spec, parse_spec, read_table, run_sweep
 
-SNAPSHOTS = Path(__file__).resolve().parent / "snapshots"
-DATA = Path(__file__).resolve().parent / "data"
+SNAPSHOTS = Path(__file__).resolve().parents[1] / "snapshots"
+DATA = Path(__file__).resolve().parents[1] / "data"
 RECORD = os.environ.get("ARMLAWS_RECORD_SNAPSHOTS") == "1"
 
 

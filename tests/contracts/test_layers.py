@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 LAYERS = {"core": 0, "urdf": 1, "sim": 2, "ctrl": 3, "viz": 3, "lab": 4, "api": 5}
 FRONT = "api"  # the folder that installs as the package armlaws itself
 SIBLINGS = {frozenset({"ctrl", "viz"})}

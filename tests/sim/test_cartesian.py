@@ -234,7 +234,7 @@ def test_pick_and_place_example_file(tmp_path):
 
     from armlaws.lab.cli import main
 
-    example = Path(__file__).resolve().parent.parent / "examples" / "task_pick_place.toml"
+    example = Path(__file__).resolve().parents[2] / "examples" / "task_pick_place.toml"
     assert main(["simulate", "--config", str(example), "--out", str(tmp_path)]) == 0
     metrics = strict_json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["reference"] == "waypoints" and metrics["law"] == "mpc"
