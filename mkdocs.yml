@@ -1,6 +1,6 @@
 # The docs site: mkdocs-material and mkdocstrings (pip install ".[docs]"; `mkdocs serve`).
 # `.ci/run` builds it with --strict after the tests. Every Python block of these pages is run
-# by tests/test_doc_examples.py (docs/extending.md, "Examples are checked").
+# by tests/contracts/test_doc_examples.py (docs/extending.md, "Examples are checked").
 site_name: armlaws
 site_description: Design, simulate and compare control laws on articulated robot arms, built on Pinocchio
 docs_dir: docs
