@@ -47,13 +47,10 @@ nav:
       - Any arm and sweeps: guide/any-arm-sweeps.md
       - Visualization: guide/visualization.md
       - Speed: guide/speed.md
-      # --- pages of the issues filed with this one: the lead enables these lines at merge, as
-      # --- each page lands (mkdocs --strict fails on a nav entry whose file is missing; until
-      # --- then a page that exists is still built, listed as "not in the nav").
-      # - Joint and actuator limits: limits.md
-      # - Sensing: sensing.md
-      # - Hardware: hardware.md
-      # - Identification: identification.md
+      - The arm as its controller sees it: sensing.md
+      - Running on an arm: hardware.md
+      - Identification: identification.md
+      - Limits, environment and exit statuses: limits.md
   - Extending: extending.md
   - API reference: reference.md
   - Changelog: changelog.md
