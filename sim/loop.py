@@ -136,8 +136,8 @@ def simulate(arm, controller, reference, duration: float, settings: LoopSettings
         stops enforced, collisions reported) or ``"paper"`` (the paper's idealized plant), or
         ``PlantSettings`` / a table of its fields. ``Run.plant`` and ``Run.start`` record it.
 
-    The plant's joint stops (``plant.stops``) act after every physics step; its monitors
-    (``plant.monitors``) see every logged sample. The law and the monitors are handed the
+    The plant's joint stops (``plant.stops``) act after every physics step; its
+    monitors (``plant.monitors``) see every logged sample. The law and the monitors are handed the
     logged rows of q and v (or the plant's measurement of them), which never change afterwards.
 
     Raises
