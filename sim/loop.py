@@ -217,9 +217,11 @@ def simulate_columns(plants, controllers, q_ref, duration: float, settings: Loop
     rest_q = q_rows.copy()
     t_log = np.arange(n) * Tc
     times = t_log.tolist()
-    log_q = np.empty((N, n, plant.model.nq))
-    log_v, log_tau, log_u = (np.empty((N, n, nv)) for _ in range(3))
+    # the log: one (N, nv) block per sample (a sample's rows contiguous, as the state's)
+    log_q = np.empty((n, N, plant.model.nq))
+    log_v, log_tau, log_u = (np.empty((n, N, nv)) for _ in range(3))
     errors, lengths, active = [None] * N, np.full(N, n), np.ones(N, dtype=bool)
+    running = [N]  # columns still running (active.sum(), kept without a reduction per sample)
 
     plant.reset(n, duration)
     if plant.stops is not None:
@@ -230,47 +232,52 @@ def simulate_columns(plants, controllers, q_ref, duration: float, settings: Loop
     sensors = plant.measure if plant.sensor_hooks else None  # none: the ideal sensor, the state itself
     stop_mode = plant.stop_mode
     max_speed = settings.max_speed
+    bound = max_speed * max_speed
+    v_flat = v_rows.reshape(-1)
 
     def end(c, k, error):
         errors[c], lengths[c], active[c] = error, k, False
+        running[0] -= 1
         plant.end_column(c)
         q_rows[c], v_rows[c] = rest_q[c], 0.0
 
     start = time.perf_counter()
     for k in range(n):
         t = times[k]
-        rows_q, rows_v = log_q[:, k], log_v[:, k]
+        rows_q, rows_v = log_q[k], log_v[k]
         rows_q[:] = q_rows
         rows_v[:] = v_rows
         qk, vk = rows_q.T, rows_v.T
         qm, vm = (qk, vk) if sensors is None else sensors(k, t, qk, vk)
         u = update(t, qm, vm, ref_rows[k].T)
         tau = torque_for(qm, vm, u)
-        log_tau[:, k], log_u[:, k] = tau.T, u.T
+        log_tau[k], log_u[k] = tau.T, u.T
         if stop_mode:
             for c, exc in plant.check_sample(k, t, qk, vk, active):
                 end(c, k + 1, RunStopped(float(t), exc.reason))
-        if k == n - 1 or not active.any():
+        if k == n - 1 or not running[0]:
             break
         advance(t, tau, u)
-        # one reduction bounds every column; only past it is the per-column check needed (a NaN
-        # fails the comparison too)
-        if not np.abs(v_rows).max() <= max_speed:
+        # a screen, not a result: |v|^2 summed over every column bounds each joint's speed, and
+        # only past it (or at a NaN, which fails the comparison) is the exact check made, on
+        # which alone a column's end depends
+        if not v_flat.dot(v_flat) <= bound:
             fastest = np.abs(v_rows).max(axis=1)
             for c in np.flatnonzero(~(fastest <= max_speed) & active):
                 reason = ("non-finite state" if not np.isfinite(fastest[c]) else
                           f"joint speed {fastest[c]:.3g} rad/s exceeds max_speed={max_speed} rad/s")
                 end(c, k + 1, SimulationDiverged(t + Tc, reason, None))
-            if not active.any():
+            if not running[0]:
                 break
-    plant.replay_monitors(log_q, lengths, times)  # inside the wall time: the checks are the run's
+    plant.replay_monitors([log_q[:, c] for c in range(N)], lengths, times)  # inside the wall time
     wall = time.perf_counter() - start
     plant.finish(active)
     trajectories = []
     for c in range(N):
         m = int(lengths[c])
-        traj = Trajectory(list(plant.robot.joint_names), t_log[:m], q_ref[:m, :, c].copy(), log_q[c, :m],
-                          log_v[c, :m], log_tau[c, :m], log_u[c, :m], events=_event_columns(controllers[c], m))
+        column = (np.ascontiguousarray(log[:m, c]) for log in (log_q, log_v, log_tau, log_u))
+        traj = Trajectory(list(plant.robot.joint_names), t_log[:m], q_ref[:m, :, c].copy(), *column,
+                          events=_event_columns(controllers[c], m))
         trajectories.append(traj)
         if errors[c] is not None:
             errors[c].trajectory = traj
