@@ -16,8 +16,8 @@
 // and add are fused (numpy never fuses them either), and the impulse's small solve is the
 // Gaussian elimination written out in armlaws.sim.joint_stops._solve. No BLAS is called.
 //
-// Columns run on ``len(control_datas)`` threads (std::thread, one Data pair each), the GIL
-// released. The extension is optional: armlaws.sim.compiled loads it when it was built against
+// Columns run on ``len(control_datas)`` threads (std::thread, one Data pair and one block of
+// columns each), the GIL released. The extension is optional: armlaws.sim.compiled loads it when it was built against
 // the Pinocchio that is running, and the loop falls back to the Python stepper otherwise.
 
 #define PY_SSIZE_T_CLEAN
@@ -264,12 +264,13 @@ struct Period
   const Stops * stops;
 };
 
-// The period of columns c = first, first + stride, ... on one thread with its own Data pair.
-void run_columns(const Period & p, Data & cd, Data & pd, Py_ssize_t first, Py_ssize_t stride)
+// The period of columns [first, last) on one thread with its own Data pair (a block of rows:
+// threads never write to the same cache line, as interleaved rows of 4 joints would).
+void run_columns(const Period & p, Data & cd, Data & pd, Py_ssize_t first, Py_ssize_t last)
 {
   const Py_ssize_t nv = p.nv;
   Vector a_des(nv);
-  for (Py_ssize_t c = first; c < p.n; c += stride)
+  for (Py_ssize_t c = first; c < last; ++c)
   {
     if (p.active && !p.active[c])
       continue;
@@ -440,7 +441,7 @@ PyObject * advance(PyObject *, PyObject * args)
   auto work = [&](Py_ssize_t w) {
     try
     {
-      run_columns(period, *cds[w], *pds[w], w, workers);
+      run_columns(period, *cds[w], *pds[w], n * w / workers, n * (w + 1) / workers);
     }
     catch (const std::exception & exc)
     {
