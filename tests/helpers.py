@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
 
+from armlaws.lab.cli import main
+
 
 class CountingExecutor(ThreadPoolExecutor):
     """A thread pool that counts what it is asked to run (sweeps: which points were resubmitted)."""
@@ -15,3 +17,22 @@ class CountingExecutor(ThreadPoolExecutor):
     def submit(self, fn, *args, **kwargs):
         self.submitted += 1
         return super().submit(fn, *args, **kwargs)
+
+
+def cli(capsys, *argv):
+    """``armlaws ARGV`` in this process: (exit status, stdout, stderr); usage errors included."""
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:
+        code = exc.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_error(err: str, command: str) -> str:
+    """The one line ``armlaws COMMAND`` printed on stderr for bad input (asserted: one line, no traceback)."""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"armlaws {command}: error: "), err
+    assert "Traceback" not in err
+    return lines[0]

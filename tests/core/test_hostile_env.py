@@ -13,36 +13,20 @@ import re
 from pathlib import Path
 
 import pytest
+from helpers import cli as _cli
+from helpers import one_error as _one_error
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from armlaws.core import caps as limits
 from armlaws.core import environment
 from armlaws.core.errors import ConfigError
-from armlaws.lab.cli import main
 from armlaws.lab.cli.app import build_parser
 from armlaws.sim.loop import LoopSettings, steps_per_period
 
 ROOT = Path(__file__).resolve().parents[2]
 QUIET = ["--joint-limits", "off", "--collisions", "off"]
 COUNTS = [name for name in limits.DEFAULTS]
-
-
-def _cli(capsys, *argv):
-    try:
-        code = main(list(argv))
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def _one_error(err: str, command: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith(f"armlaws {command}: error: "), err
-    assert "Traceback" not in err
-    return lines[0]
 
 
 def _commands(tmp_path):

@@ -14,6 +14,8 @@ import sys
 from pathlib import Path
 
 import pytest
+from helpers import cli as _cli
+from helpers import one_error as _one_error
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -21,30 +23,12 @@ from armlaws.core import caps as limits
 from armlaws.core.errors import ConfigError, URDFError
 from armlaws.core.io import strict_json
 from armlaws.core.io.toml_file import read_toml
-from armlaws.lab.cli import main
 from armlaws.sim.model import urdf_check
 from armlaws.sim.model.urdf_check import check_urdf, library_message
 
 ROOT = Path(__file__).resolve().parents[2]
 ED7220C = ROOT / "urdf" / "ed7220c.urdf"
 QUIET = ["--joint-limits", "off", "--collisions", "off"]
-
-
-def _cli(capsys, *argv):
-    try:
-        code = main(list(argv))
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def _one_error(err: str, command: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith(f"armlaws {command}: error: "), err
-    assert "Traceback" not in err
-    return lines[0]
 
 
 def _kinds(tmp_path):

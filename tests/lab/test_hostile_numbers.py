@@ -13,21 +13,12 @@ import warnings
 
 import numpy as np
 import pytest
+from helpers import cli as _cli
 
 import armlaws.lab.experiment as experiment
 from armlaws.core.io import strict_json
-from armlaws.lab.cli import main
 
 QUIET = ["--joint-limits", "off", "--collisions", "off"]
-
-
-def _cli(capsys, *argv):
-    try:
-        code = main(list(argv))
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def _one_line(err: str) -> str:

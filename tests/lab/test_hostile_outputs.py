@@ -13,29 +13,13 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from helpers import cli as _cli
+from helpers import one_error as _one_error
 
 from armlaws.core.io import atomic
-from armlaws.lab.cli import main
 
 QUIET = ["--joint-limits", "off", "--collisions", "off"]
 SPEC = "[base]\nduration = 0.05\n[grid]\namplitude = [0.5, 1.0, 1.5]\n"
-
-
-def _cli(capsys, *argv):
-    try:
-        code = main(list(argv))
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def _one_error(err: str, command: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith(f"armlaws {command}: error: "), err
-    assert "Traceback" not in err
-    return lines[0]
 
 
 def _links(tmp_path):

@@ -16,6 +16,7 @@ import sys
 import time
 
 import pytest
+from helpers import cli as _cli
 
 import armlaws.lab.cli.reproduce as reproduce_cli
 import armlaws.lab.cli.robustness as robustness_cli
@@ -25,19 +26,9 @@ import armlaws.lab.cli.views as views
 import armlaws.lab.experiment as experiment
 import armlaws.lab.outputs as outputs
 import armlaws.lab.sweep.run as sweep_run
-from armlaws.lab.cli import main
 
 QUIET = ["--joint-limits", "off", "--collisions", "off"]
 SPEC = "[base]\nduration = 0.05\n[grid]\namplitude = [0.5, 1.0]\n"
-
-
-def _cli(capsys, *argv):
-    try:
-        code = main(list(argv))
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def _signal_in(monkeypatch, module, name, sig):
