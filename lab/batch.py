@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armlaws.core.caps import samples
 from armlaws.core.errors import ArmlawsError, ConfigError
 from armlaws.core.fields import Integer, require
 from armlaws.core.threads import check_threads
@@ -175,7 +176,7 @@ def run_experiments(experiments, batch: int | None = None, threads: int | None =
 
 def _run_batch(ready, outcomes, threads: int) -> None:
     exp = ready[0][1].experiment
-    n = int(round(exp.duration / exp.loop.control_period)) + 1
+    n = samples(exp.duration, exp.loop.control_period)  # the loop's own count of logged samples
     t = np.arange(n) * exp.loop.control_period
     q0 = np.column_stack([p.q0 for _, p in ready])
     q_ref = np.stack([np.asarray(p.reference.sample(t, p.q0), float) for _, p in ready], axis=2)

@@ -23,6 +23,7 @@ import serial
 from armlaws.core.errors import ConfigError
 from armlaws.lab.device.device import Command, Device, DeviceError, Sample
 from armlaws.lab.device.pseudo_terminal import wire_time
+from armlaws.lab.device.serial_device import close_port
 
 BAUD = 9600
 MOTORS = {"waist": "F", "shoulder": "E", "elbow": "D", "wrist_pitch": "C", "wrist_roll": "B"}
@@ -121,10 +122,7 @@ class MK4Device(Device):
 
     def close(self) -> None:
         if self._serial is not None:
-            try:
-                self._serial.close()
-            except (serial.SerialException, OSError):
-                pass
+            close_port(self._serial)
             self._serial = None
 
     def counters(self) -> dict:

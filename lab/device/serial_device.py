@@ -20,6 +20,15 @@ from armlaws.lab.device import protocol
 from armlaws.lab.device.device import Command, Device, DeviceError, Sample
 
 
+def close_port(port) -> None:
+    """Close a pyserial port, whether or not its other end is still there (a pulled cable, a dead
+    twin: closing then fails, and the port is closed all the same)."""
+    try:
+        port.close()
+    except (serial.SerialException, OSError):
+        pass
+
+
 class SerialDevice(Device):
     """A bridge on ``port`` (module docstring).
 
@@ -83,10 +92,7 @@ class SerialDevice(Device):
 
     def close(self) -> None:
         if self._serial is not None:
-            try:
-                self._serial.close()
-            except (serial.SerialException, OSError):
-                pass
+            close_port(self._serial)
             self._serial = None
 
     # -- per period ------------------------------------------------------------------------
