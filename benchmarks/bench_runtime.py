@@ -6,9 +6,10 @@ it without a joint stop or a motor at its envelope) runs for ``--duration`` s at
 Printed: the deadline misses, the wake-up lateness p50 / p99 (target p99 <= 250 us), the read,
 compute and write times, and Table III's four step figures per joint against ``simulate`` of
 the same experiment with the torque held over the period (``linearize_at="control"``, as a
-device holds it), against ``simulate`` with the runtime's sensing (counts, backward difference),
-and against that with the run's measured delay from sample to command
-(``armlaws.lab.device.offline``; target: within 5 %). Then the MPC at 1 ms (its horizons kept in
+device holds it), against ``simulate`` with the runtime's sensing (the calibration's counts, the
+backward difference: ``armlaws.lab.device.simulated.as_sensed``), and against that with the
+delay from each sample to its command acting that the twin measured (its log's median; on a
+0.1 ms physics grid, which holds it to 0.1 ms; target: within 5 %). Then the MPC at 1 ms (its horizons kept in
 time: Np = 500, Nc = 100) on a 3 Mbit/s line for ``--fast-duration`` s: its missed-deadline share
 (target <= 0.1 %). Figures depend on the machine's load at the time.
 
@@ -23,14 +24,13 @@ from pathlib import Path
 
 from argtypes import number
 
-from armlaws.lab.device import protocol, runtime
+from armlaws.lab.device import runtime
 from armlaws.lab.device.calibration import Calibration
-from armlaws.lab.device.offline import offline_run
 from armlaws.lab.device.process import DeviceProcess
-from armlaws.lab.device.pseudo_terminal import wire_time
 from armlaws.lab.device.serial_device import SerialDevice
+from armlaws.lab.device.simulated import as_sensed
 from armlaws.lab.device.supervisor import Supervisor, SupervisorSettings
-from armlaws.lab.device.twin import TwinSettings, twin_for
+from armlaws.lab.device.twin import TwinSettings, delays_of_log, twin_for
 from armlaws.lab.experiment import Experiment, build_controller, build_reference, joint_metrics, load_robot
 from armlaws.lab.experiment import run as simulate
 from armlaws.lab.studies.paper import DEFINITIONS
@@ -55,7 +55,7 @@ def on_twin(exp: Experiment, log: Path, baud: int = 1_000_000):
     supervisor = Supervisor(robot, "torque", period, SupervisorSettings())
     try:
         run = runtime.run(SerialDevice(twin.port, robot.nv, baud), controller, reference, exp.duration, period,
-                          supervisor, Calibration(robot.joint_names))
+                          supervisor, Calibration.of_robot(robot))
     finally:
         twin.stop()
     return run, joint_metrics(run.trajectory, reference, robot.limits.effort)
@@ -75,20 +75,21 @@ def timing_lines(run) -> list:
             f"  link: {run.counters}"]
 
 
-def figures_table(exp, run, ours) -> None:
-    robot = load_robot()
-    reference = build_reference(exp, robot)
-    t = run.timing
-    wire = wire_time(protocol.OVERHEAD + 2 + 4 * robot.nv, TwinSettings().baud)  # the COMMAND on the line
-    delay = (t["read_us"]["p50"] + t["compute_us"]["p50"] + t["write_us"]["p50"]) * 1e-6 + wire
+def figures_table(exp, ours, log) -> None:
+    calibration = Calibration.of_robot(load_robot())
+    delays = delays_of_log(log)
+    delay = delays["p50"] * 1e-6
     references = {
         "simulate": simulate(exp).metrics["joints"],
-        "same sensing": joint_metrics(offline_run(exp, 0.0), reference, robot.limits.effort),
-        f"and {delay * 1e3:.2f} ms delay": joint_metrics(offline_run(exp, delay), reference, robot.limits.effort),
+        "same sensing": simulate(as_sensed(exp, calibration)).metrics["joints"],
+        f"and {delay * 1e3:.3f} ms delay": simulate(as_sensed(exp, calibration, delay=delay,
+                                                              physics_dt=1e-4)).metrics["joints"],
     }
+    print(f"  the twin's delay from a sample to its command acting: p50 {delays['p50']:.0f} us, p99 "
+          f"{delays['p99']:.0f} us, max {delays['max']:.0f} us over {delays['commands']} commands")
     print("  Table III's figures on the twin, and their difference [%] from (1) simulate (linearize_at=control, "
           "true state), (2) simulate with the runtime's sensing (counts, backward difference), (3) that and the "
-          "measured median delay from sample to command (read + compute + write + the COMMAND's line time):")
+          "twin's median delay from a sample to its command acting (on a 0.1 ms physics grid):")
     worst = dict.fromkeys(references, 0.0)
     worst_pp = dict.fromkeys(references, 0.0)
     for joint in ours:
@@ -129,7 +130,7 @@ def main(argv=None) -> None:
     run, ours = on_twin(exp, folder / "twin5.log")
     print(f"MPC step of {args.amplitude} rad, 5 ms, {args.duration:g} s on the twin (pty, 1 Mbit/s):")
     print("\n".join(timing_lines(run)))
-    figures_table(exp, run, ours)
+    figures_table(exp, ours, folder / "twin5.log")
 
     fast = experiment(args.amplitude, args.fast_duration, 0.001)
     run1, _ = on_twin(fast, folder / "twin1.log", baud=3_000_000)

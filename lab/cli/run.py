@@ -19,6 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from armlaws.core.errors import ConfigError
+from armlaws.core.fields import field_names
+from armlaws.ctrl.estimators.registry import ESTIMATORS
+from armlaws.ctrl.estimators.registry import make as make_estimator
 from armlaws.lab.cli import options, views
 from armlaws.lab.cli import simulate as simulate_command
 from armlaws.lab.device import runtime
@@ -92,6 +95,23 @@ def build_device(spec, joint_names, twin_settings: TwinSettings):
     return None  # the twin's port is known once it started
 
 
+def device_estimator(exp, given: dict, calibration, period: float):
+    """The run's estimator (``armlaws.ctrl.estimators``): the experiment's ``[sensing] estimator``
+    when ``given`` (its options or file name one), else the backward difference, at the
+    calibration's resolution. A device measures counts, not velocities (no ``true``), and its
+    delays are its own (no ``computation_delay``): ConfigError in one line."""
+    name = exp.sensing.estimator if "estimator" in given else "backward-difference"
+    if name == "true":
+        raise ConfigError("--estimator true reads a measured velocity, and a device reports encoder counts only: "
+                          f"choose one of {', '.join(n for n in ESTIMATORS.names() if n != 'true')} "
+                          "(default on a device: backward-difference)")
+    if exp.sensing.computation_delay:
+        raise ConfigError(f"--computation-delay {exp.sensing.computation_delay:g} s simulates a delay; on a device "
+                          "the delay is the real one (drop the option)")
+    params = {k: getattr(exp.sensing, k) for k in field_names(type(exp.sensing))}
+    return make_estimator(name, period, calibration.resolution(), **params)
+
+
 def run(args) -> int:
     exp = simulate_command.experiment_of(args)
     twin_settings = _settings(args, TwinSettings, "twin")
@@ -101,17 +121,17 @@ def run(args) -> int:
     if np.any(np.asarray(exp.effort_scale, dtype=float) != 1.0):
         robot = scale_effort(robot, exp.effort_scale)
     check_per_joint(exp, robot)
-    calibration = Calibration.from_file(args.calibration, robot.joint_names) if args.calibration else \
-        Calibration(robot.joint_names)
+    calibration = Calibration.of_robot(robot, args.calibration)
     spec = args.device
     period = exp.loop.control_period
     device = build_device(spec, robot.joint_names, twin_settings)
     probe = device if device is not None else SerialDevice("twin", robot.nv, twin_settings.baud, name="twin")
-    # the command kind is simulate's --command ([sensing] interface) when it is given, else the
-    # device's first: torque on twin and serial, position on mk4
-    given = options.typed(args, args.options).get("sensing", {})
+    # the command kind is simulate's --command ([sensing] interface) when it is given (option or
+    # file), else the device's first: torque on twin and serial, position on mk4
+    given = simulate_command.given_data(args).get("sensing", {})
     kind = exp.sensing.interface if "interface" in given else probe.kinds[0]
     probe.check_serves(kind, period)
+    estimator = device_estimator(exp, given, calibration, period)
     law_typed = "law" in simulate_command.typed_top(args)
     if kind == "position" and law_typed:
         raise ConfigError(f"--law {exp.law} computes a torque (eq. 10) and {probe.name} takes position set-points "
@@ -136,11 +156,12 @@ def run(args) -> int:
                   f"{report['rate_hz']:.0f} Hz (p99 read {report['read_us']['p99'] or 0:.0f} us); nothing commanded")
             return 0
         result = runtime.run(device, controller, reference, exp.duration, period, supervisor, calibration,
-                             kind=kind, settings=rt_settings, joint_names=robot.joint_names)
+                             kind=kind, estimator=estimator, settings=rt_settings, joint_names=robot.joint_names)
     finally:
         if twin is not None:
             twin.stop()
-    info = {"name": device.name, "command": kind, "calibration": calibration.describe()}
+    info = {"name": device.name, "command": kind, "estimator": estimator.describe(),
+            "calibration": calibration.describe()}
     if spec[0] == "twin":
         info["twin"] = {**twin_settings.__dict__, "log": str(out / "twin.log")}
     res = result_of(exp, robot, controller, reference, result, info)

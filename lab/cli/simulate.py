@@ -93,9 +93,14 @@ def typed_top(args) -> dict:
     return options.typed(args, [o for o in args.options if len(o.path) == 1])
 
 
+def given_data(args) -> dict:
+    """What the command line sets, as an experiment file's tables: ``--config`` with the typed options on top."""
+    return merge(read(args.config) if args.config else {}, options.typed(args, args.options))
+
+
 def experiment_of(args):
     """The experiment the command line describes: ``--config`` with the typed options on top."""
-    data = merge(read(args.config) if args.config else {}, options.typed(args, args.options))
+    data = given_data(args)
     _check_law_options(args, data)
     return experiment_from_dict(data, source=args.config)
 

@@ -9,18 +9,15 @@ Per joint: ``counts = zero + direction * counts_per_rad * q`` with ``q`` [rad] i
     direction = -1        # +1 or -1
     counts_per_rad = 2758.8
 
-A joint without a table keeps the defaults (zero 0, direction +1, its counts per radian below).
-
-Counts per radian of the ED7220C, estimated from the open-source ED7220C simulator's encoder
-ranges (mateusns12/ED7220C_SIMULATOR, ``robot.lua``: motor F, the base, +-135 deg = +-6500
-counts; E, the shoulder, -60..10 deg = -2100..450; D, the elbow, -5..45 deg = -200..2000;
-C, the wrist pitch, -40..165 deg = -900..3000; B, the wrist roll, +-180 deg = +-1500): an
-estimate until a real arm's figures replace it. Another arm's joints default to the base's.
+A joint without a table keeps zero 0, direction +1 and the counts per radian of the robot's
+parameter file (``Calibration.of_robot``: the ``[encoders]`` table, for the ED7220C estimates
+from the open-source ED7220C simulator's encoder ranges, sourced in ``urdf/ed7220c.toml``), the
+very figures ``simulate``'s ``counts_per_rad = "robot"`` uses; a robot without that table, or a
+bare ``Calibration(joint_names)``, gets ``DEFAULT_COUNTS_PER_RAD`` on every joint.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,16 +26,9 @@ import numpy as np
 from armlaws.core.errors import ConfigError, JointNotFound
 from armlaws.core.fields import Integer, Number, Settings, build, check_keys, setting
 from armlaws.core.io.toml_file import read_toml
+from armlaws.sim.perturbations.counts import robot_counts
 
-# [counts/rad] estimates (module docstring), keyed by the bundled model's joint names
-ED7220C_COUNTS_PER_RAD = {
-    "waist": 13000 / math.radians(270.0),  # F: 2758.6
-    "shoulder": 2550 / math.radians(70.0),  # E: 2087.2
-    "elbow": 2200 / math.radians(50.0),  # D: 2521.0
-    "wrist_pitch": 3900 / math.radians(205.0),  # C: 1090.0
-    "wrist_roll": 3000 / math.radians(360.0),  # B: 477.5
-}
-DEFAULT_COUNTS_PER_RAD = ED7220C_COUNTS_PER_RAD["waist"]
+DEFAULT_COUNTS_PER_RAD = 2758.6  # [counts/rad] the ED7220C base's estimate (urdf/ed7220c.toml [encoders])
 MAX_FILE_BYTES = 1 << 20  # a calibration file is a few lines: anything larger is refused unread
 
 
@@ -66,23 +56,37 @@ class Calibration:
     joint_names : list of str
     joints : dict of str to JointCalibration, optional
         Joints not named keep the defaults.
+    counts_per_rad : array, shape (nv,), optional
+        [counts/rad] the defaults' resolution per joint (default ``DEFAULT_COUNTS_PER_RAD``).
     """
 
-    def __init__(self, joint_names, joints=None):
+    def __init__(self, joint_names, joints=None, counts_per_rad=None):
         joints = dict(joints or {})
         self.joint_names = list(joint_names)
         for name in joints:
             if name not in self.joint_names:
                 raise JointNotFound(name, self.joint_names)
-        rows = [joints.get(j) or JointCalibration(counts_per_rad=ED7220C_COUNTS_PER_RAD.get(j, DEFAULT_COUNTS_PER_RAD))
-                for j in self.joint_names]
+        if counts_per_rad is None:
+            counts_per_rad = [DEFAULT_COUNTS_PER_RAD] * len(self.joint_names)
+        self.default_counts = dict(zip(self.joint_names, map(float, counts_per_rad), strict=True))
+        rows = [joints.get(j) or JointCalibration(counts_per_rad=self.default_counts[j]) for j in self.joint_names]
         self.joints = rows
         self.zero = np.array([r.zero for r in rows], dtype=float)
         self.scale = np.array([r.direction * r.counts_per_rad for r in rows], dtype=float)  # [counts/rad]
 
     @classmethod
-    def from_file(cls, path, joint_names) -> Calibration:
-        """Read a calibration file (module docstring); ConfigError in one line if it is not one."""
+    def of_robot(cls, robot, path=None) -> Calibration:
+        """``robot``'s encoders (its parameter file's ``[encoders]``), with the file at ``path``
+        (module docstring) over them if given."""
+        counts = robot_counts(robot, required=False)
+        if path is not None:
+            return cls.from_file(path, robot.joint_names, counts)
+        return cls(robot.joint_names, counts_per_rad=counts)
+
+    @classmethod
+    def from_file(cls, path, joint_names, counts_per_rad=None) -> Calibration:
+        """Read a calibration file (module docstring) over the defaults ``counts_per_rad``
+        [counts/rad] per joint; ConfigError in one line if it is not one."""
         path = Path(path)
         if not path.is_file():
             what = "is a folder" if path.is_dir() else "is not a regular file" if path.exists() else "does not exist"
@@ -94,15 +98,16 @@ class Calibration:
         tables = data.get("joints", {})
         if not isinstance(tables, dict):
             raise ConfigError(f"{path}: joints must be a table of [joints.<name>] tables")
+        defaults = cls(joint_names, counts_per_rad=counts_per_rad).default_counts
         joints = {}
         for name, table in tables.items():
             if name not in joint_names:
                 raise ConfigError(f"{path}: {JointNotFound(name, joint_names)}")
             if not isinstance(table, dict):
                 raise ConfigError(f"{path}: joints.{name} must be a table (zero, direction, counts_per_rad)")
-            table = {"counts_per_rad": ED7220C_COUNTS_PER_RAD.get(name, DEFAULT_COUNTS_PER_RAD), **table}
+            table = {"counts_per_rad": defaults[name], **table}
             joints[name] = build(JointCalibration, table, f"joints.{name}", str(path))
-        return cls(joint_names, joints)
+        return cls(joint_names, joints, counts_per_rad)
 
     def to_q(self, counts) -> np.ndarray:
         """Joint angles [rad], shape (nv,), of encoder ``counts``, shape (nv,)."""

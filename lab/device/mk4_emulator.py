@@ -10,19 +10,16 @@ else is logged and ignored.
 
 from __future__ import annotations
 
-import os
-import select
-import time
-
 import numpy as np
 
+from armlaws.lab.device.emulated_port import EmulatedPort
 from armlaws.lab.device.mk4 import BAUD
-from armlaws.lab.device.pseudo_terminal import open_pair, wire_time
+from armlaws.lab.device.pseudo_terminal import wire_time
 
 MOTOR_LETTERS = "BCDEF"
 
 
-class MK4Emulator:
+class MK4Emulator(EmulatedPort):
     """The emulated controller (module docstring).
 
     Parameters
@@ -38,21 +35,12 @@ class MK4Emulator:
         self.position = {m: float((start or {}).get(m, 0)) for m in MOTOR_LETTERS}
         self.target = dict(self.position)
         self.goal = dict(self.position)  # where mc sends each motor
-        self.speed, self.baud = float(speed), baud
-        self.master, self._slave, self.port = open_pair()
-        self._log = open(log, "w", buffering=1) if log is not None else None  # noqa: SIM115 - lives with it
-        self.t0 = time.monotonic()
+        super().__init__(baud, log)
+        self.speed = float(speed)
         self.t = 0.0
-        self.line_in = self.line_out = 0.0
-        self.inbox, self.outbox, self.buffer = [], [], b""
+        self.line_in = 0.0
+        self.inbox, self.buffer = [], b""  # (time its last character arrived [s], command line)
         self.commands = 0
-
-    def now(self) -> float:
-        return time.monotonic() - self.t0
-
-    def log(self, text: str) -> None:
-        if self._log is not None:
-            self._log.write(f"{self.now():10.4f} s  {text}\n")
 
     def banner(self) -> str:
         return f"ED-MK4 emulator on {self.port} at {self.baud} bit/s"
@@ -96,46 +84,28 @@ class MK4Emulator:
         self.log(f"ignored {line!r}")
         return None
 
-    def serve(self, duration: float | None = None) -> None:
-        while duration is None or self.now() < duration:
-            now = self.now()
-            while self.inbox and self.inbox[0][0] <= now:
-                at, line = self.inbox.pop(0)
-                self.advance(at)
-                answer = self.execute(line)
-                if answer is not None:
-                    data = (answer + "\r").encode("ascii")
-                    self.line_out = max(at, self.line_out) + wire_time(len(data), self.baud)
-                    self.outbox.append((self.line_out, data))
-            while self.outbox and self.outbox[0][0] <= now:
-                os.write(self.master, self.outbox.pop(0)[1])
-            self.advance(now)
-            wake = now + 0.01
-            for box in (self.inbox, self.outbox):
-                if box:
-                    wake = min(wake, box[0][0])
-            if select.select([self.master], [], [], max(0.0, wake - self.now()))[0]:
-                try:
-                    data = os.read(self.master, 4096)
-                except (BlockingIOError, OSError):
-                    continue
-                arrived = self.now()
-                for byte in data:
-                    self.line_in = max(arrived, self.line_in) + wire_time(1, self.baud)
-                    if byte == 0x0D:
-                        line = self.buffer.decode("ascii", "replace")
-                        self.buffer = b""
-                        self.inbox.append((self.line_in, line))
-                    else:
-                        self.buffer += bytes((byte,))
+    # -- the loop (EmulatedPort.serve) -------------------------------------------------------
 
-    def close(self) -> None:
-        self.log(f"end: {self.commands} commands")
-        for fd in (self.master, self._slave):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
-        if self._log is not None:
-            self._log.close()
-            self._log = None
+    def tick(self, now: float) -> None:
+        while self.inbox and self.inbox[0][0] <= now:
+            at, line = self.inbox.pop(0)
+            self.advance(at)
+            answer = self.execute(line)
+            if answer is not None:
+                self.queue((answer + "\r").encode("ascii"), at)
+        self.advance(now)
+
+    def next_wake(self, now: float) -> float:
+        return min(now + self.idle_wake, self.inbox[0][0]) if self.inbox else now + self.idle_wake
+
+    def receive(self, data: bytes, arrived: float) -> None:
+        for byte in data:
+            self.line_in = max(arrived, self.line_in) + wire_time(1, self.baud)
+            if byte == 0x0D:
+                self.inbox.append((self.line_in, self.buffer.decode("ascii", "replace")))
+                self.buffer = b""
+            else:
+                self.buffer += bytes((byte,))
+
+    def summary(self) -> str:
+        return f"{self.commands} commands"

@@ -4,7 +4,8 @@ Per period k, at the absolute deadline ``t_start + k T`` on the monotonic clock 
 spin the last ``spin`` seconds, so the wake-up is not left to the scheduler's timer slack):
 
 1. ``device.read()``: the encoder counts, to angles by the calibration;
-2. the estimator (``armlaws.lab.device.velocity``): ``q_hat``, ``v_hat``; the supervisor checks them;
+2. the estimator (``armlaws.ctrl.estimators``, the backward difference unless the run names
+   another), on the device's time stamps: ``q_hat``, ``v_hat``; the supervisor checks them;
 3. the law: ``u_c = update(t, q_hat, v_hat, q_ref)`` and, for a torque device, eq. (10)'s torque
    (``FeedbackLinearization.torque_for``); a position device gets the set-point;
 4. the supervisor clips the command into the limits, then ``device.write()``.
@@ -30,11 +31,11 @@ import numpy as np
 from armlaws.core.caps import check_samples
 from armlaws.core.errors import ArmlawsError
 from armlaws.core.fields import Integer, Number, Settings, setting
+from armlaws.ctrl.estimators.registry import make as make_estimator
 from armlaws.lab.device.device import DeviceError
 from armlaws.lab.device.pseudo_terminal import sleep_until
 from armlaws.lab.device.realtime import raise_priority
 from armlaws.lab.device.supervisor import DeadlineBudget, LimitViolation
-from armlaws.lab.device.velocity import BackwardDifference
 from armlaws.sim.trajectory import Trajectory
 
 EXIT_DONE, EXIT_BAD_INPUT, EXIT_LIMIT, EXIT_DEVICE, EXIT_DEADLINE = 0, 2, 4, 5, 6
@@ -153,8 +154,9 @@ def run(device, controller, reference, duration: float, period: float, superviso
         Sampled at the control instants from the device's first reading.
     supervisor : armlaws.lab.device.supervisor.Supervisor
     calibration : armlaws.lab.device.calibration.Calibration
-    estimator : optional
-        ``reset(q0)``, ``update(t, q_meas, u_prev) -> (q_hat, v_hat)``; default: a backward difference.
+    estimator : armlaws.ctrl.estimators.estimator.Estimator, optional
+        ``reset(q0)``, ``update(t, q_meas, u_prev) -> (q_hat, v_hat)``; default: the backward
+        difference at the calibration's resolution.
 
     Returns
     -------
@@ -163,7 +165,7 @@ def run(device, controller, reference, duration: float, period: float, superviso
         Only a device that cannot be connected raises (DeviceError).
     """
     n = check_samples(duration, period)
-    estimator = estimator or BackwardDifference()
+    estimator = estimator or make_estimator("backward-difference", period, calibration.resolution())
     names = list(joint_names or calibration.joint_names)
     device.connect()
     try:
@@ -219,6 +221,9 @@ def _run(device, controller, reference, n, period, supervisor, calibration, kind
                     else:
                         if last_dev is not None and sample.device_time < last_dev:
                             wrap += DEVICE_TIME_WRAP
+                        elif sample.device_time == last_dev:
+                            raise DeviceError(f"{device.name}: two fresh samples with the same device time "
+                                              f"({sample.device_time:.6f} s): its clock does not run")
                         last_dev = sample.device_time
                         t_meas = sample.device_time + wrap
                     q_hat, v_hat = estimator.update(t_meas, calibration.to_q(sample.counts), u_prev)

@@ -1,7 +1,8 @@
 """The twin: a software ED7220C behind the wire protocol, on a pseudo-terminal, in real time.
 
 The twin is a device as the runtime sees it: a process of its own that holds the master end of
-a pseudo-terminal pair (``armlaws.lab.device.pseudo_terminal``) and speaks
+a pseudo-terminal pair (``armlaws.lab.device.emulated_port``: the line's timing and the event
+loop it shares with the ED-MK4 emulator) and speaks
 ``armlaws.lab.device.protocol`` on it, so the runtime reaches it through pyserial exactly as it
 would a microcontroller bridge on ``/dev/ttyUSB0``. Behind the protocol runs the physical-arm
 plant (``armlaws.sim.perturbations.build_plant``: joint stops, optional DC motors from the
@@ -13,37 +14,47 @@ positions leave it as encoder counts (``armlaws.lab.device.calibration``).
 What a real line and a real bridge add is settable: a transport delay each way and a random
 jitter on it, the line's baud rate (a frame takes 10 bits a byte on the wire, in each
 direction), and a share of frames dropped or corrupted (one byte changed, so the receiver's CRC
-rejects it), on the frames it sends and on those it receives. Randomness is seeded.
+rejects it), on the frames it sends and on those it receives. Randomness is seeded. A STATE
+leaves the line's time after the REQUEST arrived (the twin's own computing, tens of
+microseconds in Python, overlaps it, as a bridge's latching of its counters would).
 
-The device side keeps the bridge's rules: while disabled the outputs are off and the brake holds
-the joints (``brake``; the ED7220C's gearboxes do not back-drive, estimate); a COMMAND acts from
-its arrival until the next (zero-order hold); with no valid COMMAND for
+The device side keeps the bridge's rules: while no COMMAND drives the joints (disabled, or
+enabled before the first COMMAND acts) the outputs are off and the brake holds them (``brake``;
+the ED7220C's gearboxes do not back-drive, estimate); a COMMAND acts from its arrival plus its
+line time until the next (zero-order hold); with no valid COMMAND for
 ``protocol.WATCHDOG_PERIODS`` periods of the period ENABLE gave, the watchdog turns the outputs
 off, and says so in the twin's log.
 
 The twin's log (``log``) is one line per event, flushed as written: start, port, ENABLE,
-DISABLE, watchdog, refused commands, and a summary of its counters when it ends.
+DISABLE (with the run's delays from each sample to the COMMAND that followed it acting: what a
+simulation of the run must delay its commands by), watchdog, refused commands, and a summary of
+its counters when it ends.
 """
 
 from __future__ import annotations
 
 import os
-import select
-import time
+import re
+from array import array
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
+from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Boolean, Integer, Number, Settings, setting
 from armlaws.lab import experiment
 from armlaws.lab.device import protocol
 from armlaws.lab.device.calibration import Calibration
-from armlaws.lab.device.pseudo_terminal import open_pair, wire_time
-from armlaws.lab.device.realtime import raise_priority
+from armlaws.lab.device.emulated_port import EmulatedPort
+from armlaws.lab.device.pseudo_terminal import wire_time
 from armlaws.sim.actuators.build import actuator
 from armlaws.sim.perturbations import build_plant, scale_effort
 
 SHARE = Number(lo=0.0, hi=1.0)
+DELAYS = "{} COMMANDs acted, from the sample before each: p50 {:.0f} us, p99 {:.0f} us, max {:.0f} us"
+_DELAYS = re.compile(r"(\d+) COMMANDs acted, from the sample before each: p50 (\d+) us, p99 (\d+) us, max (\d+) us")
+MAX_DELAYS = 1 << 22  # delays kept per run for the log's percentiles (32 MiB; 70 min at 1 kHz)
 
 
 @dataclass(frozen=True)
@@ -70,7 +81,7 @@ class TwinSettings(Settings):
                           help="while disabled, hold the joints at rest (non-back-drivable gears)")
 
 
-class Twin:
+class Twin(EmulatedPort):
     """The device side (module docstring): a plant, its encoders, a pty and the protocol.
 
     Parameters
@@ -87,45 +98,35 @@ class Twin:
     """
 
     def __init__(self, plant, q0, calibration: Calibration, settings: TwinSettings = TwinSettings(), log=None):
+        super().__init__(settings.baud, log, priority=settings.priority)
         self.plant, self.settings, self.calibration = plant, settings, calibration
         self.q = np.array(q0, dtype=float)
         self.v = np.zeros_like(self.q)
         self.nv = self.q.size
         self.tau = np.zeros(self.nv)
         self.rng = np.random.default_rng(settings.seed)
-        self._log = open(log, "w", buffering=1) if log is not None else None  # noqa: SIM115 - lives with the twin
-        self.master, self._slave, self.port = open_pair()
         self.reader = protocol.FrameReader()
         self.enabled, self.status, self.period = False, 0, None
+        self.driving = False  # a COMMAND acts on the joints (else the brake holds them, if ``brake``)
         self.last_command = None  # [s] device time of the last valid COMMAND (or the ENABLE)
-        self.pending = []  # (device time it acts [s], torque)
-        self.outbox = []  # (device time it is released [s], bytes)
-        self.line_out = 0.0  # [s] when the outgoing line is free
+        self.pending = []  # (device time it acts [s], torque, device time of the sample before it [s])
+        self.sampled = 0.0  # [s] device time of the last STATE's sample
+        self.delays = array("d")  # [s] per COMMAND of this run: from the sample before it to its action
         self.counters = dict(requests=0, commands=0, rejected_in=0, dropped_in=0, corrupted_in=0, sent=0,
-                             dropped_out=0, corrupted_out=0, refused=0, watchdog=0, host_gone=0)
+                             dropped_out=0, corrupted_out=0, refused=0, watchdog=0)
         self.t = 0.0
-        self.t0 = time.monotonic()
         plant.reset()
         if plant.stops is not None:
             plant.stops.check_start(self.q)
         self.lower = plant.stops.lower if plant.stops is not None and plant.stops.enforce else None
         self.upper = plant.stops.upper if self.lower is not None else None
 
-    # -- the log -------------------------------------------------------------------------
-
-    def log(self, text: str) -> None:
-        if self._log is not None:
-            self._log.write(f"{self.now():10.4f} s  {text}\n")
-
-    def now(self) -> float:
-        return time.monotonic() - self.t0
-
     # -- physics ---------------------------------------------------------------------------
 
     def _integrate(self, t_end: float) -> None:
         dt = self.settings.physics_dt
         plant, q, v = self.plant, self.q, self.v
-        held = not self.enabled and self.settings.brake
+        held = not self.driving and self.settings.brake
         while t_end - self.t > 1e-9:  # a step shorter than 1 ns is none (and could not advance t)
             h = min(dt, t_end - self.t)
             if held:
@@ -141,10 +142,12 @@ class Twin:
     def advance(self, t_end: float) -> None:
         """The plant up to device time ``t_end`` [s], commands taking effect on the way."""
         while self.pending and self.pending[0][0] <= t_end:
-            at, tau = self.pending.pop(0)
+            at, tau, sampled = self.pending.pop(0)
             self._integrate(at)
             if self.enabled:
-                self.tau = tau
+                self.tau, self.driving = tau, True
+                if len(self.delays) < MAX_DELAYS:
+                    self.delays.append(at - sampled)
         self._integrate(t_end)
 
     # -- the line ----------------------------------------------------------------------------
@@ -153,7 +156,8 @@ class Twin:
         s = self.settings
         return s.delay + (s.jitter * self.rng.random() if s.jitter > 0 else 0.0)
 
-    def send(self, frame: bytes) -> None:
+    def send(self, frame: bytes, at: float) -> None:
+        """``frame`` onto the line from device time ``at`` [s], after the transport delay and its faults."""
         s, c = self.settings, self.counters
         if s.drop > 0 and self.rng.random() < s.drop:
             c["dropped_out"] += 1
@@ -164,23 +168,14 @@ class Twin:
             frame[i] ^= 1 << int(self.rng.integers(0, 8))
             frame = bytes(frame)
             c["corrupted_out"] += 1
-        now = self.now()
-        release = max(now + self._delay(), self.line_out) + wire_time(len(frame), s.baud)
-        self.line_out = release
-        self.outbox.append((release, frame))
+        self.queue(frame, at + self._delay())
 
-    def flush(self) -> None:
-        now = self.now()
-        while self.outbox and self.outbox[0][0] <= now:
-            _, frame = self.outbox.pop(0)
-            try:
-                os.write(self.master, frame)
-                self.counters["sent"] += 1
-            except BlockingIOError:
-                self.outbox.insert(0, (now, frame))  # the pty's buffer is full: the host is not reading
-                return
+    def flush(self) -> int:
+        sent = super().flush()
+        self.counters["sent"] += sent
+        return sent
 
-    def receive(self, data: bytes) -> None:
+    def receive(self, data: bytes, arrived: float) -> None:
         s, c = self.settings, self.counters
         if s.drop > 0 and self.rng.random() < s.drop:
             c["dropped_in"] += 1
@@ -197,10 +192,10 @@ class Twin:
             c["rejected_in"] += self.reader.rejected - before
             self.status |= protocol.BAD_FRAME
         for frame in frames:
-            self.handle(frame, wire_time(len(frame.payload) + protocol.OVERHEAD, s.baud))
+            self.handle(frame, wire_time(len(frame.payload) + protocol.OVERHEAD, s.baud), arrived)
 
-    def handle(self, frame, wire: float) -> None:
-        now = self.now()
+    def handle(self, frame, wire: float, now: float) -> None:
+        """One good frame that arrived at device time ``now`` [s] and took ``wire`` [s] on the line."""
         kind = frame.kind
         try:
             if kind == protocol.COMMAND:
@@ -215,7 +210,7 @@ class Twin:
                 self.counters["commands"] += 1
                 if self.enabled:
                     self.last_command = now
-                    self.pending.append((now + self._delay() + wire, values))
+                    self.pending.append((now + self._delay() + wire, values, self.sampled))
                 return
             if kind == protocol.ENABLE:
                 self.period = protocol.parse_enable(frame.payload)
@@ -223,13 +218,14 @@ class Twin:
                     raise ValueError("ENABLE with a zero period")
                 self.advance(now)
                 self.enabled, self.last_command = True, now
+                del self.delays[:]
                 self.status = (self.status | protocol.ENABLED) & ~protocol.WATCHDOG
                 self.log(f"ENABLE: period {self.period * 1e3:g} ms, watchdog after "
                          f"{protocol.WATCHDOG_PERIODS} periods")
             elif kind == protocol.DISABLE:
                 self.advance(now)
                 self.outputs_off()
-                self.log("DISABLE: outputs off")
+                self.log("DISABLE: outputs off; " + self.delay_text())
             elif kind == protocol.REQUEST:
                 self.counters["requests"] += 1
             else:
@@ -240,7 +236,16 @@ class Twin:
             self.log(f"malformed {protocol.TYPES.get(kind, kind)} frame: {exc}")
             return
         self.advance(now)
-        self.send(protocol.encode(protocol.STATE, frame.seq, self.state_payload(now)))
+        self.sampled = now
+        # the reply leaves from the instant the request arrived: the twin's own computing time is not the line's
+        self.send(protocol.encode(protocol.STATE, frame.seq, self.state_payload(now)), now)
+
+    def delay_text(self) -> str:
+        """The run's delays from a sample to the COMMAND that followed it acting (the log's words)."""
+        if not self.delays:
+            return "no COMMAND acted"
+        d = np.percentile(np.frombuffer(self.delays), [50.0, 99.0, 100.0]) * 1e6
+        return DELAYS.format(len(self.delays), *d)
 
     def state_payload(self, now: float) -> bytes:
         status = self.status
@@ -253,7 +258,7 @@ class Twin:
         return protocol.state_payload(int(now * 1e6), status, self.calibration.to_counts(q))
 
     def outputs_off(self) -> None:
-        self.enabled = False
+        self.enabled = self.driving = False
         self.tau = np.zeros(self.nv)
         self.pending.clear()
         self.status &= ~protocol.ENABLED
@@ -266,59 +271,30 @@ class Twin:
             self.status |= protocol.WATCHDOG
             self.counters["watchdog"] += 1
             self.log(f"watchdog: no valid COMMAND for {silent * 1e3:.1f} ms ({protocol.WATCHDOG_PERIODS} periods of "
-                     f"{self.period * 1e3:g} ms): outputs off")
+                     f"{self.period * 1e3:g} ms): outputs off; " + self.delay_text())
 
-    # -- the loop ----------------------------------------------------------------------------
+    # -- the loop (EmulatedPort.serve) -------------------------------------------------------
 
-    def serve(self, duration: float | None = None, stop=None) -> None:
-        """Run in real time until ``duration`` [s] of device time, or ``stop()`` is true, or SIGTERM."""
-        dt = self.settings.physics_dt
-        master = self.master
-        granted, _ = raise_priority(self.settings.priority)
-        self.log(f"scheduler: {granted}")
-        while duration is None or self.t < duration:
-            if stop is not None and stop():
-                break
-            now = self.now()
-            self.advance(now)
-            self.flush()
-            if self.enabled:
-                self.watchdog(now)
-            wake = now + dt
-            if self.outbox:
-                wake = min(wake, self.outbox[0][0])
-            if self.enabled:
-                wake = min(wake, self.last_command + protocol.WATCHDOG_PERIODS * self.period + 1e-6)
-            try:
-                ready = select.select([master], [], [], max(0.0, wake - self.now()))[0]
-            except InterruptedError:
-                continue
-            if ready:
-                try:
-                    data = os.read(master, 4096)
-                except BlockingIOError:
-                    continue
-                except OSError:  # EIO: no process has the slave open (cannot happen while we hold it)
-                    self.counters["host_gone"] += 1
-                    time.sleep(dt)
-                    continue
-                if data:
-                    self.receive(data)
+    def tick(self, now: float) -> None:
+        self.advance(now)
+        if self.enabled:
+            self.watchdog(now)
+
+    def next_wake(self, now: float) -> float:
+        wake = now + self.settings.physics_dt
+        if self.enabled:
+            wake = min(wake, self.last_command + protocol.WATCHDOG_PERIODS * self.period + 1e-6)
+        return wake
+
+    def idle(self) -> bool:
+        return not self.enabled
 
     def banner(self) -> str:
         return (f"twin (pid {os.getpid()}) on {self.port} at {self.settings.baud} bit/s, {self.nv} joints, "
                 f"physics step {self.settings.physics_dt * 1e3:g} ms")
 
-    def close(self) -> None:
-        self.log("end: " + ", ".join(f"{k}={v}" for k, v in self.counters.items()))
-        for fd in (self.master, self._slave):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
-        if self._log is not None:
-            self._log.close()
-            self._log = None
+    def summary(self) -> str:
+        return ", ".join(f"{k}={v}" for k, v in self.counters.items())
 
 
 def twin_for(exp, settings: TwinSettings = TwinSettings(), calibration=None, log=None) -> Twin:
@@ -331,5 +307,16 @@ def twin_for(exp, settings: TwinSettings = TwinSettings(), calibration=None, log
     reference = experiment.build_reference(exp, robot)
     q0, _ = experiment.start_of(exp, robot, reference)
     plant = build_plant(robot, exp.plant, settings.physics_dt, q0, actuator=motors)
-    calibration = calibration or Calibration(robot.joint_names)
+    calibration = calibration or Calibration.of_robot(robot)
     return Twin(plant, q0, calibration, settings, log)
+
+
+def delays_of_log(path) -> dict:
+    """The last run's delays [us] from a sample to the COMMAND after it acting, from a twin's log:
+    ``{"commands", "p50", "p99", "max"}`` (``Twin.delay_text``); ConfigError if it has none."""
+    text = Path(path).read_text(errors="replace")
+    found = _DELAYS.findall(text)
+    if not found:
+        raise ConfigError(f"twin log {str(path)!r} records no run's delays (no DISABLE or watchdog line)")
+    n, p50, p99, top = found[-1]
+    return {"commands": int(n), "p50": float(p50), "p99": float(p99), "max": float(top)}

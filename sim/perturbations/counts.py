@@ -113,10 +113,14 @@ def _counts_option(text: str):
     return values[0] if len(values) == 1 else values
 
 
-def robot_counts(robot) -> np.ndarray:
-    """Counts per radian of ``robot``'s joints from the ``[encoders]`` table of its parameter file."""
+def robot_counts(robot, required: bool = True) -> np.ndarray | None:
+    """Counts per radian of ``robot``'s joints from the ``[encoders]`` table of its parameter file;
+    without that table a ConfigError, or None if not ``required`` (a malformed table is an error
+    either way)."""
     path = Path(robot.urdf_path).with_suffix(".toml")
     block = read_toml(path, "robot parameter file").get("encoders") if path.is_file() else None
+    if block is None and not required:
+        return None
     if not isinstance(block, dict) or not isinstance(block.get("counts_per_rad"), dict):
         raise ConfigError(f"robot {robot.name} has no [encoders] counts_per_rad table in {path}; "
                           "give counts_per_rad as numbers")

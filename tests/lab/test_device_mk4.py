@@ -57,7 +57,7 @@ def test_a_position_step_through_the_mk4_at_the_rate_it_sustains(tmp_path, ed722
     period = 0.12  # [s] above the 103 ms the line needs
     exp = Experiment(reference="step", amplitude=0.3, duration=1.2)
     emu = DeviceProcess(lambda: MK4Emulator(log=tmp_path / "mk4.log"))
-    cal = Calibration(ed7220c.joint_names)
+    cal = Calibration.of_robot(ed7220c)
     try:
         result = runtime.run(MK4Device(emu.port, 4), ReferenceSetpoints(), build_reference(exp, ed7220c),
                              exp.duration, period, Supervisor(ed7220c, "position", period, calibration=cal), cal,

@@ -13,9 +13,9 @@ from armlaws.core.errors import ConfigError
 from armlaws.ctrl.computed_torque import FeedbackLinearization
 from armlaws.ctrl.laws import make
 from armlaws.lab.device import protocol
-from armlaws.lab.device.calibration import ED7220C_COUNTS_PER_RAD, Calibration
+from armlaws.lab.device.calibration import DEFAULT_COUNTS_PER_RAD, Calibration
 from armlaws.lab.device.supervisor import LimitViolation, Supervisor, SupervisorSettings
-from armlaws.lab.device.velocity import BackwardDifference
+from armlaws.sim.perturbations.counts import counts_per_rad_of
 
 
 def test_crc_is_ccitt_false():
@@ -77,14 +77,21 @@ def test_calibration_round_trip_within_half_a_count(rng):
     counts = cal.to_counts(q)
     assert np.all(counts == np.rint(counts))
     assert np.all(np.abs(cal.to_q(counts) - q) <= 0.5 * cal.resolution() + 1e-15)
-    assert cal.resolution()[0] == pytest.approx(np.radians(270.0) / 13000)  # +-135 deg = +-6500 counts
+    assert np.all(cal.resolution() == 1.0 / DEFAULT_COUNTS_PER_RAD)
+
+
+def test_calibration_of_the_ed7220c_is_its_parameter_files_encoders(ed7220c):
+    cal = Calibration.of_robot(ed7220c)
+    # the base: +-135 deg = +-6500 counts (urdf/ed7220c.toml [encoders], rounded to 0.1 count/rad there)
+    assert cal.resolution()[0] == pytest.approx(np.radians(270.0) / 13000, rel=1e-4)
+    assert np.all(1.0 / cal.resolution() == counts_per_rad_of(ed7220c, "robot"))
 
 
 def test_calibration_file_zero_and_direction(tmp_path):
     path = tmp_path / "cal.toml"
     path.write_text("[joints.shoulder]\nzero = 100\ndirection = -1\n")
     cal = Calibration.from_file(path, JOINTS)
-    k = ED7220C_COUNTS_PER_RAD["shoulder"]
+    k = DEFAULT_COUNTS_PER_RAD
     assert cal.to_counts([0.0, 0.5, 0.0, 0.0])[1] == np.rint(100 - 0.5 * k)
     assert cal.to_q([0, 100, 0, 0])[1] == 0.0
 
@@ -114,16 +121,6 @@ def test_calibration_file_that_is_no_file(path, match):
         Calibration.from_file(path, JOINTS)
 
 
-def test_backward_difference_of_a_sampled_ramp_is_exact():
-    est = BackwardDifference()
-    slope = np.array([0.5, -0.25, 1.0, 0.0])  # [rad/s]; samples 1/8 s apart: exact in binary
-    est.reset(np.zeros(4))
-    for k in range(1, 6):
-        t = k * 0.125
-        q_hat, v_hat = est.update(t, slope * t)
-        assert np.array_equal(v_hat, slope) or k == 1 and np.array_equal(v_hat, np.zeros(4))
-
-
 # -- the supervisor: no command outside the limits, whatever the law and reference ---------------------
 
 LAWS = {"pd": {}, "mpc": {}}
@@ -141,7 +138,7 @@ def controllers(ed7220c):
        ref=st.lists(st.floats(-1e3, 1e3), min_size=4, max_size=4),
        kind=st.sampled_from(["torque", "position"]))
 def test_no_command_outside_the_limits_leaves_the_supervisor(ed7220c, controllers, law, q, v, ref, kind):
-    cal = Calibration(ed7220c.joint_names)
+    cal = Calibration.of_robot(ed7220c)
     sup = Supervisor(ed7220c, kind, 0.005, SupervisorSettings(), calibration=cal)
     ctrl = controllers[law]
     q, v, ref = np.array(q), np.array(v), np.array(ref)

@@ -24,11 +24,12 @@ import pytest
 from armlaws.lab.cli.app import main
 from armlaws.lab.device import runtime
 from armlaws.lab.device.calibration import Calibration
-from armlaws.lab.device.offline import offline_run
+from armlaws.lab.device.law import controller_for
 from armlaws.lab.device.process import DeviceProcess
 from armlaws.lab.device.serial_device import SerialDevice
+from armlaws.lab.device.simulated import as_sensed
 from armlaws.lab.device.supervisor import Supervisor
-from armlaws.lab.device.twin import TwinSettings, twin_for
+from armlaws.lab.device.twin import TwinSettings, delays_of_log, twin_for
 from armlaws.lab.experiment import Experiment, build_controller, build_reference, joint_metrics, load_robot
 from armlaws.lab.experiment import run as simulate_experiment
 from armlaws.sim.loop import LoopSettings
@@ -54,7 +55,7 @@ def run_on(port, exp):
     robot = load_robot()
     reference = build_reference(exp, robot)
     controller = build_controller(exp, robot.copy(), reference)
-    cal = Calibration(robot.joint_names)
+    cal = Calibration.of_robot(robot)
     return runtime.run(SerialDevice(port, robot.nv), controller, reference, exp.duration, PERIOD,
                        Supervisor(robot, "torque", PERIOD), cal)
 
@@ -103,20 +104,41 @@ def test_a_clean_run_follows_simulate(tmp_path):
     assert np.max(np.abs(result.trajectory.q - sim.q)) < 0.03
 
 
-def measured_delay(result) -> float:
-    """[s] from a sample to its command acting: the run's median read + compute + write, and the
-    COMMAND's 24 bytes at 1 Mbit/s."""
-    t = result.timing
-    return (t["read_us"]["p50"] + t["compute_us"]["p50"] + t["write_us"]["p50"]) * 1e-6 + 240e-6
+def stepped_in_process(exp):
+    """(q, tau) per control period of ``exp`` on a twin stepped here, with no line and no clock:
+    each period advanced to its control instant, the law reading the true state there and its
+    torque acting at once."""
+    robot = load_robot()
+    reference = build_reference(exp, robot)
+    twin = twin_for(exp, TwinSettings(physics_dt=exp.loop.physics_dt, priority=0))
+    controller = controller_for(exp, robot, reference)
+    n = round(exp.duration / PERIOD) + 1
+    q_ref = reference.sample(np.arange(n) * PERIOD, twin.q.copy())
+    controller.reset(twin.q.copy(), np.zeros(robot.nv))
+    twin.enabled = True
+    qs, taus = [], []
+    try:
+        for k in range(n):
+            t = k * PERIOD
+            twin.advance(t)
+            q, v = twin.q.copy(), twin.v.copy()
+            tau = controller.torque_for(q, v, controller.update(t, q, v, q_ref[k]))
+            twin.pending.append((t, tau, t))
+            qs.append(q)
+            taus.append(tau)
+    finally:
+        twin.close()
+    return np.array(qs), np.array(taus)
 
 
 @pytest.mark.parametrize("actuators", [None, "robot"])
-def test_offline_twin_is_simulate_when_nothing_is_in_between(actuators):
+def test_the_twins_physics_is_simulates_when_nothing_is_in_between(actuators):
     exp = replace(experiment(duration=1.0), actuators=actuators)  # ideal torques, or the DC motors
-    ours, theirs = offline_run(exp, 0.0, sensed=False), simulate_experiment(exp).trajectory
-    # the same plant and the same semi-implicit Euler, written elementwise here and with daxpy there
-    assert np.max(np.abs(ours.q - theirs.q)) < 1e-12
-    assert np.max(np.abs(ours.tau - theirs.tau)) < 1e-9
+    q, tau = stepped_in_process(exp)
+    theirs = simulate_experiment(exp).trajectory
+    # the same plant and the same semi-implicit Euler, elementwise both (the twin in Python, simulate in its stepper)
+    assert np.max(np.abs(q - theirs.q)) < 1e-12
+    assert np.max(np.abs(tau - theirs.tau)) < 1e-9
 
 
 def test_one_percent_corrupted_frames_are_counted_and_the_run_goes_on(tmp_path):
@@ -135,7 +157,9 @@ def test_one_percent_corrupted_frames_are_counted_and_the_run_goes_on(tmp_path):
     robot = load_robot()
     reference = build_reference(exp, robot)
     ours = joint_metrics(result.trajectory, reference, robot.limits.effort)
-    same = joint_metrics(offline_run(exp, measured_delay(result)), reference, robot.limits.effort)
+    delay = delays_of_log(log)["p50"] * 1e-6  # [s] the twin's median from a sample to its command acting
+    sensed = as_sensed(exp, Calibration.of_robot(robot), delay=delay, physics_dt=1e-4)
+    same = simulate_experiment(sensed).metrics["joints"]
     for joint in ours:  # against simulate with the same sensing and delay
         for key in ("rise_time_0_100_s", "peak_time_s", "settling_time_5pct_s"):
             assert ours[joint][key] == pytest.approx(same[joint][key], rel=0.05), (joint, key)
