@@ -9,24 +9,33 @@ the same experiment with the torque held over the period (``linearize_at="contro
 device holds it), against ``simulate`` with the runtime's sensing (the calibration's counts, the
 backward difference: ``armlaws.lab.device.simulated.as_sensed``), and against that with the
 delay from each sample to its command acting that the twin measured (its log's median; on a
-0.1 ms physics grid, which holds it to 0.1 ms; target: within 5 %). Then the MPC at 1 ms (its horizons kept in
-time: Np = 500, Nc = 100) on a 3 Mbit/s line for ``--fast-duration`` s: its missed-deadline share
-(target <= 0.1 %). Figures depend on the machine's load at the time.
+0.1 ms physics grid, which holds it to 0.1 ms; target: within 5 %). Then the MPC at 1 ms (its
+horizons kept in time: Np = 500, Nc = 100) on a 3 Mbit/s line, ``--fast-runs`` runs of
+``--fast-duration`` s: each run's missed-deadline share and status, and the share over all
+(target <= 0.1 %); last, the pseudo-terminal alone (an echo with no armlaws code): how often
+the line itself takes more than one or two milliseconds. Figures depend on the machine's load
+at the time.
 
-Run: python benchmarks/bench_runtime.py [--amplitude 0.3] [--duration 8] [--fast-duration 4]
+Run: python benchmarks/bench_runtime.py [--amplitude 0.3] [--duration 8] [--fast-duration 15] [--fast-runs 3]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import select
 import tempfile
+import time
 from pathlib import Path
 
+import numpy as np
+import serial
 from argtypes import number
 
 from armlaws.lab.device import runtime
 from armlaws.lab.device.calibration import Calibration
 from armlaws.lab.device.process import DeviceProcess
+from armlaws.lab.device.pseudo_terminal import open_pair
 from armlaws.lab.device.serial_device import SerialDevice
 from armlaws.lab.device.simulated import as_sensed
 from armlaws.lab.device.supervisor import Supervisor, SupervisorSettings
@@ -115,14 +124,52 @@ def figures_table(exp, ours, log) -> None:
                                                          enumerate(worst_pp.values(), 1)))
 
 
+def echo_round_trips(n: int = 20000, gap: float = 5e-4) -> np.ndarray:
+    """[s] round trips of a REQUEST-sized write and a STATE-sized answer over a pseudo-terminal pair
+    echoed by a forked child that does nothing else: what the line costs without armlaws."""
+    master, slave, path = open_pair()
+    child = os.fork()
+    if child == 0:  # the echo: answer every read with 34 bytes, until the parent's b"q"
+        try:
+            while True:
+                if select.select([master], [], [], 1.0)[0]:
+                    data = os.read(master, 4096)
+                    if data.endswith(b"q"):
+                        break
+                    os.write(master, b"x" * 34)
+        finally:
+            os._exit(0)
+    port = serial.Serial(path, 3_000_000, timeout=0)
+    out = np.zeros(n)
+    try:
+        for i in range(n):
+            start = time.monotonic()
+            port.write(b"r" * 7)
+            got = 0
+            while got < 34:
+                select.select([port.fileno()], [], [], 0.1)
+                got += len(port.read(port.in_waiting or 1))
+            out[i] = time.monotonic() - start
+            time.sleep(gap)
+    finally:
+        port.write(b"q")
+        os.waitpid(child, 0)
+        port.close()
+        os.close(master)
+        os.close(slave)
+    return out
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--amplitude", type=number("rad", positive=True, hi=1.0), default=0.3,
                    help="step [rad] (default 0.3)")
     p.add_argument("--duration", type=number("s", positive=True, hi=600.0), default=8.0,
                    help="[s] of the 5 ms run (default 8)")
-    p.add_argument("--fast-duration", type=number("s", positive=True, hi=600.0), default=4.0,
-                   help="[s] of the 1 ms run (default 4)")
+    p.add_argument("--fast-duration", type=number("s", positive=True, hi=600.0), default=15.0,
+                   help="[s] of each 1 ms run (default 15)")
+    p.add_argument("--fast-runs", type=int, choices=range(1, 21), default=3, metavar="1..20",
+                   help="1 ms runs (default 3)")
     args = p.parse_args(argv)
     folder = Path(tempfile.mkdtemp(prefix="bench_runtime_"))
 
@@ -133,11 +180,21 @@ def main(argv=None) -> None:
     figures_table(exp, ours, folder / "twin5.log")
 
     fast = experiment(args.amplitude, args.fast_duration, 0.001)
-    run1, _ = on_twin(fast, folder / "twin1.log", baud=3_000_000)
-    print(f"MPC step at 1 ms (Np 500, Nc 100), {args.fast_duration:g} s on the twin (pty, 3 Mbit/s):")
-    print("\n".join(timing_lines(run1)))
-    print(f"  missed-deadline share: {100 * (run1.timing['missed_share'] or 0):.3f} % (target 0.1 %) over "
-          f"{run1.timing['periods']} periods")
+    periods = misses = completed = 0
+    for i in range(args.fast_runs):
+        run1, _ = on_twin(fast, folder / f"twin1_{i}.log", baud=3_000_000)
+        print(f"MPC step at 1 ms (Np 500, Nc 100), run {i + 1} of {args.fast_runs}, {args.fast_duration:g} s on the "
+              "twin (pty, 3 Mbit/s):")
+        print("\n".join(timing_lines(run1)))
+        periods += run1.timing["periods"]
+        misses += run1.timing["deadline_misses"]
+        completed += run1.status == runtime.EXIT_DONE
+    print(f"1 ms, all runs: {misses} missed deadlines in {periods} periods, {100 * misses / periods:.3f} % (target "
+          f"0.1 %); {completed} of {args.fast_runs} runs completed")
+    rt = echo_round_trips()
+    print(f"the pseudo-terminal alone (an echo of 7 bytes out, 34 back, no armlaws code, {rt.size} round trips "
+          f"0.5 ms apart): p50 {np.median(rt) * 1e6:.0f} us, p99.9 {np.percentile(rt, 99.9) * 1e6:.0f} us, max "
+          f"{rt.max() * 1e6:.0f} us; {np.sum(rt > 1e-3)} over 1 ms, {np.sum(rt > 2e-3)} over 2 ms")
     print(f"logs: {folder}")
 
 
