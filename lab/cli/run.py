@@ -20,6 +20,7 @@ import numpy as np
 
 from armlaws.core.errors import ConfigError
 from armlaws.core.fields import field_names
+from armlaws.ctrl.commands.registry import COMMANDS
 from armlaws.ctrl.estimators.registry import ESTIMATORS
 from armlaws.ctrl.estimators.registry import make as make_estimator
 from armlaws.lab.cli import options, views
@@ -35,6 +36,7 @@ from armlaws.lab.device.supervisor import Supervisor, SupervisorSettings
 from armlaws.lab.device.twin import TwinSettings, twin_for
 from armlaws.lab.experiment import build_reference, check_per_joint, load_robot
 from armlaws.lab.outputs import prepare_file, prepare_folder
+from armlaws.sim.actuators.build import actuator
 from armlaws.sim.perturbations import scale_effort
 
 REGISTRIES = simulate_command.REGISTRIES
@@ -125,7 +127,9 @@ def run(args) -> int:
     spec = args.device
     period = exp.loop.control_period
     device = build_device(spec, robot.joint_names, twin_settings)
-    probe = device if device is not None else SerialDevice("twin", robot.nv, twin_settings.baud, name="twin")
+    # the twin takes the experiment's command interface (its plant's input is simulate's for it)
+    twin_kinds = (exp.sensing.interface,)
+    probe = device if device is not None else SerialDevice("twin", robot.nv, twin_settings.baud, twin_kinds, "twin")
     # the command kind is simulate's --command ([sensing] interface) when it is given (option or
     # file), else the device's first: torque on twin and serial, position on mk4
     given = simulate_command.given_data(args).get("sensing", {})
@@ -138,7 +142,11 @@ def run(args) -> int:
                           "only: drop --law to send the reference as set-points, or run the law on a torque device")
     reference = build_reference(exp, robot)
     controller = controller_for(exp, robot, reference, kind)
-    supervisor = Supervisor(robot, kind, period, sup_settings, calibration=calibration)
+    command, limit = None, None
+    if kind == "voltage":  # the law's torque through the inverse motor model, within the supply
+        motors = actuator(exp.actuators, robot, exp.loop.physics_dt)
+        command, limit = COMMANDS.load("voltage")(motors), motors.V
+    supervisor = Supervisor(robot, kind, period, sup_settings, command_limit=limit, calibration=calibration)
     out = Path(args.out)
     prepare_folder(out)
     if args.html is not None:
@@ -148,7 +156,7 @@ def run(args) -> int:
         if device is None:
             out.mkdir(parents=True, exist_ok=True)
             twin = DeviceProcess(lambda: twin_for(exp, twin_settings, calibration, log=out / "twin.log"), name="twin")
-            device = SerialDevice(twin.port, robot.nv, twin_settings.baud, name=f"twin ({twin.port})")
+            device = SerialDevice(twin.port, robot.nv, twin_settings.baud, twin_kinds, name=f"twin ({twin.port})")
         if args.dry_run:
             report = runtime.dry_run(device, calibration, 1.0, period)
             q = ", ".join(f"{j}={x:.4f}" for j, x in zip(robot.joint_names, report["q_rad"], strict=True))
@@ -156,7 +164,8 @@ def run(args) -> int:
                   f"{report['rate_hz']:.0f} Hz (p99 read {report['read_us']['p99'] or 0:.0f} us); nothing commanded")
             return 0
         result = runtime.run(device, controller, reference, exp.duration, period, supervisor, calibration,
-                             kind=kind, estimator=estimator, settings=rt_settings, joint_names=robot.joint_names)
+                             kind=kind, estimator=estimator, command=command, settings=rt_settings,
+                             joint_names=robot.joint_names)
     finally:
         if twin is not None:
             twin.stop()

@@ -1,7 +1,9 @@
 """``armlaws twin``: start a twin (``armlaws.lab.device.twin``) in the foreground, print its port.
 
 Another process (``armlaws run --device serial:PORT``, a test, a firmware author's own host
-code) then opens the port. It runs until Ctrl-C, SIGTERM or ``--for`` seconds.
+code) then opens the port. It runs until Ctrl-C, SIGTERM or ``--for`` seconds. ``--command``
+says which kind of COMMAND it takes (torque by default; voltage drives its motors, position
+set-points its own servo, with the ``--servo-*`` settings), as ``simulate --command`` would.
 """
 
 from __future__ import annotations
@@ -14,9 +16,11 @@ from armlaws.lab.device.process import serve
 from armlaws.lab.device.twin import TwinSettings, twin_for
 from armlaws.lab.experiment import Experiment, load_robot
 from armlaws.lab.experiment_file import experiment_from_dict
+from armlaws.lab.sensing import SensingSettings
 from armlaws.sim.perturbations import PlantSettings
 
 ARM_FIELDS = ("robot", "locked", "q0", "actuators", "effort_scale")  # the experiment's fields a twin takes
+SENSING_FIELDS = ("interface", "servo_bandwidth", "servo_damping", "servo_integral", "servo_period")
 
 
 def add_arguments(p) -> None:
@@ -27,6 +31,9 @@ def add_arguments(p) -> None:
     opts = options.add_settings(p.add_argument_group("the arm"), Experiment, skip=skip)
     opts += options.add_settings(p.add_argument_group("plant perturbations (all off by default)"),
                                  PlantSettings, ("plant",))
+    skip = [n for n, _, _ in field_info(SensingSettings) if n not in SENSING_FIELDS]
+    opts += options.add_settings(p.add_argument_group("the command it takes"), SensingSettings, ("sensing",),
+                                 skip=skip)
     twin_opts = add_device_arguments(p)
     p.set_defaults(options=opts, device_options=twin_opts)
 
@@ -37,8 +44,8 @@ def run(args) -> int:
     exp = experiment_from_dict(options.typed(args, args.options))
     settings = _settings(args, TwinSettings, "twin")
     robot = load_robot(exp.robot, exp.locked)
-    calibration = Calibration.from_file(args.calibration, robot.joint_names) if args.calibration else None
+    calibration = Calibration.of_robot(robot, args.calibration)
     twin = twin_for(exp, settings, calibration, log=args.log)
-    serve(twin, lambda port: print(f"twin: {port} ({settings.baud} bit/s, {twin.nv} joints); "
-                                      "Ctrl-C to stop", flush=True), args.seconds)
+    serve(twin, lambda port: print(f"twin: {port} ({settings.baud} bit/s, {twin.nv} joints, {twin.kind} "
+                                      "commands); Ctrl-C to stop", flush=True), args.seconds)
     return 0

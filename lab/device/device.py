@@ -120,9 +120,6 @@ class Device(ABC):
 
     def refusal(self, kind: str) -> str:
         """Why ``kind`` is refused (a device may say more)."""
-        if kind == "voltage":
-            return ("the simulated loop turns a torque into a voltage (armlaws.ctrl.commands.voltage), but the "
-                    "wire protocol's COMMAND frame carries torques only: no device takes voltages yet")
         return "run it on a device that takes them"
 
     def safe_command(self, kind: str, last_counts) -> Command:

@@ -3,8 +3,9 @@
 ``serve(device, announce, duration)`` runs an emulated device in the foreground until
 ``duration``, SIGTERM or Ctrl-C, and closes it (its log's last line). ``DeviceProcess`` forks a
 child that builds the device and serves it: the parent learns its port through a pipe and ends
-it with ``stop()``; the child also ends by itself, within ``orphans.POLL_INTERVAL``, if its
-parent dies (``armlaws.core.orphans.exit_with_parent``), so no emulator outlives the runtime
+it with ``stop()``, or the interpreter does at its exit (a daemonic child: a parent that left
+without ``stop()``, on an exception, does not wait for it forever); the child also ends by
+itself, within ``orphans.POLL_INTERVAL``, if its parent dies (``armlaws.core.orphans.exit_with_parent``), so no emulator outlives the runtime
 that started it; its watchdog acts first (3 periods).
 """
 
@@ -76,7 +77,7 @@ class DeviceProcess:
         ctx = multiprocessing.get_context("fork")
         here, there = ctx.Pipe(duplex=False)
         self.process = ctx.Process(target=_child, args=(make, there, os.getpid(), duration),
-                                   name="armlaws-device", daemon=False)
+                                   name="armlaws-device", daemon=True)  # ended at the parent's exit too
         self.process.start()
         there.close()
         if not here.poll(START_TIMEOUT):

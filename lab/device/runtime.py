@@ -6,8 +6,10 @@ spin the last ``spin`` seconds, so the wake-up is not left to the scheduler's ti
 1. ``device.read()``: the encoder counts, to angles by the calibration;
 2. the estimator (``armlaws.ctrl.estimators``, the backward difference unless the run names
    another), on the device's time stamps: ``q_hat``, ``v_hat``; the supervisor checks them;
-3. the law: ``u_c = update(t, q_hat, v_hat, q_ref)`` and, for a torque device, eq. (10)'s torque
-   (``FeedbackLinearization.torque_for``); a position device gets the set-point;
+3. the law: ``u_c = update(t, q_hat, v_hat, q_ref)`` and, for a torque or voltage device, eq.
+   (10)'s torque (``FeedbackLinearization.torque_for``), turned into a voltage by the inverse
+   motor model for a voltage device (``armlaws.ctrl.commands.voltage``, as ``simulate
+   --command voltage`` does); a position device gets the set-point;
 4. the supervisor clips the command into the limits, then ``device.write()``.
 
 Recorded per period: the wake-up lateness, the read, compute and write times, and whether the
@@ -29,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from armlaws.core.caps import check_samples
-from armlaws.core.errors import ArmlawsError
+from armlaws.core.errors import ArmlawsError, ConfigError
 from armlaws.core.fields import Integer, Number, Settings, setting
 from armlaws.ctrl.estimators.registry import make as make_estimator
 from armlaws.lab.device.device import DeviceError
@@ -138,7 +140,7 @@ class _Signals:
 
 
 def run(device, controller, reference, duration: float, period: float, supervisor, calibration, *,
-        kind: str = "torque", estimator=None, settings: RuntimeSettings = RuntimeSettings(),
+        kind: str = "torque", estimator=None, command=None, settings: RuntimeSettings = RuntimeSettings(),
         joint_names=None) -> DeviceRun:
     """Run ``controller`` on ``device`` for ``duration`` [s] at ``period`` [s] (module docstring).
 
@@ -157,6 +159,9 @@ def run(device, controller, reference, duration: float, period: float, superviso
     estimator : armlaws.ctrl.estimators.estimator.Estimator, optional
         ``reset(q0)``, ``update(t, q_meas, u_prev) -> (q_hat, v_hat)``; default: the backward
         difference at the calibration's resolution.
+    command : armlaws.ctrl.commands.command.Command, optional
+        ``command(q_hat, v_hat, u_c, tau)``: what is sent; required for ``kind="voltage"``
+        (``ctrl.commands.voltage.Voltage``); default: the torque, or u_c for set-points.
 
     Returns
     -------
@@ -165,17 +170,20 @@ def run(device, controller, reference, duration: float, period: float, superviso
         Only a device that cannot be connected raises (DeviceError).
     """
     n = check_samples(duration, period)
+    if kind == "voltage" and command is None:
+        raise ConfigError("a voltage run needs the inverse motor model (command=ctrl.commands.voltage.Voltage(motors))")
     estimator = estimator or make_estimator("backward-difference", period, calibration.resolution())
     names = list(joint_names or calibration.joint_names)
     device.connect()
     try:
         return _run(device, controller, reference, n, period, supervisor, calibration, kind, estimator,
-                    settings, names)
+                    command, settings, names)
     finally:
         device.close()
 
 
-def _run(device, controller, reference, n, period, supervisor, calibration, kind, estimator, settings, names):
+def _run(device, controller, reference, n, period, supervisor, calibration, kind, estimator, command, settings,
+         names):
     nv = len(names)
     first = device.read()
     q0 = calibration.to_q(first.counts)
@@ -231,14 +239,15 @@ def _run(device, controller, reference, n, period, supervisor, calibration, kind
                     q_hat = q_hat + period * v_hat
                 supervisor.state(t, q_hat, v_hat)
                 u = controller.update(t, q_hat, v_hat, q_ref[k])
-                values = controller.torque_for(q_hat, v_hat, u) if torque else u
-                command = supervisor.command(t, values)
+                tau = controller.torque_for(q_hat, v_hat, u) if torque else u
+                values = tau if command is None else command.command(q_hat, v_hat, u, tau)
+                sent = supervisor.command(t, values)
                 t_compute = clock()
-                device.write(command)
+                device.write(sent)
                 t_end = clock()
                 log_q[k], log_v[k], log_u[k] = q_hat, v_hat, u
-                if torque:
-                    log_tau[k] = command.values
+                if torque:  # [N m] the torque sent, or the law's torque a voltage was made of
+                    log_tau[k] = sent.values if kind == "torque" else tau
                 u_prev = u
                 lateness[k], read_t[k] = wake - deadline, t_read - wake
                 compute_t[k], write_t[k] = t_compute - t_read, t_end - t_compute

@@ -60,6 +60,10 @@ class SerialDevice(Device):
         self._last = None
         self.sent = self.received = self.timeouts = self.retries = 0
 
+    def refusal(self, kind: str) -> str:
+        return ("a twin takes the kind of command it was started for (--command, with --actuators robot for "
+                "voltage); a bridge, those its firmware implements")
+
     # -- lifecycle -----------------------------------------------------------------------
 
     def connect(self) -> None:

@@ -43,7 +43,7 @@ import numpy as np
 
 from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Boolean, Integer, Number, Settings, setting
-from armlaws.lab import experiment
+from armlaws.lab import experiment, sensing
 from armlaws.lab.device import protocol
 from armlaws.lab.device.calibration import Calibration
 from armlaws.lab.device.emulated_port import EmulatedPort
@@ -95,15 +95,22 @@ class Twin(EmulatedPort):
     settings : TwinSettings
     log : str or Path, optional
         The twin's log file (default: none).
+    kind : str
+        The COMMAND kind it takes (``protocol.KIND_CODES``), what its plant's input is: ``torque``
+        (torque sources or the motors' torque envelope), ``voltage`` (the motors driven by a
+        voltage: ``armlaws.sim.actuators.voltage_drive``), ``position`` (set-points in counts to
+        the arm's own servo: ``armlaws.sim.actuators.position_servo``).
     """
 
-    def __init__(self, plant, q0, calibration: Calibration, settings: TwinSettings = TwinSettings(), log=None):
+    def __init__(self, plant, q0, calibration: Calibration, settings: TwinSettings = TwinSettings(), log=None,
+                 kind: str = "torque"):
         super().__init__(settings.baud, log, priority=settings.priority)
         self.plant, self.settings, self.calibration = plant, settings, calibration
+        self.kind, self.kind_code = kind, protocol.KIND_CODES[kind]
         self.q = np.array(q0, dtype=float)
         self.v = np.zeros_like(self.q)
         self.nv = self.q.size
-        self.tau = np.zeros(self.nv)
+        self.tau = np.zeros(self.nv)  # the plant's input: torque [N m], voltage [V] or set-point [rad]
         self.rng = np.random.default_rng(settings.seed)
         self.reader = protocol.FrameReader()
         self.enabled, self.status, self.period = False, 0, None
@@ -200,13 +207,15 @@ class Twin(EmulatedPort):
         try:
             if kind == protocol.COMMAND:
                 code, values = protocol.parse_command(frame.payload)
-                if code != protocol.KIND_TORQUE or values.size != self.nv:
+                if code != self.kind_code or values.size != self.nv:
                     self.counters["refused"] += 1
                     self.status |= protocol.KIND_REFUSED
                     if self.counters["refused"] == 1:
-                        self.log(f"refused a COMMAND of kind {code} for {values.size} joints (takes torque, "
-                                 f"{self.nv} joints)")
+                        self.log(f"refused a COMMAND of kind {code} for {values.size} joints (takes {self.kind}, "
+                                 f"kind {self.kind_code}, {self.nv} joints)")
                     return
+                if self.kind == "position":
+                    values = self.calibration.to_q(values)  # counts -> the servo's set-point [rad]
                 self.counters["commands"] += 1
                 if self.enabled:
                     self.last_command = now
@@ -259,7 +268,7 @@ class Twin(EmulatedPort):
 
     def outputs_off(self) -> None:
         self.enabled = self.driving = False
-        self.tau = np.zeros(self.nv)
+        self.tau = np.zeros(self.nv)  # (the brake holds the joints, so a zero set-point moves nothing)
         self.pending.clear()
         self.status &= ~protocol.ENABLED
 
@@ -291,7 +300,7 @@ class Twin(EmulatedPort):
 
     def banner(self) -> str:
         return (f"twin (pid {os.getpid()}) on {self.port} at {self.settings.baud} bit/s, {self.nv} joints, "
-                f"physics step {self.settings.physics_dt * 1e3:g} ms")
+                f"{self.kind} commands, physics step {self.settings.physics_dt * 1e3:g} ms")
 
     def summary(self) -> str:
         return ", ".join(f"{k}={v}" for k, v in self.counters.items())
@@ -299,16 +308,18 @@ class Twin(EmulatedPort):
 
 def twin_for(exp, settings: TwinSettings = TwinSettings(), calibration=None, log=None) -> Twin:
     """The twin of experiment ``exp`` (``armlaws.lab.experiment.Experiment``): its robot, effort
-    scale, plant settings (``exp.plant``), actuators and start, as ``simulate`` would build them."""
+    scale, plant settings (``exp.plant``), actuators, start and command interface (``[sensing]
+    interface``: the kind of COMMAND it takes), as ``simulate`` would build them."""
     robot = experiment.load_robot(exp.robot, exp.locked)
     if np.any(np.asarray(exp.effort_scale, dtype=float) != 1.0):
         robot = scale_effort(robot, exp.effort_scale)
     motors = actuator(exp.actuators, robot, settings.physics_dt)
     reference = experiment.build_reference(exp, robot)
     q0, _ = experiment.start_of(exp, robot, reference)
-    plant = build_plant(robot, exp.plant, settings.physics_dt, q0, actuator=motors)
+    plant = build_plant(robot, exp.plant, settings.physics_dt, q0,
+                        actuator=sensing.plant_input(exp, robot, motors, q0))
     calibration = calibration or Calibration.of_robot(robot)
-    return Twin(plant, q0, calibration, settings, log)
+    return Twin(plant, q0, calibration, settings, log, kind=exp.sensing.interface)
 
 
 def delays_of_log(path) -> dict:

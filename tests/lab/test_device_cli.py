@@ -32,10 +32,12 @@ def one_line_error(capsys, argv, match) -> None:
     (["--device", "mk4:/dev/null", "--command", "torque", "--control-period", "0.2"],
      r"takes position commands, not torque .*ED-MK4 closes its motors' position loops"),
     (["--device", "mk4:/dev/null"], r"control_period=0.005 s is shorter than the 0.103 s it sustains"),
-    (["--device", "twin", "--command", "position"], r"twin takes torque commands, not position"),
+    (["--device", "twin", "--command", "position", "--law", "mpc"], r"--law mpc computes a torque"),
     (["--device", "twin", "--command", "voltage"], r"command 'voltage' needs the joints' motors"),
-    (["--device", "twin", "--command", "voltage", "--actuators", "robot"],
-     r"twin takes torque commands, not voltage \(.*COMMAND frame carries torques only"),
+    (["--device", "serial:/dev/null", "--command", "voltage", "--actuators", "robot"],
+     r"serial:/dev/null takes torque commands, not voltage \(a twin takes the kind .* a bridge, those its firmware"),
+    (["--device", "twin", "--estimator", "true"], r"--estimator true reads a measured velocity, .* counts only"),
+    (["--device", "twin", "--computation-delay", "0.01"], r"on a device the delay is the real one"),
     (["--device", "twin", "--calibration", "/dev/zero"], r"not a regular file"),
     (["--device", "twin", "--twin-drop", "2"], r"drop=2.0"),
     (["--device", "twin", "--limit-margin", "nan"], r"limit_margin=nan"),
@@ -52,7 +54,7 @@ def test_twin_command_prints_its_port_and_dry_run_commands_nothing(tmp_path, cap
                             stdout=subprocess.PIPE, text=True)
     try:
         line = twin.stdout.readline()
-        port = re.match(r"twin: (/dev/\S+) \(1000000 bit/s, 4 joints\)", line).group(1)
+        port = re.match(r"twin: (/dev/\S+) \(1000000 bit/s, 4 joints, torque commands\)", line).group(1)
         assert main(["run", "--device", f"serial:{port}", "--dry-run"]) == 0
     finally:
         twin.terminate()

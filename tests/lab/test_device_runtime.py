@@ -34,6 +34,7 @@ from armlaws.lab.experiment import Experiment, build_controller, build_reference
 from armlaws.lab.experiment import run as simulate_experiment
 from armlaws.sim.loop import LoopSettings
 from armlaws.sim.perturbations import PlantSettings
+from armlaws.sim.trajectory import Trajectory
 
 pytestmark = pytest.mark.slow
 PERIOD = 0.005  # [s]
@@ -139,6 +140,46 @@ def test_the_twins_physics_is_simulates_when_nothing_is_in_between(actuators):
     # the same plant and the same semi-implicit Euler, elementwise both (the twin in Python, simulate in its stepper)
     assert np.max(np.abs(q - theirs.q)) < 1e-12
     assert np.max(np.abs(tau - theirs.tau)) < 1e-9
+
+
+def test_voltage_commands_on_the_twin_follow_simulate_with_voltage_commands(tmp_path, capsys):
+    out = tmp_path / "out"
+    argv = ["--law", "mpc", "--amplitude", str(STEP), "--duration", "1.5", "--linearize-at", "control",
+            "--command", "voltage", "--actuators", "robot", "--joint-limits", "enforce", "--collisions", "off"]
+    assert main(["run", "--device", "twin", *argv, "--out", str(out)]) == 0
+    log = (out / "twin.log").read_text()
+    assert "voltage commands" in log and re.search(r"\brefused=0\b", log)
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["device"]["command"] == "voltage"
+    # the supervisor bounds volts by the motors' supply (urdf/ed7220c.toml: 12 V)
+    assert metrics["supervisor"]["command_limit"] == [12.0] * 4
+    robot = load_robot()
+    exp = replace(experiment(duration=1.5), actuators="robot")
+    exp = replace(exp, sensing=replace(exp.sensing, interface="voltage"))
+    delay = delays_of_log(out / "twin.log")["p50"] * 1e-6
+    same = simulate_experiment(as_sensed(exp, Calibration.of_robot(robot), delay=delay,
+                                         physics_dt=1e-4)).metrics["joints"]
+    for joint, ours in metrics["joints"].items():  # the same figures as simulate --command voltage, within 5 %
+        for key in ("rise_time_0_100_s", "peak_time_s", "settling_time_5pct_s"):
+            assert ours[key] == pytest.approx(same[joint][key], rel=0.05), (joint, key)
+        assert abs(ours["overshoot_pct"] - same[joint]["overshoot_pct"]) < 1.0, joint  # [pp]
+
+
+def test_position_set_points_on_the_twin_and_a_servo_too_fast_for_the_supervisor(tmp_path):
+    small, large = tmp_path / "small", tmp_path / "large"
+    base = ["run", "--device", "twin", "--command", "position"]
+    assert main([*base, "--amplitude", "0.05", "--duration", "3", "--out", str(small)]) == 0
+    assert "position commands" in (small / "twin.log").read_text()
+    q = Trajectory.from_csv(small / "trajectory.csv").q
+    resolution = Calibration.of_robot(load_robot()).resolution()
+    # the arm's own servo (its integral: gravity loads the shoulder and elbow) holds every joint at the
+    # set-point, to two counts
+    assert np.all(np.abs(q[-1] - 0.05) <= 2 * resolution + 1e-12), q[-1]
+    # a 0.3 rad step as set-points: the servo (bandwidth 20 rad/s) drives the waist past its 3 rad/s limit
+    status = main([*base, "--amplitude", "0.3", "--duration", "1", "--out", str(large)])
+    metrics = json.loads((large / "metrics.json").read_text())
+    assert status == runtime.EXIT_LIMIT and "past its limit 3 rad/s" in metrics["stop"]["reason"]
+    assert "DISABLE: outputs off" in (large / "twin.log").read_text()  # stopped safely, the log written
 
 
 def test_one_percent_corrupted_frames_are_counted_and_the_run_goes_on(tmp_path):
