@@ -27,6 +27,7 @@ from armlaws.lab.cli import options, views
 from armlaws.lab.cli import simulate as simulate_command
 from armlaws.lab.device import runtime
 from armlaws.lab.device.calibration import Calibration
+from armlaws.lab.device.device import KINDS
 from armlaws.lab.device.law import controller_for
 from armlaws.lab.device.logs import result_of, write_device_run
 from armlaws.lab.device.mk4 import MK4Device, motors_of
@@ -71,6 +72,9 @@ def add_arguments(p) -> None:
     p.add_argument("--device", required=True, type=_device_type, metavar="|".join(DEVICES),
                    help="where the law runs: a twin started for this run, a bridge speaking the wire protocol "
                         "on a serial port, or an ED-MK4 controller on one")
+    p.add_argument("--bridge-commands", type=bridge_kinds, default=("torque",), metavar="KIND[,KIND...]",
+                   help="serial:PORT: the command kinds the bridge's firmware takes, the first the default "
+                        "(torque, voltage, position; default torque)")
     p.add_argument("--dry-run", action="store_true",
                    help="connect, read for 1 s, report the state and the rate achieved; command nothing")
     simulate_command.add_arguments(p)
@@ -85,7 +89,17 @@ def _settings(args, cls, key):
     return cls(**data)
 
 
-def build_device(spec, joint_names, twin_settings: TwinSettings):
+def bridge_kinds(text: str) -> tuple:
+    """``--bridge-commands``: command kinds, comma-separated (``armlaws.lab.device.device.KINDS``)."""
+    kinds = tuple(k.strip() for k in text.split(","))
+    bad = [k for k in kinds if k not in KINDS]
+    if bad or not kinds:
+        raise argparse.ArgumentTypeError(f"--bridge-commands {text!r}: expected one or more of {', '.join(KINDS)}, "
+                                         "comma-separated")
+    return tuple(dict.fromkeys(kinds))
+
+
+def build_device(spec, joint_names, twin_settings: TwinSettings, bridge=("torque",)):
     nv = len(joint_names)
     kind, port = spec
     if kind != "twin" and not os.path.exists(port):
@@ -93,7 +107,7 @@ def build_device(spec, joint_names, twin_settings: TwinSettings):
     if kind == "mk4":
         return MK4Device(port, nv, motors_of(joint_names))
     if kind == "serial":
-        return SerialDevice(port, nv)
+        return SerialDevice(port, nv, kinds=bridge)
     return None  # the twin's port is known once it started
 
 
@@ -126,7 +140,7 @@ def run(args) -> int:
     calibration = Calibration.of_robot(robot, args.calibration)
     spec = args.device
     period = exp.loop.control_period
-    device = build_device(spec, robot.joint_names, twin_settings)
+    device = build_device(spec, robot.joint_names, twin_settings, args.bridge_commands)
     # the twin takes the experiment's command interface (its plant's input is simulate's for it)
     twin_kinds = (exp.sensing.interface,)
     probe = device if device is not None else SerialDevice("twin", robot.nv, twin_settings.baud, twin_kinds, "twin")

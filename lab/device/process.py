@@ -5,8 +5,9 @@
 child that builds the device and serves it: the parent learns its port through a pipe and ends
 it with ``stop()``, or the interpreter does at its exit (a daemonic child: a parent that left
 without ``stop()``, on an exception, does not wait for it forever); the child also ends by
-itself, within ``orphans.POLL_INTERVAL``, if its parent dies (``armlaws.core.orphans.exit_with_parent``), so no emulator outlives the runtime
-that started it; its watchdog acts first (3 periods).
+itself, within ``orphans.POLL_INTERVAL``, if its parent dies
+(``armlaws.core.orphans.exit_with_parent``), so no emulator outlives the runtime that started
+it; its watchdog acts first (3 periods).
 """
 
 from __future__ import annotations

@@ -27,7 +27,7 @@ Frame types and payloads:
 - ``DISABLE`` (0x05, host -> device): empty; outputs off; answered by STATE.
 
 Status bits of STATE: bit 0 ``ENABLED``; bit 1 ``WATCHDOG`` (the watchdog turned the outputs
-off: no valid COMMAND for ``WATCHDOG_PERIODS`` periods; cleared by the next ENABLE); bit 2
+off: no valid COMMAND for ``WATCHDOG_PERIODS`` periods; cleared by the next ENABLE, as is bit 4); bit 2
 ``AT_LIMIT`` (a joint is at its stop); bit 3 ``BAD_FRAME`` (the device rejected a frame, bad CRC
 or malformed, since its last STATE); bit 4 ``KIND_REFUSED`` (a COMMAND of a kind or joint
 count the device does not take, ignored); bit 5 ``FAULT`` (any other device fault).

@@ -110,7 +110,7 @@ class Supervisor:
             self.missing += 1
             if self.missing >= self.settings.max_missing:
                 raise DeviceError(f"no reading from the device for {self.missing} periods in a row at t={t:.3f} s")
-        if sample.status & (protocol.WATCHDOG | protocol.FAULT):
+        if sample.status & (protocol.WATCHDOG | protocol.FAULT | protocol.KIND_REFUSED):
             raise DeviceError(f"the device reports {protocol.status_text(sample.status)} at t={t:.3f} s")
 
     def state(self, t: float, q, v) -> None:

@@ -228,7 +228,7 @@ class Twin(EmulatedPort):
                 self.advance(now)
                 self.enabled, self.last_command = True, now
                 del self.delays[:]
-                self.status = (self.status | protocol.ENABLED) & ~protocol.WATCHDOG
+                self.status = (self.status | protocol.ENABLED) & ~(protocol.WATCHDOG | protocol.KIND_REFUSED)
                 self.log(f"ENABLE: period {self.period * 1e3:g} ms, watchdog after "
                          f"{protocol.WATCHDOG_PERIODS} periods")
             elif kind == protocol.DISABLE:

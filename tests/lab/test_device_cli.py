@@ -36,6 +36,7 @@ def one_line_error(capsys, argv, match) -> None:
     (["--device", "twin", "--command", "voltage"], r"command 'voltage' needs the joints' motors"),
     (["--device", "serial:/dev/null", "--command", "voltage", "--actuators", "robot"],
      r"serial:/dev/null takes torque commands, not voltage \(a twin takes the kind .* a bridge, those its firmware"),
+    (["--device", "serial:/dev/null", "--bridge-commands", "torque,pwm"], r"--bridge-commands 'torque,pwm': expected"),
     (["--device", "twin", "--estimator", "true"], r"--estimator true reads a measured velocity, .* counts only"),
     (["--device", "twin", "--computation-delay", "0.01"], r"on a device the delay is the real one"),
     (["--device", "twin", "--calibration", "/dev/zero"], r"not a regular file"),
@@ -65,6 +66,37 @@ def test_twin_command_prints_its_port_and_dry_run_commands_nothing(tmp_path, cap
     assert 150 <= reads <= 201  # every 5 ms for 1 s
     text = log.read_text()
     assert "ENABLE" not in text and re.search(r"commands=0\b", text)  # nothing was commanded
+
+
+def start_twin_command(log, *argv):
+    """``armlaws twin`` in a child process: (the process, its port)."""
+    twin = subprocess.Popen([sys.executable, "-m", "armlaws.lab.cli", "twin", "--for", "30", "--log", str(log), *argv],
+                            stdout=subprocess.PIPE, text=True)
+    return twin, re.match(r"twin: (/dev/\S+) ", twin.stdout.readline()).group(1)
+
+
+@pytest.mark.slow
+def test_a_bridge_taking_voltages_and_a_device_refusing_them(tmp_path, capsys):
+    volts = ["--command", "voltage", "--actuators", "robot", "--law", "pd", "--amplitude", "0.1", "--duration", "0.5",
+             "--bridge-commands", "voltage"]
+    twin, port = start_twin_command(tmp_path / "volts.log", "--command", "voltage", "--actuators", "robot")
+    try:  # a voltage bridge (the twin started for voltages) takes them
+        assert main(["run", "--device", f"serial:{port}", *volts, "--out", str(tmp_path / "ok")]) == 0
+    finally:
+        twin.terminate()
+        twin.wait(10)
+    assert re.search(r"\brefused=0\b", (tmp_path / "volts.log").read_text())
+    twin, port = start_twin_command(tmp_path / "torque.log")
+    try:  # a torque bridge refuses the first voltage COMMAND and says so: the run stops at the next reading
+        status = main(["run", "--device", f"serial:{port}", *volts, "--out", str(tmp_path / "refused")])
+    finally:
+        twin.terminate()
+        twin.wait(10)
+    assert status == 5 and "kind_refused" in capsys.readouterr().err
+    metrics = json.loads((tmp_path / "refused" / "metrics.json").read_text())
+    assert metrics["stop"]["status"] == 5 and len(json.loads((tmp_path / "refused" / "timing.json").read_text())[
+        "per_period"]["missed"]) <= 2  # the first COMMAND refused, the next reading stopped the run
+    assert "refused a COMMAND of kind 2" in (tmp_path / "torque.log").read_text()
 
 
 @pytest.mark.slow
