@@ -9,7 +9,8 @@ the same experiment with the torque held over the period (``linearize_at="contro
 device holds it), against ``simulate`` with the runtime's sensing (the calibration's counts, the
 backward difference: ``armlaws.lab.device.simulated.as_sensed``), and against that with the
 delay from each sample to its command acting that the twin measured (its log's median; on a
-0.1 ms physics grid, which holds it to 0.1 ms; target: within 5 %). Then the MPC at 1 ms (its
+0.1 ms physics grid, which holds it to 0.1 ms; target: within 5 %); every run's figures read
+from its positions in whole counts, as the twin's log holds them (``figures_through``). Then the MPC at 1 ms (its
 horizons kept in time: Np = 500, Nc = 100) on a 3 Mbit/s line, ``--fast-runs`` runs of
 ``--fast-duration`` s: each run's missed-deadline share and status, and the share over all
 (target <= 0.1 %); last, the pseudo-terminal alone (an echo with no armlaws code): how often
@@ -37,7 +38,7 @@ from armlaws.lab.device.calibration import Calibration
 from armlaws.lab.device.process import DeviceProcess
 from armlaws.lab.device.pseudo_terminal import open_pair
 from armlaws.lab.device.serial_device import SerialDevice
-from armlaws.lab.device.simulated import as_sensed
+from armlaws.lab.device.simulated import as_sensed, figures_through
 from armlaws.lab.device.supervisor import Supervisor, SupervisorSettings
 from armlaws.lab.device.twin import TwinSettings, delays_of_log, twin_for
 from armlaws.lab.experiment import Experiment, build_controller, build_reference, joint_metrics, load_robot
@@ -88,17 +89,18 @@ def figures_table(exp, ours, log) -> None:
     calibration = Calibration.of_robot(load_robot())
     delays = delays_of_log(log)
     delay = delays["p50"] * 1e-6
-    references = {
-        "simulate": simulate(exp).metrics["joints"],
-        "same sensing": simulate(as_sensed(exp, calibration)).metrics["joints"],
-        f"and {delay * 1e3:.3f} ms delay": simulate(as_sensed(exp, calibration, delay=delay,
-                                                              physics_dt=1e-4)).metrics["joints"],
+    references = {  # each read through the encoders, as the twin's log is
+        "simulate": figures_through(simulate(exp), calibration),
+        "same sensing": figures_through(simulate(as_sensed(exp, calibration)), calibration),
+        f"and {delay * 1e3:.3f} ms delay": figures_through(simulate(as_sensed(exp, calibration, delay=delay,
+                                                                              physics_dt=1e-4)), calibration),
     }
     print(f"  the twin's delay from a sample to its command acting: p50 {delays['p50']:.0f} us, p99 "
           f"{delays['p99']:.0f} us, max {delays['max']:.0f} us over {delays['commands']} commands")
     print("  Table III's figures on the twin, and their difference [%] from (1) simulate (linearize_at=control, "
           "true state), (2) simulate with the runtime's sensing (counts, backward difference), (3) that and the "
-          "twin's median delay from a sample to its command acting (on a 0.1 ms physics grid):")
+          "twin's median delay from a sample to its command acting (on a 0.1 ms physics grid); every run's "
+          "positions read through the encoders (whole counts), as the twin's log holds them:")
     worst = dict.fromkeys(references, 0.0)
     worst_pp = dict.fromkeys(references, 0.0)
     for joint in ours:

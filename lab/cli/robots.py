@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 from armlaws.core import stops
-from armlaws.sim.model.resolve import available, resolve
+from armlaws.sim.model.resolve import available, locate, resolve, split_spec
 
 
 def run(args) -> int:
     if args.name:
         for line in resolve(args.name).notes():
             print(line)
+        entry = locate(split_spec(args.name)[0])
+        if entry is not None and entry.description:
+            print(entry.description)
         return 0
     with stops.stage("loading the robots to list them"):
         rows = available(include_failures=args.all)
@@ -26,6 +29,8 @@ def run(args) -> int:
         locked = "; ".join(f"{len(js)} {why}" if len(js) > 2 else f"{', '.join(js)} ({why})"
                            for why, js in reasons.items()) or "-"
         print(f"{r['name']:<{width}}  {aliases:<12} {r['nv']:>6}  {locked}")
+        if r["description"]:  # a bundled robot's help line
+            print(f"{'':<{width}}  {r['description']}")
     if not args.all:
         print("(descriptions that cannot be loaded as an arm are hidden; --all shows why)")
     print("use: armlaws simulate --robot NAME; a branching robot takes NAME@TIP_LINK")

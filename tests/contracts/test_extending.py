@@ -194,8 +194,12 @@ def test_a_bundled_robot_resolves_its_own_urdf_locks_and_start(tmp_path, capsys)
         assert row["nv"] == 2 and row["locked"] == {"j3": "the test's choice"}
         assert row["description"] == "a three-joint test chain"
         assert main(["robots"]) == 0
-        line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("mini"))
-        assert line.split()[1:] == ["2", "j3", "(the", "test's", "choice)"]
+        lines = capsys.readouterr().out.splitlines()
+        at = next(i for i, x in enumerate(lines) if x.startswith("mini"))
+        assert lines[at].split()[1:] == ["2", "j3", "(the", "test's", "choice)"]
+        assert lines[at + 1].strip() == "a three-joint test chain"  # its description, under its row
+        assert main(["robots", "mini"]) == 0
+        assert capsys.readouterr().out.splitlines()[-1] == "a three-joint test chain"
         assert Robot.from_urdf().locked == ("wrist_roll",)  # the ED7220C keeps its own
     finally:
         BUNDLED.remove("mini")

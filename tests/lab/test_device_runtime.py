@@ -27,7 +27,7 @@ from armlaws.lab.device.calibration import Calibration
 from armlaws.lab.device.law import controller_for
 from armlaws.lab.device.process import DeviceProcess
 from armlaws.lab.device.serial_device import SerialDevice
-from armlaws.lab.device.simulated import as_sensed
+from armlaws.lab.device.simulated import as_sensed, figures_through
 from armlaws.lab.device.supervisor import Supervisor
 from armlaws.lab.device.twin import TwinSettings, delays_of_log, twin_for
 from armlaws.lab.experiment import Experiment, build_controller, build_reference, joint_metrics, load_robot
@@ -157,8 +157,8 @@ def test_voltage_commands_on_the_twin_follow_simulate_with_voltage_commands(tmp_
     exp = replace(experiment(duration=1.5), actuators="robot")
     exp = replace(exp, sensing=replace(exp.sensing, interface="voltage"))
     delay = delays_of_log(out / "twin.log")["p50"] * 1e-6
-    same = simulate_experiment(as_sensed(exp, Calibration.of_robot(robot), delay=delay,
-                                         physics_dt=1e-4)).metrics["joints"]
+    cal = Calibration.of_robot(robot)
+    same = figures_through(simulate_experiment(as_sensed(exp, cal, delay=delay, physics_dt=1e-4)), cal)
     for joint, ours in metrics["joints"].items():  # the same figures as simulate --command voltage, within 5 %
         for key in ("rise_time_0_100_s", "peak_time_s", "settling_time_5pct_s"):
             assert ours[key] == pytest.approx(same[joint][key], rel=0.05), (joint, key)
@@ -199,8 +199,8 @@ def test_one_percent_corrupted_frames_are_counted_and_the_run_goes_on(tmp_path):
     reference = build_reference(exp, robot)
     ours = joint_metrics(result.trajectory, reference, robot.limits.effort)
     delay = delays_of_log(log)["p50"] * 1e-6  # [s] the twin's median from a sample to its command acting
-    sensed = as_sensed(exp, Calibration.of_robot(robot), delay=delay, physics_dt=1e-4)
-    same = simulate_experiment(sensed).metrics["joints"]
+    cal = Calibration.of_robot(robot)
+    same = figures_through(simulate_experiment(as_sensed(exp, cal, delay=delay, physics_dt=1e-4)), cal)
     for joint in ours:  # against simulate with the same sensing and delay
         for key in ("rise_time_0_100_s", "peak_time_s", "settling_time_5pct_s"):
             assert ours[joint][key] == pytest.approx(same[joint][key], rel=0.05), (joint, key)
