@@ -14,7 +14,7 @@ monotonic clock. ``EmulatedPort`` is what they share:
   ``select`` and busy-waits its last ``spin`` seconds, so a reply leaves when it is due, not
   when the scheduler's timer fires; the garbage collector is frozen and disabled while it serves (a
   full collection takes tens of milliseconds, longer than a watchdog's 3 periods), and collects
-  once a second while ``idle()``;
+  what was made since once a second while ``idle()``;
 - the log (one line per event, flushed as written) and ``close()``.
 """
 
@@ -116,7 +116,9 @@ class EmulatedPort:
         """Serve until ``duration`` [s] since start, ``stop()`` is true, or a signal's exception."""
         granted, restore = raise_priority(self.priority)
         self.log(f"scheduler: {granted}")
-        gc.collect()
+        # no collection first: in a child forked from a large process (a test session) a full one
+        # scans, and copies, the whole inherited heap (1.2 s for 3 million objects here), longer
+        # than a host waits for its first reply
         gc.freeze()
         gc.disable()
         collected = self.now()
