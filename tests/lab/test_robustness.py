@@ -9,7 +9,9 @@ import pytest
 
 from armlaws.lab.cli import main
 from armlaws.lab.studies.robustness import SCENARIOS, Scenario, run_case, scenario, study
+from armlaws.sim.actuators.registry import ACTUATORS
 from armlaws.sim.perturbations import PlantSettings, TorqueDisturbance
+from armlaws.sim.perturbations.registry import effects as registered_effects
 
 STATUSES = ("tracks", "offset", "failed")
 NUMBERS = ("rms_error_rad", "max_error_rad", "final_error_rad", "max_abs_torque_Nm",
@@ -53,13 +55,20 @@ def test_a_diverging_run_is_reported_failed_with_finite_figures():
     _check_reported(row)
 
 
-def test_every_scenario_is_named_and_distinct():
-    """The nominal plant, then each registered perturbation's scenarios in registry order
-    (armlaws.sim.perturbations.registry), so a new perturbation joins the study by itself."""
+def test_every_scenario_is_named_distinct_and_perturbs_something():
+    """The nominal plant, then each registered perturbation's scenarios, then the actuator models',
+    in registry order (a new perturbation joins the study by itself: tests/contracts/test_extending.py
+    adds one); every scenario but the nominal one changes the plant, the effort limits or the arm."""
+    effects = [c.name for e in registered_effects() for c in e.scenarios]
+    actuators = [c.name for e in ACTUATORS.entries() for c in e.data.get("scenarios", ())]
     names = [s.name for s in SCENARIOS]
-    assert names == ["nominal", "tight", "friction", "payload", "links+30", "links-30", "pulse",
-                     "encoder", "motors", "motors-unaware"]
-    assert len({s.plant for s in SCENARIOS} | {s.effort_scale for s in SCENARIOS}) > 2
+    assert names == ["nominal", *effects, *actuators] and len(set(names)) == len(names)
+    assert effects and actuators  # both registries contribute (today: saturation ... encoder; the DC motors)
+    nominal = SCENARIOS[0]
+    assert nominal.plant == () and nominal.effort_scale == 1.0 and nominal.experiment == ()
+    for s in SCENARIOS[1:]:
+        assert s.description and (s.plant != () or s.effort_scale != 1.0 or s.experiment != ()), s.name
+    assert len({(s.plant, s.effort_scale, s.experiment) for s in SCENARIOS}) == len(SCENARIOS)
 
 
 def test_cli_writes_table_and_plots(tmp_path, capsys):
