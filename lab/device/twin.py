@@ -214,6 +214,8 @@ class Twin(EmulatedPort):
                         self.log(f"refused a COMMAND of kind {code} for {values.size} joints (takes {self.kind}, "
                                  f"kind {self.kind_code}, {self.nv} joints)")
                     return
+                if not np.all(np.isfinite(values)):  # a host that sends NaN gets it refused, as malformed
+                    raise ValueError("non-finite values")
                 if self.kind == "position":
                     values = self.calibration.to_q(values)  # counts -> the servo's set-point [rad]
                 self.counters["commands"] += 1

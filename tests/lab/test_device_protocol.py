@@ -170,3 +170,21 @@ def test_supervisor_stops_on_state_outside_the_margin_and_on_a_jump(ed7220c):
         Supervisor(ed7220c, "torque", 0.005).state(0.0, np.zeros(4), np.array([0, 0, 3.5, 0]))
     with pytest.raises(LimitViolation, match="non-finite"):
         Supervisor(ed7220c, "torque", 0.005).command(0.0, np.array([0, np.nan, 0, 0]))
+
+
+def test_the_twin_refuses_a_non_finite_command_as_malformed():
+    from armlaws.lab.device.twin import TwinSettings, twin_for
+    from armlaws.lab.experiment import Experiment
+
+    twin = twin_for(Experiment(duration=1.0), TwinSettings(priority=0))
+    try:
+        enable = protocol.Frame(protocol.ENABLE, 1, protocol.enable_payload(0.005))
+        twin.handle(enable, 0.0, 0.001)
+        bad = protocol.command_payload(protocol.KIND_TORQUE, [0.0, np.nan, 0.0, 0.0])
+        twin.handle(protocol.Frame(protocol.COMMAND, 2, bad), 0.0, 0.002)
+        assert twin.pending == [] and twin.counters["rejected_in"] == 1 and twin.status & protocol.BAD_FRAME
+        good = protocol.command_payload(protocol.KIND_TORQUE, [0.0, 1.0, 0.0, 0.0])
+        twin.handle(protocol.Frame(protocol.COMMAND, 3, good), 0.0, 0.003)
+        assert len(twin.pending) == 1 and twin.counters["commands"] == 1
+    finally:
+        twin.close()
