@@ -72,7 +72,7 @@ def add_arguments(p) -> None:
     p.add_argument("--device", required=True, type=_device_type, metavar="|".join(DEVICES),
                    help="where the law runs: a twin started for this run, a bridge speaking the wire protocol "
                         "on a serial port, or an ED-MK4 controller on one")
-    p.add_argument("--bridge-commands", type=bridge_kinds, default=("torque",), metavar="KIND[,KIND...]",
+    p.add_argument("--bridge-commands", type=bridge_kinds, default=None, metavar="KIND[,KIND...]",
                    help="serial:PORT: the command kinds the bridge's firmware takes, the first the default "
                         "(torque, voltage, position; default torque)")
     p.add_argument("--dry-run", action="store_true",
@@ -140,7 +140,10 @@ def run(args) -> int:
     calibration = Calibration.of_robot(robot, args.calibration)
     spec = args.device
     period = exp.loop.control_period
-    device = build_device(spec, robot.joint_names, twin_settings, args.bridge_commands)
+    if args.bridge_commands is not None and spec[0] != "serial":
+        shown = spec[0] if spec[1] is None else f"{spec[0]}:{spec[1]}"
+        raise ConfigError(f"--bridge-commands is for a bridge on serial:PORT, not --device {shown}")
+    device = build_device(spec, robot.joint_names, twin_settings, args.bridge_commands or ("torque",))
     # the twin takes the experiment's command interface (its plant's input is simulate's for it)
     twin_kinds = (exp.sensing.interface,)
     probe = device if device is not None else SerialDevice("twin", robot.nv, twin_settings.baud, twin_kinds, "twin")

@@ -37,6 +37,8 @@ def one_line_error(capsys, argv, match) -> None:
     (["--device", "serial:/dev/null", "--command", "voltage", "--actuators", "robot"],
      r"serial:/dev/null takes torque commands, not voltage \(a twin takes the kind .* a bridge, those its firmware"),
     (["--device", "serial:/dev/null", "--bridge-commands", "torque,pwm"], r"--bridge-commands 'torque,pwm': expected"),
+    (["--device", "twin", "--bridge-commands", "voltage"], r"--bridge-commands is for a bridge on serial:PORT, not "
+                                                           r"--device twin"),
     (["--device", "twin", "--estimator", "true"], r"--estimator true reads a measured velocity, .* counts only"),
     (["--device", "twin", "--computation-delay", "0.01"], r"on a device the delay is the real one"),
     (["--device", "twin", "--calibration", "/dev/zero"], r"not a regular file"),
