@@ -1,6 +1,7 @@
 """Actuation delay and jitter: the torque reaching the joints is the command of some time ago.
 
-A torque-stage hook on the physics grid: every command it is given (once per physics step) is
+A torque-stage hook on the physics grid, with a column form (one delay, jitter and stream per
+column: sweeps over delays run as batches): every command it is given (once per physics step) is
 time-stamped and due at ``t + actuation_delay + U(0, delay_jitter)`` (U uniform, drawn from the
 plant's seeded generator), and the joints receive the newest command that is due (so a delay of
 d physics steps shifts the torque by exactly d steps; a delay between steps acts from the next
@@ -15,6 +16,7 @@ at (an approximation of a few ms).
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +28,7 @@ TIME_TOLERANCE = 1e-9  # [s] physics-step times closer than this count as equal
 
 
 class ActuationDelay(Perturbation):
-    """The newest command that is due (module docstring).
+    """The newest command that is due (module docstring), per column.
 
     Parameters
     ----------
@@ -34,35 +36,76 @@ class ActuationDelay(Perturbation):
         [s] the fixed part of the delay.
     jitter : float
         [s] width of the uniform random part.
+
+    Stacked (``stack``), each column keeps its own delay, jitter and random stream: the commands
+    made are kept once, with their due time per column, and each column points at the command it
+    receives (the newest one due: without jitter commands fall due in the order they were made,
+    so its pointer only steps on to the next due one), so column c receives what a hook of its
+    own gives (the same choices; the values are copies).
     """
 
     name = "actuation-delay"
+    columns = True
 
     def __init__(self, delay: float, jitter: float = 0.0):
         self.delay = require("actuation_delay", delay, NONNEGATIVE, "s")
         self.jitter = require("delay_jitter", jitter, NONNEGATIVE, "s")
         self._rng = None
-        self._pending = []
-        self._current = None
+        self._columns(np.array([self.delay]), [(0, self.jitter, None)] if self.jitter > 0 else [])
+
+    def _columns(self, delays, jitters) -> None:
+        self._delays = delays  # [s] (N,)
+        self._jitters = jitters  # (column, jitter [s], its generator or None: this hook's own)
+        jittered = {c for c, _, _ in jitters}
+        self._in_order = [c not in jittered for c in range(len(delays))]
+        self._kept = deque()  # (time due per column (N,), command (nv, N)), in the order made
+        self._at = [0] * len(delays)  # per column: the index in _kept of the command it receives
+        self._current = None  # (nv, N)
 
     def reset(self, rng):
         self._rng = np.random.default_rng(rng.integers(2**63))
-        self._pending = []  # (time made, time due, command)
-        self._current = None  # (time made, command)
+        self._columns(self._delays, self._jitters)
+
+    @classmethod
+    def stack(cls, hooks, nv, samples, duration):
+        """Each column's delay and jitter (0 where a column has none: the identity), its jitter
+        drawn from its own hook's stream, one number per command, as its own hook draws it."""
+        out = cls(0.0)
+        out._columns(np.array([h.delay if h is not None else 0.0 for h in hooks]),
+                     [(c, h.jitter, h._rng) for c, h in enumerate(hooks) if h is not None and h.jitter > 0])
+        return out
 
     def torque(self, t, q, v, tau):
-        extra = self.jitter * self._rng.random() if self.jitter > 0 else 0.0
-        self._pending.append((t, t + self.delay + extra, np.array(tau, dtype=float)))
-        if self._current is None:
-            self._current = (t, self._pending[0][2])
+        one = np.ndim(tau) == 1
+        tau = np.array(tau, dtype=float).reshape(np.shape(tau)[0], -1)  # (nv, N), a copy kept
+        due = t + self._delays
+        if self._jitters:
+            extra = np.zeros_like(due)
+            for c, width, rng in self._jitters:
+                extra[c] = width * (self._rng if rng is None else rng).random()
+            due = t + self._delays + extra
+        kept = self._kept
+        kept.append((due, tau))
+        if self._current is None:  # until the first command is due, the first acts
+            self._current = tau.copy()
         now = t + TIME_TOLERANCE
-        due = [p for p in self._pending if p[1] <= now]
-        if due:
-            newest = max(due, key=lambda p: p[0])
-            if newest[0] >= self._current[0]:
-                self._current = (newest[0], newest[2])
-            self._pending = [p for p in self._pending if p[1] > now and p[0] > self._current[0]]
-        return self._current[1]
+        for c, at in enumerate(self._at):
+            newest = at
+            for i in range(at + 1, len(kept)):  # the newest command due after the one it receives
+                if kept[i][0][c] <= now:
+                    newest = i
+                elif self._in_order[c]:  # the later ones fall due later still
+                    break
+            if newest != at:
+                self._current[:, c] = kept[newest][1][:, c]
+                self._at[c] = newest
+        drop = min(self._at)  # commands older than every column's: none can receive them again
+        for _ in range(drop):
+            kept.popleft()
+        if drop:
+            self._at = [at - drop for at in self._at]
+        out = self._current.copy()
+        return out[:, 0] if one else out
 
 
 @dataclass(frozen=True)

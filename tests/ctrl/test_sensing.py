@@ -426,3 +426,19 @@ def test_the_kalman_target_reads_every_figure():
     assert not within_target({**row, "d_overshoot_pct": 0.6})
     assert not within_target({**row, "d_peak_time_s": -5.5})
     assert not within_target({**row, "d_rise_time_0_100_s": None})
+
+
+def test_a_stacked_actuation_delay_gives_each_column_its_own_hooks_torque():
+    dt = 0.001
+    hooks = [ActuationDelay(3 * dt), None, ActuationDelay(dt, 4 * dt), ActuationDelay(0.0)]
+    alone = [ActuationDelay(3 * dt), ActuationDelay(dt, 4 * dt), ActuationDelay(0.0)]
+    for h, a in zip([h for h in hooks if h is not None], alone, strict=True):
+        h.reset(np.random.default_rng(5))
+        a.reset(np.random.default_rng(5))  # the same stream: column and hook alone draw alike
+    stacked = ActuationDelay.stack(hooks, 2, 10, 1.0)
+    tau = np.random.default_rng(3).standard_normal((120, 2, 4))
+    for i in range(120):
+        both = stacked.torque(i * dt, None, None, tau[i])
+        for c, a in zip((0, 2, 3), alone, strict=True):
+            np.testing.assert_array_equal(both[:, c], a.torque(i * dt, None, None, tau[i][:, c]))
+        np.testing.assert_array_equal(both[:, 1], tau[i][:, 1])  # no hook in column 1: the identity

@@ -297,3 +297,16 @@ def test_a_batch_of_every_column_law_and_effect_equals_its_single_runs_and_the_p
     assert sum(len(b) for b in plan.batches) + len(plan.single) == len(group)
     for exp, batched in zip(group, outcomes, strict=True):
         _same(batched, run(exp))
+
+
+def test_actuation_delays_and_their_jitter_run_as_one_batch_each_column_its_single_run():
+    """A sweep over the command's delay (the sensing study's delay margins): the actuation delay
+    stacks its columns, each with its own delay, jitter and stream, so the runs make one batch and
+    each column is its single run bit for bit."""
+    delays = [(0.0, 0.0), (0.001, 0.0), (0.0034, 0.0), (0.02, 0.0), (0.002, 0.003)]  # [s] delay, jitter
+    group = [Experiment(law=law, duration=0.8, amplitude=0.5, plant=IDEAL(seed=i, actuation_delay=d, delay_jitter=j))
+             for i, (d, j) in enumerate(delays) for law in ("mpc", "pd")]
+    outcomes, plan = run_experiments(group, threads=1)
+    assert [len(b) for b in plan.batches] == [len(group)] and plan.single == []
+    for exp, batched in zip(group, outcomes, strict=True):
+        _same(batched, run(exp))
