@@ -21,6 +21,7 @@ that can read an estimate; the paper's own row, eq. (10) between samples, is sho
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -214,13 +215,20 @@ def gravity_stiffness(amplitude: float) -> np.ndarray:
     return np.linalg.solve(M, G)
 
 
+@functools.cache
+def _linear_law(law: str):
+    """The linear form of the law ``law`` (``armlaws.ctrl.delay_loop.law_controller``), designed
+    once: an H-infinity design takes 0.14 s, and the searches ask for it about a hundred times."""
+    return law_controller(make_law(law))
+
+
 def linear_verdicts(law: str, delay: float, joint: str | None = JOINT, variant: str = "arm") -> tuple:
     """(overshoot [%], unstable) of the linear loop (``armlaws.ctrl.delay_loop``): the linearized
     joint for ``variant="joint_model"``, else all joints coupled by the gravity stiffness where the
     variant's step ends (``coupled_loop``); the largest overshoot of any joint."""
     key = ("linear", law, round(delay / DELAY_GRID), variant)
     if key not in _CACHE:
-        ctrl = law_controller(make_law(law))
+        ctrl = _linear_law(law)
         n = int(round(LAWS[law] / HELD.control_period)) + 1
         if variant == "joint_model":
             A, b, c = delayed_loop(ctrl, HELD.control_period, delay)
@@ -265,7 +273,7 @@ def delay_rows() -> list:
     python-control's PM / w_c of the linearized joint."""
     rows = []
     for law in LAWS:
-        margin = delay_margin(law_controller(make_law(law)), HELD.control_period)
+        margin = delay_margin(_linear_law(law), HELD.control_period)
         row = {"law": law, "pm_over_wc_s": margin["delay_margin_s"],
                "phase_margin_deg": margin["phase_margin_deg"], "crossover_rad_s": margin["crossover_rad_s"]}
         for criterion in ("overshoot", "stable"):
