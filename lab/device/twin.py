@@ -163,19 +163,27 @@ class Twin(EmulatedPort):
         s = self.settings
         return s.delay + (s.jitter * self.rng.random() if s.jitter > 0 else 0.0)
 
-    def send(self, frame: bytes, at: float) -> None:
-        """``frame`` onto the line from device time ``at`` [s], after the transport delay and its faults."""
+    def _faults(self, data: bytes, way: str, first: int):
+        """``data`` through the line's faults one way (``"in"``/``"out"``): None if dropped, else with
+        one bit of a byte from ``first`` on flipped if corrupted, each counted."""
         s, c = self.settings, self.counters
         if s.drop > 0 and self.rng.random() < s.drop:
-            c["dropped_out"] += 1
-            return
+            c[f"dropped_{way}"] += 1
+            return None
         if s.corrupt > 0 and self.rng.random() < s.corrupt:
-            frame = bytearray(frame)
-            i = int(self.rng.integers(1, len(frame)))
-            frame[i] ^= 1 << int(self.rng.integers(0, 8))
-            frame = bytes(frame)
-            c["corrupted_out"] += 1
-        self.queue(frame, at + self._delay())
+            data = bytearray(data)
+            i = int(self.rng.integers(first, len(data)))
+            data[i] ^= 1 << int(self.rng.integers(0, 8))
+            data = bytes(data)
+            c[f"corrupted_{way}"] += 1
+        return data
+
+    def send(self, frame: bytes, at: float) -> None:
+        """``frame`` onto the line from device time ``at`` [s], after the transport delay and its faults
+        (a corrupted frame keeps its START byte)."""
+        frame = self._faults(frame, "out", 1)
+        if frame is not None:
+            self.queue(frame, at + self._delay())
 
     def flush(self) -> int:
         sent = super().flush()
@@ -184,15 +192,9 @@ class Twin(EmulatedPort):
 
     def receive(self, data: bytes, arrived: float) -> None:
         s, c = self.settings, self.counters
-        if s.drop > 0 and self.rng.random() < s.drop:
-            c["dropped_in"] += 1
+        data = self._faults(data, "in", 0)
+        if data is None:
             return
-        if s.corrupt > 0 and self.rng.random() < s.corrupt:
-            data = bytearray(data)
-            i = int(self.rng.integers(0, len(data)))
-            data[i] ^= 1 << int(self.rng.integers(0, 8))
-            data = bytes(data)
-            c["corrupted_in"] += 1
         before = self.reader.rejected
         frames = self.reader.feed(data)
         if self.reader.rejected != before:
