@@ -257,11 +257,12 @@ def test_port_closed_one_line_and_a_safe_stop(tmp_path, capsys):
     assert "stopped by a signal" in log.read_text()
 
 
-def test_runtime_sigkilled_the_twins_watchdog_turns_outputs_off(tmp_path):
-    out = tmp_path / "out"
+def run_in_a_process(out, stderr):
+    """``armlaws run --device twin`` (PD, 20 s) in a child process, 0.3 s after its twin logged ENABLE:
+    (the process, the twin's log, the twin's processes)."""
     proc = subprocess.Popen([sys.executable, "-m", "armlaws.lab.cli", "run", "--device", "twin", "--law", "pd",
                              "--amplitude", str(STEP), "--duration", "20", "--out", str(out)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                            stdout=subprocess.DEVNULL, stderr=stderr, text=True)
     log = out / "twin.log"
     try:
         deadline = time.monotonic() + 60
@@ -269,7 +270,15 @@ def test_runtime_sigkilled_the_twins_watchdog_turns_outputs_off(tmp_path):
             assert time.monotonic() < deadline and proc.poll() is None, "the run did not start"
             time.sleep(0.05)
         time.sleep(0.3)
-        twins = psutil.Process(proc.pid).children()
+        return proc, log, psutil.Process(proc.pid).children()
+    except BaseException:
+        proc.kill()
+        raise
+
+
+def test_runtime_sigkilled_the_twins_watchdog_turns_outputs_off(tmp_path):
+    proc, log, twins = run_in_a_process(tmp_path / "out", subprocess.DEVNULL)
+    try:
         proc.send_signal(signal.SIGKILL)
         proc.wait(10)
         deadline = time.monotonic() + 5
@@ -293,17 +302,8 @@ def test_runtime_sigkilled_the_twins_watchdog_turns_outputs_off(tmp_path):
 @pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_sigterm_and_ctrl_c_stop_safely_with_their_status(tmp_path, sig, status):
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "armlaws.lab.cli", "run", "--device", "twin", "--law", "pd",
-                             "--amplitude", str(STEP), "--duration", "20", "--out", str(out)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    log = out / "twin.log"
+    proc, log, twins = run_in_a_process(out, subprocess.PIPE)
     try:
-        deadline = time.monotonic() + 60
-        while not (log.is_file() and "ENABLE" in log.read_text()):
-            assert time.monotonic() < deadline and proc.poll() is None, "the run did not start"
-            time.sleep(0.05)
-        time.sleep(0.3)
-        twins = psutil.Process(proc.pid).children()
         proc.send_signal(sig)
         assert proc.wait(20) == status
     finally:
