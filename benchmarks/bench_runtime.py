@@ -33,14 +33,15 @@ import numpy as np
 import serial
 from argtypes import number
 
-from armlaws.lab.device import runtime
-from armlaws.lab.device.calibration import Calibration
-from armlaws.lab.device.process import DeviceProcess
-from armlaws.lab.device.pseudo_terminal import open_pair
-from armlaws.lab.device.serial_device import SerialDevice
+from armlaws.emu.process import DeviceProcess
+from armlaws.emu.pseudo_terminal import open_pair
+from armlaws.emu.twin import TwinSettings, delays_of_log
+from armlaws.hw import runtime
+from armlaws.hw.calibration import Calibration
+from armlaws.hw.serial_device import SerialDevice
+from armlaws.hw.supervisor import Supervisor, SupervisorSettings
 from armlaws.lab.device.simulated import as_sensed, figures_through
-from armlaws.lab.device.supervisor import Supervisor, SupervisorSettings
-from armlaws.lab.device.twin import TwinSettings, delays_of_log, twin_for
+from armlaws.lab.device.twin_of import twin_for
 from armlaws.lab.experiment import Experiment, build_controller, build_reference, joint_metrics, load_robot
 from armlaws.lab.experiment import run as simulate
 from armlaws.lab.studies.paper import DEFINITIONS

@@ -3,7 +3,7 @@
     tau = M(q) (u_c - q' - q) + g(q) + V(q, q') + f_v q' + f_c sat(q' / v_s)
 
 The paper's V holds the Coriolis and centrifugal torques only; a real arm's joints also lose
-torque to friction, and an identified model (``armlaws.sim.identification``) knows it. With the
+torque to friction, and an identified model (``armlaws.ident``) knows it. With the
 plant's friction equal to the model's (``armlaws.sim.perturbations.friction``, same ``v_s``)
 every joint again obeys ``q'' + q' + q = u_c``.
 """

@@ -45,12 +45,12 @@ from armlaws.ctrl.feedforward import with_reference
 from armlaws.ctrl.friction_compensation import FrictionCompensation
 from armlaws.ctrl.laws import LAWS, check_params, law_class
 from armlaws.ctrl.laws import make as make_law
+from armlaws.ident import parameters_file
 from armlaws.lab import sensing
 from armlaws.lab.sensing import SensingSettings
 from armlaws.sim import plant_choice
 from armlaws.sim.actuators.actuator import Actuator
 from armlaws.sim.actuators.build import actuator
-from armlaws.sim.identification import parameters_file
 from armlaws.sim.kinematics import tool as tool_tracking
 from armlaws.sim.loop import LoopSettings, Run, simulate
 from armlaws.sim.metrics import step_metrics

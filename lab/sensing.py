@@ -32,7 +32,7 @@ from armlaws.ctrl.estimators.registry import make as make_estimator
 from armlaws.ctrl.sensed import SensedController
 from armlaws.sim.actuators.position_servo import PositionServo
 from armlaws.sim.actuators.voltage_drive import VoltageDrive
-from armlaws.sim.perturbations.counts import counts_per_rad_of
+from armlaws.sim.sensing.counts import counts_per_rad_of
 
 TIME_TOLERANCE = 1e-9  # [s]
 

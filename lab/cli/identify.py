@@ -1,9 +1,9 @@
 """``armlaws identify LOG --out DIR``: the arm's parameters from one of its runs.
 
 LOG is a run folder of ``armlaws simulate --out`` or its ``trajectory.csv`` (or any CSV with
-``t``, ``q_<joint>`` or ``counts_<joint>``, and ``tau_<joint>``: ``armlaws.sim.identification.log``;
+``t``, ``q_<joint>`` or ``counts_<joint>``, and ``tau_<joint>``: ``armlaws.ident.log``;
 with ``voltage_<joint>`` instead of ``tau_<joint>`` the motor gains are identified too,
-``armlaws.sim.identification.voltage``).
+``armlaws.ident.voltage``).
 Writes ``DIR/parameters.toml`` (the identified parameter file ``--model`` reads) and
 ``DIR/identification.json`` (the base parameters, their standard deviations, each joint's
 torque NRMSE). A log that cannot identify the model is one line and exit status 2; a fit that
@@ -21,18 +21,18 @@ from armlaws.core.fields import POSITIVE, Integer, require
 from armlaws.core.io import strict_json
 from armlaws.core.io.atomic import write_text
 from armlaws.core.parsers import comma_names
+from armlaws.ident import excitation, parameters_file
+from armlaws.ident.excitation import ExcitationSettings
+from armlaws.ident.filtering import FilterSettings
+from armlaws.ident.fit import FitSettings
+from armlaws.ident.log import read_log
+from armlaws.ident.regressor import RegressorSettings
+from armlaws.ident.workflow import identify, identify_voltage
 from armlaws.lab.cli import options
 from armlaws.lab.experiment import load_robot
 from armlaws.lab.outputs import prepare_folder
 from armlaws.lab.studies import identification
 from armlaws.sim.actuators.build import actuator
-from armlaws.sim.identification import excitation, parameters_file
-from armlaws.sim.identification.excitation import ExcitationSettings
-from armlaws.sim.identification.filtering import FilterSettings
-from armlaws.sim.identification.fit import FitSettings
-from armlaws.sim.identification.log import read_log
-from armlaws.sim.identification.regressor import RegressorSettings
-from armlaws.sim.identification.workflow import identify, identify_voltage
 
 
 def add_arguments(p) -> None:

@@ -3,9 +3,9 @@
 The law, reference, loop, plant and duration options are ``simulate``'s (generated from the same
 settings: ``armlaws.lab.cli.simulate``); the device, its command kind, the calibration, the
 supervisor's limits and the twin's line are this command's. ``--device twin`` starts a twin
-(``armlaws.lab.device.twin``) in a child process and ends it, whatever happens; the plant
+(``armlaws.emu.twin``) in a child process and ends it, whatever happens; the plant
 options describe the twin's arm. ``--dry-run`` connects, reads for a second and reports the
-state and the rate achieved, commanding nothing. Exit statuses: ``armlaws.lab.device.runtime
+state and the rate achieved, commanding nothing. Exit statuses: ``armlaws.hw.runtime
 .EXIT_STATUSES`` (docs/hardware.md).
 """
 
@@ -23,18 +23,19 @@ from armlaws.core.fields import field_names
 from armlaws.ctrl.commands.registry import COMMANDS
 from armlaws.ctrl.estimators.registry import ESTIMATORS
 from armlaws.ctrl.estimators.registry import make as make_estimator
+from armlaws.emu.process import DeviceProcess
+from armlaws.emu.twin import TwinSettings
+from armlaws.hw import runtime
+from armlaws.hw.calibration import Calibration
+from armlaws.hw.device import KINDS
+from armlaws.hw.mk4 import MK4Device, motors_of
+from armlaws.hw.serial_device import SerialDevice
+from armlaws.hw.supervisor import Supervisor, SupervisorSettings
 from armlaws.lab.cli import options, views
 from armlaws.lab.cli import simulate as simulate_command
-from armlaws.lab.device import runtime
-from armlaws.lab.device.calibration import Calibration
-from armlaws.lab.device.device import KINDS
 from armlaws.lab.device.law import controller_for
 from armlaws.lab.device.logs import result_of, write_device_run
-from armlaws.lab.device.mk4 import MK4Device, motors_of
-from armlaws.lab.device.process import DeviceProcess
-from armlaws.lab.device.serial_device import SerialDevice
-from armlaws.lab.device.supervisor import Supervisor, SupervisorSettings
-from armlaws.lab.device.twin import TwinSettings, twin_for
+from armlaws.lab.device.twin_of import twin_for
 from armlaws.lab.experiment import build_reference, check_per_joint, load_robot
 from armlaws.lab.outputs import prepare_file, prepare_folder
 from armlaws.sim.actuators.build import actuator
@@ -90,7 +91,7 @@ def _settings(args, cls, key):
 
 
 def bridge_kinds(text: str) -> tuple:
-    """``--bridge-commands``: command kinds, comma-separated (``armlaws.lab.device.device.KINDS``)."""
+    """``--bridge-commands``: command kinds, comma-separated (``armlaws.hw.device.KINDS``)."""
     kinds = tuple(k.strip() for k in text.split(","))
     bad = [k for k in kinds if k not in KINDS]
     if bad or not kinds:

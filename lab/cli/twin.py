@@ -1,4 +1,4 @@
-"""``armlaws twin``: start a twin (``armlaws.lab.device.twin``) in the foreground, print its port.
+"""``armlaws twin``: start a twin (``armlaws.emu.twin``) in the foreground, print its port.
 
 Another process (``armlaws run --device serial:PORT``, a test, a firmware author's own host
 code) then opens the port. It runs until Ctrl-C, SIGTERM or ``--for`` seconds. ``--command``
@@ -9,11 +9,12 @@ set-points its own servo, with the ``--servo-*`` settings), as ``simulate --comm
 from __future__ import annotations
 
 from armlaws.core.fields import Number, field_info, require
+from armlaws.emu.process import serve
+from armlaws.emu.twin import TwinSettings
+from armlaws.hw.calibration import Calibration
 from armlaws.lab.cli import options
 from armlaws.lab.cli.run import _settings, add_device_arguments
-from armlaws.lab.device.calibration import Calibration
-from armlaws.lab.device.process import serve
-from armlaws.lab.device.twin import TwinSettings, twin_for
+from armlaws.lab.device.twin_of import twin_for
 from armlaws.lab.experiment import Experiment, load_robot
 from armlaws.lab.experiment_file import experiment_from_dict
 from armlaws.lab.sensing import SensingSettings

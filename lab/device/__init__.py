@@ -1,6 +1,5 @@
-"""The laws on a real arm: a device interface, a wire protocol, the twin, the ED-MK4 and a fixed-rate runtime.
-
-``armlaws run --device twin|serial:PORT|mk4:PORT`` (``armlaws.lab.cli.run``) drives them; the
-page ``docs/hardware.md`` documents the interface, the protocol byte by byte and the exit
-statuses. Each module holds one idea (``device``, ``protocol``, ``twin``, ``runtime``, ...).
+"""The lab's device wiring: an experiment's twin (``twin_of``), its controller stack on a device,
+the run's files in ``simulate``'s format (``logs``) and the experiment ``simulate`` runs with a
+device run's sensing and delay (``simulated``). The hardware layer is ``armlaws.hw``; the
+emulators are ``armlaws.emu``.
 """

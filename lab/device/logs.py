@@ -14,7 +14,7 @@ import numpy as np
 
 from armlaws.core.io import strict_json
 from armlaws.core.io.atomic import write_text
-from armlaws.lab.device.runtime import EXIT_STATUSES
+from armlaws.hw.runtime import EXIT_STATUSES
 from armlaws.lab.experiment import Result, joint_metrics
 from armlaws.lab.outputs import write_run
 from armlaws.sim.kinematics import tool as tool_tracking

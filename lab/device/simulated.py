@@ -1,10 +1,10 @@
 """``simulate`` as a device run sensed it: the experiment with the device's encoders, estimator and delay.
 
 A run on a device differs from ``simulate`` by what the wire and the host add: the law sees the
-encoder counts (``armlaws.lab.device.calibration``) and an estimated velocity, and its command
+encoder counts (``armlaws.hw.calibration``) and an estimated velocity, and its command
 acts some time after the sample it was computed from (the reply's time on the line, the
 computation, the command's time on the line; the twin measures it per command and logs it:
-``armlaws.lab.device.twin.delays_of_log``). ``as_sensed`` is the experiment ``simulate`` runs
+``armlaws.emu.twin.delays_of_log``). ``as_sensed`` is the experiment ``simulate`` runs
 with the same: ``[plant] counts_per_rad`` the calibration's, ``[sensing] estimator`` the run's and
 ``computation_delay`` the measured delay, on a physics grid fine enough to hold it (a delay acts
 from the next physics step: ``armlaws.lab.sensing``). It is what a run on the twin is compared

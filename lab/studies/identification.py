@@ -7,7 +7,7 @@ motors times a factor in [0.7, 1.3], and joint friction (viscous 0.03-0.08 N m s
 0.05-0.15 N m, the plant's ``friction`` model). The estimates are the nominal bodies with the
 motors' nominal armature and no friction.
 
-1. An excitation designed on the estimates (``armlaws.sim.identification.excitation``; shipped as
+1. An excitation designed on the estimates (``armlaws.ident.excitation``; shipped as
    ``urdf/ed7220c_excitation.toml``, ``redesign`` designs it again) is followed for two periods by
    PD with eq. (10) on the estimates, on the true arm.
 2. The logged q is read as the ED7220C's encoders would give it (``ENCODER``: the counts per
@@ -38,19 +38,19 @@ import pinocchio as pin
 from armlaws import urdf as shipped_urdf
 from armlaws.core.io.atomic import write_text
 from armlaws.core.io.toml_file import read_toml
+from armlaws.ident import excitation, filtering, parameters_file
+from armlaws.ident.base import base_parameters
+from armlaws.ident.excitation import ExcitationSettings
+from armlaws.ident.fit import predict, torque_nrmse
+from armlaws.ident.regressor import standard_parameters
+from armlaws.ident.workflow import identify
 from armlaws.lab.experiment import Experiment, load_robot, run
 from armlaws.lab.studies.paper import DEFINITIONS
 from armlaws.sim.actuators.build import actuator
-from armlaws.sim.identification import excitation, filtering, parameters_file
-from armlaws.sim.identification.base import base_parameters
-from armlaws.sim.identification.excitation import ExcitationSettings
-from armlaws.sim.identification.fit import predict, torque_nrmse
-from armlaws.sim.identification.regressor import standard_parameters
-from armlaws.sim.identification.workflow import identify
-from armlaws.sim.perturbations.encoder import Encoder
 from armlaws.sim.perturbations.friction import DEFAULT_SMOOTHING_SPEED, Friction
 from armlaws.sim.plant import Plant
 from armlaws.sim.references.excitation import FourierExcitation
+from armlaws.sim.sensing.encoder import Encoder
 from armlaws.viz.identification_plots import save_identification
 
 # [counts/rad] estimate: the joint ranges of the open-source ED7220C simulator

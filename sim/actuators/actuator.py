@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from armlaws.sim.perturbations.perturbation import Perturbation
+from armlaws.sim.plant_effect import Perturbation
 
 
 class Actuator(Perturbation):

@@ -8,7 +8,7 @@ to ``armlaws robustness``. Adding an actuator model is one file and one line her
 from __future__ import annotations
 
 from armlaws.core.registry import Registry
-from armlaws.sim.perturbations.perturbation import Scenario
+from armlaws.sim.plant_effect import Scenario
 
 ACTUATORS = Registry("actuator model")
 ACTUATORS.add(

@@ -18,7 +18,7 @@ import numpy as np
 
 from armlaws.core.errors import ConfigError, JointNotFound
 from armlaws.core.fields import Check, Number, SettingError, Settings, field_names, setting
-from armlaws.sim.perturbations.perturbation import Perturbation, PlantEffect, Scenario
+from armlaws.sim.plant_effect import Perturbation, PlantEffect, Scenario
 
 KINDS = ("step", "pulse", "noise")
 NOISE_OVERSAMPLING = 20  # [1] noise samples per cut-off period

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from armlaws.core.fields import NONNEGATIVE, POSITIVE, Number, PerJoint, Settings, per_joint, require, setting
-from armlaws.sim.perturbations.perturbation import Perturbation, PlantEffect, Scenario
+from armlaws.sim.plant_effect import Perturbation, PlantEffect, Scenario
 
 DEFAULT_SMOOTHING_SPEED = 0.05  # [rad/s] v_s, estimate: 1 % of the 3 rad/s joint speed limit
 

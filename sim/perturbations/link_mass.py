@@ -12,7 +12,7 @@ import numpy as np
 import pinocchio as pin
 
 from armlaws.core.fields import Number, PerJoint, Settings, per_joint, require, setting
-from armlaws.sim.perturbations.perturbation import PlantEffect, Scenario
+from armlaws.sim.plant_effect import PlantEffect, Scenario
 
 SCALE = PerJoint(Number(lo=0.0, lo_open=True, text="finite and positive"))  # [1] per body
 

@@ -15,7 +15,7 @@ import pinocchio as pin
 
 from armlaws.core.errors import ConfigError
 from armlaws.core.fields import NONNEGATIVE, Number, Settings, Text, require, setting
-from armlaws.sim.perturbations.perturbation import PlantEffect, Scenario
+from armlaws.sim.plant_effect import PlantEffect, Scenario
 
 
 def add_payload(robot, mass: float, frame: str = "tool"):

@@ -25,13 +25,13 @@ PERTURBATIONS.add("link_mass_scale", "armlaws.sim.perturbations.link_mass:EFFECT
                   help="link masses and inertias scaled in the plant's model only")
 PERTURBATIONS.add("disturbances", "armlaws.sim.perturbations.disturbance:EFFECT",
                   help="torque steps, pulses and band-limited noise on chosen joints")
-PERTURBATIONS.add("encoder", "armlaws.sim.perturbations.encoder:EFFECT",
+PERTURBATIONS.add("encoder", "armlaws.sim.sensing.encoder:EFFECT",
                   help="noise and quantization of the measured q and v")
-PERTURBATIONS.add("counts", "armlaws.sim.perturbations.counts:EFFECT",
+PERTURBATIONS.add("counts", "armlaws.sim.sensing.counts:EFFECT",
                   help="encoder counts per joint instead of q and v (v not measured)")
-PERTURBATIONS.add("measurement_delay", "armlaws.sim.perturbations.measurement_delay:EFFECT",
+PERTURBATIONS.add("measurement_delay", "armlaws.sim.sensing.measurement_delay:EFFECT",
                   help="the controller sees the measurement of some time ago")
-PERTURBATIONS.add("actuation_delay", "armlaws.sim.perturbations.actuation_delay:EFFECT",
+PERTURBATIONS.add("actuation_delay", "armlaws.sim.sensing.actuation_delay:EFFECT",
                   help="the joints receive the torque of some time ago (physics grid), with jitter")
 
 

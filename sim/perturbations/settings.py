@@ -24,9 +24,9 @@ from armlaws.sim import collision_monitor, joint_stops
 from armlaws.sim.collision_monitor import CollisionMonitor
 from armlaws.sim.joint_stops import JointStops
 from armlaws.sim.model.collision import CollisionModel
-from armlaws.sim.perturbations.perturbation import STAGES
 from armlaws.sim.perturbations.registry import effects
 from armlaws.sim.plant import Plant
+from armlaws.sim.plant_effect import STAGES
 
 
 class _TableHeight(Check):

@@ -3,7 +3,7 @@
     q_j(t) = q_start,j + sum_l  a_jl / (w l) sin(w l t) - b_jl / (w l) (cos(w l t) - 1)
 
 with ``w = 2 pi base_frequency``, l = 1..L. The file
-(``armlaws.sim.identification.excitation`` designs and writes it) holds::
+(``armlaws.ident.excitation`` designs and writes it) holds::
 
     [excitation]
     joints = ["waist", "shoulder", "elbow", "wrist_pitch"]

@@ -29,7 +29,7 @@ import numpy as np
 
 from armlaws.ctrl.auxiliary import AuxiliaryLaw
 from armlaws.core.fields import Number, PerJoint, Settings, setting
-from armlaws.sim.perturbations.perturbation import Perturbation, PlantEffect, Scenario
+from armlaws.sim.plant_effect import Perturbation, PlantEffect, Scenario
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ def test_hardware_doc_block_prints_its_comments(tmp_path, index):
 
 
 def test_the_doc_lists_every_exit_status():
-    from armlaws.lab.device.runtime import EXIT_STATUSES
+    from armlaws.hw.runtime import EXIT_STATUSES
 
     text = DOC.read_text()
     for status in EXIT_STATUSES:

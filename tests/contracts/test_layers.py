@@ -1,12 +1,16 @@
-"""Imports go one way: core < urdf < sim < ctrl | viz < lab < armlaws, with no cycle and no import hidden in a function.
+"""Imports go one way: core < urdf < sim < ctrl | viz | ident < hw < emu < lab < armlaws, with no cycle and no
+import hidden in a function.
 
 The source of every module is read with ``ast`` (nothing is imported), so the rule covers code
 paths no test executes.
 
 - ``core`` (errors, settings fields, registries, file I/O, size caps, process hygiene) is the
   bottom: it imports no other layer, and every layer may import it.
-- A module may import its own layer and the layers below it; ``ctrl`` and ``viz`` are siblings
-  that never import each other (Drake keeps controllers and simulator apart the same way).
+- A module may import its own layer and the layers below it; ``ctrl``, ``viz`` and ``ident`` are
+  siblings that never import each other (Drake keeps controllers and simulator apart the same way).
+- ``hw`` (the hardware layer: device, protocol, drivers, supervisor, runtime) imports no emulator
+  and no experiment code, so an arm can be driven without the lab; ``emu`` (the emulators) sits
+  above it and below ``lab``, which wires experiments to both.
 - A first-party import inside a function is refused: it is how a cycle gets hidden. Registries
   load their entries by name through ``importlib`` instead.
 - An import of a heavy optional third-party package inside a function is allowed (it keeps
@@ -25,9 +29,10 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-LAYERS = {"core": 0, "urdf": 1, "sim": 2, "ctrl": 3, "viz": 3, "lab": 4, "api": 5}
+LAYERS = {"core": 0, "urdf": 1, "sim": 2, "ctrl": 3, "viz": 3, "ident": 3, "hw": 4, "emu": 5, "lab": 6,
+          "api": 7}
 FRONT = "api"  # the folder that installs as the package armlaws itself
-SIBLINGS = {frozenset({"ctrl", "viz"})}
+SIBLINGS = {frozenset({"ctrl", "viz"}), frozenset({"ctrl", "ident"}), frozenset({"viz", "ident"})}
 # Heavy or optional third-party packages that may be imported inside a function.
 LAZY_THIRD_PARTY = {"control", "slycot", "meshcat", "zmq", "umsgpack", "pinocchio.visualize", "matplotlib", "PIL",
                     "dask", "distributed", "playwright", "pyarrow", "tqdm", "yourdfpy", "scipy",
@@ -215,3 +220,17 @@ def test_core_imports_no_other_layer(tmp_path, monkeypatch, source, problem):
     monkeypatch.setitem(MODULES, "armlaws.core.planted_core", path)
     _, problems = _graph()
     assert any(problem in p and "planted_core.py" in p for p in problems), problems
+
+
+@pytest.mark.parametrize("module, source, problem", [
+    ("armlaws.hw.planted", "from armlaws.lab.experiment import Experiment\n", "hw imports armlaws.lab.experiment"),
+    ("armlaws.hw.planted", "from armlaws.emu.twin import Twin\n", "hw imports armlaws.emu.twin"),
+    ("armlaws.emu.planted", "from armlaws.lab import experiment\n", "emu imports armlaws.lab"),
+    ("armlaws.ident.planted", "from armlaws.ctrl.pd import PD\n", "ident imports armlaws.ctrl.pd"),
+])
+def test_the_hardware_layer_and_the_emulators_import_no_lab(tmp_path, monkeypatch, module, source, problem):
+    path = tmp_path / "planted.py"
+    path.write_text(source)
+    monkeypatch.setitem(MODULES, module, path)
+    _, problems = _graph()
+    assert any(problem in p and "planted.py" in p for p in problems), problems

@@ -1,6 +1,6 @@
 """The distribution installs one top-level name, ``armlaws``, and ships every sub-package.
 
-Each repository folder (``core/``, ``urdf/``, ``sim/``, ``ctrl/``, ``viz/``, ``lab/``) installs as
+Each repository folder (``core/``, ``urdf/``, ``sim/``, ``ctrl/``, ``viz/``, ``ident/``, ``hw/``, ``emu/``, ``lab/``) installs as
 ``armlaws.<folder>`` through ``package-dir``, and ``api/`` (the front door, lazy re-exports) as
 ``armlaws`` itself; sub-packages must be listed one by one in ``pyproject.toml`` (a non-editable
 install once shipped without ``armlaws.sim.perturbations``), so a folder with Python files that is
@@ -26,7 +26,7 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 ROOT = Path(__file__).resolve().parents[2]
-LAYERS = ("core", "urdf", "sim", "ctrl", "viz", "lab")
+LAYERS = ("core", "urdf", "sim", "ctrl", "viz", "ident", "hw", "emu", "lab")
 FRONT = "api"  # the folder that is the package armlaws itself
 SETUPTOOLS = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
 

@@ -30,9 +30,9 @@ from armlaws.sim.actuators.build import actuator
 from armlaws.sim.actuators.voltage_drive import torque_for_voltage, voltage_for_torque
 from armlaws.sim.loop import LoopSettings, simulate
 from armlaws.sim.perturbations import build_plant
-from armlaws.sim.perturbations.actuation_delay import ActuationDelay
-from armlaws.sim.perturbations.counts import Counts, robot_counts
-from armlaws.sim.perturbations.measurement_delay import MeasurementDelay
+from armlaws.sim.sensing.actuation_delay import ActuationDelay
+from armlaws.sim.sensing.counts import Counts, robot_counts
+from armlaws.sim.sensing.measurement_delay import MeasurementDelay
 
 IDEAL = {"joint_limits": "off", "collisions": "off"}
 

@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 
 from armlaws.core.errors import ConfigError
-from armlaws.lab.device import runtime
-from armlaws.lab.device.calibration import Calibration
-from armlaws.lab.device.mk4 import MK4Device, motors_of, period_needed
-from armlaws.lab.device.mk4_emulator import MK4Emulator
-from armlaws.lab.device.process import DeviceProcess
-from armlaws.lab.device.pseudo_terminal import wire_time
+from armlaws.emu.mk4_emulator import MK4Emulator
+from armlaws.emu.process import DeviceProcess
+from armlaws.hw import runtime
+from armlaws.hw.calibration import Calibration
+from armlaws.hw.mk4 import MK4Device, motors_of, period_needed
+from armlaws.hw.realtime import wire_time
+from armlaws.hw.supervisor import Supervisor
 from armlaws.lab.device.setpoint import ReferenceSetpoints
-from armlaws.lab.device.supervisor import Supervisor
 from armlaws.lab.experiment import Experiment, build_reference
 
 

@@ -12,10 +12,10 @@ from hypothesis import strategies as st
 from armlaws.core.errors import ConfigError
 from armlaws.ctrl.computed_torque import FeedbackLinearization
 from armlaws.ctrl.laws import make
-from armlaws.lab.device import protocol
-from armlaws.lab.device.calibration import DEFAULT_COUNTS_PER_RAD, Calibration
-from armlaws.lab.device.supervisor import LimitViolation, Supervisor, SupervisorSettings
-from armlaws.sim.perturbations.counts import counts_per_rad_of
+from armlaws.hw import protocol
+from armlaws.hw.calibration import DEFAULT_COUNTS_PER_RAD, Calibration
+from armlaws.hw.supervisor import LimitViolation, Supervisor, SupervisorSettings
+from armlaws.sim.sensing.counts import counts_per_rad_of
 
 
 def test_crc_is_ccitt_false():
@@ -173,7 +173,8 @@ def test_supervisor_stops_on_state_outside_the_margin_and_on_a_jump(ed7220c):
 
 
 def test_the_twin_refuses_a_non_finite_command_as_malformed():
-    from armlaws.lab.device.twin import TwinSettings, twin_for
+    from armlaws.emu.twin import TwinSettings
+    from armlaws.lab.device.twin_of import twin_for
     from armlaws.lab.experiment import Experiment
 
     twin = twin_for(Experiment(duration=1.0), TwinSettings(priority=0))

@@ -21,15 +21,16 @@ import numpy as np
 import psutil
 import pytest
 
+from armlaws.emu.process import DeviceProcess
+from armlaws.emu.twin import TwinSettings, delays_of_log
+from armlaws.hw import runtime
+from armlaws.hw.calibration import Calibration
+from armlaws.hw.serial_device import SerialDevice
+from armlaws.hw.supervisor import Supervisor
 from armlaws.lab.cli.app import main
-from armlaws.lab.device import runtime
-from armlaws.lab.device.calibration import Calibration
 from armlaws.lab.device.law import controller_for
-from armlaws.lab.device.process import DeviceProcess
-from armlaws.lab.device.serial_device import SerialDevice
 from armlaws.lab.device.simulated import as_sensed, figures_through
-from armlaws.lab.device.supervisor import Supervisor
-from armlaws.lab.device.twin import TwinSettings, delays_of_log, twin_for
+from armlaws.lab.device.twin_of import twin_for
 from armlaws.lab.experiment import Experiment, build_controller, build_reference, joint_metrics, load_robot
 from armlaws.lab.experiment import run as simulate_experiment
 from armlaws.sim.loop import LoopSettings

@@ -1,4 +1,4 @@
-"""Identification (armlaws.sim.identification): the regressor against RNEA, exact recovery from
+"""Identification (armlaws.ident): the regressor against RNEA, exact recovery from
 exact data, a pendulum's closed form, the parameter file, and every refusal in one line."""
 
 from __future__ import annotations
@@ -8,14 +8,14 @@ import pinocchio as pin
 import pytest
 
 from armlaws.core.errors import ConfigError
+from armlaws.ident import filtering, parameters_file
+from armlaws.ident.base import base_parameters, random_states
+from armlaws.ident.errors import FitDiverged, NotIdentifiable
+from armlaws.ident.filtering import FilterSettings
+from armlaws.ident.fit import FitSettings, consistent, fit
+from armlaws.ident.regressor import stacked, standard_parameters
+from armlaws.ident.workflow import identify
 from armlaws.lab.cli.app import main
-from armlaws.sim.identification import filtering, parameters_file
-from armlaws.sim.identification.base import base_parameters, random_states
-from armlaws.sim.identification.errors import FitDiverged, NotIdentifiable
-from armlaws.sim.identification.filtering import FilterSettings
-from armlaws.sim.identification.fit import FitSettings, consistent, fit
-from armlaws.sim.identification.regressor import stacked, standard_parameters
-from armlaws.sim.identification.workflow import identify
 from armlaws.sim.model.catalogue import BUNDLED
 from armlaws.sim.model.resolve import resolve
 from armlaws.sim.model.robot import Robot
@@ -322,8 +322,8 @@ def test_excitation_starts_at_rest_and_its_rates_are_its_derivatives():
 
 @pytest.mark.parametrize("name", ["ed7220c_excitation.toml", "ed7220c_validation.toml"])
 def test_shipped_excitations_keep_the_limits_and_touch_nothing(name):
+    from armlaws.ident.excitation import ExcitationSettings, constraint_values
     from armlaws.lab.studies.identification import true_arm
-    from armlaws.sim.identification.excitation import ExcitationSettings, constraint_values
     from armlaws.sim.model.collision import CollisionModel
 
     estimated = true_arm()[0]
@@ -335,7 +335,7 @@ def test_shipped_excitations_keep_the_limits_and_touch_nothing(name):
 
 
 def test_excitation_design_improves_the_condition_inside_the_limits():
-    from armlaws.sim.identification.excitation import ExcitationSettings, constraint_values, design
+    from armlaws.ident.excitation import ExcitationSettings, constraint_values, design
 
     robot = Robot.from_urdf()
     settings = ExcitationSettings(iterations=3, samples=30, collision_samples=50)
@@ -393,8 +393,8 @@ def test_the_study_meets_the_targets(tmp_path):
 def test_voltage_log_recovers_the_motor_gains():
     """u = tau / K + k_e N q' (a drive without current loop): with the waist's K known, the other
     joints' K and the base parameters (viscous: friction plus back-EMF damping) from exact data."""
+    from armlaws.ident.voltage import fit_voltage
     from armlaws.sim.actuators.build import actuator
-    from armlaws.sim.identification.voltage import fit_voltage
 
     robot = Robot.from_urdf()
     motors = actuator("robot", robot, 0.001).motors
@@ -432,7 +432,7 @@ def test_cli_identifies_a_voltage_log(tmp_path, exact_log):
 
 
 def test_a_log_in_encoder_counts(tmp_path, exact_log):
-    from armlaws.sim.identification.log import read_log
+    from armlaws.ident.log import read_log
 
     robot, t, q, tau = exact_log
     cpr = np.array([2759.0, 2087.0, 2521.0, 1090.0])  # [counts/rad]

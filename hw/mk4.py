@@ -21,9 +21,9 @@ import numpy as np
 import serial
 
 from armlaws.core.errors import ConfigError
-from armlaws.lab.device.device import Command, Device, DeviceError, Sample
-from armlaws.lab.device.pseudo_terminal import wire_time
-from armlaws.lab.device.serial_device import close_port
+from armlaws.hw.device import Command, Device, DeviceError, Sample
+from armlaws.hw.realtime import wire_time
+from armlaws.hw.serial_device import close_port
 
 BAUD = 9600
 MOTORS = {"waist": "F", "shoulder": "E", "elbow": "D", "wrist_pitch": "C", "wrist_roll": "B"}

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from armlaws.sim.identification import filtering
-from armlaws.sim.identification.filtering import FilterSettings
-from armlaws.sim.identification.fit import Fit, FitSettings, check_motion, fit
-from armlaws.sim.identification.regressor import RegressorSettings, check_model
-from armlaws.sim.identification.voltage import VoltageFit, fit_voltage
+from armlaws.ident import filtering
+from armlaws.ident.filtering import FilterSettings
+from armlaws.ident.fit import Fit, FitSettings, check_motion, fit
+from armlaws.ident.regressor import RegressorSettings, check_model
+from armlaws.ident.voltage import VoltageFit, fit_voltage
 
 
 def identify(robot, t, q, tau, filter_settings: FilterSettings | None = None, fit_settings: FitSettings | None = None,
@@ -48,7 +48,7 @@ def identify_voltage(robot, t, q, u, gain_reference: float, reference_joint: int
                      filter_settings: FilterSettings | None = None, fit_settings: FitSettings | None = None,
                      regressor_settings: RegressorSettings | None = None) -> VoltageFit:
     """``identify`` for a voltage log: u [V] (n, nv) commanded, ``gain_reference`` [N m/V] the K of
-    ``reference_joint`` (``armlaws.sim.identification.voltage``)."""
+    ``reference_joint`` (``armlaws.ident.voltage``)."""
     filter_settings = FilterSettings() if filter_settings is None else filter_settings
     fit_settings = FitSettings() if fit_settings is None else fit_settings
     regressor_settings = RegressorSettings() if regressor_settings is None else regressor_settings

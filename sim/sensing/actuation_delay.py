@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from armlaws.core.fields import NONNEGATIVE, Number, Settings, require, setting
-from armlaws.sim.perturbations.perturbation import Perturbation, PlantEffect
+from armlaws.sim.plant_effect import Perturbation, PlantEffect
 
 TIME_TOLERANCE = 1e-9  # [s] physics-step times closer than this count as equal
 

@@ -1,8 +1,8 @@
 """The device end of an emulated serial line: a pseudo-terminal, its line timing, its event loop.
 
-The twin (``armlaws.lab.device.twin``) and the ED-MK4 emulator
-(``armlaws.lab.device.mk4_emulator``) are each a device behind a pseudo-terminal
-(``armlaws.lab.device.pseudo_terminal``) that answers what arrives, in real time on the
+The twin (``armlaws.emu.twin``) and the ED-MK4 emulator
+(``armlaws.emu.mk4_emulator``) are each a device behind a pseudo-terminal
+(``armlaws.emu.pseudo_terminal``) that answers what arrives, in real time on the
 monotonic clock. ``EmulatedPort`` is what they share:
 
 - the line out: ``queue(data, at)`` releases bytes once the line is free after ``at`` [s] and
@@ -25,8 +25,8 @@ import os
 import select
 import time
 
-from armlaws.lab.device.pseudo_terminal import open_pair, wire_time
-from armlaws.lab.device.realtime import raise_priority
+from armlaws.emu.pseudo_terminal import open_pair
+from armlaws.hw.realtime import raise_priority, wire_time
 
 IDLE_COLLECT = 1.0  # [s] between garbage collections while the device is idle
 

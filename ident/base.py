@@ -1,6 +1,6 @@
 """Base parameters: the combinations of the standard parameters that the joint torques determine.
 
-Many columns of the stacked regressor W (``armlaws.sim.identification.regressor``) are zero (the
+Many columns of the stacked regressor W (``armlaws.ident.regressor``) are zero (the
 mass of a body turning about a vertical axis) or combinations of others (a link's mass and the
 first moment of the next), so phi itself is not identifiable; its base parameters are. A QR
 decomposition with column pivoting of W over random states, ``W P = Q R``, ranks the columns:
@@ -11,7 +11,7 @@ the first r (|R_ii| above ``tolerance`` |R_00|) are independent, and the others 
 so ``W phi = W_1 phi_b`` with the base parameters ``phi_b = phi_1 + beta phi_2 = K phi``. The
 structure holds at every state (it follows from the kinematics, not from the samples), so it is
 computed once from seeded random states inside the joint limits; a log then identifies phi_b
-only if its own W_1 has full column rank (``armlaws.sim.identification.fit``).
+only if its own W_1 has full column rank (``armlaws.ident.fit``).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from armlaws.sim.identification.regressor import parameter_names, stacked, unit_of
+from armlaws.ident.regressor import parameter_names, stacked, unit_of
 
 RANK_TOLERANCE = 1e-9  # [1] |R_ii| / |R_00| below which a column is dependent (estimate: 1e6 x eps x p)
 COEFFICIENT_ROUNDING = 1e-10  # [1] beta entries below this, relative to the largest, are structural zeros

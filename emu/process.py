@@ -18,7 +18,7 @@ import signal
 
 from armlaws.core import orphans
 from armlaws.core.errors import ArmlawsError, ConfigError
-from armlaws.lab.device.device import DeviceError
+from armlaws.hw.device import DeviceError
 
 START_TIMEOUT = 60.0  # [s] for a child to build its device and open its port
 

@@ -20,9 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from armlaws.core.errors import ConfigError
-from armlaws.sim.identification.base import base_parameters
-from armlaws.sim.identification.errors import FitDiverged, NotIdentifiable
-from armlaws.sim.identification.fit import (
+from armlaws.ident.base import base_parameters
+from armlaws.ident.errors import FitDiverged, NotIdentifiable
+from armlaws.ident.fit import (
     Fit,
     FitSettings,
     _check_data,
@@ -31,7 +31,7 @@ from armlaws.sim.identification.fit import (
     consistent,
     torque_nrmse,
 )
-from armlaws.sim.identification.regressor import joint_of_row, stacked, standard_parameters, voltage_system
+from armlaws.ident.regressor import joint_of_row, stacked, standard_parameters, voltage_system
 
 
 @dataclass

@@ -1,5 +1,5 @@
-"""A device behind a serial port speaking ``armlaws.lab.device.protocol``: a microcontroller
-bridge to the motor drives, or the twin (``armlaws.lab.device.twin``) on a pseudo-terminal.
+"""A device behind a serial port speaking ``armlaws.hw.protocol``: a microcontroller
+bridge to the motor drives, or the twin (``armlaws.emu.twin``) on a pseudo-terminal.
 
 Per period the runtime calls ``read`` (a REQUEST, then waiting for its STATE) and ``write`` (a
 COMMAND). A reply that does not come within half of ``timeout`` (0.75 of the period), or comes
@@ -16,8 +16,8 @@ import time
 import numpy as np
 import serial
 
-from armlaws.lab.device import protocol
-from armlaws.lab.device.device import Command, Device, DeviceError, Sample
+from armlaws.hw import protocol
+from armlaws.hw.device import Command, Device, DeviceError, Sample
 
 
 def close_port(port) -> None:

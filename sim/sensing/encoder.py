@@ -14,7 +14,7 @@ import numpy as np
 
 from armlaws.core.errors import ConfigError
 from armlaws.core.fields import NONNEGATIVE, Number, PerJoint, Settings, per_joint, require, setting
-from armlaws.sim.perturbations.perturbation import Perturbation, PlantEffect, Scenario
+from armlaws.sim.plant_effect import Perturbation, PlantEffect, Scenario
 
 
 class Encoder(Perturbation):

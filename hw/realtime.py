@@ -1,4 +1,5 @@
-"""A real-time scheduling class for the loop's process, when the system grants it.
+"""Real-time helpers: a line's byte times, sleep-then-spin to a deadline, and a real-time
+scheduling class for the loop's process when the system grants it.
 
 ``SCHED_FIFO`` (Linux, man 7 sched) lets a ready process run before every normal one, so on a
 loaded machine the runtime and the twin are not left waiting behind other work for tens of
@@ -10,6 +11,7 @@ normal scheduler, and the log says so.
 from __future__ import annotations
 
 import os
+import time
 
 
 def raise_priority(priority: int) -> tuple:
@@ -32,3 +34,17 @@ def raise_priority(priority: int) -> tuple:
             pass
 
     return f"SCHED_FIFO {priority}", restore
+
+
+def wire_time(n_bytes: int, baud: float) -> float:
+    """[s] ``n_bytes`` take on a serial line at ``baud`` bit/s (8N1: 10 bits a byte)."""
+    return 10.0 * n_bytes / baud
+
+
+def sleep_until(deadline: float, spin: float = 0.0) -> None:
+    """Sleep until ``time.monotonic()`` reaches ``deadline`` [s]; the last ``spin`` [s] busy-wait."""
+    now = time.monotonic()
+    if deadline - now > spin:
+        time.sleep(deadline - now - spin)
+    while time.monotonic() < deadline:
+        pass

@@ -34,10 +34,9 @@ from armlaws.core.caps import check_samples
 from armlaws.core.errors import ArmlawsError, ConfigError
 from armlaws.core.fields import Integer, Number, Settings, setting
 from armlaws.ctrl.estimators.registry import make as make_estimator
-from armlaws.lab.device.device import DeviceError
-from armlaws.lab.device.pseudo_terminal import sleep_until
-from armlaws.lab.device.realtime import raise_priority
-from armlaws.lab.device.supervisor import DeadlineBudget, LimitViolation
+from armlaws.hw.device import DeviceError
+from armlaws.hw.realtime import raise_priority, sleep_until
+from armlaws.hw.supervisor import DeadlineBudget, LimitViolation
 from armlaws.sim.trajectory import Trajectory
 
 EXIT_DONE, EXIT_BAD_INPUT, EXIT_LIMIT, EXIT_DEVICE, EXIT_DEADLINE = 0, 2, 4, 5, 6
@@ -146,7 +145,7 @@ def run(device, controller, reference, duration: float, period: float, superviso
 
     Parameters
     ----------
-    device : armlaws.lab.device.device.Device
+    device : armlaws.hw.device.Device
         Connected here, closed before returning.
     controller : object
         ``reset(q0, v0)``, ``update(t, q, v, q_ref) -> u_c`` and, for ``kind="torque"``,
@@ -154,8 +153,8 @@ def run(device, controller, reference, duration: float, period: float, superviso
         ``kind="position"`` ``u_c`` [rad] is the set-point.
     reference : armlaws.sim.references.base.Reference
         Sampled at the control instants from the device's first reading.
-    supervisor : armlaws.lab.device.supervisor.Supervisor
-    calibration : armlaws.lab.device.calibration.Calibration
+    supervisor : armlaws.hw.supervisor.Supervisor
+    calibration : armlaws.hw.calibration.Calibration
     estimator : armlaws.ctrl.estimators.estimator.Estimator, optional
         ``reset(q0)``, ``update(t, q_meas, u_prev) -> (q_hat, v_hat)``; default: the backward
         difference at the calibration's resolution.

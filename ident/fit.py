@@ -2,7 +2,7 @@
 
 1. **Checks** before any solve, each a one-line ``NotIdentifiable``: every joint moved (its range
    in the log at least ``min_motion``), the log has at least ``rows_per_parameter`` equations per
-   base parameter, and the log's own W_1 (``armlaws.sim.identification.base``) has full column
+   base parameter, and the log's own W_1 (``armlaws.ident.base``) has full column
    rank (else the base parameters the motion does not excite are named).
 2. **Weighted least squares** (Gautier's): an ordinary least-squares pass gives each joint's
    residual standard deviation sigma_j [N m]; the rows of joint j are then weighted by 1/sigma_j,
@@ -37,9 +37,9 @@ import scipy.optimize
 
 from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Boolean, Integer, Number, OneOf, Settings, setting
-from armlaws.sim.identification.base import BaseParameters, base_parameters
-from armlaws.sim.identification.errors import FitDiverged, NotIdentifiable
-from armlaws.sim.identification.regressor import joint_of_row, stacked, standard_parameters
+from armlaws.ident.base import BaseParameters, base_parameters
+from armlaws.ident.errors import FitDiverged, NotIdentifiable
+from armlaws.ident.regressor import joint_of_row, stacked, standard_parameters
 
 WEIGHTINGS = ("joint", "none")
 RANK_TOLERANCE = 1e-8  # [1] singular value ratio of the log's column-scaled W_1 below which it is rank deficient
@@ -298,7 +298,7 @@ def fit(model, joint_names, q, v, a, tau, settings: FitSettings = FitSettings(),
         The model whose structure is identified (its inertias are the prior, unless ``prior``).
     joint_names : list of str
     q, v, a, tau : array, shape (n, nv)
-        [rad], [rad/s], [rad/s^2], [N m] per sample (``armlaws.sim.identification.filtering``).
+        [rad], [rad/s], [rad/s^2], [N m] per sample (``armlaws.ident.filtering``).
     settings : FitSettings
     coulomb_speed : float
         [rad/s] v_s of the Coulomb column.

@@ -11,7 +11,6 @@ itself: then the master never reads end-of-file while the host closes and reopen
 from __future__ import annotations
 
 import os
-import time
 import tty
 
 
@@ -22,17 +21,3 @@ def open_pair() -> tuple:
     tty.setraw(slave)
     os.set_blocking(master, False)
     return master, slave, os.ttyname(slave)
-
-
-def wire_time(n_bytes: int, baud: float) -> float:
-    """[s] ``n_bytes`` take on a serial line at ``baud`` bit/s (8N1: 10 bits a byte)."""
-    return 10.0 * n_bytes / baud
-
-
-def sleep_until(deadline: float, spin: float = 0.0) -> None:
-    """Sleep until ``time.monotonic()`` reaches ``deadline`` [s]; the last ``spin`` [s] busy-wait."""
-    now = time.monotonic()
-    if deadline - now > spin:
-        time.sleep(deadline - now - spin)
-    while time.monotonic() < deadline:
-        pass

@@ -9,7 +9,7 @@ with a header holding, per joint of the model,
   ``voltage_<j>`` [V] (a voltage/duty command, identified in voltage space).
 
 The logged velocity is not used: an encoder gives none, so q' and q'' come from q
-(``armlaws.sim.identification.filtering``). Every defect is one line (``NotIdentifiable``): a
+(``armlaws.ident.filtering``). Every defect is one line (``NotIdentifiable``): a
 folder without ``trajectory.csv``, a column missing or not a number, a non-finite value.
 """
 
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armlaws.sim.identification.errors import NotIdentifiable
+from armlaws.ident.errors import NotIdentifiable
 
 MAX_LOG_BYTES = 2_000_000_000  # [B] 2 GB: far above any run's log, below what would exhaust memory
 

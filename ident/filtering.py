@@ -27,7 +27,7 @@ import scipy.signal
 
 from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Boolean, Integer, Number, OneOf, Settings, setting
-from armlaws.sim.identification.errors import NotIdentifiable
+from armlaws.ident.errors import NotIdentifiable
 
 METHODS = ("butterworth", "savgol")
 UNIFORM_TOLERANCE = 1e-6  # [1] relative spread of the sample interval that still counts as uniform

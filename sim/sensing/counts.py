@@ -32,7 +32,7 @@ from armlaws.core.fields import (
     setting,
 )
 from armlaws.core.io.toml_file import read_toml
-from armlaws.sim.perturbations.perturbation import Perturbation, PlantEffect
+from armlaws.sim.plant_effect import Perturbation, PlantEffect
 
 
 class Counts(Perturbation):

@@ -1,15 +1,15 @@
 """The twin: a software ED7220C behind the wire protocol, on a pseudo-terminal, in real time.
 
 The twin is a device as the runtime sees it: a process of its own that holds the master end of
-a pseudo-terminal pair (``armlaws.lab.device.emulated_port``: the line's timing and the event
+a pseudo-terminal pair (``armlaws.emu.emulated_port``: the line's timing and the event
 loop it shares with the ED-MK4 emulator) and speaks
-``armlaws.lab.device.protocol`` on it, so the runtime reaches it through pyserial exactly as it
+``armlaws.hw.protocol`` on it, so the runtime reaches it through pyserial exactly as it
 would a microcontroller bridge on ``/dev/ttyUSB0``. Behind the protocol runs the physical-arm
 plant (``armlaws.sim.perturbations.build_plant``: joint stops, optional DC motors from the
 robot's parameter file, every plant perturbation) integrated by semi-implicit Euler in real time
 on the monotonic clock, in steps of at most ``physics_dt`` (an event, a request or a command
 taking effect, ends a step early, so a sample is the state at the instant the request arrived);
-positions leave it as encoder counts (``armlaws.lab.device.calibration``).
+positions leave it as encoder counts (``armlaws.hw.calibration``).
 
 What a real line and a real bridge add is settable: a transport delay each way and a random
 jitter on it, the line's baud rate (a frame takes 10 bits a byte on the wire, in each
@@ -43,13 +43,10 @@ import numpy as np
 
 from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Boolean, Integer, Number, Settings, setting
-from armlaws.lab import experiment, sensing
-from armlaws.lab.device import protocol
-from armlaws.lab.device.calibration import Calibration
-from armlaws.lab.device.emulated_port import EmulatedPort
-from armlaws.lab.device.pseudo_terminal import wire_time
-from armlaws.sim.actuators.build import actuator
-from armlaws.sim.perturbations import build_plant, scale_effort
+from armlaws.emu.emulated_port import EmulatedPort
+from armlaws.hw import protocol
+from armlaws.hw.calibration import Calibration
+from armlaws.hw.realtime import wire_time
 
 SHARE = Number(lo=0.0, hi=1.0)
 DELAYS = "{} COMMANDs acted, from the sample before each: p50 {:.0f} us, p99 {:.0f} us, max {:.0f} us"
@@ -308,22 +305,6 @@ class Twin(EmulatedPort):
 
     def summary(self) -> str:
         return ", ".join(f"{k}={v}" for k, v in self.counters.items())
-
-
-def twin_for(exp, settings: TwinSettings = TwinSettings(), calibration=None, log=None) -> Twin:
-    """The twin of experiment ``exp`` (``armlaws.lab.experiment.Experiment``): its robot, effort
-    scale, plant settings (``exp.plant``), actuators, start and command interface (``[sensing]
-    interface``: the kind of COMMAND it takes), as ``simulate`` would build them."""
-    robot = experiment.load_robot(exp.robot, exp.locked)
-    if np.any(np.asarray(exp.effort_scale, dtype=float) != 1.0):
-        robot = scale_effort(robot, exp.effort_scale)
-    motors = actuator(exp.actuators, robot, settings.physics_dt)
-    reference = experiment.build_reference(exp, robot)
-    q0, _ = experiment.start_of(exp, robot, reference)
-    plant = build_plant(robot, exp.plant, settings.physics_dt, q0,
-                        actuator=sensing.plant_input(exp, robot, motors, q0))
-    calibration = calibration or Calibration.of_robot(robot)
-    return Twin(plant, q0, calibration, settings, log, kind=exp.sensing.interface)
 
 
 def delays_of_log(path) -> dict:

@@ -4,8 +4,8 @@ As ros2_control's ``SystemInterface`` (configure, activate, read, write, deactiv
 is driven through ``connect`` -> ``enable`` -> (``read`` -> ``write``)* -> ``disable`` ->
 ``close``. Each device declares the command kinds it takes (``kinds``) and the shortest control
 period it sustains (``min_period``); the runtime refuses, in one line, a law it cannot serve
-(``check_serves``). The twin (``armlaws.lab.device.twin``), a microcontroller bridge
-(``armlaws.lab.device.serial_device``) and the ED-MK4 (``armlaws.lab.device.mk4``) all
+(``check_serves``). The twin (``armlaws.emu.twin``), a microcontroller bridge
+(``armlaws.hw.serial_device``) and the ED-MK4 (``armlaws.hw.mk4``) all
 implement it, so the runtime and its tests do not know which one they drive.
 
 Command kinds (the sensing issue's):
@@ -53,7 +53,7 @@ class Sample:
     counts : numpy.ndarray
         Encoder counts per joint, shape (nv,), integers.
     status : int
-        Status flags (``armlaws.lab.device.protocol`` bits).
+        Status flags (``armlaws.hw.protocol`` bits).
     fresh : bool
         False when no new reading arrived this period (a dropped or corrupted frame): ``counts``
         are then the last good ones.

@@ -26,7 +26,7 @@ import numpy as np
 from armlaws.core.errors import ConfigError, JointNotFound
 from armlaws.core.fields import Integer, Number, Settings, build, check_keys, setting
 from armlaws.core.io.toml_file import read_toml
-from armlaws.sim.perturbations.counts import robot_counts
+from armlaws.sim.sensing.counts import robot_counts
 
 DEFAULT_COUNTS_PER_RAD = 2758.6  # [counts/rad] the ED7220C base's estimate (urdf/ed7220c.toml [encoders])
 MAX_FILE_BYTES = 1 << 20  # a calibration file is a few lines: anything larger is refused unread

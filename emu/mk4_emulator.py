@@ -1,4 +1,4 @@
-"""An ED-MK4 on a pseudo-terminal, for tests: the command set of ``armlaws.lab.device.mk4``.
+"""An ED-MK4 on a pseudo-terminal, for tests: the command set of ``armlaws.hw.mk4``.
 
 Each motor moves at a constant speed (``speed`` [counts/s]) towards its target once ``mc``
 starts the move (a new ``mc`` retargets a moving motor); ``pa`` answers its position rounded to
@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from armlaws.lab.device.emulated_port import EmulatedPort
-from armlaws.lab.device.mk4 import BAUD
-from armlaws.lab.device.pseudo_terminal import wire_time
+from armlaws.emu.emulated_port import EmulatedPort
+from armlaws.hw.mk4 import BAUD
+from armlaws.hw.realtime import wire_time
 
 MOTOR_LETTERS = "BCDEF"
 

@@ -27,8 +27,8 @@ import numpy as np
 
 from armlaws.core.errors import ArmlawsError
 from armlaws.core.fields import Integer, Number, Settings, setting
-from armlaws.lab.device import protocol
-from armlaws.lab.device.device import Command, DeviceError
+from armlaws.hw import protocol
+from armlaws.hw.device import Command, DeviceError
 
 
 class LimitViolation(ArmlawsError, RuntimeError):
@@ -77,7 +77,7 @@ class Supervisor:
     settings : SupervisorSettings
     command_limit : array, shape (nv,), optional
         |command| bound for torque or voltage; default: the robot's effort limits [N m].
-    calibration : armlaws.lab.device.calibration.Calibration, optional
+    calibration : armlaws.hw.calibration.Calibration, optional
         Needed for position set-points (sent in counts).
     """
 

@@ -30,9 +30,9 @@ import scipy.optimize
 from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Boolean, Integer, Number, Settings, setting
 from armlaws.core.io.atomic import write_text
-from armlaws.sim.identification.base import BaseParameters, base_parameters
-from armlaws.sim.identification.parameters_file import _value
-from armlaws.sim.identification.regressor import RegressorSettings, stacked
+from armlaws.ident.base import BaseParameters, base_parameters
+from armlaws.ident.parameters_file import _value
+from armlaws.ident.regressor import RegressorSettings, stacked
 from armlaws.sim.model.collision import CollisionModel
 from armlaws.sim.references.excitation import FourierExcitation
 
@@ -192,7 +192,7 @@ def design(robot, settings: ExcitationSettings | None = None, regressor_settings
 def write(design_: Design, path, robot_name: str) -> Path:
     """The excitation file of a design (``armlaws.sim.references.excitation``), written atomically."""
     table = design_.reference.to_table()
-    lines = ["# Excitation trajectory for identification (armlaws.sim.identification.excitation).",
+    lines = ["# Excitation trajectory for identification (armlaws.ident.excitation).",
              "# Follow it with: reference = \"excitation\", task = \"<this file>\" in an experiment file.",
              "# base_frequency [Hz], q_start [rad], sine and cosine coefficients [rad/s] per joint and harmonic.",
              "[excitation]", f"robot = {_value(robot_name)}"]

@@ -32,7 +32,7 @@ from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Number, Sequence, SettingError
 from armlaws.core.io.atomic import write_text
 from armlaws.core.io.toml_file import read_toml
-from armlaws.sim.identification.errors import FitDiverged
+from armlaws.ident.errors import FitDiverged
 
 POSITIVE = Number(lo=0.0, lo_open=True)
 NONNEGATIVE = Number(lo=0.0)
@@ -97,7 +97,7 @@ class IdentifiedParameters:
 
 
 def from_standard(phi, joint_names, robot: str, source: str, coulomb_speed: float, extra=None):
-    """IdentifiedParameters of standard parameters phi (``armlaws.sim.identification.regressor`` order)."""
+    """IdentifiedParameters of standard parameters phi (``armlaws.ident.regressor`` order)."""
     phi = np.asarray(phi, float)
     nv = len(joint_names)
     if phi.shape != (13 * nv,) or not np.all(np.isfinite(phi)):

@@ -13,7 +13,7 @@ from collections import deque
 from dataclasses import dataclass
 
 from armlaws.core.fields import NONNEGATIVE, Number, Settings, require, setting
-from armlaws.sim.perturbations.perturbation import Perturbation, PlantEffect
+from armlaws.sim.plant_effect import Perturbation, PlantEffect
 
 TIME_TOLERANCE = 1e-9  # [s] sample times closer than this count as equal (t is k * T in floating point)
 

@@ -1,0 +1,29 @@
+"""The twin of an experiment: its robot, plant and command interface built as ``simulate`` builds
+them, behind the wire protocol (``armlaws.emu.twin.Twin``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from armlaws.emu.twin import Twin, TwinSettings
+from armlaws.hw.calibration import Calibration
+from armlaws.lab import experiment, sensing
+from armlaws.sim.actuators.build import actuator
+from armlaws.sim.perturbations import build_plant, scale_effort
+
+
+def twin_for(exp, settings: TwinSettings | None = None, calibration=None, log=None) -> Twin:
+    """The twin of experiment ``exp`` (``armlaws.lab.experiment.Experiment``): its robot, effort
+    scale, plant settings (``exp.plant``), actuators, start and command interface (``[sensing]
+    interface``: the kind of COMMAND it takes), as ``simulate`` would build them (``settings`` default: ``TwinSettings()``)."""
+    settings = settings or TwinSettings()
+    robot = experiment.load_robot(exp.robot, exp.locked)
+    if np.any(np.asarray(exp.effort_scale, dtype=float) != 1.0):
+        robot = scale_effort(robot, exp.effort_scale)
+    motors = actuator(exp.actuators, robot, settings.physics_dt)
+    reference = experiment.build_reference(exp, robot)
+    q0, _ = experiment.start_of(exp, robot, reference)
+    plant = build_plant(robot, exp.plant, settings.physics_dt, q0,
+                        actuator=sensing.plant_input(exp, robot, motors, q0))
+    calibration = calibration or Calibration.of_robot(robot)
+    return Twin(plant, q0, calibration, settings, log, kind=exp.sensing.interface)
