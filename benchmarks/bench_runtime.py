@@ -42,7 +42,7 @@ from armlaws.hw.serial_device import SerialDevice
 from armlaws.hw.supervisor import Supervisor, SupervisorSettings
 from armlaws.lab.device.simulated import as_sensed, figures_through
 from armlaws.lab.device.twin_of import twin_for
-from armlaws.lab.experiment import Experiment, build_controller, build_reference, joint_metrics, load_robot
+from armlaws.lab.experiment import Experiment, build_reference, controller_stack, joint_metrics, load_robot
 from armlaws.lab.experiment import run as simulate
 from armlaws.lab.studies.paper import DEFINITIONS
 from armlaws.sim.loop import LoopSettings
@@ -60,13 +60,15 @@ def experiment(amplitude: float, duration: float, period: float) -> Experiment:
 def on_twin(exp: Experiment, log: Path, baud: int = 1_000_000):
     robot = load_robot()
     reference = build_reference(exp, robot)
-    controller = build_controller(exp, robot.copy(), reference)
+    calibration = Calibration.of_robot(robot)
+    sensor = (1.0 / calibration.resolution(), "backward-difference")  # the device's encoders, as `armlaws run`
+    stack = controller_stack(exp, robot, reference, None, sensor=sensor)
     period = exp.loop.control_period
     twin = DeviceProcess(lambda: twin_for(exp, TwinSettings(baud=baud), log=log))
     supervisor = Supervisor(robot, "torque", period, SupervisorSettings())
     try:
-        run = runtime.run(SerialDevice(twin.port, robot.nv, baud), controller, reference, exp.duration, period,
-                          supervisor, Calibration.of_robot(robot))
+        run = runtime.run(SerialDevice(twin.port, robot.nv, baud), stack, reference, exp.duration, period,
+                          supervisor, calibration)
     finally:
         twin.stop()
     return run, joint_metrics(run.trajectory, reference, robot.limits.effort)

@@ -43,6 +43,7 @@ import numpy as np
 
 from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Boolean, Integer, Number, Settings, setting
+from armlaws.ctrl.commands.registry import kind as command_kind
 from armlaws.emu.emulated_port import EmulatedPort
 from armlaws.hw import protocol
 from armlaws.hw.calibration import Calibration
@@ -93,7 +94,7 @@ class Twin(EmulatedPort):
     log : str or Path, optional
         The twin's log file (default: none).
     kind : str
-        The COMMAND kind it takes (``protocol.KIND_CODES``), what its plant's input is: ``torque``
+        The COMMAND kind it takes (``COMMAND_KINDS``: its wire code), what its plant's input is: ``torque``
         (torque sources or the motors' torque envelope), ``voltage`` (the motors driven by a
         voltage: ``armlaws.sim.actuators.voltage_drive``), ``position`` (set-points in counts to
         the arm's own servo: ``armlaws.sim.actuators.position_servo``).
@@ -103,7 +104,8 @@ class Twin(EmulatedPort):
                  kind: str = "torque"):
         super().__init__(settings.baud, log, priority=settings.priority)
         self.plant, self.settings, self.calibration = plant, settings, calibration
-        self.kind, self.kind_code = kind, protocol.KIND_CODES[kind]
+        self.kind, self._kind = kind, command_kind(kind)
+        self.kind_code = self._kind.wire_code
         self.q = np.array(q0, dtype=float)
         self.v = np.zeros_like(self.q)
         self.nv = self.q.size
@@ -215,8 +217,7 @@ class Twin(EmulatedPort):
                     return
                 if not np.all(np.isfinite(values)):  # a host that sends NaN gets it refused, as malformed
                     raise ValueError("non-finite values")
-                if self.kind == "position":
-                    values = self.calibration.to_q(values)  # counts -> the servo's set-point [rad]
+                values = self._kind.from_wire(values, self.calibration)  # e.g. counts -> a set-point [rad]
                 self.counters["commands"] += 1
                 if self.enabled:
                     self.last_command = now

@@ -8,27 +8,28 @@ period it sustains (``min_period``); the runtime refuses, in one line, a law it 
 (``armlaws.hw.serial_device``) and the ED-MK4 (``armlaws.hw.mk4``) all
 implement it, so the runtime and its tests do not know which one they drive.
 
-Command kinds (the sensing issue's):
+The command kinds (torque [N m], voltage [V], position set-points [counts]) are the registry
+``armlaws.ctrl.commands.registry.COMMAND_KINDS``: each carries its unit, wire code and safe action.
 
-- ``torque``: joint torques [N m], eq. (10)'s output;
-- ``voltage``: motor voltages [V] (the law's torque through an inverse DC-motor model);
-- ``position``: joint position set-points [counts] for the device's own position servo.
+The lifecycle is tracked as ros2_control's is (``state``): ``unconfigured`` until ``connect``,
+``inactive`` (connected, outputs off), ``active`` (enabled), ``finalized`` after ``close``, and
+``error`` when a lifecycle call raised ``DeviceError``.
 """
 
 from __future__ import annotations
 
+import functools
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
 
 from armlaws.core.errors import ArmlawsError, ConfigError
+from armlaws.ctrl.commands.registry import kind as command_kind
 
-KINDS = ("torque", "voltage", "position")
-UNITS = {"torque": "N m", "voltage": "V", "position": "counts"}
-# what the device is told to do when the run stops, per command kind: zero torque or voltage
-# (outputs off), or hold the position it is at
-SAFE_ACTION = {"torque": "zero", "voltage": "zero", "position": "hold"}
+# lifecycle states (ros2_control's), and the state each lifecycle call leaves a device in
+UNCONFIGURED, INACTIVE, ACTIVE, FINALIZED, ERROR = "unconfigured", "inactive", "active", "finalized", "error"
+_TRANSITIONS = {"connect": INACTIVE, "enable": ACTIVE, "disable": INACTIVE, "close": FINALIZED}
 
 
 class DeviceError(ArmlawsError, RuntimeError):
@@ -68,7 +69,8 @@ class Sample:
 
 @dataclass(frozen=True)
 class Command:
-    """One command: ``values`` of ``kind`` (``KINDS``) per joint, shape (nv,), in ``UNITS[kind]``."""
+    """One command: ``values`` of the command kind named ``kind`` (``COMMAND_KINDS``) per joint,
+    shape (nv,), in that kind's ``wire_unit``."""
 
     kind: str
     values: np.ndarray
@@ -80,6 +82,13 @@ class Device(ABC):
     name = "device"
     kinds: tuple = ()  # command kinds it takes
     min_period: float = 0.0  # [s] the shortest control period it sustains
+    state = UNCONFIGURED  # the lifecycle state (module docstring)
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        for name, after in _TRANSITIONS.items():
+            if name in cls.__dict__:
+                setattr(cls, name, _tracked(cls.__dict__[name], after))
 
     @abstractmethod
     def connect(self) -> None:
@@ -123,8 +132,41 @@ class Device(ABC):
         return "run it on a device that takes them"
 
     def safe_command(self, kind: str, last_counts) -> Command:
-        """What is sent on a stop: zero torque or voltage, or the position it is at (``SAFE_ACTION``)."""
-        nv = len(last_counts)
-        if SAFE_ACTION[kind] == "hold":
-            return Command(kind, np.asarray(last_counts, dtype=float))
-        return Command(kind, np.zeros(nv))
+        """What is sent on a stop: zero torque or voltage, or the position it is at (the kind's
+        ``safe_values``)."""
+        return Command(kind, command_kind(kind).safe_values(last_counts))
+
+
+@dataclass(frozen=True)
+class DeviceKind:
+    """One kind of device, as its registry entry holds it (``armlaws.lab.device.registry.DEVICES``).
+
+    ``open(request) -> (device, stop, record)``: the device for ``request`` (its ``port``,
+    ``joint_names``, ``bridge_kinds`` and what an emulator needs), unconnected; ``stop()`` ends
+    what opening it started (a child process), and ``record`` is what the run's ``metrics.json``
+    says of it. ``probe(request)`` is the same device before anything is started, for the
+    checks made before a run (its command kinds, its shortest period).
+    """
+
+    name: str
+    open: object
+    probe: object
+    takes_port: bool = True  # ``--device NAME:PORT``; else ``--device NAME``
+    declares_kinds: bool = False  # the command kinds it takes are the user's (``--bridge-commands``)
+
+
+def _tracked(method, after: str):
+    """``method`` that leaves its device in state ``after``, or ``error`` when it raises DeviceError."""
+
+    @functools.wraps(method)
+    def call(self, *args, **kwargs):
+        try:
+            out = method(self, *args, **kwargs)
+        except DeviceError:
+            if self.state != FINALIZED:
+                self.state = ERROR
+            raise
+        self.state = after
+        return out
+
+    return call

@@ -21,7 +21,7 @@ import numpy as np
 import serial
 
 from armlaws.core.errors import ConfigError
-from armlaws.hw.device import Command, Device, DeviceError, Sample
+from armlaws.hw.device import Command, Device, DeviceError, DeviceKind, Sample
 from armlaws.hw.realtime import wire_time
 from armlaws.hw.serial_device import close_port
 
@@ -108,7 +108,7 @@ class MK4Device(Device):
         return self._ask("ss")
 
     def write(self, command: Command) -> None:
-        if command.kind != "position":
+        if command.kind not in self.kinds:
             raise DeviceError(f"{self.name}: {self.refusal(command.kind)}")
         for m, c in zip(self.motors, command.values, strict=True):
             self._send(f"pd,{m},{int(c)}")
@@ -127,3 +127,11 @@ class MK4Device(Device):
 
     def counters(self) -> dict:
         return {"lines_sent": self.lines}
+
+
+def _open(request):
+    names = request.joint_names
+    return MK4Device(request.port, len(names), motors_of(names)), lambda: None, {}
+
+
+MK4 = DeviceKind("mk4", open=_open, probe=lambda request: _open(request)[0])

@@ -57,9 +57,6 @@ WATCHDOG_PERIODS = 3  # [periods] without a valid COMMAND before the device turn
 STATE, COMMAND, REQUEST, ENABLE, DISABLE = 0x01, 0x02, 0x03, 0x04, 0x05
 TYPES = {STATE: "STATE", COMMAND: "COMMAND", REQUEST: "REQUEST", ENABLE: "ENABLE", DISABLE: "DISABLE"}
 
-# command kinds on the wire
-KIND_TORQUE, KIND_VOLTAGE, KIND_POSITION = 1, 2, 3
-KIND_CODES = {"torque": KIND_TORQUE, "voltage": KIND_VOLTAGE, "position": KIND_POSITION}
 
 # status bits
 ENABLED, WATCHDOG, AT_LIMIT, BAD_FRAME, KIND_REFUSED, FAULT = (1 << b for b in range(6))

@@ -4,13 +4,12 @@ Per period k, at the absolute deadline ``t_start + k T`` on the monotonic clock 
 spin the last ``spin`` seconds, so the wake-up is not left to the scheduler's timer slack):
 
 1. ``device.read()``: the encoder counts, to angles by the calibration;
-2. the estimator (``armlaws.ctrl.estimators``, the backward difference unless the run names
-   another), on the device's time stamps: ``q_hat``, ``v_hat``; the supervisor checks them;
-3. the law: ``u_c = update(t, q_hat, v_hat, q_ref)`` and, for a torque or voltage device, eq.
-   (10)'s torque (``FeedbackLinearization.torque_for``), turned into a voltage by the inverse
-   motor model for a voltage device (``armlaws.ctrl.commands.voltage``, as ``simulate
-   --command voltage`` does); a position device gets the set-point;
-4. the supervisor clips the command into the limits, then ``device.write()``.
+2. the controller stack (``armlaws.ctrl.stack.ControllerStack``, the one ``simulate`` steps):
+   its estimator on the device's time stamps gives ``q_hat``, ``v_hat`` (``estimate``; ``coast``
+   when no reading came), which the supervisor checks; its law gives ``u_c`` (``decide``), and
+   eq. (10) and the command kind turn it into what the device takes (``torque_for``): a torque,
+   a voltage through the inverse motor model, or a set-point, as ``simulate --command`` does;
+3. the supervisor clips the command into the limits, then ``device.write()``.
 
 Recorded per period: the wake-up lateness, the read, compute and write times, and whether the
 period's work ended after the next deadline (a missed deadline). The garbage collector is frozen
@@ -33,7 +32,7 @@ import numpy as np
 from armlaws.core.caps import check_samples
 from armlaws.core.errors import ArmlawsError, ConfigError
 from armlaws.core.fields import Integer, Number, Settings, setting
-from armlaws.ctrl.estimators.registry import make as make_estimator
+from armlaws.ctrl.commands.registry import kind as command_kind
 from armlaws.hw.device import DeviceError
 from armlaws.hw.realtime import raise_priority, sleep_until
 from armlaws.hw.supervisor import DeadlineBudget, LimitViolation
@@ -138,29 +137,23 @@ class _Signals:
         return False
 
 
-def run(device, controller, reference, duration: float, period: float, supervisor, calibration, *,
-        kind: str = "torque", estimator=None, command=None, settings: RuntimeSettings = RuntimeSettings(),
-        joint_names=None) -> DeviceRun:
+def run(device, stack, reference, duration: float, period: float, supervisor, calibration, *,
+        kind: str = "torque", settings: RuntimeSettings = RuntimeSettings(), joint_names=None) -> DeviceRun:
     """Run ``controller`` on ``device`` for ``duration`` [s] at ``period`` [s] (module docstring).
 
     Parameters
     ----------
     device : armlaws.hw.device.Device
         Connected here, closed before returning.
-    controller : object
-        ``reset(q0, v0)``, ``update(t, q, v, q_ref) -> u_c`` and, for ``kind="torque"``,
-        ``torque_for(q, v, u_c) -> tau`` (``ctrl.computed_torque.FeedbackLinearization``); for
-        ``kind="position"`` ``u_c`` [rad] is the set-point.
+    stack : armlaws.ctrl.stack.ControllerStack
+        The controller stack, with an estimator (a device reports counts) and the command kind
+        ``kind`` (built by ``armlaws.lab.sensing.controller_stack``, as ``simulate``'s is).
     reference : armlaws.sim.references.base.Reference
         Sampled at the control instants from the device's first reading.
     supervisor : armlaws.hw.supervisor.Supervisor
     calibration : armlaws.hw.calibration.Calibration
-    estimator : armlaws.ctrl.estimators.estimator.Estimator, optional
-        ``reset(q0)``, ``update(t, q_meas, u_prev) -> (q_hat, v_hat)``; default: the backward
-        difference at the calibration's resolution.
-    command : armlaws.ctrl.commands.command.Command, optional
-        ``command(q_hat, v_hat, u_c, tau)``: what is sent; required for ``kind="voltage"``
-        (``ctrl.commands.voltage.Voltage``); default: the torque, or u_c for set-points.
+    kind : str
+        The command kind (``COMMAND_KINDS``) the stack produces and the device is sent.
 
     Returns
     -------
@@ -169,20 +162,22 @@ def run(device, controller, reference, duration: float, period: float, superviso
         Only a device that cannot be connected raises (DeviceError).
     """
     n = check_samples(duration, period)
-    if kind == "voltage" and command is None:
-        raise ConfigError("a voltage run needs the inverse motor model (command=ctrl.commands.voltage.Voltage(motors))")
-    estimator = estimator or make_estimator("backward-difference", period, calibration.resolution())
+    if getattr(stack, "estimator", None) is None:
+        raise ConfigError("a run on a device needs a controller stack with an estimator: a device reports counts")
+    sent_kind = command_kind(kind)
+    made = None if stack.command is None else type(stack.command)
+    if made is not (None if sent_kind.sends_torque else sent_kind):
+        raise ConfigError(f"the controller stack makes {'torque' if made is None else made.name} commands, "
+                          f"the run sends {kind}")
     names = list(joint_names or calibration.joint_names)
     device.connect()
     try:
-        return _run(device, controller, reference, n, period, supervisor, calibration, kind, estimator,
-                    command, settings, names)
+        return _run(device, stack, reference, n, period, supervisor, calibration, sent_kind, settings, names)
     finally:
         device.close()
 
 
-def _run(device, controller, reference, n, period, supervisor, calibration, kind, estimator, command, settings,
-         names):
+def _run(device, stack, reference, n, period, supervisor, calibration, kind, settings, names):
     nv = len(names)
     first = device.read()
     q0 = calibration.to_q(first.counts)
@@ -192,14 +187,10 @@ def _run(device, controller, reference, n, period, supervisor, calibration, kind
     lateness, read_t, compute_t, write_t = (np.zeros(n) for _ in range(4))
     missed = np.zeros(n, dtype=bool)
     fresh = np.zeros(n, dtype=bool)  # a reading came this period
-    controller.reset(q0, np.zeros(nv))
-    estimator.reset(q0)
+    stack.reset(q0, np.zeros(nv))
     supervisor.reset()
-    u_prev = np.array(q0, dtype=float)
-    q_hat, v_hat = np.array(q0, dtype=float), np.zeros(nv)
     last_counts = np.asarray(first.counts)
     status, reason, k_done = EXIT_DONE, None, 0
-    torque = kind != "position"
     clock = time.monotonic
     spin = settings.spin
     wrap, last_dev = 0.0, None
@@ -233,21 +224,18 @@ def _run(device, controller, reference, n, period, supervisor, calibration, kind
                                               f"({sample.device_time:.6f} s): its clock does not run")
                         last_dev = sample.device_time
                         t_meas = sample.device_time + wrap
-                    q_hat, v_hat = estimator.update(t_meas, calibration.to_q(sample.counts), u_prev)
+                    q_hat, v_hat = stack.estimate(t_meas, calibration.to_q(sample.counts))
                 else:  # no reading this period: the estimate moves on at its last velocity
-                    q_hat = q_hat + period * v_hat
+                    q_hat, v_hat = stack.coast(period)
                 supervisor.state(t, q_hat, v_hat)
-                u = controller.update(t, q_hat, v_hat, q_ref[k])
-                tau = controller.torque_for(q_hat, v_hat, u) if torque else u
-                values = tau if command is None else command.command(q_hat, v_hat, u, tau)
-                sent = supervisor.command(t, values)
+                u = stack.decide(t, q_hat, v_hat, q_ref[k])
+                sent = supervisor.command(t, stack.torque_for(q_hat, v_hat, u))
                 t_compute = clock()
                 device.write(sent)
                 t_end = clock()
                 log_q[k], log_v[k], log_u[k] = q_hat, v_hat, u
-                if torque:  # [N m] the torque sent, or the law's torque a voltage was made of
-                    log_tau[k] = sent.values if kind == "torque" else tau
-                u_prev = u
+                # [N m] the torque sent, or eq. (10)'s torque the volts or set-point were made of
+                log_tau[k] = sent.values if kind.sends_torque else stack.last_torque
                 lateness[k], read_t[k] = wake - deadline, t_read - wake
                 compute_t[k], write_t[k] = t_compute - t_read, t_end - t_compute
                 missed[k] = t_end > deadline + period
@@ -262,7 +250,7 @@ def _run(device, controller, reference, n, period, supervisor, calibration, kind
         stopped_at = clock()
         # the end of a run is a stop too: zero torque or hold, then disable, still at the loop's priority
         # (back under the normal scheduler a loaded machine can keep the process waiting for milliseconds)
-        _safe_stop(device, kind, last_counts)
+        _safe_stop(device, kind.name, last_counts)
         restore()
         gc.enable()
         gc.unfreeze()

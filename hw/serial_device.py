@@ -16,8 +16,9 @@ import time
 import numpy as np
 import serial
 
+from armlaws.ctrl.commands.registry import kind as command_kind
 from armlaws.hw import protocol
-from armlaws.hw.device import Command, Device, DeviceError, Sample
+from armlaws.hw.device import Command, Device, DeviceError, DeviceKind, Sample
 
 
 def close_port(port) -> None:
@@ -111,7 +112,7 @@ class SerialDevice(Device):
         return sample
 
     def write(self, command: Command) -> None:
-        code = protocol.KIND_CODES[command.kind]
+        code = command_kind(command.kind).wire_code
         self._send(protocol.COMMAND, protocol.command_payload(code, command.values))
 
     def counters(self) -> dict:
@@ -175,3 +176,11 @@ class SerialDevice(Device):
 def _reason(exc: Exception) -> str:
     text = str(exc).strip() or type(exc).__name__
     return text.splitlines()[0]
+
+
+def _open(request):
+    device = SerialDevice(request.port, len(request.joint_names), kinds=request.bridge_kinds or ("torque",))
+    return device, lambda: None, {}
+
+
+SERIAL = DeviceKind("serial", open=_open, probe=lambda request: _open(request)[0], declares_kinds=True)

@@ -27,6 +27,7 @@ import numpy as np
 
 from armlaws.core.errors import ArmlawsError
 from armlaws.core.fields import Integer, Number, Settings, setting
+from armlaws.ctrl.commands.registry import kind as command_kind
 from armlaws.hw import protocol
 from armlaws.hw.device import Command, DeviceError
 
@@ -84,6 +85,7 @@ class Supervisor:
     def __init__(self, robot, kind: str, period: float, settings: SupervisorSettings = SupervisorSettings(),
                  command_limit=None, calibration=None):
         self.settings, self.kind, self.period = settings, kind, float(period)
+        self._kind = command_kind(kind)
         self.names = list(robot.joint_names)
         lim = robot.limits
         margin = settings.limit_margin
@@ -92,6 +94,7 @@ class Supervisor:
         self.v_max = settings.velocity_scale * np.asarray(lim.velocity, float)
         self.limit = np.asarray(lim.effort if command_limit is None else command_limit, float)
         self.calibration = calibration
+        self.low, self.high = self._kind.bounds(self.lower, self.upper, self.limit)
         self.reset()
 
     def reset(self) -> None:
@@ -143,15 +146,10 @@ class Supervisor:
         values = np.asarray(values, float)
         if not np.all(np.isfinite(values)):
             raise LimitViolation(f"the law produced a non-finite {self.kind} command at t={t:.3f} s")
-        if self.kind == "position":
-            out = np.minimum(np.maximum(values, self.lower), self.upper)
-        else:
-            out = np.minimum(np.maximum(values, -self.limit), self.limit)
+        out = np.minimum(np.maximum(values, self.low), self.high)
         if np.any(out != values):
             self.clipped += 1
-        if self.kind == "position":
-            out = self.calibration.to_counts(out)
-        return Command(self.kind, out)
+        return Command(self.kind, self._kind.to_wire(out, self.calibration))
 
     def deadline(self, t: float, missed: bool) -> None:
         """After a period: DeadlineBudget past the budget (module docstring)."""

@@ -272,6 +272,28 @@ class Prepared:
     q0_source: str
 
 
+def controller_stack(exp: Experiment, robot: Robot, reference, motors, laws: dict | None = None, sensor=None):
+    """The experiment's controller stack, built one way for ``simulate`` and for a device: eq. (10)
+    around the law on its own copy of the nominal model (with the motors' armature when it knows
+    them, or the identified model of ``exp.model``), then the estimator, computation delay and
+    command kind (``armlaws.lab.sensing.controller_stack``; ``sensor``: a device's encoders and
+    estimator). ``laws`` (a dict the caller keeps) shares the designs of laws that step columns."""
+    model = robot.copy()
+    if motors is not None and exp.armature_in_controller:
+        model.model.armature = motors.armature()  # eq. (10) with N^2 J_m on M's diagonal
+    identified = None if exp.model is None else parameters_file.read(exp.model)
+    if identified is not None:  # eq. (10)'s model from the identified file, the plant unchanged
+        model = identified.applied_to(model)
+    if laws is None or exp.feedforward or exp.preview or not law_class(exp.law).columns or identified is not None:
+        controller = build_controller(exp, model, reference, identified)
+    else:  # a design that is only read: one per distinct setting
+        law_key = (exp.law, exp.loop.control_period, json.dumps(exp.law_params, sort_keys=True, default=str))
+        if law_key not in laws:
+            laws[law_key] = make_law(exp.law, control_period=exp.loop.control_period, model=model, **exp.law_params)
+        controller = FeedbackLinearization(model, laws[law_key])
+    return sensing.controller_stack(exp, controller, robot, motors, sensor)  # itself with the default sensing
+
+
 def prepare(exp: Experiment, plant=None, cache: dict | None = None) -> Prepared:
     """Everything a run of ``exp`` needs, built and checked before the loop: the robot, the
     reference, the controller (eq. 10 around the law, on its own copy of the nominal model, with
@@ -293,20 +315,7 @@ def prepare(exp: Experiment, plant=None, cache: dict | None = None) -> Prepared:
     check_per_joint(exp, robot)
     reference = build_reference(exp, robot)
     motors = actuator(exp.actuators, robot, exp.loop.physics_dt)
-    model = robot.copy()
-    if motors is not None and exp.armature_in_controller:
-        model.model.armature = motors.armature()  # eq. (10) with N^2 J_m on M's diagonal
-    identified = None if exp.model is None else parameters_file.read(exp.model)
-    if identified is not None:  # eq. (10)'s model from the identified file, the plant unchanged
-        model = identified.applied_to(model)
-    if exp.feedforward or exp.preview or not law_class(exp.law).columns or identified is not None:
-        controller = build_controller(exp, model, reference, identified)
-    else:  # a design that is only read: one per distinct setting
-        law_key = (exp.law, exp.loop.control_period, json.dumps(exp.law_params, sort_keys=True, default=str))
-        if law_key not in laws:
-            laws[law_key] = make_law(exp.law, control_period=exp.loop.control_period, model=model, **exp.law_params)
-        controller = FeedbackLinearization(model, laws[law_key])
-    controller = sensing.wrap_controller(exp, controller, robot, motors)  # itself with the default sensing
+    controller = controller_stack(exp, robot, reference, motors, laws)
     q0, q0_source = start_of(exp, robot, reference)
     if plant is None:
         shared = None

@@ -4,7 +4,7 @@ and how ``run`` builds the controller and the plant input from it.
 ``SensingSettings`` is assembled from the registries, like ``PlantSettings``: ``estimator``,
 ``computation_delay`` and ``interface`` (the command interface), then every field of every estimator's and command's
 settings class (``armlaws.ctrl.estimators.registry.ESTIMATORS``,
-``armlaws.ctrl.commands.registry.COMMANDS``). The sensor itself (encoder counts), the measurement
+``armlaws.ctrl.commands.registry.COMMAND_KINDS``). The sensor itself (encoder counts), the measurement
 delay and the actuation delay are plant effects (``[plant]``: ``counts_per_rad``,
 ``measurement_delay``, ``actuation_delay``, ``delay_jitter``). With the defaults (``true``, no
 delay, ``torque``) nothing is wrapped: runs are those of before, bit for bit.
@@ -20,18 +20,16 @@ import dataclasses
 import math
 
 import numpy as np
-import pinocchio as pin
 
 from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Number, OneOf, Settings, field_names, setting
-from armlaws.ctrl.commands.registry import COMMANDS
+from armlaws.ctrl.commands.registry import COMMAND_KINDS
 from armlaws.ctrl.commands.registry import classes as command_classes
+from armlaws.ctrl.commands.registry import kind as command_kind
 from armlaws.ctrl.estimators.registry import ESTIMATORS
 from armlaws.ctrl.estimators.registry import classes as estimator_classes
 from armlaws.ctrl.estimators.registry import make as make_estimator
-from armlaws.ctrl.sensed import SensedController
-from armlaws.sim.actuators.position_servo import PositionServo
-from armlaws.sim.actuators.voltage_drive import VoltageDrive
+from armlaws.ctrl.stack import ControllerStack
 from armlaws.sim.sensing.counts import counts_per_rad_of
 
 TIME_TOLERANCE = 1e-9  # [s]
@@ -42,15 +40,15 @@ CORE = [
     ("computation_delay", float, setting(0.0, unit="s", check=Number(lo=0.0), flag="--computation-delay",
                                          help="u_c computed at a sample acts this much later: whole control "
                                               "periods as samples, the rest on the physics grid (default 0)")),
-    ("interface", str, setting("torque", check=OneOf(COMMANDS), flag="--command",
+    ("interface", str, setting("torque", check=OneOf(COMMAND_KINDS), flag="--command",
                              help="what the controller sends: torque (default), voltage, position set-points")),
 ]
 
 
 class _SensingBase(Settings):
     def is_default(self) -> bool:
-        """True when nothing is wrapped (today's controller)."""
-        return self.estimator == "true" and self.computation_delay == 0 and self.interface == "torque"
+        """True when nothing is wrapped: the measured state, no delay, eq. (10)'s torque sent as it is."""
+        return self.estimator == "true" and self.computation_delay == 0 and command_kind(self.interface).sends_torque
 
     def delay_split(self, control_period: float) -> tuple:
         """(whole control periods [samples], the rest [s]) of the computation delay."""
@@ -94,13 +92,7 @@ def check_experiment(exp) -> None:
                         ("plant.delay_jitter", plant.delay_jitter)):
         if value >= exp.duration:
             raise ConfigError(f"{name}={value!r} s must be shorter than the run (duration={exp.duration!r} s)")
-    if s.interface == "voltage" and exp.actuators is None:
-        raise ConfigError("command 'voltage' needs the joints' motors: set actuators (--actuators robot)")
-    if s.interface == "position":
-        ratio = s.servo_period / exp.loop.physics_dt
-        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
-            raise ConfigError(f"servo_period={s.servo_period!r} s must be a whole number of physics steps "
-                              f"(physics_dt={exp.loop.physics_dt!r} s)")
+    command_kind(s.interface).check(exp.actuators is not None, exp.loop.physics_dt, s)
 
 
 def plant_settings(exp):
@@ -120,37 +112,31 @@ def counts_of(exp, robot) -> np.ndarray:
     return np.zeros(robot.nv)
 
 
-def wrap_controller(exp, controller, robot, motors):
-    """``controller`` with the experiment's estimator, computation delay and command interface;
-    ``controller`` itself when the sensing settings are the defaults."""
+def controller_stack(exp, controller, robot, motors, sensor=None):
+    """The controller stack (``armlaws.ctrl.stack``) of ``controller`` (eq. 10 around the law) with
+    the experiment's estimator, computation delay and command kind.
+
+    ``sensor`` is None for ``simulate``: the plant's encoder (``[plant] counts_per_rad``) and the
+    experiment's estimator, and ``controller`` itself when the sensing settings are the defaults
+    (runs bit for bit as without a stack). On a device it is ``(counts_per_rad, estimator)``: the
+    device's encoders [counts/rad] (nv,) and the estimator's name, and the stack is always built.
+    """
     s = exp.sensing
-    if s.is_default():
+    if sensor is None and s.is_default():
         return controller
-    counts = counts_of(exp, robot)
+    counts, name = (counts_of(exp, robot), s.estimator) if sensor is None else sensor
+    counts = np.asarray(counts, dtype=float)
     quantum = np.where(counts > 0, 1.0 / np.where(counts > 0, counts, 1.0), 0.0)
     params = {k: getattr(s, k) for k in field_names(type(s))}
-    estimator = None if s.estimator == "true" else make_estimator(
-        s.estimator, exp.loop.control_period, quantum, **params)
+    estimator = None if name == "true" else make_estimator(name, exp.loop.control_period, quantum, **params)
     whole, _ = s.delay_split(exp.loop.control_period)
-    command = None
-    if s.interface == "voltage":
-        command = COMMANDS.load("voltage")(motors)
-    elif s.interface == "position":
-        command = COMMANDS.load("position")(counts)
-    return SensedController(controller, estimator, whole, command)
+    kind = command_kind(s.interface)
+    command = None if kind.sends_torque else kind.for_run(motors, counts)
+    return ControllerStack(controller, estimator, whole, command)
 
 
 def plant_input(exp, robot, motors, q0):
-    """What the plant takes the command with: ``motors`` (a torque, or None: ideal torque
-    sources), the motors driven by a voltage, or the arm's own position servo."""
-    s = exp.sensing
-    if s.interface == "voltage":
-        return VoltageDrive(motors)
-    if s.interface == "position":
-        model = pin.Model(robot.model)
-        if motors is not None:
-            model.armature = motors.armature()
-        inertia = np.diag(pin.crba(model, model.createData(), np.asarray(q0, float))).copy()
-        return PositionServo(inertia, s.servo_bandwidth, s.servo_damping, s.servo_integral, s.servo_period,
-                             counts_of(exp, robot), motors)
-    return motors
+    """What the plant takes the command with (the command kind's plant half): ``motors`` (a
+    torque, or None: ideal torque sources), the motors driven by a voltage, or the arm's own
+    position servo."""
+    return command_kind(exp.sensing.interface).plant_input(robot, motors, q0, exp.sensing, counts_of(exp, robot))

@@ -1,4 +1,4 @@
-"""Command interfaces: what the controller sends to the arm (``registry.COMMANDS``).
+"""Command interfaces: what the controller sends to the arm (``registry.COMMAND_KINDS``).
 
 A command interface has two halves: the controller's, here, which turns the law's torque of
 eq. (10) (or its u_c) into the command (a torque, a voltage, a position set-point), and the

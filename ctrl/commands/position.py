@@ -12,9 +12,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
+from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Number, Settings, setting
-from armlaws.ctrl.commands.command import Command
+from armlaws.ctrl.commands.command import CommandKind
+from armlaws.sim.actuators.position_servo import PositionServo
 
 
 @dataclass(frozen=True)
@@ -38,15 +41,59 @@ def quantize(setpoint, counts_per_rad) -> np.ndarray:
     return np.where(c > 0, np.round(setpoint * safe) / safe, setpoint)
 
 
-class Position(Command):
-    """Parameters: counts_per_rad (nv,) [counts/rad] of the set-point (0: not quantized)."""
+class Position(CommandKind):
+    """Parameters: counts_per_rad (nv,) [counts/rad] of the set-point (0: not quantized).
+
+    On a device the set-point leaves in counts (``to_wire``: the calibration), is clipped into the
+    joints' range first (``bounds``), and a stop holds the position the arm is at.
+    """
 
     name = "position"
     settings_class = PositionSettings
     unit = "rad"
+    wire_unit = "counts"
+    wire_code = 3
+    sends_torque = False
+    holds_on_stop = True
 
     def __init__(self, counts_per_rad):
         self.counts_per_rad = np.asarray(counts_per_rad, dtype=float)
 
+    @classmethod
+    def for_run(cls, motors=None, counts_per_rad=None) -> Position:
+        return cls(np.zeros(0) if counts_per_rad is None else counts_per_rad)
+
+    @classmethod
+    def check(cls, motors_given: bool, physics_dt: float, settings) -> None:
+        ratio = settings.servo_period / physics_dt
+        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+            raise ConfigError(f"servo_period={settings.servo_period!r} s must be a whole number of physics steps "
+                              f"(physics_dt={physics_dt!r} s)")
+
+    @classmethod
+    def plant_input(cls, robot, motors, q0, settings, counts_per_rad):
+        """The arm's own PID servo, tuned on M's diagonal at ``q0`` (the motors' reflected inertia
+        included when there are motors)."""
+        model = pin.Model(robot.model)
+        if motors is not None:
+            model.armature = motors.armature()
+        inertia = np.diag(pin.crba(model, model.createData(), np.asarray(q0, float))).copy()
+        return PositionServo(inertia, settings.servo_bandwidth, settings.servo_damping, settings.servo_integral,
+                             settings.servo_period, counts_per_rad, motors)
+
+    @classmethod
+    def bounds(cls, lower, upper, limit) -> tuple:
+        return np.asarray(lower, float), np.asarray(upper, float)
+
+    @classmethod
+    def to_wire(cls, values, calibration) -> np.ndarray:
+        return calibration.to_counts(values)
+
+    @classmethod
+    def from_wire(cls, values, calibration) -> np.ndarray:
+        return calibration.to_q(values)
+
     def command(self, q_hat, v_hat, u_c, tau):
+        if self.counts_per_rad.size == 0:
+            return np.array(u_c, dtype=float)
         return quantize(u_c, self.counts_per_rad)

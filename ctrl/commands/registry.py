@@ -1,21 +1,33 @@
-"""The command interfaces by name: one table (``COMMANDS``) for settings, options and errors.
+"""The command kinds by name: one table (``COMMAND_KINDS``) for settings, options, devices and errors.
 
-Each entry's object is a ``Command`` subclass with a ``settings_class`` (its fields become fields
-of the experiment's ``[sensing]`` table); ``plant`` names what the plant takes the command with.
+Each entry's object is a ``CommandKind`` subclass (``command``): its settings fields become fields
+of the experiment's ``[sensing]`` table, and it carries its unit, its wire code, its safe action on
+a stop, its plant input and its controller-side factory. Adding a kind is one file and one line
+here (docs/extending.md).
 """
 
 from __future__ import annotations
 
 from armlaws.core.registry import Registry
 
-COMMANDS = Registry("command interface")
-COMMANDS.add("torque", "armlaws.ctrl.commands.command:Torque", plant="torque",
-             help="the joint torque of eq. (10) (today)")
-COMMANDS.add("voltage", "armlaws.ctrl.commands.voltage:Voltage", plant="voltage-drive",
-             help="motor voltage from the inverse DC motor model (needs actuators)")
-COMMANDS.add("position", "armlaws.ctrl.commands.position:Position", plant="position-servo",
-             help="u_c as a position set-point in counts to the arm's own PID servo")
+COMMAND_KINDS = Registry("command kind")
+COMMAND_KINDS.add("torque", "armlaws.ctrl.commands.command:Torque",
+                  help="the joint torque of eq. (10)")
+COMMAND_KINDS.add("voltage", "armlaws.ctrl.commands.voltage:Voltage",
+                  help="motor voltage from the inverse DC motor model (needs actuators)")
+COMMAND_KINDS.add("position", "armlaws.ctrl.commands.position:Position",
+                  help="u_c as a position set-point in counts to the arm's own PID servo")
 
 
 def classes() -> list:
-    return [COMMANDS.load(name) for name in COMMANDS.names()]
+    return [COMMAND_KINDS.load(name) for name in COMMAND_KINDS.names()]
+
+
+def kind(name: str):
+    """The ``CommandKind`` class registered as ``name``; ConfigError naming the kinds otherwise."""
+    return COMMAND_KINDS.load(COMMAND_KINDS.entry(name).name)
+
+
+def by_wire_code(code: int):
+    """The kind whose COMMAND-frame code is ``code``, or None."""
+    return next((cls for cls in classes() if cls.wire_code == code), None)

@@ -22,7 +22,7 @@ import warnings
 from armlaws.core import stops
 from armlaws.core.errors import ArmlawsError
 from armlaws.lab import numeric_warnings
-from armlaws.lab.cli.commands import COMMANDS
+from armlaws.lab.cli.commands import CLI_COMMANDS
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130  # 128 + SIGINT; SIGTERM 143, SIGHUP 129 (armlaws.core.stops)
@@ -41,10 +41,10 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     # No abbreviations: ``options.given`` matches option strings exactly.
     parser = OneLineErrors(prog="armlaws", description="Control laws on articulated arms", allow_abbrev=False)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineErrors)
-    for entry in COMMANDS.entries():
+    for entry in CLI_COMMANDS.entries():
         p = sub.add_parser(entry.name, help=entry.help, description=entry.help, allow_abbrev=False)
         if only is None or only == entry.name:
-            module = COMMANDS.load(entry.name)
+            module = CLI_COMMANDS.load(entry.name)
             module.add_arguments(p)
             p.set_defaults(run=module.run, parser=p, module=module)
     return parser
@@ -59,7 +59,7 @@ def _report_plugins(module) -> None:
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    command = argv[0] if argv and argv[0] in COMMANDS else ""
+    command = argv[0] if argv and argv[0] in CLI_COMMANDS else ""
     who = f"armlaws {command}" if command else "armlaws"
     try:
         # From the first line: a signal while the command's modules load is a stop like any other.
@@ -67,7 +67,7 @@ def main(argv=None) -> int:
             with stops.stage("starting (nothing read or written yet)"):
                 parser = build_parser(only=command)
                 if command:
-                    _report_plugins(COMMANDS.load(command))
+                    _report_plugins(CLI_COMMANDS.load(command))
                 args = parser.parse_args(argv)  # usage errors and --help exit here (SystemExit)
             args.argv = argv
             numeric_warnings.quiet()  # a diverging run says so in one line

@@ -5,8 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from armlaws.emu.process import DeviceProcess
 from armlaws.emu.twin import Twin, TwinSettings
 from armlaws.hw.calibration import Calibration
+from armlaws.hw.device import DeviceKind
+from armlaws.hw.serial_device import SerialDevice
 from armlaws.lab import experiment, sensing
 from armlaws.sim.actuators.build import actuator
 from armlaws.sim.perturbations import build_plant, scale_effort
@@ -15,7 +18,8 @@ from armlaws.sim.perturbations import build_plant, scale_effort
 def twin_for(exp, settings: TwinSettings | None = None, calibration=None, log=None) -> Twin:
     """The twin of experiment ``exp`` (``armlaws.lab.experiment.Experiment``): its robot, effort
     scale, plant settings (``exp.plant``), actuators, start and command interface (``[sensing]
-    interface``: the kind of COMMAND it takes), as ``simulate`` would build them (``settings`` default: ``TwinSettings()``)."""
+    interface``: the kind of COMMAND it takes), as ``simulate`` would build them (``settings``
+    default: ``TwinSettings()``)."""
     settings = settings or TwinSettings()
     robot = experiment.load_robot(exp.robot, exp.locked)
     if np.any(np.asarray(exp.effort_scale, dtype=float) != 1.0):
@@ -27,3 +31,24 @@ def twin_for(exp, settings: TwinSettings | None = None, calibration=None, log=No
                         actuator=sensing.plant_input(exp, robot, motors, q0))
     calibration = calibration or Calibration.of_robot(robot)
     return Twin(plant, q0, calibration, settings, log, kind=exp.sensing.interface)
+
+
+def _probe(request):
+    twin = request.twin or TwinSettings()
+    kind = request.experiment.sensing.interface
+    return SerialDevice("twin", len(request.joint_names), twin.baud, (kind,), "twin")
+
+
+def _open(request):
+    """A twin of the run's experiment in a child process (its log ``twin.log`` in the output
+    folder), and the serial device on its port."""
+    exp, twin, out = request.experiment, request.twin or TwinSettings(), request.out
+    log = out / "twin.log"
+    out.mkdir(parents=True, exist_ok=True)
+    child = DeviceProcess(lambda: twin_for(exp, twin, request.calibration, log=log), name="twin")
+    device = SerialDevice(child.port, len(request.joint_names), twin.baud, (exp.sensing.interface,),
+                          name=f"twin ({child.port})")
+    return device, child.stop, {"twin": {**twin.__dict__, "log": str(log)}}
+
+
+TWIN = DeviceKind("twin", open=_open, probe=_probe, takes_port=False)

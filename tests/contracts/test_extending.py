@@ -18,7 +18,7 @@ import textwrap
 
 import pytest
 
-from armlaws.lab.cli.commands import COMMANDS
+from armlaws.lab.cli.commands import CLI_COMMANDS
 from armlaws.lab.studies.robustness import scenarios
 from armlaws.sim.perturbations.registry import PERTURBATIONS
 
@@ -98,8 +98,8 @@ import json, sys
 from armlaws.sim.perturbations.registry import PERTURBATIONS
 from armlaws.ctrl.laws import LAWS
 LAWS.add("my-law", "my_extension:MyLaw", help="P only")
-from armlaws.lab.cli.commands import COMMANDS
-COMMANDS.add("hello", "my_extension", help="greet")
+from armlaws.lab.cli.commands import CLI_COMMANDS
+CLI_COMMANDS.add("hello", "my_extension", help="greet")
 from armlaws.lab.cli import main
 from armlaws.lab.studies.robustness import scenarios
 print("SCENARIOS", json.dumps([s.name for s in scenarios()]))
@@ -148,7 +148,7 @@ def test_a_law_an_effect_and_a_command_added_in_a_module_are_everywhere(tmp_path
 
 def test_this_process_is_left_as_it_was():
     """The additions lived in the child processes only: the expected lists here are the registries'."""
-    assert "hello" not in COMMANDS
+    assert "hello" not in CLI_COMMANDS
     assert [s.name for s in scenarios()][0] == "nominal"
     names = [s.name for s in scenarios()]
     assert len(names) == len(set(names))

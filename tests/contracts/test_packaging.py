@@ -1,7 +1,7 @@
 """The distribution installs one top-level name, ``armlaws``, and ships every sub-package.
 
-Each repository folder (``core/``, ``urdf/``, ``sim/``, ``ctrl/``, ``viz/``, ``ident/``, ``hw/``, ``emu/``, ``lab/``) installs as
-``armlaws.<folder>`` through ``package-dir``, and ``api/`` (the front door, lazy re-exports) as
+Each repository folder (``core/``, ``urdf/``, ``sim/``, ``ctrl/``, ``viz/``, ``ident/``, ``hw/``, ``emu/``,
+``lab/``) installs as ``armlaws.<folder>`` through ``package-dir``, and ``api/`` (the front door, lazy re-exports) as
 ``armlaws`` itself; sub-packages must be listed one by one in ``pyproject.toml`` (a non-editable
 install once shipped without ``armlaws.sim.perturbations``), so a folder with Python files that is
 not listed fails here. The installed distribution is looked up outside the repository: after

@@ -55,11 +55,11 @@ def test_python_m_runs_every_command(tmp_path):
 
 
 def test_every_command_of_the_registry_is_a_subcommand():
-    from armlaws.lab.cli.commands import COMMANDS
+    from armlaws.lab.cli.commands import CLI_COMMANDS
 
     parser = build_parser()
     sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
-    assert list(sub.choices) == list(COMMANDS.names())
+    assert list(sub.choices) == list(CLI_COMMANDS.names())
 
 
 def test_top_level_help_imports_no_command_and_no_dynamics():

@@ -23,7 +23,7 @@ from armlaws.ctrl.estimators.registry import make as make_estimator
 from armlaws.ctrl.estimators.true_state import TrueState
 from armlaws.ctrl.laws import make as make_law
 from armlaws.ctrl.linear_joint import discretize
-from armlaws.ctrl.sensed import SensedController
+from armlaws.ctrl.stack import ControllerStack
 from armlaws.lab.cli import main
 from armlaws.lab.experiment import Experiment, build_reference, load_robot, run, start_of
 from armlaws.sim.actuators.build import actuator
@@ -257,7 +257,7 @@ def test_defaults_reproduce_todays_runs_bit_for_bit(law):
     for name in ("q", "v", "tau", "u_c"):
         assert np.array_equal(getattr(ours, name), getattr(today.trajectory, name)), name
     # the wrapper itself, with the true state, no delay and torque commands, changes nothing either
-    controller = SensedController(FeedbackLinearization(robot.copy(), make_law(law, control_period=0.005)),
+    controller = ControllerStack(FeedbackLinearization(robot.copy(), make_law(law, control_period=0.005)),
                                   TrueState(None, 0.005, np.zeros(robot.nv)), 0, Torque())
     wrapped = simulate(build_plant(robot, exp.plant, 0.001, q0), controller, reference, 0.5, exp.loop, q0=q0)
     for name in ("q", "v", "tau", "u_c"):

@@ -13,8 +13,9 @@ from armlaws.hw.calibration import Calibration
 from armlaws.hw.mk4 import MK4Device, motors_of, period_needed
 from armlaws.hw.realtime import wire_time
 from armlaws.hw.supervisor import Supervisor
-from armlaws.lab.device.setpoint import ReferenceSetpoints
-from armlaws.lab.experiment import Experiment, build_reference
+from armlaws.lab.experiment import Experiment, build_reference, controller_stack
+from armlaws.lab.sensing import SensingSettings
+from armlaws.sim.loop import LoopSettings
 
 
 def test_emulator_command_set():
@@ -55,12 +56,17 @@ def test_mk4_refuses_torque_and_short_periods(ed7220c):
 @pytest.mark.slow
 def test_a_position_step_through_the_mk4_at_the_rate_it_sustains(tmp_path, ed7220c):
     period = 0.12  # [s] above the 103 ms the line needs
-    exp = Experiment(reference="step", amplitude=0.3, duration=1.2)
+    # the outer law u_c = r (PD with no gains): the reference itself as the set-point
+    exp = Experiment(law="pd", law_params={"kp": 0.0, "kd": 0.0}, reference="step", amplitude=0.3, duration=1.2,
+                     sensing=SensingSettings(interface="position"),
+                     loop=LoopSettings(control_period=period, linearize_at="control"))
     emu = DeviceProcess(lambda: MK4Emulator(log=tmp_path / "mk4.log"))
     cal = Calibration.of_robot(ed7220c)
     try:
-        result = runtime.run(MK4Device(emu.port, 4), ReferenceSetpoints(), build_reference(exp, ed7220c),
-                             exp.duration, period, Supervisor(ed7220c, "position", period, calibration=cal), cal,
+        reference = build_reference(exp, ed7220c)
+        stack = controller_stack(exp, ed7220c, reference, None, sensor=(1.0 / cal.resolution(), "backward-difference"))
+        supervisor = Supervisor(ed7220c, "position", period, calibration=cal)
+        result = runtime.run(MK4Device(emu.port, 4), stack, reference, exp.duration, period, supervisor, cal,
                              kind="position", joint_names=ed7220c.joint_names)
     finally:
         emu.stop()

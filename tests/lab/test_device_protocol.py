@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from armlaws.core.errors import ConfigError
+from armlaws.ctrl.commands.command import Torque
 from armlaws.ctrl.computed_torque import FeedbackLinearization
 from armlaws.ctrl.laws import make
 from armlaws.hw import protocol
@@ -33,7 +34,7 @@ def test_state_and_command_round_trip_however_the_stream_is_cut():
     counts = [1, -2, 2**31 - 1, -(2**31)]
     state = protocol.encode(protocol.STATE, 65535, protocol.state_payload(123456, protocol.ENABLED, counts))
     torque = [0.5, -1.25, 3.0, 0.0]
-    command = protocol.encode(protocol.COMMAND, 7, protocol.command_payload(protocol.KIND_TORQUE, torque))
+    command = protocol.encode(protocol.COMMAND, 7, protocol.command_payload(Torque.wire_code, torque))
     stream = b"\x00\xa5" + state + command  # noise before, a stray START
     for cut in range(len(stream) + 1):
         reader = protocol.FrameReader()
@@ -42,7 +43,7 @@ def test_state_and_command_round_trip_however_the_stream_is_cut():
         s = protocol.parse_state(frames[0].payload)
         assert (s.device_time_us, s.status, s.counts) == (123456, protocol.ENABLED, (1, -2, 2**31 - 1, -(2**31)))
         kind, values = protocol.parse_command(frames[1].payload)
-        assert kind == protocol.KIND_TORQUE and values.tolist() == [0.5, -1.25, 3.0, 0.0]  # exact in float32
+        assert kind == Torque.wire_code and values.tolist() == [0.5, -1.25, 3.0, 0.0]  # exact in float32
         assert frames[0].seq == 65535 and frames[1].seq == 7
 
 
@@ -181,10 +182,10 @@ def test_the_twin_refuses_a_non_finite_command_as_malformed():
     try:
         enable = protocol.Frame(protocol.ENABLE, 1, protocol.enable_payload(0.005))
         twin.handle(enable, 0.0, 0.001)
-        bad = protocol.command_payload(protocol.KIND_TORQUE, [0.0, np.nan, 0.0, 0.0])
+        bad = protocol.command_payload(Torque.wire_code, [0.0, np.nan, 0.0, 0.0])
         twin.handle(protocol.Frame(protocol.COMMAND, 2, bad), 0.0, 0.002)
         assert twin.pending == [] and twin.counters["rejected_in"] == 1 and twin.status & protocol.BAD_FRAME
-        good = protocol.command_payload(protocol.KIND_TORQUE, [0.0, 1.0, 0.0, 0.0])
+        good = protocol.command_payload(Torque.wire_code, [0.0, 1.0, 0.0, 0.0])
         twin.handle(protocol.Frame(protocol.COMMAND, 3, good), 0.0, 0.003)
         assert len(twin.pending) == 1 and twin.counters["commands"] == 1
     finally:

@@ -28,11 +28,11 @@ from armlaws.hw.calibration import Calibration
 from armlaws.hw.serial_device import SerialDevice
 from armlaws.hw.supervisor import Supervisor
 from armlaws.lab.cli.app import main
-from armlaws.lab.device.law import controller_for
 from armlaws.lab.device.simulated import as_sensed, figures_through
 from armlaws.lab.device.twin_of import twin_for
-from armlaws.lab.experiment import Experiment, build_controller, build_reference, joint_metrics, load_robot
+from armlaws.lab.experiment import Experiment, build_reference, controller_stack, joint_metrics, load_robot
 from armlaws.lab.experiment import run as simulate_experiment
+from armlaws.sim.actuators.build import actuator
 from armlaws.sim.loop import LoopSettings
 from armlaws.sim.perturbations import PlantSettings
 from armlaws.sim.trajectory import Trajectory
@@ -53,13 +53,17 @@ def start_twin(tmp_path, exp, **twin):
     return DeviceProcess(lambda: twin_for(exp, TwinSettings(**twin), log=log)), log
 
 
+def device_stack(exp, robot, reference, cal, estimator="backward-difference"):
+    """The controller stack ``armlaws run`` builds for a device: the calibration's encoders."""
+    return controller_stack(exp, robot, reference, None, sensor=(1.0 / cal.resolution(), estimator))
+
+
 def run_on(port, exp):
     robot = load_robot()
     reference = build_reference(exp, robot)
-    controller = build_controller(exp, robot.copy(), reference)
     cal = Calibration.of_robot(robot)
-    return runtime.run(SerialDevice(port, robot.nv), controller, reference, exp.duration, PERIOD,
-                       Supervisor(robot, "torque", PERIOD), cal)
+    return runtime.run(SerialDevice(port, robot.nv), device_stack(exp, robot, reference, cal), reference,
+                       exp.duration, PERIOD, Supervisor(robot, "torque", PERIOD), cal)
 
 
 class after_enable(threading.Thread):  # noqa: N801 - used as a function
@@ -113,7 +117,8 @@ def stepped_in_process(exp):
     robot = load_robot()
     reference = build_reference(exp, robot)
     twin = twin_for(exp, TwinSettings(physics_dt=exp.loop.physics_dt, priority=0))
-    controller = controller_for(exp, robot, reference)
+    motors = actuator(exp.actuators, robot, exp.loop.physics_dt)
+    controller = controller_stack(exp, robot, reference, motors)  # the true state: no estimator
     n = round(exp.duration / PERIOD) + 1
     q_ref = reference.sample(np.arange(n) * PERIOD, twin.q.copy())
     controller.reset(twin.q.copy(), np.zeros(robot.nv))
@@ -168,7 +173,8 @@ def test_voltage_commands_on_the_twin_follow_simulate_with_voltage_commands(tmp_
 
 def test_position_set_points_on_the_twin_and_a_servo_too_fast_for_the_supervisor(tmp_path):
     small, large = tmp_path / "small", tmp_path / "large"
-    base = ["run", "--device", "twin", "--command", "position"]
+    # the outer law u_c = r (PD without gains): the reference itself as the set-point
+    base = ["run", "--device", "twin", "--command", "position", "--law", "pd", "--kp", "0", "--kd", "0"]
     assert main([*base, "--amplitude", "0.05", "--duration", "3", "--out", str(small)]) == 0
     assert "position commands" in (small / "twin.log").read_text()
     q = Trajectory.from_csv(small / "trajectory.csv").q
@@ -181,6 +187,27 @@ def test_position_set_points_on_the_twin_and_a_servo_too_fast_for_the_supervisor
     metrics = json.loads((large / "metrics.json").read_text())
     assert status == runtime.EXIT_LIMIT and "past its limit 3 rad/s" in metrics["stop"]["reason"]
     assert "DISABLE: outputs off" in (large / "twin.log").read_text()  # stopped safely, the log written
+
+
+def test_an_outer_law_through_position_set_points_on_the_twin_follows_simulate(tmp_path):
+    """``run --command position --law pd`` runs the outer law through eq. (10) and set-points, the
+    controller stack ``simulate --command position`` steps (a PD gain the servo loop takes)."""
+    out = tmp_path / "out"
+    law = {"kp": 0.5, "kd": 0.0}
+    argv = ["--law", "pd", "--kp", "0.5", "--kd", "0", "--amplitude", "0.1", "--duration", "3", "--linearize-at",
+            "control", "--command", "position", "--joint-limits", "enforce", "--collisions", "off"]
+    assert main(["run", "--device", "twin", *argv, "--out", str(out)]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["device"]["command"] == "position" and metrics["law"] == "pd"
+    exp = replace(experiment(duration=3.0, law="pd"), amplitude=0.1, law_params=law)
+    exp = replace(exp, sensing=replace(exp.sensing, interface="position"))
+    delay = delays_of_log(out / "twin.log")["p50"] * 1e-6
+    cal = Calibration.of_robot(load_robot())
+    same = figures_through(simulate_experiment(as_sensed(exp, cal, delay=delay, physics_dt=1e-4)), cal)
+    for joint, ours in metrics["joints"].items():  # simulate --command position's figures, within 5 %
+        for key in ("rise_time_0_100_s", "peak_time_s", "settling_time_5pct_s"):
+            assert ours[key] == pytest.approx(same[joint][key], rel=0.05), (joint, key)
+        assert abs(ours["overshoot_pct"] - same[joint]["overshoot_pct"]) < 1.0, joint  # [pp]
 
 
 def test_one_percent_corrupted_frames_are_counted_and_the_run_goes_on(tmp_path):
