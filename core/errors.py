@@ -7,6 +7,8 @@ and from the builtin it refines, so callers may catch either. The CLI turns an
 
 from __future__ import annotations
 
+from armlaws.core import exits
+
 
 class ArmlawsError(Exception):
     """Base class of every armlaws error."""
@@ -90,7 +92,7 @@ class RunStopped(ArmlawsError, RuntimeError):
         Everything logged up to and including that sample.
     """
 
-    exit_status = 3
+    exit_status = exits.COLLISION
 
     def __init__(self, time, reason, trajectory=None):
         self.time = time

@@ -15,6 +15,9 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import threading
+
+from armlaws.core import exits
 
 # Signals that stop a command cleanly (SIGINT is KeyboardInterrupt: the same path).
 STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
@@ -35,18 +38,30 @@ class Stopped(BaseException):
 @contextlib.contextmanager
 def on_signals():
     """Turn STOP_SIGNALS into ``Stopped`` in the main thread for the duration of the block; a
-    second signal during the cleanup is ignored (the cleanup must finish)."""
+    second signal during the cleanup is ignored (the cleanup must finish). Blocks nest (a
+    command, and the device runtime inside it): after a stop the handlers stay ignoring until the
+    outermost block ends, so no cleanup on the way out is interrupted. Outside the main thread
+    (where Python handles no signals) the block runs as it is."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    fired = []
+
     def stop(signum, frame):
         for sig in STOP_SIGNALS:
             signal.signal(sig, signal.SIG_IGN)
+        fired.append(signum)
         raise Stopped(signum)
 
     previous = {sig: signal.signal(sig, stop) for sig in STOP_SIGNALS}
+    outermost = not any(getattr(h, "_armlaws_stop", False) for h in previous.values())
+    stop._armlaws_stop = True
     try:
         yield
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        if outermost or not fired:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
 
 
 @contextlib.contextmanager
@@ -68,5 +83,5 @@ def where(exc) -> str:
 
 
 def exit_status(exc) -> int:
-    """128 + the signal's number: 143 for SIGTERM, 129 for SIGHUP, 130 for Ctrl-C."""
-    return 128 + (exc.signum if isinstance(exc, Stopped) else signal.SIGINT)
+    """128 + the signal's number: 143 for SIGTERM, 129 for SIGHUP, 130 for Ctrl-C (``armlaws.core.exits``)."""
+    return exits.signal_status(exc.signum if isinstance(exc, Stopped) else signal.SIGINT)

@@ -26,7 +26,7 @@ import select
 import time
 
 from armlaws.emu.pseudo_terminal import open_pair
-from armlaws.hw.realtime import raise_priority, wire_time
+from armlaws.hw.realtime import collector_paused, raise_priority, wire_time
 
 IDLE_COLLECT = 1.0  # [s] between garbage collections while the device is idle
 
@@ -116,29 +116,23 @@ class EmulatedPort:
         """Serve until ``duration`` [s] since start, ``stop()`` is true, or a signal's exception."""
         granted, restore = raise_priority(self.priority)
         self.log(f"scheduler: {granted}")
-        # no collection first: in a child forked from a large process (a test session) a full one
-        # scans, and copies, the whole inherited heap (1.2 s for 3 million objects here), longer
-        # than a host waits for its first reply
-        gc.freeze()
-        gc.disable()
         collected = self.now()
         try:
-            while duration is None or self.now() < duration:
-                if stop is not None and stop():
-                    break
-                now = self.now()
-                self.tick(now)
-                self.flush()
-                wake = self.next_wake(now)
-                release = self.outbox[0][0] if self.outbox else wake
-                if self.idle() and now - collected > IDLE_COLLECT:
-                    gc.collect()
-                    collected = now
-                self._wait(min(wake, release), self.spin if release <= wake else 0.0)
+            with collector_paused():
+                while duration is None or self.now() < duration:
+                    if stop is not None and stop():
+                        break
+                    now = self.now()
+                    self.tick(now)
+                    self.flush()
+                    wake = self.next_wake(now)
+                    release = self.outbox[0][0] if self.outbox else wake
+                    if self.idle() and now - collected > IDLE_COLLECT:
+                        gc.collect()  # what was made since the freeze, while no run waits on it
+                        collected = now
+                    self._wait(min(wake, release), self.spin if release <= wake else 0.0)
         finally:
             restore()
-            gc.enable()
-            gc.unfreeze()
 
     def _wait(self, wake: float, spin: float) -> None:
         """Until ``wake`` [s] or bytes arrive (then ``receive``), the last ``spin`` [s] busy."""

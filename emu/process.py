@@ -16,35 +16,31 @@ import multiprocessing
 import os
 import signal
 
-from armlaws.core import orphans
+from armlaws.core import orphans, stops
 from armlaws.core.errors import ArmlawsError, ConfigError
 from armlaws.hw.device import DeviceError
 
 START_TIMEOUT = 60.0  # [s] for a child to build its device and open its port
 
 
-class _Terminated(Exception):
-    pass
-
-
-def _raise_terminated(signum, frame):
-    raise _Terminated()
-
-
-def serve(device, announce=None, duration: float | None = None) -> None:
+def serve(device, announce=None, duration: float | None = None) -> int | None:
     """Serve ``device`` (``banner()``, ``log()``, ``port``, ``serve(duration)``, ``close()``) until
-    ``duration`` [s], SIGTERM or Ctrl-C; ``announce(port)`` first."""
-    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    ``duration`` [s], SIGTERM, SIGHUP or Ctrl-C; ``announce(port)`` first. Returns None when the
+    duration ended it, else the stop's exit status (``armlaws.core.exits``); the device is closed
+    (its outputs off, its log ended) either way."""
     device.log(device.banner())
+    status = None
     try:
-        if announce is not None:
-            announce(device.port)
-        device.serve(duration)
-    except (_Terminated, KeyboardInterrupt):
-        device.log("stopped by a signal")
+        with stops.on_signals():
+            if announce is not None:
+                announce(device.port)
+            device.serve(duration)
+    except (stops.Stopped, KeyboardInterrupt) as exc:
+        status = stops.exit_status(exc)
+        device.log(f"stopped by {exc if isinstance(exc, stops.Stopped) else 'Ctrl-C (SIGINT)'}")
     finally:
-        signal.signal(signal.SIGTERM, previous)
         device.close()
+    return status
 
 
 def _child(make, conn, parent_pid: int, duration) -> None:

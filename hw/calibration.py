@@ -27,6 +27,7 @@ from armlaws.core.errors import ConfigError, JointNotFound
 from armlaws.core.fields import Integer, Number, Settings, build, check_keys, setting
 from armlaws.core.io.toml_file import read_toml
 from armlaws.sim.sensing.counts import robot_counts
+from armlaws.sim.sensing.encoder_model import EncoderModel
 
 DEFAULT_COUNTS_PER_RAD = 2758.6  # [counts/rad] the ED7220C base's estimate (urdf/ed7220c.toml [encoders])
 MAX_FILE_BYTES = 1 << 20  # a calibration file is a few lines: anything larger is refused unread
@@ -71,8 +72,9 @@ class Calibration:
         self.default_counts = dict(zip(self.joint_names, map(float, counts_per_rad), strict=True))
         rows = [joints.get(j) or JointCalibration(counts_per_rad=self.default_counts[j]) for j in self.joint_names]
         self.joints = rows
-        self.zero = np.array([r.zero for r in rows], dtype=float)
-        self.scale = np.array([r.direction * r.counts_per_rad for r in rows], dtype=float)  # [counts/rad]
+        self.encoder = EncoderModel([r.counts_per_rad for r in rows], [r.zero for r in rows],
+                                    [r.direction for r in rows])
+        self.zero, self.scale = self.encoder.zero, self.encoder.scale  # [counts], [counts/rad]
 
     @classmethod
     def of_robot(cls, robot, path=None) -> Calibration:
@@ -110,16 +112,16 @@ class Calibration:
         return cls(joint_names, joints, counts_per_rad)
 
     def to_q(self, counts) -> np.ndarray:
-        """Joint angles [rad], shape (nv,), of encoder ``counts``, shape (nv,)."""
-        return (np.asarray(counts, dtype=float) - self.zero) / self.scale
+        """Counts -> joint angles [rad], shape (nv,) or (n, nv) (``EncoderModel.to_q``)."""
+        return self.encoder.to_q(counts)
 
     def to_counts(self, q) -> np.ndarray:
-        """The counts [counts] (integers, as floats) the encoders read at angles ``q`` [rad]."""
-        return np.rint(self.zero + self.scale * np.asarray(q, dtype=float))
+        """Joint angles [rad] -> whole counts (``EncoderModel.to_counts``)."""
+        return self.encoder.to_counts(q)
 
     def resolution(self) -> np.ndarray:
         """[rad] one count, per joint."""
-        return 1.0 / np.abs(self.scale)
+        return self.encoder.resolution()
 
     def describe(self) -> dict:
         return {j: {"zero": r.zero, "direction": r.direction, "counts_per_rad": r.counts_per_rad}

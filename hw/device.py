@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armlaws.core import exits
 from armlaws.core.errors import ArmlawsError, ConfigError
 from armlaws.ctrl.commands.registry import kind as command_kind
 
@@ -38,7 +39,7 @@ class DeviceError(ArmlawsError, RuntimeError):
     The runtime stops safely on it and exits with ``exit_status``.
     """
 
-    exit_status = 5
+    exit_status = exits.DEVICE
 
 
 @dataclass(frozen=True)

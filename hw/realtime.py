@@ -10,6 +10,8 @@ normal scheduler, and the log says so.
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import os
 import time
 
@@ -48,3 +50,44 @@ def sleep_until(deadline: float, spin: float = 0.0) -> None:
         time.sleep(deadline - now - spin)
     while time.monotonic() < deadline:
         pass
+
+
+class WallClock:
+    """The monotonic clock and sleep-then-spin: what a run on a device keeps time with."""
+
+    @staticmethod
+    def now() -> float:
+        return time.monotonic()
+
+    @staticmethod
+    def sleep_until(deadline: float, spin: float = 0.0) -> None:
+        sleep_until(deadline, spin)
+
+
+class VirtualClock:
+    """A clock that moves only when waited on: ``sleep_until`` jumps to the deadline at once. With an
+    in-process device (``armlaws.emu.loopback``) a run is then deterministic and takes no wall time."""
+
+    def __init__(self, start: float = 0.0):
+        self.t = float(start)
+
+    def now(self) -> float:
+        return self.t
+
+    def sleep_until(self, deadline: float, spin: float = 0.0) -> None:
+        self.t = max(self.t, float(deadline))
+
+
+@contextlib.contextmanager
+def collector_paused():
+    """No garbage collection inside the block: what exists is frozen (never scanned again) and the
+    collector is off, so no collection (tens of milliseconds in a large process) lands in a control
+    period. No collection first: in a process forked from a large one (a test session) a full one
+    scans, and copies, the whole inherited heap, which can take longer than a period's budget."""
+    gc.freeze()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.enable()
+        gc.unfreeze()

@@ -13,7 +13,8 @@ spin the last ``spin`` seconds, so the wake-up is not left to the scheduler's ti
 
 Recorded per period: the wake-up lateness, the read, compute and write times, and whether the
 period's work ended after the next deadline (a missed deadline). The garbage collector is frozen
-and disabled during the run, so no collection lands in a period. A limit violation, a device
+and disabled during the run (``armlaws.hw.realtime.collector_paused``), so no collection lands in
+a period. A limit violation, a device
 error, too many missed deadlines, Ctrl-C or SIGTERM stop the run: the device is sent its safe
 command (zero torque, or hold its position) and disabled, and the run returns with its exit
 status (``EXIT_STATUSES``) and what was logged up to then.
@@ -21,41 +22,29 @@ status (``EXIT_STATUSES``) and what was logged up to then.
 
 from __future__ import annotations
 
-import gc
-import signal
-import threading
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from armlaws.core import exits, stops
 from armlaws.core.caps import check_samples
-from armlaws.core.errors import ArmlawsError, ConfigError
+from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Integer, Number, Settings, setting
 from armlaws.ctrl.commands.registry import kind as command_kind
 from armlaws.hw.device import DeviceError
-from armlaws.hw.realtime import raise_priority, sleep_until
+from armlaws.hw.realtime import WallClock, collector_paused, raise_priority, sleep_until
 from armlaws.hw.supervisor import DeadlineBudget, LimitViolation
 from armlaws.sim.trajectory import Trajectory
 
-EXIT_DONE, EXIT_BAD_INPUT, EXIT_LIMIT, EXIT_DEVICE, EXIT_DEADLINE = 0, 2, 4, 5, 6
-EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143  # 128 + SIGINT, 128 + SIGTERM, as a shell reports them
-EXIT_STATUSES = {
-    EXIT_DONE: "the run completed",
-    EXIT_BAD_INPUT: "bad input (an option, a file, a law the device cannot serve): nothing was commanded",
-    EXIT_LIMIT: "the supervisor stopped the run: a joint-limit margin, velocity, estimator or command limit",
-    EXIT_DEVICE: "the device failed: its port closed, it stopped answering, or it reported a watchdog or fault",
-    EXIT_DEADLINE: "the supervisor stopped the run: too many missed deadlines",
-    EXIT_INTERRUPTED: "Ctrl-C (SIGINT)",
-    EXIT_TERMINATED: "SIGTERM",
-}
+EXIT_DONE, EXIT_BAD_INPUT, EXIT_LIMIT, EXIT_DEVICE, EXIT_DEADLINE = (exits.DONE, exits.BAD_INPUT, exits.LIMIT,
+                                                                 exits.DEVICE, exits.DEADLINE)
+EXIT_INTERRUPTED, EXIT_TERMINATED, EXIT_HANGUP = exits.INTERRUPTED, exits.TERMINATED, exits.HANGUP
+# the statuses a run on a device ends with (``armlaws.core.exits``' table)
+EXIT_STATUSES = {status: exits.MEANINGS[status] for status in (EXIT_DONE, EXIT_BAD_INPUT, EXIT_LIMIT, EXIT_DEVICE,
+                                                                EXIT_DEADLINE, EXIT_HANGUP, EXIT_INTERRUPTED,
+                                                                EXIT_TERMINATED)}
 DEVICE_TIME_WRAP = 2.0**32 * 1e-6  # [s] the protocol's uint32 microsecond clock
-
-
-class Terminated(ArmlawsError, RuntimeError):
-    """SIGTERM arrived during a run."""
-
-    exit_status = EXIT_TERMINATED
 
 
 @dataclass(frozen=True)
@@ -118,27 +107,9 @@ def timing_summary(period: float, lateness, read, compute, write, missed, wall: 
     }
 
 
-class _Signals:
-    """SIGTERM -> ``Terminated`` during the run (main thread only; restored after)."""
-
-    def __enter__(self):
-        self.previous = None
-        if threading.current_thread() is threading.main_thread():
-            self.previous = signal.signal(signal.SIGTERM, self._raise)
-        return self
-
-    @staticmethod
-    def _raise(signum, frame):
-        raise Terminated("SIGTERM")
-
-    def __exit__(self, *exc):
-        if self.previous is not None:
-            signal.signal(signal.SIGTERM, self.previous)
-        return False
-
-
 def run(device, stack, reference, duration: float, period: float, supervisor, calibration, *,
-        kind: str = "torque", settings: RuntimeSettings = RuntimeSettings(), joint_names=None) -> DeviceRun:
+        kind: str = "torque", settings: RuntimeSettings = RuntimeSettings(), joint_names=None,
+        clock=None) -> DeviceRun:
     """Run ``controller`` on ``device`` for ``duration`` [s] at ``period`` [s] (module docstring).
 
     Parameters
@@ -154,6 +125,9 @@ def run(device, stack, reference, duration: float, period: float, supervisor, ca
     calibration : armlaws.hw.calibration.Calibration
     kind : str
         The command kind (``COMMAND_KINDS``) the stack produces and the device is sent.
+    clock : object, optional
+        ``now()`` [s] and ``sleep_until(deadline, spin)``: ``armlaws.hw.realtime.WallClock`` (the
+        default), or a ``VirtualClock`` shared with an in-process device for deterministic runs.
 
     Returns
     -------
@@ -172,12 +146,13 @@ def run(device, stack, reference, duration: float, period: float, supervisor, ca
     names = list(joint_names or calibration.joint_names)
     device.connect()
     try:
-        return _run(device, stack, reference, n, period, supervisor, calibration, sent_kind, settings, names)
+        return _run(device, stack, reference, n, period, supervisor, calibration, sent_kind, settings, names,
+                    clock or WallClock())
     finally:
         device.close()
 
 
-def _run(device, stack, reference, n, period, supervisor, calibration, kind, settings, names):
+def _run(device, stack, reference, n, period, supervisor, calibration, kind, settings, names, timer):
     nv = len(names)
     first = device.read()
     q0 = calibration.to_q(first.counts)
@@ -191,69 +166,67 @@ def _run(device, stack, reference, n, period, supervisor, calibration, kind, set
     supervisor.reset()
     last_counts = np.asarray(first.counts)
     status, reason, k_done = EXIT_DONE, None, 0
-    clock = time.monotonic
+    clock = timer.now
     spin = settings.spin
     wrap, last_dev = 0.0, None
-    gc.collect()
-    gc.freeze()
-    gc.disable()
-    scheduler, restore = raise_priority(settings.priority)
-    start = clock()
-    try:
-        with _Signals():
-            device.enable(period)
-            t_start = clock() + min(settings.lead, period)
-            start = t_start
-            for k in range(n):
-                deadline = t_start + k * period
-                sleep_until(deadline, spin)
-                wake = clock()
-                sample = device.read()
-                t_read = clock()
-                t = k * period
-                supervisor.sample(t, sample)
-                if sample.fresh:
-                    last_counts = sample.counts
-                    if sample.device_time is None:
-                        t_meas = sample.host_time - t_start
-                    else:
-                        if last_dev is not None and sample.device_time < last_dev:
-                            wrap += DEVICE_TIME_WRAP
-                        elif sample.device_time == last_dev:
-                            raise DeviceError(f"{device.name}: two fresh samples with the same device time "
-                                              f"({sample.device_time:.6f} s): its clock does not run")
-                        last_dev = sample.device_time
-                        t_meas = sample.device_time + wrap
-                    q_hat, v_hat = stack.estimate(t_meas, calibration.to_q(sample.counts))
-                else:  # no reading this period: the estimate moves on at its last velocity
-                    q_hat, v_hat = stack.coast(period)
-                supervisor.state(t, q_hat, v_hat)
-                u = stack.decide(t, q_hat, v_hat, q_ref[k])
-                sent = supervisor.command(t, stack.torque_for(q_hat, v_hat, u))
-                t_compute = clock()
-                device.write(sent)
-                t_end = clock()
-                log_q[k], log_v[k], log_u[k] = q_hat, v_hat, u
-                # [N m] the torque sent, or eq. (10)'s torque the volts or set-point were made of
-                log_tau[k] = sent.values if kind.sends_torque else stack.last_torque
-                lateness[k], read_t[k] = wake - deadline, t_read - wake
-                compute_t[k], write_t[k] = t_compute - t_read, t_end - t_compute
-                missed[k] = t_end > deadline + period
-                fresh[k] = sample.fresh
-                k_done = k + 1
-                supervisor.deadline(t, bool(missed[k]))
-    except (LimitViolation, DeadlineBudget, DeviceError, Terminated) as exc:
-        status, reason = exc.exit_status, str(exc)
-    except KeyboardInterrupt:
-        status, reason = EXIT_INTERRUPTED, "interrupted (Ctrl-C)"
-    finally:
-        stopped_at = clock()
-        # the end of a run is a stop too: zero torque or hold, then disable, still at the loop's priority
-        # (back under the normal scheduler a loaded machine can keep the process waiting for milliseconds)
-        _safe_stop(device, kind.name, last_counts)
-        restore()
-        gc.enable()
-        gc.unfreeze()
+    with collector_paused():  # no collection lands in a period
+        scheduler, restore = raise_priority(settings.priority)
+        start = clock()
+        try:
+            with stops.on_signals():
+                device.enable(period)
+                t_start = clock() + min(settings.lead, period)
+                start = t_start
+                for k in range(n):
+                    deadline = t_start + k * period
+                    timer.sleep_until(deadline, spin)
+                    wake = clock()
+                    sample = device.read()
+                    t_read = clock()
+                    t = k * period
+                    supervisor.sample(t, sample)
+                    if sample.fresh:
+                        last_counts = sample.counts
+                        if sample.device_time is None:
+                            t_meas = sample.host_time - t_start
+                        else:
+                            if last_dev is not None and sample.device_time < last_dev:
+                                wrap += DEVICE_TIME_WRAP
+                            elif sample.device_time == last_dev:
+                                raise DeviceError(f"{device.name}: two fresh samples with the same device time "
+                                                  f"({sample.device_time:.6f} s): its clock does not run")
+                            last_dev = sample.device_time
+                            t_meas = sample.device_time + wrap
+                        q_hat, v_hat = stack.estimate(t_meas, calibration.to_q(sample.counts))
+                    else:  # no reading this period: the estimate moves on at its last velocity
+                        q_hat, v_hat = stack.coast(period)
+                    supervisor.state(t, q_hat, v_hat)
+                    u = stack.decide(t, q_hat, v_hat, q_ref[k])
+                    sent = supervisor.command(t, stack.torque_for(q_hat, v_hat, u))
+                    t_compute = clock()
+                    device.write(sent)
+                    t_end = clock()
+                    log_q[k], log_v[k], log_u[k] = q_hat, v_hat, u
+                    # [N m] the torque sent, or eq. (10)'s torque the volts or set-point were made of
+                    log_tau[k] = sent.values if kind.sends_torque else stack.last_torque
+                    lateness[k], read_t[k] = wake - deadline, t_read - wake
+                    compute_t[k], write_t[k] = t_compute - t_read, t_end - t_compute
+                    missed[k] = t_end > deadline + period
+                    fresh[k] = sample.fresh
+                    k_done = k + 1
+                    supervisor.deadline(t, bool(missed[k]))
+        except (LimitViolation, DeadlineBudget, DeviceError) as exc:
+            status, reason = exc.exit_status, str(exc)
+        except stops.Stopped as exc:  # SIGTERM, SIGHUP: the device stopped safely, the log kept
+            status, reason = stops.exit_status(exc), f"stopped by {exc}"
+        except KeyboardInterrupt:
+            status, reason = EXIT_INTERRUPTED, "interrupted (Ctrl-C)"
+        finally:
+            stopped_at = clock()
+            # the end of a run is a stop too: zero torque or hold, then disable, still at the loop's priority
+            # (back under the normal scheduler a loaded machine can keep the process waiting for milliseconds)
+            _safe_stop(device, kind.name, last_counts)
+            restore()
     wall = stopped_at - start
     trajectory = Trajectory(names, t_log[:k_done], q_ref[:k_done], log_q[:k_done], log_v[:k_done],
                             log_tau[:k_done], log_u[:k_done])

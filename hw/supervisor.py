@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armlaws.core import exits
 from armlaws.core.errors import ArmlawsError
 from armlaws.core.fields import Integer, Number, Settings, setting
 from armlaws.ctrl.commands.registry import kind as command_kind
@@ -35,13 +36,13 @@ from armlaws.hw.device import Command, DeviceError
 class LimitViolation(ArmlawsError, RuntimeError):
     """The supervisor stopped the run: a limit was violated (the message says which)."""
 
-    exit_status = 4
+    exit_status = exits.LIMIT
 
 
 class DeadlineBudget(ArmlawsError, RuntimeError):
     """The supervisor stopped the run: too many control periods missed their deadline."""
 
-    exit_status = 6
+    exit_status = exits.DEADLINE
 
 
 @dataclass(frozen=True)

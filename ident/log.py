@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from armlaws.ident.errors import NotIdentifiable
+from armlaws.sim.sensing.encoder_model import EncoderModel
 
 MAX_LOG_BYTES = 2_000_000_000  # [B] 2 GB: far above any run's log, below what would exhaust memory
 
@@ -35,8 +36,17 @@ class Log:
     t: np.ndarray  # [s]
     q: np.ndarray  # [rad]
     command: np.ndarray  # [N m] or [V]
-    kind: str  # "torque" or "voltage"
+    kind: str  # the command's columns: "torque" (tau_<joint>) or "voltage" (voltage_<joint>), ``COLUMNS``
     from_counts: bool
+
+    @property
+    def in_volts(self) -> bool:
+        """The command is the motors' voltage (identified with the motor constants)."""
+        return COLUMNS[self.kind][1] == "V"
+
+
+# the command columns a log may carry: kind -> (column prefix, unit)
+COLUMNS = {"torque": ("tau_", "N m"), "voltage": ("voltage_", "V")}
 
 
 def log_file(path) -> Path:
@@ -82,8 +92,7 @@ def read_log(path, joint_names, counts_per_rad=None) -> Log:
                 f"{', '.join(joint_names)}")
     if "t" not in col:
         raise NotIdentifiable(f"{path}: no column 't'; {expected}")
-    kind = "torque" if all(f"tau_{j}" in col for j in joint_names) else \
-        "voltage" if all(f"voltage_{j}" in col for j in joint_names) else None
+    kind = next((k for k, (prefix, _) in COLUMNS.items() if all(prefix + j in col for j in joint_names)), None)
     if kind is None:
         missing = [f"tau_{j}" for j in joint_names if f"tau_{j}" not in col]
         raise NotIdentifiable(f"{path}: column {missing[0]!r} is missing; {expected}")
@@ -102,8 +111,11 @@ def read_log(path, joint_names, counts_per_rad=None) -> Log:
                               "[counts/rad]")
     q = np.empty((len(table), nv))
     for i, j in enumerate(joint_names):
-        q[:, i] = table[:, col[f"q_{j}"]] if j not in counts else table[:, col[f"counts_{j}"]] / cpr[i]
-    prefix = "tau_" if kind == "torque" else "voltage_"
+        if j in counts:
+            q[:, i] = EncoderModel(cpr[i]).to_q(table[:, col[f"counts_{j}"]])
+        else:
+            q[:, i] = table[:, col[f"q_{j}"]]
+    prefix = COLUMNS[kind][0]
     command = table[:, [col[prefix + j] for j in joint_names]]
     return Log(path, list(joint_names), table[:, col["t"]], q, command, kind, bool(counts))
 

@@ -135,8 +135,10 @@ def controller_stack(exp, controller, robot, motors, sensor=None):
     return ControllerStack(controller, estimator, whole, command)
 
 
-def plant_input(exp, robot, motors, q0):
+def plant_input(exp, robot, motors, q0, counts_per_rad=None):
     """What the plant takes the command with (the command kind's plant half): ``motors`` (a
     torque, or None: ideal torque sources), the motors driven by a voltage, or the arm's own
-    position servo."""
-    return command_kind(exp.sensing.interface).plant_input(robot, motors, q0, exp.sensing, counts_of(exp, robot))
+    position servo reading the encoders' ``counts_per_rad`` [counts/rad] (nv,) (default: the
+    experiment's sensor, ``[plant] counts_per_rad``)."""
+    counts = counts_of(exp, robot) if counts_per_rad is None else np.asarray(counts_per_rad, dtype=float)
+    return command_kind(exp.sensing.interface).plant_input(robot, motors, q0, exp.sensing, counts)

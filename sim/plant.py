@@ -23,6 +23,7 @@ import pinocchio as pin
 from armlaws.core.errors import NotBatchable, RunStopped
 from armlaws.core.threads import usable
 from armlaws.sim.joint_stops import JointStops
+from armlaws.sim.plant_effect import ON_SENSOR, ON_TORQUE
 
 # ABA's convention for the plant: WORLD, the one pinocchio.abaInParallel uses, so that one
 # column and N columns step their plant with the same operations.
@@ -108,7 +109,7 @@ class _OneColumnHook:
 
     def __init__(self, hook):
         self.hook = hook
-        self.acts_on = getattr(hook, "acts_on", "torque")
+        self.acts_on = getattr(hook, "acts_on", ON_TORQUE)
 
     def torque(self, t, q, v, tau):
         return np.asarray(self.hook.torque(t, q[:, 0], v[:, 0], tau[:, 0]), dtype=float).reshape(-1, 1)
@@ -195,8 +196,8 @@ class PlantColumns:
         for p in self.plants:
             p.reset()
         hooks = stack_hooks([p.perturbations for p in self.plants], self.nv, samples, duration)
-        self.torque_hooks = [h for h in hooks if getattr(h, "acts_on", "torque") == "torque"]
-        self.sensor_hooks = [h for h in hooks if getattr(h, "acts_on", "torque") == "sensor"]
+        self.torque_hooks = [h for h in hooks if getattr(h, "acts_on", ON_TORQUE) == ON_TORQUE]
+        self.sensor_hooks = [h for h in hooks if getattr(h, "acts_on", ON_TORQUE) == ON_SENSOR]
         if self.plants[0].stops is not None:
             self.stops = JointStops.stack([p.stops for p in self.plants])
 

@@ -22,6 +22,10 @@ import numpy as np
 STAGES = ("model", "actuator", "joint", "sensor")  # the order the plant applies them in
 
 
+# where a hook acts (``Perturbation.acts_on``): on the torque reaching the joints, or on the measurement
+ON_TORQUE, ON_SENSOR = "torque", "sensor"
+
+
 class Perturbation:
     """A plant-side hook; the default methods change nothing.
 
@@ -31,7 +35,7 @@ class Perturbation:
     name = "perturbation"
     #: the hook's methods are elementwise on (nv, N) columns and ``stack`` merges hooks
     columns = False
-    #: "torque": the hook changes the torque; "sensor": the measurement
+    #: ON_TORQUE: the hook changes the torque; ON_SENSOR: the measurement
     acts_on = "torque"
 
     def reset(self, rng: np.random.Generator) -> None:

@@ -18,6 +18,7 @@ from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Number, Settings, setting
 from armlaws.ctrl.commands.command import CommandKind
 from armlaws.sim.actuators.position_servo import PositionServo
+from armlaws.sim.sensing.encoder_model import quantize
 
 
 @dataclass(frozen=True)
@@ -32,13 +33,6 @@ class PositionSettings(Settings):
     servo_period: float = setting(0.001, unit="s", check=Number(lo=0.0, lo_open=True), flag="--servo-period",
                                   help="--command position: the inner servo's sample period, a multiple of the "
                                        "physics step (default 0.001)")
-
-
-def quantize(setpoint, counts_per_rad) -> np.ndarray:
-    """``setpoint`` [rad] rounded to whole counts (``counts_per_rad`` 0: unchanged), (nv,)."""
-    c = np.asarray(counts_per_rad, dtype=float)
-    safe = np.where(c > 0, c, 1.0)
-    return np.where(c > 0, np.round(setpoint * safe) / safe, setpoint)
 
 
 class Position(CommandKind):

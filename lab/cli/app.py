@@ -19,13 +19,13 @@ import importlib
 import sys
 import warnings
 
-from armlaws.core import stops
+from armlaws.core import exits, stops
 from armlaws.core.errors import ArmlawsError
 from armlaws.lab import numeric_warnings
 from armlaws.lab.cli.commands import CLI_COMMANDS
 
-EXIT_BAD_INPUT = 2
-EXIT_INTERRUPTED = 130  # 128 + SIGINT; SIGTERM 143, SIGHUP 129 (armlaws.core.stops)
+EXIT_BAD_INPUT = exits.BAD_INPUT
+EXIT_INTERRUPTED = exits.INTERRUPTED  # SIGTERM and SIGHUP: armlaws.core.stops.exit_status
 
 
 class OneLineErrors(argparse.ArgumentParser):

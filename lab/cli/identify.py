@@ -127,7 +127,7 @@ def run(args) -> int:
     robot = load_robot(args.robot, args.lock)
     log = read_log(args.log, robot.joint_names, args.counts_per_rad)
     extra = {}
-    if log.kind == "voltage":
+    if log.in_volts:
         gain = args.gain_reference if args.gain_reference is not None else _motor_gain(robot)
         vfit = identify_voltage(robot, log.t, log.q, log.command, gain, 0, filter_settings, fit_settings,
                                 regressor_settings)

@@ -8,6 +8,9 @@ set-points its own servo, with the ``--servo-*`` settings), as ``simulate --comm
 
 from __future__ import annotations
 
+import sys
+
+from armlaws.core import exits
 from armlaws.core.fields import Number, field_info, require
 from armlaws.emu.process import serve
 from armlaws.emu.twin import TwinSettings
@@ -47,6 +50,10 @@ def run(args) -> int:
     robot = load_robot(exp.robot, exp.locked)
     calibration = Calibration.of_robot(robot, args.calibration)
     twin = twin_for(exp, settings, calibration, log=args.log)
-    serve(twin, lambda port: print(f"twin: {port} ({settings.baud} bit/s, {twin.nv} joints, {twin.kind} "
-                                      "commands); Ctrl-C to stop", flush=True), args.seconds)
-    return 0
+    status = serve(twin, lambda port: print(f"twin: {port} ({settings.baud} bit/s, {twin.nv} joints, {twin.kind} "
+                                               "commands); Ctrl-C to stop", flush=True), args.seconds)
+    if status is None:
+        return 0
+    print(f"armlaws twin: stopped by {exits.MEANINGS[status]}; its outputs are off and its log complete",
+          file=sys.stderr)
+    return status

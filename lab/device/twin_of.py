@@ -11,8 +11,9 @@ from armlaws.hw.calibration import Calibration
 from armlaws.hw.device import DeviceKind
 from armlaws.hw.serial_device import SerialDevice
 from armlaws.lab import experiment, sensing
+from armlaws.sim import plant_choice
 from armlaws.sim.actuators.build import actuator
-from armlaws.sim.perturbations import build_plant, scale_effort
+from armlaws.sim.perturbations import scale_effort
 
 
 def twin_for(exp, settings: TwinSettings | None = None, calibration=None, log=None) -> Twin:
@@ -27,9 +28,11 @@ def twin_for(exp, settings: TwinSettings | None = None, calibration=None, log=No
     motors = actuator(exp.actuators, robot, settings.physics_dt)
     reference = experiment.build_reference(exp, robot)
     q0, _ = experiment.start_of(exp, robot, reference)
-    plant = build_plant(robot, exp.plant, settings.physics_dt, q0,
-                        actuator=sensing.plant_input(exp, robot, motors, q0))
     calibration = calibration or Calibration.of_robot(robot)
+    # the arm's own servo (a position device) reads the encoders the twin reports
+    servo_counts = 1.0 / calibration.resolution()
+    plant = plant_choice.build(robot, exp.plant, settings.physics_dt, q0,
+                               actuator=sensing.plant_input(exp, robot, motors, q0, servo_counts))
     return Twin(plant, q0, calibration, settings, log, kind=exp.sensing.interface)
 
 

@@ -46,8 +46,9 @@ from armlaws.ident.regressor import standard_parameters
 from armlaws.ident.workflow import identify
 from armlaws.lab.experiment import Experiment, load_robot, run
 from armlaws.lab.studies.paper import DEFINITIONS
+from armlaws.sim import plant_choice
 from armlaws.sim.actuators.build import actuator
-from armlaws.sim.perturbations.friction import DEFAULT_SMOOTHING_SPEED, Friction
+from armlaws.sim.perturbations.friction import DEFAULT_SMOOTHING_SPEED
 from armlaws.sim.plant import Plant
 from armlaws.sim.references.excitation import FourierExcitation
 from armlaws.sim.sensing.encoder import Encoder
@@ -115,7 +116,9 @@ def true_arm(seed: int = 0):
 
 def true_plant(true, viscous, coulomb) -> Plant:
     """The true arm as the paper's idealized plant (no stops, no contacts) with its friction."""
-    return Plant(true, [Friction(viscous, coulomb, DEFAULT_SMOOTHING_SPEED)])
+    settings = plant_choice.plant_settings("paper", viscous=[float(x) for x in viscous],
+                                           coulomb=[float(x) for x in coulomb], coulomb_speed=DEFAULT_SMOOTHING_SPEED)
+    return plant_choice.build(true, settings)
 
 
 def encoder_reading(q, joint_names, seed: int = 0) -> np.ndarray:

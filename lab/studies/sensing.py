@@ -44,8 +44,9 @@ from armlaws.lab.experiment import (
 )
 from armlaws.lab.studies.paper import DEFINITIONS
 from armlaws.lab.studies.study import Context, Written
+from armlaws.sim import plant_choice
 from armlaws.sim.loop import LoopSettings, simulate
-from armlaws.sim.perturbations import PlantSettings, build_plant
+from armlaws.sim.plant_choice import plant_settings
 from armlaws.viz.sensing_plot import save_sensing
 from armlaws.viz.tables import write_csv
 
@@ -77,7 +78,6 @@ MK4_OUTER = {  # outer law -> (law, law_params); PD: u_c = r + kp (r - q) - kd v
     "the paper's MPC at 55 ms": ("mpc", {}),
     "the paper's H-infinity at 55 ms": ("hinf", {}),
 }
-PAPER_PLANT = {"joint_limits": "off", "collisions": "off"}
 
 
 def figures(result) -> dict:
@@ -88,7 +88,7 @@ def figures(result) -> dict:
 def sensing_experiment(law: str, config: str) -> Experiment:
     _, plant, sensing, loop = SENSING[config]
     return Experiment(law=law, reference="step", amplitude=1.0, duration=LAWS[law],
-                      plant=PlantSettings(**PAPER_PLANT, **plant), sensing=sensing, loop=loop)
+                      plant=plant_settings("paper", **plant), sensing=sensing, loop=loop)
 
 
 def sensing_rows() -> list:
@@ -134,7 +134,7 @@ def _delay_run(law: str, delay: float, gravity: bool = True, amplitude: float = 
     ``gravity``, plant and controller both on the arm with its gravity set to zero (the check of
     the explanation in ``markdown``)."""
     exp = Experiment(law=law, reference="step", amplitude=amplitude, duration=LAWS[law],
-                     plant=PlantSettings(**PAPER_PLANT, actuation_delay=delay), loop=HELD)
+                     plant=plant_settings("paper", actuation_delay=delay), loop=HELD)
     if gravity:
         result = run(exp)
         return result.trajectory, result.metrics["joints"], result.error
@@ -143,7 +143,7 @@ def _delay_run(law: str, delay: float, gravity: bool = True, amplitude: float = 
     reference = build_reference(exp, robot)
     q0, _ = start_of(exp, robot, reference)
     controller = build_controller(exp, robot.copy(), reference)
-    plant = build_plant(robot, exp.plant, exp.loop.physics_dt, q0)
+    plant = plant_choice.build(robot, exp.plant, exp.loop.physics_dt, q0)
     error = None
     try:
         trajectory = simulate(plant, controller, reference, exp.duration, exp.loop, q0=q0).trajectory
@@ -294,7 +294,7 @@ def delay_rows() -> list:
 
 def mk4_experiment(params: dict, law: str = "pd") -> Experiment:
     return Experiment(law=law, law_params=params, reference="step", amplitude=1.0, duration=LAWS["mpc"],
-                      plant=PlantSettings(**PAPER_PLANT, **COUNTS),
+                      plant=plant_settings("paper", **COUNTS),
                       loop=LoopSettings(control_period=MK4_PERIOD, linearize_at="control"),
                       sensing={"estimator": "backward-difference", "interface": "position",
                                "computation_delay": MK4_PERIOD})

@@ -16,31 +16,22 @@ robot's parameter file is the TOML beside its URDF (``urdf/ed7220c.toml`` for th
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from armlaws.core.errors import ConfigError, JointNotFound
+from armlaws.core.errors import ConfigError
 from armlaws.core.fields import build, check_keys
-from armlaws.core.io.toml_file import read_toml
 from armlaws.sim.actuators.dc_motor import DCMotors, DCMotorSettings
 from armlaws.sim.actuators.registry import ACTUATORS
+from armlaws.sim.model import parameter_file
 
 BLOCK_KEYS = ("model", "source", "joints")
 
 
-def parameter_file(robot) -> Path | None:
-    """The robot's parameter file: the TOML beside its URDF, if there is one."""
-    path = Path(robot.urdf_path).with_suffix(".toml")
-    return path if path.is_file() else None
-
-
 def robot_block(robot) -> tuple:
     """(the ``[actuators]`` block of the robot's parameter file, the file); ConfigError if none."""
-    path = parameter_file(robot)
-    block = read_toml(path, "robot parameter file").get("actuators") if path is not None else None
+    block = parameter_file.table(robot, "actuators")
     if block is None:
         raise ConfigError(f"robot {robot.name} has no actuator block (an [actuators] table in "
-                          f"{path or Path(robot.urdf_path).with_suffix('.toml')}); give one in the experiment")
-    return block, str(path)
+                          f"{parameter_file.path_of(robot)}); give one in the experiment")
+    return block, str(parameter_file.path_of(robot))
 
 
 def _joint_tables(block, robot, source) -> list:
@@ -48,15 +39,8 @@ def _joint_tables(block, robot, source) -> list:
     joints = block.get("joints")
     if not isinstance(joints, dict) or not joints:
         raise ConfigError(f"{source}: [actuators] needs one table per joint ([actuators.joints.<joint>])")
-    known = list(robot.joint_names) + list(robot.locked)
-    for name in joints:
-        if name not in known:
-            raise JointNotFound(name, known)
-    missing = [j for j in robot.joint_names if j not in joints]
-    if missing:
-        raise ConfigError(f"{source}: [actuators] has no table for {', '.join(missing)} "
-                          "(every moving joint needs one)")
-    return [joints[j] for j in robot.joint_names]
+    return parameter_file.per_joint(joints, robot,
+                                    f"{source}: [actuators] has no table for {{joints}} (every moving joint needs one)")
 
 
 def dc_motors(block, robot, dt, source) -> DCMotors:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from armlaws.sim.actuators.actuator import Actuator
+from armlaws.sim.sensing.encoder_model import quantize
 
 TIME_TOLERANCE = 1e-9  # [s]
 
@@ -63,9 +64,8 @@ class PositionServo(Actuator):
         return self.motors.armature() if self.motors is not None else np.zeros_like(self.kp)
 
     def read(self, q) -> np.ndarray:
-        """The servo's position reading [rad]: q rounded to its counts."""
-        c = self.counts_per_rad
-        return np.where(c > 0, np.round(q * np.where(c > 0, c, 1.0)) / np.where(c > 0, c, 1.0), q)
+        """The servo's position reading [rad]: q rounded to its counts (the encoder model's)."""
+        return quantize(q, self.counts_per_rad)
 
     def torque(self, t, q, v, setpoint):
         if self._next is None or t + TIME_TOLERANCE >= self._next:

@@ -10,16 +10,16 @@ sees it), so a law must read an estimate (``armlaws.ctrl.estimators``).
 
 ``counts_per_rad = "robot"`` reads the ``[encoders]`` table of the robot's parameter file
 (``urdf/ed7220c.toml`` for the ED7220C, whose figures are estimates with their source there).
+Angles and counts convert through the one encoder model, ``armlaws.sim.sensing.encoder_model``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from armlaws.core.errors import ConfigError, JointNotFound
+from armlaws.core.errors import ConfigError
 from armlaws.core.fields import (
     Boolean,
     Check,
@@ -31,8 +31,9 @@ from armlaws.core.fields import (
     require,
     setting,
 )
-from armlaws.core.io.toml_file import read_toml
+from armlaws.sim.model import parameter_file
 from armlaws.sim.plant_effect import Perturbation, PlantEffect
+from armlaws.sim.sensing.encoder_model import EncoderModel
 
 
 class Counts(Perturbation):
@@ -62,6 +63,7 @@ class Counts(Perturbation):
         self.noise = np.asarray(require("count_noise", noise, PerJoint(Number(lo=0.0)), "counts"), float)
         self.missed = require("missed_counts", missed, Number(lo=0.0, hi=1.0), "1")
         self.measure_velocity = bool(measure_velocity)
+        self.encoder = EncoderModel(self.counts_per_rad)  # what the controller assumes: zero 0, direction +1
         self._rng = None
 
     def reset(self, rng):
@@ -73,7 +75,7 @@ class Counts(Perturbation):
         """The counter's reading [counts] at positions q [rad]; advances the noise and the losses."""
         if self._rng is None:
             raise ConfigError("encoder counts used before Plant.reset()")
-        n = np.round(self.counts_per_rad * q) + self.offset
+        n = self.encoder.to_counts(q) + self.offset
         if self._lost is None:
             self._lost, self._last = np.zeros_like(n), n.copy()
         if self.missed > 0:
@@ -85,7 +87,7 @@ class Counts(Perturbation):
         return n - self._lost
 
     def measure(self, k, t, q, v):
-        q_meas = self.counts(q) / self.counts_per_rad
+        q_meas = self.encoder.to_q(self.counts(q))
         return q_meas, (v if self.measure_velocity else np.full_like(v, np.nan))
 
 
@@ -117,22 +119,16 @@ def robot_counts(robot, required: bool = True) -> np.ndarray | None:
     """Counts per radian of ``robot``'s joints from the ``[encoders]`` table of its parameter file;
     without that table a ConfigError, or None if not ``required`` (a malformed table is an error
     either way)."""
-    path = Path(robot.urdf_path).with_suffix(".toml")
-    block = read_toml(path, "robot parameter file").get("encoders") if path.is_file() else None
+    block = parameter_file.table(robot, "encoders")
     if block is None and not required:
         return None
+    path = parameter_file.path_of(robot)
     if not isinstance(block, dict) or not isinstance(block.get("counts_per_rad"), dict):
         raise ConfigError(f"robot {robot.name} has no [encoders] counts_per_rad table in {path}; "
                           "give counts_per_rad as numbers")
-    table = block["counts_per_rad"]
-    known = list(robot.joint_names) + list(robot.locked)
-    for name in table:
-        if name not in known:
-            raise JointNotFound(name, known)
-    missing = [j for j in robot.joint_names if j not in table]
-    if missing:
-        raise ConfigError(f"{path}: [encoders] counts_per_rad has no value for {', '.join(missing)}")
-    return per_joint([table[j] for j in robot.joint_names], robot.nv, "counts_per_rad", "counts/rad")
+    values = parameter_file.per_joint(block["counts_per_rad"], robot,
+                                      f"{path}: [encoders] counts_per_rad has no value for {{joints}}")
+    return per_joint(values, robot.nv, "counts_per_rad", "counts/rad")
 
 
 def counts_per_rad_of(robot, value) -> np.ndarray:

@@ -15,7 +15,6 @@ import pytest
 
 from armlaws.core.errors import ConfigError
 from armlaws.ctrl.commands.command import Torque
-from armlaws.ctrl.commands.position import quantize
 from armlaws.ctrl.computed_torque import FeedbackLinearization
 from armlaws.ctrl.estimators.estimator import JointObserver
 from armlaws.ctrl.estimators.registry import ESTIMATORS
@@ -32,6 +31,7 @@ from armlaws.sim.loop import LoopSettings, simulate
 from armlaws.sim.perturbations import build_plant
 from armlaws.sim.sensing.actuation_delay import ActuationDelay
 from armlaws.sim.sensing.counts import Counts, robot_counts
+from armlaws.sim.sensing.encoder_model import quantize
 from armlaws.sim.sensing.measurement_delay import MeasurementDelay
 
 IDEAL = {"joint_limits": "off", "collisions": "off"}

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+import signal
 import subprocess
 import sys
 
@@ -120,3 +121,17 @@ def test_a_short_run_writes_simulates_files(tmp_path, capsys):
                                          ("/nonexistent.csv", "no such file"), (__file__, "not a trajectory.csv")])
 def test_view_replay_refuses_what_is_no_log(capsys, tmp_path, path, match):
     one_line_error(capsys, ["view", "--replay", path, "--html", str(tmp_path / "r.html")], match)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130), (signal.SIGHUP, 129)])
+def test_armlaws_twin_stopped_by_a_signal_gives_its_status_and_one_line(tmp_path, sig, status):
+    log = tmp_path / "twin.log"
+    twin = subprocess.Popen([sys.executable, "-m", "armlaws.lab.cli", "twin", "--for", "30", "--log", str(log)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert twin.stdout.readline().startswith("twin: /dev/")
+    twin.send_signal(sig)
+    _, err = twin.communicate(timeout=20)
+    assert twin.returncode == status, err
+    assert len(err.strip().splitlines()) == 1 and "armlaws twin: stopped by" in err, err
+    assert "stopped by" in log.read_text() and " end: " in log.read_text()  # the log ended, outputs off

@@ -21,10 +21,12 @@ import numpy as np
 import psutil
 import pytest
 
+from armlaws.emu.loopback import LoopbackDevice
 from armlaws.emu.process import DeviceProcess
 from armlaws.emu.twin import TwinSettings, delays_of_log
 from armlaws.hw import runtime
 from armlaws.hw.calibration import Calibration
+from armlaws.hw.realtime import VirtualClock
 from armlaws.hw.serial_device import SerialDevice
 from armlaws.hw.supervisor import Supervisor
 from armlaws.lab.cli.app import main
@@ -189,25 +191,49 @@ def test_position_set_points_on_the_twin_and_a_servo_too_fast_for_the_supervisor
     assert "DISABLE: outputs off" in (large / "twin.log").read_text()  # stopped safely, the log written
 
 
-def test_an_outer_law_through_position_set_points_on_the_twin_follows_simulate(tmp_path):
-    """``run --command position --law pd`` runs the outer law through eq. (10) and set-points, the
-    controller stack ``simulate --command position`` steps (a PD gain the servo loop takes)."""
+def loopback_run(exp, delay: float):
+    """``exp`` on its twin in-process on a virtual clock (``armlaws.emu.loopback``): each command acting
+    ``delay`` [s] after its sample, deterministic, in no wall time."""
+    robot = load_robot()
+    cal = Calibration.of_robot(robot)
+    reference = build_reference(exp, robot)
+    kind = exp.sensing.interface
+    motors = actuator(exp.actuators, robot, exp.loop.physics_dt)
+    clock = VirtualClock()
+    device = LoopbackDevice(twin_for(exp, TwinSettings(delay=delay, priority=0), cal), clock)
+    stack = controller_stack(exp, robot, reference, motors, sensor=(1.0 / cal.resolution(), "backward-difference"))
+    supervisor = Supervisor(robot, kind, PERIOD, calibration=cal)
+    result = runtime.run(device, stack, reference, exp.duration, PERIOD, supervisor, cal, kind=kind, clock=clock)
+    return result, joint_metrics(result.trajectory, reference, robot.limits.effort), cal
+
+
+def test_an_outer_law_through_position_set_points_follows_simulate_with_the_same_delay():
+    """The controller stack ``simulate --command position`` steps, on a device: the outer PD's u_c,
+    in whole counts, to the twin's servo (which reads the same encoders), each set-point acting
+    0.9 ms after its sample; against simulate with the same sensing and delay."""
+    delay = 0.0009  # [s] about what the pty twin measures at 5 ms (docs/hardware.md)
+    exp = replace(experiment(duration=3.0, law="pd"), amplitude=0.1, law_params={"kp": 1.0, "kd": 0.0})
+    exp = replace(exp, sensing=replace(exp.sensing, interface="position"))
+    result, ours, cal = loopback_run(exp, delay)
+    assert result.status == runtime.EXIT_DONE, result.reason
+    assert result.timing["deadline_misses"] == 0 and len(result.trajectory) == 601
+    same = figures_through(simulate_experiment(as_sensed(exp, cal, delay=delay, physics_dt=1e-4)), cal)
+    for joint in ours:  # simulate --command position's figures, within 5 %
+        for key in ("rise_time_0_100_s", "peak_time_s", "settling_time_5pct_s"):
+            assert ours[joint][key] == pytest.approx(same[joint][key], rel=0.05), (joint, key)
+        assert abs(ours[joint]["overshoot_pct"] - same[joint]["overshoot_pct"]) < 1.0, joint  # [pp]
+
+
+def test_an_outer_law_through_position_set_points_runs_on_the_twin(tmp_path):
     out = tmp_path / "out"
-    law = {"kp": 0.5, "kd": 0.0}
-    argv = ["--law", "pd", "--kp", "0.5", "--kd", "0", "--amplitude", "0.1", "--duration", "3", "--linearize-at",
+    argv = ["--law", "pd", "--kp", "1", "--kd", "0", "--amplitude", "0.1", "--duration", "2", "--linearize-at",
             "control", "--command", "position", "--joint-limits", "enforce", "--collisions", "off"]
     assert main(["run", "--device", "twin", *argv, "--out", str(out)]) == 0
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["device"]["command"] == "position" and metrics["law"] == "pd"
-    exp = replace(experiment(duration=3.0, law="pd"), amplitude=0.1, law_params=law)
-    exp = replace(exp, sensing=replace(exp.sensing, interface="position"))
-    delay = delays_of_log(out / "twin.log")["p50"] * 1e-6
-    cal = Calibration.of_robot(load_robot())
-    same = figures_through(simulate_experiment(as_sensed(exp, cal, delay=delay, physics_dt=1e-4)), cal)
-    for joint, ours in metrics["joints"].items():  # simulate --command position's figures, within 5 %
-        for key in ("rise_time_0_100_s", "peak_time_s", "settling_time_5pct_s"):
-            assert ours[key] == pytest.approx(same[joint][key], rel=0.05), (joint, key)
-        assert abs(ours["overshoot_pct"] - same[joint]["overshoot_pct"]) < 1.0, joint  # [pp]
+    q = Trajectory.from_csv(out / "trajectory.csv").q
+    # every joint settled (at 1.1-1.3 s in simulate): within 10 % of the step at the end
+    assert np.all(np.abs(q[-1] - q[0] - 0.1) < 0.01), q[-1] - q[0]
 
 
 def test_one_percent_corrupted_frames_are_counted_and_the_run_goes_on(tmp_path):
@@ -282,7 +308,7 @@ def test_port_closed_one_line_and_a_safe_stop(tmp_path, capsys):
     assert status == 5
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "the port failed" in err[0], err
-    assert "stopped by a signal" in log.read_text()
+    assert "stopped by SIGTERM" in log.read_text()
 
 
 def run_in_a_process(out, stderr):
@@ -340,6 +366,6 @@ def test_sigterm_and_ctrl_c_stop_safely_with_their_status(tmp_path, sig, status)
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["stop"]["status"] == status
     text = log.read_text()
-    assert text.index("DISABLE") < text.index("stopped by a signal")  # disabled by the runtime, then ended
+    assert text.index("DISABLE") < text.index("stopped by SIGTERM")  # disabled by the runtime, then ended
     assert len(proc.stderr.read().strip().splitlines()) == 1
     assert not [p for p in twins if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
