@@ -30,8 +30,8 @@ import scipy.optimize
 from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Boolean, Integer, Number, Settings, setting
 from armlaws.core.io.atomic import write_text
+from armlaws.core.io.toml_file import toml_value
 from armlaws.ident.base import BaseParameters, base_parameters
-from armlaws.ident.parameters_file import _value
 from armlaws.ident.regressor import RegressorSettings, stacked
 from armlaws.sim.model.collision import CollisionModel
 from armlaws.sim.references.excitation import FourierExcitation
@@ -195,7 +195,7 @@ def write(design_: Design, path, robot_name: str) -> Path:
     lines = ["# Excitation trajectory for identification (armlaws.ident.excitation).",
              "# Follow it with: reference = \"excitation\", task = \"<this file>\" in an experiment file.",
              "# base_frequency [Hz], q_start [rad], sine and cosine coefficients [rad/s] per joint and harmonic.",
-             "[excitation]", f"robot = {_value(robot_name)}"]
-    lines += [f"{k} = {_value(v)}" for k, v in table.items()]
-    lines += [f"condition_number = {_value(design_.condition_number)}", ""]
+             "[excitation]", f"robot = {toml_value(robot_name)}"]
+    lines += [f"{k} = {toml_value(v)}" for k, v in table.items()]
+    lines += [f"condition_number = {toml_value(design_.condition_number)}", ""]
     return write_text(Path(path), "\n".join(lines))

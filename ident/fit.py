@@ -146,7 +146,7 @@ def check_motion(q, joint_names, min_motion: float) -> None:
                                   f"than min_motion={min_motion:g} rad, so its parameters are not identifiable")
 
 
-def _check_data(q, v, a, tau, nv: int) -> int:
+def check_data(q, v, a, tau, nv: int) -> int:
     arrays = {"q": q, "v": v, "a": a, "tau": tau}
     for name, x in arrays.items():
         if x.ndim != 2 or x.shape[1] != nv or x.shape != q.shape:
@@ -157,7 +157,7 @@ def _check_data(q, v, a, tau, nv: int) -> int:
     return q.shape[0]
 
 
-def _rank_check(W1, base: BaseParameters) -> None:
+def rank_check(W1, base: BaseParameters) -> None:
     scale = np.linalg.norm(W1, axis=0)
     if np.any(scale == 0):
         missing = [base.base_names()[k] for k in np.flatnonzero(scale == 0)]
@@ -172,7 +172,12 @@ def _rank_check(W1, base: BaseParameters) -> None:
                               f"{', '.join(base.base_names()[k] for k in weak)}")
 
 
-def _least_squares(W1, tau, rows, nv, weighting):
+def least_squares(W1, tau, rows, nv, weighting, floor_of: str = "data"):
+    """Weighted least squares of ``W1 x = tau``, rows of joint ``rows``: a first fit gives each
+    joint's noise sigma, the second weighs its rows by 1 / sigma (``weighting`` "none": 1), with a
+    noise-free joint's sigma floored at 1e-9 of its torque's RMS (``floor_of`` "data": the logged
+    torque's; "fit": the first fit's prediction). Returns (x, its standard deviations, sigma per
+    joint, the weighted W1)."""
     scale = np.linalg.norm(W1, axis=0)
     x, *_ = np.linalg.lstsq(W1 / scale, tau, rcond=None)
     x = x / scale
@@ -182,7 +187,8 @@ def _least_squares(W1, tau, rows, nv, weighting):
     if weighting == "none":
         w = np.ones(nv)
     else:  # a noise-free joint would get an infinite weight: floor it at 1e-9 of the torque's RMS
-        rms = np.sqrt(np.array([np.mean(tau[rows == j] ** 2) for j in range(nv)]))
+        y = tau if floor_of == "data" else W1 @ x
+        rms = np.sqrt(np.array([np.mean(y[rows == j] ** 2) for j in range(nv)]))
         w = 1.0 / np.maximum(sigma, 1e-9 * np.maximum(rms, 1e-300))
     Ww, tw = W1 * w[rows, None], tau * w[rows]
     x, *_ = np.linalg.lstsq(Ww / scale, tw, rcond=None)
@@ -309,7 +315,7 @@ def fit(model, joint_names, q, v, a, tau, settings: FitSettings = FitSettings(),
     """
     nv = model.nv
     q, v, a, tau = (np.atleast_2d(np.asarray(x, float)) for x in (q, v, a, tau))
-    n = _check_data(q, v, a, tau, nv)
+    n = check_data(q, v, a, tau, nv)
     check_motion(q, joint_names, settings.min_motion)
     base = base_parameters(model, joint_names, coulomb_speed) if base is None else base
     r = base.size
@@ -320,10 +326,10 @@ def fit(model, joint_names, q, v, a, tau, settings: FitSettings = FitSettings(),
                               f"(rows_per_parameter={settings.rows_per_parameter})")
     W = stacked(model, q, v, a, coulomb_speed)
     W1 = base.columns(W)
-    _rank_check(W1, base)
+    rank_check(W1, base)
     rows = joint_of_row(n, nv)
     y = tau.reshape(-1)
-    values, std, sigma, Ww = _least_squares(W1, y, rows, nv, settings.weighting)
+    values, std, sigma, Ww = least_squares(W1, y, rows, nv, settings.weighting)
     if not np.all(np.isfinite(values)):
         raise FitDiverged("the least-squares base parameters are not finite")
     prior = standard_parameters(model) if prior is None else np.asarray(prior, float)

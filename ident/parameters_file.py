@@ -31,7 +31,7 @@ import pinocchio as pin
 from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Number, Sequence, SettingError
 from armlaws.core.io.atomic import write_text
-from armlaws.core.io.toml_file import read_toml
+from armlaws.core.io.toml_file import read_toml, toml_value
 from armlaws.ident.errors import FitDiverged
 
 POSITIVE = Number(lo=0.0, lo_open=True)
@@ -117,37 +117,21 @@ def from_standard(phi, joint_names, robot: str, source: str, coulomb_speed: floa
     return IdentifiedParameters(robot, joints, source, coulomb_speed, extra)
 
 
-def _number(x) -> str:
-    return repr(float(x)) if np.isfinite(x) else ("nan" if np.isnan(x) else ("inf" if x > 0 else "-inf"))
-
-
-def _value(x) -> str:
-    if isinstance(x, str):
-        return '"' + x.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(x, bool):
-        return "true" if x else "false"
-    if isinstance(x, (list, tuple, np.ndarray)):
-        return "[" + ", ".join(_value(v) for v in x) + "]"
-    if isinstance(x, (int, np.integer)):
-        return str(int(x))
-    return _number(x)
-
-
 def to_toml(params: IdentifiedParameters) -> str:
     """The file's text (module docstring)."""
     lines = ["# Identified parameters (armlaws identify): per joint, the body it moves, in the joint's frame.",
              "# Units: mass [kg], com [m], inertia [kg m^2] (Ixx, Ixy, Iyy, Ixz, Iyz, Izz about the centre of",
              "# mass), armature [kg m^2], viscous [N m s/rad], coulomb [N m]; coulomb_speed [rad/s].",
-             f"robot = {_value(params.robot)}", f"source = {_value(params.source)}",
-             f"coulomb_speed = {_value(params.coulomb_speed)}", ""]
+             f"robot = {toml_value(params.robot)}", f"source = {toml_value(params.source)}",
+             f"coulomb_speed = {toml_value(params.coulomb_speed)}", ""]
     for name, p in params.joints.items():
         lines.append(f"[joints.{name}]")
         for key in JOINT_KEYS:
-            lines.append(f"{key} = {_value(getattr(p, key))}")
+            lines.append(f"{key} = {toml_value(getattr(p, key))}")
         lines.append("")
     for table, content in (params.extra or {}).items():
         lines.append(f"[{table}]")
-        lines += [f"{k} = {_value(v)}" for k, v in content.items()]
+        lines += [f"{k} = {toml_value(v)}" for k, v in content.items()]
         lines.append("")
     return "\n".join(lines)
 

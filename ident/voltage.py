@@ -25,10 +25,11 @@ from armlaws.ident.errors import FitDiverged, NotIdentifiable
 from armlaws.ident.fit import (
     Fit,
     FitSettings,
-    _check_data,
-    _rank_check,
+    check_data,
     check_motion,
     consistent,
+    least_squares,
+    rank_check,
     torque_nrmse,
 )
 from armlaws.ident.regressor import joint_of_row, stacked, standard_parameters, voltage_system
@@ -61,7 +62,7 @@ def fit_voltage(model, joint_names, q, v, a, u, gain_reference: float, reference
     settings = FitSettings() if settings is None else settings
     nv = model.nv
     q, v, a, u = (np.atleast_2d(np.asarray(x, float)) for x in (q, v, a, u))
-    n = _check_data(q, v, a, u, nv)
+    n = check_data(q, v, a, u, nv)
     if not (np.isfinite(gain_reference) and gain_reference > 0):
         raise ConfigError(f"gain_reference={gain_reference!r} must be finite and positive [N m/V]")
     if not 0 <= reference_joint < nv:
@@ -79,22 +80,12 @@ def fit_voltage(model, joint_names, q, v, a, u, gain_reference: float, reference
         if not np.any(A[:, base.size + c]):
             raise NotIdentifiable(f"the voltage of joint {joint_names[j]!r} is zero throughout: its gain is not "
                                   "identifiable")
-    _rank_check(A[:, :base.size], base)
+    rank_check(A[:, :base.size], base)
     rows = joint_of_row(n, nv)
-    scale = np.linalg.norm(A, axis=0)
-    x = np.linalg.lstsq(A / scale, b, rcond=None)[0] / scale
-    e = b - A @ x
-    dof = max(len(b) - A.shape[1], 1)
-    sigma = np.sqrt(np.array([np.sum(e[rows == j] ** 2) for j in range(nv)]) * nv / dof)
-    rms = np.sqrt(np.array([np.mean((A[rows == j] @ x) ** 2) for j in range(nv)]))
-    w = 1.0 / np.maximum(sigma, 1e-9 * np.maximum(rms, 1e-300))
-    Aw, bw = A * w[rows, None], b * w[rows]
-    x = np.linalg.lstsq(Aw / scale, bw, rcond=None)[0] / scale
+    # the torque's RMS a noise-free joint's floor is taken from is the first fit's: b is Y phi + D q'
+    x, std, sigma, Aw = least_squares(A, b, rows, nv, "joint", floor_of="fit")
     if not np.all(np.isfinite(x)):
         raise FitDiverged("the least-squares parameters and gains are not finite")
-    ew = bw - Aw @ x
-    cov = float(ew @ ew) / dof * np.linalg.pinv(Aw.T @ Aw)
-    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
     values, gains_other = x[:base.size], x[base.size:]
     if np.any(gains_other <= 0):
         j = others[int(np.argmin(gains_other))]

@@ -8,7 +8,7 @@ import numpy as np
 
 from armlaws.core.errors import ConfigError
 from armlaws.core.io.atomic import make_folder
-from armlaws.viz.plots import _pyplot, save_figure
+from armlaws.viz.plots import pyplot, save_figure
 
 SERIES = (  # key, label, colour, hatch, tick label
     ("paper_hinf", "H-inf, paper", "#9ecae1", "//", "H-inf\npaper"),
@@ -73,7 +73,7 @@ def table3_figure(rows, series=SERIES, title="Table III: step response, paper vs
         if "parameter" not in row:
             raise ConfigError(f"Table III row {row!r} has no 'parameter'")
     bands = [series] if bands is None else list(bands)
-    plt = _pyplot()
+    plt = pyplot()
     width = 0.65 * max(len(b) for b in bands)  # [in] per panel: 2.6 for the four default bars
     fig, axes = plt.subplots(len(bands), len(rows), figsize=(max(width, 2.6) * len(rows) + 1.0,
                                                             3.2 * len(bands) + 0.4), squeeze=False)
@@ -117,7 +117,7 @@ def _panel(ax, row, series) -> None:
 
 def table3_bar_chart(rows, path, series=SERIES, **kwargs) -> Path:
     """Write ``table3_figure(rows, series, **kwargs)`` as a PNG; returns the path."""
-    plt = _pyplot()
+    plt = pyplot()
     fig = table3_figure(rows, series, **kwargs)
     path = Path(path)
     make_folder(path.parent)

@@ -6,14 +6,14 @@ from pathlib import Path
 
 import numpy as np
 
-from armlaws.viz.plots import _pyplot, save_figure
+from armlaws.viz.plots import pyplot, save_figure
 
 
 def save_identification(result, path) -> Path:
     """Draw ``armlaws.lab.studies.identification.StudyResult``: (top) each base parameter's
     identified and estimated value relative to the true one, (middle) the validation torques per
     joint, measured and predicted, (bottom) the paper's step per joint on the three models."""
-    plt = _pyplot()
+    plt = pyplot()
     nv = len(result.joint_names)
     fig = plt.figure(figsize=(3.2 * nv, 9.5))
     grid = fig.add_gridspec(3, nv)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from armlaws.viz.plots import _pyplot, save_figure
+from armlaws.viz.plots import pyplot, save_figure
 
 JOINTS = ("shoulder", "elbow")
 
@@ -19,7 +19,7 @@ def save_physical_arm(results: dict, events: dict, path, titles=None) -> Path:
     events : dict
         (law, configuration) -> its first event (with ``.time`` [s]) or None, marked on the line.
     """
-    plt = _pyplot()
+    plt = pyplot()
     laws = list(dict.fromkeys(law for law, _ in results))
     configs = list(dict.fromkeys(c for _, c in results))
     fig, axes = plt.subplots(len(laws), len(JOINTS), figsize=(11, 3.6 * len(laws)), squeeze=False)

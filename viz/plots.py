@@ -17,7 +17,7 @@ def save_figure(fig, path, dpi: int = 110) -> Path:
     return write_bytes(path, buffer.getvalue())
 
 
-def _pyplot():
+def pyplot():
     try:
         import matplotlib  # matplotlib only when a figure is drawn
     except ModuleNotFoundError:
@@ -44,7 +44,7 @@ def response_figure(trajectory, title: str = "", tool_path=None):
     tool_path : dict, optional
         ``armlaws.sim.kinematics.tool.track`` of the run.
     """
-    plt = _pyplot()
+    plt = pyplot()
     if tool_path is None:
         fig, (ax_q, ax_tau) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
     else:
@@ -90,7 +90,7 @@ def _tool_path_panel(ax, tool_path) -> None:
 
 def save_response(trajectory, path, title: str = "", tool_path=None) -> Path:
     """Write ``response_figure`` as a PNG; returns the path."""
-    plt = _pyplot()
+    plt = pyplot()
     fig = response_figure(trajectory, title, tool_path)
     save_figure(fig, path, dpi=110)
     plt.close(fig)
@@ -100,7 +100,7 @@ def save_response(trajectory, path, title: str = "", tool_path=None) -> Path:
 def save_lines(x, series: dict, path, xlabel: str, ylabel: str, title: str = "",
                logx: bool = False, marker: str = "o") -> Path:
     """Plot several y(x) series (name -> list, None for missing points) into a PNG."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 4))
     for name, ys in series.items():
         pts = [(a, b) for a, b in zip(x, ys, strict=True) if b is not None]
@@ -125,7 +125,7 @@ def save_curves(curves: dict, path, xlabel: str, ylabel: str, title: str = "", p
                 xlim=None, ylim=None) -> Path:
     """Plot curves with their own x (label -> (x, y) arrays) and marked points
     (label -> (x, y)) into a PNG; returns the path."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 5))
     for name, (xs, ys) in curves.items():
         if len(xs):

@@ -6,11 +6,11 @@ from pathlib import Path
 
 import numpy as np
 
-from armlaws.viz.plots import _pyplot, save_figure
+from armlaws.viz.plots import pyplot, save_figure
 
 
 def save_plots(rows, results, cases, laws, out: Path) -> None:
-    plt = _pyplot()
+    plt = pyplot()
 
     colors = dict(zip(laws, plt.rcParams["axes.prop_cycle"].by_key()["color"], strict=False))
     fig, ax = plt.subplots(figsize=(10, 4))

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from armlaws.viz.plots import _pyplot, save_figure
+from armlaws.viz.plots import pyplot, save_figure
 
 
 def save_sensing(study: dict, path, titles: dict, joint: str) -> Path:
     """Three panels of ``joint``'s step [rad] against time [s]: each law under each sensing row,
     and the MK4 route's outer laws."""
-    plt = _pyplot()
+    plt = pyplot()
     laws = list(dict.fromkeys(r["law"] for r in study["sensing"]))
     fig, axes = plt.subplots(1, len(laws) + 1, figsize=(5.0 * (len(laws) + 1), 4.0))
     for ax, law in zip(axes, laws, strict=False):

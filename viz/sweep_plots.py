@@ -7,7 +7,7 @@ from pathlib import Path
 
 from armlaws.core.io.atomic import make_folder
 from armlaws.core.io.csv_table import read_table
-from armlaws.viz.plots import _pyplot, save_figure
+from armlaws.viz.plots import pyplot, save_figure
 
 
 def _value(text):
@@ -26,7 +26,7 @@ def save_summary_plots(table_csv, axes, metrics, out_dir) -> list:
     Numeric axes are scatter plots; other axes (law names, lists) are categories.
     Returns the files written.
     """
-    plt = _pyplot()
+    plt = pyplot()
 
     _, rows = read_table(table_csv)
     out_dir = Path(out_dir)

@@ -11,6 +11,8 @@ parsed tables are measured again (``check_depth``) before any other code walks t
 
 from __future__ import annotations
 
+import math
+import numbers
 import re
 
 from armlaws.core.caps import ENVIRONMENT, limit
@@ -96,3 +98,17 @@ def read_toml(path, what: str = "config file") -> dict:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
     check_depth(data, str(path))
     return data
+
+
+def toml_value(x) -> str:
+    """``x`` (a string, bool, number or list of them) as a TOML value."""
+    if isinstance(x, str):
+        return '"' + x.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    if isinstance(x, (list, tuple)) or hasattr(x, "tolist") and getattr(x, "ndim", 0) > 0:
+        return "[" + ", ".join(toml_value(v) for v in x) + "]"
+    if isinstance(x, numbers.Integral):
+        return str(int(x))
+    x = float(x)
+    return repr(x) if math.isfinite(x) else ("nan" if math.isnan(x) else ("inf" if x > 0 else "-inf"))

@@ -30,7 +30,7 @@ from armlaws.hw.supervisor import Supervisor, SupervisorSettings
 from armlaws.lab.cli import options, views
 from armlaws.lab.cli import simulate as simulate_command
 from armlaws.lab.device import registry as devices
-from armlaws.lab.device.logs import result_of, write_device_run
+from armlaws.lab.device.logs import device_result, write_device_run
 from armlaws.lab.experiment import build_reference, check_per_joint, controller_stack, load_robot
 from armlaws.lab.outputs import prepare_file, prepare_folder
 from armlaws.sim.actuators.build import actuator
@@ -69,7 +69,7 @@ def add_arguments(p) -> None:
     p.set_defaults(device_options=twin_opts + sup + rt)
 
 
-def _settings(args, cls, key):
+def device_settings(args, cls, key):
     data = options.typed(args, args.device_options).get(key, {})
     return cls(**data)
 
@@ -103,9 +103,9 @@ def device_sensor(exp, given: dict, calibration) -> tuple:
 
 def run(args) -> int:
     exp = simulate_command.experiment_of(args)
-    twin_settings = _settings(args, TwinSettings, "twin")
-    sup_settings = _settings(args, SupervisorSettings, "supervisor")
-    rt_settings = _settings(args, runtime.RuntimeSettings, "runtime")
+    twin_settings = device_settings(args, TwinSettings, "twin")
+    sup_settings = device_settings(args, SupervisorSettings, "supervisor")
+    rt_settings = device_settings(args, runtime.RuntimeSettings, "runtime")
     robot = load_robot(exp.robot, exp.locked)
     if np.any(np.asarray(exp.effort_scale, dtype=float) != 1.0):
         robot = scale_effort(robot, exp.effort_scale)
@@ -156,7 +156,7 @@ def run(args) -> int:
         stop()
     info = {"name": device.name, "command": kind, "estimator": stack.estimator.describe(),
             "calibration": calibration.describe(), **record}
-    res = result_of(exp, robot, stack, reference, result, info)
+    res = device_result(exp, robot, stack, reference, result, info)
     write_device_run(res, result, out, f"{exp.law} ({kind} commands), {exp.reference} on {device.name}")
     t = result.timing
     late = t["lateness_us"]

@@ -16,7 +16,7 @@ from armlaws.emu.process import serve
 from armlaws.emu.twin import TwinSettings
 from armlaws.hw.calibration import Calibration
 from armlaws.lab.cli import options
-from armlaws.lab.cli.run import _settings, add_device_arguments
+from armlaws.lab.cli.run import add_device_arguments, device_settings
 from armlaws.lab.device.twin_of import twin_for
 from armlaws.lab.experiment import Experiment, load_robot
 from armlaws.lab.experiment_file import experiment_from_dict
@@ -46,7 +46,7 @@ def run(args) -> int:
     if args.seconds is not None:
         require("--for", args.seconds, Number(lo=0.0, lo_open=True), "s")
     exp = experiment_from_dict(options.typed(args, args.options))
-    settings = _settings(args, TwinSettings, "twin")
+    settings = device_settings(args, TwinSettings, "twin")
     robot = load_robot(exp.robot, exp.locked)
     calibration = Calibration.of_robot(robot, args.calibration)
     twin = twin_for(exp, settings, calibration, log=args.log)

@@ -20,7 +20,7 @@ from armlaws.lab.outputs import write_run
 from armlaws.sim.kinematics import tool as tool_tracking
 
 
-def result_of(exp, robot, controller, reference, run, device_info: dict) -> Result:
+def device_result(exp, robot, controller, reference, run, device_info: dict) -> Result:
     """A ``lab.experiment.Result`` of a device run, for ``write_run`` and its readers."""
     trajectory = run.trajectory
     simulated = float(trajectory.t[-1]) if len(trajectory) else 0.0
