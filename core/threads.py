@@ -14,8 +14,8 @@ import os
 
 from armlaws.core.fields import Integer, require
 
-# [threads] a batch may ask for. OpenMP ran 1,024 threads here, but a ModelPool of 100,000
-# crashed the process (a segmentation fault): the bound keeps a typo from doing that.
+# [threads] a batch may ask for: OpenMP runs a thousand, but a ModelPool of 100,000 crashes the
+# process (a segmentation fault), and the bound keeps a typo from doing that.
 MAX_THREADS = 256
 
 _threads_started = False  # this process ran a parallel region on several threads

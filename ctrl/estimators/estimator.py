@@ -1,6 +1,6 @@
 """What a state estimator is, and the predict-correct step the two joint observers share.
 
-Interface (the runtime of the real-arm issue calls it as it is): ``reset(q0)``, then once per
+Interface (``simulate``'s controller stack and the device runtime call it alike): ``reset(q0)``, then once per
 control period ``update(t, q_meas, u_prev) -> (q_hat, v_hat)``, where ``u_prev`` is the u_c
 [rad] held over the last period. Arrays are (nv,) for one run or (nv, N) for N runs at once;
 per-joint parameters are (nv,) and broadcast as (nv, 1). Every per-step operation is elementwise

@@ -1,4 +1,4 @@
-"""Which reading of the paper's MPC produces Table III's MPC row (issue 12).
+"""Which reading of the paper's MPC produces Table III's MPC row.
 
 The paper publishes the incremental MPC of eq. (7)-(9), (11) at Np = 100,
 Nc = 20, 5 ms, but not R_bar = r_w I. This study scores readings of that
@@ -36,7 +36,7 @@ from armlaws.lab.studies.paper import DEFINITIONS, R_W_PER_DECADE, TABLE3, RwCan
 from armlaws.sim.metrics import second_order_step, step_metrics
 
 ROW = TABLE3["mpc"]
-TIME_TOLERANCE = 0.05  # [1] issue 12's target for each time of the row
+TIME_TOLERANCE = 0.05  # [1] the target for each time of the row
 OVERSHOOT_TOLERANCE_PP = 0.5  # [percentage points]
 LONG_HORIZON = 400  # [samples] reading (3): Np = Nc = 2 s at 5 ms, four times the published 0.5 s
 STEP_DURATION = 10.0  # [s] of each linear step response scored
@@ -270,8 +270,8 @@ def table3_readings(tried: dict, scan: list) -> dict:
     ``positional``: the positional form at the published settings, the better
     of its two tails (u held or zero beyond Nc); (3) ``positional_long``: the
     positional form at Np = Nc = ``LONG_HORIZON``; (4) ``control_horizon``: the
-    paper's equations at Np = 100 with the best Nc of the scan (not in issue
-    12's list: added because it reproduces the row too).
+    paper's equations at Np = 100 with the best Nc of the scan (not among the
+    first readings: added because it reproduces the row too).
     """
     tails = [tried["positional-hold"], tried["positional-zero"]]
     return {

@@ -46,7 +46,7 @@ FIGURES = {
     "fig4": ("hinf", "ramp", 15.0),
     "fig5": ("hinf", "sine", 20.0),
 }
-TOLERANCE_PCT = 5.0  # [%] issue target for the H-infinity row
+TOLERANCE_PCT = 5.0  # [%] the target for the H-infinity row
 OVERSHOOT_TOLERANCE_PP = 0.5  # [percentage points]
 SEVERAL = 2.0  # [1] "several times shorter": at least this ratio
 IDENTICAL_RAD = 1e-9  # [rad] joints whose responses differ by less are "identical"
@@ -98,7 +98,7 @@ def reproduce(out) -> dict:
     before = _signatures(out)
     start = time.perf_counter()
 
-    # Readings of the MPC (issue 12): each r_w from the documented search on the linear loop.
+    # Readings of the MPC: each r_w from the documented search on the linear loop.
     tried = reading.readings_tried()
     scan = reading.control_horizon_scan()
     readings = reading.table3_readings(tried, scan)

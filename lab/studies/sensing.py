@@ -64,7 +64,7 @@ SENSING = {
     "kalman": ("(4) counts + Kalman", COUNTS, {"estimator": "kalman"}, HELD),
     "luenberger": ("(5) counts + Luenberger", COUNTS, {"estimator": "luenberger"}, HELD),
 }
-TARGET_PCT, TARGET_PP = 5.0, 0.5  # issue 22: within 5 % (0.5 pp for overshoot) of the true state
+TARGET_PCT, TARGET_PP = 5.0, 0.5  # the target: within 5 % (0.5 pp for overshoot) of the true state
 OVERSHOOT_LIMIT = 25.0  # [%] the delay margin's first criterion
 SMALL_STEP = 0.05  # [rad] a step small enough for the loop to stay near its linearization
 DELAY_GRID = 0.001  # [s] the physics step: delays are searched on it
@@ -218,7 +218,7 @@ def gravity_stiffness(amplitude: float) -> np.ndarray:
 @functools.cache
 def _linear_law(law: str):
     """The linear form of the law ``law`` (``armlaws.ctrl.delay_loop.law_controller``), designed
-    once: an H-infinity design takes 0.14 s, and the searches ask for it about a hundred times."""
+    once: an H-infinity design is a synthesis, and the searches ask for it about a hundred times."""
     return law_controller(make_law(law))
 
 
@@ -346,7 +346,7 @@ def _diff(row, k) -> str:
     return f" ({d:+.2f} pp)" if k == "overshoot_pct" else f" ({d:+.1f} %)"
 
 
-AGREE_PCT = 10.0  # [%] issue 22: nonlinear and linear delay margins agree within this
+AGREE_PCT = 10.0  # [%] the target: nonlinear and linear delay margins agree within this
 
 
 def _agreement(a, b) -> str:
