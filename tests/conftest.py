@@ -1,4 +1,10 @@
-"""Shared fixtures: robots are loaded once per session (loading parses and checks the URDF)."""
+"""Shared fixtures: robots are loaded once per session (loading parses and checks the URDF).
+
+The suite runs on two workers (pytest-xdist, ``--dist loadgroup`` in pyproject.toml): the tests
+that read ``armlaws reproduce``'s folder share one worker, so the reproduction runs once, and
+the tests that keep wall-clock time against a device (a twin on a pty, the ED-MK4 emulator, a
+command's signals) share one, so no two of them compete for the cores' real-time scheduling.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +12,18 @@ import numpy as np
 import pytest
 
 from armlaws.sim.model.robot import Robot
+
+
+# the test files whose runs keep time against a device or a child process in wall-clock time
+WALL_CLOCK = {"test_device_runtime.py", "test_device_cli.py", "test_device_mk4.py", "test_hostile_signals.py"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if "reproduced" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group("reproduced"))
+        elif item.path.name in WALL_CLOCK:
+            item.add_marker(pytest.mark.xdist_group("wall-clock"))
 
 
 @pytest.fixture(scope="session")
