@@ -30,7 +30,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 LAYERS = {"core": 0, "urdf": 1, "sim": 2, "ctrl": 3, "viz": 3, "ident": 3, "hw": 4, "emu": 5, "lab": 6,
-          "api": 7}
+          "gym": 7, "api": 8}
 FRONT = "api"  # the folder that installs as the package armlaws itself
 SIBLINGS = {frozenset({"ctrl", "viz"}), frozenset({"ctrl", "ident"}), frozenset({"viz", "ident"})}
 # Heavy or optional third-party packages that may be imported inside a function.

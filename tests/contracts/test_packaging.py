@@ -26,7 +26,7 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 ROOT = Path(__file__).resolve().parents[2]
-LAYERS = ("core", "urdf", "sim", "ctrl", "viz", "ident", "hw", "emu", "lab")
+LAYERS = ("core", "urdf", "sim", "ctrl", "viz", "ident", "hw", "emu", "lab", "gym")
 FRONT = "api"  # the folder that is the package armlaws itself
 SETUPTOOLS = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
 
