@@ -62,27 +62,23 @@ class ArmEnv(gymnasium.Env):
         self.observation_space, self.action_space = spaces(self.columns)
         self.robot = self.columns.robot
         self._log = EpisodeLog(self.robot, self.settings.control_period) if render_mode else None
-        self._started = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)  # seeds self.np_random (a new generator from seed, else kept)
-        obs, info = self.columns.reset_column(0, self.np_random, options)
-        self._started = True
+        info = self.columns.reset_column(0, self.np_random, options)
         if self._log is not None:
-            self._log.start(self.columns.q_rows[0], self.columns.episodes[0].reference())
-        return obs, info
+            self._log.start(self.columns.q_rows[0], self.columns.episodes.reference()[0])
+        return self.columns.observations()[0], info
 
     def step(self, action):
-        if not self._started:
-            raise ConfigError("step() before reset(): reset the environment first")
         action = np.asarray(action, dtype=np.float64)
         if action.shape != self.action_space.shape:
             raise ConfigError(f"action has shape {action.shape}; expected {self.action_space.shape}")
-        reward, terminated, truncated, infos = self.columns.step(action[None, :])
+        reward, terminated, truncated, info = self.columns.step(action[None, :])
         if self._log is not None:
-            self._log.add(self.columns.q_rows[0], self.columns.episodes[0].reference())
-        return (self.columns.observation(0), float(reward[0]), bool(terminated[0]), bool(truncated[0]),
-                infos[0])
+            self._log.add(self.columns.q_rows[0], self.columns.episodes.reference()[0])
+        return (self.columns.observations()[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]),
+                {k: v[0].item() for k, v in info.items()})
 
     def render(self):
         if self.render_mode is None:

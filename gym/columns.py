@@ -12,34 +12,31 @@
    (``armlaws.sim.stepping.period_stepper``: the compiled step where it applies, else the same
    operations in Python), joint stops included (``PlantColumns``);
 3. the controller's view is read: the encoder of the robot's parameter file (the plant's
-   ``counts`` hook) and a backward-difference velocity estimate (``armlaws.ctrl.estimators``),
-   or the true state.
+   ``counts`` hook, applied to the (N, nv) rows: it is elementwise) and the backward difference
+   of its positions over the control period (``armlaws.ctrl.estimators.backward_difference``'s
+   estimate at the simulated clock's exact sample spacing, written for rows so that one column
+   restarts alone), or the true state.
 
-The physics of all columns is one call per period. The encoder and the estimator are one
-instance per column (their episode clocks differ, and the encoder hook has no column form),
-each stepping its own (nv,) column with the operations of its single run, so column c of N is
-its single environment bit for bit (``tests/gym/test_vector_env.py``).
+The physics of all columns is one call per period; the sensors, the rewards and the episodes are
+row operations on (N, nv) arrays, each row computed alone (elementwise, or summed along its nv
+entries), so column c of N is its single environment bit for bit
+(``tests/gym/test_vector_env.py``).
 """
 
 from __future__ import annotations
-
-import copy
 
 import numpy as np
 
 from armlaws.core.errors import ConfigError
 from armlaws.ctrl.computed_torque import FeedbackLinearization
-from armlaws.ctrl.estimators.registry import make as make_estimator
 from armlaws.ctrl.pd import PD
 from armlaws.gym.settings import ArmEnvSettings
-from armlaws.gym.tasks import Episode
+from armlaws.gym.tasks import Episodes
 from armlaws.sim import plant_choice
 from armlaws.sim.loop import LoopSettings
 from armlaws.sim.model.resolve import resolve
 from armlaws.sim.plant import PlantColumns
 from armlaws.sim.stepping import period_stepper
-
-ESTIMATOR = "backward-difference"  # the velocity estimate of the counts sensor (ESTIMATORS)
 
 
 class ArmColumns:
@@ -93,18 +90,15 @@ class ArmColumns:
         if s.sensor == "counts":
             sensing = plant_choice.build(robot, plant_choice.plant_settings("paper", counts_per_rad="robot"),
                                          s.physics_dt)
-            template = sensing.perturbations[0]  # the plant's encoder hook (counts_per_rad [counts/rad])
-            self.counts_per_rad = np.asarray(template.counts_per_rad, float)
-            self.encoders = [copy.deepcopy(template) for _ in range(n)]
-            quantum = 1.0 / self.counts_per_rad
-            self.estimators = [make_estimator(ESTIMATOR, s.control_period, quantum) for _ in range(n)]
+            self.encoder = sensing.perturbations[0]  # the plant's encoder hook: noise-free, no draw
+            self.encoder.reset(np.random.default_rng(0))
+            self.counts_per_rad = np.asarray(self.encoder.counts_per_rad, float)  # [counts/rad], (nv,)
         else:
-            self.counts_per_rad = None
-            self.encoders = self.estimators = None
-        self.episodes = [None] * n
-        self.q_meas = np.zeros((n, nv))  # what the controller read at the last sample, per column
+            self.encoder = self.counts_per_rad = None
+        self.episodes = Episodes(s, n, nv)
+        self.started = np.zeros(n, dtype=bool)
+        self.q_meas = np.zeros((n, nv))  # what the controller read at the last sample, per row
         self.v_hat = np.zeros((n, nv))
-        self.held = np.zeros((n, nv))  # the action held over the last period (the estimator's u_prev)
         self._clock = 0.0  # [s] of the batch (joint-stop records only: no hook depends on time)
         self._steps = 0
 
@@ -117,14 +111,14 @@ class ArmColumns:
         if self.settings.action == "torque":
             return -self.effort, self.effort.copy()
         m = self.settings.action_margin
-        span = np.where(np.isfinite(self.lower), self.lower, -np.pi), np.where(np.isfinite(self.upper),
-                                                                               self.upper, np.pi)
-        return span[0] - m, span[1] + m
+        lower = np.where(np.isfinite(self.lower), self.lower, -np.pi)
+        upper = np.where(np.isfinite(self.upper), self.upper, np.pi)
+        return lower - m, upper + m
 
     # -- episodes --------------------------------------------------------------------------
 
-    def reset_column(self, c: int, rng: np.random.Generator, options=None) -> tuple:
-        """Start column c's episode with its generator ``rng``: ``(observation (3 nv,), info)``.
+    def reset_column(self, c: int, rng: np.random.Generator, options=None) -> dict:
+        """Start column c's episode with its generator ``rng``; its info (``distance``, ``success``).
 
         ``options`` may hold ``"q0"`` (the start [rad], shape (nv,); default the robot's start)
         and ``"target"`` (reach: the target [rad]; track: the first one).
@@ -136,45 +130,47 @@ class ArmColumns:
         q0 = plant_choice.start(self.robot, options.get("q0"))[0]
         if self.plant.stops is not None:
             self.plant.stops.check_start(q0)
-        episode = Episode.draw(self.settings, q0, self.lower, self.upper, rng, options.get("target"))
-        self.episodes[c] = episode
+        self.episodes.draw(c, q0, self.lower, self.upper, rng, options.get("target"))
         self.q_rows[c] = q0
         self.v_rows[c] = 0.0
-        self.held[c] = q0 if self.settings.action == "u_c" else 0.0  # u_c = q0 holds a joint at rest at q0
-        if self.encoders is not None:
-            self.encoders[c].reset(rng)  # a noise-free counter: no draw is used
-            self.estimators[c].reset(q0)
-        self._read(c, 0.0, self.held[c])
-        return self.observation(c), episode.info(self.q_rows[c], self.v_rows[c])
+        only = np.zeros(self.n, dtype=bool)
+        only[c] = True
+        self._read(only, restart=only)
+        self.started[c] = True
+        return {k: v[c].item() for k, v in self.episodes.info(self.q_rows, self.v_rows).items()}
 
-    def observation(self, c: int) -> np.ndarray:
-        """Column c's observation: ``[q_meas (nv), v_hat (nv), q_ref (nv)]`` [rad, rad/s, rad]."""
-        return np.concatenate((self.q_meas[c], self.v_hat[c], self.episodes[c].reference()))
+    def observations(self) -> np.ndarray:
+        """Every row's observation ``[q_meas (nv), v_hat (nv), q_ref (nv)]`` [rad, rad/s, rad], (N, 3 nv)."""
+        return np.concatenate((self.q_meas, self.v_hat, self.episodes.reference()), axis=1)
 
-    def _read(self, c: int, t: float, held) -> None:
-        """What the controller reads of column c at its sample time t [s]."""
-        q, v = self.q_rows[c], self.v_rows[c]
-        if self.encoders is None:
-            self.q_meas[c], self.v_hat[c] = q, v
+    def _read(self, rows, restart) -> None:
+        """What the controller reads at the sample, into the rows marked in ``rows`` (N,) bool;
+        a row in ``restart`` starts its estimate (the arm at rest: v_hat = 0)."""
+        if self.encoder is None:
+            self.q_meas[rows], self.v_hat[rows] = self.q_rows[rows], self.v_rows[rows]
             return
-        q_meas, _ = self.encoders[c].measure(0, t, q.copy(), v.copy())  # counts / (counts/rad): no velocity
-        q_hat, v_hat = self.estimators[c].update(t, q_meas, held)
-        self.q_meas[c], self.v_hat[c] = q_hat, v_hat
+        q_meas, _ = self.encoder.measure(0, 0.0, self.q_rows, self.v_rows)  # counts / (counts/rad), (N, nv)
+        # the backward difference over the control period; 0 on a restarted row
+        v_hat = np.where(restart[:, None], 0.0, (q_meas - self.q_meas) / self.settings.control_period)
+        self.q_meas[rows], self.v_hat[rows] = q_meas[rows], v_hat[rows]
 
     # -- one control period ----------------------------------------------------------------
 
     def step(self, actions, stepping=None) -> tuple:
-        """Advance the columns marked in ``stepping`` (N,) bool (default all) by one control period
+        """Advance the rows marked in ``stepping`` (N,) bool (default all) by one control period
         under ``actions`` (N, nv), each clipped to the action bounds.
 
-        Returns ``(reward (N,), terminated (N,), truncated (N,), infos)``; ``infos`` is one dict per
-        column (None for a column not stepped). The other columns keep their state.
+        Returns ``(reward (N,), terminated (N,), truncated (N,), info)``, ``info`` a dict of (N,)
+        arrays (``distance``, ``success``, ``diverged``); rows not stepped keep their state and
+        get zeros there.
         """
         n, nv = self.n, self.nv
         actions = np.asarray(actions, dtype=float)
         if actions.shape != (n, nv):
             raise ConfigError(f"actions have shape {actions.shape}; expected ({n}, {nv})")
         stepping = np.ones(n, dtype=bool) if stepping is None else np.asarray(stepping, dtype=bool)
+        if not self.started[stepping].all():
+            raise ConfigError("step() before reset(): reset the environment first")
         low, high = self.action_bounds()
         held = np.clip(actions, low, high)  # the action space's bounds: what the plant takes
         self.active[:] = stepping
@@ -183,31 +179,21 @@ class ArmColumns:
             tau = self.controller.torque_for(self.q_meas.T, self.v_hat.T, u)  # eq. (10) from what it reads
         else:
             u = tau = held.T
-        t = self._clock
         saved_q, saved_v = self.q_rows.copy(), self.v_rows.copy()
-        self._advance(t, np.ascontiguousarray(tau), np.ascontiguousarray(u))
+        self._advance(self._clock, np.ascontiguousarray(tau), np.ascontiguousarray(u))
         self.active[:] = True
         self._steps += 1
         self._clock = self._steps * self.settings.control_period
-        reward = np.zeros(n)
-        terminated = np.zeros(n, dtype=bool)
-        truncated = np.zeros(n, dtype=bool)
-        infos = [None] * n
-        bound = self.settings.max_speed
-        for c in np.flatnonzero(stepping):
-            episode = self.episodes[c]
-            fastest = np.abs(self.v_rows[c]).max()
-            if not fastest <= bound:  # NaN fails the comparison too
-                self.q_rows[c], self.v_rows[c] = saved_q[c], saved_v[c]  # the last finite state
-                reward[c], terminated[c] = -episode.settings.success_bonus, True
-                infos[c] = {**episode.info(self.q_rows[c], self.v_rows[c]), "diverged": True}
-                continue
-            r, done, info = episode.advance(self.q_rows[c], self.v_rows[c])
-            self.held[c] = held[c]
-            self._read(c, episode.time, held[c])
-            reward[c], terminated[c] = r, done
-            truncated[c] = not done and episode.k >= self.settings.episode_steps
-            infos[c] = info
-        self.q_rows[~stepping] = saved_q[~stepping]  # a Python stepper moves them from their state
-        self.v_rows[~stepping] = saved_v[~stepping]
-        return reward, terminated, truncated, infos
+        # a Python stepper moves the rows it does not step from their state: put them back
+        self.q_rows[~stepping], self.v_rows[~stepping] = saved_q[~stepping], saved_v[~stepping]
+        diverged = stepping & ~(np.abs(self.v_rows).max(axis=1) <= self.settings.max_speed)  # NaN fails too
+        if diverged.any():  # the last finite state stays
+            self.q_rows[diverged], self.v_rows[diverged] = saved_q[diverged], saved_v[diverged]
+        reward, terminated = self.episodes.advance(stepping, self.q_rows, self.v_rows)
+        reward[diverged] = -self.settings.success_bonus
+        terminated |= diverged
+        truncated = stepping & ~terminated & (self.episodes.k >= self.settings.episode_steps)
+        self._read(stepping, restart=np.zeros(n, dtype=bool))
+        info = self.episodes.info(self.q_rows, self.v_rows)
+        info["diverged"] = diverged
+        return reward, terminated, truncated, info

@@ -1,4 +1,4 @@
-"""The tasks: what one episode asks of the arm, and how it is rewarded.
+"""The tasks: what an episode asks of the arm, and how it is rewarded, for N columns at once.
 
 Both tasks start at rest at the robot's start (``Robot.start``; the ED7220C at q = 0, the
 paper's zero) unless ``reset(options={"q0": ...})`` says otherwise, and draw their targets from
@@ -18,6 +18,10 @@ controller's view), with ``r_k`` the reference observed at sample k::
 
 A joint faster than ``max_speed`` ends the episode (``terminated``, ``info["diverged"]``) with
 reward ``-success_bonus``.
+
+``Episodes`` keeps every column's targets and step counter in (N, ...) arrays; its row
+operations act on each row alone (sums along a row of nv), so a row of N is computed as its
+single episode (N = 1) is.
 """
 
 from __future__ import annotations
@@ -27,69 +31,66 @@ import numpy as np
 from armlaws.core.errors import ConfigError
 
 
-class Episode:
-    """One column's episode: its targets, its step counter, its reward and success."""
+class Episodes:
+    """The episodes of N columns: targets (N, n_targets, nv) [rad] and step counters (N,)."""
 
-    def __init__(self, settings, targets, steps_per_target: int):
-        self.settings = settings
-        self.targets = targets  # (n_targets, nv) [rad]
-        self.steps_per_target = steps_per_target
-        self.k = 0  # control samples since the start
+    def __init__(self, settings, n: int, nv: int):
+        s = self.settings = settings
+        if s.task == "reach":
+            self.steps_per_target, count = s.episode_steps + 1, 1
+        else:
+            self.steps_per_target = max(1, round(s.step_every / s.control_period))
+            count = s.episode_steps // self.steps_per_target + 1
+        self.targets = np.zeros((n, count, nv))
+        self.k = np.zeros(n, dtype=np.int64)  # control samples since the column's start
+        self._rows = np.arange(n)
 
-    @classmethod
-    def draw(cls, settings, q0, lower, upper, rng, target=None) -> Episode:
-        """The targets of a new episode from ``rng`` (module docstring); ``target`` [rad], shape
-        (nv,), replaces the first draw."""
-        s = settings
+    def draw(self, c: int, q0, lower, upper, rng, target=None) -> None:
+        """Column c's new episode from its generator ``rng`` (module docstring); ``target``
+        [rad], shape (nv,), replaces the first draw."""
+        s = self.settings
         lo = np.maximum(lower + s.margin, q0 - s.reach)
         hi = np.minimum(upper - s.margin, q0 + s.reach)
         if np.any(lo > hi):
             j = int(np.flatnonzero(lo > hi)[0])
             raise ConfigError(f"margin={s.margin} rad leaves no target within reach={s.reach} rad of the start "
                               f"on joint {j}")
-        if s.task == "reach":
-            steps_per_target, count = s.episode_steps + 1, 1
-        else:
-            steps_per_target = max(1, round(s.step_every / s.control_period))
-            count = s.episode_steps // steps_per_target + 1
-        targets = lo + (hi - lo) * rng.random((count, q0.shape[0]))
+        targets = lo + (hi - lo) * rng.random(self.targets.shape[1:])
         if target is not None:
             first = np.asarray(target, dtype=float)
             if first.shape != q0.shape or not np.all(np.isfinite(first)):
                 raise ConfigError(f"target={np.asarray(target).tolist()!r} must be {q0.shape[0]} finite joint "
                                   "positions [rad]")
             targets[0] = first
-        return cls(s, targets, steps_per_target)
-
-    @property
-    def time(self) -> float:
-        """[s] since the start of the episode."""
-        return self.k * self.settings.control_period
+        self.targets[c] = targets
+        self.k[c] = 0
 
     def reference(self) -> np.ndarray:
-        """The reference at the current sample [rad], shape (nv,)."""
-        return self.targets[min(self.k // self.steps_per_target, len(self.targets) - 1)]
+        """Every column's reference at its current sample [rad], (N, nv)."""
+        index = np.minimum(self.k // self.steps_per_target, self.targets.shape[1] - 1)
+        return self.targets[self._rows, index]
 
-    def success(self, q, v) -> bool:
-        """Reach's criterion: every joint within ``position_tolerance`` and below ``velocity_tolerance``."""
+    def success(self, q, v) -> np.ndarray:
+        """Reach's criterion per row of q, v (N, nv): every joint within ``position_tolerance``
+        of the target and below ``velocity_tolerance``; always False for track."""
         s = self.settings
-        return bool(np.all(np.abs(q - self.targets[0]) < s.position_tolerance)
-                    and np.all(np.abs(v) < s.velocity_tolerance))
+        if s.task != "reach":
+            return np.zeros(q.shape[0], dtype=bool)
+        near = (np.abs(q - self.targets[:, 0]) < s.position_tolerance).all(axis=1)
+        return near & (np.abs(v) < s.velocity_tolerance).all(axis=1)
 
-    def advance(self, q, v) -> tuple:
-        """After one step to state (q, v): ``(reward, terminated, info)``."""
+    def advance(self, stepping, q, v) -> tuple:
+        """After one step of the columns in ``stepping`` (N,) bool to states q, v (N, nv):
+        ``(reward (N,), terminated (N,))``, zero and False elsewhere."""
         s = self.settings
-        r = self.reference()
-        self.k += 1
-        e = q - r
-        reward = -(float(e @ e) + s.velocity_weight * float(v @ v))
-        done = s.task == "reach" and self.success(q, v)
-        if done:
-            reward += s.success_bonus
-        return reward, done, self.info(q, v)
+        e = q - self.reference()
+        reward = -((e * e).sum(axis=1) + s.velocity_weight * (v * v).sum(axis=1))
+        self.k += stepping
+        done = self.success(q, v) & stepping
+        reward = np.where(done, reward + s.success_bonus, reward)
+        return np.where(stepping, reward, 0.0), done
 
     def info(self, q, v) -> dict:
-        """``distance`` [rad] (largest joint error to the current reference) and ``success``."""
-        r = self.reference()
-        ok = self.settings.task == "reach" and self.success(q, v)
-        return {"distance": float(np.abs(q - r).max()), "success": ok}
+        """``distance`` [rad] (largest joint error to the current reference) and ``success``,
+        each (N,), at states q, v (N, nv)."""
+        return {"distance": np.abs(q - self.reference()).max(axis=1), "success": self.success(q, v)}

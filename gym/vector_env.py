@@ -65,7 +65,7 @@ class ArmVectorEnv(gymnasium.vector.VectorEnv):
             raise ConfigError(f"seed has {len(seeds)} values; expected one per environment ({n}), an int or None")
         return seeds
 
-    def _reset_column(self, c: int, seed, options) -> tuple:
+    def _reset_column(self, c: int, seed, options) -> dict:
         if seed is not None or self._rngs[c] is None:
             self._rngs[c], _ = seeding.np_random(seed)  # as Env.reset(seed=...) seeds np_random
         return self.columns.reset_column(c, self._rngs[c], options)
@@ -84,11 +84,10 @@ class ArmVectorEnv(gymnasium.vector.VectorEnv):
                 raise ConfigError("the first reset() must reset every environment (no reset_mask)")
         infos = {}
         for c in np.flatnonzero(mask):
-            _, info = self._reset_column(int(c), seeds[c], options)
-            infos = self._add_info(infos, info, int(c))
+            infos = self._add_info(infos, self._reset_column(int(c), seeds[c], options), int(c))
         self._autoreset[mask] = False
         self._started = True
-        return self._observations(), infos
+        return self.columns.observations(), infos
 
     def step(self, actions):
         if not self._started:
@@ -97,16 +96,11 @@ class ArmVectorEnv(gymnasium.vector.VectorEnv):
         if actions.shape != self.action_space.shape:
             raise ConfigError(f"actions have shape {actions.shape}; expected {self.action_space.shape}")
         resetting = self._autoreset.copy()
-        reward, terminated, truncated, step_infos = self.columns.step(actions, ~resetting)
-        infos = {}
-        for c in range(self.num_envs):
-            if resetting[c]:  # next-step autoreset: this step resets the column, its action unused
-                _, info = self._reset_column(c, None, None)
-            else:
-                info = step_infos[c]
-            infos = self._add_info(infos, info, c)
+        reward, terminated, truncated, info = self.columns.step(actions, ~resetting)
+        for c in np.flatnonzero(resetting):  # next-step autoreset: this step resets the column, its action unused
+            for key, value in self._reset_column(int(c), None, None).items():
+                info[key][c] = value
+        # every key holds a value for every column (the stepped ones' and the reset ones')
+        infos = {**info, **{f"_{key}": np.ones(self.num_envs, dtype=bool) for key in info}}
         self._autoreset = terminated | truncated
-        return self._observations(), reward, terminated, truncated, infos
-
-    def _observations(self) -> np.ndarray:
-        return np.stack([self.columns.observation(c) for c in range(self.num_envs)])
+        return self.columns.observations(), reward, terminated, truncated, infos
