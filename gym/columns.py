@@ -87,6 +87,7 @@ class ArmColumns:
         self.lower = np.asarray(robot.limits.lower, float)
         self.upper = np.asarray(robot.limits.upper, float)
         self.effort = np.asarray(robot.limits.effort, float)
+        self._bounds = self._action_bounds()
         if s.sensor == "counts":
             sensing = plant_choice.build(robot, plant_choice.plant_settings("paper", counts_per_rad="robot"),
                                          s.physics_dt)
@@ -105,6 +106,10 @@ class ArmColumns:
     # -- spaces ----------------------------------------------------------------------------
 
     def action_bounds(self) -> tuple:
+        """``(low, high)`` of one action, shape (nv,) each (``_action_bounds``)."""
+        return self._bounds[0].copy(), self._bounds[1].copy()
+
+    def _action_bounds(self) -> tuple:
         """``(low, high)`` of one action, shape (nv,) each: u_c [rad] within the joint limits widened
         by ``action_margin`` (finite for continuous joints too), or torque [N m] within the effort
         limits."""
@@ -137,7 +142,7 @@ class ArmColumns:
         only[c] = True
         self._read(only, restart=only)
         self.started[c] = True
-        return {k: v[c].item() for k, v in self.episodes.info(self.q_rows, self.v_rows).items()}
+        return {k: v[c].item() for k, v in self.episodes.info(self.q_rows).items()}
 
     def observations(self) -> np.ndarray:
         """Every row's observation ``[q_meas (nv), v_hat (nv), q_ref (nv)]`` [rad, rad/s, rad], (N, 3 nv)."""
@@ -171,7 +176,7 @@ class ArmColumns:
         stepping = np.ones(n, dtype=bool) if stepping is None else np.asarray(stepping, dtype=bool)
         if not self.started[stepping].all():
             raise ConfigError("step() before reset(): reset the environment first")
-        low, high = self.action_bounds()
+        low, high = self._bounds
         held = np.clip(actions, low, high)  # the action space's bounds: what the plant takes
         self.active[:] = stepping
         if self.settings.action == "u_c":
@@ -194,6 +199,6 @@ class ArmColumns:
         terminated |= diverged
         truncated = stepping & ~terminated & (self.episodes.k >= self.settings.episode_steps)
         self._read(stepping, restart=np.zeros(n, dtype=bool))
-        info = self.episodes.info(self.q_rows, self.v_rows)
+        info = self.episodes.info(self.q_rows)
         info["diverged"] = diverged
         return reward, terminated, truncated, info

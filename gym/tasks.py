@@ -44,7 +44,8 @@ class Episodes:
         self.targets = np.zeros((n, count, nv))
         self.k = np.zeros(n, dtype=np.int64)  # control samples since the column's start
         self._rows = np.arange(n)
-
+        self._reference = self.targets[:, 0].copy()  # at the current samples, kept as k moves
+        self._success = np.zeros(n, dtype=bool)  # at the last step
     def draw(self, c: int, q0, lower, upper, rng, target=None) -> None:
         """Column c's new episode from its generator ``rng`` (module docstring); ``target``
         [rad], shape (nv,), replaces the first draw."""
@@ -64,11 +65,12 @@ class Episodes:
             targets[0] = first
         self.targets[c] = targets
         self.k[c] = 0
+        self._reference[c] = targets[0]
+        self._success[c] = False
 
     def reference(self) -> np.ndarray:
-        """Every column's reference at its current sample [rad], (N, nv)."""
-        index = np.minimum(self.k // self.steps_per_target, self.targets.shape[1] - 1)
-        return self.targets[self._rows, index]
+        """Every column's reference at its current sample [rad], (N, nv) (do not change it)."""
+        return self._reference
 
     def success(self, q, v) -> np.ndarray:
         """Reach's criterion per row of q, v (N, nv): every joint within ``position_tolerance``
@@ -83,14 +85,17 @@ class Episodes:
         """After one step of the columns in ``stepping`` (N,) bool to states q, v (N, nv):
         ``(reward (N,), terminated (N,))``, zero and False elsewhere."""
         s = self.settings
-        e = q - self.reference()
+        e = q - self._reference
         reward = -((e * e).sum(axis=1) + s.velocity_weight * (v * v).sum(axis=1))
         self.k += stepping
-        done = self.success(q, v) & stepping
-        reward = np.where(done, reward + s.success_bonus, reward)
-        return np.where(stepping, reward, 0.0), done
+        if self.targets.shape[1] > 1:  # track: the staircase moves on
+            index = np.minimum(self.k // self.steps_per_target, self.targets.shape[1] - 1)
+            self._reference = self.targets[self._rows, index]
+        self._success = self.success(q, v) & stepping
+        reward = np.where(self._success, reward + s.success_bonus, reward)
+        return np.where(stepping, reward, 0.0), self._success.copy()
 
-    def info(self, q, v) -> dict:
-        """``distance`` [rad] (largest joint error to the current reference) and ``success``,
-        each (N,), at states q, v (N, nv)."""
-        return {"distance": np.abs(q - self.reference()).max(axis=1), "success": self.success(q, v)}
+    def info(self, q) -> dict:
+        """``distance`` [rad] (largest joint error to the current reference, at q (N, nv)) and
+        ``success`` (of the last step), each (N,)."""
+        return {"distance": np.abs(q - self._reference).max(axis=1), "success": self._success.copy()}
