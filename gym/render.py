@@ -2,13 +2,10 @@
 
 ``render_mode="html"`` records the true q and the reference of every sample of the episode;
 ``render()`` returns the replay as one self-contained page (meshcat's viewer inline, nothing
-fetched from the network). ``iframe`` wraps such a page for a notebook cell
-(``IPython.display.HTML(iframe(page))``) without letting its script touch the notebook's page.
+fetched from the network); ``armlaws.viz.notebook.iframe`` shows it in a notebook cell.
 """
 
 from __future__ import annotations
-
-import html as _html
 
 import numpy as np
 
@@ -45,8 +42,3 @@ class EpisodeLog:
         return replay_html(self.robot, self.trajectory(), title="armlaws gym episode",
                            caption=f"{len(self.q) - 1} steps of {self.control_period * 1e3:g} ms")
 
-
-def iframe(page: str, height: int = 420) -> str:
-    """An ``<iframe>`` holding the HTML page ``page`` (its ``srcdoc``), ``height`` [px] tall."""
-    return (f'<iframe srcdoc="{_html.escape(page, quote=True)}" style="width: 100%; height: {int(height)}px; '
-            'border: none"></iframe>')
