@@ -68,7 +68,8 @@ zeta = 0.5
 print(round(100 * np.exp(-np.pi * zeta / np.sqrt(1 - zeta**2)), 2))  # -> 16.3
 
 # %% [markdown]
-# The four joints print the same figures, to the digit. The closed form, sampled every 5 ms, lies on top of the four joints:
+# The four joints print the same figures, to the digit. The closed form, sampled every 5 ms,
+# lies on top of the four joints:
 
 # %%
 t = traj.t

@@ -34,7 +34,6 @@ if importlib.util.find_spec("armlaws") is None:  # a fresh hosted kernel: instal
 
 # %%
 import matplotlib.pyplot as plt
-import numpy as np
 from IPython.display import display
 
 import armlaws
