@@ -1,10 +1,15 @@
-"""mkdocs hook: a source tree laid out as the installed package, for mkdocstrings.
+"""mkdocs hooks: a source tree laid out as the installed package, for mkdocstrings; the
+notebook course as pages.
 
 The repository's folders are not named after their packages (``api/`` is ``armlaws``,
 ``sim/`` is ``armlaws.sim``: ``package-dir`` in pyproject.toml), so griffe cannot find
 ``armlaws.sim.loop`` under the checkout, nor under an editable install. This hook builds, in a
 temporary folder, ``armlaws/`` out of symbolic links that follow ``package-dir``, and points
 the python handler of mkdocstrings at it. Nothing is imported.
+
+The course's notebooks live in ``notebooks/`` (beside ``docs/``, where the tests and Jupyter
+find them); ``on_files`` adds each as ``course/<name>.py``, which mkdocs-jupyter renders
+(``mkdocs.yml``: its ``include`` pattern, and whether it executes them).
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ import tempfile
 from pathlib import Path
 
 from mkdocs.plugins import event_priority
+from mkdocs.structure.files import File
 
 try:  # Python >= 3.11
     import tomllib
@@ -46,3 +52,13 @@ def on_config(config):
     handlers = config["plugins"]["mkdocstrings"].config["handlers"]
     handlers.setdefault("python", {})["paths"] = [str(source_tree())]
     return config
+
+
+NOTEBOOKS = "[0-9][0-9]_*.py"  # the course's files in notebooks/
+
+
+@event_priority(50)  # before mkdocs-jupyter (priority 0) turns them into notebook pages
+def on_files(files, config):
+    for path in sorted((ROOT / "notebooks").glob(NOTEBOOKS)):
+        files.append(File.generated(config, f"course/{path.name}", abs_src_path=str(path)))
+    return files

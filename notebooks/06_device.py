@@ -37,6 +37,7 @@ if importlib.util.find_spec("armlaws") is None:  # a fresh hosted kernel: instal
 import json
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 from IPython.display import display
@@ -45,6 +46,8 @@ import armlaws
 from armlaws.sim.trajectory import Trajectory
 from armlaws.viz.html_export import replay_html
 from armlaws.viz.notebook import inline
+
+work = Path(tempfile.mkdtemp(prefix="armlaws-course-"))  # the runs' folders
 
 
 def armlaws_cli(*arguments):
@@ -65,11 +68,11 @@ def armlaws_cli(*arguments):
 
 # %%
 print(armlaws_cli("run", "--device", "twin", "--law", "mpc", "--amplitude", "0.3", "--duration", "0.5",
-                  "--out", "twin"))
-timing = json.loads(Path("twin/timing.json").read_text())
+                  "--out", str(work / "twin")))
+timing = json.loads((work / "twin" / "timing.json").read_text())
 print(timing["periods"])  # -> 101
 print(timing["deadline_misses"], "deadline misses")
-metrics = json.loads(Path("twin/metrics.json").read_text())
+metrics = json.loads((work / "twin" / "metrics.json").read_text())
 print(metrics["device"]["estimator"]["estimator"])  # -> backward-difference
 
 # %% [markdown]
@@ -78,7 +81,7 @@ print(metrics["device"]["estimator"]["estimator"])  # -> backward-difference
 # trajectory like a simulation's; the same viewer replays it:
 
 # %%
-run = Trajectory.from_csv("twin/trajectory.csv")
+run = Trajectory.from_csv(work / "twin" / "trajectory.csv")
 robot = armlaws.Robot.from_urdf()
 shoulder = robot.joint_names.index("shoulder")
 print(len(run.t), run.q_ref[-1, shoulder])  # -> 101 0.3
@@ -94,8 +97,8 @@ display(inline(replay_html(robot, run, fps=20, caption="half a second on the twi
 # parameters and checks the torque they predict on a fresh trajectory:
 
 # %%
-print(armlaws_cli("identify", "--study", "--quick", "--out", "study"))  # --quick: shorter step runs
-report = Path("study/identification.md").read_text().splitlines()
+print(armlaws_cli("identify", "--study", "--quick", "--out", str(work / "study")))  # --quick: shorter step runs
+report = (work / "study" / "identification.md").read_text().splitlines()
 start = report.index("## Torque prediction on a fresh trajectory (NRMSE per joint)")
 for line in report[start + 2:start + 8]:
     print(line)
@@ -105,7 +108,7 @@ print(shoulder_row)  # -> | shoulder | 0.53 % | 4.65 % | <= 5 % (met) |
 # %% [markdown]
 # The identified model predicts the shoulder's torque within 0.53 % (normalized RMS) where the
 # estimates of the parameter file are 4.65 % off; `armlaws simulate --model
-# study/identified.toml` runs eq. (10) on it.
+# STUDY/identified.toml` runs eq. (10) on it.
 #
 # ## Exercises
 #
@@ -114,4 +117,4 @@ print(shoulder_row)  # -> | shoulder | 0.53 % | 4.65 % | <= 5 % (met) |
 # 2. Drive the twin by voltage (`--command voltage --actuators robot`) and compare the shoulder's
 #    response with the torque run.
 # 3. Run the paper's MPC on the identified model (`armlaws.Experiment(law="mpc",
-#    model="study/identified.toml")`) and on the estimates: how far apart are the step metrics?
+#    model=str(work / "study" / "identified.toml"))`) and on the estimates: how far apart are the step metrics?
