@@ -82,6 +82,7 @@ class ArmColumns:
         self.q_rows = np.zeros((n, nv))
         self.v_rows = np.zeros((n, nv))
         self.active = np.ones(n, dtype=bool)
+        self._every = np.ones(n, dtype=bool)  # step(): every row
         self._advance = period_stepper(self.plant, self.controller, self.loop, self.q_rows, self.v_rows,
                                        self.active)
         self.lower = np.asarray(robot.limits.lower, float)
@@ -148,16 +149,20 @@ class ArmColumns:
         """Every row's observation ``[q_meas (nv), v_hat (nv), q_ref (nv)]`` [rad, rad/s, rad], (N, 3 nv)."""
         return np.concatenate((self.q_meas, self.v_hat, self.episodes.reference()), axis=1)
 
-    def _read(self, rows, restart) -> None:
-        """What the controller reads at the sample, into the rows marked in ``rows`` (N,) bool;
-        a row in ``restart`` starts its estimate (the arm at rest: v_hat = 0)."""
+    def _read(self, rows, restart=None) -> None:
+        """What the controller reads at the sample, into the rows marked in ``rows`` (N,) bool
+        (None: all); a row in ``restart`` starts its estimate (the arm at rest: v_hat = 0)."""
         if self.encoder is None:
-            self.q_meas[rows], self.v_hat[rows] = self.q_rows[rows], self.v_rows[rows]
-            return
-        q_meas, _ = self.encoder.measure(0, 0.0, self.q_rows, self.v_rows)  # counts / (counts/rad), (N, nv)
-        # the backward difference over the control period; 0 on a restarted row
-        v_hat = np.where(restart[:, None], 0.0, (q_meas - self.q_meas) / self.settings.control_period)
-        self.q_meas[rows], self.v_hat[rows] = q_meas[rows], v_hat[rows]
+            q_meas, v_hat = self.q_rows, self.v_rows
+        else:
+            q_meas, _ = self.encoder.measure(0, 0.0, self.q_rows, self.v_rows)  # counts / (counts/rad), (N, nv)
+            v_hat = (q_meas - self.q_meas) / self.settings.control_period  # the backward difference
+            if restart is not None:
+                v_hat[restart] = 0.0
+        if rows is None:
+            self.q_meas[:], self.v_hat[:] = q_meas, v_hat
+        else:
+            self.q_meas[rows], self.v_hat[rows] = q_meas[rows], v_hat[rows]
 
     # -- one control period ----------------------------------------------------------------
 
@@ -173,7 +178,8 @@ class ArmColumns:
         actions = np.asarray(actions, dtype=float)
         if actions.shape != (n, nv):
             raise ConfigError(f"actions have shape {actions.shape}; expected ({n}, {nv})")
-        stepping = np.ones(n, dtype=bool) if stepping is None else np.asarray(stepping, dtype=bool)
+        every = stepping is None
+        stepping = self._every if every else np.asarray(stepping, dtype=bool)
         if not self.started[stepping].all():
             raise ConfigError("step() before reset(): reset the environment first")
         low, high = self._bounds
@@ -189,8 +195,8 @@ class ArmColumns:
         self.active[:] = True
         self._steps += 1
         self._clock = self._steps * self.settings.control_period
-        # a Python stepper moves the rows it does not step from their state: put them back
-        self.q_rows[~stepping], self.v_rows[~stepping] = saved_q[~stepping], saved_v[~stepping]
+        if not every:  # a Python stepper moves the rows it does not step from their state: put them back
+            self.q_rows[~stepping], self.v_rows[~stepping] = saved_q[~stepping], saved_v[~stepping]
         diverged = stepping & ~(np.abs(self.v_rows).max(axis=1) <= self.settings.max_speed)  # NaN fails too
         if diverged.any():  # the last finite state stays
             self.q_rows[diverged], self.v_rows[diverged] = saved_q[diverged], saved_v[diverged]
@@ -198,7 +204,7 @@ class ArmColumns:
         reward[diverged] = -self.settings.success_bonus
         terminated |= diverged
         truncated = stepping & ~terminated & (self.episodes.k >= self.settings.episode_steps)
-        self._read(stepping, restart=np.zeros(n, dtype=bool))
+        self._read(None if every else stepping)
         info = self.episodes.info(self.q_rows)
         info["diverged"] = diverged
         return reward, terminated, truncated, info

@@ -96,7 +96,7 @@ class ArmVectorEnv(gymnasium.vector.VectorEnv):
         if actions.shape != self.action_space.shape:
             raise ConfigError(f"actions have shape {actions.shape}; expected {self.action_space.shape}")
         resetting = self._autoreset.copy()
-        reward, terminated, truncated, info = self.columns.step(actions, ~resetting)
+        reward, terminated, truncated, info = self.columns.step(actions, ~resetting if resetting.any() else None)
         for c in np.flatnonzero(resetting):  # next-step autoreset: this step resets the column, its action unused
             for key, value in self._reset_column(int(c), None, None).items():
                 info[key][c] = value
