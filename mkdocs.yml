@@ -18,7 +18,7 @@ markdown_extensions:
   - pymdownx.superfences
 plugins:
   - search
-  - mkdocs-jupyter:  # the notebook course (notebooks/, added as course/ by mkdocs_hooks.py)
+  - mkdocs-jupyter:  # the notebook course (notebooks/, added as pages by mkdocs_hooks.py)
       include: ["*/notebooks/[0-9][0-9]_*.py"]
       execute: true  # the pages show the outputs: plots and the arm in 3D
       allow_errors: false  # a notebook that raises fails the build
@@ -60,13 +60,13 @@ nav:
   - Learning:
       - Gymnasium environments: gym.md
       - The notebook course: course.md
-      - 1. The arm and its model: course/01_arm_and_model.py
-      - 2. Feedback linearization: course/02_feedback_linearization.py
-      - 3. The incremental MPC: course/03_mpc.py
-      - 4. H-infinity, S and KS: course/04_hinf.py
-      - 5. The physical arm: course/05_physical_arm.py
-      - 6. On a device: course/06_device.py
-      - 7. Learning on the arm: course/07_gym.py
+      - 1. The arm and its model: notebooks/01_arm_and_model.py
+      - 2. Feedback linearization: notebooks/02_feedback_linearization.py
+      - 3. The incremental MPC: notebooks/03_mpc.py
+      - 4. H-infinity, S and KS: notebooks/04_hinf.py
+      - 5. The physical arm: notebooks/05_physical_arm.py
+      - 6. On a device: notebooks/06_device.py
+      - 7. Learning on the arm: notebooks/07_gym.py
   - Extending: extending.md
   - API reference: reference.md
   - Changelog: changelog.md

@@ -8,7 +8,7 @@ temporary folder, ``armlaws/`` out of symbolic links that follow ``package-dir``
 the python handler of mkdocstrings at it. Nothing is imported.
 
 The course's notebooks live in ``notebooks/`` (beside ``docs/``, where the tests and Jupyter
-find them); ``on_files`` adds each as ``course/<name>.py``, which mkdocs-jupyter renders
+find them); ``on_files`` adds each as the page ``notebooks/<name>.py``, which mkdocs-jupyter renders
 (``mkdocs.yml``: its ``include`` pattern, and whether it executes them).
 """
 
@@ -60,5 +60,6 @@ NOTEBOOKS = "[0-9][0-9]_*.py"  # the course's files in notebooks/
 @event_priority(50)  # before mkdocs-jupyter (priority 0) turns them into notebook pages
 def on_files(files, config):
     for path in sorted((ROOT / "notebooks").glob(NOTEBOOKS)):
-        files.append(File.generated(config, f"course/{path.name}", abs_src_path=str(path)))
+        # a file of the repository's root (mkdocs-jupyter reads it from its own path), as notebooks/NAME.py
+        files.append(File(f"notebooks/{path.name}", str(ROOT), config["site_dir"], config["use_directory_urls"]))
     return files
