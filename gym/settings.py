@@ -72,7 +72,8 @@ class ArmEnvSettings(Settings):
                                    help="reward added on the step that reaches the target (default 10)")
     action_margin: float = setting(40.0, unit="rad", check=Number(lo=0.0),
                                    help="u_c action: bounds are the joint limits widened by this (default 40: "
-                                        "the paper's MPC peaks at u_c = 23 rad on a 0.8 rad step, unclipped)")
+                                        "the paper's MPC, whose u_c peaks at 12 rad on the reach targets, "
+                                        "is never clipped)")
     max_speed: float = setting(100.0, unit="rad/s", check=Number(lo=0.0, lo_open=True),
                                help="a faster joint ends the episode as diverged (default 100)")
 
