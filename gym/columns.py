@@ -35,8 +35,13 @@ from armlaws.gym.tasks import Episodes
 from armlaws.sim import plant_choice
 from armlaws.sim.loop import LoopSettings
 from armlaws.sim.model.resolve import resolve
+from armlaws.sim.perturbations.saturation import Saturation
 from armlaws.sim.plant import PlantColumns
 from armlaws.sim.stepping import period_stepper
+
+# Plant hooks whose torque depends on the commanded torque alone: nothing of an episode stays in
+# them, so a column restarts without resetting them.
+MEMORYLESS = (Saturation,)
 
 
 class ArmColumns:
@@ -66,11 +71,11 @@ class ArmColumns:
         self.nv = nv = robot.nv
         # collisions off: a contact is neither reported nor felt by this plant (the contact model is
         # a separate effect); the joint stops of the physical plant act after every physics step
-        chosen = plant_choice.plant_settings(s.plant, collisions="off")
+        chosen = plant_choice.plant_settings(s.plant, collisions="off", saturation=s.saturation)
         plants = [plant_choice.build(robot, chosen, s.physics_dt) for _ in range(n)]
         self.plant = PlantColumns(plants, threads)
         self.plant.reset(2, s.control_period)  # no hook depends on the run's length
-        if self.plant.torque_hooks or self.plant.sensor_hooks:
+        if self.plant.sensor_hooks or not all(isinstance(h, MEMORYLESS) for h in self.plant.torque_hooks):
             raise ConfigError(f"plant={s.plant!r} has hooks the envs do not reset per episode")
         # eq. (10) on the controller's own copy of the arm (equal to the plant: no model error);
         # the law inside is never called, the action is u_c

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from armlaws.core.errors import ConfigError
-from armlaws.core.fields import Integer, Number, OneOf, Settings, Text, setting
+from armlaws.core.fields import Boolean, Integer, Number, OneOf, Settings, Text, setting
 from armlaws.core.registry import Registry
 from armlaws.sim.loop import LINEARIZE_AT, steps_per_period
 from armlaws.sim.plant_choice import PLANTS
@@ -46,6 +46,8 @@ class ArmEnvSettings(Settings):
     sensor: str = setting("counts", check=OneOf(SENSORS), help="what the observation holds (SENSORS)")
     plant: str = setting("physical", check=OneOf(PLANTS),
                          help="physical (joint stops enforced, default) or paper (joints pass their limits)")
+    saturation: bool = setting(False, check=Boolean(),
+                               help="the plant clips the torque at the URDF effort limits (the actuators' rating)")
     control_period: float = setting(0.005, unit="s", check=Number(lo=0.0, lo_open=True),
                                     help="one env step (default 0.005, the paper's section IV)")
     physics_dt: float = setting(0.001, unit="s", check=Number(lo=0.0, lo_open=True),

@@ -98,6 +98,24 @@ def test_the_physical_plant_stops_the_shoulder_at_its_limit():
     assert np.degrees(highest) == pytest.approx(35.0, abs=1e-6)
 
 
+def test_saturation_clips_the_torque_of_eq_10_at_the_effort_limits():
+    """u_c = -100 rad on the shoulder (bounds widened to allow it): eq. (10) asks it for more
+    than its 30 N m (and the elbow, coupled, for more than its 15); the saturated plant delivers
+    the limits, so the shoulder does not go as far up (negative) in the period."""
+    moved, asked = {}, None
+    for saturation in (False, True):
+        env = ArmEnv(sensor="state", saturation=saturation, action_margin=100.0)
+        env.reset(seed=0)
+        shoulder = env.robot.joint_names.index("shoulder")
+        u = np.zeros((4, 1))
+        u[shoulder] = -100.0
+        asked = env.columns.controller.torque_for(env.columns.q_meas.T, env.columns.v_hat.T, u)[shoulder, 0]
+        env.step(u[:, 0])
+        moved[saturation] = env.columns.q_rows[0, shoulder]
+    assert asked < -env.columns.effort[shoulder]  # beyond the rating
+    assert moved[False] < -1e-3 and moved[True] > moved[False] + 1e-3
+
+
 def test_the_track_task_steps_its_reference_every_second():
     env = ArmEnv(task="track", episode_steps=500)
     obs, _ = env.reset(seed=3)
