@@ -95,8 +95,12 @@ class ArmColumns:
         self.effort = np.asarray(robot.limits.effort, float)
         self._bounds = self._action_bounds()
         if s.sensor == "counts":
-            sensing = plant_choice.build(robot, plant_choice.plant_settings("paper", counts_per_rad="robot"),
-                                         s.physics_dt)
+            try:
+                sensing = plant_choice.build(robot, plant_choice.plant_settings("paper", counts_per_rad="robot"),
+                                             s.physics_dt)
+            except ConfigError as exc:
+                raise ConfigError(f"sensor='counts' reads the robot's [encoders] table: {exc}; or use "
+                                  "sensor='state'") from None
             self.encoder = sensing.perturbations[0]  # the plant's encoder hook: noise-free, no draw
             self.encoder.reset(np.random.default_rng(0))
             self.counts_per_rad = np.asarray(self.encoder.counts_per_rad, float)  # [counts/rad], (nv,)

@@ -130,6 +130,13 @@ def test_the_track_task_steps_its_reference_every_second():
     assert changes == [200, 400]  # 1 s of 5 ms samples
 
 
+@pytest.mark.parametrize("robot", ["panda", "z1"])
+def test_the_mpc_baseline_reaches_on_other_bundled_arms(robot):
+    env = ArmEnv(robot=robot, sensor="state", reach=0.5)
+    _, info, observations = episode(env, LawPolicy(env, "mpc"), 0)
+    assert info["success"] and observations.shape[1] == 3 * env.columns.nv
+
+
 def test_a_torque_env_under_the_mpc_baseline_reaches_too():
     env = ArmEnv(action="torque")
     _, info, _ = episode(env, LawPolicy(env, "mpc"), 0)
@@ -173,6 +180,8 @@ def test_render_returns_the_episode_as_an_offline_meshcat_page():
     (lambda: ArmEnv().reset(options={"target": [0.1]}), r"target=\[0.1\] must be 4 finite joint positions"),
     (lambda: ArmEnv().reset(options={"q0": [0.0, 1.0, 0.0, 0.0]}), r"shoulder at 1 rad, outside its range"),
     (lambda: LawPolicy(ArmEnv(), "lqr"), r"law='lqr'; expected one of pd, mpc, hinf"),
+    (lambda: ArmEnv(robot="nosuch"), r"robot 'nosuch' is neither a URDF file nor a known robot name"),
+    (lambda: ArmEnv(robot="panda"), r"sensor='counts' reads the robot's \[encoders\] table: .*; or use sensor='state'"),
     (lambda: LawPolicy(ArmEnv(), "mpc")(np.zeros(12)), r"called before reset"),
     (lambda: ResidualAction(ArmEnv(), None, scale=-1.0), r"scale=\[-1.0, -1.0, -1.0, -1.0\] must be > 0"),
 ])
