@@ -1,5 +1,5 @@
-"""Imports go one way: core < urdf < sim < ctrl | viz | ident < hw < emu < lab < armlaws, with no cycle and no
-import hidden in a function.
+"""Imports go one way: core < urdf < sim < ctrl | viz | ident < hw < emu < lab < gym < armlaws, with no cycle and
+no import hidden in a function.
 
 The source of every module is read with ``ast`` (nothing is imported), so the rule covers code
 paths no test executes.
