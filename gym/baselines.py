@@ -20,6 +20,7 @@ from armlaws.core.errors import ConfigError
 from armlaws.ctrl.computed_torque import FeedbackLinearization
 from armlaws.ctrl.laws import LAWS
 from armlaws.ctrl.laws import make as make_law
+from armlaws.sim.actuators.voltage_drive import voltage_for_torque
 
 
 def split(obs, nv: int) -> tuple:
@@ -54,9 +55,13 @@ class LawPolicy:
         self.control_period = settings.control_period
         self.nv = base.columns.nv
         self.law = make_law(law, settings.control_period, model=base.robot, **params)
-        self._torque = None
-        if settings.action == "torque":  # eq. (10) on the policy's own model of the arm
-            self._torque = FeedbackLinearization(base.robot.copy(), self.law)
+        self._torque = self._motors = None
+        if settings.action in ("torque", "voltage"):  # eq. (10) on the policy's own model of the arm
+            model = base.robot.copy()
+            self._motors = base.columns.motors
+            if self._motors is not None:
+                model.model.armature = self._motors.armature()  # N^2 J_m on M's diagonal, as the plant
+            self._torque = FeedbackLinearization(model, self.law)
         self._k = None
 
     def reset(self, obs) -> None:
@@ -66,15 +71,16 @@ class LawPolicy:
         self._k = 0
 
     def __call__(self, obs) -> np.ndarray:
-        """The action [rad, or N m for a torque env], shape (nv,)."""
+        """The action [rad; N m for a torque env, V for a voltage env], shape (nv,)."""
         if self._k is None:
             raise ConfigError(f"policy {self.name!r} called before reset(obs)")
         q, v, q_ref = split(obs, self.nv)
         u = np.asarray(self.law.update(self._k * self.control_period, q, v, q_ref), dtype=float)
         self._k += 1
-        if self._torque is not None:
-            return self._torque.torque_for(q, v, u)  # eq. (10): tau = M (u_c - v - q) + g + V
-        return u
+        if self._torque is None:
+            return u
+        tau = self._torque.torque_for(q, v, u)  # eq. (10): tau = M (u_c - v - q) + g + V
+        return tau if self._motors is None else voltage_for_torque(self._motors, tau, v)
 
 
 class ResidualAction(gymnasium.Wrapper):

@@ -7,7 +7,9 @@
 1. the action becomes what acts on the plant: for ``u_c``, eq. (10)
    ``tau = M (u_c - q' - q) + g + V`` on the controller's model (``FeedbackLinearization``), from
    what the controller reads (``linearize_at = "control"``: the sample's torque, held) or from
-   the true state at every physics step (``"physics"``); for ``torque``, the torque held;
+   the true state at every physics step (``"physics"``); for ``torque``, the torque held; for
+   ``voltage``, the voltage held, the motors' forward model at every physics step
+   (``armlaws.gym.voltage``);
 2. the plant advances one control period through the loop's own stepper
    (``armlaws.sim.stepping.period_stepper``: the compiled step where it applies, else the same
    operations in Python), joint stops included (``PlantColumns``);
@@ -32,7 +34,9 @@ from armlaws.ctrl.computed_torque import FeedbackLinearization
 from armlaws.ctrl.pd import PD
 from armlaws.gym.settings import ArmEnvSettings
 from armlaws.gym.tasks import Episodes
+from armlaws.gym.voltage import VoltageInput
 from armlaws.sim import plant_choice
+from armlaws.sim.actuators.build import actuator
 from armlaws.sim.loop import LoopSettings
 from armlaws.sim.model.resolve import resolve
 from armlaws.sim.perturbations.saturation import Saturation
@@ -41,7 +45,7 @@ from armlaws.sim.stepping import period_stepper
 
 # Plant hooks whose torque depends on the commanded torque alone: nothing of an episode stays in
 # them, so a column restarts without resetting them.
-MEMORYLESS = (Saturation,)
+MEMORYLESS = (Saturation, VoltageInput)
 
 
 class ArmColumns:
@@ -72,7 +76,15 @@ class ArmColumns:
         # collisions off: a contact is neither reported nor felt by this plant (the contact model is
         # a separate effect); the joint stops of the physical plant act after every physics step
         chosen = plant_choice.plant_settings(s.plant, collisions="off", saturation=s.saturation)
-        plants = [plant_choice.build(robot, chosen, s.physics_dt) for _ in range(n)]
+        self.motors = None  # the joints' DC motors of a voltage action (one column's, (nv,) figures)
+        inputs = [None] * n
+        if s.action == "voltage":
+            try:
+                inputs = [VoltageInput(actuator("robot", robot, s.physics_dt)) for _ in range(n)]
+            except ConfigError as exc:
+                raise ConfigError(f"action='voltage' drives the robot's [actuators] motors: {exc}") from None
+            self.motors = inputs[0].motors
+        plants = [plant_choice.build(robot, chosen, s.physics_dt, actuator=a) for a in inputs]
         self.plant = PlantColumns(plants, threads)
         self.plant.reset(2, s.control_period)  # no hook depends on the run's length
         if self.plant.sensor_hooks or not all(isinstance(h, MEMORYLESS) for h in self.plant.torque_hooks):
@@ -121,10 +133,12 @@ class ArmColumns:
 
     def _action_bounds(self) -> tuple:
         """``(low, high)`` of one action, shape (nv,) each: u_c [rad] within the joint limits widened
-        by ``action_margin`` (finite for continuous joints too), or torque [N m] within the effort
-        limits."""
+        by ``action_margin`` (finite for continuous joints too), torque [N m] within the effort
+        limits, or voltage [V] within the motors' supply."""
         if self.settings.action == "torque":
             return -self.effort, self.effort.copy()
+        if self.settings.action == "voltage":
+            return -self.motors.V.copy(), self.motors.V.copy()
         m = self.settings.action_margin
         lower = np.where(np.isfinite(self.lower), self.lower, -np.pi)
         upper = np.where(np.isfinite(self.upper), self.upper, np.pi)

@@ -18,6 +18,8 @@ ENVS.add("armlaws/ED7220C-Track-v0", None, changes={"task": "track", "episode_st
          help="ED7220C, follow a step every second for 4 s; action u_c; encoder counts; physical plant")
 ENVS.add("armlaws/ED7220C-ReachTorque-v0", None, changes={"action": "torque"},
          help="ED7220C, reach with joint torques as the action; encoder counts; physical plant")
+ENVS.add("armlaws/ED7220C-ReachVoltage-v0", None, changes={"action": "voltage"},
+         help="ED7220C, reach with the motors' voltages as the action; encoder counts; physical plant")
 ENVS.add("armlaws/Panda-Reach-v0", None, changes={"robot": "panda", "sensor": "state", "reach": 0.5},
          help="Franka Panda (example-robot-data), reach; action u_c; the true state; physical plant")
 

@@ -22,6 +22,9 @@ ACTIONS.add("u_c", None, unit="rad", help="the auxiliary input u_c of eq. (10): 
             "linearization, tau = M (u_c - q' - q) + g + V, so each joint obeys q'' + q' + q = u_c")
 ACTIONS.add("torque", None, unit="N m", help="the joint torque itself, held over the control period and "
             "clipped to the URDF effort limits")
+ACTIONS.add("voltage", None, unit="V", help="the motors' terminal voltage (the robot parameter file's "
+            "[actuators]), held over the control period within the supply; the motors' reflected inertia "
+            "is in the plant")
 
 # What the controller reads. ``counts``: the encoder of the robot's parameter file ([encoders]) and a
 # velocity estimate; ``state``: the true q and v (an ideal sensor).
@@ -84,6 +87,9 @@ class ArmEnvSettings(Settings):
         if self.linearize_at == "physics" and self.sensor != "state":
             raise ConfigError(f"linearize_at='physics' with sensor={self.sensor!r}: eq. (10) between the samples "
                               "needs the true state; use sensor='state' or linearize_at='control'")
+        if self.action == "voltage" and self.saturation:
+            raise ConfigError("saturation=True with action='voltage': the motors' own envelope limits the "
+                              "torque; leave saturation False")
         if self.linearize_at == "physics" and self.action != "u_c":
             raise ConfigError(f"linearize_at='physics' with action={self.action!r}: only a u_c action goes "
                               "through eq. (10); use linearize_at='control'")

@@ -17,8 +17,9 @@
 # `armlaws.gym` (`pip install "armlaws[gym]"`) puts the arm behind Gymnasium's API: reaching and
 # step-tracking tasks whose observation is what the controller reads (encoder counts as q [rad],
 # the backward-difference velocity, the reference) and whose action is the auxiliary input u_c of
-# eq. (10) (or a joint torque), on the physical plant (joint stops). The paper's laws are
-# baseline policies, and the base of a residual action for a learned correction.
+# eq. (10) (or a joint torque, or the motors' voltage), on the physical plant (joint stops).
+# The paper's laws are baseline policies, and the base of a residual action for a learned
+# correction.
 
 # %% [markdown]
 # On a hosted notebook service (Colab, Binder, Kaggle) the next cell installs armlaws with the
@@ -48,7 +49,7 @@ from armlaws.viz.notebook import inline
 
 for name in ENVS.names():
     print(name, "-", ENVS.entry(name).help)
-print(len(ENVS.names()))  # -> 4
+print(len(ENVS.names()))  # -> 5
 
 # %% [markdown]
 # ## The reaching task

@@ -137,10 +137,28 @@ def test_the_mpc_baseline_reaches_on_other_bundled_arms(robot):
     assert info["success"] and observations.shape[1] == 3 * env.columns.nv
 
 
-def test_a_torque_env_under_the_mpc_baseline_reaches_too():
-    env = ArmEnv(action="torque")
+@pytest.mark.parametrize("action", ["torque", "voltage"])
+def test_a_torque_or_voltage_env_under_the_mpc_baseline_reaches_too(action):
+    """The policy applies eq. (10) itself (and, for a voltage, the motors' inverse model)."""
+    env = ArmEnv(action=action)
     _, info, _ = episode(env, LawPolicy(env, "mpc"), 0)
     assert info["success"]
+
+
+def test_the_voltage_action_drives_the_motors_of_the_parameter_file():
+    """Full voltage on the waist from rest: the motor's forward model gives the stall torque
+    N eta k_t V / R (the waist's effort estimate, 30 N m) at the first physics step, and the
+    armature N^2 J_m is in the plant's model."""
+    env = ArmEnv(action="voltage", sensor="state")
+    env.reset(seed=0)
+    motors = env.columns.motors
+    assert np.array_equal(env.action_space.high, motors.V)
+    np.testing.assert_allclose(env.columns.plant.model.armature, motors.armature())
+    stall = (motors.N * motors.eta * motors.kt * motors.V / motors.R)[0]
+    assert stall == pytest.approx(30.0, rel=1e-3)
+    hook = env.columns.plant.torque_hooks[0]
+    torque = hook.torque(0.0, np.zeros((4, 1)), np.zeros((4, 1)), np.full((4, 1), 12.0))
+    assert torque[0, 0] == pytest.approx(stall)
 
 
 def test_a_zero_residual_is_the_base_policy_bit_for_bit(reach):
@@ -169,7 +187,10 @@ def test_render_returns_the_episode_as_an_offline_meshcat_page():
 
 @pytest.mark.parametrize("make, match", [
     (lambda: ArmEnvSettings(task="fly"), r"task='fly'; expected one of reach, track"),
-    (lambda: ArmEnvSettings(action="voltage"), r"action='voltage'; expected one of u_c, torque"),
+    (lambda: ArmEnvSettings(action="volts"), r"action='volts'; expected one of u_c, torque, voltage"),
+    (lambda: ArmEnvSettings(action="voltage", saturation=True), r"saturation=True with action='voltage'"),
+    (lambda: ArmEnv(robot="panda", sensor="state", action="voltage"),
+     r"action='voltage' drives the robot's \[actuators\] motors: robot panda has no actuator block"),
     (lambda: ArmEnvSettings(physics_dt=0.003), r"physics_dt=0.003 s must divide control_period"),
     (lambda: ArmEnvSettings(linearize_at="physics"), r"linearize_at='physics' with sensor='counts'"),
     (lambda: ArmEnvSettings(episode_steps=0), r"episode_steps=0 must be"),
