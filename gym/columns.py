@@ -100,6 +100,8 @@ class ArmColumns:
         self.v_rows = np.zeros((n, nv))
         self.active = np.ones(n, dtype=bool)
         self._every = np.ones(n, dtype=bool)  # step(): every row
+        self._none = np.zeros(n, dtype=bool)
+        self._speed_bound = s.max_speed * s.max_speed  # [rad^2/s^2]
         self._advance = period_stepper(self.plant, self.controller, self.loop, self.q_rows, self.v_rows,
                                        self.active)
         self.lower = np.asarray(robot.limits.lower, float)
@@ -206,7 +208,7 @@ class ArmColumns:
         if not self.started[stepping].all():
             raise ConfigError("step() before reset(): reset the environment first")
         low, high = self._bounds
-        held = np.clip(actions, low, high)  # the action space's bounds: what the plant takes
+        held = np.minimum(np.maximum(actions, low), high)  # the action space's bounds: what the plant takes
         self.active[:] = stepping
         if self.settings.action == "u_c":
             u = held.T
@@ -220,14 +222,20 @@ class ArmColumns:
         self._clock = self._steps * self.settings.control_period
         if not every:  # a Python stepper moves the rows it does not step from their state: put them back
             self.q_rows[~stepping], self.v_rows[~stepping] = saved_q[~stepping], saved_v[~stepping]
-        diverged = stepping & ~(np.abs(self.v_rows).max(axis=1) <= self.settings.max_speed)  # NaN fails too
-        if diverged.any():  # the last finite state stays
-            self.q_rows[diverged], self.v_rows[diverged] = saved_q[diverged], saved_v[diverged]
+        # a screen, as the loop's: |v|^2 summed over every row bounds each joint's speed, and only
+        # past it (or at a NaN, which fails the comparison) is the exact check made
+        flat = self.v_rows.reshape(-1)
+        if flat.dot(flat) <= self._speed_bound:
+            diverged = self._none
+        else:
+            diverged = stepping & ~(np.abs(self.v_rows).max(axis=1) <= self.settings.max_speed)  # NaN fails too
+            self.q_rows[diverged], self.v_rows[diverged] = saved_q[diverged], saved_v[diverged]  # the last finite
         reward, terminated = self.episodes.advance(stepping, self.q_rows, self.v_rows)
-        reward[diverged] = -self.settings.success_bonus
-        terminated |= diverged
+        if diverged is not self._none:
+            reward[diverged] = -self.settings.success_bonus
+            terminated |= diverged
         truncated = stepping & ~terminated & (self.episodes.k >= self.settings.episode_steps)
         self._read(None if every else stepping)
         info = self.episodes.info(self.q_rows)
-        info["diverged"] = diverged
+        info["diverged"] = diverged.copy()
         return reward, terminated, truncated, info

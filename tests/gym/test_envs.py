@@ -14,6 +14,7 @@ from armlaws.gym.arm_env import ArmEnv
 from armlaws.gym.baselines import LawPolicy, ResidualAction
 from armlaws.gym.registration import ENVS
 from armlaws.gym.settings import ArmEnvSettings
+from armlaws.gym.vector_env import ArmVectorEnv
 
 
 @pytest.fixture(scope="module")
@@ -114,6 +115,28 @@ def test_saturation_clips_the_torque_of_eq_10_at_the_effort_limits():
         moved[saturation] = env.columns.q_rows[0, shoulder]
     assert asked < -env.columns.effort[shoulder]  # beyond the rating
     assert moved[False] < -1e-3 and moved[True] > moved[False] + 1e-3
+
+
+def test_a_joint_faster_than_max_speed_ends_the_episode_at_the_last_finite_state():
+    env = ArmEnv(sensor="state", max_speed=0.05)
+    obs, _ = env.reset(seed=0)
+    before = env.columns.q_rows[0].copy()
+    obs, reward, terminated, truncated, info = env.step(np.full(4, 30.0))  # u_c far away: fast joints
+    assert terminated and not truncated and info["diverged"] and not info["success"]
+    assert reward == -env.settings.success_bonus
+    assert np.array_equal(env.columns.q_rows[0], before)
+    obs, info = env.reset(seed=0)  # the next episode starts afresh
+    assert not info["success"] and np.array_equal(obs[:4], np.zeros(4))
+
+
+def test_a_vector_column_that_diverges_ends_alone():
+    vec = ArmVectorEnv(3, sensor="state", max_speed=0.05)
+    obs, _ = vec.reset(seed=0)
+    actions = obs[:, 8:].copy()
+    actions[1] = 30.0
+    obs, reward, terminated, truncated, info = vec.step(actions)
+    assert terminated.tolist() == [False, True, False] and info["diverged"].tolist() == [False, True, False]
+    assert reward[1] == -vec.settings.success_bonus and reward[0] < 0 and reward[2] < 0
 
 
 def test_the_track_task_steps_its_reference_every_second():
