@@ -425,3 +425,14 @@ def build(cls, table: dict, where: str, source: str, **fixed):
     except ConfigError as exc:
         prefix = f"{source}: [{where}] " if where else f"{source}: "
         raise ConfigError(prefix + str(exc)) from None
+
+
+def expect(name: str, value, kinds, what: str):
+    """``value`` if it is one of ``kinds`` (a type or a tuple of them), else a ``ConfigError`` in one
+    line naming ``name``, the value as given and ``what`` was expected (a public entry point's
+    argument check)."""
+    if isinstance(value, kinds):
+        return value
+    shown = repr(value)
+    shown = shown if len(shown) <= 60 else shown[:57] + "..."
+    raise ConfigError(f"{name}={shown} ({type(value).__name__}): expected {what}")

@@ -63,7 +63,8 @@ def sample_interval(t) -> float:
     dt = np.diff(t)
     if not np.all(dt > 0):
         k = int(np.argmax(~(dt > 0)))
-        raise NotIdentifiable(f"time does not increase at sample {k + 1} (t = {t[k + 1]!r} s after {t[k]!r} s)")
+        raise NotIdentifiable(f"time does not increase at sample {k + 1} "
+                              f"(t = {float(t[k + 1])!r} s after {float(t[k])!r} s)")
     mean = float(np.mean(dt))
     if np.max(np.abs(dt - mean)) > UNIFORM_TOLERANCE * mean:
         raise NotIdentifiable(f"the log is not uniformly sampled (intervals {dt.min():.6g} to {dt.max():.6g} s); "

@@ -16,15 +16,16 @@ folder without ``trajectory.csv``, a column missing or not a number, a non-finit
 from __future__ import annotations
 
 import csv
+import io
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from armlaws.core.caps import ENVIRONMENT, limit
+from armlaws.core.io.input_file import check_name, read_input, shown
 from armlaws.ident.errors import NotIdentifiable
 from armlaws.sim.sensing.encoder_model import EncoderModel
-
-MAX_LOG_BYTES = 2_000_000_000  # [B] 2 GB: far above any run's log, below what would exhaust memory
 
 
 @dataclass(frozen=True)
@@ -50,19 +51,14 @@ COLUMNS = {"torque": ("tau_", "N m"), "voltage": ("voltage_", "V")}
 
 
 def log_file(path) -> Path:
-    """The CSV of a run: ``path`` itself, or ``path/trajectory.csv`` for a run folder."""
-    path = Path(path)
+    """The CSV of a run: ``path`` itself, or ``path/trajectory.csv`` for a run folder (its name
+    checked as every input's is: ``armlaws.core.io.input_file``)."""
+    path = check_name(path, "log")
     if path.is_dir():
         path = path / "trajectory.csv"
         if not path.is_file():
-            raise NotIdentifiable(f"{path.parent}: no trajectory.csv in this folder (a run folder of armlaws "
+            raise NotIdentifiable(f"{shown(path.parent)}: no trajectory.csv in this folder (a run folder of armlaws "
                                   "simulate --out, or the CSV itself)")
-    if not path.exists():
-        raise NotIdentifiable(f"{path}: no such file")
-    if not path.is_file():
-        raise NotIdentifiable(f"{path}: not a regular file")
-    if path.stat().st_size > MAX_LOG_BYTES:
-        raise NotIdentifiable(f"{path}: larger than {MAX_LOG_BYTES} bytes")
     return path
 
 
@@ -78,30 +74,38 @@ def read_log(path, joint_names, counts_per_rad=None) -> Log:
         [counts/rad] to read ``counts_<j>`` columns (used only where ``q_<j>`` is absent).
     """
     path = log_file(path)
+    data = read_input(path, "log")  # a regular file within ARMLAWS_MAX_INPUT_BYTES, or one line
     try:
-        with open(path, newline="", encoding="utf-8") as f:
-            reader = csv.reader(f)
-            header = next(reader, None)
-            rows = list(reader)
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        raise NotIdentifiable(f"{path}: cannot be read as CSV: {exc}") from None
+        reader = csv.reader(io.StringIO(data.decode("utf-8"), newline=""))
+        header = next(reader, None)
+        rows = []
+        cap = limit("max_samples")
+        for row in reader:
+            rows.append(row)
+            if len(rows) > cap:
+                raise NotIdentifiable(f"{shown(path)}: more than {cap:,} rows, the limit "
+                                      f"({ENVIRONMENT['max_samples']} raises it)")
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise NotIdentifiable(f"{shown(path)}: cannot be read as CSV: {exc}") from None
     if not header:
-        raise NotIdentifiable(f"{path}: empty (no header)")
+        raise NotIdentifiable(f"{shown(path)}: empty (no header)")
+    if not rows:
+        raise NotIdentifiable(f"{shown(path)}: a header and no samples")
     col = {h.strip(): i for i, h in enumerate(header)}
     expected = (f"expected t, q_<joint> (or counts_<joint>) and tau_<joint> (or voltage_<joint>) for each of "
                 f"{', '.join(joint_names)}")
     if "t" not in col:
-        raise NotIdentifiable(f"{path}: no column 't'; {expected}")
+        raise NotIdentifiable(f"{shown(path)}: no column 't'; {expected}")
     kind = next((k for k, (prefix, _) in COLUMNS.items() if all(prefix + j in col for j in joint_names)), None)
     if kind is None:
         missing = [f"tau_{j}" for j in joint_names if f"tau_{j}" not in col]
-        raise NotIdentifiable(f"{path}: column {missing[0]!r} is missing; {expected}")
+        raise NotIdentifiable(f"{shown(path)}: column {missing[0]!r} is missing; {expected}")
     counts = [j for j in joint_names if f"q_{j}" not in col]
     for j in counts:
         if f"counts_{j}" not in col:
-            raise NotIdentifiable(f"{path}: column 'q_{j}' (or 'counts_{j}') is missing; {expected}")
+            raise NotIdentifiable(f"{shown(path)}: column 'q_{j}' (or 'counts_{j}') is missing; {expected}")
     if counts and counts_per_rad is None:
-        raise NotIdentifiable(f"{path}: joint {counts[0]!r} is logged in counts; give its counts per radian "
+        raise NotIdentifiable(f"{shown(path)}: joint {counts[0]!r} is logged in counts; give its counts per radian "
                               "(--counts-per-rad)")
     table = _numbers(path, header, rows)
     nv = len(joint_names)
@@ -125,14 +129,14 @@ def _numbers(path, header, rows) -> np.ndarray:
     table = np.empty((len(rows), width))
     for k, row in enumerate(rows):
         if len(row) != width:
-            raise NotIdentifiable(f"{path}: row {k + 2} has {len(row)} values; the header has {width}")
+            raise NotIdentifiable(f"{shown(path)}: row {k + 2} has {len(row)} values; the header has {width}")
         for i, cell in enumerate(row):
             try:
                 x = float(cell)
             except ValueError:
-                raise NotIdentifiable(f"{path}: row {k + 2}, column {header[i]!r}: {cell[:40]!r} is not a number") \
-                    from None
+                raise NotIdentifiable(f"{shown(path)}: row {k + 2}, column {header[i]!r}: {cell[:40]!r} is not a "
+                                      "number") from None
             if not np.isfinite(x):
-                raise NotIdentifiable(f"{path}: row {k + 2}, column {header[i]!r}: {cell!r} is not finite")
+                raise NotIdentifiable(f"{shown(path)}: row {k + 2}, column {header[i]!r}: {cell!r} is not finite")
             table[k, i] = x
     return table

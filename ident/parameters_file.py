@@ -187,7 +187,8 @@ def read(path) -> IdentifiedParameters:
         ixx, ixy, iyy, ixz, iyz, izz = p.inertia
         w = np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
         if not w[0] > 0 or w[2] > w[0] + w[1] + 1e-12 * w[2]:
-            raise ConfigError(f"{at}: inertia={list(p.inertia)!r} is not physically consistent (principal moments "
+            inertia = [float(x) for x in p.inertia]
+            raise ConfigError(f"{at}: inertia={inertia!r} is not physically consistent (principal moments "
                               f"{', '.join(f'{x:.4g}' for x in w)} kg m^2 must be positive and satisfy the triangle "
                               "inequality)")
         joints[name] = p

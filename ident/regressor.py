@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from armlaws.core.caps import check_memory
 from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Number, Settings, setting
 from armlaws.sim.perturbations.friction import DEFAULT_SMOOTHING_SPEED
@@ -123,6 +124,9 @@ def stacked(model, q, v, a, coulomb_speed: float = DEFAULT_SMOOTHING_SPEED) -> n
     n, nv = q.shape
     if nv != model.nv or v.shape != q.shape or a.shape != q.shape:
         raise ConfigError(f"q, v and a must have shape (n, {model.nv}); got {q.shape}, {v.shape}, {a.shape}")
+    # the stacked regressor, and the copies a fit makes of it (base columns, weighted rows): refused
+    # in one line before any is allocated when the memory cannot hold them
+    check_memory(3 * n * nv * 13 * nv * 8, f"the regressor of {n:,} samples of {nv} joints (and a fit's copies)")
     data = model.createData()
     W = np.empty((n * nv, 13 * nv))
     for k in range(n):

@@ -64,7 +64,7 @@ def fit_voltage(model, joint_names, q, v, a, u, gain_reference: float, reference
     q, v, a, u = (np.atleast_2d(np.asarray(x, float)) for x in (q, v, a, u))
     n = check_data(q, v, a, u, nv)
     if not (np.isfinite(gain_reference) and gain_reference > 0):
-        raise ConfigError(f"gain_reference={gain_reference!r} must be finite and positive [N m/V]")
+        raise ConfigError(f"gain_reference={float(gain_reference)!r} must be finite and positive [N m/V]")
     if not 0 <= reference_joint < nv:
         raise ConfigError(f"reference_joint={reference_joint} must be in [0, {nv - 1}]")
     check_motion(q, joint_names, settings.min_motion)

@@ -36,6 +36,7 @@ from armlaws.core.fields import (
     Table,
     Text,
     check_lengths,
+    expect,
     setting,
 )
 from armlaws.core.io.toml_file import read_toml
@@ -58,6 +59,7 @@ from armlaws.sim.model.resolve import resolve
 from armlaws.sim.model.robot import Robot
 from armlaws.sim.perturbations import PlantSettings, scale_effort
 from armlaws.sim.perturbations.registry import effects
+from armlaws.sim.plant import Plant
 from armlaws.sim.plant_choice import PlantChoice
 from armlaws.sim.references.joint import Step
 from armlaws.sim.references.registry import REFERENCES, ReferenceSpec, task_references
@@ -303,6 +305,9 @@ def prepare(exp: Experiment, plant=None, cache: dict | None = None) -> Prepared:
     their runs here; ``cache`` (a dict the caller keeps) lets runs share what is only read: the
     loaded robots, the designs of laws that step columns, and collision models.
     """
+    expect("exp", exp, Experiment, "an armlaws.Experiment")
+    if plant is not None:
+        expect("plant", plant, Plant, "an armlaws.Plant, or None (the plant exp.plant names)")
     cache = {} if cache is None else cache
     robots, laws, collisions = (cache.setdefault(name, {}) for name in ("robots", "laws", "collisions"))
     key = (exp.robot, None if exp.locked is None else tuple(exp.locked))

@@ -31,9 +31,10 @@ import numpy as np
 
 from armlaws.core.caps import MAX_COUNT, check_physics_steps, check_samples
 from armlaws.core.errors import ConfigError, NotBatchable, RunStopped, SimulationDiverged
-from armlaws.core.fields import POSITIVE, Number, OneOf, Settings, require, setting
+from armlaws.core.fields import POSITIVE, Number, OneOf, Settings, expect, require, setting
 from armlaws.sim import integrators, plant_choice
-from armlaws.sim.plant import PlantColumns
+from armlaws.sim.model.robot import Robot
+from armlaws.sim.plant import Plant, PlantColumns
 from armlaws.sim.stepping import period_stepper
 from armlaws.sim.trajectory import Trajectory
 
@@ -151,6 +152,12 @@ def simulate(arm, controller, reference, duration: float, settings: LoopSettings
     ConfigError
         The start is outside the joint limits while they are enforced.
     """
+    expect("arm", arm, (Robot, Plant), "an armlaws.Robot or an armlaws.Plant")
+    expect("settings", settings, LoopSettings, "an armlaws.LoopSettings")
+    for name, value, method in (("controller", controller, "torque_for"), ("reference", reference, "sample")):
+        if not callable(getattr(value, method, None)):
+            raise ConfigError(f"{name}={value!r:.60} ({type(value).__name__}): expected an object with {method}() "
+                              f"(a {'FeedbackLinearization' if name == 'controller' else 'Reference'})")
     plant, q0, start_source = plant_choice.arm_and_start(arm, plant, q0, settings.physics_dt)
     duration = require("duration", duration, POSITIVE, "s")
     robot = plant.robot

@@ -1,0 +1,87 @@
+"""Hostile input on the paths added with the devices and identification: identification's logs,
+the public API's argument types, the twin as a command, and the device path's options."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import armlaws
+from armlaws.core.errors import ConfigError
+from tests.helpers import cli, one_error
+
+
+@pytest.mark.parametrize("content, match", [
+    ("t,q_waist,q_shoulder,q_elbow,q_wrist_pitch,tau_waist,tau_shoulder,tau_elbow,tau_wrist_pitch\n",
+     "a header and no samples"),
+    ("", "empty"),
+    ("t,q_waist\n0,x\n", "is missing"),
+])
+def test_an_identification_log_that_cannot_be_one_is_one_line(capsys, tmp_path, content, match):
+    log = tmp_path / "log.csv"
+    log.write_text(content)
+    code, _, err = cli(capsys, "identify", str(log), "--out", str(tmp_path / "out"))
+    assert code == 2 and match in one_error(err, "identify")
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("path, match", [
+    ("x" * 5000 + ".csv", "name too long"),
+    ("/dev/zero", "character device"),
+    ("bad\0name.csv", "bad\\\\x00name"),
+])
+def test_an_identification_log_path_that_cannot_be_read_is_one_line(capsys, tmp_path, path, match):
+    code, _, err = cli(capsys, "identify", path, "--out", str(tmp_path / "out"))
+    line = one_error(err, "identify")
+    assert code == 2 and (match in line or match.replace("\\\\", "\\") in line), line
+    assert "\0" not in err
+
+
+def test_a_log_over_the_sample_cap_is_refused_before_it_is_fitted(capsys, tmp_path, monkeypatch):
+    log = tmp_path / "log.csv"
+    joints = ["waist", "shoulder", "elbow", "wrist_pitch"]
+    header = ["t"] + [f"q_{j}" for j in joints] + [f"tau_{j}" for j in joints]
+    rows = "\n".join(",".join(["0.001"] * len(header)) for _ in range(50))
+    log.write_text(",".join(header) + "\n" + rows + "\n")
+    monkeypatch.setenv("ARMLAWS_MAX_SAMPLES", "20")
+    code, _, err = cli(capsys, "identify", str(log), "--out", str(tmp_path / "out"))
+    assert code == 2 and "more than 20 rows" in one_error(err, "identify") and "ARMLAWS_MAX_SAMPLES" in err
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda: armlaws.run(3), r"exp=3 \(int\): expected an armlaws.Experiment"),
+    (lambda: armlaws.run("mpc"), r"exp='mpc' \(str\): expected an armlaws.Experiment"),
+    (lambda: armlaws.run(armlaws.Experiment(duration=0.1), plant="paper"), r"plant='paper' \(str\)"),
+    (lambda: armlaws.simulate(None, None, None, 1.0), r"arm=None \(NoneType\)"),
+    (lambda: armlaws.simulate(armlaws.Robot.from_urdf(), 3, None, 1.0), r"controller=3 \(int\)"),
+])
+def test_the_public_entry_points_check_their_argument_types(call, match):
+    with pytest.raises(ConfigError, match=match):
+        call()
+
+
+def test_numbers_in_identifications_messages_are_plain(capsys, tmp_path):
+    log = tmp_path / "log.csv"
+    joints = ["waist", "shoulder", "elbow", "wrist_pitch"]
+    header = ["t"] + [f"q_{j}" for j in joints] + [f"tau_{j}" for j in joints]
+    t = np.array([0.0, 0.995, 0.995, 1.0])
+    rows = [",".join([repr(float(x))] + ["0.1"] * (len(header) - 1)) for x in t]
+    log.write_text(",".join(header) + "\n" + "\n".join(rows) + "\n")
+    code, _, err = cli(capsys, "identify", str(log), "--out", str(tmp_path / "out"))
+    assert code == 2 and "np.float64" not in err, err
+
+
+def test_run_reads_the_model_file_on_a_device_as_simulate_does(capsys, tmp_path):
+    """``--model`` acts on a device as in simulate: a file simulate refuses, run refuses with the
+    same line, before anything starts (it used to be ignored on a device)."""
+    bad = tmp_path / "model.toml"
+    bad.write_text('robot = "ed7220c"\nsource = "test"\ncoulomb_speed = 0.1\n[joints.waist]\nmass = -5.0\n')
+    lines = {}
+    for command in ("simulate", "run"):
+        argv = [command, *(["--device", "twin"] if command == "run" else []), "--model", str(bad),
+                "--duration", "0.1", "--out", str(tmp_path / command)]
+        code, _, err = cli(capsys, *argv)
+        assert code == 2, (command, err)
+        lines[command] = one_error(err, command).split(": error: ", 1)[1]
+        assert not (tmp_path / command / "metrics.json").exists()
+    assert lines["run"] == lines["simulate"] and "model.toml" in lines["run"]
