@@ -1,0 +1,282 @@
+#include "bridge.h"
+#include <math.h>
+#include <string.h>
+
+/* Gains of the position route, per joint (Q8, pid.h), tuned in the emulated loop on the twin's
+ * plant with the robot's motor estimates (docs/firmware.md); a real arm needs its own. */
+static const int16_t KP[MOTORS] = {3000, 3000, 3000, 2000, 2000, 2000};
+static const int16_t KI[MOTORS] = {20, 20, 20, 10, 10, 10};
+static const int16_t KD[MOTORS] = {12000, 12000, 12000, 6000, 6000, 6000};
+/* The way each joint turns towards its switch: -1 towards negative counts. */
+static const int8_t HOME_DIR[MOTORS] = {-1, -1, -1, -1, -1, -1};
+
+static uint32_t get_u32(const uint8_t *p)
+{
+    return (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 24);
+}
+
+static void put_u32(uint8_t *p, uint32_t x)
+{
+    p[0] = (uint8_t)x;
+    p[1] = (uint8_t)(x >> 8);
+    p[2] = (uint8_t)(x >> 16);
+    p[3] = (uint8_t)(x >> 24);
+}
+
+static float get_f32(const uint8_t *p)
+{
+    uint32_t u = get_u32(p);
+    float f;
+    memcpy(&f, &u, 4);
+    return f;
+}
+
+int32_t bridge_count(const bridge_t *b, uint8_t j)
+{
+    return b->raw[j] - b->offset[j];
+}
+
+static void outputs_off(bridge_t *b)
+{
+    memset(b->duty, 0, sizeof b->duty);
+    b->power = 0;
+    b->enabled = b->driving = 0;
+    b->homing = 0;
+    b->status &= (uint16_t)~(S_ENABLED | S_HOMING);
+}
+
+void bridge_init(bridge_t *b, bridge_send_t send)
+{
+    memset(b, 0, sizeof *b);
+    frame_reader_init(&b->reader);
+    b->send = send;
+    b->host_version = 1;
+}
+
+static int16_t clamp16(int32_t x, int16_t limit)
+{
+    return (int16_t)(x < -limit ? -limit : (x > limit ? limit : x));
+}
+
+/* The voltage route: duty = volts / supply, clipped at full duty when the supply sags below
+ * the command. */
+static void voltage_duties(bridge_t *b)
+{
+    if (b->supply_mv < SUPPLY_MIN_MV)
+        return;
+    int32_t scale = ((int32_t)PWM_STEPS << 16) / b->supply_mv;
+    for (uint8_t j = 0; j < JOINTS; j++)
+        b->duty[j] = clamp16(((int32_t)b->volts_mv[j] * scale + (1L << 15)) >> 16, PWM_STEPS);
+}
+
+static void send_state(bridge_t *b, uint16_t seq)
+{
+    uint8_t out[FRAME_OVERHEAD + STATE_MAX_PAYLOAD];
+    uint8_t *p = out + FRAME_HEADER;
+    uint16_t status = b->status;
+    if (b->switches)
+        status |= S_AT_LIMIT;
+    put_u32(p, b->now_us);
+    p[4] = (uint8_t)status;
+    p[5] = (uint8_t)(status >> 8);
+    p[6] = JOINTS;
+    for (uint8_t j = 0; j < JOINTS; j++)
+        put_u32(p + 7 + 4 * j, (uint32_t)bridge_count(b, j));
+    uint8_t n = 7u + 4u * JOINTS;
+    if (b->host_version >= 2) {
+        p[n] = PROTOCOL_VERSION;
+        p[n + 1] = b->switches;
+        p[n + 2] = b->homed;
+        n += 3;
+    }
+    b->status &= (uint16_t)~S_BAD_FRAME;  /* reported once */
+    b->send(out, frame_encode(out, T_STATE, seq, p, n));
+}
+
+static void bad_frame(bridge_t *b)
+{
+    b->status |= S_BAD_FRAME;
+    b->frames_rejected++;
+}
+
+static void command(bridge_t *b, const frame_t *f)
+{
+    if (f->n < 2 || f->n != 2u + 4u * f->payload[1]) {
+        bad_frame(b);
+        return;
+    }
+    uint8_t kind = f->payload[0], n = f->payload[1];
+    if ((kind != KIND_VOLTAGE && kind != KIND_POSITION) || n != JOINTS) {
+        /* torque needs a current sensor, which this build has not */
+        b->status |= S_KIND_REFUSED;
+        b->refused++;
+        return;
+    }
+    float limit = kind == KIND_VOLTAGE ? VOLT_LIMIT_MV / 1000.0f : (float)COUNT_LIMIT;
+    for (uint8_t j = 0; j < JOINTS; j++) {
+        float v = get_f32(f->payload + 2 + 4 * j);
+        if (!isfinite(v) || v > limit || v < -limit) {
+            /* refused as malformed, and the outputs made safe: a host sending this is broken */
+            bad_frame(b);
+            memset(b->duty, 0, sizeof b->duty);
+            b->driving = 0;
+            return;
+        }
+    }
+    b->commands++;
+    if (!b->enabled)
+        return;
+    if (b->homing)
+        b->homing = 0;  /* the host took over: the homing move ends */
+    b->status &= (uint16_t)~S_HOMING;
+    b->last_command_us = b->now_us;
+    if (kind != b->kind || !b->driving) {
+        for (uint8_t j = 0; j < JOINTS; j++)
+            pid_init(&b->pid[j], KP[j], KI[j], KD[j], bridge_count(b, j));
+    }
+    b->kind = kind;
+    b->driving = 1;
+    b->power = 1;
+    for (uint8_t j = 0; j < JOINTS; j++) {
+        float v = get_f32(f->payload + 2 + 4 * j);
+        if (kind == KIND_VOLTAGE)
+            b->volts_mv[j] = (int16_t)lroundf(v * 1000.0f);
+        else
+            b->setpoint[j] = lroundf(v);
+    }
+    if (kind == KIND_VOLTAGE)
+        voltage_duties(b);  /* acts at once, not at the next tick */
+}
+
+static void on_frame(void *ctx, const frame_t *f)
+{
+    bridge_t *b = (bridge_t *)ctx;
+    switch (f->type) {
+    case T_COMMAND:
+        command(b, f);
+        return;
+    case T_REQUEST:
+        if (b->homing)
+            b->last_command_us = b->now_us;  /* a homing host polls: its REQUESTs feed the watchdog */
+        break;
+    case T_ENABLE: {
+        if (f->n != 4 && f->n != 5) {
+            bad_frame(b);
+            return;
+        }
+        uint32_t period = get_u32(f->payload);
+        if (!period) {
+            bad_frame(b);
+            return;
+        }
+        b->period_us = period;
+        b->host_version = f->n == 5 && f->payload[4] >= 2 ? 2 : 1;
+        memset(b->duty, 0, sizeof b->duty);
+        b->enabled = 1;
+        b->driving = 0;
+        b->power = 0;
+        b->last_command_us = b->now_us;
+        b->status = (uint16_t)((b->status | S_ENABLED) & ~(S_WATCHDOG | S_KIND_REFUSED | S_FAULT));
+        break;
+    }
+    case T_DISABLE:
+        outputs_off(b);
+        break;
+    case T_HOME:
+        if (f->n != 1 || !b->enabled || (f->payload[0] & (uint8_t)~((1u << JOINTS) - 1u))) {
+            bad_frame(b);
+            return;
+        }
+        memset(b->duty, 0, sizeof b->duty);
+        b->driving = 0;
+        b->homing = f->payload[0];
+        b->homed &= (uint8_t)~b->homing;
+        b->power = b->homing != 0;
+        b->home_started_us = b->last_command_us = b->now_us;
+        if (b->homing)
+            b->status |= S_HOMING;
+        break;
+    default:
+        return;  /* a type this device does not know: ignored, as the host ignores one */
+    }
+    send_state(b, f->seq);
+}
+
+int bridge_feed(bridge_t *b, const uint8_t *data, uint16_t n)
+{
+    int accepted = frame_feed(&b->reader, data, n, on_frame, b);
+    if (b->reader.rejected != b->reader_rejected) {
+        b->frames_rejected += b->reader.rejected - b->reader_rejected;
+        b->reader_rejected = b->reader.rejected;
+        b->status |= S_BAD_FRAME;
+    }
+    return accepted;
+}
+
+static void fault(bridge_t *b)
+{
+    outputs_off(b);
+    b->status |= S_FAULT;
+}
+
+void bridge_tick(bridge_t *b)
+{
+    uint8_t jump = 0;
+    for (uint8_t j = 0; j < MOTORS; j++) {
+        int32_t d = b->raw[j] - b->last_raw[j];
+        if (d > MAX_COUNTS_PER_TICK || d < -MAX_COUNTS_PER_TICK)
+            jump = 1;
+        b->last_raw[j] = b->raw[j];
+    }
+    if (jump || b->encoder_fault) {
+        if (!(b->status & S_FAULT))
+            fault(b);
+        return;
+    }
+    if (!b->enabled)
+        return;
+    if (b->supply_mv < SUPPLY_MIN_MV) {
+        fault(b);  /* the motor power is cut (the E-stop) */
+        return;
+    }
+    if (b->homing) {
+        for (uint8_t j = 0; j < JOINTS; j++) {
+            uint8_t bit = (uint8_t)(1u << j);
+            if (!(b->homing & bit))
+                continue;
+            if (b->switches & bit) {
+                b->offset[j] = b->raw[j];
+                b->homing &= (uint8_t)~bit;
+                b->homed |= bit;
+                b->duty[j] = 0;
+            } else {
+                b->duty[j] = (int16_t)(HOME_DIR[j] * HOME_DUTY);
+            }
+        }
+        if (!b->homing) {
+            b->status &= (uint16_t)~S_HOMING;
+            b->power = 0;
+        } else if ((uint32_t)(b->now_us - b->home_started_us) > HOME_TIMEOUT_MS * 1000u) {
+            fault(b);  /* a switch that never closed: a broken switch or a jammed joint */
+        }
+        return;
+    }
+    if (!b->driving)
+        return;
+    if (b->kind == KIND_POSITION) {
+        for (uint8_t j = 0; j < JOINTS; j++)
+            b->duty[j] = pid_step(&b->pid[j], b->setpoint[j], bridge_count(b, j), PWM_STEPS);
+    } else {
+        voltage_duties(b);  /* the supply may have moved */
+    }
+}
+
+uint8_t bridge_poll(bridge_t *b)
+{
+    if (b->enabled && (uint32_t)(b->now_us - b->last_command_us) > WATCHDOG_PERIODS * b->period_us) {
+        outputs_off(b);
+        b->status |= S_WATCHDOG;
+        return 1;
+    }
+    return 0;
+}
