@@ -55,7 +55,7 @@ sim: | $(BUILD)
 	else echo "libsimavr-dev missing: the emulator shim is not built"; fi
 
 $(BUILD)/libfwsim.so: sim/fwsim.c | $(BUILD)
-	$(CC) -O2 -std=gnu11 -Wall -Wextra -Werror -fPIC -shared -I$(SIMAVR_INC) $< -o $@ -lsimavr -lelf
+	$(CC) -O2 -std=gnu11 -Wall -Wextra -Werror -fPIC -shared -I$(SIMAVR_INC) $< -o $@ -lsimavr
 
 $(BUILD):
 	mkdir -p $@

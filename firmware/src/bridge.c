@@ -90,6 +90,7 @@ static void send_state(bridge_t *b, uint16_t seq)
         n += 3;
     }
     b->status &= (uint16_t)~S_BAD_FRAME;  /* reported once */
+    b->states++;
     b->send(out, frame_encode(out, T_STATE, seq, p, n));
 }
 
@@ -140,9 +141,9 @@ static void command(bridge_t *b, const frame_t *f)
     for (uint8_t j = 0; j < JOINTS; j++) {
         float v = get_f32(f->payload + 2 + 4 * j);
         if (kind == KIND_VOLTAGE)
-            b->volts_mv[j] = (int16_t)lroundf(v * 1000.0f);
+            b->volts_mv[j] = (int16_t)(v * 1000.0f + (v < 0 ? -0.5f : 0.5f));
         else
-            b->setpoint[j] = lroundf(v);
+            b->setpoint[j] = (int32_t)(v + (v < 0 ? -0.5f : 0.5f));
     }
     if (kind == KIND_VOLTAGE)
         voltage_duties(b);  /* acts at once, not at the next tick */

@@ -41,7 +41,7 @@ typedef struct {
     int32_t setpoint[JOINTS];
     pid_t_ pid[JOINTS];
     uint8_t homing, homed;    /* masks of joints */
-    uint32_t frames_rejected, commands, refused;
+    uint32_t frames_rejected, commands, refused, states;
     uint32_t reader_rejected; /* the reader's count at the last look */
     frame_reader_t reader;
     bridge_send_t send;

@@ -5,8 +5,10 @@
  * encoder edge never waits for the control law: it drains received bytes into the frame reader,
  * runs the tick when it is due, and checks the watchdog between them on the microsecond clock.
  *
- * GPIOR0 marks the loop's work for the emulator (it costs one cycle a write and is not a pin):
- * 1/2 tick begin/end, 3/4 frame handling begin/end, 6 outputs written. */
+ * GPIOR0 marks the loop's work for the emulator (a register, not a pin: one cycle a write):
+ * 1/2 tick begin/end, 3/4 frame handling begin/end, 5 a COMMAND taken, 6 outputs written, 7 a
+ * STATE sampled (at the frame handling's begin). GPIOR1 holds the status' low byte after each
+ * change. */
 #include <avr/interrupt.h>
 #include <avr/io.h>
 #include <string.h>
@@ -14,7 +16,8 @@
 #include "quad.h"
 
 #define MARK(x) (GPIOR0 = (x))
-enum { MARK_TICK = 1, MARK_TICK_END = 2, MARK_FRAME = 3, MARK_FRAME_END = 4, MARK_OUTPUTS = 6 };
+enum { MARK_TICK = 1, MARK_TICK_END = 2, MARK_FRAME = 3, MARK_FRAME_END = 4, MARK_COMMAND = 5, MARK_OUTPUTS = 6,
+       MARK_SAMPLED = 7 };
 
 /* -- the clock: timer 2 in CTC at 1 kHz (16 MHz / 64 / 250), 4 us a count ---------------- */
 
@@ -176,7 +179,8 @@ static void supply_sample(void)
     ADCSRA |= _BV(ADSC);
 }
 
-/* -- the UART: 1 Mbit/s (U2X, UBRR 1: exact at 16 MHz), 8N1, rings of 128 bytes --------------- */
+/* -- the UART: 1 Mbit/s (UBRR 0, normal speed: exact at 16 MHz; simavr ignores U2X), 8N1, rings
+ * of 128 bytes ---------------------------------------------------------------------------- */
 
 #define RING 128u
 static volatile uint8_t rx[RING], tx[RING];
@@ -225,8 +229,8 @@ static uint8_t uart_take(uint8_t *out)
 
 static void uart_init(void)
 {
-    UBRR0 = 1;
-    UCSR0A = _BV(U2X0);
+    UCSR0A = 0;
+    UBRR0 = 0;
     UCSR0C = _BV(UCSZ01) | _BV(UCSZ00);
     UCSR0B = _BV(RXEN0) | _BV(TXEN0) | _BV(RXCIE0);
 }
@@ -266,9 +270,14 @@ int main(void)
         uint8_t n = uart_take(chunk);
         if (n) {
             MARK(MARK_FRAME);
+            uint32_t commands = bridge.commands, states = bridge.states;
             sample_inputs(&bridge);     /* a STATE is sampled on the receipt of its REQUEST */
             bridge_feed(&bridge, chunk, n);
             outputs_write(&bridge);
+            if (bridge.states != states)
+                MARK(MARK_SAMPLED);
+            if (bridge.commands != commands)
+                MARK(MARK_COMMAND);
             MARK(MARK_FRAME_END);
         }
         if (tick_due) {
@@ -283,5 +292,7 @@ int main(void)
         bridge.now_us = micros();
         if (bridge_poll(&bridge))
             outputs_write(&bridge);
+        if ((uint8_t)bridge.status != GPIOR1)
+            GPIOR1 = (uint8_t)bridge.status;
     }
 }
