@@ -5,8 +5,13 @@
 /* Gains of the position route, per joint (Q8, pid.h), tuned in the emulated loop on the twin's
  * plant with the robot's motor estimates (docs/firmware.md); a real arm needs its own. */
 static const int16_t KP[MOTORS] = {3000, 3000, 3000, 2000, 2000, 2000};
-static const int16_t KI[MOTORS] = {20, 20, 20, 10, 10, 10};
+#define KI_ARM 20    /* waist, shoulder, elbow */
+#define KI_WRIST 10  /* wrist pitch, wrist roll, gripper */
+static const int16_t KI[MOTORS] = {KI_ARM, KI_ARM, KI_ARM, KI_WRIST, KI_WRIST, KI_WRIST};
 static const int16_t KD[MOTORS] = {12000, 12000, 12000, 6000, 6000, 6000};
+#define SUM_LIMIT(ki) (((int32_t)PWM_STEPS << PID_SHIFT) / (ki))
+static const int32_t KI_SUM_LIMIT[MOTORS] = {SUM_LIMIT(KI_ARM), SUM_LIMIT(KI_ARM), SUM_LIMIT(KI_ARM),
+                                             SUM_LIMIT(KI_WRIST), SUM_LIMIT(KI_WRIST), SUM_LIMIT(KI_WRIST)};
 /* The way each joint turns towards its switch: -1 towards negative counts. */
 static const int8_t HOME_DIR[MOTORS] = {-1, -1, -1, -1, -1, -1};
 
@@ -45,11 +50,12 @@ static void outputs_off(bridge_t *b)
     b->status &= (uint16_t)~(S_ENABLED | S_HOMING);
 }
 
-void bridge_init(bridge_t *b, bridge_send_t send)
+void bridge_init(bridge_t *b, bridge_send_t send, bridge_sample_t sample)
 {
     memset(b, 0, sizeof *b);
     frame_reader_init(&b->reader);
     b->send = send;
+    b->sample = sample;
     b->host_version = 1;
 }
 
@@ -62,9 +68,9 @@ static int16_t clamp16(int32_t x, int16_t limit)
  * the command. */
 static void voltage_duties(bridge_t *b)
 {
-    if (b->supply_mv < SUPPLY_MIN_MV)
+    if (b->supply_mv < SUPPLY_MIN_MV || !b->scale)
         return;
-    int32_t scale = ((int32_t)PWM_STEPS << 16) / b->supply_mv;
+    int32_t scale = b->scale;
     for (uint8_t j = 0; j < JOINTS; j++)
         b->duty[j] = clamp16(((int32_t)b->volts_mv[j] * scale + (1L << 15)) >> 16, PWM_STEPS);
 }
@@ -133,7 +139,7 @@ static void command(bridge_t *b, const frame_t *f)
     b->last_command_us = b->now_us;
     if (kind != b->kind || !b->driving) {
         for (uint8_t j = 0; j < JOINTS; j++)
-            pid_init(&b->pid[j], KP[j], KI[j], KD[j], bridge_count(b, j));
+            pid_init(&b->pid[j], KP[j], KI[j], KD[j], KI_SUM_LIMIT[j], bridge_count(b, j));
     }
     b->kind = kind;
     b->driving = 1;
@@ -152,6 +158,9 @@ static void command(bridge_t *b, const frame_t *f)
 static void on_frame(void *ctx, const frame_t *f)
 {
     bridge_t *b = (bridge_t *)ctx;
+    if (b->sample)
+        b->sample(b);
+    b->outputs_changed = 1;
     switch (f->type) {
     case T_COMMAND:
         command(b, f);
@@ -222,6 +231,8 @@ static void fault(bridge_t *b)
 
 void bridge_tick(bridge_t *b)
 {
+    /* duty steps per mV of the supply (Q16), once a tick: a COMMAND's handling needs no division */
+    b->scale = b->supply_mv >= SUPPLY_MIN_MV ? ((int32_t)PWM_STEPS << 16) / b->supply_mv : 0;
     uint8_t jump = 0;
     for (uint8_t j = 0; j < MOTORS; j++) {
         int32_t d = b->raw[j] - b->last_raw[j];

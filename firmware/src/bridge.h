@@ -20,12 +20,17 @@ enum {
 #define STATE_MAX_PAYLOAD (7u + 4u * JOINTS + 3u)
 
 typedef void (*bridge_send_t)(const uint8_t *data, uint16_t n);
+struct bridge;
+/* Fills raw, switches, supply_mv and now_us: called when a frame is taken, so a STATE is sampled
+ * on the receipt of its REQUEST. */
+typedef void (*bridge_sample_t)(struct bridge *b);
 
-typedef struct {
+typedef struct bridge {
     /* inputs, set by the caller before bridge_feed / bridge_tick / bridge_poll */
     int32_t raw[MOTORS];      /* the decoders' counts */
     uint8_t switches;         /* bit j: motor j's limit switch closed */
     uint16_t supply_mv;
+    int32_t scale;            /* duty steps per mV of the supply, Q16 (bridge_tick) */
     uint32_t now_us;
     uint8_t encoder_fault;    /* the decoders saw a lost edge */
     /* outputs */
@@ -45,9 +50,11 @@ typedef struct {
     uint32_t reader_rejected; /* the reader's count at the last look */
     frame_reader_t reader;
     bridge_send_t send;
+    bridge_sample_t sample;
+    uint8_t outputs_changed;  /* a frame changed the outputs: the caller writes them */
 } bridge_t;
 
-void bridge_init(bridge_t *b, bridge_send_t send);
+void bridge_init(bridge_t *b, bridge_send_t send, bridge_sample_t sample);
 /* Bytes from the host (at most FRAME_MAX_CHUNK); returns the frames accepted. */
 int bridge_feed(bridge_t *b, const uint8_t *data, uint16_t n);
 /* The 1 ms tick: the encoder checks, the position PIDs, the homing moves. */

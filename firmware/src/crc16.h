@@ -6,16 +6,21 @@
 
 #define CRC16_INIT 0xFFFFu
 
-/* One byte into a running CRC: the byte-wise form of the 0x1021 shift register, with no table,
- * so it costs no flash or SRAM and about 30 AVR cycles a byte. */
+/* A table of the 0x1021 register's 256 byte steps: 512 bytes of flash (PROGMEM on the AVR: no
+ * SRAM), about 12 cycles a byte against 30 for the table-free form; a frame's CRC is most of
+ * the cycles of its handling. */
+#ifdef __AVR__
+#include <avr/pgmspace.h>
+#define CRC16_TABLE(i) pgm_read_word(&crc16_table[i])
+#else
+#define PROGMEM
+#define CRC16_TABLE(i) (crc16_table[i])
+#endif
+extern const uint16_t crc16_table[256] PROGMEM;
+
 static inline uint16_t crc16_update(uint16_t crc, uint8_t byte)
 {
-    crc = (uint16_t)((crc >> 8) | (crc << 8));
-    crc ^= byte;
-    crc ^= (uint16_t)((crc & 0xFFu) >> 4);
-    crc ^= (uint16_t)(crc << 12);
-    crc ^= (uint16_t)((crc & 0xFFu) << 5);
-    return crc;
+    return (uint16_t)((crc << 8) ^ CRC16_TABLE((uint8_t)((crc >> 8) ^ byte)));
 }
 
 uint16_t crc16(const uint8_t *data, uint16_t n);

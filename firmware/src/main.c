@@ -239,7 +239,7 @@ static void uart_init(void)
 
 static bridge_t bridge;
 
-static void sample_inputs(bridge_t *b)
+static void sample_inputs(struct bridge *b)
 {
     cli();
     for (uint8_t m = 0; m < MOTORS; m++)
@@ -259,7 +259,7 @@ int main(void)
     inputs_init();
     encoders_init();
     uart_init();
-    bridge_init(&bridge, uart_send);
+    bridge_init(&bridge, uart_send, sample_inputs);
     TCCR2A = _BV(WGM21);
     OCR2A = 249;
     TCCR2B = _BV(CS22);                 /* /64 */
@@ -271,9 +271,10 @@ int main(void)
         if (n) {
             MARK(MARK_FRAME);
             uint32_t commands = bridge.commands, states = bridge.states;
-            sample_inputs(&bridge);     /* a STATE is sampled on the receipt of its REQUEST */
-            bridge_feed(&bridge, chunk, n);
-            outputs_write(&bridge);
+            bridge.outputs_changed = 0;
+            bridge_feed(&bridge, chunk, n);  /* samples the inputs when a frame is taken */
+            if (bridge.outputs_changed)
+                outputs_write(&bridge);
             if (bridge.states != states)
                 MARK(MARK_SAMPLED);
             if (bridge.commands != commands)

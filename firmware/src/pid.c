@@ -1,14 +1,14 @@
 #include "pid.h"
 #include "config.h"
 
-void pid_init(pid_t_ *p, int16_t kp, int16_t ki, int16_t kd, int32_t count)
+void pid_init(pid_t_ *p, int16_t kp, int16_t ki, int16_t kd, int32_t sum_limit, int32_t count)
 {
     p->kp = kp;
     p->ki = ki;
     p->kd = kd;
     p->sum = 0;
     p->prev = count;
-    p->sum_limit = ki > 0 ? ((int32_t)PWM_STEPS << PID_SHIFT) / ki : 0;
+    p->sum_limit = sum_limit;
 }
 
 static int32_t clamp32(int32_t x, int32_t lo, int32_t hi)

@@ -11,7 +11,9 @@ typedef struct {
     int32_t sum_limit;      /* |sum| bound: ki * sum alone reaches full duty at most */
 } pid_t_;
 
-void pid_init(pid_t_ *p, int16_t kp, int16_t ki, int16_t kd, int32_t count);
+/* sum_limit: |sum| bound, PWM_STEPS * 256 / ki (the integral alone reaches full duty), given
+ * rather than divided here: a 32-bit division costs 700 AVR cycles. */
+void pid_init(pid_t_ *p, int16_t kp, int16_t ki, int16_t kd, int32_t sum_limit, int32_t count);
 /* One tick: the duty in [-limit, limit] towards setpoint from count. */
 int16_t pid_step(pid_t_ *p, int32_t setpoint, int32_t count, int16_t limit);
 

@@ -10,7 +10,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from armlaws.lab.device import protocol
+from armlaws.hw import protocol
 
 MAX_CHUNK = 64  # firmware/src/frame.h FRAME_MAX_CHUNK: the firmware's UART ring is drained 64 bytes at a time
 
