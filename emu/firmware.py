@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import ctypes
 import os
+from collections import deque
 from pathlib import Path
 
 import numpy as np
 
 from armlaws.core.errors import ConfigError
-from armlaws.hw import protocol
 from armlaws.emu.twin import MAX_DELAYS, Twin, TwinSettings
+from armlaws.hw import protocol
 
 FREQUENCY = 16_000_000  # [Hz] the Mega 2560's crystal
 PWM_STEPS = 640  # firmware/src/config.h: a duty is 0..640 (TOP + 1 at 25 kHz)
@@ -29,7 +30,7 @@ MOTORS = 6
 SUPPLY = 12.0  # [V] the motor supply the plant's motors are rated for
 DIVIDER = 10.0 / 57.0  # the supply sense's 47k / 10k divider to ADC0
 QUAD = 4  # x4: a count is a quadrature state
-MARK_COMMAND, MARK_SAMPLED, MARK_STATUS = 5, 7, 8
+MARK_COMMAND, MARK_OUTPUTS, MARK_SAMPLED, MARK_STATUS = 5, 6, 7, 8
 LOOP_WAKE = 1e-3  # [s] the loop's turn when nothing arrives (the twin's physics step)
 LOOKAHEAD_BYTES = 11.0  # [us] a byte on simavr's 1 Mbit/s line (it counts 11 bits)
 LOOKAHEAD_HANDLING = 5e-4  # [s] the firmware's handling of a frame and a step's rounding, at most (measured: 0.3 ms)
@@ -117,7 +118,8 @@ class Avr:
         self.lib.fw_reset_marks(self.handle)
 
     def events(self) -> list:
-        """(cycle, kind, value) since the last call: 5 a COMMAND taken, 7 a STATE sampled, 8 the status changed."""
+        """(cycle, kind, value) since the last call: 5 a COMMAND taken (at its receipt), 6 the outputs
+        written (value: the drivers awake), 7 a STATE sent (at its sample), 8 the status changed."""
         n = self.lib.fw_events(self.handle, self._ev_cycle, self._ev_kind, self._ev_value, 256)
         return [(self._ev_cycle[i], self._ev_kind.raw[i], self._ev_value.raw[i]) for i in range(n)]
 
@@ -146,7 +148,10 @@ class FirmwareTwin(Twin):
         self.elf = str(elf)
         self.cycle0 = self.avr.cycle()  # the emulated clock at device time 0
         self.sample_t = 0.0  # [s] device time of the last STATE's sample
-        self.command_t = None  # [s] of the last COMMAND the firmware took
+        self.last_command_t = None  # [s] device time the firmware took its last COMMAND
+        self.status_log = deque(maxlen=1000)  # (device time [s], status' low byte) at each change
+        self.power_log = deque(maxlen=1000)  # (device time [s], drivers awake) when the outputs' power changed
+        self._awake = False
         self.fw_status = 0
         self.edges = np.zeros(MOTORS, dtype=np.int64)  # the state index each encoder was sent to
         self._set_encoders()
@@ -188,13 +193,19 @@ class FirmwareTwin(Twin):
                 self.counters["requests"] += 1
             elif kind == MARK_COMMAND:
                 self.counters["commands"] += 1
+                self.last_command_t = at
                 if self.enabled and len(self.delays) < MAX_DELAYS:
                     self.delays.append(self.t - self.sample_t)  # it acts on the plant from the step's end
+            elif kind == MARK_OUTPUTS:
+                if bool(value) != self._awake:
+                    self._awake = bool(value)
+                    self.power_log.append((at, self._awake))
             elif kind == MARK_STATUS:
                 self._status(value, at)
 
     def _status(self, status: int, at: float) -> None:
         was, self.fw_status = self.fw_status, status
+        self.status_log.append((at, status))
         if status & protocol.ENABLED and not was & protocol.ENABLED:
             self.enabled = True
             del self.delays[:]
@@ -246,7 +257,8 @@ class FirmwareTwin(Twin):
 
     def banner(self) -> str:
         return (f"firmware twin (pid {os.getpid()}) on {self.port}: {self.elf} on an emulated ATmega2560 at "
-                f"{self.avr.frequency / 1e6:g} MHz, {self.nv} joints, physics step {self.settings.physics_dt * 1e3:g} ms")
+                f"{self.avr.frequency / 1e6:g} MHz, {self.nv} joints, "
+                f"physics step {self.settings.physics_dt * 1e3:g} ms")
 
     def summary(self) -> str:
         marks = self.avr.marks()

@@ -16,7 +16,7 @@ AVR_LDFLAGS = -mmcu=$(MCU) -Wl,--gc-sections
 CC ?= cc
 NATIVE_CFLAGS = -O2 -std=gnu11 -Wall -Wextra -Werror -fPIC $(OPTS)
 
-PURE = src/crc16.c src/frame.c src/quad.c src/pid.c src/bridge.c
+PURE = src/crc16.c src/frame.c src/quad.c src/pid.c src/f32.c src/bridge.c
 HEADERS = $(wildcard src/*.h)
 ELF = $(BUILD)/bridge.elf
 
@@ -27,7 +27,7 @@ all: avr sim native
 avr: $(ELF) $(BUILD)/bridge.hex size
 
 $(ELF): $(PURE) src/main.c $(HEADERS) | $(BUILD)
-	$(AVR_CC) $(AVR_CFLAGS) $(PURE) src/main.c -o $@ $(AVR_LDFLAGS) -lm
+	$(AVR_CC) $(AVR_CFLAGS) $(PURE) src/main.c -o $@ $(AVR_LDFLAGS)
 
 $(BUILD)/bridge.hex: $(ELF)
 	avr-objcopy -O ihex -R .eeprom $< $@
@@ -42,10 +42,10 @@ size: $(ELF)
 native: $(BUILD)/frames $(BUILD)/libbridge.so
 
 $(BUILD)/frames: native/frames.c $(PURE) $(HEADERS) | $(BUILD)
-	$(CC) $(NATIVE_CFLAGS) -Isrc native/frames.c $(PURE) -o $@ -lm
+	$(CC) $(NATIVE_CFLAGS) -Isrc native/frames.c $(PURE) -o $@
 
 $(BUILD)/libbridge.so: $(PURE) $(HEADERS) | $(BUILD)
-	$(CC) $(NATIVE_CFLAGS) -shared $(PURE) -o $@ -lm
+	$(CC) $(NATIVE_CFLAGS) -shared $(PURE) -o $@
 
 # the firmware-in-the-loop shim over libsimavr (skipped, with a line, where simavr's headers are missing)
 SIMAVR_INC = /usr/include/simavr

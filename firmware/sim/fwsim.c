@@ -57,8 +57,10 @@ typedef struct {
     uint64_t tick_start, frame_start, ticks, frames;
     uint64_t tick_max, frame_max, tick_sum, frame_sum;
     uint64_t outputs_cycle;      /* the last write of the outputs */
-    /* events for Python, in order: (cycle, kind, value): kind 5 a COMMAND taken (value: 0), 7 a
-     * STATE sampled, 8 the status' low byte changed to value */
+    uint64_t sample_cycle;       /* the firmware's last sample of its inputs and clock */
+    /* events for Python, in order: (cycle, kind, value): kind 5 a COMMAND taken (at its receipt),
+     * 6 the outputs written (value: the drivers awake), 7 a STATE sent (at its sample), 8 the status'
+     * low byte changed to value */
     uint64_t ev_cycle[EVENTS];
     uint8_t ev_kind[EVENTS], ev_value[EVENTS];
     uint32_t ev_len;
@@ -121,9 +123,13 @@ static void on_mark(struct avr_t *avr, avr_io_addr_t addr, uint8_t v, void *para
         f->frame_sum += d;
         if (d > f->frame_max) f->frame_max = d;
         break;
-    case 6: f->outputs_cycle = now; break;
-    case 5: event(f, 5, 0, now); break;
-    case 7: event(f, 7, 0, f->frame_start); break;
+    case 6:  /* the outputs written: value 1 while the drivers are awake */
+        f->outputs_cycle = now;
+        event(f, 6, (avr->data[A_PORTA] >> 6) & 1, now);
+        break;
+    case 5: event(f, 5, 0, f->sample_cycle); break;  /* a COMMAND, at its receipt */
+    case 7: event(f, 7, 0, f->sample_cycle); break;  /* a STATE, at its sample */
+    case 8: f->sample_cycle = now; break;
     default: break;
     }
 }

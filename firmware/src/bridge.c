@@ -1,5 +1,5 @@
 #include "bridge.h"
-#include <math.h>
+#include "f32.h"
 #include <string.h>
 
 /* Gains of the position route, per joint (Q8, pid.h), tuned in the emulated loop on the twin's
@@ -28,14 +28,6 @@ static void put_u32(uint8_t *p, uint32_t x)
     p[3] = (uint8_t)(x >> 24);
 }
 
-static float get_f32(const uint8_t *p)
-{
-    uint32_t u = get_u32(p);
-    float f;
-    memcpy(&f, &u, 4);
-    return f;
-}
-
 int32_t bridge_count(const bridge_t *b, uint8_t j)
 {
     return b->raw[j] - b->offset[j];
@@ -48,14 +40,17 @@ static void outputs_off(bridge_t *b)
     b->enabled = b->driving = 0;
     b->homing = 0;
     b->status &= (uint16_t)~(S_ENABLED | S_HOMING);
+    if (b->write_outputs)
+        b->write_outputs(b);
 }
 
-void bridge_init(bridge_t *b, bridge_send_t send, bridge_sample_t sample)
+void bridge_init(bridge_t *b, bridge_send_t send, bridge_sample_t sample, bridge_outputs_t write_outputs)
 {
     memset(b, 0, sizeof *b);
     frame_reader_init(&b->reader);
     b->send = send;
     b->sample = sample;
+    b->write_outputs = write_outputs;
     b->host_version = 1;
 }
 
@@ -119,11 +114,11 @@ static void command(bridge_t *b, const frame_t *f)
         b->refused++;
         return;
     }
-    float limit = kind == KIND_VOLTAGE ? VOLT_LIMIT_MV / 1000.0f : (float)COUNT_LIMIT;
+    uint32_t limit = kind == KIND_VOLTAGE ? F32_BITS_12 : F32_BITS_2_21;
     for (uint8_t j = 0; j < JOINTS; j++) {
-        float v = get_f32(f->payload + 2 + 4 * j);
-        if (!isfinite(v) || v > limit || v < -limit) {
-            /* refused as malformed, and the outputs made safe: a host sending this is broken */
+        if (F32_ABS(get_u32(f->payload + 2 + 4 * j)) > limit) {
+            /* non-finite or out of range: refused as malformed, and the outputs made safe (a host
+             * sending this is broken) */
             bad_frame(b);
             memset(b->duty, 0, sizeof b->duty);
             b->driving = 0;
@@ -145,11 +140,11 @@ static void command(bridge_t *b, const frame_t *f)
     b->driving = 1;
     b->power = 1;
     for (uint8_t j = 0; j < JOINTS; j++) {
-        float v = get_f32(f->payload + 2 + 4 * j);
+        uint32_t u = get_u32(f->payload + 2 + 4 * j);
         if (kind == KIND_VOLTAGE)
-            b->volts_mv[j] = (int16_t)(v * 1000.0f + (v < 0 ? -0.5f : 0.5f));
+            b->volts_mv[j] = (int16_t)f32_scaled(u, 1000);
         else
-            b->setpoint[j] = (int32_t)(v + (v < 0 ? -0.5f : 0.5f));
+            b->setpoint[j] = f32_scaled(u, 1);
     }
     if (kind == KIND_VOLTAGE)
         voltage_duties(b);  /* acts at once, not at the next tick */

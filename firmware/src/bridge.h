@@ -24,6 +24,9 @@ struct bridge;
 /* Fills raw, switches, supply_mv and now_us: called when a frame is taken, so a STATE is sampled
  * on the receipt of its REQUEST. */
 typedef void (*bridge_sample_t)(struct bridge *b);
+/* Writes duty and power to the pins: called the moment the outputs turn off (DISABLE, the
+ * watchdog, a fault), before anything else is done. */
+typedef void (*bridge_outputs_t)(const struct bridge *b);
 
 typedef struct bridge {
     /* inputs, set by the caller before bridge_feed / bridge_tick / bridge_poll */
@@ -51,10 +54,11 @@ typedef struct bridge {
     frame_reader_t reader;
     bridge_send_t send;
     bridge_sample_t sample;
+    bridge_outputs_t write_outputs;
     uint8_t outputs_changed;  /* a frame changed the outputs: the caller writes them */
 } bridge_t;
 
-void bridge_init(bridge_t *b, bridge_send_t send, bridge_sample_t sample);
+void bridge_init(bridge_t *b, bridge_send_t send, bridge_sample_t sample, bridge_outputs_t write_outputs);
 /* Bytes from the host (at most FRAME_MAX_CHUNK); returns the frames accepted. */
 int bridge_feed(bridge_t *b, const uint8_t *data, uint16_t n);
 /* The 1 ms tick: the encoder checks, the position PIDs, the homing moves. */

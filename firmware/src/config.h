@@ -25,8 +25,9 @@
 
 #define TICK_HZ 1000u
 
-/* The motors' rating [mV]: a voltage COMMAND beyond it is refused as out of range. */
-#define VOLT_LIMIT_MV 12000
+/* A voltage COMMAND beyond the motors' 12 V rating, or a position set-point beyond 2^21 counts
+ * (760 rad at the waist's 2758.6 counts/rad: the host's supervisor keeps it inside the joint
+ * limits, this catches a host that sends garbage), is refused as out of range (f32.h). */
 /* The supply below which the motor power counts as cut (the E-stop): the firmware then holds its
  * outputs at 0 and reports FAULT. */
 #define SUPPLY_MIN_MV 6000
@@ -34,11 +35,6 @@
  * (10 * 1024). */
 #define SUPPLY_NUM 28500L
 #define SUPPLY_DEN 1024L
-
-/* A position set-point beyond +-COUNT_LIMIT counts is refused as out of range (2^21 counts:
- * 760 rad at the waist's 2758.6 counts/rad; the host's supervisor keeps it inside the joint
- * limits, this catches a host that sends garbage). */
-#define COUNT_LIMIT 2097152L
 
 /* Encoder fault: more counts in one 1 ms tick than any motor can make. The fastest joint under
  * no load, the wrist roll at 20 rad/s with 477.5 counts/rad, makes 9.6 counts a millisecond;

@@ -7,7 +7,7 @@
  *
  * GPIOR0 marks the loop's work for the emulator (a register, not a pin: one cycle a write):
  * 1/2 tick begin/end, 3/4 frame handling begin/end, 5 a COMMAND taken, 6 outputs written, 7 a
- * STATE sampled (at the frame handling's begin). GPIOR1 holds the status' low byte after each
+ * STATE sent, 8 the inputs and the clock sampled (a frame's receipt: the instant 5 and 7 are of). GPIOR1 holds the status' low byte after each
  * change. */
 #include <avr/interrupt.h>
 #include <avr/io.h>
@@ -17,7 +17,7 @@
 
 #define MARK(x) (GPIOR0 = (x))
 enum { MARK_TICK = 1, MARK_TICK_END = 2, MARK_FRAME = 3, MARK_FRAME_END = 4, MARK_COMMAND = 5, MARK_OUTPUTS = 6,
-       MARK_SAMPLED = 7 };
+       MARK_SAMPLED = 7, MARK_SAMPLE = 8 };
 
 /* -- the clock: timer 2 in CTC at 1 kHz (16 MHz / 64 / 250), 4 us a count ---------------- */
 
@@ -132,7 +132,7 @@ static void motors_init(void)
 }
 
 /* A duty of 0 disconnects the pin (low): OCR = 0 in fast PWM would still pulse one cycle a period. */
-static void outputs_write(const bridge_t *b)
+static void outputs_write(const struct bridge *b)
 {
     uint8_t dir = 0;
     for (uint8_t m = 0; m < MOTORS; m++) {
@@ -251,6 +251,7 @@ static void sample_inputs(struct bridge *b)
     b->switches = (uint8_t)(~PINC & 0x3Fu);
     b->supply_mv = supply_mv;
     b->now_us = micros();
+    MARK(MARK_SAMPLE);
 }
 
 int main(void)
@@ -259,7 +260,7 @@ int main(void)
     inputs_init();
     encoders_init();
     uart_init();
-    bridge_init(&bridge, uart_send, sample_inputs);
+    bridge_init(&bridge, uart_send, sample_inputs, outputs_write);
     TCCR2A = _BV(WGM21);
     OCR2A = 249;
     TCCR2B = _BV(CS22);                 /* /64 */

@@ -34,3 +34,54 @@ def avr_build(tmp_path_factory):
     if not Path("/usr/include/simavr/sim_avr.h").exists():
         pytest.skip("simavr missing (Debian: libsimavr-dev libsimavrparts1): the firmware is not tested in the loop")
     return _make(tmp_path_factory.mktemp("firmware-avr"), "avr", "sim")
+
+
+class Host:
+    """The host's side of a firmware twin in emulated time (no pty, no wall clock): frames go in at
+    a device time, the twin runs to it, and the STATEs that left are parsed."""
+
+    def __init__(self, twin):
+        from armlaws.hw import protocol
+
+        self.twin, self.protocol, self.reader, self.seq = twin, protocol, protocol.FrameReader(), 0
+
+    def send(self, kind: int, payload: bytes = b"", at: float | None = None):
+        """Send a frame at device time ``at`` (default: now); the last STATE that answered, or None."""
+        p = self.protocol
+        self.seq += 1
+        self.twin.receive(p.encode(kind, self.seq, payload), self.twin.t if at is None else at)
+        out = b"".join(data for _, data in self.twin.outbox)
+        self.twin.outbox.clear()
+        states = [p.parse_state(f.payload) for f in self.reader.feed(out) if f.kind == p.STATE]
+        return states[-1] if states else None
+
+    def command(self, kind: str, values, at: float | None = None):
+        p = self.protocol
+        code = {"torque": 1, "voltage": 2, "position": 3}[kind]
+        return self.send(p.COMMAND, p.command_payload(code, values), at)
+
+
+@pytest.fixture
+def firmware_twin(avr_build):
+    """``make(**experiment)``: a firmware twin (``armlaws.emu.firmware``) of the default arm with
+    its motors, and a ``Host`` on it."""
+    from armlaws.emu.firmware import FirmwareTwin
+    from armlaws.emu.twin import TwinSettings
+    from armlaws.lab.device.twin_of import twin_for
+    from armlaws.lab.experiment_file import experiment_from_dict
+
+    made = []
+
+    def make(**fields):
+        settings = TwinSettings(physics_dt=0.00025)
+        exp = experiment_from_dict({"actuators": "robot", **fields, "sensing": {"interface": "voltage"}})
+        twin = twin_for(exp, settings)
+        fw = FirmwareTwin(twin.plant, twin.q, twin.calibration, settings, avr_build / "bridge.elf",
+                          avr_build / "libfwsim.so")
+        twin.close()
+        made.append(fw)
+        return fw, Host(fw)
+
+    yield make
+    for fw in made:
+        fw.close()

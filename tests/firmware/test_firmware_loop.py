@@ -1,0 +1,138 @@
+"""The firmware in the loop (``armlaws.emu.firmware``): bridge.elf on an emulated ATmega2560, its
+pins read and driven by the twin's plant, in emulated time (each test runs seconds of the arm in
+a fraction of that)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from armlaws.emu.firmware import PWM_STEPS, Avr
+from armlaws.hw import protocol
+
+PERIOD = 0.005
+
+
+def enable(host, at=0.01, period=PERIOD):
+    state = host.send(protocol.ENABLE, protocol.enable_payload(period), at)
+    assert state is not None and state.status & protocol.ENABLED
+    return state
+
+
+def off_events(fw):
+    """The device times [s] at which the firmware wrote its outputs off (the drivers asleep, every
+    duty 0), from its own marks."""
+    return [t for t, awake in fw.power_log if not awake]
+
+
+def test_voltage_sets_duty_and_direction_from_the_supply(firmware_twin):
+    fw, host = firmware_twin()
+    enable(host)
+    host.command("voltage", [6.0, -3.0, 12.0, -0.05])
+    duty = fw.avr.duty()[:4]
+    # duty = V / supply in 1/640 steps (the supply as ADC0 reads it: 28 mV a step, so a step of
+    # duty either way), the sign on the direction pin; at once, not at the next tick
+    assert np.allclose(duty * PWM_STEPS, [320, -160, 640, -3], atol=1.0), duty * PWM_STEPS
+    assert fw.avr.awake()
+
+
+def test_watchdog_turns_every_output_off_within_three_periods(firmware_twin):
+    fw, host = firmware_twin()
+    enable(host)
+    host.command("voltage", [3.0, 3.0, 3.0, 3.0], at=0.02)
+    sent = fw.last_command_t
+    assert np.all(fw.avr.duty()[:4] > 0)
+    fw.advance(sent + 3 * PERIOD - 0.0005)
+    assert np.all(fw.avr.duty()[:4] > 0), "outputs off before 3 periods"
+    fw.advance(sent + 3 * PERIOD + 0.0005)
+    assert not np.any(fw.avr.duty()) and not fw.avr.awake()
+    (off,) = off_events(fw)
+    # from the last COMMAND's receipt: 3 periods, and at most the main loop's turn (a tick, 0.3 ms)
+    assert 3 * PERIOD < off - sent < 3 * PERIOD + 3e-4, (off - sent)
+    state = host.send(protocol.REQUEST)
+    assert state.status & protocol.WATCHDOG and not state.status & protocol.ENABLED
+
+
+def test_disable_turns_the_outputs_off_at_once(firmware_twin):
+    fw, host = firmware_twin()
+    enable(host)
+    host.command("voltage", [-4.0, 4.0, -4.0, 4.0], at=0.02)
+    at = fw.t + 0.001
+    state = host.send(protocol.DISABLE, at=at)
+    assert not state.status & protocol.ENABLED
+    assert not np.any(fw.avr.duty()) and not fw.avr.awake()
+    (off,) = off_events(fw)
+    # the frame's 7 bytes take 77 us on simavr's line; the handling, tens of microseconds more
+    assert off - at < 2e-4, off - at
+
+
+def test_torque_is_refused_and_bad_values_leave_the_outputs_off(firmware_twin):
+    fw, host = firmware_twin()
+    enable(host)
+    host.command("torque", [1.0, 1.0, 1.0, 1.0])
+    assert host.send(protocol.REQUEST).status & protocol.KIND_REFUSED
+    assert not np.any(fw.avr.duty())
+    host.command("voltage", [2.0, 2.0, 2.0, 2.0])
+    assert np.all(fw.avr.duty()[:4] > 0)
+    for bad in ([float("nan"), 0, 0, 0], [0, float("inf"), 0, 0], [0, 0, 12.5, 0], [0, 0, 0, -13.0]):
+        host.command("voltage", [2.0, 2.0, 2.0, 2.0])
+        host.command("voltage", bad)  # refused as malformed, and the outputs made safe
+        assert not np.any(fw.avr.duty()), bad
+        assert host.send(protocol.REQUEST).status & protocol.BAD_FRAME, bad
+    host.command("voltage", [2.0, 2.0, 2.0, 2.0])
+    host.command("voltage", [5.0, 5.0, 5.0])  # three joints: refused and ignored, as the twin does
+    assert host.send(protocol.REQUEST).status & protocol.KIND_REFUSED
+    assert np.allclose(fw.avr.duty()[:4], 2.0 / 12.0, atol=2 / PWM_STEPS)
+    host.command("position", [1e9, 0, 0, 0])
+    assert not np.any(fw.avr.duty())
+
+
+def test_the_position_route_holds_a_step_to_two_counts(firmware_twin):
+    fw, host = firmware_twin()
+    start = np.array(enable(host).counts)
+    target = start + np.rint(0.3 * fw.calibration.scale)
+    errors = []
+    t = 0.01
+    for _ in range(int(2.0 / PERIOD)):  # set-points streamed at 5 ms, as a host would
+        t += PERIOD
+        errors.append(np.array(host.send(protocol.REQUEST, at=t).counts) - target)
+        host.command("position", target, at=t + 0.0005)
+    errors = np.abs(np.array(errors))
+    assert np.all(errors[0] > 300)
+    held = errors[int(1.5 / PERIOD):]  # the last 0.5 s
+    assert held.max() <= 2, held.max(axis=0)
+
+
+def test_encoder_counts_equal_the_edges_after_ten_seconds_at_the_velocity_limits(avr_build):
+    avr = Avr(avr_build / "libfwsim.so", avr_build / "bridge.elf")
+    reader = protocol.FrameReader()
+    try:
+        counts_per_rad = np.array([2758.6, 2087.2, 2521.0, 1090.0])  # urdf/ed7220c.toml [encoders]
+        speed = 3.0  # [rad/s] every joint's velocity limit
+        position = np.zeros(4)
+        for k in range(10_000):  # 1 ms steps; forward for 6 s, back for 4 s
+            position += (1 if k < 6000 else -1) * speed * counts_per_rad * 1e-3
+            for m in range(4):
+                avr.set_position(m, int(round(position[m])))
+            avr.run(16_000)
+        avr.write(protocol.encode(protocol.REQUEST, 1))
+        avr.run(16_000)
+        (frame,) = reader.feed(avr.read())
+        state = protocol.parse_state(frame.payload)
+        edges = [avr.position(m) for m in range(4)]
+        assert edges == [int(round(p)) for p in position]
+        assert list(state.counts) == edges, (state.counts, edges)
+        assert not state.status & protocol.FAULT
+    finally:
+        avr.close()
+
+
+def test_a_count_jump_no_motor_can_make_is_a_fault(firmware_twin):
+    fw, host = firmware_twin()
+    enable(host)
+    host.command("voltage", [1.0, 1.0, 1.0, 1.0])
+    fw.avr.set_position(1, fw.avr.position(1) + 200)  # 200 counts within one 0.25 ms step
+    fw.avr.run(4000)
+    fw.advance(fw.t + 0.002)
+    state = host.send(protocol.REQUEST)
+    assert state.status & protocol.FAULT and not state.status & protocol.ENABLED
+    assert not np.any(fw.avr.duty())
