@@ -31,6 +31,7 @@ SUPPLY = 12.0  # [V] the motor supply the plant's motors are rated for
 DIVIDER = 10.0 / 57.0  # the supply sense's 47k / 10k divider to ADC0
 QUAD = 4  # x4: a count is a quadrature state
 MARK_COMMAND, MARK_OUTPUTS, MARK_SAMPLED, MARK_STATUS = 5, 6, 7, 8
+SWITCH_INSIDE = 0.05  # [rad] a limit switch closes this far inside the joint's lower stop (default)
 LOOP_WAKE = 1e-3  # [s] the loop's turn when nothing arrives (the twin's physics step)
 LOOKAHEAD_BYTES = 11.0  # [us] a byte on simavr's 1 Mbit/s line (it counts 11 bits)
 LOOKAHEAD_HANDLING = 5e-4  # [s] the firmware's handling of a frame and a step's rounding, at most (measured: 0.3 ms)
@@ -132,13 +133,15 @@ class Avr:
 class FirmwareTwin(Twin):
     """The twin with the firmware ``elf`` in place of its protocol (module docstring).
 
-    Parameters as ``Twin``, plus ``elf`` (the firmware's ``bridge.elf``) and ``library`` (the
-    shim, ``libfwsim.so``); the plant must take motor voltages (``[sensing] interface =
-    "voltage"`` with ``--actuators robot``). ``settings.physics_dt`` is the step at which the
-    plant and the pins meet (0.25 ms by default here).
+    Parameters as ``Twin``, plus ``elf`` (the firmware's ``bridge.elf``), ``library`` (the
+    shim, ``libfwsim.so``) and ``switches`` ([rad] per joint: its limit switch is closed while
+    the joint is at or below that angle, where the firmware's homing drives it; default: 0.05 rad
+    inside the plant's lower stop, none without stops). The plant must take motor voltages
+    (``[sensing] interface = "voltage"`` with ``--actuators robot``). ``settings.physics_dt``
+    is the step at which the plant and the pins meet (0.25 ms suits: the firmware's 1 ms tick).
     """
 
-    def __init__(self, plant, q0, calibration, settings: TwinSettings, elf, library, log=None):
+    def __init__(self, plant, q0, calibration, settings: TwinSettings, elf, library, log=None, switches=None):
         super().__init__(plant, q0, calibration, settings, log, kind="voltage")
         # a short busy-wait before a release: the loop's select wakes late by tens of microseconds,
         # and a SCHED_FIFO process spinning most of its time is throttled by the kernel (50 ms a second)
@@ -154,6 +157,10 @@ class FirmwareTwin(Twin):
         self._awake = False
         self.fw_status = 0
         self.edges = np.zeros(MOTORS, dtype=np.int64)  # the state index each encoder was sent to
+        if switches is None and self.lower is not None:
+            switches = self.lower + SWITCH_INSIDE
+        self.switches = None if switches is None else np.asarray(switches, dtype=float)
+        self._closed = np.zeros(self.nv, dtype=bool)
         self._set_encoders()
 
     def emulated(self) -> float:
@@ -165,6 +172,11 @@ class FirmwareTwin(Twin):
         self.edges[:self.nv] = counts
         for m in range(self.nv):
             self.avr.set_position(m, int(counts[m]))
+        if self.switches is not None:
+            closed = self.q <= self.switches
+            for m in np.flatnonzero(closed != self._closed):
+                self.avr.set_switch(int(m), bool(closed[m]))
+            self._closed = closed
 
     # -- the loop: the plant and the AVR up to now ----------------------------------------------
 

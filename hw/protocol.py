@@ -23,14 +23,28 @@ Frame types and payloads:
   device applies it until the next one (zero-order hold) while enabled.
 - ``REQUEST`` (0x03, host -> device): empty; the device answers with a STATE sampled on receipt.
 - ``ENABLE`` (0x04, host -> device): ``period_us`` uint32, the host's control period, which
-  arms the device's watchdog; answered by STATE.
+  arms the device's watchdog, and optionally ``version`` uint8, the highest protocol version
+  the host speaks (absent: 1); answered by STATE, in the version both speak.
 - ``DISABLE`` (0x05, host -> device): empty; outputs off; answered by STATE.
+- ``HOME`` (0x06, host -> device, version 2): ``mask`` uint8, the joints to home (bit j: joint
+  j); each is driven slowly towards its limit switch and its count zeroed where the switch
+  closes, status bit 6 ``HOMING`` set until every one has; answered by STATE. A device that
+  is not enabled refuses it (BAD_FRAME). While it homes, a REQUEST feeds the watchdog as a
+  COMMAND does; a COMMAND ends the homing.
+
+Version 2 (``PROTOCOL_VERSION``) extends STATE compatibly, to a host that declared it at
+ENABLE: after the counts, ``version`` uint8 (2), ``switches`` uint8 (bit j: joint j's limit
+switch closed), ``homed`` uint8 (bit j: joint j's count zeroed at its switch since the device
+started). A version-1 STATE is the same frame without those three bytes; a host tells the two
+apart by the payload's length.
 
 Status bits of STATE: bit 0 ``ENABLED``; bit 1 ``WATCHDOG`` (the watchdog turned the outputs
 off: no valid COMMAND for ``WATCHDOG_PERIODS`` periods; cleared by the next ENABLE, as is bit 4); bit 2
 ``AT_LIMIT`` (a joint is at its stop); bit 3 ``BAD_FRAME`` (the device rejected a frame, bad CRC
 or malformed, since its last STATE); bit 4 ``KIND_REFUSED`` (a COMMAND of a kind or joint
-count the device does not take, ignored); bit 5 ``FAULT`` (any other device fault).
+count the device does not take, ignored); bit 5 ``FAULT`` (any other device fault: an encoder
+count jump no motor can make, the motor supply cut, a homing switch not found; the outputs are
+off); bit 6 ``HOMING`` (version 2: a HOME move is on).
 
 A receiver scans for START, reads LEN, waits for the whole frame, and checks the CRC; on a bad
 CRC or a LEN below 3 it drops the START byte only and scans again from the next byte (a
@@ -54,14 +68,16 @@ OVERHEAD = HEADER + 2  # + CRC
 MAX_LEN = 255
 WATCHDOG_PERIODS = 3  # [periods] without a valid COMMAND before the device turns its outputs off
 
-STATE, COMMAND, REQUEST, ENABLE, DISABLE = 0x01, 0x02, 0x03, 0x04, 0x05
-TYPES = {STATE: "STATE", COMMAND: "COMMAND", REQUEST: "REQUEST", ENABLE: "ENABLE", DISABLE: "DISABLE"}
+STATE, COMMAND, REQUEST, ENABLE, DISABLE, HOME = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
+TYPES = {STATE: "STATE", COMMAND: "COMMAND", REQUEST: "REQUEST", ENABLE: "ENABLE", DISABLE: "DISABLE",
+         HOME: "HOME"}
+PROTOCOL_VERSION = 2  # the highest version this host speaks (module docstring)
 
 
 # status bits
-ENABLED, WATCHDOG, AT_LIMIT, BAD_FRAME, KIND_REFUSED, FAULT = (1 << b for b in range(6))
+ENABLED, WATCHDOG, AT_LIMIT, BAD_FRAME, KIND_REFUSED, FAULT, HOMING = (1 << b for b in range(7))
 STATUS_NAMES = {ENABLED: "enabled", WATCHDOG: "watchdog", AT_LIMIT: "at_limit", BAD_FRAME: "bad_frame",
-                KIND_REFUSED: "kind_refused", FAULT: "fault"}
+                KIND_REFUSED: "kind_refused", FAULT: "fault", HOMING: "homing"}
 
 MAX_JOINTS = (MAX_LEN - 3 - 2) // 4  # 62: a COMMAND of float32 values fits LEN
 
@@ -96,22 +112,34 @@ class State:
     device_time_us: int
     status: int
     counts: tuple  # int per joint
+    version: int = 1  # the protocol version of the frame
+    switches: int = 0  # version 2: bit j, joint j's limit switch closed
+    homed: int = 0  # version 2: bit j, joint j's count zeroed at its switch
 
 
-def state_payload(device_time_us: int, status: int, counts) -> bytes:
+def state_payload(device_time_us: int, status: int, counts, switches: int | None = None, homed: int = 0) -> bytes:
+    """A STATE payload: version 1, or version 2 when ``switches`` is given."""
     counts = [int(c) for c in counts]
-    return struct.pack(f"<IHB{len(counts)}i", int(device_time_us) & 0xFFFFFFFF, status & 0xFFFF, len(counts),
-                       *counts)
+    payload = struct.pack(f"<IHB{len(counts)}i", int(device_time_us) & 0xFFFFFFFF, status & 0xFFFF, len(counts),
+                          *counts)
+    if switches is not None:
+        payload += struct.pack("<BBB", 2, switches & 0xFF, homed & 0xFF)
+    return payload
 
 
 def parse_state(payload: bytes) -> State:
-    """A STATE payload; ValueError if malformed."""
+    """A STATE payload, version 1 or 2; ValueError if malformed."""
     if len(payload) < 7:
         raise ValueError(f"STATE payload of {len(payload)} bytes; expected at least 7")
     time_us, status, n = struct.unpack_from("<IHB", payload)
-    if len(payload) != 7 + 4 * n:
-        raise ValueError(f"STATE payload of {len(payload)} bytes for {n} joints; expected {7 + 4 * n}")
-    return State(time_us, status, struct.unpack_from(f"<{n}i", payload, 7))
+    size = 7 + 4 * n
+    counts = struct.unpack_from(f"<{n}i", payload, 7) if len(payload) >= size else None
+    if len(payload) == size:
+        return State(time_us, status, counts)
+    if len(payload) == size + 3 and payload[size] == 2:
+        return State(time_us, status, counts, 2, payload[size + 1], payload[size + 2])
+    raise ValueError(f"STATE payload of {len(payload)} bytes for {n} joints; expected {size} (version 1) "
+                     f"or {size + 3} (version 2)")
 
 
 def command_payload(kind: int, values) -> bytes:
@@ -129,15 +157,22 @@ def parse_command(payload: bytes) -> tuple:
     return kind, np.frombuffer(payload, dtype="<f4", count=n, offset=2).astype(float)
 
 
-def enable_payload(period_s: float) -> bytes:
-    return struct.pack("<I", int(round(period_s * 1e6)))
+def enable_payload(period_s: float, version: int | None = None) -> bytes:
+    """An ENABLE payload; with ``version``, the protocol version the host speaks (version 2's form)."""
+    payload = struct.pack("<I", int(round(period_s * 1e6)))
+    return payload if version is None else payload + bytes((version,))
 
 
 def parse_enable(payload: bytes) -> float:
-    """The period [s] of an ENABLE payload; ValueError if malformed."""
-    if len(payload) != 4:
-        raise ValueError(f"ENABLE payload of {len(payload)} bytes; expected 4")
-    return struct.unpack("<I", payload)[0] * 1e-6
+    """The period [s] of an ENABLE payload (either form); ValueError if malformed."""
+    if len(payload) not in (4, 5):
+        raise ValueError(f"ENABLE payload of {len(payload)} bytes; expected 4 (or 5 with the host's version)")
+    return struct.unpack_from("<I", payload)[0] * 1e-6
+
+
+def home_payload(mask: int) -> bytes:
+    """A HOME payload: bit j homes joint j."""
+    return bytes((mask & 0xFF,))
 
 
 def status_text(status: int) -> str:

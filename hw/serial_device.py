@@ -60,6 +60,9 @@ class SerialDevice(Device):
         self._seq = 0
         self._last = None
         self.sent = self.received = self.timeouts = self.retries = 0
+        self.version = 1  # the protocol version the device answered ENABLE in
+        self.period = 0.005  # [s] set by enable()
+        self.switches = self.homed = 0  # version 2: the last STATE's limit switches and homed joints
 
     def refusal(self, kind: str) -> str:
         return ("a twin takes the kind of command it was started for (--command, with --actuators robot for "
@@ -81,11 +84,39 @@ class SerialDevice(Device):
             raise DeviceError(f"{self.name}: the device reports {len(self._last.counts)} joints; expected {self.nv}")
 
     def enable(self, period: float) -> None:
+        """ENABLE with this host's protocol version; the device answers in the version both speak
+        (``version``: 1 from the twin or a version-1 bridge, 2 from the bridge firmware)."""
         self.timeout = 0.75 * period  # the rest of the period: compute (~0.1 ms) and write
-        sample = self._transact(protocol.ENABLE, protocol.enable_payload(period), timeout=max(0.1, 10 * period))
+        self.period = period
+        sample = self._transact(protocol.ENABLE, protocol.enable_payload(period, protocol.PROTOCOL_VERSION),
+                                timeout=max(0.1, 10 * period))
         if sample is None or not sample.status & protocol.ENABLED:
             raise DeviceError(f"{self.name}: the device did not confirm ENABLE")
         self._last = sample
+
+    def home(self, mask: int, timeout: float = 60.0) -> Sample:
+        """Home the joints of ``mask`` (bit j: joint j) on an enabled version-2 device: HOME, then a
+        REQUEST every period (they feed its watchdog) until its HOMING bit clears; the last sample.
+        DeviceError if the device speaks version 1, reports a fault or the watchdog, or takes longer
+        than ``timeout`` [s]."""
+        if self.version < 2:
+            raise DeviceError(f"{self.name}: the device speaks protocol version {self.version}: it has no homing "
+                              f"(HOME needs version 2, the bridge firmware's)")
+        sample = self._transact(protocol.HOME, protocol.home_payload(mask), timeout=max(0.1, 10 * self.period))
+        if sample is None:
+            raise DeviceError(f"{self.name}: the device did not answer HOME")
+        end = time.monotonic() + timeout
+        while sample.status & protocol.HOMING:
+            if time.monotonic() > end:
+                raise DeviceError(f"{self.name}: homing took more than {timeout:g} s")
+            time.sleep(self.period)
+            sample = self._transact(protocol.REQUEST, b"", self.timeout, retry=True) or self._last
+            self._last = sample
+        if sample.status & (protocol.FAULT | protocol.WATCHDOG) or not sample.status & protocol.ENABLED:
+            raise DeviceError(f"{self.name}: homing failed: status {protocol.status_text(sample.status)}")
+        if self.homed & mask != mask:
+            raise DeviceError(f"{self.name}: homing ended with joints {mask & ~self.homed:#x} not homed")
+        return sample
 
     def disable(self) -> None:
         if self._serial is None:
@@ -164,6 +195,9 @@ class SerialDevice(Device):
                         self._reader.rejected += 1
                         continue
                     self.received += 1
+                    self.switches, self.homed = state.switches, state.homed
+                    if kind == protocol.ENABLE:
+                        self.version = state.version
                     return Sample(time.monotonic(), state.device_time_us * 1e-6,
                                   np.asarray(state.counts, dtype=np.int64), state.status)
             if self._reader.rejected != rejected:

@@ -15,6 +15,7 @@ static const int32_t KI_SUM_LIMIT[MOTORS] = {SUM_LIMIT(KI_ARM), SUM_LIMIT(KI_ARM
 /* The way each joint turns towards its switch: -1 towards negative counts. */
 static const int8_t HOME_DIR[MOTORS] = {-1, -1, -1, -1, -1, -1};
 
+
 static uint32_t get_u32(const uint8_t *p)
 {
     return (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 24);
@@ -197,6 +198,10 @@ static void on_frame(void *ctx, const frame_t *f)
         b->homing = f->payload[0];
         b->homed &= (uint8_t)~b->homing;
         b->power = b->homing != 0;
+        for (uint8_t j = 0; j < JOINTS; j++) {
+            pid_init(&b->pid[j], KP[j], KI[j], KD[j], KI_SUM_LIMIT[j], bridge_count(b, j));
+            b->home_q8[j] = bridge_count(b, j) * 256L;  /* every joint held, the homed ones moving */
+        }
         b->home_started_us = b->last_command_us = b->now_us;
         if (b->homing)
             b->status |= S_HOMING;
@@ -249,21 +254,21 @@ void bridge_tick(bridge_t *b)
     if (b->homing) {
         for (uint8_t j = 0; j < JOINTS; j++) {
             uint8_t bit = (uint8_t)(1u << j);
-            if (!(b->homing & bit))
-                continue;
-            if (b->switches & bit) {
-                b->offset[j] = b->raw[j];
+            if ((b->homing & bit) && (b->switches & bit)) {
+                b->offset[j] = b->raw[j];   /* this count is 0 from now on: hold it there */
                 b->homing &= (uint8_t)~bit;
                 b->homed |= bit;
-                b->duty[j] = 0;
-            } else {
-                b->duty[j] = (int16_t)(HOME_DIR[j] * HOME_DUTY);
+                b->home_q8[j] = 0;
+            } else if (b->homing & bit) {
+                b->home_q8[j] += HOME_DIR[j] * HOME_STEP_Q8;
             }
+            b->duty[j] = pid_step(&b->pid[j], b->home_q8[j] >> 8, bridge_count(b, j), PWM_STEPS);
         }
         if (!b->homing) {
+            memset(b->duty, 0, sizeof b->duty);
             b->status &= (uint16_t)~S_HOMING;
-            b->power = 0;
-        } else if ((uint32_t)(b->now_us - b->home_started_us) > HOME_TIMEOUT_MS * 1000u) {
+            b->power = 0;             /* done: the gearboxes hold the arm, as while disabled */
+        } else if ((uint32_t)(b->now_us - b->home_started_us) > HOME_TIMEOUT_MS * 1000UL) {
             fault(b);  /* a switch that never closed: a broken switch or a jammed joint */
         }
         return;

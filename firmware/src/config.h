@@ -45,8 +45,11 @@
  * + KD (e - e_prev)) / 256, clipped to +-PWM_STEPS. */
 #define PID_SHIFT 8
 
-/* Homing: the duty each joint is driven at towards its switch, and the time it may take. */
-#define HOME_DUTY 160          /* a quarter of full duty: 3 V of 12 */
-#define HOME_TIMEOUT_MS 30000u
+/* Homing: each joint's set-point moves towards its switch at HOME_SPEED counts/s (0.11 rad/s
+ * at the waist, 0.28 at the wrist pitch) and the position PID follows it, so gravity on the
+ * shoulder cannot stall the move as a fixed duty would; HOME_TIMEOUT_MS for all of them. */
+#define HOME_SPEED 300L
+#define HOME_STEP_Q8 ((HOME_SPEED * 256L + TICK_HZ / 2) / TICK_HZ)  /* counts / 256 a tick */
+#define HOME_TIMEOUT_MS 30000UL
 
 #endif

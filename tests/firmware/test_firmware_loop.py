@@ -136,3 +136,37 @@ def test_a_count_jump_no_motor_can_make_is_a_fault(firmware_twin):
     state = host.send(protocol.REQUEST)
     assert state.status & protocol.FAULT and not state.status & protocol.ENABLED
     assert not np.any(fw.avr.duty())
+
+
+def test_homing_zeroes_each_count_at_its_switch(firmware_twin):
+    fw, host = firmware_twin()
+    fw.switches = fw.q - 0.05  # each switch 0.05 rad below the start, the way homing drives
+    switch_counts = fw.calibration.to_counts(fw.switches)
+    state = host.send(protocol.ENABLE, protocol.enable_payload(PERIOD, protocol.PROTOCOL_VERSION), 0.01)
+    assert state.version == 2 and state.homed == 0
+    t = 0.02
+    state = host.send(protocol.HOME, protocol.home_payload(0b1111), t)
+    assert state.status & protocol.HOMING
+    while state.status & protocol.HOMING and t < 3.0:  # the host polls; its REQUESTs feed the watchdog
+        t += PERIOD
+        state = host.send(protocol.REQUEST, at=t)
+    assert not state.status & (protocol.HOMING | protocol.FAULT | protocol.WATCHDOG), state
+    assert state.status & protocol.ENABLED and state.homed == 0b1111
+    assert state.switches == 0b1111 and state.status & protocol.AT_LIMIT
+    # the count is zero where the switch closed: the encoder's reading there, less one count or two
+    # for the joint's coasting after it (the brake holds it once the outputs are off)
+    raw = fw.calibration.to_counts(fw.q)
+    assert np.all(np.abs(np.array(state.counts) - (raw - switch_counts)) <= 1), (state.counts, raw - switch_counts)
+    assert np.all(np.abs(state.counts) <= 20), state.counts
+    assert not np.any(fw.avr.duty())
+
+
+def test_a_version_one_host_gets_version_one_states_and_home_needs_enable(firmware_twin):
+    fw, host = firmware_twin()
+    state = enable(host)  # a 4-byte ENABLE: the host speaks version 1
+    assert state.version == 1 and host.send(protocol.REQUEST).version == 1
+    host.send(protocol.DISABLE)
+    host.send(protocol.HOME, protocol.home_payload(1))  # refused while disabled: no answer
+    state = host.send(protocol.REQUEST)
+    assert state.status & protocol.BAD_FRAME and not state.status & protocol.HOMING
+    assert not np.any(fw.avr.duty())
