@@ -25,6 +25,8 @@ from armlaws.emu.twin import MAX_DELAYS, Twin, TwinSettings
 from armlaws.hw import protocol
 
 FREQUENCY = 16_000_000  # [Hz] the Mega 2560's crystal
+SHIM = "libfwsim.so"  # the emulator shim make -C firmware builds beside bridge.elf
+PHYSICS_DT = 2.5e-4  # [s] the step at which the plant and the pins meet: a quarter of the firmware's tick
 PWM_STEPS = 640  # firmware/src/config.h: a duty is 0..640 (TOP + 1 at 25 kHz)
 MOTORS = 6
 SUPPLY = 12.0  # [V] the motor supply the plant's motors are rated for

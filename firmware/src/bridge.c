@@ -14,6 +14,8 @@ static const int32_t KI_SUM_LIMIT[MOTORS] = {SUM_LIMIT(KI_ARM), SUM_LIMIT(KI_ARM
                                              SUM_LIMIT(KI_WRIST), SUM_LIMIT(KI_WRIST), SUM_LIMIT(KI_WRIST)};
 /* The way each joint turns towards its switch: -1 towards negative counts. */
 static const int8_t HOME_DIR[MOTORS] = {-1, -1, -1, -1, -1, -1};
+static const int32_t SPEED[MOTORS] = POSITION_SPEED;
+#define SLEW_Q8(j) ((SPEED[j] * 256L + TICK_HZ / 2) / TICK_HZ)  /* counts / 256 a tick */
 
 
 static uint32_t get_u32(const uint8_t *p)
@@ -134,8 +136,10 @@ static void command(bridge_t *b, const frame_t *f)
     b->status &= (uint16_t)~S_HOMING;
     b->last_command_us = b->now_us;
     if (kind != b->kind || !b->driving) {
-        for (uint8_t j = 0; j < JOINTS; j++)
+        for (uint8_t j = 0; j < JOINTS; j++) {
             pid_init(&b->pid[j], KP[j], KI[j], KD[j], KI_SUM_LIMIT[j], bridge_count(b, j));
+            b->sp_q8[j] = bridge_count(b, j) * 256L;  /* the slewed set-point starts where the joint is */
+        }
     }
     b->kind = kind;
     b->driving = 1;
@@ -200,7 +204,7 @@ static void on_frame(void *ctx, const frame_t *f)
         b->power = b->homing != 0;
         for (uint8_t j = 0; j < JOINTS; j++) {
             pid_init(&b->pid[j], KP[j], KI[j], KD[j], KI_SUM_LIMIT[j], bridge_count(b, j));
-            b->home_q8[j] = bridge_count(b, j) * 256L;  /* every joint held, the homed ones moving */
+            b->sp_q8[j] = bridge_count(b, j) * 256L;  /* every joint held, the homed ones moving */
         }
         b->home_started_us = b->last_command_us = b->now_us;
         if (b->homing)
@@ -258,11 +262,11 @@ void bridge_tick(bridge_t *b)
                 b->offset[j] = b->raw[j];   /* this count is 0 from now on: hold it there */
                 b->homing &= (uint8_t)~bit;
                 b->homed |= bit;
-                b->home_q8[j] = 0;
+                b->sp_q8[j] = 0;
             } else if (b->homing & bit) {
-                b->home_q8[j] += HOME_DIR[j] * HOME_STEP_Q8;
+                b->sp_q8[j] += HOME_DIR[j] * HOME_STEP_Q8;
             }
-            b->duty[j] = pid_step(&b->pid[j], b->home_q8[j] >> 8, bridge_count(b, j), PWM_STEPS);
+            b->duty[j] = pid_step(&b->pid[j], b->sp_q8[j] >> 8, bridge_count(b, j), PWM_STEPS);
         }
         if (!b->homing) {
             memset(b->duty, 0, sizeof b->duty);
@@ -276,8 +280,11 @@ void bridge_tick(bridge_t *b)
     if (!b->driving)
         return;
     if (b->kind == KIND_POSITION) {
-        for (uint8_t j = 0; j < JOINTS; j++)
-            b->duty[j] = pid_step(&b->pid[j], b->setpoint[j], bridge_count(b, j), PWM_STEPS);
+        for (uint8_t j = 0; j < JOINTS; j++) {
+            int32_t to = b->setpoint[j] * 256L - b->sp_q8[j], slew = SLEW_Q8(j);
+            b->sp_q8[j] += to > slew ? slew : (to < -slew ? -slew : to);
+            b->duty[j] = pid_step(&b->pid[j], b->sp_q8[j] >> 8, bridge_count(b, j), PWM_STEPS);
+        }
     } else {
         voltage_duties(b);  /* the supply may have moved */
     }

@@ -47,7 +47,7 @@ typedef struct bridge {
     int32_t last_raw[MOTORS]; /* at the last tick, for the rate check */
     int16_t volts_mv[JOINTS];
     int32_t setpoint[JOINTS];
-    int32_t home_q8[JOINTS];  /* homing set-points, counts x 256 */
+    int32_t sp_q8[JOINTS];    /* the set-point the PID follows (slewed, or homing's), counts x 256 */
     pid_t_ pid[JOINTS];
     uint8_t homing, homed;    /* masks of joints */
     uint32_t frames_rejected, commands, refused, states;

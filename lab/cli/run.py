@@ -60,6 +60,10 @@ def add_arguments(p) -> None:
     p.add_argument("--bridge-commands", type=bridge_kinds, default=None, metavar="KIND[,KIND...]",
                    help="serial:PORT: the command kinds the bridge's firmware takes, the first the default "
                         "(torque, voltage, position; default torque)")
+    p.add_argument("--home", action="store_true",
+                   help="serial:PORT on the bridge firmware (protocol version 2): home every joint to its limit "
+                        "switch first; each count is then 0 at its switch, so the calibration's zero is the "
+                        "count at q = 0 from there (docs/firmware.md)")
     p.add_argument("--dry-run", action="store_true",
                    help="connect, read for 1 s, report the state and the rate achieved; command nothing")
     simulate_command.add_arguments(p)
@@ -72,6 +76,19 @@ def add_arguments(p) -> None:
 def device_settings(args, cls, key):
     data = options.typed(args, args.device_options).get(key, {})
     return cls(**data)
+
+
+def home_first(device, period: float) -> None:
+    """``--home``: connect, enable, home every joint (``SerialDevice.home``), disable and close, so the
+    run that follows finds each count zeroed at its switch; DeviceError if the device cannot."""
+    device.connect()
+    try:
+        device.enable(period)
+        sample = device.home((1 << device.nv) - 1)
+        device.disable()
+    finally:
+        device.close()
+    print(f"{device.name}: homed every joint to its switch; counts {[int(c) for c in sample.counts]}")
 
 
 def bridge_kinds(text: str) -> tuple:
@@ -120,6 +137,8 @@ def run(args) -> int:
         raise ConfigError(f"--bridge-commands is for a bridge on {bridges}, not --device {shown}")
     if port is not None and not os.path.exists(port):
         raise ConfigError(f"--device {name}:{port}: no such port")
+    if args.home and name != "serial":
+        raise ConfigError(f"--home is for the bridge firmware on serial:PORT, not --device {name}")
     out = Path(args.out)
     request = devices.DeviceRequest(tuple(robot.joint_names), port, args.bridge_commands, exp, twin_settings,
                                     calibration, out)
@@ -144,6 +163,8 @@ def run(args) -> int:
     stop, record = (lambda: None), {}
     try:
         device, stop, record = kind_of_device.open(request)
+        if args.home:
+            home_first(device, period)
         if args.dry_run:
             report = runtime.dry_run(device, calibration, 1.0, period)
             q = ", ".join(f"{j}={x:.4f}" for j, x in zip(robot.joint_names, report["q_rad"], strict=True))

@@ -4,6 +4,8 @@ Another process (``armlaws run --device serial:PORT``, a test, a firmware author
 code) then opens the port. It runs until Ctrl-C, SIGTERM or ``--for`` seconds. ``--command``
 says which kind of COMMAND it takes (torque by default; voltage drives its motors, position
 set-points its own servo, with the ``--servo-*`` settings), as ``simulate --command`` would.
+``--firmware ELF`` runs the bridge firmware on an emulated ATmega2560 behind the port instead
+(``armlaws.emu.firmware``): it takes voltage and position commands, as the real bridge does.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from armlaws.emu.twin import TwinSettings
 from armlaws.hw.calibration import Calibration
 from armlaws.lab.cli import options
 from armlaws.lab.cli.run import add_device_arguments, device_settings
+from armlaws.lab.device.firmware_of import firmware_twin_for
 from armlaws.lab.device.twin_of import twin_for
 from armlaws.lab.experiment import Experiment, load_robot
 from armlaws.lab.experiment_file import experiment_from_dict
@@ -31,6 +34,10 @@ def add_arguments(p) -> None:
     p.add_argument("--for", dest="seconds", type=float, default=None, metavar="S",
                    help="end after this many seconds (default: at Ctrl-C or SIGTERM)")
     p.add_argument("--log", default=None, metavar="FILE", help="the twin's log (default: none)")
+    p.add_argument("--firmware", default=None, metavar="ELF",
+                   help="the bridge firmware's ELF (make -C firmware: firmware/build/bridge.elf) on an emulated "
+                        "ATmega2560 in place of the twin's protocol, driving the arm's motors (voltage and "
+                        "position commands)")
     skip = [n for n, _, _ in field_info(Experiment) if n not in ARM_FIELDS]
     opts = options.add_settings(p.add_argument_group("the arm"), Experiment, skip=skip)
     opts += options.add_settings(p.add_argument_group("plant perturbations (all off by default)"),
@@ -49,8 +56,13 @@ def run(args) -> int:
     settings = device_settings(args, TwinSettings, "twin")
     robot = load_robot(exp.robot, exp.locked)
     calibration = Calibration.of_robot(robot, args.calibration)
-    twin = twin_for(exp, settings, calibration, log=args.log)
-    status = serve(twin, lambda port: print(f"twin: {port} ({settings.baud} bit/s, {twin.nv} joints, {twin.kind} "
+    if args.firmware is not None:
+        twin = firmware_twin_for(exp, args.firmware, settings, calibration, log=args.log)
+        what = f"firmware {args.firmware} on an emulated ATmega2560, voltage and position"
+    else:
+        twin = twin_for(exp, settings, calibration, log=args.log)
+        what = twin.kind
+    status = serve(twin, lambda port: print(f"twin: {port} ({settings.baud} bit/s, {twin.nv} joints, {what} "
                                                "commands); Ctrl-C to stop", flush=True), args.seconds)
     if status is None:
         return 0
