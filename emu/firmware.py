@@ -90,7 +90,7 @@ class Avr:
         return self._buf.raw[:n]
 
     def duty(self) -> np.ndarray:
-        """Signed duty per motor, -1..1 (the sign: the direction pin)."""
+        """Signed duty per motor, -1..1 (the sign: the direction pin); 0 while the drivers sleep."""
         self.lib.fw_outputs(self.handle, self._duty)
         return np.frombuffer(self._duty, dtype=np.int32) / PWM_STEPS
 
@@ -108,7 +108,10 @@ class Avr:
         self.lib.fw_set_switch(self.handle, motor, int(bool(closed)))
 
     def set_supply(self, volts: float) -> None:
-        self.lib.fw_set_supply(self.handle, int(round(volts * DIVIDER * 1000)))
+        """The motor supply on ADC0 behind the divider. simavr converts a pin's millivolts with 1023
+        steps to the reference where the datasheet has 1024: the pin's value is scaled so the
+        firmware reads what a real board would (12 V: 11.996 V, not 11.968)."""
+        self.lib.fw_set_supply(self.handle, int(np.ceil(volts * DIVIDER * 1000 * 1024 / 1023)))
 
     def marks(self) -> dict:
         """The firmware's work in cycles: its 1 ms ticks and its frame handling (count, max, mean)."""
@@ -192,8 +195,8 @@ class FirmwareTwin(Twin):
             # instruction of a run overshooting its end by a few cycles
             self.avr.run(self.cycle0 + round(self.t * self.avr.frequency) - self.avr.cycle())
             self._events()
-            duty = self.avr.duty()
-            self.driving = self.avr.awake()
+            duty = self.avr.duty()  # every duty is 0 while the drivers sleep
+            self.driving = self._awake
             self.tau = SUPPLY * duty[:self.nv]
             out = self.avr.read()
             if out:

@@ -14,8 +14,10 @@ static const int32_t KI_SUM_LIMIT[MOTORS] = {SUM_LIMIT(KI_ARM), SUM_LIMIT(KI_ARM
                                              SUM_LIMIT(KI_WRIST), SUM_LIMIT(KI_WRIST), SUM_LIMIT(KI_WRIST)};
 /* The way each joint turns towards its switch: -1 towards negative counts. */
 static const int8_t HOME_DIR[MOTORS] = {-1, -1, -1, -1, -1, -1};
-static const int32_t SPEED[MOTORS] = POSITION_SPEED;
-#define SLEW_Q8(j) ((SPEED[j] * 256L + TICK_HZ / 2) / TICK_HZ)  /* counts / 256 a tick */
+/* the position route's slew, counts / 256 a tick, folded at compile time (a 32-bit division a joint
+ * in the tick cost 700 cycles each) */
+#define SLEW(speed) (((speed) * 256L + TICK_HZ / 2) / TICK_HZ)
+static const int32_t SLEW_Q8[MOTORS] = POSITION_SLEW_Q8;
 
 
 static uint32_t get_u32(const uint8_t *p)
@@ -155,12 +157,8 @@ static void command(bridge_t *b, const frame_t *f)
         voltage_duties(b);  /* acts at once, not at the next tick */
 }
 
-static void on_frame(void *ctx, const frame_t *f)
+static void handle(bridge_t *b, const frame_t *f)
 {
-    bridge_t *b = (bridge_t *)ctx;
-    if (b->sample)
-        b->sample(b);
-    b->outputs_changed = 1;
     switch (f->type) {
     case T_COMMAND:
         command(b, f);
@@ -214,6 +212,17 @@ static void on_frame(void *ctx, const frame_t *f)
         return;  /* a type this device does not know: ignored, as the host ignores one */
     }
     send_state(b, f->seq);
+}
+
+static void on_frame(void *ctx, const frame_t *f)
+{
+    bridge_t *b = (bridge_t *)ctx;
+    if (b->sample)
+        b->sample(b);
+    b->outputs_changed = 1;
+    handle(b, f);
+    if (b->frame_done)
+        b->frame_done(b);
 }
 
 int bridge_feed(bridge_t *b, const uint8_t *data, uint16_t n)
@@ -281,7 +290,7 @@ void bridge_tick(bridge_t *b)
         return;
     if (b->kind == KIND_POSITION) {
         for (uint8_t j = 0; j < JOINTS; j++) {
-            int32_t to = b->setpoint[j] * 256L - b->sp_q8[j], slew = SLEW_Q8(j);
+            int32_t to = b->setpoint[j] * 256L - b->sp_q8[j], slew = SLEW_Q8[j];
             b->sp_q8[j] += to > slew ? slew : (to < -slew ? -slew : to);
             b->duty[j] = pid_step(&b->pid[j], b->sp_q8[j] >> 8, bridge_count(b, j), PWM_STEPS);
         }

@@ -56,6 +56,7 @@ typedef struct bridge {
     bridge_send_t send;
     bridge_sample_t sample;
     bridge_outputs_t write_outputs;
+    bridge_outputs_t frame_done;  /* after each frame taken (the emulator times frames by it) */
     uint8_t outputs_changed;  /* a frame changed the outputs: the caller writes them */
 } bridge_t;
 

@@ -44,11 +44,11 @@
 /* Position route: PID on counts at 1 kHz, gains in 1/256 duty steps (Q8): u = (KP e + KI sum e
  * + KD (e - e_prev)) / 256, clipped to +-PWM_STEPS. */
 #define PID_SHIFT 8
-/* The position route's set-point moves towards the host's at most this fast [counts/s]: 1.5 rad/s
+/* The position route's set-point moves towards the host's at most this fast (SLEW: counts/s): 1.5 rad/s
  * at each joint's counts per radian (urdf/ed7220c.toml [encoders]): the PID overshoots a ramp's
  * speed (2.2 rad/s at the wrist pitch, measured in the emulated loop), inside the 3 rad/s limits
  * the host's supervisor enforces; at 2.5 rad/s it went past them, and without the ramp to 3.3. */
-#define POSITION_SPEED {4138L, 3131L, 3782L, 1635L, 716L, 716L}
+#define POSITION_SLEW_Q8 {SLEW(4138L), SLEW(3131L), SLEW(3782L), SLEW(1635L), SLEW(716L), SLEW(716L)}
 
 /* Homing: each joint's set-point moves towards its switch at HOME_SPEED counts/s (0.11 rad/s
  * at the waist, 0.28 at the wrist pitch) and the position PID follows it, so gravity on the

@@ -6,7 +6,8 @@
  * runs the tick when it is due, and checks the watchdog between them on the microsecond clock.
  *
  * GPIOR0 marks the loop's work for the emulator (a register, not a pin: one cycle a write):
- * 1/2 tick begin/end, 3/4 frame handling begin/end, 5 a COMMAND taken, 6 outputs written, 7 a
+ * 1/2 tick begin/end, 3/4 frame handling begin/end (a chunk of received bytes, cut after each
+ * frame taken), 5 a COMMAND taken, 6 outputs written, 7 a
  * STATE sent, 8 the inputs and the clock sampled (a frame's receipt: the instant 5 and 7 are of). GPIOR1 holds the status' low byte after each
  * change. */
 #include <avr/interrupt.h>
@@ -239,6 +240,14 @@ static void uart_init(void)
 
 static bridge_t bridge;
 
+/* a frame's handling ends, the next frame of the same chunk begins */
+static void frame_done(const struct bridge *b)
+{
+    (void)b;
+    MARK(MARK_FRAME_END);
+    MARK(MARK_FRAME);
+}
+
 static void sample_inputs(struct bridge *b)
 {
     cli();
@@ -261,6 +270,7 @@ int main(void)
     encoders_init();
     uart_init();
     bridge_init(&bridge, uart_send, sample_inputs, outputs_write);
+    bridge.frame_done = frame_done;
     TCCR2A = _BV(WGM21);
     OCR2A = 249;
     TCCR2B = _BV(CS22);                 /* /64 */
