@@ -49,6 +49,7 @@ nav:
       - Speed: guide/speed.md
       - The arm as its controller sees it: sensing.md
       - Running on an arm: hardware.md
+      - The bridge firmware: firmware.md
       - Identification: identification.md
       - Limits, environment and exit statuses: limits.md
   - Extending: extending.md

@@ -35,7 +35,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from argtypes import number
+from argtypes import count, number
 from bench_runtime import echo_round_trips, figures_table, on_twin, timing_lines
 from bench_runtime import experiment as paper_experiment
 
@@ -220,7 +220,7 @@ def main(argv=None) -> None:
                    help="step [rad] (default 0.3)")
     p.add_argument("--duration", type=number("s", positive=True, hi=600.0), default=8.0,
                    help="[s] of each MPC run (default 8)")
-    p.add_argument("--runtime-runs", type=int, choices=range(0, 31), default=10, metavar="0..30",
+    p.add_argument("--runtime-runs", type=count(0, 30), default=10,
                    help="1 kHz runs of bench_runtime's MPC on the twin (default 10; 0: none)")
     args = p.parse_args(argv)
     folder = Path(tempfile.mkdtemp(prefix="bench_firmware_"))

@@ -38,14 +38,11 @@ size: $(ELF)
 	  END{printf "bridge.elf: flash %d bytes (text %d + data %d) of 262144, static SRAM %d bytes (data %d + bss %d) of 8192\n", t+d, t, d, d+b, d, b; \
 	  if (d+b > 4096) {print "static SRAM above the 4096-byte budget"; exit 1}}'
 
-# the pure logic for the host (frames on stdin for the conformance test), and a shared library
-native: $(BUILD)/frames $(BUILD)/libbridge.so
+# the pure logic for the host: the frame reader on stdin, for the conformance test
+native: $(BUILD)/frames
 
 $(BUILD)/frames: native/frames.c $(PURE) $(HEADERS) | $(BUILD)
 	$(CC) $(NATIVE_CFLAGS) -Isrc native/frames.c $(PURE) -o $@
-
-$(BUILD)/libbridge.so: $(PURE) $(HEADERS) | $(BUILD)
-	$(CC) $(NATIVE_CFLAGS) -shared $(PURE) -o $@
 
 # the firmware-in-the-loop shim over libsimavr (skipped, with a line, where simavr's headers are missing)
 SIMAVR_INC = /usr/include/simavr
