@@ -181,7 +181,7 @@ def watchdog(elf: Path, exp, trials: int = 8) -> None:
     silent, disable = np.array(silent) * 1e3, np.array(disable) * 1e6
     print(f"watchdog on the emulated pins ({trials} trials, period {PERIOD * 1e3:g} ms): every output 0 "
           f"{silent.min():.3f}..{silent.max():.3f} ms after the last COMMAND's receipt (3 periods: "
-          f"{3 * PERIOD * 1e3:g} ms; the excess is the main loop's turn)")
+          f"{3 * PERIOD * 1e3:g} ms)")
     print(f"  DISABLE: every output 0 {disable.min():.0f}..{disable.max():.0f} us after its first byte reached the "
           "UART (its 7 bytes take 77 us on simavr's line)")
     late = silent.max() - 3 * PERIOD * 1e3

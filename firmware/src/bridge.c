@@ -299,11 +299,23 @@ void bridge_tick(bridge_t *b)
     }
 }
 
-uint8_t bridge_poll(bridge_t *b)
+uint32_t bridge_watchdog_due(const bridge_t *b)
 {
-    if (b->enabled && (uint32_t)(b->now_us - b->last_command_us) > WATCHDOG_PERIODS * b->period_us) {
+    return b->last_command_us + WATCHDOG_PERIODS * b->period_us - WATCHDOG_EARLY_US;
+}
+
+void bridge_watchdog(bridge_t *b)
+{
+    if (b->enabled) {
         outputs_off(b);
         b->status |= S_WATCHDOG;
+    }
+}
+
+uint8_t bridge_poll(bridge_t *b)
+{
+    if (b->enabled && (int32_t)(b->now_us - bridge_watchdog_due(b)) >= 0) {
+        bridge_watchdog(b);
         return 1;
     }
     return 0;

@@ -15,6 +15,9 @@ enum {
     S_KIND_REFUSED = 1u << 4, S_FAULT = 1u << 5, S_HOMING = 1u << 6,
 };
 #define WATCHDOG_PERIODS 3u
+/* The watchdog acts this long before its 3 periods are over, so the outputs are off within them
+ * (a compare interrupt's latency and the write of the pins take a few microseconds). */
+#define WATCHDOG_EARLY_US 8u
 /* STATE v1: time u32, status u16, n u8, counts i32 x n; v2 appends version u8, switches u8,
  * homed u8. */
 #define STATE_MAX_PAYLOAD (7u + 4u * JOINTS + 3u)
@@ -67,6 +70,12 @@ int bridge_feed(bridge_t *b, const uint8_t *data, uint16_t n);
 void bridge_tick(bridge_t *b);
 /* Between ticks, as often as possible: the watchdog; returns 1 when it turned the outputs off. */
 uint8_t bridge_poll(bridge_t *b);
+/* [us on the device clock] when the watchdog turns the outputs off unless a COMMAND comes first
+ * (main.c arms a compare interrupt for it: the poll alone is late by a tick's or a frame's
+ * handling when the deadline falls inside one). */
+uint32_t bridge_watchdog_due(const bridge_t *b);
+/* The watchdog's action: outputs off, WATCHDOG set (if enabled). */
+void bridge_watchdog(bridge_t *b);
 /* The count the host sees for joint j. */
 int32_t bridge_count(const bridge_t *b, uint8_t j);
 

@@ -43,6 +43,58 @@ static uint32_t micros(void)
     return m * 1000u + (uint32_t)t * 4u;
 }
 
+/* -- the watchdog's deadline: timer 1 at 4 us a count (16 MHz / 64), compare A -------------
+ * The main loop checks the watchdog between its other work, which is late by up to a tick's or
+ * a frame's handling (0.4 ms) when the deadline falls inside one; the compare interrupt cuts the
+ * drivers' sleep pin and the PWM pins at the deadline itself. */
+
+#define SLEEP_PIN PA6
+static volatile uint8_t watchdog_fired;
+static uint32_t armed_for;
+
+ISR(TIMER1_COMPA_vect)
+{
+    PORTA &= (uint8_t)~_BV(SLEEP_PIN);  /* every driver asleep */
+    TCCR4A &= (uint8_t)~(_BV(COM4A1) | _BV(COM4B1) | _BV(COM4C1));
+    TCCR5A &= (uint8_t)~(_BV(COM5A1) | _BV(COM5B1) | _BV(COM5C1));
+    TIMSK1 &= (uint8_t)~_BV(OCIE1A);
+    watchdog_fired = 1;
+    MARK(MARK_OUTPUTS);
+}
+
+static void watchdog_init(void)
+{
+    TCCR1A = 0;
+    TCCR1B = _BV(CS11) | _BV(CS10);     /* normal mode, /64: wraps every 262 ms */
+}
+
+/* Arm the compare for the bridge's deadline (when it moved); a deadline beyond the timer's
+ * 262 ms range is left to the main loop's poll. */
+static void watchdog_arm(const bridge_t *b)
+{
+    if (!b->enabled) {
+        TIMSK1 &= (uint8_t)~_BV(OCIE1A);
+        armed_for = 0;
+        return;
+    }
+    uint32_t due = bridge_watchdog_due(b);
+    if (due == armed_for)
+        return;
+    armed_for = due;
+    uint8_t sreg = SREG;
+    cli();
+    uint16_t t1 = TCNT1;                /* read with the clock, so the two agree to a count */
+    int32_t left = (int32_t)(due - micros());
+    if (left <= 8 || left > 250000L) {
+        TIMSK1 &= (uint8_t)~_BV(OCIE1A);
+    } else {
+        OCR1A = (uint16_t)(t1 + (uint16_t)(left / 4));
+        TIFR1 = _BV(OCF1A);
+        TIMSK1 |= _BV(OCIE1A);
+    }
+    SREG = sreg;
+}
+
 /* -- the encoders ----------------------------------------------------------------------- */
 
 static quad_t enc[MOTORS];
@@ -114,8 +166,6 @@ static volatile uint16_t *const OCR[MOTORS] = {&OCR4A, &OCR4B, &OCR4C, &OCR5A, &
 static volatile uint8_t *const TCCRA[MOTORS] = {&TCCR4A, &TCCR4A, &TCCR4A, &TCCR5A, &TCCR5A, &TCCR5A};
 static const uint8_t COM[MOTORS] = {_BV(COM4A1), _BV(COM4B1), _BV(COM4C1), _BV(COM5A1), _BV(COM5B1), _BV(COM5C1)};
 
-#define SLEEP_PIN PA6
-
 static void motors_init(void)
 {
     PORTA &= (uint8_t)~0x7Fu;           /* directions low, drivers asleep */
@@ -135,9 +185,11 @@ static void motors_init(void)
 /* A duty of 0 disconnects the pin (low): OCR = 0 in fast PWM would still pulse one cycle a period. */
 static void outputs_write(const struct bridge *b)
 {
-    uint8_t dir = 0;
+    uint8_t dir = 0, sreg = SREG;
+    cli();  /* the watchdog's interrupt must not be undone half-way through */
+    uint8_t power = b->power && !watchdog_fired;
     for (uint8_t m = 0; m < MOTORS; m++) {
-        int16_t d = b->power ? b->duty[m] : 0;
+        int16_t d = power ? b->duty[m] : 0;
         uint16_t mag = (uint16_t)(d < 0 ? -d : d);
         if (d < 0)
             dir |= (uint8_t)(1u << m);
@@ -149,7 +201,8 @@ static void outputs_write(const struct bridge *b)
             *OCR[m] = 0;
         }
     }
-    PORTA = (uint8_t)((PORTA & 0x80u) | dir | (b->power ? _BV(SLEEP_PIN) : 0));
+    PORTA = (uint8_t)((PORTA & 0x80u) | dir | (power ? _BV(SLEEP_PIN) : 0));
+    SREG = sreg;
     if (b->enabled)
         PORTB |= _BV(PB7);
     else
@@ -269,6 +322,7 @@ int main(void)
     inputs_init();
     encoders_init();
     uart_init();
+    watchdog_init();
     bridge_init(&bridge, uart_send, sample_inputs, outputs_write);
     bridge.frame_done = frame_done;
     TCCR2A = _BV(WGM21);
@@ -302,8 +356,14 @@ int main(void)
             MARK(MARK_TICK_END);
         }
         bridge.now_us = micros();
-        if (bridge_poll(&bridge))
+        if (watchdog_fired) {
+            bridge_watchdog(&bridge);   /* the interrupt cut the pins; now the bridge's state */
+            watchdog_fired = 0;
             outputs_write(&bridge);
+        } else if (bridge_poll(&bridge)) {
+            outputs_write(&bridge);
+        }
+        watchdog_arm(&bridge);
         if ((uint8_t)bridge.status != GPIOR1)
             GPIOR1 = (uint8_t)bridge.status;
     }

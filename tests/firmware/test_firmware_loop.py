@@ -46,8 +46,8 @@ def test_watchdog_turns_every_output_off_within_three_periods(firmware_twin):
     fw.advance(sent + 3 * PERIOD + 0.0005)
     assert not np.any(fw.avr.duty()) and not fw.avr.awake()
     (off,) = off_events(fw)
-    # from the last COMMAND's receipt: 3 periods, and at most the main loop's turn (a tick, 0.3 ms)
-    assert 3 * PERIOD < off - sent < 3 * PERIOD + 3e-4, (off - sent)
+    # from the last COMMAND's receipt: within 3 periods (its compare interrupt acts 8 us before them)
+    assert 3 * PERIOD - 5e-5 < off - sent <= 3 * PERIOD, (off - sent)
     state = host.send(protocol.REQUEST)
     assert state.status & protocol.WATCHDOG and not state.status & protocol.ENABLED
 
@@ -61,8 +61,9 @@ def test_disable_turns_the_outputs_off_at_once(firmware_twin):
     assert not state.status & protocol.ENABLED
     assert not np.any(fw.avr.duty()) and not fw.avr.awake()
     (off,) = off_events(fw)
-    # the frame's 7 bytes take 77 us on simavr's line; the handling, tens of microseconds more
-    assert off - at < 2e-4, off - at
+    # the frame's 7 bytes take 77 us on simavr's line, the reader's CRC and the pins' write about
+    # 120 us more: before its STATE is built
+    assert off - at < 2.5e-4, off - at
 
 
 def test_torque_is_refused_and_bad_values_leave_the_outputs_off(firmware_twin):
