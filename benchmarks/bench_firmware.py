@@ -262,18 +262,24 @@ def main(argv=None) -> None:
 
     if args.runtime_runs:
         fast = paper_experiment(args.amplitude, 15.0, 0.001)
-        shares, completed = [], 0
+        shares, periods, misses, completed = [], 0, 0, 0
         for i in range(args.runtime_runs):
             run1, _ = on_twin(fast, folder / f"twin1_{i}.log", baud=3_000_000)
             t = run1.timing
-            shares.append(100 * t["missed_share"])
+            periods += t["periods"]
+            misses += t["deadline_misses"]
             completed += run1.status == runtime.EXIT_DONE
+            share = 100 * t["deadline_misses"] / t["periods"] if t["periods"] else None
+            if share is not None:
+                shares.append(share)
+            shown = "no period" if share is None else f"{share:.3f} %"
             print(f"  bench_runtime 1 kHz run {i + 1}: {t['deadline_misses']} misses in {t['periods']} periods "
-                  f"({shares[-1]:.3f} %), status {run1.status}")
-        s = np.array(shares)
-        print(f"bench_runtime's 1 kHz MPC on the twin, {args.runtime_runs} runs of 15 s: missed share min "
-              f"{s.min():.3f} %, median {np.median(s):.3f} %, max {s.max():.3f} %; {completed} of "
-              f"{args.runtime_runs} runs completed (docs/hardware.md quoted 0.018 % from one session's runs)")
+                  f"({shown}), status {run1.status}{'' if run1.reason is None else ': ' + run1.reason}")
+        s = np.array(shares) if shares else np.zeros(1)
+        print(f"bench_runtime's 1 kHz MPC on the twin, {args.runtime_runs} runs of 15 s: {misses} missed deadlines in "
+              f"{periods} periods ({100 * misses / max(periods, 1):.3f} %); per run min {s.min():.3f} %, median "
+              f"{np.median(s):.3f} %, max {s.max():.3f} %; {completed} of {args.runtime_runs} runs completed "
+              "(docs/hardware.md quoted 0.018 % from one session's runs)")
     print(f"logs: {folder}")
 
 

@@ -25,6 +25,7 @@ from armlaws.emu.twin import MAX_DELAYS, Twin, TwinSettings
 from armlaws.hw import protocol
 
 FREQUENCY = 16_000_000  # [Hz] the Mega 2560's crystal
+EM_AVR = 83  # the ELF header's e_machine of an AVR image
 SHIM = "libfwsim.so"  # the emulator shim make -C firmware builds beside bridge.elf
 PHYSICS_DT = 2.5e-4  # [s] the step at which the plant and the pins meet: a quarter of the firmware's tick
 PWM_STEPS = 640  # firmware/src/config.h: a duty is 0..640 (TOP + 1 at 25 kHz)
@@ -46,6 +47,11 @@ class Avr:
         for path, what in ((library, "the emulator shim"), (elf, "the firmware")):
             if not Path(path).is_file():
                 raise ConfigError(f"{what} {str(path)!r} does not exist (make -C firmware)")
+        with open(elf, "rb") as f:
+            head = f.read(20)
+        # simavr reads any ELF into the AVR's flash (an x86 one crashes it): check e_machine first
+        if len(head) < 20 or head[:4] != b"\x7fELF" or int.from_bytes(head[18:20], "little") != EM_AVR:
+            raise ConfigError(f"{str(elf)!r} is not an AVR ELF (make -C firmware builds firmware/build/bridge.elf)")
         lib = ctypes.CDLL(str(library))
         c = ctypes
         lib.fw_open.restype, lib.fw_open.argtypes = c.c_void_p, [c.c_char_p, c.c_uint32]

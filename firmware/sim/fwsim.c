@@ -153,10 +153,13 @@ int fw_events(fw_t *f, uint64_t *cycle, uint8_t *kind, uint8_t *value, int max)
 
 fw_t *fw_open(const char *elf, uint32_t frequency)
 {
-    /* simavr prints what it loads and configures on stdout: a harness's stdout is its port line */
+    /* simavr prints what it loads and configures on stdout, and its errors on stderr: a harness's
+     * stdout is its port line, and its errors one line of its own */
     fflush(stdout);
-    int saved = dup(1), null = open("/dev/null", O_WRONLY);
+    fflush(stderr);
+    int saved = dup(1), saved_err = dup(2), null = open("/dev/null", O_WRONLY);
     dup2(null, 1);
+    dup2(null, 2);
     elf_firmware_t fw;
     memset(&fw, 0, sizeof fw);
     avr_t *avr = NULL;
@@ -164,7 +167,9 @@ fw_t *fw_open(const char *elf, uint32_t frequency)
         avr = avr_make_mcu_by_name("atmega2560");
     if (!avr) {
         dup2(saved, 1);
+        dup2(saved_err, 2);
         close(saved);
+        close(saved_err);
         close(null);
         return NULL;
     }
@@ -201,8 +206,11 @@ fw_t *fw_open(const char *elf, uint32_t frequency)
     while (avr->cycle < frequency / 1000u && avr->state != cpu_Crashed && avr->state != cpu_Done)
         avr_run(avr);
     fflush(stdout);
+    fflush(stderr);
     dup2(saved, 1);
+    dup2(saved_err, 2);
     close(saved);
+    close(saved_err);
     close(null);
     return f;
 }
