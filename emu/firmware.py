@@ -6,7 +6,9 @@ from the host go to the emulated UART, what the UART sends goes back on the pty;
 step the plant (the twin's ``_integrate``: the same plant, stepped the same way) moves under the
 motor voltages the firmware's PWM and direction pins set, and its joint angles become encoder
 edges on the firmware's input pins (counts through the calibration, spread evenly over the step).
-Emulated time follows the wall clock: each turn of the twin's loop runs the AVR up to now.
+Emulated time follows the wall clock: each turn of the twin's loop runs the AVR up to now, and
+after a frame arrives it runs ahead until the answer can have left, which is released when its
+last byte leaves the emulated line.
 The twin's log gets its lines (ENABLE, DISABLE and watchdog with the run's delays from a sample
 to the COMMAND after it acting on the plant), from the firmware's own marks.
 """
@@ -32,7 +34,7 @@ PWM_STEPS = 640  # firmware/src/config.h: a duty is 0..640 (TOP + 1 at 25 kHz)
 MOTORS = 6
 SUPPLY = 12.0  # [V] the motor supply the plant's motors are rated for
 DIVIDER = 10.0 / 57.0  # the supply sense's 47k / 10k divider to ADC0
-QUAD = 4  # x4: a count is a quadrature state
+QUAD = 4  # the firmware's default build (make QUAD=4): a count is a quadrature state
 MARK_COMMAND, MARK_OUTPUTS, MARK_SAMPLED, MARK_STATUS = 5, 6, 7, 8
 SWITCH_INSIDE = 0.05  # [rad] a limit switch closes this far inside the joint's lower stop (default)
 LOOP_WAKE = 1e-3  # [s] the loop's turn when nothing arrives (the twin's physics step)
@@ -167,20 +169,14 @@ class FirmwareTwin(Twin):
         self.power_log = deque(maxlen=1000)  # (device time [s], drivers awake) when the outputs' power changed
         self._awake = False
         self.fw_status = 0
-        self.edges = np.zeros(MOTORS, dtype=np.int64)  # the state index each encoder was sent to
         if switches is None and self.lower is not None:
             switches = self.lower + SWITCH_INSIDE
         self.switches = None if switches is None else np.asarray(switches, dtype=float)
         self._closed = np.zeros(self.nv, dtype=bool)
         self._set_encoders()
 
-    def emulated(self) -> float:
-        """[s] device time of the emulated AVR."""
-        return (self.avr.cycle() - self.cycle0) / self.avr.frequency
-
     def _set_encoders(self) -> None:
         counts = self.calibration.to_counts(self.q).astype(np.int64) * (4 // QUAD)
-        self.edges[:self.nv] = counts
         for m in range(self.nv):
             self.avr.set_position(m, int(counts[m]))
         if self.switches is not None:
@@ -199,7 +195,8 @@ class FirmwareTwin(Twin):
             self._set_encoders()
             # to the cycle of the step's end on the emulated clock: no drift from the last
             # instruction of a run overshooting its end by a few cycles
-            self.avr.run(self.cycle0 + round(self.t * self.avr.frequency) - self.avr.cycle())
+            # (a step shorter than an instruction may end behind the AVR: it then runs nothing)
+            self.avr.run(max(0, self.cycle0 + round(self.t * self.avr.frequency) - self.avr.cycle()))
             self._events()
             duty = self.avr.duty()  # every duty is 0 while the drivers sleep
             self.driving = self._awake
