@@ -154,6 +154,7 @@ class DeviceKind:
     probe: object
     takes_port: bool = True  # ``--device NAME:PORT``; else ``--device NAME``
     declares_kinds: bool = False  # the command kinds it takes are the user's (``--bridge-commands``)
+    homes: bool = False  # it may be a bridge that homes its joints (protocol version 2: ``--home``)
 
 
 def _tracked(method, after: str):

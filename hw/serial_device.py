@@ -217,4 +217,5 @@ def _open(request):
     return device, lambda: None, {}
 
 
-SERIAL = DeviceKind("serial", open=_open, probe=lambda request: _open(request)[0], declares_kinds=True)
+SERIAL = DeviceKind("serial", open=_open, probe=lambda request: _open(request)[0], declares_kinds=True,
+                    homes=True)

@@ -137,8 +137,9 @@ def run(args) -> int:
         raise ConfigError(f"--bridge-commands is for a bridge on {bridges}, not --device {shown}")
     if port is not None and not os.path.exists(port):
         raise ConfigError(f"--device {name}:{port}: no such port")
-    if args.home and name != "serial":
-        raise ConfigError(f"--home is for the bridge firmware on serial:PORT, not --device {name}")
+    if args.home and not kind_of_device.homes:
+        homing = " or ".join(f"{n}:PORT" for n in devices.DEVICES.names() if devices.device_kind(n).homes)
+        raise ConfigError(f"--home is for the bridge firmware on {homing}, not --device {name}")
     out = Path(args.out)
     request = devices.DeviceRequest(tuple(robot.joint_names), port, args.bridge_commands, exp, twin_settings,
                                     calibration, out)

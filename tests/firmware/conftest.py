@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from armlaws.ctrl.commands.registry import kind as command_kind
+
 FIRMWARE = Path(__file__).resolve().parents[2] / "firmware"
 
 
@@ -57,7 +59,7 @@ class Host:
 
     def command(self, kind: str, values, at: float | None = None):
         p = self.protocol
-        code = {"torque": 1, "voltage": 2, "position": 3}[kind]
+        code = command_kind(kind).wire_code
         return self.send(p.COMMAND, p.command_payload(code, values), at)
 
 
