@@ -25,6 +25,7 @@ import os
 import select
 import time
 
+from armlaws.core.io.atomic import open_log
 from armlaws.emu.pseudo_terminal import open_pair
 from armlaws.hw.realtime import collector_paused, raise_priority, wire_time
 
@@ -50,7 +51,7 @@ class EmulatedPort:
 
     def __init__(self, baud: float, log=None, spin: float = 2e-4, priority: int = 0):
         self.baud, self.spin, self.priority = baud, float(spin), int(priority)
-        self._log = open(log, "w", buffering=1) if log is not None else None  # noqa: SIM115 - lives with it
+        self._log = open_log(log) if log is not None else None  # lives with the device
         self.master, self._slave, self.port = open_pair()
         self.outbox = []  # (release time [s], bytes), in release order
         self.line_out = 0.0  # [s] when the outgoing line is free

@@ -68,3 +68,17 @@ def make_folder(path) -> Path:
 def write_text(path, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically; returns the path."""
     return write_bytes(path, text.encode("utf-8"))
+
+
+def open_log(path):
+    """A log written as it goes (line-buffered text), which cannot be renamed into place when it is
+    complete: its name is created afresh (``O_NOFOLLOW``: a symbolic link planted at the name is
+    removed, never written through) and an error is one line (``OutputError``) naming the file."""
+    path = Path(path)
+    try:
+        if path.is_symlink():
+            os.unlink(path)
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW | os.O_CLOEXEC, 0o666)
+    except OSError as exc:
+        raise OutputError(f"log {str(path)!r}: cannot be written: {exc.strerror or exc}") from None
+    return os.fdopen(fd, "w", buffering=1, encoding="utf-8")

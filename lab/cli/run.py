@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from armlaws.core.errors import ConfigError
+from armlaws.core.io.atomic import make_folder
 from armlaws.ctrl.commands.registry import COMMAND_KINDS
 from armlaws.ctrl.commands.registry import kind as command_kind
 from armlaws.ctrl.estimators.registry import ESTIMATORS
@@ -32,6 +33,7 @@ from armlaws.lab.cli import simulate as simulate_command
 from armlaws.lab.device import registry as devices
 from armlaws.lab.device.logs import device_result, write_device_run
 from armlaws.lab.experiment import build_reference, check_per_joint, controller_stack, load_robot
+from armlaws.lab.folder_lock import folder_lock
 from armlaws.lab.outputs import prepare_file, prepare_folder
 from armlaws.sim.actuators.build import actuator
 from armlaws.sim.perturbations import scale_effort
@@ -161,32 +163,35 @@ def run(args) -> int:
     prepare_folder(out)
     if args.html is not None:
         prepare_file(args.html)
-    stop, record = (lambda: None), {}
-    try:
-        device, stop, record = kind_of_device.open(request)
-        if args.home:
-            home_first(device, period)
-        if args.dry_run:
-            report = runtime.dry_run(device, calibration, 1.0, period)
-            q = ", ".join(f"{j}={x:.4f}" for j, x in zip(robot.joint_names, report["q_rad"], strict=True))
-            print(f"{device.name}: q = [{q}] rad, status {report['status']}, {report['reads']} reads at "
-                  f"{report['rate_hz']:.0f} Hz (p99 read {report['read_us']['p99'] or 0:.0f} us); nothing commanded")
-            return 0
-        result = runtime.run(device, stack, reference, exp.duration, period, supervisor, calibration,
-                             kind=kind, settings=rt_settings, joint_names=robot.joint_names)
-    finally:
-        stop()
-    info = {"name": device.name, "command": kind, "estimator": stack.estimator.describe(),
-            "calibration": calibration.describe(), **record}
-    res = device_result(exp, robot, stack, reference, result, info)
-    write_device_run(res, result, out, f"{exp.law} ({kind} commands), {exp.reference} on {device.name}")
-    t = result.timing
-    late = t["lateness_us"]
-    print(f"wrote {out}/trajectory.csv, metrics.json, timing.json, response.png: {t['periods']} periods at "
-          f"{t['achieved_rate_hz'] or 0:.1f} Hz, {t['deadline_misses']} deadline misses, wake-up lateness p50 "
-          f"{late['p50'] or 0:.0f} us p99 {late['p99'] or 0:.0f} us")
-    views.after_simulate(args, res)  # --html, --meshcat: the run's 3D replay, as simulate's
-    if result.status != runtime.EXIT_DONE:
-        print(f"armlaws run: stopped: {result.reason} (exit status {result.status}: "
-              f"{runtime.EXIT_STATUSES[result.status]})", file=sys.stderr)
-    return result.status
+    make_folder(out)
+    with folder_lock(out, print, owner="run"):  # one run at a time in a folder, as one sweep
+        stop, record = (lambda: None), {}
+        try:
+            device, stop, record = kind_of_device.open(request)
+            if args.home:
+                home_first(device, period)
+            if args.dry_run:
+                report = runtime.dry_run(device, calibration, 1.0, period)
+                q = ", ".join(f"{j}={x:.4f}" for j, x in zip(robot.joint_names, report["q_rad"], strict=True))
+                print(f"{device.name}: q = [{q}] rad, status {report['status']}, {report['reads']} reads at "
+                      f"{report['rate_hz']:.0f} Hz (p99 read {report['read_us']['p99'] or 0:.0f} us); "
+                      "nothing commanded")
+                return 0
+            result = runtime.run(device, stack, reference, exp.duration, period, supervisor, calibration,
+                                 kind=kind, settings=rt_settings, joint_names=robot.joint_names)
+        finally:
+            stop()
+        info = {"name": device.name, "command": kind, "estimator": stack.estimator.describe(),
+                "calibration": calibration.describe(), **record}
+        res = device_result(exp, robot, stack, reference, result, info)
+        write_device_run(res, result, out, f"{exp.law} ({kind} commands), {exp.reference} on {device.name}")
+        t = result.timing
+        late = t["lateness_us"]
+        print(f"wrote {out}/trajectory.csv, metrics.json, timing.json, response.png: {t['periods']} periods at "
+              f"{t['achieved_rate_hz'] or 0:.1f} Hz, {t['deadline_misses']} deadline misses, wake-up lateness p50 "
+              f"{late['p50'] or 0:.0f} us p99 {late['p99'] or 0:.0f} us")
+        views.after_simulate(args, res)  # --html, --meshcat: the run's 3D replay, as simulate's
+        if result.status != runtime.EXIT_DONE:
+            print(f"armlaws run: stopped: {result.reason} (exit status {result.status}: "
+                  f"{runtime.EXIT_STATUSES[result.status]})", file=sys.stderr)
+        return result.status

@@ -7,10 +7,10 @@ import sys
 from armlaws.core import stops
 from armlaws.core.threads import check_threads
 from armlaws.lab.batch import batch_size, default_threads
+from armlaws.lab.folder_lock import folder_lock
 from armlaws.lab.outputs import prepare_folder
 from armlaws.lab.sweep import batched
 from armlaws.lab.sweep.executors import check_workers, open_executor
-from armlaws.lab.sweep.lock import folder_lock
 from armlaws.lab.sweep.run import SUMMARY, finished, load_spec, points_folder, run_sweep
 from armlaws.viz.sweep_plots import save_summary_plots
 

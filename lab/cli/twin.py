@@ -23,6 +23,7 @@ from armlaws.lab.device.firmware_of import firmware_twin_for
 from armlaws.lab.device.twin_of import twin_for
 from armlaws.lab.experiment import Experiment, load_robot
 from armlaws.lab.experiment_file import experiment_from_dict
+from armlaws.lab.outputs import prepare_file
 from armlaws.lab.sensing import SensingSettings
 from armlaws.sim.perturbations import PlantSettings
 
@@ -56,6 +57,8 @@ def run(args) -> int:
     settings = device_settings(args, TwinSettings, "twin")
     robot = load_robot(exp.robot, exp.locked)
     calibration = Calibration.of_robot(robot, args.calibration)
+    if args.log is not None:  # the same output checks as every other output (links, folders, names)
+        args.log = prepare_file(args.log, "--log")
     if args.firmware is not None:
         twin = firmware_twin_for(exp, args.firmware, settings, calibration, log=args.log)
         what = f"firmware {args.firmware} on an emulated ATmega2560, voltage and position"

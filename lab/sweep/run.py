@@ -29,8 +29,8 @@ from armlaws.core.io.atomic import write_bytes, write_text
 from armlaws.core.io.csv_table import read_table, write_dict_rows
 from armlaws.lab import numeric_warnings
 from armlaws.lab.experiment import run
+from armlaws.lab.folder_lock import folder_lock
 from armlaws.lab.sweep import batched
-from armlaws.lab.sweep.lock import folder_lock
 from armlaws.lab.sweep.spec import Point, Spec, experiment_of, load_spec, parse_spec
 
 __all__ = ["Point", "Spec", "experiment_of", "load_spec", "parse_spec", "run_point", "run_sweep",
@@ -159,7 +159,7 @@ def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None, no
         ``notify(line)`` for what a user should know (a stale lock taken over, records
         replaced); None says nothing.
     lock : bool
-        Hold ``out``'s lock (``armlaws.lab.sweep.lock.folder_lock``) while running; False
+        Hold ``out``'s lock (``armlaws.lab.folder_lock.folder_lock``) while running; False
         when the caller holds it already.
     batch : int, optional
         [points] submit the points sharing a plant model as batches of up to this many, stepped
@@ -177,7 +177,7 @@ def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None, no
     Raises
     ------
     FolderBusy
-        Another sweep is running in ``out`` (``armlaws.lab.sweep.lock``).
+        Another sweep is running in ``out`` (``armlaws.lab.folder_lock``).
     ConfigError
         ``out`` holds finished points and ``resume`` is False.
     """

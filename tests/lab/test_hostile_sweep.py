@@ -18,7 +18,7 @@ from helpers import CountingExecutor
 from armlaws.core.errors import ConfigError
 from armlaws.core.io import strict_json
 from armlaws.lab.cli import main
-from armlaws.lab.sweep.lock import LOCK_NAME, FolderBusy, folder_lock
+from armlaws.lab.folder_lock import LOCK_NAME, FolderBusy, folder_lock
 from armlaws.lab.sweep.run import load_spec, read_table, record_path, run_sweep
 
 FAST = """
@@ -168,7 +168,7 @@ def test_cli_resume_over_garbage_is_fine(tmp_path, capfd):
 
 def _hold_lock(folder, tmp_path):
     """A process that holds ``folder``'s lock until killed."""
-    code = ("import sys, time; from armlaws.lab.sweep.lock import folder_lock\n"
+    code = ("import sys, time; from armlaws.lab.folder_lock import folder_lock\n"
             f"with folder_lock({str(folder)!r}):\n    print('locked', flush=True); time.sleep(600)\n")
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, cwd=tmp_path)
     assert proc.stdout.readline() == "locked\n"

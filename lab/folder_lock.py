@@ -1,14 +1,16 @@
-"""One sweep at a time per output folder: ``OUT/sweep.lock``.
+"""One command at a time per output folder: ``OUT/sweep.lock`` for a sweep, ``OUT/run.lock`` for a
+run on a device (``armlaws run``).
 
-Two sweeps writing one folder would race on its records and tables, so ``run_sweep`` holds
-``folder_lock(OUT)`` while it runs. The lock is a POSIX record lock (``fcntl.lockf``) on
-``OUT/sweep.lock``, which holds the owner's pid, host and start time for the message. The
-kernel drops such a lock when its process ends, however it ends (SIGKILL included), and a
-forked child (a pool worker) does not inherit it: a lock file left by a killed run is stale by
-construction, and the next run takes it over, saying whose it was. The file is removed when the
-run ends normally. It is created with ``O_CREAT | O_EXCL | O_NOFOLLOW`` and an existing one is
-opened without following a link and kept only if it is a regular file (``LockRefused``
-otherwise): a ``sweep.lock`` planted as a link would make the sweep overwrite its target.
+Two runs writing one folder would race on its files (a sweep's records and tables, a device run's
+log and timing), so ``run_sweep`` and ``armlaws run`` hold ``folder_lock(OUT, owner)`` while they
+run. The lock is a POSIX record lock (``fcntl.lockf``) on ``OUT/<owner>.lock``, which holds the
+owner's pid, host and start time for the message. The kernel drops such a lock when its process
+ends, however it ends (SIGKILL included), and a forked child (a pool worker) does not inherit it:
+a lock file left by a killed run is stale by construction, and the next run takes it over, saying
+whose it was. The file is removed when the run ends normally. It is created with ``O_CREAT |
+O_EXCL | O_NOFOLLOW`` and an existing one is opened without following a link and kept only if it
+is a regular file (``LockRefused`` otherwise): a ``sweep.lock`` planted as a link would make the
+sweep overwrite its target.
 """
 
 from __future__ import annotations
@@ -72,8 +74,8 @@ def _open_lock(path: Path) -> int:
 
 
 @contextlib.contextmanager
-def folder_lock(folder, notify=None):
-    """Hold ``folder``'s sweep lock for the duration of the block.
+def folder_lock(folder, notify=None, owner: str = "sweep"):
+    """Hold ``folder``'s lock for ``owner`` (``"sweep"``, ``"run"``) for the duration of the block.
 
     Parameters
     ----------
@@ -89,7 +91,7 @@ def folder_lock(folder, notify=None):
     LockRefused
         ``sweep.lock`` is a symbolic link, a folder or another file that is not a lock.
     """
-    path = Path(folder) / LOCK_NAME
+    path = Path(folder) / f"{owner}.lock"  # sweep.lock (LOCK_NAME), run.lock
     while True:
         fd = _open_lock(path)
         try:
@@ -97,7 +99,7 @@ def folder_lock(folder, notify=None):
         except OSError:
             text = os.read(fd, 4096).decode(errors="replace")
             os.close(fd)
-            raise FolderBusy(f"{folder} is in use by another sweep ({_owner(text)}; lock {path}); "
+            raise FolderBusy(f"{folder} is in use by another {owner} ({_owner(text)}; lock {path}); "
                              "wait for it to end, or choose another --out") from None
         # The previous owner may have removed the file between our open and our lock: then we
         # hold a lock on a deleted file, which protects nothing. Start again.
@@ -111,7 +113,7 @@ def folder_lock(folder, notify=None):
     try:
         previous = os.read(fd, 4096).decode(errors="replace")
         if previous.strip() and notify is not None:
-            notify(f"taking over the lock {path} of a sweep no longer running ({_owner(previous)})")
+            notify(f"taking over the lock {path} of a {owner} no longer running ({_owner(previous)})")
         mine = json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "started": time.time()})
         os.lseek(fd, 0, os.SEEK_SET)
         os.ftruncate(fd, 0)
