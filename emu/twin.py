@@ -126,6 +126,11 @@ class Twin(EmulatedPort):
             plant.stops.check_start(self.q)
         self.lower = plant.stops.lower if plant.stops is not None and plant.stops.enforce else None
         self.upper = plant.stops.upper if self.lower is not None else None
+        limits = plant.robot.limits
+        motors = next((p.motors for p in plant.perturbations if getattr(p, "motors", None) is not None), None)
+        limit = self._kind.command_limit(motors) if motors is not None else None
+        self.input_low, self.input_high = self._kind.bounds(limits.lower, limits.upper,
+                                                            limits.effort if limit is None else limit)
 
     # -- physics ---------------------------------------------------------------------------
 
@@ -218,6 +223,9 @@ class Twin(EmulatedPort):
                 if not np.all(np.isfinite(values)):  # a host that sends NaN gets it refused, as malformed
                     raise ValueError("non-finite values")
                 values = self._kind.from_wire(values, self.calibration)  # e.g. counts -> a set-point [rad]
+                # what the arm can take (its effort limits, its motors' supply, its joints' range): a
+                # finite command beyond them (3.4e38 N m) saturates there instead of driving the plant to NaN
+                values = np.minimum(np.maximum(values, self.input_low), self.input_high)
                 self.counters["commands"] += 1
                 if self.enabled:
                     self.last_command = now
@@ -266,7 +274,16 @@ class Twin(EmulatedPort):
         q = self.q
         if self.plant.perturbations:  # the plant's sensor effects (encoder noise, resolution), then counts
             q, _ = self.plant.measure(self.counters["requests"], self.t, self.q.copy(), self.v.copy())
-        return protocol.state_payload(int(now * 1e6), status, self.calibration.to_counts(q))
+        counts = self.calibration.to_counts(q)
+        low, high = protocol.COUNT_RANGE
+        if np.any((counts < low) | (counts > high)):  # a counter that would wrap: a fault, outputs off
+            if not self.status & protocol.FAULT:
+                self.log(f"FAULT: counts {counts.tolist()} outside the STATE frame's int32: outputs off")
+            self.outputs_off()
+            self.status |= protocol.FAULT
+            status = self.status
+            counts = np.clip(counts, low, high)
+        return protocol.state_payload(int(now * 1e6), status, counts)
 
     def outputs_off(self) -> None:
         self.enabled = self.driving = False

@@ -26,6 +26,7 @@ import numpy as np
 from armlaws.core.errors import ConfigError, JointNotFound
 from armlaws.core.fields import Integer, Number, Settings, build, check_keys, setting
 from armlaws.core.io.toml_file import read_toml
+from armlaws.hw.protocol import COUNT_RANGE
 from armlaws.sim.sensing.counts import robot_counts
 from armlaws.sim.sensing.encoder_model import EncoderModel
 
@@ -81,9 +82,24 @@ class Calibration:
         """``robot``'s encoders (its parameter file's ``[encoders]``), with the file at ``path``
         (module docstring) over them if given."""
         counts = robot_counts(robot, required=False)
-        if path is not None:
-            return cls.from_file(path, robot.joint_names, counts)
-        return cls(robot.joint_names, counts_per_rad=counts)
+        calibration = cls(robot.joint_names, counts_per_rad=counts) if path is None else \
+            cls.from_file(path, robot.joint_names, counts)
+        calibration.check_range(robot.limits.lower, robot.limits.upper)
+        return calibration
+
+    def check_range(self, lower, upper) -> None:
+        """ConfigError in one line unless every joint's counts over its range [rad] (its finite
+        limits) fit the STATE frame's int32: a zero near the edge of the range would overflow
+        once the joint moves."""
+        low, high = COUNT_RANGE
+        lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+        ends = [self.encoder.to_counts(np.where(np.isfinite(x), x, 0.0)) for x in (lower, upper)]
+        for j, name in enumerate(self.joint_names):
+            reach = np.array([e[j] for e, x in zip(ends, (lower, upper), strict=True) if np.isfinite(x[j])])
+            if np.any((reach < low) | (reach > high)):
+                raise ConfigError(f"calibration of {name}: zero={int(self.zero[j])} counts puts its range "
+                                  f"[{float(lower[j]):g}, {float(upper[j]):g}] rad at {reach.min():.0f} to "
+                                  f"{reach.max():.0f} counts, outside the int32 a STATE carries ({low} to {high})")
 
     @classmethod
     def from_file(cls, path, joint_names, counts_per_rad=None) -> Calibration:

@@ -117,9 +117,16 @@ class State:
     homed: int = 0  # version 2: bit j, joint j's count zeroed at its switch
 
 
+COUNT_RANGE = (-(2**31), 2**31 - 1)  # [counts] what a STATE's int32 carries
+FLOAT32_MAX = float(np.finfo(np.float32).max)  # what a COMMAND's float32 carries
+
+
 def state_payload(device_time_us: int, status: int, counts, switches: int | None = None, homed: int = 0) -> bytes:
-    """A STATE payload: version 1, or version 2 when ``switches`` is given."""
+    """A STATE payload: version 1, or version 2 when ``switches`` is given. ValueError for a count
+    outside int32 (``COUNT_RANGE``: a device reports FAULT rather than wrap it)."""
     counts = [int(c) for c in counts]
+    if any(not COUNT_RANGE[0] <= c <= COUNT_RANGE[1] for c in counts):
+        raise ValueError(f"counts {counts} outside the STATE frame's int32 range")
     payload = struct.pack(f"<IHB{len(counts)}i", int(device_time_us) & 0xFFFFFFFF, status & 0xFFFF, len(counts),
                           *counts)
     if switches is not None:
@@ -142,8 +149,14 @@ def parse_state(payload: bytes) -> State:
                      f"or {size + 3} (version 2)")
 
 
-def command_payload(kind: int, values) -> bytes:
-    values = np.asarray(values, dtype="<f4")
+def command_payload(kind: int, values, checked: bool = True) -> bytes:
+    """A COMMAND payload; ValueError for a value that float32 does not carry (non-finite, or beyond
+    ``FLOAT32_MAX``): never packed into an infinity. ``checked=False`` packs it as it is (a test
+    of a device's receiver, which must refuse it)."""
+    values = np.asarray(values, dtype=float)
+    if checked and (not np.all(np.isfinite(values)) or np.any(np.abs(values) > FLOAT32_MAX)):
+        raise ValueError(f"COMMAND values {values.tolist()} are not finite float32 numbers")
+    values = values.astype("<f4")
     return struct.pack("<BB", kind, values.size) + values.tobytes()
 
 

@@ -60,7 +60,7 @@ class Host:
     def command(self, kind: str, values, at: float | None = None):
         p = self.protocol
         code = command_kind(kind).wire_code
-        return self.send(p.COMMAND, p.command_payload(code, values), at)
+        return self.send(p.COMMAND, p.command_payload(code, values, checked=False), at)
 
 
 @pytest.fixture

@@ -182,7 +182,7 @@ def test_the_twin_refuses_a_non_finite_command_as_malformed():
     try:
         enable = protocol.Frame(protocol.ENABLE, 1, protocol.enable_payload(0.005))
         twin.handle(enable, 0.0, 0.001)
-        bad = protocol.command_payload(Torque.wire_code, [0.0, np.nan, 0.0, 0.0])
+        bad = protocol.command_payload(Torque.wire_code, [0.0, np.nan, 0.0, 0.0], checked=False)
         twin.handle(protocol.Frame(protocol.COMMAND, 2, bad), 0.0, 0.002)
         assert twin.pending == [] and twin.counters["rejected_in"] == 1 and twin.status & protocol.BAD_FRAME
         good = protocol.command_payload(Torque.wire_code, [0.0, 1.0, 0.0, 0.0])

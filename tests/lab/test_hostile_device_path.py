@@ -85,3 +85,53 @@ def test_run_reads_the_model_file_on_a_device_as_simulate_does(capsys, tmp_path)
         lines[command] = one_error(err, command).split(": error: ", 1)[1]
         assert not (tmp_path / command / "metrics.json").exists()
     assert lines["run"] == lines["simulate"] and "model.toml" in lines["run"]
+
+
+def _loopback_twin(exp=None, calibration=None):
+    from armlaws.emu.loopback import LoopbackDevice
+    from armlaws.emu.twin import TwinSettings
+    from armlaws.hw.realtime import VirtualClock
+    from armlaws.lab.device.twin_of import twin_for
+
+    clock = VirtualClock()
+    exp = exp or armlaws.Experiment(duration=1.0)
+    return LoopbackDevice(twin_for(exp, TwinSettings(priority=0), calibration), clock), clock
+
+
+def test_a_finite_command_beyond_what_the_arm_takes_saturates_the_twin_instead_of_killing_it():
+    from armlaws.hw.device import Command
+
+    device, clock = _loopback_twin()
+    device.connect()
+    device.enable(0.005)
+    for k in range(1, 40):  # float32's largest torque, held: the twin's input saturates at the effort limits
+        device.write(Command("torque", np.full(4, 3.4e38)))
+        clock.sleep_until(0.005 * k)
+        sample = device.read()
+        assert sample.fresh and np.all(np.isfinite(device.twin.q)), k
+    assert np.all(np.abs(device.twin.tau) <= device.twin.plant.robot.limits.effort)
+    device.close()
+
+
+def test_a_calibration_zero_at_the_edge_of_int32_is_refused_where_it_enters(capsys, tmp_path):
+    cal = tmp_path / "cal.toml"
+    cal.write_text("[joints.waist]\nzero = 2147483647\n")  # inside the documented zero range
+    code, _, err = cli(capsys, "run", "--device", "twin", "--calibration", str(cal), "--duration", "0.1",
+                       "--out", str(tmp_path / "out"))
+    assert code == 2 and "outside the int32 a STATE carries" in one_error(err, "run")
+
+
+def test_counts_a_state_cannot_carry_are_a_fault_with_the_outputs_off():
+    from armlaws.hw import protocol
+    from armlaws.hw.calibration import Calibration, JointCalibration
+
+    names = ["waist", "shoulder", "elbow", "wrist_pitch"]
+    # built by hand, past the entry check: the waist's zero on the edge of int32
+    calibration = Calibration(names, {"waist": JointCalibration(zero=2**31 - 1, counts_per_rad=2758.6)})
+    exp = armlaws.Experiment(duration=1.0, q0=[0.1, 0.0, 0.0, 0.0])
+    device, clock = _loopback_twin(exp, calibration)
+    device.connect()
+    sample = device.read()
+    assert sample.status & protocol.FAULT and not sample.status & protocol.ENABLED
+    assert sample.counts[0] == 2**31 - 1  # the counter at its end, reported as a fault
+    device.close()
