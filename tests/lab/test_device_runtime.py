@@ -353,18 +353,24 @@ def test_runtime_sigkilled_the_twins_watchdog_turns_outputs_off(tmp_path):
     assert not gone, "the twin outlived the runtime"
 
 
-@pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
-def test_sigterm_and_ctrl_c_stop_safely_with_their_status(tmp_path, sig, status):
+@pytest.mark.parametrize("sig, status, again", [(signal.SIGTERM, 143, False), (signal.SIGINT, 130, False),
+                                               (signal.SIGHUP, 129, False), (signal.SIGTERM, 143, True)])
+def test_sigterm_and_ctrl_c_stop_safely_with_their_status(tmp_path, sig, status, again):
+    """Every stop signal writes the same files; a second SIGTERM during the cleanup interrupts nothing."""
     out = tmp_path / "out"
     proc, log, twins = run_in_a_process(out, subprocess.PIPE)
     try:
         proc.send_signal(sig)
+        if again:
+            time.sleep(0.005)
+            proc.send_signal(signal.SIGTERM)
         assert proc.wait(20) == status
     finally:
         if proc.poll() is None:
             proc.kill()
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["stop"]["status"] == status
+    assert {"trajectory.csv", "metrics.json", "timing.json", "response.png"} <= {f.name for f in out.iterdir()}
     text = log.read_text()
     assert text.index("DISABLE") < text.index("stopped by SIGTERM")  # disabled by the runtime, then ended
     assert len(proc.stderr.read().strip().splitlines()) == 1

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import cli, one_error
 
 import armlaws
 from armlaws.core.errors import ConfigError
-from tests.helpers import cli, one_error
 
 
 @pytest.mark.parametrize("content, match", [
