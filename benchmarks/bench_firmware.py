@@ -41,6 +41,7 @@ from bench_runtime import experiment as paper_experiment
 
 from armlaws.ctrl.commands.registry import kind as command_kind
 from armlaws.emu.firmware import Avr
+from armlaws.emu.loopback import FrameHost
 from armlaws.emu.process import DeviceProcess
 from armlaws.emu.twin import TwinSettings
 from armlaws.hw import protocol, runtime
@@ -52,7 +53,6 @@ from armlaws.lab.experiment import build_reference, controller_stack, joint_metr
 from armlaws.sim.actuators.build import actuator
 
 FIRMWARE = Path(__file__).resolve().parents[1] / "firmware"
-POSITION, VOLTAGE = command_kind("position").wire_code, command_kind("voltage").wire_code
 BUDGET = 16_000  # [cycles] the main loop's 1 ms at 16 MHz: a tick or a frame must end within it
 PERIOD = 0.005
 
@@ -104,27 +104,9 @@ def cycles_of_log(log: Path) -> dict:
     return {k: int(v) for k, v in found.items()}
 
 
-class Host:
-    """Frames in at a device time of a firmware twin, STATEs out (emulated time, no pty)."""
-
-    def __init__(self, fw):
-        self.fw, self.reader, self.seq = fw, protocol.FrameReader(), 0
-
-    def send(self, kind, payload=b"", at=None):
-        self.seq += 1
-        self.fw.receive(protocol.encode(kind, self.seq, payload), self.fw.t if at is None else at)
-        out = b"".join(d for _, d in self.fw.outbox)
-        self.fw.outbox.clear()
-        states = [protocol.parse_state(f.payload) for f in self.reader.feed(out) if f.kind == protocol.STATE]
-        return states[-1] if states else None
-
-    def command(self, code, values, at=None):
-        return self.send(protocol.COMMAND, protocol.command_payload(code, values), at)
-
-
 def position_route(elf: Path, exp) -> None:
     fw = firmware_twin_for(exp, elf)
-    host = Host(fw)
+    host = FrameHost(fw)
     try:
         start = np.array(host.send(protocol.ENABLE, protocol.enable_payload(PERIOD), 0.01).counts)
         target = start + np.rint(0.3 * fw.calibration.scale)
@@ -135,7 +117,7 @@ def position_route(elf: Path, exp) -> None:
             state = host.send(protocol.REQUEST, at=t)
             errors.append(np.array(state.counts) - target)
             q.append(fw.calibration.to_q(state.counts))
-            host.command(POSITION, target, at=t + 0.0005)
+            host.command("position", target, at=t + 0.0005)
         errors = np.abs(np.array(errors))
         held = errors[int(2.0 / PERIOD):].max(axis=0)
         within = [next((i for i in range(len(e)) if np.all(e[i:] <= 2)), None) for e in errors.T]
@@ -160,17 +142,17 @@ def watchdog(elf: Path, exp, trials: int = 8) -> None:
     silent, disable = [], []
     for _ in range(trials):
         fw = firmware_twin_for(exp, elf)
-        host = Host(fw)
+        host = FrameHost(fw)
         try:
             host.send(protocol.ENABLE, protocol.enable_payload(PERIOD), 0.01)
-            host.command(VOLTAGE, [3.0, -3.0, 3.0, -3.0], at=0.02 + rng.uniform(0, 0.001))
+            host.command("voltage", [3.0, -3.0, 3.0, -3.0], at=0.02 + rng.uniform(0, 0.001))
             sent = fw.last_command_t
             fw.advance(sent + 4 * PERIOD)
             off = [t for t, awake in fw.power_log if not awake]
             assert not np.any(fw.avr.duty())
             silent.append(off[0] - sent)
             host.send(protocol.ENABLE, protocol.enable_payload(PERIOD), fw.t + 0.001)
-            host.command(VOLTAGE, [3.0, -3.0, 3.0, -3.0], at=fw.t + 0.001)
+            host.command("voltage", [3.0, -3.0, 3.0, -3.0], at=fw.t + 0.001)
             at = fw.t + rng.uniform(0.0005, 0.0015)
             host.send(protocol.DISABLE, at=at)
             off = [t for t, awake in fw.power_log if not awake and t > at]

@@ -17,6 +17,34 @@ from armlaws.hw import protocol
 from armlaws.hw.device import Command, Device, DeviceError, Sample
 
 
+class FrameHost:
+    """A host's side of an emulated device in emulated time (no pty, no wall clock): each frame goes
+    into the device's receiver (``receive(bytes, device time)``: its own frame reader, line faults,
+    handling) at a device time, the device runs to it, and the STATE that answers is parsed from
+    what it queued to send. The in-process device below, and the firmware's tests and benchmark,
+    drive an emulated device through it."""
+
+    def __init__(self, device):
+        self.device, self.reader, self.seq = device, protocol.FrameReader(), 0
+
+    def send(self, kind: int, payload: bytes = b"", at: float | None = None):
+        """The frame at device time ``at`` [s] (default: the device's own time); the STATE that
+        answers it (``protocol.State``), or None."""
+        self.seq = (self.seq + 1) & 0xFFFF
+        self.device.receive(protocol.encode(kind, self.seq, payload), self.device.t if at is None else at)
+        sent = b"".join(data for _, data in self.device.outbox)
+        self.device.outbox.clear()
+        states = [protocol.parse_state(f.payload) for f in self.reader.feed(sent)
+                  if f.kind == protocol.STATE and f.seq == self.seq]
+        return states[-1] if states else None
+
+    def command(self, kind: str, values, at: float | None = None, checked: bool = False):
+        """A COMMAND of the command kind ``kind`` (its wire code); ``checked=False`` packs values a
+        host would refuse (a receiver's test)."""
+        payload = protocol.command_payload(command_kind(kind).wire_code, values, checked=checked)
+        return self.send(protocol.COMMAND, payload, at)
+
+
 class LoopbackDevice(Device):
     """The device on ``twin`` (an ``armlaws.emu.twin.Twin``) at the instants of ``clock``."""
 
@@ -25,9 +53,8 @@ class LoopbackDevice(Device):
         self.kinds = (twin.kind,)
         self.nv = twin.nv
         self.name = "loopback twin"
-        self._seq = 0
+        self._host = FrameHost(twin)
         self._t0 = None
-        self._reader = protocol.FrameReader()
 
     def _now(self) -> float:
         return self.clock.now() - self._t0
@@ -36,17 +63,11 @@ class LoopbackDevice(Device):
         """The frame to the twin at the clock's instant; the STATE it answers with, if any."""
         now = self._now()
         self.twin.tick(now)  # its dynamics and its watchdog up to now
-        self._seq = (self._seq + 1) & 0xFFFF
-        for frame in self._reader.feed(protocol.encode(kind, self._seq, payload)):
-            self.twin.handle(frame, 0.0, now)
-        replies = [data for _, data in self.twin.outbox]
-        self.twin.outbox.clear()
-        for frame in self._reader.feed(b"".join(replies)):
-            if frame.kind == protocol.STATE and frame.seq == self._seq:
-                state = protocol.parse_state(frame.payload)
-                return Sample(self.clock.now(), state.device_time_us * 1e-6,
-                              np.asarray(state.counts, dtype=np.int64), state.status)
-        return None
+        state = self._host.send(kind, payload, now)
+        if state is None:
+            return None
+        return Sample(self.clock.now(), state.device_time_us * 1e-6, np.asarray(state.counts, dtype=np.int64),
+                      state.status)
 
     def connect(self) -> None:
         self._t0 = self.clock.now()  # device time 0: the twin's physics starts there
@@ -65,7 +86,7 @@ class LoopbackDevice(Device):
 
     def write(self, command: Command) -> None:
         code = command_kind(command.kind).wire_code
-        self._send(protocol.COMMAND, protocol.command_payload(code, command.values))
+        self._send(protocol.COMMAND, protocol.command_payload(code, command.values))  # checked: a host's
 
     def enable(self, period: float) -> None:
         sample = self._send(protocol.ENABLE, protocol.enable_payload(period))

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from armlaws.ctrl.commands.registry import kind as command_kind
+from armlaws.emu.loopback import FrameHost
 
 FIRMWARE = Path(__file__).resolve().parents[2] / "firmware"
 
@@ -38,31 +38,6 @@ def avr_build(tmp_path_factory):
     return _make(tmp_path_factory.mktemp("firmware-avr"), "avr", "sim")
 
 
-class Host:
-    """The host's side of a firmware twin in emulated time (no pty, no wall clock): frames go in at
-    a device time, the twin runs to it, and the STATEs that left are parsed."""
-
-    def __init__(self, twin):
-        from armlaws.hw import protocol
-
-        self.twin, self.protocol, self.reader, self.seq = twin, protocol, protocol.FrameReader(), 0
-
-    def send(self, kind: int, payload: bytes = b"", at: float | None = None):
-        """Send a frame at device time ``at`` (default: now); the last STATE that answered, or None."""
-        p = self.protocol
-        self.seq += 1
-        self.twin.receive(p.encode(kind, self.seq, payload), self.twin.t if at is None else at)
-        out = b"".join(data for _, data in self.twin.outbox)
-        self.twin.outbox.clear()
-        states = [p.parse_state(f.payload) for f in self.reader.feed(out) if f.kind == p.STATE]
-        return states[-1] if states else None
-
-    def command(self, kind: str, values, at: float | None = None):
-        p = self.protocol
-        code = command_kind(kind).wire_code
-        return self.send(p.COMMAND, p.command_payload(code, values, checked=False), at)
-
-
 @pytest.fixture
 def firmware_twin(avr_build):
     """``make(**experiment)``: a firmware twin (``armlaws.emu.firmware``) of the default arm with
@@ -82,7 +57,7 @@ def firmware_twin(avr_build):
                           avr_build / "libfwsim.so")
         twin.close()
         made.append(fw)
-        return fw, Host(fw)
+        return fw, FrameHost(fw)
 
     yield make
     for fw in made:

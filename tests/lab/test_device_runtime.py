@@ -193,28 +193,32 @@ def test_position_set_points_on_the_twin_and_a_servo_too_fast_for_the_supervisor
 
 def loopback_run(exp, delay: float):
     """``exp`` on its twin in-process on a virtual clock (``armlaws.emu.loopback``): each command acting
-    ``delay`` [s] after its sample, deterministic, in no wall time."""
+    ``delay`` [s] plus its bytes' time on the line after its sample, deterministic, in no wall time.
+    Returns (the run, its figures, the calibration, the twin's median delay from a sample to the
+    command after it acting [s])."""
     robot = load_robot()
     cal = Calibration.of_robot(robot)
     reference = build_reference(exp, robot)
     kind = exp.sensing.interface
     motors = actuator(exp.actuators, robot, exp.loop.physics_dt)
     clock = VirtualClock()
-    device = LoopbackDevice(twin_for(exp, TwinSettings(delay=delay, priority=0), cal), clock)
+    twin = twin_for(exp, TwinSettings(delay=delay, priority=0), cal)
+    device = LoopbackDevice(twin, clock)
     stack = controller_stack(exp, robot, reference, motors, sensor=(1.0 / cal.resolution(), "backward-difference"))
     supervisor = Supervisor(robot, kind, PERIOD, calibration=cal)
     result = runtime.run(device, stack, reference, exp.duration, PERIOD, supervisor, cal, kind=kind, clock=clock)
-    return result, joint_metrics(result.trajectory, reference, robot.limits.effort), cal
+    measured = float(np.median(np.frombuffer(twin.delays)))
+    return result, joint_metrics(result.trajectory, reference, robot.limits.effort), cal, measured
 
 
 def test_an_outer_law_through_position_set_points_follows_simulate_with_the_same_delay():
     """The controller stack ``simulate --command position`` steps, on a device: the outer PD's u_c,
     in whole counts, to the twin's servo (which reads the same encoders), each set-point acting
-    0.9 ms after its sample; against simulate with the same sensing and delay."""
-    delay = 0.0009  # [s] about what the pty twin measures at 5 ms (docs/hardware.md)
+    about 0.9 ms after its sample; against simulate with the same sensing and the delay measured."""
+    delay = 0.00065  # [s] and the COMMAND's 0.25 ms on the line: about what the pty twin measures at 5 ms
     exp = replace(experiment(duration=3.0, law="pd"), amplitude=0.1, law_params={"kp": 1.0, "kd": 0.0})
     exp = replace(exp, sensing=replace(exp.sensing, interface="position"))
-    result, ours, cal = loopback_run(exp, delay)
+    result, ours, cal, delay = loopback_run(exp, delay)
     assert result.status == runtime.EXIT_DONE, result.reason
     assert result.timing["deadline_misses"] == 0 and len(result.trajectory) == 601
     same = figures_through(simulate_experiment(as_sensed(exp, cal, delay=delay, physics_dt=1e-4)), cal)
