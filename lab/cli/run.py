@@ -120,9 +120,24 @@ def device_sensor(exp, given: dict, calibration) -> tuple:
     return 1.0 / np.asarray(calibration.resolution(), dtype=float), name
 
 
+def refuse_what_a_device_cannot_do(given: dict) -> None:
+    """The options ``run`` shares with ``simulate`` that a device cannot honour, refused in one
+    line when given (option or file) rather than ignored: eq. (10) between the samples (a device is
+    commanded once per period), and the contact report (the twin's plant checks no collisions)."""
+    loop, plant = given.get("loop", {}), given.get("plant", {})
+    if loop.get("linearize_at") == "physics":
+        raise ConfigError("--linearize-at physics evaluates eq. (10) between the samples; a device is commanded "
+                          "once per control period, with eq. (10) at each sample (--linearize-at control)")
+    if plant.get("collisions", "off") != "off" or "table_height" in plant or "collision_stride" in plant:
+        raise ConfigError("--collisions, --table-height: the contact report is simulate's; a device's plant "
+                          "checks no contacts (drop them, or --collisions off)")
+
+
 def run(args) -> int:
     exp = simulate_command.experiment_of(args)
-    twin_settings = device_settings(args, TwinSettings, "twin")
+    refuse_what_a_device_cannot_do(simulate_command.given_data(args))
+    # the twin's physics step is the experiment's, as simulate's is
+    twin_settings = dataclasses.replace(device_settings(args, TwinSettings, "twin"), physics_dt=exp.loop.physics_dt)
     sup_settings = device_settings(args, SupervisorSettings, "supervisor")
     rt_settings = device_settings(args, runtime.RuntimeSettings, "runtime")
     robot = load_robot(exp.robot, exp.locked)

@@ -135,3 +135,25 @@ def test_counts_a_state_cannot_carry_are_a_fault_with_the_outputs_off():
     assert sample.status & protocol.FAULT and not sample.status & protocol.ENABLED
     assert sample.counts[0] == 2**31 - 1  # the counter at its end, reported as a fault
     device.close()
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--linearize-at", "physics"], "a device is commanded once per control period"),
+    (["--collisions", "stop"], "the contact report is simulate's"),
+    (["--collisions", "warn"], "the contact report is simulate's"),
+    (["--table-height", "0.1"], "the contact report is simulate's"),
+])
+def test_a_simulate_option_a_device_cannot_honour_is_refused_not_ignored(capsys, tmp_path, argv, match):
+    code, _, err = cli(capsys, "run", "--device", "twin", *argv, "--duration", "0.1", "--out", str(tmp_path / "o"))
+    assert code == 2 and match in one_error(err, "run")
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_physics_step_of_simulate_is_the_twins(tmp_path):
+    """``--physics-dt`` acts on the twin as in simulate: its plant steps at most that long."""
+    from armlaws.lab.cli.app import main
+
+    out = tmp_path / "o"
+    assert main(["run", "--device", "twin", "--physics-dt", "0.0005", "--law", "pd", "--amplitude", "0.1",
+                 "--duration", "0.1", "--out", str(out)]) == 0
+    assert "physics step 0.5 ms" in (out / "twin.log").read_text()
