@@ -47,14 +47,20 @@ def _child(make, conn, parent_pid: int, duration) -> None:
     orphans.exit_with_parent(parent_pid)  # no emulator outlives the process that started it
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: it stops the child itself
     try:
-        device = make()
-    except ArmlawsError as exc:  # bad input: the parent reports it in one line
-        conn.send(("error", str(exc)))
-        return
-    except Exception as exc:  # noqa: BLE001 - reported to the parent in one line
-        conn.send(("error", f"{type(exc).__name__}: {exc}"))
-        return
-    serve(device, lambda port: conn.send(("port", port)), duration)
+        try:
+            device = make()
+        except ArmlawsError as exc:  # bad input: the parent reports it in one line
+            conn.send(("error", str(exc)))
+            return
+        except Exception as exc:  # noqa: BLE001 - reported to the parent in one line
+            conn.send(("error", f"{type(exc).__name__}: {exc}"))
+            return
+        serve(device, lambda port: conn.send(("port", port)), duration)
+    except (KeyboardInterrupt, stops.Stopped, BrokenPipeError):
+        # a Ctrl-C tripped in the parent just before the fork is raised here too (the child inherits
+        # the interpreter's pending signal), and a parent that left closes the pipe: the parent
+        # reports its own stop; the child ends without a word
+        pass
 
 
 class DeviceProcess:

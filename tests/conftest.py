@@ -14,7 +14,8 @@ import pytest
 from armlaws.sim.model.robot import Robot
 
 # the test files whose runs keep time against a device or a child process in wall-clock time
-WALL_CLOCK = {"test_device_runtime.py", "test_device_cli.py", "test_device_mk4.py", "test_hostile_signals.py"}
+WALL_CLOCK = {"test_device_runtime.py", "test_device_cli.py", "test_device_mk4.py", "test_hostile_signals.py",
+              "test_fuzz_device_path.py"}
 
 
 def pytest_collection_modifyitems(config, items):
