@@ -1,5 +1,11 @@
 """The ``armlaws`` command line (``armlaws.lab.cli:main``); ``python -m armlaws.lab.cli`` too."""
 
-from armlaws.lab.cli.app import build_parser, main
+import sys
+
+try:
+    from armlaws.lab.cli.app import build_parser, main
+except KeyboardInterrupt:  # Ctrl-C while the command's modules load: nothing was read or written yet
+    print("armlaws: interrupted while starting; nothing was read or written", file=sys.stderr)
+    raise SystemExit(130) from None
 
 __all__ = ["build_parser", "main"]

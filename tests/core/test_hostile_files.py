@@ -24,7 +24,7 @@ from armlaws.core.errors import ConfigError, URDFError
 from armlaws.core.io import strict_json
 from armlaws.core.io.toml_file import read_toml
 from armlaws.sim.model import urdf_check
-from armlaws.sim.model.urdf_check import check_urdf, library_message
+from armlaws.sim.model.urdf_check import check_urdf, library_message, shown_path
 
 ROOT = Path(__file__).resolve().parents[2]
 ED7220C = ROOT / "urdf" / "ed7220c.urdf"
@@ -215,7 +215,9 @@ def test_a_mesh_that_is_not_a_file_is_refused_before_the_loader(tmp_path, capsys
         assert code == 2
         line = _one_error(err, command)
         tag = "visual" if command == "view" else "collision"
-        assert f"{urdf}: {tag} mesh {mesh}: {mesh} is {kind}, not a regular file" in line, line
+        # a long path is shown shortened (urdf_check.shown_path): a test worker's temporary folder is long
+        shown = shown_path(mesh)
+        assert f"{urdf}: {tag} mesh {shown}: {shown} is {kind}, not a regular file" in line, line
         assert not (tmp_path / "v.html").exists()
 
 
