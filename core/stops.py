@@ -85,3 +85,23 @@ def where(exc) -> str:
 def exit_status(exc) -> int:
     """128 + the signal's number: 143 for SIGTERM, 129 for SIGHUP, 130 for Ctrl-C (``armlaws.core.exits``)."""
     return exits.signal_status(exc.signum if isinstance(exc, Stopped) else signal.SIGINT)
+
+
+@contextlib.contextmanager
+def held_over_fork():
+    """Hold the stop signals (and Ctrl-C) for the block, a fork: one arriving in the middle would be
+    raised inside the interpreter's fork hooks, where it is ignored and lost. Once the block ends it
+    is raised in the parent as anywhere else; a child unblocks them itself (``release_in_child``)."""
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, HELD)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+
+
+def release_in_child() -> None:
+    """In a child forked under ``held_over_fork``: take the stop signals again."""
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, HELD)
+
+
+HELD = {*STOP_SIGNALS, signal.SIGINT}

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armlaws.core import stops
 from armlaws.core.errors import ConfigError, DesignError
 from armlaws.core.fields import Number, Sequence, Settings, setting
 from armlaws.core.orphans import die_with_thread
@@ -165,10 +166,12 @@ def _in_child(settings: HinfSettings, time_limit: float):
     ("error", one line), or ("timeout", None)."""
     parent = os.getpid()
     read_end, write_end = os.pipe()
-    pid = os.fork()
+    with stops.held_over_fork():  # a stop arriving mid-fork is raised after it, in the parent
+        pid = os.fork()
     if pid == 0:  # the child: never returns
         status = 0
         try:
+            stops.release_in_child()
             os.close(read_end)
             die_with_thread(signal.SIGKILL, parent)  # killed with the thread waiting for it
             quiet = os.open(os.devnull, os.O_WRONLY)  # slycot may write on 1 and 2 itself
