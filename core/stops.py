@@ -88,20 +88,37 @@ def exit_status(exc) -> int:
 
 
 @contextlib.contextmanager
-def held_over_fork():
-    """Hold the stop signals (and Ctrl-C) for the block, a fork: one arriving in the middle would be
-    raised inside the interpreter's fork hooks, where it is ignored and lost. Once the block ends it
-    is raised in the parent as anywhere else; a child unblocks them itself (``release_in_child``)."""
-    held = signal.pthread_sigmask(signal.SIG_BLOCK, HELD)
+def held():
+    """Hold the stop signals (and Ctrl-C) for the block, where one would be lost: a fork (raised
+    inside the interpreter's fork hooks, it is ignored), or the import of a library that catches
+    every exception of its own imports (trimesh). A signal that comes is recorded, and acted on
+    as its own handler would once the block has ended; a child forked inside the block takes the
+    signals' default actions again (``release_in_child``). Outside the main thread the block runs
+    as it is."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending = []
+    previous = {sig: signal.signal(sig, lambda signum, frame: pending.append(signum)) for sig in HELD}
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if pending:
+        signum = pending[0]
+        handler = previous[signum]
+        if callable(handler):
+            handler(signum, None)  # a stop's Stopped, Ctrl-C's KeyboardInterrupt
+        elif handler == signal.SIG_DFL:
+            signal.raise_signal(signum)
 
 
 def release_in_child() -> None:
-    """In a child forked under ``held_over_fork``: take the stop signals again."""
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, HELD)
+    """In a child forked inside ``held``: the signals' default actions (the parent's recording
+    handlers are copied into the child, and would keep a stop from ending it)."""
+    for sig in HELD:
+        signal.signal(sig, signal.SIG_DFL)
 
 
-HELD = {*STOP_SIGNALS, signal.SIGINT}
+HELD = (*STOP_SIGNALS, signal.SIGINT)

@@ -166,7 +166,7 @@ def _in_child(settings: HinfSettings, time_limit: float):
     ("error", one line), or ("timeout", None)."""
     parent = os.getpid()
     read_end, write_end = os.pipe()
-    with stops.held_over_fork():  # a stop arriving mid-fork is raised after it, in the parent
+    with stops.held():  # a stop arriving mid-fork is raised after it, in the parent
         pid = os.fork()
     if pid == 0:  # the child: never returns
         status = 0

@@ -45,8 +45,8 @@ def serve(device, announce=None, duration: float | None = None) -> int | None:
 
 def _child(make, conn, parent_pid: int, duration) -> None:
     orphans.exit_with_parent(parent_pid)  # no emulator outlives the process that started it
+    stops.release_in_child()  # the parent held the stop signals while it forked
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: it stops the child itself
-    stops.release_in_child()  # held by the parent while it forked
     try:
         try:
             device = make()
@@ -82,7 +82,7 @@ class DeviceProcess:
         here, there = ctx.Pipe(duplex=False)
         self.process = ctx.Process(target=_child, args=(make, there, os.getpid(), duration),
                                    name="armlaws-device", daemon=True)  # ended at the parent's exit too
-        with stops.held_over_fork():  # a stop arriving mid-fork is raised after it, here
+        with stops.held():  # a stop arriving mid-fork is raised after it, here
             self.process.start()
         there.close()
         if not here.poll(START_TIMEOUT):

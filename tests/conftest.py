@@ -22,7 +22,7 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "reproduced" in getattr(item, "fixturenames", ()):
             item.add_marker(pytest.mark.xdist_group("reproduced"))
-        elif item.path.name in WALL_CLOCK:
+        elif item.path.name in WALL_CLOCK or "06_device" in item.name:  # the device notebook runs a twin too
             item.add_marker(pytest.mark.xdist_group("wall-clock"))
 
 

@@ -26,6 +26,7 @@ import numpy as np
 import pinocchio as pin
 from lxml import etree
 
+from armlaws.core import stops
 from armlaws.core.caps import ENVIRONMENT, check_memory, limit
 from armlaws.core.errors import ConfigError, URDFError
 from armlaws.core.io.input_file import InputFileError, check_input, check_name, read_input
@@ -298,7 +299,10 @@ def check_urdf(path) -> yourdfpy.URDF:  # noqa: F821 (yourdfpy imported lazily)
         valid URDF, or a link moved by a joint has no inertial, a
         non-positive mass, or an inertia that is not positive definite.
     """
-    import yourdfpy  # yourdfpy loads trimesh (about 0.5 s): only when a URDF is checked
+    # trimesh (which yourdfpy loads) catches every exception of its own optional imports, a Ctrl-C
+    # or a stop signal included: they wait until it is loaded
+    with stops.held():
+        import yourdfpy  # yourdfpy loads trimesh (about 0.5 s): only when a URDF is checked
 
     root = read_urdf(path)
     path = Path(path)

@@ -74,5 +74,5 @@ def test_hostile_option_values_on_the_twin(tmp_path_factory, option, value):
 def test_a_signal_at_each_stage_of_a_run(tmp_path, stage, delay, sig):
     out = tmp_path / "out"
     code, err, children = _run(["--law", "pd", "--amplitude", "0.05", "--duration", "3"], out, delay, sig)
-    assert code in (128 + sig, 0), (stage, code, err)
+    assert code == 128 + sig, (stage, code, err)
     _check(code, err, children, out)
