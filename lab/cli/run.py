@@ -135,7 +135,8 @@ def refuse_what_a_device_cannot_do(given: dict) -> None:
 
 def run(args) -> int:
     exp = simulate_command.experiment_of(args)
-    refuse_what_a_device_cannot_do(simulate_command.given_data(args))
+    given_all = simulate_command.given_data(args)  # what the options and --config set (read once)
+    refuse_what_a_device_cannot_do(given_all)
     # the twin's physics step is the experiment's, as simulate's is
     twin_settings = dataclasses.replace(device_settings(args, TwinSettings, "twin"), physics_dt=exp.loop.physics_dt)
     sup_settings = device_settings(args, SupervisorSettings, "supervisor")
@@ -163,7 +164,7 @@ def run(args) -> int:
     probe = kind_of_device.probe(request)
     # the command kind is simulate's --command ([sensing] interface) when it is given (option or
     # file), else the device's first (torque on a twin and a bridge, position on the MK4)
-    given = simulate_command.given_data(args).get("sensing", {})
+    given = given_all.get("sensing", {})
     kind = exp.sensing.interface if "interface" in given else probe.kinds[0]
     probe.check_serves(kind, period)
     exp = dataclasses.replace(exp, sensing=dataclasses.replace(exp.sensing, interface=kind))
