@@ -86,7 +86,7 @@ class LoopbackDevice(Device):
 
     def write(self, command: Command) -> None:
         code = command_kind(command.kind).wire_code
-        self._send(protocol.COMMAND, protocol.command_payload(code, command.values))  # checked: a host's
+        self._send(protocol.COMMAND, protocol.command_payload(code, command.values))  # checked, as a host packs it
 
     def enable(self, period: float) -> None:
         sample = self._send(protocol.ENABLE, protocol.enable_payload(period))

@@ -58,9 +58,8 @@ def _child(make, conn, parent_pid: int, duration) -> None:
             return
         serve(device, lambda port: conn.send(("port", port)), duration)
     except (KeyboardInterrupt, stops.Stopped, BrokenPipeError):
-        # a Ctrl-C tripped in the parent just before the fork is raised here too (the child inherits
-        # the interpreter's pending signal), and a parent that left closes the pipe: the parent
-        # reports its own stop; the child ends without a word
+        # a stop that reaches the child before serve() takes the signals, or a parent that left (its
+        # pipe closed): the parent reports its own stop; the child ends without a word
         pass
 
 
