@@ -90,8 +90,9 @@ def exit_status(exc) -> int:
 @contextlib.contextmanager
 def held():
     """Hold the stop signals (and Ctrl-C) for the block, where one would be lost: a fork (raised
-    inside the interpreter's fork hooks, it is ignored), or the import of a library that catches
-    every exception of its own imports (trimesh). A signal that comes is recorded, and acted on
+    inside the interpreter's fork hooks, it is ignored), a garbage collection (raised inside a
+    finalizer, it is ignored), or the import of a library that catches every exception of its own
+    imports (trimesh). A signal that comes is recorded, and acted on
     as its own handler would once the block has ended; a child forked inside the block takes the
     signals' default actions again (``release_in_child``). Outside the main thread the block runs
     as it is."""

@@ -25,6 +25,7 @@ import os
 import select
 import time
 
+from armlaws.core import stops
 from armlaws.core.io.atomic import open_log
 from armlaws.emu.pseudo_terminal import open_pair
 from armlaws.hw.realtime import collector_paused, raise_priority, wire_time
@@ -129,7 +130,10 @@ class EmulatedPort:
                     wake = self.next_wake(now)
                     release = self.outbox[0][0] if self.outbox else wake
                     if self.idle() and now - collected > IDLE_COLLECT:
-                        gc.collect()  # what was made since the freeze, while no run waits on it
+                        # what was made since the freeze, while no run waits on it; a stop signal
+                        # landing in a finalizer the collection runs would be ignored and lost there
+                        with stops.held():
+                            gc.collect()
                         collected = now
                     self._wait(min(wake, release), self.spin if release <= wake else 0.0)
         finally:
