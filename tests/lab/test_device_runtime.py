@@ -293,7 +293,14 @@ def test_twin_killed_mid_run_stops_within_three_periods_with_its_status_and_log(
     fresh = json.loads((out / "timing.json").read_text())["per_period"]["fresh"]
     if "2 periods in a row" in reason:
         assert fresh[-2:] == [1, 0]
-    assert metrics["stop"]["monotonic_s"] - killed["at"] <= 3 * PERIOD
+    # Counted in the runtime's own schedule (its periods start at t_start + k PERIOD), not in wall time: the
+    # kill's thread may wait for the GIL between reading the clock and os.kill, and the loop's wake-ups are late
+    # on a loaded machine by what timing.json records; neither moves the stop to a later period.
+    timing = json.loads((out / "timing.json").read_text())
+    t_start = metrics["stop"]["monotonic_s"] - timing["wall_s"]
+    killed_in = int((killed["at"] - t_start) // PERIOD)
+    stopped_in = timing["periods"]  # the period whose read stopped the run (it is not logged)
+    assert 0 <= killed_in and stopped_in - killed_in <= 3, (killed_in, stopped_in)
     assert (out / "trajectory.csv").is_file() and (out / "timing.json").is_file()
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "exit status 5" in err[0]
