@@ -15,7 +15,10 @@ monotonic clock. ``EmulatedPort`` is what they share:
   when the scheduler's timer fires; the garbage collector is frozen and disabled while it serves (a
   full collection takes tens of milliseconds, longer than a watchdog's 3 periods), and collects
   what was made since once a second while ``idle()``;
-- the log (one line per event, flushed as written) and ``close()``.
+- the log (one line per event, flushed as written) and ``close()``. A log that cannot be written
+  (a full disk) is closed and the device goes on without it: its safety (the watchdog, outputs off)
+  never waits on a file. One line on stderr says so, ``log_error`` keeps it, and ``serve`` in
+  ``armlaws.emu.process`` ends with exit status 2 for it.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from __future__ import annotations
 import gc
 import os
 import select
+import sys
 import time
 
 from armlaws.core import stops
@@ -49,10 +53,13 @@ class EmulatedPort:
     """
 
     idle_wake = 0.01  # [s] the longest wait when nothing is due
+    label = "device"  # what its messages call it
 
     def __init__(self, baud: float, log=None, spin: float = 2e-4, priority: int = 0):
         self.baud, self.spin, self.priority = baud, float(spin), int(priority)
         self._log = open_log(log) if log is not None else None  # lives with the device
+        self.log_path = None if log is None else str(log)
+        self.log_error = None  # the line saying the log could not be written, once it could not
         self.master, self._slave, self.port = open_pair()
         self.outbox = []  # (release time [s], bytes), in release order
         self.line_out = 0.0  # [s] when the outgoing line is free
@@ -89,7 +96,21 @@ class EmulatedPort:
 
     def log(self, text: str) -> None:
         if self._log is not None:
-            self._log.write(f"{self.now():10.4f} s  {text}\n")
+            try:
+                self._log.write(f"{self.now():10.4f} s  {text}\n")
+            except OSError as exc:
+                self._drop_log(exc)
+
+    def _drop_log(self, exc: OSError) -> None:
+        """Close a log that cannot be written and go on without it (module docstring)."""
+        log, self._log = self._log, None
+        try:
+            log.close()
+        except OSError:
+            pass
+        self.log_error = (f"the {self.label}'s log {self.log_path!r} cannot be written "
+                          f"({exc.strerror or exc}): it ends there, the {self.label} goes on without it")
+        print(f"armlaws: {self.log_error}", file=sys.stderr, flush=True)
 
     # -- the line out ------------------------------------------------------------------------
 
@@ -173,5 +194,8 @@ class EmulatedPort:
                 pass
         self.master = self._slave = -1
         if self._log is not None:
-            self._log.close()
+            try:
+                self._log.close()
+            except OSError as exc:  # its last line's flush
+                self._drop_log(exc)
             self._log = None

@@ -31,6 +31,8 @@ class MK4Emulator(EmulatedPort):
     log : str or Path, optional
     """
 
+    label = "ED-MK4 emulator"
+
     def __init__(self, start=None, speed: float = 2000.0, baud: int = BAUD, log=None):
         self.position = {m: float((start or {}).get(m, 0)) for m in MOTOR_LETTERS}
         self.target = dict(self.position)

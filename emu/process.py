@@ -16,7 +16,7 @@ import multiprocessing
 import os
 import signal
 
-from armlaws.core import orphans, stops
+from armlaws.core import exits, orphans, stops
 from armlaws.core.errors import ArmlawsError, ConfigError
 from armlaws.hw.device import DeviceError
 
@@ -26,8 +26,9 @@ START_TIMEOUT = 60.0  # [s] for a child to build its device and open its port
 def serve(device, announce=None, duration: float | None = None) -> int | None:
     """Serve ``device`` (``banner()``, ``log()``, ``port``, ``serve(duration)``, ``close()``) until
     ``duration`` [s], SIGTERM, SIGHUP or Ctrl-C; ``announce(port)`` first. Returns None when the
-    duration ended it, else the stop's exit status (``armlaws.core.exits``); the device is closed
-    (its outputs off, its log ended) either way."""
+    duration ended it, else the stop's exit status (``armlaws.core.exits``), or 2 (``BAD_INPUT``)
+    when its log could not be written (``log_error``: the device served on without it); the device
+    is closed (its outputs off, its log ended) either way."""
     device.log(device.banner())
     status = None
     try:
@@ -40,6 +41,8 @@ def serve(device, announce=None, duration: float | None = None) -> int | None:
         device.log(f"stopped by {exc if isinstance(exc, stops.Stopped) else 'Ctrl-C (SIGINT)'}")
     finally:
         device.close()
+    if status is None and getattr(device, "log_error", None) is not None:
+        return exits.BAD_INPUT
     return status
 
 
@@ -57,6 +60,8 @@ def _child(make, conn, parent_pid: int, duration) -> None:
             conn.send(("error", f"{type(exc).__name__}: {exc}"))
             return
         serve(device, lambda port: conn.send(("port", port)), duration)
+        if getattr(device, "log_error", None) is not None:
+            raise SystemExit(exits.BAD_INPUT)  # the child's exit code: its parent learns it from stop()
     except (KeyboardInterrupt, stops.Stopped, BrokenPipeError):
         # a stop that reaches the child before serve() takes the signals, or a parent that left (its
         # pipe closed): the parent reports its own stop; the child ends without a word

@@ -100,6 +100,8 @@ class Twin(EmulatedPort):
         the arm's own servo: ``armlaws.sim.actuators.position_servo``).
     """
 
+    label = "twin"
+
     def __init__(self, plant, q0, calibration: Calibration, settings: TwinSettings = TwinSettings(), log=None,
                  kind: str = "torque"):
         super().__init__(settings.baud, log, priority=settings.priority)

@@ -144,7 +144,8 @@ class DeviceKind:
 
     ``open(request) -> (device, stop, record)``: the device for ``request`` (its ``port``,
     ``joint_names``, ``bridge_kinds`` and what an emulator needs), unconnected; ``stop()`` ends
-    what opening it started (a child process), and ``record`` is what the run's ``metrics.json``
+    what opening it started (a child process) and returns its exit status (None when it started
+    none; 2 when an emulator could not write its log), and ``record`` is what the run's ``metrics.json``
     says of it. ``probe(request)`` is the same device before anything is started, for the
     checks made before a run (its command kinds, its shortest period).
     """

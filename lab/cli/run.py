@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from armlaws.core import exits
 from armlaws.core.errors import ConfigError
 from armlaws.core.io.atomic import make_folder
 from armlaws.ctrl.commands.registry import COMMAND_KINDS
@@ -181,7 +182,7 @@ def run(args) -> int:
         prepare_file(args.html)
     make_folder(out)
     with folder_lock(out, print, owner="run"):  # one run at a time in a folder, as one sweep
-        stop, record = (lambda: None), {}
+        stop, record, stopped = (lambda: None), {}, None
         try:
             device, stop, record = kind_of_device.open(request)
             if args.home:
@@ -196,7 +197,7 @@ def run(args) -> int:
             result = runtime.run(device, stack, reference, exp.duration, period, supervisor, calibration,
                                  kind=kind, settings=rt_settings, joint_names=robot.joint_names)
         finally:
-            stop()
+            stopped = stop()  # an emulator's exit status: 2 when it could not write its log (it said so)
         info = {"name": device.name, "command": kind, "estimator": stack.estimator.describe(),
                 "calibration": calibration.describe(), **record}
         res = device_result(exp, robot, stack, reference, result, info)
@@ -210,4 +211,6 @@ def run(args) -> int:
         if result.status != runtime.EXIT_DONE:
             print(f"armlaws run: stopped: {result.reason} (exit status {result.status}: "
                   f"{runtime.EXIT_STATUSES[result.status]})", file=sys.stderr)
+        elif stopped == exits.BAD_INPUT:  # the run's files are complete; the emulator's log is not
+            return exits.BAD_INPUT
         return result.status

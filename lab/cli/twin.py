@@ -69,6 +69,8 @@ def run(args) -> int:
                                                "commands); Ctrl-C to stop", flush=True), args.seconds)
     if status is None:
         return 0
-    print(f"armlaws twin: stopped by {exits.MEANINGS[status]}; its outputs are off and its log complete",
-          file=sys.stderr)
+    if status == exits.BAD_INPUT:  # its log could not be written; it said so in one line and served on
+        return status
+    log = "its log complete" if twin.log_error is None else "its log cut short (the line above)"
+    print(f"armlaws twin: stopped by {exits.MEANINGS[status]}; its outputs are off and {log}", file=sys.stderr)
     return status

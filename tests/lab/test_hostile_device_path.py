@@ -3,6 +3,10 @@ the public API's argument types, the twin as a command, and the device path's op
 
 from __future__ import annotations
 
+import errno
+import json
+import os
+
 import numpy as np
 import pytest
 from helpers import cli, one_error
@@ -157,3 +161,41 @@ def test_the_physics_step_of_simulate_is_the_twins(tmp_path):
     assert main(["run", "--device", "twin", "--physics-dt", "0.0005", "--law", "pd", "--amplitude", "0.1",
                  "--duration", "0.1", "--out", str(out)]) == 0
     assert "physics step 0.5 ms" in (out / "twin.log").read_text()
+
+
+class _FillsUp:
+    """A log whose disk is full after its first ``lines`` lines (ENOSPC on the next write)."""
+
+    def __init__(self, file, lines: int):
+        self.file, self.left = file, lines
+
+    def write(self, text):
+        if self.left == 0:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        self.left -= 1
+        return self.file.write(text)
+
+    def close(self):
+        self.file.close()
+
+
+@pytest.mark.xdist_group("wall-clock")  # a twin keeping time on a pty
+def test_a_full_disk_under_the_twin_log_keeps_the_run_and_its_files_and_exits_2(capfd, tmp_path, monkeypatch):
+    # the twin's child is forked from this process: it opens its log through the patched opener
+    from armlaws.emu import emulated_port
+
+    real = emulated_port.open_log
+    monkeypatch.setattr(emulated_port, "open_log", lambda path: _FillsUp(real(path), 1))
+    out = tmp_path / "out"
+    code, stdout, err = cli(capfd, "run", "--device", "twin", "--law", "pd", "--amplitude", "0.3", "--duration",
+                            "0.5", "--out", str(out))
+    assert code == 2, err
+    assert "Traceback" not in err
+    lines = [line for line in err.strip().splitlines() if "log" in line]
+    assert len(lines) == 1 and "twin's log" in lines[0] and "No space left on device" in lines[0], err
+    assert "goes on without it" in lines[0]
+    # the run itself completed, and its files are whole
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["stop"]["status"] == 0
+    assert (out / "trajectory.csv").read_text().count("\n") == 1 + 101  # its header, t = 0 .. 0.5 s at 5 ms
+    assert len((out / "twin.log").read_text().splitlines()) == 1  # the banner, then the disk was full
