@@ -89,18 +89,22 @@ class DeviceProcess:
         with stops.held():  # a stop arriving mid-fork is raised after it, here
             self.process.start()
         there.close()
-        if not here.poll(START_TIMEOUT):
-            self.stop()
-            raise DeviceError(f"the emulated device did not open its port within {START_TIMEOUT:g} s")
         try:
-            what, value = here.recv()
-        except EOFError:
+            if not here.poll(START_TIMEOUT):
+                raise DeviceError(f"the emulated device did not open its port within {START_TIMEOUT:g} s")
+            try:
+                what, value = here.recv()
+            except EOFError:
+                self.process.join(1.0)
+                raise DeviceError("the emulated device ended before opening its port "
+                                  f"(exit status {self.process.exitcode})") from None
+            if what == "error":
+                raise ConfigError(f"{name}: {value}")
+        except BaseException:  # its refusal, or a stop (SIGTERM, Ctrl-C) while it starts: no child is left
             self.stop()
-            raise DeviceError("the emulated device ended before opening its port "
-                              f"(exit status {self.process.exitcode})") from None
-        if what == "error":
-            self.stop()
-            raise ConfigError(f"{name}: {value}")
+            raise
+        finally:
+            here.close()
         self.port = value
         self.pid = self.process.pid
 
