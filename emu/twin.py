@@ -8,7 +8,8 @@ would a microcontroller bridge on ``/dev/ttyUSB0``. Behind the protocol runs the
 plant (``armlaws.sim.perturbations.build_plant``: joint stops, optional DC motors from the
 robot's parameter file, every plant perturbation) integrated by semi-implicit Euler in real time
 on the monotonic clock, in steps of at most ``physics_dt`` (an event, a request or a command
-taking effect, ends a step early, so a sample is the state at the instant the request arrived);
+taking effect, or the position servo's reading, ends a step early, so a sample is the state at
+the instant the request arrived and the servo reads on its own clock, as in ``simulate``);
 positions leave it as encoder counts (``armlaws.hw.calibration``).
 
 What a real line and a real bridge add is settable: a transport delay each way and a random
@@ -124,6 +125,8 @@ class Twin(EmulatedPort):
                              dropped_out=0, corrupted_out=0, refused=0, watchdog=0)
         self.t = 0.0
         plant.reset()
+        # the plant's hooks that sample on a clock of their own (the position servo): a step ends at their instants
+        self._samplers = [p for p in plant.perturbations if hasattr(p, "next_sample")]
         if plant.stops is not None:
             plant.stops.check_start(self.q)
         self.lower = plant.stops.lower if plant.stops is not None and plant.stops.enforce else None
@@ -142,6 +145,10 @@ class Twin(EmulatedPort):
         held = not self.driving and self.settings.brake
         while t_end - self.t > 1e-9:  # a step shorter than 1 ns is none (and could not advance t)
             h = min(dt, t_end - self.t)
+            for sampler in self._samplers:  # its reading lands at a step's start, on time as in simulate
+                due = sampler.next_sample()
+                if due is not None and self.t + 1e-9 < due < self.t + h:
+                    h = due - self.t
             if held:
                 v[:] = 0.0
             else:

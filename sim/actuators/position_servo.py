@@ -63,6 +63,13 @@ class PositionServo(Actuator):
     def armature(self) -> np.ndarray:
         return self.motors.armature() if self.motors is not None else np.zeros_like(self.kp)
 
+    def next_sample(self):
+        """[s] when it next reads its encoders and sets its torque (None before its first reading). It
+        reads at the first physics step that starts at or after it: a plant stepped at uneven instants
+        (the twin on the wall clock, ``armlaws.emu.twin``) ends a step there, as a simulation's steps,
+        a whole number per servo period, do by construction."""
+        return self._next
+
     def read(self, q) -> np.ndarray:
         """The servo's position reading [rad]: q rounded to its counts (the encoder model's)."""
         return quantize(q, self.counts_per_rad)

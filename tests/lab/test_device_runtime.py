@@ -228,16 +228,30 @@ def test_an_outer_law_through_position_set_points_follows_simulate_with_the_same
         assert abs(ours[joint]["overshoot_pct"] - same[joint]["overshoot_pct"]) < 1.0, joint  # [pp]
 
 
-def test_an_outer_law_through_position_set_points_runs_on_the_twin(tmp_path):
+def test_an_outer_law_through_position_set_points_on_the_twin_follows_simulate_with_its_delay(tmp_path):
+    """``armlaws run --device twin --command position --law pd`` (the twin on a pty, in wall-clock
+    time) against ``simulate --command position`` with the same sensing and the delay the twin
+    measured: each step figure within 5 %, each overshoot within 1 pp. (At 0.1 rad the wrist pitch's
+    overshoot is one count and its 0-100 % rise time flips with it, 0.18 or 1.1 s; at 0.15 rad the
+    elbow's peak speed, 3.0 rad/s, meets the supervisor's limit.)"""
     out = tmp_path / "out"
-    argv = ["--law", "pd", "--kp", "1", "--kd", "0", "--amplitude", "0.1", "--duration", "2", "--linearize-at",
+    argv = ["--law", "pd", "--kp", "1", "--kd", "0", "--amplitude", "0.12", "--duration", "3", "--linearize-at",
             "control", "--command", "position", "--joint-limits", "enforce", "--collisions", "off"]
     assert main(["run", "--device", "twin", *argv, "--out", str(out)]) == 0
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["device"]["command"] == "position" and metrics["law"] == "pd"
-    q = Trajectory.from_csv(out / "trajectory.csv").q
-    # every joint settled (at 1.1-1.3 s in simulate): within 10 % of the step at the end
-    assert np.all(np.abs(q[-1] - q[0] - 0.1) < 0.01), q[-1] - q[0]
+    exp = replace(experiment(duration=3.0, law="pd"), amplitude=0.12, law_params={"kp": 1.0, "kd": 0.0})
+    exp = replace(exp, sensing=replace(exp.sensing, interface="position"))
+    robot = load_robot()
+    reference = build_reference(exp, robot)
+    ours = joint_metrics(Trajectory.from_csv(out / "trajectory.csv"), reference, robot.limits.effort)
+    delay = delays_of_log(out / "twin.log")["p50"] * 1e-6  # [s] from a sample to its set-point acting
+    cal = Calibration.of_robot(robot)
+    same = figures_through(simulate_experiment(as_sensed(exp, cal, delay=delay, physics_dt=1e-4)), cal)
+    for joint in ours:
+        for key in ("rise_time_0_100_s", "peak_time_s", "settling_time_5pct_s"):
+            assert ours[joint][key] == pytest.approx(same[joint][key], rel=0.05), (joint, key)
+        assert abs(ours[joint]["overshoot_pct"] - same[joint]["overshoot_pct"]) < 1.0, joint  # [pp]
 
 
 def test_one_percent_corrupted_frames_are_counted_and_the_run_goes_on(tmp_path):
