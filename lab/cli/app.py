@@ -57,6 +57,20 @@ def _report_plugins(module) -> None:
             print(f"armlaws: warning: {message}", file=sys.stderr)
 
 
+def _claim(args, command: str):
+    """The output folder of a command that writes one (it has ``--overwrite``:
+    ``options.add_out``), refused before the command runs when it holds another run's files
+    (``armlaws.lab.outputs.claim_folder``); None for the others, and for a run that writes nothing
+    (its module's ``writes_out(args)`` is false, e.g. ``run --dry-run``)."""
+    if getattr(args, "overwrite", None) is None or not getattr(args.module, "writes_out", lambda a: True)(args):
+        return None
+    # loaded by name, as the commands' modules (which load it too): `armlaws --help` stays light
+    outputs = importlib.import_module("armlaws.lab.outputs")
+    claim = outputs.claim_folder(args.out, command, args.argv, args.overwrite, getattr(args, "resume", None))
+    args.claim = claim
+    return claim
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     command = argv[0] if argv and argv[0] in CLI_COMMANDS else ""
@@ -75,7 +89,14 @@ def main(argv=None) -> int:
             # need numpy, which `armlaws --help` must not load: the module is loaded by name once a
             # command runs, as the registries load their entries.
             importlib.import_module("armlaws.core.environment").check()
-            return args.run(args)
+            claim = _claim(args, command)
+            status = None
+            try:
+                status = args.run(args)
+                return status
+            finally:
+                if claim is not None:  # the run's files recorded, the earlier run's left over removed
+                    claim.finish(status)
     except ArmlawsError as exc:
         print(f"{who}: error: {exc}", file=sys.stderr)
         return getattr(exc, "exit_status", EXIT_BAD_INPUT)

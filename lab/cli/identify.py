@@ -38,7 +38,7 @@ from armlaws.sim.actuators.build import actuator
 def add_arguments(p) -> None:
     p.add_argument("log", nargs="?", default=None, metavar="LOG",
                    help="a run folder (armlaws simulate --out) or its trajectory.csv")
-    p.add_argument("--out", default="identified", help="output folder (default ./identified)")
+    options.add_out(p, "identified")
     p.add_argument("--robot", default=None, metavar="URDF|NAME", help="the arm of the log (default the ED7220C)")
     p.add_argument("--lock", default=None, metavar="JOINT,...", type=comma_names,
                    help="joints locked in the model (default: as simulate)")

@@ -48,6 +48,18 @@ class Option:
     repeat: bool = False
 
 
+def add_out(p, default: str | None = None, what: str = "output folder") -> None:
+    """``--out`` and ``--overwrite`` of a command that writes a folder (``armlaws.lab.outputs
+    .claim_folder``: a folder holding another run's files is refused without ``--overwrite``)."""
+    if default is None:
+        p.add_argument("--out", required=True, help=what)
+    else:
+        p.add_argument("--out", default=default, help=f"{what} (default ./{default})")
+    p.add_argument("--overwrite", action="store_true",
+                   help="write into --out although it holds another run's files: those this run does not "
+                        "rewrite are removed when it ends (only files armlaws wrote; others stay)")
+
+
 def unit_text(meta) -> str:
     unit = meta.get("unit", "")
     return f" [{unit}]" if unit and unit != "1" else ""

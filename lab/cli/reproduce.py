@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from armlaws.core import stops
+from armlaws.lab.cli import options
 from armlaws.lab.outputs import prepare_folder
 from armlaws.lab.studies.reproduce import reproduce
 
@@ -19,4 +20,4 @@ def run(args) -> int:
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--out", default="results", help="output folder (default ./results)")
+    options.add_out(p, "results")

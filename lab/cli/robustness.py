@@ -21,6 +21,7 @@ from armlaws.core.parsers import comma_names
 from armlaws.core.threads import check_threads
 from armlaws.ctrl.laws import LAWS as KNOWN
 from armlaws.lab.batch import batch_size
+from armlaws.lab.cli import options
 from armlaws.lab.outputs import prepare_folder
 from armlaws.lab.studies.robustness import (
     COLUMNS,
@@ -37,7 +38,7 @@ from armlaws.viz.tables import markdown, write_csv
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--out", default="robustness", help="output folder (default ./robustness)")
+    options.add_out(p, "robustness")
     p.add_argument("--duration", type=float, default=None, help="simulated time [s] (default 6)")
     # both lists read from the registries (laws; perturbations and actuators: their scenarios)
     p.add_argument("--laws", default=None, metavar="LAW,...",

@@ -133,6 +133,11 @@ def refuse_what_a_device_cannot_do(given: dict) -> None:
                           "checks no contacts (drop them, or --collisions off)")
 
 
+def writes_out(args) -> bool:
+    """``--dry-run`` writes nothing into ``--out`` (its folder is not claimed)."""
+    return not args.dry_run
+
+
 def run(args) -> int:
     exp = simulate_command.experiment_of(args)
     given_all = simulate_command.given_data(args)  # what the options and --config set (read once)

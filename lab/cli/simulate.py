@@ -62,7 +62,7 @@ def add_arguments(p) -> None:
     p.epilog = _epilog()
     p.add_argument("--config", default=None, metavar="EXP.toml",
                    help="experiment file (TOML, see docs/guide/physical-arm.md); command-line options override it")
-    p.add_argument("--out", default="out", help="output folder (default ./out)")
+    options.add_out(p, "out")
     opts = options.add_settings(p.add_argument_group("experiment"), Experiment)
     opts += options.add_settings(p.add_argument_group("loop"), LoopSettings, ("loop",))
     plant = p.add_argument_group("plant (armlaws.sim.plant_choice) and its perturbations (all off by default)")

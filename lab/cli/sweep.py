@@ -7,6 +7,7 @@ import sys
 from armlaws.core import stops
 from armlaws.core.threads import check_threads
 from armlaws.lab.batch import batch_size, default_threads
+from armlaws.lab.cli import options
 from armlaws.lab.folder_lock import folder_lock
 from armlaws.lab.outputs import prepare_folder
 from armlaws.lab.sweep import batched
@@ -34,6 +35,12 @@ def run(args) -> int:
                                                      f"{threads} thread{'s' if threads != 1 else ''} per batch")
     print(f"sweep {spec.name!r}: {len(points)} points over {', '.join(spec.axes) or 'no axis'}, "
           f"on {where}; {how}")
+    claim = getattr(args, "claim", None)
+    if claim is not None and args.overwrite and not args.resume:
+        # now, not when the sweep ends: the earlier records would be read as finished points
+        removed = claim.clear()
+        if removed:
+            print(f"--overwrite: removed the {len(removed)} files of the earlier run in {out}")
     points_folder(out)
     try:
         # The lock before the executor: a busy folder is refused before any worker starts.
@@ -66,7 +73,7 @@ def run(args) -> int:
 
 def add_arguments(p) -> None:
     p.add_argument("spec", help="sweep spec (TOML): [base], [grid], [random]; see lab/sweep/spec.py")
-    p.add_argument("--out", required=True, help="output folder")
+    options.add_out(p)
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="worker processes (default: one per CPU)")
     p.add_argument("--dask", default=None, metavar="tcp://HOST:PORT|local",
