@@ -23,6 +23,7 @@ its new ``metrics.json``.
 from __future__ import annotations
 
 import errno
+import fnmatch
 import json
 import os
 import shutil
@@ -142,7 +143,7 @@ LOCKS = ("sweep.lock", "run.lock")  # armlaws.lab.folder_lock: removed when thei
 # and run's files, identify's, a sweep's (its two folders are its own), reproduce's and robustness's.
 KNOWN = ("trajectory.csv", "metrics.json", "response.png", "timing.json", "twin.log",
          "parameters.toml", "identification.json", "excitation.toml", "identification.md",
-         "identification.png", "table.csv", "table.parquet", "points", "plots", "table3.md",
+         "identification.png", "table.csv", "table.parquet", "points/*.json", "plots/*.png", "table3.md",
          "summary.md", "summary.json", "robustness.md", "robustness.csv")
 
 
@@ -177,7 +178,7 @@ def _manifest(folder: Path) -> dict | None:
 def previous_files(folder: Path) -> tuple:
     """(the command that wrote ``folder``, or None if unknown; the relative names of its files
     still there): those ``MANIFEST`` lists and the ``KNOWN`` names present (a sweep's ``points``
-    and ``plots``: every file in them)."""
+    records and ``plots``' figures)."""
     folder = Path(folder)
     if not folder.is_dir():
         return None, []
@@ -186,9 +187,7 @@ def previous_files(folder: Path) -> tuple:
     names = set()
     if manifest is not None:
         names |= {n for n in manifest["files"] if isinstance(n, str) and n in present}
-    for name in present:
-        if name.split(os.sep, 1)[0] in KNOWN:
-            names.add(name)
+    names |= {name for name in present if any(fnmatch.fnmatchcase(name, known) for known in KNOWN)}
     return (manifest or {}).get("command"), sorted(names)
 
 
@@ -235,13 +234,21 @@ class Claim:
 
     def finish(self, status) -> list:
         """After the command: if it wrote anything, remove the earlier run's files it did not
-        rewrite (``--overwrite``) and write ``MANIFEST``; returns the files recorded."""
+        rewrite (``--overwrite``) and write ``MANIFEST``; returns the files recorded. ``status``
+        None (the command raised: a full disk, a diverged run, a stop) writes no manifest, so
+        the command's own error stays its one line; its files are found by their ``KNOWN`` names."""
         written = sorted(name for name, sig in _signatures(self.path).items() if self.before.get(name) != sig)
         if not written and not self.cleared:
             return []  # refused or nothing written: the folder is as it was
         if self.overwrite:
             self.previous = [n for n in self.previous if n not in written]
-            self.clear()
+            try:
+                self.clear()
+            except OutputError:
+                if status is not None:
+                    raise
+        if status is None:
+            return written
         files = sorted(set(written) | set(self.previous))  # --resume keeps the earlier records
         record = {"command": self.command, "argv": list(self.argv), "armlaws_version": _package_version(),
                   "exit_status": status, "files": files}

@@ -93,10 +93,10 @@ def main(argv=None) -> int:
             status = None
             try:
                 status = args.run(args)
-                return status
             finally:
                 if claim is not None:  # the run's files recorded, the earlier run's left over removed
                     claim.finish(status)
+            return status
     except ArmlawsError as exc:
         print(f"{who}: error: {exc}", file=sys.stderr)
         return getattr(exc, "exit_status", EXIT_BAD_INPUT)

@@ -84,7 +84,8 @@ def test_a_link_to_a_folder_is_followed_once_and_written_there(tmp_path, capsys)
     (tmp_path / "link").symlink_to(target)
     code, _, err = _cli(capsys, "simulate", "--duration", "0.05", *QUIET, "--out", str(tmp_path / "link"))
     assert code == 0, err
-    assert sorted(p.name for p in target.iterdir()) == ["metrics.json", "response.png", "trajectory.csv"]
+    assert sorted(p.name for p in target.iterdir()) == ["armlaws-outputs.json", "metrics.json", "response.png",
+                                                        "trajectory.csv"]
     assert (tmp_path / "link").is_symlink()
 
 
