@@ -47,7 +47,7 @@ from armlaws.ctrl.friction_compensation import FrictionCompensation
 from armlaws.ctrl.laws import LAWS, check_params, law_class
 from armlaws.ctrl.laws import make as make_law
 from armlaws.ident import parameters_file
-from armlaws.lab import sensing
+from armlaws.lab import plausibility, sensing
 from armlaws.lab.sensing import SensingSettings
 from armlaws.sim import plant_choice
 from armlaws.sim.actuators.actuator import Actuator
@@ -143,6 +143,7 @@ class Experiment(Settings):
                                             "today's controller ([sensing], armlaws.lab.sensing)")
 
     def validate(self):
+        plausibility.check_period(self.duration, self.loop.control_period)
         check_samples(self.duration, self.loop.control_period)
         check_physics_steps(self.duration, self.loop.physics_dt)
         check_params(self.law, self.law_params)
@@ -272,6 +273,8 @@ class Prepared:
     plant: object  # armlaws.sim.plant.Plant
     q0: np.ndarray  # [rad], shape (nq,)
     q0_source: str
+    warnings: list = field(default_factory=list)  # armlaws.lab.plausibility: one line each
+    beyond_limits: set = field(default_factory=set)  # joints the reference takes beyond a limit
 
 
 def controller_stack(exp: Experiment, robot: Robot, reference, motors, laws: dict | None = None, sensor=None):
@@ -335,7 +338,8 @@ def prepare(exp: Experiment, plant=None, cache: dict | None = None) -> Prepared:
             collisions[ckey] = plant.monitors[0].collisions
     if plant.stops is not None:
         plant.stops.check_start(q0)
-    return Prepared(exp, robot, reference, controller, plant, q0, q0_source)
+    notes, beyond = plausibility.before_run(exp, robot, reference, q0, enforced=plant.stops is not None)
+    return Prepared(exp, robot, reference, controller, plant, q0, q0_source, notes, beyond)
 
 
 def run(exp: Experiment, plant=None) -> Result:
@@ -392,6 +396,8 @@ def result_of(prepared: Prepared, trajectory: Trajectory, wall: float, error) ->
         **({} if exp.sensing.is_default() else {"sensing": dataclasses.asdict(exp.sensing)}),
         "joints": joint_metrics(trajectory, reference, robot.limits.effort),
     }
+    metrics["warnings"] = prepared.warnings + plausibility.after_run(
+        exp, trajectory, metrics["joints"], prepared.beyond_limits, isinstance(reference, Step) and error is None)
     tool_path = tool_tracking.track(robot, trajectory, reference)
     metrics["tool"] = tool_tracking.metrics(tool_path)
     metrics["feedforward"], metrics["preview"] = exp.feedforward, exp.preview

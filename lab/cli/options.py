@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Boolean, Integer, Number, OneOf, Optional, PerJoint, Text, field_info
+from armlaws.lab.cli import units
 
 
 def floats(text: str):
@@ -80,12 +81,12 @@ def add_field(group, name: str, default, meta, path: tuple, *, default_none: boo
         kwargs["action"] = "store_true"
         kwargs.pop("metavar", None)
         kwargs["default"] = None if default_none else bool(default)
-    elif isinstance(inner, PerJoint):
-        kwargs["type"] = floats
+    elif isinstance(inner, PerJoint):  # a unit of units.UNITS takes a suffix: 30deg, 5ms
+        kwargs["type"] = units.parser_of(meta["unit"], per_joint=True) if meta.get("unit") in units.UNITS else floats
     elif isinstance(inner, Integer):
         kwargs["type"] = int
     elif isinstance(inner, Number):
-        kwargs["type"] = float
+        kwargs["type"] = units.parser_of(meta["unit"]) if meta.get("unit") in units.UNITS else float
     elif isinstance(inner, OneOf):
         if inner.registry is None:  # a fixed set: argparse refuses others as a usage error
             kwargs["choices"] = inner.choices
