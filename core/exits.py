@@ -14,6 +14,7 @@ COLLISION = 3
 LIMIT = 4
 DEVICE = 5
 DEADLINE = 6
+SWEEP_FAILED = 7
 HANGUP = 128 + signal.SIGHUP
 INTERRUPTED = 128 + signal.SIGINT
 TERMINATED = 128 + signal.SIGTERM
@@ -25,6 +26,8 @@ MEANINGS = {
     LIMIT: "the supervisor stopped the run: a joint-limit margin, velocity, estimator or command limit",
     DEVICE: "the device failed: its port closed, it stopped answering, or it reported a watchdog or fault",
     DEADLINE: "the supervisor stopped the run: too many missed deadlines",
+    SWEEP_FAILED: "a sweep ended with points failed or lost (its last line counts them; its records and table "
+                  "are written)",
     HANGUP: "SIGHUP",
     INTERRUPTED: "Ctrl-C (SIGINT)",
     TERMINATED: "SIGTERM",

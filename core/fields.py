@@ -21,6 +21,7 @@ The command line (``armlaws.lab.cli.options``) and the experiment-file reader
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 from dataclasses import MISSING
 
@@ -413,7 +414,14 @@ def check_keys(table: dict, allowed, where: str, source: str) -> None:
     for key in table:
         if key not in allowed:
             name = f"{where}.{key}" if where else key
-            raise ConfigError(f"{source}: unknown key {name!r}; expected one of {', '.join(sorted(allowed))}")
+            raise ConfigError(f"{source}: unknown key {name!r}{did_you_mean(key, allowed)}; expected one of "
+                              f"{', '.join(sorted(allowed))}")
+
+
+def did_you_mean(text, known) -> str:
+    """``" (did you mean 'q_pos'?)"`` for the closest of ``known`` to a misspelled ``text``, else ``""``."""
+    close = difflib.get_close_matches(str(text), [str(k) for k in known], n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def build(cls, table: dict, where: str, source: str, **fixed):

@@ -122,7 +122,9 @@ def run_and_write(args, exp) -> int:
     source = f" from {args.config}" if args.config else ""
     print(f"wrote {out}/trajectory.csv, metrics.json, response.png{source} "
           f"({result.metrics['real_time_factor'] or 0:.0f}x real time)")
-    for line in result.metrics["warnings"]:  # armlaws.lab.plausibility
+    # armlaws.lab.plausibility's lines (in metrics.json either way); a run that diverged or was
+    # stopped says so in its one line
+    for line in result.metrics["warnings"] if result.error is None else ():
         print(f"armlaws simulate: warning: {line}", file=sys.stderr)
     for line in result.events:  # the physical arm's first events: one line each
         print(f"armlaws simulate: {line}", file=sys.stderr)

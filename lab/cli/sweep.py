@@ -4,15 +4,17 @@ from __future__ import annotations
 
 import sys
 
-from armlaws.core import stops
+from armlaws.core import exits, stops
 from armlaws.core.threads import check_threads
 from armlaws.lab.batch import batch_size, default_threads
 from armlaws.lab.cli import options
 from armlaws.lab.folder_lock import folder_lock
 from armlaws.lab.outputs import prepare_folder
 from armlaws.lab.sweep import batched
+from armlaws.lab.sweep.bounds import Bounds, flags
 from armlaws.lab.sweep.executors import check_workers, open_executor
 from armlaws.lab.sweep.run import SUMMARY, finished, load_spec, points_folder, run_sweep
+from armlaws.lab.sweep.spec import check_points
 from armlaws.viz.sweep_plots import save_summary_plots
 
 
@@ -30,6 +32,8 @@ def run(args) -> int:
     batch = batch_size(args.batch)
     out = prepare_folder(args.out)
     points = spec.points()
+    check_points(points, args.spec)  # every point's keys, before anything is written or started
+    bounds = Bounds(**options.typed(args, args.options).get("bounds", {}))
     where = f"Dask ({args.dask})" if args.dask else f"{args.workers or 'all'} local processes"
     how = "one point per task" if batch is None else (f"{batched.tasks(points, batch, workers)[1]}, "
                                                      f"{threads} thread{'s' if threads != 1 else ''} per batch")
@@ -49,7 +53,8 @@ def run(args) -> int:
         with stops.stage("running the points"), folder_lock(out, print), \
                 open_executor(args.workers, args.dask) as executor:
             records = run_sweep(spec, out, executor, resume=args.resume, progress=_progress,
-                                notify=print, lock=False, batch=batch, threads=threads, workers=workers)
+                                notify=print, lock=False, batch=batch, threads=threads, workers=workers,
+                                bounds=bounds)
     except stops.Stopped as stop:
         kept = len(finished(out, points))
         print(f"armlaws sweep: stopped by {stop}: {kept} of {len(points)} points are "
@@ -62,12 +67,18 @@ def run(args) -> int:
     failed = [r for r in records if r["status"] in ("failed", "lost")]
     diverged = [r for r in records if r["status"] == "diverged"]
     stopped = [r for r in records if r["status"] == "stopped"]
+    flagged = sum(bool(flags(r, bounds)) for r in records)
     tables = "table.csv" + (", table.parquet" if (out / "table.parquet").is_file() else "")
     print(f"wrote {out}/{tables} and {len(plots)} plots in {out}/plots: "
           f"{len(records) - len(failed) - len(diverged) - len(stopped)} ok, {len(diverged)} diverged, "
-          + (f"{len(stopped)} stopped (--collisions stop), " if stopped else "") + f"{len(failed)} failed")
+          + (f"{len(stopped)} stopped (--collisions stop), " if stopped else "") + f"{len(failed)} failed; "
+          f"{flagged} flagged (the table's flags column)")
     for r in failed[:5]:
         print(f"  point {r['index']} failed: {r['error']}")
+    if failed:
+        print(f"armlaws sweep: {len(failed)} of {len(records)} points failed (exit status {exits.SWEEP_FAILED}; "
+              f"their errors are in {out / 'table.csv'})", file=sys.stderr)
+        return exits.SWEEP_FAILED
     return 0
 
 
@@ -86,3 +97,5 @@ def add_arguments(p) -> None:
                         "shared among the workers)")
     p.add_argument("--resume", action="store_true",
                    help="keep the points already finished in --out and run the rest")
+    p.set_defaults(options=options.add_settings(p.add_argument_group("plausibility bounds (the table's flags)"),
+                                                Bounds, ("bounds",)))

@@ -31,7 +31,8 @@ from armlaws.lab import numeric_warnings
 from armlaws.lab.experiment import run
 from armlaws.lab.folder_lock import folder_lock
 from armlaws.lab.sweep import batched
-from armlaws.lab.sweep.spec import Point, Spec, experiment_of, load_spec, parse_spec
+from armlaws.lab.sweep.bounds import Bounds, flags
+from armlaws.lab.sweep.spec import Point, Spec, check_points, experiment_of, load_spec, parse_spec
 
 __all__ = ["Point", "Spec", "experiment_of", "load_spec", "parse_spec", "run_point", "run_sweep",
            "read_table", "write_table", "SUMMARY", "TIMING"]
@@ -83,6 +84,10 @@ def flat_metrics(metrics: dict) -> dict:
     for joint, values in joints.items():
         for k, v in values.items():
             row[f"{joint}.{k}"] = v
+    # for the flags (armlaws.lab.sweep.bounds): time at a position limit, over joints [s]; warnings
+    stops = (metrics.get("joint_limits") or {}).get("joints", {})
+    row["time_at_limit_s"] = float(sum(j.get("time_at_stop_s") or 0.0 for j in stops.values())) if stops else None
+    row["warnings"] = len(metrics.get("warnings") or ())
     return row
 
 
@@ -139,7 +144,7 @@ def points_folder(out) -> Path:
 
 
 def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None, notify=None,
-              lock: bool = True, batch=None, threads=None, workers: int = 1) -> list:
+              lock: bool = True, batch=None, threads=None, workers: int = 1, bounds: Bounds | None = None) -> list:
     """Run every point of ``spec`` not yet in ``out`` on ``executor``.
 
     Parameters
@@ -168,6 +173,8 @@ def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None, no
         Threads of a batch's parallel algorithms (default: the cores a worker may use).
     workers : int
         Workers of ``executor``: a group of points is cut into at least this many batches.
+    bounds : Bounds, optional
+        What a plausible point stays within: the table's ``flags`` (``armlaws.lab.sweep.bounds``).
 
     Returns
     -------
@@ -179,16 +186,18 @@ def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None, no
     FolderBusy
         Another sweep is running in ``out`` (``armlaws.lab.folder_lock``).
     ConfigError
-        ``out`` holds finished points and ``resume`` is False.
+        ``out`` holds finished points and ``resume`` is False; a point's key its experiment
+        would refuse (``spec.check_points``: before any point runs).
     """
     out = Path(out)
     points = spec.points()
+    check_points(points, f"sweep {spec.name!r}")
     points_folder(out)
     with folder_lock(out, notify) if lock else contextlib.nullcontext():
-        return _run_locked(spec, points, out, executor, resume, progress, notify, batch, threads, workers)
+        return _run_locked(spec, points, out, executor, resume, progress, notify, batch, threads, workers, bounds)
 
 
-def _run_locked(spec, points, out, executor, resume, progress, notify, batch, threads, workers) -> list:
+def _run_locked(spec, points, out, executor, resume, progress, notify, batch, threads, workers, bounds) -> list:
     done = finished(out, points)
     if done and not resume:
         raise ConfigError(f"{out} already holds {len(done)} finished points of this sweep; "
@@ -223,7 +232,7 @@ def _run_locked(spec, points, out, executor, resume, progress, notify, batch, th
         for f in futures:
             f.cancel()
     records = [done[p.index] for p in points]
-    write_table(records, spec.axes, out)
+    write_table(records, spec.axes, out, bounds)
     return records
 
 
@@ -235,16 +244,18 @@ def _json(value):
     return str(value)
 
 
-def table_rows(records, axes) -> tuple:
-    """(columns, rows) of the sweep table: index, status, axes, summary, the rest, error."""
+def table_rows(records, axes, bounds: Bounds | None = None) -> tuple:
+    """(columns, rows) of the sweep table: index, status, flags (``armlaws.lab.sweep.bounds``),
+    axes, summary, the rest, error."""
+    bounds = bounds or Bounds()
     rows = []
     for rec in records:
-        row = {"index": rec["index"], "status": rec["status"]}
+        row = {"index": rec["index"], "status": rec["status"], "flags": ";".join(flags(rec, bounds))}
         row.update({k: _cell(rec["params"].get(k)) for k in axes})
         row.update({k: _cell(v) for k, v in rec["metrics"].items()})
         row["error"] = rec.get("error")
         rows.append(row)
-    first = ["index", "status", *axes, *(f"joints_max.{m}" for m in SUMMARY)]
+    first = ["index", "status", "flags", *axes, *(f"joints_max.{m}" for m in SUMMARY)]
     rest = []
     for row in rows:
         rest += [k for k in row if k not in first and k != "error" and k not in rest]
@@ -256,10 +267,10 @@ def _cell(value):
     return json.dumps(value, default=_json) if isinstance(value, (list, dict, tuple)) else value
 
 
-def write_table(records, axes, out) -> list:
+def write_table(records, axes, out, bounds: Bounds | None = None) -> list:
     """table.csv (and table.parquet with pyarrow); returns the files written."""
     out = Path(out)
-    columns, rows = table_rows(records, axes)
+    columns, rows = table_rows(records, axes, bounds)
     write_dict_rows(out / "table.csv", columns, rows)
     written = [out / "table.csv"]
     try:  # the optional Parquet table: pyarrow is an extra

@@ -46,6 +46,7 @@ from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Integer, Number, check_keys, require
 from armlaws.core.io.input_file import check_name
 from armlaws.core.io.toml_file import read_toml
+from armlaws.ctrl.laws import LAWS, parameters
 from armlaws.lab.experiment import Experiment
 from armlaws.lab.experiment_file import experiment_from_dict, merge, read
 from armlaws.sim.plant_choice import PRESET_KEY
@@ -252,9 +253,25 @@ def check_key(key: str, where: str = "spec", table: str = "") -> None:
                               f"{rest!r}; expected one of {', '.join(names)}")
 
 
-def experiment_of(point: Point):
-    """The ``Experiment`` of a point: the point's values over the base, built as an
-    experiment file is (``armlaws.lab.experiment_file.experiment_from_dict``)."""
+def check_points(points, where: str = "spec") -> None:
+    """ConfigError, before any point runs, for a key a point's experiment would refuse that
+    ``parse_spec`` cannot check alone: its ``law_params`` keys against the settings of the
+    point's own law (the law may be an axis), with "did you mean". A point naming an unknown law
+    is left to fail as a point (its record names the laws)."""
+    seen = set()
+    for point in points:
+        data = merge(point.base, _override(point))
+        law, params = data.get("law", "pd"), data.get("law_params", {})
+        if not isinstance(law, str) or law not in LAWS or not isinstance(params, dict):
+            continue
+        signature = (law, tuple(sorted(params)))
+        if signature not in seen:
+            seen.add(signature)
+            check_keys(params, parameters(law), "law_params", f"{where}: point {point.index} (law {law!r})")
+
+
+def _override(point: Point) -> dict:
+    """A point's values as nested tables: ``{"law_params.n_p": 50}`` -> ``{"law_params": {"n_p": 50}}``."""
     override = {}
     for key, value in point.params.items():
         head, _, rest = key.partition(".")
@@ -262,4 +279,10 @@ def experiment_of(point: Point):
             override.setdefault(head, {})[rest] = value
         else:
             override[head] = value
-    return experiment_from_dict(merge(point.base, override), source=f"sweep point {point.index}")
+    return override
+
+
+def experiment_of(point: Point):
+    """The ``Experiment`` of a point: the point's values over the base, built as an
+    experiment file is (``armlaws.lab.experiment_file.experiment_from_dict``)."""
+    return experiment_from_dict(merge(point.base, _override(point)), source=f"sweep point {point.index}")

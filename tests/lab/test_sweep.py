@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from helpers import CountingExecutor
 
+from armlaws.core import exits
 from armlaws.core.errors import ConfigError
 from armlaws.core.io import strict_json
 from armlaws.lab.sweep.run import TIMING, load_spec, parse_spec, read_table, run_sweep
@@ -185,7 +186,8 @@ def test_cli_sweep(tmp_path, capsys):
 
     path = tmp_path / "spec.toml"
     path.write_text(SPEC)
-    assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--workers", "1"]) == 0
+    # four points name an unknown law: they fail as points, and the sweep says so in its exit status
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--workers", "1"]) == exits.SWEEP_FAILED
     out = capsys.readouterr().out
     assert "8 points" in out and "4 ok, 0 diverged, 4 failed" in out
     assert (tmp_path / "o" / "plots").is_dir()
