@@ -118,6 +118,7 @@ class Twin(EmulatedPort):
         self.pending = []  # (device time it acts [s], torque, device time of the sample before it [s])
         self.sampled = 0.0  # [s] device time of the last STATE's sample
         self.delays = array("d")  # [s] per COMMAND of this run: from the sample before it to its action
+        self.ending = "no run: the host never enabled the outputs"  # how the last run ended, for the end line
         self.counters = dict(requests=0, commands=0, rejected_in=0, dropped_in=0, corrupted_in=0, sent=0,
                              dropped_out=0, corrupted_out=0, refused=0, watchdog=0)
         self.t = 0.0
@@ -244,6 +245,7 @@ class Twin(EmulatedPort):
             elif kind == protocol.DISABLE:
                 self.advance(now)
                 self.outputs_off()
+                self.ending = "the host ended its run with DISABLE (outputs off)"
                 self.log("DISABLE: outputs off; " + self.delay_text())
             elif kind == protocol.REQUEST:
                 self.counters["requests"] += 1
@@ -279,6 +281,7 @@ class Twin(EmulatedPort):
         if np.any((counts < low) | (counts > high)):  # a counter that would wrap: a fault, outputs off
             if not self.status & protocol.FAULT:
                 self.log(f"FAULT: counts {counts.tolist()} outside the STATE frame's int32: outputs off")
+                self.ending = "a FAULT turned the outputs off (counts outside the STATE frame's int32)"
             self.outputs_off()
             self.status |= protocol.FAULT
             status = self.status
@@ -298,6 +301,7 @@ class Twin(EmulatedPort):
             self.outputs_off()
             self.status |= protocol.WATCHDOG
             self.counters["watchdog"] += 1
+            self.ending = "the watchdog turned the outputs off (the host stopped commanding)"
             self.log(f"watchdog: no valid COMMAND for {silent * 1e3:.1f} ms ({protocol.WATCHDOG_PERIODS} periods of "
                      f"{self.period * 1e3:g} ms): outputs off; " + self.delay_text())
 
@@ -322,7 +326,10 @@ class Twin(EmulatedPort):
                 f"{self.kind} commands, physics step {self.settings.physics_dt * 1e3:g} ms")
 
     def summary(self) -> str:
-        return ", ".join(f"{k}={v}" for k, v in self.counters.items())
+        """The end line: how the last run ended, as the twin saw it, then its counters."""
+        ending = "the outputs were on when the twin stopped: the host's run did not end with DISABLE" \
+            if self.enabled else self.ending
+        return f"{ending}; " + ", ".join(f"{k}={v}" for k, v in self.counters.items())
 
 
 def delays_of_log(path) -> dict:

@@ -47,7 +47,7 @@ from armlaws.ctrl.friction_compensation import FrictionCompensation
 from armlaws.ctrl.laws import LAWS, check_params, law_class
 from armlaws.ctrl.laws import make as make_law
 from armlaws.ident import parameters_file
-from armlaws.lab import plausibility, sensing
+from armlaws.lab import plausibility, provenance, sensing
 from armlaws.lab.sensing import SensingSettings
 from armlaws.sim import plant_choice
 from armlaws.sim.actuators.actuator import Actuator
@@ -395,6 +395,8 @@ def result_of(prepared: Prepared, trajectory: Trajectory, wall: float, error) ->
         "perturbations": exp.plant.describe(),
         **({} if exp.sensing.is_default() else {"sensing": dataclasses.asdict(exp.sensing)}),
         "joints": joint_metrics(trajectory, reference, robot.limits.effort),
+        "experiment": provenance.experiment_record(exp),  # every setting, resolved
+        "provenance": provenance.provenance(exp, robot),  # version, files and their SHA-256, stepper
     }
     metrics["warnings"] = prepared.warnings + plausibility.after_run(
         exp, trajectory, metrics["joints"], prepared.beyond_limits, isinstance(reference, Step) and error is None)

@@ -15,6 +15,7 @@ import numpy as np
 from armlaws.core.io import strict_json
 from armlaws.core.io.atomic import write_text
 from armlaws.hw.runtime import EXIT_STATUSES
+from armlaws.lab import provenance
 from armlaws.lab.experiment import Result, joint_metrics
 from armlaws.lab.outputs import write_run
 from armlaws.sim.kinematics import tool as tool_tracking
@@ -43,6 +44,8 @@ def device_result(exp, robot, controller, reference, run, device_info: dict) -> 
         "start": {"q0_rad": np.asarray(run.q0, float).tolist(), "source": "the device's first reading"},
         "effort_scale": np.asarray(exp.effort_scale, dtype=float).tolist(),
         "joints": joint_metrics(trajectory, reference, robot.limits.effort),
+        "experiment": provenance.experiment_record(exp),  # every setting, resolved (as simulate's)
+        "provenance": provenance.provenance(exp, robot),
         "device": {**device_info, "link": run.counters},
         "stop": {"status": run.status, "meaning": EXIT_STATUSES.get(run.status), "reason": run.reason,
                  "monotonic_s": run.stopped_at},

@@ -250,7 +250,7 @@ def table_rows(records, axes, bounds: Bounds | None = None) -> tuple:
     bounds = bounds or Bounds()
     rows = []
     for rec in records:
-        row = {"index": rec["index"], "status": rec["status"], "flags": ";".join(flags(rec, bounds))}
+        row = {"index": rec["index"], "status": rec["status"], "flags": ";".join(flags(rec, bounds)) or None}
         row.update({k: _cell(rec["params"].get(k)) for k in axes})
         row.update({k: _cell(v) for k, v in rec["metrics"].items()})
         row["error"] = rec.get("error")

@@ -214,10 +214,11 @@ def test_a_broken_plugin_is_one_line_and_the_builtins_still_work(tmp_path):
                   "broken = armlaws_broken_demo:Law")
     run = _armlaws(["simulate", "--law", "mpc", "--duration", "0.3", "--out", "o"], site, tmp_path)
     assert run.returncode == 0, run.stderr
-    lines = run.stderr.strip().splitlines()
+    # the run's own lines (armlaws.lab.plausibility's warnings, the arm's first events) aside
+    lines = [line for line in run.stderr.strip().splitlines() if not line.startswith("armlaws simulate: ")]
     assert lines == ["armlaws: warning: plug-in law 'broken' from armlaws_broken_demo cannot be loaded "
                      "(armlaws_broken_demo:Law): ImportError: needs a missing library"]
-    asked = _armlaws(["simulate", "--law", "broken", "--duration", "0.3", "--out", "o"], site, tmp_path)
+    asked = _armlaws(["simulate", "--law", "broken", "--duration", "0.3", "--out", "o2"], site, tmp_path)
     assert asked.returncode == 2
     assert asked.stderr.strip().splitlines()[-1] == (
         "armlaws simulate: error: plug-in law 'broken' from armlaws_broken_demo cannot be loaded "
