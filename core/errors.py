@@ -7,6 +7,8 @@ and from the builtin it refines, so callers may catch either. The CLI turns an
 
 from __future__ import annotations
 
+import difflib
+
 from armlaws.core import exits
 
 
@@ -157,3 +159,9 @@ class IKNotConverged(ArmlawsError, RuntimeError):
             f"numeric IK to {target} did not converge: residual {self.residual:.3g} > tolerance "
             f"{tolerance:.3g} after {self.iterations} iterations"
         )
+
+
+def did_you_mean(text, known) -> str:
+    """``" (did you mean 'q_pos'?)"`` for the closest of ``known`` to a misspelled ``text``, else ``""``."""
+    close = difflib.get_close_matches(str(text), [str(k) for k in known], n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""

@@ -21,13 +21,12 @@ The command line (``armlaws.lab.cli.options``) and the experiment-file reader
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 from dataclasses import MISSING
 
 import numpy as np
 
-from armlaws.core.errors import ConfigError
+from armlaws.core.errors import ConfigError, did_you_mean
 
 
 class SettingError(ConfigError):
@@ -159,7 +158,7 @@ class OneOf(Check):
 
     def __call__(self, value):
         if not isinstance(value, str) or value not in self.choices:
-            raise SettingError(self.expected)
+            raise SettingError(self.expected + did_you_mean(value, self.choices))
         return value
 
 
@@ -417,11 +416,6 @@ def check_keys(table: dict, allowed, where: str, source: str) -> None:
             raise ConfigError(f"{source}: unknown key {name!r}{did_you_mean(key, allowed)}; expected one of "
                               f"{', '.join(sorted(allowed))}")
 
-
-def did_you_mean(text, known) -> str:
-    """``" (did you mean 'q_pos'?)"`` for the closest of ``known`` to a misspelled ``text``, else ``""``."""
-    close = difflib.get_close_matches(str(text), [str(k) for k in known], n=1, cutoff=0.6)
-    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def build(cls, table: dict, where: str, source: str, **fixed):

@@ -24,7 +24,7 @@ import importlib
 from dataclasses import dataclass, field
 from importlib import metadata
 
-from armlaws.core.errors import ConfigError
+from armlaws.core.errors import ConfigError, did_you_mean
 
 
 class PluginError(ConfigError):
@@ -143,7 +143,8 @@ class Registry:
         """The entry ``name``; ConfigError listing the names otherwise."""
         self._read_plugins()
         if not isinstance(name, str) or name not in self._entries:
-            raise ConfigError(f"{self.family}={name!r}; expected one of {self.expected()}")
+            raise ConfigError(f"{self.family}={name!r}; expected one of {self.expected()}"
+                              + did_you_mean(name, self._entries))
         return self._entries[name]
 
     def load(self, name):

@@ -40,7 +40,7 @@ names the table, the key and what it must be. Command-line options override the 
 
 from __future__ import annotations
 
-from armlaws.core.errors import ConfigError
+from armlaws.core.errors import ConfigError, did_you_mean
 from armlaws.core.fields import build, check_keys, field_names
 from armlaws.core.io.toml_file import read_toml
 from armlaws.ctrl.laws import LAWS, check_params, parameters
@@ -104,7 +104,7 @@ def experiment_from_dict(data: dict, source: str | None = "config"):
 
     law = kwargs.get("law", "pd")
     if not isinstance(law, str) or law not in LAWS:
-        raise ConfigError(say(f"law={law!r}; expected one of {LAWS.expected()}"))
+        raise ConfigError(say(f"law={law!r}; expected one of {LAWS.expected()}" + did_you_mean(law, LAWS.names())))
     law_params = dict(data.get("law_params", {}))
     check_keys(law_params, parameters(law), "law_params", where)
     try:

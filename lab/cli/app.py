@@ -20,7 +20,7 @@ import sys
 import warnings
 
 from armlaws.core import exits, stops
-from armlaws.core.errors import ArmlawsError
+from armlaws.core.errors import ArmlawsError, did_you_mean
 from armlaws.lab import numeric_warnings
 from armlaws.lab.cli.commands import CLI_COMMANDS
 
@@ -32,7 +32,17 @@ class OneLineErrors(argparse.ArgumentParser):
     """An argument parser whose usage errors are one line (and exit status 2), like ours."""
 
     def error(self, message):
-        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}{self._close_flag(message)}\n")
+
+    def _close_flag(self, message: str) -> str:
+        """" (did you mean '--np'?)" for a misspelled option of an unrecognized-arguments error."""
+        if not message.startswith("unrecognized arguments: "):
+            return ""
+        typed = next((t.split("=", 1)[0] for t in message.split()[2:] if t.startswith("--")), None)
+        parsers = [self, *(p for a in self._actions if isinstance(a, argparse._SubParsersAction)
+                           for p in a.choices.values())]
+        flags = {f for p in parsers for f in p._option_string_actions if f.startswith("--")}
+        return did_you_mean(typed, sorted(flags)) if typed else ""
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
@@ -75,6 +85,7 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     command = argv[0] if argv and argv[0] in CLI_COMMANDS else ""
     who = f"armlaws {command}" if command else "armlaws"
+    args = None
     try:
         # From the first line: a signal while the command's modules load is a stop like any other.
         with stops.on_signals(), warnings.catch_warnings():
@@ -98,7 +109,10 @@ def main(argv=None) -> int:
                     claim.finish(status)
             return status
     except ArmlawsError as exc:
-        print(f"{who}: error: {exc}", file=sys.stderr)
+        # a settings check's ``kp=-5.0 ...`` as the option typed, ``--kp -5: ...`` (loaded by name: see above)
+        text = str(exc) if args is None else importlib.import_module("armlaws.lab.cli.options").name_the_flag(
+            args, str(exc))
+        print(f"{who}: error: {text}", file=sys.stderr)
         return getattr(exc, "exit_status", EXIT_BAD_INPUT)
     except stops.Stopped as exc:
         print(f"{who}: stopped by {exc}{stops.where(exc)}; the files already complete are kept", file=sys.stderr)

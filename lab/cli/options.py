@@ -10,6 +10,7 @@ the "does not apply" messages and the experiment-file keys thus all come from th
 from __future__ import annotations
 
 import argparse
+import re
 from dataclasses import dataclass
 
 from armlaws.core.errors import ConfigError
@@ -134,3 +135,42 @@ def typed(args, options) -> dict:
             table = table.setdefault(key, {})
         table[option.path[-1]] = value
     return out
+
+
+_FIELD_ERROR = re.compile(r"^([A-Za-z_]\w*)=(\S+) (.*)$", re.DOTALL)
+
+
+def typed_text(argv, flag: str) -> str | None:
+    """What the user typed after ``flag`` (``--kp -5`` or ``--kp=-5``), the last time; None if not typed."""
+    found = None
+    for i, token in enumerate(argv):
+        if token == flag and i + 1 < len(argv):
+            found = argv[i + 1]
+        elif token.startswith(flag + "="):
+            found = token[len(flag) + 1:]
+    return found
+
+
+def _same(shown: str, typed: str) -> bool:
+    try:
+        return float(shown) == float(typed)
+    except ValueError:
+        return shown.strip("'\"") == typed
+
+
+def name_the_flag(args, message: str) -> str:
+    """A settings check's ``field=value ...`` message (``q_pos=-5.0 must be finite and >= 0``) as
+    the option the user typed (``--lqr-q -5: must be finite and >= 0``), when exactly one option of
+    that field was typed with that value; else ``message`` unchanged."""
+    match = _FIELD_ERROR.match(message)
+    argv = getattr(args, "argv", None)
+    if match is None or argv is None:
+        return message
+    name, shown, rest = match.groups()
+    typed = [(o.flag, typed_text(argv, o.flag)) for o in getattr(args, "options", None) or ()
+             if o.dest == name and given(args, o)]
+    typed = [(flag, text) for flag, text in typed if text is not None and _same(shown, text)]
+    if len(typed) != 1:
+        return message
+    flag, text = typed[0]
+    return f"{flag} {text}: {rest}"

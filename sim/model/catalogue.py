@@ -20,7 +20,7 @@ from importlib import metadata
 from pathlib import Path
 
 from armlaws import urdf as _urdf
-from armlaws.core.errors import ConfigError
+from armlaws.core.errors import ConfigError, did_you_mean
 from armlaws.core.registry import Registry
 
 BUNDLED = Registry("bundled robot")
@@ -145,5 +145,5 @@ def find(name: str) -> Entry:
         hint = f" ({DISTRIBUTION} is not installed)"
     else:
         hint = "; `armlaws robots` lists the arms"
-    raise ConfigError(f"robot {name!r} is neither a URDF file nor a known robot name{hint}; "
-                      f"known: {', '.join(known)}")
+    raise ConfigError(f"robot {name!r}{did_you_mean(key, known)} is neither a URDF file nor a known robot "
+                      f"name{hint}; known: {', '.join(known)}")
