@@ -23,7 +23,10 @@ LAWS.add("mpc-qp", "armlaws.ctrl.mpc_qp:MPCQP", help="eq. (9)'s cost as a QP wit
 
 
 def law_class(name: str):
-    """The class of law ``name``; ConfigError for an unknown name or a broken plug-in."""
+    """The class of law ``name``; ConfigError for an unknown name or a broken plug-in (one the
+    command line refused for a clashing flag included: ``LAWS.broken``)."""
+    if name in LAWS.broken:
+        raise PluginError(LAWS.broken[name])
     cls = LAWS.load(name)
     entry = LAWS.entry(name)
     if not (isinstance(cls, type) and issubclass(cls, AuxiliaryLaw)) or getattr(cls, "settings_class", None) is None:

@@ -45,9 +45,11 @@ class OneLineErrors(argparse.ArgumentParser):
         return did_you_mean(typed, sorted(flags)) if typed else ""
 
 
-def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+def build_parser(only: str | None = None, argv=None) -> argparse.ArgumentParser:
     """The parser of every command (``only``: just that command's options are added; the
-    others are listed by name and help)."""
+    others are listed by name and help). A command's plug-in options (its module's
+    ``add_plugin_arguments(p, argv)``) are those ``argv`` names (all when ``argv`` is None):
+    a plug-in is imported only when named."""
     # No abbreviations: ``options.given`` matches option strings exactly.
     parser = OneLineErrors(prog="armlaws", description="Control laws on articulated arms", allow_abbrev=False)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineErrors)
@@ -56,15 +58,20 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         if only is None or only == entry.name:
             module = CLI_COMMANDS.load(entry.name)
             module.add_arguments(p)
+            if hasattr(module, "add_plugin_arguments"):
+                module.add_plugin_arguments(p, argv)
             p.set_defaults(run=module.run, parser=p, module=module)
     return parser
 
 
-def _report_plugins(module) -> None:
-    """One line per plug-in that could not be loaded, for the registries a command reads."""
+def _report_plugins(module, argv) -> None:
+    """One line per plug-in that could not be loaded, for the registries a command reads; not for
+    the law the command line names (``module.law_named``): the command refuses it in its one line."""
+    named = getattr(module, "law_named", lambda a: None)(argv)
     for registry in getattr(module, "REGISTRIES", ()):
-        for message in registry.broken.values():
-            print(f"armlaws: warning: {message}", file=sys.stderr)
+        for name, message in registry.broken.items():
+            if name != named:
+                print(f"armlaws: warning: {message}", file=sys.stderr)
 
 
 def _claim(args, command: str):
@@ -90,9 +97,9 @@ def main(argv=None) -> int:
         # From the first line: a signal while the command's modules load is a stop like any other.
         with stops.on_signals(), warnings.catch_warnings():
             with stops.stage("starting (nothing read or written yet)"):
-                parser = build_parser(only=command)
+                parser = build_parser(only=command, argv=argv)
                 if command:
-                    _report_plugins(CLI_COMMANDS.load(command))
+                    _report_plugins(CLI_COMMANDS.load(command), argv)
                 args = parser.parse_args(argv)  # usage errors and --help exit here (SystemExit)
             args.argv = argv
             numeric_warnings.quiet()  # a diverging run says so in one line

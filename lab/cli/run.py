@@ -39,6 +39,8 @@ from armlaws.sim.actuators.build import actuator
 from armlaws.sim.perturbations import scale_effort
 
 REGISTRIES = simulate_command.REGISTRIES
+add_plugin_arguments = simulate_command.add_plugin_arguments  # the plug-in laws run names, as simulate's
+law_named = simulate_command.law_named
 
 
 def _device_type(text: str) -> tuple:

@@ -33,29 +33,92 @@ from armlaws.sim.plant_choice import DEFAULT_PLANT, PRESET_FIELD, PRESET_KEY
 from armlaws.sim.references.registry import REFERENCES
 
 REGISTRIES = (LAWS, PERTURBATIONS)  # plug-ins whose failures this command reports
+LAW_GROUP = "law settings (default: the law's own)"
 
 
-def _epilog() -> str:
-    laws = "; ".join(f"{n}: {summary(n)}" for n in LAWS.names(loadable=True))
+def _epilog(plugins=()) -> str:
+    """The laws and references; a plug-in law not loaded (``plugins``: those loaded) is listed from
+    its entry point, without importing it."""
+    def line(name):
+        entry = LAWS.entry(name)
+        if entry.distribution == "armlaws" or name in plugins:
+            return f"{name}: {summary(name)}"
+        return f"{name}: plug-in law from {entry.distribution} (its options: --law {name} --help)"
+
+    laws = "; ".join(line(n) for n in LAWS.names() if n not in LAWS.broken)
     refs = "; ".join(f"{e.name}: {e.help}" for e in REFERENCES.entries())
     return f"laws: {laws}. references: {refs}."
 
 
-def add_law_options(group) -> list:
-    """One option per flagged field of every law's settings; a flag several laws share is one
-    option. Defaults are None: a law option not typed leaves the law's own default."""
-    shared = {}
-    for law in LAWS.names(loadable=True):
+def add_law_options(group, laws=None, taken=()) -> list:
+    """One option per flagged field of the laws ``laws`` (default: the built-in ones); a flag
+    several built-in laws share is one option. Defaults are None: a law option not typed leaves
+    the law's own default. A plug-in law whose flag is one of ``taken`` (the options already there:
+    flag -> whose, a built-in law's, the experiment's) or another plug-in's is refused (``PluginError`` recorded in
+    ``LAWS.broken``, naming both; reported in one line) and adds no option."""
+    laws = [n for n in LAWS.names() if LAWS.entry(n).distribution == "armlaws"] if laws is None else laws
+    shared, owner = {}, dict(taken)
+    for law in laws:
         try:
-            fields = field_info(settings_class(law))
+            fields = [(name, meta) for name, _, meta in field_info(settings_class(law)) if meta.get("flag")]
         except PluginError:
             continue  # reported in one line by the app; the built-in laws stay usable
-        for name, _, meta in fields:
-            if meta.get("flag"):
-                shared.setdefault(meta["flag"], [name, meta, []])[2].append(law)
+        plugin = LAWS.entry(law).distribution != "armlaws"
+        clash = next(((meta["flag"], owner[meta["flag"]]) for _, meta in fields if meta["flag"] in owner), None) \
+            if plugin else None
+        if clash is not None:
+            LAWS.broken[law] = (f"plug-in law {law!r} from {LAWS.entry(law).distribution} is refused: its flag "
+                                f"{clash[0]} is already {clash[1]}; rename it in its settings class")
+            continue
+        for name, meta in fields:
+            shared.setdefault(meta["flag"], [name, meta, []])[2].append(law)
+            owner.setdefault(meta["flag"], f"the built-in law {law!r}'s" if not plugin else
+                             f"plug-in law {law!r}'s (from {LAWS.entry(law).distribution})")
     return [options.add_field(group, name, None, meta, ("law_params", name), default_none=True,
                               help_prefix=f"{', '.join(laws)}: ")
             for name, meta, laws in shared.values()]
+
+
+def named_plugins(argv) -> list:
+    """The plug-in laws a command line names: ``--law NAME`` (or ``--config``'s ``law``); every one
+    with ``--help``. Only these are imported (a plug-in's import may cost seconds)."""
+    plugins = [n for n in LAWS.names() if LAWS.entry(n).distribution != "armlaws"]
+    if "-h" in argv or "--help" in argv:
+        return plugins
+    law = law_named(argv)
+    return [law] if law in plugins else []
+
+
+def law_named(argv) -> str | None:
+    """The law ``argv`` runs: ``--law NAME``, else ``--config``'s ``law`` (None: the default, or unreadable)."""
+    law = options.typed_text(argv, "--law")
+    config = options.typed_text(argv, "--config")
+    if law is None and config is not None:
+        try:
+            law = read(config).get("law")
+        except ConfigError:
+            law = None  # the command reads the file again and says what is wrong with it
+    return law
+
+
+def _short(text) -> str:
+    text = " ".join(str(text or "").split())
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def add_plugin_arguments(p, argv=None) -> None:
+    """The options of the plug-in laws ``argv`` names (every one when ``argv`` is None), after the
+    built-in ones (``add_arguments``): called by the app before it parses."""
+    plugins = named_plugins(argv) if argv is not None else \
+        [n for n in LAWS.names() if LAWS.entry(n).distribution != "armlaws"]
+    if not plugins:
+        return
+    group = next((g for g in p._action_groups if g.title == LAW_GROUP), None) or p.add_argument_group(LAW_GROUP)
+    taken = {flag: f"the built-in option {flag} ({_short(action.help)})"
+             for flag, action in p._option_string_actions.items() if flag.startswith("--")}
+    added = add_law_options(group, plugins, taken)
+    p.epilog = _epilog(plugins)
+    p.set_defaults(options=p.get_default("options") + added, law_options=p.get_default("law_options") + added)
 
 
 def add_arguments(p) -> None:
@@ -70,7 +133,7 @@ def add_arguments(p) -> None:
     opts += options.add_settings(plant, PlantSettings, ("plant",))
     opts += options.add_settings(p.add_argument_group("sensing: estimator, computation delay, command "
                                                       "(default: today's controller)"), SensingSettings, ("sensing",))
-    law_opts = add_law_options(p.add_argument_group("law settings (default: the law's own)"))
+    law_opts = add_law_options(p.add_argument_group(LAW_GROUP))
     views.add_simulate_arguments(p)
     p.set_defaults(options=opts + law_opts, law_options=law_opts)
 

@@ -216,8 +216,12 @@ def test_a_broken_plugin_is_one_line_and_the_builtins_still_work(tmp_path):
     assert run.returncode == 0, run.stderr
     # the run's own lines (armlaws.lab.plausibility's warnings, the arm's first events) aside
     lines = [line for line in run.stderr.strip().splitlines() if not line.startswith("armlaws simulate: ")]
-    assert lines == ["armlaws: warning: plug-in law 'broken' from armlaws_broken_demo cannot be loaded "
-                     "(armlaws_broken_demo:Law): ImportError: needs a missing library"]
+    assert lines == []  # a plug-in is imported only when named (--law broken, --help): not here
+    listed = _armlaws(["simulate", "--help"], site, tmp_path)  # --help imports every plug-in to list its options
+    assert listed.returncode == 0
+    assert listed.stderr.strip().splitlines() == [
+        "armlaws: warning: plug-in law 'broken' from armlaws_broken_demo cannot be loaded "
+        "(armlaws_broken_demo:Law): ImportError: needs a missing library"]
     asked = _armlaws(["simulate", "--law", "broken", "--duration", "0.3", "--out", "o2"], site, tmp_path)
     assert asked.returncode == 2
     assert asked.stderr.strip().splitlines()[-1] == (
