@@ -161,7 +161,8 @@ class IKNotConverged(ArmlawsError, RuntimeError):
         )
 
 
-def did_you_mean(text, known) -> str:
-    """``" (did you mean 'q_pos'?)"`` for the closest of ``known`` to a misspelled ``text``, else ``""``."""
-    close = difflib.get_close_matches(str(text), [str(k) for k in known], n=1, cutoff=0.6)
+def did_you_mean(text, known, cutoff: float = 0.6) -> str:
+    """``" (did you mean 'q_pos'?)"`` for the closest of ``known`` to a misspelled ``text`` (difflib's
+    ratio at least ``cutoff``), else ``""``."""
+    close = difflib.get_close_matches(str(text), [str(k) for k in known], n=1, cutoff=cutoff)
     return f" (did you mean {close[0]!r}?)" if close else ""

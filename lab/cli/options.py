@@ -137,7 +137,8 @@ def typed(args, options) -> dict:
     return out
 
 
-_FIELD_ERROR = re.compile(r"^([A-Za-z_]\w*)=(\S+) (.*)$", re.DOTALL)
+# ``kp=-1.0 must be ...``, ``physics_dt=0.003 s must divide ...``, ``solver='x' is not ...``
+_FIELD_ERROR = re.compile(r"^([A-Za-z_]\w*)=(\S+)(?: [^\s=]+)? ((?:must|is)\b.*)$", re.DOTALL)
 
 
 def typed_text(argv, flag: str) -> str | None:
@@ -173,4 +174,4 @@ def name_the_flag(args, message: str) -> str:
     if len(typed) != 1:
         return message
     flag, text = typed[0]
-    return f"{flag} {text}: {rest}"
+    return f"{flag} {text}: {rest}" if rest.startswith("must") else f"{flag} {text} {rest}"

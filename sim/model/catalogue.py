@@ -145,5 +145,5 @@ def find(name: str) -> Entry:
         hint = f" ({DISTRIBUTION} is not installed)"
     else:
         hint = "; `armlaws robots` lists the arms"
-    raise ConfigError(f"robot {name!r}{did_you_mean(key, known)} is neither a URDF file nor a known robot "
+    raise ConfigError(f"robot {name!r}{did_you_mean(key, known, cutoff=0.75)} is neither a URDF file nor a known robot "
                       f"name{hint}; known: {', '.join(known)}")
