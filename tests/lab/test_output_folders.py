@@ -108,3 +108,15 @@ def test_a_sweep_over_an_earlier_sweep_needs_resume_or_overwrite(tmp_path, capsy
     assert len(list((out / "points").glob("*.json"))) == 2
     assert cli(capsys, *args, "--resume")[0] == 0  # the records kept, the manifest lists them
     assert sum(n.startswith("points") for n in json.loads((out / MANIFEST).read_text())["files"]) >= 2
+
+
+def test_robustness_refuses_its_earlier_folder_and_overwrites_on_request(tmp_path, capsys):
+    out = tmp_path / "rb"
+    args = ["robustness", "--duration", "0.1", "--laws", "pd", "--scenarios", "nominal", "--no-plots",
+            "--out", str(out)]
+    assert cli(capsys, *args)[0] == 0
+    code, _, err = cli(capsys, *args)
+    assert code == 2 and "holds the files of an earlier armlaws robustness (robustness.csv, robustness.md)" in \
+        one_error(err, "robustness")
+    assert cli(capsys, *args, "--overwrite")[0] == 0
+    assert json.loads((out / MANIFEST).read_text())["files"] == ["robustness.csv", "robustness.md"]
