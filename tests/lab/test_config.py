@@ -66,8 +66,8 @@ def test_overrides_win_and_tables_merge_key_by_key(exp_file):
 
 
 @pytest.mark.parametrize("data, match", [
-    ({"durations": 1.0}, "unknown key 'durations'; expected one of .*duration"),
-    ({"plant": {"viscus": 0.1}}, "unknown key 'plant.viscus'; expected one of .*viscous"),
+    ({"durations": 1.0}, r"unknown key 'durations' \(did you mean 'duration'\?\); expected one of .*duration"),
+    ({"plant": {"viscus": 0.1}}, r"unknown key 'plant.viscus' \(did you mean 'viscous'\?\); expected one of .*viscous"),
     ({"loop": {"dt": 0.001}}, "unknown key 'loop.dt'; expected one of .*physics_dt"),
     ({"law": "mpc", "law_params": {"solver": "osqp"}}, "unknown key 'law_params.solver'"),
     ({"plant": {"disturbances": [{"kind": "pulse", "when": 1.0}]}},
@@ -138,7 +138,7 @@ def test_cli_perturbation_flags_without_a_file(tmp_path):
     (["--config", "nowhere.toml"], "config file 'nowhere.toml' cannot be read"),
     (["--law", "mpc-qp", "--solver", "gurobi-9"], "not an installed qpsolvers backend"),
     (["--law", "pd", "--solver", "proxqp"], "--solver does not apply to --law pd"),
-    (["--payload", "-1"], "payload=-1.0 must be finite and >= 0"),
+    (["--payload", "-1"], "--payload -1: must be finite and >= 0"),
     (["--disturbance", "kick:all:0:1:1"], "disturbance kind='kick'"),
 ])
 def test_cli_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, message):
