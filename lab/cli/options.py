@@ -160,18 +160,19 @@ def _same(shown: str, typed: str) -> bool:
 
 
 def name_the_flag(args, message: str) -> str:
-    """A settings check's ``field=value ...`` message (``q_pos=-5.0 must be finite and >= 0``) as
-    the option the user typed (``--lqr-q -5: must be finite and >= 0``), when exactly one option of
-    that field was typed with that value; else ``message`` unchanged."""
+    """A settings check's ``field=value ...`` message (``q_pos=-5.0 must be finite and >= 0``)
+    led by the option the user typed (``--lqr-q -5: q_pos=-5.0 must be finite and >= 0``: the
+    flag, then the key an experiment file would use), when exactly one option of that field was
+    typed with that value; else ``message`` unchanged."""
     match = _FIELD_ERROR.match(message)
     argv = getattr(args, "argv", None)
     if match is None or argv is None:
         return message
-    name, shown, rest = match.groups()
+    name, shown, _ = match.groups()
     typed = [(o.flag, typed_text(argv, o.flag)) for o in getattr(args, "options", None) or ()
              if o.dest == name and given(args, o)]
     typed = [(flag, text) for flag, text in typed if text is not None and _same(shown, text)]
     if len(typed) != 1:
         return message
     flag, text = typed[0]
-    return f"{flag} {text}: {rest}" if rest.startswith("must") else f"{flag} {text} {rest}"
+    return f"{flag} {text}: {message}"  # the check's own words keep the experiment-file key

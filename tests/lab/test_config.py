@@ -138,7 +138,7 @@ def test_cli_perturbation_flags_without_a_file(tmp_path):
     (["--config", "nowhere.toml"], "config file 'nowhere.toml' cannot be read"),
     (["--law", "mpc-qp", "--solver", "gurobi-9"], "not an installed qpsolvers backend"),
     (["--law", "pd", "--solver", "proxqp"], "--solver does not apply to --law pd"),
-    (["--payload", "-1"], "--payload -1: must be finite and >= 0"),
+    (["--payload", "-1"], "--payload -1: payload=-1.0 must be finite and >= 0"),
     (["--disturbance", "kick:all:0:1:1"], "disturbance kind='kick'"),
 ])
 def test_cli_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, message):

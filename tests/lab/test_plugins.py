@@ -88,7 +88,8 @@ def test_an_error_names_the_plugins_flag_as_typed(tmp_path):
     _install(site, "lqr", "--lqr-q")
     bad = _armlaws(["simulate", "--law", "lqr", "--lqr-q", "-5", *RUN, "--out", "o"], site, tmp_path)
     assert bad.returncode == 2
-    assert bad.stderr.strip().splitlines() == ["armlaws simulate: error: --lqr-q -5: must be finite and >= 0 [1/s^2]"]
+    assert bad.stderr.strip().splitlines() == [
+        "armlaws simulate: error: --lqr-q -5: q_pos=-5.0 must be finite and >= 0 [1/s^2]"]
 
 
 def test_a_plugin_flag_clashing_with_a_builtin_is_refused_and_the_builtin_works(tmp_path):
