@@ -1,8 +1,9 @@
 """The plausibility bounds of a sweep's points: a point that left them is flagged in the table.
 
 A point's ``flags`` (a column of ``table.csv`` after ``status``, ``;``-separated, empty when it
-stayed inside): ``diverged`` (its run diverged), ``limits`` (a joint spent time at a position
-limit: ``time_at_limit_s`` > 0), ``overshoot`` (its worst joint overshot more than
+stayed inside): ``diverged`` (its run diverged), ``saturated`` (a joint's logged torque went
+beyond its effort limit [N m]: the law asked more than the joint's motor gives), ``limits`` (a
+joint spent time at a position limit: ``time_at_limit_s`` > 0), ``overshoot`` (its worst joint overshot more than
 ``overshoot_pct``), ``warnings`` (``armlaws.lab.plausibility`` warned about it: a reference
 beyond a limit, a run too short for its step metrics). Flags are computed when the table is
 written, from each record, so ``--resume`` with another bound flags the kept points anew.
@@ -24,12 +25,31 @@ class Bounds(Settings):
                                         "step's own height beyond it)")
 
 
+TORQUE, LIMIT = ".max_abs_torque_Nm", ".effort_limit_Nm"  # per joint, in a record's flat metrics
+
+
+def _number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _beyond_effort(metrics: dict) -> bool:
+    """Whether some joint's ``max_abs_torque_Nm`` exceeds its ``effort_limit_Nm``."""
+    for key, torque in metrics.items():
+        if key.endswith(TORQUE) and not key.startswith("joints_max."):
+            limit = metrics.get(key[: -len(TORQUE)] + LIMIT)
+            if _number(torque) and _number(limit) and torque > limit:
+                return True
+    return False
+
+
 def flags(record: dict, bounds: Bounds) -> list:
     """The bounds a point's record left (its ``status`` and flat metrics)."""
     metrics = record.get("metrics", {})
     out = []
     if record.get("status") == "diverged":
         out.append("diverged")
+    if _beyond_effort(metrics):
+        out.append("saturated")
     if (metrics.get("time_at_limit_s") or 0.0) > 0.0:
         out.append("limits")
     overshoot = metrics.get("joints_max.overshoot_pct")

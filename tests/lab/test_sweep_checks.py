@@ -70,7 +70,8 @@ def test_points_beyond_their_bounds_are_flagged(tmp_path, capsys):
     frequency sqrt(kp + 1), damping (kd + 1) / (2 sqrt(kp + 1))), so the continuous-time overshoot
     is exp(-pi z / sqrt(1 - z^2)): kp = 24, kd = 2 (z = 0.3) 37.2 %, kp = 24, kd = 7 (z = 0.8) 1.5 %;
     kp = 400 (wn = 20 rad/s, z = 0.075 and 0.2) 79 % and 53 % in continuous time, more at the 5 ms
-    period. --max-overshoot 50 flags the two kp = 400 points, not the kp = 24 ones. A 1 rad step on
+    period. --max-overshoot 50 flags the two kp = 400 points, not the kp = 24 ones (kp = 400 also
+    commands more than the effort limits: saturated). A 1 rad step on
     the physical plant stops the shoulder at its 0.6109 rad limit: flagged limits and warnings."""
     spec = _spec(tmp_path, '[base]\nduration = 3.0\nplant = "paper"\namplitude = 0.3\n[grid]\n'
                            '"law_params.kp" = [400.0, 24.0]\n"law_params.kd" = [2.0, 7.0]\n')
@@ -82,7 +83,8 @@ def test_points_beyond_their_bounds_are_flagged(tmp_path, capsys):
     closed_form = 100.0 * math.exp(-math.pi * z / math.sqrt(1.0 - z * z))  # 37.2 %
     assert float(by[(24.0, 2.0)]["joints_max.overshoot_pct"]) == pytest.approx(closed_form, abs=1.5)
     assert float(by[(24.0, 7.0)]["joints_max.overshoot_pct"]) < 5.0
-    assert [by[k]["flags"].split(";")[0] for k in ((400.0, 2.0), (400.0, 7.0))] == ["overshoot", "overshoot"]
+    # kp = 400 also asks more torque than the joints' effort limits (the paper's plant gives it): saturated
+    assert all({"overshoot", "saturated"} <= set(by[k]["flags"].split(";")) for k in ((400.0, 2.0), (400.0, 7.0)))
     assert all("overshoot" not in (by[k]["flags"] or "") for k in ((24.0, 2.0), (24.0, 7.0)))
     assert float(by[(400.0, 7.0)]["joints_max.overshoot_pct"]) > 50.0
     assert "4 ok, 0 diverged, 0 failed; 2 flagged" in stdout
@@ -102,3 +104,9 @@ def test_flags_of_records():
     assert flags({"status": "ok", "metrics": {"joints_max.overshoot_pct": None, "elbow.overshoot_pct": 130.0,
                                               "waist.overshoot_pct": None}}, bounds) == ["overshoot"]
     assert flags({"status": "ok", "metrics": {"time_at_limit_s": 0.2, "warnings": 1}}, bounds) == ["limits", "warnings"]
+    # the issue's plug-in law with a huge gain: 1.2e6 N m commanded against a 30 N m limit
+    assert flags({"status": "ok", "metrics": {"waist.max_abs_torque_Nm": 1.2e6, "waist.effort_limit_Nm": 30.0,
+                                              "elbow.max_abs_torque_Nm": 3.0, "elbow.effort_limit_Nm": 15.0}},
+                 bounds) == ["saturated"]
+    assert flags({"status": "ok", "metrics": {"waist.max_abs_torque_Nm": 29.0, "waist.effort_limit_Nm": 30.0}},
+                 bounds) == []
