@@ -24,7 +24,8 @@ def test_a_control_period_meant_in_milliseconds_is_refused(tmp_path, capsys):
     code, _, err = cli(capsys, "simulate", "--control-period", "5", "--out", str(tmp_path / "o"))
     assert code == 2
     assert one_error(err, "simulate") == (
-        "armlaws simulate: error: control_period=5 s is not shorter than half of duration=8 s: the run would "
+        "armlaws simulate: error: --control-period 5: control_period=5 s is not shorter than half of duration=8 s: "
+        "the run would "
         "hold 1.6 control periods (at least 2); the period is in seconds (5 ms is 0.005, or 5ms on the command line)")
     assert not (tmp_path / "o").exists()
 
