@@ -28,7 +28,7 @@ from armlaws.ident.fit import FitSettings
 from armlaws.ident.log import read_log
 from armlaws.ident.regressor import RegressorSettings
 from armlaws.ident.workflow import identify, identify_voltage
-from armlaws.lab.cli import options
+from armlaws.lab.cli import options, units
 from armlaws.lab.experiment import load_robot
 from armlaws.lab.outputs import prepare_folder
 from armlaws.lab.studies import identification
@@ -44,7 +44,8 @@ def add_arguments(p) -> None:
                    help="joints locked in the model (default: as simulate)")
     p.add_argument("--counts-per-rad", default=None, type=options.floats, metavar="C[,C...]",
                    help="encoder counts per radian, for counts_<joint> columns [counts/rad]")
-    p.add_argument("--coulomb-speed", default=RegressorSettings().coulomb_speed, type=float, metavar="RAD_S",
+    p.add_argument("--coulomb-speed", default=RegressorSettings().coulomb_speed, type=units.parser_of("rad/s"),
+                   metavar="RAD_S",
                    help="v_s of the Coulomb column sat(q'/v_s) (0: sign) [rad/s]")
     p.add_argument("--gain-reference", default=None, type=float, metavar="N_M_PER_V",
                    help="a voltage log: K = N eta k_t / R of the first joint, which fixes the scale (default: the "

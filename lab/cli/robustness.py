@@ -21,7 +21,7 @@ from armlaws.core.parsers import comma_names
 from armlaws.core.threads import check_threads
 from armlaws.ctrl.laws import LAWS as KNOWN
 from armlaws.lab.batch import batch_size
-from armlaws.lab.cli import options
+from armlaws.lab.cli import options, units
 from armlaws.lab.outputs import prepare_folder
 from armlaws.lab.studies.robustness import (
     COLUMNS,
@@ -39,7 +39,7 @@ from armlaws.viz.tables import markdown, write_csv
 
 def add_arguments(p) -> None:
     options.add_out(p, "robustness")
-    p.add_argument("--duration", type=float, default=None, help="simulated time [s] (default 6)")
+    p.add_argument("--duration", type=units.parser_of("s"), default=None, help="simulated time [s] (default 6)")
     # both lists read from the registries (laws; perturbations and actuators: their scenarios)
     p.add_argument("--laws", default=None, metavar="LAW,...",
                    help=f"default {','.join(LAWS)} (the built-in laws; known: {KNOWN.expected()})")
