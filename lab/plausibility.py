@@ -21,7 +21,9 @@ import numpy as np
 
 from armlaws.core.errors import ConfigError
 
-MAX_SAMPLES = 4096  # reference samples checked against the limits (evenly over the run, ends included)
+# reference samples checked against the limits, evenly over the run, ends included: a few hundred,
+# not every period, since a task reference solves IK for each sample
+MAX_SAMPLES = 257
 MIN_PERIODS = 2  # control periods a run must hold: fewer is one sample after the start
 CONVERGING = 1e-3  # [1] of the step: |error| shrank by more over the last tenth of the run: still converging
 TOLERANCE = 1e-9  # [rad] a reference this close to a limit is at it, not beyond
