@@ -263,6 +263,9 @@ def claim_folder(path, command: str, argv=(), overwrite: bool = False, resume=No
     (None: the command has no ``--resume``)."""
     folder = prepare_folder(path, option)
     wrote, previous = previous_files(folder)
+    if previous and resume and not overwrite and wrote not in (None, command):
+        raise OutputError(f"--resume: {option} {path} holds the files of an earlier armlaws {wrote}, not of a "
+                          f"{command}: pass --overwrite to replace them, or choose another {option}")
     if previous and not (overwrite or resume):
         shown = ", ".join(previous[:4]) + (f" and {len(previous) - 4} more" if len(previous) > 4 else "")
         who = f"an earlier armlaws {wrote}" if wrote else "an earlier run"

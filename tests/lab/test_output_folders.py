@@ -120,3 +120,16 @@ def test_robustness_refuses_its_earlier_folder_and_overwrites_on_request(tmp_pat
         one_error(err, "robustness")
     assert cli(capsys, *args, "--overwrite")[0] == 0
     assert json.loads((out / MANIFEST).read_text())["files"] == ["robustness.csv", "robustness.md"]
+
+
+def test_resume_continues_a_sweep_only(tmp_path, capsys):
+    """--resume over another command's folder would record its files as the sweep's."""
+    out = tmp_path / "o"
+    assert cli(capsys, *SIM, "--out", str(out))[0] == 0
+    spec = tmp_path / "spec.toml"
+    spec.write_text(SPEC)
+    code, _, err = cli(capsys, "sweep", str(spec), "--out", str(out), "--resume", "--workers", "1")
+    assert code == 2
+    assert one_error(err, "sweep") == (f"armlaws sweep: error: --resume: --out {out} holds the files of an earlier "
+                                       "armlaws simulate, not of a sweep: pass --overwrite to replace them, or choose "
+                                       "another --out")
