@@ -185,16 +185,16 @@ def run_and_write(args, exp) -> int:
     source = f" from {args.config}" if args.config else ""
     print(f"wrote {out}/trajectory.csv, metrics.json, response.png{source} "
           f"({result.metrics['real_time_factor'] or 0:.0f}x real time)")
-    # armlaws.lab.plausibility's lines (in metrics.json either way); a run that diverged or was
-    # stopped says so in its one line
-    for line in result.metrics["warnings"] if result.error is None else ():
-        print(f"armlaws simulate: warning: {line}", file=sys.stderr)
     for line in result.events:  # the physical arm's first events: one line each
         print(f"armlaws simulate: {line}", file=sys.stderr)
     with stops.stage(f"showing the run (its files in {out} are written)"):
         views.after_simulate(args, result)
     if result.error is not None:
         raise result.error
+    # armlaws.lab.plausibility's lines (in metrics.json either way), once the command succeeded: a run
+    # that diverged or was stopped, or a view that failed, says so in its one line
+    for line in result.metrics["warnings"]:
+        print(f"armlaws simulate: warning: {line}", file=sys.stderr)
     return 0
 
 
