@@ -26,7 +26,7 @@ from dataclasses import MISSING
 
 import numpy as np
 
-from armlaws.core.errors import ConfigError
+from armlaws.core.errors import ConfigError, did_you_mean
 
 
 class SettingError(ConfigError):
@@ -158,7 +158,7 @@ class OneOf(Check):
 
     def __call__(self, value):
         if not isinstance(value, str) or value not in self.choices:
-            raise SettingError(self.expected)
+            raise SettingError(self.expected + did_you_mean(value, self.choices))
         return value
 
 
@@ -413,7 +413,9 @@ def check_keys(table: dict, allowed, where: str, source: str) -> None:
     for key in table:
         if key not in allowed:
             name = f"{where}.{key}" if where else key
-            raise ConfigError(f"{source}: unknown key {name!r}; expected one of {', '.join(sorted(allowed))}")
+            raise ConfigError(f"{source}: unknown key {name!r}{did_you_mean(key, allowed)}; expected one of "
+                              f"{', '.join(sorted(allowed))}")
+
 
 
 def build(cls, table: dict, where: str, source: str, **fixed):

@@ -28,7 +28,7 @@ from armlaws.ident.fit import FitSettings
 from armlaws.ident.log import read_log
 from armlaws.ident.regressor import RegressorSettings
 from armlaws.ident.workflow import identify, identify_voltage
-from armlaws.lab.cli import options
+from armlaws.lab.cli import options, units
 from armlaws.lab.experiment import load_robot
 from armlaws.lab.outputs import prepare_folder
 from armlaws.lab.studies import identification
@@ -38,13 +38,14 @@ from armlaws.sim.actuators.build import actuator
 def add_arguments(p) -> None:
     p.add_argument("log", nargs="?", default=None, metavar="LOG",
                    help="a run folder (armlaws simulate --out) or its trajectory.csv")
-    p.add_argument("--out", default="identified", help="output folder (default ./identified)")
+    options.add_out(p, "identified")
     p.add_argument("--robot", default=None, metavar="URDF|NAME", help="the arm of the log (default the ED7220C)")
     p.add_argument("--lock", default=None, metavar="JOINT,...", type=comma_names,
                    help="joints locked in the model (default: as simulate)")
     p.add_argument("--counts-per-rad", default=None, type=options.floats, metavar="C[,C...]",
                    help="encoder counts per radian, for counts_<joint> columns [counts/rad]")
-    p.add_argument("--coulomb-speed", default=RegressorSettings().coulomb_speed, type=float, metavar="RAD_S",
+    p.add_argument("--coulomb-speed", default=RegressorSettings().coulomb_speed, type=units.parser_of("rad/s"),
+                   metavar="RAD_S",
                    help="v_s of the Coulomb column sat(q'/v_s) (0: sign) [rad/s]")
     p.add_argument("--gain-reference", default=None, type=float, metavar="N_M_PER_V",
                    help="a voltage log: K = N eta k_t / R of the first joint, which fixes the scale (default: the "

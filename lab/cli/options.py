@@ -10,10 +10,12 @@ the "does not apply" messages and the experiment-file keys thus all come from th
 from __future__ import annotations
 
 import argparse
+import re
 from dataclasses import dataclass
 
 from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Boolean, Integer, Number, OneOf, Optional, PerJoint, Text, field_info
+from armlaws.lab.cli import units
 
 
 def floats(text: str):
@@ -48,6 +50,18 @@ class Option:
     repeat: bool = False
 
 
+def add_out(p, default: str | None = None, what: str = "output folder") -> None:
+    """``--out`` and ``--overwrite`` of a command that writes a folder (``armlaws.lab.outputs
+    .claim_folder``: a folder holding another run's files is refused without ``--overwrite``)."""
+    if default is None:
+        p.add_argument("--out", required=True, help=what)
+    else:
+        p.add_argument("--out", default=default, help=f"{what} (default ./{default})")
+    p.add_argument("--overwrite", action="store_true",
+                   help="write into --out although it holds another run's files: those this run does not "
+                        "rewrite are removed when it ends (only files armlaws wrote; others stay)")
+
+
 def unit_text(meta) -> str:
     unit = meta.get("unit", "")
     return f" [{unit}]" if unit and unit != "1" else ""
@@ -68,12 +82,12 @@ def add_field(group, name: str, default, meta, path: tuple, *, default_none: boo
         kwargs["action"] = "store_true"
         kwargs.pop("metavar", None)
         kwargs["default"] = None if default_none else bool(default)
-    elif isinstance(inner, PerJoint):
-        kwargs["type"] = floats
+    elif isinstance(inner, PerJoint):  # a unit of units.UNITS takes a suffix: 30deg, 5ms
+        kwargs["type"] = units.parser_of(meta["unit"], per_joint=True) if meta.get("unit") in units.UNITS else floats
     elif isinstance(inner, Integer):
         kwargs["type"] = int
     elif isinstance(inner, Number):
-        kwargs["type"] = float
+        kwargs["type"] = units.parser_of(meta["unit"]) if meta.get("unit") in units.UNITS else float
     elif isinstance(inner, OneOf):
         if inner.registry is None:  # a fixed set: argparse refuses others as a usage error
             kwargs["choices"] = inner.choices
@@ -121,3 +135,44 @@ def typed(args, options) -> dict:
             table = table.setdefault(key, {})
         table[option.path[-1]] = value
     return out
+
+
+# ``kp=-1.0 must be ...``, ``physics_dt=0.003 s must divide ...``, ``solver='x' is not ...``
+_FIELD_ERROR = re.compile(r"^([A-Za-z_]\w*)=(\S+)(?: [^\s=]+)? ((?:must|is)\b.*)$", re.DOTALL)
+
+
+def typed_text(argv, flag: str) -> str | None:
+    """What the user typed after ``flag`` (``--kp -5`` or ``--kp=-5``), the last time; None if not typed."""
+    found = None
+    for i, token in enumerate(argv):
+        if token == flag and i + 1 < len(argv):
+            found = argv[i + 1]
+        elif token.startswith(flag + "="):
+            found = token[len(flag) + 1:]
+    return found
+
+
+def _same(shown: str, typed: str) -> bool:
+    try:
+        return float(shown) == float(typed)
+    except ValueError:
+        return shown.strip("'\"") == typed
+
+
+def name_the_flag(args, message: str) -> str:
+    """A settings check's ``field=value ...`` message (``q_pos=-5.0 must be finite and >= 0``)
+    led by the option the user typed (``--lqr-q -5: q_pos=-5.0 must be finite and >= 0``: the
+    flag, then the key an experiment file would use), when exactly one option of that field was
+    typed with that value; else ``message`` unchanged."""
+    match = _FIELD_ERROR.match(message)
+    argv = getattr(args, "argv", None)
+    if match is None or argv is None:
+        return message
+    name, shown, _ = match.groups()
+    typed = [(o.flag, typed_text(argv, o.flag)) for o in getattr(args, "options", None) or ()
+             if o.dest == name and given(args, o)]
+    typed = [(flag, text) for flag, text in typed if text is not None and _same(shown, text)]
+    if len(typed) != 1:
+        return message
+    flag, text = typed[0]
+    return f"{flag} {text}: {message}"  # the check's own words keep the experiment-file key

@@ -40,6 +40,8 @@ from armlaws.sim.actuators.build import actuator
 from armlaws.sim.perturbations import scale_effort
 
 REGISTRIES = simulate_command.REGISTRIES
+add_plugin_arguments = simulate_command.add_plugin_arguments  # the plug-in laws run names, as simulate's
+law_named = simulate_command.law_named
 
 
 def _device_type(text: str) -> tuple:
@@ -132,6 +134,11 @@ def refuse_what_a_device_cannot_do(given: dict) -> None:
     if plant.get("collisions", "off") != "off" or "table_height" in plant or "collision_stride" in plant:
         raise ConfigError("--collisions, --table-height: the contact report is simulate's; a device's plant "
                           "checks no contacts (drop them, or --collisions off)")
+
+
+def writes_out(args) -> bool:
+    """``--dry-run`` writes nothing into ``--out`` (its folder is not claimed)."""
+    return not args.dry_run
 
 
 def run(args) -> int:
