@@ -59,6 +59,7 @@ from armlaws.sim.model.resolve import resolve
 from armlaws.sim.model.robot import Robot
 from armlaws.sim.perturbations import PlantSettings, scale_effort
 from armlaws.sim.perturbations.registry import effects
+from armlaws.sim.perturbations.saturation import Saturation
 from armlaws.sim.plant import Plant
 from armlaws.sim.plant_choice import PlantChoice
 from armlaws.sim.references.joint import Step
@@ -402,6 +403,10 @@ def result_of(prepared: Prepared, trajectory: Trajectory, wall: float, error) ->
     if motors is not None:
         metrics["actuators"] = {**motors.summary(), "armature_in_controller": exp.armature_in_controller}
         events.append(motors.first_event_line())
+    saturation = next((p for p in plant.perturbations if isinstance(p, Saturation)), None)
+    if saturation is not None:  # the effort limits (the motors' envelope, if any, is under "actuators")
+        metrics["torque_limits"] = saturation.summary(robot.joint_names, exp.loop.physics_dt)
+        events.append(saturation.first_event_line(robot.joint_names, exp.loop.physics_dt))
     if plant.stops is not None:
         metrics["joint_limits"] = plant.stops.summary()
         events.append(plant.stops.first_event_line())

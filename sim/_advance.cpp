@@ -3,7 +3,8 @@
 // The written-out stepper of armlaws.sim.stepping (``_inline``) in compiled code. For each active
 // column (a row of the (N, nv) state) and each of the period's physics steps: eq. (10) by RNEA on
 // the controller's model, a = (u - v) - q (after the first step, whose torque the loop computed
-// at the sample; never, with ``hold``: linearize_at = "control" holds that torque), the plant by
+// at the sample; never, with ``hold``: linearize_at = "control" holds that torque), the torque
+// clipped at the effort limits when the plant saturates (its one torque hook), the plant by
 // ABA on the plant's model (WORLD convention, as armlaws.sim.plant.ABA_CONVENTION), semi-implicit
 // Euler v = v + dt a, q = q + dt v (nq == nv), then the joint stops of armlaws.sim.joint_stops:
 // a joint past a limit is recorded (warn) or put at its stop, its speed into it removed by the
@@ -250,6 +251,42 @@ void apply_stops(
   std::copy(out.begin(), out.end(), v);
 }
 
+// The effort-limit saturation's limits and records (armlaws.sim.perturbations.saturation.Saturation).
+struct Saturation
+{
+  const double * limit;  // (N, nv) [N m]
+  int64_t * steps;  // (N, nv): physics steps clipped
+  double * worst;  // (N, nv): the worst |tau| - limit [N m]
+  double * first_time;  // (N,) [s], NaN: none yet
+  int64_t * first_joint;  // (N,)
+};
+
+// Saturation.torque on column c at time t: tau clipped into out, the records updated (np.clip
+// and np.maximum's NaN rules: a NaN torque counts as clipped, a NaN excess is kept).
+void saturate(const Saturation & s, Py_ssize_t nv, Py_ssize_t c, double t, const double * tau, double * out)
+{
+  for (Py_ssize_t j = 0; j < nv; ++j)
+  {
+    const Py_ssize_t k = c * nv + j;
+    const double hi = s.limit[k], lo = -hi, x = tau[j];
+    double y = std::isnan(x) ? x : (x < lo ? lo : x);
+    y = std::isnan(y) ? y : (y > hi ? hi : y);
+    out[j] = y;
+    if (!(y == x))
+    {
+      s.steps[k] += 1;
+      const double excess = std::fabs(x) - hi;
+      if (!std::isnan(s.worst[k]) && !(excess <= s.worst[k]))
+        s.worst[k] = excess;
+      if (std::isnan(s.first_time[c]))
+      {
+        s.first_time[c] = t;
+        s.first_joint[c] = j;
+      }
+    }
+  }
+}
+
 struct Period
 {
   const Model * cm;
@@ -262,6 +299,7 @@ struct Period
   long substeps;
   bool hold;
   const Stops * stops;
+  const Saturation * saturation;
 };
 
 // The period of columns [first, last) on one thread with its own Data pair (a block of rows:
@@ -269,7 +307,7 @@ struct Period
 void run_columns(const Period & p, Data & cd, Data & pd, Py_ssize_t first, Py_ssize_t last)
 {
   const Py_ssize_t nv = p.nv;
-  Vector a_des(nv);
+  Vector a_des(nv), clipped(nv);
   for (Py_ssize_t c = first; c < last; ++c)
   {
     if (p.active && !p.active[c])
@@ -288,7 +326,10 @@ void run_columns(const Period & p, Data & cd, Data & pd, Py_ssize_t first, Py_ss
           a_des[j] = (u[j] - v[j]) - q[j];  // eq. (10): a = u_c - v - q
         pinocchio::rnea(*p.cm, cd, qr, vr, ConstRef(a_des));
       }
-      const ConstRef torque(recompute ? ConstRef(cd.tau) : tau0);
+      const ConstRef commanded(recompute ? ConstRef(cd.tau) : tau0);
+      if (p.saturation)
+        saturate(*p.saturation, nv, c, p.t0 + static_cast<double>(i) * p.dt, commanded.data(), clipped.data());
+      const ConstRef torque(p.saturation ? ConstRef(clipped) : commanded);
       pinocchio::aba(*p.pm, pd, qr, vr, torque, pinocchio::Convention::WORLD);
       for (Py_ssize_t j = 0; j < nv; ++j)  // semi-implicit Euler: v = v + dt a,
         v[j] = v[j] + p.dt * pd.ddq[j];
@@ -302,7 +343,7 @@ void run_columns(const Period & p, Data & cd, Data & pd, Py_ssize_t first, Py_ss
 
 const char ADVANCE_DOC[] =
   "advance(control_model, control_datas, plant_model, plant_datas, q, v, u, tau, dt, substeps, t0,\n"
-  "        hold=False, active=None, stops=None) -> None\n"
+  "        hold=False, active=None, stops=None, saturation=None) -> None\n"
   "\n"
   "The physics steps of one control period for every active column, q and v updated in place.\n"
   "q, v (writable), u, tau: float64 C-contiguous (N, nv), one row per column (nq == nv). Step 0\n"
@@ -314,19 +355,23 @@ const char ADVANCE_DOC[] =
   "stops: (lower (nv,), upper (nv,), enforced uint8 (N,), restitution (N,), first_time (N, nv),\n"
   "side int64 (N, nv), worst_excess (N, nv), steps int64 (N, nv), impact_speed (N, nv),\n"
   "energy (N,)), the records of armlaws.sim.joint_stops.JointStops, updated in place.\n"
+  "saturation: (limit (N, nv), steps int64 (N, nv), worst_excess (N, nv), first_time (N,),\n"
+  "first_joint int64 (N,)): the torque of every step clipped into [-limit, limit] before ABA at\n"
+  "time t0 + i dt, the records of armlaws.sim.perturbations.saturation.Saturation updated in place.\n"
   "dt [s] > 0, substeps >= 1.";
 
 PyObject * advance(PyObject *, PyObject * args)
 {
   PyObject *cm_object, *cds_object, *pm_object, *pds_object;
   PyObject *q_object, *v_object, *u_object, *tau_object;
-  PyObject *active_object = Py_None, *stops_object = Py_None;
+  PyObject *active_object = Py_None, *stops_object = Py_None, *saturation_object = Py_None;
   double dt, t0;
   long substeps;
   int hold = 0;
   if (!PyArg_ParseTuple(
-        args, "OOOOOOOOdld|pOO:advance", &cm_object, &cds_object, &pm_object, &pds_object, &q_object,
-        &v_object, &u_object, &tau_object, &dt, &substeps, &t0, &hold, &active_object, &stops_object))
+        args, "OOOOOOOOdld|pOOO:advance", &cm_object, &cds_object, &pm_object, &pds_object, &q_object,
+        &v_object, &u_object, &tau_object, &dt, &substeps, &t0, &hold, &active_object, &stops_object,
+        &saturation_object))
     return nullptr;
   Model * cm = unwrap<Model>(cm_object);
   Model * pm = unwrap<Model>(pm_object);
@@ -432,9 +477,42 @@ PyObject * advance(PyObject *, PyObject * args)
                   held[6]->data<double>(), held[7]->data<int64_t>(), held[8]->data<double>(),
                   held[9]->data<double>()};
   }
+  Saturation saturation{};
+  if (saturation_object != Py_None)
+  {
+    if (!PyTuple_Check(saturation_object) || PyTuple_Size(saturation_object) != 5)
+    {
+      PyErr_SetString(PyExc_TypeError, "saturation must be a tuple of the 5 arrays of Saturation (see the docstring)");
+      return nullptr;
+    }
+    struct Spec
+    {
+      const char * name;
+      const char * kind;
+      Py_ssize_t rows, cols;
+      bool writable;
+    };
+    const Spec specs[5] = {{"saturation limit", "float64", n, nv, false}, {"saturation steps", "int64", n, nv, true},
+                           {"saturation worst_excess", "float64", n, nv, true},
+                           {"saturation first_time", "float64", n, -1, true},
+                           {"saturation first_joint", "int64", n, -1, true}};
+    const size_t start = held.size();
+    for (int i = 0; i < 5; ++i)
+    {
+      held.emplace_back(new Buffer(
+        specs[i].name, PyTuple_GetItem(saturation_object, i), specs[i].kind, specs[i].rows, specs[i].cols,
+        specs[i].writable));
+      if (!held.back()->ok())
+        return nullptr;
+    }
+    saturation = Saturation{held[start]->data<double>(), held[start + 1]->data<int64_t>(),
+                            held[start + 2]->data<double>(), held[start + 3]->data<double>(),
+                            held[start + 4]->data<int64_t>()};
+  }
   const Period period{cm, pm, q.data<double>(), v.data<double>(), u.data<double>(), tau.data<double>(),
                       active ? active->data<uint8_t>() : nullptr, n, nv, dt, t0, substeps, hold != 0,
-                      stops_object != Py_None ? &stops : nullptr};
+                      stops_object != Py_None ? &stops : nullptr,
+                      saturation_object != Py_None ? &saturation : nullptr};
   const Py_ssize_t workers = std::min<Py_ssize_t>(threads, n);
   std::vector<std::string> errors(workers);
   Py_BEGIN_ALLOW_THREADS;

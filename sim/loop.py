@@ -237,6 +237,7 @@ def simulate_columns(plants, controllers, q_ref, duration: float, settings: Loop
     advance = period_stepper(plant, controller, settings, q_rows, v_rows, active)
     update, torque_for = controller.update, controller.torque_for
     sensors = plant.measure if plant.sensor_hooks else None  # none: the ideal sensor, the state itself
+    delivered = plant.delivered if plant.limiting_hooks else None  # none: ideal torque sources
     stop_mode = plant.stop_mode
     max_speed = settings.max_speed
     bound = max_speed * max_speed
@@ -258,7 +259,9 @@ def simulate_columns(plants, controllers, q_ref, duration: float, settings: Loop
         qm, vm = (qk, vk) if sensors is None else sensors(k, t, qk, vk)
         u = update(t, qm, vm, ref_rows[k].T)
         tau = torque_for(qm, vm, u)
-        log_tau[k], log_u[k] = tau.T, u.T
+        # logged: the torque the actuators deliver (clipped at the saturation's or the motors'
+        # limits: the first physics step's), not the one commanded
+        log_tau[k], log_u[k] = (tau if delivered is None else delivered(t, qk, vk, tau)).T, u.T
         if stop_mode:
             for c, exc in plant.check_sample(k, t, qk, vk, active):
                 end(c, k + 1, RunStopped(float(t), exc.reason))

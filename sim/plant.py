@@ -187,7 +187,7 @@ class PlantColumns:
         self.stops = None
         self.monitors = [p.monitors for p in self.plants]
         self.stop_mode = any(m.mode == "stop" for ms in self.monitors for m in ms)
-        self.torque_hooks, self.sensor_hooks = [], []
+        self.torque_hooks, self.sensor_hooks, self.limiting_hooks = [], [], []
         self._geometry_pools = {}  # id(CollisionModel) -> GeometryPool
 
     def reset(self, samples: int, duration: float) -> None:
@@ -197,6 +197,7 @@ class PlantColumns:
             p.reset()
         hooks = stack_hooks([p.perturbations for p in self.plants], self.nv, samples, duration)
         self.torque_hooks = [h for h in hooks if getattr(h, "acts_on", ON_TORQUE) == ON_TORQUE]
+        self.limiting_hooks = [h for h in self.torque_hooks if callable(getattr(h, "limited", None))]
         self.sensor_hooks = [h for h in hooks if getattr(h, "acts_on", ON_TORQUE) == ON_SENSOR]
         if self.plants[0].stops is not None:
             self.stops = JointStops.stack([p.stops for p in self.plants])
@@ -221,6 +222,15 @@ class PlantColumns:
         for hook in self.sensor_hooks:
             q, v = hook.measure(k, t, q, v)
         return q, v
+
+    def delivered(self, t: float, q, v, tau) -> np.ndarray:
+        """The torque [N m] the actuators deliver for the commanded ``tau`` (nv, N) at the state
+        ``(q, v)``: each torque hook that limits it (``limited``: the saturation, the motors'
+        envelope), without their records; what the loop logs as ``tau``. The first physics step
+        of the period applies these same values (the hooks' ``torque`` computes ``limited``)."""
+        for hook in self.limiting_hooks:
+            tau = hook.limited(t, q, v, tau)
+        return tau
 
     def acceleration(self, t: float, q, v, tau, out) -> np.ndarray:
         """Joint accelerations [rad/s^2] of every column under commanded torques ``tau``, into

@@ -5,10 +5,12 @@
 sweep all take one of the names of ``PLANTS``:
 
 - ``"physical"`` (the default): the arm as modelled. Its URDF position limits are hard stops
-  (``joint_limits = "enforce"``) and self- and table collisions are reported
-  (``collisions = "warn"``).
-- ``"paper"``: the paper's idealized plant. Joints pass their limits and links pass through
-  each other (``joint_limits = "off"``, ``collisions = "off"``): what Table III needs.
+  (``joint_limits = "enforce"``), each joint's torque is clipped at its URDF effort limit
+  (``saturation = true``; its motors' envelope instead where the run models them) and self- and
+  table collisions are reported (``collisions = "warn"``).
+- ``"paper"``: the paper's idealized plant. Joints pass their limits, links pass through
+  each other and torques come from ideal sources (``joint_limits = "off"``,
+  ``collisions = "off"``, ``saturation = false``): what Table III needs.
 
 The details are ``PlantSettings`` fields (perturbations, the restitution of the stops, the
 table's height, ...), given as a table, on top of the named preset:
@@ -32,9 +34,11 @@ from armlaws.sim.plant import Plant
 
 PLANTS = Registry("plant")
 PLANTS.add("physical", None, changes={},
-           help="the arm as modelled: joint stops enforced, collisions reported (default)")
-PLANTS.add("paper", None, changes={"joint_limits": "off", "collisions": "off"},
-           help="the paper's idealized plant: joints pass their limits, links pass through each other")
+           help="the arm as modelled: joint stops enforced, torque limited to the effort limits, "
+                "collisions reported (default)")
+PLANTS.add("paper", None, changes={"joint_limits": "off", "collisions": "off", "saturation": False},
+           help="the paper's idealized plant: joints pass their limits, links pass through each other, "
+                "ideal torque sources")
 DEFAULT_PLANT = "physical"
 PRESET_KEY = "preset"  # the key naming the preset in a table of plant settings ([plant] preset = "paper")
 # The command line's --plant: [plant] preset (armlaws.lab.cli.options reads these fields' metadata).
@@ -102,9 +106,9 @@ def _preset_keys() -> set:
 
 
 def describe(settings: PlantSettings) -> str:
-    """One line: which plant, and what it does at the stops and contacts."""
+    """One line: which plant, and what it does at the stops, the torque limits and contacts."""
     return (f"plant {name_of(settings)}: joint limits {settings.joint_limits}, "
-            f"collisions {settings.collisions}")
+            f"torque limits {'on' if settings.saturation else 'off'}, collisions {settings.collisions}")
 
 
 class PlantChoice(Check):

@@ -93,6 +93,9 @@ class PlantEffect:
     settings_class = None
     stage = "joint"
     scenarios: tuple = ()
+    #: the effect stands for the joints' motors (a torque limit): left out where the run models
+    #: them (an ``Actuator`` with ``limits_torque``), whose envelope is the limit then
+    motors_replace = False
 
     def active(self, settings) -> bool:
         """Whether ``settings`` switch this effect on."""

@@ -5,8 +5,9 @@
 ``tau`` is the torque computed at the sample and ``u`` the held u_c, both (nv, N). Three kinds:
 
 - **compiled** (``armlaws.sim.compiled``): one call per period runs every column's physics
-  steps (eq. 10 by RNEA, or the sample's torque held; the plant by ABA; semi-implicit Euler;
-  the joint stops and their impulse), when the plant has no torque hooks, the controller is
+  steps (eq. 10 by RNEA, or the sample's torque held; the saturation's clip and records; the
+  plant by ABA; semi-implicit Euler; the joint stops and their impulse), when the plant has no
+  torque hook but the saturation (``Saturation.compiled_arrays``), the controller is
   plain eq. (10) (``inline_rnea``) or the torque is held, and the integrator is the registry's
   inline one (semi-implicit Euler) on nq == nv;
 - **inline** (Python): the same operations written out, with the plant's torque hooks;
@@ -38,8 +39,12 @@ def period_stepper(plant, controller, settings, q_rows, v_rows, active):
     entry = integrators.INTEGRATORS.entry(settings.integrator)
     inline = entry.data.get("inline") and model.nq == model.nv
     rnea = getattr(controller, "inline_rnea", None) if at_physics else None
-    if inline and compiled_step is not None and not plant.torque_hooks and (rnea is not None or not at_physics):
-        return _compiled(compiled_step, plant, controller, dt, sub, q_rows, v_rows, active, hold=not at_physics)
+    # the compiled step applies the saturation itself (``compiled_arrays``), no other torque hook
+    clip = plant.torque_hooks[0] if len(plant.torque_hooks) == 1 else None
+    clip_ok = not plant.torque_hooks or callable(getattr(clip, "compiled_arrays", None))
+    if inline and compiled_step is not None and clip_ok and (rnea is not None or not at_physics):
+        return _compiled(compiled_step, plant, controller, dt, sub, q_rows, v_rows, active, hold=not at_physics,
+                         clip=clip)
     if inline:
         return _inline(plant, controller, dt, sub, at_physics, q_rows, v_rows, active)
     return _generic(plant, controller, integrators.INTEGRATORS.load(settings.integrator), dt, sub, at_physics,
@@ -100,8 +105,9 @@ def _generic(plant, controller, step, dt, sub, at_physics, q_rows, v_rows, activ
     return advance
 
 
-def _compiled(step, plant, controller, dt, sub, q_rows, v_rows, active, hold):
-    """One compiled call per period for every active column (``armlaws.sim.compiled``)."""
+def _compiled(step, plant, controller, dt, sub, q_rows, v_rows, active, hold, clip=None):
+    """One compiled call per period for every active column (``armlaws.sim.compiled``); ``clip``:
+    the stacked saturation hook, applied and recorded there, or None."""
     threads = plant.threads
     if hold:  # the sample's torque for every step: no RNEA, the controller's model is not used
         cm = plant.model
@@ -117,8 +123,10 @@ def _compiled(step, plant, controller, dt, sub, q_rows, v_rows, active, hold):
     mask = active.view(np.uint8)
     contiguous = np.ascontiguousarray
 
+    saturation = None if clip is None else clip.compiled_arrays()
+
     def advance(t, tau, u):
         step(cm, control_datas, plant.model, plant_datas, q_rows, v_rows, contiguous(u.T, dtype=float),
-             contiguous(tau.T, dtype=float), dt, sub, t, hold, mask, stop_args)
+             contiguous(tau.T, dtype=float), dt, sub, t, hold, mask, stop_args, saturation)
 
     return advance

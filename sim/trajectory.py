@@ -30,8 +30,9 @@ class Trajectory:
         Sample times [s], shape (n_steps,).
     q_ref, q, v, tau, u_c : numpy.ndarray
         Reference [rad], position [rad], velocity [rad/s], applied torque
-        [N m] and auxiliary signal u_c (eq. 10) at each sample, shape
-        (n_steps, nv).
+        [N m] (eq. (10)'s torque as the actuators deliver it: clipped at the effort limits or
+        the motors' envelope where the plant has them) and auxiliary signal u_c (eq. 10) at
+        each sample, shape (n_steps, nv).
     events : dict of str to numpy.ndarray
         Extra per-sample columns (e.g. ``qp_failure``), shape (n_steps,).
     """

@@ -64,8 +64,8 @@ def add_field(group, name: str, default, meta, path: tuple, *, default_none: boo
         kwargs["metavar"] = meta["metavar"]
     if meta.get("parse") is not None:
         kwargs["type"] = _argument_type(meta["parse"])
-    elif isinstance(inner, Boolean):
-        kwargs["action"] = "store_true"
+    elif isinstance(inner, Boolean):  # on by default: --flag / --no-flag
+        kwargs["action"] = argparse.BooleanOptionalAction if default is True else "store_true"
         kwargs.pop("metavar", None)
         kwargs["default"] = None if default_none else bool(default)
     elif isinstance(inner, PerJoint):
@@ -103,8 +103,8 @@ def given(args, option: Option) -> bool:
     argv = getattr(args, "argv", None)
     if argv is None:  # parsed elsewhere: fall back to "set away from None"
         return getattr(args, option.dest, None) is not None
-    flag = option.flag
-    return any(tok == flag or tok.startswith(flag + "=") for tok in argv)
+    flags = (option.flag, "--no-" + option.flag[2:])  # --no-saturate sets --saturate's field too
+    return any(tok in flags or tok.startswith(option.flag + "=") for tok in argv)
 
 
 def typed(args, options) -> dict:

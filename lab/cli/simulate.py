@@ -65,7 +65,8 @@ def add_arguments(p) -> None:
     p.add_argument("--out", default="out", help="output folder (default ./out)")
     opts = options.add_settings(p.add_argument_group("experiment"), Experiment)
     opts += options.add_settings(p.add_argument_group("loop"), LoopSettings, ("loop",))
-    plant = p.add_argument_group("plant (armlaws.sim.plant_choice) and its perturbations (all off by default)")
+    plant = p.add_argument_group("plant (armlaws.sim.plant_choice) and its perturbations (all off by default "
+                                 "but the physical plant's torque limits, --saturate)")
     opts.append(options.add_field(plant, "plant_preset", DEFAULT_PLANT, PRESET_FIELD.metadata, ("plant", PRESET_KEY)))
     opts += options.add_settings(plant, PlantSettings, ("plant",))
     opts += options.add_settings(p.add_argument_group("sensing: estimator, computation delay, command "

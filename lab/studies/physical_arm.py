@@ -8,12 +8,14 @@ on the ED7220C with each part of the physical arm alone and all together:
 - ``collisions``: self- and table contacts checked at every sample (``collisions = "warn"``:
   reported; the trajectory after a contact is the contact-free one, as no contact forces are
   modelled);
+- ``torque``: each joint's torque clipped at its URDF effort limit (``saturation = true``, the
+  default physical plant's torque limit where no motors are modelled);
 - ``motors``: the parameter file's geared DC motors (``actuators = "robot"``), eq. (10) aware
-  of their armature;
-- ``all``: the three together.
+  of their armature (their envelope replaces the effort-limit clip);
+- ``all``: stops, collisions and motors together.
 
 For each run: Table III's four figures per joint where they exist, and the first event (a joint
-at its stop, a contact, a motor at its envelope): which, when, where. Then the step is
+at its stop, a contact, a torque at its effort limit, a motor at its envelope): which, when, where. Then the step is
 *feasible on the ED7220C as modelled* when the ``all`` run has no event at all; if the paper's
 step is not, ``largest_step`` searches (bisection) the largest step on all joints at once that is,
 and reports the event that limits it.
@@ -32,8 +34,9 @@ STEP = 1.0  # [rad] the paper's step, on every joint
 # name -> (plant settings, Experiment fields)
 CONFIGS = {
     "paper": (PlantSettings.idealized(), {}),
-    "stops": (PlantSettings(joint_limits="enforce", collisions="off"), {}),
-    "collisions": (PlantSettings(joint_limits="off", collisions="warn"), {}),
+    "stops": (PlantSettings.idealized(joint_limits="enforce"), {}),
+    "collisions": (PlantSettings.idealized(collisions="warn"), {}),
+    "torque": (PlantSettings.idealized(saturation=True), {}),
     "motors": (PlantSettings.idealized(), {"actuators": "robot", "armature_in_controller": True}),
     "all": (PlantSettings(joint_limits="enforce", collisions="warn"),
             {"actuators": "robot", "armature_in_controller": True}),
@@ -46,17 +49,19 @@ FIGURES = tuple(DEFINITIONS)  # rise, peak, settling, overshoot (Table III's rea
 class Event:
     """The first thing the physical arm did that the paper's plant does not."""
 
-    kind: str  # "stop", "contact" or "motor"
+    kind: str  # "stop", "contact", "torque" or "motor"
     time: float  # [s]
     where: str  # the joint, or the two links
 
     def text(self) -> str:
-        what = {"stop": "joint at its stop", "contact": "contact", "motor": "motor at its torque envelope"}[self.kind]
+        what = {"stop": "joint at its stop", "contact": "contact", "torque": "torque at its effort limit",
+                "motor": "motor at its torque envelope"}[self.kind]
         return f"{what}: {self.where} at t = {self.time:.3f} s"
 
 
 def first_event(metrics: dict) -> Event | None:
-    """The earliest of the first joint-stop event, the first contact and the first motor limit."""
+    """The earliest of the first joint-stop event, the first contact, the first torque at its
+    effort limit and the first motor limit."""
     events = []
     stops = (metrics.get("joint_limits") or {}).get("first_event")
     if stops:
@@ -67,6 +72,9 @@ def first_event(metrics: dict) -> Event | None:
     motor = (metrics.get("actuators") or {}).get("first_event")
     if motor:
         events.append(Event("motor", motor["time_s"], motor["joint"]))
+    torque = (metrics.get("torque_limits") or {}).get("first_event")
+    if torque:
+        events.append(Event("torque", torque["time_s"], torque["joint"]))
     return min(events, key=lambda e: e.time) if events else None
 
 

@@ -23,8 +23,10 @@ def physical_arm(ctx: Context) -> Written:
              "The paper's plant (`paper`) has no joint stops, no contacts and ideal torque sources. The same "
              f"step (1 rad on every joint) with each part of the ED7220C as modelled, alone and together ({configs}; "
              "`collisions` reports contacts, the trajectory after one is the contact-free one: no contact forces "
-             "are modelled; `motors`: the parameter file's estimated DC motors, eq. (10) aware of their "
-             "armature). Figures as Table III's (README); '—' where a joint never reaches its reference.", ""]
+             "are modelled; `torque`: each joint's torque clipped at its URDF effort limit; `motors`: the "
+             "parameter file's estimated DC motors, eq. (10) aware of their armature, their envelope in place "
+             "of the effort limits; `all`: stops, collisions and motors). Figures as Table III's (README); '—' "
+             "where a joint never reaches its reference.", ""]
     for law in arm.LAWS:
         lines += [f"## {LAW_TITLES[law]}", "", markdown([r for r in physical["rows"] if r["law"] == law], keys,
                                                         heads, digits=4)]

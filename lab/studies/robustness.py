@@ -105,10 +105,15 @@ def measure(result, step=STEP) -> dict:
     out["final_error_rad"] = float(final.max())
     settling = [j["settling_time_5pct_s"] for j in result.metrics["joints"].values()]
     out["settling_time_s"] = None if any(s is None for s in settling) else float(max(settling))
-    tau = np.abs(tr.tau)
+    tau = np.abs(tr.tau)  # as delivered: clipped at the limits where the plant saturates
     out["max_abs_torque_Nm"] = float(tau.max())
-    out["max_torque_ratio"] = float(np.max(tau / limit.effort))
-    out["torque_violations"] = int(np.count_nonzero(np.any(tau > limit.effort, axis=1)))
+    # what the law asked for: the largest commanded |tau| the saturation recorded, else the logged one
+    clipped = (result.metrics.get("torque_limits") or {}).get("joints", {})
+    asked = [clipped[j]["peak_commanded_Nm"] if clipped.get(j, {}).get("peak_commanded_Nm") is not None
+             else float(tau[:, k].max()) for k, j in enumerate(tr.joint_names)]
+    out["max_torque_ratio"] = float(np.max(np.asarray(asked) / limit.effort))
+    # samples with a joint at or past its limit (a clipped command is logged at the limit)
+    out["torque_violations"] = int(np.count_nonzero(np.any(tau >= limit.effort, axis=1)))
     outside = (tr.q < limit.lower) | (tr.q > limit.upper)
     out["position_violations"] = int(np.count_nonzero(np.any(outside, axis=1)))
     out["qp_failures"] = result.metrics.get("qp_failures")

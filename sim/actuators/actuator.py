@@ -20,6 +20,9 @@ class Actuator(Perturbation):
     """Base of the actuator models: a torque hook with a reflected inertia (module docstring)."""
 
     name = "actuator"
+    #: the model bounds the torque the joints receive (motors behind a supply); it then replaces
+    #: the plant's effort-limit saturation (``PlantEffect.motors_replace``)
+    limits_torque = True
 
     def armature(self) -> np.ndarray:
         """Reflected inertia added to each joint's diagonal of M [kg m^2], shape (nv,)."""

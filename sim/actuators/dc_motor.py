@@ -120,13 +120,18 @@ class DCMotors(Actuator):
         i_lo = np.maximum((-self.V - self.ke * w) / self.R, -self.I_max)
         return self._gain * i_lo, self._gain * i_hi
 
-    def torque(self, t, q, v, tau):
+    def limited(self, t, q, v, tau) -> np.ndarray:
+        """The torque [N m] the motors deliver for the commanded ``tau`` at joint speeds ``v``,
+        without recording (what the loop logs, ``PlantColumns.delivered``)."""
         lo, hi = self.envelope(v)
+        return np.minimum(np.maximum(tau, lo), hi)
+
+    def torque(self, t, q, v, tau):
         current = tau / self._gain
         voltage = self.R * current + self.ke * self.N * v
         np.maximum(self.peak_voltage, np.abs(voltage), out=self.peak_voltage)
         np.maximum(self.peak_current, np.abs(current), out=self.peak_current)
-        out = np.minimum(np.maximum(tau, lo), hi)
+        out = self.limited(t, q, v, tau)
         clipped = out != tau
         if clipped.any():
             self.steps_at_envelope += clipped

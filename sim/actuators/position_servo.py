@@ -50,6 +50,7 @@ class PositionServo(Actuator):
         self.period = float(period)
         self.counts_per_rad = np.asarray(counts_per_rad, dtype=float)
         self.motors = motors
+        self.limits_torque = motors is not None  # without motors the servo's torque is unbounded
         self.reset(None)
 
     def reset(self, rng) -> None:

@@ -2,7 +2,8 @@
 
 ``PlantSettings`` is assembled from the registry (``registry.PERTURBATIONS``): a ``seed``, then
 every field of every effect's settings class, in registry order, with their units, defaults,
-checks and options. Every perturbation is off by default; random ones draw from the generator
+checks and options. Every perturbation is off by default but saturation, the physical arm's torque
+limits (off on the paper's plant, ``IDEALIZED``); random ones draw from the generator
 the ``Plant`` seeds with ``seed``, so the same settings and seed give the same trajectory.
 
 ``build_plant`` copies the robot first: model changes (payload, link scaling) reach the plant
@@ -76,7 +77,8 @@ PHYSICAL = [
 ]
 
 
-IDEALIZED = {"joint_limits": "off", "collisions": "off"}  # the paper's plant: no stops, no contacts
+# the paper's plant: no stops, no contacts, ideal torque sources
+IDEALIZED = {"joint_limits": "off", "collisions": "off", "saturation": False}
 
 
 class _PlantSettingsBase(Settings):
@@ -84,8 +86,8 @@ class _PlantSettingsBase(Settings):
 
     @classmethod
     def idealized(cls, **changes):
-        """The paper's idealized plant (joints pass their limits, links pass through each other),
-        with ``changes`` on top."""
+        """The paper's idealized plant (joints pass their limits, links pass through each other,
+        ideal torque sources), with ``changes`` on top."""
         return cls(**{**IDEALIZED, **changes})
 
     def active(self) -> list:
@@ -137,7 +139,8 @@ def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None, a
         (default: the robot's default start).
     actuator : armlaws.sim.actuators.actuator.Actuator, optional
         The joints' motors: their armature goes into the plant's model, their torque limits
-        act first on the commanded torque. None: ideal torque sources.
+        act first on the commanded torque, in place of the effort-limit saturation. None: the
+        torque sources are ideal but for that saturation (``settings.saturation``).
     collisions : armlaws.sim.model.collision.CollisionModel, optional
         The collision model to check, already built for this plant's model, start and table (the
         runs of a batch share one: ``armlaws.lab.batch``); default: built here.
@@ -152,9 +155,10 @@ def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None, a
     if actuator is not None:
         plant_robot.model.armature = actuator.armature()
         hooks.append(actuator)
+    motors = actuator is not None and actuator.limits_torque
     for stage in STAGES[1:]:
         for effect in on:
-            if effect.stage == stage:
+            if effect.stage == stage and not (motors and effect.motors_replace):
                 hooks += effect.hooks(plant_robot, settings)
     nyquist = 0.5 / physics_dt
     for d in settings.disturbances:

@@ -56,7 +56,7 @@ def run_vector(n, steps, seed, settings, noises):
 @pytest.mark.parametrize("n, steps, settings", [
     (64, 1000, {"episode_steps": 300}),  # the default env: u_c, counts, eq. (10) at the sample
     (8, 300, {"episode_steps": 120, "action": "torque"}),
-    (8, 300, {"episode_steps": 120, "saturation": True}),  # the Python stepper (a torque hook)
+    (8, 300, {"episode_steps": 120, "saturation": True}),  # the compiled step's clip (its one torque hook)
     (8, 300, {"episode_steps": 120, "action": "voltage"}),  # the motors' forward model per physics step
     (8, 300, {"episode_steps": 120, "sensor": "state", "linearize_at": "physics", "task": "track"}),
 ])

@@ -130,7 +130,7 @@ def test_cli_perturbation_flags_without_a_file(tmp_path):
                  "--out", str(out)]) == 0
     m = strict_json.loads((out / "metrics.json").read_text())
     p = m["perturbations"]
-    assert p["active"] == ["friction", "payload", "disturbances", "encoder"]
+    assert p["active"] == ["saturation", "friction", "payload", "disturbances", "encoder"]  # the torque limits too
     assert p["disturbances"][0]["joints"] == ["shoulder", "elbow"]
 
 

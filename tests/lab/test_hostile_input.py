@@ -22,7 +22,9 @@ from armlaws.lab.cli import main
 from armlaws.lab.experiment import Experiment
 from armlaws.lab.experiment_file import experiment_from_dict
 
-QUIET = ["--joint-limits", "off", "--collisions", "off"]  # no event lines: stderr is the error alone
+# the paper's plant's settings (no stops, no contacts, ideal torque sources): no event lines, stderr is
+# the error alone, and a huge gain diverges
+QUIET = ["--joint-limits", "off", "--collisions", "off", "--no-saturate"]
 
 
 def _cli(capsys, *argv):

@@ -36,7 +36,10 @@ def test_constrained_mpc_keeps_the_tight_limits_the_paper_mpc_breaks(tight_rows)
         _check_reported(row)
     qp, mpc = tight_rows[("tight", "mpc-qp")], tight_rows[("tight", "mpc")]
     assert qp["status"] == "tracks" and qp["qp_failures"] == 0
-    assert qp["torque_violations"] == 0 and qp["max_torque_ratio"] <= 1.0
+    # the QP bounds the torque at its samples: none reaches the limit there; the ratio is of the
+    # largest torque commanded at any physics step (the saturation's record), where eq. (10),
+    # recomputed between samples, passes the limit by 0.02 % (within 0.1 %)
+    assert qp["torque_violations"] == 0 and qp["max_torque_ratio"] <= 1.001
     assert mpc["torque_violations"] > 0 and mpc["max_torque_ratio"] > 1.2
     assert qp["rms_error_rad"] < 0.8 * mpc["rms_error_rad"]
     # nominal: both track, no limit touched

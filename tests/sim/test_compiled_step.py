@@ -194,8 +194,49 @@ def test_columns_of_a_compiled_batch_are_their_single_runs(ed7220c, monkeypatch,
             np.testing.assert_array_equal(batch.trajectories[c].q, single.trajectory.q)
             np.testing.assert_array_equal(batch.trajectories[c].tau, single.trajectory.tau)
             assert plants[c].stops.summary() == plant.stops.summary()
+            names = ed7220c.joint_names  # the torque limits (on by default) and their records too
+            assert plants[c].perturbations[0].summary(names, 0.001) == plant.perturbations[0].summary(names, 0.001)
     at_stop = plants[1].stops.summary()["joints"]
     assert sum(row["time_at_stop_s"] > 0.5 for row in at_stop.values()) == 3
+
+
+@needs_extension
+@pytest.mark.parametrize("linearize_at", ["physics", "control"])
+def test_the_torque_limits_on_the_compiled_step_equal_the_python_stepper(ed7220c, monkeypatch, linearize_at):
+    """The default physical plant clips each joint's torque at its effort limit (its one torque
+    hook, ``Saturation``): the compiled period clips and records it itself. A PD law with a huge
+    gain commands ~1e5 N m; the compiled run equals the Python one bit for bit, records included,
+    and in a batch a column without saturation (infinite limits) beside one with it is unchanged."""
+    from armlaws.sim.loop import simulate_columns
+    from armlaws.sim.perturbations import PlantSettings, build_plant
+
+    settings, names = PlantSettings(collisions="off"), ed7220c.joint_names
+    law = {"kp": 1e5, "kd": 300.0}
+    runs, records = [], []
+    for choice in ("off", "require"):
+        monkeypatch.setenv(compiled.VARIABLE, choice)
+        plant = build_plant(ed7220c, settings)
+        assert [p.name for p in plant.perturbations] == ["saturation"]
+        runs.append(simulate(plant, FeedbackLinearization(ed7220c.copy(), make("pd", **law)), Step(1.0), 1.0,
+                             LoopSettings(linearize_at=linearize_at)).trajectory)
+        records.append(plant.perturbations[0].summary(names, 0.001))
+    for key in ("q", "v", "tau", "u_c"):
+        np.testing.assert_array_equal(getattr(runs[1], key), getattr(runs[0], key))
+    assert records[1] == records[0]
+    limits = ed7220c.limits.effort
+    assert np.all(np.abs(runs[1].tau) <= limits)  # the log never passes a limit
+    assert records[1]["first_event"] == {"time_s": 0.0, "joint": "waist"}
+    assert all(row["worst_excess_Nm"] > 1e3 for row in records[1]["joints"].values())
+
+    monkeypatch.setenv(compiled.VARIABLE, "require")
+    plants = [build_plant(ed7220c, settings), build_plant(ed7220c, PlantSettings(collisions="off", saturation=False))]
+    controllers = [FeedbackLinearization(ed7220c.copy(), make("pd", **law)) for _ in plants]
+    refs = np.stack([Step(1.0).sample(np.arange(201) * 0.005, np.zeros(4))] * 2, axis=2)
+    batch = simulate_columns(plants, controllers, refs, 1.0, LoopSettings(linearize_at=linearize_at))
+    np.testing.assert_array_equal(batch.trajectories[0].q, runs[1].q)
+    assert plants[0].perturbations[0].summary(names, 0.001) == records[1]
+    free = batch.trajectories[1]
+    assert np.abs(free.tau).max() > 1e3  # the column without saturation: ideal torque sources
 
 
 def test_the_choice_variable_is_checked(ed7220c, monkeypatch):
@@ -262,7 +303,7 @@ def test_joint_stops_on_the_compiled_step_equal_the_python_stepper(ed7220c, monk
     for choice in ("off", "require"):
         monkeypatch.setenv(compiled.VARIABLE, choice)
         plant = build_plant(ed7220c, PlantSettings(joint_limits="enforce", restitution=restitution,
-                                                   collisions="off"))
+                                                   collisions="off", saturation=False))
         assert plant.stops is not None and not plant.perturbations
         runs.append(simulate(plant, FeedbackLinearization(ed7220c.copy(), make("mpc", control_period=0.005)),
                              Step(1.0), 2.0).trajectory)

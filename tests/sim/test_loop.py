@@ -73,7 +73,8 @@ def test_divergence_stops_with_time_and_keeps_log(ed7220c):
 
 
 def test_experiment_keeps_diverged_log(ed7220c):
-    result = run(Experiment(law="pd", law_params={"kp": 4e5, "kd": 0.0}, duration=5.0))
+    # the paper's plant: ideal torque sources (the physical plant's torque limits keep this gain bounded)
+    result = run(Experiment(law="pd", law_params={"kp": 4e5, "kd": 0.0}, duration=5.0, plant="paper"))
     assert result.error is not None
     assert result.metrics["diverged"].startswith("simulation diverged at t=")
     assert len(result.trajectory) > 0

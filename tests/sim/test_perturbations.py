@@ -172,9 +172,15 @@ def test_same_seed_same_trajectory():
     assert not np.allclose(a.tau, c.tau)
 
 
-def test_perturbations_are_off_by_default(ed7220c):
-    assert PlantSettings().active() == []
-    assert build_plant(ed7220c).perturbations == ()
+def test_perturbations_are_off_by_default_but_the_physical_torque_limits(ed7220c):
+    """The physical plant (the default) clips each joint at its URDF effort limit; the paper's
+    plant has ideal torque sources and no perturbation at all."""
+    assert PlantSettings().active() == ["saturation"]
+    hooks = build_plant(ed7220c).perturbations
+    assert [h.name for h in hooks] == ["saturation"]
+    np.testing.assert_array_equal(hooks[0].limit, ed7220c.limits.effort)
+    assert PlantSettings.idealized().active() == []
+    assert build_plant(ed7220c, PlantSettings.idealized()).perturbations == ()
 
 
 @pytest.mark.parametrize("kwargs, error, match", [

@@ -96,7 +96,8 @@ def test_files_sweeps_and_the_command_line_name_the_plant(tmp_path, capsys):
     metrics = json.loads((tmp_path / "a" / "metrics.json").read_text())
     assert metrics["plant"] == "paper" and metrics["perturbations"]["seed"] == 3
     out = capsys.readouterr().out
-    assert "plant paper: joint limits off, collisions off; start [0, 0, 0, 0] rad (q = 0, the paper's zero" in out
+    assert ("plant paper: joint limits off, torque limits off, collisions off; start [0, 0, 0, 0] rad "
+            "(q = 0, the paper's zero") in out
     assert main(["simulate", "--plant", "physical", "--duration", "0.2", "--out", str(tmp_path / "b")]) == 0
     assert json.loads((tmp_path / "b" / "metrics.json").read_text())["plant"] == "physical"
     assert main(["simulate", "--plant", "nope", "--out", str(tmp_path / "c")]) == 2
