@@ -48,6 +48,7 @@ nav:
   - User guide:
       - The paper and its findings: guide/paper.md
       - The physical arm: guide/physical-arm.md
+      - Results as tables and plots: guide/tables.md
       - Constraints and robustness: guide/constraints-robustness.md
       - Task space: guide/task-space.md
       - Any arm and sweeps: guide/any-arm-sweeps.md

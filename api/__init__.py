@@ -26,6 +26,7 @@ EXPORTS = {
     "Result": "armlaws.lab.experiment",
     "run": "armlaws.lab.experiment",
     "joint_metrics": "armlaws.lab.experiment",
+    "metrics_table": "armlaws.lab.result_tables",
     # the closed loop and its plant
     "simulate": "armlaws.sim.loop",
     "LoopSettings": "armlaws.sim.loop",

@@ -47,7 +47,7 @@ from armlaws.ctrl.friction_compensation import FrictionCompensation
 from armlaws.ctrl.laws import LAWS, check_params, law_class
 from armlaws.ctrl.laws import make as make_law
 from armlaws.ident import parameters_file
-from armlaws.lab import sensing
+from armlaws.lab import result_tables, sensing
 from armlaws.lab.sensing import SensingSettings
 from armlaws.sim import plant_choice
 from armlaws.sim.actuators.actuator import Actuator
@@ -168,6 +168,22 @@ class Result:
     error: SimulationDiverged | None = None
     tool_path: dict | None = None  # reference and actual tool positions (armlaws.sim.kinematics.tool.track)
     events: list = field(default_factory=list)  # one line per first event (a joint at its stop, a contact)
+
+    def to_frame(self):
+        """The trajectory as a pandas DataFrame, one row per control sample: ``t [s]``, per joint
+        ``q_<j> [rad]``, ``dq_<j> [rad/s]``, ``q_ref_<j> [rad]``, ``tau_<j> [N m]``, ``u_c_<j> [rad]``
+        (``armlaws.lab.result_tables``; needs pandas, the ``frames`` extra)."""
+        return result_tables.trajectory_frame(self.trajectory)
+
+    def metrics_frame(self):
+        """This run's per-joint metrics as a DataFrame, each None metric with its reason
+        (``armlaws.lab.result_tables.metrics_table``)."""
+        return result_tables.metrics_table([self])
+
+    def plot(self, path=None):
+        """Each joint against its reference, and its torque: a matplotlib Figure (PNG at
+        ``path`` if given; ``armlaws.lab.result_tables.plot``)."""
+        return result_tables.plot(self, path)
 
 
 def load_robot(robot=None, locked=None) -> Robot:

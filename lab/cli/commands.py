@@ -14,6 +14,8 @@ CLI_COMMANDS = Registry("command")
 CLI_COMMANDS.add("simulate", "armlaws.lab.cli.simulate",
              help="simulate one closed loop and write its log, metrics and plot")
 CLI_COMMANDS.add("reproduce", "armlaws.lab.cli.reproduce", help="reproduce the paper's Table III and Figures 2-5")
+CLI_COMMANDS.add("compare", "armlaws.lab.cli.compare",
+             help="print the step figures of several runs (their RUN_DIRs) side by side")
 CLI_COMMANDS.add("robustness", "armlaws.lab.cli.robustness",
              help="every law under payload, mass error, friction, a torque pulse, encoder noise and "
                   "tight effort limits")

@@ -36,6 +36,7 @@ SIBLINGS = {frozenset({"ctrl", "viz"}), frozenset({"ctrl", "ident"}), frozenset(
 # Heavy or optional third-party packages that may be imported inside a function.
 LAZY_THIRD_PARTY = {"control", "slycot", "meshcat", "zmq", "umsgpack", "pinocchio.visualize", "matplotlib", "PIL",
                     "dask", "distributed", "playwright", "pyarrow", "tqdm", "yourdfpy", "scipy",
+                    "pandas",  # the frames extra (armlaws.lab.result_tables)
                     "importlib.metadata"}  # stdlib, but 30 ms: the front door's __version__ only
 
 
