@@ -31,6 +31,7 @@ from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Boolean, Integer, Number, Settings, setting
 from armlaws.core.io.atomic import write_text
 from armlaws.core.io.toml_file import toml_value
+from armlaws.core.progress import QUIET
 from armlaws.ident.base import BaseParameters, base_parameters
 from armlaws.ident.regressor import RegressorSettings, stacked
 from armlaws.sim.model.collision import CollisionModel
@@ -131,9 +132,10 @@ def _dense_problem(robot, reference, settings, t, monitor) -> str | None:
 
 
 def design(robot, settings: ExcitationSettings | None = None, regressor_settings: RegressorSettings | None = None,
-           q_start=None) -> Design:
+           q_start=None, progress=QUIET) -> Design:
     """The optimized excitation of ``robot`` (module docstring), starting at rest at ``q_start``
-    [rad] (default the robot's start)."""
+    [rad] (default the robot's start). ``progress`` (``armlaws.core.progress``) counts the
+    optimizer's iterations (``settings.iterations`` at most) and names the dense check."""
     settings = ExcitationSettings() if settings is None else settings
     regressor_settings = RegressorSettings() if regressor_settings is None else regressor_settings
     nv, L = robot.nv, settings.harmonics
@@ -167,14 +169,17 @@ def design(robot, settings: ExcitationSettings | None = None, regressor_settings
     start_cond = float(np.exp(cost(x0)))
     x, iterations = x0, 0
     if settings.iterations:
+        progress.stage("SLSQP on the condition number")
         result = scipy.optimize.minimize(cost, x0, method="SLSQP", constraints=[{"type": "ineq", "fun": margins}],
-                                         options={"maxiter": settings.iterations, "ftol": 1e-6})
+                                         options={"maxiter": settings.iterations, "ftol": 1e-6},
+                                         callback=lambda xk: progress.advance())
         iterations = int(result.nit)
         if np.all(np.isfinite(result.x)) and np.all(margins(result.x) >= -1e-9) and result.fun <= cost(x0):
             x = result.x
     # between the design's samples the limits may be passed slightly, and contacts are not in the
     # optimization: check both on the dense grid, shrinking towards the start until they hold
     shrunk = 0
+    progress.stage("the limits and contacts on the dense grid")
     monitor = CollisionModel(robot, q_start, "base") if settings.collisions else None
     dense = np.arange(settings.collision_samples) / settings.collision_samples / settings.base_frequency
     while True:

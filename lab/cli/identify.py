@@ -21,6 +21,7 @@ from armlaws.core.fields import POSITIVE, Integer, require
 from armlaws.core.io import strict_json
 from armlaws.core.io.atomic import write_text
 from armlaws.core.parsers import comma_names
+from armlaws.core.progress import Progress
 from armlaws.ident import excitation, parameters_file
 from armlaws.ident.excitation import ExcitationSettings
 from armlaws.ident.filtering import FilterSettings
@@ -110,12 +111,16 @@ def run(args) -> int:
         if args.study and args.excite:
             raise ConfigError("--study and --excite are two commands; give one")
     if args.study:
-        for line in identification.write_study(out, quick=args.quick, redesign=args.redesign):
+        with Progress(len(identification.STAGES), "identify --study") as progress:  # a bar on a terminal only
+            lines = identification.write_study(out, quick=args.quick, redesign=args.redesign, progress=progress)
+        for line in lines:
             print(line)
         return 0
     if args.excite:
         robot = load_robot(args.robot, args.lock)
-        design = excitation.design(robot, ExcitationSettings(iterations=args.iterations), regressor_settings)
+        with Progress(args.iterations, "identify --excite", unit="iteration") as progress:
+            design = excitation.design(robot, ExcitationSettings(iterations=args.iterations), regressor_settings,
+                                       progress=progress)
         path = excitation.write(design, Path(out) / "excitation.toml", robot.name)
         print(f"excitation of {robot.name}: condition number {design.start_condition_number:.3g} -> "
               f"{design.condition_number:.3g} in {design.iterations} iterations"

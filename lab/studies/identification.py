@@ -38,6 +38,7 @@ import pinocchio as pin
 from armlaws import urdf as shipped_urdf
 from armlaws.core.io.atomic import write_text
 from armlaws.core.io.toml_file import read_toml
+from armlaws.core.progress import QUIET
 from armlaws.ident import excitation, filtering, parameters_file
 from armlaws.ident.base import base_parameters
 from armlaws.ident.excitation import ExcitationSettings
@@ -144,12 +145,16 @@ def _parameters(robot, phi, name, source, path):
     return parameters_file.write(params, path)
 
 
-def study(out, quick: bool = False, seed: int = 0, redesign: bool = False) -> StudyResult:
+STAGES = ("the excitation run", "the identification", "the validation", "the paper's step on three models")
+
+
+def study(out, quick: bool = False, seed: int = 0, redesign: bool = False, progress=QUIET) -> StudyResult:
     """Run the study (module docstring), writing its parameter and excitation files into ``out``.
 
     ``quick``: shorter step runs (a check of the pipeline, not the figures). ``redesign``: design
     the excitation and validation trajectories again (about a minute each) instead of following
-    the shipped ones (``EXCITATION_FILE``, ``VALIDATION_FILE``, designed by the same calls)."""
+    the shipped ones (``EXCITATION_FILE``, ``VALIDATION_FILE``, designed by the same calls).
+    ``progress`` (``armlaws.core.progress``) is told each of the ``STAGES``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     estimated, true, viscous, coulomb = true_arm(seed)
@@ -162,6 +167,7 @@ def study(out, quick: bool = False, seed: int = 0, redesign: bool = False) -> St
                                       out / "estimates.toml")}
 
     # 1. excitation on the estimates, logged on the true arm
+    progress.stage(STAGES[0])
     if redesign:
         design = excitation.design(estimated, ExcitationSettings(iterations=DESIGN_ITERATIONS, seed=seed))
         files["excitation"] = excitation.write(design, out / "excitation.toml", estimated.name)
@@ -173,14 +179,20 @@ def study(out, quick: bool = False, seed: int = 0, redesign: bool = False) -> St
     log = run(Experiment(law="pd", reference="excitation", task=str(files["excitation"]),
                          duration=PERIODS * reference.period, model=str(files["estimates"])), plant=plant).trajectory
 
+    progress.advance()
+
     # 2. encoder reading and identification
+    progress.stage(STAGES[1])
     q_enc = encoder_reading(log.q, names, seed)
     fit = identify(estimated, log.t, q_enc, log.tau)
     files["identified"] = parameters_file.write(
         parameters_file.from_standard(fit.standard, names, estimated.name, "the study's excitation log",
                                       fit.coulomb_speed), out / "identified.toml")
 
+    progress.advance()
+
     # 3. validation on fresh trajectories: an excitation of another seed, and a random series
+    progress.stage(STAGES[2])
     if redesign:
         fresh = excitation.design(estimated, ExcitationSettings(iterations=VALIDATION_ITERATIONS, seed=seed + 1))
         files["validation"] = excitation.write(fresh, out / "validation.toml", estimated.name)
@@ -191,13 +203,17 @@ def study(out, quick: bool = False, seed: int = 0, redesign: bool = False) -> St
     validation = {name: _validate(estimated, plant, files[name], fit, phi_est, files["estimates"], seed + k + 1)
                   for k, name in enumerate(("validation", "random"))}
 
+    progress.advance()
+
     # 4. the paper's step on the three models
+    progress.stage(STAGES[3])
     step, responses = {}, {}
     for model_name in MODELS:
         result = run(Experiment(law="mpc", reference="step", amplitude=STEP,
                                 duration=2.0 if quick else STEP_DURATION, model=str(files[model_name])), plant=plant)
         step[model_name] = step_figures(result.metrics, names)
         responses[model_name] = (result.trajectory.t, result.trajectory.q)
+    progress.advance()
     base = fit.base
     main = validation["validation"]
     return StudyResult(names, base.base_names(), base.of(phi_true), base.of(phi_est), fit.values, fit.std,
@@ -285,11 +301,11 @@ def report(result: StudyResult) -> str:
     return "\n".join(lines)
 
 
-def write_study(out, quick: bool = False, seed: int = 0, redesign: bool = False) -> list:
+def write_study(out, quick: bool = False, seed: int = 0, redesign: bool = False, progress=QUIET) -> list:
     """Run the study and write ``identification.md`` and ``identification.png`` into ``out``;
     returns one line per file written."""
     out = Path(out)
-    result = study(out, quick, seed, redesign)
+    result = study(out, quick, seed, redesign, progress)
     md = write_text(out / "identification.md", report(result))
     png = save_identification(result, out / "identification.png")
     written = [p for p in result.files.values() if Path(p).parent == out]  # not the shipped trajectories

@@ -23,6 +23,7 @@ import numpy as np
 
 from armlaws.core.io import strict_json
 from armlaws.core.io.atomic import make_folder, write_text
+from armlaws.core.progress import QUIET
 from armlaws.lab.experiment import Experiment, run
 from armlaws.lab.studies import mpc_reading as reading
 from armlaws.lab.studies.claims import STUDY_KEYS
@@ -72,10 +73,25 @@ def files_written(out: Path, before: dict) -> list:
     return sorted(name for name, sig in _signatures(out).items() if before.get(name) != sig)
 
 
-def run_studies(context: Context, names=None) -> dict:
-    """name -> ``Written`` of the registered studies (``STUDIES``, in order; ``names``: those only)."""
+def run_studies(context: Context, names=None, progress=QUIET) -> dict:
+    """name -> ``Written`` of the registered studies (``STUDIES``, in order; ``names``: those only),
+    each a stage of ``progress`` (``armlaws.core.progress``)."""
     names = STUDIES.names(loadable=True) if names is None else names
-    return {name: STUDIES.load(name)(context) for name in names}
+    out = {}
+    for name in names:
+        progress.stage(f"study {name}")
+        out[name] = STUDIES.load(name)(context)
+        progress.advance()
+    return out
+
+
+# the stages of reproduce before the registered studies, for its progress bar
+STAGES = ("the MPC's readings", "Table III's steps", "Figures 2-5", "the r_w search")
+
+
+def stage_count() -> int:
+    """How many stages ``reproduce`` reports to its ``progress``: ``STAGES`` and one per study."""
+    return len(STAGES) + len(STUDIES.names(loadable=True))
 
 
 def study_lines(written: dict) -> list:
@@ -90,21 +106,25 @@ def study_lines(written: dict) -> list:
     return lines
 
 
-def reproduce(out) -> dict:
+def reproduce(out, progress=QUIET) -> dict:
     """Run everything and write the files; returns the summary figures as a dict, with
-    ``files``: every file the run wrote (not in ``summary.json``)."""
+    ``files``: every file the run wrote (not in ``summary.json``). ``progress``
+    (``armlaws.core.progress.Progress`` over ``stage_count()`` stages) is told each stage."""
     out = Path(out)
     make_folder(out)
     before = _signatures(out)
     start = time.perf_counter()
 
     # Readings of the MPC: each r_w from the documented search on the linear loop.
+    progress.stage(STAGES[0])
     tried = reading.readings_tried()
     scan = reading.control_horizon_scan()
     readings = reading.table3_readings(tried, scan)
+    progress.advance()
 
     # Table III: step on every joint; all joints respond identically (checked below).
     # The MPC readings run on the arm with the r_w their search found.
+    progress.stage(STAGES[1])
     steps = {"hinf": run(_step("hinf"))}
     for key, (name, _) in MPC_READINGS.items():
         result = readings[key]
@@ -115,8 +135,10 @@ def reproduce(out) -> dict:
     _write_table3(out, rows, ours, readings, steps)
     study = mpc_reading_study(tried, scan, readings, ours)
     write_mpc_reading(out, tried, scan, readings, study)
+    progress.advance()
 
     # Figures 2-5.
+    progress.stage(STAGES[2])
     figures = {}
     for name, (law, reference, duration) in FIGURES.items():
         result = steps[law] if reference == "step" else run(
@@ -126,12 +148,16 @@ def reproduce(out) -> dict:
         save_response(traj, out / f"{name}.png", f"{LAW_TITLES[law]}, {reference} (paper Fig. {name[3:]})")
         figures[name] = _figure_facts(traj, law, reference)
 
+    progress.advance()
+
     # The r_w search behind the MPC default (reading (1)'s).
+    progress.stage(STAGES[3])
     candidates = tried["paper"].candidates
     _write_rw_search(out, candidates)
+    progress.advance()
 
     # The registered studies (armlaws.lab.studies.registry), in order.
-    written = run_studies(Context(out, _step))
+    written = run_studies(Context(out, _step, progress), progress=progress)
 
     summary = _summary(rows, ours, spread, candidates, steps)
     summary["mpc_readings"] = study["readings"]

@@ -30,6 +30,7 @@ import pinocchio as pin
 
 from armlaws.core.errors import SimulationDiverged
 from armlaws.core.io.atomic import write_text
+from armlaws.core.progress import QUIET
 from armlaws.ctrl.delay_loop import coupled_loop, delay_margin, delayed_loop, law_controller
 from armlaws.ctrl.laws import make as make_law
 from armlaws.ctrl.linear_loop import step_response
@@ -317,9 +318,15 @@ def best_mk4(rows) -> dict:
     return min(settled, key=lambda r: r["settling_time_5pct_s"]) if settled else None
 
 
-def study() -> dict:
-    """Everything ``write`` reports: the sensing table, the delay margins, the MK4 route."""
-    return {"sensing": sensing_rows(), "delays": delay_rows(), "mk4": mk4_rows()}
+def study(progress=QUIET) -> dict:
+    """Everything ``write`` reports: the sensing table, the delay margins, the MK4 route (each a
+    stage of ``progress``, ``armlaws.core.progress``)."""
+    out = {}
+    for key, text, part in (("sensing", "the sensing table", sensing_rows), ("delays", "the delay margins", delay_rows),
+                            ("mk4", "the MK4 route", mk4_rows)):
+        progress.stage(f"sensing: {text}")
+        out[key] = part()
+    return out
 
 
 # -- the report -----------------------------------------------------------------------------
@@ -452,10 +459,10 @@ def markdown(s: dict) -> str:
     return "\n".join(lines)
 
 
-def write(out, s: dict | None = None) -> dict:
+def write(out, s: dict | None = None, progress=QUIET) -> dict:
     """Run the study (unless given) and write ``sensing.md``, ``sensing.csv`` and ``sensing.png``."""
     out = Path(out)
-    s = study() if s is None else s
+    s = study(progress) if s is None else s
     write_text(out / "sensing.md", markdown(s))
     keys = ["law", "config", "title", *FIGURES, *(f"d_{k}" for k in FIGURES)]
     write_csv(s["sensing"], keys, out / "sensing.csv")
@@ -465,7 +472,7 @@ def write(out, s: dict | None = None) -> dict:
 
 def reproduced(ctx: Context) -> Written:
     """The study as ``armlaws reproduce`` runs it (``armlaws.lab.studies.registry``)."""
-    s = write(ctx.out)
+    s = write(ctx.out, progress=ctx.progress)
     best = best_mk4(s["mk4"])
     return Written(["sensing.md", "sensing.csv", "sensing.png"],
                    {"sensing": {"rows": s["sensing"], "mk4_best": best}},

@@ -13,6 +13,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from armlaws.core.progress import QUIET
+
 LAW_TITLES = {"mpc": "MPC", "hinf": "H-infinity"}
 CLAIMS = "The paper's qualitative claims"  # the summary.md section of the claims' checks
 
@@ -29,10 +31,13 @@ class Context:
         ``step(law, **changes) -> Experiment``: Table III's step for ``law`` (1 rad on every
         joint, on the paper's plant, for as long as the law needs to settle), with
         ``Experiment`` fields changed.
+    progress : armlaws.core.progress.Progress
+        Where a long study says what it is doing (``stage(text)``); quiet by default.
     """
 
     out: Path
     step: Callable
+    progress: object = QUIET
 
 
 @dataclass
