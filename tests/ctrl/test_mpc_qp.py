@@ -78,9 +78,11 @@ def test_active_torque_limit_is_met_at_every_control_step(tight_runs):
     # the shoulder's limit is active (reached to solver tolerance), not merely respected
     shoulder = qp.metrics["joints"]["shoulder"]
     assert shoulder["max_abs_torque_Nm"] == pytest.approx(shoulder["effort_limit_Nm"], rel=1e-4)
-    # the paper's unconstrained law asks for more than the actuator has and tracks worse
-    over = mpc.metrics["joints"]["shoulder"]
-    assert over["max_abs_torque_Nm"] > 1.2 * over["effort_limit_Nm"]
+    # the paper's unconstrained law asks for more than the actuator has (the saturation's record:
+    # the log holds the torque delivered, at the limit) and tracks worse
+    over = mpc.metrics["torque_limits"]["joints"]["shoulder"]
+    assert over["peak_commanded_Nm"] > 1.2 * over["limit_Nm"]
+    assert mpc.metrics["joints"]["shoulder"]["max_abs_torque_Nm"] == over["limit_Nm"]
 
     def rms(result):
         e = result.trajectory.q_ref - result.trajectory.q
