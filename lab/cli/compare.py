@@ -10,6 +10,8 @@ reference). A folder without ``metrics.json``, or one that is not JSON, is refus
 
 from __future__ import annotations
 
+import os
+import sys
 from pathlib import Path
 
 from armlaws.core.errors import ConfigError
@@ -86,7 +88,12 @@ def table(folders) -> str:
 
 
 def run(args) -> int:
-    print(table(args.runs))
+    text = table(args.runs)
+    try:
+        print(text)
+        sys.stdout.flush()
+    except BrokenPipeError:  # `armlaws compare ... | head`: the reader has what it wanted
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
     return 0
 
 
