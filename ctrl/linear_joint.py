@@ -9,7 +9,6 @@ feedback linearization.
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
 # Continuous-time model (eq. 12 with D = 0).
 A_C = np.array([[0.0, 1.0], [-1.0, -1.0]])
@@ -23,6 +22,8 @@ def discretize(dt: float, A_c=A_C, B_c=B_C, C_c=C_C):
     ``A_c``, ``B_c``, ``C_c`` (shapes (n, n), (n, m), (1, n)) default to the linearized
     joint; another continuous model gives a controller's (mismatched) model of it.
     """
+    import scipy.linalg  # scipy (0.25 s) only when a law is designed: not at every command's start
+
     A_c, B_c = np.asarray(A_c, dtype=float), np.asarray(B_c, dtype=float)
     n, m = B_c.shape
     block = np.zeros((n + m, n + m))

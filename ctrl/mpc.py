@@ -41,7 +41,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from armlaws.core.errors import ConfigError, DesignError
 from armlaws.core.fields import Integer, Number, OneOf, Settings, setting
@@ -151,6 +150,8 @@ def phi_matrix(markov, n_c: int, hold_last: bool = False) -> np.ndarray:
     The incremental form's "u held beyond Nc" is the printed Phi (dU = 0); the positional
     form's is ``hold_last``.
     """
+    import scipy.linalg  # scipy (0.25 s) only when an MPC is designed: not at every command's start
+
     markov = np.asarray(markov, dtype=float)
     Phi = scipy.linalg.toeplitz(markov, np.zeros(n_c))
     if hold_last:  # v(k+j) = v(k+Nc-1) for j >= Nc: y(k+i) gains C A^l B, l <= i-Nc+1

@@ -62,7 +62,6 @@ from importlib.metadata import version
 
 import numpy as np
 import pinocchio as pin
-import qpsolvers
 from proxsuite import proxqp
 
 from armlaws.core.errors import ConfigError
@@ -140,6 +139,8 @@ class MPCQPSettings(MPCSettings):
 
 def check_solver(name: str) -> None:
     """ConfigError unless ``name`` is an installed qpsolvers backend."""
+    import qpsolvers  # qpsolvers and scipy.sparse (0.3-0.5 s) only when mpc-qp runs, not at start-up
+
     if name not in qpsolvers.available_solvers:
         raise ConfigError(
             f"solver={name!r} is not an installed qpsolvers backend; installed: "
@@ -359,6 +360,8 @@ class MPCQP(AuxiliaryLaw):
         if warm is not None:
             options.update(self._warm_option)
         self.qp_calls += 1
+        import qpsolvers  # loaded at the design (check_solver): a look-up here
+
         try:
             solution = qpsolvers.solve_problem(problem, solver=self.settings.solver,
                                                initvals=warm, **options)

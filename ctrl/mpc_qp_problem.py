@@ -40,7 +40,6 @@ Constraints (a row is left out when its bound is infinite):
 from __future__ import annotations
 
 import numpy as np
-import qpsolvers
 
 from armlaws.ctrl.linear_joint import discretize
 
@@ -225,6 +224,8 @@ class ConstrainedMPCProblem:
             low, high = (-self.du_max, self.du_max) if self.incremental else (self.u_min, self.u_max)
             lb = np.concatenate([np.repeat(low, nc), np.zeros(nv)])
             ub = np.concatenate([np.repeat(high, nc), np.full(nv, np.inf)])
+        import qpsolvers  # qpsolvers and scipy.sparse (0.3-0.5 s) only when mpc-qp runs, not at start-up
+
         return qpsolvers.Problem(self.P, q, G, h, lb=lb, ub=ub)
 
     def unconstrained(self, x, r):
@@ -280,6 +281,8 @@ class ConstrainedMPCProblem:
         h = problem.h[rows] - G[:, other] @ np.asarray(z_fixed)[other]
         lb = None if problem.lb is None else problem.lb[cols]
         ub = None if problem.ub is None else problem.ub[cols]
+        import qpsolvers  # qpsolvers and scipy.sparse only when mpc-qp runs
+
         sub = qpsolvers.Problem(problem.P[np.ix_(cols, cols)], problem.q[cols], G[:, cols], h,
                                 lb=lb, ub=ub)
         return sub, cols

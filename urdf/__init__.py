@@ -20,6 +20,15 @@ def file(name: str) -> Path:
     return path
 
 
+def ships(path) -> bool:
+    """Whether ``path`` is one of the files shipped here (not a copy elsewhere)."""
+    path = Path(path)
+    try:
+        return path.is_file() and path.resolve() == file(path.name).resolve()
+    except FileNotFoundError:
+        return False
+
+
 def bundled(name: str = "ed7220c") -> Path:
     """Path of the shipped URDF ``<name>.urdf``."""
     return file(f"{name}.urdf")

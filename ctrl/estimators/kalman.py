@@ -17,7 +17,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Number, Settings, setting
@@ -36,6 +35,8 @@ class KalmanSettings(Settings):
 
 def kalman_gain(A, process_noise: float, measurement_noise: float, control_period: float):
     """``(K (2,), P (2, 2))`` of the steady-state filter of one joint (module docstring)."""
+    import scipy.linalg  # scipy (0.25 s) only when a Kalman filter is designed, not at start-up
+
     T = control_period
     G = np.array([[0.5 * T * T], [T]])
     Q = process_noise**2 * (G @ G.T)

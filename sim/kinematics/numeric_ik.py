@@ -30,7 +30,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.lapack import dposv
 
 from armlaws.core.errors import ConfigError, IKNotConverged
 from armlaws.core.fields import POSITIVE, Integer, Number, Sequence, Settings, setting
@@ -120,6 +119,8 @@ class NumericIK:
     @staticmethod
     def _step(A, e, damping):
         """(A^T A + damping I)^-1 A^T e by Cholesky (LAPACK dposv; LU if not positive definite)."""
+        from scipy.linalg.lapack import dposv  # scipy (0.25 s) only when IK runs, not at start-up
+
         H = A.T @ A
         H.flat[:: H.shape[0] + 1] += damping
         g = A.T @ e

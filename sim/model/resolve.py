@@ -27,12 +27,13 @@ import numpy as np
 import pinocchio as pin
 from lxml import etree
 
+from armlaws import urdf as shipped_urdf
 from armlaws.core.errors import ArmlawsError, ConfigError
 from armlaws.sim.model.catalogue import DEFAULT_ROBOT, Entry, entries, find, package_dirs
 from armlaws.sim.model.kinematic_tree import LockPlan, plan_locks, read_joints
 from armlaws.sim.model.robot import Robot
 from armlaws.sim.model.start import find_srdf
-from armlaws.sim.model.urdf_check import build_model, check_urdf
+from armlaws.sim.model.urdf_check import build_model, check_shipped, check_urdf
 
 # Defaults for a kept joint whose URDF gives no limit. Estimate: about twice
 # the largest limits of the example-robot-data arms (UR10 shoulder 330 N m,
@@ -162,7 +163,10 @@ def resolve(spec=None, lock=None, tip=None, q_locked=None) -> Resolution:
     reason = "--lock"
     if lock is None and entry.lock is not None:
         lock, reason = entry.lock, entry.lock_reason
-    check_urdf(path)
+    if entry.bundled and shipped_urdf.ships(path):  # checked in full by the tests
+        check_shipped(path)
+    else:
+        check_urdf(path)
     joints = read_joints(path)
     plan = plan_locks(path, joints, tip=tip or spec_tip, lock=lock, reason=reason)
     locked = tuple(plan.locked)

@@ -325,6 +325,15 @@ def check_urdf(path) -> yourdfpy.URDF:  # noqa: F821 (yourdfpy imported lazily)
     return urdf
 
 
+def check_shipped(path) -> None:
+    """The checks of a URDF shipped inside armlaws (``armlaws.urdf.ships``): its file, XML, size
+    and structure (``read_urdf``, ``check_structure``), as ``check_urdf`` makes them first. The
+    rest of ``check_urdf`` (yourdfpy's validation, the inertials) is made on every shipped file by
+    the tests (``tests/sim/test_startup.py``), so a run of the bundled arm does not load yourdfpy
+    and trimesh (0.5-0.7 s of the start-up)."""
+    check_structure(Path(path), read_urdf(path))
+
+
 def mesh_candidates(filename: str, urdf_dir, package_dirs) -> list:
     """Where a ``<mesh filename=...>`` may be read from: ``package://PKG/REST`` in each package
     folder, ``file://`` and absolute paths as they are, a relative path beside the URDF and in

@@ -37,6 +37,7 @@ SIBLINGS = {frozenset({"ctrl", "viz"}), frozenset({"ctrl", "ident"}), frozenset(
 LAZY_THIRD_PARTY = {"control", "slycot", "meshcat", "zmq", "umsgpack", "pinocchio.visualize", "matplotlib", "PIL",
                     "dask", "distributed", "playwright", "pyarrow", "tqdm", "yourdfpy", "scipy",
                     "pandas",  # the frames extra (armlaws.lab.result_tables)
+                    "qpsolvers",  # with scipy.sparse: mpc-qp only, not every command's start-up
                     "importlib.metadata"}  # stdlib, but 30 ms: the front door's __version__ only
 
 
