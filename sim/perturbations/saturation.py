@@ -166,7 +166,9 @@ class SaturationEffect(PlantEffect):
         return s.saturation
 
     def hooks(self, robot, s):
-        return [Saturation(robot.limits.effort)]
+        # a URDF joint without an effort limit (0) is not clipped: the default plant runs any URDF
+        effort = np.asarray(robot.limits.effort, dtype=float)
+        return [Saturation(np.where(effort > 0, effort, np.inf))]
 
 
 EFFECT = SaturationEffect()

@@ -11,10 +11,14 @@ import pytest
 
 from armlaws.core.fields import Number, Settings, setting
 from armlaws.core.io import strict_json
+from armlaws.ctrl import FeedbackLinearization
 from armlaws.ctrl.auxiliary import AuxiliaryLaw
 from armlaws.ctrl.laws import LAWS
 from armlaws.lab.cli import main
 from armlaws.lab.experiment import Experiment, run
+from armlaws.sim.loop import simulate
+from armlaws.sim.perturbations import PlantSettings, build_plant
+from armlaws.sim.references.joint import Step
 
 GAIN = 1e6  # [1/s^2] the plug-in's gain: eq. (10) then commands ~1e5-1e6 N m for a 1 rad error
 
@@ -100,3 +104,14 @@ def test_the_command_line_switches_them(huge_gain, tmp_path, capsys):
                  "--out", str(tmp_path / "c")]) == 0
     m = strict_json.loads((tmp_path / "c" / "metrics.json").read_text())
     assert m["joints"]["elbow"]["max_abs_torque_Nm"] == 15.0 and m["torque_limits"]["joints"]["elbow"]["limit_Nm"] == 15
+
+
+def test_a_joint_without_an_effort_limit_is_not_clipped(ed7220c):
+    """A URDF joint with effort="0" (no limit given) runs on the default plant, unclipped."""
+    robot = ed7220c.copy()
+    robot.model.effortLimit[2] = 0.0  # the elbow: no limit in its URDF
+    plant = build_plant(robot, PlantSettings(collisions="off"))
+    limits = plant.perturbations[0].limit
+    assert np.isinf(limits[2]) and np.array_equal(np.delete(limits, 2), np.delete(ed7220c.limits.effort, 2))
+    tr = simulate(plant, FeedbackLinearization(robot.copy(), HugeGain()), Step(1.0), 0.02).trajectory
+    assert np.abs(tr.tau[:, 2]).max() > 1e3 and np.abs(tr.tau[:, 1]).max() == 30.0
