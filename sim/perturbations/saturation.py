@@ -39,8 +39,10 @@ class Saturation(Perturbation):
     """Clip the commanded torque at the effort limits, and record where it did.
 
     The torque reaching joint j is ``clip(tau_j, -limit_j, limit_j)``. Per joint the hook
-    counts the calls (one per physics step) at which the commanded torque was beyond the limit,
-    the worst excess ``|tau_j| - limit_j`` [N m] and the first time [s] a joint was clipped.
+    counts the calls at which the commanded torque was beyond the limit (one call per physics
+    step with the default semi-implicit Euler and the compiled step; a multi-stage integrator,
+    e.g. ``rk4``, calls it per stage, and the time at the limit counts each), the worst excess
+    ``|tau_j| - limit_j`` [N m] and the first time [s] a joint was clipped.
 
     Parameters
     ----------
