@@ -264,7 +264,8 @@ def test_an_empty_disturbances_table_is_refused_not_a_default_pulse(tmp_path, ca
     code, _, err = _cli(capsys, "simulate", "--config", str(exp), "--out", str(tmp_path / "o"))
     assert code == 2
     assert "[plant] disturbances = {} is an empty table" in _one_error(err, "simulate")
-    exp.write_text("duration = 0.05\n[plant]\ndisturbances = []\njoint_limits = \"off\"\ncollisions = \"off\"\n")
+    exp.write_text("duration = 0.05\n[plant]\ndisturbances = []\njoint_limits = \"off\"\ncollisions = \"off\"\n"
+                   "saturation = false\n")
     code, _, err = _cli(capsys, "simulate", "--config", str(exp), "--out", str(tmp_path / "o"))
     assert code == 0, err
     perturbations = strict_json.loads((tmp_path / "o" / "metrics.json").read_text())["perturbations"]

@@ -85,7 +85,7 @@ def test_invalid_urdf_one_line(tmp_path, capsys):
 def test_diverged_run_writes_its_log_and_exits_2(tmp_path, capsys):
     out = tmp_path / "div"
     assert main(["simulate", "--kp", "4e5", "--kd", "0", "--duration", "5", "--joint-limits", "off",
-                 "--collisions", "off", "--out", str(out)]) == 2
+                 "--collisions", "off", "--no-saturate", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "simulation diverged at t=" in err and err.count("\n") == 1
     metrics = strict_json.loads((out / "metrics.json").read_text())

@@ -18,7 +18,7 @@ from helpers import cli as _cli
 import armlaws.lab.experiment as experiment
 from armlaws.core.io import strict_json
 
-QUIET = ["--joint-limits", "off", "--collisions", "off"]
+QUIET = ["--joint-limits", "off", "--collisions", "off", "--no-saturate"]  # the paper's plant's settings
 
 
 def _one_line(err: str) -> str:

@@ -85,7 +85,7 @@ def test_reproduce_writes_every_file(reproduced):
 
 
 def test_the_papers_step_on_the_physical_arm(reproduced):
-    """physical_arm.md: Table III's step with stops, collisions and motors; the summary says whether
+    """physical_arm.md: Table III's step with stops, collisions, torque limits and motors; the summary says whether
     the step is feasible on the ED7220C as modelled and the largest step that is."""
 
     summary = strict_json.loads((reproduced / "summary.json").read_text())["physical_arm"]
@@ -102,4 +102,6 @@ def test_the_papers_step_on_the_physical_arm(reproduced):
     assert "The paper's step is not feasible on the ED7220C as modelled" in text
     assert "joint limits off" in text
     table = (reproduced / "physical_arm.csv").read_text().splitlines()
-    assert len(table) == 1 + 2 * 5 * 4  # laws x models x joints
+    assert len(table) == 1 + 2 * 6 * 4  # laws x models x joints
+    # the URDF effort limits alone never act on the paper's step (8.6 N m of the shoulder's 30)
+    assert first["mpc/torque"] is None and first["hinf/torque"] is None
