@@ -2,10 +2,11 @@
 
 Each RUN_DIR is a folder ``armlaws simulate`` (or ``run``) wrote: its ``metrics.json`` is read
 and, per joint, Table III's figures (rise time 10-90 %, peak time, settling time 5 %, overshoot),
-the steady-state error and the largest torque are printed in one column per run, with the run's
-law and plant above. A figure a run does not have is a dash; one line under the table says why
-where ``metrics.json`` lets it be told (the joint stopped at its limit, it never reached the
-reference). A folder without ``metrics.json``, or one that is not JSON, is refused in one line.
+the steady-state error, the largest torque and the time at the torque limit are printed in one
+column per run, with the run's law and plant above. A figure a run does not have is a dash; one
+line under the table says why where ``metrics.json`` lets it be told (the joint stopped at its
+limit, it never reached the reference). A folder without ``metrics.json``, or one that is not
+JSON, is refused in one line.
 """
 
 from __future__ import annotations
@@ -44,6 +45,14 @@ def read_metrics(folder) -> dict:
     return metrics
 
 
+LIMITED = "at torque limit [s]"  # the row of the physical plant's torque limits (a dash: none on that plant)
+
+
+def _at_limit(metrics: dict, joint: str):
+    """[s] how long the joint's torque was at its effort limit, or None on a plant without them."""
+    return ((metrics.get("torque_limits") or {}).get("joints", {}).get(joint) or {}).get("time_at_limit_s")
+
+
 def _cell(value) -> str:
     if value is None:
         return "—"
@@ -75,6 +84,7 @@ def table(folders) -> str:
     for joint in joints:
         for key, label in FIGURES:
             rows.append([joint, label, *(_cell(m["joints"].get(joint, {}).get(key)) for _, m in runs)])
+        rows.append([joint, LIMITED, *(_cell(_at_limit(m, joint)) for _, m in runs)])
         for name, m in runs:
             why = _why_missing(m, joint)
             if why:

@@ -109,6 +109,8 @@ def test_compare_prints_the_runs_side_by_side(tmp_path, capsys):
     metrics = [strict_json.loads((tmp_path / n / "metrics.json").read_text()) for n in ("paper", "physical")]
     overshoot = next(line for line in out if line.startswith("shoulder") and "overshoot [%]" in line)
     assert overshoot.split()[-2:] == [f"{m['joints']['shoulder']['overshoot_pct']:.4g}" for m in metrics]
+    at_limit = next(line for line in out if line.startswith("shoulder") and "at torque limit [s]" in line)
+    assert at_limit.split()[-2:] == ["—", "0"]  # the paper's plant has none; the physical one's unreached
     rise = next(line for line in out if line.startswith("shoulder") and "rise 10-90 %" in line)
     assert rise.split()[-1] == "—"  # the physical shoulder stops at its limit
     assert f"{tmp_path / 'physical'}: shoulder stopped at its limit, never reached the reference" in out
