@@ -220,7 +220,7 @@ def test_a_broken_plant_effect_plugin_is_one_line_and_the_builtins_still_work(tm
         "armlaws: warning: plug-in perturbation 'wobble' from broken_effect cannot be loaded "
         "(broken_effect:EFFECT): ImportError: needs a missing library")
     metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
-    assert metrics["perturbations"]["active"] == ["friction"]
+    assert metrics["perturbations"]["active"] == ["saturation", "friction"]  # the physical plant's torque limits too
 
 
 STUDY = '''
