@@ -231,9 +231,14 @@ def test_an_outer_law_through_position_set_points_follows_simulate_with_the_same
 def test_an_outer_law_through_position_set_points_on_the_twin_follows_simulate_with_its_delay(tmp_path):
     """``armlaws run --device twin --command position --law pd`` (the twin on a pty, in wall-clock
     time) against ``simulate --command position`` with the same sensing and the delay the twin
-    measured: each step figure within 5 %, each overshoot within 1 pp. (At 0.1 rad the wrist pitch's
-    overshoot is one count and its 0-100 % rise time flips with it, 0.18 or 1.1 s; at 0.15 rad the
-    elbow's peak speed, 3.0 rad/s, meets the supervisor's limit.)"""
+    measured: each step figure within 5 %, each overshoot within 1 pp.
+
+    The 0-100 % rise and the peak time of a joint that overshoots by at most two counts are decided
+    by one count: the wrist pitch creeps to its set-point and tops it by 1-2 counts, so its first
+    maximum lies anywhere on a flat top (peak times 1.4 or 2.2 s, rise times 0.18 or 1.1 s, run to
+    run): for such a joint those two are not compared (its settling time and overshoot are; its
+    10-90 % rise, 15 samples, moves by one sample, 6.7 %, run to run). (At 0.15 rad the elbow's
+    peak speed, 3.0 rad/s, meets the supervisor's limit.)"""
     out = tmp_path / "out"
     argv = ["--law", "pd", "--kp", "1", "--kd", "0", "--amplitude", "0.12", "--duration", "3", "--linearize-at",
             "control", "--command", "position", "--joint-limits", "enforce", "--collisions", "off"]
@@ -248,10 +253,14 @@ def test_an_outer_law_through_position_set_points_on_the_twin_follows_simulate_w
     delay = delays_of_log(out / "twin.log")["p50"] * 1e-6  # [s] from a sample to its set-point acting
     cal = Calibration.of_robot(robot)
     same = figures_through(simulate_experiment(as_sensed(exp, cal, delay=delay, physics_dt=1e-4)), cal)
+    count = dict(zip(robot.joint_names, cal.resolution(), strict=True))  # [rad]
     for joint in ours:
-        for key in ("rise_time_0_100_s", "peak_time_s", "settling_time_5pct_s"):
+        overshoot_counts = same[joint]["overshoot_pct"] / 100 * 0.12 / count[joint]
+        keys = ("rise_time_0_100_s", "peak_time_s") if overshoot_counts > 2.5 else ()
+        for key in (*keys, "settling_time_5pct_s"):
             assert ours[joint][key] == pytest.approx(same[joint][key], rel=0.05), (joint, key)
         assert abs(ours[joint]["overshoot_pct"] - same[joint]["overshoot_pct"]) < 1.0, joint  # [pp]
+    assert [j for j in ours if same[j]["overshoot_pct"] / 100 * 0.12 / count[j] <= 2.5] == ["wrist_pitch"]
 
 
 def test_one_percent_corrupted_frames_are_counted_and_the_run_goes_on(tmp_path):
