@@ -97,16 +97,22 @@ def main(argv=None) -> int:
         # From the first line: a signal while the command's modules load is a stop like any other.
         with stops.on_signals(), warnings.catch_warnings():
             with stops.stage("starting (nothing read or written yet)"):
-                parser = build_parser(only=command, argv=argv)
-                if command:
-                    _report_plugins(CLI_COMMANDS.load(command), argv)
+                # held while the command's modules load: a KeyboardInterrupt or Stopped raised inside
+                # an import's module-lock callback is printed as "Exception ignored" and lost (the run
+                # then completed with 0); it is acted on once they are loaded
+                with stops.held():
+                    parser = build_parser(only=command, argv=argv)
+                    if command:
+                        _report_plugins(CLI_COMMANDS.load(command), argv)
                 args = parser.parse_args(argv)  # usage errors and --help exit here (SystemExit)
             args.argv = argv
             numeric_warnings.quiet()  # a diverging run says so in one line
             # Every ARMLAWS_* variable, before a command writes or starts anything. Their typed fields
             # need numpy, which `armlaws --help` must not load: the module is loaded by name once a
             # command runs, as the registries load their entries.
-            importlib.import_module("armlaws.core.environment").check()
+            with stops.held():
+                environment = importlib.import_module("armlaws.core.environment")
+            environment.check()
             claim = _claim(args, command)
             status = None
             try:

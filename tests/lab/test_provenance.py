@@ -72,7 +72,9 @@ def test_typed_values_are_recorded_as_the_run_used_them(tmp_path, capsys):
     assert code == 0, err
     recorded = json.loads((out / "metrics.json").read_text())["experiment"]
     assert recorded["law"] == "pd" and recorded["law_params"] == {"kp": 30.0, "kd": 7.0}  # kd: the law's default
-    assert recorded["plant"]["payload"] == 0.5 and recorded["plant"]["preset"] == "paper"  # limits, contacts off
+    # limits and contacts off, the physical plant's torque limits kept: not the paper's plant
+    assert recorded["plant"]["payload"] == 0.5 and recorded["plant"]["saturation"] is True
+    assert recorded["plant"]["preset"] == "custom (collisions=off, joint_limits=off)"
     assert recorded["plant"]["joint_limits"] == "off" and recorded["plant"]["collisions"] == "off"
     assert recorded["loop"]["control_period"] == 0.004 and recorded["loop"]["linearize_at"] == "control"
     assert recorded["sensing"]["estimator"] == "backward-difference"
