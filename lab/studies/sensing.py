@@ -8,11 +8,12 @@ that can read an estimate; the paper's own row, eq. (10) between samples, is sho
    state, (2) the ED7220C's encoder counts (``urdf/ed7220c.toml``, ``counts_per_rad = "robot"``)
    and a backward difference, (3) counts and a filtered difference, (4) counts and the Kalman
    filter; and (5) counts and the Luenberger observer.
-2. The delay margin of each law: the largest delay of the command (computation plus actuation,
-   on the 1 ms physics grid) before the step's overshoot exceeds 25 %, and before the loop loses
-   stability, from the nonlinear loop (bisection on the grid) and from the linear loop of
-   ``armlaws.ctrl.delay_loop`` (the same sweep on its exact discrete model, and python-control's
-   phase margin over the crossover, PM / w_c).
+2. The delay margin of each law: the first delay of the command (computation plus actuation, on
+   the 1 ms physics grid) at which the step's overshoot exceeds 25 %, and at which it does not
+   settle (``unstable``), scanning up from 0 (``first_failures``, ``SCAN_GRID``), from the
+   nonlinear loop (the scan's delays as the columns of batches) and from the linear loop of
+   ``armlaws.ctrl.delay_loop`` (the same scan on its exact discrete model, unstable outside the
+   unit circle, and python-control's phase margin over the crossover, PM / w_c).
 3. The MK4 route: outer laws sending u_c as position set-points (in counts) to the arm's own
    PID servo at the ED-MK4's rate (one ``pa`` query and reply about 11 ms at 9600 bit/s, five
    joints about 55 ms: a 55 ms outer period, and the set-points of one poll sent during the next:
@@ -21,6 +22,7 @@ that can read an estimate; the paper's own row, eq. (10) between samples, is sho
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 from pathlib import Path
@@ -28,14 +30,14 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from armlaws.core.errors import SimulationDiverged
+from armlaws.core.caps import samples
 from armlaws.core.io.atomic import write_text
+from armlaws.ctrl.computed_torque import FeedbackLinearization
 from armlaws.ctrl.delay_loop import coupled_loop, delay_margin, delayed_loop, law_controller
 from armlaws.ctrl.laws import make as make_law
 from armlaws.ctrl.linear_loop import step_response
 from armlaws.lab.experiment import (
     Experiment,
-    build_controller,
     build_reference,
     joint_metrics,
     load_robot,
@@ -45,7 +47,7 @@ from armlaws.lab.experiment import (
 from armlaws.lab.studies.paper import DEFINITIONS
 from armlaws.lab.studies.study import Context, Written
 from armlaws.sim import plant_choice
-from armlaws.sim.loop import LoopSettings, simulate
+from armlaws.sim.loop import LoopSettings, simulate_columns
 from armlaws.sim.plant_choice import plant_settings
 from armlaws.viz.sensing_plot import save_sensing
 from armlaws.viz.tables import write_csv
@@ -129,27 +131,41 @@ def within_target(row) -> bool:
 # -- delay margins ------------------------------------------------------------------------
 
 
-def _delay_run(law: str, delay: float, gravity: bool = True, amplitude: float = 1.0):
-    """(trajectory, per-joint metrics, error) of the step with command delay ``delay`` [s]; without
-    ``gravity``, plant and controller both on the arm with its gravity set to zero (the check of
-    the explanation in ``markdown``)."""
-    exp = Experiment(law=law, reference="step", amplitude=amplitude, duration=LAWS[law],
-                     plant=plant_settings("paper", actuation_delay=delay), loop=HELD)
-    if gravity:
-        result = run(exp)
-        return result.trajectory, result.metrics["joints"], result.error
+@functools.cache
+def _delay_design(law: str, gravity: bool) -> tuple:
+    """(the plant's robot, eq. (10)'s model of it, the law's design) of the delay scans, built
+    once per law and gravity (an H-infinity design is a synthesis; all three are only read)."""
     robot = load_robot()
-    robot.model.gravity = pin.Motion.Zero()
-    reference = build_reference(exp, robot)
-    q0, _ = start_of(exp, robot, reference)
-    controller = build_controller(exp, robot.copy(), reference)
-    plant = plant_choice.build(robot, exp.plant, exp.loop.physics_dt, q0)
-    error = None
-    try:
-        trajectory = simulate(plant, controller, reference, exp.duration, exp.loop, q0=q0).trajectory
-    except SimulationDiverged as exc:
-        trajectory, error = exc.trajectory, exc
-    return trajectory, joint_metrics(trajectory, reference, robot.limits.effort), error
+    if not gravity:
+        robot.model.gravity = pin.Motion.Zero()
+    model = robot.copy()  # the paper's plant: eq. (10)'s model is the plant's
+    return robot, model, make_law(law, control_period=HELD.control_period, model=model)
+
+
+def _delay_batch(law: str, steps, variant: str = "arm") -> list:
+    """Per delay of ``steps`` [physics steps]: (trajectory, per-joint metrics, error) of the step
+    with that command delay (``actuation_delay``), the delays run as the columns of one batch
+    (``armlaws.sim.loop.simulate_columns``: each column is its single run bit for bit). The
+    variant's gravity off: plant and controller both on the arm with its gravity set to zero
+    (the check of the explanation in ``markdown``)."""
+    gravity, amplitude = VARIANTS[variant]
+    robot, model, design = _delay_design(law, gravity)
+    n = samples(LAWS[law], HELD.control_period)
+    t = np.arange(n) * HELD.control_period
+    plants, controllers, references, starts = [], [], [], []
+    for step in steps:
+        exp = Experiment(law=law, reference="step", amplitude=amplitude, duration=LAWS[law],
+                         plant=plant_settings("paper", actuation_delay=step * DELAY_GRID), loop=HELD)
+        reference = build_reference(exp, robot)
+        q0, _ = start_of(exp, robot, reference)
+        plants.append(plant_choice.build(robot, exp.plant, HELD.physics_dt, q0))
+        controllers.append(FeedbackLinearization(model, design))
+        references.append(reference)
+        starts.append(np.asarray(q0, float))
+    q_ref = np.stack([r.sample(t, q0) for r, q0 in zip(references, starts, strict=True)], axis=2)
+    batch = simulate_columns(plants, controllers, q_ref, LAWS[law], HELD, q0=np.column_stack(starts), threads=1)
+    return [(traj, joint_metrics(traj, reference, robot.limits.effort), error)
+            for traj, reference, error in zip(batch.trajectories, references, batch.errors, strict=True)]
 
 
 def _swing(q) -> float:
@@ -158,49 +174,64 @@ def _swing(q) -> float:
     return float(np.ptp(q - np.polyval(np.polyfit(k, q, 1), k)))
 
 
-def unstable(q, scale: float = 1.0) -> bool:
-    """The response does not settle: non-finite, or its swing about a straight line over the last
-    quarter of the run is at least SUSTAINED (0.9) of the swing over the quarter before and above 1 mrad (a
-    growing or sustained oscillation; H-infinity's slow creep to its target is not one); 1 mrad per
-    radian of step (``scale``)."""
+SETTLE_BAND = 0.05  # [1] of the step: Table III's settling band (5 %)
+SUSTAINED = 0.9  # [1] a swing that keeps this share of itself over a quarter of the run does not decay
+SWING_FLOOR = 1e-3  # [rad per rad of step] a smaller swing is settled whatever its trend
+
+
+def unstable(q, target: float, step: float = 1.0) -> bool:
+    """The step does not settle: its response ``q`` [rad] (n_steps,) is non-finite; or somewhere
+    in the last quarter of the run it is outside the settling band (5 % of ``step`` [rad]) about
+    ``target`` [rad] (a swing too large, or too slow to decay, to settle within the run); or its
+    swing about a straight line there is at least SUSTAINED (0.9) of the swing over the quarter
+    before and above 1 mrad per radian of step (a small growing or sustained oscillation). A slow
+    creep inside the band is neither: H-infinity's approach to its target is settled."""
     if not np.all(np.isfinite(q)):
         return True
     n = len(q)
-    late, before = _swing(q[3 * n // 4:]), _swing(q[n // 2:3 * n // 4])
-    return bool(late >= SUSTAINED * before and late > 1e-3 * scale)
+    last = q[3 * n // 4:]
+    if np.max(np.abs(last - target)) > SETTLE_BAND * abs(step):
+        return True
+    late, before = _swing(last), _swing(q[n // 2:3 * n // 4])
+    return bool(late >= SUSTAINED * before and late > SWING_FLOOR * abs(step))
 
 
-SUSTAINED = 0.9  # [1] a swing that keeps this share of itself over a quarter of the run does not decay
 _CACHE: dict = {}
 
 
-# name -> (gravity, step amplitude [rad]): the nonlinear loops whose delay margins are searched
+# name -> (gravity, step amplitude [rad]): the nonlinear loops whose delay margins are scanned
 VARIANTS = {"arm": (True, 1.0), "no_gravity": (False, 1.0), "small_step": (True, SMALL_STEP),
             "small_no_gravity": (False, SMALL_STEP)}
 
 
-# The nonlinear variants searched per law. H-infinity's small steps are left out: its slow coupled modes
+# The nonlinear variants scanned per law. H-infinity's small steps are left out: its slow coupled modes
 # (periods of about 10 s under gravity stiffness) cannot be judged within its 15 s run.
 NONLINEAR_VARIANTS = {"mpc": tuple(VARIANTS), "hinf": ("arm", "no_gravity")}
+
+
+def nonlinear_batch(law: str, steps, variant: str = "arm", criteria=None) -> list:
+    """Per delay of ``steps`` [physics steps]: {joint: (overshoot [%] or None, unstable)} of the
+    nonlinear step with that command delay, and the arm's under the key None (its largest
+    overshoot, unstable if any joint is), the delays run as one batch (``_delay_batch``; a run
+    gives both criteria's figures, so ``criteria`` changes nothing)."""
+    out = []
+    gravity, amplitude = VARIANTS[variant]
+    full = samples(LAWS[law], HELD.control_period)
+    for traj, joints, error in _delay_batch(law, steps, variant):
+        cut = error is not None or len(traj) != full
+        verdicts = {j: (joints[j]["overshoot_pct"], cut or unstable(traj.q[:, i], traj.q_ref[-1, i], amplitude))
+                    for i, j in enumerate(traj.joint_names)}
+        overshoots = [o for o, _ in verdicts.values()]
+        verdicts[None] = (None if any(o is None for o in overshoots) else max(overshoots),
+                          any(bad for _, bad in verdicts.values()))
+        out.append(verdicts)
+    return out
 
 
 def nonlinear_verdicts(law: str, delay: float, joint: str | None = JOINT, variant: str = "arm") -> tuple:
     """(overshoot [%] or None, unstable) of the nonlinear step with command delay ``delay`` [s]:
     ``joint``'s, or with ``joint=None`` the arm's (the largest overshoot, unstable if any joint is)."""
-    key = (law, round(delay / DELAY_GRID), variant)
-    if key not in _CACHE:  # the searches (criteria, joints) share their runs
-        gravity, amplitude = VARIANTS[variant]
-        traj, joints, error = _delay_run(law, delay, gravity, amplitude)
-        full = len(traj) == int(round(LAWS[law] / HELD.control_period)) + 1
-        _CACHE[key] = {j: (joints[j]["overshoot_pct"],
-                           error is not None or not full or unstable(traj.q[:, i], amplitude))
-                       for i, j in enumerate(traj.joint_names)}
-    verdicts = _CACHE[key]
-    if joint is not None:
-        return verdicts[joint]
-    overshoots = [o for o, _ in verdicts.values()]
-    worst = None if any(o is None for o in overshoots) else max(overshoots)
-    return worst, any(bad for _, bad in verdicts.values())
+    return nonlinear_batch(law, [round(delay / DELAY_GRID)], variant)[0][joint]
 
 
 def gravity_stiffness(amplitude: float) -> np.ndarray:
@@ -218,75 +249,138 @@ def gravity_stiffness(amplitude: float) -> np.ndarray:
 @functools.cache
 def _linear_law(law: str):
     """The linear form of the law ``law`` (``armlaws.ctrl.delay_loop.law_controller``), designed
-    once: an H-infinity design is a synthesis, and the searches ask for it about a hundred times."""
+    once: an H-infinity design is a synthesis, and the scans ask for it at every delay."""
     return law_controller(make_law(law))
 
 
-def linear_verdicts(law: str, delay: float, joint: str | None = JOINT, variant: str = "arm") -> tuple:
+def _linear_loop(law: str, delay: float, variant: str) -> tuple:
+    """``(A, b, C)`` of the linear loop with command delay ``delay`` [s] (``linear_verdicts``)."""
+    ctrl = _linear_law(law)
+    if variant == "joint_model":
+        A, b, c = delayed_loop(ctrl, HELD.control_period, delay)
+        return A, b, c[None, :]
+    gravity, amplitude = VARIANTS[variant]
+    return coupled_loop(ctrl, HELD.control_period, delay, gravity_stiffness(amplitude) * gravity)
+
+
+def linear_verdicts(law: str, delay: float, joint: str | None = JOINT, variant: str = "arm",
+                    overshoot: bool = True) -> tuple:
     """(overshoot [%], unstable) of the linear loop (``armlaws.ctrl.delay_loop``): the linearized
     joint for ``variant="joint_model"``, else all joints coupled by the gravity stiffness where the
-    variant's step ends (``coupled_loop``); the largest overshoot of any joint."""
+    variant's step ends (``coupled_loop``); the largest overshoot of any joint, inf for an unstable
+    loop, None when not asked for (``overshoot=False``: the eigenvalues only)."""
     key = ("linear", law, round(delay / DELAY_GRID), variant)
     if key not in _CACHE:
-        ctrl = _linear_law(law)
-        n = int(round(LAWS[law] / HELD.control_period)) + 1
-        if variant == "joint_model":
-            A, b, c = delayed_loop(ctrl, HELD.control_period, delay)
-            C = c[None, :]
-        else:
-            gravity, amplitude = VARIANTS[variant]
-            A, b, C = coupled_loop(ctrl, HELD.control_period, delay, gravity_stiffness(amplitude) * gravity)
+        A, _, _ = _linear_loop(law, delay, variant)
+        _CACHE[key] = {"unstable": float(np.max(np.abs(np.linalg.eigvals(A)))) >= 1.0}
+    found = _CACHE[key]
+    if found["unstable"]:
+        return math.inf, True
+    if overshoot and "overshoot" not in found:
+        A, b, C = _linear_loop(law, delay, variant)
+        n = samples(LAWS[law], HELD.control_period)
         y = np.array([step_response(A, b, row, n) for row in C])
-        rho = float(np.max(np.abs(np.linalg.eigvals(A))))
-        overshoot = max(0.0, 100.0 * (float(np.max(y)) - 1.0)) if np.all(np.isfinite(y)) else math.inf
-        _CACHE[key] = (overshoot, rho >= 1.0)
-    return _CACHE[key]
+        found["overshoot"] = max(0.0, 100.0 * (float(np.max(y)) - 1.0)) if np.all(np.isfinite(y)) else math.inf
+    return found.get("overshoot"), False
 
 
-def largest_delay(verdict, law: str, criterion: str, joint: str | None = JOINT, variant: str = "arm") -> float:
-    """The largest delay on the 1 ms grid that passes ``criterion`` ("overshoot": at most 25 %,
-    "stable"), by bisection on [0, DELAY_MAX] (the criteria fail from one delay on: checked at
-    the ends)."""
-    def ok(steps):
-        overshoot, bad = verdict(law, steps * DELAY_GRID, joint, variant)
-        if criterion == "stable":
-            return not bad
-        return not bad and overshoot is not None and overshoot <= OVERSHOOT_LIMIT
+def linear_batch(law: str, steps, variant: str, criteria=("overshoot", "stable")) -> list:
+    """``linear_verdicts`` per delay of ``steps`` [physics steps], under the key None (the arm's);
+    the step responses only while ``criteria`` has "overshoot"."""
+    return [{None: linear_verdicts(law, step * DELAY_GRID, None, variant, "overshoot" in criteria)}
+            for step in steps]
 
-    lo, hi = 0, int(round(DELAY_MAX[law] / DELAY_GRID))
-    if not ok(lo):
-        return 0.0
-    if ok(hi):
-        return math.inf
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
-    return lo * DELAY_GRID
+
+# The scan's grid, (up to [ms], step [ms]): every physics step (1 ms) to 64 ms, then 2, 4 and 8 ms
+# steps: above 64 ms a figure is within 3.2 % of the delay (one step) of the grid's first failure
+SCAN_GRID = ((64, 1), (128, 2), (256, 4), (512, 8))
+SCAN_BATCH = 32  # [delays] run as the columns of one batch of the nonlinear scan
+
+
+def scan_steps(top: float) -> list:
+    """The scan's delays [physics steps] from 0 up to ``top`` [s], ``SCAN_GRID``'s spacing."""
+    steps, at = [], 0
+    last = int(round(top / DELAY_GRID))
+    for up_to, step in SCAN_GRID:
+        while at < min(up_to, last):
+            steps.append(at)
+            at += step
+    return steps + [last]
+
+
+def passes(criterion: str, verdict: tuple) -> bool:
+    """``verdict`` (overshoot [%] or None, unstable) passes ``criterion``: "stable" (it settles)
+    or "overshoot" (it settles and overshoots at most 25 %)."""
+    overshoot, bad = verdict
+    if criterion == "stable":
+        return not bad
+    return not bad and overshoot is not None and overshoot <= OVERSHOOT_LIMIT
+
+
+CRITERIA = ("overshoot", "stable")
+
+
+def first_failures(batch, law: str, readings, variant: str) -> dict:
+    """(criterion, reading) -> the first delay [s] of the scan up from 0 (``scan_steps``) at which
+    ``reading`` (a joint, or None: the arm) fails ``criterion``, inf if none does up to
+    ``DELAY_MAX``. ``batch(law, steps, variant, criteria)`` gives the verdicts of a run of delays
+    for the criteria still open (``nonlinear_batch``, ``linear_batch``); the scan runs
+    ``SCAN_BATCH`` delays at a time and stops once every reading has failed both criteria. Every
+    delay of the grid below a figure passed."""
+    grid = scan_steps(DELAY_MAX[law])
+    first = {(c, r): math.inf for c in CRITERIA for r in readings}
+    for k in range(0, len(grid), SCAN_BATCH):
+        chunk = grid[k:k + SCAN_BATCH]
+        still = tuple(c for c in CRITERIA if any(math.isinf(first[(c, r)]) for r in readings))
+        for step, verdicts in zip(chunk, batch(law, chunk, variant, still), strict=True):
+            for (criterion, reading), at in first.items():
+                if math.isinf(at) and criterion in still and not passes(criterion, verdicts[reading]):
+                    first[(criterion, reading)] = step * DELAY_GRID
+        if not any(math.isinf(at) for at in first.values()):
+            break
+    return first
 
 
 DELAY_JOINTS = ("waist", "shoulder")  # the waist carries no gravity load; the shoulder the most
 
 
+def one_blas_thread():
+    """A context in which numpy's BLAS and LAPACK run on one thread (threadpoolctl), else nothing
+    changes. The linear scans' eigenvalues and products are of matrices of at most a few hundred
+    rows, where a second BLAS thread only waits: on a loaded 2-core machine one thread ran the
+    H-infinity scans 9x faster (2.2 s against 19.9 s)."""
+    try:
+        from threadpoolctl import threadpool_limits  # light, but optional: without it BLAS runs as set
+    except ImportError:
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 def delay_rows() -> list:
-    """Per law and criterion: the largest delays from the nonlinear loop (per joint and per variant)
-    and from the linear loop (the linearized joint, and with each joint's gravity stiffness), and
-    python-control's PM / w_c of the linearized joint."""
-    rows = []
-    for law in LAWS:
-        margin = delay_margin(_linear_law(law), HELD.control_period)
-        row = {"law": law, "pm_over_wc_s": margin["delay_margin_s"],
-               "phase_margin_deg": margin["phase_margin_deg"], "crossover_rad_s": margin["crossover_rad_s"]}
-        for criterion in ("overshoot", "stable"):
-            for joint in DELAY_JOINTS:
-                row[f"{criterion}_{joint}_s"] = largest_delay(nonlinear_verdicts, law, criterion, joint)
-            for variant in VARIANTS:
-                row[f"{criterion}_{variant}_s"] = (largest_delay(nonlinear_verdicts, law, criterion, None, variant)
-                                                   if variant in NONLINEAR_VARIANTS[law] else None)
-            for variant in ("joint_model", "arm", "small_step"):
-                row[f"{criterion}_linear_{variant}_s"] = largest_delay(linear_verdicts, law, criterion, None,
-                                                                         variant)
-        rows.append(row)
-    return rows
+    """Per law and criterion: the first failing delays of the scans up from 0 (``first_failures``)
+    of the nonlinear loop (per joint and per variant) and of the linear loop (the linearized joint,
+    and with each joint's gravity stiffness), and python-control's PM / w_c of the linearized joint."""
+    with one_blas_thread():
+        return [_delay_row(law) for law in LAWS]
+
+
+def _delay_row(law: str) -> dict:
+    """``delay_rows``'s row of ``law``."""
+    margin = delay_margin(_linear_law(law), HELD.control_period)
+    row = {"law": law, "pm_over_wc_s": margin["delay_margin_s"],
+           "phase_margin_deg": margin["phase_margin_deg"], "crossover_rad_s": margin["crossover_rad_s"]}
+    for variant in VARIANTS:
+        if variant not in NONLINEAR_VARIANTS[law]:
+            row.update({f"{c}_{variant}_s": None for c in CRITERIA})
+            continue
+        readings = (*DELAY_JOINTS, None) if variant == "arm" else (None,)
+        first = first_failures(nonlinear_batch, law, readings, variant)
+        for (criterion, reading), at in first.items():
+            row[f"{criterion}_{variant if reading is None else reading}_s"] = at
+    for variant in ("joint_model", "arm", "small_step"):
+        first = first_failures(linear_batch, law, (None,), variant)
+        row.update({f"{c}_linear_{variant}_s": first[(c, None)] for c in CRITERIA})
+    return row
 
 
 # -- the MK4 route ------------------------------------------------------------------------
@@ -374,7 +468,8 @@ def delay_verdict(rows) -> str:
                   r["stable_linear_joint_model_s"])]
         said = [f"{nl_name} {_ms(nl)} ms vs {lin_name} {_ms(lin)} ms: {_agreement(nl, lin)}"
                 for nl_name, nl, lin_name, lin in pairs if nl is not None]
-        parts.append(f"- {TITLES[r['law']]} (stability, within {AGREE_PCT:g} %): " + "; ".join(said) + ".")
+        parts.append(f"- {TITLES[r['law']]} (first delay that does not settle, nonlinear, vs first unstable, "
+                     f"linear; within {AGREE_PCT:g} %): " + "; ".join(said) + ".")
     return "\n".join(parts)
 
 
@@ -397,16 +492,27 @@ def markdown(s: dict) -> str:
         verdict = "within" if within_target(kalman) else "NOT within"
         lines.append(f"- {TITLES[law]}, counts + Kalman: {verdict} {TARGET_PCT:g} % ({TARGET_PP} pp for overshoot) "
                      "of the true state.")
+    grid = ", ".join(f"{step} ms steps to {up_to} ms" for up_to, step in SCAN_GRID)
     lines += ["", "## Delay margins", "",
-              "The largest delay of the command (computation plus actuation, one torque delay on the 1 ms "
-              f"physics grid, `actuation_delay`) before the step overshoots {OVERSHOOT_LIMIT:g} %, and before "
-              "it stops settling (a swing that does not decay), per law. Nonlinear: bisection on the grid, "
-              "per joint (the waist carries no gravity load, the shoulder the most). Linear: the exact "
-              "discrete loop of `armlaws.ctrl.delay_loop` (the joint `q'' = a`, the command "
-              "`a = u_c - v - q` held and delayed), and python-control's phase margin PM over the "
-              "crossover w_c of the same loop broken at the command.", "",
-              "Nonlinear (the arm, 1 ms physics): the 1 rad step per joint and for the whole arm (the first "
-              f"joint to fail), then the whole arm without gravity (plant and eq. (10) both), with a {SMALL_STEP:g} "
+              "The first delay of the command (computation plus actuation, one torque delay on the 1 ms "
+              f"physics grid, `actuation_delay`) at which the step overshoots more than {OVERSHOOT_LIMIT:g} %, "
+              "and at which it does not settle, per law, scanning up from 0: every delay of the scan below a "
+              f"figure passed. The scan's delays: {grid} (a figure is within one step of the scan of where "
+              "its criterion starts failing: at most 3.2 % above 64 ms). Does not settle: the run diverged, "
+              f"or in the last quarter of the run the response leaves the {100 * SETTLE_BAND:g} % band about its "
+              "target (Table III's settling band: a swing too large, or too slow to decay, to settle within "
+              f"the run), or its swing about a straight line there keeps at least {SUSTAINED:g} of its swing "
+              f"over the quarter before (above {1000 * SWING_FLOOR:g} mrad per rad of step: a small sustained or "
+              "growing oscillation); a slow creep inside the band, as H-infinity's approach to its target, "
+              "settles. Nonlinear: per joint (the waist carries no gravity load, the shoulder the most) and "
+              f"for the arm (the first joint to fail), the scan's delays run {SCAN_BATCH} at a time as the "
+              "columns of one batch (each column its single run bit for bit). Linear: the exact discrete "
+              "loop of `armlaws.ctrl.delay_loop` (the joint `q'' = a`, the command `a = u_c - v - q` held "
+              "and delayed), unstable when an eigenvalue is on or outside the unit circle, on the same scan; "
+              "and python-control's phase margin PM over the crossover w_c of the same loop broken at the "
+              "command (the largest delay it tolerates, not a scan).", "",
+              "Nonlinear (the arm, 1 ms physics): the 1 rad step per joint and for the whole arm, then the "
+              f"whole arm without gravity (plant and eq. (10) both), with a {SMALL_STEP:g} "
               "rad step, and both. Linear (`armlaws.ctrl.delay_loop`): the linearized joint of the laws' design, "
               "then all joints coupled by the gravity stiffness K = M^-1 dg/dq where the step ends (a "
               "delayed command carries eq. (10)'s gravity compensation from where the arm was: "
@@ -414,8 +520,9 @@ def markdown(s: dict) -> str:
               "joint's. Delays in ms.", ""]
     heads = ("| law | waist | shoulder | arm | arm, no gravity | arm, small step | arm, small, no gravity "
              "| linear: joint model | linear, K (1 rad) | linear, K (small) | PM / w_c (PM, w_c) |")
-    for criterion, title in (("overshoot", f"at most {OVERSHOOT_LIMIT:g} % overshoot"), ("stable", "settles")):
-        lines += [f"Largest delay at which the step {title}:", "", heads, "|---" * 11 + "|"]
+    for criterion, title in (("overshoot", f"overshoots more than {OVERSHOOT_LIMIT:g} %"),
+                             ("stable", "does not settle (linear: is unstable)")):
+        lines += [f"First delay at which the step {title}:", "", heads, "|---" * 11 + "|"]
         for r in s["delays"]:
             keys = [*DELAY_JOINTS, *VARIANTS, "linear_joint_model", "linear_arm", "linear_small_step"]
             lines.append(f"| {TITLES[r['law']]} | " + " | ".join(_ms(r[f"{criterion}_{k}_s"]) for k in keys)
@@ -430,11 +537,12 @@ def markdown(s: dict) -> str:
               "joint) against the unit stiffness of "
               "`q'' + q' + q = u_c`, and during the large, fast transient M(q) and V(q, q') are those of "
               "where the arm was. The columns without gravity and with a small step take these away one by "
-              "one. The nonlinear criterion compares the swings of the last two quarters of the run; "
-              "H-infinity's small steps are not run: under gravity stiffness its slow coupled modes have "
-              "periods of about 10 s, longer than a quarter of its 15 s run, so they cannot be judged there "
-              "(the linear loop's eigenvalues can). A figure of 1-2 ms is at the resolution of the 1 ms "
-              "grid.", ""]
+              "one. Not settling within the run is stricter than losing stability: a swing that decays too "
+              "slowly to enter the 5 % band by the last quarter of the run fails it, so a nonlinear figure "
+              "can fall below the linear loop's stability margin. H-infinity's small "
+              "steps are not run: under gravity stiffness its slow coupled modes have periods of about 10 s, "
+              "longer than a quarter of its 15 s run, so they cannot be judged there (the linear loop's "
+              "eigenvalues can). A figure of 1-3 ms is at the resolution of the 1 ms grid.", ""]
     lines += ["## The MK4 route", "",
               f"Outer laws sending u_c as position set-points, in whole counts, at the ED-MK4's rate "
               f"({1000 * MK4_PERIOD:g} ms: five `pa` queries and replies at 9600 bit/s, about 11 ms each; "

@@ -396,7 +396,7 @@ def test_the_coupled_loop_of_uncoupled_joints_is_the_single_joint_loop(tau):
 # -- the study's judgements -------------------------------------------------------------
 
 
-def test_the_stability_criterion_tells_a_decaying_swing_from_a_sustained_one():
+def test_the_settling_criterion_tells_a_decaying_swing_from_a_sustained_one():
     from armlaws.lab.studies.sensing import unstable
 
     t = np.arange(1601) * 0.005
@@ -404,8 +404,39 @@ def test_the_stability_criterion_tells_a_decaying_swing_from_a_sustained_one():
     sustained = 1.0 + 0.01 * np.sin(6.0 * t)
     growing = 1.0 + 1e-3 * np.exp(0.2 * t) * np.sin(6.0 * t)
     creep = 0.995 + 0.004 * (1.0 - np.exp(-t / 20.0))  # H-infinity's slow approach: not a swing
-    assert not unstable(decaying) and unstable(sustained) and unstable(growing) and not unstable(creep)
-    assert unstable(np.array([0.0, np.nan]))
+    assert not unstable(decaying, 1.0) and unstable(sustained, 1.0) and unstable(growing, 1.0)
+    assert not unstable(creep, 1.0)
+    assert unstable(np.array([0.0, np.nan]), 1.0)
+    # a large swing decaying by 18 % a quarter, 0.27 rad in the last one: it keeps less than 0.9 of
+    # its swing, but it is far outside the 5 % band, so it does not settle within the run
+    slow = 1.0 + 0.5 * np.exp(-0.1 * t) * np.sin(6.0 * t)
+    assert unstable(slow, 1.0)
+    # a creep inside the band settles whatever its pace; the same creep 10 % off target does not
+    assert not unstable(1.0 - 0.04 * np.exp(-t / 100.0), 1.0) and unstable(1.1 - 0.04 * np.exp(-t / 100.0), 1.0)
+    # the band and the floor scale with the step: the small step's sustained swing is not settled
+    assert unstable(0.05 + 0.002 * np.sin(6.0 * t), 0.05, 0.05) and not unstable(0.05 + 0.0 * t, 0.05, 0.05)
+
+
+def test_the_scan_reports_the_first_failing_delay_and_stops_once_all_have_failed():
+    from armlaws.lab.studies import sensing
+
+    grid = sensing.scan_steps(sensing.DELAY_MAX["mpc"])
+    assert grid[:3] == [0, 1, 2] and grid[64:66] == [64, 66] and grid[-1] == 256
+    steps = np.diff(grid)
+    assert steps.max() == 4 and np.all(steps[1:] >= steps[:-1])  # finer near 0, 1 ms to 64 ms
+    asked = []
+
+    def batch(law, chunk, variant, criteria):  # fails from 5 ms, passes again at 9 ms, fails from 70 ms
+        asked.append(list(chunk))
+        return [{None: (0.0 if step < 70 else 30.0, 5 <= step < 9 or step >= 70)} for step in chunk]
+
+    first = sensing.first_failures(batch, "mpc", (None,), "arm")
+    assert first[("stable", None)] == pytest.approx(0.005)  # the first failure, not one after a pass
+    assert first[("overshoot", None)] == pytest.approx(0.005)  # not settled fails the overshoot criterion too
+    assert asked == [grid[:sensing.SCAN_BATCH]]  # both failed in the first batch: the scan stops
+    first = sensing.first_failures(lambda law, chunk, v, c: [{None: (0.0, False)} for _ in chunk], "mpc",
+                                   (None,), "arm")
+    assert first == {("overshoot", None): math.inf, ("stable", None): math.inf}  # none up to DELAY_MAX
 
 
 def test_agreement_is_within_ten_percent_or_the_grid():
@@ -442,3 +473,16 @@ def test_a_stacked_actuation_delay_gives_each_column_its_own_hooks_torque():
         for c, a in zip((0, 2, 3), alone, strict=True):
             np.testing.assert_array_equal(both[:, c], a.torque(i * dt, None, None, tau[i][:, c]))
         np.testing.assert_array_equal(both[:, 1], tau[i][:, 1])  # no hook in column 1: the identity
+
+
+def test_the_scans_batch_is_each_delays_single_run():
+    from armlaws.lab.studies import sensing
+    from armlaws.sim.plant_choice import plant_settings
+
+    steps = [0, 20, 90]  # 90 ms diverges: its column is cut where its single run is
+    for (traj, joints, error), step in zip(sensing._delay_batch("mpc", steps), steps, strict=True):
+        alone = run(Experiment(law="mpc", reference="step", amplitude=1.0, duration=sensing.LAWS["mpc"],
+                               plant=plant_settings("paper", actuation_delay=step * sensing.DELAY_GRID),
+                               loop=sensing.HELD))
+        assert np.array_equal(traj.q, alone.trajectory.q) and np.array_equal(traj.tau, alone.trajectory.tau)
+        assert (error is None) == (alone.error is None) and joints == alone.metrics["joints"]
