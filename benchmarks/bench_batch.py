@@ -10,6 +10,15 @@ idealized plant, 5 ms control / 1 ms physics, eq. 10 at every physics step), for
   encoder-noise seed (the per-column sensor hooks are exercised; the physics runs on the
   compiled step when it is built).
 
+MuJoCo's own batched stepping as a contender (the ``peers`` extra; without it the script says so
+in one line): ``mujoco.rollout.rollout`` on the same model (``bench_peers.mujoco_model``: the same
+URDF, 1 ms semi-implicit Euler, limits and contacts off), N = 256 columns, OPEN LOOP: no law and no
+eq. (10) in it, the torques given ahead as ``qfrc_applied`` (those MuJoCo's own closed loop, the
+paper's MPC and eq. (10) from its M and bias, applied at every physics step on 16 steps of 0.5-1.5
+rad, tiled: the replay retraces those loops, its end states printed against theirs), on one thread
+and on every core; its output buffers are allocated outside its timing. Goal: the closed-loop batch at N = 256 on one
+thread at least 1.5x rollout's open-loop throughput per core.
+
 Where the time goes: the batch's cost per arm and physics step against one RNEA plus one ABA per
 column (``rneaInParallel`` + ``abaInParallel`` at N = 4096 on one thread, measured in the same run).
 
@@ -81,6 +90,85 @@ def batch_wall(robot, n: int, threads: int) -> float:
     return simulate_columns(plants, controllers, q_ref, DURATION, LoopSettings(), threads=threads).wall_time
 
 
+ROLLOUT_N = 256  # [runs] the batch size at which MuJoCo's rollout is timed
+GOAL_VS_ROLLOUT = 1.5  # [1] the closed-loop batch's throughput per core over rollout's open-loop one
+
+
+MUJOCO_LOOPS = 16  # [runs] distinct closed loops whose torques the rollout replays, tiled to its N columns
+
+
+def mujoco_closed_loop(model, data, amplitude: float) -> tuple:
+    """MuJoCo's own closed loop on the step of ``amplitude`` [rad] (``bench_peers``' Python loop around
+    ``mj_step1`` / ``mj_step2``: the paper's MPC at 5 ms, eq. (10) from MuJoCo's M and bias at every
+    1 ms step): the torque it applied at every physics step [N m] (steps, nv), and its end state."""
+    import mujoco  # the peers extra
+
+    law = make("mpc")
+    n, sub = int(round(DURATION / 0.005)) + 1, LoopSettings().substeps
+    q_ref = Step(amplitude).sample(np.arange(n) * 0.005, np.zeros(model.nv))
+    mujoco.mj_resetData(model, data)
+    law.reset(data.qpos.copy(), data.qvel.copy())
+    tau = np.empty(((n - 1) * sub, model.nv))
+    a, Ma = np.empty(model.nv), np.empty(model.nv)
+    for k in range(n - 1):
+        u = law.update(k * 0.005, data.qpos.copy(), data.qvel.copy(), q_ref[k])
+        for i in range(sub):
+            mujoco.mj_step1(model, data)  # positions and velocities: M, bias
+            np.subtract(u, data.qvel, out=a)
+            np.subtract(a, data.qpos, out=a)
+            mujoco.mj_mulM(model, data, Ma, a)
+            np.add(Ma, data.qfrc_bias, out=data.qfrc_applied)  # eq. (10)
+            tau[k * sub + i] = data.qfrc_applied
+            mujoco.mj_step2(model, data)  # acceleration, semi-implicit Euler
+    return tau, np.concatenate([data.qpos, data.qvel])
+
+
+def rollout_parts(n: int):
+    """``(model, data, initial states, torques, end states)`` for ``mujoco.rollout`` on MuJoCo's model
+    of the same URDF: torques [N m] (n, steps, nv), the ones MuJoCo's own closed loops applied on
+    ``MUJOCO_LOOPS`` steps of 0.5-1.5 rad (``mujoco_closed_loop``), tiled to n columns, so that the
+    open-loop replay retraces those loops; None without MuJoCo."""
+    try:
+        import mujoco  # the peers extra
+        from bench_peers import Job, mujoco_model
+    except ImportError:
+        return None
+    model, data = mujoco_model(Job())
+    loops = [mujoco_closed_loop(model, data, a) for a in np.linspace(0.5, 1.5, MUJOCO_LOOPS)]
+    tau = np.stack([loops[c % MUJOCO_LOOPS][0] for c in range(n)])
+    ends = np.stack([loops[c % MUJOCO_LOOPS][1] for c in range(n)])
+    mujoco.mj_resetData(model, data)
+    full = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.empty(mujoco.mj_stateSize(model, full))
+    mujoco.mj_getState(model, data, state, full)  # at rest at q = 0, as every column starts
+    return model, data, np.tile(state, (n, 1)), tau, ends
+
+
+def rollout_wall(parts, threads: int, out=None) -> float:
+    """Wall time [s] of one open-loop ``mujoco.rollout`` of every column on ``threads`` threads;
+    its states into ``out`` (n, steps, nstate) if given."""
+    import mujoco  # the peers extra
+    from mujoco import rollout
+
+    model, data, states, tau, _ = parts
+    datas = data if threads == 1 else [mujoco.MjData(model) for _ in range(threads)]
+    if out is None:
+        out = np.empty((tau.shape[0], tau.shape[1], states.shape[1]))  # allocated outside the timing
+    start = time.perf_counter()
+    rollout.rollout(model, datas, states, tau, control_spec=mujoco.mjtState.mjSTATE_QFRC_APPLIED, state=out)
+    return time.perf_counter() - start
+
+
+def rollout_replay_gap(parts) -> float:
+    """max |replay - closed loop| [rad, rad/s] of the end states: the open-loop rollout (run once,
+    untimed) against the MuJoCo closed loops whose torques it was given."""
+    model, _, states, tau, ends = parts
+    out = np.empty((tau.shape[0], tau.shape[1], states.shape[1]))
+    rollout_wall(parts, 1, out)
+    nv = model.nv
+    return float(np.max(np.abs(out[:, -1, 1:1 + 2 * nv] - ends)))
+
+
 def dynamics_cost(robot, n: int = 4096, repeats: int = 20) -> float:
     """[us] of one RNEA plus one ABA per column, Pinocchio's parallel calls on one thread."""
     pool = pin.ModelPool(robot.model, 1)
@@ -139,6 +227,16 @@ def main(argv=None) -> int:
     thread_counts = sorted({1, cores})
     walls = {"per-point loop": [], f"process pool, {cores} workers": []}
     walls.update({(n, k): [] for n in sizes for k in thread_counts})
+    parts = rollout_parts(ROLLOUT_N)
+    if parts is None:
+        print("MuJoCo is not installed (pip install \".[peers]\"): its rollout is not timed\n")
+    else:
+        import mujoco  # the peers extra
+
+        print(f"MuJoCo {mujoco.__version__}: rollout open loop on the same model, N = {ROLLOUT_N}, the torques of "
+              f"{MUJOCO_LOOPS} of MuJoCo's own closed loops tiled; its end states differ from those loops' by "
+              f"{rollout_replay_gap(parts):.1e} at most\n")
+        walls.update({("rollout", k): [] for k in thread_counts})
     for _ in range(args.repeats):
         # the per-point loop is timed beside every contender: this machine's speed changes for
         # seconds at a time, and a batch of 4,096 takes a minute
@@ -148,6 +246,10 @@ def main(argv=None) -> int:
             for k in thread_counts:
                 walls["per-point loop"].append(single_run())
                 walls[(n, k)].append(batch_wall(robot, n, k) / n)
+        if parts is not None:
+            for k in thread_counts:
+                walls["per-point loop"].append(single_run())
+                walls[("rollout", k)].append(rollout_wall(parts, k) / ROLLOUT_N)
     single = statistics.median(walls["per-point loop"])
     base = DURATION / single
     print("| contender | cores | arm-s per wall-s | per core | per core / per-point loop |\n|---|---|---|---|---|")
@@ -155,6 +257,9 @@ def main(argv=None) -> int:
             (f"process pool, {cores} workers", cores, walls[f"process pool, {cores} workers"])]
     rows += [(f"batch N = {n}, {k} thread{'s' if k != 1 else ''}", k, walls[(n, k)]) for n in sizes
              for k in thread_counts]
+    if parts is not None:
+        rows += [(f"MuJoCo rollout N = {ROLLOUT_N}, OPEN LOOP (torques given, no law), {k} "
+                  f"thread{'s' if k != 1 else ''}", k, walls[("rollout", k)]) for k in thread_counts]
     per_core_256 = []
     for name, used, w in rows:
         rate = DURATION / statistics.median(w)
@@ -164,6 +269,15 @@ def main(argv=None) -> int:
     if per_core_256:
         best = max(per_core_256)
         print(f"\nper core at N >= 256: {best:.2f}x the per-point loop")
+    if parts is not None and ROLLOUT_N in sizes:
+        ours = DURATION / statistics.median(walls[(ROLLOUT_N, 1)])
+        for k in thread_counts:
+            theirs = DURATION / statistics.median(walls[("rollout", k)]) / k
+            ratio = ours / theirs
+            verdict = "met" if ratio >= GOAL_VS_ROLLOUT else f"not met, by {GOAL_VS_ROLLOUT - ratio:.2f}"
+            print(f"closed-loop batch N = {ROLLOUT_N}, 1 thread, per core / MuJoCo's open-loop rollout on {k} "
+                  f"thread{'s' if k != 1 else ''}, per core: {ratio:.2f}x (goal at least {GOAL_VS_ROLLOUT:g}x: "
+                  f"{verdict})")
     big = max(sizes)
     arm_step = statistics.median(walls[(big, 1)]) / (DURATION / 0.001) * 1e6  # [us] per arm and physics step
     bound = dynamics_cost(robot)

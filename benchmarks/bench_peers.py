@@ -33,6 +33,7 @@ Run: pip install ".[peers]"; python benchmarks/bench_peers.py [--repeats 21] [--
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import re
 import statistics
@@ -278,16 +279,17 @@ def drake_runner(job):
 
 # -- agreement -----------------------------------------------------------------------------
 
-def agreement(job, states: int):
-    """Max |peer - Pinocchio| of M, g, V and forward dynamics at random states."""
+def agreement(job, states: int, drake: bool = True):
+    """Max |peer - Pinocchio| of M, g, V and forward dynamics at random states (Drake's if ``drake``)."""
     import mujoco  # the peers extra
 
     robot, rng = job.robot, np.random.default_rng(0)
     m, d = mujoco_model(job)
-    plant = drake_plant(job, 0.0)
-    context = plant.CreateDefaultContext()
+    plant = drake_plant(job, 0.0) if drake else None
+    context = plant.CreateDefaultContext() if drake else None
     M = np.empty((job.nv, job.nv))
-    worst = {peer: dict.fromkeys(("M", "g", "V", "a"), 0.0) for peer in ("MuJoCo", "Drake")}
+    worst = {peer: dict.fromkeys(("M", "g", "V", "a"), 0.0 if drake or peer == "MuJoCo" else math.nan)
+             for peer in ("MuJoCo", "Drake")}
     scale = dict.fromkeys(("M", "g", "V", "a"), 0.0)
     lim = robot.limits
     for _ in range(states):
@@ -302,6 +304,12 @@ def agreement(job, states: int):
         mujoco.mj_forward(m, d)
         mujoco.mj_fullM(m, d, M)
         peers = {"MuJoCo": {"M": M, "g": g_mj, "V": d.qfrc_bias - g_mj, "a": d.qacc}}
+        if not drake:
+            for key, x in peers["MuJoCo"].items():
+                worst["MuJoCo"][key] = max(worst["MuJoCo"][key], float(np.max(np.abs(x - ours[key]))))
+            for key, x in ours.items():
+                scale[key] = max(scale[key], float(np.max(np.abs(x))))
+            continue
         plant.SetPositions(context, q)
         plant.SetVelocities(context, v)
         plant.get_actuation_input_port().FixValue(context, tau)
@@ -339,6 +347,20 @@ def per_call(job):
     return out, us(M.copy)
 
 
+GOAL_VS_MUJOCO = 0.50  # [1] armlaws' 8 s loop at most this share of MuJoCo's Python loop's wall time
+GOAL_PHYSICAL = 1.3  # [1] the physical plant's loop at most this many times the idealized one's
+
+
+def cell(x: float) -> str:
+    """A difference for the agreement table: "not run" for NaN (Drake not installed)."""
+    return "not run" if math.isnan(x) else f"{x:.1e}"
+
+
+def verdict(ratio: float, goal: float) -> str:
+    """"met" or by how much ``ratio`` misses the ``goal`` (both wall-time ratios: lower is better)."""
+    return "met" if ratio <= goal else f"not met, by {ratio - goal:.2f}"
+
+
 def interleaved(contenders: dict, repeats: int) -> dict:
     """Wall time [s] of every contender in every repeat, contenders in turn within a repeat."""
     walls = {name: [] for name in contenders}
@@ -364,23 +386,30 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         import mujoco
-        import pydrake  # noqa: F401
     except ImportError as exc:
         print(f"bench_peers needs the peers extra ({exc.name} is missing): pip install '.[peers]'")
         return 0
+    try:
+        import pydrake  # noqa: F401
+    except ImportError:
+        drake = None
+        print("Drake is not installed (the peers extra has it): its columns are not run")
+    else:
+        drake = metadata.version("drake")
 
     job = Job()
     print(f"ED7220C (nv={job.nv}), 8 s MPC step, 5 ms control / 1 ms physics; Pinocchio {pin.__version__}, "
-          f"MuJoCo {mujoco.__version__}, Drake {metadata.version('drake')}, numpy {np.__version__}")
+          f"MuJoCo {mujoco.__version__}, Drake {drake or 'not installed'}, numpy {np.__version__}")
     print(f"armlaws' hot path: {compiled.status()}")
     print(f"before: {load()}\n")
 
-    worst, scale = agreement(job, args.states)
+    worst, scale = agreement(job, args.states, drake is not None)
     runners = {"armlaws simulate": armlaws_runner(job),
                "armlaws simulate, Python stepper": python_stepper_runner(job),
                "bare Pinocchio loop": bare_runner(job),
-               "MuJoCo, Python loop around mj_step1/mj_step2": mujoco_runner(job),
-               "Drake, Simulator + InverseDynamicsController": drake_runner(job)}
+               "MuJoCo, Python loop around mj_step1/mj_step2": mujoco_runner(job)}
+    if drake is not None:
+        runners["Drake, Simulator + InverseDynamicsController"] = drake_runner(job)
     trajectories = {name: (run(run.prepare()) if hasattr(run, "prepare") else run()) for name, run in runners.items()}
     q_ours = trajectories["armlaws simulate"]
     print(f"Agreement with Pinocchio: max |peer - armlaws| at {args.states} random states, and over the "
@@ -388,11 +417,11 @@ def main(argv=None) -> int:
     print("| quantity | largest value | MuJoCo | Drake |\n|---|---|---|---|")
     names = {"M": "M(q) [kg m^2]", "g": "g(q) [N m]", "V": "V(q, v) [N m]", "a": "forward dynamics [rad/s^2]"}
     for key, label in names.items():
-        print(f"| {label} | {scale[key]:.3g} | {worst['MuJoCo'][key]:.1e} | {worst['Drake'][key]:.1e} |")
+        print(f"| {label} | {scale[key]:.3g} | {cell(worst['MuJoCo'][key])} | {cell(worst['Drake'][key])} |")
     gaps = {name: float(np.max(np.abs(q - q_ours))) for name, q in trajectories.items()}
     print(f"| q over the 8 s loop [rad] | {np.max(np.abs(q_ours)):.3g} | "
-          f"{gaps['MuJoCo, Python loop around mj_step1/mj_step2']:.1e} | "
-          f"{gaps['Drake, Simulator + InverseDynamicsController']:.1e} |")
+          f"{cell(gaps['MuJoCo, Python loop around mj_step1/mj_step2'])} | "
+          f"{cell(gaps.get('Drake, Simulator + InverseDynamicsController', math.nan))} |")
     print(f"\n(armlaws' Python stepper: {gaps['armlaws simulate, Python stepper']:.1e} rad; "
           f"the bare Pinocchio loop: {gaps['bare Pinocchio loop']:.1e} rad)\n")
 
@@ -408,14 +437,18 @@ def main(argv=None) -> int:
               f"{statistics.median(r_ours):.2f} ({min(r_ours):.2f}-{max(r_ours):.2f}) | "
               f"{statistics.median(r_mj):.2f} ({min(r_mj):.2f}-{max(r_mj):.2f}) |")
     ratio = statistics.median(a / b for a, b in zip(ours, mj, strict=True))
-    verdict = ("met" if ratio <= 0.8 else "not met: between 0.8x and 1.0x" if ratio <= 1.0
-               else "not met: above MuJoCo's loop")
-    print(f"\narmlaws / MuJoCo: {ratio:.2f} (target at most 0.80: {verdict})")
+    gap = gaps["armlaws simulate, Python stepper"]
+    print(f"\narmlaws / MuJoCo: {ratio:.2f} (goal at most {GOAL_VS_MUJOCO:.2f}: {verdict(ratio, GOAL_VS_MUJOCO)}); "
+          f"the Python stepper equal to it to {gap:.1f} rad (goal 0.0 rad: {'met' if gap == 0.0 else 'not met'})")
 
-    physical = physical_runner(job)
-    wall = statistics.median(interleaved({"physical": physical}, max(3, args.repeats // 3))["physical"])
+    # the physical plant beside the idealized loop, interleaved: the ratio within each repeat
+    physical = interleaved({"idealized": armlaws_runner(job), "physical": physical_runner(job)},
+                           max(3, args.repeats // 3))
+    wall = statistics.median(physical["physical"])
+    over = statistics.median(a / b for a, b in zip(physical["physical"], physical["idealized"], strict=True))
     print(f"armlaws on the physical plant (joint stops enforced, collisions checked every 5 ms): "
-          f"{wall * 1e3:.1f} ms, {DURATION / wall:.0f}x real time")
+          f"{wall * 1e3:.1f} ms, {DURATION / wall:.0f}x real time, {over:.2f}x the idealized loop "
+          f"(goal at most {GOAL_PHYSICAL:.1f}x: {verdict(over, GOAL_PHYSICAL)})")
 
     rows, copy_us = per_call(job)
     print("\n| Robot method | per call [us] | raw Pinocchio [us] | ratio |\n|---|---|---|---|")
