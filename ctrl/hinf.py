@@ -44,8 +44,8 @@ from armlaws.core import stops
 from armlaws.core.errors import ConfigError, DesignError
 from armlaws.core.fields import Number, Sequence, Settings, setting
 from armlaws.core.orphans import die_with_thread
-from armlaws.ctrl.auxiliary import AuxiliaryLaw, per_column
 from armlaws.ctrl.linear_joint import transfer_function
+from armlaws.ctrl.linear_law import LinearLaw, Realization
 
 # Where mixsyn behaves with W_p of eq. (17)'s shape: measured by
 # benchmarks/bench_hinf_weights.py on the paper's G(s) (python-control 0.10.2, slycot 0.7.1).
@@ -253,64 +253,32 @@ def design(settings: HinfSettings = HinfSettings(), time_limit: float | None = S
     return HinfDesign(settings, K, Kd, gamma, poles)
 
 
-class Hinf(AuxiliaryLaw):
-    """The paper's H-infinity auxiliary law: ``u_c = q0 + K (q_ref - q)`` per joint (module docstring).
-
-    The discrete K (Tustin), ``x' = A x + B e``, ``u = C x + D e``, is stepped for every joint
-    (and column) at once, its nk states as the leading axis of one array X, shape (nk, *q.shape),
-    written out elementwise (each state a sum over the others in a fixed order): no matrix
-    product, so a column of a stacked law (laws of one controller order, each with its own K,
-    coefficients of shape (..., 1, N)) is computed by the operations of its single run.
+class Hinf(LinearLaw):
+    """The paper's H-infinity auxiliary law: ``u_c = q0 + K (q_ref - q)`` per joint (module
+    docstring), as a linear law (``armlaws.ctrl.linear_law``): the discrete K (Tustin),
+    ``x' = A_K x + B_K e``, ``u = C_K x + D_K e`` with ``e = q_ref - q``, and the start q0 held as
+    one more state (``x(0) = [0, ..., 0, q0]``). Laws of one controller order stack, each column
+    with its own K.
     """
 
     name = "hinf"
     settings_class = HinfSettings
-    columns = True
 
     def __init__(self, settings: HinfSettings = HinfSettings()):
         self.settings = settings
         self.design = design(settings)
         Kd = self.design.K_discrete
-        A, B = np.asarray(Kd.A, float), np.asarray(Kd.B, float)[:, 0]
-        self._order = A.shape[0]
-        self._A = [A[:, j].reshape(-1, 1) for j in range(self._order)]  # column j of A, (nk, 1)
-        self._B = B.reshape(-1, 1)  # (nk, 1)
-        self._C = [float(c) for c in np.asarray(Kd.C, float)[0]]
-        self._D = float(np.asarray(Kd.D)[0, 0])
-        self._x = self._u0 = None
-
-    def stack_key(self):
-        return self._order
-
-    @classmethod
-    def stack(cls, laws):
-        out = object.__new__(cls)
-        out.settings, out.design, out._order = laws[0].settings, laws[0].design, laws[0]._order
-        nk = out._order
-        out._A = [per_column([law._A[j] for law in laws], (nk, 1)) for j in range(nk)]  # (nk, 1, N)
-        out._B = per_column([law._B for law in laws], (nk, 1))
-        out._C = [per_column([law._C[i] for law in laws], (1,)) for i in range(nk)]  # (1, N)
-        out._D = per_column([law._D for law in laws], (1,))
-        out._x = out._u0 = None
-        return out
-
-    def reset(self, q0, v0) -> None:
-        self._u0 = np.array(q0, dtype=float)  # holds the joints at rest at q0 (module docstring)
-        self._x = np.zeros((self._order, *self._u0.shape))
-
-    def update(self, t, q, v, q_ref):
-        e = q_ref - q
-        x = self._x
-        cx = x[0] * self._C[0]
-        for i in range(1, self._order):
-            cx += x[i] * self._C[i]
-        u = self._u0 + cx + self._D * e
-        nxt = self._A[0] * x[0]
-        for j in range(1, self._order):
-            nxt += self._A[j] * x[j]
-        nxt += self._B * e
-        self._x = nxt
-        return u
+        A_K, B_K = np.asarray(Kd.A, float), np.asarray(Kd.B, float)[:, 0]
+        C_K, D_K = np.asarray(Kd.C, float)[0], float(np.asarray(Kd.D)[0, 0])
+        nk = A_K.shape[0]
+        self._order = nk
+        A = np.zeros((nk + 1, nk + 1))
+        A[:nk, :nk], A[nk, nk] = A_K, 1.0
+        B = np.zeros((nk + 1, 3))
+        B[:nk, 0], B[:nk, 1] = B_K, -B_K
+        X0 = np.zeros((nk + 1, 2))
+        X0[nk, 0] = 1.0
+        self._compile(Realization.of(nx=nk + 1, A=A, B=B, C=[*C_K, 1.0], D=[D_K, -D_K, 0.0], X0=X0))
 
     def describe(self) -> dict:
         s = self.settings

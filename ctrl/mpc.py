@@ -45,8 +45,8 @@ import scipy.linalg
 
 from armlaws.core.errors import ConfigError, DesignError
 from armlaws.core.fields import Integer, Number, OneOf, Settings, setting
-from armlaws.ctrl.auxiliary import AuxiliaryLaw, per_column
 from armlaws.ctrl.linear_joint import discretize
+from armlaws.ctrl.linear_law import LinearLaw, Realization
 from armlaws.ctrl.linear_loop import ClosedLoop, closed_loop
 
 # r_w chosen by the search in lab/studies/paper.py (``search_r_w``) for the value whose
@@ -294,61 +294,34 @@ def design(settings: MPCSettings = MPCSettings(), model=None, precomputed: Horiz
     return result
 
 
-class MPC(AuxiliaryLaw):
-    """The paper's unconstrained receding-horizon MPC, all joints at once.
+class MPC(LinearLaw):
+    """The paper's unconstrained receding-horizon MPC, all joints at once, as a linear law
+    (``armlaws.ctrl.linear_law``).
 
-    Incremental form, per joint ``x = [q - q_prev, v - v_prev, q]`` and
-    ``u_c += K_y r - K_mpc x`` (eq. 11); positional form ``x = [q, v]`` and
-    ``u_c = K_y r - K_mpc x``. Steps (nv, N) columns; stacked laws (one form) keep each
-    column's gains, shape (1, N).
+    Incremental form (eq. 11), per joint ``u_c(k) = u_c(k-1) + K_y r - K_mpc [q - q_prev,
+    v - v_prev, q]``: the state ``x = [q_prev, v_prev, u_prev]`` (from ``[q0, 0, q0]``: at rest at
+    q0), ``u_c = K_dq q_prev + K_dv v_prev + u_prev + K_y r - (K_q + K_dq) q - K_dv v`` and
+    ``x+ = [q, v, u_c]``. Positional form ``u_c = K_y r - K_q q - K_v v``, no state. Steps (nv, N)
+    columns; stacked laws (one form) keep each column's gains.
     """
 
     name = "mpc"
     settings_class = MPCSettings
-    columns = True
 
     def __init__(self, settings: MPCSettings = MPCSettings()):
         self.settings = settings
         self.design = design(settings)
-        self._K_y = self.design.K_y
-        self._incremental = settings.incremental
+        K_y = self.design.K_y
         if settings.incremental:
-            self._K_dq, self._K_dv, self._K_q = self.design.K_mpc
-            self._K_v = 0.0
+            K_dq, K_dv, K_q = self.design.K_mpc
+            realization = Realization.of(
+                nx=3, C=[K_dq, K_dv, 1.0], D=[K_y, -(K_q + K_dq), -K_dv], E=[0.0, 0.0, 1.0],
+                B=[[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]],  # q_prev, v_prev <- q, v
+                X0=[[1.0, 0.0], [0.0, 1.0], [1.0, 0.0]])
         else:
-            self._K_q, self._K_v = self.design.K_mpc
-            self._K_dq = self._K_dv = 0.0
-        self._q_prev = self._v_prev = self._u = None
-
-    def stack_key(self):
-        return self.settings.form  # one form per stacked law: the update differs
-
-    @classmethod
-    def stack(cls, laws):
-        out = object.__new__(cls)
-        out.settings, out.design, out._incremental = laws[0].settings, laws[0].design, laws[0]._incremental
-        for name in ("_K_y", "_K_q", "_K_v", "_K_dq", "_K_dv"):
-            setattr(out, name, per_column([getattr(law, name) for law in laws], (1,)))  # (1, N)
-        out._q_prev = out._v_prev = out._u = None
-        return out
-
-    def reset(self, q0, v0) -> None:
-        self._q_prev = np.array(q0, dtype=float)
-        self._v_prev = np.array(v0, dtype=float)
-        self._u = np.array(q0, dtype=float)  # holds the joints at rest at q0
-
-    def update(self, t, q, v, q_ref):
-        return self._apply(self._K_y * q_ref, q, v)
-
-    def _apply(self, reference_term, q, v):
-        """u_c from the reference term (``K_y r``, or a preview's ``L R_s``) and the state."""
-        if self._incremental:  # eq. (11): u_c accumulates the moves
-            self._u = self._u + (reference_term - self._K_q * q
-                                 - self._K_dq * (q - self._q_prev) - self._K_dv * (v - self._v_prev))
-        else:
-            self._u = reference_term - self._K_q * q - self._K_v * v
-        self._q_prev, self._v_prev = q.copy(), v.copy()
-        return self._u
+            K_q, K_v = self.design.K_mpc
+            realization = Realization.of(D=[K_y, -K_q, -K_v])
+        self._compile(realization)
 
     def describe(self) -> dict:
         s, d = self.settings, self.design

@@ -53,7 +53,7 @@ class MPCPreview(MPC):
     def update(self, t, q, v, q_ref):
         k = self._window.index(t)
         future = self._window.get(k + 1, self.settings.n_p)[0]  # r(k+1) .. r(k+Np), (Np, nv)
-        return self._apply(self.L @ future, q, v)
+        return self.step((None, q, v), reference_term=self.L @ future)  # L R_s for K_y r
 
     def describe(self) -> dict:
         return {**super().describe(), "preview": True, "preview_samples": self.settings.n_p}

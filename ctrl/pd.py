@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from armlaws.core.fields import Number, PerJoint, Settings, setting
-from armlaws.ctrl.auxiliary import AuxiliaryLaw, per_column
+from armlaws.ctrl.linear_law import LinearLaw, Realization
 
 
 @dataclass(frozen=True)
@@ -38,32 +38,20 @@ class PDSettings(Settings):
         return (1.0 + np.asarray(self.kd, dtype=float)) / (2.0 * self.natural_frequency())
 
 
-class PD(AuxiliaryLaw):
-    """PD on the linearized joints (see module docstring); steps (nv, N) columns, each with its
-    own gains once stacked (``stack``)."""
+class PD(LinearLaw):
+    """PD on the linearized joints (see module docstring), as a linear law without state:
+    ``u_c = (1 + kp) q_ref - kp q - kd v`` (``armlaws.ctrl.linear_law``); steps (nv, N) columns,
+    each with its own gains once stacked."""
 
     name = "pd"
     settings_class = PDSettings
-    columns = True
 
     def __init__(self, settings: PDSettings = PDSettings()):
         self.settings = settings
-        self._kp = np.asarray(settings.kp, dtype=float)
-        self._kd = np.asarray(settings.kd, dtype=float)
-
-    @classmethod
-    def stack(cls, laws):
-        nv = max(np.size(law._kp) for law in laws), max(np.size(law._kd) for law in laws)
-        out = cls(laws[0].settings)
-        out._kp = per_column([law._kp for law in laws], (nv[0],))  # (nv or 1, N)
-        out._kd = per_column([law._kd for law in laws], (nv[1],))
-        return out
-
-    def reset(self, q0, v0) -> None:
-        pass  # memoryless
-
-    def update(self, t, q, v, q_ref):
-        return q_ref + self._kp * (q_ref - q) - self._kd * v
+        kp, kd = np.asarray(settings.kp, dtype=float), np.asarray(settings.kd, dtype=float)
+        joints = max(kp.size, kd.size)
+        kp, kd = np.broadcast_to(kp, (joints,)), np.broadcast_to(kd, (joints,))
+        self._compile(Realization.of(D=np.stack([1.0 + kp, -kp, -kd])))
 
     def describe(self) -> dict:
         return {

@@ -1,0 +1,157 @@
+"""Auxiliary laws that are discrete linear systems, and their one update.
+
+PD, the paper's incremental MPC (its closed-form gains, eq. 11) and H-infinity (its Tustin K)
+are each, per joint, a discrete linear system with the reference as an input::
+
+    u_c(k)   = C x(k) + D w(k),                 w = (q_ref, q, v)
+    x(k + 1) = A x(k) + B w(k) + E u_c(k),      x(0) = X0 (q0, v0)
+
+``E`` feeds the output back into the state (the MPC keeps the u_c it sent); the standard form
+of the same system is ``(A + E C, B + E D, C, D)`` (``Realization.standard``). Every entry is
+one number or one per joint, shape (J,), J = 1 or nv.
+
+``LinearLaw.update`` is this realization's update and the only one these laws have: elementwise
+on (nv,) or (nv, N) arrays, each output and state a sum of products in a fixed order (states,
+then inputs, then the output), columns of a matrix that are zero for every joint skipped (its
+structure, part of ``stack_key``: laws stack only with laws of the same structure), so a column
+of a stacked law (each column its own coefficients, shape (..., J, N)) is computed by the
+operations of its single run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from armlaws.ctrl.auxiliary import AuxiliaryLaw, per_column
+
+INPUTS = ("q_ref", "q", "v")  # w: the reference [rad], the position [rad], the velocity [rad/s]
+
+
+@dataclass(frozen=True)
+class Realization:
+    """One joint's law as a discrete linear system (module docstring); the last axis of every
+    array is the joint's, length J (1: every joint alike, or nv).
+
+    A : (nx, nx, J), B : (nx, 3, J), C : (nx, J), D : (3, J), E : (nx, J), X0 : (nx, 2, J)
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    E: np.ndarray
+    X0: np.ndarray
+
+    @classmethod
+    def of(cls, A=None, B=None, C=None, D=None, E=None, X0=None, nx: int = 0) -> Realization:
+        """A realization from matrices of one joint (or with a trailing joint axis); absent ones are zero."""
+        def arr(x, shape):
+            x = np.zeros((*shape, 1)) if x is None else np.asarray(x, dtype=float)
+            return x if x.ndim == len(shape) + 1 else x[..., None]
+        return cls(arr(A, (nx, nx)), arr(B, (nx, 3)), arr(C, (nx,)), arr(D, (3,)), arr(E, (nx,)), arr(X0, (nx, 2)))
+
+    @property
+    def order(self) -> int:
+        return self.A.shape[0]
+
+    def standard(self, joint: int = 0):
+        """``(A + E C, B + E D, C, D)`` of joint ``joint``: ``x+ = A x + B w``, ``u_c = C x + D w``."""
+        A, B, C, D, E = (m[..., min(joint, m.shape[-1] - 1)] for m in (self.A, self.B, self.C, self.D, self.E))
+        return A + np.outer(E, C), B + np.outer(E, D), C, D
+
+    def structure(self) -> tuple:
+        """Which columns of A, B, C (its entries), D, E, X0 are nonzero for some joint: the
+        terms the update computes."""
+        def used(m, axis):
+            return tuple(bool(b) for b in np.any(m != 0.0, axis=axis)) if m.size else ()
+        return (used(self.A, (0, 2)), used(self.B, (0, 2)), used(self.C, 1), used(self.D, 1),
+                bool(np.any(self.E != 0.0)), used(self.X0, (0, 2)))
+
+
+class LinearLaw(AuxiliaryLaw):
+    """An auxiliary law stepped as its ``Realization`` (module docstring). A subclass sets
+    ``self.realization`` in its ``__init__`` and calls ``_compile``."""
+
+    columns = True
+
+    def _compile(self, realization: Realization) -> None:
+        """The update's terms from ``realization`` (its used columns): an output's coefficient as
+        one number (J = 1) or per joint (J,), a state update's column as (nx, J); ``stack`` gives
+        them a trailing column axis."""
+        self.realization = realization
+        self._structure = realization.structure()
+        self._terms(lambda get: (lambda m: m[0] if m.shape == (1,) else m)(get(realization)),
+                    lambda get: get(realization))
+        self._x = None
+
+    def _terms(self, output, state) -> None:
+        """The used columns' coefficients: ``output(get)`` for an output's, ``state(get)`` for a
+        state update's, ``get`` reading the entry (or column) from a realization."""
+        a_cols, b_cols, c_cols, d_cols, e_used, x0_cols = self._structure
+        self._A = [(j, state(lambda m, j=j: m.A[:, j])) for j, used in enumerate(a_cols) if used]
+        self._B = [(j, state(lambda m, j=j: m.B[:, j])) for j, used in enumerate(b_cols) if used]
+        self._E = state(lambda m: m.E) if e_used else None
+        self._X0 = [(j, state(lambda m, j=j: m.X0[:, j])) for j, used in enumerate(x0_cols) if used]
+        self._C = [(j, output(lambda m, j=j: m.C[j])) for j, used in enumerate(c_cols) if used]
+        self._D = [(j, output(lambda m, j=j: m.D[j])) for j, used in enumerate(d_cols) if used]
+
+    def stack_key(self):
+        return self._structure
+
+    @classmethod
+    def stack(cls, laws):
+        """One law over the columns of ``laws`` (one structure): each coefficient of shape
+        (J, N), or (nx, J, N) for a state update's column, J the largest of the laws'."""
+        out = object.__new__(cls)
+        out.__dict__.update(laws[0].__dict__)
+        mats = [law.realization for law in laws]
+        J = max(m.shape[-1] for r in mats for m in (r.A, r.B, r.C, r.D, r.E, r.X0))
+
+        def column(get):  # one coefficient of every law side by side, broadcast to J joints
+            return per_column([get(r) for r in mats], (*get(mats[0]).shape[:-1], J))
+
+        out._terms(column, column)
+        out._x = None
+        return out
+
+    def reset(self, q0, v0) -> None:
+        q0, v0 = np.asarray(q0, dtype=float), np.asarray(v0, dtype=float)
+        start = (q0, v0)
+        x = np.zeros((self.realization.order, *q0.shape))
+        for j, coef in self._X0:
+            x = x + coef * start[j]
+        self._x = x
+
+    def update(self, t, q, v, q_ref):
+        return self.step((q_ref, q, v))
+
+    def step(self, w, reference_term=None):
+        """u_c [rad] from the inputs ``w = (q_ref, q, v)``, and the state's step (module docstring).
+        ``reference_term`` [rad], if given, stands for ``D_q_ref q_ref`` (a preview's ``L R_s``)."""
+        x = self._x
+        u = None
+        for j, coef in self._C:  # the states' part of the output
+            term = coef * x[j]
+            u = term if u is None else u + term
+        for j, coef in self._D:
+            term = reference_term if (j == 0 and reference_term is not None) else coef * w[j]
+            u = term if u is None else u + term
+        if u is None:
+            u = np.zeros_like(np.asarray(w[1], dtype=float))
+        if x.shape[0]:
+            nxt = None
+            for j, coef in self._A:
+                term = coef * x[j]
+                nxt = term if nxt is None else nxt + term
+            for j, coef in self._B:
+                term = coef * w[j]
+                nxt = term if nxt is None else nxt + term
+            if self._E is not None:
+                term = self._E * u
+                nxt = term if nxt is None else nxt + term
+            if nxt is None or nxt.shape != x.shape:  # no term, or none that spans every column
+                nxt = np.zeros_like(x) if nxt is None else np.broadcast_to(nxt, x.shape).copy()
+            self._x = nxt
+        return u
