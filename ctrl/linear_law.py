@@ -62,12 +62,16 @@ class Realization:
         return A + np.outer(E, C), B + np.outer(E, D), C, D
 
     def structure(self) -> tuple:
-        """Which columns of A, B, C (its entries), D, E, X0 are nonzero for some joint: the
-        terms the update computes."""
-        def used(m, axis):
-            return tuple(bool(b) for b in np.any(m != 0.0, axis=axis)) if m.size else ()
-        return (used(self.A, (0, 2)), used(self.B, (0, 2)), used(self.C, 1), used(self.D, 1),
-                bool(np.any(self.E != 0.0)), used(self.X0, (0, 2)))
+        """Per column of A, B, C (its entries), D, X0 and for E: 0 if zero for every row and
+        joint (the update skips it), 1 if one for every row and joint (it adds the value itself:
+        ``x * 1.0 == x`` exactly), 2 otherwise: the terms the update computes."""
+        def kind(m):
+            return 0 if not np.any(m != 0.0) else 1 if np.all(m == 1.0) else 2
+
+        def columns(m, axis):
+            return tuple(kind(np.take(m, j, axis=axis)) for j in range(m.shape[axis]))
+        return (columns(self.A, 1), columns(self.B, 1), columns(self.C, 0), columns(self.D, 0),
+                kind(self.E) if self.E.size else 0, columns(self.X0, 1))
 
 
 class LinearLaw(AuxiliaryLaw):
@@ -87,15 +91,19 @@ class LinearLaw(AuxiliaryLaw):
         self._x = None
 
     def _terms(self, output, state) -> None:
-        """The used columns' coefficients: ``output(get)`` for an output's, ``state(get)`` for a
-        state update's, ``get`` reading the entry (or column) from a realization."""
-        a_cols, b_cols, c_cols, d_cols, e_used, x0_cols = self._structure
-        self._A = [(j, state(lambda m, j=j: m.A[:, j])) for j, used in enumerate(a_cols) if used]
-        self._B = [(j, state(lambda m, j=j: m.B[:, j])) for j, used in enumerate(b_cols) if used]
-        self._E = state(lambda m: m.E) if e_used else None
-        self._X0 = [(j, state(lambda m, j=j: m.X0[:, j])) for j, used in enumerate(x0_cols) if used]
-        self._C = [(j, output(lambda m, j=j: m.C[j])) for j, used in enumerate(c_cols) if used]
-        self._D = [(j, output(lambda m, j=j: m.D[j])) for j, used in enumerate(d_cols) if used]
+        """The used columns' ``(index, kind, coefficient)`` (``Realization.structure``):
+        ``output(get)`` for an output's, ``state(get)`` for a state update's, ``get`` reading the
+        entry (or column) from a realization."""
+        a_cols, b_cols, c_cols, d_cols, e_kind, x0_cols = self._structure
+
+        def used(kinds, make):
+            return [(j, k, make(j)) for j, k in enumerate(kinds) if k]
+        self._A = used(a_cols, lambda j: state(lambda m: m.A[:, j]))
+        self._B = used(b_cols, lambda j: state(lambda m: m.B[:, j]))
+        self._E = (e_kind, state(lambda m: m.E)) if e_kind else None
+        self._X0 = used(x0_cols, lambda j: state(lambda m: m.X0[:, j]))
+        self._C = used(c_cols, lambda j: output(lambda m: m.C[j]))
+        self._D = used(d_cols, lambda j: output(lambda m: m.D[j]))
 
     def stack_key(self):
         return self._structure
@@ -118,10 +126,10 @@ class LinearLaw(AuxiliaryLaw):
 
     def reset(self, q0, v0) -> None:
         q0, v0 = np.asarray(q0, dtype=float), np.asarray(v0, dtype=float)
-        start = (q0, v0)
-        x = np.zeros((self.realization.order, *q0.shape))
-        for j, coef in self._X0:
-            x = x + coef * start[j]
+        shape = (self.realization.order, *q0.shape)
+        x = np.zeros(shape)
+        for j, kind, coef in self._X0:
+            x = x + ((q0, v0)[j][None] if kind == 1 else coef * (q0, v0)[j])
         self._x = x
 
     def update(self, t, q, v, q_ref):
@@ -129,29 +137,35 @@ class LinearLaw(AuxiliaryLaw):
 
     def step(self, w, reference_term=None):
         """u_c [rad] from the inputs ``w = (q_ref, q, v)``, and the state's step (module docstring).
-        ``reference_term`` [rad], if given, stands for ``D_q_ref q_ref`` (a preview's ``L R_s``)."""
+        ``reference_term`` [rad], if given, stands for ``D_q_ref q_ref`` (a preview's ``L R_s``).
+        Each sum adds its terms in order, into a new array: no input and no state is written to."""
         x = self._x
         u = None
-        for j, coef in self._C:  # the states' part of the output
-            term = coef * x[j]
+        for j, kind, coef in self._C:  # the output: the states' terms, then the inputs', in order
+            term = x[j] if kind == 1 else coef * x[j]
             u = term if u is None else u + term
-        for j, coef in self._D:
-            term = reference_term if (j == 0 and reference_term is not None) else coef * w[j]
+        for j, kind, coef in self._D:
+            if j == 0 and reference_term is not None:
+                term = reference_term
+            else:
+                term = w[j] if kind == 1 else coef * w[j]
             u = term if u is None else u + term
         if u is None:
             u = np.zeros_like(np.asarray(w[1], dtype=float))
+        elif u is reference_term or any(u is value for value in w) or any(u is row for row in x):
+            u = np.array(u, dtype=float)  # the output is an input or a state itself: a copy of its own
         if x.shape[0]:
-            nxt = None
-            for j, coef in self._A:
-                term = coef * x[j]
-                nxt = term if nxt is None else nxt + term
-            for j, coef in self._B:
-                term = coef * w[j]
-                nxt = term if nxt is None else nxt + term
+            nxt, view = None, False
+            for j, kind, coef in self._A:  # the state update: the states' columns, the inputs', the output's
+                term = x[j][None] if kind == 1 else coef * x[j]
+                nxt, view = (term, kind == 1) if nxt is None else (nxt + term, False)
+            for j, kind, coef in self._B:
+                term = w[j][None] if kind == 1 else coef * w[j]
+                nxt, view = (term, kind == 1) if nxt is None else (nxt + term, False)
             if self._E is not None:
-                term = self._E * u
-                nxt = term if nxt is None else nxt + term
-            if nxt is None or nxt.shape != x.shape:  # no term, or none that spans every column
-                nxt = np.zeros_like(x) if nxt is None else np.broadcast_to(nxt, x.shape).copy()
+                term = u[None] if self._E[0] == 1 else self._E[1] * u
+                nxt, view = (term, self._E[0] == 1) if nxt is None else (nxt + term, False)
+            if nxt is None or view or nxt.shape != x.shape:  # no term, a view of one, or not every state
+                nxt = np.zeros_like(x) if nxt is None else np.array(np.broadcast_to(nxt, x.shape))
             self._x = nxt
         return u

@@ -299,10 +299,11 @@ class MPC(LinearLaw):
     (``armlaws.ctrl.linear_law``).
 
     Incremental form (eq. 11), per joint ``u_c(k) = u_c(k-1) + K_y r - K_mpc [q - q_prev,
-    v - v_prev, q]``: the state ``x = [q_prev, v_prev, u_prev]`` (from ``[q0, 0, q0]``: at rest at
-    q0), ``u_c = K_dq q_prev + K_dv v_prev + u_prev + K_y r - (K_q + K_dq) q - K_dv v`` and
-    ``x+ = [q, v, u_c]``. Positional form ``u_c = K_y r - K_q q - K_v v``, no state. Steps (nv, N)
-    columns; stacked laws (one form) keep each column's gains.
+    v - v_prev, q]``, ``K_mpc = [K_dq, K_dv, K_q]``: one state, ``s = u_prev + K_dq q_prev +
+    K_dv v_prev`` (from ``(1 + K_dq) q0 + K_dv v0``: u_c = q0 holds the joints at rest at q0),
+    ``u_c = s + K_y r - (K_q + K_dq) q - K_dv v`` and ``s+ = K_dq q + K_dv v + u_c``. Positional
+    form ``u_c = K_y r - K_q q - K_v v``, no state. Steps (nv, N) columns; stacked laws (one
+    form) keep each column's gains.
     """
 
     name = "mpc"
@@ -314,10 +315,8 @@ class MPC(LinearLaw):
         K_y = self.design.K_y
         if settings.incremental:
             K_dq, K_dv, K_q = self.design.K_mpc
-            realization = Realization.of(
-                nx=3, C=[K_dq, K_dv, 1.0], D=[K_y, -(K_q + K_dq), -K_dv], E=[0.0, 0.0, 1.0],
-                B=[[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]],  # q_prev, v_prev <- q, v
-                X0=[[1.0, 0.0], [0.0, 1.0], [1.0, 0.0]])
+            realization = Realization.of(nx=1, C=[1.0], D=[K_y, -(K_q + K_dq), -K_dv], E=[1.0], B=[[0.0, K_dq, K_dv]],
+                                         X0=[[1.0 + K_dq, K_dv]])
         else:
             K_q, K_v = self.design.K_mpc
             realization = Realization.of(D=[K_y, -K_q, -K_v])
