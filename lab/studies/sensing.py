@@ -30,6 +30,11 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+try:
+    from threadpoolctl import threadpool_limits
+except ImportError:  # a dependency (pyproject.toml); an environment installed before it runs BLAS as set
+    threadpool_limits = None
+
 from armlaws.core.caps import samples
 from armlaws.core.io.atomic import write_text
 from armlaws.ctrl.computed_torque import FeedbackLinearization
@@ -349,9 +354,7 @@ def one_blas_thread():
     changes. The linear scans' eigenvalues and products are of matrices of at most a few hundred
     rows, where a second BLAS thread only waits: on a loaded 2-core machine one thread ran the
     H-infinity scans 9x faster (2.2 s against 19.9 s)."""
-    try:
-        from threadpoolctl import threadpool_limits  # light, but optional: without it BLAS runs as set
-    except ImportError:
+    if threadpool_limits is None:
         return contextlib.nullcontext()
     return threadpool_limits(limits=1, user_api="blas")
 
