@@ -1,17 +1,21 @@
-"""Collisions checked on every logged sample of a run: reported (``warn``) or ending it (``stop``).
+"""Collisions checked on every logged sample of a run: reported (``warn``), ending it (``stop``)
+or reported while the plant resolves the arm's contacts with the table (``resolve``).
 
 The plant calls ``sample(k, t, q, v)`` after logging sample k (``armlaws.sim.loop``). Every
 ``stride``-th sample is checked against the pairs of a ``CollisionModel``. ``warn`` records the
 first contact of the run (time, the two links, the penetration depth) and the first contact of
 every other pair; the trajectory goes on contact-free (contact forces are not modelled).
 ``stop`` records the same and ends the run at the first contact by raising ``RunStopped``.
+``resolve`` records as ``warn`` does, while the plant's contact step (``armlaws.sim.contact``)
+keeps the arm on the table's top with contact forces; self-contacts are reported, not resolved.
 """
 
 from __future__ import annotations
 
 from armlaws.core.errors import ConfigError, RunStopped
 
-MODES = ("stop", "warn", "off")
+MODES = ("stop", "warn", "resolve", "off")
+RECORDING = ("stop", "warn", "resolve")  # the modes with a monitor
 
 
 class CollisionMonitor:
@@ -20,14 +24,14 @@ class CollisionMonitor:
     Parameters
     ----------
     collisions : armlaws.sim.model.collision.CollisionModel
-    mode : {"stop", "warn"}
+    mode : {"stop", "warn", "resolve"}
     stride : int
         [samples] check every stride-th logged sample (1: at the control period).
     """
 
     def __init__(self, collisions, mode: str = "warn", stride: int = 1):
-        if mode not in ("stop", "warn"):
-            raise ConfigError(f"collisions={mode!r}; expected one of stop, warn (off: no monitor)")
+        if mode not in RECORDING:
+            raise ConfigError(f"collisions={mode!r}; expected one of {', '.join(RECORDING)} (off: no monitor)")
         self.collisions = collisions
         self.mode = mode
         self.stride = int(stride)

@@ -57,13 +57,17 @@ class Plant:
     monitors : sequence
         Checks of every logged sample (``reset()``, ``sample(k, t, q, v)``), e.g. collisions
         (``armlaws.sim.collision_monitor``); one may end the run by raising ``RunStopped``.
+    contact : armlaws.sim.contact.step.ContactStep, optional
+        Resolves the arm's contacts with the table at every physics step (``--collisions
+        resolve``); None: no contact forces.
     name : str, optional
         Which plant this is (``armlaws.sim.plant_choice``: ``"physical"``, ``"paper"``, ...), for
         the records; None: built by hand.
     """
 
-    def __init__(self, robot, perturbations=(), seed: int = 0, stops=None, monitors=(), name=None):
+    def __init__(self, robot, perturbations=(), seed: int = 0, stops=None, monitors=(), name=None, contact=None):
         self.robot = robot
+        self.contact = contact
         self.name = name
         self.perturbations = tuple(perturbations)
         self.seed = seed
@@ -186,6 +190,10 @@ class PlantColumns:
             raise NotBatchable("the runs of a batch must all have joint stops, or none")
         self.stops = None
         self.monitors = [p.monitors for p in self.plants]
+        if len({p.contact is None for p in self.plants}) > 1:
+            raise NotBatchable("the runs of a batch must all resolve contacts, or none")
+        # one contact step per column (each keeps its own scratch data and last contacts); None: none
+        self.contact_steps = None if self.plants[0].contact is None else [p.contact for p in self.plants]
         self.stop_mode = any(m.mode == "stop" for ms in self.monitors for m in ms)
         self.torque_hooks, self.sensor_hooks = [], []
         self._geometry_pools = {}  # id(CollisionModel) -> GeometryPool

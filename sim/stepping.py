@@ -10,7 +10,11 @@
   plain eq. (10) (``inline_rnea``) or the torque is held, and the integrator is the registry's
   inline one (semi-implicit Euler) on nq == nv;
 - **inline** (Python): the same operations written out, with the plant's torque hooks;
-- **generic**: any registered integrator through its stepper function.
+- **generic**: any registered integrator through its stepper function;
+- **contact** (``--collisions resolve``): the plant's contact step (``armlaws.sim.contact.step``:
+  semi-implicit Euler at the velocity level, the arm's contacts with the table resolved by
+  Pinocchio's constraint solver) on every column, after eq. (10) and the torque hooks; it is
+  its own integrator, so it takes the registry's inline one only.
 
 The state update is elementwise numpy (``v += dt a`` as ``dt * a`` then an add: two roundings,
 IEEE-754's), never a BLAS call, and the compiled step performs the same operations in the same
@@ -22,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from armlaws.core.errors import ConfigError
 from armlaws.sim import compiled, integrators
 
 
@@ -37,6 +42,11 @@ def period_stepper(plant, controller, settings, q_rows, v_rows, active):
     compiled_step = compiled.advance_function()  # checks ARMLAWS_COMPILED_STEP (ConfigError) on every path
     entry = integrators.INTEGRATORS.entry(settings.integrator)
     inline = entry.data.get("inline") and model.nq == model.nv
+    if plant.contact_steps is not None:
+        if not entry.data.get("inline"):
+            raise ConfigError(f"integrator={settings.integrator!r}: collisions='resolve' steps the plant by "
+                              "its contact step (semi-implicit Euler); choose the inline integrator")
+        return _contact(plant, controller, dt, sub, at_physics, q_rows, v_rows, active)
     rnea = getattr(controller, "inline_rnea", None) if at_physics else None
     if inline and compiled_step is not None and not plant.torque_hooks and (rnea is not None or not at_physics):
         return _compiled(compiled_step, plant, controller, dt, sub, q_rows, v_rows, active, hold=not at_physics)
@@ -65,6 +75,29 @@ def _inline(plant, controller, dt, sub, at_physics, q_rows, v_rows, active):
             add(q, multiply(dt, v, out=step), out=q)  # then q += dt v
             if stops is not None:
                 stops(t + (i + 1) * dt, q, v, active)
+
+    return advance
+
+
+def _contact(plant, controller, dt, sub, at_physics, q_rows, v_rows, active):
+    """Per physics step: eq. (10) (after the first), the torque hooks, every active column's
+    contact step (``ContactStep.step``: v and q advanced together), the stops."""
+    q, v = q_rows.T, v_rows.T
+    torque_for, steps, hooks = controller.torque_for, plant.contact_steps, plant.torque_hooks
+    stops = plant.stops.apply if plant.stops is not None else None
+
+    def advance(t, tau, u):
+        for i in range(sub):
+            if at_physics and i:
+                tau = torque_for(q, v, u)  # eq. (10) at every physics step
+            ts = t + i * dt
+            applied = tau
+            for hook in hooks:
+                applied = hook.torque(ts, q, v, applied)
+            for c in np.flatnonzero(active):
+                q[:, c], v[:, c] = steps[c].step(q[:, c], v[:, c], applied[:, c], dt)
+            if stops is not None:
+                stops(ts + dt, q, v, active)
 
     return advance
 

@@ -22,6 +22,8 @@ from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Check, Integer, Number, OneOf, SettingError, Settings, setting
 from armlaws.sim import collision_monitor, joint_stops
 from armlaws.sim.collision_monitor import CollisionMonitor
+from armlaws.sim.contact.scene import Scene, Table
+from armlaws.sim.contact.step import ContactStep
 from armlaws.sim.joint_stops import JointStops
 from armlaws.sim.model.collision import CollisionModel
 from armlaws.sim.perturbations.registry import effects
@@ -65,7 +67,9 @@ PHYSICAL = [
                                    help="share of the speed into a joint stop that bounces back (0: inelastic)")),
     ("collisions", str, setting("warn", check=OneOf(collision_monitor.MODES), flag="--collisions",
                                 help="self- and table collisions: report the first contacts (warn, default), "
-                                     "end the run at the first (stop, exit status 3), or ignore (off)")),
+                                     "end the run at the first (stop, exit status 3), resolve the arm's "
+                                     "contacts with the table by Pinocchio's constraint solver and report "
+                                     "the rest (resolve), or ignore (off)")),
     ("table_height", object, setting("base", unit="m", check=_TableHeight(), flag="--table-height",
                                      metavar="M|base|none", parse=_table_height,
                                      help="top of a table under the base (default base: the base's lowest "
@@ -164,10 +168,15 @@ def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None, a
     stops = None
     if settings.joint_limits != "off":
         stops = JointStops(plant_robot, settings.joint_limits, settings.restitution, physics_dt)
-    monitors = []
+    monitors, contact = [], None
     if settings.collisions != "off":
         q_ref = plant_robot.start[0] if q_start is None else q_start
         table = None if settings.table_height == "none" else settings.table_height
         model = CollisionModel(plant_robot, q_ref, table) if collisions is None else collisions
         monitors.append(CollisionMonitor(model, settings.collisions, settings.collision_stride))
-    return Plant(plant_robot, hooks, seed=int(settings.seed), stops=stops, monitors=monitors)
+        if settings.collisions == "resolve":
+            if model.table_z is None:
+                raise ConfigError("collisions='resolve' resolves the arm's contacts with the table; "
+                                  "table_height='none' gives it none")
+            contact = ContactStep(Scene((), Table(height=model.table_z), robot=plant_robot, collisions=model))
+    return Plant(plant_robot, hooks, seed=int(settings.seed), stops=stops, monitors=monitors, contact=contact)

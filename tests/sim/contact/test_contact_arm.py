@@ -1,0 +1,91 @@
+"""The arm pressing on the table under eq. (10) with a PD law, on the plant that resolves its
+contacts (``--collisions resolve``).
+
+Physics checks: the ED7220C starts with its gripper 2.3 mm over the table and its PD reference
+0.1 rad lower at the shoulder, so it presses; at rest the table's force on the gripper equals
+the force eq. (10)'s torque predicts through the contact point's Jacobian (J^T f = g(q) - tau,
+solved by least squares) within 2 % (measured 2.6e-4, the arm still creeping at 4e-3 rad/s after 3 s); the arm never
+goes below the top, while under ``warn`` it passes 34 mm through.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from armlaws.core.errors import ConfigError
+from armlaws.ctrl import FeedbackLinearization
+from armlaws.ctrl.pd import PD
+from armlaws.sim.loop import LoopSettings, simulate
+from armlaws.sim.plant_choice import build, plant_settings
+from armlaws.sim.references import Step
+
+Q0 = np.array([0.0, 0.358, 0.4, -0.6])  # [rad] the gripper's lowest corner 2.3 mm over the table
+PRESS = [0.0, 0.1, 0.0, 0.0]  # [rad] the reference's step: the shoulder 0.1 rad lower
+SECONDS = 3.0  # [s] to rest
+
+
+def _lowest(plant, qs) -> float:
+    """[m] the lowest point of the arm's moving collision boxes over the configurations qs (n, nq),
+    relative to the table's top."""
+    scene = plant.contact.scene if plant.contact is not None else None
+    model = plant.robot.model
+    data = model.createData()
+    low = np.inf
+    bodies = scene.bodies
+    for q in qs:
+        pin.forwardKinematics(model, data, q)
+        for b in bodies:
+            M = data.oMi[b.joint]
+            low = min(low, float((b.points @ M.rotation.T + M.translation)[:, 2].min()))
+    return low - scene.table.height
+
+
+def _press(ed7220c, collisions):
+    plant = build(ed7220c, plant_settings({"collisions": collisions}), 0.001, Q0)
+    controller = FeedbackLinearization(ed7220c, PD())
+    run = simulate(plant, controller, Step(amplitude=PRESS), SECONDS, LoopSettings(), q0=Q0)
+    return plant, controller, run
+
+
+def test_pressing_on_the_table_the_contact_force_is_the_one_eq10s_torque_predicts(ed7220c):
+    plant, controller, run = _press(ed7220c, "resolve")
+    traj = run.trajectory
+    q, v = traj.q[-1], traj.v[-1]
+    contacts = plant.contact.contacts
+    assert contacts.bodies and set(contacts.bodies) == {"gripper"}
+    assert np.abs(v).max() < 1e-2  # at rest (rad/s)
+    # eq. (10) at the final state: the torque the law commands there
+    u_c = controller.update(traj.t[-1], q, v, Q0 + np.array(PRESS))
+    tau = controller.torque_for(q, v, u_c)
+    model, data = ed7220c.model, ed7220c.model.createData()
+    pin.computeJointJacobians(model, data, q)
+    point = contacts.points.mean(axis=0)  # the gripper's edge on the top: its corners' midpoint
+    joint = plant.contact.scene.bodies[-1].joint
+    J6 = pin.getJointJacobian(model, data, joint, pin.LOCAL_WORLD_ALIGNED)
+    J = J6[:3] - pin.skew(point - data.oMi[joint].translation) @ J6[3:]  # the point's, world frame
+    g = pin.computeGeneralizedGravity(model, data, q)
+    predicted = np.linalg.lstsq(J.T, g - tau, rcond=None)[0]  # J^T f = g - tau at rest
+    resolved = contacts.total()
+    assert resolved[2] > 1.0  # it presses (N)
+    assert np.linalg.norm(resolved - predicted) < 0.02 * np.linalg.norm(predicted), (resolved, predicted)
+    assert _lowest(plant, traj.q) > -1e-6  # never through the top (1 um)
+
+
+def test_without_resolve_the_arm_passes_through_the_table(ed7220c):
+    plant, _, run = _press(ed7220c, "warn")
+    resolved_plant = build(ed7220c, plant_settings({"collisions": "resolve"}), 0.001, Q0)
+    assert _lowest(resolved_plant, run.trajectory.q) < -0.01  # 10 mm below the top
+
+
+def test_resolve_needs_a_table(ed7220c):
+    with pytest.raises(ConfigError, match="table_height='none'"):
+        build(ed7220c, plant_settings({"collisions": "resolve", "table_height": "none"}), 0.001, Q0)
+
+
+def test_resolve_refuses_another_integrator(ed7220c):
+    plant = build(ed7220c, plant_settings({"collisions": "resolve"}), 0.001, Q0)
+    with pytest.raises(ConfigError, match="integrator='rk4'"):
+        simulate(plant, FeedbackLinearization(ed7220c, PD()), Step(amplitude=PRESS), 0.01,
+                 LoopSettings(integrator="rk4"), q0=Q0)
