@@ -83,11 +83,18 @@ class ContactSolver:
         self.iterations = 0  # of the last solve
         self.converged = True
 
-    def solve(self, delassus, g, constraint_models, constraint_datas) -> np.ndarray:
-        """Impulses [N s], shape (3 k,), for the Delassus matrix ``delassus`` (3 k, 3 k) and the free
-        velocities ``g`` [m/s] (3 k,) of k point contacts (each (t1, t2, normal) in its frame)."""
-        G = pin.DelassusOperatorDense(np.ascontiguousarray(delassus))
-        self.converged = bool(self.solver.solve(G, np.ascontiguousarray(g), constraint_models, constraint_datas,
+    def solve(self, delassus, g, constraint_models, constraint_datas, guess=None) -> np.ndarray:
+        """Impulses [N s], shape (3 k,), for the Delassus operator ``delassus`` (Pinocchio's: a
+        ``DelassusOperatorDense`` of G (3 k, 3 k), or the ``DelassusOperatorCholeskyExpression`` of
+        a ``ConstraintCholeskyDecomposition``) and the free velocities ``g`` [m/s] (3 k,) of k point
+        contacts (each (t1, t2, normal) in its frame);
+        ``guess`` (3 k,) [N s] starts the solver there (the previous step's impulses on the same
+        contacts), None from Pinocchio's own start."""
+        if guess is None:
+            self.result.clearConstraintImpulseGuess()
+        else:
+            self.result.setConstraintImpulseGuess(np.ascontiguousarray(guess, dtype=float))
+        self.converged = bool(self.solver.solve(delassus, np.ascontiguousarray(g), constraint_models, constraint_datas,
                                                 self.options, self.result))
         self.iterations = int(self.result.iterations)
         impulses = np.asarray(self.result.retrieveConstraintImpulses(), dtype=float)

@@ -105,31 +105,48 @@ class ContactStep:
         self.normal = table.rotation[:, 2].copy()
         self.table_origin = table.translation.copy()
         self.contacts = _no_contacts()
+        # every body's points stacked, (K, 3) in their joints' frames, with their body and the
+        # slot of their joint in the distinct joints
+        bodies = scene.bodies
+        self._joints = sorted({b.joint for b in bodies})
+        self._points = np.vstack([b.points for b in bodies]) if bodies else np.zeros((0, 3))
+        self._body = [b for b in bodies for _ in range(len(b.points))]
+        self._slot = np.array([self._joints.index(b.joint) for b in self._body], dtype=int)
+        self._last = (None, None)  # (which points, their impulses [N s]) of the last contact problem
+        # one point contact per point, made once: table (joint 0) against the point on its body
+        self._models, self._datas = [], []
+        for body, point in zip(self._body, self._points, strict=True):
+            cm = pin.PointContactConstraintModel(self.model, 0, pin.SE3.Identity(), body.joint,
+                                                 pin.SE3(np.eye(3), point))
+            cm.setFriction(body.friction)
+            self._models.append(cm)
+            self._datas.append(cm.createData())
 
     def _candidates(self, dt: float):
-        """Constraint models of the points near the table, their bodies, points and depths."""
-        model, data = self.model, self.data
-        n, origin, margin = self.normal, self.table_origin, self.settings.margin
-        cms, cds, names, points, depths = pin.StdVec_ConstraintModel(), pin.StdVec_ConstraintData(), [], [], []
-        for body in self.scene.bodies:
-            M = data.oMi[body.joint]
-            R = M.rotation
-            world = body.points @ R.T + M.translation
-            phi = (world - origin) @ n
-            twist = data.v[body.joint]  # in the joint's frame
-            speed = (twist.linear + np.cross(twist.angular, body.points)) @ R.T @ n
-            near = np.flatnonzero(phi + dt * np.minimum(speed, 0.0) < margin)
-            for i in near:
-                on_top = world[i] - phi[i] * n
-                cm = pin.PointContactConstraintModel(model, 0, pin.SE3(self.table_rotation, on_top), body.joint,
-                                                     pin.SE3(np.eye(3), body.points[i]))
-                cm.setFriction(body.friction)
-                cms.append(cm)
-                cds.append(cm.createData())
-                names.append(body.name)
-                points.append(on_top)
-                depths.append(phi[i])
-        return cms, cds, names, np.array(points).reshape(-1, 3), np.array(depths)
+        """Constraint models of the points near the table, their bodies, points and depths (all
+        bodies' points at once: the joints' placements and twists gathered, then one product)."""
+        data = self.data
+        n, margin = self.normal, self.settings.margin
+        frames = np.array([data.oMi[j].homogeneous for j in self._joints])[self._slot]  # (K, 4, 4)
+        rotations, origins = frames[:, :3, :3], frames[:, :3, 3]
+        twists = np.array([data.v[j].vector for j in self._joints])[self._slot]  # in the joints' frames
+        linear, angular = twists[:, :3], twists[:, 3:]
+        world = np.einsum("kij,kj->ki", rotations, self._points) + origins
+        phi = (world - self.table_origin) @ n
+        # the points' velocities in the world: R (v + w x r)
+        r, w = self._points, angular
+        w_x_r = np.column_stack([w[:, 1] * r[:, 2] - w[:, 2] * r[:, 1], w[:, 2] * r[:, 0] - w[:, 0] * r[:, 2],
+                                 w[:, 0] * r[:, 1] - w[:, 1] * r[:, 0]])
+        velocity = np.einsum("kij,kj->ki", rotations, linear + w_x_r)
+        near = np.flatnonzero(phi + dt * np.minimum(velocity @ n, 0.0) < margin)
+        cms, cds = pin.StdVec_ConstraintModel(), pin.StdVec_ConstraintData()
+        on_top = world[near] - phi[near, None] * n
+        for i, point in zip(near, on_top, strict=True):
+            cm = self._models[i]  # the table's side moves under the point; the vectors hold copies
+            cm.joint1_placement = pin.SE3(self.table_rotation, point)
+            cms.append(cm)
+            cds.append(self._datas[i])
+        return cms, cds, near, on_top, phi[near]
 
     def step(self, q, v, tau, dt: float):
         """``(q', v')`` after one step of ``dt`` [s] under ``tau`` [N m] (module docstring); q shape
@@ -139,22 +156,30 @@ class ContactStep:
         v = np.asarray(v, dtype=float)
         pin.forwardKinematics(model, data, q, v)
         pin.computeJointJacobians(model, data, q)
-        cms, cds, names, points, depths = self._candidates(dt)
+        cms, cds, near, points, depths = self._candidates(dt)
         if len(cms):
             for cm, cd in zip(cms, cds, strict=True):
                 cm.calc(model, data, cd)
             J = pin.getConstraintsJacobian(model, data, cms, cds)
-        v_free = v + dt * pin.aba(model, data, q, v, np.asarray(tau, dtype=float))
+        tau = np.asarray(tau, dtype=float)
+        v_free = v + dt * pin.aba(model, data, q, v, tau)
         if not len(cms):
             self.contacts = _no_contacts()
+            self._last = (None, None)
             return pin.integrate(model, q, dt * v_free), v_free
+        # G = J M^-1 J^T dense: the sparse Cholesky of Pinocchio's KKT matrix (ConstraintCholeskyDecomposition)
+        # is singular for a face's coplanar corners without damping (PGS returned NaN, ADMM lost accuracy)
         Minv = pin.computeMinverse(model, data, q)
         Minv = np.triu(Minv) + np.triu(Minv, 1).T  # Pinocchio fills the upper triangle
         MinvJt = Minv @ J.T
         g = J @ v_free
         g[2::3] += np.where(depths > 0.0, depths, self.settings.correction * depths) / dt
-        impulses = self.solver.solve(J @ MinvJt, g, cms, cds)
+        key = near.tobytes()  # the same points in contact as the last step: start from its impulses
+        impulses = self.solver.solve(pin.DelassusOperatorDense(J @ MinvJt), g, cms, cds,
+                                     self._last[1] if key == self._last[0] else None)
+        self._last = (key, impulses)
         v_next = v_free + MinvJt @ impulses
         forces = impulses.reshape(-1, 3) @ self.table_rotation.T / dt
-        self.contacts = Contacts(names, points, depths, forces, self.solver.iterations, self.solver.converged)
+        self.contacts = Contacts([self._body[i].name for i in near], points, depths, forces, self.solver.iterations,
+                                 self.solver.converged)
         return pin.integrate(model, q, dt * v_next), v_next
