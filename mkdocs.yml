@@ -52,6 +52,7 @@ nav:
       - Task space: guide/task-space.md
       - Any arm and sweeps: guide/any-arm-sweeps.md
       - Visualization: guide/visualization.md
+      - Contact: guide/contact.md
       - Speed: guide/speed.md
       - The arm as its controller sees it: sensing.md
       - Running on an arm: hardware.md

@@ -8,7 +8,8 @@ velocities without contact plus the position correction (``armlaws.sim.contact.s
 
 ``SOLVERS`` is the table of solvers: ``admm`` (``pinocchio.ADMMConstraintSolver``, the default:
 it copes with the singular G of a block's four coplanar corners by its proximal term) and
-``pgs`` (``pinocchio.PGSConstraintSolver``, projected Gauss-Seidel). Their tolerances are
+``pgs`` (``pinocchio.PGSConstraintSolver``, projected Gauss-Seidel: converges on the objects,
+not always on the arm's contacts within 1000 iterations). Their tolerances are
 Pinocchio's absolute and relative feasibility and complementarity tolerances, set together.
 """
 

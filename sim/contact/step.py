@@ -13,7 +13,7 @@ objects' free-flyer rows):
 3. the contact problem (``armlaws.sim.contact.solver``): G = J M^-1 J^T, g = J v_free plus
    phi / dt on the normal rows (all of a gap, so a closing point stops on the top; ``correction``
    times a penetration, pushed out over 1 / correction steps), solved for the impulses lambda
-   [N s] in their cones;
+   [N s] in their cones, starting from the last step's impulses when the same points touch;
 4. v' = v_free + M^-1 J^T lambda, then q' = integrate(q, dt v') (semi-implicit Euler on the
    configuration manifold).
 

@@ -4,8 +4,8 @@ contacts (``--collisions resolve``).
 Physics checks: the ED7220C starts with its gripper 2.3 mm over the table and its PD reference
 0.1 rad lower at the shoulder, so it presses; at rest the table's force on the gripper equals
 the force eq. (10)'s torque predicts through the contact point's Jacobian (J^T f = g(q) - tau,
-solved by least squares) within 2 % (measured 2.6e-4, the arm still creeping at 4e-3 rad/s after 3 s); the arm never
-goes below the top, while under ``warn`` it passes 34 mm through.
+solved by least squares) within 2 % (measured 1.5e-4, the arm still creeping at 4e-3 rad/s
+after 3 s); the arm never goes below the top, while under ``warn`` it passes 34 mm through.
 """
 
 from __future__ import annotations

@@ -4,10 +4,10 @@ The block falls 5 cm onto the table and comes to rest; its rest pose is compared
 (``armlaws.sim.contact.mjcf``: the same block, table, friction, step and elliptic cones) by the
 largest distance between corresponding corners. Measured: a flat drop 0.108 mm (MuJoCo's soft
 contact sinks 0.108 mm at rest under its default solref; the hard contact here does not sink),
-onto an edge with mu = 2 (no slip at impact) 0.108 mm, onto a corner 0.292 mm (mu = 2) and
+onto an edge with mu = 2 (no slip at impact) 0.110 mm, onto a corner 0.292 mm (mu = 2) and
 0.119 mm (mu = 0.5). Not tested as agreeing, because they do not: landings on an edge that slip
 at impact (mu = 0.5) differ by 1.7 mm (tilt 0.05 rad) and 2.8 mm (0.1 rad), and a tumbling drop
-(rpy 0.3, 0.2, 0.1 rad) by 10.7 mm at mu = 0.5 and 0.98 mm at mu = 2 (docs/guide/contact.md).
+(rpy 0.3, 0.2, 0.1 rad) by 10.1 mm at mu = 0.5 and 0.96 mm at mu = 2 (docs/guide/contact.md).
 """
 
 from __future__ import annotations
