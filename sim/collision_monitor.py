@@ -36,6 +36,7 @@ class CollisionMonitor:
         self.mode = mode
         self.stride = int(stride)
         self.checks = 0
+        self.contact = None  # under resolve: the plant's ArmContact (armlaws.sim.contact.arm_contact)
         self.reset()
 
     def reset(self) -> None:
@@ -80,6 +81,7 @@ class CollisionMonitor:
             "contacts": [{"links": list(self.collisions.pairs[i]), "first_time_s": self.first[i][0],
                           "depth_m": self.first[i][1]} for i in self.order],
             **self.collisions.describe(),
+            **({} if self.contact is None else {"resolved": self.contact.summary()}),
         }
 
     def first_event_line(self, with_time: bool = True) -> str | None:

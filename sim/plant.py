@@ -57,7 +57,7 @@ class Plant:
     monitors : sequence
         Checks of every logged sample (``reset()``, ``sample(k, t, q, v)``), e.g. collisions
         (``armlaws.sim.collision_monitor``); one may end the run by raising ``RunStopped``.
-    contact : armlaws.sim.contact.step.ContactStep, optional
+    contact : armlaws.sim.contact.arm_contact.ArmContact, optional
         Resolves the arm's contacts with the table at every physics step (``--collisions
         resolve``); None: no contact forces.
     name : str, optional
@@ -86,6 +86,8 @@ class Plant:
             p.reset(rng)
         if self.stops is not None:
             self.stops.reset()
+        if self.contact is not None:
+            self.contact.reset()
         for m in self.monitors:
             m.reset()
 

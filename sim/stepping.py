@@ -98,6 +98,8 @@ def _contact(plant, controller, dt, sub, at_physics, q_rows, v_rows, active):
                 q[:, c], v[:, c] = steps[c].step(q[:, c], v[:, c], applied[:, c], dt)
             if stops is not None:
                 stops(ts + dt, q, v, active)
+        for c in np.flatnonzero(active):
+            steps[c].sample()  # the objects' poses and the forces at the next sample
 
     return advance
 

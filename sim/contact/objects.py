@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from armlaws.core.errors import ConfigError
-from armlaws.core.fields import Number, Sequence, Settings, Text, setting
+from armlaws.core.fields import Check, Number, Sequence, SettingError, Settings, Text, field_names, setting
 from armlaws.core.registry import Registry
 
 RIM_POINTS = 16  # points per rim of a cylinder [1]: the rim as a 16-gon (inscribed, 2 % short of the radius)
@@ -110,3 +110,68 @@ def make(kind: str, **fields) -> _Object:
     if not isinstance(kind, str) or kind not in OBJECTS:
         raise ConfigError(f"object kind={kind!r}; expected one of {OBJECTS.expected()}")
     return OBJECTS.load(kind)(**fields)
+
+
+def kind_of(obj) -> str:
+    """The name in ``OBJECTS`` of ``obj``'s kind."""
+    return next(e.name for e in OBJECTS.entries() if e.target is type(obj))
+
+
+def from_table(table: dict, index: int = 0) -> _Object:
+    """An object from a table of its fields and ``kind`` (default ``block``); without ``name`` it
+    is named after its kind and place in the list (``block0``). Unknown keys are named
+    (``objects[0].colour``)."""
+    fields = dict(table)
+    kind = fields.pop("kind", "block")
+    if not isinstance(kind, str) or kind not in OBJECTS:
+        raise ConfigError(f"objects[{index}].kind={kind!r}; expected one of {OBJECTS.expected()}")
+    cls = OBJECTS.load(kind)
+    allowed = field_names(cls)
+    for key in fields:
+        if key not in allowed:
+            raise ConfigError(f"unknown key 'objects[{index}].{key}'; expected one of kind, {', '.join(allowed)}")
+    fields.setdefault("name", f"{kind}{index}")
+    return cls(**fields)
+
+
+class ObjectList(Check):
+    """The objects of a scene: a list of objects or of tables of their fields (``from_table``)."""
+
+    expected = "a list of object tables ([[plant.objects]] with kind = \"block\" or \"cylinder\")"
+
+    def __call__(self, value):
+        if isinstance(value, (dict, _Object)):
+            value = [value]
+        if not isinstance(value, (list, tuple)):
+            raise SettingError(self.expected)
+        out = []
+        for i, item in enumerate(value):
+            if isinstance(item, _Object):
+                out.append(item)
+            elif isinstance(item, dict):
+                out.append(from_table(item, i))
+            else:
+                raise SettingError(self.expected)
+        return tuple(out)
+
+
+def parse(text: str) -> dict:
+    """``KIND[:KEY=VALUE]...`` (``--object``), a vector's values joined by commas:
+    ``block:mass=0.05:size=0.03,0.03,0.03:position=0.3,0,0.015`` [kg, m]; ConfigError otherwise."""
+    kind, *pairs = text.split(":")
+    out = {"kind": kind}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"{text!r}: expected KIND[:KEY=VALUE]..., e.g. "
+                              "block:mass=0.05:size=0.03,0.03,0.03:position=0.3,0,0.015")
+        if key == "name":
+            out[key] = value
+            continue
+        try:
+            numbers = [float(x) for x in value.split(",")]
+        except ValueError:
+            raise ConfigError(f"{text!r}: {key}={value!r} must be a number or numbers joined by "
+                              "commas") from None
+        out[key] = numbers[0] if len(numbers) == 1 and key not in ("size", "position", "rpy") else tuple(numbers)
+    return out

@@ -22,6 +22,8 @@ from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Check, Integer, Number, OneOf, SettingError, Settings, setting
 from armlaws.sim import collision_monitor, joint_stops
 from armlaws.sim.collision_monitor import CollisionMonitor
+from armlaws.sim.contact import objects as contact_objects
+from armlaws.sim.contact.arm_contact import ArmContact
 from armlaws.sim.contact.scene import Scene, Table
 from armlaws.sim.contact.step import ContactStep
 from armlaws.sim.joint_stops import JointStops
@@ -74,6 +76,11 @@ PHYSICAL = [
                                      metavar="M|base|none", parse=_table_height,
                                      help="top of a table under the base (default base: the base's lowest "
                                           "collision point; none: no table)")),
+    ("objects", tuple, setting((), unit="kg, m, 1", check=contact_objects.ObjectList(), flag="--object",
+                               metavar="KIND[:KEY=VALUE]...", parse=contact_objects.parse, repeat=True,
+                               help="an object on the table (block or cylinder: mass [kg], size or radius and "
+                                    "height [m], friction [1], position [m], rpy [rad]) under collisions "
+                                    "resolve; repeatable")),
     ("collision_stride", int, setting(1, unit="samples", check=Integer(lo=1),
                                       help="check collisions every this many logged samples (1: at the "
                                            "control period)")),
@@ -102,6 +109,7 @@ class _PlantSettingsBase(Settings):
         d = {k: (np.asarray(v).tolist() if isinstance(v, (np.ndarray, tuple, list))
                  and k != "disturbances" else v) for k, v in d.items()}
         d["disturbances"] = [asdict(x) | {"joints": list(x.joints)} for x in self.disturbances]
+        d["objects"] = [{"kind": contact_objects.kind_of(o), **asdict(o)} for o in self.objects]
         d["active"] = self.active()
         return d
 
@@ -169,6 +177,9 @@ def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None, a
     if settings.joint_limits != "off":
         stops = JointStops(plant_robot, settings.joint_limits, settings.restitution, physics_dt)
     monitors, contact = [], None
+    if settings.objects and settings.collisions != "resolve":
+        raise ConfigError(f"objects={', '.join(o.name for o in settings.objects)} need collisions='resolve' "
+                          f"(the plant resolves their contacts); collisions={settings.collisions!r}")
     if settings.collisions != "off":
         q_ref = plant_robot.start[0] if q_start is None else q_start
         table = None if settings.table_height == "none" else settings.table_height
@@ -178,5 +189,7 @@ def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None, a
             if model.table_z is None:
                 raise ConfigError("collisions='resolve' resolves the arm's contacts with the table; "
                                   "table_height='none' gives it none")
-            contact = ContactStep(Scene((), Table(height=model.table_z), robot=plant_robot, collisions=model))
+            scene = Scene(settings.objects, Table(height=model.table_z), robot=plant_robot, collisions=model)
+            contact = ArmContact(ContactStep(scene))
+            monitors[-1].contact = contact  # its summary reports what the contacts did
     return Plant(plant_robot, hooks, seed=int(settings.seed), stops=stops, monitors=monitors, contact=contact)

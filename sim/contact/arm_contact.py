@@ -1,0 +1,83 @@
+"""The plant's contact step (``--collisions resolve``): the arm's state comes from the loop, the
+objects' state stays here.
+
+The loop steps the arm's (q, v) (nq_arm = nv_arm values) as it steps every plant; the scene's
+configuration also holds the objects' poses and twists (``armlaws.sim.contact.scene``).
+``ArmContact.step`` puts the arm's state into the scene's, takes one ``ContactStep`` and hands
+the arm's part back; the objects' part is kept from step to step and reset to their start poses
+at ``reset``. ``sample`` records, once per control period, every object's pose and the
+contact forces on the arm and on each object, so a run can report where the objects went and
+how hard they were pushed (``summary``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from armlaws.sim.contact.step import ContactStep
+
+
+class ArmContact:
+    """The contact step of one plant (module docstring).
+
+    Parameters
+    ----------
+    step : armlaws.sim.contact.step.ContactStep
+        On a scene with the arm (and possibly objects).
+    """
+
+    def __init__(self, step: ContactStep):
+        self.contact = step
+        self.scene = step.scene
+        self.na = self.scene.nq_arm
+        self.reset()
+
+    @property
+    def contacts(self):
+        """The last step's ``Contacts``."""
+        return self.contact.contacts
+
+    def reset(self) -> None:
+        """Objects back at their start poses, at rest; records emptied."""
+        self.q = self.scene.q0()
+        self.v = np.zeros(self.scene.nv)
+        self.tau = np.zeros(self.scene.nv)
+        self.poses = []  # per sample: (n_objects, 7) position [m], quaternion (x, y, z, w)
+        self.arm_force = []  # per sample: [N] the table's force on the arm, world frame (3,)
+        self.object_forces = []  # per sample: (n_objects, 3) [N] the table's force on each object
+        self.peak = 0.0  # [N] the largest force of one step on the arm
+        self.sample()
+
+    def step(self, q_arm, v_arm, tau_arm, dt: float):
+        """``(q_arm', v_arm')`` after one contact step of ``dt`` [s]; q_arm, v_arm, tau_arm (nv_arm,)."""
+        na = self.na
+        self.q[:na], self.v[:na], self.tau[:na] = q_arm, v_arm, tau_arm
+        self.q, self.v = self.contact.step(self.q, self.v, self.tau, dt)
+        arm = self._arm_total()
+        self.peak = max(self.peak, float(np.linalg.norm(arm)))
+        return self.q[:na].copy(), self.v[:na].copy()
+
+    def _arm_total(self) -> np.ndarray:
+        c = self.contact.contacts
+        if not c.bodies:
+            return np.zeros(3)
+        objects = {o.name for o in self.scene.objects}
+        mask = np.array([b not in objects for b in c.bodies])
+        return c.forces[mask].sum(axis=0)
+
+    def sample(self) -> None:
+        """Record the objects' poses and the last step's forces (called once per control period)."""
+        c = self.contact.contacts
+        self.poses.append(np.array([self.scene.object_pose(self.q, i) for i in range(len(self.scene.objects))])
+                          .reshape(-1, 7))
+        self.arm_force.append(self._arm_total())
+        self.object_forces.append(np.array([c.total(o.name) for o in self.scene.objects]).reshape(-1, 3))
+
+    def summary(self) -> dict:
+        """JSON-ready: the peak force on the arm [N], and every object's start and last pose."""
+        return {
+            "peak_arm_force_n": self.peak,
+            "objects": [{"name": o.name, "start": self.poses[0][i].tolist(), "last": self.poses[-1][i].tolist(),
+                         "moved_m": float(np.linalg.norm(self.poses[-1][i][:3] - self.poses[0][i][:3]))}
+                        for i, o in enumerate(self.scene.objects)],
+        }
