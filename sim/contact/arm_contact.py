@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from armlaws.sim.contact.step import ContactStep
+from armlaws.sim.contact.step import TABLE, ContactStep
 
 
 class ArmContact:
@@ -44,7 +44,7 @@ class ArmContact:
         self.tau = np.zeros(self.scene.nv)
         self.poses = []  # per sample: (n_objects, 7) position [m], quaternion (x, y, z, w)
         self.arm_force = []  # per sample: [N] the table's force on the arm, world frame (3,)
-        self.object_forces = []  # per sample: (n_objects, 3) [N] the table's force on each object
+        self.object_forces = []  # per sample: (n_objects, 3) [N] the contact force on each object (all sources)
         self.peak = 0.0  # [N] the largest force of one step on the arm
         self.sample()
 
@@ -62,7 +62,7 @@ class ArmContact:
         if not c.bodies:
             return np.zeros(3)
         objects = {o.name for o in self.scene.objects}
-        mask = np.array([b not in objects for b in c.bodies])
+        mask = np.array([b not in objects and s == TABLE for b, s in zip(c.bodies, c.sources, strict=True)])
         return c.forces[mask].sum(axis=0)
 
     def sample(self) -> None:

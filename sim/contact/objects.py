@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import coal
 import numpy as np
 import pinocchio as pin
 
@@ -34,6 +35,10 @@ class _Object(Settings):
 
     def contact_points(self) -> np.ndarray:
         """Surface points that may touch a plane, in the body frame [m], shape (k, 3)."""
+        raise NotImplementedError
+
+    def geometry(self):
+        """The collision shape (coal), centred on the body frame."""
         raise NotImplementedError
 
     def placement(self) -> pin.SE3:
@@ -70,6 +75,9 @@ class Block(_Object):
     def inertia(self) -> pin.Inertia:
         return pin.Inertia.FromBox(self.mass, *self.size)
 
+    def geometry(self):
+        return coal.Box(*self.size)
+
     def contact_points(self) -> np.ndarray:
         half = 0.5 * np.array(self.size)
         return np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
@@ -90,6 +98,9 @@ class Cylinder(_Object):
 
     def inertia(self) -> pin.Inertia:
         return pin.Inertia.FromCylinder(self.mass, self.radius, self.height)
+
+    def geometry(self):
+        return coal.Cylinder(self.radius, self.height)
 
     def contact_points(self) -> np.ndarray:
         angles = 2.0 * np.pi * np.arange(RIM_POINTS) / RIM_POINTS

@@ -65,6 +65,40 @@ class Body:
     is_object: bool
 
 
+@dataclass(frozen=True)
+class Shape:
+    """A body's collision shape, for contacts between bodies (arm-object, object-object).
+
+    Attributes
+    ----------
+    name : str
+    joint : int
+        Its joint in the scene's model.
+    geometry : coal.CollisionGeometry
+        A box or cylinder centred on its frame.
+    placement : pinocchio.SE3
+        Its frame in the joint's frame.
+    friction : float
+        [1] its Coulomb coefficient (a pair takes the larger of its two, as MuJoCo does).
+    radius : float
+        [m] of a sphere about its frame's origin holding it (the pairs' broad phase).
+    """
+
+    name: str
+    joint: int
+    geometry: object
+    placement: pin.SE3
+    friction: float
+    radius: float
+
+
+def _shape(name, joint, geometry, placement, friction) -> Shape:
+    geometry.computeLocalAABB()
+    box = geometry.aabb_local
+    radius = float(np.max(np.linalg.norm(_box_corners(np.asarray(box.min_), np.asarray(box.max_)), axis=1)))
+    return Shape(name, int(joint), geometry, placement, float(friction), radius)
+
+
 def _box_corners(lo, hi) -> np.ndarray:
     return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
 
@@ -88,6 +122,12 @@ class Scene:
     ----------
     model : pinocchio.Model
     bodies : list of Body
+        The bodies that may touch the table, with their points.
+    shapes : list of Shape
+        The objects' shapes, then the arm's moving collision geometries.
+    pairs : list of (int, int)
+        Indices into ``shapes`` of the pairs whose contacts are resolved: the arm with every
+        object, every two objects (the arm with itself is not among them).
     nq_arm, nv_arm : int
         The arm's share of q and v (0 without an arm).
     """
@@ -102,15 +142,23 @@ class Scene:
         self.robot = robot
         self.model = pin.Model(robot.model) if robot is not None else pin.Model()
         self.nq_arm, self.nv_arm = self.model.nq, self.model.nv
-        self.bodies = []
+        self.bodies, self.shapes = [], []
         self.object_joints = []
         for obj in self.objects:
             joint = self.model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), obj.name)
             self.model.appendBodyToJoint(joint, obj.inertia(), pin.SE3.Identity())
             self.object_joints.append(joint)
             self.bodies.append(Body(obj.name, joint, obj.contact_points(), float(obj.friction), True))
+            self.shapes.append(_shape(obj.name, joint, obj.geometry(), pin.SE3.Identity(), obj.friction))
+        n = len(self.objects)
+        self.pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
         if collisions is not None:
             self.bodies += self._arm_bodies(collisions)
+            arm = [_shape(collisions.model.frames[g.parentFrame].name, g.parentJoint, g.geometry, g.placement,
+                          self.table.friction)
+                   for g in collisions.geom.geometryObjects if g.parentJoint != 0]
+            self.shapes += arm
+            self.pairs += [(n + a, o) for a in range(len(arm)) for o in range(n)]
         self.data = self.model.createData()
 
     def _arm_bodies(self, collisions) -> list:

@@ -8,7 +8,9 @@ objects' free-flyer rows):
    its approach over the step (dt times its normal speed when closing), is under ``margin``;
    each becomes a ``pinocchio.PointContactConstraintModel`` between the table (joint 0, a frame on
    the top under the point, z the normal) and the body (the point in its joint's frame), with the
-   body's friction coefficient;
+   body's friction coefficient; and every pair of shapes (arm-object, object-object) coal
+   finds closer than ``margin`` gives a point contact per point of its contact patch
+   (``_pair_contacts``);
 2. free motion: v_free = v + dt ABA(q, v, tau);
 3. the contact problem (``armlaws.sim.contact.solver``): G = J M^-1 J^T, g = J v_free plus
    phi / dt on the normal rows (all of a gap, so a closing point stops on the top; ``correction``
@@ -28,6 +30,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import coal
 import numpy as np
 import pinocchio as pin
 
@@ -57,13 +60,13 @@ class Contacts:
     Attributes
     ----------
     bodies : list of str
-        The body of each contact.
+        The body each contact pushes.
     points : array, shape (k, 3)
-        [m] the contact points on the table, world frame.
+        [m] the contact points (on the table, or on the pushing shape), world frame.
     depths : array, shape (k,)
-        [m] signed distance of each body point to the table at the step's start (< 0: penetration).
+        [m] signed distance at the step's start (< 0: penetration).
     forces : array, shape (k, 3)
-        [N] force of the table on each body, world frame.
+        [N] force on ``bodies[i]``, world frame; its opposite acts on ``sources[i]``.
     iterations : int
         The solver's iterations (0: no contact).
     converged : bool
@@ -75,11 +78,30 @@ class Contacts:
     forces: np.ndarray
     iterations: int = 0
     converged: bool = True
+    sources: list = field(default_factory=list)  # what pushes: "table", or the other body's name
 
     def total(self, body: str | None = None) -> np.ndarray:
-        """[N] the sum of the forces (on ``body`` only, if named), world frame, shape (3,)."""
-        mask = [True] * len(self.bodies) if body is None else [b == body for b in self.bodies]
-        return self.forces[np.asarray(mask, dtype=bool)].sum(axis=0) if self.bodies else np.zeros(3)
+        """[N] the sum of the forces on ``body`` (from the table and the other bodies), or with
+        None of the table's forces on every body, world frame, shape (3,)."""
+        if not self.bodies:
+            return np.zeros(3)
+        if body is None:
+            on = np.array([s == TABLE for s in self.sources], dtype=bool)
+            return self.forces[on].sum(axis=0)
+        on = np.array([b == body for b in self.bodies], dtype=bool)
+        by = np.array([s == body for s in self.sources], dtype=bool)
+        return self.forces[on].sum(axis=0) - self.forces[by].sum(axis=0)
+
+
+TABLE = "table"  # the source of the table's contacts
+
+
+def _normal_frame(n) -> np.ndarray:
+    """A rotation whose z axis is the unit vector n (its x, y any orthonormal completion)."""
+    e = np.eye(3)[int(np.argmin(np.abs(n)))]
+    t1 = np.cross(n, e)
+    t1 /= np.linalg.norm(t1)
+    return np.column_stack([t1, np.cross(n, t1), n])
 
 
 def _no_contacts() -> Contacts:
@@ -112,7 +134,11 @@ class ContactStep:
         self._points = np.vstack([b.points for b in bodies]) if bodies else np.zeros((0, 3))
         self._body = [b for b in bodies for _ in range(len(b.points))]
         self._slot = np.array([self._joints.index(b.joint) for b in self._body], dtype=int)
-        self._last = (None, None)  # (which points, their impulses [N s]) of the last contact problem
+        self._last = (None, None)  # (which contacts, their impulses [N s]) of the last contact problem
+        self._request = coal.CollisionRequest()
+        self._request.security_margin = self.settings.margin  # shapes this close become candidates
+        self._request.num_max_contacts = 1
+        self._patch_request = coal.ContactPatchRequest()
         # one point contact per point, made once: table (joint 0) against the point on its body
         self._models, self._datas = [], []
         for body, point in zip(self._body, self._points, strict=True):
@@ -148,6 +174,45 @@ class ContactStep:
             cds.append(self._datas[i])
         return cms, cds, near, on_top, phi[near]
 
+    def _pair_contacts(self, cms, cds):
+        """Contacts between the scene's pairs of shapes (arm-object, object-object): coal finds
+        the pairs closer than ``margin`` and their contact patches (a face's polygon, an edge's
+        ends); each patch point is a point contact from shape 1 (the pusher, a frame with z along
+        the patch's normal) to shape 2. Appends to cms, cds; returns the rest of the record."""
+        data, model, margin = self.data, self.model, self.settings.margin
+        shapes = self.scene.shapes
+        bodies, sources, points, depths, signature = [], [], [], [], []
+        for index, (a, b) in enumerate(self.scene.pairs):
+            A, B = shapes[a], shapes[b]
+            MA, MB = data.oMi[A.joint] * A.placement, data.oMi[B.joint] * B.placement
+            if np.linalg.norm(MA.translation - MB.translation) > A.radius + B.radius + margin:
+                continue
+            TA, TB = coal.Transform3s(MA.rotation, MA.translation), coal.Transform3s(MB.rotation, MB.translation)
+            result = coal.CollisionResult()
+            if not coal.collide(A.geometry, TA, B.geometry, TB, self._request, result):
+                continue
+            patches = coal.ContactPatchResult()
+            coal.computeContactPatch(A.geometry, TA, B.geometry, TB, result, self._patch_request, patches)
+            J1, J2 = data.oMi[A.joint], data.oMi[B.joint]
+            for k in range(patches.numContactPatches()):
+                patch = patches.getContactPatch(k)
+                n = np.asarray(patch.getNormal(), dtype=float)
+                R = _normal_frame(n)
+                for i in range(patch.size()):
+                    p1, p2 = np.asarray(patch.getPointShape1(i)), np.asarray(patch.getPointShape2(i))
+                    cm = pin.PointContactConstraintModel(model, A.joint, J1.actInv(pin.SE3(R, p1)), B.joint,
+                                                         J2.actInv(pin.SE3(R, p2)))
+                    cm.setFriction(max(A.friction, B.friction))
+                    cms.append(cm)
+                    cds.append(cm.createData())
+                    bodies.append(B.name)
+                    sources.append(A.name)
+                    points.append(p1)
+                    depths.append(float((p2 - p1) @ n))
+                    self._rotations.append(R)
+                signature.append((index, patch.size()))
+        return bodies, sources, np.array(points).reshape(-1, 3), np.array(depths), signature
+
     def step(self, q, v, tau, dt: float):
         """``(q', v')`` after one step of ``dt`` [s] under ``tau`` [N m] (module docstring); q shape
         (nq,), v and tau (nv,). The step's contacts are in ``self.contacts``."""
@@ -157,6 +222,11 @@ class ContactStep:
         pin.forwardKinematics(model, data, q, v)
         pin.computeJointJacobians(model, data, q)
         cms, cds, near, points, depths = self._candidates(dt)
+        self._rotations = []  # the pair contacts' frames (world), in order
+        pair_bodies, pair_sources, pair_points, pair_depths, signature = self._pair_contacts(cms, cds)
+        bodies = [self._body[i].name for i in near] + pair_bodies
+        sources = [TABLE] * len(near) + pair_sources
+        points, depths = np.vstack([points, pair_points]), np.concatenate([depths, pair_depths])
         if len(cms):
             for cm, cd in zip(cms, cds, strict=True):
                 cm.calc(model, data, cd)
@@ -174,12 +244,14 @@ class ContactStep:
         MinvJt = Minv @ J.T
         g = J @ v_free
         g[2::3] += np.where(depths > 0.0, depths, self.settings.correction * depths) / dt
-        key = near.tobytes()  # the same points in contact as the last step: start from its impulses
+        key = (near.tobytes(), tuple(signature))  # the same contacts as the last step: start from its impulses
         impulses = self.solver.solve(pin.DelassusOperatorDense(J @ MinvJt), g, cms, cds,
                                      self._last[1] if key == self._last[0] else None)
         self._last = (key, impulses)
         v_next = v_free + MinvJt @ impulses
-        forces = impulses.reshape(-1, 3) @ self.table_rotation.T / dt
-        self.contacts = Contacts([self._body[i].name for i in near], points, depths, forces, self.solver.iterations,
-                                 self.solver.converged)
+        local = impulses.reshape(-1, 3) / dt  # [N] in each contact's frame
+        rotations = [self.table_rotation] * len(near) + self._rotations
+        forces = np.einsum("kij,kj->ki", np.array(rotations), local)
+        self.contacts = Contacts(bodies, points, depths, forces, self.solver.iterations, self.solver.converged,
+                                 sources)
         return pin.integrate(model, q, dt * v_next), v_next
