@@ -18,7 +18,7 @@ import pytest
 
 from armlaws.sim.contact.mjcf import to_mjcf
 from armlaws.sim.contact.objects import Block
-from armlaws.sim.contact.scene import Scene
+from armlaws.sim.contact.scene import Scene, Table
 from armlaws.sim.contact.step import ContactStep
 
 mujoco = pytest.importorskip("mujoco")
@@ -60,3 +60,38 @@ def test_a_dropped_block_rests_within_1_mm_of_mujocos_rest_pose(rpy, friction):
     assert apart < 1e-3, apart
     assert speed < 1e-4 and their_speed < 1e-4  # at rest: under 0.1 mm/s (measured 7e-6 here, 1e-5 in MuJoCo)
     assert abs(ours.translation[2] - 0.015) < 1e-6  # on a face, on the top: hard contact does not sink
+
+
+@pytest.mark.parametrize("tilt_deg, friction, mujoco_error", [(35.0, 0.5, 0.052), (30.0, 0.2, 0.0034)])
+def test_on_a_slope_mujocos_soft_friction_slides_faster_than_coulomb(tilt_deg, friction, mujoco_error):
+    """The docs' slope comparison: after 0.5 s on the slope, MuJoCo's block (the same scene)
+    is faster than Coulomb's g (sin a - mu cos a) t by 5.2 % (35 deg, mu 0.5) and 0.34 %
+    (30 deg, mu 0.2), where ours is within 2e-7 (test_contact_table.py): MuJoCo's friction is
+    soft (regularized), so a sliding block feels less than mu N."""
+    tilt = np.radians(tilt_deg)
+    table = Table(tilt=tilt)
+    top = table.placement()
+    block = Block(mass=0.05, size=(0.03, 0.03, 0.03), friction=friction,
+                  position=tuple(top.act(np.array([0.0, 0.0, 0.015]))), rpy=tuple(pin.rpy.matrixToRpy(top.rotation)))
+    m = mujoco.MjModel.from_xml_string(to_mjcf(Scene([block], table), DT))
+    d = mujoco.MjData(m)
+    mujoco.mj_step(m, d, 500)
+    normal = top.rotation[:, 2]
+    downhill = np.array([0.0, 0.0, -1.0]) + normal * normal[2]
+    downhill /= np.linalg.norm(downhill)
+    expected = 9.81 * (np.sin(tilt) - friction * np.cos(tilt)) * 0.5
+    error = (d.qvel[:3] @ downhill - expected) / expected
+    assert abs(error - mujoco_error) < 0.1 * mujoco_error  # MuJoCo 4.2.0 as measured; a new version may move it
+
+
+def test_below_the_friction_angle_mujocos_block_creeps():
+    """20 deg, mu = 0.5: MuJoCo's block creeps 0.56 mm in 0.5 s (ours: 6e-10 m in 1 s)."""
+    table = Table(tilt=np.radians(20.0))
+    top = table.placement()
+    block = Block(mass=0.05, size=(0.03, 0.03, 0.03), friction=0.5,
+                  position=tuple(top.act(np.array([0.0, 0.0, 0.015]))), rpy=tuple(pin.rpy.matrixToRpy(top.rotation)))
+    m = mujoco.MjModel.from_xml_string(to_mjcf(Scene([block], table), DT))
+    d = mujoco.MjData(m)
+    mujoco.mj_step(m, d, 500)
+    moved = np.linalg.norm(d.qpos[:3] - np.array(block.position))
+    assert 0.3e-3 < moved < 1e-3, moved
