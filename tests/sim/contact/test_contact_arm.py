@@ -16,8 +16,8 @@ import pytest
 
 from armlaws.core.errors import ConfigError
 from armlaws.ctrl import FeedbackLinearization
-from armlaws.ctrl.pd import PD
-from armlaws.sim.loop import LoopSettings, simulate
+from armlaws.ctrl.pd import PD, PDSettings
+from armlaws.sim.loop import LoopSettings, simulate, simulate_columns
 from armlaws.sim.plant_choice import build, plant_settings
 from armlaws.sim.references import Step
 
@@ -89,3 +89,21 @@ def test_resolve_refuses_another_integrator(ed7220c):
     with pytest.raises(ConfigError, match="integrator='rk4'"):
         simulate(plant, FeedbackLinearization(ed7220c, PD()), Step(amplitude=PRESS), 0.01,
                  LoopSettings(integrator="rk4"), q0=Q0)
+
+
+def test_a_batch_under_resolve_steps_each_column_as_its_single_run(ed7220c):
+    """simulate_columns with two pressing columns (different gains): each equals its single run
+    bit for bit (the same contact step per column; eq. (10) by rneaInParallel and by rnea)."""
+    gains = [24.0, 40.0]
+    n = round(1.0 / 0.005) + 1
+    t = np.arange(n) * 0.005
+    plants = [build(ed7220c, plant_settings({"collisions": "resolve"}), 0.001, Q0) for _ in gains]
+    controllers = [FeedbackLinearization(ed7220c.copy(), PD(PDSettings(kp=k))) for k in gains]
+    refs = np.stack([Step(amplitude=PRESS).sample(t, Q0) for _ in gains], axis=2)
+    batch = simulate_columns(plants, controllers, refs, 1.0, q0=np.stack([Q0, Q0], axis=1))
+    for c, k in enumerate(gains):
+        plant = build(ed7220c, plant_settings({"collisions": "resolve"}), 0.001, Q0)
+        single = simulate(plant, FeedbackLinearization(ed7220c.copy(), PD(PDSettings(kp=k))), Step(amplitude=PRESS),
+                          1.0, LoopSettings(), q0=Q0)
+        np.testing.assert_array_equal(batch.trajectories[c].q, single.trajectory.q)
+        np.testing.assert_array_equal(plants[c].contact.contacts.forces, plant.contact.contacts.forces)
