@@ -184,5 +184,5 @@ def parse(text: str) -> dict:
         except ValueError:
             raise ConfigError(f"{text!r}: {key}={value!r} must be a number or numbers joined by "
                               "commas") from None
-        out[key] = numbers[0] if len(numbers) == 1 and key not in ("size", "position", "rpy") else tuple(numbers)
+        out[key] = numbers[0] if len(numbers) == 1 else tuple(numbers)  # the field's check says if it fits
     return out
