@@ -1,13 +1,13 @@
 """Collisions checked on every logged sample of a run: reported (``warn``), ending it (``stop``)
-or reported while the plant resolves the arm's contacts with the table (``resolve``).
+or reported while the plant resolves them (``resolve``).
 
 The plant calls ``sample(k, t, q, v)`` after logging sample k (``armlaws.sim.loop``). Every
 ``stride``-th sample is checked against the pairs of a ``CollisionModel``. ``warn`` records the
 first contact of the run (time, the two links, the penetration depth) and the first contact of
 every other pair; the trajectory goes on contact-free (contact forces are not modelled).
 ``stop`` records the same and ends the run at the first contact by raising ``RunStopped``.
-``resolve`` records as ``warn`` does, while the plant's contact step (``armlaws.sim.contact``)
-keeps the arm on the table's top with contact forces; self-contacts are reported, not resolved.
+``resolve`` records as ``warn`` does (the first touches), while the plant's contact step
+(``armlaws.sim.contact``) keeps the arm on the table's top and out of itself with contact forces.
 """
 
 from __future__ import annotations

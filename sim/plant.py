@@ -58,8 +58,8 @@ class Plant:
         Checks of every logged sample (``reset()``, ``sample(k, t, q, v)``), e.g. collisions
         (``armlaws.sim.collision_monitor``); one may end the run by raising ``RunStopped``.
     contact : armlaws.sim.contact.arm_contact.ArmContact, optional
-        Resolves the arm's contacts with the table at every physics step (``--collisions
-        resolve``); None: no contact forces.
+        Resolves the arm's contacts (table, itself, objects) at every physics step
+        (``--collisions resolve``); None: no contact forces.
     name : str, optional
         Which plant this is (``armlaws.sim.plant_choice``: ``"physical"``, ``"paper"``, ...), for
         the records; None: built by hand.

@@ -12,8 +12,8 @@
 - **inline** (Python): the same operations written out, with the plant's torque hooks;
 - **generic**: any registered integrator through its stepper function;
 - **contact** (``--collisions resolve``): the plant's contact step (``armlaws.sim.contact.step``:
-  semi-implicit Euler at the velocity level, the arm's contacts with the table resolved by
-  Pinocchio's constraint solver) on every column, after eq. (10) and the torque hooks; it is
+  semi-implicit Euler at the velocity level, the arm's contacts with the table, itself and
+  the objects resolved by Pinocchio's constraint solver) on every column, after eq. (10) and the torque hooks; it is
   its own integrator, so it takes the registry's inline one only.
 
 The state update is elementwise numpy (``v += dt a`` as ``dt * a`` then an add: two roundings,

@@ -22,6 +22,7 @@ import pinocchio as pin
 
 from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Number, Settings, setting
+from armlaws.sim.model.collision import TABLE as COLLISION_TABLE
 
 
 @dataclass(frozen=True)
@@ -124,10 +125,11 @@ class Scene:
     bodies : list of Body
         The bodies that may touch the table, with their points.
     shapes : list of Shape
-        The objects' shapes, then the arm's moving collision geometries.
+        The objects' shapes, then the arm's collision geometries (the base's too).
     pairs : list of (int, int)
-        Indices into ``shapes`` of the pairs whose contacts are resolved: the arm with every
-        object, every two objects (the arm with itself is not among them).
+        Indices into ``shapes`` of the pairs whose contacts are resolved: every two objects, the
+        arm's geometries (the base's too) with every object, and the arm's pairs the collision
+        monitor checks (its self-contacts).
     nq_arm, nv_arm : int
         The arm's share of q and v (0 without an arm).
     """
@@ -154,11 +156,18 @@ class Scene:
         self.pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
         if collisions is not None:
             self.bodies += self._arm_bodies(collisions)
-            arm = [_shape(collisions.model.frames[g.parentFrame].name, g.parentJoint, g.geometry, g.placement,
-                          self.table.friction)
-                   for g in collisions.geom.geometryObjects if g.parentJoint != 0]
-            self.shapes += arm
-            self.pairs += [(n + a, o) for a in range(len(arm)) for o in range(n)]
+            index = {}  # the arm's geometries (the base's too, not the monitor's table) -> shapes
+            for i, g in enumerate(collisions.geom.geometryObjects):
+                if g.name == COLLISION_TABLE:
+                    continue
+                index[i] = len(self.shapes)
+                self.shapes.append(_shape(collisions.model.frames[g.parentFrame].name, g.parentJoint, g.geometry,
+                                          g.placement, self.table.friction))
+            self.pairs += [(a, o) for a in index.values() for o in range(n)]
+            # the arm against itself: the pairs the collision monitor checks (adjacent links, the
+            # SRDF's and those touching at the reference are not among them)
+            self.pairs += [(index[p.first], index[p.second]) for p in collisions.geom.collisionPairs
+                           if p.first in index and p.second in index]
         self.data = self.model.createData()
 
     def _arm_bodies(self, collisions) -> list:

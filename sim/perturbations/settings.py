@@ -69,9 +69,9 @@ PHYSICAL = [
                                    help="share of the speed into a joint stop that bounces back (0: inelastic)")),
     ("collisions", str, setting("warn", check=OneOf(collision_monitor.MODES), flag="--collisions",
                                 help="self- and table collisions: report the first contacts (warn, default), "
-                                     "end the run at the first (stop, exit status 3), resolve the arm's "
-                                     "contacts with the table by Pinocchio's constraint solver and report "
-                                     "the rest (resolve), or ignore (off)")),
+                                     "end the run at the first (stop, exit status 3), resolve them by "
+                                     "Pinocchio's constraint solver and report the first (resolve), or "
+                                     "ignore (off)")),
     ("table_height", object, setting("base", unit="m", check=_TableHeight(), flag="--table-height",
                                      metavar="M|base|none", parse=_table_height,
                                      help="top of a table under the base (default base: the base's lowest "
@@ -187,8 +187,8 @@ def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None, a
         monitors.append(CollisionMonitor(model, settings.collisions, settings.collision_stride))
         if settings.collisions == "resolve":
             if model.table_z is None:
-                raise ConfigError("collisions='resolve' resolves the arm's contacts with the table; "
-                                  "table_height='none' gives it none")
+                raise ConfigError("collisions='resolve' needs the table the arm and the objects stand on; "
+                                  "table_height='none' gives none")
             scene = Scene(settings.objects, Table(height=model.table_z), robot=plant_robot, collisions=model)
             contact = ArmContact(ContactStep(scene))
             monitors[-1].contact = contact  # its summary reports what the contacts did

@@ -1,15 +1,18 @@
-"""The arm pressing on the table under eq. (10) with a PD law, on the plant that resolves its
-contacts (``--collisions resolve``).
+"""The arm pressing on the table, and curling into its base, under eq. (10) with a PD law on
+the plant that resolves its contacts (``--collisions resolve``).
 
 Physics checks: the ED7220C starts with its gripper 2.3 mm over the table and its PD reference
 0.1 rad lower at the shoulder, so it presses; at rest the table's force on the gripper equals
 the force eq. (10)'s torque predicts through the contact point's Jacobian (J^T f = g(q) - tau,
 solved by least squares) within 2 % (measured 1.5e-4, the arm still creeping at 4e-3 rad/s
-after 3 s); the arm never goes below the top, while under ``warn`` it passes 34 mm through.
+after 3 s); the arm never goes below the top, while under ``warn`` it passes 34 mm through; curled into its base by the
+paper's step, it does not go into itself (1.2 um at worst; 87 mm under ``warn``); a batch's
+columns equal their single runs bit for bit.
 """
 
 from __future__ import annotations
 
+import coal
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -107,3 +110,30 @@ def test_a_batch_under_resolve_steps_each_column_as_its_single_run(ed7220c):
                           1.0, LoopSettings(), q0=Q0)
         np.testing.assert_array_equal(batch.trajectories[c].q, single.trajectory.q)
         np.testing.assert_array_equal(plants[c].contact.contacts.forces, plant.contact.contacts.forces)
+
+
+def test_the_arm_no_longer_passes_through_itself(ed7220c):
+    """The paper's step of 1 rad on every joint from q = 0 curls the arm into its base: under
+    ``warn`` the wrist goes 87 mm into the base; under ``resolve`` no pair the collision monitor
+    checks overlaps by more than 0.5 mm at any sample (measured 1.2 um, the gripper on the base)."""
+    def deepest(plant, qs):
+        scene = plant.contact.scene
+        model, data = scene.model, scene.model.createData()
+        request, result = coal.DistanceRequest(), coal.DistanceResult()
+        worst = np.inf
+        for q in qs:
+            pin.forwardKinematics(model, data, q)
+            for a, b in scene.pairs:
+                A, B = scene.shapes[a], scene.shapes[b]
+                MA, MB = data.oMi[A.joint] * A.placement, data.oMi[B.joint] * B.placement
+                result.clear()
+                worst = min(worst, coal.distance(A.geometry, coal.Transform3s(MA.rotation, MA.translation), B.geometry,
+                                                 coal.Transform3s(MB.rotation, MB.translation), request, result))
+        return worst
+
+    resolved = build(ed7220c, plant_settings({"collisions": "resolve"}), 0.001)
+    run = simulate(resolved, FeedbackLinearization(ed7220c, PD()), Step(amplitude=1.0), 3.0, LoopSettings())
+    assert deepest(resolved, run.trajectory.q) > -0.5e-3
+    warned = build(ed7220c, plant_settings({"collisions": "warn"}), 0.001)
+    through = simulate(warned, FeedbackLinearization(ed7220c, PD()), Step(amplitude=1.0), 3.0, LoopSettings())
+    assert deepest(resolved, through.trajectory.q) < -0.05  # 50 mm into itself
