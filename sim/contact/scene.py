@@ -130,6 +130,11 @@ class Scene:
         Indices into ``shapes`` of the pairs whose contacts are resolved: every two objects, the
         arm's geometries (the base's too) with every object, and the arm's pairs the collision
         monitor checks (its self-contacts).
+    geometry : pinocchio.GeometryModel or None
+        The collision monitor's geometry model (read, never changed here).
+    self_pairs : list of (int, int)
+        For the arm's own pairs: the index of the pair in ``geometry.collisionPairs`` and in
+        ``pairs``.
     nq_arm, nv_arm : int
         The arm's share of q and v (0 without an arm).
     """
@@ -154,6 +159,7 @@ class Scene:
             self.shapes.append(_shape(obj.name, joint, obj.geometry(), pin.SE3.Identity(), obj.friction))
         n = len(self.objects)
         self.pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+        self.geometry, self.self_pairs = None, []
         if collisions is not None:
             self.bodies += self._arm_bodies(collisions)
             index = {}  # the arm's geometries (the base's too, not the monitor's table) -> shapes
@@ -165,9 +171,13 @@ class Scene:
                                           g.placement, self.table.friction))
             self.pairs += [(a, o) for a in index.values() for o in range(n)]
             # the arm against itself: the pairs the collision monitor checks (adjacent links, the
-            # SRDF's and those touching at the reference are not among them)
-            self.pairs += [(index[p.first], index[p.second]) for p in collisions.geom.collisionPairs
-                           if p.first in index and p.second in index]
+            # SRDF's and those touching at the reference are not among them), found by Pinocchio's
+            # collision pass over its geometry model
+            self.geometry = collisions.geom
+            for k, p in enumerate(collisions.geom.collisionPairs):
+                if p.first in index and p.second in index:
+                    self.self_pairs.append((k, len(self.pairs)))
+                    self.pairs.append((index[p.first], index[p.second]))
         self.data = self.model.createData()
 
     def _arm_bodies(self, collisions) -> list:

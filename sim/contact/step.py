@@ -139,6 +139,27 @@ class ContactStep:
         self._request.security_margin = self.settings.margin  # shapes this close become candidates
         self._request.num_max_contacts = 1
         self._patch_request = coal.ContactPatchRequest()
+        # the arm's own pairs in one C++ pass over the collision monitor's geometry model, with
+        # geometry data of this step's own asking for contacts within the margin
+        self._self = {i for _, i in scene.self_pairs}
+        # the other pairs (objects with objects and with the arm), for the broad phase
+        shapes = scene.shapes
+        self._shape_joints = sorted({s.joint for s in shapes})
+        self._shape_slot = np.array([self._shape_joints.index(s.joint) for s in shapes], dtype=int)
+        self._shape_offsets = np.array([s.placement.translation for s in shapes]).reshape(-1, 3)
+        others = [i for i in range(len(scene.pairs)) if i not in self._self]
+        self._pair_index = np.array(others, dtype=int)
+        self._pair_a = np.array([scene.pairs[i][0] for i in others], dtype=int)
+        self._pair_b = np.array([scene.pairs[i][1] for i in others], dtype=int)
+        self._pair_reach = np.array([shapes[scene.pairs[i][0]].radius + shapes[scene.pairs[i][1]].radius
+                                     for i in others])
+        self._geometry_data = None
+        if scene.self_pairs:
+            self._geometry_data = pin.GeometryData(scene.geometry)
+            for request in self._geometry_data.collisionRequests:
+                request.security_margin = self.settings.margin
+                request.enable_contact = True
+                request.num_max_contacts = 1
         # one point contact per point, made once: table (joint 0) against the point on its body
         self._models, self._datas = [], []
         for body, point in zip(self._body, self._points, strict=True):
@@ -182,15 +203,36 @@ class ContactStep:
         data, model, margin = self.data, self.model, self.settings.margin
         shapes = self.scene.shapes
         bodies, sources, points, depths, signature = [], [], [], [], []
-        for index, (a, b) in enumerate(self.scene.pairs):
+        found = []  # (pair index, shape A, shape B, TA, TB, collision result) of the pairs touching
+        if self._geometry_data is not None:
+            geometry, gdata = self.scene.geometry, self._geometry_data
+            pin.updateGeometryPlacements(model, data, geometry, gdata)
+            pin.computeCollisions(geometry, gdata, False)
+            for k, index in self.scene.self_pairs:
+                result = gdata.collisionResults[k]
+                if result.isCollision():
+                    pair = geometry.collisionPairs[k]
+                    MA, MB = gdata.oMg[pair.first], gdata.oMg[pair.second]
+                    a, b = self.scene.pairs[index]
+                    found.append((index, shapes[a], shapes[b], coal.Transform3s(MA.rotation, MA.translation),
+                                  coal.Transform3s(MB.rotation, MB.translation), result))
+        if len(self._pair_index):
+            # broad phase, all pairs at once: the shapes' bounding spheres (centres in the world)
+            frames = np.array([data.oMi[j].homogeneous for j in self._shape_joints])[self._shape_slot]
+            centres = np.einsum("kij,kj->ki", frames[:, :3, :3], self._shape_offsets) + frames[:, :3, 3]
+            gaps = np.linalg.norm(centres[self._pair_a] - centres[self._pair_b], axis=1) - self._pair_reach
+            near = self._pair_index[gaps <= margin]
+        else:
+            near = ()
+        for index in near:
+            a, b = self.scene.pairs[index]
             A, B = shapes[a], shapes[b]
             MA, MB = data.oMi[A.joint] * A.placement, data.oMi[B.joint] * B.placement
-            if np.linalg.norm(MA.translation - MB.translation) > A.radius + B.radius + margin:
-                continue
             TA, TB = coal.Transform3s(MA.rotation, MA.translation), coal.Transform3s(MB.rotation, MB.translation)
             result = coal.CollisionResult()
-            if not coal.collide(A.geometry, TA, B.geometry, TB, self._request, result):
-                continue
+            if coal.collide(A.geometry, TA, B.geometry, TB, self._request, result):
+                found.append((index, A, B, TA, TB, result))
+        for index, A, B, TA, TB, result in found:
             patches = coal.ContactPatchResult()
             coal.computeContactPatch(A.geometry, TA, B.geometry, TB, result, self._patch_request, patches)
             J1, J2 = data.oMi[A.joint], data.oMi[B.joint]
