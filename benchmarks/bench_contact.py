@@ -54,19 +54,21 @@ def _time_contact(scene, q_arm, solver, steps, repeats, settle):
     controller = FeedbackLinearization(scene.robot, PD())
     q, v = scene.q0(q_arm), np.zeros(scene.nv)
     tau = np.zeros(scene.nv)
+    # the arm held where it is by its gravity torque (q_ref = q_arm: eq. (10) with PD at rest)
+    tau[:scene.nv_arm] = controller.torque_for(q_arm, np.zeros(scene.nv_arm), q_arm)
     q_ref = q_arm
     for _ in range(settle):  # come to rest pressing, the blocks on the top
         tau[:scene.nv_arm] = controller.torque_for(q[:4], v[:4], controller.update(0.0, q[:4], v[:4], q_ref))
         q, v = step.step(q, v, tau, DT)
-    contacts = len(step.contacts.bodies)
-    walls = []
+    walls, contacts = [], set()
     for _ in range(repeats):
         qq, vv = q.copy(), v.copy()
         start = time.perf_counter()
         for _ in range(steps):
             qq, vv = step.step(qq, vv, tau, DT)
+            contacts.add(len(step.contacts.bodies))
         walls.append((time.perf_counter() - start) / steps)
-    return statistics.median(walls), contacts
+    return statistics.median(walls), "-".join(str(n) for n in sorted(contacts))
 
 
 def _time_loop_step(robot, steps, repeats):
@@ -96,7 +98,7 @@ def main(argv=None) -> None:
     free, n_free = _time_contact(_scene(robot, 100.0), Q_UP, args.solver, args.steps, args.repeats, 0)
     loop = _time_loop_step(robot, args.steps, args.repeats)
     print(f"ED7220C + 2 blocks, {args.solver}, dt = {DT * 1e3:g} ms; median of {args.repeats} x {args.steps} steps\n")
-    print("| physics step | contacts | per step [us] |\n|---|---|---|")
+    print("| physics step | contacts (over the steps) | per step [us] |\n|---|---|---|")
     print(f"| contact-rich (ContactStep) | {n_rich} | {rich * 1e6:.1f} |")
     print(f"| contact-free, the same ContactStep | {n_free} | {free * 1e6:.1f} |")
     print(f"| contact-free, the loop's ABA + Euler (arm only) | 0 | {loop * 1e6:.1f} |")
