@@ -8,7 +8,7 @@ objects' free-flyer rows):
    its approach over the step (dt times its normal speed when closing), is under ``margin``;
    each becomes a ``pinocchio.PointContactConstraintModel`` between the table (joint 0, a frame on
    the top under the point, z the normal) and the body (the point in its joint's frame), with the
-   body's friction coefficient; and every pair of shapes (arm-object, object-object) coal
+   body's friction coefficient; and every pair of shapes (arm-object, object-object, the arm's own) coal
    finds closer than ``margin`` gives a point contact per point of its contact patch
    (``_pair_contacts``);
 2. free motion: v_free = v + dt ABA(q, v, tau);
