@@ -1,17 +1,21 @@
-"""Collisions checked on every logged sample of a run: reported (``warn``) or ending it (``stop``).
+"""Collisions checked on every logged sample of a run: reported (``warn``), ending it (``stop``)
+or reported while the plant resolves them (``resolve``).
 
 The plant calls ``sample(k, t, q, v)`` after logging sample k (``armlaws.sim.loop``). Every
 ``stride``-th sample is checked against the pairs of a ``CollisionModel``. ``warn`` records the
 first contact of the run (time, the two links, the penetration depth) and the first contact of
 every other pair; the trajectory goes on contact-free (contact forces are not modelled).
 ``stop`` records the same and ends the run at the first contact by raising ``RunStopped``.
+``resolve`` records as ``warn`` does (the first touches), while the plant's contact step
+(``armlaws.sim.contact``) keeps the arm on the table's top and out of itself with contact forces.
 """
 
 from __future__ import annotations
 
 from armlaws.core.errors import ConfigError, RunStopped
 
-MODES = ("stop", "warn", "off")
+MODES = ("stop", "warn", "resolve", "off")
+RECORDING = ("stop", "warn", "resolve")  # the modes with a monitor
 
 
 class CollisionMonitor:
@@ -20,18 +24,19 @@ class CollisionMonitor:
     Parameters
     ----------
     collisions : armlaws.sim.model.collision.CollisionModel
-    mode : {"stop", "warn"}
+    mode : {"stop", "warn", "resolve"}
     stride : int
         [samples] check every stride-th logged sample (1: at the control period).
     """
 
     def __init__(self, collisions, mode: str = "warn", stride: int = 1):
-        if mode not in ("stop", "warn"):
-            raise ConfigError(f"collisions={mode!r}; expected one of stop, warn (off: no monitor)")
+        if mode not in RECORDING:
+            raise ConfigError(f"collisions={mode!r}; expected one of {', '.join(RECORDING)} (off: no monitor)")
         self.collisions = collisions
         self.mode = mode
         self.stride = int(stride)
         self.checks = 0
+        self.contact = None  # under resolve: the plant's ArmContact (armlaws.sim.contact.arm_contact)
         self.reset()
 
     def reset(self) -> None:
@@ -76,6 +81,7 @@ class CollisionMonitor:
             "contacts": [{"links": list(self.collisions.pairs[i]), "first_time_s": self.first[i][0],
                           "depth_m": self.first[i][1]} for i in self.order],
             **self.collisions.describe(),
+            **({} if self.contact is None else {"resolved": self.contact.summary()}),
         }
 
     def first_event_line(self, with_time: bool = True) -> str | None:

@@ -23,6 +23,10 @@ from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Check, Integer, Number, OneOf, SettingError, Settings, setting
 from armlaws.sim import collision_monitor, joint_stops
 from armlaws.sim.collision_monitor import CollisionMonitor
+from armlaws.sim.contact import objects as contact_objects
+from armlaws.sim.contact.arm_contact import ArmContact
+from armlaws.sim.contact.scene import Scene, Table
+from armlaws.sim.contact.step import ContactStep
 from armlaws.sim.joint_stops import JointStops
 from armlaws.sim.model.collision import CollisionModel
 from armlaws.sim.perturbations.registry import effects
@@ -66,11 +70,18 @@ PHYSICAL = [
                                    help="share of the speed into a joint stop that bounces back (0: inelastic)")),
     ("collisions", str, setting("warn", check=OneOf(collision_monitor.MODES), flag="--collisions",
                                 help="self- and table collisions: report the first contacts (warn, default), "
-                                     "end the run at the first (stop, exit status 3), or ignore (off)")),
+                                     "end the run at the first (stop, exit status 3), resolve them by "
+                                     "Pinocchio's constraint solver and report the first (resolve), or "
+                                     "ignore (off)")),
     ("table_height", object, setting("base", unit="m", check=_TableHeight(), flag="--table-height",
                                      metavar="M|base|none", parse=_table_height,
                                      help="top of a table under the base (default base: the base's lowest "
                                           "collision point; none: no table)")),
+    ("objects", tuple, setting((), unit="kg, m, 1", check=contact_objects.ObjectList(), flag="--object",
+                               metavar="KIND[:KEY=VALUE]...", parse=contact_objects.parse, repeat=True,
+                               help="an object on the table (block or cylinder: mass [kg], size or radius and "
+                                    "height [m], friction [1], position [m], rpy [rad]) under collisions "
+                                    "resolve; repeatable")),
     ("collision_stride", int, setting(1, unit="samples", check=Integer(lo=1),
                                       help="check collisions every this many logged samples (1: at the "
                                            "control period)")),
@@ -100,6 +111,7 @@ class _PlantSettingsBase(Settings):
         d = {k: (np.asarray(v).tolist() if isinstance(v, (np.ndarray, tuple, list))
                  and k != "disturbances" else v) for k, v in d.items()}
         d["disturbances"] = [asdict(x) | {"joints": list(x.joints)} for x in self.disturbances]
+        d["objects"] = [{"kind": contact_objects.kind_of(o), **asdict(o)} for o in self.objects]
         d["active"] = self.active()
         return d
 
@@ -168,10 +180,20 @@ def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None, a
     stops = None
     if settings.joint_limits != "off":
         stops = JointStops(plant_robot, settings.joint_limits, settings.restitution, physics_dt)
-    monitors = []
+    monitors, contact = [], None
+    if settings.objects and settings.collisions != "resolve":
+        raise ConfigError(f"objects={', '.join(o.name for o in settings.objects)} need collisions='resolve' "
+                          f"(the plant resolves their contacts); collisions={settings.collisions!r}")
     if settings.collisions != "off":
         q_ref = plant_robot.start[0] if q_start is None else q_start
         table = None if settings.table_height == "none" else settings.table_height
         model = CollisionModel(plant_robot, q_ref, table) if collisions is None else collisions
         monitors.append(CollisionMonitor(model, settings.collisions, settings.collision_stride))
-    return Plant(plant_robot, hooks, seed=int(settings.seed), stops=stops, monitors=monitors)
+        if settings.collisions == "resolve":
+            if model.table_z is None:
+                raise ConfigError("collisions='resolve' needs the table the arm and the objects stand on; "
+                                  "table_height='none' gives none")
+            scene = Scene(settings.objects, Table(height=model.table_z), robot=plant_robot, collisions=model)
+            contact = ArmContact(ContactStep(scene))
+            monitors[-1].contact = contact  # its summary reports what the contacts did
+    return Plant(plant_robot, hooks, seed=int(settings.seed), stops=stops, monitors=monitors, contact=contact)

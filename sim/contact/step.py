@@ -1,0 +1,299 @@
+"""The contact time step: velocity-level semi-implicit Euler with point contacts, Coulomb friction
+and Pinocchio's constraint solvers.
+
+One step of ``dt`` [s] from (q, v) under the joint torques tau [N m] (shape (nv,), zero on the
+objects' free-flyer rows):
+
+1. candidates: every point of every ``Body`` whose signed distance phi [m] to the table, less
+   its approach over the step (dt times its normal speed when closing), is under ``margin``;
+   each becomes a ``pinocchio.PointContactConstraintModel`` between the table (joint 0, a frame on
+   the top under the point, z the normal) and the body (the point in its joint's frame), with the
+   body's friction coefficient; and every pair of shapes (arm-object, object-object, the arm's own) coal
+   finds closer than ``margin`` gives a point contact per point of its contact patch
+   (``_pair_contacts``);
+2. free motion: v_free = v + dt ABA(q, v, tau);
+3. the contact problem (``armlaws.sim.contact.solver``): G = J M^-1 J^T, g = J v_free plus
+   phi / dt on the normal rows (all of a gap, so a closing point stops on the top; ``correction``
+   times a penetration, pushed out over 1 / correction steps), solved for the impulses lambda
+   [N s] in their cones, starting from the last step's impulses when the same points touch;
+4. v' = v_free + M^-1 J^T lambda, then q' = integrate(q, dt v') (semi-implicit Euler on the
+   configuration manifold).
+
+The contact forces of the step are lambda / dt [N]. This is the scheme of Pinocchio 4's own
+simulator examples and of MuJoCo (velocity-level, impulses, one solve per step), with two
+differences that ``docs/guide/contact.md`` quantifies: MuJoCo's contacts are soft (solref,
+solimp: a block rests with a small penetration) and its friction problem is convex (no De Saxce
+correction); here the contacts are hard and the NCP is solved.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from armlaws.core.fields import Nested, Number, Settings, setting
+from armlaws.sim.contact.solver import ContactSolver, SolverSettings
+
+
+@dataclass(frozen=True)
+class ContactSettings(Settings):
+    """How contacts enter a step, and which solver resolves them."""
+
+    label = "contact"
+    margin: float = setting(1e-3, unit="m", check=Number(lo=0.0),
+                            help="a point this close to the table after its approach over the step enters the "
+                                 "contact problem (1 mm)")
+    correction: float = setting(1.0, unit="1", check=Number(lo=0.0, hi=1.0),
+                                help="share of a penetration removed per step (1: all of it)")
+    solver: SolverSettings = field(default_factory=SolverSettings,
+                                   metadata={"check": Nested(SolverSettings), "unit": "", "help":
+                                             "the constraint solver and its tolerances", "flag": None})
+
+
+@dataclass
+class Contacts:
+    """The contacts of one step.
+
+    Attributes
+    ----------
+    bodies : list of str
+        The body each contact pushes.
+    points : array, shape (k, 3)
+        [m] the contact points (on the table, or on the pushing shape), world frame.
+    depths : array, shape (k,)
+        [m] signed distance at the step's start (< 0: penetration).
+    forces : array, shape (k, 3)
+        [N] force on ``bodies[i]``, world frame; its opposite acts on ``sources[i]``.
+    iterations : int
+        The solver's iterations (0: no contact).
+    converged : bool
+    """
+
+    bodies: list
+    points: np.ndarray
+    depths: np.ndarray
+    forces: np.ndarray
+    iterations: int = 0
+    converged: bool = True
+    sources: list = field(default_factory=list)  # what pushes: "table", or the other body's name
+
+    def total(self, body: str | None = None) -> np.ndarray:
+        """[N] the sum of the forces on ``body`` (from the table and the other bodies), or with
+        None of the table's forces on every body, world frame, shape (3,)."""
+        if not self.bodies:
+            return np.zeros(3)
+        if body is None:
+            on = np.array([s == TABLE for s in self.sources], dtype=bool)
+            return self.forces[on].sum(axis=0)
+        on = np.array([b == body for b in self.bodies], dtype=bool)
+        by = np.array([s == body for s in self.sources], dtype=bool)
+        return self.forces[on].sum(axis=0) - self.forces[by].sum(axis=0)
+
+
+TABLE = "table"  # the source of the table's contacts
+
+
+def _normal_frame(n) -> np.ndarray:
+    """A rotation whose z axis is the unit vector n (its x, y any orthonormal completion)."""
+    e = np.eye(3)[int(np.argmin(np.abs(n)))]
+    t1 = np.cross(n, e)
+    t1 /= np.linalg.norm(t1)
+    return np.column_stack([t1, np.cross(n, t1), n])
+
+
+def _no_contacts() -> Contacts:
+    return Contacts([], np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)))
+
+
+class ContactStep:
+    """Steps a ``Scene`` (module docstring).
+
+    Parameters
+    ----------
+    scene : armlaws.sim.contact.scene.Scene
+    settings : ContactSettings
+    """
+
+    def __init__(self, scene, settings: ContactSettings | None = None):
+        self.scene = scene
+        self.settings = ContactSettings() if settings is None else settings
+        self.solver = ContactSolver(self.settings.solver)
+        self.model, self.data = scene.model, scene.model.createData()
+        table = scene.table.placement()
+        self.table_rotation = table.rotation.copy()
+        self.normal = table.rotation[:, 2].copy()
+        self.table_origin = table.translation.copy()
+        self.contacts = _no_contacts()
+        # every body's points stacked, (K, 3) in their joints' frames, with their body and the
+        # slot of their joint in the distinct joints
+        bodies = scene.bodies
+        self._joints = sorted({b.joint for b in bodies})
+        self._points = np.vstack([b.points for b in bodies]) if bodies else np.zeros((0, 3))
+        self._body = [b for b in bodies for _ in range(len(b.points))]
+        self._slot = np.array([self._joints.index(b.joint) for b in self._body], dtype=int)
+        self._last = (None, None)  # (which contacts, their impulses [N s]) of the last contact problem
+        self._request = coal.CollisionRequest()
+        self._request.security_margin = self.settings.margin  # shapes this close become candidates
+        self._request.num_max_contacts = 1
+        self._patch_request = coal.ContactPatchRequest()
+        # the arm's own pairs in one C++ pass over the collision monitor's geometry model, with
+        # geometry data of this step's own asking for contacts within the margin
+        self._self = {i for _, i in scene.self_pairs}
+        # the other pairs (objects with objects and with the arm), for the broad phase
+        shapes = scene.shapes
+        self._shape_joints = sorted({s.joint for s in shapes})
+        self._shape_slot = np.array([self._shape_joints.index(s.joint) for s in shapes], dtype=int)
+        self._shape_offsets = np.array([s.placement.translation for s in shapes]).reshape(-1, 3)
+        others = [i for i in range(len(scene.pairs)) if i not in self._self]
+        self._pair_index = np.array(others, dtype=int)
+        self._pair_a = np.array([scene.pairs[i][0] for i in others], dtype=int)
+        self._pair_b = np.array([scene.pairs[i][1] for i in others], dtype=int)
+        self._pair_reach = np.array([shapes[scene.pairs[i][0]].radius + shapes[scene.pairs[i][1]].radius
+                                     for i in others])
+        self._geometry_data = None
+        if scene.self_pairs:
+            self._geometry_data = pin.GeometryData(scene.geometry)
+            for request in self._geometry_data.collisionRequests:
+                request.security_margin = self.settings.margin
+                request.enable_contact = True
+                request.num_max_contacts = 1
+        # one point contact per point, made once: table (joint 0) against the point on its body
+        self._models, self._datas = [], []
+        for body, point in zip(self._body, self._points, strict=True):
+            cm = pin.PointContactConstraintModel(self.model, 0, pin.SE3.Identity(), body.joint,
+                                                 pin.SE3(np.eye(3), point))
+            cm.setFriction(body.friction)
+            self._models.append(cm)
+            self._datas.append(cm.createData())
+
+    def _candidates(self, dt: float):
+        """Constraint models of the points near the table, their bodies, points and depths (all
+        bodies' points at once: the joints' placements and twists gathered, then one product)."""
+        data = self.data
+        n, margin = self.normal, self.settings.margin
+        frames = np.array([data.oMi[j].homogeneous for j in self._joints])[self._slot]  # (K, 4, 4)
+        rotations, origins = frames[:, :3, :3], frames[:, :3, 3]
+        twists = np.array([data.v[j].vector for j in self._joints])[self._slot]  # in the joints' frames
+        linear, angular = twists[:, :3], twists[:, 3:]
+        world = np.einsum("kij,kj->ki", rotations, self._points) + origins
+        phi = (world - self.table_origin) @ n
+        # the points' velocities in the world: R (v + w x r)
+        r, w = self._points, angular
+        w_x_r = np.column_stack([w[:, 1] * r[:, 2] - w[:, 2] * r[:, 1], w[:, 2] * r[:, 0] - w[:, 0] * r[:, 2],
+                                 w[:, 0] * r[:, 1] - w[:, 1] * r[:, 0]])
+        velocity = np.einsum("kij,kj->ki", rotations, linear + w_x_r)
+        near = np.flatnonzero(phi + dt * np.minimum(velocity @ n, 0.0) < margin)
+        cms, cds = pin.StdVec_ConstraintModel(), pin.StdVec_ConstraintData()
+        on_top = world[near] - phi[near, None] * n
+        for i, point in zip(near, on_top, strict=True):
+            cm = self._models[i]  # the table's side moves under the point; the vectors hold copies
+            cm.joint1_placement = pin.SE3(self.table_rotation, point)
+            cms.append(cm)
+            cds.append(self._datas[i])
+        return cms, cds, near, on_top, phi[near]
+
+    def _pair_contacts(self, cms, cds):
+        """Contacts between the scene's pairs of shapes (arm-object, object-object): coal finds
+        the pairs closer than ``margin`` and their contact patches (a face's polygon, an edge's
+        ends); each patch point is a point contact from shape 1 (the pusher, a frame with z along
+        the patch's normal) to shape 2. Appends to cms, cds; returns the rest of the record."""
+        data, model, margin = self.data, self.model, self.settings.margin
+        shapes = self.scene.shapes
+        bodies, sources, points, depths, signature = [], [], [], [], []
+        found = []  # (pair index, shape A, shape B, TA, TB, collision result) of the pairs touching
+        if self._geometry_data is not None:
+            geometry, gdata = self.scene.geometry, self._geometry_data
+            pin.updateGeometryPlacements(model, data, geometry, gdata)
+            pin.computeCollisions(geometry, gdata, False)
+            for k, index in self.scene.self_pairs:
+                result = gdata.collisionResults[k]
+                if result.isCollision():
+                    pair = geometry.collisionPairs[k]
+                    MA, MB = gdata.oMg[pair.first], gdata.oMg[pair.second]
+                    a, b = self.scene.pairs[index]
+                    found.append((index, shapes[a], shapes[b], coal.Transform3s(MA.rotation, MA.translation),
+                                  coal.Transform3s(MB.rotation, MB.translation), result))
+        if len(self._pair_index):
+            # broad phase, all pairs at once: the shapes' bounding spheres (centres in the world)
+            frames = np.array([data.oMi[j].homogeneous for j in self._shape_joints])[self._shape_slot]
+            centres = np.einsum("kij,kj->ki", frames[:, :3, :3], self._shape_offsets) + frames[:, :3, 3]
+            gaps = np.linalg.norm(centres[self._pair_a] - centres[self._pair_b], axis=1) - self._pair_reach
+            near = self._pair_index[gaps <= margin]
+        else:
+            near = ()
+        for index in near:
+            a, b = self.scene.pairs[index]
+            A, B = shapes[a], shapes[b]
+            MA, MB = data.oMi[A.joint] * A.placement, data.oMi[B.joint] * B.placement
+            TA, TB = coal.Transform3s(MA.rotation, MA.translation), coal.Transform3s(MB.rotation, MB.translation)
+            result = coal.CollisionResult()
+            if coal.collide(A.geometry, TA, B.geometry, TB, self._request, result):
+                found.append((index, A, B, TA, TB, result))
+        for index, A, B, TA, TB, result in found:
+            patches = coal.ContactPatchResult()
+            coal.computeContactPatch(A.geometry, TA, B.geometry, TB, result, self._patch_request, patches)
+            J1, J2 = data.oMi[A.joint], data.oMi[B.joint]
+            for k in range(patches.numContactPatches()):
+                patch = patches.getContactPatch(k)
+                n = np.asarray(patch.getNormal(), dtype=float)
+                R = _normal_frame(n)
+                for i in range(patch.size()):
+                    p1, p2 = np.asarray(patch.getPointShape1(i)), np.asarray(patch.getPointShape2(i))
+                    cm = pin.PointContactConstraintModel(model, A.joint, J1.actInv(pin.SE3(R, p1)), B.joint,
+                                                         J2.actInv(pin.SE3(R, p2)))
+                    cm.setFriction(max(A.friction, B.friction))
+                    cms.append(cm)
+                    cds.append(cm.createData())
+                    bodies.append(B.name)
+                    sources.append(A.name)
+                    points.append(p1)
+                    depths.append(float((p2 - p1) @ n))
+                    self._rotations.append(R)
+                signature.append((index, patch.size()))
+        return bodies, sources, np.array(points).reshape(-1, 3), np.array(depths), signature
+
+    def step(self, q, v, tau, dt: float):
+        """``(q', v')`` after one step of ``dt`` [s] under ``tau`` [N m] (module docstring); q shape
+        (nq,), v and tau (nv,). The step's contacts are in ``self.contacts``."""
+        model, data = self.model, self.data
+        q = np.asarray(q, dtype=float)
+        v = np.asarray(v, dtype=float)
+        pin.forwardKinematics(model, data, q, v)
+        pin.computeJointJacobians(model, data, q)
+        cms, cds, near, points, depths = self._candidates(dt)
+        self._rotations = []  # the pair contacts' frames (world), in order
+        pair_bodies, pair_sources, pair_points, pair_depths, signature = self._pair_contacts(cms, cds)
+        bodies = [self._body[i].name for i in near] + pair_bodies
+        sources = [TABLE] * len(near) + pair_sources
+        points, depths = np.vstack([points, pair_points]), np.concatenate([depths, pair_depths])
+        if len(cms):
+            for cm, cd in zip(cms, cds, strict=True):
+                cm.calc(model, data, cd)
+            J = pin.getConstraintsJacobian(model, data, cms, cds)
+        tau = np.asarray(tau, dtype=float)
+        v_free = v + dt * pin.aba(model, data, q, v, tau)
+        if not len(cms):
+            self.contacts = _no_contacts()
+            self._last = (None, None)
+            return pin.integrate(model, q, dt * v_free), v_free
+        # G = J M^-1 J^T dense: the sparse Cholesky of Pinocchio's KKT matrix (ConstraintCholeskyDecomposition)
+        # is singular for a face's coplanar corners without damping (PGS returned NaN, ADMM lost accuracy)
+        Minv = pin.computeMinverse(model, data, q)
+        Minv = np.triu(Minv) + np.triu(Minv, 1).T  # Pinocchio fills the upper triangle
+        MinvJt = Minv @ J.T
+        g = J @ v_free
+        g[2::3] += np.where(depths > 0.0, depths, self.settings.correction * depths) / dt
+        key = (near.tobytes(), tuple(signature))  # the same contacts as the last step: start from its impulses
+        impulses = self.solver.solve(pin.DelassusOperatorDense(J @ MinvJt), g, cms, cds,
+                                     self._last[1] if key == self._last[0] else None)
+        self._last = (key, impulses)
+        v_next = v_free + MinvJt @ impulses
+        local = impulses.reshape(-1, 3) / dt  # [N] in each contact's frame
+        rotations = [self.table_rotation] * len(near) + self._rotations
+        forces = np.einsum("kij,kj->ki", np.array(rotations), local)
+        self.contacts = Contacts(bodies, points, depths, forces, self.solver.iterations, self.solver.converged,
+                                 sources)
+        return pin.integrate(model, q, dt * v_next), v_next
