@@ -140,6 +140,10 @@ class LinearLaw(AuxiliaryLaw):
         ``reference_term`` [rad], if given, stands for ``D_q_ref q_ref`` (a preview's ``L R_s``).
         Each sum adds its terms in order, into a new array: no input and no state is written to."""
         x = self._x
+        if x is None:  # not reset: a law without a state needs none (PD); one with a state does
+            if self.realization.order:
+                raise RuntimeError(f"{type(self).__name__}.update before reset(q0, v0): its state is not set")
+            x = np.zeros((0, *np.shape(w[1])))
         u = None
         for j, kind, coef in self._C:  # the output: the states' terms, then the inputs', in order
             term = x[j] if kind == 1 else coef * x[j]
