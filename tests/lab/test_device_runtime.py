@@ -231,7 +231,8 @@ def test_an_outer_law_through_position_set_points_follows_simulate_with_the_same
 def test_an_outer_law_through_position_set_points_on_the_twin_follows_simulate_with_its_delay(tmp_path):
     """``armlaws run --device twin --command position --law pd`` (the twin on a pty, in wall-clock
     time) against ``simulate --command position`` with the same sensing and the delay the twin
-    measured: each step figure within 5 %, each overshoot within 1 pp.
+    measured: each step figure within 5 % (a peak time, a sample's, within 5 % or one control
+    period), each overshoot within 1 pp.
 
     The 0-100 % rise and the peak time of a joint that overshoots by at most two counts are decided
     by one count: the wrist pitch creeps to its set-point and tops it by 1-2 counts, so its first
@@ -258,7 +259,9 @@ def test_an_outer_law_through_position_set_points_on_the_twin_follows_simulate_w
         overshoot_counts = same[joint]["overshoot_pct"] / 100 * 0.12 / count[joint]
         keys = ("rise_time_0_100_s", "peak_time_s") if overshoot_counts > 2.5 else ()
         for key in (*keys, "settling_time_5pct_s"):
-            assert ours[joint][key] == pytest.approx(same[joint][key], rel=0.05), (joint, key)
+            # a peak time is a sample's, known to one control period (5 ms: 3 % of the shoulder's 0.165 s)
+            tol = max(0.05 * same[joint][key], PERIOD + 1e-9) if key == "peak_time_s" else 0.05 * same[joint][key]
+            assert abs(ours[joint][key] - same[joint][key]) <= tol, (joint, key, ours[joint][key], same[joint][key])
         assert abs(ours[joint]["overshoot_pct"] - same[joint]["overshoot_pct"]) < 1.0, joint  # [pp]
     assert [j for j in ours if same[j]["overshoot_pct"] / 100 * 0.12 / count[j] <= 2.5] == ["wrist_pitch"]
 
