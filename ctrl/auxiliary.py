@@ -16,6 +16,7 @@ its ``update`` on (nv,) arrays as written.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from types import MappingProxyType
 
 import numpy as np
 
@@ -32,6 +33,10 @@ class AuxiliaryLaw(ABC):
     name = "auxiliary"
     #: ``update`` is elementwise on (nv, N) columns and ``stack`` merges instances (module docstring)
     columns = False
+    #: the settings it takes by default when its u_c is a set-point to the arm's own servo (a command
+    #: kind that ``servoes``, ``--command position``): the plant its defaults are designed on, eq. (10)'s
+    #: ``q'' + q' + q = u_c``, is then the servo's closed loop (``armlaws.lab.experiment.law_params_of``)
+    servo_defaults = MappingProxyType({})
 
     @abstractmethod
     def reset(self, q0: np.ndarray, v0: np.ndarray) -> None:

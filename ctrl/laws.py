@@ -92,3 +92,18 @@ def make(name: str, control_period: float = 0.005, model=None, **params) -> Auxi
     if getattr(law_cls, "needs_model", False):
         return law_cls(settings, model=model)
     return law_cls(settings)
+
+
+def resolved_params(name: str, params: dict, command: str = "torque") -> dict:
+    """``params`` for the law ``name`` as a run of command kind ``command`` uses them: when the kind
+    sends u_c to the arm's own servo (``servoes``: ``position``), the law's ``servo_defaults`` for
+    what ``params`` leaves unset (absent or None), since its other defaults are designed on eq. (10)'s
+    plant (``AuxiliaryLaw.servo_defaults``)."""
+    from armlaws.ctrl.commands.registry import kind as command_kind  # the kinds' registry names no law
+
+    params = dict(params)
+    if command_kind(command).servoes:
+        for key, value in law_class(name).servo_defaults.items():
+            if params.get(key) is None:
+                params[key] = value
+    return params

@@ -8,11 +8,19 @@ with unit DC gain, ``wn = sqrt(1 + kp)`` and ``zeta = (1 + kd) / (2 wn)``.
 The defaults (kp = 24 1/s^2, kd = 7 1/s) give wn = 5 rad/s and zeta = 0.8
 (overshoot 1.5 %, 0-100 % rise time 0.78 s), chosen as a calm baseline of the
 same speed as the paper's MPC.
+
+Through the arm's own position servo (``--command position``) the plant from u_c
+to q is the servo's closed loop (about 20 rad/s), not the joint above: there
+kp = 24, kd = 7 are unstable (the joints swing at their torque limits; ideal torque
+diverges within 0.03 s). The defaults there are kp = kd = 0 (u_c is
+the reference: the servo's own step); gains given are used as given (kp of order
+1 with kd = 0 stays stable; kd > 0 on the servo's counts does not, docs/hardware.md).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 
@@ -25,9 +33,11 @@ class PDSettings(Settings):
     """Gains of the PD law; defaults give wn = 5 rad/s, zeta = 0.8 (module docstring)."""
 
     kp: object = setting(24.0, unit="1/s^2", check=PerJoint(Number(lo=0.0)), flag="--kp",
-                         help="proportional gain (u_c per rad of error), one or per joint (default 24)")
+                         help="proportional gain (u_c per rad of error), one or per joint (default 24; "
+                              "0 with --command position)")
     kd: object = setting(7.0, unit="s", check=PerJoint(Number(lo=0.0)), flag="--kd",
-                         help="derivative gain (u_c per rad/s), one or per joint (default 7)")
+                         help="derivative gain (u_c per rad/s), one or per joint (default 7; "
+                              "0 with --command position)")
 
     def natural_frequency(self):
         """wn [rad/s] of the closed loop."""
@@ -45,6 +55,7 @@ class PD(LinearLaw):
 
     name = "pd"
     settings_class = PDSettings
+    servo_defaults = MappingProxyType({"kp": 0.0, "kd": 0.0})  # through the arm's servo (module docstring)
 
     def __init__(self, settings: PDSettings = PDSettings()):
         self.settings = settings

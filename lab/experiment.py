@@ -44,7 +44,7 @@ from armlaws.core.parsers import actuators_option, comma_names, yes_no
 from armlaws.ctrl.computed_torque import FeedbackLinearization
 from armlaws.ctrl.feedforward import with_reference
 from armlaws.ctrl.friction_compensation import FrictionCompensation
-from armlaws.ctrl.laws import LAWS, check_params, law_class
+from armlaws.ctrl.laws import LAWS, check_params, law_class, resolved_params
 from armlaws.ctrl.laws import make as make_law
 from armlaws.ident import parameters_file
 from armlaws.lab import plausibility, provenance, result_tables, sensing
@@ -201,11 +201,18 @@ def check_per_joint(exp: Experiment, robot: Robot) -> None:
         check_lengths(settings, robot.joint_names, prefix)
 
 
+def law_params_of(exp: Experiment) -> dict:
+    """The law's settings the run uses: ``exp.law_params``, and through the arm's own servo
+    (``--command position``) the law's ``servo_defaults`` for those left unset
+    (``armlaws.ctrl.laws.resolved_params``)."""
+    return resolved_params(exp.law, exp.law_params, exp.sensing.interface)
+
+
 def build_controller(exp: Experiment, model: Robot, reference=None, identified=None):
     """Feedback linearization (eq. 10) around the experiment's auxiliary law (with its
     feedforward or MPC preview of ``reference`` if the experiment asks for them); with
     ``identified`` parameters that have friction, eq. (10) compensates it."""
-    law = make_law(exp.law, control_period=exp.loop.control_period, model=model, **exp.law_params)
+    law = make_law(exp.law, control_period=exp.loop.control_period, model=model, **law_params_of(exp))
     if exp.feedforward or exp.preview:
         law = with_reference(law, reference, exp.loop.control_period, exp.feedforward, exp.preview)
     if identified is not None and identified.has_friction:
@@ -309,9 +316,10 @@ def controller_stack(exp: Experiment, robot: Robot, reference, motors, laws: dic
     if laws is None or exp.feedforward or exp.preview or not law_class(exp.law).columns or identified is not None:
         controller = build_controller(exp, model, reference, identified)
     else:  # a design that is only read: one per distinct setting
-        law_key = (exp.law, exp.loop.control_period, json.dumps(exp.law_params, sort_keys=True, default=str))
+        params = law_params_of(exp)
+        law_key = (exp.law, exp.loop.control_period, json.dumps(params, sort_keys=True, default=str))
         if law_key not in laws:
-            laws[law_key] = make_law(exp.law, control_period=exp.loop.control_period, model=model, **exp.law_params)
+            laws[law_key] = make_law(exp.law, control_period=exp.loop.control_period, model=model, **params)
         controller = FeedbackLinearization(model, laws[law_key])
     return sensing.controller_stack(exp, controller, robot, motors, sensor)  # itself with the default sensing
 

@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from armlaws.core.stepper_choice import VARIABLE, choice
-from armlaws.ctrl.laws import check_params
+from armlaws.ctrl.laws import check_params, resolved_params
 from armlaws.sim import compiled, plant_choice
 
 _CHUNK = 1 << 20  # [bytes] read at a time when hashing
@@ -48,7 +48,8 @@ def plain(value):
 def experiment_record(exp) -> dict:
     """Every setting of the experiment ``exp``, resolved (module docstring)."""
     record = plain(exp)
-    record["law_params"] = plain(check_params(exp.law, exp.law_params))  # the law's every field
+    # the law's every field, as the run used it (through a position servo, the law's servo defaults)
+    record["law_params"] = plain(check_params(exp.law, resolved_params(exp.law, exp.law_params, exp.sensing.interface)))
     record["plant"] = {"preset": plant_choice.name_of(exp.plant), **record["plant"]}
     return record
 

@@ -42,6 +42,7 @@ class CommandKind:
     wire_code = 0  # the COMMAND frame's kind byte
     sends_torque = True  # the command is eq. (10)'s torque itself (the log's tau column is what was sent)
     holds_on_stop = False  # a stop sends the position the arm is at (else zero: outputs off)
+    servoes = False  # u_c is a set-point to the arm's own servo (the law takes its ``servo_defaults``)
 
     @classmethod
     def for_run(cls, motors=None, counts_per_rad=None) -> CommandKind:

@@ -49,6 +49,7 @@ class Position(CommandKind):
     wire_code = 3
     sends_torque = False
     holds_on_stop = True
+    servoes = True
 
     def __init__(self, counts_per_rad):
         self.counts_per_rad = np.asarray(counts_per_rad, dtype=float)

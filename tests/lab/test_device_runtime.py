@@ -228,11 +228,17 @@ def test_an_outer_law_through_position_set_points_follows_simulate_with_the_same
         assert abs(ours[joint]["overshoot_pct"] - same[joint]["overshoot_pct"]) < 1.0, joint  # [pp]
 
 
-def test_an_outer_law_through_position_set_points_on_the_twin_follows_simulate_with_its_delay(tmp_path):
+@pytest.mark.parametrize("gains, law_params, amplitude", [
+    (["--kp", "1", "--kd", "0"], {"kp": 1.0, "kd": 0.0}, 0.12),
+    ([], {}, 0.1),  # the PD's defaults through the servo (kp = kd = 0: the servo's own step)
+])
+def test_an_outer_law_through_position_set_points_on_the_twin_follows_simulate_with_its_delay(
+        tmp_path, gains, law_params, amplitude):
     """``armlaws run --device twin --command position --law pd`` (the twin on a pty, in wall-clock
     time) against ``simulate --command position`` with the same sensing and the delay the twin
-    measured: each step figure within 5 % (a peak time, a sample's, within 5 % or one control
-    period), each overshoot within 1 pp.
+    measured: each step figure within 5 %, each overshoot within 1 pp. A peak time is the first
+    sample at the top count, and a top stays within one count for several samples: it is held to 5 %
+    (or one control period) of the span of simulate's samples within one count of its peak.
 
     The 0-100 % rise and the peak time of a joint that overshoots by at most two counts are decided
     by one count: the wrist pitch creeps to its set-point and tops it by 1-2 counts, so its first
@@ -241,29 +247,36 @@ def test_an_outer_law_through_position_set_points_on_the_twin_follows_simulate_w
     10-90 % rise, 15 samples, moves by one sample, 6.7 %, run to run). (At 0.15 rad the elbow's
     peak speed, 3.0 rad/s, meets the supervisor's limit.)"""
     out = tmp_path / "out"
-    argv = ["--law", "pd", "--kp", "1", "--kd", "0", "--amplitude", "0.12", "--duration", "3", "--linearize-at",
+    argv = ["--law", "pd", *gains, "--amplitude", str(amplitude), "--duration", "3", "--linearize-at",
             "control", "--command", "position", "--joint-limits", "enforce", "--collisions", "off"]
     assert main(["run", "--device", "twin", *argv, "--out", str(out)]) == 0
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["device"]["command"] == "position" and metrics["law"] == "pd"
-    exp = replace(experiment(duration=3.0, law="pd"), amplitude=0.12, law_params={"kp": 1.0, "kd": 0.0})
+    assert metrics["experiment"]["law_params"] == ({"kp": 1.0, "kd": 0.0} if gains else {"kp": 0.0, "kd": 0.0})
+    exp = replace(experiment(duration=3.0, law="pd"), amplitude=amplitude, law_params=law_params)
     exp = replace(exp, sensing=replace(exp.sensing, interface="position"))
     robot = load_robot()
     reference = build_reference(exp, robot)
     ours = joint_metrics(Trajectory.from_csv(out / "trajectory.csv"), reference, robot.limits.effort)
     delay = delays_of_log(out / "twin.log")["p50"] * 1e-6  # [s] from a sample to its set-point acting
     cal = Calibration.of_robot(robot)
-    same = figures_through(simulate_experiment(as_sensed(exp, cal, delay=delay, physics_dt=1e-4)), cal)
+    sim = simulate_experiment(as_sensed(exp, cal, delay=delay, physics_dt=1e-4))
+    same = figures_through(sim, cal)
+    seen = cal.to_q(cal.to_counts(sim.trajectory.q))  # simulate's positions as the encoders read them
     count = dict(zip(robot.joint_names, cal.resolution(), strict=True))  # [rad]
-    for joint in ours:
-        overshoot_counts = same[joint]["overshoot_pct"] / 100 * 0.12 / count[joint]
+    for j, joint in enumerate(ours):
+        top = sim.trajectory.t[seen[:, j] >= seen[:, j].max() - count[joint] * 1.001]  # within a count of the peak
+        overshoot_counts = same[joint]["overshoot_pct"] / 100 * amplitude / count[joint]
         keys = ("rise_time_0_100_s", "peak_time_s") if overshoot_counts > 2.5 else ()
         for key in (*keys, "settling_time_5pct_s"):
-            # a peak time is a sample's, known to one control period (5 ms: 3 % of the shoulder's 0.165 s)
-            tol = max(0.05 * same[joint][key], PERIOD + 1e-9) if key == "peak_time_s" else 0.05 * same[joint][key]
-            assert abs(ours[joint][key] - same[joint][key]) <= tol, (joint, key, ours[joint][key], same[joint][key])
+            a, b = ours[joint][key], same[joint][key]
+            if key == "peak_time_s":
+                tol = max(0.05 * b, PERIOD + 1e-9)
+                assert top.min() - tol <= a <= top.max() + tol, (joint, key, a, b, top.min(), top.max())
+            else:
+                assert abs(a - b) <= 0.05 * b, (joint, key, a, b)
         assert abs(ours[joint]["overshoot_pct"] - same[joint]["overshoot_pct"]) < 1.0, joint  # [pp]
-    assert [j for j in ours if same[j]["overshoot_pct"] / 100 * 0.12 / count[j] <= 2.5] == ["wrist_pitch"]
+    assert [j for j in ours if same[j]["overshoot_pct"] / 100 * amplitude / count[j] <= 2.5] in ([], ["wrist_pitch"])
 
 
 def test_one_percent_corrupted_frames_are_counted_and_the_run_goes_on(tmp_path):
