@@ -14,6 +14,7 @@ from armlaws.core.errors import ConfigError
 from armlaws.core.fields import field_info
 from armlaws.core.registry import PluginError, Registry
 from armlaws.ctrl.auxiliary import AuxiliaryLaw
+from armlaws.ctrl.commands.registry import kind as command_kind
 
 LAWS = Registry("law", entry_points="armlaws.laws")
 LAWS.add("pd", "armlaws.ctrl.pd:PD", help="PD baseline on the linearized joints")
@@ -99,8 +100,6 @@ def resolved_params(name: str, params: dict, command: str = "torque") -> dict:
     sends u_c to the arm's own servo (``servoes``: ``position``), the law's ``servo_defaults`` for
     what ``params`` leaves unset (absent or None), since its other defaults are designed on eq. (10)'s
     plant (``AuxiliaryLaw.servo_defaults``)."""
-    from armlaws.ctrl.commands.registry import kind as command_kind  # the kinds' registry names no law
-
     params = dict(params)
     if command_kind(command).servoes:
         for key, value in law_class(name).servo_defaults.items():
