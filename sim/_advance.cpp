@@ -360,6 +360,37 @@ const char ADVANCE_DOC[] =
   "time t0 + i dt, the records of armlaws.sim.perturbations.saturation.Saturation updated in place.\n"
   "dt [s] > 0, substeps >= 1.";
 
+// One array of a tuple argument: its name in messages, dtype, shape ((rows, cols); cols -1: 1-D) and
+// whether it is written to.
+struct Spec
+{
+  const char * name;
+  const char * kind;
+  Py_ssize_t rows, cols;
+  bool writable;
+};
+
+// The arrays of the tuple argument ``tuple`` (of ``count`` items, as ``specs`` says), appended to
+// ``held`` (which keeps their buffers for the call); false, with the Python error set, if one is not.
+bool hold_tuple(
+  PyObject * tuple, const char * message, const Spec * specs, Py_ssize_t count,
+  std::vector<std::unique_ptr<Buffer>> & held)
+{
+  if (!PyTuple_Check(tuple) || PyTuple_Size(tuple) != count)
+  {
+    PyErr_SetString(PyExc_TypeError, message);
+    return false;
+  }
+  for (Py_ssize_t i = 0; i < count; ++i)
+  {
+    held.emplace_back(new Buffer(
+      specs[i].name, PyTuple_GetItem(tuple, i), specs[i].kind, specs[i].rows, specs[i].cols, specs[i].writable));
+    if (!held.back()->ok())
+      return false;
+  }
+  return true;
+}
+
 PyObject * advance(PyObject *, PyObject * args)
 {
   PyObject *cm_object, *cds_object, *pm_object, *pds_object;
@@ -447,31 +478,14 @@ PyObject * advance(PyObject *, PyObject * args)
   std::vector<std::unique_ptr<Buffer>> held;
   if (stops_object != Py_None)
   {
-    if (!PyTuple_Check(stops_object) || PyTuple_Size(stops_object) != 10)
-    {
-      PyErr_SetString(PyExc_TypeError, "stops must be a tuple of the 10 arrays of JointStops (see the docstring)");
-      return nullptr;
-    }
-    struct Spec
-    {
-      const char * name;
-      const char * kind;
-      Py_ssize_t rows, cols;
-      bool writable;
-    };
     const Spec specs[10] = {{"stops lower", "float64", nv, -1, false}, {"stops upper", "float64", nv, -1, false},
                             {"stops enforced", "uint8", n, -1, false},  {"stops restitution", "float64", n, -1, false},
                             {"stops first_time", "float64", n, nv, true}, {"stops side", "int64", n, nv, true},
                             {"stops worst_excess", "float64", n, nv, true}, {"stops steps", "int64", n, nv, true},
                             {"stops impact_speed", "float64", n, nv, true}, {"stops energy", "float64", n, -1, true}};
-    for (int i = 0; i < 10; ++i)
-    {
-      held.emplace_back(new Buffer(
-        specs[i].name, PyTuple_GetItem(stops_object, i), specs[i].kind, specs[i].rows, specs[i].cols,
-        specs[i].writable));
-      if (!held.back()->ok())
-        return nullptr;
-    }
+    if (!hold_tuple(stops_object, "stops must be a tuple of the 10 arrays of JointStops (see the docstring)", specs,
+                    10, held))
+      return nullptr;
     stops = Stops{held[0]->data<double>(), held[1]->data<double>(), held[2]->data<uint8_t>(),
                   held[3]->data<double>(), held[4]->data<double>(), held[5]->data<int64_t>(),
                   held[6]->data<double>(), held[7]->data<int64_t>(), held[8]->data<double>(),
@@ -480,31 +494,15 @@ PyObject * advance(PyObject *, PyObject * args)
   Saturation saturation{};
   if (saturation_object != Py_None)
   {
-    if (!PyTuple_Check(saturation_object) || PyTuple_Size(saturation_object) != 5)
-    {
-      PyErr_SetString(PyExc_TypeError, "saturation must be a tuple of the 5 arrays of Saturation (see the docstring)");
-      return nullptr;
-    }
-    struct Spec
-    {
-      const char * name;
-      const char * kind;
-      Py_ssize_t rows, cols;
-      bool writable;
-    };
     const Spec specs[5] = {{"saturation limit", "float64", n, nv, false}, {"saturation steps", "int64", n, nv, true},
                            {"saturation worst_excess", "float64", n, nv, true},
                            {"saturation first_time", "float64", n, -1, true},
                            {"saturation first_joint", "int64", n, -1, true}};
     const size_t start = held.size();
-    for (int i = 0; i < 5; ++i)
-    {
-      held.emplace_back(new Buffer(
-        specs[i].name, PyTuple_GetItem(saturation_object, i), specs[i].kind, specs[i].rows, specs[i].cols,
-        specs[i].writable));
-      if (!held.back()->ok())
-        return nullptr;
-    }
+    if (!hold_tuple(
+          saturation_object, "saturation must be a tuple of the 5 arrays of Saturation (see the docstring)", specs,
+          5, held))
+      return nullptr;
     saturation = Saturation{held[start]->data<double>(), held[start + 1]->data<int64_t>(),
                             held[start + 2]->data<double>(), held[start + 3]->data<double>(),
                             held[start + 4]->data<int64_t>()};
