@@ -28,6 +28,8 @@ class Progress:
     ----------
     total : int
         Units of work (stages, runs, points).
+    initial : int
+        Units already done (a resumed sweep's points).
     desc : str
         What the work is, the bar's label.
     unit : str
@@ -36,13 +38,13 @@ class Progress:
         Where the bar goes; default ``sys.stderr``.
     """
 
-    def __init__(self, total: int, desc: str, unit: str = "stage", stream=None):
+    def __init__(self, total: int, desc: str, unit: str = "stage", stream=None, initial: int = 0):
         stream = sys.stderr if stream is None else stream
         self.bar = None
         if is_terminal(stream):
             from tqdm import tqdm  # the bar, only on a terminal (its import is not free)
 
-            self.bar = tqdm(total=total, desc=desc, unit=unit, file=stream, dynamic_ncols=True)
+            self.bar = tqdm(total=total, initial=initial, desc=desc, unit=unit, file=stream, dynamic_ncols=True)
 
     @property
     def shown(self) -> bool:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 
 from armlaws.core import exits, stops
+from armlaws.core.progress import Progress
 from armlaws.core.threads import check_threads
 from armlaws.lab.batch import batch_size, default_threads
 from armlaws.lab.cli import options
@@ -18,10 +19,9 @@ from armlaws.lab.sweep.spec import check_points
 from armlaws.viz.sweep_plots import save_summary_plots
 
 
-def _progress(total, done):
-    from tqdm import tqdm  # the progress bar, only when a sweep runs
-
-    return tqdm(total=total, initial=done, unit="point", desc="sweep", dynamic_ncols=True)
+def _bar(total: int, done: int) -> Progress:
+    """The sweep's bar over its points, on a terminal only (``armlaws.core.progress``)."""
+    return Progress(total, "sweep", unit="point", initial=done)
 
 
 def run(args) -> int:
@@ -52,9 +52,8 @@ def run(args) -> int:
         # workers end, the records already written stay and --resume continues.
         with stops.stage("running the points"), folder_lock(out, print), \
                 open_executor(args.workers, args.dask) as executor:
-            records = run_sweep(spec, out, executor, resume=args.resume, progress=_progress,
-                                notify=print, lock=False, batch=batch, threads=threads, workers=workers,
-                                bounds=bounds)
+            records = run_sweep(spec, out, executor, resume=args.resume, progress=_bar, notify=print, lock=False,
+                                batch=batch, threads=threads, workers=workers, bounds=bounds)
     except stops.Stopped as stop:
         kept = len(finished(out, points))
         print(f"armlaws sweep: stopped by {stop}: {kept} of {len(points)} points are "

@@ -158,8 +158,8 @@ def run_sweep(spec: Spec, out, executor, resume: bool = False, progress=None, no
     resume : bool
         Keep the records already in ``out`` (else ``out`` must hold none).
     progress : callable, optional
-        ``progress(total, done_before) -> bar`` with ``update(n)`` and
-        ``close()`` (e.g. tqdm); None for no bar.
+        ``progress(total, done_before) -> bar`` with ``advance(n)`` and
+        ``close()`` (``armlaws.core.progress.Progress``); None for no bar.
     notify : callable, optional
         ``notify(line)`` for what a user should know (a stale lock taken over, records
         replaced); None says nothing.
@@ -225,7 +225,7 @@ def _run_locked(spec, points, out, executor, resume, progress, notify, batch, th
                 write_text(record_path(out, p.index), strict_json.dumps(rec) + "\n")
                 done[p.index] = rec
             if bar is not None:
-                bar.update(len(recs))
+                bar.advance(len(recs))
     finally:
         if bar is not None:
             bar.close()

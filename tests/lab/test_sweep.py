@@ -188,8 +188,9 @@ def test_cli_sweep(tmp_path, capsys):
     path.write_text(SPEC)
     # four points name an unknown law: they fail as points, and the sweep says so in its exit status
     assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--workers", "1"]) == exits.SWEEP_FAILED
-    out = capsys.readouterr().out
+    out, err = capsys.readouterr()
     assert "8 points" in out and "4 ok, 0 diverged, 4 failed" in out
+    assert "point/s" not in err and "it/s" not in err  # no bar when stderr is not a terminal
     assert (tmp_path / "o" / "plots").is_dir()
     assert any(Path(tmp_path / "o" / "plots").glob("*__vs__law_params_kp.png"))
     assert main(["sweep", str(tmp_path / "missing.toml"), "--out", str(tmp_path / "x")]) == 2
