@@ -99,6 +99,7 @@ def add_field(group, name: str, default, meta, path: tuple, *, default_none: boo
     if meta.get("repeat"):
         kwargs["action"] = "append"
         kwargs["default"] = None
+    kwargs["help"] = kwargs["help"].replace("%", "%%")  # argparse formats help: a unit [%] is text
     group.add_argument(meta["flag"], **kwargs)
     return Option(name, meta["flag"], path, bool(meta.get("repeat")))
 

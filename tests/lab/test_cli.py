@@ -153,3 +153,22 @@ def test_mpc_form_from_the_cli_an_experiment_file_and_a_sweep(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["simulate", "--law", "mpc", "--mpc-form", "velocity", "--out", str(tmp_path / "y")])
     assert "invalid choice: 'velocity'" in capsys.readouterr().err
+
+
+def _commands_and_laws():
+    from armlaws.ctrl.laws import LAWS
+    from armlaws.lab.cli.commands import CLI_COMMANDS
+
+    cases = [[name, "--help"] for name in CLI_COMMANDS.names()]
+    return cases + [["simulate", "--law", law, "--help"] for law in LAWS.names()]
+
+
+@pytest.mark.parametrize("argv", _commands_and_laws(), ids=" ".join)
+def test_every_help_prints(argv, capsys):
+    """Each command's --help (and simulate's with each law) prints its options and exits 0: argparse
+    formats help text with %, so a unit such as [%] in a setting's help must reach it escaped."""
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    out = capsys.readouterr()
+    assert stop.value.code == 0, out.err
+    assert out.out.startswith("usage: armlaws " + argv[0]) and "--help" in out.out
