@@ -10,7 +10,9 @@ fewer than two control periods is refused by ``Experiment.validate`` (``check_pe
 After the run (``after_run``): a step reference whose joint stays inside its limits and was still
 converging, not settled within 2 %, when the run ended is a warning that the duration is shorter
 than its step metrics need (they are None). The lines are recorded in ``metrics.json`` (``warnings``) and
-printed by ``armlaws simulate`` as ``armlaws simulate: warning: ...``.
+printed by ``armlaws simulate`` as ``armlaws simulate: warning: ...``; ``armlaws run`` records and
+prints them too (``armlaws.lab.device.logs``, from the device's first reading), and refuses a far
+reference before the device is opened.
 """
 
 from __future__ import annotations

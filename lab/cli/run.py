@@ -29,11 +29,12 @@ from armlaws.emu.twin import TwinSettings
 from armlaws.hw import runtime
 from armlaws.hw.calibration import Calibration
 from armlaws.hw.supervisor import Supervisor, SupervisorSettings
+from armlaws.lab import plausibility
 from armlaws.lab.cli import options, views
 from armlaws.lab.cli import simulate as simulate_command
 from armlaws.lab.device import registry as devices
 from armlaws.lab.device.logs import device_result, write_device_run
-from armlaws.lab.experiment import build_reference, check_per_joint, controller_stack, load_robot
+from armlaws.lab.experiment import build_reference, check_per_joint, controller_stack, load_robot, start_of
 from armlaws.lab.folder_lock import folder_lock
 from armlaws.lab.outputs import prepare_file, prepare_folder
 from armlaws.sim.actuators.build import actuator
@@ -179,6 +180,10 @@ def run(args) -> int:
     request = dataclasses.replace(request, experiment=exp)
     sensor = device_sensor(exp, given, calibration)
     reference = build_reference(exp, robot)
+    # a reference beyond a joint's limit by more than its whole range (an angle meant in degrees) is
+    # refused before the device moves, from the arm's nominal start (the arm has stops); the
+    # warnings come from the device's own first reading, after the run (lab.device.logs)
+    plausibility.before_run(exp, robot, reference, start_of(exp, robot, reference)[0], enforced=True)
     motors = actuator(exp.actuators, robot, exp.loop.physics_dt)
     # the stack simulate steps: eq. (10) around the law, the estimator, the command kind
     stack = controller_stack(exp, robot, reference, motors, sensor=sensor)
@@ -215,6 +220,8 @@ def run(args) -> int:
               f"{t['achieved_rate_hz'] or 0:.1f} Hz, {t['deadline_misses']} deadline misses, wake-up lateness p50 "
               f"{late['p50'] or 0:.0f} us p99 {late['p99'] or 0:.0f} us")
         views.after_simulate(args, res)  # --html, --meshcat: the run's 3D replay, as simulate's
+        for line in res.metrics["warnings"]:  # armlaws.lab.plausibility's, as simulate prints them
+            print(f"armlaws run: warning: {line}", file=sys.stderr)
         if result.status != runtime.EXIT_DONE:
             print(f"armlaws run: stopped: {result.reason} (exit status {result.status}: "
                   f"{runtime.EXIT_STATUSES[result.status]})", file=sys.stderr)

@@ -14,11 +14,12 @@ import numpy as np
 
 from armlaws.core.io import strict_json
 from armlaws.core.io.atomic import write_text
-from armlaws.hw.runtime import EXIT_STATUSES
-from armlaws.lab import provenance
+from armlaws.hw.runtime import EXIT_DONE, EXIT_STATUSES
+from armlaws.lab import plausibility, provenance
 from armlaws.lab.experiment import Result, joint_metrics
 from armlaws.lab.outputs import write_run
 from armlaws.sim.kinematics import tool as tool_tracking
+from armlaws.sim.references.joint import Step
 
 
 def device_result(exp, robot, controller, reference, run, device_info: dict) -> Result:
@@ -52,6 +53,11 @@ def device_result(exp, robot, controller, reference, run, device_info: dict) -> 
         "supervisor": run.supervisor,
         "timing": timing,
     }
+    # armlaws.lab.plausibility's lines, as simulate records them: the reference against the limits
+    # from the device's first reading (the run's start), and a step run too short for its metrics
+    notes, beyond = plausibility.before_run(exp, robot, reference, run.q0, enforced=False)
+    metrics["warnings"] = notes + plausibility.after_run(exp, trajectory, metrics["joints"], beyond,
+                                                         isinstance(reference, Step) and run.status == EXIT_DONE)
     tool_path = tool_tracking.track(robot, trajectory, reference) if len(trajectory) else None
     metrics["tool"] = tool_tracking.metrics(tool_path) if tool_path is not None else None
     return Result(exp, robot, controller, trajectory, run.wall_time, metrics, None, tool_path, [])

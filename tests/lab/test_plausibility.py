@@ -130,3 +130,24 @@ def test_a_run_too_short_for_its_step_metrics_is_warned(tmp_path, capsys):
     settled = [row["settling_time_2pct_s"] for row in joints.values()]
     assert all(s is not None and 0.0 < s < 3.0 for s in settled)
     assert np.isfinite(settled).all()
+
+
+def test_a_run_on_a_device_warns_and_refuses_as_simulate_does(tmp_path, capsys):
+    """``armlaws run`` prints and records the same lines, the reference checked from the device's
+    own first reading (the twin starts at the arm's zero); a reference far beyond a limit is refused
+    before the device is opened, so nothing is written."""
+    out = tmp_path / "o"
+    code, _, err = cli(capsys, "run", "--device", "twin", "--law", "pd", "--amplitude", "0.7", "--duration", "0.2",
+                       "--out", str(out))
+    assert code == 0, err
+    line = ("the step reference takes shoulder to 0.7 rad (40.11 deg), 0.08913 rad (5.107 deg) beyond its upper "
+            "limit 0.6109 rad (35 deg)")
+    printed = [x for x in err.splitlines() if x.startswith("armlaws run: warning: ")]
+    assert printed[0] == f"armlaws run: warning: {line}"
+    recorded = json.loads((out / "metrics.json").read_text())["warnings"]
+    assert recorded == [x.removeprefix("armlaws run: warning: ") for x in printed]
+    assert "still converging" in recorded[-1]  # 0.2 s: the PD's steps have not settled
+    far = tmp_path / "far"
+    code, _, err = cli(capsys, "run", "--device", "twin", "--amplitude", "30", "--out", str(far))
+    assert code == 2 and "more than its whole range 5.411 rad (310 deg)" in one_error(err, "run")
+    assert not far.exists() or not any(far.iterdir())
