@@ -124,7 +124,7 @@ def run(args) -> int:
                                        progress=progress)
         path = excitation.write(design, Path(out) / "excitation.toml", robot.name)
         print(f"excitation of {robot.name}: condition number {design.start_condition_number:.3g} -> "
-              f"{design.condition_number:.3g} in {design.iterations} iterations"
+              f"{design.condition_number:.3g} in {design.iterations} iteration{'' if design.iterations == 1 else 's'}"
               + (f", shrunk {design.shrunk} times to clear contacts" if design.shrunk else ""))
         print(f"wrote {path}")
         return 0

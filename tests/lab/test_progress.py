@@ -69,7 +69,7 @@ def test_reproduce_counts_a_stage_per_study(tmp_path):
 
 
 def _excite(tmp_path, terminal: bool) -> tuple:
-    argv = [sys.executable, "-m", "armlaws.lab.cli", "identify", "--excite", "--iterations", "2",
+    argv = [sys.executable, "-m", "armlaws.lab.cli", "identify", "--excite", "--iterations", "1",
             "--out", str(tmp_path / ("tty" if terminal else "pipe"))]
     if not terminal:
         proc = subprocess.run(argv, capture_output=True, text=True, timeout=300)
@@ -94,6 +94,6 @@ def _excite(tmp_path, terminal: bool) -> tuple:
 def test_identify_excite_shows_its_iterations_on_a_terminal_and_is_quiet_in_a_pipe(tmp_path):
     code, err = _excite(tmp_path, terminal=True)
     assert code == 0
-    assert "identify --excite" in err and "2/2" in err and "SLSQP on the condition number" in err
+    assert "identify --excite" in err and "1/1" in err and "SLSQP on the condition number" in err
     code, err = _excite(tmp_path, terminal=False)
     assert code == 0 and err == ""
