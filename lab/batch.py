@@ -24,6 +24,7 @@ import numpy as np
 from armlaws.core.caps import samples
 from armlaws.core.errors import ArmlawsError, ConfigError
 from armlaws.core.fields import Integer, require
+from armlaws.core.progress import QUIET
 from armlaws.core.threads import check_threads
 from armlaws.ctrl.feedforward import steps_columns
 from armlaws.ctrl.laws import law_class
@@ -133,7 +134,7 @@ def _columns_reason(prepared) -> str | None:
     return None
 
 
-def run_experiments(experiments, batch: int | None = None, threads: int | None = None):
+def run_experiments(experiments, batch: int | None = None, threads: int | None = None, progress=None):
     """Run every experiment: ``(outcomes, plan)``, an outcome per experiment in order, its
     ``Result`` or the ``ArmlawsError`` that stopped it before the loop (as ``run`` raises it).
 
@@ -145,14 +146,18 @@ def run_experiments(experiments, batch: int | None = None, threads: int | None =
     threads : int, optional
         Threads of Pinocchio's parallel algorithms and the compiled step (default: the cores this
         process may use).
+    progress : armlaws.core.progress.Progress, optional
+        Told what runs (a batch of N, or one experiment's law) and counts one unit per experiment
+        done (default: quiet).
     """
+    progress = QUIET if progress is None else progress
     experiments = list(experiments)
     threads = default_threads() if threads is None else check_threads(threads)
     the_plan = plan(experiments, batch)
     outcomes = [None] * len(experiments)
     cache = {}
     for indices in [list(b) for b in the_plan.batches]:  # copies: move_to_single changes the plan's
-        ready = []
+        ready, moved = [], 0
         for i in indices:
             try:
                 prepared = prepare(experiments[i], cache=cache)
@@ -162,15 +167,20 @@ def run_experiments(experiments, batch: int | None = None, threads: int | None =
             reason = _columns_reason(prepared)
             if reason is not None:
                 the_plan.move_to_single(i, reason)
+                moved += 1
             else:
                 ready.append((i, prepared))
         if ready:
+            progress.stage(f"a batch of {len(ready)} in lock-step")
             _run_batch(ready, outcomes, threads)
+        progress.advance(len(indices) - moved)  # those moved count when they run on their own
     for i, _ in the_plan.single:
+        progress.stage(f"{experiments[i].law} on its own")
         try:
             outcomes[i] = run(experiments[i])
         except ArmlawsError as exc:
             outcomes[i] = exc
+        progress.advance()
     return outcomes, the_plan
 
 

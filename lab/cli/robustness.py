@@ -18,6 +18,7 @@ from armlaws.core.errors import ConfigError
 from armlaws.core.fields import POSITIVE, require
 from armlaws.core.io.atomic import write_text
 from armlaws.core.parsers import comma_names
+from armlaws.core.progress import Progress
 from armlaws.core.threads import check_threads
 from armlaws.ctrl.laws import LAWS as KNOWN
 from armlaws.lab.batch import batch_size
@@ -77,12 +78,14 @@ def run(args) -> int:
     batch = batch_size(args.batch)
     threads = None if args.threads is None else check_threads(args.threads)
     out = prepare_folder(args.out)  # before any run: a bad folder is refused up front
-    with stops.stage("running the cases (nothing written yet)"):
+    with stops.stage("running the cases (nothing written yet)"), \
+            Progress(len(laws) * len(cases), "robustness", unit="run") as progress:  # on a terminal only
         if batch is None:
-            rows, results = study(laws, cases, duration, seed=args.seed)
+            rows, results = study(laws, cases, duration, seed=args.seed, progress=progress)
             how = "one case after the other"
         else:
-            rows, results, how = batched_study(laws, cases, duration, seed=args.seed, batch=batch, threads=threads)
+            rows, results, how = batched_study(laws, cases, duration, seed=args.seed, batch=batch, threads=threads,
+                                               progress=progress)
     print(f"{len(rows)} cases ({len(cases)} scenarios x {len(laws)} laws); {how}")
     with stops.stage(f"writing the table into {out}"):
         write_table(rows, cases, out)

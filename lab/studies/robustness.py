@@ -23,6 +23,7 @@ from dataclasses import replace
 import numpy as np
 
 from armlaws.core.errors import ArmlawsError, ConfigError
+from armlaws.core.progress import QUIET
 from armlaws.ctrl.laws import LAWS as KNOWN_LAWS
 from armlaws.lab.batch import run_experiments
 from armlaws.lab.experiment import Experiment, run
@@ -132,24 +133,28 @@ def measure(result, step=STEP) -> dict:
     return out
 
 
-def study(laws=LAWS, scenarios=SCENARIOS, duration: float = DURATION, step=STEP, seed: int = 0):
-    """Every law under every scenario, one run after the other: (rows, results keyed by (scenario, law))."""
+def study(laws=LAWS, scenarios=SCENARIOS, duration: float = DURATION, step=STEP, seed: int = 0, progress=None):
+    """Every law under every scenario, one run after the other: (rows, results keyed by (scenario, law));
+    ``progress`` (``armlaws.core.progress``, default quiet) counts one unit per case."""
+    progress = QUIET if progress is None else progress
     rows, results = [], {}
     for case in scenarios:
         for law in laws:
+            progress.stage(f"{law} under {case.name}")
             row, result = run_case(law, case, duration, step, seed)
             rows.append(row)
             results[(case.name, law)] = result
+            progress.advance()
     return rows, results
 
 
 def batched_study(laws=LAWS, scenarios=SCENARIOS, duration: float = DURATION, step=STEP, seed: int = 0,
-                  batch: int | None = None, threads: int | None = None):
+                  batch: int | None = None, threads: int | None = None, progress=None):
     """``study`` with the cases sharing a plant model in batches of up to ``batch`` runs
     (``armlaws.lab.batch``; ``mpc-qp`` on the single loop): (rows, results, plan line)."""
     cases = [(case, law) for case in scenarios for law in laws]
     outcomes, plan = run_experiments([case_experiment(law, case, duration, step, seed) for case, law in cases],
-                                     batch=batch, threads=threads)
+                                     batch=batch, threads=threads, progress=progress)
     rows = [case_row(law, case, outcome, step) for (case, law), outcome in zip(cases, outcomes, strict=True)]
     results = {(case.name, law): None if isinstance(outcome, Exception) else outcome
                for (case, law), outcome in zip(cases, outcomes, strict=True)}

@@ -69,8 +69,13 @@ def test_reproduce_counts_a_stage_per_study(tmp_path):
 
 
 def _excite(tmp_path, terminal: bool) -> tuple:
-    argv = [sys.executable, "-m", "armlaws.lab.cli", "identify", "--excite", "--iterations", "1",
-            "--out", str(tmp_path / ("tty" if terminal else "pipe"))]
+    out = tmp_path / ("tty" if terminal else "pipe")
+    return _command(["identify", "--excite", "--iterations", "1", "--out", str(out)], terminal)
+
+
+def _command(args, terminal: bool) -> tuple:
+    """(exit status, stderr) of ``armlaws ARGS`` with stderr a 120-column terminal, or a pipe."""
+    argv = [sys.executable, "-m", "armlaws.lab.cli", *args]
     if not terminal:
         proc = subprocess.run(argv, capture_output=True, text=True, timeout=300)
         return proc.returncode, proc.stderr
@@ -96,4 +101,16 @@ def test_identify_excite_shows_its_iterations_on_a_terminal_and_is_quiet_in_a_pi
     assert code == 0
     assert "identify --excite" in err and "1/1" in err and "SLSQP on the condition number" in err
     code, err = _excite(tmp_path, terminal=False)
+    assert code == 0 and err == ""
+
+
+def test_robustness_counts_its_runs_on_a_terminal_and_is_quiet_in_a_pipe(tmp_path):
+    """Two scenarios x two laws: the PD's two cases as one batch, mpc-qp's two on their own, four
+    runs counted as they end."""
+    args = ["robustness", "--laws", "pd,mpc-qp", "--scenarios", "nominal,friction", "--duration", "0.1",
+            "--no-plots"]
+    code, err = _command([*args, "--out", str(tmp_path / "tty")], terminal=True)
+    assert code == 0
+    assert "robustness" in err and "4/4" in err and "mpc-qp on its own" in err
+    code, err = _command([*args, "--out", str(tmp_path / "pipe")], terminal=False)
     assert code == 0 and err == ""
