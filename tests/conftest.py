@@ -8,6 +8,9 @@ command's signals) share one, so no two of them compete for the cores' real-time
 
 from __future__ import annotations
 
+import inspect
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -18,11 +21,40 @@ WALL_CLOCK = {"test_device_runtime.py", "test_device_cli.py", "test_device_mk4.p
               "test_fuzz_device_path.py"}
 
 
+# module- and session-scoped fixtures cheap enough to build on each worker (a robot loads in 0.1 s)
+CHEAP = {"ed7220c", "ed7220c_full"}
+# shared fixtures whose tests join a named group: the notebooks' run includes the device notebook's twin
+GROUP_OF = {"executed": "wall-clock"}
+HERE = Path(__file__).resolve().parent
+
+
+def _shared_fixture(item):
+    """The first module- or session-scoped fixture of the suite's own (not pytest's) that ``item``
+    uses and that is not ``CHEAP``: its name and where it is defined, or None."""
+    info = getattr(item, "_fixtureinfo", None)
+    if info is None:
+        return None
+    for name in info.names_closure:
+        defs = info.name2fixturedefs.get(name)
+        if not defs or name in CHEAP or defs[-1].scope not in ("module", "package", "session"):
+            continue
+        where = Path(inspect.getfile(defs[-1].func)).resolve()
+        if where.is_relative_to(HERE):
+            return name, where
+    return None
+
+
 def pytest_collection_modifyitems(config, items):
+    """Tests that share an expensive fixture share a worker, so it is built once, not once per
+    worker (the notebooks' run took 40 s, and ran on each of the two workers and once more for the
+    device notebook); the tests that keep wall-clock time share one too."""
     for item in items:
-        if "reproduced" in getattr(item, "fixturenames", ()):
-            item.add_marker(pytest.mark.xdist_group("reproduced"))
-        elif item.path.name in WALL_CLOCK or "06_device" in item.name:  # the device notebook runs a twin too
+        shared = _shared_fixture(item)
+        if shared is not None:
+            name, where = shared
+            group = GROUP_OF.get(name, "reproduced" if name == "reproduced" else f"{where.relative_to(HERE)}:{name}")
+            item.add_marker(pytest.mark.xdist_group(group))
+        elif item.path.name in WALL_CLOCK:
             item.add_marker(pytest.mark.xdist_group("wall-clock"))
 
 
