@@ -19,7 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-STAGES = ("model", "actuator", "joint", "sensor")  # the order the plant applies them in
+# the order the plant applies them in; the joints' motors (an ``Actuator``) act between "command" and
+# "actuator": a command stage effect acts on what the controller sends, before the motors turn it into torque
+STAGES = ("model", "command", "actuator", "joint", "sensor")
 
 
 # where a hook acts (``Perturbation.acts_on``): on the torque reaching the joints, or on the measurement

@@ -8,8 +8,9 @@ the ``Plant`` seeds with ``seed``, so the same settings and seed give the same t
 
 ``build_plant`` copies the robot first: model changes (payload, link scaling) reach the plant
 only, never the controller's model. Effects act by stage (``perturbation.STAGES``): model
-changes, then on the commanded torque the actuator (saturation), then the joint (friction,
-disturbances); the sensors (the encoder) act on the measurement.
+changes, then on the command (its delay: what a device does to the command it is sent), then the
+joints' motors when the run models them, then on the torque the actuator (saturation), then the
+joint (friction, disturbances); the sensors (the encoder) act on the measurement.
 """
 
 from __future__ import annotations
@@ -166,9 +167,10 @@ def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None, a
     hooks = []
     if actuator is not None:
         plant_robot.model.armature = actuator.armature()
-        hooks.append(actuator)
     motors = actuator is not None and actuator.limits_torque
     for stage in STAGES[1:]:
+        if stage == "actuator" and actuator is not None:  # the motors take the command as it arrives
+            hooks.append(actuator)
         for effect in on:
             if effect.stage == stage and not (motors and effect.motors_replace):
                 hooks += effect.hooks(plant_robot, settings)

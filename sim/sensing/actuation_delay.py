@@ -1,6 +1,6 @@
-"""Actuation delay and jitter: the torque reaching the joints is the command of some time ago.
+"""Actuation delay and jitter: what reaches the joints' drives is the command of some time ago.
 
-A torque-stage hook on the physics grid, with a column form (one delay, jitter and stream per
+A command-stage hook on the physics grid, with a column form (one delay, jitter and stream per
 column: sweeps over delays run as batches): every command it is given (once per physics step) is
 time-stamped and due at ``t + actuation_delay + U(0, delay_jitter)`` (U uniform, drawn from the
 plant's seeded generator), and the joints receive the newest command that is due (so a delay of
@@ -9,9 +9,17 @@ step: 1.5 ms on a 1 ms grid is 2 ms). Until the first command is due the first c
 (the controller held the arm at its start before the run). With jitter, a command overtaken by a
 newer due one is never applied.
 
-It acts in the ``actuator`` stage, after the joints' motors (``armlaws.sim.actuators``) when
-there are any: the motors' envelope is evaluated at the speed of the step the command was made
-at (an approximation of a few ms).
+It acts in the ``command`` stage (``armlaws.sim.plant_effect.STAGES``): on what the controller
+sends, before the joints' motors (``armlaws.sim.actuators``) when the run models them, as a
+device takes a command late and holds the one before until then. The motors evaluate the delayed
+command at the joints' present speed: a delayed voltage meets today's back-EMF
+(``voltage_drive``), a delayed torque today's envelope, a delayed set-point the servo's present
+reading. (Until issue 29 the hook acted after the motors, delaying the torque they made, the
+back-EMF of the speed of a delay ago with it: a delayed damping, which left the overshoot of
+``simulate --command voltage`` at 1.55 to 2.5 ms of delay where it was without any, while the
+twins', whose motors see the present speed, grew by 0.3 to 0.6 points; ``docs/firmware.md``.)
+Without motors (ideal torque sources) the order changes nothing: the saturation after it clips
+the delayed torque, the same values as delaying the clipped one.
 """
 
 from __future__ import annotations
@@ -111,8 +119,8 @@ class ActuationDelay(Perturbation):
 @dataclass(frozen=True)
 class ActuationDelaySettings(Settings):
     actuation_delay: float = setting(0.0, unit="s", check=Number(lo=0.0), flag="--actuation-delay",
-                                     help="delay of the torque reaching the joints, on the physics grid "
-                                          "(default 0)")
+                                     help="delay of the command reaching the joints' drives (the torque, or "
+                                          "the motors' voltage or set-point), on the physics grid (default 0)")
     delay_jitter: float = setting(0.0, unit="s", check=Number(lo=0.0), flag="--delay-jitter",
                                   help="random extra actuation delay, uniform in [0, jitter], seeded by --seed "
                                        "(default 0)")
@@ -121,7 +129,7 @@ class ActuationDelaySettings(Settings):
 class ActuationDelayEffect(PlantEffect):
     name = "actuation_delay"
     settings_class = ActuationDelaySettings
-    stage = "actuator"
+    stage = "command"
 
     def active(self, s):
         return s.actuation_delay > 0 or s.delay_jitter > 0

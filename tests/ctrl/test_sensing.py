@@ -26,9 +26,9 @@ from armlaws.ctrl.stack import ControllerStack
 from armlaws.lab.cli import main
 from armlaws.lab.experiment import Experiment, build_reference, load_robot, run, start_of
 from armlaws.sim.actuators.build import actuator
-from armlaws.sim.actuators.voltage_drive import torque_for_voltage, voltage_for_torque
+from armlaws.sim.actuators.voltage_drive import VoltageDrive, torque_for_voltage, voltage_for_torque
 from armlaws.sim.loop import LoopSettings, simulate
-from armlaws.sim.perturbations import build_plant
+from armlaws.sim.perturbations import PlantSettings, build_plant
 from armlaws.sim.sensing.actuation_delay import ActuationDelay
 from armlaws.sim.sensing.counts import Counts, robot_counts
 from armlaws.sim.sensing.encoder_model import quantize
@@ -377,6 +377,43 @@ def test_a_voltage_command_reproduces_the_torque_command_inside_the_envelope():
     voltage = run(Experiment(**common, sensing={"interface": "voltage"}))
     assert torque.metrics["actuators"]["joints"]["shoulder"]["time_at_envelope_s"] == 0.0
     np.testing.assert_allclose(voltage.trajectory.q, torque.trajectory.q, rtol=0, atol=1e-12)
+
+
+def test_a_delayed_voltage_meets_the_present_back_emf(ed7220c):
+    """The actuation delay acts on the command, before the motors: the torque at step i is the
+    forward motor model of the voltage of d steps ago at the present speed, as on a device (the
+    old voltage holds until the new one arrives; the back-EMF is the speed's now). Before issue 29
+    it delayed the motors' torque, the back-EMF of the speed of d steps ago with it."""
+    dt, d = 1e-4, 16
+    motors = actuator("robot", ed7220c, dt)
+    plant = build_plant(ed7220c, PlantSettings(actuation_delay=d * dt, collisions="off"), dt,
+                        actuator=VoltageDrive(motors))
+    assert [type(h) for h in plant.perturbations] == [ActuationDelay, VoltageDrive]
+    plant.reset()
+    g = np.random.default_rng(29)
+    volts = g.uniform(-12.0, 12.0, (60, ed7220c.nv))
+    speeds = g.uniform(-2.0, 2.0, (60, ed7220c.nv))
+    q = np.zeros(ed7220c.nq)
+    for i in range(60):
+        got = plant.applied_torque(i * dt, q, speeds[i], volts[i])
+        assert np.array_equal(got, torque_for_voltage(motors, volts[max(i - d, 0)], speeds[i]))
+
+
+def _voltage_step_overshoots(delay: float) -> np.ndarray:
+    exp = Experiment(law="mpc", amplitude=0.3, duration=1.5, actuators="robot",
+                     plant=PlantSettings(joint_limits="enforce", collisions="off"),
+                     loop=LoopSettings(control_period=0.005, physics_dt=1e-4, linearize_at="control"),
+                     sensing={"interface": "voltage", "computation_delay": delay})
+    return np.array([m["overshoot_pct"] for m in run(exp).metrics["joints"].values()])
+
+
+def test_a_delayed_voltage_command_overshoots_more_on_every_joint():
+    """A command delay costs the MPC's loop phase margin (``ctrl.delay_loop``): the voltage step
+    overshoots more at 2.5 ms of delay than at none, on every joint (measured: 8.53 / 8.48 / 8.04
+    / 8.95 % against 9.23 / 9.11 / 8.16 / 10.04 %). The delayed motors' torque of before issue 29
+    (the back-EMF's damping delayed, not the voltage) gave 8.41 / 8.37 / 7.99 / 9.25 %,
+    three joints overshooting less."""
+    assert np.all(_voltage_step_overshoots(0.0025) > _voltage_step_overshoots(0.0))
 
 
 @pytest.mark.parametrize("tau", [0.0, 0.0123, 0.05])
