@@ -234,10 +234,13 @@ class FirmwareTwin(Twin):
             self.enabled = False
             if status & protocol.WATCHDOG:
                 self.counters["watchdog"] += 1
+                self.ending = "the firmware's watchdog turned the outputs off (the host stopped commanding)"
                 self.log(f"watchdog (firmware): outputs off at {at * 1e3:.3f} ms; " + self.delay_text())
             elif status & protocol.FAULT:
+                self.ending = "a FAULT in the firmware turned the outputs off"
                 self.log("FAULT (firmware): outputs off; " + self.delay_text())
             else:
+                self.ending = "the host ended its run with DISABLE (outputs off)"
                 self.log("DISABLE (firmware): outputs off; " + self.delay_text())
         if status & protocol.KIND_REFUSED and not was & protocol.KIND_REFUSED:
             self.counters["refused"] += 1

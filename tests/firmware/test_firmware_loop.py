@@ -50,6 +50,7 @@ def test_watchdog_turns_every_output_off_within_three_periods(firmware_twin):
     assert 3 * PERIOD - 5e-5 < off - sent <= 3 * PERIOD, (off - sent)
     state = host.send(protocol.REQUEST)
     assert state.status & protocol.WATCHDOG and not state.status & protocol.ENABLED
+    assert fw.summary().startswith("the firmware's watchdog turned the outputs off"), fw.summary()
 
 
 def test_disable_turns_the_outputs_off_at_once(firmware_twin):
@@ -64,6 +65,8 @@ def test_disable_turns_the_outputs_off_at_once(firmware_twin):
     # the frame's 7 bytes take 77 us on simavr's line, the reader's CRC and the pins' write about
     # 120 us more: before its STATE is built
     assert off - at < 2.5e-4, off - at
+    # the end line says how the run ended, from the firmware's status (not the twin's own protocol code)
+    assert fw.summary().startswith("the host ended its run with DISABLE"), fw.summary()
 
 
 def test_torque_is_refused_and_bad_values_leave_the_outputs_off(firmware_twin):
