@@ -5,7 +5,10 @@ The harness is the twin (``Twin``) with the firmware in place of the twin's prot
 from the host go to the emulated UART, what the UART sends goes back on the pty; each physics
 step the plant (the twin's ``_integrate``: the same plant, stepped the same way) moves under the
 motor voltages the firmware's PWM and direction pins set, and its joint angles become encoder
-edges on the firmware's input pins (counts through the calibration, spread evenly over the step).
+edges on the firmware's input pins (spread evenly over the step). The encoder the pins stand for
+has ``4 / quad`` quadrature states a count of the calibration, for a firmware built with ``make
+QUAD=quad``: at x4 a count is a state; at x2 and x1 the pins pass through every state between
+counts, and the firmware's decoding (A's edges; A's edges with B low) makes its counts of them.
 Emulated time follows the wall clock: each turn of the twin's loop runs the AVR up to now, and
 after a frame arrives it runs ahead until the answer can have left, which is released when its
 last byte leaves the emulated line.
@@ -25,6 +28,7 @@ import numpy as np
 from armlaws.core.errors import ConfigError
 from armlaws.emu.twin import MAX_DELAYS, Twin, TwinSettings
 from armlaws.hw import protocol
+from armlaws.sim.sensing.encoder_model import EncoderModel
 
 FREQUENCY = 16_000_000  # [Hz] the Mega 2560's crystal
 EM_AVR = 83  # the ELF header's e_machine of an AVR image
@@ -35,6 +39,7 @@ MOTORS = 6
 SUPPLY = 12.0  # [V] the motor supply the plant's motors are rated for
 DIVIDER = 10.0 / 57.0  # the supply sense's 47k / 10k divider to ADC0
 QUAD = 4  # the firmware's default build (make QUAD=4): a count is a quadrature state
+DECODINGS = (4, 2, 1)  # make QUAD=...: every edge of A and B, every edge of A, A's edges with B low
 MARK_COMMAND, MARK_OUTPUTS, MARK_SAMPLED, MARK_STATUS = 5, 6, 7, 8
 SWITCH_INSIDE = 0.05  # [rad] a limit switch closes this far inside the joint's lower stop (default)
 LOOP_WAKE = 1e-3  # [s] the loop's turn when nothing arrives (the twin's physics step)
@@ -147,15 +152,24 @@ class FirmwareTwin(Twin):
     """The twin with the firmware ``elf`` in place of its protocol (module docstring).
 
     Parameters as ``Twin``, plus ``elf`` (the firmware's ``bridge.elf``), ``library`` (the
-    shim, ``libfwsim.so``) and ``switches`` ([rad] per joint: its limit switch is closed while
+    shim, ``libfwsim.so``), ``switches`` ([rad] per joint: its limit switch is closed while
     the joint is at or below that angle, where the firmware's homing drives it; default: 0.05 rad
-    inside the plant's lower stop, none without stops). The plant must take motor voltages
+    inside the plant's lower stop, none without stops) and ``quad`` (the firmware's decoding, its
+    build's ``QUAD``: 4, 2 or 1; ``calibration`` gives the firmware's counts, so the encoder on
+    the pins has ``4 / quad`` quadrature states a count: module docstring). The plant must take motor voltages
     (``[sensing] interface = "voltage"`` with ``--actuators robot``). ``settings.physics_dt``
     is the step at which the plant and the pins meet (0.25 ms suits: the firmware's 1 ms tick).
     """
 
-    def __init__(self, plant, q0, calibration, settings: TwinSettings, elf, library, log=None, switches=None):
+    def __init__(self, plant, q0, calibration, settings: TwinSettings, elf, library, log=None, switches=None,
+                 quad: int = QUAD):
+        if quad not in DECODINGS:
+            raise ConfigError(f"quad={quad!r}: expected the firmware build's decoding, 4, 2 or 1 (make QUAD=...)")
         super().__init__(plant, q0, calibration, settings, log, kind="voltage")
+        self.quad = quad
+        states = 4 // quad  # quadrature states a count
+        enc = calibration.encoder
+        self.states = EncoderModel(enc.counts_per_rad * states, enc.zero * states, np.sign(enc.scale))
         # a short busy-wait before a release: the loop's select wakes late by tens of microseconds,
         # and a SCHED_FIFO process spinning most of its time is throttled by the kernel (50 ms a second)
         self.spin = 1e-4
@@ -176,9 +190,9 @@ class FirmwareTwin(Twin):
         self._set_encoders()
 
     def _set_encoders(self) -> None:
-        counts = self.calibration.to_counts(self.q).astype(np.int64) * (4 // QUAD)
+        states = self.states.to_counts(self.q).astype(np.int64)
         for m in range(self.nv):
-            self.avr.set_position(m, int(counts[m]))
+            self.avr.set_position(m, int(states[m]))
         if self.switches is not None:
             closed = self.q <= self.switches
             for m in np.flatnonzero(closed != self._closed):

@@ -11,7 +11,8 @@
 #endif
 #define MOTORS 6
 
-/* Quadrature decoding: 4 (every edge of A and B), 2 (every edge of A) or 1 (rising A). */
+/* Quadrature decoding: 4 (every edge of A and B), 2 (every edge of A) or 1 (A's edges with B
+ * low: rising forward, falling backward). x2 and x1 take A's interrupts on both edges. */
 #ifndef QUAD
 #define QUAD 4
 #endif

@@ -147,10 +147,13 @@ static void encoders_init(void)
     EIMSK = _BV(INT0) | _BV(INT2) | _BV(INT4);
     PCMSK0 = 0x15u;                     /* channel A of motors 3-5 */
 #elif QUAD == 1
-    EICRA = 0x33u;                      /* INT0, INT2 on the rising edge */
-    EICRB = 0x03u;
+    /* A's edges both ways, as at x2: quad_update counts those with B low, and knows an edge of
+     * A by A's level at the call before. With INT0/2/4 on the rising edge alone it saw A high at
+     * every call and counted nothing on motors 0-2 (found in the loop, issue 29). */
+    EICRA = 0x11u;
+    EICRB = 0x01u;
     EIMSK = _BV(INT0) | _BV(INT2) | _BV(INT4);
-    PCMSK0 = 0x15u;                     /* port B has no edge select: quad_update counts rising A only */
+    PCMSK0 = 0x15u;
 #else
 #error "QUAD must be 1, 2 or 4"
 #endif

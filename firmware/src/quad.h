@@ -13,7 +13,8 @@ typedef struct {
 
 void quad_init(quad_t *q, uint8_t a, uint8_t b);
 /* The new pin levels of one encoder (after an interrupt on either channel); returns -1, 0, +1 or
- * QUAD_ERROR. mode: 4, 2 or 1 (config.h QUAD). */
+ * QUAD_ERROR. mode: 4 (every edge), 2 (every edge of A) or 1 (A's edges with B low: one a
+ * cycle of four states, counted both ways; config.h QUAD). */
 int8_t quad_update(quad_t *q, uint8_t a, uint8_t b, uint8_t mode);
 
 #endif

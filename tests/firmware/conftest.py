@@ -38,23 +38,43 @@ def avr_build(tmp_path_factory):
     return _make(tmp_path_factory.mktemp("firmware-avr"), "avr", "sim")
 
 
+@pytest.fixture(scope="session")
+def avr_builds(avr_build, tmp_path_factory):
+    """``build(quad)``: the AVR image built with ``make QUAD=quad`` (4: ``avr_build``), each once."""
+    builds = {4: avr_build}
+
+    def build(quad: int) -> Path:
+        if quad not in builds:
+            builds[quad] = _make(tmp_path_factory.mktemp(f"firmware-avr-x{quad}"), f"QUAD={quad}", "avr", "sim")
+        return builds[quad]
+
+    return build
+
+
 @pytest.fixture
-def firmware_twin(avr_build):
-    """``make(**experiment)``: a firmware twin (``armlaws.emu.firmware``) of the default arm with
-    its motors, and a ``Host`` on it."""
+def firmware_twin(avr_builds):
+    """``make(quad=4, **experiment)``: a firmware twin (``armlaws.emu.firmware``) of the default arm
+    with its motors, and a ``Host`` on it; ``quad`` the firmware's decoding (its build's ``QUAD``),
+    its counts per radian the arm's x4 figures times quad / 4 (the same encoders, decoded coarser)."""
     from armlaws.emu.firmware import FirmwareTwin
     from armlaws.emu.twin import TwinSettings
+    from armlaws.hw.calibration import Calibration
     from armlaws.lab.device.twin_of import twin_for
     from armlaws.lab.experiment_file import experiment_from_dict
 
     made = []
 
-    def make(**fields):
+    def make(quad=4, **fields):
         settings = TwinSettings(physics_dt=0.00025)
         exp = experiment_from_dict({"actuators": "robot", **fields, "sensing": {"interface": "voltage"}})
         twin = twin_for(exp, settings)
-        fw = FirmwareTwin(twin.plant, twin.q, twin.calibration, settings, avr_build / "bridge.elf",
-                          avr_build / "libfwsim.so")
+        calibration = twin.calibration
+        if quad != 4:
+            counts = calibration.encoder.counts_per_rad * quad / 4
+            calibration = Calibration(calibration.joint_names, counts_per_rad=counts)
+        build = avr_builds(quad)
+        fw = FirmwareTwin(twin.plant, twin.q, calibration, settings, build / "bridge.elf", build / "libfwsim.so",
+                          quad=quad)
         twin.close()
         made.append(fw)
         return fw, FrameHost(fw)

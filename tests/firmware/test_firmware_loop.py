@@ -5,6 +5,7 @@ a fraction of that)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from armlaws.emu.firmware import PWM_STEPS, Avr
 from armlaws.hw import protocol
@@ -90,8 +91,11 @@ def test_torque_is_refused_and_bad_values_leave_the_outputs_off(firmware_twin):
     assert not np.any(fw.avr.duty())
 
 
-def test_the_position_route_holds_a_step_to_two_counts(firmware_twin):
-    fw, host = firmware_twin()
+@pytest.mark.parametrize("quad", [4, 2, 1])
+def test_the_position_route_holds_a_step_to_two_counts(firmware_twin, quad):
+    """At each decoding (``make QUAD=...``): x2 and x1 read the same encoders at a half and a quarter
+    of x4's counts, and the on-board PID (its gains per count) holds the step to two of them."""
+    fw, host = firmware_twin(quad)
     start = np.array(enable(host).counts)
     target = start + np.rint(0.3 * fw.calibration.scale)
     errors = []
@@ -101,7 +105,7 @@ def test_the_position_route_holds_a_step_to_two_counts(firmware_twin):
         errors.append(np.array(host.send(protocol.REQUEST, at=t).counts) - target)
         host.command("position", target, at=t + 0.0005)
     errors = np.abs(np.array(errors))
-    assert np.all(errors[0] > 300)
+    assert np.all(errors[0] >= np.rint(0.3 * np.abs(fw.calibration.scale)) - 2)  # the whole step, at the start
     held = errors[int(1.5 / PERIOD):]  # the last 0.5 s
     assert held.max() <= 2, held.max(axis=0)
 
@@ -125,6 +129,56 @@ def test_encoder_counts_equal_the_edges_after_ten_seconds_at_the_velocity_limits
         edges = [avr.position(m) for m in range(4)]
         assert edges == [int(round(p)) for p in position]
         assert list(state.counts) == edges, (state.counts, edges)
+        assert not state.status & protocol.FAULT
+    finally:
+        avr.close()
+
+
+def decoded(states, quad: int) -> int:
+    """The count a decoder at ``quad`` (2 or 1) makes of the quadrature states ``states`` passes, one
+    state at a time (AB = 00, 10, 11, 01 forward, state index mod 4: A leads B): x2 counts every
+    edge of A, +1 where A and B then differ (forward), -1 where they agree; x1 the edges of A with
+    B low, +1 rising (forward), -1 falling (backward): a count per four states, at one place."""
+    ab = [(0, 0), (1, 0), (1, 1), (0, 1)]
+    count, (a0, _) = 0, ab[states[0] % 4]
+    for s in states[1:]:
+        a, b = ab[s % 4]
+        if a != a0 and quad == 2:
+            count += 1 if a != b else -1
+        elif a != a0 and not b:
+            count += 1 if a else -1
+        a0 = a
+    return count
+
+
+@pytest.mark.parametrize("quad", [2, 1])
+def test_x2_and_x1_count_the_edges_as_their_decoding_defines(avr_builds, quad):
+    """2 s at the velocity limits with three reversals: the firmware built with ``QUAD=2`` or
+    ``QUAD=1`` counts what its decoding makes of every state the pins passed, a half or a quarter
+    of the states to a count (the firmware's x1 counted A's rising edges either way, at two
+    places a count apart, and gained a count where a joint went out and came back across A's rising
+    edge: the waist read 2 at its start after two excursions)."""
+    build = avr_builds(quad)
+    avr = Avr(build / "libfwsim.so", build / "bridge.elf")
+    reader = protocol.FrameReader()
+    try:
+        states_per_rad = np.array([2758.6, 2087.2, 2521.0, 1090.0])  # the x4 figures: a state each
+        position, paths = np.zeros(4), [[0] for _ in range(4)]
+        for k in range(2000):  # 1 ms steps at 3 rad/s: forward, back, forward, back
+            position += (1 if k < 700 or 1200 <= k < 1500 else -1) * 3.0 * states_per_rad * 1e-3
+            for m in range(4):
+                target, last = int(round(position[m])), paths[m][-1]
+                way = 1 if target > last else -1
+                paths[m] += list(range(last + way, target + way, way))
+                avr.set_position(m, target)
+            avr.run(16_000)
+        avr.write(protocol.encode(protocol.REQUEST, 1))
+        avr.run(16_000)
+        (frame,) = reader.feed(avr.read())
+        state = protocol.parse_state(frame.payload)
+        assert [avr.position(m) for m in range(4)] == [p[-1] for p in paths]
+        assert list(state.counts) == [decoded(p, quad) for p in paths], state.counts
+        assert np.all(np.abs(np.array(state.counts) - position * quad / 4) <= 1)
         assert not state.status & protocol.FAULT
     finally:
         avr.close()
