@@ -8,6 +8,12 @@ Per joint: ``counts = zero + direction * counts_per_rad * q`` with ``q`` [rad] i
     zero = 120            # [counts] the reading at the model's q = 0
     direction = -1        # +1 or -1
     counts_per_rad = 2758.8
+    switch = -2.30        # [rad] optional: the joint's angle where its limit switch closes
+
+After the bridge firmware's HOME (``armlaws run --device serial:PORT --home``) each count is 0 at
+its switch, so a joint with a ``switch`` angle counts ``zero = -rint(direction * counts_per_rad *
+switch)`` at q = 0 (``Calibration.homed``), whatever its ``zero`` says; a joint without one keeps
+its ``zero``, then the count at q = 0 measured from its switch.
 
 A joint without a table keeps zero 0, direction +1 and the counts per radian of the robot's
 parameter file (``Calibration.of_robot``: the ``[encoders]`` table, for the ED7220C estimates
@@ -18,13 +24,14 @@ bare ``Calibration(joint_names)``, gets ``DEFAULT_COUNTS_PER_RAD`` on every join
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from armlaws.core.errors import ConfigError, JointNotFound
-from armlaws.core.fields import Integer, Number, Settings, build, check_keys, setting
+from armlaws.core.fields import Integer, Number, Optional, Settings, build, check_keys, setting
 from armlaws.core.io.toml_file import read_toml
 from armlaws.hw.protocol import COUNT_RANGE
 from armlaws.sim.sensing.counts import robot_counts
@@ -44,6 +51,9 @@ class JointCalibration(Settings):
     direction: int = setting(1, unit="1", check=Integer(lo=-1, hi=1), help="+1: counts grow with q; -1: they fall")
     counts_per_rad: float = setting(DEFAULT_COUNTS_PER_RAD, unit="counts/rad",
                                     check=Number(lo=1e-3, hi=1e9), help="encoder resolution at the joint")
+    switch: float | None = setting(None, unit="rad", check=Optional(Number(lo=-1e3, hi=1e3)),
+                                   help="the joint's angle where its limit switch closes: homing zeroes "
+                                        "the count there (default: none given)")
 
     def validate(self):
         if self.direction == 0:
@@ -122,10 +132,25 @@ class Calibration:
             if name not in joint_names:
                 raise ConfigError(f"{path}: {JointNotFound(name, joint_names)}")
             if not isinstance(table, dict):
-                raise ConfigError(f"{path}: joints.{name} must be a table (zero, direction, counts_per_rad)")
+                raise ConfigError(f"{path}: joints.{name} must be a table (zero, direction, counts_per_rad, switch)")
             table = {"counts_per_rad": defaults[name], **table}
             joints[name] = build(JointCalibration, table, f"joints.{name}", str(path))
         return cls(joint_names, joints, counts_per_rad)
+
+    def homed(self) -> Calibration:
+        """The mapping after the firmware's HOME zeroed every count at its switch: each joint with a
+        ``switch`` angle [rad] gets ``zero = -rint(direction * counts_per_rad * switch)`` (its count
+        is 0 at the switch), the others keep their ``zero`` (module docstring)."""
+        rows = {}
+        for name, row in zip(self.joint_names, self.joints, strict=True):
+            if row.switch is not None:
+                zero = -int(np.rint(row.direction * row.counts_per_rad * row.switch))
+                if not -(2**31) <= zero < 2**31:
+                    raise ConfigError(f"calibration of {name}: switch={row.switch:g} rad at {row.counts_per_rad:g} "
+                                      f"counts/rad puts its zero at {zero} counts, outside the int32 a STATE carries")
+                row = dataclasses.replace(row, zero=zero)
+            rows[name] = row
+        return Calibration(self.joint_names, rows, [self.default_counts[j] for j in self.joint_names])
 
     def to_q(self, counts) -> np.ndarray:
         """Counts -> joint angles [rad], shape (nv,) or (n, nv) (``EncoderModel.to_q``)."""
@@ -140,5 +165,6 @@ class Calibration:
         return self.encoder.resolution()
 
     def describe(self) -> dict:
-        return {j: {"zero": r.zero, "direction": r.direction, "counts_per_rad": r.counts_per_rad}
+        return {j: {"zero": r.zero, "direction": r.direction, "counts_per_rad": r.counts_per_rad,
+                    **({} if r.switch is None else {"switch": r.switch})}
                 for j, r in zip(self.joint_names, self.joints, strict=True)}

@@ -67,8 +67,9 @@ def add_arguments(p) -> None:
                         "(torque, voltage, position; default torque)")
     p.add_argument("--home", action="store_true",
                    help="serial:PORT on the bridge firmware (protocol version 2): home every joint to its limit "
-                        "switch first; each count is then 0 at its switch, so the calibration's zero is the "
-                        "count at q = 0 from there (docs/firmware.md)")
+                        "switch first; each count is then 0 at its switch, at the calibration file's switch "
+                        "angle where it gives one (else its zero is the count at q = 0 from there; "
+                        "docs/firmware.md)")
     p.add_argument("--dry-run", action="store_true",
                    help="connect, read for 1 s, report the state and the rate achieved; command nothing")
     simulate_command.add_arguments(p)
@@ -154,6 +155,8 @@ def run(args) -> int:
         robot = scale_effort(robot, exp.effort_scale)
     check_per_joint(exp, robot)
     calibration = Calibration.of_robot(robot, args.calibration)
+    if args.home:  # HOME zeroes each count at its switch: the file's switch angles give the zeros
+        calibration = calibration.homed()
     name, port = args.device
     kind_of_device = devices.device_kind(name)
     period = exp.loop.control_period

@@ -9,6 +9,7 @@ import pytest
 
 from armlaws.emu.firmware import PWM_STEPS, Avr
 from armlaws.hw import protocol
+from armlaws.hw.calibration import Calibration
 
 PERIOD = 0.005
 
@@ -196,10 +197,8 @@ def test_a_count_jump_no_motor_can_make_is_a_fault(firmware_twin):
     assert not np.any(fw.avr.duty())
 
 
-def test_homing_zeroes_each_count_at_its_switch(firmware_twin):
-    fw, host = firmware_twin()
-    fw.switches = fw.q - 0.05  # each switch 0.05 rad below the start, the way homing drives
-    switch_counts = fw.calibration.to_counts(fw.switches)
+def home_every_joint(host):
+    """ENABLE at version 2, HOME every joint, poll until it ends: the last STATE."""
     state = host.send(protocol.ENABLE, protocol.enable_payload(PERIOD, protocol.PROTOCOL_VERSION), 0.01)
     assert state.version == 2 and state.homed == 0
     t = 0.02
@@ -209,6 +208,14 @@ def test_homing_zeroes_each_count_at_its_switch(firmware_twin):
         t += PERIOD
         state = host.send(protocol.REQUEST, at=t)
     assert not state.status & (protocol.HOMING | protocol.FAULT | protocol.WATCHDOG), state
+    return state
+
+
+def test_homing_zeroes_each_count_at_its_switch(firmware_twin):
+    fw, host = firmware_twin()
+    fw.switches = fw.q - 0.05  # each switch 0.05 rad below the start, the way homing drives
+    switch_counts = fw.calibration.to_counts(fw.switches)
+    state = home_every_joint(host)
     assert state.status & protocol.ENABLED and state.homed == 0b1111
     assert state.switches == 0b1111 and state.status & protocol.AT_LIMIT
     # the count is zero where the switch closed: the encoder's reading there, less one count or two
@@ -217,6 +224,26 @@ def test_homing_zeroes_each_count_at_its_switch(firmware_twin):
     assert np.all(np.abs(np.array(state.counts) - (raw - switch_counts)) <= 1), (state.counts, raw - switch_counts)
     assert np.all(np.abs(state.counts) <= 20), state.counts
     assert not np.any(fw.avr.duty())
+
+
+def test_after_homing_the_calibration_files_switch_angles_give_the_joints_angles(firmware_twin, tmp_path):
+    """The calibration file gives each joint's switch angle (``switch`` [rad]); after HOME each
+    count is 0 at its switch, and ``Calibration.homed`` (what ``armlaws run --home`` reads counts
+    with) maps the counts to the joints' true angles, to the count and a half of homing's coasting
+    and rounding; the file's own zero (0) would be off by the switch angle."""
+    fw, host = firmware_twin()
+    fw.switches = fw.q - np.array([0.05, 0.08, 0.06, 0.1])  # where the harness closes each switch
+    counts = fw.calibration.encoder.counts_per_rad
+    path = tmp_path / "calibration.toml"
+    path.write_text("".join(f"[joints.{name}]\nswitch = {float(x)!r}\n"
+                            for name, x in zip(fw.calibration.joint_names, fw.switches, strict=True)))
+    calibration = Calibration.from_file(path, fw.calibration.joint_names, counts)
+    assert calibration.joints[1].switch == float(fw.switches[1]) and calibration.joints[1].zero == 0
+    state = home_every_joint(host)
+    assert state.homed == 0b1111
+    q = calibration.homed().to_q(state.counts)
+    assert np.all(np.abs(q - fw.q) <= 1.5 / counts), (q - fw.q) * counts
+    assert np.all(np.abs(calibration.to_q(state.counts) - fw.q) > 0.04)
 
 
 def test_a_version_one_host_gets_version_one_states_and_home_needs_enable(firmware_twin):
