@@ -9,12 +9,27 @@ command's signals) share one, so no two of them compete for the cores' real-time
 from __future__ import annotations
 
 import inspect
+import os
+import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-from armlaws.sim.model.robot import Robot
+# One BLAS thread per test process, and for the commands the tests start: the suite runs a worker
+# per core, and OpenBLAS's own threads on these tests' small matrices only contend with the other
+# worker's (an SVD of 1600 x 40 took 55 ms on two threads beside a busy worker, 2.3 ms on one).
+# Set before numpy loads OpenBLAS; a value the caller set is kept.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+BLAS_LOADED_EARLY = "numpy" in sys.modules  # a plug-in imported it first: then the limit is threadpoolctl's
+
+import numpy as np  # noqa: E402
+
+from armlaws.sim.model.robot import Robot  # noqa: E402
+
+if BLAS_LOADED_EARLY and os.environ["OPENBLAS_NUM_THREADS"] == "1":
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1, user_api="blas")
 
 # the test files whose runs keep time against a device or a child process in wall-clock time
 WALL_CLOCK = {"test_device_runtime.py", "test_device_cli.py", "test_device_mk4.py", "test_hostile_signals.py",
