@@ -172,3 +172,20 @@ def test_every_help_prints(argv, capsys):
     out = capsys.readouterr()
     assert stop.value.code == 0, out.err
     assert out.out.startswith("usage: armlaws " + argv[0]) and "--help" in out.out
+
+
+@pytest.mark.parametrize("given, threads", [(None, 1), ("2", 2)])
+def test_a_command_runs_blas_on_one_thread_unless_the_user_set_a_count(given, threads):
+    """armlaws.lab.cli sets OPENBLAS_NUM_THREADS=1 before numpy loads (its matrices are small, where
+    BLAS threads cost more than they save); a count the user set stands."""
+    import os
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS",
+                                                             "MKL_NUM_THREADS", "BLIS_NUM_THREADS")}
+    if given is not None:
+        env["OPENBLAS_NUM_THREADS"] = given
+    code = ("import armlaws.lab.cli, numpy\nfrom threadpoolctl import threadpool_info\n"
+            "print([i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas'])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True).stdout
+    assert out.strip() == f"[{threads}]"
