@@ -24,12 +24,18 @@ class ArmContact:
     ----------
     step : armlaws.sim.contact.step.ContactStep
         On a scene with the arm (and possibly objects).
+    gripper : armlaws.sim.contact.gripper.Gripper, optional
+        The arm's jaws (a scene on ``gripper.mechanism``'s arm): their state is kept here like the
+        objects', their force comes from the gripper's law at every step; None: the arm's
+        gripper is rigid.
     """
 
-    def __init__(self, step: ContactStep):
+    def __init__(self, step: ContactStep, gripper=None):
         self.contact = step
         self.scene = step.scene
-        self.na = self.scene.nq_arm
+        self.gripper = gripper
+        # the loop's arm: the scene's arm less its jaws (which follow the arm's joints in q and v)
+        self.na = self.scene.nq_arm - (0 if gripper is None else len(gripper.q_index))
         self.reset()
 
     @property
@@ -42,6 +48,11 @@ class ArmContact:
         self.q = self.scene.q0()
         self.v = np.zeros(self.scene.nv)
         self.tau = np.zeros(self.scene.nv)
+        self.time = 0.0  # [s] since reset, for the gripper's schedule
+        self.openings = []  # per sample: [m] the opening between the jaws' inner faces (gripper only)
+        self.grip_forces = []  # per sample: (2,) [N] each jaw's motor force (gripper only)
+        if self.gripper is not None:
+            self.q[self.gripper.q_index] = self.gripper.reference(0.0)
         self.poses = []  # per sample: (n_objects, 7) position [m], quaternion (x, y, z, w)
         self.arm_force = []  # per sample: [N] the table's force on the arm, world frame (3,)
         self.object_forces = []  # per sample: (n_objects, 3) [N] the contact force on each object (all sources)
@@ -52,7 +63,10 @@ class ArmContact:
         """``(q_arm', v_arm')`` after one contact step of ``dt`` [s]; q_arm, v_arm, tau_arm (nv_arm,)."""
         na = self.na
         self.q[:na], self.v[:na], self.tau[:na] = q_arm, v_arm, tau_arm
+        if self.gripper is not None:
+            self.tau[self.gripper.v_index] = self.gripper.force(self.time, self.q, self.v)
         self.q, self.v = self.contact.step(self.q, self.v, self.tau, dt)
+        self.time += dt
         arm = self._arm_total()
         self.peak = max(self.peak, float(np.linalg.norm(arm)))
         return self.q[:na].copy(), self.v[:na].copy()
@@ -72,6 +86,9 @@ class ArmContact:
                           .reshape(-1, 7))
         self.arm_force.append(self._arm_total())
         self.object_forces.append(np.array([c.total(o.name) for o in self.scene.objects]).reshape(-1, 3))
+        if self.gripper is not None:
+            self.openings.append(float(self.q[self.gripper.q_index].sum()))
+            self.grip_forces.append(self.tau[self.gripper.v_index].copy())
 
     def summary(self) -> dict:
         """JSON-ready: the peak force on the arm [N], and every object's start and last pose."""
