@@ -52,6 +52,7 @@ from armlaws.lab.sensing import SensingSettings
 from armlaws.sim import plant_choice
 from armlaws.sim.actuators.actuator import Actuator
 from armlaws.sim.actuators.build import actuator
+from armlaws.sim.contact import pick_place
 from armlaws.sim.kinematics import tool as tool_tracking
 from armlaws.sim.loop import LoopSettings, Run, simulate
 from armlaws.sim.metrics import step_metrics
@@ -63,6 +64,7 @@ from armlaws.sim.perturbations.saturation import Saturation
 from armlaws.sim.plant import Plant
 from armlaws.sim.plant_choice import PlantChoice
 from armlaws.sim.references.joint import Step
+from armlaws.sim.references.pick_place import PickPlace
 from armlaws.sim.references.registry import REFERENCES, ReferenceSpec, task_references
 from armlaws.sim.references.registry import make as make_reference
 from armlaws.sim.trajectory import Trajectory
@@ -361,6 +363,8 @@ def prepare(exp: Experiment, plant=None, cache: dict | None = None) -> Prepared:
                                    actuator=sensing.plant_input(exp, robot, motors, q0), collisions=shared)
         if exp.plant.collisions != "off" and shared is None:
             collisions[ckey] = plant.monitors[0].collisions
+        if isinstance(reference, PickPlace):  # the task's block on the table, the gripper's jaws attached
+            pick_place.equip(plant, robot, reference)
     if plant.stops is not None:
         plant.stops.check_start(q0)
     notes, beyond = plausibility.before_run(exp, robot, reference, q0, enforced=plant.stops is not None)
@@ -427,6 +431,8 @@ def result_of(prepared: Prepared, trajectory: Trajectory, wall: float, error) ->
         exp, trajectory, metrics["joints"], prepared.beyond_limits, isinstance(reference, Step) and error is None)
     tool_path = tool_tracking.track(robot, trajectory, reference)
     metrics["tool"] = tool_tracking.metrics(tool_path)
+    if isinstance(reference, PickPlace) and len(trajectory):
+        metrics["pick_place"] = pick_place.metrics(robot, reference, plant.contact, trajectory)
     metrics["feedforward"], metrics["preview"] = exp.feedforward, exp.preview
     for name, column in trajectory.events.items():
         metrics[f"{name}s"] = int(np.sum(column))

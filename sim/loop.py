@@ -287,7 +287,8 @@ def simulate_columns(plants, controllers, q_ref, duration: float, settings: Loop
         m = int(lengths[c])
         column = (np.ascontiguousarray(log[:m, c]) for log in (log_q, log_v, log_tau, log_u))
         traj = Trajectory(list(plant.robot.joint_names), t_log[:m], q_ref[:m, :, c].copy(), *column,
-                          events=_event_columns(controllers[c], m))
+                          events=_event_columns(controllers[c], m),
+                          contact={} if plant.contact_steps is None else plant.contact_steps[c].columns(m))
         trajectories.append(traj)
         if errors[c] is not None:
             errors[c].trajectory = traj

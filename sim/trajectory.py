@@ -17,6 +17,7 @@ from armlaws.core.io.csv_table import write_csv
 
 QUANTITIES = ("q_ref", "q", "v", "tau", "u_c")
 UNITS = {"t": "s", "q_ref": "rad", "q": "rad", "v": "rad/s", "tau": "N m", "u_c": "rad"}
+CONTACT_PREFIX = "contact_"  # the contact columns' names start so (their unit ends them)
 
 
 @dataclass
@@ -35,6 +36,10 @@ class Trajectory:
         each sample, shape (n_steps, nv).
     events : dict of str to numpy.ndarray
         Extra per-sample columns (e.g. ``qp_failure``), shape (n_steps,).
+    contact : dict of str to numpy.ndarray
+        Under ``--collisions resolve``: the objects' poses, the contact forces and the gripper's
+        jaws per sample, each column named ``contact_<what>_<unit>``
+        (``armlaws.sim.contact.arm_contact.ArmContact.columns``), shape (n_steps,).
     """
 
     joint_names: list
@@ -45,6 +50,7 @@ class Trajectory:
     tau: np.ndarray
     u_c: np.ndarray
     events: dict = field(default_factory=dict)
+    contact: dict = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.t)
@@ -54,25 +60,27 @@ class Trajectory:
         return Trajectory(
             list(self.joint_names), self.t[:n], *(getattr(self, k)[:n] for k in QUANTITIES),
             events={k: c[:n] for k, c in self.events.items()},
+            contact={k: c[:n] for k, c in self.contact.items()},
         )
 
     def columns(self) -> list:
-        """CSV header: t, then per joint q_ref_<j>, q_<j>, v_<j>, tau_<j>, u_c_<j>, then events."""
+        """CSV header: t, then per joint q_ref_<j>, q_<j>, v_<j>, tau_<j>, u_c_<j>, then events,
+        then the contact columns."""
         cols = ["t"]
         for j in self.joint_names:
             cols += [f"{k}_{j}" for k in QUANTITIES]
-        return cols + list(self.events)
+        return cols + list(self.events) + list(self.contact)
 
     def to_csv(self, path) -> Path:
         """Write the log as CSV (see ``columns``); returns the path."""
         path = Path(path)
         n, nv = len(self.t), len(self.joint_names)
-        table = np.empty((n, 1 + len(QUANTITIES) * nv + len(self.events)))
+        table = np.empty((n, 1 + len(QUANTITIES) * nv + len(self.events) + len(self.contact)))
         table[:, 0] = self.t
         for i in range(nv):
             for k, name in enumerate(QUANTITIES):
                 table[:, 1 + len(QUANTITIES) * i + k] = getattr(self, name)[:, i]
-        for k, col in enumerate(self.events.values()):
+        for k, col in enumerate([*self.events.values(), *self.contact.values()]):
             table[:, 1 + len(QUANTITIES) * nv + k] = col
         return write_csv(path, self.columns(), table.tolist())
 
@@ -86,5 +94,6 @@ class Trajectory:
         col = {h: i for i, h in enumerate(header)}
         arrays = {k: data[:, [col[f"{k}_{j}"] for j in joints]] for k in QUANTITIES}
         known = {"t"} | {f"{k}_{j}" for k in QUANTITIES for j in joints}
-        events = {h: data[:, i] for h, i in col.items() if h not in known}
-        return cls(joints, data[:, 0], **arrays, events=events)
+        events = {h: data[:, i] for h, i in col.items() if h not in known and not h.startswith(CONTACT_PREFIX)}
+        contact = {h: data[:, i] for h, i in col.items() if h.startswith(CONTACT_PREFIX)}
+        return cls(joints, data[:, 0], **arrays, events=events, contact=contact)

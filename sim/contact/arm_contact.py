@@ -57,6 +57,7 @@ class ArmContact:
         self.arm_force = []  # per sample: [N] the table's force on the arm, world frame (3,)
         self.object_forces = []  # per sample: (n_objects, 3) [N] the contact force on each object (all sources)
         self.peak = 0.0  # [N] the largest force of one step on the arm
+        self.peak_object_force = 0.0  # [N] the largest force on an object from one body, over the samples
         self.sample()
 
     def step(self, q_arm, v_arm, tau_arm, dt: float):
@@ -86,9 +87,38 @@ class ArmContact:
                           .reshape(-1, 7))
         self.arm_force.append(self._arm_total())
         self.object_forces.append(np.array([c.total(o.name) for o in self.scene.objects]).reshape(-1, 3))
+        if self.scene.objects and c.bodies:
+            objects = {o.name for o in self.scene.objects}
+            pairs = {(b, src) for b, src in zip(c.bodies, c.sources, strict=True) if b in objects}
+            for b, src in pairs:
+                on = np.array([x == b and y == src for x, y in zip(c.bodies, c.sources, strict=True)])
+                self.peak_object_force = max(self.peak_object_force, float(np.linalg.norm(c.forces[on].sum(axis=0))))
         if self.gripper is not None:
             self.openings.append(float(self.q[self.gripper.q_index].sum()))
             self.grip_forces.append(self.tau[self.gripper.v_index].copy())
+
+    def columns(self, n: int) -> dict:
+        """The first ``n`` samples' records as the log's per-sample columns (``Trajectory.contact``),
+        each named ``contact_<what>_<unit>``: every object's position [m], quaternion [1] and the
+        contact force on it (all sources) [N], world frame; the table's force on the arm [N]; the
+        gripper's opening [m] and each jaw's motor force [N] (with jaws). Shape (n,) each."""
+        out = {}
+        poses, forces = np.array(self.poses[:n]), np.array(self.object_forces[:n])
+        for i, o in enumerate(self.scene.objects):
+            for k, axis in enumerate(("x", "y", "z")):
+                out[f"contact_{o.name}_{axis}_m"] = poses[:, i, k]
+            for k, part in enumerate(("qx", "qy", "qz", "qw")):
+                out[f"contact_{o.name}_{part}_1"] = poses[:, i, 3 + k]
+            for k, axis in enumerate(("x", "y", "z")):
+                out[f"contact_{o.name}_f{axis}_n"] = forces[:, i, k]
+        arm = np.array(self.arm_force[:n]).reshape(-1, 3)
+        for k, axis in enumerate(("x", "y", "z")):
+            out[f"contact_arm_table_f{axis}_n"] = arm[:, k]
+        if self.gripper is not None:
+            out["contact_gripper_opening_m"] = np.array(self.openings[:n])
+            grip = np.array(self.grip_forces[:n]).reshape(-1, 2)
+            out["contact_jaw_left_force_n"], out["contact_jaw_right_force_n"] = grip[:, 0], grip[:, 1]
+        return out
 
     def summary(self) -> dict:
         """JSON-ready: the peak force on the arm [N], and every object's start and last pose."""

@@ -80,6 +80,7 @@ class JawLaw:
     def force(self, q_ref, q, v) -> np.ndarray:
         """[N] on each jaw along its axis, shape (2,); q_ref, q [m] and v [m/s] shape (2,)."""
         s = self.settings
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
         wanted = s.stiffness * (np.asarray(q_ref, dtype=float) - q) - s.damping * v
         back_emf = self.stall * v / self.speed  # the motor's force lost to its speed
         return np.clip(wanted, -self.stall - back_emf, self.stall - back_emf)
@@ -97,7 +98,7 @@ class Opening:
     def from_mm(cls, schedule) -> Opening:
         """From ``[(t [s], opening [mm]), ...]``, the user's side; times increasing, the first 0."""
         pairs = [(float(t), float(mm)) for t, mm in schedule]
-        if not pairs or pairs[0][0] != 0.0 or any(b[0] <= a[0] for a, b in zip(pairs, pairs[1:])):
+        if not pairs or pairs[0][0] != 0.0 or any(b[0] <= a[0] for a, b in zip(pairs, pairs[1:], strict=False)):
             raise ConfigError(f"gripper schedule {schedule!r}: expected (t [s], opening [mm]) pairs, times "
                               "increasing from 0")
         return cls(tuple(t for t, _ in pairs), tuple(mm * 1e-3 for _, mm in pairs))
@@ -175,12 +176,14 @@ class Gripper:
         return self.law.force(self.reference(t), q[self.q_index], v[self.v_index])
 
 
-def attach(plant, opening: Opening, settings: JawLawSettings | None = None, q_start=None) -> ArmContact:
+def attach(plant, opening: Opening, settings: JawLawSettings | None = None, q_start=None,
+           objects=(), contact_settings=None) -> ArmContact:
     """Give ``plant`` (built with ``collisions="resolve"``) the gripper's jaws: its contact step
     becomes one on the same table, objects and contact settings with the arm's jaws free
     (``mechanism``), driven by ``JawLaw`` to ``opening``; the loop still steps the arm's joints
     only. ``q_start`` [rad] the arm's start (default its ``Robot.start``): the collision monitor's
-    reference, where touching pairs are not checked. Returns the new ``ArmContact`` (also
+    reference, where touching pairs are not checked; ``objects`` more objects for the scene;
+    ``contact_settings`` (``ContactSettings``) the step's, default the plant's. Returns the new ``ArmContact`` (also
     ``plant.contact``, and the collision monitor's)."""
     old = plant.contact
     if old is None:
@@ -188,9 +191,9 @@ def attach(plant, opening: Opening, settings: JawLawSettings | None = None, q_st
     arm = mechanism(plant.robot)
     q_arm = plant.robot.start[0] if q_start is None else np.asarray(q_start, dtype=float)
     q_ref = np.concatenate([q_arm, np.full(len(JAWS), 0.5 * opening.at(0.0))])
-    scene = Scene(old.scene.objects, old.scene.table, robot=arm,
+    scene = Scene((*old.scene.objects, *objects), old.scene.table, robot=arm,
                   collisions=CollisionModel(arm, q_ref, old.scene.table.height))
-    step = ContactStep(scene, old.contact.settings)
+    step = ContactStep(scene, old.contact.settings if contact_settings is None else contact_settings)
     contact = ArmContact(step, Gripper(scene.model, opening, settings))
     plant.contact = contact
     for monitor in plant.monitors:
