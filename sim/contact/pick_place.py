@@ -30,13 +30,14 @@ from armlaws.sim.contact.step import ContactSettings
 from armlaws.sim.plant_choice import build, plant_settings
 from armlaws.sim.references.pick_place import BLOCK, block
 
-# The grasp's contact step: ADMM at Pinocchio's default tolerance (1e-6 on feasibility and
-# complementarity) rather than the room's 1e-10. Two 4-point jaw patches on a held block are
-# redundant frictional contacts on which ADMM does not reach 1e-10 within its 1000 iterations on
-# most steps; the last iterate it then returns lets the block slide in the jaws (8.5 mm in one
-# seeded run, 12 of 20 over 1 mm: docs/guide/contact.md), while at 1e-6 it converges and the block
-# holds (1.3e-5 m on that run). 1e-6 N s is 0.2 % of the block's weight impulse over 1 ms.
-GRASP_CONTACT = ContactSettings(solver=SolverSettings(tolerance=1e-6))
+# The grasp's contact step: Pinocchio's PGS at the room's tolerance (1e-10), not its default
+# ADMM. Two 4-point jaw patches on a held block are redundant frictional contacts on which ADMM
+# does not reach 1e-10 within its 1000 iterations on most steps, and the last iterate it then
+# returns lets the block slide in the jaws (8.5 mm in one seeded run, over 1 mm in 12 of 20:
+# docs/guide/contact.md); at 1e-6 it converges and holds the block, but a block resting on the
+# table then chatters by micrometres (its sampled force off m g by up to 90 %). PGS converges on
+# the held block (tens of iterations) and keeps the resting one at m g within 1e-9.
+GRASP_CONTACT = ContactSettings(solver=SolverSettings(solver="pgs"))
 PLACE_TOLERANCE = 0.005  # [m] a placement within 5 mm of the goal is a success (the task's target)
 SLIP_TOLERANCE = 0.001  # [m] "no slip": the block moves less than 1 mm in the gripper during the carry
 

@@ -125,3 +125,24 @@ def test_pick_and_place_of_a_50_g_block_under_fl_mpc_in_19_of_20_start_poses(ed7
         assert np.all(np.abs(forces[:, 0] - forces[:, 1]) < 0.05)
         assert np.all((forces < -9.0) & (forces > -12.0))
         assert np.all(openings > 0.0299)
+
+
+def test_the_block_and_the_jaws_are_columns_of_the_log_with_units(ed7220c, tmp_path):
+    ref = PickPlace(ed7220c)
+    plant = pick_place.plant(ed7220c, ref)
+    run = simulate(plant, FeedbackLinearization(ed7220c, laws.make("mpc")), ref, 0.3, LoopSettings(),
+                   q0=ref.q_start)
+    traj, contact = run.trajectory, plant.contact
+    names = [f"contact_block_{k}" for k in ("x_m", "y_m", "z_m", "qx_1", "qy_1", "qz_1", "qw_1", "fx_n", "fy_n",
+                                            "fz_n")]
+    assert list(traj.contact) == [*names, "contact_arm_table_fx_n", "contact_arm_table_fy_n",
+                                  "contact_arm_table_fz_n", "contact_gripper_opening_m", "contact_jaw_left_force_n",
+                                  "contact_jaw_right_force_n"]
+    np.testing.assert_array_equal(traj.contact["contact_block_y_m"], np.array(contact.poses)[:, 0, 1])
+    # the block rests on the table before the grasp: its weight, m g, from the table; the jaws open 50 mm
+    np.testing.assert_allclose(traj.contact["contact_block_fz_n"][1:], 0.05 * 9.81, rtol=1e-3)
+    np.testing.assert_allclose(traj.contact["contact_gripper_opening_m"], 0.05, atol=1e-9)
+    back = type(traj).from_csv(traj.to_csv(tmp_path / "trajectory.csv"))
+    assert list(back.contact) == list(traj.contact) and not back.events
+    for name, column in traj.contact.items():
+        np.testing.assert_allclose(back.contact[name], column, rtol=1e-15, atol=0.0)
