@@ -12,6 +12,7 @@ least 19, no slip during the carry, the block centred between equal jaw forces.
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 
 import numpy as np
@@ -21,6 +22,7 @@ import pytest
 from armlaws import urdf
 from armlaws.core.errors import ConfigError
 from armlaws.ctrl import FeedbackLinearization, laws
+from armlaws.lab.cli import main
 from armlaws.sim.contact import gripper, pick_place
 from armlaws.sim.loop import LoopSettings, simulate
 from armlaws.sim.references.pick_place import PickPlace, PickPlaceSettings
@@ -146,3 +148,19 @@ def test_the_block_and_the_jaws_are_columns_of_the_log_with_units(ed7220c, tmp_p
     assert list(back.contact) == list(traj.contact) and not back.events
     for name, column in traj.contact.items():
         np.testing.assert_allclose(back.contact[name], column, rtol=1e-15, atol=0.0)
+
+
+def test_pick_place_from_the_command_line_and_without_resolve(tmp_path, capsys):
+    assert main(["simulate", "--reference", "pick-place", "--law", "mpc", "--duration", "0.3"]
+                + ["--out", str(tmp_path / "none")]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        "armlaws simulate: error: reference='pick-place' needs collisions='resolve' (the jaws hold the block by "
+        "their contact forces)"]
+    out = tmp_path / "run"
+    assert main(["simulate", "--reference", "pick-place", "--law", "mpc", "--collisions", "resolve",
+                 "--duration", "0.3", "--out", str(out)]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())["pick_place"]
+    assert set(metrics) >= {"success", "placement_error_m", "slip_m", "peak_contact_force_n", "time_s"}
+    assert metrics["block_start_m"] == pytest.approx([0.3, -0.1, 0.015], abs=1e-9)  # at rest before the grasp
+    header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert "contact_block_x_m" in header and "contact_gripper_opening_m" in header
