@@ -14,7 +14,10 @@ step (median of --repeats runs of --steps steps each):
 
 Goal (issue 33): contact-rich at most 3x contact-free. Prints both, the ratios and the goal.
 
-Run: python benchmarks/bench_contact.py [--steps N] [--repeats N] [--solver admm|pgs]
+With ``--pick-place``, also the wall time per physics step of a whole pick-and-place run (the
+law, eq. (10) and the contact step with the jaws and a held block: ``sim/contact/pick_place.py``).
+
+Run: python benchmarks/bench_contact.py [--steps N] [--repeats N] [--solver admm|pgs] [--pick-place]
 """
 
 from __future__ import annotations
@@ -28,13 +31,17 @@ import pinocchio as pin
 from argtypes import count
 
 from armlaws.ctrl import FeedbackLinearization
+from armlaws.ctrl.laws import make as make_law
 from armlaws.ctrl.pd import PD
+from armlaws.sim.contact import pick_place
 from armlaws.sim.contact.objects import Block
 from armlaws.sim.contact.scene import Scene, Table
 from armlaws.sim.contact.solver import SOLVERS, SolverSettings
 from armlaws.sim.contact.step import ContactSettings, ContactStep
+from armlaws.sim.loop import LoopSettings, simulate
 from armlaws.sim.model.collision import CollisionModel
 from armlaws.sim.model.robot import Robot
+from armlaws.sim.references.pick_place import PickPlace
 
 GOAL = 3.0  # [1] contact-rich over contact-free, at most
 DT = 1e-3  # [s]
@@ -86,12 +93,34 @@ def _time_loop_step(robot, steps, repeats):
     return statistics.median(walls)
 
 
+def _time_pick_place(robot):
+    """[s] of wall time per physics step of one pick-and-place run (the whole loop: the law, eq.
+    (10) and the contact step with the jaws and a held block, PGS), the run's step count and the
+    range of its contact counts."""
+    reference = PickPlace(robot)
+    plant = pick_place.plant(robot, reference, DT)
+    step, counts = plant.contact.contact, set()
+
+    def counted(q, v, tau, dt, step=step.step):
+        out = step(q, v, tau, dt)
+        counts.add(len(plant.contact.contact.contacts.bodies))
+        return out
+
+    step.step = counted  # the contact counts, for the table (a set insertion per step)
+    run = simulate(plant, FeedbackLinearization(robot, make_law("mpc")), reference, reference.phases["end"],
+                   LoopSettings(), q0=reference.q_start)
+    steps = round(reference.phases["end"] / DT)
+    return run.wall_time / steps, steps, f"{min(counts)} to {max(counts)}"
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     # at most 4000: the free-falling blocks of the contact-free scene must not reach its table (100 m)
     parser.add_argument("--steps", type=count(1, 4000), default=2000, help="steps per run (default 2000)")
     parser.add_argument("--repeats", type=count(1, 1000), default=5, help="runs, median taken (default 5)")
     parser.add_argument("--solver", choices=SOLVERS.names(), default="admm", help="constraint solver (default admm)")
+    parser.add_argument("--pick-place", action="store_true",
+                        help="also time a pick-and-place run (sim/contact/pick_place.py), per physics step")
     args = parser.parse_args(argv)
     robot = Robot.from_urdf()
     rich, n_rich = _time_contact(_scene(robot, 0.0), Q_PRESS, args.solver, args.steps, args.repeats, 3000)
@@ -102,6 +131,10 @@ def main(argv=None) -> None:
     print(f"| contact-rich (ContactStep) | {n_rich} | {rich * 1e6:.1f} |")
     print(f"| contact-free, the same ContactStep | {n_free} | {free * 1e6:.1f} |")
     print(f"| contact-free, the loop's ABA + Euler (arm only) | 0 | {loop * 1e6:.1f} |")
+    if args.pick_place:
+        per_step, steps, counts = _time_pick_place(robot)
+        print(f"| a pick-and-place run, the whole loop (FL + MPC, jaws and a block, PGS; {steps} steps) | "
+              f"{counts} | {per_step * 1e6:.1f} |")
     print(f"\nratio contact-rich / contact-free (same step): {rich / free:.2f} (goal <= {GOAL:g}: "
           f"{'met' if rich / free <= GOAL else 'missed'})")
     print(f"ratio contact-rich / the loop's contact-free step: {rich / loop:.1f} (goal <= {GOAL:g}: "
