@@ -109,14 +109,16 @@ class Opening:
 
 
 def mechanism(robot) -> Robot:
-    """The arm of ``robot`` (the bundled ED7220C's rigid model, locked as it is) with its jaws
-    free: its q is the arm's, then ``jaw_left`` and ``jaw_right`` [m]. ConfigError for another
-    robot or a changed model (a payload or scaled links: the mechanism's file does not have them)."""
+    """The arm of ``robot`` (the bundled ED7220C's rigid model, locked as it is, with its joints'
+    armature) with its jaws free: its q is the arm's, then ``jaw_left`` and ``jaw_right`` [m].
+    ConfigError for another robot or a changed model (a payload or scaled links: the mechanism's
+    file does not have them)."""
     rigid = shipped_urdf.file(RIGID_URDF)
     if not shipped_urdf.ships(robot.urdf_path) or robot.urdf_path.name != RIGID_URDF:
         raise ConfigError(f"the gripper's jaws are the bundled ED7220C's ({RIGID_URDF}); robot {robot.name!r} "
                           f"is {robot.urdf_path}")
     reference = Robot.from_urdf(rigid, locked=robot.locked, q_locked=_locked_at(robot))
+    reference.model.armature = robot.model.armature  # the joints' motors (--actuators) carry over
     if not same_dynamics(robot.model, reference.model):
         raise ConfigError("the gripper's jaws need the ED7220C's own model; this one was changed (a payload or "
                           "scaled links), which its mechanism's file does not have")
@@ -131,6 +133,7 @@ def mechanism(robot) -> Robot:
     model.name = full.name
     armature = float(read_toml(shipped_urdf.parameters("ed7220c"), "robot parameter file")["gripper"]["jaws"]
                      ["armature"])
+    model.armature[:robot.nv] = robot.model.armature  # [kg m^2] the joints' motors, if the plant has them
     for name in JAWS:
         model.armature[model.joints[model.getJointId(name)].idx_v] = armature  # [kg] the motor's rotor, geared
     return Robot(model, path, robot.locked, q_full, xml=xml, locked_ids=tuple(ids), srdf=robot.srdf,

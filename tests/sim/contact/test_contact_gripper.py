@@ -56,6 +56,18 @@ def test_the_mechanism_keeps_the_rigid_grippers_mass_and_centre_of_mass(ed7220c)
                                ed7220c.frame_placement(q), atol=1e-12)
 
 
+def test_the_mechanism_carries_the_joints_motors_and_refuses_a_changed_model(ed7220c):
+    geared = ed7220c.copy()
+    geared.model.armature = np.array([0.4, 0.4, 0.1, 0.01])  # [kg m^2] as --actuators puts them in the plant
+    arm = gripper.mechanism(geared)
+    np.testing.assert_array_equal(arm.model.armature[:4], geared.model.armature)
+    np.testing.assert_array_equal(arm.model.armature[4:], [1.44, 1.44])  # [kg] the jaws' geared rotor (toml)
+    heavy = ed7220c.copy()
+    heavy.model.inertias[4] = heavy.model.inertias[4] + pin.Inertia.FromSphere(0.5, 0.01)  # a payload
+    with pytest.raises(ConfigError, match="the gripper's jaws need the ED7220C's own model"):
+        gripper.mechanism(heavy)
+
+
 def test_pinocchio_refuses_the_mimic_joint_in_the_dynamics_the_contact_step_needs():
     model = pin.buildModelFromXML(urdf.file(gripper.MECHANISM_URDF).read_text(), mimic=True)
     data = model.createData()
