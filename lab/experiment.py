@@ -431,7 +431,7 @@ def result_of(prepared: Prepared, trajectory: Trajectory, wall: float, error) ->
         exp, trajectory, metrics["joints"], prepared.beyond_limits, isinstance(reference, Step) and error is None)
     tool_path = tool_tracking.track(robot, trajectory, reference)
     metrics["tool"] = tool_tracking.metrics(tool_path)
-    if isinstance(reference, PickPlace) and len(trajectory):
+    if isinstance(reference, PickPlace) and len(trajectory) and getattr(plant.contact, "gripper", None) is not None:
         metrics["pick_place"] = pick_place.metrics(robot, reference, plant.contact, trajectory)
     metrics["feedforward"], metrics["preview"] = exp.feedforward, exp.preview
     for name, column in trajectory.events.items():
