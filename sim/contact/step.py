@@ -96,12 +96,21 @@ class Contacts:
 TABLE = "table"  # the source of the table's contacts
 
 
+def _cross(a, b) -> np.ndarray:
+    """a x b of two 3-vectors, np.cross's products and differences without its axis handling (a
+    contact step makes several per patch point: 8 us against 45 us for the frame)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def _normal_frame(n) -> np.ndarray:
     """A rotation whose z axis is the unit vector n (its x, y any orthonormal completion)."""
-    e = np.eye(3)[int(np.argmin(np.abs(n)))]
-    t1 = np.cross(n, e)
-    t1 /= np.linalg.norm(t1)
-    return np.column_stack([t1, np.cross(n, t1), n])
+    e = np.zeros(3)
+    e[int(np.argmin(np.abs(n)))] = 1.0
+    t1 = _cross(n, e)
+    t1 /= np.sqrt(t1 @ t1)  # np.linalg.norm's own sum for a vector
+    frame = np.empty((3, 3))
+    frame[:, 0], frame[:, 1], frame[:, 2] = t1, _cross(n, t1), n
+    return frame
 
 
 def _no_contacts() -> Contacts:
