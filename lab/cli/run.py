@@ -106,34 +106,74 @@ def bridge_kinds(text: str) -> tuple:
     return tuple(dict.fromkeys(kinds))
 
 
-def device_sensor(exp, given: dict, calibration) -> tuple:
+def device_sensor(exp, calibration) -> tuple:
     """The device's sensor for the controller stack: its encoders' counts per radian (the
-    calibration's) and the estimator (the experiment's ``[sensing] estimator`` when ``given`` (its
-    options or file name one), else the backward difference). A device measures counts, not
-    velocities (no ``true``), and its delays are its own (no ``computation_delay``): ConfigError in
-    one line."""
-    name = exp.sensing.estimator if "estimator" in given else "backward-difference"
-    if name == "true":
-        raise ConfigError("--estimator true reads a measured velocity, and a device reports encoder counts only: "
-                          f"choose one of {', '.join(n for n in ESTIMATORS.names() if n != 'true')} "
-                          "(default on a device: backward-difference)")
-    if exp.sensing.computation_delay:
-        raise ConfigError(f"--computation-delay {exp.sensing.computation_delay:g} s simulates a delay; on a device "
-                          "the delay is the real one (drop the option)")
-    return 1.0 / np.asarray(calibration.resolution(), dtype=float), name
+    calibration's) and the experiment's estimator (``with_device_defaults``: the backward
+    difference unless the options or file name one)."""
+    return 1.0 / np.asarray(calibration.resolution(), dtype=float), exp.sensing.estimator
+
+
+DEVICE_ESTIMATOR = "backward-difference"  # a device reports counts: the velocity is estimated
+
+
+def with_device_defaults(given: dict) -> dict:
+    """The experiment's tables (``given``: what the options and file set) with a device's own
+    defaults where they set none: the estimator (a device reports counts, not velocities) and
+    eq. (10) at the samples (a device is commanded once per control period)."""
+    sensing, loop = dict(given.get("sensing", {})), dict(given.get("loop", {}))
+    sensing.setdefault("estimator", DEVICE_ESTIMATOR)
+    loop.setdefault("linearize_at", "control")
+    return {**given, "sensing": sensing, "loop": loop}
+
+
+def _nonzero(value) -> bool:
+    return bool(np.any(np.asarray(value, dtype=float) != 0.0))
 
 
 def refuse_what_a_device_cannot_do(given: dict) -> None:
     """The options ``run`` shares with ``simulate`` that a device cannot honour, refused in one
     line when given (option or file) rather than ignored: eq. (10) between the samples (a device is
-    commanded once per period), and the contact report (the twin's plant checks no collisions)."""
-    loop, plant = given.get("loop", {}), given.get("plant", {})
+    commanded once per period), the contact report (the twin's plant checks no collisions), a
+    measured velocity and its noise (a device reports encoder counts only), a simulated computation
+    delay (a device's delay is its own)."""
+    loop, plant, sensing = given.get("loop", {}), given.get("plant", {}), given.get("sensing", {})
     if loop.get("linearize_at") == "physics":
         raise ConfigError("--linearize-at physics evaluates eq. (10) between the samples; a device is commanded "
                           "once per control period, with eq. (10) at each sample (--linearize-at control)")
-    if plant.get("collisions", "off") != "off" or "table_height" in plant or "collision_stride" in plant:
-        raise ConfigError("--collisions, --table-height: the contact report is simulate's; a device's plant "
-                          "checks no contacts (drop them, or --collisions off)")
+    if plant.get("collisions", "off") != "off" or {"table_height", "collision_stride", "objects"} & set(plant):
+        raise ConfigError("--collisions, --table-height, --object: the contact report is simulate's, and so are the "
+                          "objects on the table; a device's plant checks no contacts (drop them, or --collisions off)")
+    velocity = [flag for flag, key, set_ in (("--v-noise", "v_noise", _nonzero), ("--v-resolution", "v_resolution",
+                                             _nonzero), ("--measure-velocity", "measure_velocity", bool))
+                if key in plant and set_(plant[key])]
+    if velocity:
+        raise ConfigError(f"{', '.join(velocity)}: a device reports encoder counts only, no velocity (its estimator "
+                          "makes one from the counts): drop them")
+    if sensing.get("estimator") == "true":
+        raise ConfigError("--estimator true reads a measured velocity, and a device reports encoder counts only: "
+                          f"choose one of {', '.join(n for n in ESTIMATORS.names() if n != 'true')} "
+                          f"(default on a device: {DEVICE_ESTIMATOR})")
+    if sensing.get("computation_delay"):
+        raise ConfigError(f"--computation-delay {sensing['computation_delay']:g} s simulates a delay; on a device "
+                          "the delay is the real one (drop the option)")
+
+
+def refuse_an_unlimited_plant(exp, given: dict) -> None:
+    """A plant without torque limits or joint stops (``--plant paper``, ``--no-saturate``,
+    ``--joint-limits off|warn``) refused in one line: a device's supervisor clips every command at
+    the arm's (scaled) effort limits and stops the run ``--limit-margin`` inside its joints'
+    limits, so the plant's own limits are what the run gets whatever it says."""
+    plant = given.get("plant", {})
+    if not {"preset", "saturation", "joint_limits"} & set(plant):
+        return
+    if exp.plant.saturation and exp.plant.joint_limits == "enforce":
+        return
+    typed = [f"--plant {plant['preset']}" if "preset" in plant else None,
+             ("--saturate" if plant["saturation"] else "--no-saturate") if "saturation" in plant else None,
+             f"--joint-limits {plant['joint_limits']}" if "joint_limits" in plant else None]
+    raise ConfigError(f"{', '.join(t for t in typed if t)}: a device's supervisor clips every command at the arm's "
+                      "effort limits (--effort-scale) and stops the run --limit-margin inside its joints' limits, "
+                      "so a device runs with torque limits and joint stops (saturation on, joint limits enforce)")
 
 
 def writes_out(args) -> bool:
@@ -142,9 +182,10 @@ def writes_out(args) -> bool:
 
 
 def run(args) -> int:
-    exp = simulate_command.experiment_of(args)
     given_all = simulate_command.given_data(args)  # what the options and --config set (read once)
     refuse_what_a_device_cannot_do(given_all)
+    exp = simulate_command.experiment_of(args, with_device_defaults(given_all))
+    refuse_an_unlimited_plant(exp, given_all)
     # the twin's physics step is the experiment's, as simulate's is
     twin_settings = dataclasses.replace(device_settings(args, TwinSettings, "twin"), physics_dt=exp.loop.physics_dt)
     sup_settings = device_settings(args, SupervisorSettings, "supervisor")
@@ -177,7 +218,7 @@ def run(args) -> int:
     probe.check_serves(kind, period)
     exp = dataclasses.replace(exp, sensing=dataclasses.replace(exp.sensing, interface=kind))
     request = dataclasses.replace(request, experiment=exp)
-    sensor = device_sensor(exp, given, calibration)
+    sensor = device_sensor(exp, calibration)
     reference = build_reference(exp, robot)
     motors = actuator(exp.actuators, robot, exp.loop.physics_dt)
     # the stack simulate steps: eq. (10) around the law, the estimator, the command kind

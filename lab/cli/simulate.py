@@ -162,9 +162,10 @@ def given_data(args) -> dict:
     return merge(read(args.config) if args.config else {}, options.typed(args, args.options))
 
 
-def experiment_of(args):
-    """The experiment the command line describes: ``--config`` with the typed options on top."""
-    data = given_data(args)
+def experiment_of(args, data=None):
+    """The experiment the command line describes: ``--config`` with the typed options on top (``data``:
+    those tables, when the caller read them already)."""
+    data = given_data(args) if data is None else data
     _check_law_options(args, data)
     return experiment_from_dict(data, source=args.config)
 

@@ -3,6 +3,8 @@ them, behind the wire protocol (``armlaws.emu.twin.Twin``)."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from armlaws.emu.process import DeviceProcess
@@ -31,9 +33,22 @@ def twin_for(exp, settings: TwinSettings | None = None, calibration=None, log=No
     calibration = calibration or Calibration.of_robot(robot)
     # the arm's own servo (a position device) reads the encoders the twin reports
     servo_counts = 1.0 / calibration.resolution()
-    plant = plant_choice.build(robot, exp.plant, settings.physics_dt, q0,
+    plant_settings = exp.plant
+    if not _counts_given(plant_settings) and _count_effects(plant_settings):
+        # a count's offset, noise or misses act on the twin's encoders: the calibration's counts
+        plant_settings = dataclasses.replace(plant_settings, counts_per_rad=[float(c) for c in servo_counts])
+    plant = plant_choice.build(robot, plant_settings, settings.physics_dt, q0,
                                actuator=sensing.plant_input(exp, robot, motors, q0, servo_counts))
     return Twin(plant, q0, calibration, settings, log, kind=exp.sensing.interface)
+
+
+def _counts_given(plant) -> bool:
+    return isinstance(plant.counts_per_rad, str) or bool(np.any(np.asarray(plant.counts_per_rad, float) > 0))
+
+
+def _count_effects(plant) -> bool:
+    return any(bool(np.any(np.asarray(getattr(plant, k), float) != 0))
+               for k in ("count_offset", "count_noise", "missed_counts"))
 
 
 def _probe(request):
