@@ -26,6 +26,11 @@ line time until the next (zero-order hold); with no valid COMMAND for
 ``protocol.WATCHDOG_PERIODS`` periods of the period ENABLE gave, the watchdog turns the outputs
 off, and says so in the twin's log.
 
+The plant keeps a run's time: an ENABLE is its time 0 (its hooks start afresh, their noise from
+the plant's seed), so what a plant option does at a time (a disturbance's start, a delay's
+history, a servo's readings) happens that long after the run's start, as in ``simulate``, however
+long the twin served before it; the device's clock (the STATE's time) runs on from the twin's start.
+
 The twin's log (``log``) is one line per event, flushed as written: start, port, ENABLE,
 DISABLE (with the run's delays from each sample to the COMMAND that followed it acting: what a
 simulation of the run must delay its commands by), watchdog, refused commands, and a summary of
@@ -125,6 +130,7 @@ class Twin(EmulatedPort):
         self.counters = dict(requests=0, commands=0, rejected_in=0, dropped_in=0, corrupted_in=0, sent=0,
                              dropped_out=0, corrupted_out=0, refused=0, watchdog=0)
         self.t = 0.0
+        self.plant_t0 = 0.0  # [s] the device time of the plant's time 0: the run's ENABLE (module docstring)
         plant.reset()
         # the plant's hooks that sample on a clock of their own (the position servo): a step ends at their instants
         self._samplers = [p for p in plant.perturbations if hasattr(p, "next_sample")]
@@ -148,16 +154,18 @@ class Twin(EmulatedPort):
             h = min(dt, t_end - self.t)
             for sampler in self._samplers:  # its reading lands at a step's start, on time as in simulate
                 due = sampler.next_sample()
+                if due is not None:
+                    due += self.plant_t0  # the plant's clock on the device's
                 if due is not None and self.t + 1e-9 < due < self.t + h:
                     h = due - self.t
             if held:
                 v[:] = 0.0
             else:
-                a = plant.acceleration(self.t, q, v, self.tau)
+                a = plant.acceleration(self.t - self.plant_t0, q, v, self.tau)
                 v += h * a  # semi-implicit Euler, elementwise
                 q += h * v
                 if plant.stops is not None:
-                    plant.stops.apply(self.t + h, q, v)
+                    plant.stops.apply(self.t + h - self.plant_t0, q, v)
             self.t += h
 
     def advance(self, t_end: float) -> None:
@@ -246,6 +254,10 @@ class Twin(EmulatedPort):
                 if not self.period > 0:
                     raise ValueError("ENABLE with a zero period")
                 self.advance(now)
+                # the run's time 0: its plant starts afresh (noise streams, delays, disturbances'
+                # times), as simulate's run does at t = 0, however long the twin served before
+                self.plant.reset()
+                self.plant_t0 = self.t
                 self.enabled, self.last_command = True, now
                 del self.delays[:]
                 self.status = (self.status | protocol.ENABLED) & ~(protocol.WATCHDOG | protocol.KIND_REFUSED)
@@ -284,7 +296,7 @@ class Twin(EmulatedPort):
         self.status &= ~protocol.BAD_FRAME  # reported once
         q = self.q
         if self.plant.perturbations:  # the plant's sensor effects (encoder noise, resolution), then counts
-            q, _ = self.plant.measure(self.counters["requests"], self.t, self.q.copy(), self.v.copy())
+            q, _ = self.plant.measure(self.counters["requests"], self.t - self.plant_t0, self.q.copy(), self.v.copy())
         counts = self.calibration.to_counts(q)
         low, high = protocol.COUNT_RANGE
         if np.any((counts < low) | (counts > high)):  # a counter that would wrap: a fault, outputs off
