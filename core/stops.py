@@ -37,8 +37,9 @@ class Stopped(BaseException):
 
 @contextlib.contextmanager
 def on_signals():
-    """Turn STOP_SIGNALS into ``Stopped`` in the main thread for the duration of the block; a
-    second signal during the cleanup is ignored (the cleanup must finish). Blocks nest (a
+    """Turn STOP_SIGNALS into ``Stopped`` (and Ctrl-C into ``KeyboardInterrupt``, as Python's own
+    handler does) in the main thread for the duration of the block; a second signal of any of them
+    during the cleanup is ignored (the cleanup must finish). Blocks nest (a
     command, and the device runtime inside it): after a stop the handlers stay ignoring until the
     outermost block ends, so no cleanup on the way out is interrupted. Outside the main thread
     (where Python handles no signals) the block runs as it is."""
@@ -46,14 +47,21 @@ def on_signals():
         yield
         return
     fired = []
+    # Ctrl-C too, where it raises KeyboardInterrupt (not where a child ignores it): after any of
+    # them the others are ignored as well, so a Ctrl-C cannot cut a SIGTERM's cleanup, nor a SIGTERM a Ctrl-C's
+    ctrl_c = signal.getsignal(signal.SIGINT)
+    handled = (*STOP_SIGNALS, signal.SIGINT) if ctrl_c is signal.default_int_handler or \
+        getattr(ctrl_c, "_armlaws_stop", False) else STOP_SIGNALS
 
     def stop(signum, frame):
-        for sig in STOP_SIGNALS:
+        for sig in handled:
             signal.signal(sig, signal.SIG_IGN)
         fired.append(signum)
+        if signum == signal.SIGINT:
+            raise KeyboardInterrupt
         raise Stopped(signum)
 
-    previous = {sig: signal.signal(sig, stop) for sig in STOP_SIGNALS}
+    previous = {sig: signal.signal(sig, stop) for sig in handled}
     outermost = not any(getattr(h, "_armlaws_stop", False) for h in previous.values())
     stop._armlaws_stop = True
     try:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armlaws.core import exits
+from armlaws.core import exits, stops
 from armlaws.core.errors import ConfigError
 from armlaws.core.io.atomic import make_folder
 from armlaws.ctrl.commands.registry import COMMAND_KINDS
@@ -249,7 +249,10 @@ def run(args) -> int:
         info = {"name": device.name, "command": kind, "estimator": stack.estimator.describe(),
                 "calibration": calibration.describe(), **record}
         res = device_result(exp, robot, stack, reference, result, info)
-        write_device_run(res, result, out, f"{exp.law} ({kind} commands), {exp.reference} on {device.name}")
+        # a run on a device cannot be made again as a simulation can: a stop signal or Ctrl-C while its
+        # files are written is acted on once they are complete (its status, its one line)
+        with stops.stage(f"writing the run's files into {out} (they are complete)"), stops.held():
+            write_device_run(res, result, out, f"{exp.law} ({kind} commands), {exp.reference} on {device.name}")
         t = result.timing
         late = t["lateness_us"]
         print(f"wrote {out}/trajectory.csv, metrics.json, timing.json, response.png: {t['periods']} periods at "

@@ -30,6 +30,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import signal
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -536,3 +538,42 @@ def test_every_check_is_run():
     own = {"duration", "control_period", "physics_dt", "files", "default", "seed", "noise", "count_offset",
            "estimator", "config", "overwrite", "views", "help"}
     assert {e.check for e in EXPECT.values() if isinstance(e, Acts)} <= set(GROUP_CHECKS) | own
+
+
+# ------------------------------------------------------------------------ a stop while the files are written
+
+@pytest.mark.parametrize("first, then", [
+    (None, signal.SIGTERM),  # a run that ended by itself, stopped while its files are written
+    (signal.SIGINT, signal.SIGTERM),  # Ctrl-C mid-run, then a SIGTERM in its cleanup
+    (signal.SIGTERM, signal.SIGINT),  # and the other way round
+    (signal.SIGHUP, signal.SIGHUP),
+])
+def test_a_stop_while_a_runs_files_are_written_leaves_them_complete(capsys, tmp_path, true_q, monkeypatch,
+                                                                    first, then):
+    """A run on a device cannot be made again: a signal while its files are written is acted on once
+    they are complete (its status, one line); a second signal after a stop is ignored."""
+    from armlaws.lab.device import logs
+
+    if first is not None:  # the first stop 20 periods into the run
+        read = Recording.read
+
+        def read_then_stop(self):
+            if len(self.record.q) == 21:
+                os.kill(os.getpid(), first)
+            return read(self)
+
+        monkeypatch.setattr(Recording, "read", read_then_stop)
+    write_run = logs.write_run
+
+    def write_then_signal(*args, **kwargs):
+        files = write_run(*args, **kwargs)
+        os.kill(os.getpid(), then)  # before timing.json
+        return files
+
+    monkeypatch.setattr(logs, "write_run", write_then_signal)
+    code, _, err, out = run_on_twin(capsys, tmp_path, [])
+    assert code == 128 + (first or then), err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert {"trajectory.csv", "metrics.json", "response.png", "timing.json"} <= {f.name for f in out.iterdir()}
+    timing = json.loads((out / "timing.json").read_text())
+    assert timing["periods"] == (20 if first is not None else 61)
