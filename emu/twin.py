@@ -149,7 +149,7 @@ class Twin(EmulatedPort):
     def _integrate(self, t_end: float) -> None:
         dt = self.settings.physics_dt
         plant, q, v = self.plant, self.q, self.v
-        held = not self.driving and self.settings.brake
+        held = (not self.driving and self.settings.brake) or bool(self.status & protocol.FAULT)
         while t_end - self.t > 1e-9:  # a step shorter than 1 ns is none (and could not advance t)
             h = min(dt, t_end - self.t)
             for sampler in self._samplers:  # its reading lands at a step's start, on time as in simulate
@@ -161,11 +161,15 @@ class Twin(EmulatedPort):
             if held:
                 v[:] = 0.0
             else:
+                q_was = q.copy()
                 a = plant.acceleration(self.t - self.plant_t0, q, v, self.tau)
                 v += h * a  # semi-implicit Euler, elementwise
                 q += h * v
                 if plant.stops is not None:
                     plant.stops.apply(self.t + h - self.plant_t0, q, v)
+                if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+                    self._diverged(q_was)
+                    held = True
             self.t += h
 
     def advance(self, t_end: float) -> None:
@@ -308,6 +312,18 @@ class Twin(EmulatedPort):
             status = self.status
             counts = np.clip(counts, low, high)
         return protocol.state_payload(int(now * 1e6), status, counts)
+
+    def _diverged(self, q_was) -> None:
+        """The plant's state went non-finite (a plant option beyond what it integrates: a disturbance of
+        1e308 N m): a FAULT, outputs off, the joints held where they last were, as a bridge whose
+        encoders or drives fail would report; the twin serves on."""
+        self.q[:], self.v[:] = q_was, 0.0
+        if not self.status & protocol.FAULT:
+            self.log(f"FAULT: the plant's state went non-finite at t={self.t - self.plant_t0:.4f} s of the run "
+                     "(its integration diverged): outputs off")
+            self.ending = "a FAULT turned the outputs off (the plant's state went non-finite)"
+        self.outputs_off()
+        self.status |= protocol.FAULT
 
     def outputs_off(self) -> None:
         self.enabled = self.driving = False

@@ -29,11 +29,12 @@ from armlaws.emu.twin import TwinSettings
 from armlaws.hw import runtime
 from armlaws.hw.calibration import Calibration
 from armlaws.hw.supervisor import Supervisor, SupervisorSettings
+from armlaws.lab import plausibility
 from armlaws.lab.cli import options, views
 from armlaws.lab.cli import simulate as simulate_command
 from armlaws.lab.device import registry as devices
 from armlaws.lab.device.logs import device_result, write_device_run
-from armlaws.lab.experiment import build_reference, check_per_joint, controller_stack, load_robot
+from armlaws.lab.experiment import build_reference, check_per_joint, controller_stack, load_robot, start_of
 from armlaws.lab.folder_lock import folder_lock
 from armlaws.lab.outputs import prepare_file, prepare_folder
 from armlaws.sim.actuators.build import actuator
@@ -220,6 +221,10 @@ def run(args) -> int:
     request = dataclasses.replace(request, experiment=exp)
     sensor = device_sensor(exp, calibration)
     reference = build_reference(exp, robot)
+    # simulate's check of the reference against the joints' limits, which a device always enforces
+    # (its supervisor stops the run at them): a step past a limit by more than the joint's range is
+    # refused ("30" meant in degrees), a smaller excess is warned once the run completed
+    warnings, _ = plausibility.before_run(exp, robot, reference, start_of(exp, robot, reference)[0], enforced=True)
     motors = actuator(exp.actuators, robot, exp.loop.physics_dt)
     # the stack simulate steps: eq. (10) around the law, the estimator, the command kind
     stack = controller_stack(exp, robot, reference, motors, sensor=sensor)
@@ -249,6 +254,7 @@ def run(args) -> int:
         info = {"name": device.name, "command": kind, "estimator": stack.estimator.describe(),
                 "calibration": calibration.describe(), **record}
         res = device_result(exp, robot, stack, reference, result, info)
+        res.metrics["warnings"] = warnings
         # a run on a device cannot be made again as a simulation can: a stop signal or Ctrl-C while its
         # files are written is acted on once they are complete (its status, its one line)
         with stops.stage(f"writing the run's files into {out} (they are complete)"), stops.held():
@@ -264,4 +270,7 @@ def run(args) -> int:
                   f"{runtime.EXIT_STATUSES[result.status]})", file=sys.stderr)
         elif stopped == exits.BAD_INPUT:  # the run's files are complete; the emulator's log is not
             return exits.BAD_INPUT
+        else:  # as simulate's, once the run succeeded (in metrics.json either way)
+            for line in warnings:
+                print(f"armlaws run: warning: {line}", file=sys.stderr)
         return result.status
