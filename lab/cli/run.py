@@ -232,7 +232,7 @@ def run(args) -> int:
     supervisor = Supervisor(robot, kind, period, sup_settings, command_limit=limit, calibration=calibration)
     prepare_folder(out)
     if args.html is not None:
-        prepare_file(args.html)
+        args.html = prepare_file(args.html)  # symbolic links resolved: written where they lead, as simulate's
     make_folder(out)
     with folder_lock(out, print, owner="run"):  # one run at a time in a folder, as one sweep
         stop, record, stopped = (lambda: None), {}, None

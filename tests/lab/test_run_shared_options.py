@@ -512,7 +512,9 @@ def test_config_overwrite_html_meshcat_and_help(capsys, tmp_path, twin_here, mon
     config.write_text('law = "pd"\n[law_params]\nkp = 40.0\n')
     served = []
     monkeypatch.setattr(views, "_serve_replay", lambda args, result: served.append((args, result)))
-    html = tmp_path / "replay.html"
+    html, target = tmp_path / "replay.html", tmp_path / "elsewhere.html"
+    target.write_text("")
+    html.symlink_to(target)  # a link given as --html is written where it leads, as simulate writes it
     argv = ["--config", str(config), "--html", str(html), "--meshcat", "--meshcat-hold", "0", "--meshcat-port",
             "7123", "--meshcat-speed", "2"]
     code, stdout, err, out = run_on_twin(capsys, tmp_path, argv)
@@ -521,7 +523,7 @@ def test_config_overwrite_html_meshcat_and_help(capsys, tmp_path, twin_here, mon
     sim, _ = simulated(["--config", str(config)], out)
     assert np.array_equal(dev.tau[0], sim.trajectory.tau[0])
     assert json.loads((out / "metrics.json").read_text())["experiment"]["law_params"]["kp"] == 40.0
-    assert html.is_file() and f"wrote {html}" in stdout
+    assert html.is_symlink() and "armlawsCommands" in target.read_text() and f"wrote {target}" in stdout
     (args, result), = served
     assert (args.meshcat, args.meshcat_hold, args.meshcat_port, args.meshcat_speed) == (True, 0.0, 7123, 2.0)
     assert np.array_equal(result.trajectory.q, dev.q)
