@@ -11,19 +11,25 @@ deterministic, in no wall time. The pty itself is the device tests' (``test_devi
 
 What "acts as in simulate" means per option (``EXPECT``):
 
-- ``first_command``: the controller's options (law, gains, eq. (10)'s model, reference). The first
+- ``first_command``: the controller's options (law, gains, eq. (10)'s model, the start). The first
   command the device is sent equals the first torque of ``simulate`` with the same options and the
   device's sensing (``armlaws.lab.device.simulated.as_sensed``), bit for bit, and ``simulate``'s
   first torque without the option differs (the option acts there too).
-- ``trajectory``: the plant's options (the twin's arm). The positions the device reported stay
-  within ``TOLERANCE_COUNTS`` encoder counts of ``simulate``'s through the same encoders, at every
-  sample, while ``simulate`` without the option moves some joint further than ``3 x`` that from it
-  (so an option the twin ignored could not pass).
-- a check of its own (``duration``, ``seed``, the estimator's settings, the files, ...).
-- ``refused``: one line naming the option, exit status 2, nothing written.
+- ``reference``: the reference the device was given is ``simulate``'s, sample for sample (``==``),
+  and ``simulate``'s without the option is not.
+- ``trajectory``: the plant's options (the twin's arm). The twin's true positions (recorded at each
+  reading) stay within ``TOLERANCE_COUNTS`` encoder counts of ``simulate``'s at every sample, while
+  ``simulate`` without the option moves some joint more than ``MARGIN`` times that from it (so an
+  option the twin ignored could not pass).
+- a check of its own: the loop's (``--duration``, ``--control-period``, ``--physics-dt``), the
+  noise's (another ``--seed``, another run; the same, the same run), the estimators' (their design
+  record is ``simulate``'s), an encoder quantum's, the files' and views' (``--out``, ``--html``,
+  ``--meshcat...``, ``--config``, ``--overwrite``).
+- ``Refused``: one line naming the option, exit status 2, nothing written.
 
 Runs are grouped (``GROUPS``): each run shows several options acting, each checked against
 ``simulate`` with the group's other options, so a group's other options cannot stand in for it.
+The last test holds a run's files complete when a signal comes while they are written.
 """
 
 from __future__ import annotations
