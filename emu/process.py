@@ -39,6 +39,11 @@ def serve(device, announce=None, duration: float | None = None) -> int | None:
     except (stops.Stopped, KeyboardInterrupt) as exc:
         status = stops.exit_status(exc)
         device.log(f"stopped by {exc if isinstance(exc, stops.Stopped) else 'Ctrl-C (SIGINT)'}")
+    except Exception as exc:  # noqa: BLE001 - a fault of the emulation itself: one line and its log, no traceback
+        what = f"{type(exc).__name__}: {exc}"
+        device.log(f"failed: {what}")
+        label = getattr(device, "label", "emulated device")
+        raise DeviceError(f"the {label} failed while serving ({what}); its outputs are off") from None
     finally:
         device.close()
     if status is None and getattr(device, "log_error", None) is not None:
@@ -59,7 +64,10 @@ def _child(make, conn, parent_pid: int, duration) -> None:
         except Exception as exc:  # noqa: BLE001 - reported to the parent in one line
             conn.send(("error", f"{type(exc).__name__}: {exc}"))
             return
-        serve(device, lambda port: conn.send(("port", port)), duration)
+        try:
+            serve(device, lambda port: conn.send(("port", port)), duration)
+        except DeviceError:  # its log says why; the parent reports the device's silence in one line
+            raise SystemExit(exits.DEVICE) from None
         if getattr(device, "log_error", None) is not None:
             raise SystemExit(exits.BAD_INPUT)  # the child's exit code: its parent learns it from stop()
     except (KeyboardInterrupt, stops.Stopped, BrokenPipeError):

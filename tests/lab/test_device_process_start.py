@@ -55,3 +55,41 @@ def test_a_stop_while_the_child_starts_or_refuses_leaves_no_child(term_at, refus
     finally:
         timer.cancel()
     assert {c.pid for c in _children()} <= before
+
+
+class _Fails:
+    """An emulated device whose serving raises what no emulation should (a bug, a NaN count)."""
+
+    label = "twin"
+
+    def __init__(self):
+        self.port, self.lines = "/dev/null", []
+
+    def banner(self):
+        return "a device that fails"
+
+    def log(self, text):
+        self.lines.append(text)
+
+    def serve(self, duration=None):
+        raise ValueError("cannot convert float NaN to integer")
+
+    def close(self):
+        self.lines.append("closed")
+
+
+def test_a_device_that_fails_while_serving_is_one_line_and_its_log_says_why():
+    from armlaws.emu.process import serve
+    from armlaws.hw.device import DeviceError
+
+    device = _Fails()
+    with pytest.raises(DeviceError, match=r"the twin failed while serving \(ValueError: cannot convert float NaN"):
+        serve(device)
+    assert "failed: ValueError: cannot convert float NaN to integer" in device.lines and device.lines[-1] == "closed"
+
+
+def test_a_child_that_fails_while_serving_ends_without_a_traceback(capfd):
+    child = DeviceProcess(_Fails, name="twin")
+    child.process.join(10)
+    assert child.stop() == 5  # the device failed (armlaws.core.exits.DEVICE)
+    assert "Traceback" not in capfd.readouterr().err
