@@ -156,6 +156,7 @@ class DeviceKind:
     takes_port: bool = True  # ``--device NAME:PORT``; else ``--device NAME``
     declares_kinds: bool = False  # the command kinds it takes are the user's (``--bridge-commands``)
     homes: bool = False  # it may be a bridge that homes its joints (protocol version 2: ``--home``)
+    emulated: bool = False  # an emulation of the experiment's arm (a twin): the plant options describe it
 
 
 def _tracked(method, after: str):

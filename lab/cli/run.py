@@ -21,6 +21,7 @@ import numpy as np
 
 from armlaws.core import exits, stops
 from armlaws.core.errors import ConfigError
+from armlaws.core.fields import field_info
 from armlaws.core.io.atomic import make_folder
 from armlaws.ctrl.commands.registry import COMMAND_KINDS
 from armlaws.ctrl.commands.registry import kind as command_kind
@@ -34,11 +35,13 @@ from armlaws.lab.cli import options, views
 from armlaws.lab.cli import simulate as simulate_command
 from armlaws.lab.device import registry as devices
 from armlaws.lab.device.logs import device_result, write_device_run
-from armlaws.lab.experiment import build_reference, check_per_joint, controller_stack, load_robot, start_of
+from armlaws.lab.experiment import Experiment, build_reference, check_per_joint, controller_stack, load_robot, start_of
 from armlaws.lab.folder_lock import folder_lock
 from armlaws.lab.outputs import prepare_file, prepare_folder
+from armlaws.sim import plant_choice
 from armlaws.sim.actuators.build import actuator
 from armlaws.sim.perturbations import scale_effort
+from armlaws.sim.perturbations.registry import effects
 
 REGISTRIES = simulate_command.REGISTRIES
 add_plugin_arguments = simulate_command.add_plugin_arguments  # the plug-in laws run names, as simulate's
@@ -177,6 +180,39 @@ def refuse_an_unlimited_plant(exp, given: dict) -> None:
                       "so a device runs with torque limits and joint stops (saturation on, joint limits enforce)")
 
 
+def _what_only_an_emulated_arm_has(exp, given: dict) -> list:
+    """The experiment-file paths ``given`` sets that describe an emulated arm only, at values other
+    than their defaults: its plant effects (friction, payload, disturbances, sensor effects, their
+    seed), its start, its physics step and its position servo's settings."""
+    plant_fields = {name for effect in effects() for name, _, _ in field_info(effect.settings_class)} - {"saturation"}
+    default_plant, default_exp = plant_choice.plant_settings(), Experiment()
+    paths = [("plant", k) for k in given.get("plant", {}) if k in plant_fields | {"seed"}
+             and getattr(exp.plant, k) != getattr(default_plant, k)]
+    if exp.q0 is not None:
+        paths.append(("q0",))
+    if exp.loop.physics_dt != default_exp.loop.physics_dt:
+        paths.append(("loop", "physics_dt"))
+    paths += [("sensing", k) for k in given.get("sensing", {}) if k.startswith("servo_")
+              and getattr(exp.sensing, k) != getattr(default_exp.sensing, k)]
+    return paths
+
+
+def refuse_what_a_real_arm_ignores(args, exp, given: dict, kind_of_device, shown: str) -> None:
+    """On a device that is not an emulation of the experiment's arm (``serial:PORT``, ``mk4:PORT``),
+    the options describing an emulated arm (``_what_only_an_emulated_arm_has``) would act on nothing:
+    refused in one line, naming them as typed."""
+    if kind_of_device.emulated:
+        return
+    paths = _what_only_an_emulated_arm_has(exp, given)
+    if not paths:
+        return
+    flags = {o.path: o.flag for o in getattr(args, "options", ()) if options.given(args, o)}
+    named = [flags.get(p, f"[{p[0]}] {p[1]}" if len(p) == 2 else p[0]) for p in paths]
+    one = len(named) == 1
+    raise ConfigError(f"{', '.join(named)}: {'describes' if one else 'describe'} the twin's arm (--device twin); "
+                      f"on --device {shown} the arm is the real one (drop {'it' if one else 'them'})")
+
+
 def writes_out(args) -> bool:
     """``--dry-run`` writes nothing into ``--out`` (its folder is not claimed)."""
     return not args.dry_run
@@ -205,6 +241,7 @@ def run(args) -> int:
         raise ConfigError(f"--bridge-commands is for a bridge on {bridges}, not --device {shown}")
     if port is not None and not os.path.exists(port):
         raise ConfigError(f"--device {name}:{port}: no such port")
+    refuse_what_a_real_arm_ignores(args, exp, given_all, kind_of_device, name if port is None else f"{name}:{port}")
     if args.home and not kind_of_device.homes:
         homing = " or ".join(f"{n}:PORT" for n in devices.DEVICES.names() if devices.device_kind(n).homes)
         raise ConfigError(f"--home is for the bridge firmware on {homing}, not --device {name}")

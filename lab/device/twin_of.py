@@ -69,4 +69,4 @@ def _open(request):
     return device, child.stop, {"twin": {**twin.__dict__, "log": str(log)}}
 
 
-TWIN = DeviceKind("twin", open=_open, probe=_probe, takes_port=False)
+TWIN = DeviceKind("twin", open=_open, probe=_probe, takes_port=False, emulated=True)

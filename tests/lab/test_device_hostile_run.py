@@ -4,6 +4,7 @@ refuses, and a plant option beyond what the twin's plant integrates."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from helpers import cli, one_error
 
 from armlaws.emu.loopback import LoopbackDevice
@@ -49,3 +50,22 @@ def test_a_plant_that_diverges_is_a_fault_not_a_dead_twin(tmp_path):
     assert result.status == runtime.EXIT_DEVICE and "fault" in result.reason
     assert twin.status & protocol.FAULT and np.all(np.isfinite(twin.q)) and np.all(np.isfinite(result.trajectory.q))
     assert "FAULT: the plant's state went non-finite" in (tmp_path / "twin.log").read_text()
+
+
+@pytest.mark.parametrize("device", ["serial:/dev/null", "mk4:/dev/null"])
+@pytest.mark.parametrize("argv, named", [
+    (["--payload", "1"], "--payload: describes"),
+    (["--q0", "0.1", "--viscous", "0.5"], "--viscous, --q0: describe"),
+    (["--command", "position", "--servo-bandwidth", "12"], "--servo-bandwidth: describes"),
+    (["--physics-dt", "0.0005"], "--physics-dt: describes"),
+    (["--count-noise", "1", "--seed", "3"], "--seed, --count-noise: describe"),
+])
+def test_what_describes_the_twins_arm_is_refused_on_a_real_one(capsys, tmp_path, device, argv, named):
+    """On a port (a bridge, the MK4) the arm is real: the options that describe an emulated one (its
+    plant's effects, start, physics step, servo) would act on nothing, so they are refused by name
+    before the port is opened (they were ignored)."""
+    code, _, err = cli(capsys, "run", "--device", device, *argv, "--control-period", "0.2", "--out",
+                       str(tmp_path / "out"))
+    line = one_error(err, "run")
+    assert code == 2 and named in line and f"on --device {device} the arm is the real one" in line, line
+    assert not (tmp_path / "out").exists()

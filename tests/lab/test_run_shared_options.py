@@ -49,7 +49,6 @@ from armlaws.emu.loopback import LoopbackDevice
 from armlaws.emu.twin import delays_of_log
 from armlaws.hw import runtime
 from armlaws.hw.calibration import Calibration
-from armlaws.hw.device import DeviceKind
 from armlaws.hw.realtime import VirtualClock
 from armlaws.lab.cli import simulate as simulate_command
 from armlaws.lab.cli import views
@@ -244,7 +243,7 @@ def twin_here(monkeypatch):
         twin = twin_for(request.experiment, settings, request.calibration, log=request.out / "twin.log")
         return LoopbackDevice(twin, VirtualClock()), (lambda: None), {"twin": {"in_process": True}}
 
-    here = DeviceKind("twin", open=open_here, probe=TWIN.probe, takes_port=False)
+    here = dataclasses.replace(TWIN, open=open_here)  # the twin's entry, opened here
     monkeypatch.setattr(devices, "device_kind", lambda name: here if name == "twin" else real_kind(name))
     monkeypatch.setattr(runtime, "run", lambda device, *a, **kw: real_run(device, *a, clock=device.clock, **kw))
 
