@@ -16,6 +16,7 @@ from armlaws.lab import experiment, sensing
 from armlaws.sim import plant_choice
 from armlaws.sim.actuators.build import actuator
 from armlaws.sim.perturbations import scale_effort
+from armlaws.sim.perturbations.registry import PERTURBATIONS
 
 
 def twin_for(exp, settings: TwinSettings | None = None, calibration=None, log=None) -> Twin:
@@ -34,16 +35,12 @@ def twin_for(exp, settings: TwinSettings | None = None, calibration=None, log=No
     # the arm's own servo (a position device) reads the encoders the twin reports
     servo_counts = 1.0 / calibration.resolution()
     plant_settings = exp.plant
-    if not _counts_given(plant_settings) and _count_effects(plant_settings):
+    if not PERTURBATIONS.load("counts").active(plant_settings) and _count_effects(plant_settings):
         # a count's offset, noise or misses act on the twin's encoders: the calibration's counts
         plant_settings = dataclasses.replace(plant_settings, counts_per_rad=[float(c) for c in servo_counts])
     plant = plant_choice.build(robot, plant_settings, settings.physics_dt, q0,
                                actuator=sensing.plant_input(exp, robot, motors, q0, servo_counts))
     return Twin(plant, q0, calibration, settings, log, kind=exp.sensing.interface)
-
-
-def _counts_given(plant) -> bool:
-    return isinstance(plant.counts_per_rad, str) or bool(np.any(np.asarray(plant.counts_per_rad, float) > 0))
 
 
 def _count_effects(plant) -> bool:
