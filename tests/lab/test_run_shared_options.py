@@ -248,6 +248,20 @@ def twin_here(monkeypatch):
     monkeypatch.setattr(runtime, "run", lambda device, *a, **kw: real_run(device, *a, clock=device.clock, **kw))
 
 
+@pytest.fixture
+def quick_plots(monkeypatch):
+    """``response.png`` as an empty file: the runs here check what the options do, not the plot
+    (simulate's writer, drawn for real by ``test_the_loop_and_the_runs_files``), and a plot is a
+    third of a short run's time."""
+    from armlaws.lab import outputs
+
+    def placeholder(trajectory, path, *args, **kwargs):
+        Path(path).write_bytes(b"")
+        return Path(path)
+
+    monkeypatch.setattr(outputs, "save_response", placeholder)
+
+
 def run_on_twin(capsys, tmp_path, argv, name="out"):
     """``armlaws run --device twin ARGV`` (``BASE`` first): (exit status, stdout, stderr, its folder)."""
     out = tmp_path / name
@@ -353,7 +367,7 @@ CHECKED_BY_GROUP = sorted({e.group for e in EXPECT.values() if isinstance(e, Act
 
 
 @pytest.mark.parametrize("group", CHECKED_BY_GROUP)
-def test_the_controllers_and_the_twins_options_act_as_in_simulate(capsys, tmp_path, true_q, group):
+def test_the_controllers_and_the_twins_options_act_as_in_simulate(capsys, tmp_path, quick_plots, true_q, group):
     fill = {"{model}": str(scaled_model(tmp_path)), "{q0}": on_counts(0.05)}
     argv = [fill.get(a, a) for a in GROUPS[group]]
     code, _, err, out = run_on_twin(capsys, tmp_path, argv)
@@ -450,7 +464,7 @@ NOISE = {"--q-noise": "0.003", "--count-noise": "2", "--missed-counts": "0.3", "
 
 
 @pytest.mark.parametrize("flag", sorted(NOISE))
-def test_noise_acts_from_the_plants_seed(capsys, tmp_path, true_q, flag):
+def test_noise_acts_from_the_plants_seed(capsys, tmp_path, quick_plots, true_q, flag):
     """A noise option acts on the device (its readings, or its torque's delay, differ from the run
     without it) and draws from ``--seed`` (another seed, another run; the same seed, the same run, bit for
     bit). Its draws are the twin's: one per request it answers, not simulate's one per sample."""
@@ -471,7 +485,7 @@ def test_noise_acts_from_the_plants_seed(capsys, tmp_path, true_q, flag):
         assert np.std(dev.q - q[:len(dev)]) == pytest.approx(0.003, rel=0.3)
 
 
-def test_a_count_offset_shifts_every_reading(capsys, tmp_path, true_q):
+def test_a_count_offset_shifts_every_reading(capsys, tmp_path, quick_plots, true_q):
     """``--count-offset 5`` adds 5 counts to every reading, as simulate's; on a device the reference
     starts at the first reading (``armlaws.hw.runtime``), so it starts 5 counts off the arm too."""
     code, _, err, out = run_on_twin(capsys, tmp_path, ["--count-offset", "5"])
@@ -492,7 +506,7 @@ ESTIMATORS_RUN = {
 
 
 @pytest.mark.parametrize("name", sorted(ESTIMATORS_RUN))
-def test_the_estimators_options_build_simulates_estimator(capsys, tmp_path, name):
+def test_the_estimators_options_build_simulates_estimator(capsys, tmp_path, quick_plots, twin_here, name):
     """The estimator and its settings are simulate's: its design record is the one simulate's stack
     builds with the same options, and its velocity estimates are not the default's."""
     argv = list(ESTIMATORS_RUN[name])
@@ -509,7 +523,7 @@ def test_the_estimators_options_build_simulates_estimator(capsys, tmp_path, name
     assert np.all(np.isfinite(dev.v)) and np.any(dev.v != 0)
 
 
-def test_config_overwrite_html_meshcat_and_help(capsys, tmp_path, twin_here, monkeypatch):
+def test_config_overwrite_html_meshcat_and_help(capsys, tmp_path, quick_plots, twin_here, monkeypatch):
     """``--config`` reads the experiment file as simulate does (its law, its gain); ``--overwrite``
     lets a second run into a folder that holds a run; ``--html`` writes the replay, the ``--meshcat``
     options serve it (the view simulate serves, given the run); ``--help`` is the command's."""
