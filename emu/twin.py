@@ -26,10 +26,11 @@ line time until the next (zero-order hold); with no valid COMMAND for
 ``protocol.WATCHDOG_PERIODS`` periods of the period ENABLE gave, the watchdog turns the outputs
 off, and says so in the twin's log.
 
-The plant keeps a run's time: an ENABLE is its time 0 (its hooks start afresh, their noise from
-the plant's seed), so what a plant option does at a time (a disturbance's start, a delay's
-history, a servo's readings) happens that long after the run's start, as in ``simulate``, however
-long the twin served before it; the device's clock (the STATE's time) runs on from the twin's start.
+The plant keeps a run's time: an ENABLE, once answered, is its time 0 (its hooks start afresh,
+their noise from the plant's seed, the run's first reading their first measurement), so what a
+plant option does at a time (a disturbance's start, a delay's history, a servo's readings)
+happens that long after the run's start, as in ``simulate``, however long the twin served before
+it; the device's clock (the STATE's time) runs on from the twin's start.
 
 The twin's log (``log``) is one line per event, flushed as written: start, port, ENABLE,
 DISABLE (with the run's delays from each sample to the COMMAND that followed it acting: what a
@@ -232,6 +233,7 @@ class Twin(EmulatedPort):
     def handle(self, frame, wire: float, now: float) -> None:
         """One good frame that arrived at device time ``now`` [s] and took ``wire`` [s] on the line."""
         kind = frame.kind
+        restart = False
         try:
             if kind == protocol.COMMAND:
                 code, values = protocol.parse_command(frame.payload)
@@ -258,10 +260,7 @@ class Twin(EmulatedPort):
                 if not self.period > 0:
                     raise ValueError("ENABLE with a zero period")
                 self.advance(now)
-                # the run's time 0: its plant starts afresh (noise streams, delays, disturbances'
-                # times), as simulate's run does at t = 0, however long the twin served before
-                self.plant.reset()
-                self.plant_t0 = self.t
+                restart = True
                 self.enabled, self.last_command = True, now
                 del self.delays[:]
                 self.status = (self.status | protocol.ENABLED) & ~(protocol.WATCHDOG | protocol.KIND_REFUSED)
@@ -285,6 +284,12 @@ class Twin(EmulatedPort):
         self.sampled = now
         # the reply leaves from the instant the request arrived: the twin's own computing time is not the line's
         self.send(protocol.encode(protocol.STATE, frame.seq, self.state_payload(now)), now)
+        if restart:
+            # the run's time 0, once ENABLE is answered: its plant starts afresh (noise streams,
+            # delays, disturbances' times) as simulate's run does at t = 0, however long the twin
+            # served before, and the run's first reading is the plant's first measurement, as there
+            self.plant.reset()
+            self.plant_t0 = self.t
 
     def delay_text(self) -> str:
         """The run's delays from a sample to the COMMAND that followed it acting (the log's words)."""

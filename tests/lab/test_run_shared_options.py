@@ -59,6 +59,7 @@ from armlaws.lab.device.simulated import as_sensed
 from armlaws.lab.device.twin_of import TWIN, twin_for
 from armlaws.lab.experiment import load_robot
 from armlaws.lab.experiment import run as simulate_experiment
+from armlaws.sim import plant_choice
 from armlaws.sim.trajectory import Trajectory
 
 # [counts] the twin's true positions against simulate's, per joint: the twin steps its plant on a grid of
@@ -467,7 +468,8 @@ NOISE = {"--q-noise": "0.003", "--count-noise": "2", "--missed-counts": "0.3", "
 def test_noise_acts_from_the_plants_seed(capsys, tmp_path, quick_plots, true_q, flag):
     """A noise option acts on the device (its readings, or its torque's delay, differ from the run
     without it) and draws from ``--seed`` (another seed, another run; the same seed, the same run, bit for
-    bit). Its draws are the twin's: one per request it answers, not simulate's one per sample."""
+    bit). The encoders' noise is drawn as simulate's plant draws it, one per sample from the run's start
+    (the reference, though, starts at the device's first reading: noise included)."""
     assert EXPECT[flag].group == "noise" and EXPECT["--seed"].group == "noise"
     extra = ["--actuation-delay", "0.002"] if flag == "--delay-jitter" else []
     runs = {}
@@ -483,6 +485,15 @@ def test_noise_acts_from_the_plants_seed(capsys, tmp_path, quick_plots, true_q, 
     if flag == "--q-noise":  # the readings' error is the noise asked for: std 3 mrad (within 30 %, 30 samples)
         dev, q = runs["seed 3"]
         assert np.std(dev.q - q[:len(dev)]) == pytest.approx(0.003, rel=0.3)
+        # and simulate's draws: a plant built as simulate builds it, measuring the arm where the twin had
+        # it at each sample, reads the counts the device reported, one draw per sample from the run's start
+        robot = load_robot()
+        plant = plant_choice.build(robot, plant_choice.plant_settings(q_noise=0.003, seed=3), 0.001, q[0])
+        plant.reset()
+        cal = Calibration.of_robot(robot)
+        seen = np.array([cal.to_counts(plant.measure(k, k * 0.005, q[k].copy(), np.zeros(robot.nv))[0])
+                         for k in range(len(dev))])
+        assert np.array_equal(seen, cal.to_counts(dev.q))
 
 
 def test_a_count_offset_shifts_every_reading(capsys, tmp_path, quick_plots, true_q):
