@@ -59,6 +59,7 @@ from armlaws.lab.device.simulated import as_sensed
 from armlaws.lab.device.twin_of import TWIN, twin_for
 from armlaws.lab.experiment import load_robot
 from armlaws.lab.experiment import run as simulate_experiment
+from armlaws.lab.studies.sensing import one_blas_thread
 from armlaws.sim import plant_choice
 from armlaws.sim.trajectory import Trajectory
 
@@ -231,6 +232,14 @@ def _contains(argv, part) -> bool:
 
 
 # ------------------------------------------------------------------------------------- the twin in-process
+
+@pytest.fixture(autouse=True)
+def blas_on_one_thread():
+    """BLAS on one thread: beside another worker, the H-infinity synthesis and the loops' small
+    matrices ran 4-5 times slower on BLAS threads than on one (the hinf group: 12-16 s against 3 s)."""
+    with one_blas_thread():
+        yield
+
 
 @pytest.fixture
 def twin_here(monkeypatch):
