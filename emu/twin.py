@@ -26,6 +26,12 @@ line time until the next (zero-order hold); with no valid COMMAND for
 ``protocol.WATCHDOG_PERIODS`` periods of the period ENABLE gave, the watchdog turns the outputs
 off, and says so in the twin's log.
 
+The plant keeps a run's time: an ENABLE, once answered, is its time 0 (its hooks start afresh,
+their noise from the plant's seed, the run's first reading their first measurement), so what a
+plant option does at a time (a disturbance's start, a delay's history, a servo's readings)
+happens that long after the run's start, as in ``simulate``, however long the twin served before
+it; the device's clock (the STATE's time) runs on from the twin's start.
+
 The twin's log (``log``) is one line per event, flushed as written: start, port, ENABLE,
 DISABLE (with the run's delays from each sample to the COMMAND that followed it acting: what a
 simulation of the run must delay its commands by), watchdog, refused commands, and a summary of
@@ -125,6 +131,7 @@ class Twin(EmulatedPort):
         self.counters = dict(requests=0, commands=0, rejected_in=0, dropped_in=0, corrupted_in=0, sent=0,
                              dropped_out=0, corrupted_out=0, refused=0, watchdog=0)
         self.t = 0.0
+        self.plant_t0 = 0.0  # [s] the device time of the plant's time 0: the run's ENABLE (module docstring)
         plant.reset()
         # the plant's hooks that sample on a clock of their own (the position servo): a step ends at their instants
         self._samplers = [p for p in plant.perturbations if hasattr(p, "next_sample")]
@@ -143,21 +150,27 @@ class Twin(EmulatedPort):
     def _integrate(self, t_end: float) -> None:
         dt = self.settings.physics_dt
         plant, q, v = self.plant, self.q, self.v
-        held = not self.driving and self.settings.brake
+        held = (not self.driving and self.settings.brake) or bool(self.status & protocol.FAULT)
         while t_end - self.t > 1e-9:  # a step shorter than 1 ns is none (and could not advance t)
             h = min(dt, t_end - self.t)
             for sampler in self._samplers:  # its reading lands at a step's start, on time as in simulate
                 due = sampler.next_sample()
+                if due is not None:
+                    due += self.plant_t0  # the plant's clock on the device's
                 if due is not None and self.t + 1e-9 < due < self.t + h:
                     h = due - self.t
             if held:
                 v[:] = 0.0
             else:
-                a = plant.acceleration(self.t, q, v, self.tau)
+                q_was = q.copy()
+                a = plant.acceleration(self.t - self.plant_t0, q, v, self.tau)
                 v += h * a  # semi-implicit Euler, elementwise
                 q += h * v
                 if plant.stops is not None:
-                    plant.stops.apply(self.t + h, q, v)
+                    plant.stops.apply(self.t + h - self.plant_t0, q, v)
+                if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+                    self._diverged(q_was)
+                    held = True
             self.t += h
 
     def advance(self, t_end: float) -> None:
@@ -220,6 +233,7 @@ class Twin(EmulatedPort):
     def handle(self, frame, wire: float, now: float) -> None:
         """One good frame that arrived at device time ``now`` [s] and took ``wire`` [s] on the line."""
         kind = frame.kind
+        restart = False
         try:
             if kind == protocol.COMMAND:
                 code, values = protocol.parse_command(frame.payload)
@@ -246,6 +260,7 @@ class Twin(EmulatedPort):
                 if not self.period > 0:
                     raise ValueError("ENABLE with a zero period")
                 self.advance(now)
+                restart = True
                 self.enabled, self.last_command = True, now
                 del self.delays[:]
                 self.status = (self.status | protocol.ENABLED) & ~(protocol.WATCHDOG | protocol.KIND_REFUSED)
@@ -269,6 +284,12 @@ class Twin(EmulatedPort):
         self.sampled = now
         # the reply leaves from the instant the request arrived: the twin's own computing time is not the line's
         self.send(protocol.encode(protocol.STATE, frame.seq, self.state_payload(now)), now)
+        if restart:
+            # the run's time 0, once ENABLE is answered: its plant starts afresh (noise streams,
+            # delays, disturbances' times) as simulate's run does at t = 0, however long the twin
+            # served before, and the run's first reading is the plant's first measurement, as there
+            self.plant.reset()
+            self.plant_t0 = self.t
 
     def delay_text(self) -> str:
         """The run's delays from a sample to the COMMAND that followed it acting (the log's words)."""
@@ -284,7 +305,7 @@ class Twin(EmulatedPort):
         self.status &= ~protocol.BAD_FRAME  # reported once
         q = self.q
         if self.plant.perturbations:  # the plant's sensor effects (encoder noise, resolution), then counts
-            q, _ = self.plant.measure(self.counters["requests"], self.t, self.q.copy(), self.v.copy())
+            q, _ = self.plant.measure(self.counters["requests"], self.t - self.plant_t0, self.q.copy(), self.v.copy())
         counts = self.calibration.to_counts(q)
         low, high = protocol.COUNT_RANGE
         if np.any((counts < low) | (counts > high)):  # a counter that would wrap: a fault, outputs off
@@ -296,6 +317,18 @@ class Twin(EmulatedPort):
             status = self.status
             counts = np.clip(counts, low, high)
         return protocol.state_payload(int(now * 1e6), status, counts)
+
+    def _diverged(self, q_was) -> None:
+        """The plant's state went non-finite (a plant option beyond what it integrates: a disturbance of
+        1e308 N m): a FAULT, outputs off, the joints held where they last were, as a bridge whose
+        encoders or drives fail would report; the twin serves on."""
+        self.q[:], self.v[:] = q_was, 0.0
+        if not self.status & protocol.FAULT:
+            self.log(f"FAULT: the plant's state went non-finite at t={self.t - self.plant_t0:.4f} s of the run "
+                     "(its integration diverged): outputs off")
+            self.ending = "a FAULT turned the outputs off (the plant's state went non-finite)"
+        self.outputs_off()
+        self.status |= protocol.FAULT
 
     def outputs_off(self) -> None:
         self.enabled = self.driving = False

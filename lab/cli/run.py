@@ -19,8 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from armlaws.core import exits
+from armlaws.core import exits, stops
 from armlaws.core.errors import ConfigError
+from armlaws.core.fields import field_info
 from armlaws.core.io.atomic import make_folder
 from armlaws.ctrl.commands.registry import COMMAND_KINDS
 from armlaws.ctrl.commands.registry import kind as command_kind
@@ -34,11 +35,13 @@ from armlaws.lab.cli import options, views
 from armlaws.lab.cli import simulate as simulate_command
 from armlaws.lab.device import registry as devices
 from armlaws.lab.device.logs import device_result, write_device_run
-from armlaws.lab.experiment import build_reference, check_per_joint, controller_stack, load_robot, start_of
+from armlaws.lab.experiment import Experiment, build_reference, check_per_joint, controller_stack, load_robot, start_of
 from armlaws.lab.folder_lock import folder_lock
 from armlaws.lab.outputs import prepare_file, prepare_folder
+from armlaws.sim import plant_choice
 from armlaws.sim.actuators.build import actuator
 from armlaws.sim.perturbations import scale_effort
+from armlaws.sim.perturbations.registry import effects
 
 REGISTRIES = simulate_command.REGISTRIES
 add_plugin_arguments = simulate_command.add_plugin_arguments  # the plug-in laws run names, as simulate's
@@ -108,34 +111,107 @@ def bridge_kinds(text: str) -> tuple:
     return tuple(dict.fromkeys(kinds))
 
 
-def device_sensor(exp, given: dict, calibration) -> tuple:
+def device_sensor(exp, calibration) -> tuple:
     """The device's sensor for the controller stack: its encoders' counts per radian (the
-    calibration's) and the estimator (the experiment's ``[sensing] estimator`` when ``given`` (its
-    options or file name one), else the backward difference). A device measures counts, not
-    velocities (no ``true``), and its delays are its own (no ``computation_delay``): ConfigError in
-    one line."""
-    name = exp.sensing.estimator if "estimator" in given else "backward-difference"
-    if name == "true":
-        raise ConfigError("--estimator true reads a measured velocity, and a device reports encoder counts only: "
-                          f"choose one of {', '.join(n for n in ESTIMATORS.names() if n != 'true')} "
-                          "(default on a device: backward-difference)")
-    if exp.sensing.computation_delay:
-        raise ConfigError(f"--computation-delay {exp.sensing.computation_delay:g} s simulates a delay; on a device "
-                          "the delay is the real one (drop the option)")
-    return 1.0 / np.asarray(calibration.resolution(), dtype=float), name
+    calibration's) and the experiment's estimator (``with_device_defaults``: the backward
+    difference unless the options or file name one)."""
+    return 1.0 / np.asarray(calibration.resolution(), dtype=float), exp.sensing.estimator
+
+
+DEVICE_ESTIMATOR = "backward-difference"  # a device reports counts: the velocity is estimated
+
+
+def with_device_defaults(given: dict) -> dict:
+    """The experiment's tables (``given``: what the options and file set) with a device's own
+    defaults where they set none: the estimator (a device reports counts, not velocities) and
+    eq. (10) at the samples (a device is commanded once per control period)."""
+    sensing, loop = dict(given.get("sensing", {})), dict(given.get("loop", {}))
+    sensing.setdefault("estimator", DEVICE_ESTIMATOR)
+    loop.setdefault("linearize_at", "control")
+    return {**given, "sensing": sensing, "loop": loop}
+
+
+def _nonzero(value) -> bool:
+    return bool(np.any(np.asarray(value, dtype=float) != 0.0))
 
 
 def refuse_what_a_device_cannot_do(given: dict) -> None:
     """The options ``run`` shares with ``simulate`` that a device cannot honour, refused in one
     line when given (option or file) rather than ignored: eq. (10) between the samples (a device is
-    commanded once per period), and the contact report (the twin's plant checks no collisions)."""
-    loop, plant = given.get("loop", {}), given.get("plant", {})
+    commanded once per period), the contact report (the twin's plant checks no collisions), a
+    measured velocity and its noise (a device reports encoder counts only), a simulated computation
+    delay (a device's delay is its own)."""
+    loop, plant, sensing = given.get("loop", {}), given.get("plant", {}), given.get("sensing", {})
     if loop.get("linearize_at") == "physics":
         raise ConfigError("--linearize-at physics evaluates eq. (10) between the samples; a device is commanded "
                           "once per control period, with eq. (10) at each sample (--linearize-at control)")
-    if plant.get("collisions", "off") != "off" or "table_height" in plant or "collision_stride" in plant:
-        raise ConfigError("--collisions, --table-height: the contact report is simulate's; a device's plant "
-                          "checks no contacts (drop them, or --collisions off)")
+    if plant.get("collisions", "off") != "off" or {"table_height", "collision_stride", "objects"} & set(plant):
+        raise ConfigError("--collisions, --table-height, --object: the contact report is simulate's, and so are the "
+                          "objects on the table; a device's plant checks no contacts (drop them, or --collisions off)")
+    velocity = [flag for flag, key, set_ in (("--v-noise", "v_noise", _nonzero), ("--v-resolution", "v_resolution",
+                                             _nonzero), ("--measure-velocity", "measure_velocity", bool))
+                if key in plant and set_(plant[key])]
+    if velocity:
+        raise ConfigError(f"{', '.join(velocity)}: a device reports encoder counts only, no velocity (its estimator "
+                          "makes one from the counts): drop them")
+    if sensing.get("estimator") == "true":
+        raise ConfigError("--estimator true reads a measured velocity, and a device reports encoder counts only: "
+                          f"choose one of {', '.join(n for n in ESTIMATORS.names() if n != 'true')} "
+                          f"(default on a device: {DEVICE_ESTIMATOR})")
+    if sensing.get("computation_delay"):
+        raise ConfigError(f"--computation-delay {sensing['computation_delay']:g} s simulates a delay; on a device "
+                          "the delay is the real one (drop the option)")
+
+
+def refuse_an_unlimited_plant(exp, given: dict) -> None:
+    """A plant without torque limits or joint stops (``--plant paper``, ``--no-saturate``,
+    ``--joint-limits off|warn``) refused in one line: a device's supervisor clips every command at
+    the arm's (scaled) effort limits and stops the run ``--limit-margin`` inside its joints'
+    limits, so the plant's own limits are what the run gets whatever it says."""
+    plant = given.get("plant", {})
+    if not {"preset", "saturation", "joint_limits"} & set(plant):
+        return
+    if exp.plant.saturation and exp.plant.joint_limits == "enforce":
+        return
+    typed = [f"--plant {plant['preset']}" if "preset" in plant else None,
+             ("--saturate" if plant["saturation"] else "--no-saturate") if "saturation" in plant else None,
+             f"--joint-limits {plant['joint_limits']}" if "joint_limits" in plant else None]
+    raise ConfigError(f"{', '.join(t for t in typed if t)}: a device's supervisor clips every command at the arm's "
+                      "effort limits (--effort-scale) and stops the run --limit-margin inside its joints' limits, "
+                      "so a device runs with torque limits and joint stops (saturation on, joint limits enforce)")
+
+
+def _what_only_an_emulated_arm_has(exp, given: dict) -> list:
+    """The experiment-file paths ``given`` sets that describe an emulated arm only, at values other
+    than their defaults: its plant effects (friction, payload, disturbances, sensor effects, their
+    seed), its start, its physics step and its position servo's settings."""
+    plant_fields = {name for effect in effects() for name, _, _ in field_info(effect.settings_class)} - {"saturation"}
+    default_plant, default_exp = plant_choice.plant_settings(), Experiment()
+    paths = [("plant", k) for k in given.get("plant", {}) if k in plant_fields | {"seed"}
+             and getattr(exp.plant, k) != getattr(default_plant, k)]
+    if exp.q0 is not None:
+        paths.append(("q0",))
+    if exp.loop.physics_dt != default_exp.loop.physics_dt:
+        paths.append(("loop", "physics_dt"))
+    paths += [("sensing", k) for k in given.get("sensing", {}) if k.startswith("servo_")
+              and getattr(exp.sensing, k) != getattr(default_exp.sensing, k)]
+    return paths
+
+
+def refuse_what_a_real_arm_ignores(args, exp, given: dict, kind_of_device, shown: str) -> None:
+    """On a device that is not an emulation of the experiment's arm (``serial:PORT``, ``mk4:PORT``),
+    the options describing an emulated arm (``_what_only_an_emulated_arm_has``) would act on nothing:
+    refused in one line, naming them as typed."""
+    if kind_of_device.emulated:
+        return
+    paths = _what_only_an_emulated_arm_has(exp, given)
+    if not paths:
+        return
+    flags = {o.path: o.flag for o in getattr(args, "options", ()) if options.given(args, o)}
+    named = [flags.get(p, f"[{p[0]}] {p[1]}" if len(p) == 2 else p[0]) for p in paths]
+    one = len(named) == 1
+    raise ConfigError(f"{', '.join(named)}: {'describes' if one else 'describe'} the twin's arm (--device twin); "
+                      f"on --device {shown} the arm is the real one (drop {'it' if one else 'them'})")
 
 
 def writes_out(args) -> bool:
@@ -144,9 +220,10 @@ def writes_out(args) -> bool:
 
 
 def run(args) -> int:
-    exp = simulate_command.experiment_of(args)
     given_all = simulate_command.given_data(args)  # what the options and --config set (read once)
     refuse_what_a_device_cannot_do(given_all)
+    exp = simulate_command.experiment_of(args, with_device_defaults(given_all))
+    refuse_an_unlimited_plant(exp, given_all)
     # the twin's physics step is the experiment's, as simulate's is
     twin_settings = dataclasses.replace(device_settings(args, TwinSettings, "twin"), physics_dt=exp.loop.physics_dt)
     sup_settings = device_settings(args, SupervisorSettings, "supervisor")
@@ -167,6 +244,7 @@ def run(args) -> int:
         raise ConfigError(f"--bridge-commands is for a bridge on {bridges}, not --device {shown}")
     if port is not None and not os.path.exists(port):
         raise ConfigError(f"--device {name}:{port}: no such port")
+    refuse_what_a_real_arm_ignores(args, exp, given_all, kind_of_device, name if port is None else f"{name}:{port}")
     if args.home and not kind_of_device.homes:
         homing = " or ".join(f"{n}:PORT" for n in devices.DEVICES.names() if devices.device_kind(n).homes)
         raise ConfigError(f"--home is for the bridge firmware on {homing}, not --device {name}")
@@ -181,7 +259,7 @@ def run(args) -> int:
     probe.check_serves(kind, period)
     exp = dataclasses.replace(exp, sensing=dataclasses.replace(exp.sensing, interface=kind))
     request = dataclasses.replace(request, experiment=exp)
-    sensor = device_sensor(exp, given, calibration)
+    sensor = device_sensor(exp, calibration)
     reference = build_reference(exp, robot)
     # a reference beyond a joint's limit by more than its whole range (an angle meant in degrees) is
     # refused before the device moves, from the arm's nominal start (the arm has stops); the
@@ -194,7 +272,7 @@ def run(args) -> int:
     supervisor = Supervisor(robot, kind, period, sup_settings, command_limit=limit, calibration=calibration)
     prepare_folder(out)
     if args.html is not None:
-        prepare_file(args.html)
+        args.html = prepare_file(args.html)  # symbolic links resolved: written where they lead, as simulate's
     make_folder(out)
     with folder_lock(out, print, owner="run"):  # one run at a time in a folder, as one sweep
         stop, record, stopped = (lambda: None), {}, None
@@ -216,7 +294,10 @@ def run(args) -> int:
         info = {"name": device.name, "command": kind, "estimator": stack.estimator.describe(),
                 "calibration": calibration.describe(), **record}
         res = device_result(exp, robot, stack, reference, result, info)
-        write_device_run(res, result, out, f"{exp.law} ({kind} commands), {exp.reference} on {device.name}")
+        # a run on a device cannot be made again as a simulation can: a stop signal or Ctrl-C while its
+        # files are written is acted on once they are complete (its status, its one line)
+        with stops.stage(f"writing the run's files into {out} (they are complete)"), stops.held():
+            write_device_run(res, result, out, f"{exp.law} ({kind} commands), {exp.reference} on {device.name}")
         t = result.timing
         late = t["lateness_us"]
         print(f"wrote {out}/trajectory.csv, metrics.json, timing.json, response.png: {t['periods']} periods at "

@@ -3,6 +3,8 @@ them, behind the wire protocol (``armlaws.emu.twin.Twin``)."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from armlaws.emu.process import DeviceProcess
@@ -14,6 +16,7 @@ from armlaws.lab import experiment, sensing
 from armlaws.sim import plant_choice
 from armlaws.sim.actuators.build import actuator
 from armlaws.sim.perturbations import scale_effort
+from armlaws.sim.perturbations.registry import PERTURBATIONS
 
 
 def twin_for(exp, settings: TwinSettings | None = None, calibration=None, log=None) -> Twin:
@@ -31,9 +34,18 @@ def twin_for(exp, settings: TwinSettings | None = None, calibration=None, log=No
     calibration = calibration or Calibration.of_robot(robot)
     # the arm's own servo (a position device) reads the encoders the twin reports
     servo_counts = 1.0 / calibration.resolution()
-    plant = plant_choice.build(robot, exp.plant, settings.physics_dt, q0,
+    plant_settings = exp.plant
+    if not PERTURBATIONS.load("counts").active(plant_settings) and _count_effects(plant_settings):
+        # a count's offset, noise or misses act on the twin's encoders: the calibration's counts
+        plant_settings = dataclasses.replace(plant_settings, counts_per_rad=[float(c) for c in servo_counts])
+    plant = plant_choice.build(robot, plant_settings, settings.physics_dt, q0,
                                actuator=sensing.plant_input(exp, robot, motors, q0, servo_counts))
     return Twin(plant, q0, calibration, settings, log, kind=exp.sensing.interface)
+
+
+def _count_effects(plant) -> bool:
+    return any(bool(np.any(np.asarray(getattr(plant, k), float) != 0))
+               for k in ("count_offset", "count_noise", "missed_counts"))
 
 
 def _probe(request):
@@ -54,4 +66,4 @@ def _open(request):
     return device, child.stop, {"twin": {**twin.__dict__, "log": str(log)}}
 
 
-TWIN = DeviceKind("twin", open=_open, probe=_probe, takes_port=False)
+TWIN = DeviceKind("twin", open=_open, probe=_probe, takes_port=False, emulated=True)
