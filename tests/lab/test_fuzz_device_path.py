@@ -23,12 +23,33 @@ OPTIONS = ["--control-period", "--physics-dt", "--amplitude", "--duration", "--k
 RUN_FILES = {"trajectory.csv", "metrics.json", "timing.json"}
 
 
+def _handlers_in(pid: int, timeout: float = 30.0) -> None:
+    """Wait until process ``pid`` catches SIGTERM (its ``SigCgt`` in /proc), i.e. armlaws' code runs
+    and has installed its handlers, or it ended: a SIGINT that lands in the interpreter's own start
+    (the ``site`` import, 40 ms here, longer under load) ends it with "Fatal Python error:
+    init_import_site" and status 1 before any armlaws code exists to handle it."""
+    bit = 1 << (signal.SIGTERM - 1)
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            with open(f"/proc/{pid}/status") as f:
+                fields = dict(line.split(":", 1) for line in f if ":" in line)
+            caught, state = int(fields["SigCgt"], 16), fields["State"].split()[0]
+        except (OSError, KeyError, ValueError):
+            return  # ended (or no /proc): the run's outcome is checked as it is
+        if caught & bit or state in ("Z", "X"):  # handlers in, or ended and not yet reaped
+            return
+        time.sleep(0.002)
+
+
 def _run(argv, out, stop_after=None, sig=signal.SIGTERM):
     proc = subprocess.Popen([sys.executable, "-m", "armlaws.lab.cli", "run", "--device", "twin", *argv,
                              "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     children = []
     if stop_after is not None:
-        time.sleep(stop_after)
+        started = time.monotonic()
+        _handlers_in(proc.pid)
+        time.sleep(max(0.0, stop_after - (time.monotonic() - started)))
         try:
             children = psutil.Process(proc.pid).children(recursive=True)
         except psutil.NoSuchProcess:
