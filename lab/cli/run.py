@@ -42,6 +42,7 @@ from armlaws.sim import plant_choice
 from armlaws.sim.actuators.build import actuator
 from armlaws.sim.perturbations import scale_effort
 from armlaws.sim.perturbations.registry import effects
+from armlaws.sim.references.registry import REFERENCES
 
 REGISTRIES = simulate_command.REGISTRIES
 add_plugin_arguments = simulate_command.add_plugin_arguments  # the plug-in laws run names, as simulate's
@@ -260,6 +261,9 @@ def run(args) -> int:
     exp = dataclasses.replace(exp, sensing=dataclasses.replace(exp.sensing, interface=kind))
     request = dataclasses.replace(request, experiment=exp)
     sensor = device_sensor(exp, calibration)
+    if REFERENCES.entry(exp.reference).data.get("contact"):  # a task held by contact forces: simulate's step
+        raise ConfigError(f"--reference {exp.reference}: the task's block and the gripper's jaws are resolved by "
+                          "simulate's contact step (--collisions resolve); a device's plant resolves no contacts")
     reference = build_reference(exp, robot)
     # a reference beyond a joint's limit by more than its whole range (an angle meant in degrees) is
     # refused before the device moves, from the arm's nominal start (the arm has stops); the

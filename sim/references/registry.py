@@ -29,7 +29,7 @@ REFERENCES.add("excitation", "armlaws.sim.references.excitation:build", kind="ta
                help="a finite Fourier series per joint from an excitation file (task = FILE), for identification")
 REFERENCES.add("quintic", "armlaws.sim.references.builders:task", kind="task",
                help="joint point-to-point quintic move (task [quintic])")
-REFERENCES.add("pick-place", "armlaws.sim.references.pick_place:build", kind="task",
+REFERENCES.add("pick-place", "armlaws.sim.references.pick_place:build", kind="task", contact=True,
                help="the tool takes a block from its start to its goal through six waypoints by IK, the "
                     "gripper closing on it and opening (task: start, goal [m], ...)")
 

@@ -34,6 +34,17 @@ def test_a_reference_simulate_refuses_is_refused_on_a_device_in_the_same_words(c
     assert lines["run"] == lines["simulate"] and "write 30deg" in lines["run"]
 
 
+def test_a_task_held_by_contact_forces_is_refused_on_a_device(capsys, tmp_path):
+    """``--reference pick-place`` moved the twin's arm through the waypoints with no block and no jaws
+    (exit 0): its block is held by the contact step, which only simulate's plant has."""
+    out = tmp_path / "o"
+    code, _, err = cli(capsys, "run", "--device", "twin", "--reference", "pick-place", "--out", str(out))
+    assert code == 2
+    assert "--reference pick-place: the task's block and the gripper's jaws are resolved by simulate's contact " \
+           "step" in one_error(err, "run")
+    assert not out.exists() or not any(out.iterdir())
+
+
 def test_a_plant_that_diverges_is_a_fault_not_a_dead_twin(tmp_path):
     """A disturbance of 1e308 N m drives the twin's plant to NaN: the twin reports a FAULT with its
     outputs off and serves on (its child died with a ValueError traceback from a NaN count before)."""
