@@ -236,4 +236,4 @@ def test_robots_and_references_come_from_their_registries():
     assert Robot.from_urdf().locked == tuple(BUNDLED.entry("ed7220c").data["lock"])
     kinds = {e.name: e.data["kind"] for e in REFERENCES.entries()}
     assert kinds == {"step": "joint", "ramp": "joint", "sine": "joint", "line": "task", "circle": "task",
-                     "waypoints": "task", "excitation": "task", "quintic": "task"}
+                     "waypoints": "task", "excitation": "task", "quintic": "task", "pick-place": "task"}
