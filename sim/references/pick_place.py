@@ -125,6 +125,7 @@ def build(robot, spec):
     check_keys(table, [f for f in PickPlaceSettings.__dataclass_fields__], "task", "pick-place")
     try:
         settings = PickPlaceSettings(**table)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"pick-place: {exc}") from None
+    except (TypeError, ValueError) as exc:  # a setting's own check names the task already
+        text = str(exc)
+        raise ConfigError(text if text.startswith("pick-place") else f"pick-place: {text}") from None
     return PickPlace(robot, settings, spec.control_period)
