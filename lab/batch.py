@@ -134,7 +134,7 @@ def _columns_reason(prepared) -> str | None:
     return None
 
 
-def run_experiments(experiments, batch: int | None = None, threads: int | None = None, progress=None):
+def run_experiments(experiments, batch: int | None = None, threads: int | None = None, progress=QUIET):
     """Run every experiment: ``(outcomes, plan)``, an outcome per experiment in order, its
     ``Result`` or the ``ArmlawsError`` that stopped it before the loop (as ``run`` raises it).
 
@@ -150,7 +150,6 @@ def run_experiments(experiments, batch: int | None = None, threads: int | None =
         Told what runs (a batch of N, or one experiment's law) and counts one unit per experiment
         done (default: quiet).
     """
-    progress = QUIET if progress is None else progress
     experiments = list(experiments)
     threads = default_threads() if threads is None else check_threads(threads)
     the_plan = plan(experiments, batch)

@@ -133,10 +133,9 @@ def measure(result, step=STEP) -> dict:
     return out
 
 
-def study(laws=LAWS, scenarios=SCENARIOS, duration: float = DURATION, step=STEP, seed: int = 0, progress=None):
+def study(laws=LAWS, scenarios=SCENARIOS, duration: float = DURATION, step=STEP, seed: int = 0, progress=QUIET):
     """Every law under every scenario, one run after the other: (rows, results keyed by (scenario, law));
     ``progress`` (``armlaws.core.progress``, default quiet) counts one unit per case."""
-    progress = QUIET if progress is None else progress
     rows, results = [], {}
     for case in scenarios:
         for law in laws:
@@ -149,7 +148,7 @@ def study(laws=LAWS, scenarios=SCENARIOS, duration: float = DURATION, step=STEP,
 
 
 def batched_study(laws=LAWS, scenarios=SCENARIOS, duration: float = DURATION, step=STEP, seed: int = 0,
-                  batch: int | None = None, threads: int | None = None, progress=None):
+                  batch: int | None = None, threads: int | None = None, progress=QUIET):
     """``study`` with the cases sharing a plant model in batches of up to ``batch`` runs
     (``armlaws.lab.batch``; ``mpc-qp`` on the single loop): (rows, results, plan line)."""
     cases = [(case, law) for case in scenarios for law in laws]
