@@ -225,6 +225,9 @@ def run(args) -> int:
     refuse_what_a_device_cannot_do(given_all)
     exp = simulate_command.experiment_of(args, with_device_defaults(given_all))
     refuse_an_unlimited_plant(exp, given_all)
+    if REFERENCES.entry(exp.reference).data.get("contact"):  # a task held by contact forces: simulate's step
+        raise ConfigError(f"--reference {exp.reference}: the task's block and the gripper's jaws are resolved by "
+                          "simulate's contact step (--collisions resolve); a device's plant resolves no contacts")
     # the twin's physics step is the experiment's, as simulate's is
     twin_settings = dataclasses.replace(device_settings(args, TwinSettings, "twin"), physics_dt=exp.loop.physics_dt)
     sup_settings = device_settings(args, SupervisorSettings, "supervisor")
@@ -261,9 +264,6 @@ def run(args) -> int:
     exp = dataclasses.replace(exp, sensing=dataclasses.replace(exp.sensing, interface=kind))
     request = dataclasses.replace(request, experiment=exp)
     sensor = device_sensor(exp, calibration)
-    if REFERENCES.entry(exp.reference).data.get("contact"):  # a task held by contact forces: simulate's step
-        raise ConfigError(f"--reference {exp.reference}: the task's block and the gripper's jaws are resolved by "
-                          "simulate's contact step (--collisions resolve); a device's plant resolves no contacts")
     reference = build_reference(exp, robot)
     # a reference beyond a joint's limit by more than its whole range (an angle meant in degrees) is
     # refused before the device moves, from the arm's nominal start (the arm has stops); the
