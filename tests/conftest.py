@@ -15,18 +15,20 @@ from pathlib import Path
 
 import pytest
 
-# One BLAS thread per test process, and for the commands the tests start: the suite runs a worker
-# per core, and OpenBLAS's own threads on these tests' small matrices only contend with the other
-# worker's (an SVD of 1600 x 40 took 55 ms on two threads beside a busy worker, 2.3 ms on one).
-# Set before numpy loads OpenBLAS; a value the caller set is kept.
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+# One BLAS thread per test process, and for the commands the tests start, as a command has: this
+# import runs armlaws.lab.cli.one_blas_thread, before numpy loads OpenBLAS (it imports no numpy; a
+# count the caller set stands). The suite runs a worker per core, and OpenBLAS's own threads on
+# these tests' small matrices only contend with the other worker's (an SVD of 1600 x 40 took 55 ms
+# on two threads beside a busy worker, 2.3 ms on one).
+import armlaws.lab.cli  # noqa: F401
+
 BLAS_LOADED_EARLY = "numpy" in sys.modules  # a plug-in imported it first: then the limit is threadpoolctl's
 
 import numpy as np  # noqa: E402
 
 from armlaws.sim.model.robot import Robot  # noqa: E402
 
-if BLAS_LOADED_EARLY and os.environ["OPENBLAS_NUM_THREADS"] == "1":
+if BLAS_LOADED_EARLY and os.environ.get("OPENBLAS_NUM_THREADS") == "1":
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(limits=1, user_api="blas")

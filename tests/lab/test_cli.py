@@ -181,8 +181,9 @@ def test_a_command_runs_blas_on_one_thread_unless_the_user_set_a_count(given, th
     import os
     import sys
 
-    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS",
-                                                             "MKL_NUM_THREADS", "BLIS_NUM_THREADS")}
+    from armlaws.lab.cli import BLAS_VARIABLES
+
+    env = {k: v for k, v in os.environ.items() if k not in BLAS_VARIABLES}
     if given is not None:
         env["OPENBLAS_NUM_THREADS"] = given
     code = ("import armlaws.lab.cli, numpy\nfrom threadpoolctl import threadpool_info\n"
