@@ -141,11 +141,11 @@ class Calibration:
         """The mapping after the firmware's HOME zeroed every count at its switch: each joint with a
         ``switch`` angle [rad] gets ``zero = -rint(direction * counts_per_rad * switch)`` (its count
         is 0 at the switch), the others keep their ``zero`` (module docstring)."""
-        rows = {}
+        rows, (low, high) = {}, COUNT_RANGE
         for name, row in zip(self.joint_names, self.joints, strict=True):
             if row.switch is not None:
                 zero = -int(np.rint(row.direction * row.counts_per_rad * row.switch))
-                if not -(2**31) <= zero < 2**31:
+                if not low <= zero <= high:
                     raise ConfigError(f"calibration of {name}: switch={row.switch:g} rad at {row.counts_per_rad:g} "
                                       f"counts/rad puts its zero at {zero} counts, outside the int32 a STATE carries")
                 row = dataclasses.replace(row, zero=zero)
