@@ -117,7 +117,8 @@ def mechanism(robot) -> Robot:
     if not shipped_urdf.ships(robot.urdf_path) or robot.urdf_path.name != RIGID_URDF:
         raise ConfigError(f"the gripper's jaws are the bundled ED7220C's ({RIGID_URDF}); robot {robot.name!r} "
                           f"is {robot.urdf_path}")
-    reference = Robot.from_urdf(rigid, locked=robot.locked, q_locked=_locked_at(robot))
+    locked_at = _locked_at(robot)  # (it parses the robot's URDF once)
+    reference = Robot.from_urdf(rigid, locked=robot.locked, q_locked=locked_at)
     reference.model.armature = robot.model.armature  # the joints' motors (--actuators) carry over
     if not same_dynamics(robot.model, reference.model):
         raise ConfigError("the gripper's jaws need the ED7220C's own model; this one was changed (a payload or "
@@ -127,7 +128,7 @@ def mechanism(robot) -> Robot:
     full = pin.buildModelFromXML(xml)  # mimic=False: the two jaws as two joints (module docstring)
     ids = [full.getJointId(name) for name in robot.locked]
     q_full = pin.neutral(full)
-    for name, angle in _locked_at(robot).items():
+    for name, angle in locked_at.items():
         q_full[full.joints[full.getJointId(name)].idx_q] = angle
     model = pin.buildReducedModel(full, ids, q_full) if ids else full
     model.name = full.name

@@ -99,6 +99,7 @@ class PickPlace(CartesianReference):
         p, s = self.phases, self.task
         return [(0.0, s.open_mm), (p["close"], s.grip_mm), (p["release"], s.open_mm)]
 
+
 def block(robot, reference: PickPlace) -> Block:
     """The task's block at its start, its faces turned to the jaws (``block_yaw``)."""
     s = reference.task
