@@ -18,8 +18,7 @@ import pytest
 # One BLAS thread per test process, and for the commands the tests start, as a command has: this
 # import runs armlaws.lab.cli.one_blas_thread, before numpy loads OpenBLAS (it imports no numpy; a
 # count the caller set stands). The suite runs a worker per core, and OpenBLAS's own threads on
-# these tests' small matrices only contend with the other worker's (an SVD of 1600 x 40 took 55 ms
-# on two threads beside a busy worker, 2.3 ms on one).
+# these tests' small matrices only contend with the other worker's.
 import armlaws.lab.cli  # noqa: F401
 
 BLAS_LOADED_EARLY = "numpy" in sys.modules  # a plug-in imported it first: then the limit is threadpoolctl's
@@ -63,8 +62,8 @@ def _shared_fixture(item):
 
 def pytest_collection_modifyitems(config, items):
     """Tests that share an expensive fixture share a worker, so it is built once, not once per
-    worker (the notebooks' run took 40 s, and ran on each of the two workers and once more for the
-    device notebook); the tests that keep wall-clock time share one too."""
+    worker (the notebooks' run was built on each worker, and once more for the device notebook);
+    the tests that keep wall-clock time share one too."""
     for item in items:
         shared = _shared_fixture(item)
         if shared is not None:

@@ -149,7 +149,7 @@ static void encoders_init(void)
 #elif QUAD == 1
     /* A's edges both ways, as at x2: quad_update counts those with B low, and knows an edge of
      * A by A's level at the call before. With INT0/2/4 on the rising edge alone it saw A high at
-     * every call and counted nothing on motors 0-2 (found in the loop, issue 29). */
+     * every call and counted nothing on motors 0-2. */
     EICRA = 0x11u;
     EICRB = 0x01u;
     EIMSK = _BV(INT0) | _BV(INT2) | _BV(INT4);

@@ -37,7 +37,7 @@ int8_t quad_update(quad_t *q, uint8_t a, uint8_t b, uint8_t mode)
         /* x1: A's edges with B low, the one boundary of four states, counted both ways: rising
          * forward +1, falling backward -1. (Rising A either way, -1 with B high, counted
          * forward and backward at different boundaries: a joint dithering across A's rising edge
-         * gained a count each time, found in the loop, issue 29.) */
+         * gained a count each time.) */
         step = b ? 0 : (int8_t)(a ? +1 : -1);
     }
     q->count += step;

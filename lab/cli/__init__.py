@@ -11,9 +11,8 @@ def one_blas_thread(environ=None) -> bool:
     """Run numpy's BLAS on one thread in this process and the processes it starts, unless one of
     ``BLAS_VARIABLES`` is set; True if it set it. Called here, before anything imports numpy
     (OpenBLAS reads the variable once, when it loads). armlaws's matrices are small (a joint-space
-    model, a horizon of a few hundred), where OpenBLAS's threads cost more than they save: on two
-    cores ``identify --excite`` took 6.1 s on two BLAS threads and 2.3 s on one, ``identify --study
-    --quick`` 8.1 and 4.8 s, ``simulate --law mpc`` 1.6 and 1.3 s."""
+    model, a horizon of a few hundred), where OpenBLAS's threads cost more than they save
+    (``docs/guide/speed.md``, "BLAS threads")."""
     environ = os.environ if environ is None else environ
     if any(name in environ for name in BLAS_VARIABLES):
         return False

@@ -97,8 +97,8 @@ TABLE = "table"  # the source of the table's contacts
 
 
 def _cross(a, b) -> np.ndarray:
-    """a x b of two 3-vectors, np.cross's products and differences without its axis handling (a
-    contact step makes several per patch point: 8 us against 45 us for the frame)."""
+    """a x b of two 3-vectors: np.cross's products and differences without its axis handling, which
+    costs several times the products (a contact step makes two per patch point)."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 

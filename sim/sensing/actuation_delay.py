@@ -14,12 +14,11 @@ sends, before the joints' motors (``armlaws.sim.actuators``) when the run models
 device takes a command late and holds the one before until then. The motors evaluate the delayed
 command at the joints' present speed: a delayed voltage meets today's back-EMF
 (``voltage_drive``), a delayed torque today's envelope, a delayed set-point the servo's present
-reading. (Until issue 29 the hook acted after the motors, delaying the torque they made, the
-back-EMF of the speed of a delay ago with it: a delayed damping, which left the overshoot of
-``simulate --command voltage`` at 1.55 to 2.5 ms of delay where it was without any, while the
-twins', whose motors see the present speed, grew by 0.3 to 0.6 points; ``docs/firmware.md``.)
-Without motors (ideal torque sources) the order changes nothing: the saturation after it clips
-the delayed torque, the same values as delaying the clipped one.
+reading. (Acting after the motors, it would delay the torque they made and the back-EMF of the
+speed of a delay ago with it, a delayed damping that a device does not have;
+``docs/firmware.md`` measures the difference.) Without motors (ideal torque sources) the order
+changes nothing: the saturation after it clips the delayed torque, the same values as delaying
+the clipped one.
 """
 
 from __future__ import annotations
