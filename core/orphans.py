@@ -30,7 +30,8 @@ POLL_INTERVAL = 0.2  # [s] how often an orphan checks its parent: it ends within
 _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 
-def exit_with_parent(parent_pid: int, interval: float = POLL_INTERVAL, status: int = 1) -> None:
+def exit_with_parent(parent_pid: int, interval: float = POLL_INTERVAL, status: int = 1,
+                     before_exit=None) -> None:
     """End this process, within ``interval`` [s], once ``parent_pid`` is no longer its parent.
 
     Parameters
@@ -41,6 +42,9 @@ def exit_with_parent(parent_pid: int, interval: float = POLL_INTERVAL, status: i
         [s] between checks.
     status : int
         Exit status of the orphan.
+    before_exit : callable, optional
+        Called in the watching thread once the parent is gone, before the exit: an emulated device
+        lets its main thread reach its safe state and end its log there (``armlaws.emu.process``).
     """
     if os.getppid() != parent_pid:  # already orphaned (the parent died while this one started)
         os._exit(status)
@@ -49,6 +53,11 @@ def exit_with_parent(parent_pid: int, interval: float = POLL_INTERVAL, status: i
         while True:
             time.sleep(interval)
             if os.getppid() != parent_pid:
+                if before_exit is not None:
+                    try:
+                        before_exit()
+                    except BaseException:  # noqa: BLE001 - the exit below must happen whatever it raised
+                        pass
                 os._exit(status)  # no cleanup: the parent owned every output
 
     threading.Thread(target=watch, name="armlaws-exit-with-parent", daemon=True).start()

@@ -5,9 +5,11 @@
 child that builds the device and serves it: the parent learns its port through a pipe and ends
 it with ``stop()``, or the interpreter does at its exit (a daemonic child: a parent that left
 without ``stop()``, on an exception, does not wait for it forever); the child also ends by
-itself, within ``orphans.POLL_INTERVAL``, if its parent dies
-(``armlaws.core.orphans.exit_with_parent``), so no emulator outlives the runtime that started
-it; its watchdog acts first (3 periods).
+itself if its parent dies (``armlaws.core.orphans.exit_with_parent`` finds it within
+``orphans.POLL_INTERVAL``), so no emulator outlives the runtime that started it. Its own safety
+comes first: the device serves on until it is idle (its watchdog turns the outputs off
+``protocol.WATCHDOG_PERIODS`` periods after the last COMMAND), logs why it ends and closes its log;
+only a device that does not get there within ``ORPHAN_GRACE`` is ended where it stands.
 """
 
 from __future__ import annotations
@@ -15,27 +17,30 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import threading
 
 from armlaws.core import exits, orphans, stops
 from armlaws.core.errors import ArmlawsError, ConfigError
 from armlaws.hw.device import DeviceError
 
 START_TIMEOUT = 60.0  # [s] for a child to build its device and open its port
+ORPHAN_GRACE = 2.0  # [s] an orphaned child waits this long at most for its device to end by itself
 
 
-def serve(device, announce=None, duration: float | None = None) -> int | None:
-    """Serve ``device`` (``banner()``, ``log()``, ``port``, ``serve(duration)``, ``close()``) until
-    ``duration`` [s], SIGTERM, SIGHUP or Ctrl-C; ``announce(port)`` first. Returns None when the
-    duration ended it, else the stop's exit status (``armlaws.core.exits``), or 2 (``BAD_INPUT``)
-    when its log could not be written (``log_error``: the device served on without it); the device
-    is closed (its outputs off, its log ended) either way."""
+def serve(device, announce=None, duration: float | None = None, stop=None) -> int | None:
+    """Serve ``device`` (``banner()``, ``log()``, ``port``, ``serve(duration, stop)``, ``close()``)
+    until ``duration`` [s], ``stop()`` is true, SIGTERM, SIGHUP or Ctrl-C; ``announce(port)``
+    first. Returns None when the duration or ``stop`` ended it, else the stop's exit status
+    (``armlaws.core.exits``), or 2 (``BAD_INPUT``) when its log could not be written
+    (``log_error``: the device served on without it); the device is closed (its outputs off, its
+    log ended) either way."""
     device.log(device.banner())
     status = None
     try:
         with stops.on_signals():
             if announce is not None:
                 announce(device.port)
-            device.serve(duration)
+            device.serve(duration, stop)
     except (stops.Stopped, KeyboardInterrupt) as exc:
         status = stops.exit_status(exc)
         device.log(f"stopped by {exc if isinstance(exc, stops.Stopped) else 'Ctrl-C (SIGINT)'}")
@@ -52,7 +57,10 @@ def serve(device, announce=None, duration: float | None = None) -> int | None:
 
 
 def _child(make, conn, parent_pid: int, duration) -> None:
-    orphans.exit_with_parent(parent_pid)  # no emulator outlives the process that started it
+    # no emulator outlives the process that started it, and none ends before its own safe state:
+    # the watching thread asks the serving one to end once idle, and waits for it (module docstring)
+    orphaned, closed = threading.Event(), threading.Event()
+    orphans.exit_with_parent(parent_pid, before_exit=lambda: (orphaned.set(), closed.wait(ORPHAN_GRACE)))
     stops.release_in_child()  # the parent held the stop signals while it forked
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: it stops the child itself
     try:
@@ -64,10 +72,19 @@ def _child(make, conn, parent_pid: int, duration) -> None:
         except Exception as exc:  # noqa: BLE001 - reported to the parent in one line
             conn.send(("error", f"{type(exc).__name__}: {exc}"))
             return
+
+        def stop():
+            if orphaned.is_set() and device.idle():
+                device.log("the process that started it ended, and the outputs are off: serving stops")
+                return True
+            return False
+
         try:
-            serve(device, lambda port: conn.send(("port", port)), duration)
+            serve(device, lambda port: conn.send(("port", port)), duration, stop)
         except DeviceError:  # its log says why; the parent reports the device's silence in one line
             raise SystemExit(exits.DEVICE) from None
+        finally:
+            closed.set()
         if getattr(device, "log_error", None) is not None:
             raise SystemExit(exits.BAD_INPUT)  # the child's exit code: its parent learns it from stop()
     except (KeyboardInterrupt, stops.Stopped, BrokenPipeError):

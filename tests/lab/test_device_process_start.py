@@ -71,7 +71,7 @@ class _Fails:
     def log(self, text):
         self.lines.append(text)
 
-    def serve(self, duration=None):
+    def serve(self, duration=None, stop=None):
         raise ValueError("cannot convert float NaN to integer")
 
     def close(self):

@@ -401,6 +401,10 @@ def test_runtime_sigkilled_the_twins_watchdog_turns_outputs_off(tmp_path):
         time.sleep(0.05)
         gone = [p for p in gone if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
     assert not gone, "the twin outlived the runtime"
+    # its own safe state first, then its end: the orphan's exit waited for the watchdog's outputs off
+    lines = [line.split(" s  ", 1)[1] for line in log.read_text().splitlines()]
+    ended = lines.index("the process that started it ended, and the outputs are off: serving stops")
+    assert lines[ended - 1].startswith("watchdog: no valid COMMAND") and lines[ended + 1].startswith("end: ")
 
 
 @pytest.mark.parametrize("sig, status, again", [(signal.SIGTERM, 143, False), (signal.SIGINT, 130, False),
