@@ -61,6 +61,7 @@ from armlaws.lab.experiment import load_robot
 from armlaws.lab.experiment import run as simulate_experiment
 from armlaws.lab.studies.sensing import one_blas_thread
 from armlaws.sim import plant_choice
+from armlaws.sim.sensing.actuation_delay import ActuationDelay
 from armlaws.sim.trajectory import Trajectory
 
 # [counts] the twin's true positions against simulate's, per joint: the twin steps its plant on a grid of
@@ -491,6 +492,12 @@ def test_noise_acts_from_the_plants_seed(capsys, tmp_path, quick_plots, true_q, 
     for name in ("without", "seed 4"):
         assert not np.array_equal(runs[name][0].q, runs["seed 3"][0].q), (flag, name)
     assert np.array_equal(runs["seed 3"][0].q, runs["seed 3 again"][0].q)
+    if flag == "--delay-jitter":
+        # simulate's hook on the twin's plant, with the plant's seed: the same delay, jitter and stream; its
+        # draws fall on the twin's physics steps, timed by its own clock (the wire), so the trajectories
+        # differ from simulate's by the realization, not the law of the delay
+        hook, = [p for p in true_q.twin.plant.perturbations if isinstance(p, ActuationDelay)]
+        assert (hook.delay, hook.jitter, true_q.twin.plant.seed) == (0.002, 0.003, 3)
     if flag == "--q-noise":  # the readings' error is the noise asked for: std 3 mrad (within 30 %, 30 samples)
         dev, q = runs["seed 3"]
         assert np.std(dev.q - q[:len(dev)]) == pytest.approx(0.003, rel=0.3)
