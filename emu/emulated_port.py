@@ -53,6 +53,7 @@ class EmulatedPort:
     """
 
     idle_wake = 0.01  # [s] the longest wait when nothing is due
+    report_log_error = True  # a log that cannot be written is said on stderr, in one line
     label = "device"  # what its messages call it
 
     def __init__(self, baud: float, log=None, spin: float = 2e-4, priority: int = 0):
@@ -110,7 +111,8 @@ class EmulatedPort:
             pass
         self.log_error = (f"the {self.label}'s log {self.log_path!r} cannot be written "
                           f"({exc.strerror or exc}): it ends there, the {self.label} goes on without it")
-        print(f"armlaws: {self.log_error}", file=sys.stderr, flush=True)
+        if self.report_log_error:  # else its owner says it (a device's child: its parent, once)
+            print(f"armlaws: {self.log_error}", file=sys.stderr, flush=True)
 
     # -- the line out ------------------------------------------------------------------------
 

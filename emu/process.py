@@ -21,7 +21,7 @@ import threading
 
 from armlaws.core import exits, orphans, stops
 from armlaws.core.errors import ArmlawsError, ConfigError
-from armlaws.hw.device import DeviceError
+from armlaws.hw.device import DeviceError, Ending
 
 START_TIMEOUT = 60.0  # [s] for a child to build its device and open its port
 ORPHAN_GRACE = 2.0  # [s] an orphaned child waits this long at most for its device to end by itself
@@ -66,6 +66,7 @@ def _child(make, conn, parent_pid: int, duration) -> None:
     try:
         try:
             device = make()
+            device.report_log_error = False  # the parent says it, with its own outputs (``log_problem``)
         except ArmlawsError as exc:  # bad input: the parent reports it in one line
             conn.send(("error", str(exc)))
             return
@@ -86,6 +87,7 @@ def _child(make, conn, parent_pid: int, duration) -> None:
         finally:
             closed.set()
         if getattr(device, "log_error", None) is not None:
+            conn.send(("log_error", device.log_error))
             raise SystemExit(exits.BAD_INPUT)  # the child's exit code: its parent learns it from stop()
     except (KeyboardInterrupt, stops.Stopped, BrokenPipeError):
         # a stop that reaches the child before serve() takes the signals, or a parent that left (its
@@ -126,10 +128,11 @@ class DeviceProcess:
             if what == "error":
                 raise ConfigError(f"{name}: {value}")
         except BaseException:  # its refusal, or a stop (SIGTERM, Ctrl-C) while it starts: no child is left
+            here.close()
             self.stop()
             raise
-        finally:
-            here.close()
+        self._messages = here  # what the child says after its port: its log's problem, if any
+        self.log_problem = None  # one line: the child's log could not be written (read by ``stop``)
         self.port = value
         self.pid = self.process.pid
 
@@ -137,11 +140,28 @@ class DeviceProcess:
         return self.process.is_alive()
 
     def stop(self, timeout: float = 2.0) -> int | None:
-        """End the child (SIGTERM, then SIGKILL after ``timeout`` [s]); its exit status."""
+        """End the child (SIGTERM, then SIGKILL after ``timeout`` [s]); its exit status (with 2,
+        ``log_problem`` is the line saying why its log could not be written)."""
         if self.process.is_alive():
             self.process.terminate()
             self.process.join(timeout)
         if self.process.is_alive():
             self.process.kill()
             self.process.join(timeout)
+        messages, self._messages = getattr(self, "_messages", None), None
+        if messages is not None:
+            try:
+                while messages.poll():
+                    what, value = messages.recv()
+                    if what == "log_error":
+                        self.log_problem = value
+            except (EOFError, OSError):  # a child that ended mid-message: its exit status says enough
+                pass
+            finally:
+                messages.close()
         return self.process.exitcode
+
+    def ending(self, timeout: float = 2.0):
+        """``stop()`` as a device kind's ``stop`` returns it: an ``armlaws.hw.device.Ending``."""
+        status = self.stop(timeout)
+        return Ending(status, self.log_problem if status == exits.BAD_INPUT else None)

@@ -139,15 +139,29 @@ class Device(ABC):
 
 
 @dataclass(frozen=True)
+class Ending:
+    """How what a device's opening started ended: its exit status (``armlaws.core.exits``; None
+    when it started nothing) and, when it could not write its own log, the one line saying so
+    (the caller prints it, once, with its own)."""
+
+    status: int | None = None
+    problem: str | None = None
+
+
+NOTHING_STARTED = Ending()
+
+
+@dataclass(frozen=True)
 class DeviceKind:
     """One kind of device, as its registry entry holds it (``armlaws.lab.device.registry.DEVICES``).
 
     ``open(request) -> (device, stop, record)``: the device for ``request`` (its ``port``,
     ``joint_names``, ``bridge_kinds`` and what an emulator needs), unconnected; ``stop()`` ends
-    what opening it started (a child process) and returns its exit status (None when it started
-    none; 2 when an emulator could not write its log), and ``record`` is what the run's ``metrics.json``
-    says of it. ``probe(request)`` is the same device before anything is started, for the
-    checks made before a run (its command kinds, its shortest period).
+    what opening it started (a child process) and returns its ``Ending`` (the exit status: None
+    when it started none, 2 when an emulator could not write its log, and that one line), and
+    ``record`` is what the run's ``metrics.json`` says of it. ``probe(request)`` is the same
+    device before anything is started, for the checks made before a run (its command kinds, its
+    shortest period).
     """
 
     name: str

@@ -21,7 +21,7 @@ import numpy as np
 import serial
 
 from armlaws.core.errors import ConfigError
-from armlaws.hw.device import Command, Device, DeviceError, DeviceKind, Sample
+from armlaws.hw.device import NOTHING_STARTED, Command, Device, DeviceError, DeviceKind, Sample
 from armlaws.hw.realtime import wire_time
 from armlaws.hw.serial_device import close_port
 
@@ -131,7 +131,7 @@ class MK4Device(Device):
 
 def _open(request):
     names = request.joint_names
-    return MK4Device(request.port, len(names), motors_of(names)), lambda: None, {}
+    return MK4Device(request.port, len(names), motors_of(names)), lambda: NOTHING_STARTED, {}
 
 
 MK4 = DeviceKind("mk4", open=_open, probe=lambda request: _open(request)[0])

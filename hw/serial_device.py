@@ -18,7 +18,7 @@ import serial
 
 from armlaws.ctrl.commands.registry import kind as command_kind
 from armlaws.hw import protocol
-from armlaws.hw.device import Command, Device, DeviceError, DeviceKind, Sample
+from armlaws.hw.device import NOTHING_STARTED, Command, Device, DeviceError, DeviceKind, Sample
 
 
 def close_port(port) -> None:
@@ -214,7 +214,7 @@ def _reason(exc: Exception) -> str:
 
 def _open(request):
     device = SerialDevice(request.port, len(request.joint_names), kinds=request.bridge_kinds or ("torque",))
-    return device, lambda: None, {}
+    return device, lambda: NOTHING_STARTED, {}
 
 
 SERIAL = DeviceKind("serial", open=_open, probe=lambda request: _open(request)[0], declares_kinds=True,

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from armlaws.core import exits, stops
-from armlaws.core.errors import ConfigError
+from armlaws.core.errors import ConfigError, OutputError
 from armlaws.core.fields import field_info
 from armlaws.core.io.atomic import make_folder
 from armlaws.ctrl.commands.registry import COMMAND_KINDS
@@ -29,6 +29,7 @@ from armlaws.ctrl.estimators.registry import ESTIMATORS
 from armlaws.emu.twin import TwinSettings
 from armlaws.hw import runtime
 from armlaws.hw.calibration import Calibration
+from armlaws.hw.device import NOTHING_STARTED
 from armlaws.hw.supervisor import Supervisor, SupervisorSettings
 from armlaws.lab import plausibility
 from armlaws.lab.cli import options, views
@@ -279,7 +280,7 @@ def run(args) -> int:
         args.html = prepare_file(args.html)  # symbolic links resolved: written where they lead, as simulate's
     make_folder(out)
     with folder_lock(out, print, owner="run"):  # one run at a time in a folder, as one sweep
-        stop, record, stopped = (lambda: None), {}, None
+        stop, record, ended = (lambda: NOTHING_STARTED), {}, NOTHING_STARTED
         try:
             device, stop, record = kind_of_device.open(request)
             if args.home:
@@ -294,14 +295,19 @@ def run(args) -> int:
             result = runtime.run(device, stack, reference, exp.duration, period, supervisor, calibration,
                                  kind=kind, settings=rt_settings, joint_names=robot.joint_names)
         finally:
-            stopped = stop()  # an emulator's exit status: 2 when it could not write its log (it said so)
+            ended = stop()  # an emulator's exit status: 2 when it could not write its log (and why)
         info = {"name": device.name, "command": kind, "estimator": stack.estimator.describe(),
                 "calibration": calibration.describe(), **record}
         res = device_result(exp, robot, stack, reference, result, info)
         # a run on a device cannot be made again as a simulation can: a stop signal or Ctrl-C while its
         # files are written is acted on once they are complete (its status, its one line)
         with stops.stage(f"writing the run's files into {out} (they are complete)"), stops.held():
-            write_device_run(res, result, out, f"{exp.law} ({kind} commands), {exp.reference} on {device.name}")
+            try:
+                write_device_run(res, result, out, f"{exp.law} ({kind} commands), {exp.reference} on {device.name}")
+            except OutputError as exc:  # one line for both, when the emulator's log failed too (a full disk)
+                if ended.problem is None:
+                    raise
+                raise OutputError(f"{exc}; and {ended.problem}") from None
         t = result.timing
         late = t["lateness_us"]
         print(f"wrote {out}/trajectory.csv, metrics.json, timing.json, response.png: {t['periods']} periods at "
@@ -313,6 +319,8 @@ def run(args) -> int:
         if result.status != runtime.EXIT_DONE:
             print(f"armlaws run: stopped: {result.reason} (exit status {result.status}: "
                   f"{runtime.EXIT_STATUSES[result.status]})", file=sys.stderr)
-        elif stopped == exits.BAD_INPUT:  # the run's files are complete; the emulator's log is not
+        elif ended.status == exits.BAD_INPUT:  # the run's files are complete; the emulator's log is not
+            if ended.problem is not None:
+                print(f"armlaws run: error: {ended.problem}", file=sys.stderr)
             return exits.BAD_INPUT
         return result.status

@@ -63,7 +63,7 @@ def _open(request):
     child = DeviceProcess(lambda: twin_for(exp, twin, request.calibration, log=log), name="twin")
     device = SerialDevice(child.port, len(request.joint_names), twin.baud, (exp.sensing.interface,),
                           name=f"twin ({child.port})")
-    return device, child.stop, {"twin": {**twin.__dict__, "log": str(log)}}
+    return device, child.ending, {"twin": {**twin.__dict__, "log": str(log)}}
 
 
 TWIN = DeviceKind("twin", open=_open, probe=_probe, takes_port=False, emulated=True)

@@ -49,6 +49,7 @@ from armlaws.emu.loopback import LoopbackDevice
 from armlaws.emu.twin import delays_of_log
 from armlaws.hw import runtime
 from armlaws.hw.calibration import Calibration
+from armlaws.hw.device import NOTHING_STARTED
 from armlaws.hw.realtime import VirtualClock
 from armlaws.lab.cli import simulate as simulate_command
 from armlaws.lab.cli import views
@@ -252,7 +253,7 @@ def twin_here(monkeypatch):
         settings = dataclasses.replace(request.twin, priority=0)
         request.out.mkdir(parents=True, exist_ok=True)
         twin = twin_for(request.experiment, settings, request.calibration, log=request.out / "twin.log")
-        return LoopbackDevice(twin, VirtualClock()), (lambda: None), {"twin": {"in_process": True}}
+        return LoopbackDevice(twin, VirtualClock()), (lambda: NOTHING_STARTED), {"twin": {"in_process": True}}
 
     here = dataclasses.replace(TWIN, open=open_here)  # the twin's entry, opened here
     monkeypatch.setattr(devices, "device_kind", lambda name: here if name == "twin" else real_kind(name))
