@@ -6,6 +6,7 @@ from __future__ import annotations
 import errno
 import json
 import os
+import subprocess
 
 import numpy as np
 import pytest
@@ -199,3 +200,25 @@ def test_a_full_disk_under_the_twin_log_keeps_the_run_and_its_files_and_exits_2(
     assert metrics["stop"]["status"] == 0
     assert (out / "trajectory.csv").read_text().count("\n") == 1 + 101  # its header, t = 0 .. 0.5 s at 5 ms
     assert len((out / "twin.log").read_text().splitlines()) == 1  # the banner, then the disk was full
+
+
+@pytest.mark.xdist_group("wall-clock")  # a twin keeping time on a pty
+def test_a_really_full_disk_under_a_twin_run_is_one_line(capfd, tmp_path):
+    """On a 4 kB tmpfs neither the twin's log nor the run's trajectory fits: one line names both (the
+    twin's child tells its parent instead of printing), exit status 2, no traceback."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=4k", "tmpfs", str(disk)],
+                                           capture_output=True).returncode != 0:
+        pytest.skip("mounting a tmpfs needs root")
+    try:
+        out = disk / "o"
+        code, _, err = cli(capfd, "run", "--device", "twin", "--law", "pd", "--amplitude", "0.1", "--duration",
+                           "0.3", "--out", str(out))
+    finally:
+        subprocess.run(["umount", str(disk)], check=True)
+    assert code == 2 and "Traceback" not in err
+    assert err.strip().splitlines() == [
+        f"armlaws run: error: cannot write {out / 'trajectory.csv'}: No space left on device; and the twin's log "
+        f"'{out / 'twin.log'}' cannot be written (No space left on device): it ends there, the twin goes on "
+        "without it"]
