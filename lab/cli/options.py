@@ -10,6 +10,7 @@ the "does not apply" messages and the experiment-file keys thus all come from th
 from __future__ import annotations
 
 import argparse
+import math
 import re
 from dataclasses import dataclass
 
@@ -68,11 +69,12 @@ def unit_text(meta) -> str:
 
 
 def add_field(group, name: str, default, meta, path: tuple, *, default_none: bool = False,
-              help_prefix: str = "") -> Option:
-    """Add the option of one field to ``group``; returns where its value goes."""
+              help_prefix: str = "", dest: str | None = None) -> Option:
+    """Add the option of one field to ``group`` (its value in ``args.<dest>``, the field's name by
+    default); returns where its value goes."""
     check = meta.get("check")
     inner = check.check if isinstance(check, Optional) else check
-    kwargs = {"dest": name, "default": None if default_none else default,
+    kwargs = {"dest": name if dest is None else dest, "default": None if default_none else default,
               "help": help_prefix + meta.get("help", "") + unit_text(meta)}
     if meta.get("metavar"):
         kwargs["metavar"] = meta["metavar"]
@@ -101,15 +103,16 @@ def add_field(group, name: str, default, meta, path: tuple, *, default_none: boo
         kwargs["default"] = None
     kwargs["help"] = kwargs["help"].replace("%", "%%")  # argparse formats help: a unit [%] is text
     group.add_argument(meta["flag"], **kwargs)
-    return Option(name, meta["flag"], path, bool(meta.get("repeat")))
+    return Option(kwargs["dest"], meta["flag"], path, bool(meta.get("repeat")))
 
 
-def add_settings(group, cls, path: tuple = (), skip=()) -> list:
-    """Options for every flagged field of settings class ``cls`` (values go under ``path``)."""
+def add_settings(group, cls, path: tuple = (), skip=(), dest_prefix: str = "") -> list:
+    """Options for every flagged field of settings class ``cls`` (values go under ``path``; in
+    ``args``, under the field's name led by ``dest_prefix``: a device's ``seed`` is not the plant's)."""
     out = []
     for name, default, meta in field_info(cls):
         if meta.get("flag") and name not in skip:
-            out.append(add_field(group, name, default, meta, (*path, name)))
+            out.append(add_field(group, name, default, meta, (*path, name), dest=dest_prefix + name))
     return out
 
 
@@ -155,7 +158,8 @@ def typed_text(argv, flag: str) -> str | None:
 
 def _same(shown: str, typed: str) -> bool:
     try:
-        return float(shown) == float(typed)
+        a, b = float(shown), float(typed)
+        return a == b or (math.isnan(a) and math.isnan(b))  # nan, as typed, is nan as the check shows it
     except ValueError:
         return shown.strip("'\"") == typed
 
@@ -170,8 +174,11 @@ def name_the_flag(args, message: str) -> str:
     if match is None or argv is None:
         return message
     name, shown, _ = match.groups()
-    typed = [(o.flag, typed_text(argv, o.flag)) for o in getattr(args, "options", None) or ()
-             if o.dest == name and given(args, o)]
+    # the experiment's options by their dest, a device's (``--twin-jitter``: ``jitter`` of
+    # ``[twin]``) by the last key of their path
+    candidates = [*(getattr(args, "options", None) or ()), *(getattr(args, "device_options", None) or ())]
+    typed = [(o.flag, typed_text(argv, o.flag)) for o in candidates
+             if name in (o.dest, o.path[-1]) and given(args, o)]
     typed = [(flag, text) for flag, text in typed if text is not None and _same(shown, text)]
     if len(typed) != 1:
         return message

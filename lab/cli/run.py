@@ -61,7 +61,8 @@ def add_device_arguments(p, defaults=True) -> list:
     """The twin's options (shared with ``armlaws twin``)."""
     p.add_argument("--calibration", default=None, metavar="FILE.toml",
                    help="joint zero, direction and counts per radian per joint (docs/hardware.md)")
-    return options.add_settings(p.add_argument_group("twin (its line and faults)"), TwinSettings, ("twin",))
+    return options.add_settings(p.add_argument_group("twin (its line and faults)"), TwinSettings, ("twin",),
+                                dest_prefix="twin_")
 
 
 def add_arguments(p) -> None:
@@ -80,8 +81,10 @@ def add_arguments(p) -> None:
                    help="connect, read for 1 s, report the state and the rate achieved; command nothing")
     simulate_command.add_arguments(p)
     twin_opts = add_device_arguments(p)
-    sup = options.add_settings(p.add_argument_group("supervisor"), SupervisorSettings, ("supervisor",))
-    rt = options.add_settings(p.add_argument_group("runtime"), runtime.RuntimeSettings, ("runtime",))
+    sup = options.add_settings(p.add_argument_group("supervisor"), SupervisorSettings, ("supervisor",),
+                               dest_prefix="supervisor_")
+    rt = options.add_settings(p.add_argument_group("runtime"), runtime.RuntimeSettings, ("runtime",),
+                              dest_prefix="runtime_")
     p.set_defaults(device_options=twin_opts + sup + rt)
 
 

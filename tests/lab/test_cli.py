@@ -174,6 +174,30 @@ def test_every_help_prints(argv, capsys):
     assert out.out.startswith("usage: armlaws " + argv[0]) and "--help" in out.out
 
 
+@pytest.mark.parametrize("argv", _commands_and_laws(), ids=" ".join)
+def test_no_two_options_of_a_command_share_where_their_value_goes(argv):
+    """argparse keeps one value per dest: two options with one dest (``--twin-seed`` and ``--seed``
+    had both ``seed``) would each silently set the other's value."""
+    from armlaws.lab.cli.app import build_parser
+
+    parser = build_parser(only=argv[0], argv=argv[:-1])
+    command = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction").choices[argv[0]]
+    dests = [a.dest for a in command._actions if a.option_strings and a.dest != "help"]
+    assert sorted({d for d in dests if dests.count(d) > 1}) == []
+
+
+def test_the_twins_seed_and_the_plants_are_two_settings(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["run", "--device", "twin", "--law", "pd", "--duration", "0.05", "--twin-seed", "7", "--seed", "3",
+                 "--out", str(out)]) == 0
+    metrics = strict_json.loads((out / "metrics.json").read_text())
+    assert (metrics["device"]["twin"]["seed"], metrics["experiment"]["plant"]["seed"]) == (7, 3)
+    assert main(["run", "--device", "twin", "--law", "pd", "--twin-seed", "-1", "--seed", "0",
+                 "--out", str(tmp_path / "p")]) == 2
+    assert capsys.readouterr().err.strip().splitlines()[-1] == (
+        "armlaws run: error: --twin-seed -1: seed=-1 must be an integer >= 0")
+
+
 @pytest.mark.parametrize("given, threads", [(None, 1), ("2", 2)])
 def test_a_command_runs_blas_on_one_thread_unless_the_user_set_a_count(given, threads):
     """armlaws.lab.cli sets OPENBLAS_NUM_THREADS=1 before numpy loads (its matrices are small, where
@@ -190,3 +214,15 @@ def test_a_command_runs_blas_on_one_thread_unless_the_user_set_a_count(given, th
             "print([i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas'])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True).stdout
     assert out.strip() == f"[{threads}]"
+
+
+@pytest.mark.parametrize("argv, line", [
+    (["--twin-jitter", "-1"], "--twin-jitter -1: jitter=-1.0 must be in [0, 1] [s]"),
+    (["--twin-delay", "nan"], "--twin-delay nan: delay=nan must be finite and in [0, 1] [s]"),
+    (["--limit-margin", "-1"], "--limit-margin -1: limit_margin=-1.0 must be in [0, 1] [rad]"),
+    (["--priority", "200"], "--priority 200: priority=200 must be an integer in [0, 99]"),
+])
+def test_a_devices_setting_error_names_the_flag_typed(argv, line, tmp_path, capsys):
+    """The twin's, the supervisor's and the runtime's options are named as the experiment's are."""
+    assert main(["run", "--device", "twin", "--law", "pd", *argv, "--out", str(tmp_path / "o")]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [f"armlaws run: error: {line}"]
