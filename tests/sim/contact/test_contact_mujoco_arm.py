@@ -27,8 +27,6 @@ table at rest, ``test_contact_mujoco.py``; everything else is the same rigid-bod
 
 from __future__ import annotations
 
-from functools import lru_cache
-
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -143,7 +141,8 @@ def test_a_block_pushed_by_the_arm_ends_where_mujocos_does(ed7220c, friction):
     start = scene.q0(q0)
     ours = _ours(scene, None, start, torque, 2.0)[-1]
     theirs = _theirs(scene, start, torque, 2.0)[-1]
-    moved, their_moved = scene.object_pose(ours, 0)[:3] - block.position, scene.object_pose(theirs, 0)[:3] - block.position
+    moved = scene.object_pose(ours, 0)[:3] - block.position
+    their_moved = scene.object_pose(theirs, 0)[:3] - block.position
     assert abs(moved[0] - their_moved[0]) < 0.25e-3, (moved, their_moved)
     assert abs(moved[0] - 0.075) < 1e-3, moved  # 80 mm of travel less the 5 mm gap
     assert abs(moved[1]) < 0.05e-3 and abs(their_moved[1]) < 0.05e-3
@@ -154,7 +153,6 @@ def test_a_block_pushed_by_the_arm_ends_where_mujocos_does(ed7220c, friction):
     assert abs(moved[2]) < 1e-6 and abs(their_moved[2] + SINK) < 0.02e-3  # on the top; MuJoCo's sink
 
 
-@lru_cache(maxsize=None)
 def _grasp_and_lift(noslip_iterations):
     """The jaws close from 50 to 20 mm on a 30 mm block at t = 0.05 s; at 0.5 s the tool lifts it
     60 mm in 0.8 s (a quintic line), then holds until 2 s. Returns, ours then MuJoCo's: the
