@@ -171,6 +171,7 @@ class Result:
     error: SimulationDiverged | None = None
     tool_path: dict | None = None  # reference and actual tool positions (armlaws.sim.kinematics.tool.track)
     events: list = field(default_factory=list)  # one line per first event (a joint at its stop, a contact)
+    objects: tuple = ()  # the scene's objects under collisions="resolve" (their shapes, for the 3D replay)
 
     def to_frame(self):
         """The trajectory as a pandas DataFrame, one row per control sample: ``t [s]``, per joint
@@ -452,4 +453,5 @@ def result_of(prepared: Prepared, trajectory: Trajectory, wall: float, error) ->
         metrics["collisions"] = monitor.summary()
         events.append(monitor.first_event_line())
     return Result(exp, robot, controller, trajectory, wall, metrics, error, tool_path,
-                  [e for e in events if e is not None])
+                  [e for e in events if e is not None],
+                  tuple(plant.contact.scene.objects) if plant.contact is not None else ())

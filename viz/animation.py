@@ -71,7 +71,7 @@ def _draw_trail(view, animation, points, times, fps, chunk, reference) -> int:
     return n
 
 
-def run_animation(view, trajectory, fps: float = DEFAULT_FPS, trail_chunk: float = TRAIL_CHUNK):
+def run_animation(view, trajectory, fps: float = DEFAULT_FPS, trail_chunk: float = TRAIL_CHUNK, overlay=None):
     """Key frames of a run for ``viewer.set_animation``.
 
     Parameters
@@ -83,6 +83,8 @@ def run_animation(view, trajectory, fps: float = DEFAULT_FPS, trail_chunk: float
         Key frames per second of simulated time [1/s].
     trail_chunk : float
         Duration [s] of the tool-path segments revealed at a time.
+    overlay : armlaws.viz.contact_view.ContactOverlay, optional
+        The objects and the contact forces' arrows, keyed at the same frames.
 
     Returns
     -------
@@ -98,6 +100,8 @@ def run_animation(view, trajectory, fps: float = DEFAULT_FPS, trail_chunk: float
     animation = Animation(default_framerate=fps)
     root = view.viewer
     view.display(q[0], q_ref[0])  # also sets each node's scale, which tracks do not key
+    if overlay is not None:
+        overlay.display(idx[0], q[0])
     for k in range(len(idx)):
         frame = times[k] * fps
         poses = view.placements(q[k])
@@ -105,6 +109,8 @@ def run_animation(view, trajectory, fps: float = DEFAULT_FPS, trail_chunk: float
             poses.update(view.placements(q_ref[k], ghost=True))
         for node, pose in poses.items():
             animation.at_frame(root[node], frame).set_transform(pose)
+        if overlay is not None:
+            overlay.key(animation, frame, idx[k], q[k])
     _drop_repeated_keys(animation)
     _draw_trail(view, animation, view.tool_positions(q), times, fps, trail_chunk, False)
     _draw_trail(view, animation, view.tool_positions(q_ref), times, fps, trail_chunk, True)

@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from armlaws.core.io.atomic import make_folder, write_text
+from armlaws.viz import contact_view
 from armlaws.viz.animation import TRAIL_CHUNK, run_animation
 from armlaws.viz.recorder import SceneRecorder
 from armlaws.viz.replay import DEFAULT_FPS
@@ -24,8 +25,9 @@ LEGEND = ("solid: the arm at q  |  transparent blue: the reference q_ref  |  "
 
 def replay_html(robot, trajectory, fps: float = DEFAULT_FPS, settings: ViewSettings | None = None,
                 title: str = "armlaws replay", caption: str = "", loop: bool = True,
-                trail_chunk: float = TRAIL_CHUNK) -> str:
-    """The HTML text of a run's replay.
+                trail_chunk: float = TRAIL_CHUNK, objects=None) -> str:
+    """The HTML text of a run's replay; a run that resolved contacts shows its jaws, objects
+    and contact forces (``armlaws.viz.contact_view``).
 
     Parameters
     ----------
@@ -44,14 +46,17 @@ def replay_html(robot, trajectory, fps: float = DEFAULT_FPS, settings: ViewSetti
         Play the run over and over (else once, stopping on the last frame).
     trail_chunk : float
         [s] of tool path revealed at a time.
+    objects : sequence of armlaws.sim.contact.objects.Block or Cylinder, optional
+        The run's objects (``Result.objects``), drawn as their shapes; None: markers.
     """
     meshcat = import_meshcat()
 
     recorder = SceneRecorder()
     viewer = meshcat.Visualizer(window=recorder)
+    robot, trajectory = contact_view.drawn(robot, trajectory)
     view = ArmView(robot, viewer, settings or ViewSettings())
     view.frame_motion(trajectory.q, trajectory.q_ref)
-    animation = run_animation(view, trajectory, fps, trail_chunk)
+    animation = run_animation(view, trajectory, fps, trail_chunk, contact_view.overlay(view, trajectory, objects))
     viewer.set_animation(animation, play=True, repetitions=float("inf") if loop else 1)
     text = (caption + "\n" if caption else "") + LEGEND
     return recorder.html(title=title, caption=text)

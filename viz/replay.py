@@ -44,8 +44,9 @@ def frame_samples(t, fps: float = DEFAULT_FPS) -> np.ndarray:
 
 
 def replay(view, trajectory, speed: float | None = 1.0, fps: float = DEFAULT_FPS,
-           clock=time.perf_counter, sleep=time.sleep) -> int:
-    """Show a run frame by frame: the arm at q, the ghost at q_ref, the tool path so far.
+           clock=time.perf_counter, sleep=time.sleep, overlay=None) -> int:
+    """Show a run frame by frame: the arm at q, the ghost at q_ref, the tool path so far, and
+    with ``overlay`` its objects and contact forces.
 
     Parameters
     ----------
@@ -58,6 +59,8 @@ def replay(view, trajectory, speed: float | None = 1.0, fps: float = DEFAULT_FPS
         Frames per second of simulated time [1/s].
     clock, sleep : callables
         Time source [s] and wait, replaceable in tests.
+    overlay : armlaws.viz.contact_view.ContactOverlay, optional
+        The objects and the contact forces' arrows (``contact_view.overlay``).
 
     Returns
     -------
@@ -78,6 +81,8 @@ def replay(view, trajectory, speed: float | None = 1.0, fps: float = DEFAULT_FPS
             if wait > 0:
                 sleep(wait)
         view.display(q[j], q_ref[j])
+        if overlay is not None:
+            overlay.display(idx[j], q[j])
         view.set_path(tool[: j + 1])
         view.set_path(_path_or_nothing(tool_ref[: j + 1]), reference=True)
     return len(idx)

@@ -19,6 +19,7 @@ from armlaws.lab.cli.views import add_meshcat_arguments, hold, needs_meshcat, wa
 from armlaws.lab.experiment import load_robot
 from armlaws.lab.outputs import prepare_file
 from armlaws.sim.trajectory import Trajectory
+from armlaws.viz import contact_view
 from armlaws.viz.html_export import export_html, view_html
 from armlaws.viz.replay import replay
 from armlaws.viz.server import start_server
@@ -74,10 +75,11 @@ def _replay(args, robot, path) -> int:
         if not wants_meshcat(args):
             return 0
     with needs_meshcat(start_server, args.meshcat_port) as server:
-        view = ArmView(robot, server.visualizer())
+        arm, trajectory = contact_view.drawn(robot, trajectory)  # with its jaws, if logged
+        view = ArmView(arm, server.visualizer())
         view.frame_motion(trajectory.q, trajectory.q_ref)
         print(f"meshcat: {caption}, view at {server.web_url} (127.0.0.1 only)", flush=True)
-        frames = replay(view, trajectory, speed=1.0)
+        frames = replay(view, trajectory, speed=1.0, overlay=contact_view.overlay(view, trajectory))
         print(f"meshcat: replayed {frames} frames", flush=True)
         hold(args.meshcat_hold)
     return 0

@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 
+from armlaws.viz import contact_view
 from armlaws.viz.animation import run_animation
 from armlaws.viz.html_export import export_html
 from armlaws.viz.replay import replay
@@ -96,7 +97,7 @@ def after_simulate(args, result) -> None:
     if args.html is not None:
         path = needs_meshcat(export_html, result.robot, result.trajectory, args.html,
                               title=f"armlaws: {result.metrics['law']}, {result.metrics['reference']}",
-                              caption=_caption(result))
+                              caption=_caption(result), objects=result.objects or None)
         print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB; open it in a browser)")
     if wants_meshcat(args):
         _serve_replay(args, result)
@@ -113,11 +114,13 @@ def _serve_replay(args, result) -> None:
     speed = args.meshcat_speed  # finite and > 0 (checked by argparse, before the run)
     with needs_meshcat(start_server, args.meshcat_port) as server:
         print(f"meshcat: view at {server.web_url} (127.0.0.1 only)", flush=True)
-        view = ArmView(result.robot, server.visualizer())
-        view.frame_motion(result.trajectory.q, result.trajectory.q_ref)
-        frames = replay(view, result.trajectory, speed=speed)
+        robot, trajectory = contact_view.drawn(result.robot, result.trajectory)  # with its jaws, if logged
+        view = ArmView(robot, server.visualizer())
+        view.frame_motion(trajectory.q, trajectory.q_ref)
+        overlay = contact_view.overlay(view, trajectory, result.objects or None)
+        frames = replay(view, trajectory, speed=speed, overlay=overlay)
         # Whoever opens the page later gets the same replay, looping, with its controls.
-        view.viewer.set_animation(run_animation(view, result.trajectory), play=True,
+        view.viewer.set_animation(run_animation(view, trajectory, overlay=overlay), play=True,
                                   repetitions=float("inf"))
         print(f"meshcat: replayed {frames} frames; the page keeps looping the run", flush=True)
         hold(args.meshcat_hold)
