@@ -147,3 +147,39 @@ def test_a_cylinder_stands_on_its_axis_in_the_view():
     np.testing.assert_allclose(fixed[:3, :3] @ [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], atol=1e-15)  # meshcat's y: our z
     assert (shape.height, shape.radiusTop) == (0.05, 0.02)
     assert np.allclose(pin.utils.rotate("x", np.pi / 2), fixed[:3, :3])
+
+
+_SCALE = """(p) => viewer.scene_tree.find(p.split("/").filter(x => x)).object.scale.toArray()"""
+
+
+def test_the_html_file_moves_the_jaws_and_scales_the_arrows_in_chromium(pick, tmp_path):
+    """In headless Chromium, paused at t: the fingers where the log puts them, each arrow as long
+    as its logged force times FORCE_SCALE (skipped without chromium, as test_viz_browser.py)."""
+    from armlaws.viz import browser as web
+    from armlaws.viz import contact_view
+    from armlaws.viz.html_export import export_html
+
+    if web.find_chromium() is None:
+        pytest.skip("no chromium on PATH; install Debian's chromium (.ci/run does) to run browser checks")
+    _, view, traj, overlay, _ = _scene(pick)
+    path = export_html(pick.robot, pick.trajectory, tmp_path / "pick.html", objects=pick.objects)
+    jaws = ["/meshcat/arm/visuals/left_jaw_0", "/meshcat/arm/visuals/right_jaw_0"]
+    arrows = ["/meshcat/contact/forces/block", "/meshcat/contact/forces/jaw_left", "/meshcat/contact/forces/jaw_right"]
+    with web.Browser() as browser:
+        page = browser.open(str(path), 800, 600)
+        page.wait_for_function("() => window.armlawsReady === true", timeout=30_000)
+        web.wait_for_meshes(page, [*jaws, *arrows, "/meshcat/contact/objects/block/shape"])
+        idx = frame_samples(traj.t, FPS)
+        for t in (0.5, 1.6):  # open (50 mm), then closed on the block
+            web.seek(page, t)
+            k = idx[int(round(t * FPS))]
+            pose = view.placements(traj.q[k])
+            for node in jaws:
+                np.testing.assert_allclose(web.node_pose(page, node)[0], pose[node][:3, 3], atol=1e-5)
+            lengths = {name: length for name, (_, length) in overlay.arrows(k, traj.q[k]).items()}
+            for node in arrows:
+                scale = page.evaluate(_SCALE, node)
+                assert scale[1] == pytest.approx(lengths[node.rsplit("/", 1)[1]], rel=1e-5, abs=1e-8)
+        assert lengths["jaw_left"] == pytest.approx(contact_view.FORCE_SCALE * 10.0, rel=0.1)  # a 10 N grip
+        assert page.errors == []
+        page.close()
