@@ -53,6 +53,8 @@ from armlaws.sim import plant_choice
 from armlaws.sim.actuators.actuator import Actuator
 from armlaws.sim.actuators.build import actuator
 from armlaws.sim.contact import pick_place
+from armlaws.sim.contact.gripper import OpeningSchedule, parse_opening
+from armlaws.sim.contact.gripper import equip as equip_gripper
 from armlaws.sim.kinematics import tool as tool_tracking
 from armlaws.sim.loop import LoopSettings, Run, simulate
 from armlaws.sim.metrics import step_metrics
@@ -141,6 +143,11 @@ class Experiment(Settings):
     model: str | None = setting(None, check=Optional(Text()), flag="--model", metavar="FILE",
                                 help="eq. (10)'s model from an identified parameter file (armlaws identify; its "
                                      "friction is compensated); default: the robot's own estimates")
+    gripper: object = setting(None, unit="mm", check=Optional(OpeningSchedule()), flag="--gripper",
+                              metavar="MM|T:MM,...", parse=parse_opening,
+                              help="the ED7220C's jaws free, commanded to this opening (held), or to "
+                                   "(t [s], opening [mm]) pairs, e.g. 0:50,1.5:20; needs --collisions resolve "
+                                   "(default: locked, the paper's rigid gripper)")
     sensing: SensingSettings = setting(default_factory=SensingSettings, check=Nested(SensingSettings),
                                        help="estimator, computation delay and command interface, defaults "
                                             "today's controller ([sensing], armlaws.lab.sensing)")
@@ -153,6 +160,9 @@ class Experiment(Settings):
         if self.q0 is not None and self.reference in task_references():
             raise ConfigError(f"q0 does not apply to reference={self.reference!r}: a task reference "
                               "starts at rest on its path")
+        if self.gripper is not None and REFERENCES.entry(self.reference).data.get("contact"):
+            raise ConfigError(f"gripper does not apply to reference={self.reference!r}: the task opens and closes "
+                              "the jaws itself (its [task] open_mm, grip_mm)")
         if self.task is not None and not isinstance(self.task, (dict, str, Path)):
             raise ConfigError(f"task={self.task!r} must be a table of task settings or a TOML file")
         sensing.check_experiment(self)
@@ -366,6 +376,8 @@ def prepare(exp: Experiment, plant=None, cache: dict | None = None) -> Prepared:
             collisions[ckey] = plant.monitors[0].collisions
         if isinstance(reference, PickPlace):  # the task's block on the table, the gripper's jaws attached
             pick_place.equip(plant, robot, reference)
+        elif exp.gripper is not None:  # the jaws on any other reference, at the user's opening
+            equip_gripper(plant, exp.gripper, q0)
     if plant.stops is not None:
         plant.stops.check_start(q0)
     notes, beyond = plausibility.before_run(exp, robot, reference, q0, enforced=plant.stops is not None)

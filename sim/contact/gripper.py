@@ -33,7 +33,7 @@ import pinocchio as pin
 
 from armlaws import urdf as shipped_urdf
 from armlaws.core.errors import ConfigError
-from armlaws.core.fields import Number, Settings, setting
+from armlaws.core.fields import Check, Number, SettingError, Settings, setting
 from armlaws.core.io.toml_file import read_toml
 from armlaws.sim.contact.arm_contact import ArmContact
 from armlaws.sim.contact.scene import Scene
@@ -106,6 +106,43 @@ class Opening:
     def at(self, t: float) -> float:
         """[m] the opening commanded at time t [s]."""
         return self.values[int(np.searchsorted(self.times, t, side="right")) - 1]
+
+
+class OpeningSchedule(Check):
+    """The gripper's commanded opening [mm] (``Experiment.gripper``): one opening, held from t = 0,
+    or ``(t [s], opening [mm])`` pairs, times increasing from 0; normalized to a tuple of pairs."""
+
+    expected = "one opening, or (t [s], opening) pairs with times increasing from 0, each opening >= 0"
+
+    def __call__(self, value):
+        if isinstance(value, bool):
+            raise SettingError(self.expected)
+        if isinstance(value, (int, float)):
+            value = [(0.0, value)]
+        if not isinstance(value, (list, tuple)) or not value:
+            raise SettingError(self.expected)
+        pairs = []
+        for pair in value:
+            if (not isinstance(pair, (list, tuple)) or len(pair) != 2
+                    or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not np.isfinite(x) for x in pair)):
+                raise SettingError(self.expected)
+            pairs.append((float(pair[0]), float(pair[1])))
+        if pairs[0][0] != 0.0 or any(b[0] <= a[0] for a, b in zip(pairs, pairs[1:], strict=False)) \
+                or any(mm < 0.0 for _, mm in pairs):
+            raise SettingError(self.expected)
+        return tuple(pairs)
+
+
+def parse_opening(text: str) -> tuple:
+    """``--gripper``: ``MM`` (held) or ``T:MM,T:MM,...`` [s, mm], e.g. ``0:50,1.5:20``, as
+    ``OpeningSchedule``'s pairs; ConfigError naming the text otherwise."""
+    try:
+        pairs = [tuple(float(x) for x in item.split(":")) for item in text.split(",")] if ":" in text else None
+        value = float(text) if pairs is None else pairs
+        return OpeningSchedule()(value)
+    except (ValueError, SettingError):
+        raise ConfigError(f"{text!r}: expected MM or T:MM,T:MM,... (an opening [mm] >= 0, or (t [s], opening [mm]) "
+                          "pairs with times increasing from 0), e.g. 20 or 0:50,1.5:20") from None
 
 
 def mechanism(robot) -> Robot:
@@ -204,3 +241,30 @@ def attach(plant, opening: Opening, settings: JawLawSettings | None = None, q_st
         if getattr(monitor, "contact", None) is old:
             monitor.contact = contact
     return contact
+
+
+def equip(plant, schedule, q_start=None) -> ArmContact:
+    """``plant`` (resolving contacts) with the gripper's jaws driven to ``schedule``
+    (``OpeningSchedule``'s pairs, [s, mm]) on any reference: ``attach`` after checking the
+    openings against the jaws' travel; ConfigError in one line on a plant that does not resolve
+    contacts or a robot without the jaws (``mechanism``)."""
+    if plant.contact is None:
+        raise ConfigError(f"gripper={_shown(schedule)}: the jaws need collisions='resolve' (simulate's contact "
+                          "step drives them and holds what they grip)")
+    try:
+        contact = attach(plant, Opening.from_mm(schedule), q_start=q_start)
+    except ConfigError as exc:  # a robot without the jaws: say which setting asked for them
+        raise ConfigError(f"gripper={_shown(schedule)}: {exc}") from None
+    travel = 2e3 * float(contact.gripper.upper.min())  # [mm] the opening's range (the jaws' URDF limits)
+    wide = [mm for _, mm in schedule if mm > travel]
+    if wide:  # (the plant is the refused run's: it is not used again)
+        raise ConfigError(f"gripper={_shown(schedule)}: opening {wide[0]:g} mm exceeds the jaws' travel, 0 to "
+                          f"{travel:g} mm")
+    return contact
+
+
+def _shown(schedule) -> str:
+    """The schedule as ``--gripper`` takes it: ``MM`` or ``T:MM,...``."""
+    if len(schedule) == 1:
+        return f"{schedule[0][1]:g}"
+    return ",".join(f"{t:g}:{mm:g}" for t, mm in schedule)
