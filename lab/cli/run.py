@@ -149,6 +149,9 @@ def refuse_what_a_device_cannot_do(given: dict) -> None:
     if plant.get("collisions", "off") != "off" or {"table_height", "collision_stride", "objects"} & set(plant):
         raise ConfigError("--collisions, --table-height, --object: the contact report is simulate's, and so are the "
                           "objects on the table; a device's plant checks no contacts (drop them, or --collisions off)")
+    if given.get("gripper") is not None:
+        raise ConfigError("--gripper: the jaws are driven by simulate's contact step (--collisions resolve); a "
+                          "device's plant has no jaws (drop it)")
     velocity = [flag for flag, key, set_ in (("--v-noise", "v_noise", _nonzero), ("--v-resolution", "v_resolution",
                                              _nonzero), ("--measure-velocity", "measure_velocity", bool))
                 if key in plant and set_(plant[key])]

@@ -158,6 +158,7 @@ EXPECT = {
     "--collisions": Refused(("--collisions", "warn"), "the contact report is simulate's"),
     "--table-height": Refused(("--table-height", "0.1"), "the contact report is simulate's"),
     "--object": Refused(("--object", "block"), "so are the objects on the table"),
+    "--gripper": Refused(("--gripper", "20"), "a device's plant has no jaws"),
     "--saturate": Acts("base", "default", ("--saturate",)),
     "--no-saturate": Refused(("--no-saturate",), "a device's supervisor"),
     "--viscous": Acts("plant", "trajectory", ("--viscous", "1.5")),
