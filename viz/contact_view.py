@@ -13,13 +13,13 @@ the contact forces as arrows, all read from the log's contact columns
   each object (``contact_<name>_f{x,y,z}_n``, world frame, from every body touching it) from
   its centre, and each jaw's motor force (``contact_jaw_left_force_n``, ``_right_``, along the
   jaw's axis, negative closing) from its finger's centre of mass, so a grip shows as two arrows
-  pointing into the block. The table's force on the arm is logged without its point, and is
-  not drawn.
+  pointing into the block; and the table's force on the arm (``contact_arm_table_f{x,y,z}_n``)
+  from its centre of pressure on the top (``contact_arm_table_{x,y,z}_m``).
 
 Scene paths below ``/meshcat``: ``contact/objects/<name>`` and ``contact/forces/<name>``,
-``contact/forces/jaw_left``, ``contact/forces/jaw_right``. An arrow is a cylinder along its
-node's y axis, one unit long, scaled to its length (meshcat's ``scale`` property, which its
-animations key like a position).
+``contact/forces/jaw_left``, ``contact/forces/jaw_right``, ``contact/forces/arm_table``. An arrow
+is a cylinder along its node's y axis, one unit long, scaled to its length (meshcat's ``scale``
+property, which its animations key like a position).
 """
 
 from __future__ import annotations
@@ -40,6 +40,7 @@ OBJECT_RGB = 0x2CA02C  # [-] 0xRRGGBB (green)
 MARKER_RADIUS = 0.01  # [m] an object whose shape the log does not give
 OPENING = "contact_gripper_opening_m"  # [m] the jaws' logged opening
 JAW_FORCES = ("contact_jaw_left_force_n", "contact_jaw_right_force_n")  # [N] each jaw's motor force
+ARM_TABLE = "arm_table"  # the arrow of the table's force on the arm
 ROOT = "contact"
 _SHORTEST = 1e-6  # [m] an arrow of no force: a scale of 0 would make its transform singular
 _POSE = ("x_m", "y_m", "z_m", "qx_1", "qy_1", "qz_1", "qw_1")
@@ -119,7 +120,12 @@ class ContactOverlay:
             for name, column in zip(gripper.JAWS, JAW_FORCES, strict=True):
                 j = model.getJointId(name)
                 self.jaws.append((name, j, model.joints[j].idx_v, np.asarray(c[column], dtype=float)))
-        for name in [*self.names, *(j[0] for j in self.jaws)]:
+        self.arm = None  # (force [N], point [m]) per sample, shape (n, 3) each, when logged
+        if "contact_arm_table_x_m" in c:
+            self.arm = (np.column_stack([c[f"contact_arm_table_f{a}_n"] for a in "xyz"]),
+                        np.column_stack([c[f"contact_arm_table_{a}_m"] for a in "xyz"]))
+        arrows = [*self.names, *(j[0] for j in self.jaws), *([ARM_TABLE] if self.arm is not None else [])]
+        for name in arrows:
             self.viewer[f"{ROOT}/forces/{name}"].set_object(mg.Cylinder(1.0, ARROW_RADIUS), arrow)
 
     @staticmethod
@@ -148,6 +154,8 @@ class ContactOverlay:
                 axis = pin.getJointJacobian(model, data, j, pin.LOCAL_WORLD_ALIGNED)[:3, iv]  # [1] world
                 point = data.oMi[j].act(model.inertias[j].lever)  # the finger's centre of mass [m]
                 out[name] = _arrow_transform(point, force[k] * axis, self.scale)
+        if self.arm is not None:
+            out[ARM_TABLE] = _arrow_transform(self.arm[1][k], self.arm[0][k], self.scale)
         return out
 
     def object_placements(self, k: int) -> dict:

@@ -55,6 +55,7 @@ class ArmContact:
             self.q[self.gripper.q_index] = self.gripper.reference(0.0)
         self.poses = []  # per sample: (n_objects, 7) position [m], quaternion (x, y, z, w)
         self.arm_force = []  # per sample: [N] the table's force on the arm, world frame (3,)
+        self.arm_point = []  # per sample: [m] its centre of pressure on the top, world frame (3,); zeros: none
         self.object_forces = []  # per sample: (n_objects, 3) [N] the contact force on each object (all sources)
         self.peak = 0.0  # [N] the largest force of one step on the arm
         self.peak_object_force = 0.0  # [N] the largest force on an object from one body, over the samples
@@ -72,13 +73,30 @@ class ArmContact:
         self.peak = max(self.peak, float(np.linalg.norm(arm)))
         return self.q[:na].copy(), self.v[:na].copy()
 
+    def _arm_mask(self) -> np.ndarray:
+        """Which of the last step's contacts are the table's on the arm, shape (k,)."""
+        c = self.contact.contacts
+        objects = {o.name for o in self.scene.objects}
+        return np.array([b not in objects and s == TABLE for b, s in zip(c.bodies, c.sources, strict=True)],
+                        dtype=bool)
+
     def _arm_total(self) -> np.ndarray:
         c = self.contact.contacts
         if not c.bodies:
             return np.zeros(3)
-        objects = {o.name for o in self.scene.objects}
-        mask = np.array([b not in objects and s == TABLE for b, s in zip(c.bodies, c.sources, strict=True)])
-        return c.forces[mask].sum(axis=0)
+        return c.forces[self._arm_mask()].sum(axis=0)
+
+    def _arm_point(self) -> np.ndarray:
+        """[m] where the table's force on the arm acts: its contact points weighted by their normal
+        forces (the centre of pressure on the top), world frame, shape (3,); zeros without one."""
+        c = self.contact.contacts
+        if not c.bodies:
+            return np.zeros(3)
+        mask = self._arm_mask()
+        normal = c.forces[mask] @ self.contact.normal
+        if not mask.any() or normal.sum() <= 0.0:
+            return np.zeros(3)
+        return normal @ c.points[mask] / normal.sum()
 
     def sample(self) -> None:
         """Record the objects' poses and the last step's forces (called once per control period)."""
@@ -86,6 +104,7 @@ class ArmContact:
         self.poses.append(np.array([self.scene.object_pose(self.q, i) for i in range(len(self.scene.objects))])
                           .reshape(-1, 7))
         self.arm_force.append(self._arm_total())
+        self.arm_point.append(self._arm_point())
         self.object_forces.append(np.array([c.total(o.name) for o in self.scene.objects]).reshape(-1, 3))
         if self.scene.objects and c.bodies:
             objects = {o.name for o in self.scene.objects}
@@ -100,8 +119,9 @@ class ArmContact:
     def columns(self, n: int) -> dict:
         """The first ``n`` samples' records as the log's per-sample columns (``Trajectory.contact``),
         each named ``contact_<what>_<unit>``: every object's position [m], quaternion [1] and the
-        contact force on it (all sources) [N], world frame; the table's force on the arm [N]; the
-        gripper's opening [m] and each jaw's motor force [N] (with jaws). Shape (n,) each."""
+        contact force on it (all sources) [N], world frame; the table's force on the arm [N] and its
+        centre of pressure [m] (zeros while the arm does not touch the table); the gripper's
+        opening [m] and each jaw's motor force [N] (with jaws). Shape (n,) each."""
         out = {}
         poses, forces = np.array(self.poses[:n]), np.array(self.object_forces[:n])
         for i, o in enumerate(self.scene.objects):
@@ -114,6 +134,9 @@ class ArmContact:
         arm = np.array(self.arm_force[:n]).reshape(-1, 3)
         for k, axis in enumerate(("x", "y", "z")):
             out[f"contact_arm_table_f{axis}_n"] = arm[:, k]
+        point = np.array(self.arm_point[:n]).reshape(-1, 3)
+        for k, axis in enumerate(("x", "y", "z")):
+            out[f"contact_arm_table_{axis}_m"] = point[:, k]
         if self.gripper is not None:
             out["contact_gripper_opening_m"] = np.array(self.openings[:n])
             grip = np.array(self.grip_forces[:n]).reshape(-1, 2)

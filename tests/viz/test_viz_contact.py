@@ -183,3 +183,24 @@ def test_the_html_file_moves_the_jaws_and_scales_the_arrows_in_chromium(pick, tm
         assert lengths["jaw_left"] == pytest.approx(contact_view.FORCE_SCALE * 10.0, rel=0.1)  # a 10 N grip
         assert page.errors == []
         page.close()
+
+
+def test_the_arm_pressing_on_the_table_shows_the_tables_force_at_its_centre_of_pressure(ed7220c):
+    """The arm pressing under FL + PD (test_contact_arm.py's run): its arrow is the logged force
+    (1.84 N up there) from the logged centre of pressure, on the top (z = the table's height)."""
+    q0 = np.array([0.0, 0.358, 0.4, -0.6])  # [rad] the gripper 2.3 mm over the table
+    result = run(Experiment(law="pd", reference="step", amplitude=[0.0, 0.1, 0.0, 0.0], q0=q0.tolist(),
+                            duration=1.0, plant={"collisions": "resolve"}))
+    _, _, traj, overlay, clips = _scene(result)
+    c = traj.contact
+    k = len(traj.t) - 1
+    force = np.array([c[f"contact_arm_table_f{a}_n"][k] for a in "xyz"])
+    point = np.array([c[f"contact_arm_table_{a}_m"][k] for a in "xyz"])
+    assert force[2] > 1.0  # it presses [N]
+    M, length = overlay.arrows(k, traj.q[k])["arm_table"]
+    assert length == pytest.approx(0.01 * np.linalg.norm(force), rel=1e-12)
+    np.testing.assert_allclose(M[:3, 3] - 0.5 * length * M[:3, 1], point, atol=1e-12)
+    np.testing.assert_allclose(M[:3, 1], force / np.linalg.norm(force), atol=1e-12)
+    assert abs(point[2] - result.metrics["collisions"]["table_z_m"]) < 1e-12  # on the top
+    assert abs(point[0] - 0.38) < 0.01  # under the gripper, at x = 0.37 to 0.39 m at rest
+    assert "/meshcat/contact/forces/arm_table" in clips

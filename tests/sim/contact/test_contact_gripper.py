@@ -150,7 +150,8 @@ def test_the_block_and_the_jaws_are_columns_of_the_log_with_units(ed7220c, tmp_p
     names = [f"contact_block_{k}" for k in ("x_m", "y_m", "z_m", "qx_1", "qy_1", "qz_1", "qw_1", "fx_n", "fy_n",
                                             "fz_n")]
     assert list(traj.contact) == [*names, "contact_arm_table_fx_n", "contact_arm_table_fy_n",
-                                  "contact_arm_table_fz_n", "contact_gripper_opening_m", "contact_jaw_left_force_n",
+                                  "contact_arm_table_fz_n", "contact_arm_table_x_m", "contact_arm_table_y_m",
+                                  "contact_arm_table_z_m", "contact_gripper_opening_m", "contact_jaw_left_force_n",
                                   "contact_jaw_right_force_n"]
     np.testing.assert_array_equal(traj.contact["contact_block_y_m"], np.array(contact.poses)[:, 0, 1])
     # the block rests on the table before the grasp: its weight, m g, from the table; the jaws open 50 mm
