@@ -5,7 +5,8 @@ free body with a box or cylinder geom of the same mass, size, start pose and sli
 and the scene's arm (if any) from the scene's own Pinocchio model: one body per joint at the
 joint's placement in its parent's frame, its inertia (mass, centre of mass, rotational
 inertia about it, in the joint's frame), a hinge or slide along the joint's axis with the
-model's armature, and the arm's collision boxes (``Scene.shapes``) at their placements. It is
+model's armature (unlimited: ``ContactStep`` has no joint stops; the plant's are its own), and
+the arm's collision boxes (``Scene.shapes``) at their placements. It is
 stepped by MuJoCo's semi-implicit Euler at ``dt`` with elliptic friction cones (the exact
 Coulomb cone, as here; MuJoCo's default is pyramidal). MuJoCo's contacts stay soft: ``solref``
 [s, 1] is its time constant and damping ratio (MuJoCo's default (0.02, 1)). Pinocchio's
