@@ -42,6 +42,7 @@ OPENING = "contact_gripper_opening_m"  # [m] the jaws' logged opening
 JAW_FORCES = ("contact_jaw_left_force_n", "contact_jaw_right_force_n")  # [N] each jaw's motor force
 ARM_TABLE = "arm_table"  # the arrow of the table's force on the arm
 ROOT = "contact"
+LEGEND = f"\ngreen: the objects  |  orange arrows: contact forces, {FORCE_SCALE:g} m per N"  # the replay's caption
 _SHORTEST = 1e-6  # [m] an arrow of no force: a scale of 0 would make its transform singular
 _POSE = ("x_m", "y_m", "z_m", "qx_1", "qy_1", "qz_1", "qw_1")
 

@@ -56,9 +56,10 @@ def replay_html(robot, trajectory, fps: float = DEFAULT_FPS, settings: ViewSetti
     robot, trajectory = contact_view.drawn(robot, trajectory)
     view = ArmView(robot, viewer, settings or ViewSettings())
     view.frame_motion(trajectory.q, trajectory.q_ref)
-    animation = run_animation(view, trajectory, fps, trail_chunk, contact_view.overlay(view, trajectory, objects))
+    overlay = contact_view.overlay(view, trajectory, objects)
+    animation = run_animation(view, trajectory, fps, trail_chunk, overlay)
     viewer.set_animation(animation, play=True, repetitions=float("inf") if loop else 1)
-    text = (caption + "\n" if caption else "") + LEGEND
+    text = (caption + "\n" if caption else "") + LEGEND + (contact_view.LEGEND if overlay is not None else "")
     return recorder.html(title=title, caption=text)
 
 

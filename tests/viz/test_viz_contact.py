@@ -130,6 +130,7 @@ def test_view_replay_of_a_pick_place_log_writes_the_jaws_and_arrows(pick, tmp_pa
     html = tmp_path / "replay.html"
     assert main(["view", "--replay", str(log), "--html", str(html)]) == 0, capsys.readouterr().err
     text = html.read_text()
+    assert "orange arrows: contact forces, 0.01 m per N" in text  # the scale, stated in the caption
     packed = text.split("var armlawsCommands = [", 1)[1].split("];", 1)[0]
     paths = {umsgpack.unpackb(base64.b64decode(c.strip().strip('"'))).get("path", "")
              for c in packed.split(",") if c.strip()}
