@@ -200,7 +200,7 @@ def test_a_gripped_block_lifts_as_in_mujoco_with_its_noslip_pass():
     assert abs(rise - their_rise) < 0.25e-3, (rise, their_rise)
     assert slip < 0.1e-3 and their_slip < 0.1e-3, (slip, their_slip)
     assert abs(opening - 0.030) < 0.01e-3  # the hard contact: the block's width
-    assert 0.027 < their_opening < 0.0295, their_opening  # measured 28.18 mm
+    assert 0.027 < their_opening < 0.0295, their_opening  # measured 28.18 mm (MuJoCo 4.2.0)
 
 
 def test_without_its_noslip_pass_mujocos_held_block_creeps_down_the_jaws():
@@ -208,4 +208,4 @@ def test_without_its_noslip_pass_mujocos_held_block_creeps_down_the_jaws():
     block creeps (0.99 mm in 1.5 s, measured), where the NCP's friction holds it (0.001 mm)."""
     (_, slip, _), (_, their_slip, _) = _grasp_and_lift(0)
     assert slip < 0.01e-3
-    assert 0.5e-3 < their_slip < 2e-3, their_slip
+    assert 0.5e-3 < their_slip < 2e-3, their_slip  # MuJoCo 4.2.0 as measured; a new version may move it
