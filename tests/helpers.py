@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
 from armlaws.lab.cli import main
 
@@ -36,3 +37,25 @@ def one_error(err: str, command: str) -> str:
     assert lines[0].startswith(f"armlaws {command}: error: "), err
     assert "Traceback" not in err
     return lines[0]
+
+
+# -- the package's layers (tests/contracts/test_layers.py checks their imports) ---------------------
+
+ROOT = Path(__file__).resolve().parents[1]
+LAYERS = {"core": 0, "urdf": 1, "sim": 2, "ctrl": 3, "viz": 3, "ident": 3, "hw": 4, "emu": 5, "lab": 6,
+          "gym": 7, "api": 8}
+FRONT = "api"  # the folder that installs as the package armlaws itself
+
+
+def modules() -> dict:
+    """``armlaws.<layer>.<...>`` -> source file, for every module of every layer folder."""
+    out = {}
+    for layer in LAYERS:
+        for path in sorted((ROOT / layer).rglob("*.py")):
+            parts = list(path.relative_to(ROOT).with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            if parts[0] == FRONT:
+                parts = parts[1:]
+            out[".".join(["armlaws", *parts])] = path
+    return out

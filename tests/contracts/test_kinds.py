@@ -12,10 +12,12 @@ from __future__ import annotations
 import ast
 
 import pytest
-from test_layers import MODULES, ROOT
+from helpers import ROOT, modules
 
 from armlaws.ctrl.commands.registry import COMMAND_KINDS
 from armlaws.lab.device.registry import DEVICES
+
+MODULES = modules()
 
 NAMES = set(COMMAND_KINDS.names()) | set(DEVICES.names())
 REGISTRIES = {"armlaws.ctrl.commands", "armlaws.lab.device.registry"}  # where kinds are defined

@@ -24,14 +24,10 @@ paths no test executes.
 from __future__ import annotations
 
 import ast
-from pathlib import Path
 
 import pytest
+from helpers import FRONT, LAYERS, ROOT, modules
 
-ROOT = Path(__file__).resolve().parents[2]
-LAYERS = {"core": 0, "urdf": 1, "sim": 2, "ctrl": 3, "viz": 3, "ident": 3, "hw": 4, "emu": 5, "lab": 6,
-          "gym": 7, "api": 8}
-FRONT = "api"  # the folder that installs as the package armlaws itself
 SIBLINGS = {frozenset({"ctrl", "viz"}), frozenset({"ctrl", "ident"}), frozenset({"viz", "ident"})}
 # Heavy or optional third-party packages that may be imported inside a function.
 LAZY_THIRD_PARTY = {"control", "slycot", "meshcat", "zmq", "umsgpack", "pinocchio.visualize", "matplotlib", "PIL",
@@ -39,20 +35,6 @@ LAZY_THIRD_PARTY = {"control", "slycot", "meshcat", "zmq", "umsgpack", "pinocchi
                     "pandas",  # the frames extra (armlaws.lab.result_tables)
                     "qpsolvers",  # with scipy.sparse: mpc-qp only, not every command's start-up
                     "importlib.metadata"}  # stdlib, but 30 ms: the front door's __version__ only
-
-
-def modules() -> dict:
-    """``armlaws.<layer>.<...>`` -> source file, for every module of every layer folder."""
-    out = {}
-    for layer in LAYERS:
-        for path in sorted((ROOT / layer).rglob("*.py")):
-            parts = list(path.relative_to(ROOT).with_suffix("").parts)
-            if parts[-1] == "__init__":
-                parts = parts[:-1]
-            if parts[0] == FRONT:
-                parts = parts[1:]
-            out[".".join(["armlaws", *parts])] = path
-    return out
 
 
 def _imports(tree: ast.Module, module: str, is_package: bool):

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pinocchio as pin
 import pytest
-from test_layers import modules
+from helpers import modules
 
 from armlaws.core.errors import ConfigError
 from armlaws.lab.experiment import Experiment, run
