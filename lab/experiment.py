@@ -59,7 +59,6 @@ from armlaws.sim.metrics import step_metrics
 from armlaws.sim.model.resolve import resolve
 from armlaws.sim.model.robot import Robot
 from armlaws.sim.perturbations import PlantSettings, scale_effort
-from armlaws.sim.perturbations.registry import effects
 from armlaws.sim.perturbations.saturation import Saturation
 from armlaws.sim.plant import Plant
 from armlaws.sim.plant_choice import PlantChoice
@@ -283,7 +282,7 @@ def model_key(exp: Experiment) -> dict:
     """What makes the plant's model: the robot, its locks, the model-changing perturbations and
     the motors (their armature)."""
     p = exp.plant
-    changes = {f.name: getattr(p, f.name) for effect in effects() if effect.stage == "model"
+    changes = {f.name: getattr(p, f.name) for effect in p.effects() if effect.stage == "model"
                for f in dataclasses.fields(effect.settings_class)}
     return {"robot": exp.robot, "locked": exp.locked, "model": changes, "actuators": exp.actuators}
 

@@ -19,6 +19,7 @@ from armlaws.core.fields import POSITIVE, require
 from armlaws.core.io.atomic import write_text
 from armlaws.core.parsers import comma_names
 from armlaws.core.progress import Progress
+from armlaws.core.registry import PluginError
 from armlaws.core.threads import check_threads
 from armlaws.ctrl.laws import LAWS as KNOWN
 from armlaws.lab.batch import batch_size
@@ -34,8 +35,11 @@ from armlaws.lab.studies.robustness import (
     scenarios,
     study,
 )
+from armlaws.sim.perturbations.registry import PERTURBATIONS, plugin, plugin_names
 from armlaws.viz.robustness_plots import save_plots
 from armlaws.viz.tables import markdown, write_csv
+
+REGISTRIES = (PERTURBATIONS,)  # plug-ins whose failures this command reports (those it imported)
 
 
 def add_arguments(p) -> None:
@@ -53,6 +57,22 @@ def add_arguments(p) -> None:
                         "off: one after the other)")
     p.add_argument("--threads", type=int, default=None, metavar="N",
                    help="threads of a batch's parallel dynamics (default: the cores the process may use)")
+
+
+def add_plugin_arguments(p, argv=None) -> None:
+    """``--help`` lists the plug-in perturbations' scenarios too (importing them); a run imports
+    only the plug-ins its ``--scenarios`` names."""
+    if argv is not None and "-h" not in argv and "--help" not in argv:
+        return
+    extra = []
+    for name in plugin_names():
+        try:
+            extra += [case.name for case in plugin(name).scenarios]
+        except PluginError:
+            continue  # listed in one line by the app (REGISTRIES)
+    if extra:
+        action = p._option_string_actions["--scenarios"]
+        action.help += f"; plug-in perturbations' scenarios, by name: {','.join(extra)}"
 
 
 def _names(option, text, default):

@@ -28,12 +28,14 @@ from armlaws.sim import plant_choice
 from armlaws.sim.loop import LoopSettings
 from armlaws.sim.model.resolve import resolve
 from armlaws.sim.perturbations import PlantSettings
-from armlaws.sim.perturbations.registry import PERTURBATIONS
+from armlaws.sim.perturbations.registry import PERTURBATIONS, owner, plugin, plugin_names
 from armlaws.sim.plant_choice import DEFAULT_PLANT, PRESET_FIELD, PRESET_KEY
 from armlaws.sim.references.registry import REFERENCES
 
 REGISTRIES = (LAWS, PERTURBATIONS)  # plug-ins whose failures this command reports
 LAW_GROUP = "law settings (default: the law's own)"
+PLANT_GROUP = ("plant (armlaws.sim.plant_choice) and its perturbations (all off by default but the physical "
+               "plant's torque limits, --saturate)")
 
 
 def _epilog(plugins=()) -> str:
@@ -106,16 +108,73 @@ def _short(text) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
+def _listing(argv) -> bool:
+    """Whether the command line lists every option (``--help``; ``argv`` None: a parser for all)."""
+    return argv is None or "-h" in argv or "--help" in argv
+
+
+def named_perturbations(argv, taken=()) -> list:
+    """The plug-in perturbations a command line names: an option in a plug-in's room
+    (``armlaws.sim.perturbations.registry.owner``: ``--bias``, ``--bias-hold``) that is none of the
+    options ``taken``; every one with ``--help``. Nothing is imported."""
+    installed = plugin_names()
+    if _listing(argv):
+        return list(installed)
+    named = {owner(token.split("=", 1)[0]) for token in argv
+             if token.startswith("--") and token.split("=", 1)[0] not in taken}
+    return [n for n in installed if n in named]
+
+
+def _group(p, title: str):
+    return next((g for g in p._action_groups if g.title == title), None) or p.add_argument_group(title)
+
+
+def add_perturbation_options(p, argv=None, title: str = PLANT_GROUP) -> list:
+    """The options of the plug-in perturbations ``argv`` names (``named_perturbations``), imported now,
+    in the group ``title``; their values go under ``[plant]``. A named plug-in that cannot be loaded,
+    breaks the contract or has a flag another option has is refused (``PluginError``, naming both
+    for a clash, recorded in ``PERTURBATIONS.broken``): one line when the command line names it, a
+    warning (the app's) under ``--help``."""
+    added = []
+    for name in named_perturbations(argv, p._option_string_actions):
+        try:
+            fields = [(n, d, meta) for n, d, meta in field_info(plugin(name).settings_class) if meta.get("flag")]
+            clash = next((meta["flag"] for _, _, meta in fields if meta["flag"] in p._option_string_actions), None)
+            if clash is not None:
+                message = (f"plug-in perturbation {name!r} from {PERTURBATIONS.entry(name).distribution} is refused: "
+                           f"its flag {clash} is already {_owner_of(p, clash)}; rename it in its settings class")
+                PERTURBATIONS.broken[name] = message
+                raise PluginError(message)
+        except PluginError:
+            if _listing(argv):
+                continue
+            raise
+        group, owners = _group(p, title), dict(p.get_default("flag_owners") or {})
+        for n, default, meta in fields:
+            added.append(options.add_field(group, n, default, meta, ("plant", n)))
+            owners[meta["flag"]] = f"plug-in perturbation {name!r}'s (from {PERTURBATIONS.entry(name).distribution})"
+        p.set_defaults(flag_owners=owners)
+    return added
+
+
+def _owner_of(p, flag: str) -> str:
+    """Whose option ``flag`` of ``p`` is, for a refusal: a plug-in perturbation's, else the built-in option."""
+    owners = p.get_default("flag_owners") or {}
+    return owners.get(flag) or f"the built-in option {flag} ({_short(p._option_string_actions[flag].help)})"
+
+
 def add_plugin_arguments(p, argv=None) -> None:
-    """The options of the plug-in laws ``argv`` names (every one when ``argv`` is None), after the
-    built-in ones (``add_arguments``): called by the app before it parses."""
+    """The options of the plug-in perturbations and laws ``argv`` names (every one when ``argv`` is
+    None), after the built-in ones (``add_arguments``): called by the app before it parses."""
+    added = add_perturbation_options(p, argv)
+    if added:
+        p.set_defaults(options=p.get_default("options") + added)
     plugins = named_plugins(argv) if argv is not None else \
         [n for n in LAWS.names() if LAWS.entry(n).distribution != "armlaws"]
     if not plugins:
         return
-    group = next((g for g in p._action_groups if g.title == LAW_GROUP), None) or p.add_argument_group(LAW_GROUP)
-    taken = {flag: f"the built-in option {flag} ({_short(action.help)})"
-             for flag, action in p._option_string_actions.items() if flag.startswith("--")}
+    group = _group(p, LAW_GROUP)
+    taken = {flag: _owner_of(p, flag) for flag in p._option_string_actions if flag.startswith("--")}
     added = add_law_options(group, plugins, taken)
     p.epilog = _epilog(plugins)
     p.set_defaults(options=p.get_default("options") + added, law_options=p.get_default("law_options") + added)
@@ -128,8 +187,7 @@ def add_arguments(p) -> None:
     options.add_out(p, "out")
     opts = options.add_settings(p.add_argument_group("experiment"), Experiment)
     opts += options.add_settings(p.add_argument_group("loop"), LoopSettings, ("loop",))
-    plant = p.add_argument_group("plant (armlaws.sim.plant_choice) and its perturbations (all off by default "
-                                 "but the physical plant's torque limits, --saturate)")
+    plant = p.add_argument_group(PLANT_GROUP)
     opts.append(options.add_field(plant, "plant_preset", DEFAULT_PLANT, PRESET_FIELD.metadata, ("plant", PRESET_KEY)))
     opts += options.add_settings(plant, PlantSettings, ("plant",))
     opts += options.add_settings(p.add_argument_group("sensing: estimator, computation delay, command "

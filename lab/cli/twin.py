@@ -19,6 +19,7 @@ from armlaws.emu.twin import TwinSettings
 from armlaws.hw.calibration import Calibration
 from armlaws.lab.cli import options
 from armlaws.lab.cli.run import add_device_arguments, device_settings
+from armlaws.lab.cli.simulate import add_perturbation_options
 from armlaws.lab.device.firmware_of import firmware_twin_for
 from armlaws.lab.device.twin_of import twin_for
 from armlaws.lab.experiment import Experiment, load_robot
@@ -26,9 +27,19 @@ from armlaws.lab.experiment_file import experiment_from_dict
 from armlaws.lab.outputs import prepare_file
 from armlaws.lab.sensing import SensingSettings
 from armlaws.sim.perturbations import PlantSettings
+from armlaws.sim.perturbations.registry import PERTURBATIONS
 
+REGISTRIES = (PERTURBATIONS,)  # plug-ins whose failures this command reports (those it imported)
+PLANT_GROUP = "plant perturbations (all off by default)"
 ARM_FIELDS = ("robot", "locked", "q0", "actuators", "effort_scale")  # the experiment's fields a twin takes
 SENSING_FIELDS = ("interface", "servo_bandwidth", "servo_damping", "servo_integral", "servo_period")
+
+
+def add_plugin_arguments(p, argv=None) -> None:
+    """The options of the plug-in perturbations ``argv`` names (all when None), as ``simulate``'s."""
+    added = add_perturbation_options(p, argv, PLANT_GROUP)
+    if added:
+        p.set_defaults(options=p.get_default("options") + added)
 
 
 def add_arguments(p) -> None:
@@ -41,8 +52,7 @@ def add_arguments(p) -> None:
                         "position commands)")
     skip = [n for n, _, _ in field_info(Experiment) if n not in ARM_FIELDS]
     opts = options.add_settings(p.add_argument_group("the arm"), Experiment, skip=skip)
-    opts += options.add_settings(p.add_argument_group("plant perturbations (all off by default)"),
-                                 PlantSettings, ("plant",))
+    opts += options.add_settings(p.add_argument_group(PLANT_GROUP), PlantSettings, ("plant",))
     skip = [n for n, _, _ in field_info(SensingSettings) if n not in SENSING_FIELDS]
     opts += options.add_settings(p.add_argument_group("the command it takes"), SensingSettings, ("sensing",),
                                  skip=skip)

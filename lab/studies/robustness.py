@@ -30,7 +30,7 @@ from armlaws.lab.experiment import Experiment, run
 from armlaws.lab.studies.physical_arm import first_event
 from armlaws.sim.actuators.registry import ACTUATORS
 from armlaws.sim.perturbations import PlantSettings, Scenario
-from armlaws.sim.perturbations.registry import effects
+from armlaws.sim.perturbations.registry import effects, owner
 
 # The built-in laws, in registry order (plug-in laws join with --laws).
 LAWS = tuple(e.name for e in KNOWN_LAWS.entries() if e.distribution == "armlaws")
@@ -39,11 +39,12 @@ DURATION = 6.0  # [s]: H-infinity's step settles in 3.6 s
 BAND = 0.05  # [1] "tracks": final error within 5 % of the step
 
 
-def scenarios() -> tuple:
-    """The nominal plant, then every scenario the registered perturbations contribute, then the
-    actuator models', each in registry order."""
+def scenarios(plugins=()) -> tuple:
+    """The nominal plant, then every scenario the built-in perturbations contribute and those of the
+    plug-in perturbations ``plugins`` (names, imported now), then the actuator models', each in
+    registry order."""
     return (Scenario("nominal", "plant = controller model"),
-            *(case for effect in effects() for case in effect.scenarios),
+            *(case for effect in effects(plugins) for case in effect.scenarios),
             *(case for entry in ACTUATORS.entries() for case in entry.data.get("scenarios", ())))
 
 
@@ -56,8 +57,10 @@ COLUMNS = ("scenario", "law", "status", "rms_error_rad", "max_error_rad", "final
 
 
 def scenario(name: str) -> Scenario:
-    """The scenario ``name``, read from the registries now (an effect registered after import too)."""
-    known = scenarios()
+    """The scenario ``name``, read from the registries now (an effect registered after import too; a
+    plug-in perturbation's, whose scenarios are in its room, named by it)."""
+    plugin = owner(name)
+    known = scenarios(() if plugin is None else (plugin,))
     for s in known:
         if s.name == name:
             return s

@@ -1,8 +1,13 @@
 """What acts on the simulated arm besides the controller, as one frozen setting, and the plant it builds.
 
 ``PlantSettings`` is assembled from the registry (``registry.PERTURBATIONS``): a ``seed``, then
-every field of every effect's settings class, in registry order, with their units, defaults,
-checks and options. Every perturbation is off by default but saturation, the physical arm's torque
+every field of every built-in effect's settings class, in registry order, with their units,
+defaults, checks and options. A plug-in perturbation's fields join only when it is named
+(``registry``'s docstring): ``settings_class(("bias",))`` is ``PlantSettings`` with the fields of
+the plug-in ``bias`` after its own, and ``PlantSettings(bias=0.5)`` makes one (a key in a plug-in's
+room picks that class), so a run without plug-ins never imports one.
+
+Every perturbation is off by default but saturation, the physical arm's torque
 limits (off on the paper's plant, ``IDEALIZED``); random ones draw from the generator
 the ``Plant`` seeds with ``seed``, so the same settings and seed give the same trajectory.
 
@@ -22,6 +27,7 @@ import numpy as np
 
 from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Check, Integer, Number, OneOf, SettingError, Settings, setting
+from armlaws.core.registry import PluginError
 from armlaws.sim import collision_monitor, joint_stops
 from armlaws.sim.collision_monitor import CollisionMonitor
 from armlaws.sim.contact import objects as contact_objects
@@ -30,6 +36,7 @@ from armlaws.sim.contact.scene import Scene, Table
 from armlaws.sim.contact.step import ContactStep
 from armlaws.sim.joint_stops import JointStops
 from armlaws.sim.model.collision import CollisionModel
+from armlaws.sim.perturbations import registry
 from armlaws.sim.perturbations.registry import effects
 from armlaws.sim.plant import Plant
 from armlaws.sim.plant_effect import STAGES
@@ -93,8 +100,30 @@ PHYSICAL = [
 IDEALIZED = {"joint_limits": "off", "collisions": "off", "saturation": False}
 
 
-class _PlantSettingsBase(Settings):
+class _NamedPlugins(type):
+    """``PlantSettings(bias=0.5)``: keys in a plug-in perturbation's room (``registry.owner``) make the
+    settings class extended by that plug-in (``settings_class``), importing it; others are the
+    dataclass's own (an unknown key is its TypeError, as before)."""
+
+    def __call__(cls, *args, **kwargs):
+        if set(kwargs) - set(cls.__dataclass_fields__):
+            named = plugins_named(kwargs, cls.plugins)
+            if named != cls.plugins:
+                cls = settings_class(named)
+        return super().__call__(*args, **kwargs)
+
+
+class _PlantSettingsBase(Settings, metaclass=_NamedPlugins):
     """Methods of ``PlantSettings`` (its fields come from the registry)."""
+
+    #: the plug-in perturbations whose fields this class has (``settings_class``), in registry order
+    plugins = ()
+
+    @classmethod
+    def effects(cls) -> list:
+        """The ``PlantEffect`` objects whose fields these settings have: the built-in ones, then the
+        named plug-ins', in registry order."""
+        return effects(cls.plugins)
 
     @classmethod
     def idealized(cls, **changes):
@@ -104,7 +133,7 @@ class _PlantSettingsBase(Settings):
 
     def active(self) -> list:
         """Names of the perturbations switched on, in registry order."""
-        return [e.name for e in effects() if e.active(self)]
+        return [e.name for e in self.effects() if e.active(self)]
 
     def describe(self) -> dict:
         """JSON-serialisable settings and the list of active perturbations."""
@@ -117,22 +146,74 @@ class _PlantSettingsBase(Settings):
         return d
 
 
-def _plant_settings_class():
-    fields = list(PHYSICAL)
-    for effect in effects():
+def _fields_of(effect_list) -> list:
+    out = []
+    for effect in effect_list:
         for f in dataclasses.fields(effect.settings_class):
             default = dict(default=f.default) if f.default is not dataclasses.MISSING else \
                 dict(default_factory=f.default_factory)
-            fields.append((f.name, f.type, dataclasses.field(metadata=f.metadata, **default)))
+            out.append((f.name, f.type, dataclasses.field(metadata=f.metadata, **default)))
+    return out
+
+
+def _plant_settings_class():
     # __module__ in the namespace: pickling (sweep workers) finds the class here (3.10 and 3.11
     # have no module= argument)
-    cls = dataclasses.make_dataclass("PlantSettings", fields, bases=(_PlantSettingsBase,), frozen=True,
-                                     namespace={"__module__": __name__})
-    cls.__doc__ = "Plant-side perturbations (all off by default): fields of every registered effect."
+    cls = dataclasses.make_dataclass("PlantSettings", [*PHYSICAL, *_fields_of(effects())],
+                                     bases=(_PlantSettingsBase,), frozen=True, namespace={"__module__": __name__})
+    cls.__doc__ = "Plant-side perturbations (all off by default): fields of every built-in effect."
     return cls
 
 
 PlantSettings = _plant_settings_class()
+
+# One class per set of named plug-ins, made once: settings of the same plug-ins are of one class,
+# so they compare equal and pickle to the same class.
+_EXTENDED: dict = {(): PlantSettings}
+
+
+def _rebuild(plugins: tuple, values: dict):
+    """Unpickle settings with plug-in fields: the plug-ins are named again (a sweep worker imports them)."""
+    return settings_class(plugins)(**values)
+
+
+def settings_class(plugins=()) -> type:
+    """``PlantSettings`` with the fields of the plug-in perturbations ``plugins`` (names) after its
+    own, in registry order (importing them: ``registry.plugin``, PluginError for one that is broken
+    or unknown); ``()`` gives ``PlantSettings`` itself."""
+    installed = registry.plugin_names()
+    for name in plugins:
+        if name in registry.PERTURBATIONS.broken:  # refused for its name, or failed to import before
+            raise PluginError(registry.PERTURBATIONS.broken[name])
+        if name not in installed:
+            raise ConfigError(f"plug-in perturbation {name!r} is not installed; installed: "
+                              f"{', '.join(installed) or 'none'}")
+    key = tuple(n for n in installed if n in plugins)
+    if key not in _EXTENDED:
+        fields = _fields_of(registry.plugin(n) for n in key)
+
+        def __reduce__(self):
+            return _rebuild, (type(self).plugins, {f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
+
+        cls = dataclasses.make_dataclass("PlantSettings", fields, bases=(PlantSettings,), frozen=True,
+                                         namespace={"__module__": __name__, "plugins": key,
+                                                    "__reduce__": __reduce__})
+        cls.__doc__ = f"PlantSettings with the fields of the plug-in perturbations {', '.join(key)}."
+        _EXTENDED[key] = cls
+    return _EXTENDED[key]
+
+
+def plugins_named(keys, already=()) -> tuple:
+    """The plug-in perturbations ``keys`` (settings keys that are not built-in fields) name, with
+    ``already``, in registry order; nothing is imported."""
+    named = set(already) | {registry.owner(k) for k in keys if k not in PlantSettings.__dataclass_fields__}
+    return tuple(n for n in registry.plugin_names() if n in named)
+
+
+def field_names_for(keys) -> list:
+    """The ``[plant]`` keys a table with ``keys`` may have: ``PlantSettings``' fields, and those of
+    the plug-ins ``keys`` name (imported now: a broken one is its one-line PluginError)."""
+    return [f.name for f in dataclasses.fields(settings_class(plugins_named(keys)))]
 
 
 def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None, actuator=None,
@@ -159,7 +240,7 @@ def build_plant(robot, settings=None, physics_dt: float = 0.001, q_start=None, a
         runs of a batch share one: ``armlaws.lab.batch``); default: built here.
     """
     settings = PlantSettings() if settings is None else settings
-    on = [e for e in effects() if e.active(settings)]
+    on = [e for e in settings.effects() if e.active(settings)]
     plant_robot = robot.copy()
     for effect in on:
         if effect.stage == "model":
