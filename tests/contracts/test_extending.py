@@ -2,10 +2,11 @@
 from a temporary module, each by one registry line, are seen in ``--help``, files and outputs.
 
 They run in fresh processes. The plant effect comes in through the entry-point group
-``armlaws.perturbations`` of a temporary distribution: ``PlantSettings`` is assembled from the
-perturbation registry when ``armlaws.sim.perturbations`` is first imported, which importing the
-registry itself does, so a line added at run time would come too late (a line in
-``sim/perturbations/registry.py`` is read in time).
+``armlaws.perturbations`` of a temporary distribution, as a plug-in does: it is imported only when
+named (its keys and flags start with its name, ``bias``), so its scenario joins robustness when
+named too (``tests/lab/test_perturbation_plugins.py`` checks the imports themselves). A built-in
+effect is a line in ``sim/perturbations/registry.py``: ``PlantSettings`` is assembled from the
+built-in entries when ``armlaws.sim.perturbations`` is first imported.
 """
 
 from __future__ import annotations
@@ -102,7 +103,8 @@ from armlaws.lab.cli.commands import CLI_COMMANDS
 CLI_COMMANDS.add("hello", "my_extension", help="greet")
 from armlaws.lab.cli import main
 from armlaws.lab.studies.robustness import scenarios
-print("SCENARIOS", json.dumps([s.name for s in scenarios()]))
+from armlaws.lab.studies.robustness import scenario
+print("SCENARIOS", json.dumps([s.name for s in scenarios()]), scenario("bias").name)
 sys.exit(main(sys.argv[1:]))
 '''
 
@@ -123,7 +125,8 @@ def test_a_law_an_effect_and_a_command_added_in_a_module_are_everywhere(tmp_path
     top = _run(tmp_path, "--help")
     assert top.returncode == 0, top.stderr
     assert "hello" in top.stdout and "greet" in top.stdout  # the command, listed
-    assert '"bias"' in top.stdout.splitlines()[0]  # the effect's scenario joins robustness by itself
+    default, named = top.stdout.splitlines()[0].rsplit(" ", 1)
+    assert '"bias"' not in default and named == "bias"  # the effect's scenario joins robustness when named
 
     help_ = _run(tmp_path, "simulate", "--help")
     assert help_.returncode == 0, help_.stderr
@@ -207,20 +210,32 @@ def test_a_bundled_robot_resolves_its_own_urdf_locks_and_start(tmp_path, capsys)
 
 @pytest.mark.slow
 def test_a_broken_plant_effect_plugin_is_one_line_and_the_builtins_still_work(tmp_path):
+    """Not named, a broken plug-in is not imported and says nothing; named (its flag), it is the
+    command's one line; ``--help`` lists it as broken."""
     (tmp_path / "broken_effect.py").write_text("raise ImportError('needs a missing library')\n")
     info = tmp_path / "broken_effect-0.1.dist-info"
     info.mkdir()
     (info / "METADATA").write_text("Metadata-Version: 2.1\nName: broken_effect\nVersion: 0.1\n")
     (info / "entry_points.txt").write_text("[armlaws.perturbations]\nwobble = broken_effect:EFFECT\n")
     env = {**os.environ, "PYTHONPATH": str(tmp_path), "MPLBACKEND": "Agg"}
-    proc = subprocess.run([sys.executable, "-m", "armlaws.lab.cli", "simulate", "--viscous", "0.05", "--duration",
-                           "0.2", "--out", "o"], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
+
+    def armlaws(*argv):
+        return subprocess.run([sys.executable, "-m", "armlaws.lab.cli", *argv], capture_output=True, text=True,
+                              env=env, cwd=tmp_path, timeout=120)
+
+    reason = ("plug-in perturbation 'wobble' from broken_effect cannot be loaded (broken_effect:EFFECT): "
+              "ImportError: needs a missing library")
+    proc = armlaws("simulate", "--viscous", "0.05", "--duration", "0.2", "--out", "o")
     assert proc.returncode == 0, proc.stderr
-    assert proc.stderr.strip().splitlines()[0] == (
-        "armlaws: warning: plug-in perturbation 'wobble' from broken_effect cannot be loaded "
-        "(broken_effect:EFFECT): ImportError: needs a missing library")
+    assert "wobble" not in proc.stderr
     metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
     assert metrics["perturbations"]["active"] == ["saturation", "friction"]  # the physical plant's torque limits too
+    named = armlaws("simulate", "--wobble-amplitude", "0.1", "--duration", "0.2", "--out", "w")
+    assert named.returncode == 2
+    assert named.stderr.strip().splitlines() == [f"armlaws simulate: error: {reason}"]
+    listed = armlaws("simulate", "--help")
+    assert listed.returncode == 0 and "--viscous" in listed.stdout
+    assert listed.stderr.strip().splitlines() == [f"armlaws: warning: {reason}"]
 
 
 STUDY = '''

@@ -1,0 +1,311 @@
+"""Plug-in perturbations installed as another package would be (an entry point on PYTHONPATH):
+imported only when named (one of its flags, its ``[plant]`` keys, its name in the API, a
+scenario of its own, ``--help``), acting when named, a clashing flag or key refused naming both,
+errors naming the flag typed. The plug-in's module writes ``imported-NAME`` into the command's
+folder when it is imported: the proof of the import."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from armlaws.core.io import strict_json
+
+EFFECT = '''
+"""A demo perturbation: a constant torque on every joint, growing at a rate."""
+import pathlib
+pathlib.Path("imported-{name}").write_text("imported")  # in the command's folder: proof of the import
+from dataclasses import dataclass
+import numpy as np
+from armlaws.core.fields import Number, PerJoint, Settings, setting
+from armlaws.sim.plant_effect import Perturbation, PlantEffect, Scenario
+
+
+class Bias(Perturbation):
+    name = "{name}"
+
+    def __init__(self, bias):
+        self.bias = bias
+
+    def torque(self, t, q, v, tau):
+        return tau + self.bias
+
+
+@dataclass(frozen=True)
+class BiasSettings(Settings):
+    {key}: object = setting(0.0, unit="N m", check=PerJoint(Number()), flag="{flag}", help="plant: a constant torque")
+    {key}_ramp: float = setting(0.0, unit="N m/s", check=Number(lo=0.0), flag="{flag}-ramp",
+                                help="plant: its growth (unused by the demo)")
+
+
+class BiasEffect(PlantEffect):
+    name = "{name}"
+    settings_class = BiasSettings
+    stage = "joint"
+    scenarios = (Scenario("{name}", "a constant 0.5 N m on every joint", {{"{key}": 0.5}}),)
+
+    def active(self, s):
+        return bool(np.any(np.asarray(s.{key}, float) != 0))
+
+    def hooks(self, robot, s):
+        return [Bias(np.broadcast_to(np.asarray(s.{key}, float), (robot.nv,)).copy())]
+
+
+EFFECT = BiasEffect()
+'''
+
+LAW = '''
+from dataclasses import dataclass
+from armlaws.ctrl.auxiliary import AuxiliaryLaw
+from armlaws.core.fields import Number, Settings, setting
+
+
+@dataclass(frozen=True)
+class DemoSettings(Settings):
+    weight: float = setting(3.0, unit="1/s^2", check=Number(lo=0.0), flag="{flag}", help="position weight")
+
+
+class Demo(AuxiliaryLaw):
+    """P only."""
+
+    name = "demo"
+    settings_class = DemoSettings
+
+    def __init__(self, settings=DemoSettings()):
+        self.settings = settings
+
+    def reset(self, q0, v0):
+        pass
+
+    def update(self, t, q, v, q_ref):
+        return q_ref + self.settings.weight * (q_ref - q)
+'''
+
+
+def _distribution(site, module: str, source: str, group: str, entry: str) -> None:
+    (site / f"{module}.py").write_text(textwrap.dedent(source))
+    info = site / f"{module}-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {module}\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(f"[{group}]\n{entry} = {module}:{'EFFECT' if 'pert' in group else 'Demo'}\n")
+
+
+def _install(site, name: str = "bias", key: str | None = None, flag: str | None = None) -> None:
+    key = name if key is None else key
+    flag = "--" + key.replace("_", "-") if flag is None else flag
+    _distribution(site, f"{name}_effect", EFFECT.format(name=name, key=key, flag=flag), "armlaws.perturbations", name)
+
+
+def _env(site):
+    return {**os.environ, "PYTHONPATH": str(site), "MPLBACKEND": "Agg"}
+
+
+def _armlaws(args, site, cwd):
+    return subprocess.run([sys.executable, "-m", "armlaws.lab.cli", *args], capture_output=True, text=True,
+                          env=_env(site), cwd=cwd, timeout=300)
+
+
+def _python(code, site, cwd):
+    return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True,
+                          env=_env(site), cwd=cwd, timeout=300)
+
+
+PAPER = ["--plant", "paper", "--duration", "0.3"]
+
+
+def _metrics(folder):
+    return strict_json.loads((folder / "metrics.json").read_text())
+
+
+def _trajectory(folder):
+    return np.loadtxt(folder / "trajectory.csv", delimiter=",", skiprows=1)
+
+
+@pytest.fixture
+def site(tmp_path):
+    site = tmp_path / "site"
+    site.mkdir()
+    _install(site)
+    return site
+
+
+def test_not_imported_unless_named_and_acting_when_its_flag_is_given(site, tmp_path):
+    marker = tmp_path / "imported-bias"
+    plain = _armlaws(["simulate", "--law", "pd", *PAPER, "--out", "plain"], site, tmp_path)
+    assert plain.returncode == 0, plain.stderr
+    assert not marker.exists()  # --law pd with no plug-in option never imported it
+    assert _metrics(tmp_path / "plain")["perturbations"]["active"] == []
+
+    biased = _armlaws(["simulate", "--law", "pd", *PAPER, "--bias", "0.5", "--out", "biased"], site, tmp_path)
+    assert biased.returncode == 0, biased.stderr
+    assert marker.exists()
+    metrics = _metrics(tmp_path / "biased")
+    assert metrics["perturbations"]["active"] == ["bias"] and metrics["perturbations"]["bias"] == 0.5
+    assert metrics["experiment"]["plant"]["bias"] == 0.5  # recorded with the plant's settings
+
+    # acting: 0.5 N m on every joint from t = 0 is the built-in step disturbance of 0.5 N m from t = 0,
+    # the same addition tau + 0.5 on the same joints: the same trajectory, bit for bit
+    step = _armlaws(["simulate", "--law", "pd", *PAPER, "--disturbance", "step::0:1:0.5", "--out", "step"],
+                    site, tmp_path)
+    assert step.returncode == 0, step.stderr
+    t_plain, t_biased, t_step = (_trajectory(tmp_path / n) for n in ("plain", "biased", "step"))
+    assert np.array_equal(t_biased, t_step)
+    assert not np.array_equal(t_biased, t_plain)
+
+
+def test_its_second_flag_and_its_experiment_file_key_name_it(site, tmp_path):
+    marker = tmp_path / "imported-bias"
+    ramp = _armlaws(["simulate", "--law", "pd", *PAPER, "--bias-ramp", "1", "--out", "ramp"], site, tmp_path)
+    assert ramp.returncode == 0, ramp.stderr
+    assert marker.exists() and _metrics(tmp_path / "ramp")["experiment"]["plant"]["bias_ramp"] == 1.0
+    marker.unlink()
+
+    (tmp_path / "exp.toml").write_text('law = "pd"\nduration = 0.3\n[plant]\npreset = "paper"\nbias = 0.5\n')
+    filed = _armlaws(["simulate", "--config", "exp.toml", "--out", "filed"], site, tmp_path)
+    assert filed.returncode == 0, filed.stderr
+    assert marker.exists()
+    assert _metrics(tmp_path / "filed")["perturbations"]["active"] == ["bias"]
+    marker.unlink()
+
+    (tmp_path / "other.toml").write_text('law = "pd"\nduration = 0.3\n[plant]\npreset = "paper"\nviscous = 0.05\n')
+    other = _armlaws(["simulate", "--config", "other.toml", "--out", "other"], site, tmp_path)
+    assert other.returncode == 0, other.stderr
+    assert not marker.exists()  # a file that does not name it does not import it
+
+
+def test_help_lists_its_flags_and_imports_it(site, tmp_path):
+    listed = _armlaws(["simulate", "--help"], site, tmp_path)
+    assert listed.returncode == 0, listed.stderr
+    assert "--bias BIAS" in listed.stdout and "plant: a constant torque [N m]" in listed.stdout
+    assert "--bias-ramp" in listed.stdout
+    assert (tmp_path / "imported-bias").exists()
+
+
+def test_an_error_names_its_flag_as_typed(site, tmp_path):
+    bad = _armlaws(["simulate", "--law", "pd", *PAPER, "--bias-ramp", "-5", "--out", "o"], site, tmp_path)
+    assert bad.returncode == 2
+    assert bad.stderr.strip().splitlines() == [
+        "armlaws simulate: error: --bias-ramp -5: bias_ramp=-5.0 must be finite and >= 0 [N m/s]"]
+
+
+def test_the_api_imports_it_only_when_named(site, tmp_path):
+    proc = _python('''
+        import pathlib
+        import armlaws
+        from armlaws.sim.perturbations import PlantSettings
+        r = armlaws.run(armlaws.Experiment(law="pd", plant="paper", duration=0.2))
+        print("before", pathlib.Path("imported-bias").exists(), r.metrics["perturbations"]["active"])
+        s = PlantSettings(bias=0.5)
+        print("named", pathlib.Path("imported-bias").exists(), s.active(), type(s).plugins,
+              isinstance(s, PlantSettings))
+        r = armlaws.run(armlaws.Experiment(law="pd", plant={"preset": "paper", "bias": 0.5}, duration=0.2))
+        print("run", r.metrics["perturbations"]["active"])
+    ''', site, tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.splitlines() == ["before False []", "named True ['saturation', 'bias'] ('bias',) True",
+                                        "run ['bias']"]
+
+
+def test_settings_with_its_fields_pickle_replace_and_compare(site, tmp_path):
+    """Sweep workers receive pickled settings; dataclasses.replace (sweeps, robustness) keeps the
+    plug-in's fields; settings naming one plug-in are of one class."""
+    proc = _python('''
+        import dataclasses, pickle
+        from armlaws.sim.perturbations import PlantSettings
+        s = PlantSettings(bias=0.5, viscous=0.1)
+        print(pickle.loads(pickle.dumps(s)) == s, dataclasses.replace(s, seed=3).bias,
+              dataclasses.replace(PlantSettings(), bias=0.25).bias, PlantSettings(bias=0.5, viscous=0.1) == s,
+              type(PlantSettings(bias_ramp=1.0)) is type(s))
+    ''', site, tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["True", "0.5", "0.25", "True", "True"]
+
+
+def test_robustness_imports_it_when_its_scenario_is_named(site, tmp_path):
+    marker = tmp_path / "imported-bias"
+    base = ["robustness", "--laws", "pd", "--duration", "0.2", "--no-plots"]
+    plain = _armlaws([*base, "--scenarios", "nominal", "--out", "r1"], site, tmp_path)
+    assert plain.returncode == 0, plain.stderr
+    assert not marker.exists()
+    named = _armlaws([*base, "--scenarios", "nominal,bias", "--out", "r2"], site, tmp_path)
+    assert named.returncode == 0, named.stderr
+    assert marker.exists()
+    rows = (tmp_path / "r2" / "robustness.csv").read_text().splitlines()
+    assert [r.split(",")[0] for r in rows[1:]] == ["nominal", "bias"]
+    listed = _armlaws(["robustness", "--help"], site, tmp_path)
+    assert "plug-in perturbations' scenarios, by name: bias" in " ".join(listed.stdout.split())
+
+
+def test_a_flag_clashing_with_a_builtin_option_is_refused_naming_both(tmp_path):
+    """A plug-in named ``duration`` whose flag is ``--duration`` (the experiment's): listed as refused
+    under --help, one line when named by its other flag; the built-in option keeps working."""
+    site = tmp_path / "site"
+    site.mkdir()
+    _install(site, "duration")
+    listed = _armlaws(["simulate", "--help"], site, tmp_path)
+    assert listed.returncode == 0
+    line, = listed.stderr.strip().splitlines()
+    assert line.startswith("armlaws: warning: plug-in perturbation 'duration' from duration_effect is refused: its "
+                           "flag --duration is already the built-in option --duration (")
+    assert line.endswith("; rename it in its settings class")
+    named = _armlaws(["simulate", *PAPER, "--duration-ramp", "1", "--out", "o"], site, tmp_path)
+    assert named.returncode == 2
+    assert named.stderr.strip().splitlines() == [line.replace("armlaws: warning:", "armlaws simulate: error:")]
+    builtin = _armlaws(["simulate", *PAPER, "--out", "p"], site, tmp_path)
+    assert builtin.returncode == 0, builtin.stderr
+    assert _metrics(tmp_path / "p")["experiment"]["duration"] == 0.3
+
+
+def test_a_key_of_a_builtin_effect_is_refused_naming_both(tmp_path):
+    """A plug-in named ``coulomb`` whose key is ``coulomb_speed`` (friction's)."""
+    site = tmp_path / "site"
+    site.mkdir()
+    _install(site, "coulomb", key="coulomb_speed", flag="--coulomb-x")
+    named = _armlaws(["simulate", *PAPER, "--coulomb-x", "1", "--out", "o"], site, tmp_path)
+    assert named.returncode == 2
+    assert named.stderr.strip().splitlines() == [
+        "armlaws simulate: error: plug-in perturbation 'coulomb' from coulomb_effect is refused: its key "
+        "coulomb_speed is already the built-in perturbation 'friction''s"]
+    builtin = _armlaws(["simulate", *PAPER, "--coulomb", "0.1", "--out", "p"], site, tmp_path)
+    assert builtin.returncode == 0, builtin.stderr
+
+
+def test_keys_outside_its_name_are_refused(tmp_path):
+    """A key or flag that does not start with the plug-in's name could not name it: refused."""
+    site = tmp_path / "site"
+    site.mkdir()
+    _install(site, "bias", key="offset", flag="--bias")
+    proc = _armlaws(["simulate", *PAPER, "--bias", "1", "--out", "o"], site, tmp_path)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        "armlaws simulate: error: plug-in perturbation 'bias' from bias_effect is refused: its key offset is not "
+        "bias or bias_* (a plug-in's keys start with its name)"]
+
+
+def test_two_plugins_whose_names_overlap_one_is_refused_naming_both(tmp_path):
+    site = tmp_path / "site"
+    site.mkdir()
+    _install(site, "bias")
+    _install(site, "bias_extra")
+    listed = _armlaws(["simulate", "--help"], site, tmp_path)
+    assert listed.returncode == 0
+    line, = listed.stderr.strip().splitlines()
+    first, second = ("bias", "bias_extra") if "'bias_extra' from bias_extra_effect is refused" in line else \
+        ("bias_extra", "bias")
+    assert line == (f"armlaws: warning: plug-in perturbation {second!r} from {second}_effect is refused: its keys "
+                    f"({second}, {second}_*) overlap those of plug-in perturbation {first!r} (from {first}_effect); "
+                    "rename it in its entry point")
+
+
+def test_a_plugin_law_flag_clashing_with_a_plugin_perturbation_flag_is_refused_naming_both(site, tmp_path):
+    _distribution(site, "demo_law", LAW.format(flag="--bias"), "armlaws.laws", "demo")
+    named = _armlaws(["simulate", "--law", "demo", "--bias", "0.5", *PAPER, "--out", "o"], site, tmp_path)
+    assert named.returncode == 2
+    assert named.stderr.strip().splitlines() == [
+        "armlaws simulate: error: plug-in law 'demo' from demo_law is refused: its flag --bias is already plug-in "
+        "perturbation 'bias''s (from bias_effect); rename it in its settings class"]
