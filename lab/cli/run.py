@@ -38,10 +38,8 @@ from armlaws.lab.device.logs import device_result, write_device_run
 from armlaws.lab.experiment import Experiment, build_reference, check_per_joint, controller_stack, load_robot, start_of
 from armlaws.lab.folder_lock import folder_lock
 from armlaws.lab.outputs import prepare_file, prepare_folder
-from armlaws.sim import plant_choice
 from armlaws.sim.actuators.build import actuator
 from armlaws.sim.perturbations import scale_effort
-from armlaws.sim.perturbations.registry import effects
 from armlaws.sim.references.registry import REFERENCES
 
 REGISTRIES = simulate_command.REGISTRIES
@@ -186,8 +184,9 @@ def _what_only_an_emulated_arm_has(exp, given: dict) -> list:
     """The experiment-file paths ``given`` sets that describe an emulated arm only, at values other
     than their defaults: its plant effects (friction, payload, disturbances, sensor effects, their
     seed), its start, its physics step and its position servo's settings."""
-    plant_fields = {name for effect in effects() for name, _, _ in field_info(effect.settings_class)} - {"saturation"}
-    default_plant, default_exp = plant_choice.plant_settings(), Experiment()
+    effects = exp.plant.effects()  # the built-in ones and the plug-ins exp names
+    plant_fields = {name for effect in effects for name, _, _ in field_info(effect.settings_class)} - {"saturation"}
+    default_plant, default_exp = type(exp.plant)(), Experiment()  # the default preset (physical: no changes)
     paths = [("plant", k) for k in given.get("plant", {}) if k in plant_fields | {"seed"}
              and getattr(exp.plant, k) != getattr(default_plant, k)]
     if exp.q0 is not None:

@@ -309,3 +309,13 @@ def test_a_plugin_law_flag_clashing_with_a_plugin_perturbation_flag_is_refused_n
     assert named.stderr.strip().splitlines() == [
         "armlaws simulate: error: plug-in law 'demo' from demo_law is refused: its flag --bias is already plug-in "
         "perturbation 'bias''s (from bias_effect); rename it in its settings class"]
+
+
+def test_run_on_a_real_arm_refuses_its_flag_as_it_refuses_a_builtin_effect(site, tmp_path):
+    """A plug-in effect acts on the twin's arm only: on a real device it would act on nothing."""
+    for flag, value in (("--viscous", "0.1"), ("--bias", "0.5")):
+        proc = _armlaws(["run", "--device", "serial:/dev/null", flag, value, "--out", "r"], site, tmp_path)
+        assert proc.returncode == 2
+        assert proc.stderr.strip().splitlines() == [
+            f"armlaws run: error: {flag}: describes the twin's arm (--device twin); on --device serial:/dev/null "
+            "the arm is the real one (drop it)"]
