@@ -49,6 +49,7 @@ from armlaws.core.io.toml_file import read_toml
 from armlaws.ctrl.laws import LAWS, parameters
 from armlaws.lab.experiment import Experiment
 from armlaws.lab.experiment_file import experiment_from_dict, merge, read
+from armlaws.sim.perturbations.settings import field_names_for
 from armlaws.sim.plant_choice import PRESET_KEY
 
 DISTRIBUTIONS = ("uniform", "loguniform", "normal", "integers", "choice")
@@ -246,8 +247,8 @@ def check_key(key: str, where: str = "spec", table: str = "") -> None:
     settings = nested.get(head)
     if rest and settings is not None:
         names = [f.name for f in dataclasses.fields(settings)]
-        if head == "plant":
-            names = [PRESET_KEY, *names]  # plant.preset names the plant (armlaws.sim.plant_choice)
+        if head == "plant":  # plant.preset names the plant (armlaws.sim.plant_choice); a plug-in's key, the plug-in
+            names = [PRESET_KEY, *field_names_for([rest])]
         if rest not in names:
             raise ConfigError(f"{where}: {table} key {key!r}: {settings.__name__} has no field "
                               f"{rest!r}; expected one of {', '.join(names)}")

@@ -319,3 +319,19 @@ def test_run_on_a_real_arm_refuses_its_flag_as_it_refuses_a_builtin_effect(site,
         assert proc.stderr.strip().splitlines() == [
             f"armlaws run: error: {flag}: describes the twin's arm (--device twin); on --device serial:/dev/null "
             "the arm is the real one (drop it)"]
+
+
+def test_a_sweep_over_its_key_imports_it_in_the_workers_and_it_acts(site, tmp_path):
+    (tmp_path / "sweep.toml").write_text('[base]\nlaw = "pd"\nduration = 0.3\nplant = "paper"\n\n'
+                                         '[grid]\n"plant.bias" = [0.0, 0.5]\n')
+    proc = _armlaws(["sweep", "sweep.toml", "--out", "s", "--workers", "2", "--batch", "off"], site, tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    rows = (tmp_path / "s" / "table.csv").read_text().splitlines()
+    head = rows[0].split(",")
+    status, bias, overshoot = (head.index(k) for k in ("status", "plant.bias", "joints_max.overshoot_pct"))
+    cells = [r.split(",") for r in rows[1:]]
+    assert [(c[status], float(c[bias])) for c in cells] == [("ok", 0.0), ("ok", 0.5)]
+    assert float(cells[0][overshoot]) == 0.0 < float(cells[1][overshoot])  # the bias pushes the joints past the step
+    (tmp_path / "bad.toml").write_text('[base]\nlaw = "pd"\n\n[grid]\n"plant.bais" = [0.0, 0.5]\n')
+    bad = _armlaws(["sweep", "bad.toml", "--out", "b"], site, tmp_path)
+    assert bad.returncode == 2 and "PlantSettings has no field 'bais'" in bad.stderr
