@@ -2,10 +2,11 @@
 
 The options are generated from the settings fields (``armlaws.lab.cli.options``): the
 experiment's (``armlaws.lab.experiment.Experiment``), the loop's, the plant's perturbations'
-and every law's, so ``--help``, experiment-file keys and error messages agree with what the
-code accepts. ``--config EXP.toml`` reads an experiment file (``armlaws.lab.experiment_file``);
-options typed on the command line override it, even at their default value; options not typed
-do not.
+and every law's (a plug-in law's or perturbation's only when the command line names it, or
+``--help``: ``add_plugin_arguments``), so ``--help``, experiment-file keys and error messages
+agree with what the code accepts. ``--config EXP.toml`` reads an experiment file
+(``armlaws.lab.experiment_file``); options typed on the command line override it, even at their
+default value; options not typed do not.
 """
 
 from __future__ import annotations
