@@ -96,6 +96,8 @@ def plugin_names() -> tuple:
 
 
 _ROOM_REFUSAL = "; rename it in its entry point"
+# what PlantSettings has besides its fields (armlaws.sim.perturbations.settings): a key may not hide it
+RESERVED = ("plugins", "effects", "idealized", "active", "describe", "validate", "label")
 
 
 def owner(word: str):
@@ -132,6 +134,8 @@ def _breach(name: str, effect):
         flag = f.metadata.get("flag")
         if f.name in builtin_keys:
             return f"its key {f.name} is already the built-in perturbation {builtin_keys[f.name]!r}'s"
+        if f.name in RESERVED:
+            return f"its key {f.name} is the name of a PlantSettings method or attribute"
         if not in_room(name, f.name):
             return f"its key {f.name} is not {name} or {name}_* (a plug-in's keys start with its name)"
         if flag and not in_room(name, flag):

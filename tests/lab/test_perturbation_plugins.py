@@ -288,13 +288,18 @@ def test_keys_outside_its_name_are_refused(tmp_path):
 
 
 def test_two_plugins_whose_names_overlap_one_is_refused_naming_both(tmp_path):
+    """Their names alone clash: every command reading the plug-ins' names says so, importing neither."""
     site = tmp_path / "site"
     site.mkdir()
     _install(site, "bias")
     _install(site, "bias_extra")
+    plain = _armlaws(["simulate", *PAPER, "--out", "o"], site, tmp_path)
+    assert plain.returncode == 0, plain.stderr
+    assert not list(tmp_path.glob("imported-*"))
+    line = plain.stderr.strip().splitlines()[0]
     listed = _armlaws(["simulate", "--help"], site, tmp_path)
     assert listed.returncode == 0
-    line, = listed.stderr.strip().splitlines()
+    assert listed.stderr.strip().splitlines() == [line]
     first, second = ("bias", "bias_extra") if "'bias_extra' from bias_extra_effect is refused" in line else \
         ("bias_extra", "bias")
     assert line == (f"armlaws: warning: plug-in perturbation {second!r} from {second}_effect is refused: its keys "

@@ -127,6 +127,12 @@ def test_a_plugin_outside_its_room_is_refused_in_one_line(plugins, fields, scena
     assert str(caught.value) == message and PERTURBATIONS.broken["drift"] == message
 
 
+def test_a_key_hiding_a_method_of_plant_settings_is_refused(plugins):
+    plugins("active", _effect("active", {"active": "--active"}))
+    with pytest.raises(PluginError, match="its key active is the name of a PlantSettings method or attribute"):
+        PlantSettings(active_x=1.0)
+
+
 def test_a_plugin_taking_a_builtin_key_is_refused_naming_both(plugins):
     plugins("coulomb", _effect("coulomb", {"coulomb_speed": "--coulomb-speed"}))
     with pytest.raises(PluginError, match=r"^plug-in perturbation 'coulomb' from coulomb_dist is refused: its key "
