@@ -401,11 +401,13 @@ def field_names(cls) -> list:
     return [f.name for f in dataclasses.fields(cls)]
 
 
-def check_keys(table: dict, allowed, where: str, source: str) -> None:
+def check_keys(table: dict, allowed, where: str, source: str, also=(), also_text: str = "") -> None:
     """ConfigError naming the first key of ``table`` that is not in ``allowed``.
 
     ``where`` is the dotted place of the table (``"plant"``; ``""`` at the top), ``source`` the
-    file or point it came from.
+    file or point it came from. ``also``: keys the "did you mean" offers besides ``allowed`` (keys
+    that name something not loaded yet, a plug-in perturbation's), described by ``also_text``
+    after the expected ones.
     """
     if not isinstance(table, dict):
         raise ConfigError(f"{source}: {where or 'the file'} must be a table")
@@ -413,8 +415,8 @@ def check_keys(table: dict, allowed, where: str, source: str) -> None:
     for key in table:
         if key not in allowed:
             name = f"{where}.{key}" if where else key
-            raise ConfigError(f"{source}: unknown key {name!r}{did_you_mean(key, allowed)}; expected one of "
-                              f"{', '.join(sorted(allowed))}")
+            raise ConfigError(f"{source}: unknown key {name!r}{did_you_mean(key, [*allowed, *also])}; expected one "
+                              f"of {', '.join(sorted(allowed))}{also_text}")
 
 
 

@@ -48,7 +48,7 @@ from armlaws.lab.experiment import Experiment
 from armlaws.lab.sensing import SensingSettings
 from armlaws.sim.loop import LoopSettings
 from armlaws.sim.perturbations import TorqueDisturbance
-from armlaws.sim.perturbations.settings import field_names_for
+from armlaws.sim.perturbations.settings import check_plant_keys
 from armlaws.sim.plant_choice import PRESET_KEY, plant_settings
 from armlaws.sim.references.tasks import KINDS
 
@@ -128,7 +128,7 @@ def experiment_from_dict(data: dict, source: str | None = "config"):
                 check_keys(d, field_names(TorqueDisturbance), f"plant.disturbances[{i}]", where)
             elif not isinstance(d, TorqueDisturbance):
                 raise ConfigError(say(f"plant.disturbances[{i}] must be a table ([[plant.disturbances]])"))
-    check_keys(plant, [PRESET_KEY, *field_names_for(plant)], "plant", where)  # a plug-in's keys name it
+    check_plant_keys(plant, "plant", where, extra=[PRESET_KEY])  # a plug-in's keys name it
     try:
         kwargs["plant"] = plant_settings(plant)
     except ConfigError as exc:

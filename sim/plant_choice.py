@@ -27,9 +27,9 @@ from __future__ import annotations
 import numpy as np
 
 from armlaws.core.errors import ConfigError
-from armlaws.core.fields import Check, OneOf, SettingError, check_keys, setting
+from armlaws.core.fields import Check, OneOf, SettingError, setting
 from armlaws.core.registry import Registry
-from armlaws.sim.perturbations.settings import PlantSettings, build_plant, field_names_for
+from armlaws.sim.perturbations.settings import PlantSettings, build_plant, check_plant_keys
 from armlaws.sim.plant import Plant
 
 PLANTS = Registry("plant")
@@ -81,7 +81,7 @@ def plant_settings(choice=None, **details) -> PlantSettings:
         raise ConfigError(f"plant={choice!r} must be one of {', '.join(PLANTS.names())}, a table of "
                           "PlantSettings fields or a PlantSettings")
     table.update(details)
-    check_keys(table, [PRESET_KEY, *field_names_for(table)], "plant", "plant settings")  # a plug-in's keys name it
+    check_plant_keys(table, "plant", "plant settings", extra=[PRESET_KEY])  # a plug-in's keys name it
     preset = table.pop(PRESET_KEY, DEFAULT_PLANT)
     return PlantSettings(**{**_changes(preset), **table})
 

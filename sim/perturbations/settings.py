@@ -26,7 +26,7 @@ from dataclasses import asdict
 import numpy as np
 
 from armlaws.core.errors import ConfigError
-from armlaws.core.fields import Check, Integer, Number, OneOf, SettingError, Settings, setting
+from armlaws.core.fields import Check, Integer, Number, OneOf, SettingError, Settings, check_keys, setting
 from armlaws.core.registry import PluginError
 from armlaws.sim import collision_monitor, joint_stops
 from armlaws.sim.collision_monitor import CollisionMonitor
@@ -208,6 +208,15 @@ def plugins_named(keys, already=()) -> tuple:
     ``already``, in registry order; nothing is imported."""
     named = set(already) | {registry.owner(k) for k in keys if k not in PlantSettings.__dataclass_fields__}
     return tuple(n for n in registry.plugin_names() if n in named)
+
+
+def check_plant_keys(table: dict, where: str, source: str, extra=()) -> None:
+    """``check_keys`` of a ``[plant]`` table: ``PlantSettings``' fields, those of the plug-ins its
+    keys name (imported now), and ``extra`` (the preset's key); a misspelled plug-in key gets a
+    "did you mean" too, and the plug-ins not named are listed by their keys."""
+    others = [n for n in registry.plugin_names() if n not in plugins_named(table)]
+    text = f"; or a plug-in perturbation's keys ({'; '.join(f'{n}, {n}_*' for n in others)})" if others else ""
+    check_keys(table, [*extra, *field_names_for(table)], where, source, also=others, also_text=text)
 
 
 def field_names_for(keys) -> list:

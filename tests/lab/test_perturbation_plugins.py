@@ -340,3 +340,14 @@ def test_a_sweep_over_its_key_imports_it_in_the_workers_and_it_acts(site, tmp_pa
     (tmp_path / "bad.toml").write_text('[base]\nlaw = "pd"\n\n[grid]\n"plant.bais" = [0.0, 0.5]\n')
     bad = _armlaws(["sweep", "bad.toml", "--out", "b"], site, tmp_path)
     assert bad.returncode == 2 and "PlantSettings has no field 'bais'" in bad.stderr
+
+
+def test_a_misspelled_key_of_a_plugin_gets_a_did_you_mean_and_imports_nothing(site, tmp_path):
+    (tmp_path / "typo.toml").write_text('law = "pd"\n[plant]\nbais = 0.5\n')
+    typo = _armlaws(["simulate", "--config", "typo.toml", "--out", "o"], site, tmp_path)
+    assert typo.returncode == 2
+    line, = typo.stderr.strip().splitlines()
+    assert line.startswith("armlaws simulate: error: typo.toml: unknown key 'plant.bais' (did you mean 'bias'?); "
+                           "expected one of actuation_delay, ")
+    assert line.endswith(", viscous; or a plug-in perturbation's keys (bias, bias_*)")
+    assert not (tmp_path / "imported-bias").exists()
