@@ -42,6 +42,7 @@ class OneLineErrors(argparse.ArgumentParser):
         parsers = [self, *(p for a in self._actions if isinstance(a, argparse._SubParsersAction)
                            for p in a.choices.values())]
         flags = {f for p in parsers for f in p._option_string_actions if f.startswith("--")}
+        flags |= {f for p in parsers for f in p.get_default("flag_hints") or ()}  # plug-ins not imported
         return did_you_mean(typed, sorted(flags)) if typed else ""
 
 

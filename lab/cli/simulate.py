@@ -135,7 +135,9 @@ def add_perturbation_options(p, argv=None, title: str = PLANT_GROUP) -> list:
     in the group ``title``; their values go under ``[plant]``. A named plug-in that cannot be loaded,
     breaks the contract or has a flag another option has is refused (``PluginError``, naming both
     for a clash, recorded in ``PERTURBATIONS.broken``): one line when the command line names it, a
-    warning (the app's) under ``--help``."""
+    warning (the app's) under ``--help``. A misspelled option's "did you mean" (the app's) offers
+    the plug-ins not imported by name (``flag_hints``)."""
+    p.set_defaults(flag_hints=[f"--{n.replace('_', '-')}" for n in plugin_names()])
     added = []
     for name in named_perturbations(argv, p._option_string_actions):
         try:

@@ -351,3 +351,11 @@ def test_a_misspelled_key_of_a_plugin_gets_a_did_you_mean_and_imports_nothing(si
                            "expected one of actuation_delay, ")
     assert line.endswith(", viscous; or a plug-in perturbation's keys (bias, bias_*)")
     assert not (tmp_path / "imported-bias").exists()
+
+
+def test_a_misspelled_flag_of_a_plugin_gets_a_did_you_mean_and_imports_nothing(site, tmp_path):
+    typo = _armlaws(["simulate", "--bais", "0.5", "--out", "o"], site, tmp_path)
+    assert typo.returncode == 2
+    assert typo.stderr.strip().splitlines() == [
+        "armlaws: error: unrecognized arguments: --bais 0.5 (did you mean '--bias'?)"]
+    assert not (tmp_path / "imported-bias").exists()
