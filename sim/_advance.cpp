@@ -34,6 +34,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <exception>
+#include <stdexcept>
 #include <memory>
 #include <string>
 #include <thread>
@@ -287,58 +288,140 @@ void saturate(const Saturation & s, Py_ssize_t nv, Py_ssize_t c, double t, const
   }
 }
 
+// The torque disturbances' slots (armlaws.sim.perturbations.disturbance.Disturbances, stacked):
+// per slot s and column c its kind (0 none, 1 step, 2 pulse, 3 noise), start and end [s],
+// magnitude [N m], the joints it acts on (1.0 or 0.0 per joint) and, for a noise, the table of
+// its unit-variance samples drawn ahead (``table_length[s]`` of them, 0: none) at ``dts`` [s].
+struct Disturbance
+{
+  Py_ssize_t slots, width;  // slots S; the tables' row length L (the longest)
+  const int64_t * kind;  // (S, N)
+  const double *start, *end, *magnitude, *dts;  // (S, N)
+  const double * joints;  // (S, N, nv)
+  const double * table;  // (S, N, L)
+  const int64_t * table_length;  // (S,)
+};
+
+enum : long { STEP = 1, PULSE = 2, NOISE = 3 };
+
+// Disturbances.torque on column c at time t: tau plus every slot's torque (Disturbances._columns:
+// on = started and, but for a step, not ended; a noise's value interpolated linearly between its
+// samples; each slot's term joints * where(on, value, 0), summed in slot order), into out.
+void disturb(const Disturbance & d, Py_ssize_t n, Py_ssize_t nv, Py_ssize_t c, double t, const double * tau, double * out)
+{
+  for (Py_ssize_t j = 0; j < nv; ++j)
+    out[j] = 0.0;  // no slot: np.zeros
+  for (Py_ssize_t s = 0; s < d.slots; ++s)
+  {
+    const Py_ssize_t k = s * n + c;
+    const int64_t kind = d.kind[k];
+    const bool on = kind > 0 && t >= d.start[k] && (kind == STEP || t < d.end[k]);
+    double value = d.magnitude[k];
+    if (on && kind == NOISE)
+    {
+      const double x = (t - d.start[k]) / d.dts[k];
+      const int64_t i = static_cast<int64_t>(x);  // numpy's astype(int): towards zero
+      if (i + 1 >= d.table_length[s])
+        throw std::runtime_error("a noise disturbance was sampled past the noise drawn ahead for it");
+      const double w = x - static_cast<double>(i);
+      const double * table = d.table + k * d.width;
+      value = d.magnitude[k] * ((1.0 - w) * table[i] + w * table[i + 1]);
+    }
+    const double * joints = d.joints + k * nv;
+    for (Py_ssize_t j = 0; j < nv; ++j)
+    {
+      const double term = joints[j] * (on ? value : 0.0);
+      out[j] = s == 0 ? term : out[j] + term;
+    }
+  }
+  for (Py_ssize_t j = 0; j < nv; ++j)
+    out[j] = tau[j] + out[j];
+}
+
+// Saturation.limited on column c: tau clipped into out, no record (what the loop logs).
+void clip(const Saturation & s, Py_ssize_t nv, Py_ssize_t c, const double * tau, double * out)
+{
+  for (Py_ssize_t j = 0; j < nv; ++j)
+  {
+    const double hi = s.limit[c * nv + j], lo = -hi, x = tau[j];
+    const double y = std::isnan(x) ? x : (x < lo ? lo : x);
+    out[j] = std::isnan(y) ? y : (y > hi ? hi : y);
+  }
+}
+
+// One torque hook of the plant, in the order the plant applies them.
+struct Hook
+{
+  const Saturation * saturation;  // or
+  const Disturbance * disturbance;
+};
+
 struct Period
 {
   const Model * cm;
   const Model * pm;
   double *q, *v;
-  const double *u, *tau;
   const uint8_t * active;
   Py_ssize_t n, nv;
-  double dt, t0;
+  double dt;
   long substeps;
   bool hold;
   const Stops * stops;
-  const Saturation * saturation;
+  std::vector<Hook> hooks;
 };
 
-// The period of columns [first, last) on one thread with its own Data pair (a block of rows:
-// threads never write to the same cache line, as interleaved rows of 4 joints would).
-void run_columns(const Period & p, Data & cd, Data & pd, Py_ssize_t first, Py_ssize_t last)
+// The period of column c from time t0 [s] (u: its held u_c, tau0: the torque of eq. (10) at
+// the sample), on one thread's Data pair; a_des, work[0], work[1]: scratch of nv each.
+void period_column(const Period & p, Data & cd, Data & pd, Py_ssize_t c, double t0, const double * u,
+                   const double * tau0, Vector & a_des, Vector * work)
 {
   const Py_ssize_t nv = p.nv;
-  Vector a_des(nv), clipped(nv);
-  for (Py_ssize_t c = first; c < last; ++c)
+  double * q = p.q + c * nv;
+  double * v = p.v + c * nv;
+  Map qm(q, nv), vm(v, nv);
+  const ConstRef qr(qm), vr(vm);
+  for (long i = 0; i < p.substeps; ++i)
   {
-    if (p.active && !p.active[c])
-      continue;
-    double * q = p.q + c * nv;
-    double * v = p.v + c * nv;
-    const double * u = p.u + c * nv;
-    Map qm(q, nv), vm(v, nv);
-    const ConstRef qr(qm), vr(vm), tau0(Eigen::Map<const Vector>(p.tau + c * nv, nv));
-    for (long i = 0; i < p.substeps; ++i)
+    const bool recompute = i && !p.hold;
+    if (recompute)
     {
-      const bool recompute = i && !p.hold;
-      if (recompute)
-      {
-        for (Py_ssize_t j = 0; j < nv; ++j)
-          a_des[j] = (u[j] - v[j]) - q[j];  // eq. (10): a = u_c - v - q
-        pinocchio::rnea(*p.cm, cd, qr, vr, ConstRef(a_des));
-      }
-      const ConstRef commanded(recompute ? ConstRef(cd.tau) : tau0);
-      if (p.saturation)
-        saturate(*p.saturation, nv, c, p.t0 + static_cast<double>(i) * p.dt, commanded.data(), clipped.data());
-      const ConstRef torque(p.saturation ? ConstRef(clipped) : commanded);
-      pinocchio::aba(*p.pm, pd, qr, vr, torque, pinocchio::Convention::WORLD);
-      for (Py_ssize_t j = 0; j < nv; ++j)  // semi-implicit Euler: v = v + dt a,
-        v[j] = v[j] + p.dt * pd.ddq[j];
-      for (Py_ssize_t j = 0; j < nv; ++j)  // then q = q + dt v
-        q[j] = q[j] + p.dt * v[j];
-      if (p.stops)
-        apply_stops(*p.stops, *p.pm, pd, nv, c, p.t0 + static_cast<double>(i + 1) * p.dt, q, v);
+      for (Py_ssize_t j = 0; j < nv; ++j)
+        a_des[j] = (u[j] - v[j]) - q[j];  // eq. (10): a = u_c - v - q
+      pinocchio::rnea(*p.cm, cd, qr, vr, ConstRef(a_des));
     }
+    const double t = t0 + static_cast<double>(i) * p.dt;
+    const double * torque = recompute ? cd.tau.data() : tau0;
+    int next = 0;
+    for (const Hook & hook : p.hooks)  // each hook takes the torque the one before it gave
+    {
+      double * out = work[next].data();
+      if (hook.saturation)
+        saturate(*hook.saturation, nv, c, t, torque, out);
+      else
+        disturb(*hook.disturbance, p.n, nv, c, t, torque, out);
+      torque = out;
+      next = 1 - next;
+    }
+    pinocchio::aba(*p.pm, pd, qr, vr, Eigen::Map<const Vector>(torque, nv), pinocchio::Convention::WORLD);
+    for (Py_ssize_t j = 0; j < nv; ++j)  // semi-implicit Euler: v = v + dt a,
+      v[j] = v[j] + p.dt * pd.ddq[j];
+    for (Py_ssize_t j = 0; j < nv; ++j)  // then q = q + dt v
+      q[j] = q[j] + p.dt * v[j];
+    if (p.stops)
+      apply_stops(*p.stops, *p.pm, pd, nv, c, t0 + static_cast<double>(i + 1) * p.dt, q, v);
   }
+}
+
+// One call of ``advance``: the period of columns [first, last) on one thread with its own Data
+// pair (a block of rows: threads never write to the same cache line, as interleaved rows of 4
+// joints would).
+void run_columns(const Period & p, double t0, const double * u, const double * tau, Data & cd, Data & pd,
+                 Py_ssize_t first, Py_ssize_t last)
+{
+  Vector a_des(p.nv), work[2] = {Vector(p.nv), Vector(p.nv)};
+  for (Py_ssize_t c = first; c < last; ++c)
+    if (!p.active || p.active[c])
+      period_column(p, cd, pd, c, t0, u + c * p.nv, tau + c * p.nv, a_des, work);
 }
 
 const char ADVANCE_DOC[] =
@@ -507,17 +590,19 @@ PyObject * advance(PyObject *, PyObject * args)
                             held[start + 2]->data<double>(), held[start + 3]->data<double>(),
                             held[start + 4]->data<int64_t>()};
   }
-  const Period period{cm, pm, q.data<double>(), v.data<double>(), u.data<double>(), tau.data<double>(),
-                      active ? active->data<uint8_t>() : nullptr, n, nv, dt, t0, substeps, hold != 0,
-                      stops_object != Py_None ? &stops : nullptr,
-                      saturation_object != Py_None ? &saturation : nullptr};
+  Period period{cm, pm, q.data<double>(), v.data<double>(), active ? active->data<uint8_t>() : nullptr, n, nv,
+                dt, substeps, hold != 0, stops_object != Py_None ? &stops : nullptr, {}};
+  if (saturation_object != Py_None)
+    period.hooks.push_back(Hook{&saturation, nullptr});
+  const double * u_rows = u.data<double>();
+  const double * tau_rows = tau.data<double>();
   const Py_ssize_t workers = std::min<Py_ssize_t>(threads, n);
   std::vector<std::string> errors(workers);
   Py_BEGIN_ALLOW_THREADS;
   auto work = [&](Py_ssize_t w) {
     try
     {
-      run_columns(period, *cds[w], *pds[w], n * w / workers, n * (w + 1) / workers);
+      run_columns(period, t0, u_rows, tau_rows, *cds[w], *pds[w], n * w / workers, n * (w + 1) / workers);
     }
     catch (const std::exception & exc)
     {
