@@ -90,6 +90,15 @@ class FeedbackLinearization:
             return None
         return self._pin_model, self._pin_data
 
+    @property
+    def inline_law(self):
+        """The auxiliary law, for a caller that steps its realization itself (in compiled code,
+        ``LinearLaw.compiled_terms``) in place of ``update``; None when this controller's
+        ``update`` or ``torque_for`` is redefined or its law has no such form."""
+        if self.inline_rnea is None or type(self).update is not FeedbackLinearization.update:
+            return None
+        return self.law if callable(getattr(self.law, "compiled_terms", None)) else None
+
     def torque(self, t, q, v, q_ref) -> np.ndarray:
         """One control step: the auxiliary law, then eq. (10)."""
         return self.torque_for(q, v, self.update(t, q, v, q_ref))

@@ -89,6 +89,7 @@ class LinearLaw(AuxiliaryLaw):
         self._terms(lambda get: (lambda m: m[0] if m.shape == (1,) else m)(get(realization)),
                     lambda get: get(realization))
         self._x = None
+        self._stacked = False
 
     def _terms(self, output, state) -> None:
         """The used columns' ``(index, kind, coefficient)`` (``Realization.structure``):
@@ -122,6 +123,7 @@ class LinearLaw(AuxiliaryLaw):
 
         out._terms(column, column)
         out._x = None
+        out._stacked = True
         return out
 
     def reset(self, q0, v0) -> None:
@@ -173,3 +175,38 @@ class LinearLaw(AuxiliaryLaw):
                 nxt = np.zeros_like(x) if nxt is None else np.array(np.broadcast_to(nxt, x.shape))
             self._x = nxt
         return u
+
+    def compiled_terms(self, n: int, nv: int):
+        """This update's terms for a caller that steps it in compiled code (``armlaws.sim._advance``'s
+        ``samples``), on N = ``n`` columns of ``nv`` joints, or None where a subclass redefines
+        the update. The terms are the ones ``step`` adds, in its order, each ``(source, index,
+        kind)`` (source 0 the state x, 1 the inputs w, 2 the output u_c; kind 1 added as it is, 2
+        times its coefficient) with its coefficient per column and joint: ``(output_terms (T, 3),
+        output_coefs (T, N, nv), update_terms (S, 3), update_coefs (S, N, nx, nv))``, all flat.
+        The state goes with ``compiled_state`` and comes back by ``set_compiled_state``."""
+        if type(self).update is not LinearLaw.update or type(self).step is not LinearLaw.step:
+            return None
+        nx = self.realization.order
+
+        def spread(coef, shape):  # one coefficient per column and joint (a law of its own: one column)
+            c = np.asarray(coef, dtype=float)
+            return np.broadcast_to(c if self._stacked else c[..., None], shape)
+        outputs = [(0, j, kind, coef) for j, kind, coef in self._C] + [(1, j, kind, coef) for j, kind, coef in self._D]
+        updates = [(0, j, kind, coef) for j, kind, coef in self._A] + [(1, j, kind, coef) for j, kind, coef in self._B]
+        if self._E is not None:
+            updates.append((2, 0, *self._E))
+
+        def spec(terms):
+            return np.array([t[:3] for t in terms], dtype=np.int64).reshape(-1)
+        output_coefs = np.array([spread(t[3], (nv, n)).T for t in outputs]).reshape(-1)
+        update_coefs = np.array([spread(t[3], (nx, nv, n)).transpose(2, 0, 1) for t in updates]).reshape(-1)
+        return spec(outputs), output_coefs, spec(updates), update_coefs
+
+    def compiled_state(self, n: int, nv: int) -> np.ndarray:
+        """The state x as rows (N, nx, nv), C-contiguous (a copy), for ``compiled_terms``' caller."""
+        x = np.zeros((self.realization.order, nv, n)) if self._x is None else self._x
+        return np.array(np.broadcast_to(x, (self.realization.order, nv, n)).transpose(2, 0, 1), order="C")
+
+    def set_compiled_state(self, rows) -> None:
+        """The state back from rows (N, nx, nv) (``compiled_state``), as ``step`` keeps it."""
+        self._x = np.ascontiguousarray(np.asarray(rows).transpose(1, 2, 0))

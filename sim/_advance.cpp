@@ -474,135 +474,172 @@ bool hold_tuple(
   return true;
 }
 
-PyObject * advance(PyObject *, PyObject * args)
+// The controller's and the plant's Model and one Data of each per thread, or false with the
+// Python error set.
+bool models_and_datas(const char * function, PyObject * cm_object, PyObject * cds_object, PyObject * pm_object,
+                      PyObject * pds_object, Model *& cm, Model *& pm, std::vector<Data *> & cds,
+                      std::vector<Data *> & pds)
 {
-  PyObject *cm_object, *cds_object, *pm_object, *pds_object;
-  PyObject *q_object, *v_object, *u_object, *tau_object;
-  PyObject *active_object = Py_None, *stops_object = Py_None, *saturation_object = Py_None;
-  double dt, t0;
-  long substeps;
-  int hold = 0;
-  if (!PyArg_ParseTuple(
-        args, "OOOOOOOOdld|pOOO:advance", &cm_object, &cds_object, &pm_object, &pds_object, &q_object,
-        &v_object, &u_object, &tau_object, &dt, &substeps, &t0, &hold, &active_object, &stops_object,
-        &saturation_object))
-    return nullptr;
-  Model * cm = unwrap<Model>(cm_object);
-  Model * pm = unwrap<Model>(pm_object);
+  cm = unwrap<Model>(cm_object);
+  pm = unwrap<Model>(pm_object);
   if (!cm || !pm)
   {
-    PyErr_SetString(PyExc_TypeError, "advance takes a pinocchio Model for the controller, then for the plant");
-    return nullptr;
+    PyErr_Format(PyExc_TypeError, "%s takes a pinocchio Model for the controller, then for the plant", function);
+    return false;
   }
-  if (!PyList_Check(cds_object) || !PyList_Check(pds_object) || PyList_Size(cds_object) < 1
-      || PyList_Size(cds_object) != PyList_Size(pds_object))
+  const bool lists = PyList_Check(cds_object) && PyList_Check(pds_object) && PyList_Size(cds_object) >= 1
+                     && PyList_Size(cds_object) == PyList_Size(pds_object);
+  for (Py_ssize_t i = 0; lists && i < PyList_Size(cds_object); ++i)
   {
-    PyErr_SetString(PyExc_TypeError, "advance takes two lists of pinocchio Data of one length (one per thread)");
-    return nullptr;
+    cds.push_back(unwrap<Data>(PyList_GetItem(cds_object, i)));
+    pds.push_back(unwrap<Data>(PyList_GetItem(pds_object, i)));
+    if (!cds.back() || !pds.back())
+      break;
   }
-  const Py_ssize_t threads = PyList_Size(cds_object);
-  std::vector<Data *> cds, pds;
-  for (Py_ssize_t i = 0; i < threads; ++i)
+  if (!lists || cds.empty() || !cds.back() || !pds.back() || cds.size() != static_cast<size_t>(PyList_Size(cds_object)))
   {
-    Data * cd = unwrap<Data>(PyList_GetItem(cds_object, i));
-    Data * pd = unwrap<Data>(PyList_GetItem(pds_object, i));
-    if (!cd || !pd)
-    {
-      PyErr_SetString(PyExc_TypeError, "advance takes two lists of pinocchio Data of one length (one per thread)");
-      return nullptr;
-    }
-    cds.push_back(cd);
-    pds.push_back(pd);
+    PyErr_Format(PyExc_TypeError, "%s takes two lists of pinocchio Data of one length (one per thread)", function);
+    return false;
   }
-  const Py_ssize_t nv = pm->nv;
   if (pm->nq != pm->nv || cm->nq != pm->nq || cm->nv != pm->nv)
   {
     PyErr_Format(
-      PyExc_ValueError, "advance needs nq == nv on both models (got controller %d/%d, plant %d/%d)", cm->nq,
+      PyExc_ValueError, "%s needs nq == nv on both models (got controller %d/%d, plant %d/%d)", function, cm->nq,
       cm->nv, pm->nq, pm->nv);
-    return nullptr;
+    return false;
   }
-  if (!(std::isfinite(dt) && dt > 0.0) || substeps < 1 || !std::isfinite(t0))
-  {
-    char message[200];  // PyErr_Format has no %g
-    std::snprintf(
-      message, sizeof message,
-      "advance needs finite dt > 0 [s], finite t0 [s] and substeps >= 1 (got dt=%g, t0=%g, substeps=%ld)", dt,
-      t0, substeps);
-    PyErr_SetString(PyExc_ValueError, message);
-    return nullptr;
-  }
+  return true;
+}
+
+// The number of rows N of the state q (N, nv), or -1 with the Python error set.
+Py_ssize_t columns_of(PyObject * q_object, Py_ssize_t nv)
+{
   Py_buffer probe;
   if (PyObject_GetBuffer(q_object, &probe, PyBUF_ND) != 0)
   {
     PyErr_Clear();
     PyErr_SetString(PyExc_TypeError, "q must be a writable contiguous float64 array");
-    return nullptr;
+    return -1;
   }
   const Py_ssize_t n = probe.ndim == 2 ? probe.shape[0] : -1;
   PyBuffer_Release(&probe);
   if (n < 1)
-  {
     PyErr_Format(PyExc_ValueError, "q must be a float64 array of shape (N, %zd)", nv);
-    return nullptr;
-  }
-  Buffer q("q", q_object, "float64", n, nv, true), v("v", v_object, "float64", n, nv, true),
-    u("u", u_object, "float64", n, nv, false), tau("tau", tau_object, "float64", n, nv, false);
-  if (!(q.ok() && v.ok() && u.ok() && tau.ok()))
-    return nullptr;
-  std::unique_ptr<Buffer> active;
-  if (active_object != Py_None)
+  return n;
+}
+
+bool check_step(const char * function, double dt, long substeps)
+{
+  if (std::isfinite(dt) && dt > 0.0 && substeps >= 1)
+    return true;
+  char message[200];  // PyErr_Format has no %g
+  std::snprintf(message, sizeof message, "%s needs finite dt > 0 [s] and substeps >= 1 (got dt=%g, substeps=%ld)",
+                function, dt, substeps);
+  PyErr_SetString(PyExc_ValueError, message);
+  return false;
+}
+
+// The stops argument (the 10 arrays of JointStops) into ``stops``; false with the error set.
+bool parse_stops(PyObject * object, Py_ssize_t n, Py_ssize_t nv, std::vector<std::unique_ptr<Buffer>> & held,
+                 Stops & stops)
+{
+  const Spec specs[10] = {{"stops lower", "float64", nv, -1, false}, {"stops upper", "float64", nv, -1, false},
+                          {"stops enforced", "uint8", n, -1, false},  {"stops restitution", "float64", n, -1, false},
+                          {"stops first_time", "float64", n, nv, true}, {"stops side", "int64", n, nv, true},
+                          {"stops worst_excess", "float64", n, nv, true}, {"stops steps", "int64", n, nv, true},
+                          {"stops impact_speed", "float64", n, nv, true}, {"stops energy", "float64", n, -1, true}};
+  const size_t s = held.size();
+  if (!hold_tuple(object, "stops must be a tuple of the 10 arrays of JointStops (see the docstring)", specs, 10, held))
+    return false;
+  stops = Stops{held[s]->data<double>(),     held[s + 1]->data<double>(), held[s + 2]->data<uint8_t>(),
+                held[s + 3]->data<double>(), held[s + 4]->data<double>(), held[s + 5]->data<int64_t>(),
+                held[s + 6]->data<double>(), held[s + 7]->data<int64_t>(), held[s + 8]->data<double>(),
+                held[s + 9]->data<double>()};
+  return true;
+}
+
+// The saturation's 5 arrays (limit, steps, worst_excess, first_time, first_joint).
+bool parse_saturation(PyObject * object, Py_ssize_t n, Py_ssize_t nv, std::vector<std::unique_ptr<Buffer>> & held,
+                      Saturation & saturation)
+{
+  const Spec specs[5] = {{"saturation limit", "float64", n, nv, false}, {"saturation steps", "int64", n, nv, true},
+                         {"saturation worst_excess", "float64", n, nv, true},
+                         {"saturation first_time", "float64", n, -1, true},
+                         {"saturation first_joint", "int64", n, -1, true}};
+  const size_t s = held.size();
+  if (!hold_tuple(object, "saturation must be a tuple of the 5 arrays of Saturation (see the docstring)", specs, 5,
+                  held))
+    return false;
+  saturation = Saturation{held[s]->data<double>(), held[s + 1]->data<int64_t>(), held[s + 2]->data<double>(),
+                          held[s + 3]->data<double>(), held[s + 4]->data<int64_t>()};
+  return true;
+}
+
+// The disturbances' arrays (slots S, width L, then kind int64 (S N), start, end, magnitude, dts
+// (S N), joints (S N nv), table (S N L), table_length int64 (S), every one flat).
+bool parse_disturbance(PyObject * object, Py_ssize_t n, Py_ssize_t nv, std::vector<std::unique_ptr<Buffer>> & held,
+                       Disturbance & d)
+{
+  const char * message = "disturbances must be a tuple (slots, width, kind, start, end, magnitude, dts, joints, "
+                         "table, table_length) (see the docstring)";
+  if (!PyTuple_Check(object) || PyTuple_Size(object) != 10)
   {
-    active.reset(new Buffer("active", active_object, "uint8", n, -1, false));
-    if (!active->ok())
-      return nullptr;
+    PyErr_SetString(PyExc_TypeError, message);
+    return false;
   }
-  Stops stops{};
-  std::vector<std::unique_ptr<Buffer>> held;
-  if (stops_object != Py_None)
+  const Py_ssize_t slots = PyLong_AsSsize_t(PyTuple_GetItem(object, 0));
+  const Py_ssize_t width = PyLong_AsSsize_t(PyTuple_GetItem(object, 1));
+  if (PyErr_Occurred() || slots < 0 || width < 0)
   {
-    const Spec specs[10] = {{"stops lower", "float64", nv, -1, false}, {"stops upper", "float64", nv, -1, false},
-                            {"stops enforced", "uint8", n, -1, false},  {"stops restitution", "float64", n, -1, false},
-                            {"stops first_time", "float64", n, nv, true}, {"stops side", "int64", n, nv, true},
-                            {"stops worst_excess", "float64", n, nv, true}, {"stops steps", "int64", n, nv, true},
-                            {"stops impact_speed", "float64", n, nv, true}, {"stops energy", "float64", n, -1, true}};
-    if (!hold_tuple(stops_object, "stops must be a tuple of the 10 arrays of JointStops (see the docstring)", specs,
-                    10, held))
-      return nullptr;
-    stops = Stops{held[0]->data<double>(), held[1]->data<double>(), held[2]->data<uint8_t>(),
-                  held[3]->data<double>(), held[4]->data<double>(), held[5]->data<int64_t>(),
-                  held[6]->data<double>(), held[7]->data<int64_t>(), held[8]->data<double>(),
-                  held[9]->data<double>()};
+    PyErr_Clear();
+    PyErr_SetString(PyExc_TypeError, message);
+    return false;
   }
-  Saturation saturation{};
-  if (saturation_object != Py_None)
+  const Py_ssize_t sn = slots * n;
+  const Spec specs[8] = {{"disturbances kind", "int64", sn, -1, false},
+                         {"disturbances start", "float64", sn, -1, false},
+                         {"disturbances end", "float64", sn, -1, false},
+                         {"disturbances magnitude", "float64", sn, -1, false},
+                         {"disturbances dts", "float64", sn, -1, false},
+                         {"disturbances joints", "float64", sn * nv, -1, false},
+                         {"disturbances table", "float64", sn * width, -1, false},
+                         {"disturbances table_length", "int64", slots, -1, false}};
+  const size_t s = held.size();
+  for (Py_ssize_t i = 0; i < 8; ++i)
   {
-    const Spec specs[5] = {{"saturation limit", "float64", n, nv, false}, {"saturation steps", "int64", n, nv, true},
-                           {"saturation worst_excess", "float64", n, nv, true},
-                           {"saturation first_time", "float64", n, -1, true},
-                           {"saturation first_joint", "int64", n, -1, true}};
-    const size_t start = held.size();
-    if (!hold_tuple(
-          saturation_object, "saturation must be a tuple of the 5 arrays of Saturation (see the docstring)", specs,
-          5, held))
-      return nullptr;
-    saturation = Saturation{held[start]->data<double>(), held[start + 1]->data<int64_t>(),
-                            held[start + 2]->data<double>(), held[start + 3]->data<double>(),
-                            held[start + 4]->data<int64_t>()};
+    held.emplace_back(new Buffer(specs[i].name, PyTuple_GetItem(object, i + 2), specs[i].kind, specs[i].rows,
+                                 specs[i].cols, specs[i].writable));
+    if (!held.back()->ok())
+      return false;
   }
-  Period period{cm, pm, q.data<double>(), v.data<double>(), active ? active->data<uint8_t>() : nullptr, n, nv,
-                dt, substeps, hold != 0, stops_object != Py_None ? &stops : nullptr, {}};
-  if (saturation_object != Py_None)
-    period.hooks.push_back(Hook{&saturation, nullptr});
-  const double * u_rows = u.data<double>();
-  const double * tau_rows = tau.data<double>();
-  const Py_ssize_t workers = std::min<Py_ssize_t>(threads, n);
+  d = Disturbance{slots,
+                  width,
+                  held[s]->data<int64_t>(),
+                  held[s + 1]->data<double>(),
+                  held[s + 2]->data<double>(),
+                  held[s + 3]->data<double>(),
+                  held[s + 4]->data<double>(),
+                  held[s + 5]->data<double>(),
+                  held[s + 6]->data<double>(),
+                  held[s + 7]->data<int64_t>()};
+  for (Py_ssize_t i = 0; i < slots; ++i)
+    if (d.table_length[i] < 0 || d.table_length[i] > width)
+    {
+      PyErr_SetString(PyExc_ValueError, "disturbances table_length must lie in [0, width]");
+      return false;
+    }
+  return true;
+}
+
+// fn(w) on ``workers`` threads (w = 0 on this one), the GIL released; the first error, or empty.
+template <class Fn>
+std::string on_threads(Py_ssize_t workers, Fn fn)
+{
   std::vector<std::string> errors(workers);
-  Py_BEGIN_ALLOW_THREADS;
   auto work = [&](Py_ssize_t w) {
     try
     {
-      run_columns(period, t0, u_rows, tau_rows, *cds[w], *pds[w], n * w / workers, n * (w + 1) / workers);
+      fn(w);
     }
     catch (const std::exception & exc)
     {
@@ -611,6 +648,7 @@ PyObject * advance(PyObject *, PyObject * args)
         errors[w] = "unknown Pinocchio error";
     }
   };
+  Py_BEGIN_ALLOW_THREADS;
   if (workers == 1)
     work(0);
   else
@@ -625,19 +663,469 @@ PyObject * advance(PyObject *, PyObject * args)
   Py_END_ALLOW_THREADS;
   for (const auto & error : errors)
     if (!error.empty())
-    {
-      PyErr_SetString(PyExc_RuntimeError, error.c_str());
+      return error;
+  return {};
+}
+
+PyObject * advance(PyObject *, PyObject * args)
+{
+  PyObject *cm_object, *cds_object, *pm_object, *pds_object;
+  PyObject *q_object, *v_object, *u_object, *tau_object;
+  PyObject *active_object = Py_None, *stops_object = Py_None, *saturation_object = Py_None;
+  double dt, t0;
+  long substeps;
+  int hold = 0;
+  if (!PyArg_ParseTuple(
+        args, "OOOOOOOOdld|pOOO:advance", &cm_object, &cds_object, &pm_object, &pds_object, &q_object,
+        &v_object, &u_object, &tau_object, &dt, &substeps, &t0, &hold, &active_object, &stops_object,
+        &saturation_object))
+    return nullptr;
+  Model *cm, *pm;
+  std::vector<Data *> cds, pds;
+  if (!models_and_datas("advance", cm_object, cds_object, pm_object, pds_object, cm, pm, cds, pds))
+    return nullptr;
+  const Py_ssize_t nv = pm->nv;
+  if (!check_step("advance", dt, substeps))
+    return nullptr;
+  if (!std::isfinite(t0))
+  {
+    PyErr_SetString(PyExc_ValueError, "advance needs a finite t0 [s]");
+    return nullptr;
+  }
+  const Py_ssize_t n = columns_of(q_object, nv);
+  if (n < 1)
+    return nullptr;
+  Buffer q("q", q_object, "float64", n, nv, true), v("v", v_object, "float64", n, nv, true),
+    u("u", u_object, "float64", n, nv, false), tau("tau", tau_object, "float64", n, nv, false);
+  if (!(q.ok() && v.ok() && u.ok() && tau.ok()))
+    return nullptr;
+  std::unique_ptr<Buffer> active;
+  if (active_object != Py_None)
+  {
+    active.reset(new Buffer("active", active_object, "uint8", n, -1, false));
+    if (!active->ok())
       return nullptr;
-    }
+  }
+  std::vector<std::unique_ptr<Buffer>> held;
+  Stops stops{};
+  if (stops_object != Py_None && !parse_stops(stops_object, n, nv, held, stops))
+    return nullptr;
+  Saturation saturation{};
+  if (saturation_object != Py_None && !parse_saturation(saturation_object, n, nv, held, saturation))
+    return nullptr;
+  Period period{cm, pm, q.data<double>(), v.data<double>(), active ? active->data<uint8_t>() : nullptr, n, nv,
+                dt, substeps, hold != 0, stops_object != Py_None ? &stops : nullptr, {}};
+  if (saturation_object != Py_None)
+    period.hooks.push_back(Hook{&saturation, nullptr});
+  const double * u_rows = u.data<double>();
+  const double * tau_rows = tau.data<double>();
+  const Py_ssize_t workers = std::min<Py_ssize_t>(static_cast<Py_ssize_t>(cds.size()), n);
+  const std::string error = on_threads(workers, [&](Py_ssize_t w) {
+    run_columns(period, t0, u_rows, tau_rows, *cds[w], *pds[w], n * w / workers, n * (w + 1) / workers);
+  });
+  if (!error.empty())
+  {
+    PyErr_SetString(PyExc_RuntimeError, error.c_str());
+    return nullptr;
+  }
   Py_RETURN_NONE;
 }
 
-PyMethodDef METHODS[] = {
-  {"advance", advance, METH_VARARGS, ADVANCE_DOC}, {nullptr, nullptr, 0, nullptr}};
+// The law's realization (armlaws.ctrl.linear_law.LinearLaw.compiled_terms): its state x
+// (N, nx, nv) and its terms, each (source, index, kind) and a coefficient per column and joint.
+struct Law
+{
+  Py_ssize_t nx, outputs, updates;
+  double * x;  // (N, nx, nv)
+  const int64_t * output_terms;  // (T, 3): source 0 the state, 1 the inputs w; index; kind 1 or 2
+  const double * output_coefs;  // (T, N, nv)
+  const int64_t * update_terms;  // (S, 3): source 0 the state, 1 the inputs, 2 the output u_c
+  const double * update_coefs;  // (S, N, nx, nv)
+};
+
+// The measurement (armlaws.sim.sensing.encoder.Encoder, stacked): the noise drawn ahead (or none)
+// added, then each column quantized to its quantum (0: not).
+struct Sensing
+{
+  const double *q_noise, *v_noise;  // (samples, N, nv) or nullptr
+  const double *q_quantum, *v_quantum;  // (N,)
+};
+
+struct Samples
+{
+  Period period;
+  Law law;
+  const Sensing * sensing;
+  double *log_q, *log_v, *log_tau, *log_u;  // (samples, N, nv)
+  const double * ref;  // (samples, N, nv)
+  const double * times;  // (samples,) [s]
+  Py_ssize_t samples;
+  double max_speed;  // [rad/s]
+};
+
+struct Scratch
+{
+  Vector qm, vm, a, tau, x, work[2];
+  explicit Scratch(Py_ssize_t nv, Py_ssize_t nx)
+    : qm(nv), vm(nv), a(nv), tau(nv), x(std::max<Py_ssize_t>(nx, 1) * nv), work{Vector(nv), Vector(nv)}
+  {
+  }
+};
+
+// The measured value of row (nv,) into out: the noise added (numpy's q + drawn[k]), then rounded to
+// the nearest multiple of quantum (np.round: half to even); the row itself when neither applies.
+const double * measured(const double * row, const double * noise, double quantum, Py_ssize_t nv, double * out)
+{
+  const double * x = row;
+  if (noise)
+  {
+    for (Py_ssize_t j = 0; j < nv; ++j)
+      out[j] = row[j] + noise[j];
+    x = out;
+  }
+  if (quantum > 0.0)
+  {
+    for (Py_ssize_t j = 0; j < nv; ++j)
+      out[j] = quantum * std::nearbyint(x[j] / quantum);
+    x = out;
+  }
+  return x;
+}
+
+// Sample k of column c (simulate_columns' loop body): the log row of the state, the measurement,
+// the law's update, eq. (10) at the sample, the log row of the torque (as delivered) and of u_c,
+// then (but at the last sample) the period, for an active column. True when the column's speed
+// then fails the loop's divergence test (a joint faster than max_speed, or not finite).
+bool sample_column(const Samples & r, Data & cd, Data & pd, Py_ssize_t k, Py_ssize_t c, Scratch & s)
+{
+  const Period & p = r.period;
+  const Py_ssize_t nv = p.nv, n = p.n, nx = r.law.nx, row = (k * n + c) * nv;
+  double * q = p.q + c * nv;
+  double * v = p.v + c * nv;
+  double * lq = r.log_q + row;
+  double * lv = r.log_v + row;
+  std::copy(q, q + nv, lq);
+  std::copy(v, v + nv, lv);
+  const double *qm = lq, *vm = lv;
+  if (r.sensing)
+  {
+    const Sensing & m = *r.sensing;
+    qm = measured(lq, m.q_noise ? m.q_noise + row : nullptr, m.q_quantum[c], nv, s.qm.data());
+    vm = measured(lv, m.v_noise ? m.v_noise + row : nullptr, m.v_quantum[c], nv, s.vm.data());
+  }
+  // the law's update (LinearLaw.step): u_c = C x + D w, then x = A x + B w + E u_c, each element
+  // a sum of the used terms in their order (the first one not added to zero; kind 1: no multiply)
+  const Law & law = r.law;
+  const double * w[3] = {r.ref + row, qm, vm};
+  double * x = law.x + c * nx * nv;
+  double * u = r.log_u + row;
+  for (Py_ssize_t j = 0; j < nv; ++j)
+  {
+    double sum = 0.0;
+    for (Py_ssize_t t = 0; t < law.outputs; ++t)
+    {
+      const int64_t * term = law.output_terms + 3 * t;
+      const double value = term[0] == 0 ? x[term[1] * nv + j] : w[term[1]][j];
+      const double product = term[2] == 1 ? value : law.output_coefs[(t * n + c) * nv + j] * value;
+      sum = t == 0 ? product : sum + product;
+    }
+    u[j] = sum;
+  }
+  if (nx)
+  {
+    for (Py_ssize_t i = 0; i < nx; ++i)
+      for (Py_ssize_t j = 0; j < nv; ++j)
+      {
+        double sum = 0.0;
+        for (Py_ssize_t t = 0; t < law.updates; ++t)
+        {
+          const int64_t * term = law.update_terms + 3 * t;
+          const double value = term[0] == 0 ? x[term[1] * nv + j] : term[0] == 1 ? w[term[1]][j] : u[j];
+          const double product = term[2] == 1 ? value : law.update_coefs[((t * n + c) * nx + i) * nv + j] * value;
+          sum = t == 0 ? product : sum + product;
+        }
+        s.x[i * nv + j] = sum;
+      }
+    std::copy(s.x.data(), s.x.data() + nx * nv, x);
+  }
+  // eq. (10) at the sample, on the measured state: tau = rnea(q, v, (u_c - v) - q)
+  for (Py_ssize_t j = 0; j < nv; ++j)
+    s.a[j] = (u[j] - vm[j]) - qm[j];
+  pinocchio::rnea(*p.cm, cd, Eigen::Map<const Vector>(qm, nv), Eigen::Map<const Vector>(vm, nv), ConstRef(s.a));
+  s.tau = cd.tau;
+  double * lt = r.log_tau + row;  // logged: the torque delivered (PlantColumns.delivered)
+  std::copy(s.tau.data(), s.tau.data() + nv, lt);
+  for (const Hook & hook : p.hooks)
+    if (hook.saturation)
+      clip(*hook.saturation, nv, c, lt, lt);
+  if (k == r.samples - 1 || (p.active && !p.active[c]))
+    return false;
+  period_column(p, cd, pd, c, r.times[k], u, s.tau.data(), s.a, s.work);
+  for (Py_ssize_t j = 0; j < nv; ++j)
+    if (!(std::fabs(v[j]) <= r.max_speed))
+      return true;
+  return false;
+}
+
+const char SAMPLES_DOC[] =
+  "samples(control_model, control_datas, plant_model, plant_datas, q, v, dt, substeps, hold, active, stops,\n"
+  "        hooks, law, sensing, logs, ref, times, k0, max_speed) -> int\n"
+  "\n"
+  "Samples k0, k0 + 1, ... of armlaws.sim.loop.simulate_columns for every column: at each, the log rows\n"
+  "of q and v, the measurement, the law's update, eq. (10) at the sample by RNEA on the controller's\n"
+  "model, the log rows of the torque (as delivered: clipped by each saturation hook) and of u_c, then\n"
+  "(but at the last sample) the period of ``advance`` for each active column. Stops after the last\n"
+  "sample or after the period of a sample at which an active column's joint speed is not <= max_speed\n"
+  "[rad/s] (or not finite), and returns that sample's index. q, v: writable (N, nv). hold, active,\n"
+  "stops: as ``advance``'s. hooks: a tuple of the plant's torque hooks in its order, each (0, the 5\n"
+  "saturation arrays of ``advance``) or (1, slots, width, kind, start, end, magnitude, dts, joints,\n"
+  "table, table_length) for the stacked disturbances. law: (x, nx, output_terms, output_coefs,\n"
+  "update_terms, update_coefs) (LinearLaw.compiled_terms; x writable). sensing: None or (q_noise,\n"
+  "v_noise (each None or (samples, N, nv)), q_quantum (N,), v_quantum (N,)). logs: (log_q, log_v,\n"
+  "log_tau, log_u), each writable (samples, N, nv); ref (samples, N, nv); times (samples,) [s].\n"
+  "Every array float64 (int64, uint8 where said), C-contiguous, passed flat.";
+
+PyObject * samples(PyObject *, PyObject * args)
+{
+  PyObject *cm_object, *cds_object, *pm_object, *pds_object, *q_object, *v_object;
+  PyObject *active_object, *stops_object, *hooks_object, *law_object, *sensing_object, *logs_object;
+  PyObject *ref_object, *times_object;
+  double dt, max_speed;
+  long substeps;
+  int hold;
+  Py_ssize_t k0;
+  if (!PyArg_ParseTuple(args, "OOOOOOdlpOOOOOOOOnd:samples", &cm_object, &cds_object, &pm_object, &pds_object,
+                        &q_object, &v_object, &dt, &substeps, &hold, &active_object, &stops_object, &hooks_object,
+                        &law_object, &sensing_object, &logs_object, &ref_object, &times_object, &k0, &max_speed))
+    return nullptr;
+  Model *cm, *pm;
+  std::vector<Data *> cds, pds;
+  if (!models_and_datas("samples", cm_object, cds_object, pm_object, pds_object, cm, pm, cds, pds)
+      || !check_step("samples", dt, substeps))
+    return nullptr;
+  const Py_ssize_t nv = pm->nv;
+  const Py_ssize_t n = columns_of(q_object, nv);
+  if (n < 1)
+    return nullptr;
+  Buffer q("q", q_object, "float64", n, nv, true), v("v", v_object, "float64", n, nv, true),
+    active("active", active_object, "uint8", n, -1, false);
+  Py_ssize_t count = -1;
+  {
+    Py_buffer probe;
+    if (PyObject_GetBuffer(times_object, &probe, PyBUF_ND) == 0)
+    {
+      count = probe.ndim == 1 ? probe.shape[0] : -1;
+      PyBuffer_Release(&probe);
+    }
+    else
+      PyErr_Clear();
+  }
+  if (!(q.ok() && v.ok() && active.ok()))
+    return nullptr;
+  if (count < 1 || k0 < 0 || k0 >= count)
+  {
+    PyErr_Format(PyExc_ValueError, "samples needs times of at least one sample and 0 <= k0 < samples (k0=%zd)", k0);
+    return nullptr;
+  }
+  Buffer times("times", times_object, "float64", count, -1, false);
+  Buffer ref("ref", ref_object, "float64", count * n * nv, -1, false);
+  if (!(times.ok() && ref.ok()))
+    return nullptr;
+  std::vector<std::unique_ptr<Buffer>> held;
+  if (!PyTuple_Check(logs_object) || PyTuple_Size(logs_object) != 4)
+  {
+    PyErr_SetString(PyExc_TypeError, "logs must be a tuple (log_q, log_v, log_tau, log_u)");
+    return nullptr;
+  }
+  const char * log_names[4] = {"log_q", "log_v", "log_tau", "log_u"};
+  for (Py_ssize_t i = 0; i < 4; ++i)
+  {
+    held.emplace_back(new Buffer(log_names[i], PyTuple_GetItem(logs_object, i), "float64", count * n * nv, -1, true));
+    if (!held.back()->ok())
+      return nullptr;
+  }
+  double * logs[4] = {held[0]->data<double>(), held[1]->data<double>(), held[2]->data<double>(),
+                      held[3]->data<double>()};
+  Stops stops{};
+  if (stops_object != Py_None && !parse_stops(stops_object, n, nv, held, stops))
+    return nullptr;
+  Period period{cm, pm, q.data<double>(), v.data<double>(), active.data<uint8_t>(), n, nv,
+                dt, substeps, hold != 0, stops_object != Py_None ? &stops : nullptr, {}};
+  if (!PyTuple_Check(hooks_object))
+  {
+    PyErr_SetString(PyExc_TypeError, "hooks must be a tuple of torque hooks (see the docstring)");
+    return nullptr;
+  }
+  const Py_ssize_t hook_count = PyTuple_Size(hooks_object);
+  std::vector<Saturation> saturations(hook_count);
+  std::vector<Disturbance> disturbances(hook_count);
+  for (Py_ssize_t i = 0; i < hook_count; ++i)
+  {
+    PyObject * hook = PyTuple_GetItem(hooks_object, i);
+    const long code = PyTuple_Check(hook) && PyTuple_Size(hook) >= 1 ? PyLong_AsLong(PyTuple_GetItem(hook, 0)) : -1;
+    if (PyErr_Occurred())
+      PyErr_Clear();
+    if (code == 0 && PyTuple_Size(hook) == 6)
+    {
+      PyObject * arrays = PyTuple_GetSlice(hook, 1, 6);
+      const bool ok = parse_saturation(arrays, n, nv, held, saturations[i]);
+      Py_DECREF(arrays);
+      if (!ok)
+        return nullptr;
+      period.hooks.push_back(Hook{&saturations[i], nullptr});
+    }
+    else if (code == 1 && PyTuple_Size(hook) == 11)
+    {
+      PyObject * arrays = PyTuple_GetSlice(hook, 1, 11);
+      const bool ok = parse_disturbance(arrays, n, nv, held, disturbances[i]);
+      Py_DECREF(arrays);
+      if (!ok)
+        return nullptr;
+      period.hooks.push_back(Hook{nullptr, &disturbances[i]});
+    }
+    else
+    {
+      PyErr_Format(PyExc_TypeError, "hooks[%zd] must be (0, saturation arrays) or (1, disturbance arrays)", i);
+      return nullptr;
+    }
+  }
+  if (!PyTuple_Check(law_object) || PyTuple_Size(law_object) != 6)
+  {
+    PyErr_SetString(PyExc_TypeError, "law must be a tuple (x, nx, output_terms, output_coefs, update_terms, "
+                                     "update_coefs)");
+    return nullptr;
+  }
+  const Py_ssize_t nx = PyLong_AsSsize_t(PyTuple_GetItem(law_object, 1));
+  if (PyErr_Occurred() || nx < 0)
+  {
+    PyErr_Clear();
+    PyErr_SetString(PyExc_TypeError, "law's nx must be a whole number >= 0");
+    return nullptr;
+  }
+  Py_ssize_t lengths[2];
+  for (int i = 0; i < 2; ++i)  // the number of terms: the spec arrays' length / 3
+  {
+    Py_buffer probe;
+    if (PyObject_GetBuffer(PyTuple_GetItem(law_object, 2 + 2 * i), &probe, PyBUF_ND) != 0)
+    {
+      PyErr_Clear();
+      PyErr_SetString(PyExc_TypeError, "law's terms must be int64 arrays");
+      return nullptr;
+    }
+    lengths[i] = probe.ndim == 1 && probe.shape[0] % 3 == 0 ? probe.shape[0] / 3 : -1;
+    PyBuffer_Release(&probe);
+    if (lengths[i] < 0)
+    {
+      PyErr_SetString(PyExc_ValueError, "law's terms must be flat (T, 3) int64 arrays");
+      return nullptr;
+    }
+  }
+  const Spec law_specs[5] = {{"law x", "float64", n * nx * nv, -1, true},
+                             {"law output_terms", "int64", 3 * lengths[0], -1, false},
+                             {"law output_coefs", "float64", lengths[0] * n * nv, -1, false},
+                             {"law update_terms", "int64", 3 * lengths[1], -1, false},
+                             {"law update_coefs", "float64", lengths[1] * n * nx * nv, -1, false}};
+  const size_t l = held.size();
+  for (int i = 0; i < 5; ++i)
+  {
+    held.emplace_back(new Buffer(law_specs[i].name, PyTuple_GetItem(law_object, i == 0 ? 0 : i + 1),
+                                 law_specs[i].kind, law_specs[i].rows, -1, law_specs[i].writable));
+    if (!held.back()->ok())
+      return nullptr;
+  }
+  const Law law{nx, lengths[0], lengths[1], held[l]->data<double>(), held[l + 1]->data<int64_t>(),
+                held[l + 2]->data<double>(), held[l + 3]->data<int64_t>(), held[l + 4]->data<double>()};
+  for (int i = 0; i < 2; ++i)  // every term names a source, an index and a kind that exist
+    for (Py_ssize_t t = 0; t < lengths[i]; ++t)
+    {
+      const int64_t * term = (i ? law.update_terms : law.output_terms) + 3 * t;
+      const bool ok = (term[0] == 0 && term[1] >= 0 && term[1] < nx) || (term[0] == 1 && term[1] >= 0 && term[1] < 3)
+                      || (i == 1 && term[0] == 2 && term[1] == 0);
+      if (!ok || (term[2] != 1 && term[2] != 2))
+      {
+        PyErr_Format(PyExc_ValueError, "law term %zd of the %s is not a (source, index, kind) that exists", t,
+                     i ? "state update" : "output");
+        return nullptr;
+      }
+    }
+  Sensing sensing{};
+  if (sensing_object != Py_None)
+  {
+    if (!PyTuple_Check(sensing_object) || PyTuple_Size(sensing_object) != 4)
+    {
+      PyErr_SetString(PyExc_TypeError, "sensing must be None or a tuple (q_noise, v_noise, q_quantum, v_quantum)");
+      return nullptr;
+    }
+    const double * noise[2] = {nullptr, nullptr};
+    for (int i = 0; i < 2; ++i)
+    {
+      PyObject * item = PyTuple_GetItem(sensing_object, i);
+      if (item == Py_None)
+        continue;
+      held.emplace_back(new Buffer(i ? "v_noise" : "q_noise", item, "float64", count * n * nv, -1, false));
+      if (!held.back()->ok())
+        return nullptr;
+      noise[i] = held.back()->data<double>();
+    }
+    const Spec quanta[2] = {{"q_quantum", "float64", n, -1, false}, {"v_quantum", "float64", n, -1, false}};
+    const size_t qs = held.size();
+    for (int i = 0; i < 2; ++i)
+    {
+      held.emplace_back(new Buffer(quanta[i].name, PyTuple_GetItem(sensing_object, 2 + i), "float64", n, -1, false));
+      if (!held.back()->ok())
+        return nullptr;
+    }
+    sensing = Sensing{noise[0], noise[1], held[qs]->data<double>(), held[qs + 1]->data<double>()};
+  }
+  const Samples run{period, law, sensing_object != Py_None ? &sensing : nullptr, logs[0], logs[1], logs[2], logs[3],
+                    ref.data<double>(), times.data<double>(), count, max_speed};
+  const Py_ssize_t workers = std::min<Py_ssize_t>(static_cast<Py_ssize_t>(cds.size()), n);
+  std::vector<std::unique_ptr<Scratch>> scratch;
+  for (Py_ssize_t w = 0; w < workers; ++w)
+    scratch.emplace_back(new Scratch(nv, nx));
+  std::vector<char> flagged(workers, 0);
+  Py_ssize_t k = k0;
+  std::string error;
+  if (workers == 1)  // one thread: every sample in one go
+    error = on_threads(1, [&](Py_ssize_t) {
+      for (;; ++k)
+      {
+        bool any = false;
+        for (Py_ssize_t c = 0; c < n; ++c)
+          any = sample_column(run, *cds[0], *pds[0], k, c, *scratch[0]) || any;
+        if (any || k == count - 1)
+          break;
+      }
+    });
+  else  // a block of columns per thread, sample by sample (the divergence test holds every column)
+    for (;; ++k)
+    {
+      error = on_threads(workers, [&](Py_ssize_t w) {
+        bool any = false;
+        for (Py_ssize_t c = n * w / workers; c < n * (w + 1) / workers; ++c)
+          any = sample_column(run, *cds[w], *pds[w], k, c, *scratch[w]) || any;
+        flagged[w] = any;
+      });
+      if (!error.empty() || k == count - 1 || std::any_of(flagged.begin(), flagged.end(), [](char f) { return f; }))
+        break;
+    }
+  if (!error.empty())
+  {
+    PyErr_SetString(PyExc_RuntimeError, error.c_str());
+    return nullptr;
+  }
+  return PyLong_FromSsize_t(k);
+}
+
+PyMethodDef METHODS[] = {{"advance", advance, METH_VARARGS, ADVANCE_DOC},
+                         {"samples", samples, METH_VARARGS, SAMPLES_DOC},
+                         {nullptr, nullptr, 0, nullptr}};
 
 PyModuleDef MODULE = {
   PyModuleDef_HEAD_INIT, "_advance",
-  "The compiled physics steps of one control period for N columns (see armlaws.sim.compiled).", -1, METHODS};
+  "The compiled physics steps of one control period, or of whole samples, for N columns (see "
+  "armlaws.sim.compiled).",
+  -1, METHODS};
 
 }  // namespace
 

@@ -19,6 +19,12 @@ read when a run starts:
 - ``require``: the compiled step, or a ConfigError saying why it is not there.
 
 ``status()`` says which one runs and why (the benchmark scripts print it).
+
+For a column law that is a linear system (``armlaws.ctrl.linear_law``) and a plant whose torque
+and sensor hooks all have a compiled form (``SATURATION``, ``DISTURBANCES``; the stacked encoder
+noise), ``armlaws.sim._advance.samples`` runs whole samples, many per call: the measurement, the
+law's update, eq. (10) at the sample, the log rows, the period and the divergence test
+(``armlaws.sim.stepping.sample_stepper``), by the Python loop's operations in its order.
 """
 
 from __future__ import annotations
@@ -40,6 +46,9 @@ else:
                                     "two match)")
 
 
+SATURATION, DISTURBANCES = 0, 1  # the torque hooks' codes in a ``samples`` call (sim/_advance.cpp)
+
+
 def advance_function():
     """``armlaws.sim._advance.advance`` (its docstring gives the arguments) when the hot path is
     to run compiled, else None; ConfigError for a bad ``ARMLAWS_COMPILED_STEP`` or, under
@@ -50,6 +59,12 @@ def advance_function():
     if _advance is None and chosen == "require":
         raise ConfigError(f"{VARIABLE}=require, but the compiled physics step is {_MISSING}")
     return None if _advance is None else _advance.advance
+
+
+def samples_function():
+    """``armlaws.sim._advance.samples`` when the hot path is to run compiled, else None (the
+    same choice as ``advance_function``)."""
+    return None if advance_function() is None else _advance.samples
 
 
 def status() -> str:

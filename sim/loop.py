@@ -35,7 +35,7 @@ from armlaws.core.fields import POSITIVE, Number, OneOf, Settings, expect, requi
 from armlaws.sim import integrators, plant_choice
 from armlaws.sim.model.robot import Robot
 from armlaws.sim.plant import Plant, PlantColumns
-from armlaws.sim.stepping import period_stepper
+from armlaws.sim.stepping import period_stepper, sample_stepper
 from armlaws.sim.trajectory import Trajectory
 
 LINEARIZE_AT = ("physics", "control")
@@ -249,25 +249,36 @@ def simulate_columns(plants, controllers, q_ref, duration: float, settings: Loop
         plant.end_column(c)
         q_rows[c], v_rows[c] = rest_q[c], 0.0
 
+    # whole samples in one compiled call where the law and the hooks allow (armlaws.sim.stepping)
+    samples = sample_stepper(plant, controller, settings, q_rows, v_rows, active, (log_q, log_v, log_tau, log_u),
+                             ref_rows, t_log)
+
     start = time.perf_counter()
-    for k in range(n):
-        t = times[k]
-        rows_q, rows_v = log_q[k], log_v[k]
-        rows_q[:] = q_rows
-        rows_v[:] = v_rows
-        qk, vk = rows_q.T, rows_v.T
-        qm, vm = (qk, vk) if sensors is None else sensors(k, t, qk, vk)
-        u = update(t, qm, vm, ref_rows[k].T)
-        tau = torque_for(qm, vm, u)
-        # logged: the torque the actuators deliver (clipped at the saturation's or the motors'
-        # limits: the first physics step's), not the one commanded
-        log_tau[k], log_u[k] = (tau if delivered is None else delivered(t, qk, vk, tau)).T, u.T
-        if stop_mode:
-            for c, exc in plant.check_sample(k, t, qk, vk, active):
-                end(c, k + 1, RunStopped(float(t), exc.reason))
-        if k == n - 1 or not running[0]:
-            break
-        advance(t, tau, u)
+    k = 0
+    while True:
+        if samples is not None:  # samples k, k + 1, ... to the last, or to one the screen must see
+            k = samples(k)
+            if k == n - 1:
+                break
+            t = times[k]
+        else:
+            t = times[k]
+            rows_q, rows_v = log_q[k], log_v[k]
+            rows_q[:] = q_rows
+            rows_v[:] = v_rows
+            qk, vk = rows_q.T, rows_v.T
+            qm, vm = (qk, vk) if sensors is None else sensors(k, t, qk, vk)
+            u = update(t, qm, vm, ref_rows[k].T)
+            tau = torque_for(qm, vm, u)
+            # logged: the torque the actuators deliver (clipped at the saturation's or the motors'
+            # limits: the first physics step's), not the one commanded
+            log_tau[k], log_u[k] = (tau if delivered is None else delivered(t, qk, vk, tau)).T, u.T
+            if stop_mode:
+                for c, exc in plant.check_sample(k, t, qk, vk, active):
+                    end(c, k + 1, RunStopped(float(t), exc.reason))
+            if k == n - 1 or not running[0]:
+                break
+            advance(t, tau, u)
         # a screen, not a result: |v|^2 summed over every column bounds each joint's speed, and
         # only past it (or at a NaN, which fails the comparison) is the exact check made, on
         # which alone a column's end depends
@@ -279,6 +290,7 @@ def simulate_columns(plants, controllers, q_ref, duration: float, settings: Loop
                 end(c, k + 1, SimulationDiverged(t + Tc, reason, None))
             if not running[0]:
                 break
+        k += 1
     plant.replay_monitors([log_q[:, c] for c in range(N)], lengths, times)  # inside the wall time
     wall = time.perf_counter() - start
     plant.finish(active)

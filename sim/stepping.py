@@ -17,6 +17,11 @@
   the objects resolved by Pinocchio's constraint solver) on every column, after eq. (10) and the torque hooks; it is
   its own integrator, so it takes the registry's inline one only.
 
+``sample_stepper`` returns ``run(k0) -> k``, which runs whole samples in one compiled call
+(``armlaws.sim._advance.samples``: the loop's body, the law's update and eq. (10) at the sample
+included) when the law is a linear system (the controller's ``inline_law``) and every torque and
+sensor hook has a compiled form; None otherwise, and the loop steps each sample in Python.
+
 The state update is elementwise numpy (``v += dt a`` as ``dt * a`` then an add: two roundings,
 IEEE-754's), never a BLAS call, and the compiled step performs the same operations in the same
 order (built with ``-ffp-contract=off``): the steppers agree bit for bit on any machine, and
@@ -165,3 +170,54 @@ def _compiled(step, plant, controller, dt, sub, q_rows, v_rows, active, hold, cl
              contiguous(tau.T, dtype=float), dt, sub, t, hold, mask, stop_args, saturation)
 
     return advance
+
+
+def sample_stepper(plant, controller, settings, q_rows, v_rows, active, logs, ref_rows, times):
+    """``run(k0) -> k``: the loop's samples k0, k0 + 1, ... (``simulate_columns``' body) in one
+    compiled call, up to the last sample or to one after whose period an active column fails the
+    divergence test (the loop then makes its own check); or None when this run cannot (module
+    docstring).
+
+    ``logs``: the loop's (log_q, log_v, log_tau, log_u), each (samples, N, nv), written there;
+    ``ref_rows`` (samples, N, nv) [rad]; ``times`` (samples,) [s]. The law's state is read when
+    ``run`` is made and written back into the law after every call.
+    """
+    step = compiled.samples_function()
+    model = plant.model
+    entry = integrators.INTEGRATORS.entry(settings.integrator)
+    law = getattr(controller, "inline_law", None)
+    if (step is None or law is None or plant.contact_steps is not None or plant.stop_mode
+            or not (entry.data.get("inline") and model.nq == model.nv)):
+        return None
+    n, nv = q_rows.shape
+    terms = law.compiled_terms(n, nv)
+    hooks = [getattr(h, "compiled_hook", lambda: None)() for h in plant.torque_hooks]
+    sensors = [getattr(h, "compiled_sensing", lambda: None)() for h in plant.sensor_hooks]
+    if terms is None or any(h is None for h in hooks) or len(sensors) > 1 or None in sensors:
+        return None
+    cm = controller.inline_rnea[0]
+    threads = plant.threads
+    control_datas = [cm.createData() for _ in range(threads)]
+    plant_datas = [model.createData() for _ in range(threads)]
+    stops = plant.stops
+    stop_args = None if stops is None else (
+        np.ascontiguousarray(stops.lower, dtype=float), np.ascontiguousarray(stops.upper, dtype=float),
+        stops.enforced.astype(np.uint8), stops.restitutions, stops.first_time, stops.side, stops.worst_excess,
+        stops.steps_at_stop, stops.impact_speed, stops.energy_removed)
+    state = law.compiled_state(n, nv)
+    law_args = (state.reshape(-1), law.realization.order, *terms)
+    flat_logs = tuple(log.reshape(-1) for log in logs)  # views: the call writes the loop's logs
+    ref = np.ascontiguousarray(ref_rows, dtype=float).reshape(-1)
+    times = np.ascontiguousarray(times, dtype=float)
+    mask = active.view(np.uint8)
+    at_physics = settings.linearize_at == "physics"
+    sensing = sensors[0] if sensors else None
+
+    def run(k0: int) -> int:
+        k = step(cm, control_datas, model, plant_datas, q_rows, v_rows, settings.physics_dt, settings.substeps,
+                 not at_physics, mask, stop_args, tuple(hooks), law_args, sensing, flat_logs, ref, times, k0,
+                 settings.max_speed)
+        law.set_compiled_state(state)
+        return k
+
+    return run

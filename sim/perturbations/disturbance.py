@@ -18,6 +18,7 @@ import numpy as np
 
 from armlaws.core.errors import ConfigError, JointNotFound
 from armlaws.core.fields import Check, Number, SettingError, Settings, field_names, setting
+from armlaws.sim.compiled import DISTURBANCES
 from armlaws.sim.plant_effect import Perturbation, PlantEffect, Scenario
 
 KINDS = ("step", "pulse", "noise")
@@ -159,6 +160,27 @@ class Disturbances(Perturbation):
             term = joints * np.where(on, value, 0.0)
             out = term if out is None else out + term
         return np.zeros((self.nv, 1)) if out is None else out
+
+    def compiled_hook(self) -> tuple | None:
+        """The slots of ``_columns`` for a compiled ``samples`` call (``armlaws.sim.compiled``):
+        ``(DISTURBANCES, slots S, width L, kind (S, N), start [s], end [s], magnitude [N m], dts
+        [s] (S, N), joints (S, N, nv), table (S, N, L), table_length (S,))``, flat; None for a hook
+        of its own (its noise extended as t grows), which steps in Python."""
+        n = self._slots[0][0].size if self._slots else 0
+        if any(s[5] is None and np.any(s[0] == self.NOISE) for s in self._slots):
+            return None
+        width = max((s[5].shape[1] for s in self._slots if s[5] is not None), default=0)
+        tables = np.zeros((len(self._slots), n, width))
+        for i, s in enumerate(self._slots):
+            if s[5] is not None:
+                tables[i, :, :s[5].shape[1]] = s[5]
+
+        def flat(which, dtype=float):
+            return np.ascontiguousarray([s[which] for s in self._slots], dtype=dtype).reshape(-1)
+        joints = np.ascontiguousarray([s[4].T for s in self._slots], dtype=float).reshape(-1)
+        lengths = np.array([0 if s[5] is None else s[5].shape[1] for s in self._slots], dtype=np.int64)
+        return (DISTURBANCES, len(self._slots), width, flat(0, np.int64), flat(1), flat(2), flat(3), flat(6), joints,
+                tables.reshape(-1), lengths)
 
     def disturbance(self, t: float) -> np.ndarray:
         """The disturbance torque [N m] at time t [s] of a hook of its own, shape (nv,)."""

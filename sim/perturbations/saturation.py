@@ -16,6 +16,7 @@ import numpy as np
 
 from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Boolean, Number, PerJoint, Settings, per_joint, require, setting
+from armlaws.sim.compiled import SATURATION
 from armlaws.sim.plant_effect import Perturbation, PlantEffect, Scenario
 
 
@@ -108,6 +109,11 @@ class Saturation(Perturbation):
         """What the compiled step clips at and records into (``armlaws.sim._advance``): the limits,
         the steps at the limit, the worst excess (N, nv), the first time and joint (N,)."""
         return (self.limit_rows, self.steps_rows, self.worst_rows, self.first_time, self.first_joint)
+
+    def compiled_hook(self) -> tuple:
+        """This hook in a compiled ``samples`` call (``armlaws.sim.compiled``): its code, then
+        ``compiled_arrays``."""
+        return (SATURATION, *self.compiled_arrays())
 
     def scatter(self, columns) -> None:
         for c in columns:

@@ -73,6 +73,17 @@ class Encoder(Perturbation):
         out._drawn, out.q_resolution, out.v_resolution = tuple(noise), q_res, v_res
         return out
 
+    def compiled_sensing(self) -> tuple | None:
+        """This measurement in a compiled ``samples`` call (``armlaws.sim.compiled``): the noise
+        drawn ahead as rows, ``q_noise``, ``v_noise`` (each None or (samples, N, nv)), and the
+        quanta ``q_resolution`` [rad], ``v_resolution`` [rad/s] per column (N,), all flat; None
+        for a hook of its own (it draws as it goes), which measures in Python."""
+        if self._drawn is None:
+            return None
+        noise = [None if d is None else np.ascontiguousarray(d.transpose(0, 2, 1)).reshape(-1) for d in self._drawn]
+        return (*noise, np.ascontiguousarray(self.q_resolution, dtype=float).reshape(-1),
+                np.ascontiguousarray(self.v_resolution, dtype=float).reshape(-1))
+
     @staticmethod
     def _quantize(x, quantum):
         """x to the nearest multiple of quantum (elementwise; 0: x itself)."""
