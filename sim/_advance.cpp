@@ -685,11 +685,14 @@ PyObject * advance(PyObject *, PyObject * args)
   if (!models_and_datas("advance", cm_object, cds_object, pm_object, pds_object, cm, pm, cds, pds))
     return nullptr;
   const Py_ssize_t nv = pm->nv;
-  if (!check_step("advance", dt, substeps))
-    return nullptr;
-  if (!std::isfinite(t0))
+  if (!(std::isfinite(dt) && dt > 0.0) || substeps < 1 || !std::isfinite(t0))
   {
-    PyErr_SetString(PyExc_ValueError, "advance needs a finite t0 [s]");
+    char message[200];  // PyErr_Format has no %g
+    std::snprintf(
+      message, sizeof message,
+      "advance needs finite dt > 0 [s], finite t0 [s] and substeps >= 1 (got dt=%g, t0=%g, substeps=%ld)", dt,
+      t0, substeps);
+    PyErr_SetString(PyExc_ValueError, message);
     return nullptr;
   }
   const Py_ssize_t n = columns_of(q_object, nv);
