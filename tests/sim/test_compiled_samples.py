@@ -103,14 +103,18 @@ def test_a_batch_on_compiled_samples_is_each_columns_python_run(ed7220c, monkeyp
     cases = list(zip(params, (1.0, -0.8, 0.6), (3, 4, 5), strict=True))
     t = np.arange(401) * 0.005
     monkeypatch.setenv(compiled.VARIABLE, "require")
-    plants = [build_plant(ed7220c, PlantSettings(**NOISY, seed=seed)) for *_, seed in cases]
+
+    def settings(seed):  # the last column's encoder also rounds to its counts (np.round: half to even)
+        quanta = {"q_resolution": 2 * np.pi / 8192, "v_resolution": 1e-3} if seed == 5 else {}
+        return PlantSettings(**NOISY, **quanta, seed=seed)
+    plants = [build_plant(ed7220c, settings(seed)) for *_, seed in cases]
     controllers = [FeedbackLinearization(ed7220c.copy(), make(law, **p)) for p, *_ in cases]
     refs = np.stack([Step(amplitude).sample(t, np.zeros(4)) for _, amplitude, _ in cases], axis=2)
     batch = simulate_columns(plants, controllers, refs, 2.0, threads=threads)
     assert calls[0] == 1
     names = ed7220c.joint_names
     for c, (p, amplitude, seed) in enumerate(cases):
-        plant = build_plant(ed7220c, PlantSettings(**NOISY, seed=seed))
+        plant = build_plant(ed7220c, settings(seed))
         single = _single(ed7220c, make(law, **p), plant, "off", monkeypatch, amplitude=amplitude)
         _equal(batch.trajectories[c], single.trajectory)
         hooks = {h.name: h for h in plant.perturbations}
@@ -118,6 +122,8 @@ def test_a_batch_on_compiled_samples_is_each_columns_python_run(ed7220c, monkeyp
         assert batched["saturation"].summary(names, 0.001) == hooks["saturation"].summary(names, 0.001)
     # the noise is there: the measured loop does not sit still at its reference
     assert np.abs(np.diff(batch.trajectories[0].tau[200:, 0])).max() > 1e-3
+    encoders = [h for h in plants[2].perturbations if h.name == "encoder"]
+    assert encoders and encoders[0].q_resolution == 2 * np.pi / 8192  # the counts were in the batch
 
 
 @needs_extension
