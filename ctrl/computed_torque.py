@@ -21,7 +21,7 @@ import pinocchio as pin
 
 from armlaws.core.errors import ConfigError, NotBatchable
 from armlaws.core.threads import usable
-from armlaws.ctrl.auxiliary import AuxiliaryLaw, stack_laws
+from armlaws.ctrl.auxiliary import AuxiliaryLaw, LawGroups, stack_laws
 from armlaws.sim.plant import same_dynamics
 
 
@@ -91,13 +91,17 @@ class FeedbackLinearization:
         return self._pin_model, self._pin_data
 
     @property
-    def inline_law(self):
-        """The auxiliary law, for a caller that steps its realization itself (in compiled code,
-        ``LinearLaw.compiled_terms``) in place of ``update``; None when this controller's
-        ``update`` or ``torque_for`` is redefined or its law has no such form."""
+    def inline_laws(self):
+        """``[(columns, law), ...]``: the auxiliary law, or each stacked group of it with its
+        column indices (None: every column), for a caller that steps their realizations itself
+        (in compiled code, ``LinearLaw.compiled_terms``) in place of ``update``; None when this
+        controller's ``update`` or ``torque_for`` is redefined or a law has no such form."""
         if self.inline_rnea is None or type(self).update is not FeedbackLinearization.update:
             return None
-        return self.law if callable(getattr(self.law, "compiled_terms", None)) else None
+        parts = getattr(self.law, "groups", None) if isinstance(self.law, LawGroups) else [(None, self.law)]
+        if all(callable(getattr(law, "compiled_terms", None)) for _, law in parts):
+            return list(parts)
+        return None
 
     def torque(self, t, q, v, q_ref) -> np.ndarray:
         """One control step: the auxiliary law, then eq. (10)."""

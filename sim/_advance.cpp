@@ -734,16 +734,17 @@ PyObject * advance(PyObject *, PyObject * args)
   Py_RETURN_NONE;
 }
 
-// The law's realization (armlaws.ctrl.linear_law.LinearLaw.compiled_terms): its state x
-// (N, nx, nv) and its terms, each (source, index, kind) and a coefficient per column and joint.
+// One law's realization (armlaws.ctrl.linear_law.LinearLaw.compiled_terms) over its G columns
+// of the batch: its state x (G, nx, nv) and its terms, each (source, index, kind) and a
+// coefficient per column and joint.
 struct Law
 {
-  Py_ssize_t nx, outputs, updates;
-  double * x;  // (N, nx, nv)
+  Py_ssize_t nx, outputs, updates, columns;  // columns: G
+  double * x;  // (G, nx, nv)
   const int64_t * output_terms;  // (T, 3): source 0 the state, 1 the inputs w; index; kind 1 or 2
-  const double * output_coefs;  // (T, N, nv)
+  const double * output_coefs;  // (T, G, nv)
   const int64_t * update_terms;  // (S, 3): source 0 the state, 1 the inputs, 2 the output u_c
-  const double * update_coefs;  // (S, N, nx, nv)
+  const double * update_coefs;  // (S, G, nx, nv)
 };
 
 // The measurement (armlaws.sim.sensing.encoder.Encoder, stacked): the noise drawn ahead (or none)
@@ -757,7 +758,8 @@ struct Sensing
 struct Samples
 {
   Period period;
-  Law law;
+  std::vector<Law> laws;
+  std::vector<Py_ssize_t> law_of, slot_of;  // per column: its law, and its column within that law's
   const Sensing * sensing;
   double *log_q, *log_v, *log_tau, *log_u;  // (samples, N, nv)
   const double * ref;  // (samples, N, nv)
@@ -802,7 +804,8 @@ const double * measured(const double * row, const double * noise, double quantum
 bool sample_column(const Samples & r, Data & cd, Data & pd, Py_ssize_t k, Py_ssize_t c, Scratch & s)
 {
   const Period & p = r.period;
-  const Py_ssize_t nv = p.nv, n = p.n, nx = r.law.nx, row = (k * n + c) * nv;
+  const Law & law = r.laws[r.law_of[c]];
+  const Py_ssize_t nv = p.nv, n = p.n, nx = law.nx, g = law.columns, slot = r.slot_of[c], row = (k * n + c) * nv;
   double * q = p.q + c * nv;
   double * v = p.v + c * nv;
   double * lq = r.log_q + row;
@@ -818,9 +821,8 @@ bool sample_column(const Samples & r, Data & cd, Data & pd, Py_ssize_t k, Py_ssi
   }
   // the law's update (LinearLaw.step): u_c = C x + D w, then x = A x + B w + E u_c, each element
   // a sum of the used terms in their order (the first one not added to zero; kind 1: no multiply)
-  const Law & law = r.law;
   const double * w[3] = {r.ref + row, qm, vm};
-  double * x = law.x + c * nx * nv;
+  double * x = law.x + slot * nx * nv;
   double * u = r.log_u + row;
   for (Py_ssize_t j = 0; j < nv; ++j)
   {
@@ -829,7 +831,7 @@ bool sample_column(const Samples & r, Data & cd, Data & pd, Py_ssize_t k, Py_ssi
     {
       const int64_t * term = law.output_terms + 3 * t;
       const double value = term[0] == 0 ? x[term[1] * nv + j] : w[term[1]][j];
-      const double product = term[2] == 1 ? value : law.output_coefs[(t * n + c) * nv + j] * value;
+      const double product = term[2] == 1 ? value : law.output_coefs[(t * g + slot) * nv + j] * value;
       sum = t == 0 ? product : sum + product;
     }
     u[j] = sum;
@@ -844,7 +846,7 @@ bool sample_column(const Samples & r, Data & cd, Data & pd, Py_ssize_t k, Py_ssi
         {
           const int64_t * term = law.update_terms + 3 * t;
           const double value = term[0] == 0 ? x[term[1] * nv + j] : term[0] == 1 ? w[term[1]][j] : u[j];
-          const double product = term[2] == 1 ? value : law.update_coefs[((t * n + c) * nx + i) * nv + j] * value;
+          const double product = term[2] == 1 ? value : law.update_coefs[((t * g + slot) * nx + i) * nv + j] * value;
           sum = t == 0 ? product : sum + product;
         }
         s.x[i * nv + j] = sum;
@@ -870,6 +872,75 @@ bool sample_column(const Samples & r, Data & cd, Data & pd, Py_ssize_t k, Py_ssi
   return false;
 }
 
+// One law of the ``law`` argument, (x, nx, output_terms, output_coefs, update_terms,
+// update_coefs, columns), into ``law``; its columns (int64 (G,)) are the last buffer held.
+bool parse_law(PyObject * object, Py_ssize_t n, Py_ssize_t nv, std::vector<std::unique_ptr<Buffer>> & held, Law & law)
+{
+  if (!PyTuple_Check(object) || PyTuple_Size(object) != 7)
+  {
+    PyErr_SetString(PyExc_TypeError, "each law must be a tuple (x, nx, output_terms, output_coefs, update_terms, "
+                                     "update_coefs, columns)");
+    return false;
+  }
+  const Py_ssize_t nx = PyLong_AsSsize_t(PyTuple_GetItem(object, 1));
+  if (PyErr_Occurred() || nx < 0)
+  {
+    PyErr_Clear();
+    PyErr_SetString(PyExc_TypeError, "law's nx must be a whole number >= 0");
+    return false;
+  }
+  Py_ssize_t lengths[3];  // the number of terms (the spec arrays' length / 3), and of columns
+  for (int i = 0; i < 3; ++i)
+  {
+    Py_buffer probe;
+    if (PyObject_GetBuffer(PyTuple_GetItem(object, i < 2 ? 2 + 2 * i : 6), &probe, PyBUF_ND) != 0)
+    {
+      PyErr_Clear();
+      PyErr_SetString(PyExc_TypeError, "law's terms and columns must be int64 arrays");
+      return false;
+    }
+    const Py_ssize_t size = probe.ndim == 1 ? probe.shape[0] : -1;
+    PyBuffer_Release(&probe);
+    lengths[i] = i == 2 ? size : (size >= 0 && size % 3 == 0 ? size / 3 : -1);
+    if (lengths[i] < 0 || (i == 2 && (lengths[i] < 1 || lengths[i] > n)))
+    {
+      PyErr_SetString(PyExc_ValueError, "law's terms must be flat (T, 3) int64 arrays, its columns 1 to N of them");
+      return false;
+    }
+  }
+  const Py_ssize_t g = lengths[2];
+  const Spec specs[6] = {{"law x", "float64", g * nx * nv, -1, true},
+                         {"law output_terms", "int64", 3 * lengths[0], -1, false},
+                         {"law output_coefs", "float64", lengths[0] * g * nv, -1, false},
+                         {"law update_terms", "int64", 3 * lengths[1], -1, false},
+                         {"law update_coefs", "float64", lengths[1] * g * nx * nv, -1, false},
+                         {"law columns", "int64", g, -1, false}};
+  const size_t l = held.size();
+  for (int i = 0; i < 6; ++i)
+  {
+    held.emplace_back(new Buffer(specs[i].name, PyTuple_GetItem(object, i == 0 ? 0 : i + 1), specs[i].kind,
+                                 specs[i].rows, -1, specs[i].writable));
+    if (!held.back()->ok())
+      return false;
+  }
+  law = Law{nx, lengths[0], lengths[1], g, held[l]->data<double>(), held[l + 1]->data<int64_t>(),
+            held[l + 2]->data<double>(), held[l + 3]->data<int64_t>(), held[l + 4]->data<double>()};
+  for (int i = 0; i < 2; ++i)  // every term names a source, an index and a kind that exist
+    for (Py_ssize_t t = 0; t < lengths[i]; ++t)
+    {
+      const int64_t * term = (i ? law.update_terms : law.output_terms) + 3 * t;
+      const bool ok = (term[0] == 0 && term[1] >= 0 && term[1] < nx) || (term[0] == 1 && term[1] >= 0 && term[1] < 3)
+                      || (i == 1 && term[0] == 2 && term[1] == 0);
+      if (!ok || (term[2] != 1 && term[2] != 2))
+      {
+        PyErr_Format(PyExc_ValueError, "law term %zd of the %s is not a (source, index, kind) that exists", t,
+                     i ? "state update" : "output");
+        return false;
+      }
+    }
+  return true;
+}
+
 const char SAMPLES_DOC[] =
   "samples(control_model, control_datas, plant_model, plant_datas, q, v, dt, substeps, hold, active, stops,\n"
   "        hooks, law, sensing, logs, ref, times, k0, max_speed) -> int\n"
@@ -882,9 +953,11 @@ const char SAMPLES_DOC[] =
   "[rad/s] (or not finite), and returns that sample's index. q, v: writable (N, nv). hold, active,\n"
   "stops: as ``advance``'s. hooks: a tuple of the plant's torque hooks in its order, each (0, the 5\n"
   "saturation arrays of ``advance``) or (1, slots, width, kind, start, end, magnitude, dts, joints,\n"
-  "table, table_length) for the stacked disturbances. law: (x, nx, output_terms, output_coefs,\n"
-  "update_terms, update_coefs) (LinearLaw.compiled_terms; x writable). sensing: None or (q_noise,\n"
-  "v_noise (each None or (samples, N, nv)), q_quantum (N,), v_quantum (N,)). logs: (log_q, log_v,\n"
+  "table, table_length) for the stacked disturbances. law: a list of the laws, each (x, nx,\n"
+  "output_terms, output_coefs, update_terms, update_coefs, columns) over its G columns (int64 (G,);\n"
+  "the laws' columns cover every column once; LinearLaw.compiled_terms; x (G, nx, nv) writable).\n"
+  "sensing: None or (q_noise, v_noise (each None or (samples, N, nv)), q_quantum (N,), v_quantum\n"
+  "(N,)). logs: (log_q, log_v,\n"
   "log_tau, log_u), each writable (samples, N, nv); ref (samples, N, nv); times (samples,) [s].\n"
   "Every array float64 (int64, uint8 where said), C-contiguous, passed flat.";
 
@@ -992,65 +1065,41 @@ PyObject * samples(PyObject *, PyObject * args)
       return nullptr;
     }
   }
-  if (!PyTuple_Check(law_object) || PyTuple_Size(law_object) != 6)
+  if (!PyList_Check(law_object) || PyList_Size(law_object) < 1)
   {
-    PyErr_SetString(PyExc_TypeError, "law must be a tuple (x, nx, output_terms, output_coefs, update_terms, "
-                                     "update_coefs)");
+    PyErr_SetString(PyExc_TypeError, "law must be a list of tuples (x, nx, output_terms, output_coefs, "
+                                     "update_terms, update_coefs, columns)");
     return nullptr;
   }
-  const Py_ssize_t nx = PyLong_AsSsize_t(PyTuple_GetItem(law_object, 1));
-  if (PyErr_Occurred() || nx < 0)
+  std::vector<Law> laws;
+  std::vector<Py_ssize_t> law_of(n, -1), slot_of(n, -1);
+  Py_ssize_t nx_max = 0;
+  for (Py_ssize_t i = 0; i < PyList_Size(law_object); ++i)
   {
-    PyErr_Clear();
-    PyErr_SetString(PyExc_TypeError, "law's nx must be a whole number >= 0");
-    return nullptr;
-  }
-  Py_ssize_t lengths[2];
-  for (int i = 0; i < 2; ++i)  // the number of terms: the spec arrays' length / 3
-  {
-    Py_buffer probe;
-    if (PyObject_GetBuffer(PyTuple_GetItem(law_object, 2 + 2 * i), &probe, PyBUF_ND) != 0)
-    {
-      PyErr_Clear();
-      PyErr_SetString(PyExc_TypeError, "law's terms must be int64 arrays");
+    Law law{};
+    if (!parse_law(PyList_GetItem(law_object, i), n, nv, held, law))
       return nullptr;
-    }
-    lengths[i] = probe.ndim == 1 && probe.shape[0] % 3 == 0 ? probe.shape[0] / 3 : -1;
-    PyBuffer_Release(&probe);
-    if (lengths[i] < 0)
+    const int64_t * columns = held.back()->data<int64_t>();
+    for (Py_ssize_t slot = 0; slot < law.columns; ++slot)
     {
-      PyErr_SetString(PyExc_ValueError, "law's terms must be flat (T, 3) int64 arrays");
-      return nullptr;
-    }
-  }
-  const Spec law_specs[5] = {{"law x", "float64", n * nx * nv, -1, true},
-                             {"law output_terms", "int64", 3 * lengths[0], -1, false},
-                             {"law output_coefs", "float64", lengths[0] * n * nv, -1, false},
-                             {"law update_terms", "int64", 3 * lengths[1], -1, false},
-                             {"law update_coefs", "float64", lengths[1] * n * nx * nv, -1, false}};
-  const size_t l = held.size();
-  for (int i = 0; i < 5; ++i)
-  {
-    held.emplace_back(new Buffer(law_specs[i].name, PyTuple_GetItem(law_object, i == 0 ? 0 : i + 1),
-                                 law_specs[i].kind, law_specs[i].rows, -1, law_specs[i].writable));
-    if (!held.back()->ok())
-      return nullptr;
-  }
-  const Law law{nx, lengths[0], lengths[1], held[l]->data<double>(), held[l + 1]->data<int64_t>(),
-                held[l + 2]->data<double>(), held[l + 3]->data<int64_t>(), held[l + 4]->data<double>()};
-  for (int i = 0; i < 2; ++i)  // every term names a source, an index and a kind that exist
-    for (Py_ssize_t t = 0; t < lengths[i]; ++t)
-    {
-      const int64_t * term = (i ? law.update_terms : law.output_terms) + 3 * t;
-      const bool ok = (term[0] == 0 && term[1] >= 0 && term[1] < nx) || (term[0] == 1 && term[1] >= 0 && term[1] < 3)
-                      || (i == 1 && term[0] == 2 && term[1] == 0);
-      if (!ok || (term[2] != 1 && term[2] != 2))
+      const int64_t c = columns[slot];
+      if (c < 0 || c >= n || law_of[c] >= 0)
       {
-        PyErr_Format(PyExc_ValueError, "law term %zd of the %s is not a (source, index, kind) that exists", t,
-                     i ? "state update" : "output");
+        PyErr_Format(PyExc_ValueError, "law %zd's columns must be distinct columns of the %zd (got %lld)", i, n,
+                     static_cast<long long>(c));
         return nullptr;
       }
+      law_of[c] = static_cast<Py_ssize_t>(laws.size());
+      slot_of[c] = slot;
     }
+    nx_max = std::max(nx_max, law.nx);
+    laws.push_back(law);
+  }
+  if (std::any_of(law_of.begin(), law_of.end(), [](Py_ssize_t l) { return l < 0; }))
+  {
+    PyErr_SetString(PyExc_ValueError, "the laws' columns must cover every column");
+    return nullptr;
+  }
   Sensing sensing{};
   if (sensing_object != Py_None)
   {
@@ -1080,12 +1129,12 @@ PyObject * samples(PyObject *, PyObject * args)
     }
     sensing = Sensing{noise[0], noise[1], held[qs]->data<double>(), held[qs + 1]->data<double>()};
   }
-  const Samples run{period, law, sensing_object != Py_None ? &sensing : nullptr, logs[0], logs[1], logs[2], logs[3],
-                    ref.data<double>(), times.data<double>(), count, max_speed};
+  const Samples run{period, laws, law_of, slot_of, sensing_object != Py_None ? &sensing : nullptr, logs[0], logs[1],
+                    logs[2], logs[3], ref.data<double>(), times.data<double>(), count, max_speed};
   const Py_ssize_t workers = std::min<Py_ssize_t>(static_cast<Py_ssize_t>(cds.size()), n);
   std::vector<std::unique_ptr<Scratch>> scratch;
   for (Py_ssize_t w = 0; w < workers; ++w)
-    scratch.emplace_back(new Scratch(nv, nx));
+    scratch.emplace_back(new Scratch(nv, nx_max));
   std::vector<char> flagged(workers, 0);
   Py_ssize_t k = k0;
   std::string error;

@@ -19,7 +19,7 @@
 
 ``sample_stepper`` returns ``run(k0) -> k``, which runs whole samples in one compiled call
 (``armlaws.sim._advance.samples``: the loop's body, the law's update and eq. (10) at the sample
-included) when the law is a linear system (the controller's ``inline_law``) and every torque and
+included) when the laws are linear systems (the controller's ``inline_laws``) and every torque and
 sensor hook has a compiled form; None otherwise, and the loop steps each sample in Python.
 
 The state update is elementwise numpy (``v += dt a`` as ``dt * a`` then an add: two roundings,
@@ -185,15 +185,16 @@ def sample_stepper(plant, controller, settings, q_rows, v_rows, active, logs, re
     step = compiled.samples_function()
     model = plant.model
     entry = integrators.INTEGRATORS.entry(settings.integrator)
-    law = getattr(controller, "inline_law", None)
-    if (step is None or law is None or plant.contact_steps is not None or plant.stop_mode
+    laws = getattr(controller, "inline_laws", None)
+    if (step is None or laws is None or plant.contact_steps is not None or plant.stop_mode
             or not (entry.data.get("inline") and model.nq == model.nv)):
         return None
     n, nv = q_rows.shape
-    terms = law.compiled_terms(n, nv)
+    laws = [(np.arange(n) if columns is None else np.asarray(columns, dtype=np.int64), law) for columns, law in laws]
+    terms = [law.compiled_terms(columns.size, nv) for columns, law in laws]
     hooks = [getattr(h, "compiled_hook", lambda: None)() for h in plant.torque_hooks]
     sensors = [getattr(h, "compiled_sensing", lambda: None)() for h in plant.sensor_hooks]
-    if terms is None or any(h is None for h in hooks) or len(sensors) > 1 or None in sensors:
+    if None in terms or any(h is None for h in hooks) or len(sensors) > 1 or None in sensors:
         return None
     cm = controller.inline_rnea[0]
     threads = plant.threads
@@ -204,8 +205,9 @@ def sample_stepper(plant, controller, settings, q_rows, v_rows, active, logs, re
         np.ascontiguousarray(stops.lower, dtype=float), np.ascontiguousarray(stops.upper, dtype=float),
         stops.enforced.astype(np.uint8), stops.restitutions, stops.first_time, stops.side, stops.worst_excess,
         stops.steps_at_stop, stops.impact_speed, stops.energy_removed)
-    state = law.compiled_state(n, nv)
-    law_args = (state.reshape(-1), law.realization.order, *terms)
+    states = [law.compiled_state(columns.size, nv) for columns, law in laws]
+    law_args = [(x.reshape(-1), law.realization.order, *t, np.ascontiguousarray(columns, dtype=np.int64))
+                for x, (columns, law), t in zip(states, laws, terms, strict=True)]
     flat_logs = tuple(log.reshape(-1) for log in logs)  # views: the call writes the loop's logs
     ref = np.ascontiguousarray(ref_rows, dtype=float).reshape(-1)
     times = np.ascontiguousarray(times, dtype=float)
@@ -217,7 +219,8 @@ def sample_stepper(plant, controller, settings, q_rows, v_rows, active, logs, re
         k = step(cm, control_datas, model, plant_datas, q_rows, v_rows, settings.physics_dt, settings.substeps,
                  not at_physics, mask, stop_args, tuple(hooks), law_args, sensing, flat_logs, ref, times, k0,
                  settings.max_speed)
-        law.set_compiled_state(state)
+        for x, (_, law) in zip(states, laws, strict=True):
+            law.set_compiled_state(x)
         return k
 
     return run

@@ -93,8 +93,7 @@ def test_a_run_on_compiled_samples_is_the_python_loops_bit_for_bit(ed7220c, monk
 @pytest.mark.parametrize("threads", [1, 2])
 @pytest.mark.parametrize("law", ["pd", "mpc", "hinf"])
 def test_a_batch_on_compiled_samples_is_each_columns_python_run(ed7220c, monkeypatch, calls, law, threads):
-    """N = 3 columns of one law (a batch of one structure; a batch of several laws steps in
-    Python), each its own gains, reference and plant seed, on the Monte Carlo's noisy plant:
+    """N = 3 columns of one law, each its own gains, reference and plant seed, on the Monte Carlo's noisy plant:
     every column equals its single run on the Python loop, the saturation's records included;
     one or two threads."""
     params = {"pd": [{}, {"kp": 40.0, "kd": [5.0, 6.0, 7.0, 8.0]}, {"kp": 10.0}],
@@ -124,6 +123,25 @@ def test_a_batch_on_compiled_samples_is_each_columns_python_run(ed7220c, monkeyp
     assert np.abs(np.diff(batch.trajectories[0].tau[200:, 0])).max() > 1e-3
     encoders = [h for h in plants[2].perturbations if h.name == "encoder"]
     assert encoders and encoders[0].q_resolution == 2 * np.pi / 8192  # the counts were in the batch
+
+
+@needs_extension
+def test_a_batch_of_several_laws_runs_each_group_compiled(ed7220c, monkeypatch, calls):
+    """PD, the MPC, H-infinity and a PD without kd (another structure: its kd column is skipped)
+    side by side, interleaved: the laws stack into four groups (``LawGroups``), the compiled call
+    steps each group's realization on its own columns, and every column is its Python run."""
+    cases = [("pd", {}), ("mpc", {}), ("hinf", {}), ("pd", {"kd": 0.0, "kp": 8.0}), ("mpc", {"r_w": 2.0}), ("pd", {})]
+    t = np.arange(401) * 0.005
+    monkeypatch.setenv(compiled.VARIABLE, "require")
+    plants = [build_plant(ed7220c, PlantSettings(**NOISY, seed=c)) for c in range(len(cases))]
+    controllers = [FeedbackLinearization(ed7220c.copy(), make(law, **p)) for law, p in cases]
+    refs = np.stack([Step(0.5 + 0.1 * c).sample(t, np.zeros(4)) for c in range(len(cases))], axis=2)
+    batch = simulate_columns(plants, controllers, refs, 2.0)
+    assert calls[0] == 1
+    for c, (law, p) in enumerate(cases):
+        single = _single(ed7220c, make(law, **p), build_plant(ed7220c, PlantSettings(**NOISY, seed=c)), "off",
+                         monkeypatch, amplitude=0.5 + 0.1 * c)
+        _equal(batch.trajectories[c], single.trajectory)
 
 
 @needs_extension
@@ -211,19 +229,21 @@ def test_the_samples_call_refuses_bad_arguments_in_one_line(ed7220c):
     n, nv, samples = 2, 4, 3
     q, v = np.full((n, nv), 0.1), np.zeros((n, nv))
     logs = tuple(np.zeros(samples * n * nv) for _ in range(4))
-    law = (np.zeros(0), 0, np.array([1, 0, 1], dtype=np.int64), np.ones(n * nv), np.zeros(0, dtype=np.int64),
-           np.zeros(0))
+    law = [(np.zeros(0), 0, np.array([1, 0, 1], dtype=np.int64), np.ones(n * nv), np.zeros(0, dtype=np.int64),
+            np.zeros(0), np.arange(n))]
     good = [model, [model.createData()], model, [model.createData()], q, v, 0.001, 5, False,
             np.ones(n, dtype=np.uint8), None, (), law, None, logs, np.zeros(samples * n * nv),
             np.arange(samples) * 0.005, 0, 1e3]
     step = compiled._advance.samples
-    bad_law = (*law[:2], np.array([0, 0, 1], dtype=np.int64), *law[3:])  # the state's row 0 of no state
+    bad_law = [(*law[0][:2], np.array([0, 0, 1], dtype=np.int64), *law[0][3:])]  # the state's row 0 of no state
+    half = [(*law[0][:3], np.ones(nv), *law[0][4:6], np.array([1]))]  # column 0 has no law
     cases = {
         4: (q[:, :-1].copy(), ValueError, "q must be a float64 array of shape (2, 4)"),
         6: (0.0, ValueError, "samples needs finite dt > 0 [s] and substeps >= 1 (got dt=0, substeps=5)"),
         11: (((2, 1),), TypeError, "hooks[0] must be (0, saturation arrays) or (1, disturbance arrays)"),
         12: (bad_law, ValueError, "law term 0 of the output is not a (source, index, kind) that exists"),
         14: (logs[:3], TypeError, "logs must be a tuple (log_q, log_v, log_tau, log_u)"),
+        13: (7, TypeError, "sensing must be None or a tuple (q_noise, v_noise, q_quantum, v_quantum)"),
         15: (np.zeros(5), ValueError, "ref must be a float64 vector of length 24"),
         17: (3, ValueError, "samples needs times of at least one sample and 0 <= k0 < samples (k0=3)"),
     }
@@ -232,6 +252,8 @@ def test_the_samples_call_refuses_bad_arguments_in_one_line(ed7220c):
         args[index] = value
         with pytest.raises(error, match=re.escape(message)):
             step(*args)
+    with pytest.raises(ValueError, match="the laws' columns must cover every column"):
+        step(*good[:12], half, *good[13:])
     np.testing.assert_array_equal(q, 0.1)
     assert step(*good) == samples - 1  # u_c = q_ref = 0 (its one term), every sample run, the log written
     assert np.array_equal(logs[0].reshape(samples, n, nv)[0], np.full((n, nv), 0.1))
