@@ -26,6 +26,7 @@ class FrameHost:
 
     def __init__(self, device):
         self.device, self.reader, self.seq = device, protocol.FrameReader(), 0
+        self.version = 1  # the version of the last STATE
 
     def send(self, kind: int, payload: bytes = b"", at: float | None = None):
         """The frame at device time ``at`` [s] (default: the device's own time); the STATE that
@@ -36,6 +37,8 @@ class FrameHost:
         self.device.outbox.clear()
         states = [protocol.parse_state(f.payload) for f in self.reader.feed(sent)
                   if f.kind == protocol.STATE and f.seq == self.seq]
+        if states:
+            self.version = states[-1].version
         return states[-1] if states else None
 
     def command(self, kind: str, values, at: float | None = None, checked: bool = False):
@@ -55,6 +58,7 @@ class LoopbackDevice(Device):
         self.name = "loopback twin"
         self._host = FrameHost(twin)
         self._t0 = None
+        self.version = 1  # the protocol version the twin answered ENABLE in
 
     def _now(self) -> float:
         return self.clock.now() - self._t0
@@ -67,7 +71,7 @@ class LoopbackDevice(Device):
         if state is None:
             return None
         return Sample(self.clock.now(), state.device_time_us * 1e-6, np.asarray(state.counts, dtype=np.int64),
-                      state.status)
+                      state.status, opening=None if state.opening_um is None else state.opening_um * 1e-6)
 
     def connect(self) -> None:
         self._t0 = self.clock.now()  # device time 0: the twin's physics starts there
@@ -89,9 +93,18 @@ class LoopbackDevice(Device):
         self._send(protocol.COMMAND, protocol.command_payload(code, command.values))  # checked, as a host packs it
 
     def enable(self, period: float) -> None:
-        sample = self._send(protocol.ENABLE, protocol.enable_payload(period))
+        sample = self._send(protocol.ENABLE, protocol.enable_payload(period, protocol.PROTOCOL_VERSION))
         if sample is None or not sample.status & protocol.ENABLED:
             raise DeviceError(f"{self.name}: the twin did not confirm ENABLE")
+        self.version = self._host.version
+
+    def has_gripper(self) -> bool:
+        return self.version >= protocol.GRIPPER_VERSION
+
+    def write_grip(self, opening_um: int) -> None:
+        if not self.has_gripper():
+            super().write_grip(opening_um)
+        self._send(protocol.GRIP, protocol.grip_payload(opening_um))
 
     def disable(self) -> None:
         self._send(protocol.DISABLE)

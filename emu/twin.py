@@ -32,6 +32,20 @@ plant option does at a time (a disturbance's start, a delay's history, a servo's
 happens that long after the run's start, as in ``simulate``, however long the twin served before
 it; the device's clock (the STATE's time) runs on from the twin's start.
 
+A plant that resolves contacts (``--collisions resolve``: ``armlaws.sim.contact``) is stepped by
+its own contact step (``ArmContact.step``, the one ``simulate`` steps: the table, the objects,
+the arm's jaws) instead of the Euler step above, with the same torque hooks and stops. Its
+gripper (``reference = "pick-place"``: the jaws of ``armlaws.sim.contact.gripper``) is the
+protocol's GRIP channel (version 3): the jaws' law (``JawLaw``) drives them to the last opening
+a GRIP set, from its arrival plus its line time on; before the first, to the opening the plant
+was built with. The STATE reports the jaws' opening as the gripper's encoder would, exactly (no
+sensor effect on it: the plant options act on the arm's joints). While the outputs are off the
+brake holds the arm and the whole scene stands still; once they go off (DISABLE, the watchdog, a
+FAULT) the jaws hold the opening they have (their gears, like the arm's, do not back-drive:
+estimate). Every STATE of the run also records the objects' poses and the contact forces
+(``ArmContact.sample``) under the STATE's device time; ``record`` (a ``.npz`` file) gets them
+when the outputs go off, for the host's log (``read_record``).
+
 The twin's log (``log``) is one line per event, flushed as written: start, port, ENABLE,
 DISABLE (with the run's delays from each sample to the COMMAND that followed it acting: what a
 simulation of the run must delay its commands by), watchdog, refused commands, and a summary of
@@ -55,6 +69,8 @@ from armlaws.emu.emulated_port import EmulatedPort
 from armlaws.hw import protocol
 from armlaws.hw.calibration import Calibration
 from armlaws.hw.realtime import wire_time
+
+RECORD = "twin_contact.npz"  # the twin's contact record beside its log (module docstring)
 
 SHARE = Number(lo=0.0, hi=1.0)
 DELAYS = "{} COMMANDs acted, from the sample before each: p50 {:.0f} us, p99 {:.0f} us, max {:.0f} us"
@@ -105,12 +121,14 @@ class Twin(EmulatedPort):
         (torque sources or the motors' torque envelope), ``voltage`` (the motors driven by a
         voltage: ``armlaws.sim.actuators.voltage_drive``), ``position`` (set-points in counts to
         the arm's own servo: ``armlaws.sim.actuators.position_servo``).
+    record : str or Path, optional
+        Where the contact record goes (a plant resolving contacts; module docstring); None: not kept.
     """
 
     label = "twin"
 
     def __init__(self, plant, q0, calibration: Calibration, settings: TwinSettings = TwinSettings(), log=None,
-                 kind: str = "torque"):
+                 kind: str = "torque", record=None):
         super().__init__(settings.baud, log, priority=settings.priority)
         self.plant, self.settings, self.calibration = plant, settings, calibration
         self.kind, self._kind = kind, command_kind(kind)
@@ -144,7 +162,17 @@ class Twin(EmulatedPort):
         limit = self._kind.command_limit(motors) if motors is not None else None
         self.input_low, self.input_high = self._kind.bounds(limits.lower, limits.upper,
                                                             limits.effort if limit is None else limit)
-
+        self.contact = plant.contact  # its contact step (module docstring), or None
+        self.gripper = getattr(self.contact, "gripper", None)
+        self.host_version = 1  # the version the host declared at its last ENABLE
+        self.grips = []  # (device time it acts [s], opening [m]) of the GRIPs on the line
+        if self.gripper is not None:
+            self.opening = HeldOpening(self.gripper.opening.at(0.0))
+            self.gripper.opening = self.opening  # the jaws follow GRIP from now on
+            self.travel = float(np.sum(self.gripper.upper))  # [m] the widest opening: both jaws' travel
+            self.counters["grips"] = 0
+        self.record_path = None if record is None else Path(record)
+        self.record_times = []  # the STATEs' device times [us] of the run's contact records
     # -- physics ---------------------------------------------------------------------------
 
     def _integrate(self, t_end: float) -> None:
@@ -163,9 +191,14 @@ class Twin(EmulatedPort):
                 v[:] = 0.0
             else:
                 q_was = q.copy()
-                a = plant.acceleration(self.t - self.plant_t0, q, v, self.tau)
-                v += h * a  # semi-implicit Euler, elementwise
-                q += h * v
+                if self.contact is not None:  # the contact step, as simulate's (module docstring)
+                    tau = plant.applied_torque(self.t - self.plant_t0, q, v, self.tau) if plant.perturbations \
+                        else self.tau
+                    q[:], v[:] = self.contact.step(q, v, tau, h)
+                else:
+                    a = plant.acceleration(self.t - self.plant_t0, q, v, self.tau)
+                    v += h * a  # semi-implicit Euler, elementwise
+                    q += h * v
                 if plant.stops is not None:
                     plant.stops.apply(self.t + h - self.plant_t0, q, v)
                 if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
@@ -174,8 +207,18 @@ class Twin(EmulatedPort):
             self.t += h
 
     def advance(self, t_end: float) -> None:
-        """The plant up to device time ``t_end`` [s], commands taking effect on the way."""
-        while self.pending and self.pending[0][0] <= t_end:
+        """The plant up to device time ``t_end`` [s], commands (and GRIPs) taking effect on the way."""
+        while True:
+            command_at = self.pending[0][0] if self.pending else np.inf
+            grip_at = self.grips[0][0] if self.grips else np.inf
+            if min(command_at, grip_at) > t_end:
+                break
+            if grip_at < command_at:
+                at, opening = self.grips.pop(0)
+                self._integrate(at)
+                if self.enabled:
+                    self.opening.value = opening
+                continue
             at, tau, sampled = self.pending.pop(0)
             self._integrate(at)
             if self.enabled:
@@ -255,10 +298,14 @@ class Twin(EmulatedPort):
                     self.last_command = now
                     self.pending.append((now + self._delay() + wire, values, self.sampled))
                 return
+            if kind == protocol.GRIP:
+                self._grip(protocol.parse_grip(frame.payload), wire, now)
+                return
             if kind == protocol.ENABLE:
                 self.period = protocol.parse_enable(frame.payload)
                 if not self.period > 0:
                     raise ValueError("ENABLE with a zero period")
+                self.host_version = frame.payload[4] if len(frame.payload) == 5 else 1
                 self.advance(now)
                 restart = True
                 self.enabled, self.last_command = True, now
@@ -290,7 +337,30 @@ class Twin(EmulatedPort):
             # served before, and the run's first reading is the plant's first measurement, as there
             self.plant.reset()
             self.plant_t0 = self.t
+            if self.contact is not None:  # the reset recorded the scene at the run's time 0
+                self.record_times = [int(now * 1e6) & 0xFFFFFFFF]
+        elif kind == protocol.REQUEST and self.enabled and self.contact is not None:
+            self.contact.sample()  # the scene at this STATE's instant, for the run's log
+            self.record_times.append(int(now * 1e6) & 0xFFFFFFFF)
 
+    def _grip(self, opening_um: int, wire: float, now: float) -> None:
+        """A GRIP of ``opening_um`` [um] that arrived at ``now`` [s]: acted on from its line time on,
+        or refused (no gripper, a host of a version without one, beyond the jaws' travel)."""
+        refused = None
+        if self.gripper is None:
+            refused = "the twin's plant has no gripper"
+        elif self.host_version < protocol.GRIPPER_VERSION:
+            refused = f"the host declared protocol version {self.host_version} (GRIP is version 3's)"
+        elif opening_um * 1e-6 > self.travel + 1e-9:
+            refused = f"{opening_um} um is beyond the jaws' travel, {self.travel * 1e6:.0f} um"
+        if refused is not None:
+            self.counters["refused"] += 1
+            self.status |= protocol.KIND_REFUSED
+            self.log(f"refused a GRIP: {refused}")
+            return
+        self.counters["grips"] += 1
+        if self.enabled:
+            self.grips.append((now + self._delay() + wire, opening_um * 1e-6))
     def delay_text(self) -> str:
         """The run's delays from a sample to the COMMAND that followed it acting (the log's words)."""
         if not self.delays:
@@ -307,6 +377,10 @@ class Twin(EmulatedPort):
         if self.plant.perturbations:  # the plant's sensor effects (encoder noise, resolution), then counts
             q, _ = self.plant.measure(self.counters["requests"], self.t - self.plant_t0, self.q.copy(), self.v.copy())
         counts = self.calibration.to_counts(q)
+        opening = None
+        if self.gripper is not None and self.host_version >= protocol.GRIPPER_VERSION:
+            measured = float(np.sum(self.contact.q[self.gripper.q_index]))  # [m] the jaws' inner faces apart
+            opening = int(np.clip(round(measured * 1e6), *protocol.OPENING_RANGE))
         low, high = protocol.COUNT_RANGE
         if np.any((counts < low) | (counts > high)):  # a counter that would wrap: a fault, outputs off
             if not self.status & protocol.FAULT:
@@ -316,6 +390,8 @@ class Twin(EmulatedPort):
             self.status |= protocol.FAULT
             status = self.status
             counts = np.clip(counts, low, high)
+        if opening is not None:  # version 3: the gripper's opening (module docstring)
+            return protocol.state_payload(int(now * 1e6), status, counts, switches=0, opening_um=opening)
         return protocol.state_payload(int(now * 1e6), status, counts)
 
     def _diverged(self, q_was) -> None:
@@ -331,11 +407,31 @@ class Twin(EmulatedPort):
         self.status |= protocol.FAULT
 
     def outputs_off(self) -> None:
+        was = self.enabled
         self.enabled = self.driving = False
         self.tau = np.zeros(self.nv)  # (the brake holds the joints, so a zero set-point moves nothing)
         self.pending.clear()
+        self.grips.clear()
         self.status &= ~protocol.ENABLED
+        if self.gripper is not None:  # the jaws hold where they are (module docstring)
+            self.opening.value = float(np.sum(self.contact.q[self.gripper.q_index]))
+        if was and self.contact is not None:
+            self.write_record()
 
+    def write_record(self) -> None:
+        """The run's contact record (module docstring) into ``record``: the STATEs' device times
+        [us], the objects' names, the peak force on an object [N] and ``ArmContact.columns``."""
+        if self.record_path is None or not self.record_times:
+            return
+        n = min(len(self.record_times), len(self.contact.poses))
+        columns = self.contact.columns(n)
+        try:
+            with open(self.record_path, "wb") as f:
+                np.savez(f, time_us=np.array(self.record_times[:n], dtype=np.int64),
+                         objects=np.array([o.name for o in self.contact.scene.objects], dtype=str),
+                         peak_object_force_n=np.array(self.contact.peak_object_force), **columns)
+        except OSError as exc:  # the log says so; the twin's safety never waits on a file
+            self.log(f"could not write the contact record {self.record_path}: {exc.strerror or exc}")
     def watchdog(self, now: float) -> None:
         if self.enabled and now - self.last_command > protocol.WATCHDOG_PERIODS * self.period:
             self.advance(now)
@@ -372,6 +468,16 @@ class Twin(EmulatedPort):
         ending = "the outputs were on when the twin stopped: the host's run did not end with DISABLE" \
             if self.enabled else self.ending
         return f"{ending}; " + ", ".join(f"{k}={v}" for k, v in self.counters.items())
+
+
+class HeldOpening:
+    """The gripper's opening [m] as the last GRIP set it: what ``Gripper`` reads (``at(t)``)."""
+
+    def __init__(self, value: float):
+        self.value = float(value)
+
+    def at(self, t: float) -> float:
+        return self.value
 
 
 def delays_of_log(path) -> dict:

@@ -59,6 +59,8 @@ class Sample:
     fresh : bool
         False when no new reading arrived this period (a dropped or corrupted frame): ``counts``
         are then the last good ones.
+    opening : float or None
+        [m] the gripper's measured opening (protocol version 3); None: the device has no gripper.
     """
 
     host_time: float
@@ -66,6 +68,7 @@ class Sample:
     counts: np.ndarray
     status: int = 0
     fresh: bool = True
+    opening: float | None = None
 
 
 @dataclass(frozen=True)
@@ -118,6 +121,14 @@ class Device(ABC):
     def counters(self) -> dict:
         """Link statistics for the log (frames sent, rejected, timed out, ...)."""
         return {}
+
+    def has_gripper(self) -> bool:
+        """Whether the device, once enabled, drives a gripper (``armlaws.hw.protocol``'s GRIP)."""
+        return False
+
+    def write_grip(self, opening_um: int) -> None:
+        """Send the gripper's opening set-point [um] (checked by the supervisor: ``Supervisor.grip``)."""
+        raise DeviceError(f"{self.name} has no gripper channel")
 
     def check_serves(self, kind: str, period: float) -> None:
         """ConfigError in one line unless this device takes commands of ``kind`` at ``period`` [s]."""

@@ -31,6 +31,15 @@ Frame types and payloads:
   closes, status bit 6 ``HOMING`` set until every one has; answered by STATE. A device that
   is not enabled refuses it (BAD_FRAME). While it homes, a REQUEST feeds the watchdog as a
   COMMAND does; a COMMAND ends the homing.
+- ``GRIP`` (0x07, host -> device, version 3): ``opening_um`` uint16, the gripper's opening
+  set-point [um] (the distance between its jaws' inner faces; 0 closes it). No reply. A channel
+  of its own beside COMMAND: the gripper is no joint of the arm's laws (eq. (10) drives the
+  joints; the device closes the gripper's own position loop, as the ED-MK4 does its gripper
+  motor), it takes a set-point whatever kind COMMAND carries, and the arm's frames stay as
+  they are. The device acts on it from its arrival until the next (zero-order hold) while
+  enabled; every way the outputs go off (DISABLE, the watchdog, a FAULT) stops the gripper's
+  motor too. A GRIP does not feed the watchdog (a COMMAND does). A device without a gripper, or
+  a set-point beyond its travel, refuses it: ``KIND_REFUSED``, ignored.
 
 Version 2 (``PROTOCOL_VERSION``) extends STATE compatibly, to a host that declared it at
 ENABLE: after the counts, ``version`` uint8 (2), ``switches`` uint8 (bit j: joint j's limit
@@ -38,13 +47,19 @@ switch closed), ``homed`` uint8 (bit j: joint j's count zeroed at its switch sin
 started). A version-1 STATE is the same frame without those three bytes; a host tells the two
 apart by the payload's length.
 
+Version 3 adds the gripper: ``GRIP``, and to a host that declared version 3 at ENABLE a device
+with a gripper answers STATEs of version 3, version 2's frame with ``version`` 3 and, after
+``homed``, ``opening_um`` uint16 (the gripper's measured opening [um]). A device without a
+gripper answers in the highest version it speaks below 3 (the twin without objects: 1; the
+bridge firmware: 2), so a host learns from the ENABLE's reply whether there is a gripper.
+
 Status bits of STATE: bit 0 ``ENABLED``; bit 1 ``WATCHDOG`` (the watchdog turned the outputs
 off: no valid COMMAND for ``WATCHDOG_PERIODS`` periods; cleared by the next ENABLE, as is bit 4); bit 2
 ``AT_LIMIT`` (a joint is at its stop); bit 3 ``BAD_FRAME`` (the device rejected a frame, bad CRC
 or malformed, since its last STATE); bit 4 ``KIND_REFUSED`` (a COMMAND of a kind or joint
-count the device does not take, ignored); bit 5 ``FAULT`` (any other device fault: an encoder
-count jump no motor can make, the motor supply cut, a homing switch not found; the outputs are
-off); bit 6 ``HOMING`` (version 2: a HOME move is on).
+count the device does not take, or a GRIP it cannot act on, ignored); bit 5 ``FAULT`` (any
+other device fault: an encoder count jump no motor can make, the motor supply cut, a homing
+switch not found; the outputs are off); bit 6 ``HOMING`` (version 2: a HOME move is on).
 
 A receiver scans for START, reads LEN, waits for the whole frame, and checks the CRC; on a bad
 CRC or a LEN below 3 it drops the START byte only and scans again from the next byte (a
@@ -68,10 +83,12 @@ OVERHEAD = HEADER + 2  # + CRC
 MAX_LEN = 255
 WATCHDOG_PERIODS = 3  # [periods] without a valid COMMAND before the device turns its outputs off
 
-STATE, COMMAND, REQUEST, ENABLE, DISABLE, HOME = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
+STATE, COMMAND, REQUEST, ENABLE, DISABLE, HOME, GRIP = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x07
 TYPES = {STATE: "STATE", COMMAND: "COMMAND", REQUEST: "REQUEST", ENABLE: "ENABLE", DISABLE: "DISABLE",
-         HOME: "HOME"}
-PROTOCOL_VERSION = 2  # the highest version this host speaks (module docstring)
+         HOME: "HOME", GRIP: "GRIP"}
+PROTOCOL_VERSION = 3  # the highest version this host speaks (module docstring)
+GRIPPER_VERSION = 3  # the version that has the gripper (GRIP, the opening in STATE)
+OPENING_RANGE = (0, 0xFFFF)  # [um] what GRIP's and STATE's uint16 carry
 
 
 # status bits
@@ -115,27 +132,35 @@ class State:
     version: int = 1  # the protocol version of the frame
     switches: int = 0  # version 2: bit j, joint j's limit switch closed
     homed: int = 0  # version 2: bit j, joint j's count zeroed at its switch
+    opening_um: int | None = None  # version 3: the gripper's measured opening [um]
 
 
 COUNT_RANGE = (-(2**31), 2**31 - 1)  # [counts] what a STATE's int32 carries
 FLOAT32_MAX = float(np.finfo(np.float32).max)  # what a COMMAND's float32 carries
 
 
-def state_payload(device_time_us: int, status: int, counts, switches: int | None = None, homed: int = 0) -> bytes:
-    """A STATE payload: version 1, or version 2 when ``switches`` is given. ValueError for a count
-    outside int32 (``COUNT_RANGE``: a device reports FAULT rather than wrap it)."""
+def state_payload(device_time_us: int, status: int, counts, switches: int | None = None, homed: int = 0,
+                  opening_um: int | None = None) -> bytes:
+    """A STATE payload: version 1, version 2 when ``switches`` is given, version 3 when
+    ``opening_um`` is too. ValueError for a count outside int32 (``COUNT_RANGE``: a device reports
+    FAULT rather than wrap it) or an opening outside uint16 (``OPENING_RANGE``)."""
     counts = [int(c) for c in counts]
     if any(not COUNT_RANGE[0] <= c <= COUNT_RANGE[1] for c in counts):
         raise ValueError(f"counts {counts} outside the STATE frame's int32 range")
     payload = struct.pack(f"<IHB{len(counts)}i", int(device_time_us) & 0xFFFFFFFF, status & 0xFFFF, len(counts),
                           *counts)
     if switches is not None:
-        payload += struct.pack("<BBB", 2, switches & 0xFF, homed & 0xFF)
+        version = 2 if opening_um is None else GRIPPER_VERSION
+        payload += struct.pack("<BBB", version, switches & 0xFF, homed & 0xFF)
+        if opening_um is not None:
+            if not OPENING_RANGE[0] <= int(opening_um) <= OPENING_RANGE[1]:
+                raise ValueError(f"opening {opening_um} um outside the STATE frame's uint16 range")
+            payload += struct.pack("<H", int(opening_um))
     return payload
 
 
 def parse_state(payload: bytes) -> State:
-    """A STATE payload, version 1 or 2; ValueError if malformed."""
+    """A STATE payload, version 1, 2 or 3; ValueError if malformed."""
     if len(payload) < 7:
         raise ValueError(f"STATE payload of {len(payload)} bytes; expected at least 7")
     time_us, status, n = struct.unpack_from("<IHB", payload)
@@ -145,8 +170,11 @@ def parse_state(payload: bytes) -> State:
         return State(time_us, status, counts)
     if len(payload) == size + 3 and payload[size] == 2:
         return State(time_us, status, counts, 2, payload[size + 1], payload[size + 2])
-    raise ValueError(f"STATE payload of {len(payload)} bytes for {n} joints; expected {size} (version 1) "
-                     f"or {size + 3} (version 2)")
+    if len(payload) == size + 5 and payload[size] == GRIPPER_VERSION:
+        return State(time_us, status, counts, GRIPPER_VERSION, payload[size + 1], payload[size + 2],
+                     struct.unpack_from("<H", payload, size + 3)[0])
+    raise ValueError(f"STATE payload of {len(payload)} bytes for {n} joints; expected {size} (version 1), "
+                     f"{size + 3} (version 2) or {size + 5} (version 3)")
 
 
 def command_payload(kind: int, values, checked: bool = True) -> bytes:
@@ -181,6 +209,21 @@ def parse_enable(payload: bytes) -> float:
     if len(payload) not in (4, 5):
         raise ValueError(f"ENABLE payload of {len(payload)} bytes; expected 4 (or 5 with the host's version)")
     return struct.unpack_from("<I", payload)[0] * 1e-6
+
+
+def grip_payload(opening_um: int) -> bytes:
+    """A GRIP payload: the opening set-point [um]; ValueError outside uint16 (``OPENING_RANGE``)."""
+    opening_um = int(opening_um)
+    if not OPENING_RANGE[0] <= opening_um <= OPENING_RANGE[1]:
+        raise ValueError(f"GRIP opening {opening_um} um outside the frame's uint16 range")
+    return struct.pack("<H", opening_um)
+
+
+def parse_grip(payload: bytes) -> int:
+    """The opening set-point [um] of a GRIP payload; ValueError if malformed."""
+    if len(payload) != 2:
+        raise ValueError(f"GRIP payload of {len(payload)} bytes; expected 2")
+    return struct.unpack("<H", payload)[0]
 
 
 def home_payload(mask: int) -> bytes:

@@ -9,7 +9,10 @@ spin the last ``spin`` seconds, so the wake-up is not left to the scheduler's ti
    when no reading came), which the supervisor checks; its law gives ``u_c`` (``decide``), and
    eq. (10) and the command kind turn it into what the device takes (``torque_for``): a torque,
    a voltage through the inverse motor model, or a set-point, as ``simulate --command`` does;
-3. the supervisor clips the command into the limits, then ``device.write()``.
+3. the supervisor clips the command into the limits, then ``device.write()``;
+4. with a gripper (``gripper``: its opening over time, e.g. a pick-and-place task's schedule),
+   the opening at the period's instant, checked by the supervisor (``Supervisor.grip``), then
+   ``device.write_grip()``: the protocol's GRIP channel (``armlaws.hw.protocol``).
 
 Recorded per period: the wake-up lateness, the read, compute and write times, and whether the
 period's work ended after the next deadline (a missed deadline). The garbage collector is frozen
@@ -74,6 +77,8 @@ class DeviceRun:
     stopped_at: float = 0.0  # [s] time.monotonic() when the loop ended (before the safe stop)
     counters: dict = field(default_factory=dict)
     supervisor: dict = field(default_factory=dict)
+    device_time: np.ndarray | None = None  # [s] per period, the device's clock at its sample (unwrapped)
+    opening: np.ndarray | None = None  # [m] per period, the gripper's measured opening (a run with a gripper)
 
 
 def _percentiles(x: np.ndarray) -> dict:
@@ -109,7 +114,7 @@ def timing_summary(period: float, lateness, read, compute, write, missed, wall: 
 
 def run(device, stack, reference, duration: float, period: float, supervisor, calibration, *,
         kind: str = "torque", settings: RuntimeSettings = RuntimeSettings(), joint_names=None,
-        clock=None) -> DeviceRun:
+        clock=None, gripper=None) -> DeviceRun:
     """Run ``controller`` on ``device`` for ``duration`` [s] at ``period`` [s] (module docstring).
 
     Parameters
@@ -128,6 +133,9 @@ def run(device, stack, reference, duration: float, period: float, supervisor, ca
     clock : object, optional
         ``now()`` [s] and ``sleep_until(deadline, spin)``: ``armlaws.hw.realtime.WallClock`` (the
         default), or a ``VirtualClock`` shared with an in-process device for deterministic runs.
+    gripper : callable, optional
+        ``gripper(t)``: the gripper's opening [m] at the run's time t [s], sent every period
+        (module docstring); the device must have a gripper (DeviceError, status 5, if it has none).
 
     Returns
     -------
@@ -147,12 +155,12 @@ def run(device, stack, reference, duration: float, period: float, supervisor, ca
     device.connect()
     try:
         return _run(device, stack, reference, n, period, supervisor, calibration, sent_kind, settings, names,
-                    clock or WallClock())
+                    clock or WallClock(), gripper)
     finally:
         device.close()
 
 
-def _run(device, stack, reference, n, period, supervisor, calibration, kind, settings, names, timer):
+def _run(device, stack, reference, n, period, supervisor, calibration, kind, settings, names, timer, gripper):
     nv = len(names)
     first = device.read()
     q0 = calibration.to_q(first.counts)
@@ -162,6 +170,8 @@ def _run(device, stack, reference, n, period, supervisor, calibration, kind, set
     lateness, read_t, compute_t, write_t = (np.zeros(n) for _ in range(4))
     missed = np.zeros(n, dtype=bool)
     fresh = np.zeros(n, dtype=bool)  # a reading came this period
+    device_time = np.full(n, np.nan)  # [s] the device's clock at the period's sample
+    opening = np.full(n, np.nan) if gripper is not None else None  # [m] the gripper's measured opening
     stack.reset(q0, np.zeros(nv))
     supervisor.reset()
     last_counts = np.asarray(first.counts)
@@ -175,6 +185,9 @@ def _run(device, stack, reference, n, period, supervisor, calibration, kind, set
         try:
             with stops.on_signals():
                 device.enable(period)
+                if gripper is not None and not device.has_gripper():
+                    raise DeviceError(f"{device.name} has no gripper channel (protocol version 3's GRIP); "
+                                      "the run drives a gripper")
                 t_start = clock() + min(settings.lead, period)
                 start = t_start
                 for k in range(n):
@@ -205,6 +218,9 @@ def _run(device, stack, reference, n, period, supervisor, calibration, kind, set
                     sent = supervisor.command(t, stack.torque_for(q_hat, v_hat, u))
                     t_compute = clock()
                     device.write(sent)
+                    if gripper is not None:
+                        device.write_grip(supervisor.grip(t, gripper(t)))
+                        opening[k] = np.nan if sample.opening is None else sample.opening
                     t_end = clock()
                     log_q[k], log_v[k], log_u[k] = q_hat, v_hat, u
                     # [N m] the torque sent, or eq. (10)'s torque the volts or set-point were made of
@@ -213,6 +229,7 @@ def _run(device, stack, reference, n, period, supervisor, calibration, kind, set
                     compute_t[k], write_t[k] = t_compute - t_read, t_end - t_compute
                     missed[k] = t_end > deadline + period
                     fresh[k] = sample.fresh
+                    device_time[k] = np.nan if last_dev is None else last_dev + wrap
                     k_done = k + 1
                     supervisor.deadline(t, bool(missed[k]))
         except (LimitViolation, DeadlineBudget, DeviceError) as exc:
@@ -233,7 +250,8 @@ def _run(device, stack, reference, n, period, supervisor, calibration, kind, set
     timing = timing_summary(period, lateness[:k_done], read_t[:k_done], compute_t[:k_done], write_t[:k_done],
                             missed[:k_done], wall, fresh[:k_done])
     timing["scheduler"] = scheduler
-    return DeviceRun(trajectory, timing, status, reason, wall, q0, stopped_at, device.counters(), supervisor.summary())
+    return DeviceRun(trajectory, timing, status, reason, wall, q0, stopped_at, device.counters(), supervisor.summary(),
+                     device_time[:k_done], None if opening is None else opening[:k_done])
 
 
 def _safe_stop(device, kind, last_counts) -> None:

@@ -85,7 +85,8 @@ class SerialDevice(Device):
 
     def enable(self, period: float) -> None:
         """ENABLE with this host's protocol version; the device answers in the version both speak
-        (``version``: 1 from the twin or a version-1 bridge, 2 from the bridge firmware)."""
+        (``version``: 1 from the twin or a version-1 bridge, 2 from the bridge firmware, 3 from a
+        device with a gripper: the twin of a scene with jaws)."""
         self.timeout = 0.75 * period  # the rest of the period: compute (~0.1 ms) and write
         self.period = period
         sample = self._transact(protocol.ENABLE, protocol.enable_payload(period, protocol.PROTOCOL_VERSION),
@@ -146,6 +147,14 @@ class SerialDevice(Device):
         code = command_kind(command.kind).wire_code
         self._send(protocol.COMMAND, protocol.command_payload(code, command.values))
 
+    def has_gripper(self) -> bool:
+        return self.version >= protocol.GRIPPER_VERSION
+
+    def write_grip(self, opening_um: int) -> None:
+        if not self.has_gripper():
+            super().write_grip(opening_um)
+        self._send(protocol.GRIP, protocol.grip_payload(opening_um))
+
     def counters(self) -> dict:
         return {"frames_sent": self.sent, "states_received": self.received, "retries": self.retries,
                 "timeouts": self.timeouts, "frames_rejected": self._reader.rejected}
@@ -199,7 +208,8 @@ class SerialDevice(Device):
                     if kind == protocol.ENABLE:
                         self.version = state.version
                     return Sample(time.monotonic(), state.device_time_us * 1e-6,
-                                  np.asarray(state.counts, dtype=np.int64), state.status)
+                                  np.asarray(state.counts, dtype=np.int64), state.status,
+                                  opening=None if state.opening_um is None else state.opening_um * 1e-6)
             if self._reader.rejected != rejected:
                 rejected = self._reader.rejected
                 if not retry or len(seqs) > 1:

@@ -12,6 +12,8 @@ outside them). Per period:
 - ``command``: a torque or voltage inside +-its limit (the robot's effort limits, or the
   motors' supply voltage), a position set-point inside the limits less the margin: finite
   values are clipped there (and counted), a non-finite one stops the run;
+- ``grip``: the gripper's opening set-point inside its travel [0, ``gripper_travel``] m,
+  clipped there (and counted), a non-finite one stops the run; it leaves in micrometres;
 - ``deadline``: at most ``max_late`` periods in a row finished after their deadline, and at most
   ``miss_budget`` of all periods once ``budget_after`` periods have run.
 
@@ -81,11 +83,14 @@ class Supervisor:
         |command| bound for torque or voltage; default: the robot's effort limits [N m].
     calibration : armlaws.hw.calibration.Calibration, optional
         Needed for position set-points (sent in counts).
+    gripper_travel : float, optional
+        [m] the gripper's widest opening (its jaws' travel); None: the run drives no gripper.
     """
 
     def __init__(self, robot, kind: str, period: float, settings: SupervisorSettings = SupervisorSettings(),
-                 command_limit=None, calibration=None):
+                 command_limit=None, calibration=None, gripper_travel: float | None = None):
         self.settings, self.kind, self.period = settings, kind, float(period)
+        self.gripper_travel = None if gripper_travel is None else float(gripper_travel)
         self._kind = command_kind(kind)
         self.names = list(robot.joint_names)
         lim = robot.limits
@@ -104,6 +109,7 @@ class Supervisor:
         self.misses = 0
         self.periods = 0
         self.clipped = 0  # commands with a value clipped
+        self.grips_clipped = 0  # gripper set-points clipped into its travel
         self._q = None
 
     def sample(self, t: float, sample) -> None:
@@ -152,6 +158,19 @@ class Supervisor:
             self.clipped += 1
         return Command(self.kind, self._kind.to_wire(out, self.calibration))
 
+    def grip(self, t: float, opening: float) -> int:
+        """The gripper's set-point to send [um]: ``opening`` [m] clipped into [0, gripper_travel];
+        LimitViolation if it is not finite or the run drives no gripper."""
+        if self.gripper_travel is None:
+            raise LimitViolation(f"a gripper command at t={t:.3f} s, and this run drives no gripper")
+        opening = float(opening)
+        if not np.isfinite(opening):
+            raise LimitViolation(f"the gripper's opening {opening} m at t={t:.3f} s is not finite")
+        out = min(max(opening, 0.0), self.gripper_travel)
+        if out != opening:
+            self.grips_clipped += 1
+        return int(round(out * 1e6))
+
     def deadline(self, t: float, missed: bool) -> None:
         """After a period: DeadlineBudget past the budget (module docstring)."""
         s = self.settings
@@ -168,5 +187,8 @@ class Supervisor:
                                  f"({100.0 * self.misses / self.periods:.2g} %, budget {100.0 * s.miss_budget:g} %)")
 
     def summary(self) -> dict:
-        return {"limit_margin_rad": self.settings.limit_margin, "commands_clipped": self.clipped,
-                "velocity_limit_rad_s": self.v_max.tolist(), "command_limit": self.limit.tolist()}
+        out = {"limit_margin_rad": self.settings.limit_margin, "commands_clipped": self.clipped,
+               "velocity_limit_rad_s": self.v_max.tolist(), "command_limit": self.limit.tolist()}
+        if self.gripper_travel is not None:
+            out.update(gripper_travel_m=self.gripper_travel, grips_clipped=self.grips_clipped)
+        return out

@@ -26,7 +26,7 @@ from armlaws.core.io.atomic import make_folder
 from armlaws.ctrl.commands.registry import COMMAND_KINDS
 from armlaws.ctrl.commands.registry import kind as command_kind
 from armlaws.ctrl.estimators.registry import ESTIMATORS
-from armlaws.emu.twin import TwinSettings
+from armlaws.emu.twin import RECORD, TwinSettings
 from armlaws.hw import runtime
 from armlaws.hw.calibration import Calibration
 from armlaws.hw.supervisor import Supervisor, SupervisorSettings
@@ -34,12 +34,14 @@ from armlaws.lab import plausibility
 from armlaws.lab.cli import options, views
 from armlaws.lab.cli import simulate as simulate_command
 from armlaws.lab.device import registry as devices
+from armlaws.lab.device.contact_record import ContactRecord
 from armlaws.lab.device.logs import device_result, write_device_run
 from armlaws.lab.experiment import Experiment, build_reference, check_per_joint, controller_stack, load_robot, start_of
 from armlaws.lab.folder_lock import folder_lock
 from armlaws.lab.outputs import prepare_file, prepare_folder
 from armlaws.sim import plant_choice
 from armlaws.sim.actuators.build import actuator
+from armlaws.sim.contact import gripper
 from armlaws.sim.perturbations import scale_effort
 from armlaws.sim.perturbations.registry import effects
 from armlaws.sim.references.registry import REFERENCES
@@ -141,14 +143,18 @@ def refuse_what_a_device_cannot_do(given: dict) -> None:
     line when given (option or file) rather than ignored: eq. (10) between the samples (a device is
     commanded once per period), the contact report (the twin's plant checks no collisions), a
     measured velocity and its noise (a device reports encoder counts only), a simulated computation
-    delay (a device's delay is its own)."""
+    delay (a device's delay is its own). ``--collisions resolve`` (with a table and objects) passes
+    here: the twin's plant resolves contacts (``refuse_contacts_off_the_twin``)."""
     loop, plant, sensing = given.get("loop", {}), given.get("plant", {}), given.get("sensing", {})
     if loop.get("linearize_at") == "physics":
         raise ConfigError("--linearize-at physics evaluates eq. (10) between the samples; a device is commanded "
                           "once per control period, with eq. (10) at each sample (--linearize-at control)")
-    if plant.get("collisions", "off") != "off" or {"table_height", "collision_stride", "objects"} & set(plant):
+    collisions = plant.get("collisions", "off")
+    if collisions not in ("off", "resolve") or "collision_stride" in plant or (
+            collisions != "resolve" and {"table_height", "objects"} & set(plant)):
         raise ConfigError("--collisions, --table-height, --object: the contact report is simulate's, and so are the "
-                          "objects on the table; a device's plant checks no contacts (drop them, or --collisions off)")
+                          "objects on the table; a device's plant checks no contacts (drop them, or --collisions off; "
+                          "the twin's plant resolves them: --device twin --collisions resolve)")
     velocity = [flag for flag, key, set_ in (("--v-noise", "v_noise", _nonzero), ("--v-resolution", "v_resolution",
                                              _nonzero), ("--measure-velocity", "measure_velocity", bool))
                 if key in plant and set_(plant[key])]
@@ -215,6 +221,37 @@ def refuse_what_a_real_arm_ignores(args, exp, given: dict, kind_of_device, shown
                       f"on --device {shown} the arm is the real one (drop {'it' if one else 'them'})")
 
 
+def refuse_contacts_off_the_twin(exp, needs_contact, kind_of_device, shown: str) -> None:
+    """``--collisions resolve`` and a task held by contact forces on a device that is not the twin,
+    refused in one line: a real arm's contacts are its own, and a bridge or the ED-MK4 has no
+    gripper channel (the protocol's GRIP, version 3, is the twin's)."""
+    if kind_of_device.emulated:
+        return
+    if needs_contact:
+        raise ConfigError(f"--reference {exp.reference} drives the gripper's jaws on the protocol's GRIP channel, "
+                          f"which --device {shown} does not have (the twin has it: --device twin --collisions resolve)")
+    if exp.plant.collisions == "resolve":
+        raise ConfigError(f"--collisions resolve describes the twin's plant (--device twin); on --device {shown} the "
+                          "arm's contacts are the real ones (drop it)")
+
+
+def gripper_channel(robot, reference) -> tuple:
+    """The gripper's opening over time (``opening(t)`` [m], the task's schedule) and its travel [m]
+    (both jaws' URDF travel, ``gripper.mechanism``: ConfigError for an arm without the jaws)."""
+    jaws = gripper.mechanism(robot).model
+    travel = float(sum(jaws.upperPositionLimit[jaws.joints[jaws.getJointId(j)].idx_q] for j in gripper.JAWS))
+    return gripper.Opening.from_mm(reference.opening_schedule()).at, travel
+
+
+def twin_contact(out, result):
+    """The twin's contact record at the run's periods (``ContactRecord``), or None when the twin
+    left none (it stopped before its outputs went off: its log says why)."""
+    path = Path(out) / RECORD
+    if not path.exists() or not len(result.trajectory):
+        return None
+    return ContactRecord.of_run(path, result)
+
+
 def writes_out(args) -> bool:
     """``--dry-run`` writes nothing into ``--out`` (its folder is not claimed)."""
     return not args.dry_run
@@ -225,9 +262,10 @@ def run(args) -> int:
     refuse_what_a_device_cannot_do(given_all)
     exp = simulate_command.experiment_of(args, with_device_defaults(given_all))
     refuse_an_unlimited_plant(exp, given_all)
-    if REFERENCES.entry(exp.reference).data.get("contact"):  # a task held by contact forces: simulate's step
-        raise ConfigError(f"--reference {exp.reference}: the task's block and the gripper's jaws are resolved by "
-                          "simulate's contact step (--collisions resolve); a device's plant resolves no contacts")
+    needs_contact = REFERENCES.entry(exp.reference).data.get("contact")  # a task held by contact forces
+    if needs_contact and exp.plant.collisions != "resolve":  # simulate's own refusal (pick_place.equip)
+        raise ConfigError(f"reference={exp.reference!r} needs collisions='resolve' (the jaws hold the block by their "
+                          "contact forces)")
     # the twin's physics step is the experiment's, as simulate's is
     twin_settings = dataclasses.replace(device_settings(args, TwinSettings, "twin"), physics_dt=exp.loop.physics_dt)
     sup_settings = device_settings(args, SupervisorSettings, "supervisor")
@@ -249,6 +287,7 @@ def run(args) -> int:
     if port is not None and not os.path.exists(port):
         raise ConfigError(f"--device {name}:{port}: no such port")
     refuse_what_a_real_arm_ignores(args, exp, given_all, kind_of_device, name if port is None else f"{name}:{port}")
+    refuse_contacts_off_the_twin(exp, needs_contact, kind_of_device, name if port is None else f"{name}:{port}")
     if args.home and not kind_of_device.homes:
         homing = " or ".join(f"{n}:PORT" for n in devices.DEVICES.names() if devices.device_kind(n).homes)
         raise ConfigError(f"--home is for the bridge firmware on {homing}, not --device {name}")
@@ -273,7 +312,10 @@ def run(args) -> int:
     # the stack simulate steps: eq. (10) around the law, the estimator, the command kind
     stack = controller_stack(exp, robot, reference, motors, sensor=sensor)
     limit = command_kind(kind).command_limit(motors)
-    supervisor = Supervisor(robot, kind, period, sup_settings, command_limit=limit, calibration=calibration)
+    # a task with the gripper's jaws: their opening schedule on the GRIP channel, inside their travel
+    opening, travel = gripper_channel(robot, reference) if needs_contact else (None, None)
+    supervisor = Supervisor(robot, kind, period, sup_settings, command_limit=limit, calibration=calibration,
+                            gripper_travel=travel)
     prepare_folder(out)
     if args.html is not None:
         args.html = prepare_file(args.html)  # symbolic links resolved: written where they lead, as simulate's
@@ -292,12 +334,13 @@ def run(args) -> int:
                       "nothing commanded")
                 return 0
             result = runtime.run(device, stack, reference, exp.duration, period, supervisor, calibration,
-                                 kind=kind, settings=rt_settings, joint_names=robot.joint_names)
+                                 kind=kind, settings=rt_settings, joint_names=robot.joint_names, gripper=opening)
         finally:
             stopped = stop()  # an emulator's exit status: 2 when it could not write its log (it said so)
         info = {"name": device.name, "command": kind, "estimator": stack.estimator.describe(),
                 "calibration": calibration.describe(), **record}
-        res = device_result(exp, robot, stack, reference, result, info)
+        contact = twin_contact(out, result) if exp.plant.collisions == "resolve" else None
+        res = device_result(exp, robot, stack, reference, result, info, contact)
         # a run on a device cannot be made again as a simulation can: a stop signal or Ctrl-C while its
         # files are written is acted on once they are complete (its status, its one line)
         with stops.stage(f"writing the run's files into {out} (they are complete)"), stops.held():

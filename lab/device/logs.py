@@ -8,6 +8,7 @@ Table III's step metrics, tool path) and ``device``, ``stop``, ``supervisor`` an
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -18,13 +19,20 @@ from armlaws.hw.runtime import EXIT_DONE, EXIT_STATUSES
 from armlaws.lab import plausibility, provenance
 from armlaws.lab.experiment import Result, joint_metrics
 from armlaws.lab.outputs import write_run
+from armlaws.sim.contact import pick_place
 from armlaws.sim.kinematics import tool as tool_tracking
 from armlaws.sim.references.joint import Step
+from armlaws.sim.references.pick_place import PickPlace
 
 
-def device_result(exp, robot, controller, reference, run, device_info: dict) -> Result:
-    """A ``lab.experiment.Result`` of a device run, for ``write_run`` and its readers."""
+def device_result(exp, robot, controller, reference, run, device_info: dict, contact=None) -> Result:
+    """A ``lab.experiment.Result`` of a device run, for ``write_run`` and its readers; ``contact``
+    the twin's record at the run's periods (``armlaws.lab.device.contact_record.ContactRecord``):
+    its columns join the trajectory's and a pick-and-place task's metrics are measured on it, as
+    ``simulate``'s are."""
     trajectory = run.trajectory
+    if contact is not None:
+        trajectory = dataclasses.replace(trajectory, contact=contact.columns)
     simulated = float(trajectory.t[-1]) if len(trajectory) else 0.0
     law = getattr(controller, "law", controller)
     timing = {k: v for k, v in run.timing.items() if k != "per_period"}
@@ -60,6 +68,8 @@ def device_result(exp, robot, controller, reference, run, device_info: dict) -> 
                                                          isinstance(reference, Step) and run.status == EXIT_DONE)
     tool_path = tool_tracking.track(robot, trajectory, reference) if len(trajectory) else None
     metrics["tool"] = tool_tracking.metrics(tool_path) if tool_path is not None else None
+    if contact is not None and isinstance(reference, PickPlace) and len(trajectory):
+        metrics["pick_place"] = pick_place.metrics(robot, reference, contact, trajectory)
     return Result(exp, robot, controller, trajectory, run.wall_time, metrics, None, tool_path, [])
 
 

@@ -4,26 +4,32 @@ them, behind the wire protocol (``armlaws.emu.twin.Twin``)."""
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 
 from armlaws.emu.process import DeviceProcess
-from armlaws.emu.twin import Twin, TwinSettings
+from armlaws.emu.twin import RECORD, Twin, TwinSettings
 from armlaws.hw.calibration import Calibration
 from armlaws.hw.device import DeviceKind
 from armlaws.hw.serial_device import SerialDevice
 from armlaws.lab import experiment, sensing
 from armlaws.sim import plant_choice
 from armlaws.sim.actuators.build import actuator
+from armlaws.sim.contact import pick_place
 from armlaws.sim.perturbations import scale_effort
 from armlaws.sim.perturbations.registry import PERTURBATIONS
+from armlaws.sim.references.pick_place import PickPlace
 
 
-def twin_for(exp, settings: TwinSettings | None = None, calibration=None, log=None) -> Twin:
+def twin_for(exp, settings: TwinSettings | None = None, calibration=None, log=None, record=None) -> Twin:
     """The twin of experiment ``exp`` (``armlaws.lab.experiment.Experiment``): its robot, effort
-    scale, plant settings (``exp.plant``), actuators, start and command interface (``[sensing]
-    interface``: the kind of COMMAND it takes), as ``simulate`` would build them (``settings``
-    default: ``TwinSettings()``)."""
+    scale, plant settings (``exp.plant``: with ``collisions = "resolve"`` its contact step, table
+    and objects), actuators, start and command interface (``[sensing] interface``: the kind of
+    COMMAND it takes), as ``simulate`` would build them (``settings`` default: ``TwinSettings()``);
+    a pick-and-place task's block and the gripper's jaws as ``armlaws.lab.experiment.prepare``
+    adds them (``pick_place.equip``), the jaws on the protocol's GRIP channel. ``record``: the
+    contact record's file (``armlaws.emu.twin``; default ``twin_contact.npz`` beside ``log``)."""
     settings = settings or TwinSettings()
     robot = experiment.load_robot(exp.robot, exp.locked)
     if np.any(np.asarray(exp.effort_scale, dtype=float) != 1.0):
@@ -40,7 +46,11 @@ def twin_for(exp, settings: TwinSettings | None = None, calibration=None, log=No
         plant_settings = dataclasses.replace(plant_settings, counts_per_rad=[float(c) for c in servo_counts])
     plant = plant_choice.build(robot, plant_settings, settings.physics_dt, q0,
                                actuator=sensing.plant_input(exp, robot, motors, q0, servo_counts))
-    return Twin(plant, q0, calibration, settings, log, kind=exp.sensing.interface)
+    if isinstance(reference, PickPlace):  # the task's block on the table, the gripper's jaws attached
+        pick_place.equip(plant, robot, reference)
+    if record is None and log is not None and plant.contact is not None:
+        record = Path(log).with_name(RECORD)
+    return Twin(plant, q0, calibration, settings, log, kind=exp.sensing.interface, record=record)
 
 
 def _count_effects(plant) -> bool:
