@@ -56,6 +56,7 @@ from __future__ import annotations
 
 import os
 import re
+import time
 from array import array
 from dataclasses import dataclass
 from pathlib import Path
@@ -73,6 +74,8 @@ from armlaws.hw.realtime import wire_time
 RECORD = "twin_contact.npz"  # the twin's contact record beside its log (module docstring)
 
 SHARE = Number(lo=0.0, hi=1.0)
+STEPS = ("physics: {} steps of the contact step, each p50 {:.0f} us, p99 {:.0f} us, max {:.0f} us of computing; "
+         "{} took longer than the plant time they advanced (the twin fell behind real time)")
 DELAYS = "{} COMMANDs acted, from the sample before each: p50 {:.0f} us, p99 {:.0f} us, max {:.0f} us"
 _DELAYS = re.compile(r"(\d+) COMMANDs acted, from the sample before each: p50 (\d+) us, p99 (\d+) us, max (\d+) us")
 MAX_DELAYS = 1 << 22  # delays kept per run for the log's percentiles (32 MiB; 70 min at 1 kHz)
@@ -173,6 +176,9 @@ class Twin(EmulatedPort):
             self.counters["grips"] = 0
         self.record_path = None if record is None else Path(record)
         self.record_times = []  # the STATEs' device times [us] of the run's contact records
+        self.record_q = []  # the arm's true positions [rad] at those STATEs
+        self.step_costs = array("d")  # [s] computing per contact step of this run (its real-time budget)
+        self.overruns = 0  # contact steps of this run that took longer than the plant time they advanced
     # -- physics ---------------------------------------------------------------------------
 
     def _integrate(self, t_end: float) -> None:
@@ -192,9 +198,14 @@ class Twin(EmulatedPort):
             else:
                 q_was = q.copy()
                 if self.contact is not None:  # the contact step, as simulate's (module docstring)
+                    began = time.perf_counter()
                     tau = plant.applied_torque(self.t - self.plant_t0, q, v, self.tau) if plant.perturbations \
                         else self.tau
                     q[:], v[:] = self.contact.step(q, v, tau, h)
+                    cost = time.perf_counter() - began
+                    self.overruns += cost > h
+                    if len(self.step_costs) < MAX_DELAYS:
+                        self.step_costs.append(cost)
                 else:
                     a = plant.acceleration(self.t - self.plant_t0, q, v, self.tau)
                     v += h * a  # semi-implicit Euler, elementwise
@@ -310,6 +321,8 @@ class Twin(EmulatedPort):
                 restart = True
                 self.enabled, self.last_command = True, now
                 del self.delays[:]
+                del self.step_costs[:]
+                self.overruns = 0
                 self.status = (self.status | protocol.ENABLED) & ~(protocol.WATCHDOG | protocol.KIND_REFUSED)
                 self.log(f"ENABLE: period {self.period * 1e3:g} ms, watchdog after "
                          f"{protocol.WATCHDOG_PERIODS} periods")
@@ -338,10 +351,11 @@ class Twin(EmulatedPort):
             self.plant.reset()
             self.plant_t0 = self.t
             if self.contact is not None:  # the reset recorded the scene at the run's time 0
-                self.record_times = [int(now * 1e6) & 0xFFFFFFFF]
+                self.record_times, self.record_q = [int(now * 1e6) & 0xFFFFFFFF], [self.q.copy()]
         elif kind == protocol.REQUEST and self.enabled and self.contact is not None:
             self.contact.sample()  # the scene at this STATE's instant, for the run's log
             self.record_times.append(int(now * 1e6) & 0xFFFFFFFF)
+            self.record_q.append(self.q.copy())
 
     def _grip(self, opening_um: int, wire: float, now: float) -> None:
         """A GRIP of ``opening_um`` [um] that arrived at ``now`` [s]: acted on from its line time on,
@@ -362,11 +376,17 @@ class Twin(EmulatedPort):
         if self.enabled:
             self.grips.append((now + self._delay() + wire, opening_um * 1e-6))
     def delay_text(self) -> str:
-        """The run's delays from a sample to the COMMAND that followed it acting (the log's words)."""
+        """The run's delays from a sample to the COMMAND that followed it acting (the log's words),
+        and with a contact step its computing per step and its overruns."""
         if not self.delays:
-            return "no COMMAND acted"
-        d = np.percentile(np.frombuffer(self.delays), [50.0, 99.0, 100.0]) * 1e6
-        return DELAYS.format(len(self.delays), *d)
+            text = "no COMMAND acted"
+        else:
+            d = np.percentile(np.frombuffer(self.delays), [50.0, 99.0, 100.0]) * 1e6
+            text = DELAYS.format(len(self.delays), *d)
+        if self.contact is not None and self.step_costs:
+            c = np.percentile(np.frombuffer(self.step_costs), [50.0, 99.0, 100.0]) * 1e6
+            text += "; " + STEPS.format(len(self.step_costs), *c, self.overruns)
+        return text
 
     def state_payload(self, now: float) -> bytes:
         status = self.status
@@ -420,7 +440,8 @@ class Twin(EmulatedPort):
 
     def write_record(self) -> None:
         """The run's contact record (module docstring) into ``record``: the STATEs' device times
-        [us], the objects' names, the peak force on an object [N] and ``ArmContact.columns``."""
+        [us], the arm's true positions [rad] there, the objects' names, the peak force on an
+        object [N] and ``ArmContact.columns``."""
         if self.record_path is None or not self.record_times:
             return
         n = min(len(self.record_times), len(self.contact.poses))
@@ -428,6 +449,7 @@ class Twin(EmulatedPort):
         try:
             with open(self.record_path, "wb") as f:
                 np.savez(f, time_us=np.array(self.record_times[:n], dtype=np.int64),
+                         q_rad=np.array(self.record_q[:n], dtype=float).reshape(n, self.nv),
                          objects=np.array([o.name for o in self.contact.scene.objects], dtype=str),
                          peak_object_force_n=np.array(self.contact.peak_object_force), **columns)
         except OSError as exc:  # the log says so; the twin's safety never waits on a file

@@ -7,7 +7,9 @@ when its outputs go off. ``ContactRecord.of_run`` picks, for each period of the 
 record of the STATE that period read (its device time: ``DeviceRun.device_time``; a period
 without a fresh reading takes the last one before it), so ``trajectory.csv`` gets the columns
 ``simulate`` logs (``Trajectory.contact``), and ``pick_place.metrics`` measures the task from them
-as it does a simulated run (``ContactRecord`` has what it reads of an ``ArmContact``). The host's
+as it does a simulated run (``ContactRecord`` has what it reads of an ``ArmContact``), on the
+arm's true positions at those STATEs (``true_q``: what ``simulate``'s log holds; the host's own
+log holds what its encoders read). The host's
 own view of the gripper, the opening its STATEs reported, is the column
 ``contact_gripper_measured_m``.
 """
@@ -48,10 +50,13 @@ class ContactRecord:
         Per period, (n_objects, 7): position [m], quaternion (x, y, z, w).
     peak_object_force : float
         [N] the largest force on an object from one body over the twin's samples.
+    true_q : numpy.ndarray
+        [rad] the arm's true positions at the periods' STATEs, shape (n, nv).
     """
 
-    def __init__(self, columns: dict, names, peak: float):
+    def __init__(self, columns: dict, names, peak: float, true_q):
         self.columns = columns
+        self.true_q = np.asarray(true_q, dtype=float)
         self.scene = _Scene(tuple(_Object(str(n)) for n in names))
         n = len(next(iter(columns.values()))) if columns else 0
         self.poses = [np.array([[columns[f"contact_{o.name}_{p}"][k] for p in POSE] for o in self.scene.objects])
@@ -68,7 +73,7 @@ class ContactRecord:
         except (OSError, ValueError, EOFError) as exc:
             raise ConfigError(f"the twin's contact record {str(path)!r} cannot be read: {exc}") from None
         times = stored.pop("time_us")
-        names, peak = stored.pop("objects"), stored.pop("peak_object_force_n")
+        names, peak, true_q = stored.pop("objects"), stored.pop("peak_object_force_n"), stored.pop("q_rad")
         wanted = np.round(np.mod(np.asarray(run.device_time, dtype=float), 2.0**32 * 1e-6) * 1e6)
         order = np.argsort(times, kind="stable")
         rows = np.searchsorted(times[order], wanted, side="right") - 1  # the last record at or before
@@ -78,4 +83,4 @@ class ContactRecord:
         columns = {k: np.asarray(v, dtype=float)[rows] for k, v in stored.items()}
         if run.opening is not None:
             columns[MEASURED] = np.asarray(run.opening, dtype=float)
-        return cls(columns, names, float(peak))
+        return cls(columns, names, float(peak), true_q[rows])

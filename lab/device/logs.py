@@ -69,7 +69,12 @@ def device_result(exp, robot, controller, reference, run, device_info: dict, con
     tool_path = tool_tracking.track(robot, trajectory, reference) if len(trajectory) else None
     metrics["tool"] = tool_tracking.metrics(tool_path) if tool_path is not None else None
     if contact is not None and isinstance(reference, PickPlace) and len(trajectory):
-        metrics["pick_place"] = pick_place.metrics(robot, reference, contact, trajectory)
+        # measured as simulate's, on where the arm was (the twin's truth); the slip also as the
+        # host's encoders saw the tool (their counts, the estimator's positions)
+        metrics["pick_place"] = pick_place.metrics(robot, reference, contact,
+                                                   dataclasses.replace(trajectory, q=contact.true_q))
+        seen = pick_place.metrics(robot, reference, contact, trajectory)
+        metrics["pick_place"]["slip_through_encoders_m"] = seen["slip_m"]
     return Result(exp, robot, controller, trajectory, run.wall_time, metrics, None, tool_path, [])
 
 
