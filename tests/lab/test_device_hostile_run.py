@@ -34,14 +34,15 @@ def test_a_reference_simulate_refuses_is_refused_on_a_device_in_the_same_words(c
     assert lines["run"] == lines["simulate"] and "write 30deg" in lines["run"]
 
 
-def test_a_task_held_by_contact_forces_is_refused_on_a_device(capsys, tmp_path):
+def test_a_task_held_by_contact_forces_is_refused_on_a_device_without_resolve(capsys, tmp_path):
     """``--reference pick-place`` moved the twin's arm through the waypoints with no block and no jaws
-    (exit 0): its block is held by the contact step, which only simulate's plant has."""
+    (exit 0): its block is held by the contact step, which the twin's plant has under ``--collisions
+    resolve`` only (as simulate's; the task on the twin: ``test_run_pick_place``)."""
     out = tmp_path / "o"
     code, _, err = cli(capsys, "run", "--device", "twin", "--reference", "pick-place", "--out", str(out))
     assert code == 2
-    assert "--reference pick-place: the task's block and the gripper's jaws are resolved by simulate's contact " \
-           "step" in one_error(err, "run")
+    assert one_error(err, "run").endswith("reference='pick-place' needs collisions='resolve' (the jaws hold the "
+                                          "block by their contact forces)")
     assert not out.exists() or not any(out.iterdir())
 
 
