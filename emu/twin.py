@@ -34,7 +34,14 @@ it; the device's clock (the STATE's time) runs on from the twin's start.
 
 A plant that resolves contacts (``--collisions resolve``: ``armlaws.sim.contact``) is stepped by
 its own contact step (``ArmContact.step``, the one ``simulate`` steps: the table, the objects,
-the arm's jaws) instead of the Euler step above, with the same torque hooks and stops. Its
+the arm's jaws) instead of the Euler step above, with the same torque hooks and stops, on
+``simulate``'s physics grid: whole steps of ``physics_dt`` only, so that an event costs no
+step of its own (the contact step costs its computing whatever the time it advances: steps
+ended at every frame's arrival and every wake of the loop were two a millisecond, and the twin
+fell behind real time). The plant then runs up to one step behind the line: a REQUEST is
+answered at once with the state at the last step's end, stamped with that instant (no step is
+taken before the reply), and a COMMAND or GRIP acts from the first step the twin takes after it
+arrived (its delay, logged on the plant's clock, is whole steps). Its
 gripper (``reference = "pick-place"``: the jaws of ``armlaws.sim.contact.gripper``) is the
 protocol's GRIP channel (version 3): the jaws' law (``JawLaw``) drives them to the last opening
 a GRIP set, from its arrival plus its line time on; before the first, to the opening the plant
@@ -185,8 +192,11 @@ class Twin(EmulatedPort):
         dt = self.settings.physics_dt
         plant, q, v = self.plant, self.q, self.v
         held = (not self.driving and self.settings.brake) or bool(self.status & protocol.FAULT)
+        grid = self.contact is not None  # a contact plant steps on its physics grid (module docstring)
         while t_end - self.t > 1e-9:  # a step shorter than 1 ns is none (and could not advance t)
             h = min(dt, t_end - self.t)
+            if grid and h < dt - 1e-9:
+                break
             for sampler in self._samplers:  # its reading lands at a step's start, on time as in simulate
                 due = sampler.next_sample()
                 if due is not None:
@@ -234,8 +244,8 @@ class Twin(EmulatedPort):
             self._integrate(at)
             if self.enabled:
                 self.tau, self.driving = tau, True
-                if len(self.delays) < MAX_DELAYS:
-                    self.delays.append(at - sampled)
+                if len(self.delays) < MAX_DELAYS:  # on the plant's clock: where it acts, less its sample
+                    self.delays.append((self.t if self.contact is not None else at) - sampled)
         self._integrate(t_end)
 
     # -- the line ----------------------------------------------------------------------------
@@ -340,10 +350,13 @@ class Twin(EmulatedPort):
             self.counters["rejected_in"] += 1
             self.log(f"malformed {protocol.TYPES.get(kind, kind)} frame: {exc}")
             return
-        self.advance(now)
-        self.sampled = now
+        if self.contact is None:  # a contact plant answers at once with its last step's state (module docstring)
+            self.advance(now)
+        # the sample's instant: the request's arrival, or a contact plant's last step
+        stamp = self.t if self.contact is not None else now
+        self.sampled = stamp
         # the reply leaves from the instant the request arrived: the twin's own computing time is not the line's
-        self.send(protocol.encode(protocol.STATE, frame.seq, self.state_payload(now)), now)
+        self.send(protocol.encode(protocol.STATE, frame.seq, self.state_payload(stamp)), now)
         if restart:
             # the run's time 0, once ENABLE is answered: its plant starts afresh (noise streams,
             # delays, disturbances' times) as simulate's run does at t = 0, however long the twin
@@ -351,10 +364,10 @@ class Twin(EmulatedPort):
             self.plant.reset()
             self.plant_t0 = self.t
             if self.contact is not None:  # the reset recorded the scene at the run's time 0
-                self.record_times, self.record_q = [int(now * 1e6) & 0xFFFFFFFF], [self.q.copy()]
+                self.record_times, self.record_q = [int(stamp * 1e6) & 0xFFFFFFFF], [self.q.copy()]
         elif kind == protocol.REQUEST and self.enabled and self.contact is not None:
             self.contact.sample()  # the scene at this STATE's instant, for the run's log
-            self.record_times.append(int(now * 1e6) & 0xFFFFFFFF)
+            self.record_times.append(int(stamp * 1e6) & 0xFFFFFFFF)
             self.record_q.append(self.q.copy())
 
     def _grip(self, opening_um: int, wire: float, now: float) -> None:
@@ -389,6 +402,7 @@ class Twin(EmulatedPort):
         return text
 
     def state_payload(self, now: float) -> bytes:
+        """The STATE of the plant as it is, stamped ``now`` [s] (the device's clock)."""
         status = self.status
         if self.lower is not None and np.any((self.q <= self.lower) | (self.q >= self.upper)):
             status |= protocol.AT_LIMIT
@@ -473,7 +487,8 @@ class Twin(EmulatedPort):
             self.watchdog(now)
 
     def next_wake(self, now: float) -> float:
-        wake = now + self.settings.physics_dt
+        # a contact plant's next step is due once its grid's next point has passed
+        wake = now + self.settings.physics_dt if self.contact is None else self.t + self.settings.physics_dt
         if self.enabled:
             wake = min(wake, self.last_command + protocol.WATCHDOG_PERIODS * self.period + 1e-6)
         return wake
@@ -484,6 +499,13 @@ class Twin(EmulatedPort):
     def banner(self) -> str:
         return (f"twin (pid {os.getpid()}) on {self.port} at {self.settings.baud} bit/s, {self.nv} joints, "
                 f"{self.kind} commands, physics step {self.settings.physics_dt * 1e3:g} ms")
+
+    def close(self) -> None:
+        """As ``EmulatedPort.close``, the contact record written first when a run was still on (its
+        host stopped it with the outputs on)."""
+        if self.enabled and self.contact is not None:
+            self.write_record()
+        super().close()
 
     def summary(self) -> str:
         """The end line: how the last run ended, as the twin saw it, then its counters."""
