@@ -231,3 +231,58 @@ def test_the_twin_places_a_50_g_block_02_m_across_as_simulate_does(twin_here, ca
     assert np.all(measured[carry] > 0.0299)
     np.testing.assert_allclose(measured[traj.t <= 1.15], 0.05, rtol=0.0, atol=0.5e-6)  # open until the close
     np.testing.assert_allclose(traj.contact["contact_block_fz_n"][1:100], 0.05 * 9.81, rtol=1e-3)  # at rest
+
+
+class CutLine(LoopbackDevice):
+    """The loopback twin whose line goes dead at ``CUT`` [s] of the run (a pulled cable, a twin that
+    stopped answering): from then on no frame reaches it and none comes back, while the twin runs on
+    its own clock (its watchdog sees the silence)."""
+
+    CUT = 2.0  # [s] after the run's first reading: the block gripped (1.15 s) and half lifted (1.5-2.3 s)
+
+    def _send(self, kind, payload=b""):
+        if self._t0 is not None and self._now() > self.CUT:
+            self.twin.tick(self._now())
+            return None
+        return super()._send(kind, payload)
+
+    def close(self):  # the twin runs on past the host's end, for its watchdog's 3 periods and one more
+        self.twin.tick(self._now() + (protocol.WATCHDOG_PERIODS + 1) * PERIOD)
+        super().close()
+
+
+@pytest.mark.slow
+def test_the_line_cut_mid_grasp_stops_the_run_in_one_line_and_the_twin_turns_its_outputs_off(monkeypatch, capsys,
+                                                                                            tmp_path):
+    real_kind, real_run = devices.device_kind, runtime.run
+    made = {}
+
+    def open_cut(request):
+        request.out.mkdir(parents=True, exist_ok=True)
+        twin = twin_for(request.experiment, dataclasses.replace(request.twin, priority=0), request.calibration,
+                        log=request.out / "twin.log")
+        made["twin"] = twin
+        return CutLine(twin, VirtualClock()), (lambda: None), {"twin": {"in_process": True}}
+
+    here = dataclasses.replace(TWIN, open=open_cut)
+    monkeypatch.setattr(devices, "device_kind", lambda name: here if name == "twin" else real_kind(name))
+    monkeypatch.setattr(runtime, "run", lambda device, *a, **kw: real_run(device, *a, clock=device.clock, **kw))
+    out = tmp_path / "cut"
+    code, _, err = cli(capsys, "run", "--device", "twin", *TASK, "--duration", "7.5", "--out", str(out))
+    assert code == runtime.EXIT_DEVICE == 5
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err
+    assert lines[0].startswith("armlaws run: stopped: no reading from the device for 2 periods in a row at t=2.0")
+    twin = made["twin"]
+    assert not twin.enabled and twin.counters["watchdog"] == 1  # the twin's watchdog: outputs off
+    assert "watchdog: no valid COMMAND" in (out / "twin.log").read_text()
+    # the run's files up to the stop, with the twin's record; the block held up in the jaws, which hold
+    # (outputs off: the brake holds the arm, the jaws keep their opening)
+    traj = Trajectory.from_csv(out / "trajectory.csv")
+    assert 1.98 < traj.t[-1] < 2.02 and "contact_block_z_m" in traj.contact
+    assert traj.contact["contact_block_z_m"][-1] > 0.02  # [m] lifted off the table (its centre 0.015 m on it)
+    opening = float(np.sum(twin.contact.q[twin.gripper.q_index]))
+    assert opening == pytest.approx(0.030, abs=5e-5)  # [m] the 30 mm block between the jaws
+    block = twin.contact.scene.object_pose(twin.contact.q, 0)
+    # still up: the last COMMAND held until the watchdog (3 periods) lifted it 2 mm more, then the brake
+    assert traj.contact["contact_block_z_m"][-1] < block[2] < traj.contact["contact_block_z_m"][-1] + 0.003
