@@ -41,7 +41,10 @@ ended at every frame's arrival and every wake of the loop were two a millisecond
 fell behind real time). The plant then runs up to one step behind the line: a REQUEST is
 answered at once with the state at the last step's end, stamped with that instant (no step is
 taken before the reply), and a COMMAND or GRIP acts from the first step the twin takes after it
-arrived (its delay, logged on the plant's clock, is whole steps). Its
+arrived (its delay, logged on the plant's clock, is whole steps). Serving its pty the twin takes
+one step a turn of its loop and none while a reply waits for its line time, so a reply waits on
+no step; when a step costs more than the time it advances the plant falls behind the line and
+catches up between replies (its stamps say where it is; the delays in its log grow by the lag). Its
 gripper (``reference = "pick-place"``: the jaws of ``armlaws.sim.contact.gripper``) is the
 protocol's GRIP channel (version 3): the jaws' law (``JawLaw``) drives them to the last opening
 a GRIP set, from its arrival plus its line time on; before the first, to the opening the plant
@@ -63,6 +66,7 @@ from __future__ import annotations
 
 import os
 import re
+import select
 import time
 from array import array
 from dataclasses import dataclass
@@ -182,6 +186,7 @@ class Twin(EmulatedPort):
             self.travel = float(np.sum(self.gripper.upper))  # [m] the widest opening: both jaws' travel
             self.counters["grips"] = 0
         self.record_path = None if record is None else Path(record)
+        self.paced = False  # serving its pty in real time (``serve``), not stepped by a caller
         self.record_times = []  # the STATEs' device times [us] of the run's contact records
         self.record_q = []  # the arm's true positions [rad] at those STATEs
         self.step_costs = array("d")  # [s] computing per contact step of this run (its real-time budget)
@@ -470,6 +475,8 @@ class Twin(EmulatedPort):
             self.log(f"could not write the contact record {self.record_path}: {exc.strerror or exc}")
     def watchdog(self, now: float) -> None:
         if self.enabled and now - self.last_command > protocol.WATCHDOG_PERIODS * self.period:
+            if self.paced and select.select([self.master], [], [], 0.0)[0]:
+                return  # frames wait unread while the twin computed (or was not scheduled): read them first
             self.advance(now)
             silent = now - self.last_command
             self.outputs_off()
@@ -481,8 +488,18 @@ class Twin(EmulatedPort):
 
     # -- the loop (EmulatedPort.serve) -------------------------------------------------------
 
+    def serve(self, duration: float | None = None, stop=None) -> None:
+        self.paced = True  # on its line in real time: a contact plant's steps yield to the line (``tick``)
+        super().serve(duration, stop)
+
     def tick(self, now: float) -> None:
-        self.advance(now)
+        if self.paced and self.contact is not None:
+            # one step a turn of the loop, and none while a reply waits on the line: a reply then
+            # waits on no step, and the plant catches up between replies (module docstring)
+            if not self.outbox:
+                self.advance(min(now, self.t + self.settings.physics_dt))
+        else:
+            self.advance(now)
         if self.enabled:
             self.watchdog(now)
 

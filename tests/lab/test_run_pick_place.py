@@ -6,15 +6,16 @@ objects' poses and contact forces.
 The task's runs go through the command line's whole path with the twin the command builds
 (``twin_for``) reached in-process on a virtual clock (``armlaws.emu.loopback``), as
 ``test_run_shared_options`` does: deterministic, whatever the machine's load. On a pty in real
-time the twin does not keep up with the contact step on this machine (docs/hardware.md quotes
-its log); ``test_the_twin_on_its_pty_serves_the_gripper_in_real_time`` runs the wire's own path
-for the part of the task before the grasp.
+time the twin keeps up with the contact step on this machine in some runs only (docs/hardware.md
+quotes its logs); ``test_the_twin_on_its_pty_serves_the_gripper_through_pyserial`` runs the
+wire's own path (pyserial, the pty, the twin's process) at a period the load cannot decide.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import time
 
 import numpy as np
 import pytest
@@ -286,3 +287,49 @@ def test_the_line_cut_mid_grasp_stops_the_run_in_one_line_and_the_twin_turns_its
     block = twin.contact.scene.object_pose(twin.contact.q, 0)
     # still up: the last COMMAND held until the watchdog (3 periods) lifted it 2 mm more, then the brake
     assert traj.contact["contact_block_z_m"][-1] < block[2] < traj.contact["contact_block_z_m"][-1] + 0.003
+
+
+@pytest.mark.slow
+def test_the_twin_on_its_pty_serves_the_gripper_through_pyserial(tmp_path):
+    """The wire's own path (pyserial, the pty, the twin's process): ENABLE answered in version 3 with
+    the opening, GRIPs acted on, one beyond the travel refused; at a 0.1 s period, so the machine's
+    load does not decide it (the run in real time: docs/hardware.md)."""
+    import pinocchio as pin
+
+    from armlaws.emu.process import DeviceProcess
+    from armlaws.hw.device import Command
+    from armlaws.hw.serial_device import SerialDevice
+
+    exp = task_experiment()
+    log = tmp_path / "twin.log"
+    child = DeviceProcess(lambda: twin_for(exp, TwinSettings(), log=log), name="twin")
+    robot = load_robot()
+    cal = Calibration.of_robot(robot)
+    device = SerialDevice(child.port, robot.nv, name="twin")
+    period = 0.1  # [s]
+    try:
+        device.connect()
+        device.enable(period)
+        assert device.version == 3 and device.has_gripper()
+        sample = device.read()
+        assert sample.opening == pytest.approx(0.050, abs=1e-6)  # [m] open: the task's 50 mm
+        q = cal.to_q(sample.counts)
+        hold = Command("torque", pin.computeGeneralizedGravity(robot.model, robot.model.createData(), q))
+        openings = []
+        for _ in range(8):  # 0.8 s: the jaws close on nothing (the arm starts above the block)
+            device.write(hold)
+            device.write_grip(20000)
+            time.sleep(period)
+            openings.append(device.read().opening)
+        assert openings[-1] == pytest.approx(0.020, abs=2e-4), openings  # [m] at the 20 mm set
+        device._send(protocol.GRIP, protocol.grip_payload(65535))  # past the supervisor, as a buggy host would
+        device.write(hold)
+        time.sleep(0.02)
+        assert device.read().status & protocol.KIND_REFUSED
+        device.disable()
+    finally:
+        device.close()
+        child.stop()
+    text = log.read_text()
+    assert "refused a GRIP: 65535 um is beyond the jaws' travel, 65000 um" in text
+    assert "DISABLE: outputs off" in text
