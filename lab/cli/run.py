@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from armlaws.core import exits, stops
-from armlaws.core.errors import ConfigError
+from armlaws.core.errors import ConfigError, OutputError
 from armlaws.core.fields import field_info
 from armlaws.core.io.atomic import make_folder
 from armlaws.ctrl.commands.registry import COMMAND_KINDS
@@ -29,6 +29,7 @@ from armlaws.ctrl.estimators.registry import ESTIMATORS
 from armlaws.emu.twin import RECORD, TwinSettings
 from armlaws.hw import runtime
 from armlaws.hw.calibration import Calibration
+from armlaws.hw.device import NOTHING_STARTED
 from armlaws.hw.supervisor import Supervisor, SupervisorSettings
 from armlaws.lab import plausibility
 from armlaws.lab.cli import options, views
@@ -62,7 +63,8 @@ def add_device_arguments(p, defaults=True) -> list:
     """The twin's options (shared with ``armlaws twin``)."""
     p.add_argument("--calibration", default=None, metavar="FILE.toml",
                    help="joint zero, direction and counts per radian per joint (docs/hardware.md)")
-    return options.add_settings(p.add_argument_group("twin (its line and faults)"), TwinSettings, ("twin",))
+    return options.add_settings(p.add_argument_group("twin (its line and faults)"), TwinSettings, ("twin",),
+                                dest_prefix="twin_")
 
 
 def add_arguments(p) -> None:
@@ -81,8 +83,10 @@ def add_arguments(p) -> None:
                    help="connect, read for 1 s, report the state and the rate achieved; command nothing")
     simulate_command.add_arguments(p)
     twin_opts = add_device_arguments(p)
-    sup = options.add_settings(p.add_argument_group("supervisor"), SupervisorSettings, ("supervisor",))
-    rt = options.add_settings(p.add_argument_group("runtime"), runtime.RuntimeSettings, ("runtime",))
+    sup = options.add_settings(p.add_argument_group("supervisor"), SupervisorSettings, ("supervisor",),
+                               dest_prefix="supervisor_")
+    rt = options.add_settings(p.add_argument_group("runtime"), runtime.RuntimeSettings, ("runtime",),
+                              dest_prefix="runtime_")
     p.set_defaults(device_options=twin_opts + sup + rt)
 
 
@@ -321,7 +325,7 @@ def run(args) -> int:
         args.html = prepare_file(args.html)  # symbolic links resolved: written where they lead, as simulate's
     make_folder(out)
     with folder_lock(out, print, owner="run"):  # one run at a time in a folder, as one sweep
-        stop, record, stopped = (lambda: None), {}, None
+        stop, record, ended = (lambda: NOTHING_STARTED), {}, NOTHING_STARTED
         try:
             device, stop, record = kind_of_device.open(request)
             if args.home:
@@ -336,7 +340,7 @@ def run(args) -> int:
             result = runtime.run(device, stack, reference, exp.duration, period, supervisor, calibration,
                                  kind=kind, settings=rt_settings, joint_names=robot.joint_names, gripper=opening)
         finally:
-            stopped = stop()  # an emulator's exit status: 2 when it could not write its log (it said so)
+            ended = stop()  # an emulator's exit status: 2 when it could not write its log (and why)
         info = {"name": device.name, "command": kind, "estimator": stack.estimator.describe(),
                 "calibration": calibration.describe(), **record}
         contact = twin_contact(out, result) if exp.plant.collisions == "resolve" else None
@@ -344,7 +348,12 @@ def run(args) -> int:
         # a run on a device cannot be made again as a simulation can: a stop signal or Ctrl-C while its
         # files are written is acted on once they are complete (its status, its one line)
         with stops.stage(f"writing the run's files into {out} (they are complete)"), stops.held():
-            write_device_run(res, result, out, f"{exp.law} ({kind} commands), {exp.reference} on {device.name}")
+            try:
+                write_device_run(res, result, out, f"{exp.law} ({kind} commands), {exp.reference} on {device.name}")
+            except OutputError as exc:  # one line for both, when the emulator's log failed too (a full disk)
+                if ended.problem is None:
+                    raise
+                raise OutputError(f"{exc}; and {ended.problem}") from None
         t = result.timing
         late = t["lateness_us"]
         print(f"wrote {out}/trajectory.csv, metrics.json, timing.json, response.png: {t['periods']} periods at "
@@ -356,6 +365,8 @@ def run(args) -> int:
         if result.status != runtime.EXIT_DONE:
             print(f"armlaws run: stopped: {result.reason} (exit status {result.status}: "
                   f"{runtime.EXIT_STATUSES[result.status]})", file=sys.stderr)
-        elif stopped == exits.BAD_INPUT:  # the run's files are complete; the emulator's log is not
+        elif ended.status == exits.BAD_INPUT:  # the run's files are complete; the emulator's log is not
+            if ended.problem is not None:
+                print(f"armlaws run: error: {ended.problem}", file=sys.stderr)
             return exits.BAD_INPUT
         return result.status

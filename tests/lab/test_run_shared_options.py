@@ -49,6 +49,7 @@ from armlaws.emu.loopback import LoopbackDevice
 from armlaws.emu.twin import delays_of_log
 from armlaws.hw import runtime
 from armlaws.hw.calibration import Calibration
+from armlaws.hw.device import NOTHING_STARTED
 from armlaws.hw.realtime import VirtualClock
 from armlaws.lab.cli import simulate as simulate_command
 from armlaws.lab.cli import views
@@ -61,6 +62,7 @@ from armlaws.lab.experiment import load_robot
 from armlaws.lab.experiment import run as simulate_experiment
 from armlaws.lab.studies.sensing import one_blas_thread
 from armlaws.sim import plant_choice
+from armlaws.sim.sensing.actuation_delay import ActuationDelay
 from armlaws.sim.trajectory import Trajectory
 
 # [counts] the twin's true positions against simulate's, per joint: the twin steps its plant on a grid of
@@ -251,7 +253,7 @@ def twin_here(monkeypatch):
         settings = dataclasses.replace(request.twin, priority=0)
         request.out.mkdir(parents=True, exist_ok=True)
         twin = twin_for(request.experiment, settings, request.calibration, log=request.out / "twin.log")
-        return LoopbackDevice(twin, VirtualClock()), (lambda: None), {"twin": {"in_process": True}}
+        return LoopbackDevice(twin, VirtualClock()), (lambda: NOTHING_STARTED), {"twin": {"in_process": True}}
 
     here = dataclasses.replace(TWIN, open=open_here)  # the twin's entry, opened here
     monkeypatch.setattr(devices, "device_kind", lambda name: here if name == "twin" else real_kind(name))
@@ -491,6 +493,12 @@ def test_noise_acts_from_the_plants_seed(capsys, tmp_path, quick_plots, true_q, 
     for name in ("without", "seed 4"):
         assert not np.array_equal(runs[name][0].q, runs["seed 3"][0].q), (flag, name)
     assert np.array_equal(runs["seed 3"][0].q, runs["seed 3 again"][0].q)
+    if flag == "--delay-jitter":
+        # simulate's hook on the twin's plant, with the plant's seed: the same delay, jitter and stream; its
+        # draws fall on the twin's physics steps, timed by its own clock (the wire), so the trajectories
+        # differ from simulate's by the realization, not the law of the delay
+        hook, = [p for p in true_q.twin.plant.perturbations if isinstance(p, ActuationDelay)]
+        assert (hook.delay, hook.jitter, true_q.twin.plant.seed) == (0.002, 0.003, 3)
     if flag == "--q-noise":  # the readings' error is the noise asked for: std 3 mrad (within 30 %, 30 samples)
         dev, q = runs["seed 3"]
         assert np.std(dev.q - q[:len(dev)]) == pytest.approx(0.003, rel=0.3)
