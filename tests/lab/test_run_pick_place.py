@@ -25,6 +25,7 @@ from armlaws.emu.loopback import FrameHost, LoopbackDevice
 from armlaws.emu.twin import RECORD, TwinSettings, delays_of_log
 from armlaws.hw import protocol, runtime
 from armlaws.hw.calibration import Calibration
+from armlaws.hw.device import NOTHING_STARTED
 from armlaws.hw.realtime import VirtualClock
 from armlaws.hw.supervisor import LimitViolation, Supervisor
 from armlaws.lab.device import registry as devices
@@ -60,7 +61,7 @@ def twin_here(monkeypatch):
         settings = dataclasses.replace(request.twin, priority=0)
         request.out.mkdir(parents=True, exist_ok=True)
         twin = twin_for(request.experiment, settings, request.calibration, log=request.out / "twin.log")
-        return LoopbackDevice(twin, VirtualClock()), (lambda: None), {"twin": {"in_process": True}}
+        return LoopbackDevice(twin, VirtualClock()), (lambda: NOTHING_STARTED), {"twin": {"in_process": True}}
 
     here = dataclasses.replace(TWIN, open=open_here)
     monkeypatch.setattr(devices, "device_kind", lambda name: here if name == "twin" else real_kind(name))
@@ -263,7 +264,7 @@ def test_the_line_cut_mid_grasp_stops_the_run_in_one_line_and_the_twin_turns_its
         twin = twin_for(request.experiment, dataclasses.replace(request.twin, priority=0), request.calibration,
                         log=request.out / "twin.log")
         made["twin"] = twin
-        return CutLine(twin, VirtualClock()), (lambda: None), {"twin": {"in_process": True}}
+        return CutLine(twin, VirtualClock()), (lambda: NOTHING_STARTED), {"twin": {"in_process": True}}
 
     here = dataclasses.replace(TWIN, open=open_cut)
     monkeypatch.setattr(devices, "device_kind", lambda name: here if name == "twin" else real_kind(name))
