@@ -249,11 +249,16 @@ def gripper_channel(robot, reference) -> tuple:
 
 def twin_contact(out, result):
     """The twin's contact record at the run's periods (``ContactRecord``), or None when the twin
-    left none (it stopped before its outputs went off: its log says why)."""
+    left none (it stopped before its outputs went off: its log says why) or an unreadable one
+    (one warning line: the run's own files are written all the same)."""
     path = Path(out) / RECORD
     if not path.exists() or not len(result.trajectory):
         return None
-    return ContactRecord.of_run(path, result)
+    try:
+        return ContactRecord.of_run(path, result)
+    except ConfigError as exc:
+        print(f"armlaws run: warning: {exc}; the run's files have no contact columns", file=sys.stderr)
+        return None
 
 
 def writes_out(args) -> bool:

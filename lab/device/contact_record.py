@@ -16,6 +16,7 @@ own view of the gripper, the opening its STATEs reported, is the column
 
 from __future__ import annotations
 
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -70,10 +71,10 @@ class ContactRecord:
         try:
             with np.load(Path(path)) as data:
                 stored = {k: data[k] for k in data.files}
-        except (OSError, ValueError, EOFError) as exc:
+            times = stored.pop("time_us")
+            names, peak, true_q = stored.pop("objects"), stored.pop("peak_object_force_n"), stored.pop("q_rad")
+        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as exc:
             raise ConfigError(f"the twin's contact record {str(path)!r} cannot be read: {exc}") from None
-        times = stored.pop("time_us")
-        names, peak, true_q = stored.pop("objects"), stored.pop("peak_object_force_n"), stored.pop("q_rad")
         wanted = np.round(np.mod(np.asarray(run.device_time, dtype=float), 2.0**32 * 1e-6) * 1e6)
         order = np.argsort(times, kind="stable")
         rows = np.searchsorted(times[order], wanted, side="right") - 1  # the last record at or before

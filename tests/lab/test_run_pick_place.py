@@ -334,3 +334,37 @@ def test_the_twin_on_its_pty_serves_the_gripper_through_pyserial(tmp_path):
     text = log.read_text()
     assert "refused a GRIP: 65535 um is beyond the jaws' travel, 65000 um" in text
     assert "DISABLE: outputs off" in text
+
+
+def test_a_malformed_grip_is_a_bad_frame_and_logged(tmp_path):
+    twin, host = _host(tmp_path, task_experiment())
+    host.send(protocol.ENABLE, protocol.enable_payload(PERIOD, protocol.PROTOCOL_VERSION), 0.01)
+    host.send(protocol.GRIP, b"\x20", 0.011)  # one byte: its CRC right, its payload short
+    assert host.send(protocol.REQUEST, at=0.012).status & protocol.BAD_FRAME and twin.counters["grips"] == 0
+    twin.close()
+    assert "malformed GRIP frame: GRIP payload of 1 bytes; expected 2" in (tmp_path / "twin.log").read_text()
+
+
+def test_objects_on_the_twin_are_in_the_runs_log_and_an_unreadable_record_is_one_warning(twin_here, capsys,
+                                                                                        tmp_path, monkeypatch):
+    block = "block:mass=0.05:size=0.03,0.03,0.03:friction=0.5:position=0.3,0.2,0.015"
+    argv = ["--collisions", "resolve", "--object", block, "--amplitude", "0.1", "--duration", "0.3"]
+    out = tmp_path / "objects"
+    code, _, err = cli(capsys, "run", "--device", "twin", *argv, "--out", str(out))
+    assert code == 0, err
+    traj = Trajectory.from_csv(out / "trajectory.csv")
+    np.testing.assert_allclose(traj.contact["contact_block0_fz_n"][1:], 0.05 * 9.81, rtol=1e-3)  # at rest: m g
+    np.testing.assert_allclose(traj.contact["contact_block0_z_m"], 0.015, atol=1e-9)
+    # a record that cannot be read (a truncated file): the run's files all the same, one warning line
+    from armlaws.emu import twin as twin_module
+
+    def truncated(self):
+        self.record_path.write_bytes(b"PK\x03\x04")
+    monkeypatch.setattr(twin_module.Twin, "write_record", truncated)
+    out = tmp_path / "broken"
+    code, _, err = cli(capsys, "run", "--device", "twin", *argv, "--out", str(out))
+    assert code == 0
+    warned = [line for line in err.strip().splitlines() if "contact record" in line]
+    assert warned == [f"armlaws run: warning: the twin's contact record {str(out / RECORD)!r} cannot be read: File "
+                      "is not a zip file; the run's files have no contact columns"] and "Traceback" not in err
+    assert (out / "trajectory.csv").is_file() and not Trajectory.from_csv(out / "trajectory.csv").contact
