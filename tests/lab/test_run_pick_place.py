@@ -368,3 +368,40 @@ def test_objects_on_the_twin_are_in_the_runs_log_and_an_unreadable_record_is_one
     assert warned == [f"armlaws run: warning: the twin's contact record {str(out / RECORD)!r} cannot be read: File "
                       "is not a zip file; the run's files have no contact columns"] and "Traceback" not in err
     assert (out / "trajectory.csv").is_file() and not Trajectory.from_csv(out / "trajectory.csv").contact
+
+
+@pytest.mark.slow
+def test_the_twin_killed_during_the_task_is_one_line_and_exit_5(capsys, tmp_path):
+    """The twin's process SIGKILLed 0.3 s into the task (its jaws commanded every period): the run stops
+    with exit status 5 in one line, its files written (no contact columns: a killed twin leaves no
+    record), no traceback."""
+    import os
+    import re
+    import signal
+    import threading
+
+    out = tmp_path / "killed"
+    killed = {}
+
+    def kill_after_enable():
+        log, deadline = out / "twin.log", time.monotonic() + 60
+        while not (log.is_file() and "ENABLE" in log.read_text()):
+            if time.monotonic() > deadline:
+                return
+            time.sleep(0.02)
+        time.sleep(0.3)
+        pid = int(re.search(r"twin \(pid (\d+)\)", log.read_text()).group(1))
+        killed["at"] = time.monotonic()
+        os.kill(pid, signal.SIGKILL)
+
+    thread = threading.Thread(target=kill_after_enable, daemon=True)
+    thread.start()
+    code, _, err = cli(capsys, "run", "--device", "twin", *TASK, "--duration", "3", "--out", str(out))
+    thread.join(5)
+    assert code == runtime.EXIT_DEVICE == 5
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("armlaws run: stopped: ") and "Traceback" not in err
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert "at" in killed and killed["at"] < metrics["stop"]["monotonic_s"]  # the kill stopped it
+    assert "pick_place" not in metrics and not (out / RECORD).exists()
+    assert not Trajectory.from_csv(out / "trajectory.csv").contact
