@@ -42,19 +42,21 @@ fell behind real time). The plant then runs up to one step behind the line: a RE
 answered at once with the state at the last step's end, stamped with that instant (no step is
 taken before the reply), and a COMMAND or GRIP acts from the first step the twin takes after it
 arrived (its delay, logged on the plant's clock, is whole steps). Serving its pty the twin takes
-one step a turn of its loop and none while a reply waits for its line time, so a reply waits on
+one step a turn of its loop and none while a reply is due within a step, so a reply waits on
 no step; when a step costs more than the time it advances the plant falls behind the line and
 catches up between replies (its stamps say where it is; the delays in its log grow by the lag). Its
 gripper (``reference = "pick-place"``: the jaws of ``armlaws.sim.contact.gripper``) is the
 protocol's GRIP channel (version 3): the jaws' law (``JawLaw``) drives them to the last opening
-a GRIP set, from its arrival plus its line time on; before the first, to the opening the plant
-was built with. The STATE reports the jaws' opening as the gripper's encoder would, exactly (no
-sensor effect on it: the plant options act on the arm's joints). While the outputs are off the
+a GRIP set, from the first step after its arrival (plus its line time and any transport delay);
+before the first, to the opening the plant was built with. The STATE reports the jaws' opening
+as the gripper's encoder would, exactly (no sensor effect on it: the plant options act on the
+arm's joints). While the outputs are off the
 brake holds the arm and the whole scene stands still; once they go off (DISABLE, the watchdog, a
 FAULT) the jaws hold the opening they have (their gears, like the arm's, do not back-drive:
 estimate). Every STATE of the run also records the objects' poses and the contact forces
 (``ArmContact.sample``) under the STATE's device time; ``record`` (a ``.npz`` file) gets them
-when the outputs go off, for the host's log (``read_record``).
+when the outputs go off (or the twin is closed with a run on), for the host's log
+(``armlaws.lab.device.contact_record``).
 
 The twin's log (``log``) is one line per event, flushed as written: start, port, ENABLE,
 DISABLE (with the run's delays from each sample to the COMMAND that followed it acting: what a
@@ -494,10 +496,11 @@ class Twin(EmulatedPort):
 
     def tick(self, now: float) -> None:
         if self.paced and self.contact is not None:
-            # one step a turn of the loop, and none while a reply waits on the line: a reply then
-            # waits on no step, and the plant catches up between replies (module docstring)
-            if not self.outbox:
-                self.advance(min(now, self.t + self.settings.physics_dt))
+            # one step a turn of the loop, and none while a reply is due: a reply then waits on no
+            # step, and the plant catches up between replies (module docstring)
+            dt = self.settings.physics_dt
+            if not self.outbox or self.outbox[0][0] - now > dt:  # (a reply due within a step goes first)
+                self.advance(min(now, self.t + dt))
         else:
             self.advance(now)
         if self.enabled:
