@@ -359,6 +359,10 @@ class Twin(EmulatedPort):
             return
         if self.contact is None:  # a contact plant answers at once with its last step's state (module docstring)
             self.advance(now)
+        elif kind == protocol.REQUEST and self.t <= self.sampled < now - self.settings.physics_dt:
+            # no step since the last STATE (the plant lags the line by a period): one first, so that
+            # every STATE is a new sample (a host takes two with one time stamp for a dead clock)
+            self.advance(self.t + self.settings.physics_dt)
         # the sample's instant: the request's arrival, or a contact plant's last step
         stamp = self.t if self.contact is not None else now
         self.sampled = stamp
