@@ -66,6 +66,7 @@ its counters when it ends.
 
 from __future__ import annotations
 
+import io
 import os
 import re
 import select
@@ -76,8 +77,10 @@ from pathlib import Path
 
 import numpy as np
 
+from armlaws.core import stops
 from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Boolean, Integer, Number, Settings, setting
+from armlaws.core.io.atomic import write_bytes
 from armlaws.ctrl.commands.registry import kind as command_kind
 from armlaws.emu.emulated_port import EmulatedPort
 from armlaws.hw import protocol
@@ -189,6 +192,7 @@ class Twin(EmulatedPort):
             self.counters["grips"] = 0
         self.record_path = None if record is None else Path(record)
         self.paced = False  # serving its pty in real time (``serve``), not stepped by a caller
+        self.record_due = False  # the outputs went off after a run: its record is to be written
         self.record_times = []  # the STATEs' device times [us] of the run's contact records
         self.record_q = []  # the arm's true positions [rad] at those STATEs
         self.step_costs = array("d")  # [s] computing per contact step of this run (its real-time budget)
@@ -461,22 +465,26 @@ class Twin(EmulatedPort):
         if self.gripper is not None:  # the jaws hold where they are (module docstring)
             self.opening.value = float(np.sum(self.contact.q[self.gripper.q_index]))
         if was and self.contact is not None:
-            self.write_record()
+            self.record_due = True  # written by the next tick, once this event is logged and answered
 
     def write_record(self) -> None:
         """The run's contact record (module docstring) into ``record``: the STATEs' device times
         [us], the arm's true positions [rad] there, the objects' names, the peak force on an
         object [N] and ``ArmContact.columns``."""
+        self.record_due = False
         if self.record_path is None or not self.record_times:
             return
         n = min(len(self.record_times), len(self.contact.poses))
         columns = self.contact.columns(n)
+        data = io.BytesIO()
+        np.savez(data, time_us=np.array(self.record_times[:n], dtype=np.int64),
+                 q_rad=np.array(self.record_q[:n], dtype=float).reshape(n, self.nv),
+                 objects=np.array([o.name for o in self.contact.scene.objects], dtype=str),
+                 peak_object_force_n=np.array(self.contact.peak_object_force), **columns)
         try:
-            with open(self.record_path, "wb") as f:
-                np.savez(f, time_us=np.array(self.record_times[:n], dtype=np.int64),
-                         q_rad=np.array(self.record_q[:n], dtype=float).reshape(n, self.nv),
-                         objects=np.array([o.name for o in self.contact.scene.objects], dtype=str),
-                         peak_object_force_n=np.array(self.contact.peak_object_force), **columns)
+            # whole or not at all, a stop signal (the host ending the twin) acted on once it is written
+            with stops.held():
+                write_bytes(self.record_path, data.getvalue())
         except OSError as exc:  # the log says so; the twin's safety never waits on a file
             self.log(f"could not write the contact record {self.record_path}: {exc.strerror or exc}")
     def watchdog(self, now: float) -> None:
@@ -499,6 +507,8 @@ class Twin(EmulatedPort):
         super().serve(duration, stop)
 
     def tick(self, now: float) -> None:
+        if self.record_due:
+            self.write_record()
         if self.paced and self.contact is not None:
             # one step a turn of the loop, and none while a reply is due: a reply then waits on no
             # step, and the plant catches up between replies (module docstring)
@@ -527,7 +537,7 @@ class Twin(EmulatedPort):
     def close(self) -> None:
         """As ``EmulatedPort.close``, the contact record written first when a run was still on (its
         host stopped it with the outputs on)."""
-        if self.enabled and self.contact is not None:
+        if self.record_due or (self.enabled and self.contact is not None):
             self.write_record()
         super().close()
 
