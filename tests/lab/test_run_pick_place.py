@@ -371,10 +371,11 @@ def test_objects_on_the_twin_are_in_the_runs_log_and_an_unreadable_record_is_one
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("wall-clock")  # a twin keeping time on a pty
 def test_the_twin_killed_during_the_task_is_one_line_and_exit_5(capsys, tmp_path):
-    """The twin's process SIGKILLed 0.3 s into the task (its jaws commanded every period): the run stops
-    with exit status 5 in one line, its files written (no contact columns: a killed twin leaves no
-    record), no traceback."""
+    """The twin's process SIGKILLed 0.1 s into the task (its jaws commanded every period, long before the
+    grasp, whose contact steps the twin cannot always keep in real time): the run stops with exit status
+    5 in one line, its files written (no contact columns: a killed twin leaves no record), no traceback."""
     import os
     import re
     import signal
@@ -389,7 +390,7 @@ def test_the_twin_killed_during_the_task_is_one_line_and_exit_5(capsys, tmp_path
             if time.monotonic() > deadline:
                 return
             time.sleep(0.02)
-        time.sleep(0.3)
+        time.sleep(0.1)
         pid = int(re.search(r"twin \(pid (\d+)\)", log.read_text()).group(1))
         killed["at"] = time.monotonic()
         os.kill(pid, signal.SIGKILL)
