@@ -36,8 +36,11 @@ from armlaws.sim.references.pick_place import BLOCK, block
 # returns lets the block slide in the jaws (8.5 mm in one seeded run, over 1 mm in 12 of 20:
 # docs/guide/contact.md); at 1e-6 it converges and holds the block, but a block resting on the
 # table then chatters by micrometres (its sampled force off m g by up to 90 %). PGS converges on
-# the held block (tens of iterations) and keeps the resting one at m g within 1e-9.
-GRASP_CONTACT = ContactSettings(solver=SolverSettings(solver="pgs"))
+# the held block (tens of iterations) and keeps the resting one at m g within 1e-9. While the
+# gripped block is still on the table PGS does not converge at all; its iterations are capped at
+# 100 there (Pinocchio's default 1000 cost 3-4 ms a 1 ms step, more than the twin's real time
+# allows), with the task's results as before (docs/guide/contact.md).
+GRASP_CONTACT = ContactSettings(solver=SolverSettings(solver="pgs", max_iterations=100))
 PLACE_TOLERANCE = 0.005  # [m] a placement within 5 mm of the goal is a success (the task's target)
 SLIP_TOLERANCE = 0.001  # [m] "no slip": the block moves less than 1 mm in the gripper during the carry
 
