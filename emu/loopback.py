@@ -15,6 +15,7 @@ import numpy as np
 from armlaws.ctrl.commands.registry import kind as command_kind
 from armlaws.hw import protocol
 from armlaws.hw.device import Command, Device, DeviceError, Sample
+from armlaws.hw.serial_device import WireGripper
 
 
 class FrameHost:
@@ -48,7 +49,7 @@ class FrameHost:
         return self.send(protocol.COMMAND, payload, at)
 
 
-class LoopbackDevice(Device):
+class LoopbackDevice(WireGripper, Device):
     """The device on ``twin`` (an ``armlaws.emu.twin.Twin``) at the instants of ``clock``."""
 
     def __init__(self, twin, clock):
@@ -97,14 +98,6 @@ class LoopbackDevice(Device):
         if sample is None or not sample.status & protocol.ENABLED:
             raise DeviceError(f"{self.name}: the twin did not confirm ENABLE")
         self.version = self._host.version
-
-    def has_gripper(self) -> bool:
-        return self.version >= protocol.GRIPPER_VERSION
-
-    def write_grip(self, opening_um: int) -> None:
-        if not self.has_gripper():
-            super().write_grip(opening_um)
-        self._send(protocol.GRIP, protocol.grip_payload(opening_um))
 
     def disable(self) -> None:
         self._send(protocol.DISABLE)

@@ -30,7 +30,21 @@ def close_port(port) -> None:
         pass
 
 
-class SerialDevice(Device):
+class WireGripper:
+    """The gripper's channel of a device speaking the wire protocol: GRIP frames, once its ENABLE
+    reply said protocol version ``protocol.GRIPPER_VERSION`` or later (its ``version``); sent by
+    its ``_send``. Mixed in before ``Device``, whose ``write_grip`` refuses a device without one."""
+
+    def has_gripper(self) -> bool:
+        return self.version >= protocol.GRIPPER_VERSION
+
+    def write_grip(self, opening_um: int) -> None:
+        if not self.has_gripper():
+            super().write_grip(opening_um)
+        self._send(protocol.GRIP, protocol.grip_payload(opening_um))
+
+
+class SerialDevice(WireGripper, Device):
     """A bridge on ``port`` (module docstring).
 
     Parameters
@@ -146,14 +160,6 @@ class SerialDevice(Device):
     def write(self, command: Command) -> None:
         code = command_kind(command.kind).wire_code
         self._send(protocol.COMMAND, protocol.command_payload(code, command.values))
-
-    def has_gripper(self) -> bool:
-        return self.version >= protocol.GRIPPER_VERSION
-
-    def write_grip(self, opening_um: int) -> None:
-        if not self.has_gripper():
-            super().write_grip(opening_um)
-        self._send(protocol.GRIP, protocol.grip_payload(opening_um))
 
     def counters(self) -> dict:
         return {"frames_sent": self.sent, "states_received": self.received, "retries": self.retries,
