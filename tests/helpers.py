@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -59,3 +60,53 @@ def modules() -> dict:
                 parts = parts[1:]
             out[".".join(["armlaws", *parts])] = path
     return out
+
+
+def fake_distribution(site, module: str, source: str, group: str, entry: str) -> None:
+    """Install ``module`` (its ``source``) in ``site`` as pip leaves a distribution of that name:
+    the module, its ``METADATA`` and an ``entry_points.txt`` declaring ``entry`` (``name =
+    module:attribute``) in the entry-point ``group`` (``armlaws.laws``, ``armlaws.perturbations``);
+    a process with ``site`` on its ``PYTHONPATH`` finds it as a plug-in."""
+    (site / f"{module}.py").write_text(textwrap.dedent(source))
+    info = site / f"{module}-0.1.dist-info"
+    info.mkdir(exist_ok=True)
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {module}\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(f"[{group}]\n{entry}\n")
+
+
+# A plug-in law's module for fake_distribution (format it with the law's ``name`` and its one
+# ``flag``): a P law, u_c = q_ref + q_pos (q_ref - q), that leaves ``imported-<name>`` in the
+# command's folder when imported (proof of the import).
+DEMO_LAW = '''
+"""A demo law: u_c = q_ref + q_pos (q_ref - q)."""
+import pathlib
+pathlib.Path("imported-{name}").write_text("imported")  # in the command's folder: proof of the import
+from dataclasses import dataclass
+import numpy as np
+from armlaws.ctrl.auxiliary import AuxiliaryLaw
+from armlaws.core.fields import Number, Settings, setting
+
+
+@dataclass(frozen=True)
+class DemoSettings(Settings):
+    q_pos: float = setting(3.0, unit="1/s^2", check=Number(lo=0.0), flag="{flag}", help="position weight")
+
+
+class Demo(AuxiliaryLaw):
+    """P only: u_c = q_ref + q_pos (q_ref - q)."""
+
+    name = "{name}"
+    settings_class = DemoSettings
+
+    def __init__(self, settings=DemoSettings()):
+        self.settings = settings
+
+    def reset(self, q0, v0):
+        pass
+
+    def update(self, t, q, v, q_ref):
+        return q_ref + self.settings.q_pos * (q_ref - q)
+
+    def describe(self):
+        return {{"q_pos": self.settings.q_pos}}
+'''

@@ -18,6 +18,7 @@ import sys
 import textwrap
 
 import pytest
+from helpers import fake_distribution
 
 from armlaws.lab.cli.commands import CLI_COMMANDS
 from armlaws.lab.studies.robustness import scenarios
@@ -110,11 +111,7 @@ sys.exit(main(sys.argv[1:]))
 
 
 def _run(tmp_path, *argv):
-    (tmp_path / "my_extension.py").write_text(textwrap.dedent(EXTENSION))
-    info = tmp_path / "my_extension-0.1.dist-info"
-    info.mkdir(exist_ok=True)
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: my_extension\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text("[armlaws.perturbations]\nbias = my_extension:EFFECT\n")
+    fake_distribution(tmp_path, "my_extension", EXTENSION, "armlaws.perturbations", "bias = my_extension:EFFECT")
     env = {**os.environ, "PYTHONPATH": str(tmp_path), "MPLBACKEND": "Agg"}
     return subprocess.run([sys.executable, "-c", DRIVER, *argv], capture_output=True, text=True, cwd=tmp_path,
                           env=env, timeout=300)
@@ -212,11 +209,8 @@ def test_a_bundled_robot_resolves_its_own_urdf_locks_and_start(tmp_path, capsys)
 def test_a_broken_plant_effect_plugin_is_one_line_and_the_builtins_still_work(tmp_path):
     """Not named, a broken plug-in is not imported and says nothing; named (its flag), it is the
     command's one line; ``--help`` lists it as broken."""
-    (tmp_path / "broken_effect.py").write_text("raise ImportError('needs a missing library')\n")
-    info = tmp_path / "broken_effect-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: broken_effect\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text("[armlaws.perturbations]\nwobble = broken_effect:EFFECT\n")
+    fake_distribution(tmp_path, "broken_effect", "raise ImportError('needs a missing library')\n",
+                      "armlaws.perturbations", "wobble = broken_effect:EFFECT")
     env = {**os.environ, "PYTHONPATH": str(tmp_path), "MPLBACKEND": "Agg"}
 
     def armlaws(*argv):

@@ -10,10 +10,10 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import textwrap
 
 import numpy as np
 import pytest
+from helpers import fake_distribution
 
 from armlaws.core.io import strict_json
 from armlaws.ctrl.laws import LAWS
@@ -181,11 +181,7 @@ def test_a_law_in_one_file_and_one_registry_line(proportional_law, tmp_path, cap
 
 
 def _distribution(root, name, module_source, entry):
-    (root / f"{name}.py").write_text(textwrap.dedent(module_source))
-    info = root / f"{name}-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {name}\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text(f"[armlaws.laws]\n{entry}\n")
+    fake_distribution(root, name, module_source, "armlaws.laws", entry)
 
 
 def _armlaws(args, pythonpath, cwd):

@@ -13,6 +13,7 @@ import textwrap
 
 import numpy as np
 import pytest
+from helpers import DEMO_LAW, fake_distribution
 
 from armlaws.core.io import strict_json
 
@@ -59,40 +60,10 @@ class BiasEffect(PlantEffect):
 EFFECT = BiasEffect()
 '''
 
-LAW = '''
-from dataclasses import dataclass
-from armlaws.ctrl.auxiliary import AuxiliaryLaw
-from armlaws.core.fields import Number, Settings, setting
-
-
-@dataclass(frozen=True)
-class DemoSettings(Settings):
-    weight: float = setting(3.0, unit="1/s^2", check=Number(lo=0.0), flag="{flag}", help="position weight")
-
-
-class Demo(AuxiliaryLaw):
-    """P only."""
-
-    name = "demo"
-    settings_class = DemoSettings
-
-    def __init__(self, settings=DemoSettings()):
-        self.settings = settings
-
-    def reset(self, q0, v0):
-        pass
-
-    def update(self, t, q, v, q_ref):
-        return q_ref + self.settings.weight * (q_ref - q)
-'''
 
 
 def _distribution(site, module: str, source: str, group: str, entry: str) -> None:
-    (site / f"{module}.py").write_text(textwrap.dedent(source))
-    info = site / f"{module}-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {module}\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text(f"[{group}]\n{entry} = {module}:{'EFFECT' if 'pert' in group else 'Demo'}\n")
+    fake_distribution(site, module, source, group, f"{entry} = {module}:{'EFFECT' if 'pert' in group else 'Demo'}")
 
 
 def _install(site, name: str = "bias", key: str | None = None, flag: str | None = None) -> None:
@@ -308,7 +279,7 @@ def test_two_plugins_whose_names_overlap_one_is_refused_naming_both(tmp_path):
 
 
 def test_a_plugin_law_flag_clashing_with_a_plugin_perturbation_flag_is_refused_naming_both(site, tmp_path):
-    _distribution(site, "demo_law", LAW.format(flag="--bias"), "armlaws.laws", "demo")
+    _distribution(site, "demo_law", DEMO_LAW.format(name="demo", flag="--bias"), "armlaws.laws", "demo")
     named = _armlaws(["simulate", "--law", "demo", "--bias", "0.5", *PAPER, "--out", "o"], site, tmp_path)
     assert named.returncode == 2
     assert named.stderr.strip().splitlines() == [

@@ -7,52 +7,15 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import textwrap
+
+from helpers import DEMO_LAW, fake_distribution
 
 from armlaws.core.io import strict_json
-
-LAW = '''
-"""A demo law: u_c = q_ref + weight (q_ref - q)."""
-import pathlib
-pathlib.Path("imported-{name}").write_text("imported")  # in the command's folder: proof of the import
-from dataclasses import dataclass
-import numpy as np
-from armlaws.ctrl.auxiliary import AuxiliaryLaw
-from armlaws.core.fields import Number, Settings, setting
-
-
-@dataclass(frozen=True)
-class DemoSettings(Settings):
-    q_pos: float = setting(3.0, unit="1/s^2", check=Number(lo=0.0), flag="{flag}", help="position weight")
-
-
-class Demo(AuxiliaryLaw):
-    """P only: u_c = q_ref + q_pos (q_ref - q)."""
-
-    name = "{name}"
-    settings_class = DemoSettings
-
-    def __init__(self, settings=DemoSettings()):
-        self.settings = settings
-
-    def reset(self, q0, v0):
-        pass
-
-    def update(self, t, q, v, q_ref):
-        return q_ref + self.settings.q_pos * (q_ref - q)
-
-    def describe(self):
-        return {{"q_pos": self.settings.q_pos}}
-'''
 
 
 def _install(site, name: str, flag: str) -> None:
     module = f"{name.replace('-', '_')}_demo"
-    (site / f"{module}.py").write_text(textwrap.dedent(LAW.format(name=name, flag=flag)))
-    info = site / f"{module}-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {module}\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text(f"[armlaws.laws]\n{name} = {module}:Demo\n")
+    fake_distribution(site, module, DEMO_LAW.format(name=name, flag=flag), "armlaws.laws", f"{name} = {module}:Demo")
 
 
 def _armlaws(args, site, cwd):
