@@ -51,23 +51,6 @@ TRAVEL_UM = 65000  # [um] the jaws' travel, both together (urdf/ed7220c.toml [gr
 AGREEMENT = 1e-4
 
 
-@pytest.fixture
-def twin_here(monkeypatch):
-    """``--device twin`` as the command builds it (``twin_for``), stepped in this process on a virtual
-    clock that the runtime shares."""
-    real_kind, real_run = devices.device_kind, runtime.run
-
-    def open_here(request):
-        settings = dataclasses.replace(request.twin, priority=0)
-        request.out.mkdir(parents=True, exist_ok=True)
-        twin = twin_for(request.experiment, settings, request.calibration, log=request.out / "twin.log")
-        return LoopbackDevice(twin, VirtualClock()), (lambda: NOTHING_STARTED), {"twin": {"in_process": True}}
-
-    here = dataclasses.replace(TWIN, open=open_here)
-    monkeypatch.setattr(devices, "device_kind", lambda name: here if name == "twin" else real_kind(name))
-    monkeypatch.setattr(runtime, "run", lambda device, *a, **kw: real_run(device, *a, clock=device.clock, **kw))
-
-
 def task_experiment(duration=7.5, **plant) -> Experiment:
     """The task as ``run`` makes it of ``TASK`` (a device's defaults: the backward difference, eq. (10)
     at the samples)."""

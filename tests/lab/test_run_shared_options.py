@@ -47,17 +47,13 @@ from helpers import cli, one_error
 
 from armlaws.emu.loopback import LoopbackDevice
 from armlaws.emu.twin import delays_of_log
-from armlaws.hw import runtime
 from armlaws.hw.calibration import Calibration
-from armlaws.hw.device import NOTHING_STARTED
-from armlaws.hw.realtime import VirtualClock
 from armlaws.lab.cli import simulate as simulate_command
 from armlaws.lab.cli import views
 from armlaws.lab.cli.app import build_parser
 from armlaws.lab.cli.run import with_device_defaults
 from armlaws.lab.device import registry as devices
 from armlaws.lab.device.simulated import as_sensed
-from armlaws.lab.device.twin_of import TWIN, twin_for
 from armlaws.lab.experiment import load_robot
 from armlaws.lab.experiment import run as simulate_experiment
 from armlaws.lab.studies.sensing import one_blas_thread
@@ -242,23 +238,6 @@ def blas_on_one_thread():
     matrices ran 4-5 times slower on BLAS threads than on one (the hinf group: 12-16 s against 3 s)."""
     with one_blas_thread():
         yield
-
-
-@pytest.fixture
-def twin_here(monkeypatch):
-    """``--device twin`` as the command builds it (``twin_for``), stepped in this process on a virtual
-    clock that the runtime shares."""
-    real_kind, real_run = devices.device_kind, runtime.run
-
-    def open_here(request):
-        settings = dataclasses.replace(request.twin, priority=0)
-        request.out.mkdir(parents=True, exist_ok=True)
-        twin = twin_for(request.experiment, settings, request.calibration, log=request.out / "twin.log")
-        return LoopbackDevice(twin, VirtualClock()), (lambda: NOTHING_STARTED), {"twin": {"in_process": True}}
-
-    here = dataclasses.replace(TWIN, open=open_here)  # the twin's entry, opened here
-    monkeypatch.setattr(devices, "device_kind", lambda name: here if name == "twin" else real_kind(name))
-    monkeypatch.setattr(runtime, "run", lambda device, *a, **kw: real_run(device, *a, clock=device.clock, **kw))
 
 
 @pytest.fixture
