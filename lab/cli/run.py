@@ -41,7 +41,7 @@ from armlaws.lab.experiment import Experiment, build_reference, check_per_joint,
 from armlaws.lab.folder_lock import folder_lock
 from armlaws.lab.outputs import prepare_file, prepare_folder
 from armlaws.sim.actuators.build import actuator
-from armlaws.sim.contact import gripper
+from armlaws.sim.contact import gripper, pick_place
 from armlaws.sim.perturbations import scale_effort
 from armlaws.sim.references.registry import REFERENCES
 
@@ -275,9 +275,8 @@ def run(args) -> int:
     exp = simulate_command.experiment_of(args, with_device_defaults(given_all))
     refuse_an_unlimited_plant(exp, given_all)
     needs_contact = REFERENCES.entry(exp.reference).data.get("contact")  # a task held by contact forces
-    if needs_contact and exp.plant.collisions != "resolve":  # simulate's own refusal (pick_place.equip)
-        raise ConfigError(f"reference={exp.reference!r} needs collisions='resolve' (the jaws hold the block by their "
-                          "contact forces)")
+    if needs_contact:  # simulate's own refusal, before the device is looked at
+        pick_place.require_resolve(exp.reference, exp.plant.collisions == "resolve")
     # the twin's physics step is the experiment's, as simulate's is
     twin_settings = dataclasses.replace(device_settings(args, TwinSettings, "twin"), physics_dt=exp.loop.physics_dt)
     sup_settings = device_settings(args, SupervisorSettings, "supervisor")

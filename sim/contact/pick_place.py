@@ -52,13 +52,19 @@ def plant(robot, reference, physics_dt: float = 0.001, law=None):
     return equip(p, robot, reference, law)
 
 
+def require_resolve(reference_name: str, resolves: bool) -> None:
+    """ConfigError naming the setting unless the plant resolves contacts (``collisions =
+    "resolve"``): a task held by contact forces (``simulate``'s and ``run``'s one refusal)."""
+    if not resolves:
+        raise ConfigError(f"reference={reference_name!r} needs collisions='resolve' (the jaws hold the block by "
+                          "their contact forces)")
+
+
 def equip(plant, robot, reference, law=None):
     """``plant`` (resolving contacts) with the task's block (``pick_place.block``) added to its
     objects and the gripper's jaws attached, driven to ``reference.opening_schedule()``;
     ConfigError naming the setting when the plant does not resolve contacts."""
-    if plant.contact is None:
-        raise ConfigError(f"reference={reference.name!r} needs collisions='resolve' (the jaws hold the block by "
-                          "their contact forces)")
+    require_resolve(reference.name, plant.contact is not None)
     attach(plant, Opening.from_mm(reference.opening_schedule()), law, q_start=reference.q_start,
            objects=(block(robot, reference),), contact_settings=GRASP_CONTACT)
     return plant
