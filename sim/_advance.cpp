@@ -43,6 +43,9 @@
 namespace {
 
 namespace bp = boost::python;
+
+// [column-samples] between two looks at pending signals in ``samples`` (its comment there)
+constexpr Py_ssize_t SIGNAL_BLOCK = 4096;
 using Model = pinocchio::Model;
 using Data = pinocchio::Data;
 using Vector = Eigen::VectorXd;
@@ -1138,17 +1141,37 @@ PyObject * samples(PyObject *, PyObject * args)
   std::vector<char> flagged(workers, 0);
   Py_ssize_t k = k0;
   std::string error;
-  if (workers == 1)  // one thread: every sample in one go
-    error = on_threads(1, [&](Py_ssize_t) {
-      for (;; ++k)
-      {
-        bool any = false;
-        for (Py_ssize_t c = 0; c < n; ++c)
-          any = sample_column(run, *cds[0], *pds[0], k, c, *scratch[0]) || any;
-        if (any || k == count - 1)
-          break;
-      }
-    });
+  // Between blocks of samples, with the GIL, a pending signal's handler runs (PyErr_CheckSignals):
+  // a stop (SIGTERM, Ctrl-C) raised there leaves this call at a sample's boundary, as it leaves the
+  // Python loop, instead of waiting for the whole run. A block is about SIGNAL_BLOCK column-samples
+  // (tens of milliseconds); the samples are the same whatever the blocks.
+  const Py_ssize_t block = std::max<Py_ssize_t>(1, SIGNAL_BLOCK / std::max<Py_ssize_t>(n, 1));
+  if (workers == 1)  // one thread: blocks of samples in one go each
+    for (;;)
+    {
+      bool done = false;
+      const Py_ssize_t last = std::min(count - 1, k + block - 1);
+      error = on_threads(1, [&](Py_ssize_t) {
+        for (;; ++k)
+        {
+          bool any = false;
+          for (Py_ssize_t c = 0; c < n; ++c)
+            any = sample_column(run, *cds[0], *pds[0], k, c, *scratch[0]) || any;
+          if (any || k == count - 1)
+          {
+            done = true;
+            break;
+          }
+          if (k == last)
+            break;
+        }
+      });
+      if (!error.empty() || done)
+        break;
+      ++k;  // the sample after the block's last
+      if (PyErr_CheckSignals() != 0)
+        return nullptr;
+    }
   else  // a block of columns per thread, sample by sample (the divergence test holds every column)
     for (;; ++k)
     {
@@ -1160,6 +1183,8 @@ PyObject * samples(PyObject *, PyObject * args)
       });
       if (!error.empty() || k == count - 1 || std::any_of(flagged.begin(), flagged.end(), [](char f) { return f; }))
         break;
+      if ((k - k0 + 1) % block == 0 && PyErr_CheckSignals() != 0)
+        return nullptr;
     }
   if (!error.empty())
   {

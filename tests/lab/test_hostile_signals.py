@@ -26,6 +26,7 @@ import armlaws.lab.cli.views as views
 import armlaws.lab.experiment as experiment
 import armlaws.lab.outputs as outputs
 import armlaws.lab.sweep.run as sweep_run
+from armlaws.sim import compiled
 
 QUIET = ["--joint-limits", "off", "--collisions", "off"]
 SPEC = "[base]\nduration = 0.05\n[grid]\namplitude = [0.5, 1.0]\n"
@@ -153,10 +154,12 @@ def test_reproduce_and_view_stopped(tmp_path, capsys, monkeypatch):
 
 @pytest.mark.slow
 def test_sigterm_from_outside_stops_a_running_simulate(tmp_path):
+    """On the Python stepper, slow enough that 3000 s of the paper's loop are still running 6 s in
+    (the whole sample compiled runs them in about 5 s: its own test is below)."""
     out = tmp_path / "o"
     proc = subprocess.Popen([sys.executable, "-m", "armlaws.lab.cli", "simulate", "--law", "mpc", "--duration",
                              "3000", *QUIET, "--out", str(out)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, env={**os.environ, "ARMLAWS_COMPILED_STEP": "off"})
     time.sleep(6)  # imports, the design, then the loop
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
@@ -164,6 +167,50 @@ def test_sigterm_from_outside_stops_a_running_simulate(tmp_path):
     assert err.strip().splitlines() == ["armlaws simulate: stopped by SIGTERM while running the experiment "
                                         "(nothing written yet); the files already complete are kept"]
     assert not out.exists()
+
+
+class _Alarm(Exception):
+    pass
+
+
+def test_a_stop_signal_interrupts_the_compiled_call_not_the_end_of_the_run(monkeypatch):
+    """A run's samples in one compiled call (``armlaws.sim._advance.samples``) look at pending signals
+    between blocks of samples: a handler raising (as a stop does) leaves the call within a block,
+    tens of milliseconds, not once 3000 s of the paper's loop (about 5 s here) are done."""
+    import armlaws.sim.loop as loop
+    from armlaws.ctrl import FeedbackLinearization, laws
+    from armlaws.sim.model.robot import Robot
+    from armlaws.sim.references.joint import Step
+
+    if compiled.samples_function() is None:
+        pytest.skip("the compiled physics step is not built here")
+    real, raised = loop.sample_stepper, {}
+
+    def with_an_alarm(*args, **kwargs):
+        samples = real(*args, **kwargs)
+        assert samples is not None  # the whole run in compiled calls
+
+        def alarmed(k):
+            raised["call"] = time.monotonic()
+            signal.setitimer(signal.ITIMER_REAL, 0.05)
+            return samples(k)
+        return alarmed
+
+    def handler(signum, frame):
+        raised["signal"] = time.monotonic()
+        raise _Alarm
+
+    monkeypatch.setattr(loop, "sample_stepper", with_an_alarm)
+    previous = signal.signal(signal.SIGALRM, handler)
+    try:
+        robot = Robot.from_urdf()
+        with pytest.raises(_Alarm):
+            loop.simulate(robot, FeedbackLinearization(robot, laws.make("mpc")), Step(amplitude=1.0), 3000.0)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, previous)
+    # raised well inside the call: the whole run would take seconds (a bound with a wide margin, not a speed)
+    assert raised["signal"] - raised["call"] < 1.0, raised
 
 
 def test_a_stop_while_the_command_loads(tmp_path, capsys, monkeypatch):
