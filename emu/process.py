@@ -111,6 +111,8 @@ class DeviceProcess:
     def __init__(self, make, duration: float | None = None, name: str = "emulated device"):
         ctx = multiprocessing.get_context("fork")
         here, there = ctx.Pipe(duplex=False)
+        self._messages = None  # what the child says after its port: its log's problem, if any
+        self.log_problem = None  # one line: the child's log could not be written (read by ``stop``)
         self.process = ctx.Process(target=_child, args=(make, there, os.getpid(), duration),
                                    name="armlaws-device", daemon=True)  # ended at the parent's exit too
         with stops.held():  # a stop arriving mid-fork is raised after it, here
@@ -131,8 +133,7 @@ class DeviceProcess:
             here.close()
             self.stop()
             raise
-        self._messages = here  # what the child says after its port: its log's problem, if any
-        self.log_problem = None  # one line: the child's log could not be written (read by ``stop``)
+        self._messages = here
         self.port = value
         self.pid = self.process.pid
 
@@ -148,7 +149,7 @@ class DeviceProcess:
         if self.process.is_alive():
             self.process.kill()
             self.process.join(timeout)
-        messages, self._messages = getattr(self, "_messages", None), None
+        messages, self._messages = self._messages, None
         if messages is not None:
             try:
                 while messages.poll():
