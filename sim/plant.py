@@ -278,24 +278,39 @@ class PlantColumns:
         return ended
 
     def replay_monitors(self, logs_q, lengths, times) -> None:
-        """Warn-mode monitors: each column's records from its logged samples (module docstring)."""
+        """Warn-mode monitors: each column's records from its logged samples (module docstring).
+
+        A monitor sees only the samples where one of its still active pairs touches: the
+        earliest such sample is found among the logged ones by one parallel check, the monitor
+        records it (and stops checking the pairs that touched there), and the search goes on
+        after it with the pairs left, so a pair resting in contact is not checked again, as in
+        a run that checks its samples as they come."""
         for c, monitors in enumerate(self.monitors):
             for monitor in monitors:
                 if monitor.mode == "stop":
                     continue
                 monitor.reset()
                 ks = np.arange(0, lengths[c], monitor.stride)
-                if ks.size == 0:
-                    continue
-                hits = self._any_contact(monitor.collisions, logs_q[c][ks])
-                for k in ks[hits]:
-                    monitor.sample(int(k), times[k], logs_q[c][k], None)
-                monitor.checks = int(ks.size)
+                while ks.size:
+                    touching = self._any_contact(monitor.collisions, logs_q[c][ks], refresh=True, first=True)
+                    hits = np.flatnonzero(touching)
+                    if hits.size == 0:
+                        break
+                    k = int(ks[hits[0]])
+                    monitor.sample(k, times[k], logs_q[c][k], None)
+                    ks = ks[hits[0] + 1:]
+                monitor.checks = len(range(0, lengths[c], monitor.stride))
 
-    def _any_contact(self, collisions, qs) -> np.ndarray:
-        """Whether any checked pair of ``collisions`` touches at each configuration, qs (n, nq)."""
+    def _any_contact(self, collisions, qs, refresh: bool = False, first: bool = False) -> np.ndarray:
+        """Whether any checked pair of ``collisions`` touches at each configuration, qs (n, nq);
+        refresh: check only the pairs active now (the pool holds the activation it was last
+        given; the stop-mode checks keep every pair active); first: on one thread, stop at the
+        first configuration in contact (those after it read False)."""
         pool = self._geometry_pools.get(id(collisions))
         if pool is None:
             pool = self._geometry_pools[id(collisions)] = pin.GeometryPool(collisions.model, collisions.geom,
                                                                             self.threads)
-        return np.asarray(pin.computeCollisionsInParallel(self.threads, pool, np.asfortranarray(qs.T)), dtype=bool)
+        if refresh:
+            pool.update(collisions.geom_data)
+        return np.asarray(pin.computeCollisionsInParallel(self.threads, pool, np.asfortranarray(qs.T), True,
+                                                          first and self.threads == 1), dtype=bool)
