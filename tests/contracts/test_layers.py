@@ -24,6 +24,7 @@ paths no test executes.
 from __future__ import annotations
 
 import ast
+import functools
 
 import pytest
 from helpers import FRONT, LAYERS, ROOT, modules
@@ -73,7 +74,7 @@ def _layer(module: str) -> str | None:
     return parts[1] if len(parts) > 1 and parts[0] == "armlaws" else None
 
 
-def _first_party(target: str, known: dict) -> str | None:
+def _first_party(target: str, known) -> str | None:
     """The first-party module ``target`` names (or its package), None for third-party."""
     while target:
         if target in known:
@@ -88,18 +89,16 @@ MODULES = modules()
 def _graph():
     graph, problems = {}, []
     for module, path in MODULES.items():
-        source = path.read_text()
-        lines = source.splitlines()
-        tree = ast.parse(source, filename=str(path))
+        lines, imports = _read(module, path)
         layer = _layer(module)
         edges = graph.setdefault(module, set())
-        for node, target, in_function, expanded in _imports(tree, module, path.name == "__init__.py"):
-            where = f"{path.relative_to(ROOT) if path.is_relative_to(ROOT) else path.name}:{node.lineno}"
+        for lineno, target, in_function, expanded, names in imports:
+            where = f"{path.relative_to(ROOT) if path.is_relative_to(ROOT) else path.name}:{lineno}"
             own = _first_party(target, MODULES)
             if own is None:
                 top = target.split(".")[0]
                 if in_function and not expanded:
-                    comment = "#" in lines[node.lineno - 1] or "#" in lines[node.lineno - 2]
+                    comment = "#" in lines[lineno - 1] or "#" in lines[lineno - 2]
                     if top not in LAZY_THIRD_PARTY and target not in LAZY_THIRD_PARTY:
                         problems.append(f"{where}: {top} imported inside a function (not a heavy optional package)")
                     elif not comment:
@@ -107,8 +106,8 @@ def _graph():
                 continue
             if own == module:
                 continue
-            if own == "armlaws" and not expanded and isinstance(node, ast.ImportFrom) and \
-                    all(f"armlaws.{a.name}" in MODULES for a in node.names):
+            if own == "armlaws" and not expanded and names is not None and \
+                    all(f"armlaws.{name}" in MODULES for name in names):
                 continue  # from armlaws import urdf: a sub-package (its expanded entry is checked)
             other = _layer(own)
             if in_function:
@@ -118,6 +117,19 @@ def _graph():
             if not in_function:
                 edges.add(own)
     return graph, problems
+
+
+@functools.cache
+def _read(module: str, path):
+    """A module's source lines and its imports, (line, imported module, inside a function,
+    expanded, the names of a ``from`` import or None): parsed once a session, so that the tests
+    planting a module parse only the planted one."""
+    source = path.read_text()
+    tree = ast.parse(source, filename=str(path))
+    imports = tuple((node.lineno, target, in_function, expanded,
+                     tuple(a.name for a in node.names) if isinstance(node, ast.ImportFrom) else None)
+                    for node, target, in_function, expanded in _imports(tree, module, path.name == "__init__.py"))
+    return source.splitlines(), imports
 
 
 def _cycles(graph) -> list:
