@@ -37,8 +37,9 @@ WALL_CLOCK = {"test_device_runtime.py", "test_device_cli.py", "test_device_mk4.p
               "test_fuzz_device_path.py"}
 
 
-# module- and session-scoped fixtures cheap enough to build on each worker (a robot loads in 0.1 s)
-CHEAP = {"ed7220c", "ed7220c_full"}
+# module- and session-scoped fixtures cheap enough to build on each worker (a robot loads in 0.1 s,
+# the forking interpreter of tests/forked.py starts in 0.5 s)
+CHEAP = {"ed7220c", "ed7220c_full", "forked"}
 # shared fixtures whose tests join a named group: the notebooks' run includes the device notebook's twin
 GROUP_OF = {"executed": "wall-clock"}
 HERE = Path(__file__).resolve().parent
@@ -63,7 +64,7 @@ def _shared_fixture(item):
 def pytest_collection_modifyitems(config, items):
     """Tests that share an expensive fixture share a worker, so it is built once, not once per
     worker (the notebooks' run was built on each worker, and once more for the device notebook);
-    the tests that keep wall-clock time share one too."""
+    the tests that keep wall-clock time share one too. The long units are handed out first."""
     for item in items:
         shared = _shared_fixture(item)
         if shared is not None:
@@ -72,6 +73,11 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.xdist_group(group))
         elif item.path.name in WALL_CLOCK:
             item.add_marker(pytest.mark.xdist_group("wall-clock"))
+    # the longest units first, so that no worker starts one near the end while the other idles:
+    # the groups (a whole group runs on one worker), then the tests marked slow, then the rest,
+    # each in collection order
+    items.sort(key=lambda item: 0 if item.get_closest_marker("xdist_group") else
+               1 if item.get_closest_marker("slow") else 2)
 
 
 @pytest.fixture(scope="session")

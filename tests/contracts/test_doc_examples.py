@@ -4,18 +4,18 @@ what its comments show (docs/extending.md, "Examples are checked").
 The convention: a line that calls ``print`` and ends with ``# -> VALUE`` shows what that print
 writes. Words must match exactly (runs of spaces are one space), numbers to the digits shown:
 ``# -> 7.8`` accepts a printed number that rounds to 7.8 at one decimal. Pages added later are
-picked up by the glob. Each block runs in a fresh process in an empty folder.
+picked up by the glob. Each block runs in a process of its own, in an empty folder, as ``python
+-c`` runs it (forked from a clean interpreter that has imported numpy, Pinocchio and matplotlib
+only: ``tests/forked.py``).
 """
 
 from __future__ import annotations
 
-import os
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from forked import Forked
 
 ROOT = Path(__file__).resolve().parents[2]
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
@@ -101,13 +101,19 @@ def test_the_readme_and_the_docs_have_python_examples():
     assert len(readme_shown) >= 2  # the two plants' figures
 
 
+@pytest.fixture(scope="module")
+def forked():
+    """The forking interpreter of tests/forked.py, one per worker (it starts in about 0.5 s)."""
+    parent = Forked()
+    yield parent
+    parent.close()
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("page, index, source", BLOCKS, ids=[f"{p}#{i}" for p, i, _ in BLOCKS])
-def test_python_block_prints_what_its_comments_show(tmp_path, page, index, source):
+def test_python_block_prints_what_its_comments_show(forked, tmp_path, page, index, source):
     code, shown = instrument(source)
-    env = {**os.environ, "MPLBACKEND": "Agg"}
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path,
-                          env=env, timeout=300)
+    proc = forked.run(code, tmp_path, timeout=300)
     assert proc.returncode == 0, f"{page} block {index}:\n{proc.stderr}"
     printed = {}
     for line in proc.stderr.splitlines():

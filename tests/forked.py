@@ -1,0 +1,140 @@
+"""Python sources run each in a process of its own, forked from a clean interpreter that has
+already imported the heavy libraries (numpy, Pinocchio, matplotlib on Agg), so that a test
+running many short sources (the docs' examples) does not pay their import in every process.
+
+Each source runs as ``python -c`` runs it: in a new process, as ``__main__``, in the folder
+given, its stdin empty, its stdout and stderr captured, its exit status that of ``python -c``
+(0, the code of a ``SystemExit``, 1 after an uncaught exception, whose traceback goes to
+stderr), and the ``atexit`` functions it registered run at its end. The parent interpreter has
+imported no armlaws module and holds no state of any test; a child only inherits the imported
+libraries.
+
+Run as a script, this file is that parent: it reads one request a line on stdin (JSON: the
+code, the folder, the two capture files), forks, answers the child's pid, then its status.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+PRELOAD = ("numpy", "pinocchio", "matplotlib", "matplotlib.pyplot")
+
+
+class Result:
+    """What ``subprocess.run(..., capture_output=True, text=True)`` gives: returncode, stdout, stderr."""
+
+    def __init__(self, returncode: int, stdout: str, stderr: str):
+        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
+
+
+class Forked:
+    """The parent interpreter, started once (``close()`` ends it); ``run(code, cwd)`` a source in a
+    child of it. ``env`` is the environment of the parent and so of every child."""
+
+    def __init__(self, env: dict | None = None):
+        env = {**os.environ, "MPLBACKEND": "Agg", **(env or {})}
+        self._proc = subprocess.Popen([sys.executable, __file__], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                      text=True, env=env, bufsize=1)
+        ready = self._proc.stdout.readline()
+        if ready.strip() != "ready":
+            raise RuntimeError(f"the forking interpreter did not start: {ready!r}")
+
+    def run(self, code: str, cwd, timeout: float = 300.0) -> Result:
+        with tempfile.TemporaryDirectory() as tmp:
+            out, err = Path(tmp, "stdout"), Path(tmp, "stderr")
+            self._proc.stdin.write(json.dumps({"code": code, "cwd": str(cwd), "out": str(out), "err": str(err)})
+                                   + "\n")
+            self._proc.stdin.flush()
+            pid = int(self._proc.stdout.readline())
+            status = self._status(pid, timeout)
+            return Result(status, out.read_text(errors="replace"), err.read_text(errors="replace"))
+
+    def _status(self, pid: int, timeout: float) -> int:
+        import selectors
+
+        with selectors.DefaultSelector() as sel:
+            sel.register(self._proc.stdout, selectors.EVENT_READ)
+            if not sel.select(timeout):
+                os.kill(pid, signal.SIGKILL)
+                self._proc.stdout.readline()
+                raise subprocess.TimeoutExpired(f"forked child {pid}", timeout)
+        return int(self._proc.stdout.readline())
+
+    def close(self) -> None:
+        if self._proc.poll() is None:
+            self._proc.stdin.close()
+            try:
+                self._proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self._proc.kill()
+                self._proc.wait()
+
+
+def _child(request: dict) -> None:
+    """In the forked child: run the request's code as ``python -c`` would, then leave."""
+    import atexit
+    import builtins
+    import traceback
+    import types
+
+    os.chdir(request["cwd"])
+    null = os.open(os.devnull, os.O_RDONLY)
+    os.dup2(null, 0)
+    for fd, path in ((1, request["out"]), (2, request["err"])):
+        os.dup2(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600), fd)
+    sys.stdin = open(0, closefd=False)  # noqa: SIM115 (the process's own stdin, /dev/null now)
+    sys.argv = ["-c"]
+    module = types.ModuleType("__main__")  # a new __main__, as python -c has: not this file's
+    module.__builtins__ = builtins
+    module.__spec__ = None
+    sys.modules["__main__"] = module
+    main = module.__dict__
+    status = 0
+    try:
+        exec(compile(request["code"], "<string>", "exec"), main)
+    except SystemExit as exc:
+        code = exc.code
+        if code is None:
+            status = 0
+        elif isinstance(code, int):
+            status = code
+        else:
+            print(code, file=sys.stderr)
+            status = 1
+    except BaseException:  # noqa: BLE001 (python -c prints any uncaught exception and exits 1)
+        traceback.print_exc()
+        status = 1
+    finally:
+        try:
+            atexit._run_exitfuncs()
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(status & 0xFF)
+
+
+def _serve() -> None:
+    import importlib
+
+    for name in PRELOAD:
+        importlib.import_module(name)
+    print("ready", flush=True)
+    for line in sys.stdin:
+        request = json.loads(line)
+        sys.stdout.flush()
+        pid = os.fork()
+        if pid == 0:
+            _child(request)
+        print(pid, flush=True)
+        _, status = os.waitpid(pid, 0)
+        print(os.waitstatus_to_exitcode(status), flush=True)
+
+
+if __name__ == "__main__":
+    _serve()
