@@ -94,6 +94,10 @@ class Contacts:
 
 
 TABLE = "table"  # the source of the table's contacts
+# [m] added to the margin in the pairs' broad phase: a pair is culled only when its bounding spheres
+# are farther apart than margin + this, far above coal's GJK and EPA tolerances (1e-6, their
+# defaults, which its distance may be off by), so a culled pair is one coal would find apart too
+BROAD_PHASE_SLACK = 1e-4
 
 
 def _cross(a, b) -> np.ndarray:
@@ -136,39 +140,48 @@ class ContactStep:
         self.normal = table.rotation[:, 2].copy()
         self.table_origin = table.translation.copy()
         self.contacts = _no_contacts()
-        # every body's points stacked, (K, 3) in their joints' frames, with their body and the
-        # slot of their joint in the distinct joints
+        # every body's points stacked, (K, 3) in their joints' frames, with their body and joint
         bodies = scene.bodies
-        self._joints = sorted({b.joint for b in bodies})
         self._points = np.vstack([b.points for b in bodies]) if bodies else np.zeros((0, 3))
         self._body = [b for b in bodies for _ in range(len(b.points))]
-        self._slot = np.array([self._joints.index(b.joint) for b in self._body], dtype=int)
+        self._lower = np.tril_indices(self.model.nv, -1)
+        self._point_joint = np.array([b.joint for b in self._body], dtype=int)
+        self._frames = None  # (njoints, 4, 4) the joints' placements of the step being taken
         self._last = (None, None)  # (which contacts, their impulses [N s]) of the last contact problem
         self._request = coal.CollisionRequest()
         self._request.security_margin = self.settings.margin  # shapes this close become candidates
         self._request.num_max_contacts = 1
         self._patch_request = coal.ContactPatchRequest()
-        # the arm's own pairs in one C++ pass over the collision monitor's geometry model, with
-        # geometry data of this step's own asking for contacts within the margin
-        self._self = {i for _, i in scene.self_pairs}
-        # the other pairs (objects with objects and with the arm), for the broad phase
+        # the broad phase over every pair (the arm's own too): the shapes' bounding spheres about
+        # their frames' origins, the centres from the joints' frames at each step
         shapes = scene.shapes
-        self._shape_joints = sorted({s.joint for s in shapes})
-        self._shape_slot = np.array([self._shape_joints.index(s.joint) for s in shapes], dtype=int)
+        self._shape_joint = np.array([s.joint for s in shapes], dtype=int)
         self._shape_offsets = np.array([s.placement.translation for s in shapes]).reshape(-1, 3)
-        others = [i for i in range(len(scene.pairs)) if i not in self._self]
-        self._pair_index = np.array(others, dtype=int)
-        self._pair_a = np.array([scene.pairs[i][0] for i in others], dtype=int)
-        self._pair_b = np.array([scene.pairs[i][1] for i in others], dtype=int)
-        self._pair_reach = np.array([shapes[scene.pairs[i][0]].radius + shapes[scene.pairs[i][1]].radius
-                                     for i in others])
+        self._pair_a = np.array([a for a, _ in scene.pairs], dtype=int)
+        self._pair_b = np.array([b for _, b in scene.pairs], dtype=int)
+        reach = np.array([shapes[a].radius + shapes[b].radius for a, b in scene.pairs]) + self.settings.margin
+        self._pair_reach2 = (reach + BROAD_PHASE_SLACK) ** 2  # [m^2] centres closer than this: coal decides
+        # the arm's own pairs through the collision monitor's geometry model and Pinocchio's collision
+        # call (computeCollisions' own per pair, on those it would check: active, neither disabled),
+        # with geometry data of this step's own asking for contacts within the margin; then the others
+        # (objects with objects and with the arm) through coal
         self._geometry_data = None
+        self._self_pairs = []  # (pair in geometry.collisionPairs, pair in scene.pairs)
         if scene.self_pairs:
-            self._geometry_data = pin.GeometryData(scene.geometry)
+            geometry = scene.geometry
+            self._geometry_data = pin.GeometryData(geometry)
             for request in self._geometry_data.collisionRequests:
                 request.security_margin = self.settings.margin
                 request.enable_contact = True
                 request.num_max_contacts = 1
+            objects = geometry.geometryObjects
+            for k, index in scene.self_pairs:
+                pair = geometry.collisionPairs[k]
+                if (self._geometry_data.activeCollisionPairs[k] and not objects[pair.first].disableCollision
+                        and not objects[pair.second].disableCollision):
+                    self._self_pairs.append((k, index))
+        self_indices = {i for _, i in scene.self_pairs}
+        self._other_pairs = [i for i in range(len(scene.pairs)) if i not in self_indices]
         # one point contact per point, made once: table (joint 0) against the point on its body
         self._models, self._datas = [], []
         for body, point in zip(self._body, self._points, strict=True):
@@ -183,9 +196,9 @@ class ContactStep:
         bodies' points at once: the joints' placements and twists gathered, then one product)."""
         data = self.data
         n, margin = self.normal, self.settings.margin
-        frames = np.array([data.oMi[j].homogeneous for j in self._joints])[self._slot]  # (K, 4, 4)
+        frames = self._frames[self._point_joint]  # (K, 4, 4)
         rotations, origins = frames[:, :3, :3], frames[:, :3, 3]
-        twists = np.array([data.v[j].vector for j in self._joints])[self._slot]  # in the joints' frames
+        twists = np.array([m.vector for m in data.v])[self._point_joint]  # in the joints' frames
         linear, angular = twists[:, :3], twists[:, 3:]
         world = np.einsum("kij,kj->ki", rotations, self._points) + origins
         phi = (world - self.table_origin) @ n
@@ -204,40 +217,50 @@ class ContactStep:
             cds.append(self._datas[i])
         return cms, cds, near, on_top, phi[near]
 
+    def _transform(self, transforms: dict, shape: int):
+        """Shape ``shape``'s placement in the world as a coal transform, made once per step."""
+        T = transforms.get(shape)
+        if T is None:
+            A = self.scene.shapes[shape]
+            M = self.data.oMi[A.joint] * A.placement
+            T = transforms[shape] = coal.Transform3s(M.rotation, M.translation)
+        return T
+
     def _pair_contacts(self, cms, cds):
         """Contacts between the scene's pairs of shapes (arm-object, object-object): coal finds
         the pairs closer than ``margin`` and their contact patches (a face's polygon, an edge's
         ends); each patch point is a point contact from shape 1 (the pusher, a frame with z along
         the patch's normal) to shape 2. Appends to cms, cds; returns the rest of the record."""
-        data, model, margin = self.data, self.model, self.settings.margin
+        data, model = self.data, self.model
         shapes = self.scene.shapes
         bodies, sources, points, depths, signature = [], [], [], [], []
         found = []  # (pair index, shape A, shape B, TA, TB, collision result) of the pairs touching
-        if self._geometry_data is not None:
+        near = np.zeros(0, dtype=bool)
+        if len(self._pair_a):
+            # broad phase, all pairs at once: the shapes' bounding spheres (centres in the world)
+            frames = self._frames[self._shape_joint]
+            centres = np.einsum("kij,kj->ki", frames[:, :3, :3], self._shape_offsets) + frames[:, :3, 3]
+            d = centres[self._pair_a] - centres[self._pair_b]
+            near = np.einsum("ki,ki->k", d, d) <= self._pair_reach2
+        self_near = [(k, index) for k, index in self._self_pairs if near[index]]
+        if self_near:
             geometry, gdata = self.scene.geometry, self._geometry_data
             pin.updateGeometryPlacements(model, data, geometry, gdata)
-            pin.computeCollisions(geometry, gdata, False)
-            for k, index in self.scene.self_pairs:
-                result = gdata.collisionResults[k]
-                if result.isCollision():
+            for k, index in self_near:
+                if pin.computeCollision(geometry, gdata, k):
+                    result = gdata.collisionResults[k]
                     pair = geometry.collisionPairs[k]
                     MA, MB = gdata.oMg[pair.first], gdata.oMg[pair.second]
                     a, b = self.scene.pairs[index]
                     found.append((index, shapes[a], shapes[b], coal.Transform3s(MA.rotation, MA.translation),
                                   coal.Transform3s(MB.rotation, MB.translation), result))
-        if len(self._pair_index):
-            # broad phase, all pairs at once: the shapes' bounding spheres (centres in the world)
-            frames = np.array([data.oMi[j].homogeneous for j in self._shape_joints])[self._shape_slot]
-            centres = np.einsum("kij,kj->ki", frames[:, :3, :3], self._shape_offsets) + frames[:, :3, 3]
-            gaps = np.linalg.norm(centres[self._pair_a] - centres[self._pair_b], axis=1) - self._pair_reach
-            near = self._pair_index[gaps <= margin]
-        else:
-            near = ()
-        for index in near:
+        transforms = {}  # shape -> its coal transform this step (a shape is in several pairs)
+        for index in self._other_pairs:
+            if not near[index]:
+                continue
             a, b = self.scene.pairs[index]
             A, B = shapes[a], shapes[b]
-            MA, MB = data.oMi[A.joint] * A.placement, data.oMi[B.joint] * B.placement
-            TA, TB = coal.Transform3s(MA.rotation, MA.translation), coal.Transform3s(MB.rotation, MB.translation)
+            TA, TB = self._transform(transforms, a), self._transform(transforms, b)
             result = coal.CollisionResult()
             if coal.collide(A.geometry, TA, B.geometry, TB, self._request, result):
                 found.append((index, A, B, TA, TB, result))
@@ -272,6 +295,7 @@ class ContactStep:
         v = np.asarray(v, dtype=float)
         pin.forwardKinematics(model, data, q, v)
         pin.computeJointJacobians(model, data, q)
+        self._frames = np.array([M.homogeneous for M in data.oMi])  # (njoints, 4, 4), for every point and shape
         cms, cds, near, points, depths = self._candidates(dt)
         self._rotations = []  # the pair contacts' frames (world), in order
         pair_bodies, pair_sources, pair_points, pair_depths, signature = self._pair_contacts(cms, cds)
@@ -291,7 +315,10 @@ class ContactStep:
         # G = J M^-1 J^T dense: the sparse Cholesky of Pinocchio's KKT matrix (ConstraintCholeskyDecomposition)
         # is singular for a face's coplanar corners without damping (PGS returned NaN, ADMM lost accuracy)
         Minv = pin.computeMinverse(model, data, q)
-        Minv = np.triu(Minv) + np.triu(Minv, 1).T  # Pinocchio fills the upper triangle
+        # Pinocchio fills the upper triangle: the lower one mirrors it (as np.triu(Minv) + np.triu(Minv, 1).T,
+        # bit for bit, the + 0.0 included: it turns a -0.0 into 0.0)
+        Minv[self._lower] = Minv.T[self._lower]
+        Minv += 0.0
         MinvJt = Minv @ J.T
         g = J @ v_free
         g[2::3] += np.where(depths > 0.0, depths, self.settings.correction * depths) / dt
