@@ -100,21 +100,22 @@ TABLE = "table"  # the source of the table's contacts
 BROAD_PHASE_SLACK = 1e-4
 
 
-def _cross(a, b) -> np.ndarray:
-    """a x b of two 3-vectors: np.cross's products and differences without its axis handling, which
-    costs several times the products (a contact step makes two per patch point)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
 def _normal_frame(n) -> np.ndarray:
-    """A rotation whose z axis is the unit vector n (its x, y any orthonormal completion)."""
-    e = np.zeros(3)
-    e[int(np.argmin(np.abs(n)))] = 1.0
-    t1 = _cross(n, e)
+    """A rotation whose z axis is the unit vector n, shape (3,) (its x, y any orthonormal completion:
+    x = n cross e normalized, e the world axis least along n, y = n cross x). The cross products are
+    written out on Python floats, the same IEEE products and differences as numpy's on its scalars,
+    without their per-element cost (a contact step makes two per patch)."""
+    x, y, z = n.tolist()
+    ax, ay, az = abs(x), abs(y), abs(z)
+    i = 0 if ax <= ay and ax <= az else (1 if ay <= az else 2)  # np.argmin's: the first of the smallest
+    e0, e1, e2 = float(i == 0), float(i == 1), float(i == 2)
+    t1 = np.array([y * e2 - z * e1, z * e0 - x * e2, x * e1 - y * e0])
     t1 /= np.sqrt(t1 @ t1)  # np.linalg.norm's own sum for a vector
-    frame = np.empty((3, 3))
-    frame[:, 0], frame[:, 1], frame[:, 2] = t1, _cross(n, t1), n
-    return frame
+    a, b, c = t1.tolist()
+    return np.array([[a, y * c - z * b, x], [b, z * a - x * c, y], [c, x * b - y * a, z]])
+
+
+_NEXT, _AFTER = [1, 2, 0], [2, 0, 1]  # a 3-vector's components permuted for its cross products
 
 
 def _no_contacts() -> Contacts:
@@ -144,6 +145,7 @@ class ContactStep:
         bodies = scene.bodies
         self._points = np.vstack([b.points for b in bodies]) if bodies else np.zeros((0, 3))
         self._body = [b for b in bodies for _ in range(len(b.points))]
+        self._points_next, self._points_after = self._points[:, _NEXT], self._points[:, _AFTER]
         self._lower = np.tril_indices(self.model.nv, -1)
         self._point_joint = np.array([b.joint for b in self._body], dtype=int)
         self._frames = None  # (njoints, 4, 4) the joints' placements of the step being taken
@@ -182,6 +184,7 @@ class ContactStep:
                     self._self_pairs.append((k, index))
         self_indices = {i for _, i in scene.self_pairs}
         self._other_pairs = [i for i in range(len(scene.pairs)) if i not in self_indices]
+        self._pair_models = {}  # (pair, patch, point) -> the point contact (model, data) of the pairs' contacts
         # one point contact per point, made once: table (joint 0) against the point on its body
         self._models, self._datas = [], []
         for body, point in zip(self._body, self._points, strict=True):
@@ -203,9 +206,8 @@ class ContactStep:
         world = np.einsum("kij,kj->ki", rotations, self._points) + origins
         phi = (world - self.table_origin) @ n
         # the points' velocities in the world: R (v + w x r)
-        r, w = self._points, angular
-        w_x_r = np.column_stack([w[:, 1] * r[:, 2] - w[:, 2] * r[:, 1], w[:, 2] * r[:, 0] - w[:, 0] * r[:, 2],
-                                 w[:, 0] * r[:, 1] - w[:, 1] * r[:, 0]])
+        # w x r, its columns (w1 r2 - w2 r1, w2 r0 - w0 r2, w0 r1 - w1 r0) at once, r's permuted copies kept
+        w_x_r = angular[:, _NEXT] * self._points_after - angular[:, _AFTER] * self._points_next
         velocity = np.einsum("kij,kj->ki", rotations, linear + w_x_r)
         near = np.flatnonzero(phi + dt * np.minimum(velocity @ n, 0.0) < margin)
         cms, cds = pin.StdVec_ConstraintModel(), pin.StdVec_ConstraintData()
@@ -216,6 +218,18 @@ class ContactStep:
             cms.append(cm)
             cds.append(self._datas[i])
         return cms, cds, near, on_top, phi[near]
+
+    def _pair_model(self, index: int, A, B, patch: int, point: int):
+        """The point contact (model, data) of point ``point`` of patch ``patch`` of pair ``index``
+        (shape A pushing shape B), made the first time it is needed and kept, as the table's are:
+        its joints and friction stay, its two placements are set at each step."""
+        key = (index, patch, point)
+        pair = self._pair_models.get(key)
+        if pair is None:
+            cm = pin.PointContactConstraintModel(self.model, A.joint, pin.SE3.Identity(), B.joint, pin.SE3.Identity())
+            cm.setFriction(max(A.friction, B.friction))
+            pair = self._pair_models[key] = (cm, cm.createData())
+        return pair
 
     def _transform(self, transforms: dict, shape: int):
         """Shape ``shape``'s placement in the world as a coal transform, made once per step."""
@@ -274,11 +288,11 @@ class ContactStep:
                 R = _normal_frame(n)
                 for i in range(patch.size()):
                     p1, p2 = np.asarray(patch.getPointShape1(i)), np.asarray(patch.getPointShape2(i))
-                    cm = pin.PointContactConstraintModel(model, A.joint, J1.actInv(pin.SE3(R, p1)), B.joint,
-                                                         J2.actInv(pin.SE3(R, p2)))
-                    cm.setFriction(max(A.friction, B.friction))
+                    cm, cd = self._pair_model(index, A, B, k, i)
+                    cm.joint1_placement = J1.actInv(pin.SE3(R, p1))
+                    cm.joint2_placement = J2.actInv(pin.SE3(R, p2))
                     cms.append(cm)
-                    cds.append(cm.createData())
+                    cds.append(cd)
                     bodies.append(B.name)
                     sources.append(A.name)
                     points.append(p1)
@@ -301,7 +315,8 @@ class ContactStep:
         pair_bodies, pair_sources, pair_points, pair_depths, signature = self._pair_contacts(cms, cds)
         bodies = [self._body[i].name for i in near] + pair_bodies
         sources = [TABLE] * len(near) + pair_sources
-        points, depths = np.vstack([points, pair_points]), np.concatenate([depths, pair_depths])
+        if pair_bodies:
+            points, depths = np.vstack([points, pair_points]), np.concatenate([depths, pair_depths])
         if len(cms):
             for cm, cd in zip(cms, cds, strict=True):
                 cm.calc(model, data, cd)
