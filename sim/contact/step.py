@@ -182,8 +182,9 @@ class ContactStep:
                 if (self._geometry_data.activeCollisionPairs[k] and not objects[pair.first].disableCollision
                         and not objects[pair.second].disableCollision):
                     self._self_pairs.append((k, index))
+        self._self_index = np.array([index for _, index in self._self_pairs], dtype=int)
         self_indices = {i for _, i in scene.self_pairs}
-        self._other_pairs = [i for i in range(len(scene.pairs)) if i not in self_indices]
+        self._other_index = np.array([i for i in range(len(scene.pairs)) if i not in self_indices], dtype=int)
         self._pair_models = {}  # (pair, patch, point) -> the point contact (model, data) of the pairs' contacts
         # one point contact per point, made once: table (joint 0) against the point on its body
         self._models, self._datas = [], []
@@ -197,7 +198,7 @@ class ContactStep:
     def _candidates(self, dt: float):
         """Constraint models of the points near the table, their bodies, points and depths (all
         bodies' points at once: the joints' placements and twists gathered, then one product)."""
-        data = self.data
+        model, data = self.model, self.data
         n, margin = self.normal, self.settings.margin
         frames = self._frames[self._point_joint]  # (K, 4, 4)
         rotations, origins = frames[:, :3, :3], frames[:, :3, 3]
@@ -215,8 +216,10 @@ class ContactStep:
         for i, point in zip(near, on_top, strict=True):
             cm = self._models[i]  # the table's side moves under the point; the vectors hold copies
             cm.joint1_placement = pin.SE3(self.table_rotation, point)
+            cd = self._datas[i]
+            cm.calc(model, data, cd)  # before the copy into the vectors
             cms.append(cm)
-            cds.append(self._datas[i])
+            cds.append(cd)
         return cms, cds, near, on_top, phi[near]
 
     def _pair_model(self, index: int, A, B, patch: int, point: int):
@@ -231,9 +234,9 @@ class ContactStep:
             pair = self._pair_models[key] = (cm, cm.createData())
         return pair
 
-    def _transform(self, transforms: dict, shape: int):
+    def _transform(self, transforms: list, shape: int):
         """Shape ``shape``'s placement in the world as a coal transform, made once per step."""
-        T = transforms.get(shape)
+        T = transforms[shape]
         if T is None:
             A = self.scene.shapes[shape]
             M = self.data.oMi[A.joint] * A.placement
@@ -256,11 +259,11 @@ class ContactStep:
             centres = np.einsum("kij,kj->ki", frames[:, :3, :3], self._shape_offsets) + frames[:, :3, 3]
             d = centres[self._pair_a] - centres[self._pair_b]
             near = np.einsum("ki,ki->k", d, d) <= self._pair_reach2
-        self_near = [(k, index) for k, index in self._self_pairs if near[index]]
+        self_near = np.flatnonzero(near[self._self_index]).tolist()
         if self_near:
             geometry, gdata = self.scene.geometry, self._geometry_data
             pin.updateGeometryPlacements(model, data, geometry, gdata)
-            for k, index in self_near:
+            for k, index in (self._self_pairs[j] for j in self_near):
                 if pin.computeCollision(geometry, gdata, k):
                     result = gdata.collisionResults[k]
                     pair = geometry.collisionPairs[k]
@@ -268,10 +271,8 @@ class ContactStep:
                     a, b = self.scene.pairs[index]
                     found.append((index, shapes[a], shapes[b], coal.Transform3s(MA.rotation, MA.translation),
                                   coal.Transform3s(MB.rotation, MB.translation), result))
-        transforms = {}  # shape -> its coal transform this step (a shape is in several pairs)
-        for index in self._other_pairs:
-            if not near[index]:
-                continue
+        transforms = [None] * len(shapes)  # each shape's coal transform this step (a shape is in several pairs)
+        for index in self._other_index[near[self._other_index]].tolist():
             a, b = self.scene.pairs[index]
             A, B = shapes[a], shapes[b]
             TA, TB = self._transform(transforms, a), self._transform(transforms, b)
@@ -291,6 +292,7 @@ class ContactStep:
                     cm, cd = self._pair_model(index, A, B, k, i)
                     cm.joint1_placement = J1.actInv(pin.SE3(R, p1))
                     cm.joint2_placement = J2.actInv(pin.SE3(R, p2))
+                    cm.calc(model, data, cd)  # before the copy into the vectors
                     cms.append(cm)
                     cds.append(cd)
                     bodies.append(B.name)
@@ -317,9 +319,7 @@ class ContactStep:
         sources = [TABLE] * len(near) + pair_sources
         if pair_bodies:
             points, depths = np.vstack([points, pair_points]), np.concatenate([depths, pair_depths])
-        if len(cms):
-            for cm, cd in zip(cms, cds, strict=True):
-                cm.calc(model, data, cd)
+        if len(cms):  # (every constraint's calc made as it entered the vectors)
             J = pin.getConstraintsJacobian(model, data, cms, cds)
         tau = np.asarray(tau, dtype=float)
         v_free = v + dt * pin.aba(model, data, q, v, tau)
