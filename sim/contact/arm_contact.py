@@ -36,6 +36,7 @@ class ArmContact:
         self.gripper = gripper
         # the loop's arm: the scene's arm less its jaws (which follow the arm's joints in q and v)
         self.na = self.scene.nq_arm - (0 if gripper is None else len(gripper.q_index))
+        self._objects = {o.name for o in self.scene.objects}
         self.reset()
 
     @property
@@ -76,7 +77,7 @@ class ArmContact:
     def _arm_mask(self) -> np.ndarray:
         """Which of the last step's contacts are the table's on the arm, shape (k,)."""
         c = self.contact.contacts
-        objects = {o.name for o in self.scene.objects}
+        objects = self._objects
         return np.array([b not in objects and s == TABLE for b, s in zip(c.bodies, c.sources, strict=True)],
                         dtype=bool)
 

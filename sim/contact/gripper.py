@@ -26,6 +26,7 @@ squeezed by kp times half the difference between its width and the commanded ope
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 
 import numpy as np
@@ -105,7 +106,7 @@ class Opening:
 
     def at(self, t: float) -> float:
         """[m] the opening commanded at time t [s]."""
-        return self.values[int(np.searchsorted(self.times, t, side="right")) - 1]
+        return self.values[bisect.bisect_right(self.times, t) - 1]  # np.searchsorted's side="right", on the tuple
 
 
 class OpeningSchedule(Check):
@@ -207,10 +208,15 @@ class Gripper:
         self.law = JawLaw(np.array(model.effortLimit)[self.v_index], np.array(model.velocityLimit)[self.v_index],
                           settings)
         self.opening = opening
+        self._references = {}  # opening [m] -> the jaws' references for it (a schedule holds a few)
 
     def reference(self, t: float) -> np.ndarray:
         """[m] each jaw's reference at t [s]: half the commanded opening, within the jaws' travel."""
-        return np.clip(np.full(len(JAWS), 0.5 * self.opening.at(t)), 0.0, self.upper)
+        opening = self.opening.at(t)
+        q_ref = self._references.get(opening)
+        if q_ref is None:
+            q_ref = self._references[opening] = np.clip(np.full(len(JAWS), 0.5 * opening), 0.0, self.upper)
+        return q_ref.copy()
 
     def force(self, t: float, q, v) -> np.ndarray:
         """[N] on the jaws at t [s] from the scene's q, v; shape (2,)."""

@@ -148,7 +148,7 @@ class ContactStep:
         self._points_next, self._points_after = self._points[:, _NEXT], self._points[:, _AFTER]
         self._lower = np.tril_indices(self.model.nv, -1)
         self._point_joint = np.array([b.joint for b in self._body], dtype=int)
-        self._frames = None  # (njoints, 4, 4) the joints' placements of the step being taken
+        self._placements, self._frames = [], None  # the joints' placements of the step being taken
         self._last = (None, None)  # (which contacts, their impulses [N s]) of the last contact problem
         self._request = coal.CollisionRequest()
         self._request.security_margin = self.settings.margin  # shapes this close become candidates
@@ -202,7 +202,7 @@ class ContactStep:
         n, margin = self.normal, self.settings.margin
         frames = self._frames[self._point_joint]  # (K, 4, 4)
         rotations, origins = frames[:, :3, :3], frames[:, :3, 3]
-        twists = np.array([m.vector for m in data.v])[self._point_joint]  # in the joints' frames
+        twists = np.array([m.vector for m in data.v.tolist()])[self._point_joint]  # in the joints' frames
         linear, angular = twists[:, :3], twists[:, 3:]
         world = np.einsum("kij,kj->ki", rotations, self._points) + origins
         phi = (world - self.table_origin) @ n
@@ -222,6 +222,24 @@ class ContactStep:
             cds.append(cd)
         return cms, cds, near, on_top, phi[near]
 
+    def _near_pairs(self) -> np.ndarray:
+        """The broad phase, all pairs at once, on this step's joint frames: True for the pairs whose
+        shapes' bounding spheres are within margin + ``BROAD_PHASE_SLACK`` of each other (coal
+        decides those), False for the others, which cannot touch; shape (len(scene.pairs),)."""
+        if not len(self._pair_a):
+            return np.zeros(0, dtype=bool)
+        frames = self._frames[self._shape_joint]
+        centres = np.einsum("kij,kj->ki", frames[:, :3, :3], self._shape_offsets) + frames[:, :3, 3]
+        d = centres[self._pair_a] - centres[self._pair_b]
+        return np.einsum("ki,ki->k", d, d) <= self._pair_reach2
+
+    def pairs_in_reach(self, q) -> np.ndarray:
+        """Which of the scene's pairs the broad phase hands to coal at q (nq,): bool, shape
+        (len(scene.pairs),); a pair it leaves out is farther apart than the margin."""
+        pin.forwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        self._frames = np.array([M.homogeneous for M in self.data.oMi.tolist()])
+        return self._near_pairs()
+
     def _pair_model(self, index: int, A, B, patch: int, point: int):
         """The point contact (model, data) of point ``point`` of patch ``patch`` of pair ``index``
         (shape A pushing shape B), made the first time it is needed and kept, as the table's are:
@@ -239,7 +257,7 @@ class ContactStep:
         T = transforms[shape]
         if T is None:
             A = self.scene.shapes[shape]
-            M = self.data.oMi[A.joint] * A.placement
+            M = self._placements[A.joint] * A.placement
             T = transforms[shape] = coal.Transform3s(M.rotation, M.translation)
         return T
 
@@ -252,13 +270,7 @@ class ContactStep:
         shapes = self.scene.shapes
         bodies, sources, points, depths, signature = [], [], [], [], []
         found = []  # (pair index, shape A, shape B, TA, TB, collision result) of the pairs touching
-        near = np.zeros(0, dtype=bool)
-        if len(self._pair_a):
-            # broad phase, all pairs at once: the shapes' bounding spheres (centres in the world)
-            frames = self._frames[self._shape_joint]
-            centres = np.einsum("kij,kj->ki", frames[:, :3, :3], self._shape_offsets) + frames[:, :3, 3]
-            d = centres[self._pair_a] - centres[self._pair_b]
-            near = np.einsum("ki,ki->k", d, d) <= self._pair_reach2
+        near = self._near_pairs()
         self_near = np.flatnonzero(near[self._self_index]).tolist()
         if self_near:
             geometry, gdata = self.scene.geometry, self._geometry_data
@@ -282,7 +294,7 @@ class ContactStep:
         for index, A, B, TA, TB, result in found:
             patches = coal.ContactPatchResult()
             coal.computeContactPatch(A.geometry, TA, B.geometry, TB, result, self._patch_request, patches)
-            J1, J2 = data.oMi[A.joint], data.oMi[B.joint]
+            J1, J2 = self._placements[A.joint], self._placements[B.joint]
             for k in range(patches.numContactPatches()):
                 patch = patches.getContactPatch(k)
                 n = np.asarray(patch.getNormal(), dtype=float)
@@ -311,7 +323,10 @@ class ContactStep:
         v = np.asarray(v, dtype=float)
         pin.forwardKinematics(model, data, q, v)
         pin.computeJointJacobians(model, data, q)
-        self._frames = np.array([M.homogeneous for M in data.oMi])  # (njoints, 4, 4), for every point and shape
+        # the joints' placements (copies, which eigenpy's tolist makes at a fraction of the cost of
+        # indexing the vector) and (njoints, 4, 4) their matrices, for every point and shape
+        self._placements = data.oMi.tolist()
+        self._frames = np.array([M.homogeneous for M in self._placements])
         cms, cds, near, points, depths = self._candidates(dt)
         self._rotations = []  # the pair contacts' frames (world), in order
         pair_bodies, pair_sources, pair_points, pair_depths, signature = self._pair_contacts(cms, cds)
