@@ -154,37 +154,36 @@ class ContactStep:
         self._request.security_margin = self.settings.margin  # shapes this close become candidates
         self._request.num_max_contacts = 1
         self._patch_request = coal.ContactPatchRequest()
-        # the broad phase over every pair (the arm's own too): the shapes' bounding spheres about
+        # the broad phase over the pairs other than the arm's own: the shapes' bounding spheres about
         # their frames' origins, the centres from the joints' frames at each step
         shapes = scene.shapes
+        own = {i for _, i in scene.self_pairs}
+        self._other_index = np.array([i for i in range(len(scene.pairs)) if i not in own], dtype=int)
         self._shape_joint = np.array([s.joint for s in shapes], dtype=int)
         self._shape_offsets = np.array([s.placement.translation for s in shapes]).reshape(-1, 3)
-        self._pair_a = np.array([a for a, _ in scene.pairs], dtype=int)
-        self._pair_b = np.array([b for _, b in scene.pairs], dtype=int)
-        reach = np.array([shapes[a].radius + shapes[b].radius for a, b in scene.pairs]) + self.settings.margin
-        self._pair_reach2 = (reach + BROAD_PHASE_SLACK) ** 2  # [m^2] centres closer than this: coal decides
-        # the arm's own pairs through the collision monitor's geometry model and Pinocchio's collision
-        # call (computeCollisions' own per pair, on those it would check: active, neither disabled),
-        # with geometry data of this step's own asking for contacts within the margin; then the others
-        # (objects with objects and with the arm) through coal
+        self._pair_a = np.array([scene.pairs[i][0] for i in self._other_index], dtype=int)
+        self._pair_b = np.array([scene.pairs[i][1] for i in self._other_index], dtype=int)
+        reach = np.array([shapes[a].radius + shapes[b].radius for a, b in zip(self._pair_a, self._pair_b, strict=True)])
+        self._pair_reach2 = (reach + self.settings.margin + BROAD_PHASE_SLACK) ** 2  # [m^2] closer: coal decides
+        # the arm's own pairs: Pinocchio's collision pass over the collision monitor's geometry model,
+        # with geometry data of this step's own asking for contacts within the margin and checking
+        # these pairs only (not the monitor's table, whose pairs are the candidates' points here).
+        # They are not culled: Pinocchio's per-pair collision keeps its GJK state from call to call,
+        # so a pair skipped while far would answer its first near call in different last bits
+        # than one asked at every step. The other pairs (objects with objects and with the arm) go
+        # through the broad phase, then coal's collide, which keeps no state.
         self._geometry_data = None
-        self._self_pairs = []  # (pair in geometry.collisionPairs, pair in scene.pairs)
+        self._self_pairs = list(scene.self_pairs)  # (pair in geometry.collisionPairs, pair in scene.pairs)
         if scene.self_pairs:
-            geometry = scene.geometry
-            self._geometry_data = pin.GeometryData(geometry)
+            self._geometry_data = pin.GeometryData(scene.geometry)
             for request in self._geometry_data.collisionRequests:
                 request.security_margin = self.settings.margin
                 request.enable_contact = True
                 request.num_max_contacts = 1
-            objects = geometry.geometryObjects
-            for k, index in scene.self_pairs:
-                pair = geometry.collisionPairs[k]
-                if (self._geometry_data.activeCollisionPairs[k] and not objects[pair.first].disableCollision
-                        and not objects[pair.second].disableCollision):
-                    self._self_pairs.append((k, index))
-        self._self_index = np.array([index for _, index in self._self_pairs], dtype=int)
-        self_indices = {i for _, i in scene.self_pairs}
-        self._other_index = np.array([i for i in range(len(scene.pairs)) if i not in self_indices], dtype=int)
+            own = {k for k, _ in scene.self_pairs}
+            for k in range(len(scene.geometry.collisionPairs)):
+                if k not in own:
+                    self._geometry_data.deactivateCollisionPair(k)
         self._pair_models = {}  # (pair, patch, point) -> the point contact (model, data) of the pairs' contacts
         # one point contact per point, made once: table (joint 0) against the point on its body
         self._models, self._datas = [], []
@@ -223,9 +222,10 @@ class ContactStep:
         return cms, cds, near, on_top, phi[near]
 
     def _near_pairs(self) -> np.ndarray:
-        """The broad phase, all pairs at once, on this step's joint frames: True for the pairs whose
-        shapes' bounding spheres are within margin + ``BROAD_PHASE_SLACK`` of each other (coal
-        decides those), False for the others, which cannot touch; shape (len(scene.pairs),)."""
+        """The broad phase, all pairs but the arm's own at once, on this step's joint frames: True
+        for the pairs whose shapes' bounding spheres are within margin + ``BROAD_PHASE_SLACK`` of
+        each other (coal decides those), False for the others, which cannot touch; shape
+        (len(self._other_index),)."""
         if not len(self._pair_a):
             return np.zeros(0, dtype=bool)
         frames = self._frames[self._shape_joint]
@@ -234,11 +234,14 @@ class ContactStep:
         return np.einsum("ki,ki->k", d, d) <= self._pair_reach2
 
     def pairs_in_reach(self, q) -> np.ndarray:
-        """Which of the scene's pairs the broad phase hands to coal at q (nq,): bool, shape
-        (len(scene.pairs),); a pair it leaves out is farther apart than the margin."""
+        """Which of the scene's pairs a step at q (nq,) tests exactly: bool, shape
+        (len(scene.pairs),); the arm's own always, the others when the broad phase passes them (a
+        pair it leaves out is farther apart than the margin)."""
         pin.forwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
         self._frames = np.array([M.homogeneous for M in self.data.oMi.tolist()])
-        return self._near_pairs()
+        out = np.ones(len(self.scene.pairs), dtype=bool)
+        out[self._other_index] = self._near_pairs()
+        return out
 
     def _pair_model(self, index: int, A, B, patch: int, point: int):
         """The point contact (model, data) of point ``point`` of patch ``patch`` of pair ``index``
@@ -271,20 +274,20 @@ class ContactStep:
         bodies, sources, points, depths, signature = [], [], [], [], []
         found = []  # (pair index, shape A, shape B, TA, TB, collision result) of the pairs touching
         near = self._near_pairs()
-        self_near = np.flatnonzero(near[self._self_index]).tolist()
-        if self_near:
+        if self._geometry_data is not None:
             geometry, gdata = self.scene.geometry, self._geometry_data
             pin.updateGeometryPlacements(model, data, geometry, gdata)
-            for k, index in (self._self_pairs[j] for j in self_near):
-                if pin.computeCollision(geometry, gdata, k):
+            if pin.computeCollisions(geometry, gdata, False):  # some own pair touches: which
+                for k, index in self._self_pairs:
                     result = gdata.collisionResults[k]
-                    pair = geometry.collisionPairs[k]
-                    MA, MB = gdata.oMg[pair.first], gdata.oMg[pair.second]
-                    a, b = self.scene.pairs[index]
-                    found.append((index, shapes[a], shapes[b], coal.Transform3s(MA.rotation, MA.translation),
-                                  coal.Transform3s(MB.rotation, MB.translation), result))
+                    if result.isCollision():
+                        pair = geometry.collisionPairs[k]
+                        MA, MB = gdata.oMg[pair.first], gdata.oMg[pair.second]
+                        a, b = self.scene.pairs[index]
+                        found.append((index, shapes[a], shapes[b], coal.Transform3s(MA.rotation, MA.translation),
+                                      coal.Transform3s(MB.rotation, MB.translation), result))
         transforms = [None] * len(shapes)  # each shape's coal transform this step (a shape is in several pairs)
-        for index in self._other_index[near[self._other_index]].tolist():
+        for index in self._other_index[near].tolist():
             a, b = self.scene.pairs[index]
             A, B = shapes[a], shapes[b]
             TA, TB = self._transform(transforms, a), self._transform(transforms, b)
