@@ -10,7 +10,8 @@ objects' free-flyer rows):
    the top under the point, z the normal) and the body (the point in its joint's frame), with the
    body's friction coefficient; and every pair of shapes (arm-object, object-object, the arm's own) coal
    finds closer than ``margin`` gives a point contact per point of its contact patch
-   (``_pair_contacts``);
+   (``_pair_contacts``; a bounding-sphere test first leaves out the arm-object and object-object
+   pairs that cannot be that close, ``pairs_in_reach``);
 2. free motion: v_free = v + dt ABA(q, v, tau);
 3. the contact problem (``armlaws.sim.contact.solver``): G = J M^-1 J^T, g = J v_free plus
    phi / dt on the normal rows (all of a gap, so a closing point stops on the top; ``correction``
