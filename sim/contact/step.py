@@ -146,6 +146,7 @@ class ContactStep:
         bodies = scene.bodies
         self._points = np.vstack([b.points for b in bodies]) if bodies else np.zeros((0, 3))
         self._body = [b for b in bodies for _ in range(len(b.points))]
+        self._names = [b.name for b in self._body]
         self._points_next, self._points_after = self._points[:, _NEXT], self._points[:, _AFTER]
         self._lower = np.tril_indices(self.model.nv, -1)
         self._point_joint = np.array([b.joint for b in self._body], dtype=int)
@@ -161,9 +162,14 @@ class ContactStep:
         own = {i for _, i in scene.self_pairs}
         self._other_index = np.array([i for i in range(len(scene.pairs)) if i not in own], dtype=int)
         self._shape_joint = np.array([s.joint for s in shapes], dtype=int)
-        self._shape_offsets = np.array([s.placement.translation for s in shapes]).reshape(-1, 3)
+        # each shape's frame origin in its joint's frame, homogeneous, shape (n_shapes, 4)
+        self._shape_origins = np.hstack([np.array([s.placement.translation for s in shapes]).reshape(-1, 3),
+                                         np.ones((len(shapes), 1))])
         self._pair_a = np.array([scene.pairs[i][0] for i in self._other_index], dtype=int)
         self._pair_b = np.array([scene.pairs[i][1] for i in self._other_index], dtype=int)
+        self._pair_difference = np.zeros((len(self._pair_a), len(shapes)))  # (pairs, shapes): +1 at A, -1 at B
+        self._pair_difference[np.arange(len(self._pair_a)), self._pair_a] = 1.0
+        self._pair_difference[np.arange(len(self._pair_a)), self._pair_b] = -1.0
         reach = np.array([shapes[a].radius + shapes[b].radius for a, b in zip(self._pair_a, self._pair_b, strict=True)])
         self._pair_reach2 = (reach + self.settings.margin + BROAD_PHASE_SLACK) ** 2  # [m^2] closer: coal decides
         # the arm's own pairs: Pinocchio's collision pass over the collision monitor's geometry model,
@@ -229,9 +235,9 @@ class ContactStep:
         (len(self._other_index),)."""
         if not len(self._pair_a):
             return np.zeros(0, dtype=bool)
-        frames = self._frames[self._shape_joint]
-        centres = np.einsum("kij,kj->ki", frames[:, :3, :3], self._shape_offsets) + frames[:, :3, 3]
-        d = centres[self._pair_a] - centres[self._pair_b]
+        # (a decision with slack: any rounding of the centres will do, so the fewest numpy calls)
+        centres = np.einsum("kij,kj->ki", self._frames[self._shape_joint, :3, :], self._shape_origins)
+        d = self._pair_difference @ centres  # centre of A less centre of B, per pair
         return np.einsum("ki,ki->k", d, d) <= self._pair_reach2
 
     def pairs_in_reach(self, q) -> np.ndarray:
@@ -246,14 +252,11 @@ class ContactStep:
 
     def _pair_model(self, index: int, A, B, patch: int, point: int):
         """The point contact (model, data) of point ``point`` of patch ``patch`` of pair ``index``
-        (shape A pushing shape B), made the first time it is needed and kept, as the table's are:
-        its joints and friction stay, its two placements are set at each step."""
-        key = (index, patch, point)
-        pair = self._pair_models.get(key)
-        if pair is None:
-            cm = pin.PointContactConstraintModel(self.model, A.joint, pin.SE3.Identity(), B.joint, pin.SE3.Identity())
-            cm.setFriction(max(A.friction, B.friction))
-            pair = self._pair_models[key] = (cm, cm.createData())
+        (shape A pushing shape B), made the first time it is needed (then kept in ``_pair_models``, as
+        the table's are: its joints and friction stay, its two placements are set at each step)."""
+        cm = pin.PointContactConstraintModel(self.model, A.joint, pin.SE3.Identity(), B.joint, pin.SE3.Identity())
+        cm.setFriction(max(A.friction, B.friction))
+        pair = self._pair_models[index, patch, point] = (cm, cm.createData())
         return pair
 
     def _transform(self, transforms: list, shape: int):
@@ -305,7 +308,7 @@ class ContactStep:
                 R = _normal_frame(n)
                 for i in range(patch.size()):
                     p1, p2 = np.asarray(patch.getPointShape1(i)), np.asarray(patch.getPointShape2(i))
-                    cm, cd = self._pair_model(index, A, B, k, i)
+                    cm, cd = self._pair_models.get((index, k, i)) or self._pair_model(index, A, B, k, i)
                     cm.joint1_placement = J1.actInv(pin.SE3(R, p1))
                     cm.joint2_placement = J2.actInv(pin.SE3(R, p2))
                     cm.calc(model, data, cd)  # before the copy into the vectors
@@ -334,7 +337,7 @@ class ContactStep:
         cms, cds, near, points, depths = self._candidates(dt)
         self._rotations = []  # the pair contacts' frames (world), in order
         pair_bodies, pair_sources, pair_points, pair_depths, signature = self._pair_contacts(cms, cds)
-        bodies = [self._body[i].name for i in near] + pair_bodies
+        bodies = [self._names[i] for i in near.tolist()] + pair_bodies
         sources = [TABLE] * len(near) + pair_sources
         if pair_bodies:
             points, depths = np.vstack([points, pair_points]), np.concatenate([depths, pair_depths])
