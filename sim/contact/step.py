@@ -175,10 +175,11 @@ class ContactStep:
         # the arm's own pairs: Pinocchio's collision pass over the collision monitor's geometry model,
         # with geometry data of this step's own asking for contacts within the margin and checking
         # these pairs only (not the monitor's table, whose pairs are the candidates' points here).
-        # They are not culled: Pinocchio's per-pair collision keeps its GJK state from call to call,
-        # so a pair skipped while far would answer its first near call in different last bits
-        # than one asked at every step. The other pairs (objects with objects and with the arm) go
-        # through the broad phase, then coal's collide, which keeps no state.
+        # They are not culled: Pinocchio's per-pair collision keeps state from call to call (a pair
+        # skipped while far answered its first contact in other last bits than one asked at every
+        # step, tests/sim/contact/test_contact_broad_phase.py's sweep), and the step must stay the
+        # one it was. The other pairs (objects with objects and with the arm) go through the broad
+        # phase, then coal's collide, which keeps none.
         self._geometry_data = None
         self._self_pairs = list(scene.self_pairs)  # (pair in geometry.collisionPairs, pair in scene.pairs)
         if scene.self_pairs:
@@ -187,9 +188,9 @@ class ContactStep:
                 request.security_margin = self.settings.margin
                 request.enable_contact = True
                 request.num_max_contacts = 1
-            own = {k for k, _ in scene.self_pairs}
+            checked = {k for k, _ in scene.self_pairs}
             for k in range(len(scene.geometry.collisionPairs)):
-                if k not in own:
+                if k not in checked:
                     self._geometry_data.deactivateCollisionPair(k)
         self._pair_models = {}  # (pair, patch, point) -> the point contact (model, data) of the pairs' contacts
         # one point contact per point, made once: table (joint 0) against the point on its body
@@ -243,7 +244,8 @@ class ContactStep:
     def pairs_in_reach(self, q) -> np.ndarray:
         """Which of the scene's pairs a step at q (nq,) tests exactly: bool, shape
         (len(scene.pairs),); the arm's own always, the others when the broad phase passes them (a
-        pair it leaves out is farther apart than the margin)."""
+        pair it leaves out is farther apart than the margin). Uses the step's kinematics data, which
+        the next step computes afresh."""
         pin.forwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
         self._frames = np.array([M.homogeneous for M in self.data.oMi.tolist()])
         out = np.ones(len(self.scene.pairs), dtype=bool)
