@@ -70,8 +70,10 @@ class ArmContact:
             self.tau[self.gripper.v_index] = self.gripper.force(self.time, self.q, self.v)
         self.q, self.v = self.contact.step(self.q, self.v, self.tau, dt)
         self.time += dt
-        arm = self._arm_total()
-        self.peak = max(self.peak, float(np.linalg.norm(arm)))
+        c, objects = self.contact.contacts, self._objects
+        if any(b not in objects and s == TABLE for b, s in zip(c.bodies, c.sources, strict=True)):
+            # (without the table's contacts on the arm the force is zero, which leaves the peak as it is)
+            self.peak = max(self.peak, float(np.linalg.norm(self._arm_total())))
         return self.q[:na].copy(), self.v[:na].copy()
 
     def _arm_mask(self) -> np.ndarray:

@@ -342,7 +342,7 @@ class ContactStep:
         bodies = [self._names[i] for i in near.tolist()] + pair_bodies
         sources = [TABLE] * len(near) + pair_sources
         if pair_bodies:
-            points, depths = np.vstack([points, pair_points]), np.concatenate([depths, pair_depths])
+            points, depths = np.concatenate([points, pair_points]), np.concatenate([depths, pair_depths])
         if len(cms):  # (every constraint's calc made as it entered the vectors)
             J = pin.getConstraintsJacobian(model, data, cms, cds)
         tau = np.asarray(tau, dtype=float)
