@@ -36,6 +36,7 @@ class ArmContact:
         self.gripper = gripper
         # the loop's arm: the scene's arm less its jaws (which follow the arm's joints in q and v)
         self.na = self.scene.nq_arm - (0 if gripper is None else len(gripper.q_index))
+        self._objects = {o.name for o in self.scene.objects}
         self.reset()
 
     @property
@@ -69,14 +70,16 @@ class ArmContact:
             self.tau[self.gripper.v_index] = self.gripper.force(self.time, self.q, self.v)
         self.q, self.v = self.contact.step(self.q, self.v, self.tau, dt)
         self.time += dt
-        arm = self._arm_total()
-        self.peak = max(self.peak, float(np.linalg.norm(arm)))
+        c, objects = self.contact.contacts, self._objects
+        if any(b not in objects and s == TABLE for b, s in zip(c.bodies, c.sources, strict=True)):
+            # (without the table's contacts on the arm the force is zero, which leaves the peak as it is)
+            self.peak = max(self.peak, float(np.linalg.norm(self._arm_total())))
         return self.q[:na].copy(), self.v[:na].copy()
 
     def _arm_mask(self) -> np.ndarray:
         """Which of the last step's contacts are the table's on the arm, shape (k,)."""
         c = self.contact.contacts
-        objects = {o.name for o in self.scene.objects}
+        objects = self._objects
         return np.array([b not in objects and s == TABLE for b, s in zip(c.bodies, c.sources, strict=True)],
                         dtype=bool)
 

@@ -10,7 +10,8 @@ objects' free-flyer rows):
    the top under the point, z the normal) and the body (the point in its joint's frame), with the
    body's friction coefficient; and every pair of shapes (arm-object, object-object, the arm's own) coal
    finds closer than ``margin`` gives a point contact per point of its contact patch
-   (``_pair_contacts``);
+   (``_pair_contacts``; a bounding-sphere test first leaves out the arm-object and object-object
+   pairs that cannot be that close, ``pairs_in_reach``);
 2. free motion: v_free = v + dt ABA(q, v, tau);
 3. the contact problem (``armlaws.sim.contact.solver``): G = J M^-1 J^T, g = J v_free plus
    phi / dt on the normal rows (all of a gap, so a closing point stops on the top; ``correction``
@@ -94,23 +95,28 @@ class Contacts:
 
 
 TABLE = "table"  # the source of the table's contacts
-
-
-def _cross(a, b) -> np.ndarray:
-    """a x b of two 3-vectors: np.cross's products and differences without its axis handling, which
-    costs several times the products (a contact step makes two per patch point)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+# [m] added to the margin in the pairs' broad phase: a pair is culled only when its bounding spheres
+# are farther apart than margin + this, far above coal's GJK and EPA tolerances (1e-6, their
+# defaults, which its distance may be off by), so a culled pair is one coal would find apart too
+BROAD_PHASE_SLACK = 1e-4
 
 
 def _normal_frame(n) -> np.ndarray:
-    """A rotation whose z axis is the unit vector n (its x, y any orthonormal completion)."""
-    e = np.zeros(3)
-    e[int(np.argmin(np.abs(n)))] = 1.0
-    t1 = _cross(n, e)
+    """A rotation whose z axis is the unit vector n, shape (3,) (its x, y any orthonormal completion:
+    x = n cross e normalized, e the world axis least along n, y = n cross x). The cross products are
+    written out on Python floats, the same IEEE products and differences as numpy's on its scalars,
+    without their per-element cost (a contact step makes two per patch)."""
+    x, y, z = n.tolist()
+    ax, ay, az = abs(x), abs(y), abs(z)
+    i = 0 if ax <= ay and ax <= az else (1 if ay <= az else 2)  # np.argmin's: the first of the smallest
+    e0, e1, e2 = float(i == 0), float(i == 1), float(i == 2)
+    t1 = np.array([y * e2 - z * e1, z * e0 - x * e2, x * e1 - y * e0])
     t1 /= np.sqrt(t1 @ t1)  # np.linalg.norm's own sum for a vector
-    frame = np.empty((3, 3))
-    frame[:, 0], frame[:, 1], frame[:, 2] = t1, _cross(n, t1), n
-    return frame
+    a, b, c = t1.tolist()
+    return np.array([[a, y * c - z * b, x], [b, z * a - x * c, y], [c, x * b - y * a, z]])
+
+
+_NEXT, _AFTER = [1, 2, 0], [2, 0, 1]  # a 3-vector's components permuted for its cross products
 
 
 def _no_contacts() -> Contacts:
@@ -136,39 +142,57 @@ class ContactStep:
         self.normal = table.rotation[:, 2].copy()
         self.table_origin = table.translation.copy()
         self.contacts = _no_contacts()
-        # every body's points stacked, (K, 3) in their joints' frames, with their body and the
-        # slot of their joint in the distinct joints
+        # every body's points stacked, (K, 3) in their joints' frames, with their body and joint
         bodies = scene.bodies
-        self._joints = sorted({b.joint for b in bodies})
         self._points = np.vstack([b.points for b in bodies]) if bodies else np.zeros((0, 3))
         self._body = [b for b in bodies for _ in range(len(b.points))]
-        self._slot = np.array([self._joints.index(b.joint) for b in self._body], dtype=int)
+        self._names = [b.name for b in self._body]
+        self._points_next, self._points_after = self._points[:, _NEXT], self._points[:, _AFTER]
+        self._lower = np.tril_indices(self.model.nv, -1)
+        self._point_joint = np.array([b.joint for b in self._body], dtype=int)
+        self._placements, self._frames = [], None  # the joints' placements of the step being taken
         self._last = (None, None)  # (which contacts, their impulses [N s]) of the last contact problem
         self._request = coal.CollisionRequest()
         self._request.security_margin = self.settings.margin  # shapes this close become candidates
         self._request.num_max_contacts = 1
         self._patch_request = coal.ContactPatchRequest()
-        # the arm's own pairs in one C++ pass over the collision monitor's geometry model, with
-        # geometry data of this step's own asking for contacts within the margin
-        self._self = {i for _, i in scene.self_pairs}
-        # the other pairs (objects with objects and with the arm), for the broad phase
+        # the broad phase over the pairs other than the arm's own: the shapes' bounding spheres about
+        # their frames' origins, the centres from the joints' frames at each step
         shapes = scene.shapes
-        self._shape_joints = sorted({s.joint for s in shapes})
-        self._shape_slot = np.array([self._shape_joints.index(s.joint) for s in shapes], dtype=int)
-        self._shape_offsets = np.array([s.placement.translation for s in shapes]).reshape(-1, 3)
-        others = [i for i in range(len(scene.pairs)) if i not in self._self]
-        self._pair_index = np.array(others, dtype=int)
-        self._pair_a = np.array([scene.pairs[i][0] for i in others], dtype=int)
-        self._pair_b = np.array([scene.pairs[i][1] for i in others], dtype=int)
-        self._pair_reach = np.array([shapes[scene.pairs[i][0]].radius + shapes[scene.pairs[i][1]].radius
-                                     for i in others])
+        own = {i for _, i in scene.self_pairs}
+        self._other_index = np.array([i for i in range(len(scene.pairs)) if i not in own], dtype=int)
+        self._shape_joint = np.array([s.joint for s in shapes], dtype=int)
+        # each shape's frame origin in its joint's frame, homogeneous, shape (n_shapes, 4)
+        self._shape_origins = np.hstack([np.array([s.placement.translation for s in shapes]).reshape(-1, 3),
+                                         np.ones((len(shapes), 1))])
+        self._pair_a = np.array([scene.pairs[i][0] for i in self._other_index], dtype=int)
+        self._pair_b = np.array([scene.pairs[i][1] for i in self._other_index], dtype=int)
+        self._pair_difference = np.zeros((len(self._pair_a), len(shapes)))  # (pairs, shapes): +1 at A, -1 at B
+        self._pair_difference[np.arange(len(self._pair_a)), self._pair_a] = 1.0
+        self._pair_difference[np.arange(len(self._pair_a)), self._pair_b] = -1.0
+        reach = np.array([shapes[a].radius + shapes[b].radius for a, b in zip(self._pair_a, self._pair_b, strict=True)])
+        self._pair_reach2 = (reach + self.settings.margin + BROAD_PHASE_SLACK) ** 2  # [m^2] closer: coal decides
+        # the arm's own pairs: Pinocchio's collision pass over the collision monitor's geometry model,
+        # with geometry data of this step's own asking for contacts within the margin and checking
+        # these pairs only (not the monitor's table, whose pairs are the candidates' points here).
+        # They are not culled: Pinocchio's per-pair collision keeps state from call to call (a pair
+        # skipped while far answered its first contact in other last bits than one asked at every
+        # step, tests/sim/contact/test_contact_broad_phase.py's sweep), and the step must stay the
+        # one it was. The other pairs (objects with objects and with the arm) go through the broad
+        # phase, then coal's collide, which keeps none.
         self._geometry_data = None
+        self._self_pairs = list(scene.self_pairs)  # (pair in geometry.collisionPairs, pair in scene.pairs)
         if scene.self_pairs:
             self._geometry_data = pin.GeometryData(scene.geometry)
             for request in self._geometry_data.collisionRequests:
                 request.security_margin = self.settings.margin
                 request.enable_contact = True
                 request.num_max_contacts = 1
+            checked = {k for k, _ in scene.self_pairs}
+            for k in range(len(scene.geometry.collisionPairs)):
+                if k not in checked:
+                    self._geometry_data.deactivateCollisionPair(k)
+        self._pair_models = {}  # (pair, patch, point) -> the point contact (model, data) of the pairs' contacts
         # one point contact per point, made once: table (joint 0) against the point on its body
         self._models, self._datas = [], []
         for body, point in zip(self._body, self._points, strict=True):
@@ -181,18 +205,17 @@ class ContactStep:
     def _candidates(self, dt: float):
         """Constraint models of the points near the table, their bodies, points and depths (all
         bodies' points at once: the joints' placements and twists gathered, then one product)."""
-        data = self.data
+        model, data = self.model, self.data
         n, margin = self.normal, self.settings.margin
-        frames = np.array([data.oMi[j].homogeneous for j in self._joints])[self._slot]  # (K, 4, 4)
+        frames = self._frames[self._point_joint]  # (K, 4, 4)
         rotations, origins = frames[:, :3, :3], frames[:, :3, 3]
-        twists = np.array([data.v[j].vector for j in self._joints])[self._slot]  # in the joints' frames
+        twists = np.array([m.vector for m in data.v.tolist()])[self._point_joint]  # in the joints' frames
         linear, angular = twists[:, :3], twists[:, 3:]
         world = np.einsum("kij,kj->ki", rotations, self._points) + origins
         phi = (world - self.table_origin) @ n
         # the points' velocities in the world: R (v + w x r)
-        r, w = self._points, angular
-        w_x_r = np.column_stack([w[:, 1] * r[:, 2] - w[:, 2] * r[:, 1], w[:, 2] * r[:, 0] - w[:, 0] * r[:, 2],
-                                 w[:, 0] * r[:, 1] - w[:, 1] * r[:, 0]])
+        # w x r, its columns (w1 r2 - w2 r1, w2 r0 - w0 r2, w0 r1 - w1 r0) at once, r's permuted copies kept
+        w_x_r = angular[:, _NEXT] * self._points_after - angular[:, _AFTER] * self._points_next
         velocity = np.einsum("kij,kj->ki", rotations, linear + w_x_r)
         near = np.flatnonzero(phi + dt * np.minimum(velocity @ n, 0.0) < margin)
         cms, cds = pin.StdVec_ConstraintModel(), pin.StdVec_ConstraintData()
@@ -200,62 +223,99 @@ class ContactStep:
         for i, point in zip(near, on_top, strict=True):
             cm = self._models[i]  # the table's side moves under the point; the vectors hold copies
             cm.joint1_placement = pin.SE3(self.table_rotation, point)
+            cd = self._datas[i]
+            cm.calc(model, data, cd)  # before the copy into the vectors
             cms.append(cm)
-            cds.append(self._datas[i])
+            cds.append(cd)
         return cms, cds, near, on_top, phi[near]
+
+    def _near_pairs(self) -> np.ndarray:
+        """The broad phase, all pairs but the arm's own at once, on this step's joint frames: True
+        for the pairs whose shapes' bounding spheres are within margin + ``BROAD_PHASE_SLACK`` of
+        each other (coal decides those), False for the others, which cannot touch; shape
+        (len(self._other_index),)."""
+        if not len(self._pair_a):
+            return np.zeros(0, dtype=bool)
+        # (a decision with slack: any rounding of the centres will do, so the fewest numpy calls)
+        centres = np.einsum("kij,kj->ki", self._frames[self._shape_joint, :3, :], self._shape_origins)
+        d = self._pair_difference @ centres  # centre of A less centre of B, per pair
+        return np.einsum("ki,ki->k", d, d) <= self._pair_reach2
+
+    def pairs_in_reach(self, q) -> np.ndarray:
+        """Which of the scene's pairs a step at q (nq,) tests exactly: bool, shape
+        (len(scene.pairs),); the arm's own always, the others when the broad phase passes them (a
+        pair it leaves out is farther apart than the margin). Uses the step's kinematics data, which
+        the next step computes afresh."""
+        pin.forwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        self._frames = np.array([M.homogeneous for M in self.data.oMi.tolist()])
+        out = np.ones(len(self.scene.pairs), dtype=bool)
+        out[self._other_index] = self._near_pairs()
+        return out
+
+    def _pair_model(self, index: int, A, B, patch: int, point: int):
+        """The point contact (model, data) of point ``point`` of patch ``patch`` of pair ``index``
+        (shape A pushing shape B), made the first time it is needed (then kept in ``_pair_models``, as
+        the table's are: its joints and friction stay, its two placements are set at each step)."""
+        cm = pin.PointContactConstraintModel(self.model, A.joint, pin.SE3.Identity(), B.joint, pin.SE3.Identity())
+        cm.setFriction(max(A.friction, B.friction))
+        pair = self._pair_models[index, patch, point] = (cm, cm.createData())
+        return pair
+
+    def _transform(self, transforms: list, shape: int):
+        """Shape ``shape``'s placement in the world as a coal transform, made once per step."""
+        T = transforms[shape]
+        if T is None:
+            A = self.scene.shapes[shape]
+            M = self._placements[A.joint] * A.placement
+            T = transforms[shape] = coal.Transform3s(M.rotation, M.translation)
+        return T
 
     def _pair_contacts(self, cms, cds):
         """Contacts between the scene's pairs of shapes (arm-object, object-object): coal finds
         the pairs closer than ``margin`` and their contact patches (a face's polygon, an edge's
         ends); each patch point is a point contact from shape 1 (the pusher, a frame with z along
         the patch's normal) to shape 2. Appends to cms, cds; returns the rest of the record."""
-        data, model, margin = self.data, self.model, self.settings.margin
+        data, model = self.data, self.model
         shapes = self.scene.shapes
         bodies, sources, points, depths, signature = [], [], [], [], []
         found = []  # (pair index, shape A, shape B, TA, TB, collision result) of the pairs touching
+        near = self._near_pairs()
         if self._geometry_data is not None:
             geometry, gdata = self.scene.geometry, self._geometry_data
             pin.updateGeometryPlacements(model, data, geometry, gdata)
-            pin.computeCollisions(geometry, gdata, False)
-            for k, index in self.scene.self_pairs:
-                result = gdata.collisionResults[k]
-                if result.isCollision():
-                    pair = geometry.collisionPairs[k]
-                    MA, MB = gdata.oMg[pair.first], gdata.oMg[pair.second]
-                    a, b = self.scene.pairs[index]
-                    found.append((index, shapes[a], shapes[b], coal.Transform3s(MA.rotation, MA.translation),
-                                  coal.Transform3s(MB.rotation, MB.translation), result))
-        if len(self._pair_index):
-            # broad phase, all pairs at once: the shapes' bounding spheres (centres in the world)
-            frames = np.array([data.oMi[j].homogeneous for j in self._shape_joints])[self._shape_slot]
-            centres = np.einsum("kij,kj->ki", frames[:, :3, :3], self._shape_offsets) + frames[:, :3, 3]
-            gaps = np.linalg.norm(centres[self._pair_a] - centres[self._pair_b], axis=1) - self._pair_reach
-            near = self._pair_index[gaps <= margin]
-        else:
-            near = ()
-        for index in near:
+            if pin.computeCollisions(geometry, gdata, False):  # some own pair touches: which
+                for k, index in self._self_pairs:
+                    result = gdata.collisionResults[k]
+                    if result.isCollision():
+                        pair = geometry.collisionPairs[k]
+                        MA, MB = gdata.oMg[pair.first], gdata.oMg[pair.second]
+                        a, b = self.scene.pairs[index]
+                        found.append((index, shapes[a], shapes[b], coal.Transform3s(MA.rotation, MA.translation),
+                                      coal.Transform3s(MB.rotation, MB.translation), result))
+        transforms = [None] * len(shapes)  # each shape's coal transform this step (a shape is in several pairs)
+        for index in self._other_index[near].tolist():
             a, b = self.scene.pairs[index]
             A, B = shapes[a], shapes[b]
-            MA, MB = data.oMi[A.joint] * A.placement, data.oMi[B.joint] * B.placement
-            TA, TB = coal.Transform3s(MA.rotation, MA.translation), coal.Transform3s(MB.rotation, MB.translation)
+            TA, TB = self._transform(transforms, a), self._transform(transforms, b)
             result = coal.CollisionResult()
             if coal.collide(A.geometry, TA, B.geometry, TB, self._request, result):
                 found.append((index, A, B, TA, TB, result))
         for index, A, B, TA, TB, result in found:
             patches = coal.ContactPatchResult()
             coal.computeContactPatch(A.geometry, TA, B.geometry, TB, result, self._patch_request, patches)
-            J1, J2 = data.oMi[A.joint], data.oMi[B.joint]
+            J1, J2 = self._placements[A.joint], self._placements[B.joint]
             for k in range(patches.numContactPatches()):
                 patch = patches.getContactPatch(k)
                 n = np.asarray(patch.getNormal(), dtype=float)
                 R = _normal_frame(n)
                 for i in range(patch.size()):
                     p1, p2 = np.asarray(patch.getPointShape1(i)), np.asarray(patch.getPointShape2(i))
-                    cm = pin.PointContactConstraintModel(model, A.joint, J1.actInv(pin.SE3(R, p1)), B.joint,
-                                                         J2.actInv(pin.SE3(R, p2)))
-                    cm.setFriction(max(A.friction, B.friction))
+                    cm, cd = self._pair_models.get((index, k, i)) or self._pair_model(index, A, B, k, i)
+                    cm.joint1_placement = J1.actInv(pin.SE3(R, p1))
+                    cm.joint2_placement = J2.actInv(pin.SE3(R, p2))
+                    cm.calc(model, data, cd)  # before the copy into the vectors
                     cms.append(cm)
-                    cds.append(cm.createData())
+                    cds.append(cd)
                     bodies.append(B.name)
                     sources.append(A.name)
                     points.append(p1)
@@ -272,15 +332,18 @@ class ContactStep:
         v = np.asarray(v, dtype=float)
         pin.forwardKinematics(model, data, q, v)
         pin.computeJointJacobians(model, data, q)
+        # the joints' placements (copies, which eigenpy's tolist makes at a fraction of the cost of
+        # indexing the vector) and (njoints, 4, 4) their matrices, for every point and shape
+        self._placements = data.oMi.tolist()
+        self._frames = np.array([M.homogeneous for M in self._placements])
         cms, cds, near, points, depths = self._candidates(dt)
         self._rotations = []  # the pair contacts' frames (world), in order
         pair_bodies, pair_sources, pair_points, pair_depths, signature = self._pair_contacts(cms, cds)
-        bodies = [self._body[i].name for i in near] + pair_bodies
+        bodies = [self._names[i] for i in near.tolist()] + pair_bodies
         sources = [TABLE] * len(near) + pair_sources
-        points, depths = np.vstack([points, pair_points]), np.concatenate([depths, pair_depths])
-        if len(cms):
-            for cm, cd in zip(cms, cds, strict=True):
-                cm.calc(model, data, cd)
+        if pair_bodies:
+            points, depths = np.concatenate([points, pair_points]), np.concatenate([depths, pair_depths])
+        if len(cms):  # (every constraint's calc made as it entered the vectors)
             J = pin.getConstraintsJacobian(model, data, cms, cds)
         tau = np.asarray(tau, dtype=float)
         v_free = v + dt * pin.aba(model, data, q, v, tau)
@@ -291,7 +354,10 @@ class ContactStep:
         # G = J M^-1 J^T dense: the sparse Cholesky of Pinocchio's KKT matrix (ConstraintCholeskyDecomposition)
         # is singular for a face's coplanar corners without damping (PGS returned NaN, ADMM lost accuracy)
         Minv = pin.computeMinverse(model, data, q)
-        Minv = np.triu(Minv) + np.triu(Minv, 1).T  # Pinocchio fills the upper triangle
+        # Pinocchio fills the upper triangle: the lower one mirrors it (as np.triu(Minv) + np.triu(Minv, 1).T,
+        # bit for bit, the + 0.0 included: it turns a -0.0 into 0.0)
+        Minv[self._lower] = Minv.T[self._lower]
+        Minv += 0.0
         MinvJt = Minv @ J.T
         g = J @ v_free
         g[2::3] += np.where(depths > 0.0, depths, self.settings.correction * depths) / dt
