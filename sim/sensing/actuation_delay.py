@@ -23,7 +23,6 @@ the clipped one.
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,6 +31,7 @@ from armlaws.core.fields import NONNEGATIVE, Number, Settings, require, setting
 from armlaws.sim.plant_effect import Perturbation, PlantEffect
 
 TIME_TOLERANCE = 1e-9  # [s] physics-step times closer than this count as equal
+KEPT_ROWS = 64  # [commands] first size of the buffers of commands kept (doubled when a delay needs more)
 
 
 class ActuationDelay(Perturbation):
@@ -64,10 +64,34 @@ class ActuationDelay(Perturbation):
         self._delays = delays  # [s] (N,)
         self._jitters = jitters  # (column, jitter [s], its generator or None: this hook's own)
         jittered = {c for c, _, _ in jitters}
-        self._in_order = [c not in jittered for c in range(len(delays))]
-        self._kept = deque()  # (time due per column (N,), command (nv, N)), in the order made
-        self._at = [0] * len(delays)  # per column: the index in _kept of the command it receives
-        self._current = None  # (nv, N)
+        self._in_order = np.array([c not in jittered for c in range(len(delays))])
+        # the commands made, in the order made: the rows before _end of two buffers, the time each is
+        # due per column (rows, N) [s] and the command (rows, nv, N); made on the first command
+        self._due = self._commands = None
+        self._end = 0
+        # per column: the row of the command it receives (row 0, the first command, until one is due)
+        self._at = np.zeros(len(delays), dtype=np.int64)
+        self._each = np.arange(len(delays))
+        self._ahead = self._each + len(delays)  # row 1 of each column, flat (``torque``)
+
+    def _keep(self, due, tau) -> None:
+        """Append the command ``tau`` (nv, N) and its due times ``due`` (N,) [s] as row ``_end``, and
+        mark the row after it due never (inf: ``torque`` reads it)."""
+        if self._due is None:
+            self._due = np.empty((KEPT_ROWS, due.size))
+            self._commands = np.empty((KEPT_ROWS, *tau.shape))
+        elif self._end + 1 == len(self._due):  # full: the rows a column can still receive to the top
+            start = int(self._at.min())  # (older ones are no column's), in buffers twice as large
+            live = self._end - start  # when they fill half of these
+            rows = len(self._due) if live < len(self._due) // 2 else 2 * len(self._due)
+            due_rows, command_rows = np.empty((rows, due.size)), np.empty((rows, *tau.shape))
+            due_rows[:live], command_rows[:live] = self._due[start:self._end], self._commands[start:self._end]
+            self._due, self._commands = due_rows, command_rows
+            self._at -= start
+            self._end = live
+        self._due[self._end], self._commands[self._end] = due, tau
+        self._end += 1
+        self._due[self._end] = np.inf
 
     def reset(self, rng):
         self._rng = np.random.default_rng(rng.integers(2**63))
@@ -84,34 +108,32 @@ class ActuationDelay(Perturbation):
 
     def torque(self, t, q, v, tau):
         one = np.ndim(tau) == 1
-        tau = np.array(tau, dtype=float).reshape(np.shape(tau)[0], -1)  # (nv, N), a copy kept
         due = t + self._delays
         if self._jitters:
             extra = np.zeros_like(due)
             for c, width, rng in self._jitters:
                 extra[c] = width * (self._rng if rng is None else rng).random()
             due = t + self._delays + extra
-        kept = self._kept
-        kept.append((due, tau))
-        if self._current is None:  # until the first command is due, the first acts
-            self._current = tau.copy()
+        self._keep(due, np.reshape(tau, (np.shape(tau)[0], -1)))  # (nv, N), copied
         now = t + TIME_TOLERANCE
-        for c, at in enumerate(self._at):
-            newest = at
-            for i in range(at + 1, len(kept)):  # the newest command due after the one it receives
-                if kept[i][0][c] <= now:
-                    newest = i
-                elif self._in_order[c]:  # the later ones fall due later still
-                    break
-            if newest != at:
-                self._current[:, c] = kept[newest][1][:, c]
-                self._at[c] = newest
-        drop = min(self._at)  # commands older than every column's: none can receive them again
-        for _ in range(drop):
-            kept.popleft()
-        if drop:
-            self._at = [at - drop for at in self._at]
-        out = self._current.copy()
+        at, rows = self._at, self._end
+        due_flat = self._due.reshape(-1)  # row i, column c at i N + c; row _end is inf, never due
+        ahead = at * len(at) + self._ahead  # of the row after the one each column receives
+        # the columns without jitter: their commands fall due in the order made, so the newest due
+        # is reached by stepping on while the next one is due
+        while True:
+            step = due_flat.take(ahead) <= now
+            if self._jitters:
+                step &= self._in_order
+            if not step.any():
+                break
+            at += step
+            ahead += step * len(at)
+        for c, _, _ in self._jitters:  # the newest due of all made after the one it receives
+            later = np.flatnonzero(self._due[at[c] + 1:rows, c] <= now)
+            if later.size:
+                at[c] += 1 + int(later[-1])
+        out = self._commands[at, :, self._each].T  # (nv, N), a copy
         return out[:, 0] if one else out
 
 
