@@ -383,7 +383,7 @@ def prepare(exp: Experiment, plant=None, cache: dict | None = None) -> Prepared:
     return Prepared(exp, robot, reference, controller, plant, q0, q0_source, notes, beyond)
 
 
-def run(exp: Experiment, plant=None) -> Result:
+def run(exp: Experiment, plant=None, cache: dict | None = None) -> Result:
     """Run an experiment.
 
     Parameters
@@ -393,11 +393,14 @@ def run(exp: Experiment, plant=None) -> Result:
         The simulated arm (default: built from ``exp.plant`` by
         ``armlaws.sim.perturbations.build_plant``). The controller always uses its own
         copy of the nominal model; both see the limits scaled by ``exp.effort_scale``.
+    cache : dict, optional
+        Kept by the caller over several runs: they share what is only read (``prepare``'s
+        cache: the loaded robots, the designs of laws that step columns, collision models).
 
     A diverging run, or one a monitor stopped (``--collisions stop``), does not raise: the
     result carries the log up to that point and ``error`` says when and why.
     """
-    p = prepare(exp, plant)
+    p = prepare(exp, plant, cache)
     start = time.perf_counter()
     error = None
     try:

@@ -16,7 +16,7 @@ from armlaws.viz.tables import fmt, markdown, write_csv
 def horizons(ctx: Context) -> Written:
     """MPC step against Np at Nc = 20 and against Nc at Np = 100 (r_w fixed)."""
     out = ctx.out
-    result = horizon_study(ctx.step("mpc"))
+    result = horizon_study(ctx.step("mpc"), cache=ctx.cache)
     cols = ["n_p", "n_c", *STUDY_KEYS, "status"]
     for axis in ("np", "nc"):
         write_csv(result[axis], cols, out / f"horizon_{axis}.csv")
@@ -49,7 +49,7 @@ def horizons(ctx: Context) -> Written:
 def wu(ctx: Context) -> Written:
     """H-infinity step and gamma against W_u (W_p of eq. 17 kept)."""
     out = ctx.out
-    rows = wu_study(ctx.step("hinf"))
+    rows = wu_study(ctx.step("hinf"), cache=ctx.cache)
     cols = ["wu", "gamma", *STUDY_KEYS, "status"]
     write_csv(rows, cols, out / "wu_study.csv")
     write_text(out / "wu_study.md", "# H-infinity: W_u study (W_p of eq. 17)\n\n" + markdown(rows, cols))
@@ -72,7 +72,7 @@ def wu(ctx: Context) -> Written:
 def held_torque(ctx: Context) -> Written:
     """Table III's step per joint with eq. (10) at every physics step and held at the control period."""
     out = ctx.out
-    held = held_torque_comparison({law: ctx.step(law) for law in ("hinf", "mpc")})
+    held = held_torque_comparison({law: ctx.step(law) for law in ("hinf", "mpc")}, cache=ctx.cache)
     rows = []
     for law, modes in held.items():
         for joint in modes["physics"]:

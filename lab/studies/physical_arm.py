@@ -95,25 +95,27 @@ def rows_of(law: str, config: str, result) -> list:
     return out
 
 
-def feasible(law: str, amplitude: float) -> tuple:
-    """(whether the step runs with no event on the whole physical arm, the first event)."""
-    event = first_event(run(experiment(law, "all", amplitude)).metrics)
+def feasible(law: str, amplitude: float, cache: dict | None = None) -> tuple:
+    """(whether the step runs with no event on the whole physical arm, the first event); ``cache``:
+    ``armlaws.lab.experiment.run``'s."""
+    event = first_event(run(experiment(law, "all", amplitude), cache=cache).metrics)
     return event is None, event
 
 
-def largest_step(law: str, hi: float = STEP, iterations: int = SEARCH_ITERATIONS) -> dict:
-    """The largest step [rad] on all joints at once with no event, by bisection on (0, hi].
+def largest_step(law: str, hi: float = STEP, iterations: int = SEARCH_ITERATIONS, cache: dict | None = None) -> dict:
+    """The largest step [rad] on all joints at once with no event, by bisection on (0, hi]
+    (``cache``: ``armlaws.lab.experiment.run``'s, shared by its runs).
 
     Returns ``{"feasible_rad", "infeasible_rad", "limiting_event"}``: the last feasible and the
     first infeasible amplitude found, and the event at the infeasible one.
     """
-    ok, event = feasible(law, hi)
+    ok, event = feasible(law, hi, cache)
     if ok:
         return {"feasible_rad": hi, "infeasible_rad": None, "limiting_event": None}
     lo, bad, limit = 0.0, hi, event
     for _ in range(iterations):
         mid = 0.5 * (lo + bad)
-        ok, event = feasible(law, mid)
+        ok, event = feasible(law, mid, cache)
         if ok:
             lo = mid
         else:
@@ -121,19 +123,21 @@ def largest_step(law: str, hi: float = STEP, iterations: int = SEARCH_ITERATIONS
     return {"feasible_rad": lo, "infeasible_rad": bad, "limiting_event": limit.text()}
 
 
-def study() -> dict:
-    """Every law under every configuration, and the largest feasible step per law.
+def study(cache: dict | None = None) -> dict:
+    """Every law under every configuration, and the largest feasible step per law; ``cache``
+    (``armlaws.lab.experiment.run``'s) is shared by the runs (default: a new one).
 
     Returns ``{"rows": [...], "events": {(law, config): Event or None}, "results": {...},
     "search": {law: largest_step(law)}, "paper_step_feasible": {law: bool}}``.
     """
+    cache = {} if cache is None else cache
     rows, events, results = [], {}, {}
     for law in LAWS:
         for config in CONFIGS:
-            result = run(experiment(law, config))
+            result = run(experiment(law, config), cache=cache)
             results[(law, config)] = result
             rows += rows_of(law, config, result)
             events[(law, config)] = first_event(result.metrics)
-    search = {law: largest_step(law) for law in LAWS}
+    search = {law: largest_step(law, cache=cache) for law in LAWS}
     return {"rows": rows, "events": events, "results": results, "search": search,
             "paper_step_feasible": {law: events[(law, "all")] is None for law in LAWS}}

@@ -14,7 +14,7 @@ from armlaws.viz.tables import markdown, write_csv
 def physical_arm(ctx: Context) -> Written:
     """Table III's step with stops, collisions and motors, alone and together."""
     out = ctx.out
-    physical = arm.study()
+    physical = arm.study(ctx.cache)
     keys = ["law", "config", "joint", *arm.FIGURES, "first_event"]
     write_csv(physical["rows"], keys, out / "physical_arm.csv")
     heads = ["law", "model of the arm", "joint", "t_r [s]", "t_p [s]", "t_s [s]", "OS [%]", "first event"]

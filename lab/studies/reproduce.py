@@ -114,6 +114,8 @@ def reproduce(out, progress=QUIET) -> dict:
     make_folder(out)
     before = _signatures(out)
     start = time.perf_counter()
+    # what the runs share, only read: the robot and one design per law setting (``Context.cache``)
+    context = Context(out, _step, progress)
 
     # Readings of the MPC: each r_w from the documented search on the linear loop.
     progress.stage(STAGES[0])
@@ -125,10 +127,10 @@ def reproduce(out, progress=QUIET) -> dict:
     # Table III: step on every joint; all joints respond identically (checked below).
     # The MPC readings run on the arm with the r_w their search found.
     progress.stage(STAGES[1])
-    steps = {"hinf": run(_step("hinf"))}
+    steps = {"hinf": run(_step("hinf"), cache=context.cache)}
     for key, (name, _) in MPC_READINGS.items():
         result = readings[key]
-        steps[name] = run(_step("mpc", law_params=result.reading.law_params(result.best.r_w)))
+        steps[name] = run(_step("mpc", law_params=result.reading.law_params(result.best.r_w)), cache=context.cache)
     spread = {law: float(np.max(np.abs(r.trajectory.q - r.trajectory.q[:, :1]))) for law, r in steps.items()}
     ours = {law: r.metrics["joints"]["shoulder"] for law, r in steps.items()}
     rows = table3_rows(ours)
@@ -142,7 +144,7 @@ def reproduce(out, progress=QUIET) -> dict:
     figures = {}
     for name, (law, reference, duration) in FIGURES.items():
         result = steps[law] if reference == "step" else run(
-            Experiment(law=law, reference=reference, duration=duration, plant=PAPER_PLANT))
+            Experiment(law=law, reference=reference, duration=duration, plant=PAPER_PLANT), cache=context.cache)
         traj = result.trajectory if reference != "step" else result.trajectory.truncated(
             int(round(duration / result.experiment.loop.control_period)) + 1)
         save_response(traj, out / f"{name}.png", f"{LAW_TITLES[law]}, {reference} (paper Fig. {name[3:]})")
@@ -157,7 +159,7 @@ def reproduce(out, progress=QUIET) -> dict:
     progress.advance()
 
     # The registered studies (armlaws.lab.studies.registry), in order.
-    written = run_studies(Context(out, _step, progress), progress=progress)
+    written = run_studies(context, progress=progress)
 
     summary = _summary(rows, ours, spread, candidates, steps)
     summary["mpc_readings"] = study["readings"]

@@ -99,13 +99,14 @@ def sensing_experiment(law: str, config: str) -> Experiment:
                       plant=plant_settings("paper", **plant), sensing=sensing, loop=loop)
 
 
-def sensing_rows() -> list:
-    """One row per law and configuration: the four figures, and their differences from (1)."""
+def sensing_rows(cache: dict | None = None) -> list:
+    """One row per law and configuration: the four figures, and their differences from (1);
+    ``cache``: ``armlaws.lab.experiment.run``'s, shared by the runs."""
     rows = []
     for law in LAWS:
         base = None
         for config, (title, *_) in SENSING.items():
-            result = run(sensing_experiment(law, config))
+            result = run(sensing_experiment(law, config), cache=cache)
             f = figures(result)
             if config == "true":
                 base = f
@@ -398,10 +399,11 @@ def mk4_experiment(params: dict, law: str = "pd") -> Experiment:
                                "computation_delay": MK4_PERIOD})
 
 
-def mk4_rows() -> list:
+def mk4_rows(cache: dict | None = None) -> list:
+    """One row per outer law of ``MK4_OUTER``; ``cache``: ``armlaws.lab.experiment.run``'s."""
     rows = []
     for name, (law, params) in MK4_OUTER.items():
-        result = run(mk4_experiment(params, law))
+        result = run(mk4_experiment(params, law), cache=cache)
         rows.append({"outer_law": name, **figures(result), "diverged": result.error is not None,
                      "result": result})
     return rows
@@ -415,12 +417,15 @@ def best_mk4(rows) -> dict:
     return min(settled, key=lambda r: r["settling_time_5pct_s"]) if settled else None
 
 
-def study(progress=QUIET) -> dict:
+def study(progress=QUIET, cache: dict | None = None) -> dict:
     """Everything ``write`` reports: the sensing table, the delay margins, the MK4 route (each a
-    stage of ``progress``, ``armlaws.core.progress``)."""
+    stage of ``progress``, ``armlaws.core.progress``); ``cache``: ``armlaws.lab.experiment.run``'s,
+    shared by the runs of the table and the route."""
+    cache = {} if cache is None else cache
     out = {}
-    for key, text, part in (("sensing", "the sensing table", sensing_rows), ("delays", "the delay margins", delay_rows),
-                            ("mk4", "the MK4 route", mk4_rows)):
+    for key, text, part in (("sensing", "the sensing table", lambda: sensing_rows(cache)),
+                            ("delays", "the delay margins", delay_rows),
+                            ("mk4", "the MK4 route", lambda: mk4_rows(cache))):
         progress.stage(f"sensing: {text}")
         out[key] = part()
     return out
@@ -570,10 +575,11 @@ def markdown(s: dict) -> str:
     return "\n".join(lines)
 
 
-def write(out, s: dict | None = None, progress=QUIET) -> dict:
-    """Run the study (unless given) and write ``sensing.md``, ``sensing.csv`` and ``sensing.png``."""
+def write(out, s: dict | None = None, progress=QUIET, cache: dict | None = None) -> dict:
+    """Run the study (unless given; ``cache``: ``study``'s) and write ``sensing.md``, ``sensing.csv``
+    and ``sensing.png``."""
     out = Path(out)
-    s = study(progress) if s is None else s
+    s = study(progress, cache) if s is None else s
     write_text(out / "sensing.md", markdown(s))
     keys = ["law", "config", "title", *FIGURES, *(f"d_{k}" for k in FIGURES)]
     write_csv(s["sensing"], keys, out / "sensing.csv")
@@ -583,7 +589,7 @@ def write(out, s: dict | None = None, progress=QUIET) -> dict:
 
 def reproduced(ctx: Context) -> Written:
     """The study as ``armlaws reproduce`` runs it (``armlaws.lab.studies.registry``)."""
-    s = write(ctx.out, progress=ctx.progress)
+    s = write(ctx.out, progress=ctx.progress, cache=ctx.cache)
     best = best_mk4(s["mk4"])
     return Written(["sensing.md", "sensing.csv", "sensing.png"],
                    {"sensing": {"rows": s["sensing"], "mk4_best": best}},

@@ -33,11 +33,16 @@ class Context:
         ``Experiment`` fields changed.
     progress : armlaws.core.progress.Progress
         Where a long study says what it is doing (``stage(text)``); quiet by default.
+    cache : dict
+        What the runs of one ``reproduce`` share, only read: ``armlaws.lab.experiment.run``'s
+        ``cache`` (the loaded robots, one design per law setting: an H-infinity design is a
+        synthesis in a child process).
     """
 
     out: Path
     step: Callable
     progress: object = QUIET
+    cache: dict = field(default_factory=dict)
 
 
 @dataclass
