@@ -249,9 +249,22 @@ def readings_tried(grid=None) -> dict:
     return {r.key: search_reading(r, grid) for r in READINGS}
 
 
-def control_horizon_scan(grid=None) -> list:
-    """ReadingResult for the paper's equations at Np = 100 and each Nc of ``CONTROL_HORIZONS``."""
-    return [search_reading(control_horizon_reading(n_c), grid) for n_c in CONTROL_HORIZONS]
+def same_search(a: Reading, b: Reading) -> bool:
+    """Whether readings ``a`` and ``b`` search the same law (all but their key, group and title equal)."""
+    return replace(a, key=b.key, group=b.group, title=b.title) == b
+
+
+def control_horizon_scan(grid=None, tried: dict | None = None) -> list:
+    """ReadingResult for the paper's equations at Np = 100 and each Nc of ``CONTROL_HORIZONS``; a
+    reading of ``tried`` (``readings_tried(grid)``'s) that searches the same law gives its candidates
+    instead of a second search (Nc = 20 is the paper's reading)."""
+    out = []
+    for n_c in CONTROL_HORIZONS:
+        reading = control_horizon_reading(n_c)
+        done = next((r for r in (tried or {}).values() if same_search(r.reading, reading)), None)
+        out.append(search_reading(reading, grid) if done is None else
+                   ReadingResult(reading, done.candidates, done.extended))
+    return out
 
 
 # Table III's MPC readings (``table3_readings``): key -> name of its run (``table3.csv``) and title.

@@ -120,7 +120,7 @@ def reproduce(out, progress=QUIET) -> dict:
     # Readings of the MPC: each r_w from the documented search on the linear loop.
     progress.stage(STAGES[0])
     tried = reading.readings_tried()
-    scan = reading.control_horizon_scan()
+    scan = reading.control_horizon_scan(tried=tried)
     readings = reading.table3_readings(tried, scan)
     progress.advance()
 

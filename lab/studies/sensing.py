@@ -139,14 +139,22 @@ def within_target(row) -> bool:
 
 
 @functools.cache
+def _law(law: str):
+    """The law ``law`` of the delay scans at the loop's control period, designed once for all of
+    them, nonlinear and linear, with gravity and without (an H-infinity design is a synthesis;
+    the scans only read it, and neither law's design reads the arm's model)."""
+    return make_law(law, control_period=HELD.control_period)
+
+
+@functools.cache
 def _delay_design(law: str, gravity: bool) -> tuple:
     """(the plant's robot, eq. (10)'s model of it, the law's design) of the delay scans, built
-    once per law and gravity (an H-infinity design is a synthesis; all three are only read)."""
+    once per law and gravity (all three are only read)."""
     robot = load_robot()
     if not gravity:
         robot.model.gravity = pin.Motion.Zero()
     model = robot.copy()  # the paper's plant: eq. (10)'s model is the plant's
-    return robot, model, make_law(law, control_period=HELD.control_period, model=model)
+    return robot, model, _law(law)
 
 
 def _delay_batch(law: str, steps, variant: str = "arm") -> list:
@@ -255,9 +263,9 @@ def gravity_stiffness(amplitude: float) -> np.ndarray:
 
 @functools.cache
 def _linear_law(law: str):
-    """The linear form of the law ``law`` (``armlaws.ctrl.delay_loop.law_controller``), designed
-    once: an H-infinity design is a synthesis, and the scans ask for it at every delay."""
-    return law_controller(make_law(law))
+    """The linear form of the law ``law`` (``armlaws.ctrl.delay_loop.law_controller``) of ``_law``,
+    made once: the scans ask for it at every delay."""
+    return law_controller(_law(law))
 
 
 def _linear_loop(law: str, delay: float, variant: str) -> tuple:
