@@ -512,6 +512,30 @@ def test_a_stacked_actuation_delay_gives_each_column_its_own_hooks_torque():
         np.testing.assert_array_equal(both[:, 1], tau[i][:, 1])  # no hook in column 1: the identity
 
 
+def test_a_stacked_delay_longer_than_the_commands_first_kept_shifts_each_column_by_its_steps():
+    """Delays of more physics steps than the hook first keeps commands for (``KEPT_ROWS``): the kept
+    rows are moved up and their buffers grown as the run goes, and every column still gets the
+    command of exactly d steps before, as its own hook gives it, the jittered one too."""
+    from armlaws.sim.sensing.actuation_delay import KEPT_ROWS
+
+    dt, n = 0.001, 700
+    steps = [0, KEPT_ROWS + 7, 3 * KEPT_ROWS + 11, 5]  # [physics steps]
+    hooks = [ActuationDelay(d * dt) for d in steps[:3]] + [ActuationDelay(steps[3] * dt, 4 * dt)]
+    alone = [ActuationDelay(d * dt) for d in steps[:3]] + [ActuationDelay(steps[3] * dt, 4 * dt)]
+    for h, a in zip(hooks, alone, strict=True):
+        h.reset(np.random.default_rng(8))
+        a.reset(np.random.default_rng(8))
+    stacked = ActuationDelay.stack(hooks, 2, n, n * dt)
+    tau = np.random.default_rng(4).standard_normal((n, 2, len(steps)))
+    out = np.array([stacked.torque(i * dt, None, None, tau[i]) for i in range(n)])  # (n, nv, N)
+    for c, (d, a) in enumerate(zip(steps, alone, strict=True)):
+        np.testing.assert_array_equal(out[:, :, c], [a.torque(i * dt, None, None, tau[i][:, c]) for i in range(n)])
+        if c < 3:  # no jitter: exactly d steps late, the first command until then
+            assert np.array_equal(out[d:, :, c], tau[:n - d, :, c]) and np.array_equal(out[:d, :, c],
+                                                                                       np.repeat(tau[:1, :, c], d, 0))
+    assert len(stacked._due) > KEPT_ROWS  # the buffers did grow
+
+
 def test_the_scans_batch_is_each_delays_single_run():
     from armlaws.lab.studies import sensing
     from armlaws.sim.plant_choice import plant_settings
