@@ -249,16 +249,20 @@ def nonlinear_verdicts(law: str, delay: float, joint: str | None = JOINT, varian
     return nonlinear_batch(law, [round(delay / DELAY_GRID)], variant)[0][joint]
 
 
+@functools.cache
 def gravity_stiffness(amplitude: float) -> np.ndarray:
     """K = M^-1 dg/dq [1/s^2], shape (nv, nv), where the step ends (start + ``amplitude`` on every
-    joint): the spring a delayed gravity compensation leaves (``armlaws.ctrl.delay_loop``)."""
+    joint): the spring a delayed gravity compensation leaves (``armlaws.ctrl.delay_loop``). Computed
+    once per amplitude (the linear scans ask for it at every delay) and read-only."""
     robot = load_robot()
     model, data = robot.model, robot.model.createData()
     q = np.asarray(robot.start[0], float) + amplitude
     G = pin.computeGeneralizedGravityDerivatives(model, data, q)
     M = pin.crba(model, data, q)
     M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
-    return np.linalg.solve(M, G)
+    K = np.linalg.solve(M, G)
+    K.setflags(write=False)
+    return K
 
 
 @functools.cache
