@@ -102,14 +102,16 @@ def feasible(law: str, amplitude: float, cache: dict | None = None) -> tuple:
     return event is None, event
 
 
-def largest_step(law: str, hi: float = STEP, iterations: int = SEARCH_ITERATIONS, cache: dict | None = None) -> dict:
+def largest_step(law: str, hi: float = STEP, iterations: int = SEARCH_ITERATIONS, cache: dict | None = None,
+                 at_hi: tuple | None = None) -> dict:
     """The largest step [rad] on all joints at once with no event, by bisection on (0, hi]
-    (``cache``: ``armlaws.lab.experiment.run``'s, shared by its runs).
+    (``cache``: ``armlaws.lab.experiment.run``'s, shared by its runs; ``at_hi``: ``feasible(law,
+    hi)`` when a run of that step has been made already).
 
     Returns ``{"feasible_rad", "infeasible_rad", "limiting_event"}``: the last feasible and the
     first infeasible amplitude found, and the event at the infeasible one.
     """
-    ok, event = feasible(law, hi, cache)
+    ok, event = feasible(law, hi, cache) if at_hi is None else at_hi
     if ok:
         return {"feasible_rad": hi, "infeasible_rad": None, "limiting_event": None}
     lo, bad, limit = 0.0, hi, event
@@ -138,6 +140,8 @@ def study(cache: dict | None = None) -> dict:
             results[(law, config)] = result
             rows += rows_of(law, config, result)
             events[(law, config)] = first_event(result.metrics)
-    search = {law: largest_step(law, cache=cache) for law in LAWS}
+    # the search starts at the paper's step, whose run on the whole arm ("all") was just made
+    search = {law: largest_step(law, cache=cache, at_hi=(events[(law, "all")] is None, events[(law, "all")]))
+              for law in LAWS}
     return {"rows": rows, "events": events, "results": results, "search": search,
             "paper_step_feasible": {law: events[(law, "all")] is None for law in LAWS}}
