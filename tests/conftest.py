@@ -93,7 +93,7 @@ def rng():
 
 @pytest.fixture(scope="session")
 def reproduced(tmp_path_factory):
-    """The folder ``armlaws reproduce`` wrote (run once per session: about 20 s)."""
+    """The folder ``armlaws reproduce`` wrote (run once per session: about 45 s on 2 shared cores)."""
     from armlaws.lab.studies.reproduce import reproduce
 
     out = tmp_path_factory.mktemp("reproduce")
