@@ -66,7 +66,7 @@ class ActuationDelay(Perturbation):
         jittered = {c for c, _, _ in jitters}
         self._in_order = np.array([c not in jittered for c in range(len(delays))])
         # the commands made, in the order made: the rows before _end of two buffers, the time each is
-        # due per column (rows, N) [s] and the command (rows, nv, N); made on the first command
+        # due per column (rows, N) [s] and the command per column (rows, N, nv); made on the first one
         self._due = self._commands = None
         self._end = 0
         # per column: the row of the command it receives (row 0, the first command, until one is due)
@@ -75,7 +75,7 @@ class ActuationDelay(Perturbation):
         self._ahead = self._each + len(delays)  # row 1 of each column, flat (``torque``)
 
     def _keep(self, due, tau) -> None:
-        """Append the command ``tau`` (nv, N) and its due times ``due`` (N,) [s] as row ``_end``, and
+        """Append the command ``tau`` (N, nv) and its due times ``due`` (N,) [s] as row ``_end``, and
         mark the row after it due never (inf: ``torque`` reads it)."""
         if self._due is None:
             self._due = np.empty((KEPT_ROWS, due.size))
@@ -114,27 +114,28 @@ class ActuationDelay(Perturbation):
             for c, width, rng in self._jitters:
                 extra[c] = width * (self._rng if rng is None else rng).random()
             due = t + self._delays + extra
-        self._keep(due, np.reshape(tau, (np.shape(tau)[0], -1)))  # (nv, N), copied
+        tau = np.asarray(tau, dtype=float)
+        self._keep(due, tau[None, :] if one else tau.T)  # (N, nv), copied
         now = t + TIME_TOLERANCE
-        at, rows = self._at, self._end
+        at, rows, n = self._at, self._end, len(self._at)
         due_flat = self._due.reshape(-1)  # row i, column c at i N + c; row _end is inf, never due
-        ahead = at * len(at) + self._ahead  # of the row after the one each column receives
+        ahead = at * n + self._ahead  # of the row after the one each column receives
         # the columns without jitter: their commands fall due in the order made, so the newest due
         # is reached by stepping on while the next one is due
         while True:
             step = due_flat.take(ahead) <= now
             if self._jitters:
                 step &= self._in_order
-            if not step.any():
+            if not np.count_nonzero(step):
                 break
             at += step
-            ahead += step * len(at)
+            ahead += step * n
         for c, _, _ in self._jitters:  # the newest due of all made after the one it receives
             later = np.flatnonzero(self._due[at[c] + 1:rows, c] <= now)
             if later.size:
                 at[c] += 1 + int(later[-1])
-        out = self._commands[at, :, self._each].T  # (nv, N), a copy
-        return out[:, 0] if one else out
+        out = self._commands.reshape(-1, self._commands.shape[2]).take(at * n + self._each, axis=0)  # (N, nv)
+        return out[0] if one else out.T
 
 
 @dataclass(frozen=True)
