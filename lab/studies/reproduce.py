@@ -31,6 +31,7 @@ from armlaws.lab.studies.mpc_reading import TABLE3_READINGS as MPC_READINGS
 from armlaws.lab.studies.mpc_reading_report import conclusion, mpc_reading_study, write_mpc_reading
 from armlaws.lab.studies.paper import LABELS, TABLE3, table3_rows
 from armlaws.lab.studies.registry import STUDIES
+from armlaws.lab.studies.sensing import one_blas_thread
 from armlaws.lab.studies.study import CLAIMS, LAW_TITLES, Context
 from armlaws.sim.perturbations import PlantSettings
 from armlaws.viz.bars import mpc_reading_series, table3_bar_chart
@@ -109,7 +110,14 @@ def study_lines(written: dict) -> list:
 def reproduce(out, progress=QUIET) -> dict:
     """Run everything and write the files; returns the summary figures as a dict, with
     ``files``: every file the run wrote (not in ``summary.json``). ``progress``
-    (``armlaws.core.progress.Progress`` over ``stage_count()`` stages) is told each stage."""
+    (``armlaws.core.progress.Progress`` over ``stage_count()`` stages) is told each stage.
+    numpy's BLAS runs on one thread throughout (``one_blas_thread``), as the command and the
+    tests run it: on two, the r_w searches of the LQ readings took 7 times the CPU."""
+    with one_blas_thread():
+        return _reproduce(out, progress)
+
+
+def _reproduce(out, progress) -> dict:
     out = Path(out)
     make_folder(out)
     before = _signatures(out)
