@@ -31,6 +31,7 @@ from armlaws.lab.studies.mpc_reading import TABLE3_READINGS as MPC_READINGS
 from armlaws.lab.studies.mpc_reading_report import conclusion, mpc_reading_study, write_mpc_reading
 from armlaws.lab.studies.paper import LABELS, TABLE3, table3_rows
 from armlaws.lab.studies.registry import STUDIES
+from armlaws.lab.studies.sensing import one_blas_thread
 from armlaws.lab.studies.study import CLAIMS, LAW_TITLES, Context
 from armlaws.sim.perturbations import PlantSettings
 from armlaws.viz.bars import mpc_reading_series, table3_bar_chart
@@ -109,26 +110,35 @@ def study_lines(written: dict) -> list:
 def reproduce(out, progress=QUIET) -> dict:
     """Run everything and write the files; returns the summary figures as a dict, with
     ``files``: every file the run wrote (not in ``summary.json``). ``progress``
-    (``armlaws.core.progress.Progress`` over ``stage_count()`` stages) is told each stage."""
+    (``armlaws.core.progress.Progress`` over ``stage_count()`` stages) is told each stage.
+    numpy's BLAS runs on one thread throughout (``one_blas_thread``), as the command and the
+    tests run it: on two, the r_w searches of the LQ readings took 7 times the CPU."""
+    with one_blas_thread():
+        return _reproduce(out, progress)
+
+
+def _reproduce(out, progress) -> dict:
     out = Path(out)
     make_folder(out)
     before = _signatures(out)
     start = time.perf_counter()
+    # what the runs share, only read: the robot and one design per law setting (``Context.cache``)
+    context = Context(out, _step, progress)
 
     # Readings of the MPC: each r_w from the documented search on the linear loop.
     progress.stage(STAGES[0])
     tried = reading.readings_tried()
-    scan = reading.control_horizon_scan()
+    scan = reading.control_horizon_scan(tried=tried)
     readings = reading.table3_readings(tried, scan)
     progress.advance()
 
     # Table III: step on every joint; all joints respond identically (checked below).
     # The MPC readings run on the arm with the r_w their search found.
     progress.stage(STAGES[1])
-    steps = {"hinf": run(_step("hinf"))}
+    steps = {"hinf": run(_step("hinf"), cache=context.cache)}
     for key, (name, _) in MPC_READINGS.items():
         result = readings[key]
-        steps[name] = run(_step("mpc", law_params=result.reading.law_params(result.best.r_w)))
+        steps[name] = run(_step("mpc", law_params=result.reading.law_params(result.best.r_w)), cache=context.cache)
     spread = {law: float(np.max(np.abs(r.trajectory.q - r.trajectory.q[:, :1]))) for law, r in steps.items()}
     ours = {law: r.metrics["joints"]["shoulder"] for law, r in steps.items()}
     rows = table3_rows(ours)
@@ -142,7 +152,7 @@ def reproduce(out, progress=QUIET) -> dict:
     figures = {}
     for name, (law, reference, duration) in FIGURES.items():
         result = steps[law] if reference == "step" else run(
-            Experiment(law=law, reference=reference, duration=duration, plant=PAPER_PLANT))
+            Experiment(law=law, reference=reference, duration=duration, plant=PAPER_PLANT), cache=context.cache)
         traj = result.trajectory if reference != "step" else result.trajectory.truncated(
             int(round(duration / result.experiment.loop.control_period)) + 1)
         save_response(traj, out / f"{name}.png", f"{LAW_TITLES[law]}, {reference} (paper Fig. {name[3:]})")
@@ -157,7 +167,7 @@ def reproduce(out, progress=QUIET) -> dict:
     progress.advance()
 
     # The registered studies (armlaws.lab.studies.registry), in order.
-    written = run_studies(Context(out, _step, progress), progress=progress)
+    written = run_studies(context, progress=progress)
 
     summary = _summary(rows, ours, spread, candidates, steps)
     summary["mpc_readings"] = study["readings"]
