@@ -599,12 +599,18 @@ def write(out, s: dict | None = None, progress=QUIET, cache: dict | None = None)
     return s
 
 
+def _figures_only(row: dict) -> dict:
+    """A row without its run (the ``Result`` the figure is drawn from), as the summary holds it."""
+    return {k: v for k, v in row.items() if k != "result"}
+
+
 def reproduced(ctx: Context) -> Written:
     """The study as ``armlaws reproduce`` runs it (``armlaws.lab.studies.registry``)."""
     s = write(ctx.out, progress=ctx.progress, cache=ctx.cache)
     best = best_mk4(s["mk4"])
     return Written(["sensing.md", "sensing.csv", "sensing.png"],
-                   {"sensing": {"rows": s["sensing"], "mk4_best": best}},
+                   {"sensing": {"rows": [_figures_only(r) for r in s["sensing"]],
+                                "mk4_best": None if best is None else _figures_only(best)}},
                    "The arm as its controller sees it",
                    ["Encoder counts, estimators, delays and the ED-MK4's set-points: `sensing.md`."])
 

@@ -96,7 +96,9 @@ def test_metrics_keys_and_trajectory_columns(tmp_path, name):
 
 
 def test_summary_json_keys(reproduced):
-    summary = strict_json.loads((reproduced / "summary.json").read_text())
+    text = (reproduced / "summary.json").read_text()
+    summary = strict_json.loads(text)
+    assert "object at 0x" not in text and "Result(" not in text  # numbers and names, no object's repr
     _check("summary_keys", _shape(summary))
 
 
