@@ -142,7 +142,8 @@ def typed(args, options) -> dict:
 
 
 # ``kp=-1.0 must be ...``, ``physics_dt=0.003 s must divide ...``, ``solver='x' is not ...``
-_FIELD_ERROR = re.compile(r"^([A-Za-z_]\w*)=(\S+)(?: [^\s=]+)? ((?:must|is)\b.*)$", re.DOTALL)
+# ``field=value must ...``, ``field=value [unit] is ...`` or ``field=value: ...``
+_FIELD_ERROR = re.compile(r"^([A-Za-z_]\w*)=(\S+?)(?:(?: [^\s=]+)? ((?:must|is)\b.*)|: (.*))$", re.DOTALL)
 
 
 def typed_text(argv, flag: str) -> str | None:
@@ -173,7 +174,7 @@ def name_the_flag(args, message: str) -> str:
     argv = getattr(args, "argv", None)
     if match is None or argv is None:
         return message
-    name, shown, _ = match.groups()
+    name, shown = match.group(1), match.group(2)
     # the experiment's options by their dest, a device's (``--twin-jitter``: ``jitter`` of
     # ``[twin]``) by the last key of their path
     candidates = [*(getattr(args, "options", None) or ()), *(getattr(args, "device_options", None) or ())]

@@ -62,10 +62,13 @@ def test_the_gripper_from_an_experiment_file(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv, line", [
-    (["--gripper", "20"], "armlaws simulate: error: gripper=20: the jaws need collisions='resolve' (simulate's "
-                          "contact step drives them and holds what they grip)"),
+    (["--gripper", "20"], "armlaws simulate: error: --gripper 20: gripper=20: the jaws need collisions='resolve' "
+                          "(simulate's contact step drives them and holds what they grip)"),
     (["--gripper", "80", "--collisions", "resolve"],
-     "armlaws simulate: error: gripper=80: opening 80 mm exceeds the jaws' travel, 0 to 65 mm"),
+     "armlaws simulate: error: --gripper 80: gripper=80: opening 80 mm exceeds the jaws' travel, 0 to 65 mm"),
+    (["--gripper", "0:50,1:80", "--collisions", "resolve"],  # the flag as typed, then the file's key
+     "armlaws simulate: error: --gripper 0:50,1:80: gripper=0:50,1:80: opening 80 mm exceeds the jaws' travel, 0 "
+     "to 65 mm"),
     (["--gripper", "20", "--collisions", "resolve", "--reference", "pick-place"],
      "armlaws simulate: error: gripper does not apply to reference='pick-place': the task opens and closes the "
      "jaws itself (its [task] open_mm, grip_mm)"),
@@ -84,8 +87,8 @@ def test_bad_gripper_settings_are_one_line_and_exit_2(tmp_path, capsys, argv, li
 
 def test_a_robot_without_the_jaws_is_refused_in_one_line(tmp_path, capsys):
     code, err = _cli(capsys, tmp_path, "--gripper", "20", "--collisions", "resolve", "--robot", "ur5")
-    assert code == 2 and err[-1].startswith("armlaws simulate: error: gripper=20: the gripper's jaws are the bundled "
-                                            "ED7220C's (ed7220c.urdf); robot 'ur5' is "), err
+    assert code == 2 and err[-1].startswith("armlaws simulate: error: --gripper 20: gripper=20: the gripper's jaws "
+                                            "are the bundled ED7220C's (ed7220c.urdf); robot 'ur5' is "), err
 
 
 def test_the_schedule_check_and_parser():
