@@ -15,7 +15,6 @@ import re
 from pathlib import Path
 
 import pytest
-from forked import Forked
 
 ROOT = Path(__file__).resolve().parents[2]
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
@@ -104,6 +103,8 @@ def test_the_readme_and_the_docs_have_python_examples():
 @pytest.fixture(scope="module")
 def forked():
     """The forking interpreter of tests/forked.py, one per worker (it starts in about 0.5 s)."""
+    from forked import Forked  # tests/ (notebooks/runner.py imports this module from a path without it)
+
     parent = Forked()
     yield parent
     parent.close()
