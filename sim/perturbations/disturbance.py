@@ -5,7 +5,8 @@
 - ``noise``: band-limited Gaussian noise of standard deviation ``magnitude``
   [N m] over ``[start, start + duration)``: white noise sampled at
   ``20 bandwidth`` through a 2nd-order Butterworth low-pass at ``bandwidth``
-  [Hz], scaled to unit variance, linearly interpolated in time. Generated
+  [Hz] (``armlaws.sim.perturbations.butterworth``), scaled to unit variance,
+  linearly interpolated in time. Generated
   lazily in 1 s blocks from the generator the plant hands over at reset, so
   the same seed gives the same noise whatever the integrator asks for.
 """
@@ -19,6 +20,7 @@ import numpy as np
 from armlaws.core.errors import ConfigError, JointNotFound
 from armlaws.core.fields import Check, Number, SettingError, Settings, field_names, setting
 from armlaws.sim.compiled import DISTURBANCES
+from armlaws.sim.perturbations import butterworth
 from armlaws.sim.plant_effect import Perturbation, PlantEffect, Scenario
 
 KINDS = ("step", "pulse", "noise")
@@ -78,12 +80,9 @@ class _Noise:
     """Band-limited noise of unit variance, evaluated at any time t >= 0 [s]."""
 
     def __init__(self, bandwidth: float, rng: np.random.Generator):
-        from scipy import signal  # scipy.signal loads in about 0.7 s: only when a noise is used
-
         self.dt = 1.0 / (NOISE_OVERSAMPLING * bandwidth)
-        self._lfilter = signal.lfilter
-        self._b, self._a = signal.butter(2, 2.0 * bandwidth * self.dt)  # cut-off / Nyquist
-        impulse = self._lfilter(self._b, self._a, np.r_[1.0, np.zeros(4000)])
+        self._b, self._a = butterworth.design(2.0 * bandwidth * self.dt)  # cut-off / Nyquist
+        impulse, _ = butterworth.run(self._b, self._a, np.r_[1.0, np.zeros(4000)], np.zeros(2))
         self._gain = 1.0 / np.sqrt(np.sum(impulse * impulse))
         self._zi = np.zeros(2)
         self._rng = rng
@@ -94,7 +93,7 @@ class _Noise:
         i = int(x)
         while i + 1 >= self._values.size:
             white = self._rng.standard_normal(int(round(NOISE_BLOCK / self.dt)))
-            block, self._zi = self._lfilter(self._b, self._a, white, zi=self._zi)
+            block, self._zi = butterworth.run(self._b, self._a, white, self._zi)
             self._values = np.concatenate([self._values, self._gain * block])
         w = x - i
         return float((1.0 - w) * self._values[i] + w * self._values[i + 1])
