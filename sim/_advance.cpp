@@ -26,6 +26,8 @@
 
 #include <boost/python.hpp>
 #include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/multibody.hpp>
 
@@ -1194,14 +1196,81 @@ PyObject * samples(PyObject *, PyObject * args)
   return PyLong_FromSsize_t(k);
 }
 
+const char FRAME_POSITIONS_DOC[] =
+  "frame_positions(model, data, q, frame_id, out) -> None\n"
+  "\n"
+  "The position [m] of frame ``frame_id`` at every configuration: for each row of q, float64\n"
+  "C-contiguous (n, nq), forwardKinematics then updateFramePlacement (Pinocchio's, the calls\n"
+  "armlaws.sim.kinematics.tool.positions makes through its Python bindings), the frame's\n"
+  "translation into that row of out, writable float64 C-contiguous (n, 3).";
+
+PyObject * frame_positions(PyObject *, PyObject * args)
+{
+  PyObject *model_object, *data_object, *q_object, *out_object;
+  long frame;
+  if (!PyArg_ParseTuple(args, "OOOlO:frame_positions", &model_object, &data_object, &q_object, &frame, &out_object))
+    return nullptr;
+  Model * model = unwrap<Model>(model_object);
+  Data * data = unwrap<Data>(data_object);
+  if (!model || !data)
+  {
+    PyErr_SetString(PyExc_TypeError, "frame_positions takes a pinocchio Model and one of its Data");
+    return nullptr;
+  }
+  if (frame < 0 || frame >= static_cast<long>(model->nframes))
+  {
+    PyErr_Format(PyExc_ValueError, "frame_id=%ld must be one of the model's %d frames", frame, model->nframes);
+    return nullptr;
+  }
+  Py_ssize_t n = -1;
+  {
+    Py_buffer probe;
+    if (PyObject_GetBuffer(q_object, &probe, PyBUF_ND) == 0)
+    {
+      n = probe.ndim == 2 ? probe.shape[0] : -1;
+      PyBuffer_Release(&probe);
+    }
+    else
+      PyErr_Clear();
+  }
+  if (n < 0)
+  {
+    PyErr_Format(PyExc_ValueError, "q must be a float64 array of shape (n, %d)", model->nq);
+    return nullptr;
+  }
+  const Py_ssize_t nq = model->nq;
+  Buffer q("q", q_object, "float64", n, nq, false), out("out", out_object, "float64", n, 3, true);
+  if (!(q.ok() && out.ok()))
+    return nullptr;
+  const double * rows = q.data<double>();
+  double * positions = out.data<double>();
+  const pinocchio::FrameIndex fid = static_cast<pinocchio::FrameIndex>(frame);
+  const std::string error = on_threads(1, [&](Py_ssize_t) {
+    for (Py_ssize_t i = 0; i < n; ++i)
+    {
+      pinocchio::forwardKinematics(*model, *data, Eigen::Map<const Vector>(rows + i * nq, nq));
+      const auto & p = pinocchio::updateFramePlacement(*model, *data, fid).translation();
+      for (int j = 0; j < 3; ++j)
+        positions[3 * i + j] = p[j];
+    }
+  });
+  if (!error.empty())
+  {
+    PyErr_SetString(PyExc_RuntimeError, error.c_str());
+    return nullptr;
+  }
+  Py_RETURN_NONE;
+}
+
 PyMethodDef METHODS[] = {{"advance", advance, METH_VARARGS, ADVANCE_DOC},
                          {"samples", samples, METH_VARARGS, SAMPLES_DOC},
+                         {"frame_positions", frame_positions, METH_VARARGS, FRAME_POSITIONS_DOC},
                          {nullptr, nullptr, 0, nullptr}};
 
 PyModuleDef MODULE = {
   PyModuleDef_HEAD_INIT, "_advance",
-  "The compiled physics steps of one control period, or of whole samples, for N columns (see "
-  "armlaws.sim.compiled).",
+  "The compiled physics steps of one control period, or of whole samples, for N columns, and a "
+  "frame's positions along a trajectory (see armlaws.sim.compiled).",
   -1, METHODS};
 
 }  // namespace

@@ -25,6 +25,9 @@ and sensor hooks all have a compiled form (``SATURATION``, ``DISTURBANCES``; the
 noise), ``armlaws.sim._advance.samples`` runs whole samples, many per call: the measurement, the
 law's update, eq. (10) at the sample, the log rows, the period and the divergence test
 (``armlaws.sim.stepping.sample_stepper``), by the Python loop's operations in its order.
+
+``armlaws.sim._advance.frame_positions`` makes a finished run's tool positions
+(``armlaws.sim.kinematics.tool.positions``): the same forward kinematics per sample, one call.
 """
 
 from __future__ import annotations
@@ -65,6 +68,13 @@ def samples_function():
     """``armlaws.sim._advance.samples`` when the hot path is to run compiled, else None (the
     same choice as ``advance_function``)."""
     return None if advance_function() is None else _advance.samples
+
+
+def frame_positions_function():
+    """``armlaws.sim._advance.frame_positions`` (a frame's positions along a trajectory, by the
+    Pinocchio calls of ``armlaws.sim.kinematics.tool.positions``) when the hot path is to run
+    compiled, else None (the same choice as ``advance_function``)."""
+    return None if advance_function() is None else _advance.frame_positions
 
 
 def status() -> str:

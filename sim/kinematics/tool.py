@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from armlaws.sim import compiled
+
 
 def tool_frame(robot) -> str:
     """The frame that stands for the tool: "tool" if the model has one, else its last frame."""
@@ -23,17 +25,25 @@ def positions(robot, q, frame: str) -> np.ndarray:
     """Positions [m] of ``frame`` at configurations q (n, nq), shape (n, 3).
 
     A row equal to the one before it is not computed again (a step reference holds its value),
-    and only the joint placements and the one frame's are computed."""
+    and only the joint placements and the one frame's are computed: Pinocchio's
+    ``forwardKinematics`` and ``updateFramePlacement`` per row, in one compiled call
+    (``armlaws.sim.compiled.frame_positions_function``) when it is built, else through the
+    Python bindings (the same calls: the same bits, ``tests/sim/test_tool_positions.py``)."""
     model, data, fid = robot.model, robot.model.createData(), robot.frame_id(frame)
     q = np.asarray(q, dtype=float)
     if len(q) == 0:
         return np.empty((0, 3))
     new = np.r_[True, np.any(q[1:] != q[:-1], axis=1)]  # rows unlike the one before
-    out = np.empty((int(new.sum()), 3))
-    forward, place = pin.forwardKinematics, pin.updateFramePlacement
-    for k, i in enumerate(np.flatnonzero(new)):
-        forward(model, data, q[i])
-        out[k] = place(model, data, fid).translation
+    rows = np.ascontiguousarray(q[new])
+    out = np.empty((rows.shape[0], 3))
+    compiled_positions = compiled.frame_positions_function()
+    if compiled_positions is not None and rows.ndim == 2 and rows.shape[1] == model.nq:
+        compiled_positions(model, data, rows, fid, out)
+    else:
+        forward, place = pin.forwardKinematics, pin.updateFramePlacement
+        for k, row in enumerate(rows):
+            forward(model, data, row)
+            out[k] = place(model, data, fid).translation
     return out[np.cumsum(new) - 1]
 
 
