@@ -12,6 +12,7 @@ Python whatever it says) with ``ARMLAWS_COMPILED_STEP``, and the Python and Pino
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import os
 import platform
@@ -66,6 +67,7 @@ def sha256(path) -> str | None:
     return digest.hexdigest()
 
 
+@functools.cache  # the running package's: read once a process, not at every run of a sweep (about 1 ms)
 def _version() -> str | None:
     try:
         return metadata.version("armlaws")
