@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,14 +77,27 @@ class TorqueDisturbance(Settings):
         return out
 
 
+@functools.lru_cache(maxsize=64)
+def _low_pass(bandwidth: float) -> tuple:
+    """``(b, a, gain)`` of the noise at ``bandwidth`` [Hz]: its Butterworth low-pass (read-only
+    (3,) arrays) sampled at ``NOISE_OVERSAMPLING bandwidth``, and the gain [1] that gives unit
+    white noise through it unit variance (1 / the 2-norm of its first 4001 impulse-response
+    samples). A pure function of the bandwidth, computed once a process for each: every point
+    of a sweep draws its noise through the same filter (0.5 ms a noise otherwise)."""
+    dt = 1.0 / (NOISE_OVERSAMPLING * bandwidth)
+    b, a = butterworth.design(2.0 * bandwidth * dt)  # cut-off / Nyquist
+    impulse, _ = butterworth.run(b, a, np.r_[1.0, np.zeros(4000)], np.zeros(2))
+    b.setflags(write=False)
+    a.setflags(write=False)
+    return b, a, 1.0 / np.sqrt(np.sum(impulse * impulse))
+
+
 class _Noise:
     """Band-limited noise of unit variance, evaluated at any time t >= 0 [s]."""
 
     def __init__(self, bandwidth: float, rng: np.random.Generator):
         self.dt = 1.0 / (NOISE_OVERSAMPLING * bandwidth)
-        self._b, self._a = butterworth.design(2.0 * bandwidth * self.dt)  # cut-off / Nyquist
-        impulse, _ = butterworth.run(self._b, self._a, np.r_[1.0, np.zeros(4000)], np.zeros(2))
-        self._gain = 1.0 / np.sqrt(np.sum(impulse * impulse))
+        self._b, self._a, self._gain = _low_pass(float(bandwidth))
         self._zi = np.zeros(2)
         self._rng = rng
         self._values = np.zeros(0)

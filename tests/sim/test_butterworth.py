@@ -86,3 +86,27 @@ def test_filter_in_blocks_is_the_filter_in_one_go():
 def test_cutoff_outside_zero_one_is_refused(cutoff):
     with pytest.raises(ConfigError, match=r"cutoff=.* must be between 0 and 1"):
         butterworth.design(cutoff)
+
+
+@pytest.mark.parametrize("bandwidth", [5.0, 2.0, 13.7])
+def test_a_seed_draws_the_noise_scipy_drew(bandwidth):
+    """The torque noise (``disturbance._Noise``) against the same recipe written with scipy.signal:
+    white noise in 1 s blocks at 20 bandwidth, butter(2) and lfilter with its state carried,
+    scaled by 1 / the 2-norm of 4001 impulse-response samples, interpolated linearly."""
+    from armlaws.sim.perturbations.disturbance import _Noise
+
+    t = np.arange(0.0, 8.0, 0.001)
+    noise = _Noise(bandwidth, np.random.default_rng(5))
+    ours = np.array([noise(ti) for ti in t])
+    rng, dt = np.random.default_rng(5), 1.0 / (20 * bandwidth)
+    b, a = signal.butter(2, 2.0 * bandwidth * dt)
+    impulse = signal.lfilter(b, a, np.r_[1.0, np.zeros(4000)])
+    gain, z = 1.0 / np.sqrt(np.sum(impulse * impulse)), np.zeros(2)
+    values = []
+    while len(values) < t[-1] / dt + 2:
+        block, z = signal.lfilter(b, a, rng.standard_normal(int(round(1.0 / dt))), zi=z)
+        values.extend(gain * block)
+    x = t / dt
+    i = x.astype(int)
+    w = x - i
+    same(ours, (1.0 - w) * np.array(values)[i] + w * np.array(values)[i + 1])
