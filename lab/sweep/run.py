@@ -209,7 +209,7 @@ def _run_locked(spec, points, out, executor, resume, progress, notify, batch, th
     todo = [p for p in points if p.index not in done]
     bar = progress(len(points), len(done)) if progress is not None else None
     if batch:  # one task per batch of points sharing a plant model
-        futures = {executor.submit(batched.run_points, task, flat_metrics, threads): task
+        futures = {executor.submit(batched.run_points, task, flat_metrics, threads): [p for p, _ in task]
                    for task in batched.tasks(todo, batch, workers)[0]}
     else:
         futures = {executor.submit(run_point, p): [p] for p in todo}
