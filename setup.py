@@ -67,8 +67,10 @@ def _extensions() -> list[Extension]:
         # after Python's own flags: -g0 drops the debug information its -g adds (the file is
         # 29 kB without it, 2.9 MB with); -ffp-contract=off keeps every multiply and add apart
         # (no fused multiply-add where the CPU has one), as numpy computes them: the compiled
-        # step and the Python stepper agree bit for bit on any machine
-        extra_compile_args=["-std=c++17", "-O2", "-g0", "-fvisibility=hidden", "-ffp-contract=off"],
+        # step and the Python stepper agree bit for bit on any machine; -O3 with the step's
+        # RNEA and ABA flattened (sim/_advance.cpp) inlines Pinocchio's small spatial-algebra
+        # functions, which changes no rounding
+        extra_compile_args=["-std=c++17", "-O3", "-g0", "-fvisibility=hidden", "-ffp-contract=off"],
         # installed: armlaws/sim/ beside cmeel.prefix/lib in site-packages; importing pinocchio
         # first (armlaws.sim.compiled does) has loaded both libraries in any case
         runtime_library_dirs=["$ORIGIN/../../cmeel.prefix/lib"],

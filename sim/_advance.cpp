@@ -11,11 +11,13 @@
 // impulse dv = M^-1 e_J lambda (enforce), with the same records.
 //
 // Bit for bit the Python stepper's, by construction: RNEA, ABA and computeMinverse are
-// Pinocchio's own (its compiled instantiations where it has them, Eigen::Ref arguments, the ones
-// its Python bindings call), and every other operation is the Python stepper's in the same order
+// Pinocchio's own algorithms (RNEA and ABA compiled here from its headers with every call
+// inlined, ``rnea`` and ``aba`` below; computeMinverse its library's instantiation, the one its
+// Python bindings call), and every other operation is the Python stepper's in the same order
 // with IEEE-754 double rounding: setup.py builds this file with -ffp-contract=off, so no multiply
-// and add are fused (numpy never fuses them either), and the impulse's small solve is the
-// Gaussian elimination written out in armlaws.sim.joint_stops._solve. No BLAS is called.
+// and add are fused (numpy never fuses them either), and the
+// impulse's small solve is the Gaussian elimination written out in
+// armlaws.sim.joint_stops._solve. No BLAS is called.
 //
 // Columns run on ``len(control_datas)`` threads (std::thread, one Data pair and one block of
 // columns each), the GIL released. The extension is optional: armlaws.sim.compiled loads it when it was built against
@@ -51,7 +53,6 @@ constexpr Py_ssize_t SIGNAL_BLOCK = 4096;
 using Model = pinocchio::Model;
 using Data = pinocchio::Data;
 using Vector = Eigen::VectorXd;
-using ConstRef = Eigen::Ref<const Vector>;
 using Map = Eigen::Map<Vector>;
 
 // The C++ object a pinocchio.Model / pinocchio.Data wraps, or nullptr (boost.python's registry,
@@ -354,6 +355,26 @@ void clip(const Saturation & s, Py_ssize_t nv, Py_ssize_t c, const double * tau,
   }
 }
 
+// eq. (10)'s RNEA and the plant's ABA (WORLD convention) on column arrays of nv: Pinocchio's
+// algorithms compiled here from its headers (RNEA as impl::rnea on Eigen::Map arguments, which
+// libpinocchio does not instantiate), every call inside them inlined (flatten: its small
+// spatial-algebra functions were out-of-line calls); the same operations in the same order as
+// the library's, inlining changes no rounding (tests/sim/test_compiled_step.py: the Python
+// stepper's pinocchio.rnea and pinocchio.aba, bit for bit).
+using Column = Eigen::Map<const Vector>;
+
+__attribute__((flatten)) const Vector & rnea(const Model & model, Data & data, const double * q, const double * v,
+                                             const double * a, Py_ssize_t nv)
+{
+  return pinocchio::impl::rnea(model, data, Column(q, nv), Column(v, nv), Column(a, nv));
+}
+
+__attribute__((flatten)) const Vector & aba(const Model & model, Data & data, const double * q, const double * v,
+                                            const double * tau, Py_ssize_t nv)
+{
+  return pinocchio::aba(model, data, Column(q, nv), Column(v, nv), Column(tau, nv), pinocchio::Convention::WORLD);
+}
+
 // One torque hook of the plant, in the order the plant applies them.
 struct Hook
 {
@@ -383,8 +404,6 @@ void period_column(const Period & p, Data & cd, Data & pd, Py_ssize_t c, double 
   const Py_ssize_t nv = p.nv;
   double * q = p.q + c * nv;
   double * v = p.v + c * nv;
-  Map qm(q, nv), vm(v, nv);
-  const ConstRef qr(qm), vr(vm);
   for (long i = 0; i < p.substeps; ++i)
   {
     const bool recompute = i && !p.hold;
@@ -392,7 +411,7 @@ void period_column(const Period & p, Data & cd, Data & pd, Py_ssize_t c, double 
     {
       for (Py_ssize_t j = 0; j < nv; ++j)
         a_des[j] = (u[j] - v[j]) - q[j];  // eq. (10): a = u_c - v - q
-      pinocchio::rnea(*p.cm, cd, qr, vr, ConstRef(a_des));
+      rnea(*p.cm, cd, q, v, a_des.data(), nv);
     }
     const double t = t0 + static_cast<double>(i) * p.dt;
     const double * torque = recompute ? cd.tau.data() : tau0;
@@ -407,7 +426,7 @@ void period_column(const Period & p, Data & cd, Data & pd, Py_ssize_t c, double 
       torque = out;
       next = 1 - next;
     }
-    pinocchio::aba(*p.pm, pd, qr, vr, Eigen::Map<const Vector>(torque, nv), pinocchio::Convention::WORLD);
+    aba(*p.pm, pd, q, v, torque, nv);
     for (Py_ssize_t j = 0; j < nv; ++j)  // semi-implicit Euler: v = v + dt a,
       v[j] = v[j] + p.dt * pd.ddq[j];
     for (Py_ssize_t j = 0; j < nv; ++j)  // then q = q + dt v
@@ -861,7 +880,7 @@ bool sample_column(const Samples & r, Data & cd, Data & pd, Py_ssize_t k, Py_ssi
   // eq. (10) at the sample, on the measured state: tau = rnea(q, v, (u_c - v) - q)
   for (Py_ssize_t j = 0; j < nv; ++j)
     s.a[j] = (u[j] - vm[j]) - qm[j];
-  pinocchio::rnea(*p.cm, cd, Eigen::Map<const Vector>(qm, nv), Eigen::Map<const Vector>(vm, nv), ConstRef(s.a));
+  rnea(*p.cm, cd, qm, vm, s.a.data(), nv);
   s.tau = cd.tau;
   double * lt = r.log_tau + row;  // logged: the torque delivered (PlantColumns.delivered)
   std::copy(s.tau.data(), s.tau.data() + nv, lt);

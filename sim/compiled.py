@@ -4,8 +4,9 @@ The loop's stepper (``armlaws.sim.stepping``; a plant without torque hooks, semi
 nq == nv, eq. (10) by feedback linearization at every physics step or its torque held over the
 period; joint stops or not) advances one control period of N columns per call. Written in
 Python it costs about six Python-level calls per physics step and column;
-``armlaws.sim._advance.advance`` makes the same Pinocchio calls (its compiled RNEA and ABA, the
-ones ``pinocchio.rnea``/``pinocchio.aba`` run), the same elementwise updates and the same joint
+``armlaws.sim._advance.advance`` runs the same Pinocchio algorithms (RNEA and ABA compiled into it
+from Pinocchio's headers, inlined: the operations ``pinocchio.rnea``/``pinocchio.aba`` perform, in
+their order), the same elementwise updates and the same joint
 stops in one call per period, built with ``-ffp-contract=off`` (no fused multiply-add, as numpy
 computes): the trajectory is the Python stepper's bit for bit on any machine
 (``tests/sim/test_compiled_step.py``).
