@@ -6,7 +6,8 @@ order: the analog prototype's poles ``-exp(1j pi m / 4)``, m = -1, 1; the prewar
 ``4 tan(pi cutoff / 2)``; the low-pass scaling; the bilinear transform at fs = 2; the polynomials
 by ``np.convolve``. ``run(b, a, x, z)`` is the direct form II transposed of
 ``scipy.signal.lfilter`` (``y = z0 + b0 x``, ``z0 = (z1 + x b1) - y a1``, ``z1 = x b2 - y a2``),
-one IEEE-754 double operation each. Importing ``scipy.signal`` costs about a second (it loads
+one IEEE-754 double operation each; ``run_columns`` runs many such filters at once, elementwise, with
+the same bits. Importing ``scipy.signal`` costs about a second (it loads
 ``scipy.stats``) in every process that draws a noise; on x86-64, where scipy's compiled filter
 fuses no multiply and add, both give scipy's bits (``tests/sim/test_butterworth.py``), so a seed
 draws the noise it drew before.
@@ -71,3 +72,21 @@ def run(b, a, x, z) -> tuple:
         z1 = xn * b2 - yn * a2
         append(yn)
     return np.array(y, dtype=float), np.array([z0, z1])
+
+
+def run_columns(b, a, x, z) -> tuple:
+    """``run`` on G filters at once, elementwise: b, a (3, G), x (G, L), z (2, G); ``(y (G, L),
+    z_end (2, G))``, row g ``run(b[:, g], a[:, g], x[g], z[:, g])`` bit for bit (the same
+    IEEE-754 operations in the same order, on arrays of G)."""
+    b, a, x = np.asarray(b, dtype=float), np.asarray(a, dtype=float), np.asarray(x, dtype=float)
+    b0, b1, b2 = b / a[0]  # lfilter divides both by a[0] once
+    _, a1, a2 = a / a[0]
+    z0, z1 = np.array(z[0], dtype=float), np.array(z[1], dtype=float)
+    y = np.empty_like(x)
+    for k in range(x.shape[1]):
+        xn = x[:, k]
+        yn = z0 + b0 * xn
+        z0 = z1 + xn * b1 - yn * a1
+        z1 = xn * b2 - yn * a2
+        y[:, k] = yn
+    return y, np.array([z0, z1])

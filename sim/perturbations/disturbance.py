@@ -101,16 +101,45 @@ class _Noise:
         self._zi = np.zeros(2)
         self._rng = rng
         self._values = np.zeros(0)
+        self._block = int(round(NOISE_BLOCK / self.dt))  # [samples] a block
 
     def __call__(self, t: float) -> float:
         x = t / self.dt
         i = int(x)
         while i + 1 >= self._values.size:
-            white = self._rng.standard_normal(int(round(NOISE_BLOCK / self.dt)))
+            white = self._rng.standard_normal(self._block)
             block, self._zi = butterworth.run(self._b, self._a, white, self._zi)
             self._values = np.concatenate([self._values, self._gain * block])
         w = x - i
         return float((1.0 - w) * self._values[i] + w * self._values[i + 1])
+
+    def _blocks_for(self, t: float) -> int:
+        """How many blocks ``__call__(t)`` would add."""
+        missing = int(t / self.dt) + 2 - self._values.size  # [samples]: it needs i + 1 < size
+        return max(0, -(-missing // self._block))
+
+    @staticmethod
+    def extend(noises, times) -> None:
+        """Draw each noise as far as ``noise(t)`` at its time t [s] draws it, the noises of one
+        block length and block count filtered together (``butterworth.run_columns``): the same
+        draws from each noise's own stream, the same filter state, the same samples as
+        ``__call__``'s, for a whole batch's noises without a Python loop per sample and noise."""
+        furthest = {}
+        for noise, t in zip(noises, times, strict=True):
+            furthest[id(noise)] = (noise, max(t, furthest.get(id(noise), (None, t))[1]))
+        groups = {}
+        for noise, t in furthest.values():
+            count = noise._blocks_for(t)
+            if count:
+                groups.setdefault((noise._block, count), []).append(noise)
+        for (length, count), group in groups.items():
+            white = np.array([np.concatenate([n._rng.standard_normal(length) for _ in range(count)]) for n in group])
+            y, z = butterworth.run_columns(np.array([n._b for n in group]).T, np.array([n._a for n in group]).T,
+                                           white, np.array([n._zi for n in group]).T)
+            for g, n in enumerate(group):
+                n._zi = z[:, g].copy()
+                n._values = np.concatenate([n._values] + [n._gain * y[g, k * length:(k + 1) * length]
+                                                          for k in range(count)])
 
 
 class Disturbances(Perturbation):
@@ -214,6 +243,7 @@ def _slots(hooks, nv: int, duration: float | None) -> list:
         kind, start, end = np.zeros(n, int), np.zeros(n), np.zeros(n)
         magnitude, joints = np.zeros(n), np.zeros((nv, n))
         noises, tables, dts = [None] * n, [None] * n, np.ones(n)
+        ahead = []  # (column, noise, time [s] it is drawn to)
         for c, h in enumerate(hooks):
             if h is None or j >= len(h.disturbances):
                 continue
@@ -223,9 +253,11 @@ def _slots(hooks, nv: int, duration: float | None) -> list:
             joints[h._indices[j], c] = 1.0
             if d.kind == "noise":
                 noises[c] = noise = h._noise[j]
-                if duration is not None and noise is not None:
-                    noise(max(0.0, min(duration, end[c]) - d.start) + noise.dt)  # generate far enough
-                    tables[c], dts[c] = noise._values, noise.dt
+                if duration is not None and noise is not None:  # far enough for the run
+                    ahead.append((c, noise, max(0.0, min(duration, end[c]) - d.start) + noise.dt))
+        _Noise.extend([noise for _, noise, _ in ahead], [t for _, _, t in ahead])
+        for c, noise, _ in ahead:
+            tables[c], dts[c] = noise._values, noise.dt
         table = None
         if duration is not None and any(t is not None for t in tables):
             table = np.zeros((n, max(len(t) for t in tables if t is not None)))

@@ -110,3 +110,38 @@ def test_a_seed_draws_the_noise_scipy_drew(bandwidth):
     i = x.astype(int)
     w = x - i
     same(ours, (1.0 - w) * np.array(values)[i] + w * np.array(values)[i + 1])
+
+
+def test_filters_run_together_are_each_filter_run_alone():
+    rng = np.random.default_rng(3)
+    cutoffs = [NOISE_CUTOFF, 0.02, 0.7, NOISE_CUTOFF]
+    designs = [butterworth.design(c) for c in cutoffs]
+    x, z = rng.standard_normal((4, 500)), rng.standard_normal((2, 4))
+    y, z_end = butterworth.run_columns(np.array([b for b, _ in designs]).T, np.array([a for _, a in designs]).T, x, z)
+    for g, (b, a) in enumerate(designs):
+        alone, z_alone = butterworth.run(b, a, x[g], z[:, g])
+        np.testing.assert_array_equal(y[g], alone)
+        np.testing.assert_array_equal(z_end[:, g], z_alone)
+
+
+def test_noises_drawn_together_are_the_noises_drawn_alone():
+    """``_Noise.extend`` (a batch's noises drawn ahead at once) against each noise drawn as it
+    goes: the same samples, the same filter state, whatever was drawn before; a noise listed twice
+    is drawn once, to the later time."""
+    from armlaws.sim.perturbations.disturbance import _Noise
+
+    def noises():
+        out = [_Noise(bw, np.random.default_rng(seed)) for seed, bw in enumerate((5.0, 5.0, 2.0, 5.0, 13.7))]
+        out[3](2.5)  # drawn ahead already: three blocks
+        return out
+
+    times = [8.0, 0.3, 8.0, 8.0, 4.2]
+    alone, together = noises(), noises()
+    for noise, t in zip(alone, times, strict=True):
+        noise(t)
+    _Noise.extend(together + [together[1]], times + [6.0])
+    alone[1](6.0)
+    for a, b in zip(alone, together, strict=True):
+        np.testing.assert_array_equal(b._values, a._values)
+        np.testing.assert_array_equal(b._zi, a._zi)
+        assert b(3.3) == a(3.3)
