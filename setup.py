@@ -67,10 +67,13 @@ def _extensions() -> list[Extension]:
         # after Python's own flags: -g0 drops the debug information its -g adds (the file is
         # 29 kB without it, 2.9 MB with); -ffp-contract=off keeps every multiply and add apart
         # (no fused multiply-add where the CPU has one), as numpy computes them: the compiled
-        # step and the Python stepper agree bit for bit on any machine; -O3 with the step's
-        # RNEA and ABA flattened (sim/_advance.cpp) inlines Pinocchio's small spatial-algebra
-        # functions, which changes no rounding
-        extra_compile_args=["-std=c++17", "-O3", "-g0", "-fvisibility=hidden", "-ffp-contract=off"],
+        # step and the Python stepper agree bit for bit on any machine; -O3, the step's RNEA and
+        # ABA flattened (sim/_advance.cpp) and GCC's inlining limits raised inline Pinocchio's
+        # small spatial-algebra functions (Inertia * Motion, the motion and force actions, also
+        # inside the joint visitors that flatten cannot reach), which changes no rounding
+        extra_compile_args=["-std=c++17", "-O3", "-g0", "-fvisibility=hidden", "-ffp-contract=off",
+                            "--param", "max-inline-insns-single=2000", "--param", "max-inline-insns-auto=400",
+                            "--param", "inline-unit-growth=400", "--param", "large-function-growth=800"],
         # installed: armlaws/sim/ beside cmeel.prefix/lib in site-packages; importing pinocchio
         # first (armlaws.sim.compiled does) has loaded both libraries in any case
         runtime_library_dirs=["$ORIGIN/../../cmeel.prefix/lib"],
