@@ -42,7 +42,7 @@ class Encoder(Perturbation):
         self.q_resolution = np.asarray(require("q_resolution", q_resolution, NONNEGATIVE, "rad"), dtype=float)
         self.v_resolution = np.asarray(require("v_resolution", v_resolution, NONNEGATIVE, "rad/s"), dtype=float)
         self._rng = None
-        self._drawn = None  # stacked: (q noise, v noise), each (samples, nv, N)
+        self._drawn = None  # stacked: (q noise, v noise), each (samples, N, nv): the compiled call's rows
 
     def reset(self, rng):
         self._rng = np.random.default_rng(rng.integers(2**63))
@@ -54,7 +54,7 @@ class Encoder(Perturbation):
         fills one large draw as successive small ones); quanta (1, N), 0 where a column has none."""
         out = cls()
         n = len(hooks)
-        noise = [None, None]  # q's and v's, (samples, nv, N), allocated when a column draws it
+        noise = [None, None]  # q's and v's, (samples, N, nv), allocated when a column draws it
         q_res, v_res = np.zeros((1, n)), np.zeros((1, n))
         for c, h in enumerate(hooks):
             if h is None:
@@ -67,8 +67,8 @@ class Encoder(Perturbation):
                 for which, (drawn, std) in enumerate(zip(draws, (h.q_noise, h.v_noise), strict=True)):
                     if drawn:
                         if noise[which] is None:
-                            noise[which] = np.zeros((samples, nv, n))
-                        noise[which][:, :, c] = std * z[:, which if draws[0] else 0]
+                            noise[which] = np.zeros((samples, n, nv))
+                        noise[which][:, c] = std * z[:, which if draws[0] else 0]
             q_res[0, c], v_res[0, c] = h.q_resolution, h.v_resolution
         out._drawn, out.q_resolution, out.v_resolution = tuple(noise), q_res, v_res
         return out
@@ -80,7 +80,7 @@ class Encoder(Perturbation):
         for a hook of its own (it draws as it goes), which measures in Python."""
         if self._drawn is None:
             return None
-        noise = [None if d is None else np.ascontiguousarray(d.transpose(0, 2, 1)).reshape(-1) for d in self._drawn]
+        noise = [None if d is None else d.reshape(-1) for d in self._drawn]  # rows already: a view
         return (*noise, np.ascontiguousarray(self.q_resolution, dtype=float).reshape(-1),
                 np.ascontiguousarray(self.v_resolution, dtype=float).reshape(-1))
 
@@ -95,9 +95,9 @@ class Encoder(Perturbation):
     def measure(self, k, t, q, v):
         if self._drawn is not None:
             if self._drawn[0] is not None:
-                q = q + self._drawn[0][k]
+                q = q + self._drawn[0][k].T
             if self._drawn[1] is not None:
-                v = v + self._drawn[1][k]
+                v = v + self._drawn[1][k].T
         else:  # a hook of its own: drawn as it goes
             if self._rng is None:
                 raise ConfigError("encoder noise used before Plant.reset()")
