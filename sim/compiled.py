@@ -4,8 +4,9 @@ The loop's stepper (``armlaws.sim.stepping``; a plant without torque hooks, semi
 nq == nv, eq. (10) by feedback linearization at every physics step or its torque held over the
 period; joint stops or not) advances one control period of N columns per call. Written in
 Python it costs about six Python-level calls per physics step and column;
-``armlaws.sim._advance.advance`` makes the same Pinocchio calls (its compiled RNEA and ABA, the
-ones ``pinocchio.rnea``/``pinocchio.aba`` run), the same elementwise updates and the same joint
+``armlaws.sim._advance.advance`` runs the same Pinocchio algorithms (RNEA and ABA compiled into it
+from Pinocchio's headers, inlined: the operations ``pinocchio.rnea``/``pinocchio.aba`` perform, in
+their order), the same elementwise updates and the same joint
 stops in one call per period, built with ``-ffp-contract=off`` (no fused multiply-add, as numpy
 computes): the trajectory is the Python stepper's bit for bit on any machine
 (``tests/sim/test_compiled_step.py``).
@@ -25,6 +26,9 @@ and sensor hooks all have a compiled form (``SATURATION``, ``DISTURBANCES``; the
 noise), ``armlaws.sim._advance.samples`` runs whole samples, many per call: the measurement, the
 law's update, eq. (10) at the sample, the log rows, the period and the divergence test
 (``armlaws.sim.stepping.sample_stepper``), by the Python loop's operations in its order.
+
+``armlaws.sim._advance.frame_positions`` makes a finished run's tool positions
+(``armlaws.sim.kinematics.tool.positions``): the same forward kinematics per sample, one call.
 """
 
 from __future__ import annotations
@@ -65,6 +69,13 @@ def samples_function():
     """``armlaws.sim._advance.samples`` when the hot path is to run compiled, else None (the
     same choice as ``advance_function``)."""
     return None if advance_function() is None else _advance.samples
+
+
+def frame_positions_function():
+    """``armlaws.sim._advance.frame_positions`` (a frame's positions along a trajectory, by the
+    Pinocchio calls of ``armlaws.sim.kinematics.tool.positions``) when the hot path is to run
+    compiled, else None (the same choice as ``advance_function``)."""
+    return None if advance_function() is None else _advance.frame_positions
 
 
 def status() -> str:

@@ -5,13 +5,15 @@
 - ``noise``: band-limited Gaussian noise of standard deviation ``magnitude``
   [N m] over ``[start, start + duration)``: white noise sampled at
   ``20 bandwidth`` through a 2nd-order Butterworth low-pass at ``bandwidth``
-  [Hz], scaled to unit variance, linearly interpolated in time. Generated
+  [Hz] (``armlaws.sim.perturbations.butterworth``), scaled to unit variance,
+  linearly interpolated in time. Generated
   lazily in 1 s blocks from the generator the plant hands over at reset, so
   the same seed gives the same noise whatever the integrator asks for.
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,6 +21,7 @@ import numpy as np
 from armlaws.core.errors import ConfigError, JointNotFound
 from armlaws.core.fields import Check, Number, SettingError, Settings, field_names, setting
 from armlaws.sim.compiled import DISTURBANCES
+from armlaws.sim.perturbations import butterworth
 from armlaws.sim.plant_effect import Perturbation, PlantEffect, Scenario
 
 KINDS = ("step", "pulse", "noise")
@@ -74,30 +77,69 @@ class TorqueDisturbance(Settings):
         return out
 
 
+@functools.lru_cache(maxsize=64)
+def _low_pass(bandwidth: float) -> tuple:
+    """``(b, a, gain)`` of the noise at ``bandwidth`` [Hz]: its Butterworth low-pass (read-only
+    (3,) arrays) sampled at ``NOISE_OVERSAMPLING bandwidth``, and the gain [1] that gives unit
+    white noise through it unit variance (1 / the 2-norm of its first 4001 impulse-response
+    samples). A pure function of the bandwidth, computed once a process for each: every point
+    of a sweep draws its noise through the same filter (0.5 ms a noise otherwise)."""
+    dt = 1.0 / (NOISE_OVERSAMPLING * bandwidth)
+    b, a = butterworth.design(2.0 * bandwidth * dt)  # cut-off / Nyquist
+    impulse, _ = butterworth.run(b, a, np.r_[1.0, np.zeros(4000)], np.zeros(2))
+    b.setflags(write=False)
+    a.setflags(write=False)
+    return b, a, 1.0 / np.sqrt(np.sum(impulse * impulse))
+
+
 class _Noise:
     """Band-limited noise of unit variance, evaluated at any time t >= 0 [s]."""
 
     def __init__(self, bandwidth: float, rng: np.random.Generator):
-        from scipy import signal  # scipy.signal loads in about 0.7 s: only when a noise is used
-
         self.dt = 1.0 / (NOISE_OVERSAMPLING * bandwidth)
-        self._lfilter = signal.lfilter
-        self._b, self._a = signal.butter(2, 2.0 * bandwidth * self.dt)  # cut-off / Nyquist
-        impulse = self._lfilter(self._b, self._a, np.r_[1.0, np.zeros(4000)])
-        self._gain = 1.0 / np.sqrt(np.sum(impulse * impulse))
+        self._b, self._a, self._gain = _low_pass(float(bandwidth))
         self._zi = np.zeros(2)
         self._rng = rng
         self._values = np.zeros(0)
+        self._block = int(round(NOISE_BLOCK / self.dt))  # [samples] a block
 
     def __call__(self, t: float) -> float:
         x = t / self.dt
         i = int(x)
         while i + 1 >= self._values.size:
-            white = self._rng.standard_normal(int(round(NOISE_BLOCK / self.dt)))
-            block, self._zi = self._lfilter(self._b, self._a, white, zi=self._zi)
+            white = self._rng.standard_normal(self._block)
+            block, self._zi = butterworth.run(self._b, self._a, white, self._zi)
             self._values = np.concatenate([self._values, self._gain * block])
         w = x - i
         return float((1.0 - w) * self._values[i] + w * self._values[i + 1])
+
+    def _blocks_for(self, t: float) -> int:
+        """How many blocks ``__call__(t)`` would add."""
+        missing = int(t / self.dt) + 2 - self._values.size  # [samples]: it needs i + 1 < size
+        return max(0, -(-missing // self._block))
+
+    @staticmethod
+    def extend(noises, times) -> None:
+        """Draw each noise as far as ``noise(t)`` at its time t [s] draws it, the noises of one
+        block length and block count filtered together (``butterworth.run_columns``): the same
+        draws from each noise's own stream, the same filter state, the same samples as
+        ``__call__``'s, for a whole batch's noises without a Python loop per sample and noise."""
+        furthest = {}
+        for noise, t in zip(noises, times, strict=True):
+            furthest[id(noise)] = (noise, max(t, furthest.get(id(noise), (None, t))[1]))
+        groups = {}
+        for noise, t in furthest.values():
+            count = noise._blocks_for(t)
+            if count:
+                groups.setdefault((noise._block, count), []).append(noise)
+        for (length, count), group in groups.items():
+            white = np.array([np.concatenate([n._rng.standard_normal(length) for _ in range(count)]) for n in group])
+            y, z = butterworth.run_columns(np.array([n._b for n in group]).T, np.array([n._a for n in group]).T,
+                                           white, np.array([n._zi for n in group]).T)
+            for g, n in enumerate(group):
+                n._zi = z[:, g].copy()
+                n._values = np.concatenate([n._values] + [n._gain * y[g, k * length:(k + 1) * length]
+                                                          for k in range(count)])
 
 
 class Disturbances(Perturbation):
@@ -201,6 +243,7 @@ def _slots(hooks, nv: int, duration: float | None) -> list:
         kind, start, end = np.zeros(n, int), np.zeros(n), np.zeros(n)
         magnitude, joints = np.zeros(n), np.zeros((nv, n))
         noises, tables, dts = [None] * n, [None] * n, np.ones(n)
+        ahead = []  # (column, noise, time [s] it is drawn to)
         for c, h in enumerate(hooks):
             if h is None or j >= len(h.disturbances):
                 continue
@@ -210,9 +253,11 @@ def _slots(hooks, nv: int, duration: float | None) -> list:
             joints[h._indices[j], c] = 1.0
             if d.kind == "noise":
                 noises[c] = noise = h._noise[j]
-                if duration is not None and noise is not None:
-                    noise(max(0.0, min(duration, end[c]) - d.start) + noise.dt)  # generate far enough
-                    tables[c], dts[c] = noise._values, noise.dt
+                if duration is not None and noise is not None:  # far enough for the run
+                    ahead.append((c, noise, max(0.0, min(duration, end[c]) - d.start) + noise.dt))
+        _Noise.extend([noise for _, noise, _ in ahead], [t for _, _, t in ahead])
+        for c, noise, _ in ahead:
+            tables[c], dts[c] = noise._values, noise.dt
         table = None
         if duration is not None and any(t is not None for t in tables):
             table = np.zeros((n, max(len(t) for t in tables if t is not None)))
