@@ -536,6 +536,21 @@ bool models_and_datas(const char * function, PyObject * cm_object, PyObject * cd
 }
 
 // The number of rows N of the state q (N, nv), or -1 with the Python error set.
+// The length of the first dimension of ``object``'s buffer when it has ``ndim`` dimensions, else -1
+// (no error set): the size the arrays' checks (Buffer) are then made against.
+Py_ssize_t leading_length(PyObject * object, int ndim)
+{
+  Py_buffer probe;
+  if (PyObject_GetBuffer(object, &probe, PyBUF_ND) != 0)
+  {
+    PyErr_Clear();
+    return -1;
+  }
+  const Py_ssize_t n = probe.ndim == ndim ? probe.shape[0] : -1;
+  PyBuffer_Release(&probe);
+  return n;
+}
+
 Py_ssize_t columns_of(PyObject * q_object, Py_ssize_t nv)
 {
   Py_buffer probe;
@@ -1009,17 +1024,7 @@ PyObject * samples(PyObject *, PyObject * args)
     return nullptr;
   Buffer q("q", q_object, "float64", n, nv, true), v("v", v_object, "float64", n, nv, true),
     active("active", active_object, "uint8", n, -1, false);
-  Py_ssize_t count = -1;
-  {
-    Py_buffer probe;
-    if (PyObject_GetBuffer(times_object, &probe, PyBUF_ND) == 0)
-    {
-      count = probe.ndim == 1 ? probe.shape[0] : -1;
-      PyBuffer_Release(&probe);
-    }
-    else
-      PyErr_Clear();
-  }
+  const Py_ssize_t count = leading_length(times_object, 1);
   if (!(q.ok() && v.ok() && active.ok()))
     return nullptr;
   if (count < 1 || k0 < 0 || k0 >= count)
@@ -1241,17 +1246,7 @@ PyObject * frame_positions(PyObject *, PyObject * args)
     PyErr_Format(PyExc_ValueError, "frame_id=%ld must be one of the model's %d frames", frame, model->nframes);
     return nullptr;
   }
-  Py_ssize_t n = -1;
-  {
-    Py_buffer probe;
-    if (PyObject_GetBuffer(q_object, &probe, PyBUF_ND) == 0)
-    {
-      n = probe.ndim == 2 ? probe.shape[0] : -1;
-      PyBuffer_Release(&probe);
-    }
-    else
-      PyErr_Clear();
-  }
+  const Py_ssize_t n = leading_length(q_object, 2);
   if (n < 0)
   {
     PyErr_Format(PyExc_ValueError, "q must be a float64 array of shape (n, %d)", model->nq);
