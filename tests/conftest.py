@@ -64,7 +64,7 @@ def _shared_fixture(item):
 def pytest_collection_modifyitems(config, items):
     """Tests that share an expensive fixture share a worker, so it is built once, not once per
     worker (the notebooks' run was built on each worker, and once more for the device notebook);
-    the tests that keep wall-clock time share one too. The long units are handed out first."""
+    the tests that keep wall-clock time share one too."""
     for item in items:
         shared = _shared_fixture(item)
         if shared is not None:
@@ -73,11 +73,6 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.xdist_group(group))
         elif item.path.name in WALL_CLOCK:
             item.add_marker(pytest.mark.xdist_group("wall-clock"))
-    # the longest units first, so that no worker starts one near the end while the other idles:
-    # the groups (a whole group runs on one worker), then the tests marked slow, then the rest,
-    # each in collection order
-    items.sort(key=lambda item: 0 if item.get_closest_marker("xdist_group") else
-               1 if item.get_closest_marker("slow") else 2)
 
 
 @pytest.fixture(scope="session")
