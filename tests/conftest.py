@@ -40,8 +40,10 @@ WALL_CLOCK = {"test_device_runtime.py", "test_device_cli.py", "test_device_mk4.p
 # module- and session-scoped fixtures cheap enough to build on each worker (a robot loads in 0.1 s,
 # the forking interpreter of tests/forked.py starts in 0.5 s)
 CHEAP = {"ed7220c", "ed7220c_full", "forked"}
-# shared fixtures whose tests join a named group: the notebooks' run includes the device notebook's twin
-GROUP_OF = {"executed": "wall-clock"}
+# shared fixtures whose tests join a named group: the notebooks' run includes the device notebook's twin,
+# and the firmware's tests run it in emulation against the host in real time (a homing beside the other
+# wall-clock tests hit the firmware's watchdog in CI)
+GROUP_OF = {"executed": "wall-clock", "avr_build": "wall-clock"}
 HERE = Path(__file__).resolve().parent
 
 
