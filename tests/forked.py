@@ -41,8 +41,12 @@ class Forked:
         env = {**os.environ, "MPLBACKEND": "Agg", **(env or {})}
         self._proc = subprocess.Popen([sys.executable, __file__], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                       text=True, env=env, bufsize=1)
-        ready = self._proc.stdout.readline()
-        if ready.strip() != "ready":
+        # its answers are read from the pipe's descriptor, never through a buffered stream: a
+        # stream may already hold the next line (a child that ended at once), and a select on the
+        # descriptor would then wait for a line that has come
+        self._fd, self._pending = self._proc.stdout.fileno(), b""
+        ready = self._line(60.0)
+        if ready != "ready":
             raise RuntimeError(f"the forking interpreter did not start: {ready!r}")
 
     def run(self, code: str, cwd, timeout: float = 300.0) -> Result:
@@ -51,20 +55,32 @@ class Forked:
             self._proc.stdin.write(json.dumps({"code": code, "cwd": str(cwd), "out": str(out), "err": str(err)})
                                    + "\n")
             self._proc.stdin.flush()
-            pid = int(self._proc.stdout.readline())
-            status = self._status(pid, timeout)
-            return Result(status, out.read_text(errors="replace"), err.read_text(errors="replace"))
-
-    def _status(self, pid: int, timeout: float) -> int:
-        import selectors
-
-        with selectors.DefaultSelector() as sel:
-            sel.register(self._proc.stdout, selectors.EVENT_READ)
-            if not sel.select(timeout):
+            pid = int(self._line(60.0))
+            status = self._line(timeout)
+            if status is None:  # still running: killed, and its status read, so the next answer is the next run's
                 os.kill(pid, signal.SIGKILL)
-                self._proc.stdout.readline()
+                self._line(60.0)
                 raise subprocess.TimeoutExpired(f"forked child {pid}", timeout)
-        return int(self._proc.stdout.readline())
+            return Result(int(status), out.read_text(errors="replace"), err.read_text(errors="replace"))
+
+    def _line(self, timeout: float) -> str | None:
+        """The parent's next answer line, or None when none is complete within ``timeout`` [s]."""
+        import selectors
+        import time
+
+        end = time.monotonic() + timeout
+        with selectors.DefaultSelector() as sel:
+            sel.register(self._fd, selectors.EVENT_READ)
+            while b"\n" not in self._pending:
+                left = end - time.monotonic()
+                if left <= 0 or not sel.select(left):
+                    return None
+                chunk = os.read(self._fd, 4096)
+                if not chunk:
+                    raise RuntimeError("the forking interpreter ended")
+                self._pending += chunk
+        line, self._pending = self._pending.split(b"\n", 1)
+        return line.decode().strip()
 
     def close(self) -> None:
         if self._proc.poll() is None:
@@ -90,6 +106,7 @@ def _child(request: dict) -> None:
         os.dup2(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600), fd)
     sys.stdin = open(0, closefd=False)  # noqa: SIM115 (the process's own stdin, /dev/null now)
     sys.argv = ["-c"]
+    sys.path[0] = ""  # python -c's first entry: the current folder, not this file's
     module = types.ModuleType("__main__")  # a new __main__, as python -c has: not this file's
     module.__builtins__ = builtins
     module.__spec__ = None

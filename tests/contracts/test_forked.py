@@ -18,6 +18,7 @@ SOURCES = {
     "main": "import sys\nprint(__name__, sys.argv)\nclass A: pass\nprint(A.__module__)",
     "atexit": "import atexit; atexit.register(lambda: print('at exit'))",
     "fresh globals": "print(sorted(k for k in globals() if not k.startswith('__')))",
+    "import path": "import sys; print(repr(sys.path[0]))",
 }
 
 
@@ -46,3 +47,24 @@ def test_a_child_that_outlives_its_timeout_is_killed(forked, tmp_path):
     with pytest.raises(subprocess.TimeoutExpired):
         forked.run("import time; time.sleep(60)", tmp_path, timeout=0.5)
     assert forked.run("print(1)", tmp_path).stdout == "1\n"  # the parent serves on
+
+
+
+def test_two_answers_in_the_pipe_at_once_are_read_one_each_and_none_waits():
+    # a child that ends at once puts the parent's two answers (its pid, its status) in the pipe
+    # together; the second must be read as soon as asked, not after a select's timeout
+    import os
+    import time
+
+    read, write = os.pipe()
+    reader = object.__new__(Forked)
+    reader._fd, reader._pending = read, b""
+    try:
+        os.write(write, b"123\n0\n")
+        start = time.monotonic()
+        assert (reader._line(5.0), reader._line(5.0)) == ("123", "0")
+        assert time.monotonic() - start < 1.0
+        assert reader._line(0.2) is None  # nothing more: None after the timeout
+    finally:
+        os.close(read)
+        os.close(write)
