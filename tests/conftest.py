@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import inspect
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -31,6 +32,13 @@ if BLAS_LOADED_EARLY and os.environ.get("OPENBLAS_NUM_THREADS") == "1":
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(limits=1, user_api="blas")
+
+# A shell starts a background job (``pytest &`` without job control) with SIGINT ignored, and an
+# ignored signal stays ignored in every child: the commands these tests start would then never
+# see the Ctrl-C the tests send them (Python installs its handler only where SIGINT is not
+# ignored). The suite restores Python's own handler, so its children start with the default.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 # the test files whose runs keep time against a device or a child process in wall-clock time
 WALL_CLOCK = {"test_device_runtime.py", "test_device_cli.py", "test_device_mk4.py", "test_hostile_signals.py",
