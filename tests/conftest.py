@@ -86,6 +86,17 @@ def pytest_collection_modifyitems(config, items):
 
 
 @pytest.fixture(scope="session")
+def forked():
+    """The forking interpreter of tests/forked.py, one per worker: a source or a command run in a
+    child of it does not pay the heavy libraries' import (about 0.7 s a process)."""
+    from forked import Forked
+
+    parent = Forked()
+    yield parent
+    parent.close()
+
+
+@pytest.fixture(scope="session")
 def ed7220c():
     """The paper's 4-joint ED7220C (wrist roll locked)."""
     return Robot.from_urdf()

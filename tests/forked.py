@@ -2,12 +2,16 @@
 already imported the heavy libraries (numpy, Pinocchio, matplotlib on Agg), so that a test
 running many short sources (the docs' examples) does not pay their import in every process.
 
-Each source runs as ``python -c`` runs it: in a new process, as ``__main__``, in the folder
+Each source runs as ``python -c`` runs it (``run``), and a module as ``python -m`` runs it
+(``run_module``): in a new process, as ``__main__``, in the folder given, with the arguments
 given, its stdin empty, its stdout and stderr captured, its exit status that of ``python -c``
 (0, the code of a ``SystemExit``, 1 after an uncaught exception, whose traceback goes to
 stderr), and the ``atexit`` functions it registered run at its end. The parent interpreter has
 imported no armlaws module and holds no state of any test; a child only inherits the imported
-libraries.
+libraries. An ``env`` given to a run is the child's ``os.environ``, and its ``PYTHONPATH`` the
+entries after the first of ``sys.path``, as at a start; what the interpreter and the preloaded
+libraries read when they start (``PYTHONHASHSEED``, ``OPENBLAS_*``, ``MPLBACKEND``) is the
+parent's, so a test of those starts a process of its own.
 
 Run as a script, this file is that parent: it reads one request a line on stdin (JSON: the
 code, the folder, the two capture files), forks, answers the child's pid, then its status.
@@ -49,11 +53,20 @@ class Forked:
         if ready != "ready":
             raise RuntimeError(f"the forking interpreter did not start: {ready!r}")
 
-    def run(self, code: str, cwd, timeout: float = 300.0) -> Result:
+    def run(self, code: str, cwd, timeout: float = 300.0, *, argv=(), env: dict | None = None) -> Result:
+        """``python -c CODE ARGV...`` in ``cwd``, its environment ``env`` (the parent's if None)."""
+        return self._request({"code": code}, argv, cwd, timeout, env)
+
+    def run_module(self, module: str, argv, cwd, timeout: float = 300.0, *, env: dict | None = None) -> Result:
+        """``python -m MODULE ARGV...`` in ``cwd``, its environment ``env`` (the parent's if None)."""
+        return self._request({"module": module}, argv, cwd, timeout, env)
+
+    def _request(self, what: dict, argv, cwd, timeout: float, env: dict | None) -> Result:
         with tempfile.TemporaryDirectory() as tmp:
             out, err = Path(tmp, "stdout"), Path(tmp, "stderr")
-            self._proc.stdin.write(json.dumps({"code": code, "cwd": str(cwd), "out": str(out), "err": str(err)})
-                                   + "\n")
+            request = {**what, "argv": [str(a) for a in argv], "env": None if env is None else dict(env),
+                       "cwd": str(cwd), "out": str(out), "err": str(err)}
+            self._proc.stdin.write(json.dumps(request) + "\n")
             self._proc.stdin.flush()
             pid = int(self._line(60.0))
             status = self._line(timeout)
@@ -92,29 +105,50 @@ class Forked:
                 self._proc.wait()
 
 
+def _entries(pythonpath: str) -> list:
+    """sys.path's entries from a PYTHONPATH value, as the interpreter adds them at its start."""
+    return [os.path.abspath(p) for p in pythonpath.split(os.pathsep) if p]
+
+
+# this interpreter's sys.path after its first entry, without its own PYTHONPATH's entries (_serve)
+BASE_PATH: list = []
+
+
 def _child(request: dict) -> None:
-    """In the forked child: run the request's code as ``python -c`` would, then leave."""
+    """In the forked child: run the request's code as ``python -c`` would, or its module as
+    ``python -m`` would, then leave."""
     import atexit
     import builtins
+    import importlib
+    import runpy
     import traceback
     import types
 
     os.chdir(request["cwd"])
+    if request["env"] is not None:
+        os.environ.clear()
+        os.environ.update(request["env"])
+        sys.path[1:] = _entries(os.environ.get("PYTHONPATH", "")) + BASE_PATH
+        importlib.invalidate_caches()
     null = os.open(os.devnull, os.O_RDONLY)
     os.dup2(null, 0)
     for fd, path in ((1, request["out"]), (2, request["err"])):
         os.dup2(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600), fd)
     sys.stdin = open(0, closefd=False)  # noqa: SIM115 (the process's own stdin, /dev/null now)
-    sys.argv = ["-c"]
-    sys.path[0] = ""  # python -c's first entry: the current folder, not this file's
-    module = types.ModuleType("__main__")  # a new __main__, as python -c has: not this file's
-    module.__builtins__ = builtins
-    module.__spec__ = None
-    sys.modules["__main__"] = module
-    main = module.__dict__
     status = 0
     try:
-        exec(compile(request["code"], "<string>", "exec"), main)
+        if "module" in request:
+            sys.argv = [request["module"], *request["argv"]]  # runpy puts the module's file first
+            sys.path[0] = os.getcwd()  # python -m's first entry: the current folder
+            runpy.run_module(request["module"], run_name="__main__", alter_sys=True)
+        else:
+            sys.argv = ["-c", *request["argv"]]
+            sys.path[0] = ""  # python -c's first entry: the current folder, not this file's
+            module = types.ModuleType("__main__")  # a new __main__, as python -c has: not this file's
+            module.__builtins__ = builtins
+            module.__spec__ = None
+            sys.modules["__main__"] = module
+            exec(compile(request["code"], "<string>", "exec"), module.__dict__)
     except SystemExit as exc:
         code = exc.code
         if code is None:
@@ -141,6 +175,8 @@ def _serve() -> None:
 
     for name in PRELOAD:
         importlib.import_module(name)
+    own = set(_entries(os.environ.get("PYTHONPATH", "")))
+    BASE_PATH[:] = [p for p in sys.path[1:] if p not in own]
     print("ready", flush=True)
     for line in sys.stdin:
         request = json.loads(line)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import textwrap
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -72,6 +73,18 @@ def fake_distribution(site, module: str, source: str, group: str, entry: str) ->
     info.mkdir(exist_ok=True)
     (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {module}\nVersion: 0.1\n")
     (info / "entry_points.txt").write_text(f"[{group}]\n{entry}\n")
+
+
+def site_env(site) -> dict:
+    """The environment of a command that finds the plug-ins ``fake_distribution`` put in ``site``."""
+    return {**os.environ, "PYTHONPATH": str(site), "MPLBACKEND": "Agg"}
+
+
+def armlaws_with(forked, args, site, cwd, timeout: float = 300.0):
+    """``python -m armlaws.lab.cli ARGS`` in ``cwd`` with ``site``'s plug-ins, in a process of its
+    own forked from the suite's interpreter that has the heavy libraries imported
+    (tests/forked.py; the ``forked`` fixture): returncode, stdout, stderr."""
+    return forked.run_module("armlaws.lab.cli", args, cwd, timeout, env=site_env(site))
 
 
 # A plug-in law's module for fake_distribution (format it with the law's ``name`` and its one

@@ -100,16 +100,6 @@ def test_the_readme_and_the_docs_have_python_examples():
     assert len(readme_shown) >= 2  # the two plants' figures
 
 
-@pytest.fixture(scope="module")
-def forked():
-    """The forking interpreter of tests/forked.py, one per worker (it starts in about 0.5 s)."""
-    from forked import Forked  # tests/ (notebooks/runner.py imports this module from a path without it)
-
-    parent = Forked()
-    yield parent
-    parent.close()
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("page, index, source", BLOCKS, ids=[f"{p}#{i}" for p, i, _ in BLOCKS])
 def test_python_block_prints_what_its_comments_show(forked, tmp_path, page, index, source):

@@ -12,13 +12,10 @@ built-in entries when ``armlaws.sim.perturbations`` is first imported.
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 import textwrap
 
 import pytest
-from helpers import fake_distribution
+from helpers import armlaws_with, fake_distribution, site_env
 
 from armlaws.lab.cli.commands import CLI_COMMANDS
 from armlaws.lab.studies.robustness import scenarios
@@ -110,34 +107,34 @@ sys.exit(main(sys.argv[1:]))
 '''
 
 
-def _run(tmp_path, *argv):
+def _run(forked, tmp_path, *argv):
+    """DRIVER with ARGV in a process of its own (forked from the suite's interpreter that has the
+    heavy libraries imported), the extension a distribution on its PYTHONPATH."""
     fake_distribution(tmp_path, "my_extension", EXTENSION, "armlaws.perturbations", "bias = my_extension:EFFECT")
-    env = {**os.environ, "PYTHONPATH": str(tmp_path), "MPLBACKEND": "Agg"}
-    return subprocess.run([sys.executable, "-c", DRIVER, *argv], capture_output=True, text=True, cwd=tmp_path,
-                          env=env, timeout=300)
+    return forked.run(DRIVER, tmp_path, timeout=300, argv=argv, env=site_env(tmp_path))
 
 
 @pytest.mark.slow
-def test_a_law_an_effect_and_a_command_added_in_a_module_are_everywhere(tmp_path):
-    top = _run(tmp_path, "--help")
+def test_a_law_an_effect_and_a_command_added_in_a_module_are_everywhere(forked, tmp_path):
+    top = _run(forked, tmp_path, "--help")
     assert top.returncode == 0, top.stderr
     assert "hello" in top.stdout and "greet" in top.stdout  # the command, listed
     default, named = top.stdout.splitlines()[0].rsplit(" ", 1)
     assert '"bias"' not in default and named == "bias"  # the effect's scenario joins robustness when named
 
-    help_ = _run(tmp_path, "simulate", "--help")
+    help_ = _run(forked, tmp_path, "simulate", "--help")
     assert help_.returncode == 0, help_.stderr
     assert "--gain" in help_.stdout and "my-law" in help_.stdout and "--bias" in help_.stdout
 
-    rob = _run(tmp_path, "robustness", "--help")
+    rob = _run(forked, tmp_path, "robustness", "--help")
     assert "my-law" in rob.stdout.split("--laws", 2)[-1]  # among the known laws
     assert "bias" in " ".join(rob.stdout.split("--scenarios", 2)[-1].split())
 
-    hello = _run(tmp_path, "hello", "--what", "arm")
+    hello = _run(forked, tmp_path, "hello", "--what", "arm")
     assert hello.returncode == 0 and hello.stdout.splitlines()[-1] == "hello arm"
 
     out = tmp_path / "run"
-    sim = _run(tmp_path, "simulate", "--law", "my-law", "--gain", "8", "--bias", "0.5", "--plant", "paper",
+    sim = _run(forked, tmp_path, "simulate", "--law", "my-law", "--gain", "8", "--bias", "0.5", "--plant", "paper",
                "--duration", "0.2", "--out", str(out))
     assert sim.returncode == 0, sim.stderr
     metrics = json.loads((out / "metrics.json").read_text())
@@ -206,16 +203,14 @@ def test_a_bundled_robot_resolves_its_own_urdf_locks_and_start(tmp_path, capsys)
 
 
 @pytest.mark.slow
-def test_a_broken_plant_effect_plugin_is_one_line_and_the_builtins_still_work(tmp_path):
+def test_a_broken_plant_effect_plugin_is_one_line_and_the_builtins_still_work(forked, tmp_path):
     """Not named, a broken plug-in is not imported and says nothing; named (its flag), it is the
     command's one line; ``--help`` lists it as broken."""
     fake_distribution(tmp_path, "broken_effect", "raise ImportError('needs a missing library')\n",
                       "armlaws.perturbations", "wobble = broken_effect:EFFECT")
-    env = {**os.environ, "PYTHONPATH": str(tmp_path), "MPLBACKEND": "Agg"}
 
     def armlaws(*argv):
-        return subprocess.run([sys.executable, "-m", "armlaws.lab.cli", *argv], capture_output=True, text=True,
-                              env=env, cwd=tmp_path, timeout=120)
+        return armlaws_with(forked, argv, tmp_path, tmp_path)
 
     reason = ("plug-in perturbation 'wobble' from broken_effect cannot be loaded (broken_effect:EFFECT): "
               "ImportError: needs a missing library")

@@ -3,6 +3,7 @@ empty stdin, ``__main__`` and ``atexit`` functions, checked against ``python -c`
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 
@@ -20,13 +21,6 @@ SOURCES = {
     "fresh globals": "print(sorted(k for k in globals() if not k.startswith('__')))",
     "import path": "import sys; print(repr(sys.path[0]))",
 }
-
-
-@pytest.fixture(scope="module")
-def forked():
-    parent = Forked()
-    yield parent
-    parent.close()
 
 
 @pytest.mark.parametrize("name", SOURCES)
@@ -68,3 +62,35 @@ def test_two_answers_in_the_pipe_at_once_are_read_one_each_and_none_waits():
     finally:
         os.close(read)
         os.close(write)
+
+
+MODULE = '''
+import os, sys
+print(__name__, os.path.basename(sys.argv[0]), sys.argv[1:], sys.path[0] == os.getcwd())
+print(os.environ.get("FORKED_PROBE"), os.path.basename(sys.path[1]))
+import probe_site_module
+raise SystemExit(int(sys.argv[1]))
+'''
+
+
+def test_a_module_runs_as_python_m_runs_it_with_its_arguments_and_environment(forked, tmp_path):
+    site = tmp_path / "site"  # a folder only the environment's PYTHONPATH puts on sys.path
+    site.mkdir()
+    (site / "probe_site_module.py").write_text("print('imported from the site')\n")
+    (tmp_path / "probe_main.py").write_text(MODULE)
+    env = {**os.environ, "FORKED_PROBE": "set", "PYTHONPATH": str(site)}
+    real = subprocess.run([sys.executable, "-m", "probe_main", "3", "x y"], capture_output=True, text=True,
+                          cwd=tmp_path, stdin=subprocess.DEVNULL, env=env)
+    got = forked.run_module("probe_main", ["3", "x y"], tmp_path, env=env)
+    assert (got.returncode, got.stdout, got.stderr) == (real.returncode, real.stdout, real.stderr) == \
+        (3, "__main__ probe_main.py ['3', 'x y'] True\nset site\nimported from the site\n", "")
+    # the next child has the parent's environment again: neither the variable nor the site
+    probe = "import os, sys; print(os.environ.get('FORKED_PROBE'), any(p.endswith('site') for p in sys.path))"
+    after = forked.run(probe, tmp_path)
+    assert after.stdout == "None False\n"
+
+
+def test_a_source_gets_its_arguments_as_python_c_does(forked, tmp_path):
+    code = "import sys; print(sys.argv)"
+    real = subprocess.run([sys.executable, "-c", code, "a", "--b"], capture_output=True, text=True, cwd=tmp_path)
+    assert forked.run(code, tmp_path, argv=["a", "--b"]).stdout == real.stdout == "['-c', 'a', '--b']\n"

@@ -7,13 +7,12 @@ knowing only ``simulate``, and an added integrator silently replaced by RK4.
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 
 import numpy as np
 import pytest
-from helpers import fake_distribution
+from helpers import armlaws_with, fake_distribution
 
 from armlaws.core.io import strict_json
 from armlaws.ctrl.laws import LAWS
@@ -184,41 +183,37 @@ def _distribution(root, name, module_source, entry):
     fake_distribution(root, name, module_source, "armlaws.laws", entry)
 
 
-def _armlaws(args, pythonpath, cwd):
-    env = {**os.environ, "PYTHONPATH": str(pythonpath), "MPLBACKEND": "Agg"}
-    return subprocess.run([sys.executable, "-m", "armlaws.lab.cli", *args], capture_output=True, text=True,
-                          env=env, cwd=cwd, timeout=120)
-
-
-def test_a_plugin_law_installed_by_another_package(tmp_path):
+def test_a_plugin_law_installed_by_another_package(forked, tmp_path):
     site = tmp_path / "site"
     site.mkdir()
     _distribution(site, "armlaws_plugin_demo", LAW_FILE, "plugin-p = armlaws_plugin_demo:Proportional")
-    help_text = _armlaws(["simulate", "--help"], site, tmp_path)
+    help_text = armlaws_with(forked, ["simulate", "--help"], site, tmp_path)
     assert help_text.returncode == 0, help_text.stderr
     flat = " ".join(help_text.stdout.split())
     assert "plugin-p: P only: u_c = q_ref + gain (q_ref - q)." in flat and "--gain" in flat
-    run = _armlaws(["simulate", "--law", "plugin-p", "--gain", "8", "--duration", "0.5", "--out", "o"], site, tmp_path)
+    run = armlaws_with(forked, ["simulate", "--law", "plugin-p", "--gain", "8", "--duration", "0.5", "--out", "o"],
+                   site, tmp_path)
     assert run.returncode == 0, run.stderr
     assert strict_json.loads((tmp_path / "o" / "metrics.json").read_text())["law"] == "plugin-p"
 
 
-def test_a_broken_plugin_is_one_line_and_the_builtins_still_work(tmp_path):
+def test_a_broken_plugin_is_one_line_and_the_builtins_still_work(forked, tmp_path):
     site = tmp_path / "site"
     site.mkdir()
     _distribution(site, "armlaws_broken_demo", "raise ImportError('needs a missing library')\n",
                   "broken = armlaws_broken_demo:Law")
-    run = _armlaws(["simulate", "--law", "mpc", "--duration", "0.3", "--out", "o"], site, tmp_path)
+    run = armlaws_with(forked, ["simulate", "--law", "mpc", "--duration", "0.3", "--out", "o"], site, tmp_path)
     assert run.returncode == 0, run.stderr
     # the run's own lines (armlaws.lab.plausibility's warnings, the arm's first events) aside
     lines = [line for line in run.stderr.strip().splitlines() if not line.startswith("armlaws simulate: ")]
     assert lines == []  # a plug-in is imported only when named (--law broken, --help): not here
-    listed = _armlaws(["simulate", "--help"], site, tmp_path)  # --help imports every plug-in to list its options
+    # --help imports every plug-in to list its options
+    listed = armlaws_with(forked, ["simulate", "--help"], site, tmp_path)
     assert listed.returncode == 0
     assert listed.stderr.strip().splitlines() == [
         "armlaws: warning: plug-in law 'broken' from armlaws_broken_demo cannot be loaded "
         "(armlaws_broken_demo:Law): ImportError: needs a missing library"]
-    asked = _armlaws(["simulate", "--law", "broken", "--duration", "0.3", "--out", "o2"], site, tmp_path)
+    asked = armlaws_with(forked, ["simulate", "--law", "broken", "--duration", "0.3", "--out", "o2"], site, tmp_path)
     assert asked.returncode == 2
     assert asked.stderr.strip().splitlines()[-1] == (
         "armlaws simulate: error: plug-in law 'broken' from armlaws_broken_demo cannot be loaded "

@@ -6,14 +6,11 @@ folder when it is imported: the proof of the import."""
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 import textwrap
 
 import numpy as np
 import pytest
-from helpers import DEMO_LAW, fake_distribution
+from helpers import DEMO_LAW, armlaws_with, fake_distribution, site_env
 
 from armlaws.core.io import strict_json
 
@@ -72,18 +69,8 @@ def _install(site, name: str = "bias", key: str | None = None, flag: str | None 
     _distribution(site, f"{name}_effect", EFFECT.format(name=name, key=key, flag=flag), "armlaws.perturbations", name)
 
 
-def _env(site):
-    return {**os.environ, "PYTHONPATH": str(site), "MPLBACKEND": "Agg"}
-
-
-def _armlaws(args, site, cwd):
-    return subprocess.run([sys.executable, "-m", "armlaws.lab.cli", *args], capture_output=True, text=True,
-                          env=_env(site), cwd=cwd, timeout=300)
-
-
-def _python(code, site, cwd):
-    return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True,
-                          env=_env(site), cwd=cwd, timeout=300)
+def _python(forked, code, site, cwd):
+    return forked.run(textwrap.dedent(code), cwd, timeout=300, env=site_env(site))
 
 
 PAPER = ["--plant", "paper", "--duration", "0.3"]
@@ -105,14 +92,15 @@ def site(tmp_path):
     return site
 
 
-def test_not_imported_unless_named_and_acting_when_its_flag_is_given(site, tmp_path):
+def test_not_imported_unless_named_and_acting_when_its_flag_is_given(forked, site, tmp_path):
     marker = tmp_path / "imported-bias"
-    plain = _armlaws(["simulate", "--law", "pd", *PAPER, "--out", "plain"], site, tmp_path)
+    plain = armlaws_with(forked, ["simulate", "--law", "pd", *PAPER, "--out", "plain"], site, tmp_path)
     assert plain.returncode == 0, plain.stderr
     assert not marker.exists()  # --law pd with no plug-in option never imported it
     assert _metrics(tmp_path / "plain")["perturbations"]["active"] == []
 
-    biased = _armlaws(["simulate", "--law", "pd", *PAPER, "--bias", "0.5", "--out", "biased"], site, tmp_path)
+    biased = armlaws_with(forked, ["simulate", "--law", "pd", *PAPER, "--bias", "0.5", "--out", "biased"],
+                          site, tmp_path)
     assert biased.returncode == 0, biased.stderr
     assert marker.exists()
     metrics = _metrics(tmp_path / "biased")
@@ -121,7 +109,7 @@ def test_not_imported_unless_named_and_acting_when_its_flag_is_given(site, tmp_p
 
     # acting: 0.5 N m on every joint from t = 0 is the built-in step disturbance of 0.5 N m from t = 0,
     # the same addition tau + 0.5 on the same joints: the same trajectory, bit for bit
-    step = _armlaws(["simulate", "--law", "pd", *PAPER, "--disturbance", "step::0:1:0.5", "--out", "step"],
+    step = armlaws_with(forked, ["simulate", "--law", "pd", *PAPER, "--disturbance", "step::0:1:0.5", "--out", "step"],
                     site, tmp_path)
     assert step.returncode == 0, step.stderr
     t_plain, t_biased, t_step = (_trajectory(tmp_path / n) for n in ("plain", "biased", "step"))
@@ -129,43 +117,44 @@ def test_not_imported_unless_named_and_acting_when_its_flag_is_given(site, tmp_p
     assert not np.array_equal(t_biased, t_plain)
 
 
-def test_its_second_flag_and_its_experiment_file_key_name_it(site, tmp_path):
+def test_its_second_flag_and_its_experiment_file_key_name_it(forked, site, tmp_path):
     marker = tmp_path / "imported-bias"
-    ramp = _armlaws(["simulate", "--law", "pd", *PAPER, "--bias-ramp", "1", "--out", "ramp"], site, tmp_path)
+    ramp = armlaws_with(forked, ["simulate", "--law", "pd", *PAPER, "--bias-ramp", "1", "--out", "ramp"],
+                        site, tmp_path)
     assert ramp.returncode == 0, ramp.stderr
     assert marker.exists() and _metrics(tmp_path / "ramp")["experiment"]["plant"]["bias_ramp"] == 1.0
     marker.unlink()
 
     (tmp_path / "exp.toml").write_text('law = "pd"\nduration = 0.3\n[plant]\npreset = "paper"\nbias = 0.5\n')
-    filed = _armlaws(["simulate", "--config", "exp.toml", "--out", "filed"], site, tmp_path)
+    filed = armlaws_with(forked, ["simulate", "--config", "exp.toml", "--out", "filed"], site, tmp_path)
     assert filed.returncode == 0, filed.stderr
     assert marker.exists()
     assert _metrics(tmp_path / "filed")["perturbations"]["active"] == ["bias"]
     marker.unlink()
 
     (tmp_path / "other.toml").write_text('law = "pd"\nduration = 0.3\n[plant]\npreset = "paper"\nviscous = 0.05\n')
-    other = _armlaws(["simulate", "--config", "other.toml", "--out", "other"], site, tmp_path)
+    other = armlaws_with(forked, ["simulate", "--config", "other.toml", "--out", "other"], site, tmp_path)
     assert other.returncode == 0, other.stderr
     assert not marker.exists()  # a file that does not name it does not import it
 
 
-def test_help_lists_its_flags_and_imports_it(site, tmp_path):
-    listed = _armlaws(["simulate", "--help"], site, tmp_path)
+def test_help_lists_its_flags_and_imports_it(forked, site, tmp_path):
+    listed = armlaws_with(forked, ["simulate", "--help"], site, tmp_path)
     assert listed.returncode == 0, listed.stderr
     assert "--bias BIAS" in listed.stdout and "plant: a constant torque [N m]" in listed.stdout
     assert "--bias-ramp" in listed.stdout
     assert (tmp_path / "imported-bias").exists()
 
 
-def test_an_error_names_its_flag_as_typed(site, tmp_path):
-    bad = _armlaws(["simulate", "--law", "pd", *PAPER, "--bias-ramp", "-5", "--out", "o"], site, tmp_path)
+def test_an_error_names_its_flag_as_typed(forked, site, tmp_path):
+    bad = armlaws_with(forked, ["simulate", "--law", "pd", *PAPER, "--bias-ramp", "-5", "--out", "o"], site, tmp_path)
     assert bad.returncode == 2
     assert bad.stderr.strip().splitlines() == [
         "armlaws simulate: error: --bias-ramp -5: bias_ramp=-5.0 must be finite and >= 0 [N m/s]"]
 
 
-def test_the_api_imports_it_only_when_named(site, tmp_path):
-    proc = _python('''
+def test_the_api_imports_it_only_when_named(forked, site, tmp_path):
+    proc = _python(forked, '''
         import pathlib
         import armlaws
         from armlaws.sim.perturbations import PlantSettings
@@ -182,10 +171,10 @@ def test_the_api_imports_it_only_when_named(site, tmp_path):
                                         "run ['bias']"]
 
 
-def test_settings_with_its_fields_pickle_replace_and_compare(site, tmp_path):
+def test_settings_with_its_fields_pickle_replace_and_compare(forked, site, tmp_path):
     """Sweep workers receive pickled settings; dataclasses.replace (sweeps, robustness) keeps the
     plug-in's fields; settings naming one plug-in are of one class."""
-    proc = _python('''
+    proc = _python(forked, '''
         import dataclasses, pickle
         from armlaws.sim.perturbations import PlantSettings
         s = PlantSettings(bias=0.5, viscous=0.1)
@@ -197,78 +186,78 @@ def test_settings_with_its_fields_pickle_replace_and_compare(site, tmp_path):
     assert proc.stdout.split() == ["True", "0.5", "0.25", "True", "True"]
 
 
-def test_robustness_imports_it_when_its_scenario_is_named(site, tmp_path):
+def test_robustness_imports_it_when_its_scenario_is_named(forked, site, tmp_path):
     marker = tmp_path / "imported-bias"
     base = ["robustness", "--laws", "pd", "--duration", "0.2", "--no-plots"]
-    plain = _armlaws([*base, "--scenarios", "nominal", "--out", "r1"], site, tmp_path)
+    plain = armlaws_with(forked, [*base, "--scenarios", "nominal", "--out", "r1"], site, tmp_path)
     assert plain.returncode == 0, plain.stderr
     assert not marker.exists()
-    named = _armlaws([*base, "--scenarios", "nominal,bias", "--out", "r2"], site, tmp_path)
+    named = armlaws_with(forked, [*base, "--scenarios", "nominal,bias", "--out", "r2"], site, tmp_path)
     assert named.returncode == 0, named.stderr
     assert marker.exists()
     rows = (tmp_path / "r2" / "robustness.csv").read_text().splitlines()
     assert [r.split(",")[0] for r in rows[1:]] == ["nominal", "bias"]
-    listed = _armlaws(["robustness", "--help"], site, tmp_path)
+    listed = armlaws_with(forked, ["robustness", "--help"], site, tmp_path)
     assert "plug-in perturbations' scenarios, by name: bias" in " ".join(listed.stdout.split())
 
 
-def test_a_flag_clashing_with_a_builtin_option_is_refused_naming_both(tmp_path):
+def test_a_flag_clashing_with_a_builtin_option_is_refused_naming_both(forked, tmp_path):
     """A plug-in named ``duration`` whose flag is ``--duration`` (the experiment's): listed as refused
     under --help, one line when named by its other flag; the built-in option keeps working."""
     site = tmp_path / "site"
     site.mkdir()
     _install(site, "duration")
-    listed = _armlaws(["simulate", "--help"], site, tmp_path)
+    listed = armlaws_with(forked, ["simulate", "--help"], site, tmp_path)
     assert listed.returncode == 0
     line, = listed.stderr.strip().splitlines()
     assert line.startswith("armlaws: warning: plug-in perturbation 'duration' from duration_effect is refused: its "
                            "flag --duration is already the built-in option --duration (")
     assert line.endswith("; rename it in its settings class")
-    named = _armlaws(["simulate", *PAPER, "--duration-ramp", "1", "--out", "o"], site, tmp_path)
+    named = armlaws_with(forked, ["simulate", *PAPER, "--duration-ramp", "1", "--out", "o"], site, tmp_path)
     assert named.returncode == 2
     assert named.stderr.strip().splitlines() == [line.replace("armlaws: warning:", "armlaws simulate: error:")]
-    builtin = _armlaws(["simulate", *PAPER, "--out", "p"], site, tmp_path)
+    builtin = armlaws_with(forked, ["simulate", *PAPER, "--out", "p"], site, tmp_path)
     assert builtin.returncode == 0, builtin.stderr
     assert _metrics(tmp_path / "p")["experiment"]["duration"] == 0.3
 
 
-def test_a_key_of_a_builtin_effect_is_refused_naming_both(tmp_path):
+def test_a_key_of_a_builtin_effect_is_refused_naming_both(forked, tmp_path):
     """A plug-in named ``coulomb`` whose key is ``coulomb_speed`` (friction's)."""
     site = tmp_path / "site"
     site.mkdir()
     _install(site, "coulomb", key="coulomb_speed", flag="--coulomb-x")
-    named = _armlaws(["simulate", *PAPER, "--coulomb-x", "1", "--out", "o"], site, tmp_path)
+    named = armlaws_with(forked, ["simulate", *PAPER, "--coulomb-x", "1", "--out", "o"], site, tmp_path)
     assert named.returncode == 2
     assert named.stderr.strip().splitlines() == [
         "armlaws simulate: error: plug-in perturbation 'coulomb' from coulomb_effect is refused: its key "
         "coulomb_speed is already the built-in perturbation 'friction''s"]
-    builtin = _armlaws(["simulate", *PAPER, "--coulomb", "0.1", "--out", "p"], site, tmp_path)
+    builtin = armlaws_with(forked, ["simulate", *PAPER, "--coulomb", "0.1", "--out", "p"], site, tmp_path)
     assert builtin.returncode == 0, builtin.stderr
 
 
-def test_keys_outside_its_name_are_refused(tmp_path):
+def test_keys_outside_its_name_are_refused(forked, tmp_path):
     """A key or flag that does not start with the plug-in's name could not name it: refused."""
     site = tmp_path / "site"
     site.mkdir()
     _install(site, "bias", key="offset", flag="--bias")
-    proc = _armlaws(["simulate", *PAPER, "--bias", "1", "--out", "o"], site, tmp_path)
+    proc = armlaws_with(forked, ["simulate", *PAPER, "--bias", "1", "--out", "o"], site, tmp_path)
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == [
         "armlaws simulate: error: plug-in perturbation 'bias' from bias_effect is refused: its key offset is not "
         "bias or bias_* (a plug-in's keys start with its name)"]
 
 
-def test_two_plugins_whose_names_overlap_one_is_refused_naming_both(tmp_path):
+def test_two_plugins_whose_names_overlap_one_is_refused_naming_both(forked, tmp_path):
     """Their names alone clash: every command reading the plug-ins' names says so, importing neither."""
     site = tmp_path / "site"
     site.mkdir()
     _install(site, "bias")
     _install(site, "bias_extra")
-    plain = _armlaws(["simulate", *PAPER, "--out", "o"], site, tmp_path)
+    plain = armlaws_with(forked, ["simulate", *PAPER, "--out", "o"], site, tmp_path)
     assert plain.returncode == 0, plain.stderr
     assert not list(tmp_path.glob("imported-*"))
     line = plain.stderr.strip().splitlines()[0]
-    listed = _armlaws(["simulate", "--help"], site, tmp_path)
+    listed = armlaws_with(forked, ["simulate", "--help"], site, tmp_path)
     assert listed.returncode == 0
     assert listed.stderr.strip().splitlines() == [line]
     first, second = ("bias", "bias_extra") if "'bias_extra' from bias_extra_effect is refused" in line else \
@@ -278,29 +267,30 @@ def test_two_plugins_whose_names_overlap_one_is_refused_naming_both(tmp_path):
                     "rename it in its entry point")
 
 
-def test_a_plugin_law_flag_clashing_with_a_plugin_perturbation_flag_is_refused_naming_both(site, tmp_path):
+def test_a_plugin_law_flag_clashing_with_a_plugin_perturbation_flag_is_refused_naming_both(forked, site, tmp_path):
     _distribution(site, "demo_law", DEMO_LAW.format(name="demo", flag="--bias"), "armlaws.laws", "demo")
-    named = _armlaws(["simulate", "--law", "demo", "--bias", "0.5", *PAPER, "--out", "o"], site, tmp_path)
+    named = armlaws_with(forked, ["simulate", "--law", "demo", "--bias", "0.5", *PAPER, "--out", "o"], site, tmp_path)
     assert named.returncode == 2
     assert named.stderr.strip().splitlines() == [
         "armlaws simulate: error: plug-in law 'demo' from demo_law is refused: its flag --bias is already plug-in "
         "perturbation 'bias''s (from bias_effect); rename it in its settings class"]
 
 
-def test_run_on_a_real_arm_refuses_its_flag_as_it_refuses_a_builtin_effect(site, tmp_path):
+def test_run_on_a_real_arm_refuses_its_flag_as_it_refuses_a_builtin_effect(forked, site, tmp_path):
     """A plug-in effect acts on the twin's arm only: on a real device it would act on nothing."""
     for flag, value in (("--viscous", "0.1"), ("--bias", "0.5")):
-        proc = _armlaws(["run", "--device", "serial:/dev/null", flag, value, "--out", "r"], site, tmp_path)
+        proc = armlaws_with(forked, ["run", "--device", "serial:/dev/null", flag, value, "--out", "r"], site, tmp_path)
         assert proc.returncode == 2
         assert proc.stderr.strip().splitlines() == [
             f"armlaws run: error: {flag}: describes the twin's arm (--device twin); on --device serial:/dev/null "
             "the arm is the real one (drop it)"]
 
 
-def test_a_sweep_over_its_key_imports_it_in_the_workers_and_it_acts(site, tmp_path):
+def test_a_sweep_over_its_key_imports_it_in_the_workers_and_it_acts(forked, site, tmp_path):
     (tmp_path / "sweep.toml").write_text('[base]\nlaw = "pd"\nduration = 0.3\nplant = "paper"\n\n'
                                          '[grid]\n"plant.bias" = [0.0, 0.5]\n')
-    proc = _armlaws(["sweep", "sweep.toml", "--out", "s", "--workers", "2", "--batch", "off"], site, tmp_path)
+    proc = armlaws_with(forked, ["sweep", "sweep.toml", "--out", "s", "--workers", "2", "--batch", "off"],
+                        site, tmp_path)
     assert proc.returncode == 0, proc.stderr
     rows = (tmp_path / "s" / "table.csv").read_text().splitlines()
     head = rows[0].split(",")
@@ -309,13 +299,13 @@ def test_a_sweep_over_its_key_imports_it_in_the_workers_and_it_acts(site, tmp_pa
     assert [(c[status], float(c[bias])) for c in cells] == [("ok", 0.0), ("ok", 0.5)]
     assert float(cells[0][overshoot]) == 0.0 < float(cells[1][overshoot])  # the bias pushes the joints past the step
     (tmp_path / "bad.toml").write_text('[base]\nlaw = "pd"\n\n[grid]\n"plant.bais" = [0.0, 0.5]\n')
-    bad = _armlaws(["sweep", "bad.toml", "--out", "b"], site, tmp_path)
+    bad = armlaws_with(forked, ["sweep", "bad.toml", "--out", "b"], site, tmp_path)
     assert bad.returncode == 2 and "PlantSettings has no field 'bais'" in bad.stderr
 
 
-def test_a_misspelled_key_of_a_plugin_gets_a_did_you_mean_and_imports_nothing(site, tmp_path):
+def test_a_misspelled_key_of_a_plugin_gets_a_did_you_mean_and_imports_nothing(forked, site, tmp_path):
     (tmp_path / "typo.toml").write_text('law = "pd"\n[plant]\nbais = 0.5\n')
-    typo = _armlaws(["simulate", "--config", "typo.toml", "--out", "o"], site, tmp_path)
+    typo = armlaws_with(forked, ["simulate", "--config", "typo.toml", "--out", "o"], site, tmp_path)
     assert typo.returncode == 2
     line, = typo.stderr.strip().splitlines()
     assert line.startswith("armlaws simulate: error: typo.toml: unknown key 'plant.bais' (did you mean 'bias'?); "
@@ -324,8 +314,8 @@ def test_a_misspelled_key_of_a_plugin_gets_a_did_you_mean_and_imports_nothing(si
     assert not (tmp_path / "imported-bias").exists()
 
 
-def test_a_misspelled_flag_of_a_plugin_gets_a_did_you_mean_and_imports_nothing(site, tmp_path):
-    typo = _armlaws(["simulate", "--bais", "0.5", "--out", "o"], site, tmp_path)
+def test_a_misspelled_flag_of_a_plugin_gets_a_did_you_mean_and_imports_nothing(forked, site, tmp_path):
+    typo = armlaws_with(forked, ["simulate", "--bais", "0.5", "--out", "o"], site, tmp_path)
     assert typo.returncode == 2
     assert typo.stderr.strip().splitlines() == [
         "armlaws: error: unrecognized arguments: --bais 0.5 (did you mean '--bias'?)"]

@@ -4,11 +4,7 @@ flag typed."""
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
-
-from helpers import DEMO_LAW, fake_distribution
+from helpers import DEMO_LAW, armlaws_with, fake_distribution
 
 from armlaws.core.io import strict_json
 
@@ -18,26 +14,20 @@ def _install(site, name: str, flag: str) -> None:
     fake_distribution(site, module, DEMO_LAW.format(name=name, flag=flag), "armlaws.laws", f"{name} = {module}:Demo")
 
 
-def _armlaws(args, site, cwd):
-    env = {**os.environ, "PYTHONPATH": str(site), "MPLBACKEND": "Agg"}
-    return subprocess.run([sys.executable, "-m", "armlaws.lab.cli", *args], capture_output=True, text=True,
-                          env=env, cwd=cwd, timeout=120)
-
-
 RUN = ["--duration", "0.05", "--joint-limits", "off", "--collisions", "off"]
 
 
-def test_a_plugin_is_imported_only_when_named(tmp_path):
+def test_a_plugin_is_imported_only_when_named(forked, tmp_path):
     site = tmp_path / "site"
     site.mkdir()
     _install(site, "lqr", "--lqr-q")
-    plain = _armlaws(["simulate", "--law", "pd", *RUN, "--out", "a"], site, tmp_path)
+    plain = armlaws_with(forked, ["simulate", "--law", "pd", *RUN, "--out", "a"], site, tmp_path)
     assert plain.returncode == 0, plain.stderr
     assert not (tmp_path / "imported-lqr").exists()  # --law pd never imported it
-    listed = _armlaws(["simulate", "--help"], site, tmp_path)  # --help lists its flag (and imports it)
+    listed = armlaws_with(forked, ["simulate", "--help"], site, tmp_path)  # --help lists its flag (and imports it)
     assert listed.returncode == 0 and "--lqr-q" in listed.stdout
     (tmp_path / "imported-lqr").unlink()
-    used = _armlaws(["simulate", "--law", "lqr", "--lqr-q", "8", *RUN, "--out", "b"], site, tmp_path)
+    used = armlaws_with(forked, ["simulate", "--law", "lqr", "--lqr-q", "8", *RUN, "--out", "b"], site, tmp_path)
     assert used.returncode == 0, used.stderr
     assert (tmp_path / "imported-lqr").exists()
     metrics = strict_json.loads((tmp_path / "b" / "metrics.json").read_text())
@@ -45,51 +35,51 @@ def test_a_plugin_is_imported_only_when_named(tmp_path):
     assert metrics["law_design"] == {"q_pos": 8.0}
 
 
-def test_an_error_names_the_plugins_flag_as_typed(tmp_path):
+def test_an_error_names_the_plugins_flag_as_typed(forked, tmp_path):
     site = tmp_path / "site"
     site.mkdir()
     _install(site, "lqr", "--lqr-q")
-    bad = _armlaws(["simulate", "--law", "lqr", "--lqr-q", "-5", *RUN, "--out", "o"], site, tmp_path)
+    bad = armlaws_with(forked, ["simulate", "--law", "lqr", "--lqr-q", "-5", *RUN, "--out", "o"], site, tmp_path)
     assert bad.returncode == 2
     assert bad.stderr.strip().splitlines() == [
         "armlaws simulate: error: --lqr-q -5: q_pos=-5.0 must be finite and >= 0 [1/s^2]"]
 
 
-def test_a_plugin_flag_clashing_with_a_builtin_is_refused_and_the_builtin_works(tmp_path):
+def test_a_plugin_flag_clashing_with_a_builtin_is_refused_and_the_builtin_works(forked, tmp_path):
     """The issue's case: a plug-in's --kp used to be accepted and broke pd's --kp."""
     site = tmp_path / "site"
     site.mkdir()
     _install(site, "clash", "--kp")
-    named = _armlaws(["simulate", "--law", "clash", "--kp", "3", *RUN, "--out", "o"], site, tmp_path)
+    named = armlaws_with(forked, ["simulate", "--law", "clash", "--kp", "3", *RUN, "--out", "o"], site, tmp_path)
     assert named.returncode == 2
     line, = named.stderr.strip().splitlines()
     assert line.startswith("armlaws simulate: error: plug-in law 'clash' from clash_demo is refused: its flag --kp "
                            "is already the built-in option --kp (pd: proportional gain")
     assert line.endswith("; rename it in its settings class")
-    builtin = _armlaws(["simulate", "--law", "pd", "--kp", "30", *RUN, "--out", "p"], site, tmp_path)
+    builtin = armlaws_with(forked, ["simulate", "--law", "pd", "--kp", "30", *RUN, "--out", "p"], site, tmp_path)
     assert builtin.returncode == 0, builtin.stderr
     assert strict_json.loads((tmp_path / "p" / "metrics.json").read_text())["law_design"]["kp"] == 30.0
 
 
-def test_two_plugins_with_one_flag_the_second_is_refused_naming_the_first(tmp_path):
+def test_two_plugins_with_one_flag_the_second_is_refused_naming_the_first(forked, tmp_path):
     site = tmp_path / "site"
     site.mkdir()
     _install(site, "first", "--weight")
     _install(site, "second", "--weight")
-    listed = _armlaws(["simulate", "--help"], site, tmp_path)
+    listed = armlaws_with(forked, ["simulate", "--help"], site, tmp_path)
     assert listed.returncode == 0
     assert listed.stderr.strip().splitlines() == [
         "armlaws: warning: plug-in law 'second' from second_demo is refused: its flag --weight is already plug-in "
         "law 'first''s (from first_demo); rename it in its settings class"]
-    alone = _armlaws(["simulate", "--law", "second", "--weight", "2", *RUN, "--out", "o"], site, tmp_path)
+    alone = armlaws_with(forked, ["simulate", "--law", "second", "--weight", "2", *RUN, "--out", "o"], site, tmp_path)
     assert alone.returncode == 0, alone.stderr  # named alone, nothing clashes
 
 
-def test_did_you_mean_for_a_law_a_reference_a_robot_and_an_option(tmp_path):
+def test_did_you_mean_for_a_law_a_reference_a_robot_and_an_option(forked, tmp_path):
     cases = {("--law", "mcp"): "(did you mean 'mpc'?)", ("--reference", "stpe"): "(did you mean 'step'?)",
              ("--robot", "ur55"): "(did you mean 'ur5'?)", ("--kpp", "3"): "(did you mean '--kp'?)"}
     for argv, hint in cases.items():
-        run = _armlaws(["simulate", *argv, "--out", "o"], tmp_path, tmp_path)
+        run = armlaws_with(forked, ["simulate", *argv, "--out", "o"], tmp_path, tmp_path)
         assert run.returncode == 2
         line, = run.stderr.strip().splitlines()
         assert hint in line, line
