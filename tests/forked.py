@@ -1,10 +1,12 @@
 """Python sources run each in a process of its own, forked from a clean interpreter that has
 already imported the heavy libraries (numpy, Pinocchio, matplotlib on Agg), so that a test
-running many short sources (the docs' examples) does not pay their import in every process.
+running many short sources or commands (the docs' examples, the plug-ins' commands) does not
+pay their import in every process.
 
-Each source runs as ``python -c`` runs it (``run``), and a module as ``python -m`` runs it
-(``run_module``): in a new process, as ``__main__``, in the folder given, with the arguments
-given, its stdin empty, its stdout and stderr captured, its exit status that of ``python -c``
+A source runs as ``python -c`` runs it (``run``), a module as ``python -m`` runs it
+(``run_module``) and a script as ``python SCRIPT`` runs it (``run_path``): in a new process, as
+``__main__``, in the folder given, with the arguments given and the first ``sys.path`` entry of
+that form, its stdin empty, its stdout and stderr captured, its exit status that of ``python``
 (0, the code of a ``SystemExit``, 1 after an uncaught exception, whose traceback goes to
 stderr), and the ``atexit`` functions it registered run at its end. The parent interpreter has
 imported no armlaws module and holds no state of any test; a child only inherits the imported
@@ -14,7 +16,8 @@ libraries read when they start (``PYTHONHASHSEED``, ``OPENBLAS_*``, ``MPLBACKEND
 parent's, so a test of those starts a process of its own.
 
 Run as a script, this file is that parent: it reads one request a line on stdin (JSON: the
-code, the folder, the two capture files), forks, answers the child's pid, then its status.
+code, module or script, its arguments and environment, the folder, the two capture files),
+forks, answers the child's pid, then its status.
 """
 
 from __future__ import annotations
@@ -60,6 +63,10 @@ class Forked:
     def run_module(self, module: str, argv, cwd, timeout: float = 300.0, *, env: dict | None = None) -> Result:
         """``python -m MODULE ARGV...`` in ``cwd``, its environment ``env`` (the parent's if None)."""
         return self._request({"module": module}, argv, cwd, timeout, env)
+
+    def run_path(self, script, argv, cwd, timeout: float = 300.0, *, env: dict | None = None) -> Result:
+        """``python SCRIPT ARGV...`` in ``cwd``, its environment ``env`` (the parent's if None)."""
+        return self._request({"path": str(Path(script).resolve())}, argv, cwd, timeout, env)
 
     def _request(self, what: dict, argv, cwd, timeout: float, env: dict | None) -> Result:
         with tempfile.TemporaryDirectory() as tmp:
@@ -141,6 +148,10 @@ def _child(request: dict) -> None:
             sys.argv = [request["module"], *request["argv"]]  # runpy puts the module's file first
             sys.path[0] = os.getcwd()  # python -m's first entry: the current folder
             runpy.run_module(request["module"], run_name="__main__", alter_sys=True)
+        elif "path" in request:
+            sys.argv = [request["path"], *request["argv"]]
+            sys.path[0] = os.path.dirname(request["path"])  # python SCRIPT's first entry: the script's folder
+            runpy.run_path(request["path"], run_name="__main__")
         else:
             sys.argv = ["-c", *request["argv"]]
             sys.path[0] = ""  # python -c's first entry: the current folder, not this file's

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -17,11 +15,12 @@ EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
     ("hinf_sine.py", "shoulder: RMS error", "hinf_sine.png"),
     ("design_only.py", "gamma = 0.950000", None),
 ])
-def test_example_runs(tmp_path, script, expect, image):
+def test_example_runs(forked, tmp_path, script, expect, image):
     env = {**os.environ, "MPLBACKEND": "Agg"}
     env.pop("DISPLAY", None)
-    proc = subprocess.run([sys.executable, str(EXAMPLES / script), str(tmp_path)], capture_output=True,
-                          text=True, env=env, timeout=120)
+    # python SCRIPT in a process of its own, forked from the suite's interpreter that has the heavy
+    # libraries imported (matplotlib on Agg there too)
+    proc = forked.run_path(EXAMPLES / script, [tmp_path], tmp_path, timeout=120, env=env)
     assert proc.returncode == 0, proc.stderr
     assert expect in proc.stdout
     if image:

@@ -94,3 +94,18 @@ def test_a_source_gets_its_arguments_as_python_c_does(forked, tmp_path):
     code = "import sys; print(sys.argv)"
     real = subprocess.run([sys.executable, "-c", code, "a", "--b"], capture_output=True, text=True, cwd=tmp_path)
     assert forked.run(code, tmp_path, argv=["a", "--b"]).stdout == real.stdout == "['-c', 'a', '--b']\n"
+
+
+def test_a_script_runs_as_python_script_runs_it(forked, tmp_path):
+    folder = tmp_path / "scripts"
+    folder.mkdir()
+    (folder / "helper_beside.py").write_text("WHERE = 'beside the script'\n")
+    script = folder / "probe_script.py"
+    script.write_text("import os, sys\nimport helper_beside\n"
+                      "print(__name__, os.path.basename(sys.argv[0]), sys.argv[1:], helper_beside.WHERE)\n"
+                      "raise SystemExit(4)\n")
+    real = subprocess.run([sys.executable, str(script), "a"], capture_output=True, text=True, cwd=tmp_path,
+                          stdin=subprocess.DEVNULL)
+    got = forked.run_path(script, ["a"], tmp_path)
+    assert (got.returncode, got.stdout, got.stderr) == (real.returncode, real.stdout, real.stderr) == \
+        (4, "__main__ probe_script.py ['a'] beside the script\n", "")

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -14,9 +12,9 @@ BLOCKS = re.findall(r"```python\n(.*?)```", DOC.read_text(), flags=re.S)
 
 
 @pytest.mark.parametrize("index", range(len(BLOCKS)))
-def test_hardware_doc_block_prints_its_comments(tmp_path, index):
+def test_hardware_doc_block_prints_its_comments(forked, tmp_path, index):
     block = BLOCKS[index]
-    proc = subprocess.run([sys.executable, "-c", block], capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    proc = forked.run(block, tmp_path, timeout=120)  # as python -c runs it (tests/forked.py)
     assert proc.returncode == 0, proc.stderr
     expected = [line.split("  # ", 1)[1] for line in block.splitlines() if line.startswith("print(") and "  # " in line]
     assert proc.stdout.splitlines() == expected
