@@ -19,6 +19,7 @@ import serial
 from armlaws.ctrl.commands.registry import kind as command_kind
 from armlaws.hw import protocol
 from armlaws.hw.device import NOTHING_STARTED, Command, Device, DeviceError, DeviceKind, Sample
+from armlaws.hw.realtime import sleep_until
 
 
 def close_port(port) -> None:
@@ -121,10 +122,15 @@ class SerialDevice(WireGripper, Device):
         if sample is None:
             raise DeviceError(f"{self.name}: the device did not answer HOME")
         end = time.monotonic() + timeout
+        due = time.monotonic()
         while sample.status & protocol.HOMING:
             if time.monotonic() > end:
                 raise DeviceError(f"{self.name}: homing took more than {timeout:g} s")
-            time.sleep(self.period)
+            # one REQUEST a period on the clock, not a period after the last answer: a sleep after
+            # each exchange made the polls (period + exchange) apart, and a late wake of this
+            # process then left the device's watchdog (3 periods) silent
+            due = max(due + self.period, time.monotonic() - self.period)
+            sleep_until(due)
             sample = self._transact(protocol.REQUEST, b"", self.timeout, retry=True) or self._last
             self._last = sample
         if sample.status & (protocol.FAULT | protocol.WATCHDOG) or not sample.status & protocol.ENABLED:

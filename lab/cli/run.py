@@ -30,6 +30,7 @@ from armlaws.emu.twin import RECORD, TwinSettings
 from armlaws.hw import runtime
 from armlaws.hw.calibration import Calibration
 from armlaws.hw.device import NOTHING_STARTED
+from armlaws.hw.realtime import raise_priority
 from armlaws.hw.supervisor import Supervisor, SupervisorSettings
 from armlaws.lab import plausibility
 from armlaws.lab.cli import options, views
@@ -93,9 +94,12 @@ def device_settings(args, cls, key):
     return cls(**data)
 
 
-def home_first(device, period: float) -> None:
+def home_first(device, period: float, priority: int) -> None:
     """``--home``: connect, enable, home every joint (``SerialDevice.home``), disable and close, so the
-    run that follows finds each count zeroed at its switch; DeviceError if the device cannot."""
+    run that follows finds each count zeroed at its switch; DeviceError if the device cannot. The
+    homing's polls feed the device's watchdog, so they run at the run loop's ``priority``
+    (``SCHED_FIFO``, if granted), as the run does."""
+    _, restore = raise_priority(priority)
     device.connect()
     try:
         device.enable(period)
@@ -103,6 +107,7 @@ def home_first(device, period: float) -> None:
         device.disable()
     finally:
         device.close()
+        restore()
     print(f"{device.name}: homed every joint to its switch; counts {[int(c) for c in sample.counts]}")
 
 
@@ -336,7 +341,7 @@ def run(args) -> int:
         try:
             device, stop, record = kind_of_device.open(request)
             if args.home:
-                home_first(device, period)
+                home_first(device, period, rt_settings.priority)
             if args.dry_run:
                 report = runtime.dry_run(device, calibration, 1.0, period)
                 q = ", ".join(f"{j}={x:.4f}" for j, x in zip(robot.joint_names, report["q_rad"], strict=True))

@@ -65,3 +65,41 @@ def test_run_home_reads_each_joint_at_the_calibration_files_switch_angle(capsys,
     q = np.array([float(x.split("=")[1]) for x in found.group(1).split(", ")])
     past = (switches - q) * counts  # [counts] beyond the switch, homing's way (the dry run prints 1e-4 rad)
     assert np.all((past >= -1) & (past <= 8)), past
+
+
+def test_homing_polls_once_a_period_on_the_clock_whatever_an_exchange_takes(monkeypatch):
+    """``SerialDevice.home`` sends its REQUESTs (they feed the device's 3-period watchdog) at
+    period boundaries: an exchange that takes 0.6 of a period, or a wake 1.5 periods late, does
+    not push the next poll later (a sleep of a period after each answer did: 1.6 periods apart)."""
+    import numpy as np
+
+    from armlaws.hw import protocol, serial_device
+    from armlaws.hw.device import Sample
+
+    period, clock, sent = 0.005, [100.0], []
+
+    def sample(status):
+        return Sample(host_time=clock[0], device_time=None, counts=np.zeros(4, dtype=np.int64), status=status,
+                      fresh=True)
+
+    def transact(kind, payload, timeout, retry=False):
+        sent.append(clock[0])
+        clock[0] += 0.6 * period  # the exchange
+        if len(sent) == 5:
+            clock[0] += 1.5 * period  # and once, this process woken late
+        homing = protocol.HOMING if len(sent) < 12 else 0
+        return sample(protocol.ENABLED | homing)
+
+    def sleep_until(deadline, spin=0.0):
+        clock[0] = max(clock[0], deadline)
+
+    monkeypatch.setattr(serial_device.time, "monotonic", lambda: clock[0])
+    monkeypatch.setattr(serial_device, "sleep_until", sleep_until)
+    device = serial_device.SerialDevice("/dev/null", 4)
+    device.version, device.period, device.homed = 2, period, 0b1111
+    monkeypatch.setattr(device, "_transact", transact)
+    device.home(0b1111)
+    gaps = np.diff(sent[1:]) / period  # [periods] between the polls after HOME's own exchange
+    # on the grid; the late wake's poll 2.1 periods after the one before, then the polls the grid
+    # had due go at once (0.6: an exchange apart) until it is caught up, and on the grid again
+    np.testing.assert_allclose(gaps, [1.0, 1.0, 1.0, 2.1, 0.6, 0.6, 0.8, 1.0, 1.0, 1.0], atol=1e-9)
