@@ -3,13 +3,15 @@
 ``dumps`` replaces a non-finite number by ``null`` and lists where it was in a top-level
 ``"non_finite"`` entry (``["joints.shoulder.max_abs_torque_Nm", ...]``), so the reason is beside
 the value (a diverged run also says ``diverged``). numpy scalars and arrays become numbers and
-lists. ``loads`` refuses ``Infinity`` and ``NaN``, as the tests check every file with.
+lists, paths their text; any other object is a ``TypeError`` (never its repr). ``loads``
+refuses ``Infinity`` and ``NaN``, as the tests check every file with.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 
 import numpy as np
 
@@ -31,7 +33,12 @@ def _clean(value, path, bad):
             bad.append(path)
             return None
         return x
-    return value
+    if value is None or isinstance(value, (str, int)):
+        return value
+    if isinstance(value, os.PathLike):  # a record's folder, a run's files
+        return os.fspath(value)
+    raise TypeError(f"{path or 'the value'}: a {type(value).__name__} is not JSON (numbers, text, lists, dicts "
+                    "and paths are; never an object's repr)")
 
 
 def clean(obj) -> tuple:
@@ -45,7 +52,7 @@ def dumps(obj, **kwargs) -> str:
     cleaned, bad = clean(obj)
     if bad and isinstance(cleaned, dict):
         cleaned["non_finite"] = bad
-    return json.dumps(cleaned, allow_nan=False, default=str, **kwargs)
+    return json.dumps(cleaned, allow_nan=False, **kwargs)
 
 
 def _refuse(constant):

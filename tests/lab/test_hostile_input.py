@@ -232,6 +232,19 @@ def test_strict_json_refuses_infinity():
         strict_json.loads('{"a": Infinity}')
 
 
+def test_strict_json_writes_a_path_as_its_text_and_refuses_any_other_object():
+    from pathlib import PurePosixPath
+
+    assert strict_json.loads(strict_json.dumps({"out": PurePosixPath("/tmp/run")})) == {"out": "/tmp/run"}
+
+    class Result:
+        pass
+
+    with pytest.raises(TypeError, match=r"^runs\[1\]\.result: a Result is not JSON \(numbers, text, lists, dicts and "
+                                        r"paths are; never an object's repr\)$"):
+        strict_json.dumps({"runs": [{}, {"result": Result()}]})  # not its repr in a file
+
+
 def test_a_diverging_run_with_html_ends_in_the_promised_line(tmp_path, capsys):
     out, html = tmp_path / "div", tmp_path / "div.html"
     code, stdout, err = _cli(capsys, "simulate", "--kp", "4e5", "--kd", "0", "--duration", "1", *QUIET,
