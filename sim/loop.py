@@ -255,42 +255,45 @@ def simulate_columns(plants, controllers, q_ref, duration: float, settings: Loop
 
     start = time.perf_counter()
     k = 0
-    while True:
-        if samples is not None:  # samples k, k + 1, ... to the last, or to one the screen must see
-            k = samples(k)
-            if k == n - 1:
-                break
-            t = times[k]
-        else:
-            t = times[k]
-            rows_q, rows_v = log_q[k], log_v[k]
-            rows_q[:] = q_rows
-            rows_v[:] = v_rows
-            qk, vk = rows_q.T, rows_v.T
-            qm, vm = (qk, vk) if sensors is None else sensors(k, t, qk, vk)
-            u = update(t, qm, vm, ref_rows[k].T)
-            tau = torque_for(qm, vm, u)
-            # logged: the torque the actuators deliver (clipped at the saturation's or the motors'
-            # limits: the first physics step's), not the one commanded
-            log_tau[k], log_u[k] = (tau if delivered is None else delivered(t, qk, vk, tau)).T, u.T
-            if stop_mode:
-                for c, exc in plant.check_sample(k, t, qk, vk, active):
-                    end(c, k + 1, RunStopped(float(t), exc.reason))
-            if k == n - 1 or not running[0]:
-                break
-            advance(t, tau, u)
-        # a screen, not a result: |v|^2 summed over every column bounds each joint's speed, and
-        # only past it (or at a NaN, which fails the comparison) is the exact check made, on
-        # which alone a column's end depends
-        if not v_flat.dot(v_flat) <= bound:
-            fastest = np.abs(v_rows).max(axis=1)
-            for c in np.flatnonzero(~(fastest <= max_speed) & active):
-                reason = ("non-finite state" if not np.isfinite(fastest[c]) else
-                          f"joint speed {fastest[c]:.3g} rad/s exceeds max_speed={max_speed} rad/s")
-                end(c, k + 1, SimulationDiverged(t + Tc, reason, None))
-            if not running[0]:
-                break
-        k += 1
+    # an overflow in the loop is a diverging column, which the screen below finds (an infinite
+    # |v|^2 fails its comparison) and ends in one line: not a RuntimeWarning besides
+    with np.errstate(over="ignore"):
+        while True:
+            if samples is not None:  # samples k, k + 1, ... to the last, or to one the screen must see
+                k = samples(k)
+                if k == n - 1:
+                    break
+                t = times[k]
+            else:
+                t = times[k]
+                rows_q, rows_v = log_q[k], log_v[k]
+                rows_q[:] = q_rows
+                rows_v[:] = v_rows
+                qk, vk = rows_q.T, rows_v.T
+                qm, vm = (qk, vk) if sensors is None else sensors(k, t, qk, vk)
+                u = update(t, qm, vm, ref_rows[k].T)
+                tau = torque_for(qm, vm, u)
+                # logged: the torque the actuators deliver (clipped at the saturation's or the motors'
+                # limits: the first physics step's), not the one commanded
+                log_tau[k], log_u[k] = (tau if delivered is None else delivered(t, qk, vk, tau)).T, u.T
+                if stop_mode:
+                    for c, exc in plant.check_sample(k, t, qk, vk, active):
+                        end(c, k + 1, RunStopped(float(t), exc.reason))
+                if k == n - 1 or not running[0]:
+                    break
+                advance(t, tau, u)
+            # a screen, not a result: |v|^2 summed over every column bounds each joint's speed, and
+            # only past it (or at a NaN, which fails the comparison) is the exact check made, on
+            # which alone a column's end depends
+            if not v_flat.dot(v_flat) <= bound:
+                fastest = np.abs(v_rows).max(axis=1)
+                for c in np.flatnonzero(~(fastest <= max_speed) & active):
+                    reason = ("non-finite state" if not np.isfinite(fastest[c]) else
+                              f"joint speed {fastest[c]:.3g} rad/s exceeds max_speed={max_speed} rad/s")
+                    end(c, k + 1, SimulationDiverged(t + Tc, reason, None))
+                if not running[0]:
+                    break
+            k += 1
     plant.replay_monitors([log_q[:, c] for c in range(N)], lengths, times)  # inside the wall time
     wall = time.perf_counter() - start
     plant.finish(active)
