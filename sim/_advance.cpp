@@ -3,8 +3,10 @@
 // The written-out stepper of armlaws.sim.stepping (``_inline``) in compiled code. For each active
 // column (a row of the (N, nv) state) and each of the period's physics steps: eq. (10) by RNEA on
 // the controller's model, a = (u - v) - q (after the first step, whose torque the loop computed
-// at the sample; never, with ``hold``: linearize_at = "control" holds that torque), the torque
-// clipped at the effort limits when the plant saturates (its one torque hook), the plant by
+// at the sample; never, with ``hold``: linearize_at = "control" holds that torque), the plant's
+// torque hooks that have a compiled form in its order (the actuation delay without jitter, the
+// torque disturbances, the clip at the effort limits: each the written-out twin of its Python
+// hook, as RNEA, ABA and the stops are of theirs), the plant by
 // ABA on the plant's model (WORLD convention, as armlaws.sim.plant.ABA_CONVENTION), semi-implicit
 // Euler v = v + dt a, q = q + dt v (nq == nv), then the joint stops of armlaws.sim.joint_stops:
 // a joint past a limit is recorded (warn) or put at its stop, its speed into it removed by the
@@ -38,6 +40,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <exception>
+#include <limits>
 #include <stdexcept>
 #include <memory>
 #include <string>
@@ -355,6 +358,69 @@ void clip(const Saturation & s, Py_ssize_t nv, Py_ssize_t c, const double * tau,
   }
 }
 
+// The actuation delay (armlaws.sim.sensing.actuation_delay.ActuationDelay, stacked, no column with
+// jitter), ActuationDelay._keep and ActuationDelay.torque written out per column (stacked, column c
+// receives what a hook of its own gives: ActuationDelay.stack). A column keeps the commands made, in
+// the order made, with the time each is due: the rows before ``end`` of its buffers (``kept`` rows
+// at first; when full, the rows from the one it receives on moved down, into buffers twice as large
+// when they fill half of them), the row after them due never (inf).
+struct DelayColumn
+{
+  std::vector<double> due;  // (rows,) [s]
+  std::vector<double> commands;  // (rows, nv): the torque [N m] (or the drives' command) made
+  Py_ssize_t end = 0, at = 0;  // the rows kept; the row of the command the column receives
+};
+
+struct Delay
+{
+  const double * delay;  // (N,) [s]
+  double tolerance;  // [s] TIME_TOLERANCE: times closer than this count as equal
+  Py_ssize_t kept;  // [commands] KEPT_ROWS, the buffers' first size (>= 2)
+  DelayColumn * columns;  // (N,): the state, kept between calls (``delay_state``)
+};
+
+// ActuationDelay._keep on one column: the command tau (nv,) appended, due at ``due`` [s].
+void keep(DelayColumn & d, Py_ssize_t nv, Py_ssize_t kept, double due, const double * tau)
+{
+  const Py_ssize_t rows = static_cast<Py_ssize_t>(d.due.size());
+  if (rows == 0)
+  {
+    d.due.resize(kept);
+    d.commands.resize(kept * nv);
+  }
+  else if (d.end + 1 == rows)  // full: the rows the column can still receive to the bottom
+  {
+    const Py_ssize_t start = d.at, live = d.end - start;
+    std::copy(d.due.begin() + start, d.due.begin() + d.end, d.due.begin());
+    std::copy(d.commands.begin() + start * nv, d.commands.begin() + d.end * nv, d.commands.begin());
+    if (live >= rows / 2)
+    {
+      d.due.resize(2 * rows);
+      d.commands.resize(2 * rows * nv);
+    }
+    d.at -= start;
+    d.end = live;
+  }
+  d.due[d.end] = due;
+  std::copy(tau, tau + nv, d.commands.begin() + d.end * nv);
+  d.end += 1;
+  d.due[d.end] = std::numeric_limits<double>::infinity();
+}
+
+// ActuationDelay.torque on column c at time t [s]: tau kept, due at t + delay; then the newest
+// command due at t (up to the tolerance) into out: without jitter commands fall due in the order
+// made, so the column's row steps on while the next one is due (the first command until one is).
+void delay_column(const Delay & s, Py_ssize_t nv, Py_ssize_t c, double t, const double * tau, double * out)
+{
+  DelayColumn & d = s.columns[c];
+  keep(d, nv, s.kept, t + s.delay[c], tau);
+  const double now = t + s.tolerance;
+  while (d.due[d.at + 1] <= now)
+    d.at += 1;
+  const double * command = d.commands.data() + d.at * nv;
+  std::copy(command, command + nv, out);
+}
+
 // eq. (10)'s RNEA and the plant's ABA (WORLD convention) on column arrays of nv: Pinocchio's
 // algorithms compiled here from its headers (RNEA as impl::rnea on Eigen::Map arguments, which
 // libpinocchio does not instantiate), every call inside them inlined (flatten: its small
@@ -375,11 +441,12 @@ __attribute__((flatten)) const Vector & aba(const Model & model, Data & data, co
   return pinocchio::aba(model, data, Column(q, nv), Column(v, nv), Column(tau, nv), pinocchio::Convention::WORLD);
 }
 
-// One torque hook of the plant, in the order the plant applies them.
+// One torque hook of the plant, in the order the plant applies them: one of the three set.
 struct Hook
 {
-  const Saturation * saturation;  // or
-  const Disturbance * disturbance;
+  const Saturation * saturation = nullptr;
+  const Disturbance * disturbance = nullptr;
+  const Delay * delay = nullptr;
 };
 
 struct Period
@@ -421,8 +488,10 @@ void period_column(const Period & p, Data & cd, Data & pd, Py_ssize_t c, double 
       double * out = work[next].data();
       if (hook.saturation)
         saturate(*hook.saturation, nv, c, t, torque, out);
-      else
+      else if (hook.disturbance)
         disturb(*hook.disturbance, p.n, nv, c, t, torque, out);
+      else
+        delay_column(*hook.delay, nv, c, t, torque, out);
       torque = out;
       next = 1 - next;
     }
@@ -450,7 +519,7 @@ void run_columns(const Period & p, double t0, const double * u, const double * t
 
 const char ADVANCE_DOC[] =
   "advance(control_model, control_datas, plant_model, plant_datas, q, v, u, tau, dt, substeps, t0,\n"
-  "        hold=False, active=None, stops=None, saturation=None) -> None\n"
+  "        hold=False, active=None, stops=None, saturation=None, hooks=None) -> None\n"
   "\n"
   "The physics steps of one control period for every active column, q and v updated in place.\n"
   "q, v (writable), u, tau: float64 C-contiguous (N, nv), one row per column (nq == nv). Step 0\n"
@@ -465,7 +534,8 @@ const char ADVANCE_DOC[] =
   "saturation: (limit (N, nv), steps int64 (N, nv), worst_excess (N, nv), first_time (N,),\n"
   "first_joint int64 (N,)): the torque of every step clipped into [-limit, limit] before ABA at\n"
   "time t0 + i dt, the records of armlaws.sim.perturbations.saturation.Saturation updated in place.\n"
-  "dt [s] > 0, substeps >= 1.";
+  "hooks: a tuple of the plant's torque hooks in its order, as ``samples`` takes them (applied after\n"
+  "the saturation, when both are given). dt [s] > 0, substeps >= 1.";
 
 // One array of a tuple argument: its name in messages, dtype, shape ((rows, cols); cols -1: 1-D) and
 // whether it is written to.
@@ -670,6 +740,125 @@ bool parse_disturbance(PyObject * object, Py_ssize_t n, Py_ssize_t nv, std::vect
   return true;
 }
 
+const char DELAY_STATE[] = "armlaws.sim._advance.delay_state";
+
+void free_delay_state(PyObject * capsule)
+{
+  delete static_cast<std::vector<DelayColumn> *>(PyCapsule_GetPointer(capsule, DELAY_STATE));
+}
+
+// The delay's (delays (N,), tolerance [s], kept, state) into ``delay``; false with the error set.
+bool parse_delay(PyObject * object, Py_ssize_t n, std::vector<std::unique_ptr<Buffer>> & held, Delay & delay)
+{
+  const double tolerance = PyFloat_AsDouble(PyTuple_GetItem(object, 1));
+  const Py_ssize_t kept = PyLong_AsSsize_t(PyTuple_GetItem(object, 2));
+  PyObject * state = PyTuple_GetItem(object, 3);
+  auto * columns = PyCapsule_IsValid(state, DELAY_STATE)
+                     ? static_cast<std::vector<DelayColumn> *>(PyCapsule_GetPointer(state, DELAY_STATE))
+                     : nullptr;
+  if (PyErr_Occurred() || !(tolerance >= 0.0) || kept < 2 || !columns
+      || static_cast<Py_ssize_t>(columns->size()) != n)
+  {
+    PyErr_Clear();
+    PyErr_SetString(PyExc_TypeError, "the delay must be (2, delays (N,), tolerance [s] >= 0, kept rows >= 2, "
+                                     "a delay_state of N columns)");
+    return false;
+  }
+  held.emplace_back(new Buffer("delay delays", PyTuple_GetItem(object, 0), "float64", n, -1, false));
+  if (!held.back()->ok())
+    return false;
+  delay = Delay{held.back()->data<double>(), tolerance, kept, columns->data()};
+  return true;
+}
+
+// The compiled torque hooks of a call, their arrays held for it.
+struct Hooks
+{
+  std::vector<Saturation> saturations;
+  std::vector<Disturbance> disturbances;
+  std::vector<Delay> delays;
+};
+
+// The ``hooks`` argument (a tuple of (code, arrays...)) appended to ``out`` in its order; false
+// with the error set.
+bool parse_hooks(PyObject * hooks_object, Py_ssize_t n, Py_ssize_t nv, std::vector<std::unique_ptr<Buffer>> & held,
+                 Hooks & store, std::vector<Hook> & out)
+{
+  if (!PyTuple_Check(hooks_object))
+  {
+    PyErr_SetString(PyExc_TypeError, "hooks must be a tuple of torque hooks (see the docstring)");
+    return false;
+  }
+  const Py_ssize_t hook_count = PyTuple_Size(hooks_object);
+  store.saturations.resize(hook_count);  // sized once: the hooks point into them
+  store.disturbances.resize(hook_count);
+  store.delays.resize(hook_count);
+  for (Py_ssize_t i = 0; i < hook_count; ++i)
+  {
+    PyObject * hook = PyTuple_GetItem(hooks_object, i);
+    const long code = PyTuple_Check(hook) && PyTuple_Size(hook) >= 1 ? PyLong_AsLong(PyTuple_GetItem(hook, 0)) : -1;
+    if (PyErr_Occurred())
+      PyErr_Clear();
+    const Py_ssize_t size = code >= 0 ? PyTuple_Size(hook) : 0;
+    if ((code == 0 && size == 6) || (code == 1 && size == 11) || (code == 2 && size == 5))
+    {
+      PyObject * arrays = PyTuple_GetSlice(hook, 1, size);
+      Hook made;
+      bool ok;
+      if (code == 0)
+      {
+        ok = parse_saturation(arrays, n, nv, held, store.saturations[i]);
+        made.saturation = &store.saturations[i];
+      }
+      else if (code == 1)
+      {
+        ok = parse_disturbance(arrays, n, nv, held, store.disturbances[i]);
+        made.disturbance = &store.disturbances[i];
+      }
+      else
+      {
+        ok = parse_delay(arrays, n, held, store.delays[i]);
+        made.delay = &store.delays[i];
+      }
+      Py_DECREF(arrays);
+      if (!ok)
+        return false;
+      out.push_back(made);
+    }
+    else
+    {
+      PyErr_Format(PyExc_TypeError,
+                   "hooks[%zd] must be (0, saturation arrays), (1, disturbance arrays) or (2, delay arrays)", i);
+      return false;
+    }
+  }
+  return true;
+}
+
+PyObject * delay_state(PyObject *, PyObject * args)
+{
+  Py_ssize_t n;
+  if (!PyArg_ParseTuple(args, "n:delay_state", &n))
+    return nullptr;
+  if (n < 1)
+  {
+    PyErr_Format(PyExc_ValueError, "delay_state needs columns >= 1 (got %zd)", n);
+    return nullptr;
+  }
+  auto * state = new std::vector<DelayColumn>(static_cast<size_t>(n));
+  PyObject * capsule = PyCapsule_New(state, DELAY_STATE, free_delay_state);
+  if (!capsule)
+    delete state;
+  return capsule;
+}
+
+const char DELAY_STATE_DOC[] =
+  "delay_state(columns) -> capsule\n"
+  "\n"
+  "A new, empty state of the compiled actuation delay for ``columns`` columns: each column's commands\n"
+  "and due times (armlaws.sim.sensing.actuation_delay.ActuationDelay's buffers), kept between the\n"
+  "calls that take it in a delay hook (2, delays, tolerance, kept, state).";
+
 // fn(w) on ``workers`` threads (w = 0 on this one), the GIL released; the first error, or empty.
 template <class Fn>
 std::string on_threads(Py_ssize_t workers, Fn fn)
@@ -711,13 +900,14 @@ PyObject * advance(PyObject *, PyObject * args)
   PyObject *cm_object, *cds_object, *pm_object, *pds_object;
   PyObject *q_object, *v_object, *u_object, *tau_object;
   PyObject *active_object = Py_None, *stops_object = Py_None, *saturation_object = Py_None;
+  PyObject * hooks_object = Py_None;
   double dt, t0;
   long substeps;
   int hold = 0;
   if (!PyArg_ParseTuple(
-        args, "OOOOOOOOdld|pOOO:advance", &cm_object, &cds_object, &pm_object, &pds_object, &q_object,
+        args, "OOOOOOOOdld|pOOOO:advance", &cm_object, &cds_object, &pm_object, &pds_object, &q_object,
         &v_object, &u_object, &tau_object, &dt, &substeps, &t0, &hold, &active_object, &stops_object,
-        &saturation_object))
+        &saturation_object, &hooks_object))
     return nullptr;
   Model *cm, *pm;
   std::vector<Data *> cds, pds;
@@ -758,7 +948,10 @@ PyObject * advance(PyObject *, PyObject * args)
   Period period{cm, pm, q.data<double>(), v.data<double>(), active ? active->data<uint8_t>() : nullptr, n, nv,
                 dt, substeps, hold != 0, stops_object != Py_None ? &stops : nullptr, {}};
   if (saturation_object != Py_None)
-    period.hooks.push_back(Hook{&saturation, nullptr});
+    period.hooks.push_back(Hook{&saturation});
+  Hooks store;
+  if (hooks_object != Py_None && !parse_hooks(hooks_object, n, nv, held, store, period.hooks))
+    return nullptr;
   const double * u_rows = u.data<double>();
   const double * tau_rows = tau.data<double>();
   const Py_ssize_t workers = std::min<Py_ssize_t>(static_cast<Py_ssize_t>(cds.size()), n);
@@ -991,8 +1184,9 @@ const char SAMPLES_DOC[] =
   "sample or after the period of a sample at which an active column's joint speed is not <= max_speed\n"
   "[rad/s] (or not finite), and returns that sample's index. q, v: writable (N, nv). hold, active,\n"
   "stops: as ``advance``'s. hooks: a tuple of the plant's torque hooks in its order, each (0, the 5\n"
-  "saturation arrays of ``advance``) or (1, slots, width, kind, start, end, magnitude, dts, joints,\n"
-  "table, table_length) for the stacked disturbances. law: a list of the laws, each (x, nx,\n"
+  "saturation arrays of ``advance``), (1, slots, width, kind, start, end, magnitude, dts, joints,\n"
+  "table, table_length) for the stacked disturbances or (2, delays (N,) [s], tolerance [s], kept rows,\n"
+  "a ``delay_state``) for the stacked actuation delay without jitter. law: a list of the laws, each (x, nx,\n"
   "output_terms, output_coefs, update_terms, update_coefs, columns) over its G columns (int64 (G,);\n"
   "the laws' columns cover every column once; LinearLaw.compiled_terms; x (G, nx, nv) writable).\n"
   "sensing: None or (q_noise, v_noise (each None or (samples, N, nv)), q_quantum (N,), v_quantum\n"
@@ -1056,44 +1250,9 @@ PyObject * samples(PyObject *, PyObject * args)
     return nullptr;
   Period period{cm, pm, q.data<double>(), v.data<double>(), active.data<uint8_t>(), n, nv,
                 dt, substeps, hold != 0, stops_object != Py_None ? &stops : nullptr, {}};
-  if (!PyTuple_Check(hooks_object))
-  {
-    PyErr_SetString(PyExc_TypeError, "hooks must be a tuple of torque hooks (see the docstring)");
+  Hooks store;
+  if (!parse_hooks(hooks_object, n, nv, held, store, period.hooks))
     return nullptr;
-  }
-  const Py_ssize_t hook_count = PyTuple_Size(hooks_object);
-  std::vector<Saturation> saturations(hook_count);
-  std::vector<Disturbance> disturbances(hook_count);
-  for (Py_ssize_t i = 0; i < hook_count; ++i)
-  {
-    PyObject * hook = PyTuple_GetItem(hooks_object, i);
-    const long code = PyTuple_Check(hook) && PyTuple_Size(hook) >= 1 ? PyLong_AsLong(PyTuple_GetItem(hook, 0)) : -1;
-    if (PyErr_Occurred())
-      PyErr_Clear();
-    if (code == 0 && PyTuple_Size(hook) == 6)
-    {
-      PyObject * arrays = PyTuple_GetSlice(hook, 1, 6);
-      const bool ok = parse_saturation(arrays, n, nv, held, saturations[i]);
-      Py_DECREF(arrays);
-      if (!ok)
-        return nullptr;
-      period.hooks.push_back(Hook{&saturations[i], nullptr});
-    }
-    else if (code == 1 && PyTuple_Size(hook) == 11)
-    {
-      PyObject * arrays = PyTuple_GetSlice(hook, 1, 11);
-      const bool ok = parse_disturbance(arrays, n, nv, held, disturbances[i]);
-      Py_DECREF(arrays);
-      if (!ok)
-        return nullptr;
-      period.hooks.push_back(Hook{nullptr, &disturbances[i]});
-    }
-    else
-    {
-      PyErr_Format(PyExc_TypeError, "hooks[%zd] must be (0, saturation arrays) or (1, disturbance arrays)", i);
-      return nullptr;
-    }
-  }
   if (!PyList_Check(law_object) || PyList_Size(law_object) < 1)
   {
     PyErr_SetString(PyExc_TypeError, "law must be a list of tuples (x, nx, output_terms, output_coefs, "
@@ -1279,6 +1438,7 @@ PyObject * frame_positions(PyObject *, PyObject * args)
 PyMethodDef METHODS[] = {{"advance", advance, METH_VARARGS, ADVANCE_DOC},
                          {"samples", samples, METH_VARARGS, SAMPLES_DOC},
                          {"frame_positions", frame_positions, METH_VARARGS, FRAME_POSITIONS_DOC},
+                         {"delay_state", delay_state, METH_VARARGS, DELAY_STATE_DOC},
                          {nullptr, nullptr, 0, nullptr}};
 
 PyModuleDef MODULE = {

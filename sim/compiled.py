@@ -1,7 +1,7 @@
 """The compiled physics step (``sim/_advance.cpp``): which stepper the loop's hot path runs.
 
-The loop's stepper (``armlaws.sim.stepping``; a plant without torque hooks, semi-implicit Euler,
-nq == nv, eq. (10) by feedback linearization at every physics step or its torque held over the
+The loop's stepper (``armlaws.sim.stepping``; a plant whose torque hooks have compiled forms,
+semi-implicit Euler, nq == nv, eq. (10) by feedback linearization at every physics step or its torque held over the
 period; joint stops or not) advances one control period of N columns per call. Written in
 Python it costs about six Python-level calls per physics step and column;
 ``armlaws.sim._advance.advance`` runs the same Pinocchio algorithms (RNEA and ABA compiled into it
@@ -21,10 +21,13 @@ read when a run starts:
 
 ``status()`` says which one runs and why (the benchmark scripts print it).
 
-For a column law that is a linear system (``armlaws.ctrl.linear_law``) and a plant whose torque
-and sensor hooks all have a compiled form (``SATURATION``, ``DISTURBANCES``; the stacked encoder
-noise), ``armlaws.sim._advance.samples`` runs whole samples, many per call: the measurement, the
-law's update, eq. (10) at the sample, the log rows, the period and the divergence test
+The plant's torque hooks that have a compiled form (``compiled_hook()``: ``SATURATION``,
+``DISTURBANCES`` and the jitter-free ``DELAY``, each the written-out twin of its Python hook,
+applied in the plant's order) run inside both calls; a plant with any other torque hook steps in
+Python. For a column law that is a linear system (``armlaws.ctrl.linear_law``) and a plant whose
+torque and sensor hooks all have a compiled form (those, and the stacked encoder noise),
+``armlaws.sim._advance.samples`` runs whole samples, many per call: the measurement, the law's
+update, eq. (10) at the sample, the log rows, the period and the divergence test
 (``armlaws.sim.stepping.sample_stepper``), by the Python loop's operations in its order.
 
 ``armlaws.sim._advance.frame_positions`` makes a finished run's tool positions
@@ -50,7 +53,14 @@ else:
                                     "two match)")
 
 
-SATURATION, DISTURBANCES = 0, 1  # the torque hooks' codes in a ``samples`` call (sim/_advance.cpp)
+SATURATION, DISTURBANCES, DELAY = 0, 1, 2  # the torque hooks' codes in a compiled call (sim/_advance.cpp)
+
+
+def delay_state(columns: int):
+    """A new, empty state of the compiled actuation delay for ``columns`` columns (each column's
+    commands and due times, kept in the extension between calls: ``_advance.delay_state``), or
+    None without the extension."""
+    return None if _advance is None else _advance.delay_state(columns)
 
 
 def advance_function():

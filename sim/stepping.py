@@ -5,9 +5,10 @@
 ``tau`` is the torque computed at the sample and ``u`` the held u_c, both (nv, N). Three kinds:
 
 - **compiled** (``armlaws.sim.compiled``): one call per period runs every column's physics
-  steps (eq. 10 by RNEA, or the sample's torque held; the saturation's clip and records; the
-  plant by ABA; semi-implicit Euler; the joint stops and their impulse), when the plant has no
-  torque hook but the saturation (``Saturation.compiled_arrays``), the controller is
+  steps (eq. 10 by RNEA, or the sample's torque held; the torque hooks in the plant's order:
+  the jitter-free actuation delay, the disturbances, the saturation's clip and records; the
+  plant by ABA; semi-implicit Euler; the joint stops and their impulse), when every torque hook
+  of the plant has a compiled form (``compiled_hooks``), the controller is
   plain eq. (10) (``inline_rnea``) or the torque is held, and the integrator is the registry's
   inline one (semi-implicit Euler) on nq == nv;
 - **inline** (Python): the same operations written out, with the plant's torque hooks;
@@ -54,12 +55,12 @@ def period_stepper(plant, controller, settings, q_rows, v_rows, active):
                               "its contact step (semi-implicit Euler); choose the inline integrator")
         return _contact(plant, controller, dt, sub, at_physics, q_rows, v_rows, active)
     rnea = getattr(controller, "inline_rnea", None) if at_physics else None
-    # the compiled step applies the saturation itself (``compiled_arrays``), no other torque hook
-    clip = plant.torque_hooks[0] if len(plant.torque_hooks) == 1 else None
-    clip_ok = not plant.torque_hooks or callable(getattr(clip, "compiled_arrays", None))
-    if inline and compiled_step is not None and clip_ok and (rnea is not None or not at_physics):
-        return _compiled(compiled_step, plant, controller, dt, sub, q_rows, v_rows, active, hold=not at_physics,
-                         clip=clip)
+    if inline and compiled_step is not None and (rnea is not None or not at_physics):
+        # the compiled step applies the torque hooks itself when every one has a compiled form
+        hooks = compiled_hooks(plant)
+        if hooks is not None:
+            return _compiled(compiled_step, plant, controller, dt, sub, q_rows, v_rows, active, hold=not at_physics,
+                             hooks=hooks)
     if inline:
         return _inline(plant, controller, dt, sub, at_physics, q_rows, v_rows, active)
     return _generic(plant, controller, integrators.INTEGRATORS.load(settings.integrator), dt, sub, at_physics,
@@ -145,9 +146,16 @@ def _generic(plant, controller, step, dt, sub, at_physics, q_rows, v_rows, activ
     return advance
 
 
-def _compiled(step, plant, controller, dt, sub, q_rows, v_rows, active, hold, clip=None):
-    """One compiled call per period for every active column (``armlaws.sim.compiled``); ``clip``:
-    the stacked saturation hook, applied and recorded there, or None."""
+def compiled_hooks(plant) -> tuple | None:
+    """The plant's torque hooks in a compiled call, in its order (each hook's ``compiled_hook()``:
+    ``armlaws.sim.compiled``), or None when one has no compiled form (then the run steps in Python)."""
+    hooks = tuple(getattr(h, "compiled_hook", lambda: None)() for h in plant.torque_hooks)
+    return None if any(h is None for h in hooks) else hooks
+
+
+def _compiled(step, plant, controller, dt, sub, q_rows, v_rows, active, hold, hooks=()):
+    """One compiled call per period for every active column (``armlaws.sim.compiled``); ``hooks``:
+    the plant's torque hooks in their compiled form (``compiled_hooks``), applied and recorded there."""
     threads = plant.threads
     if hold:  # the sample's torque for every step: no RNEA, the controller's model is not used
         cm = plant.model
@@ -163,11 +171,9 @@ def _compiled(step, plant, controller, dt, sub, q_rows, v_rows, active, hold, cl
     mask = active.view(np.uint8)
     contiguous = np.ascontiguousarray
 
-    saturation = None if clip is None else clip.compiled_arrays()
-
     def advance(t, tau, u):
         step(cm, control_datas, plant.model, plant_datas, q_rows, v_rows, contiguous(u.T, dtype=float),
-             contiguous(tau.T, dtype=float), dt, sub, t, hold, mask, stop_args, saturation)
+             contiguous(tau.T, dtype=float), dt, sub, t, hold, mask, stop_args, None, hooks)
 
     return advance
 
@@ -192,9 +198,9 @@ def sample_stepper(plant, controller, settings, q_rows, v_rows, active, logs, re
     n, nv = q_rows.shape
     laws = [(np.arange(n) if columns is None else np.asarray(columns, dtype=np.int64), law) for columns, law in laws]
     terms = [law.compiled_terms(columns.size, nv) for columns, law in laws]
-    hooks = [getattr(h, "compiled_hook", lambda: None)() for h in plant.torque_hooks]
+    hooks = compiled_hooks(plant)
     sensors = [getattr(h, "compiled_sensing", lambda: None)() for h in plant.sensor_hooks]
-    if None in terms or any(h is None for h in hooks) or len(sensors) > 1 or None in sensors:
+    if None in terms or hooks is None or len(sensors) > 1 or None in sensors:
         return None
     cm = controller.inline_rnea[0]
     threads = plant.threads
@@ -217,7 +223,7 @@ def sample_stepper(plant, controller, settings, q_rows, v_rows, active, logs, re
 
     def run(k0: int) -> int:
         k = step(cm, control_datas, model, plant_datas, q_rows, v_rows, settings.physics_dt, settings.substeps,
-                 not at_physics, mask, stop_args, tuple(hooks), law_args, sensing, flat_logs, ref, times, k0,
+                 not at_physics, mask, stop_args, hooks, law_args, sensing, flat_logs, ref, times, k0,
                  settings.max_speed)
         for x, (_, law) in zip(states, laws, strict=True):
             law.set_compiled_state(x)

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from armlaws.core.fields import NONNEGATIVE, Number, Settings, require, setting
+from armlaws.sim.compiled import DELAY, delay_state
 from armlaws.sim.plant_effect import Perturbation, PlantEffect
 
 TIME_TOLERANCE = 1e-9  # [s] physics-step times closer than this count as equal
@@ -73,6 +74,7 @@ class ActuationDelay(Perturbation):
         self._at = np.zeros(len(delays), dtype=np.int64)
         self._each = np.arange(len(delays))
         self._ahead = self._each + len(delays)  # row 1 of each column, flat (``torque``)
+        self._compiled = None  # the compiled twin's state (``compiled_hook``), made on its first call
 
     def _keep(self, due, tau) -> None:
         """Append the command ``tau`` (N, nv) and its due times ``due`` (N,) [s] as row ``_end``, and
@@ -136,6 +138,24 @@ class ActuationDelay(Perturbation):
                 at[c] += 1 + int(later[-1])
         out = self._commands.reshape(-1, self._commands.shape[2]).take(at * n + self._each, axis=0)  # (N, nv)
         return out[0] if one else out.T
+
+
+    def compiled_hook(self) -> tuple | None:
+        """This hook in a compiled call (``armlaws.sim.compiled``), or None when a column has jitter
+        (those runs step in Python): ``(DELAY, delays (N,) [s], TIME_TOLERANCE [s], KEPT_ROWS,
+        state)``. The compiled twin (``delay_column`` in ``sim/_advance.cpp``, written out as the
+        RNEA, ABA and stops are) keeps each column's commands and due times as ``_keep`` keeps
+        them (the first ``KEPT_ROWS`` rows, moved down or doubled when full), in ``state`` between
+        calls, and chooses as ``torque`` does: the same comparisons of the same sums, so the
+        command each column receives is this hook's bit for bit. ``state`` is made empty with
+        the hook's own (``reset``, ``stack``): ask for it when a run starts, before its first step."""
+        if self._jitters:
+            return None
+        if self._compiled is None:
+            self._compiled = delay_state(len(self._delays))
+        if self._compiled is None:
+            return None
+        return (DELAY, np.ascontiguousarray(self._delays, dtype=float), TIME_TOLERANCE, KEPT_ROWS, self._compiled)
 
 
 @dataclass(frozen=True)
