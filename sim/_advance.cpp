@@ -5,8 +5,8 @@
 // the controller's model, a = (u - v) - q (after the first step, whose torque the loop computed
 // at the sample; never, with ``hold``: linearize_at = "control" holds that torque), the plant's
 // torque hooks that have a compiled form in its order (the actuation delay without jitter, the
-// torque disturbances, the clip at the effort limits: each the written-out twin of its Python
-// hook, as RNEA, ABA and the stops are of theirs), the plant by
+// torque disturbances, the clip at the effort limits, the joints' DC motors: each the written-out
+// twin of its Python hook, as RNEA, ABA and the stops are of theirs), the plant by
 // ABA on the plant's model (WORLD convention, as armlaws.sim.plant.ABA_CONVENTION), semi-implicit
 // Euler v = v + dt a, q = q + dt v (nq == nv), then the joint stops of armlaws.sim.joint_stops:
 // a joint past a limit is recorded (warn) or put at its stop, its speed into it removed by the
@@ -421,6 +421,75 @@ void delay_column(const Delay & s, Py_ssize_t nv, Py_ssize_t c, double t, const 
   std::copy(command, command + nv, out);
 }
 
+// The joints' geared DC motors (armlaws.sim.actuators.dc_motor.DCMotors, stacked): their
+// parameters and records are (nv, N) arrays, joint j of column c at j N + c.
+struct Motors
+{
+  const double *gain, *resistance, *back_emf, *ratio, *voltage, *current_limit;  // N eta k_t [N m/A], R [ohm],
+                                                                               // k_e [V s/rad], N, V_max [V], I_max [A]
+  int64_t * steps;  // physics steps at the envelope
+  double *peak_voltage, *peak_current, *peak_delivered;  // [V], [A], [N m]
+  double * first;  // (2, N): the first time at the envelope [s] (NaN: none yet), and its joint
+};
+
+// np.maximum and np.minimum of two numbers: a NaN is kept; of two equal ones (0.0 and -0.0), the
+// second, as numpy's loops give it (x86's maxpd and minpd).
+double maximum(double a, double b)
+{
+  return std::isnan(a) ? a : std::isnan(b) ? b : (a > b ? a : b);
+}
+
+double minimum(double a, double b)
+{
+  return std::isnan(a) ? a : std::isnan(b) ? b : (a < b ? a : b);
+}
+
+// DCMotors.limited on column c: tau clipped into the motors' envelope at joint speeds v
+// (DCMotors.envelope: w = N v, the current within the supply's and the drive's limits), into out.
+void envelope(const Motors & m, Py_ssize_t n, Py_ssize_t nv, Py_ssize_t c, const double * v, const double * tau,
+              double * out)
+{
+  for (Py_ssize_t j = 0; j < nv; ++j)
+  {
+    const Py_ssize_t k = j * n + c;
+    const double w = m.ratio[k] * v[j];
+    const double i_hi = minimum((m.voltage[k] - m.back_emf[k] * w) / m.resistance[k], m.current_limit[k]);
+    const double i_lo = maximum((-m.voltage[k] - m.back_emf[k] * w) / m.resistance[k], -m.current_limit[k]);
+    out[j] = minimum(maximum(tau[j], m.gain[k] * i_lo), m.gain[k] * i_hi);
+  }
+}
+
+// DCMotors.torque on column c at time t [s] and joint speeds v: the voltage and current the
+// commanded tau needs (V = R i + k_e N v, i = tau / (N eta k_t)) into their peaks, tau clipped
+// into the envelope (into out), the steps at it and the first one recorded, the peak delivered.
+void drive(const Motors & m, Py_ssize_t n, Py_ssize_t nv, Py_ssize_t c, double t, const double * v, const double * tau,
+           double * out)
+{
+  for (Py_ssize_t j = 0; j < nv; ++j)
+  {
+    const Py_ssize_t k = j * n + c;
+    const double current = tau[j] / m.gain[k];
+    const double volts = m.resistance[k] * current + m.back_emf[k] * m.ratio[k] * v[j];
+    m.peak_voltage[k] = maximum(m.peak_voltage[k], std::fabs(volts));
+    m.peak_current[k] = maximum(m.peak_current[k], std::fabs(current));
+  }
+  envelope(m, n, nv, c, v, tau, out);
+  for (Py_ssize_t j = 0; j < nv; ++j)
+  {
+    const Py_ssize_t k = j * n + c;
+    if (!(out[j] == tau[j]))
+    {
+      m.steps[k] += 1;
+      if (std::isnan(m.first[c]))
+      {
+        m.first[c] = t;
+        m.first[n + c] = static_cast<double>(j);
+      }
+    }
+    m.peak_delivered[k] = maximum(m.peak_delivered[k], std::fabs(out[j]));
+  }
+}
+
 // eq. (10)'s RNEA and the plant's ABA (WORLD convention) on column arrays of nv: Pinocchio's
 // algorithms compiled here from its headers (RNEA as impl::rnea on Eigen::Map arguments, which
 // libpinocchio does not instantiate), every call inside them inlined (flatten: its small
@@ -441,12 +510,13 @@ __attribute__((flatten)) const Vector & aba(const Model & model, Data & data, co
   return pinocchio::aba(model, data, Column(q, nv), Column(v, nv), Column(tau, nv), pinocchio::Convention::WORLD);
 }
 
-// One torque hook of the plant, in the order the plant applies them: one of the three set.
+// One torque hook of the plant, in the order the plant applies them: one of the four set.
 struct Hook
 {
   const Saturation * saturation = nullptr;
   const Disturbance * disturbance = nullptr;
   const Delay * delay = nullptr;
+  const Motors * motors = nullptr;
 };
 
 struct Period
@@ -490,8 +560,10 @@ void period_column(const Period & p, Data & cd, Data & pd, Py_ssize_t c, double 
         saturate(*hook.saturation, nv, c, t, torque, out);
       else if (hook.disturbance)
         disturb(*hook.disturbance, p.n, nv, c, t, torque, out);
-      else
+      else if (hook.delay)
         delay_column(*hook.delay, nv, c, t, torque, out);
+      else
+        drive(*hook.motors, p.n, nv, c, t, v, torque, out);
       torque = out;
       next = 1 - next;
     }
@@ -771,12 +843,35 @@ bool parse_delay(PyObject * object, Py_ssize_t n, std::vector<std::unique_ptr<Bu
   return true;
 }
 
+// The motors' 11 arrays (gain, resistance, back_emf, ratio, voltage, current_limit, steps,
+// peak_voltage, peak_current, peak_delivered, each (nv, N), and first (2, N)).
+bool parse_motors(PyObject * object, Py_ssize_t n, Py_ssize_t nv, std::vector<std::unique_ptr<Buffer>> & held,
+                  Motors & motors)
+{
+  const Spec specs[11] = {{"motors gain", "float64", nv, n, false}, {"motors resistance", "float64", nv, n, false},
+                          {"motors back_emf", "float64", nv, n, false}, {"motors ratio", "float64", nv, n, false},
+                          {"motors voltage", "float64", nv, n, false},
+                          {"motors current_limit", "float64", nv, n, false}, {"motors steps", "int64", nv, n, true},
+                          {"motors peak_voltage", "float64", nv, n, true},
+                          {"motors peak_current", "float64", nv, n, true},
+                          {"motors peak_delivered", "float64", nv, n, true}, {"motors first", "float64", 2, n, true}};
+  const size_t s = held.size();
+  if (!hold_tuple(object, "motors must be a tuple of the 11 arrays of DCMotors (see the docstring)", specs, 11, held))
+    return false;
+  motors = Motors{held[s]->data<double>(),      held[s + 1]->data<double>(), held[s + 2]->data<double>(),
+                  held[s + 3]->data<double>(),  held[s + 4]->data<double>(), held[s + 5]->data<double>(),
+                  held[s + 6]->data<int64_t>(), held[s + 7]->data<double>(), held[s + 8]->data<double>(),
+                  held[s + 9]->data<double>(),  held[s + 10]->data<double>()};
+  return true;
+}
+
 // The compiled torque hooks of a call, their arrays held for it.
 struct Hooks
 {
   std::vector<Saturation> saturations;
   std::vector<Disturbance> disturbances;
   std::vector<Delay> delays;
+  std::vector<Motors> motors;
 };
 
 // The ``hooks`` argument (a tuple of (code, arrays...)) appended to ``out`` in its order; false
@@ -793,6 +888,7 @@ bool parse_hooks(PyObject * hooks_object, Py_ssize_t n, Py_ssize_t nv, std::vect
   store.saturations.resize(hook_count);  // sized once: the hooks point into them
   store.disturbances.resize(hook_count);
   store.delays.resize(hook_count);
+  store.motors.resize(hook_count);
   for (Py_ssize_t i = 0; i < hook_count; ++i)
   {
     PyObject * hook = PyTuple_GetItem(hooks_object, i);
@@ -800,7 +896,7 @@ bool parse_hooks(PyObject * hooks_object, Py_ssize_t n, Py_ssize_t nv, std::vect
     if (PyErr_Occurred())
       PyErr_Clear();
     const Py_ssize_t size = code >= 0 ? PyTuple_Size(hook) : 0;
-    if ((code == 0 && size == 6) || (code == 1 && size == 11) || (code == 2 && size == 5))
+    if ((code == 0 && size == 6) || (code == 1 && size == 11) || (code == 2 && size == 5) || (code == 3 && size == 12))
     {
       PyObject * arrays = PyTuple_GetSlice(hook, 1, size);
       Hook made;
@@ -815,10 +911,15 @@ bool parse_hooks(PyObject * hooks_object, Py_ssize_t n, Py_ssize_t nv, std::vect
         ok = parse_disturbance(arrays, n, nv, held, store.disturbances[i]);
         made.disturbance = &store.disturbances[i];
       }
-      else
+      else if (code == 2)
       {
         ok = parse_delay(arrays, n, held, store.delays[i]);
         made.delay = &store.delays[i];
+      }
+      else
+      {
+        ok = parse_motors(arrays, n, nv, held, store.motors[i]);
+        made.motors = &store.motors[i];
       }
       Py_DECREF(arrays);
       if (!ok)
@@ -828,7 +929,8 @@ bool parse_hooks(PyObject * hooks_object, Py_ssize_t n, Py_ssize_t nv, std::vect
     else
     {
       PyErr_Format(PyExc_TypeError,
-                   "hooks[%zd] must be (0, saturation arrays), (1, disturbance arrays) or (2, delay arrays)", i);
+                   "hooks[%zd] must be (0, saturation arrays), (1, disturbance arrays), (2, delay arrays) or "
+                   "(3, motor arrays)", i);
       return false;
     }
   }
@@ -1092,9 +1194,11 @@ bool sample_column(const Samples & r, Data & cd, Data & pd, Py_ssize_t k, Py_ssi
   s.tau = cd.tau;
   double * lt = r.log_tau + row;  // logged: the torque delivered (PlantColumns.delivered)
   std::copy(s.tau.data(), s.tau.data() + nv, lt);
-  for (const Hook & hook : p.hooks)
+  for (const Hook & hook : p.hooks)  // the limiting hooks, without records (PlantColumns.delivered)
     if (hook.saturation)
       clip(*hook.saturation, nv, c, lt, lt);
+    else if (hook.motors)
+      envelope(*hook.motors, n, nv, c, lv, lt, lt);
   if (k == r.samples - 1 || (p.active && !p.active[c]))
     return false;
   period_column(p, cd, pd, c, r.times[k], u, s.tau.data(), s.a, s.work);
@@ -1186,7 +1290,9 @@ const char SAMPLES_DOC[] =
   "stops: as ``advance``'s. hooks: a tuple of the plant's torque hooks in its order, each (0, the 5\n"
   "saturation arrays of ``advance``), (1, slots, width, kind, start, end, magnitude, dts, joints,\n"
   "table, table_length) for the stacked disturbances or (2, delays (N,) [s], tolerance [s], kept rows,\n"
-  "a ``delay_state``) for the stacked actuation delay without jitter. law: a list of the laws, each (x, nx,\n"
+  "a ``delay_state``) for the stacked actuation delay without jitter or (3, gain, resistance, back_emf,\n"
+  "ratio, voltage, current_limit, steps int64, peak_voltage, peak_current, peak_delivered, each\n"
+  "(nv, N), first (2, N)) for the stacked DC motors (the log's torque: within their envelope). law: a list of the laws, each (x, nx,\n"
   "output_terms, output_coefs, update_terms, update_coefs, columns) over its G columns (int64 (G,);\n"
   "the laws' columns cover every column once; LinearLaw.compiled_terms; x (G, nx, nv) writable).\n"
   "sensing: None or (q_noise, v_noise (each None or (samples, N, nv)), q_quantum (N,), v_quantum\n"

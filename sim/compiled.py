@@ -22,10 +22,11 @@ read when a run starts:
 ``status()`` says which one runs and why (the benchmark scripts print it).
 
 The plant's torque hooks that have a compiled form (``compiled_hook()``: ``SATURATION``,
-``DISTURBANCES`` and the jitter-free ``DELAY``, each the written-out twin of its Python hook,
-applied in the plant's order) run inside both calls; a plant with any other torque hook steps in
-Python. For a column law that is a linear system (``armlaws.ctrl.linear_law``) and a plant whose
-torque and sensor hooks all have a compiled form (those, and the stacked encoder noise),
+``DISTURBANCES``, the jitter-free ``DELAY`` and the stacked DC ``MOTORS``, each the written-out
+twin of its Python hook, applied in the plant's order) run inside both calls; a plant with any
+other torque hook steps in Python. For a column law that is a linear system
+(``armlaws.ctrl.linear_law``) and a plant whose torque and sensor hooks all have a compiled form
+(those, and the stacked encoder noise),
 ``armlaws.sim._advance.samples`` runs whole samples, many per call: the measurement, the law's
 update, eq. (10) at the sample, the log rows, the period and the divergence test
 (``armlaws.sim.stepping.sample_stepper``), by the Python loop's operations in its order.
@@ -53,7 +54,7 @@ else:
                                     "two match)")
 
 
-SATURATION, DISTURBANCES, DELAY = 0, 1, 2  # the torque hooks' codes in a compiled call (sim/_advance.cpp)
+SATURATION, DISTURBANCES, DELAY, MOTORS = 0, 1, 2, 3  # the torque hooks' codes in a compiled call (_advance.cpp)
 
 
 def delay_state(columns: int):

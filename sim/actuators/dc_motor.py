@@ -26,6 +26,7 @@ import numpy as np
 from armlaws.core.errors import NotBatchable
 from armlaws.core.fields import Number, Optional, Settings, setting
 from armlaws.sim.actuators.actuator import Actuator
+from armlaws.sim.compiled import MOTORS
 
 POSITIVE = Number(lo=0.0, lo_open=True)
 
@@ -103,7 +104,7 @@ class DCMotors(Actuator):
 
     def reset(self, rng) -> None:
         shape = self.N.shape
-        self.steps_at_envelope = np.zeros(shape, dtype=int)
+        self.steps_at_envelope = np.zeros(shape, dtype=np.int64)
         self.peak_voltage = np.zeros(shape)  # [V] the commanded torque needed
         self.peak_current = np.zeros(shape)  # [A]
         self.peak_delivered = np.zeros(shape)  # [N m]
@@ -144,6 +145,19 @@ class DCMotors(Actuator):
                 self._first[1, new] = np.argmax(clipped[:, new], axis=0)
         np.maximum(self.peak_delivered, np.abs(out), out=self.peak_delivered)
         return out
+
+    def compiled_hook(self) -> tuple | None:
+        """This hook in a compiled call (``armlaws.sim.compiled``), stacked: ``(MOTORS, gain N eta k_t
+        [N m/A], R [ohm], k_e [V s/rad], N, V_max [V], I_max [A], then the records steps, peak
+        voltage [V], current [A] and delivered torque [N m], each (nv, N), and the first event (2,
+        N))``, the records written in place. The compiled twin (``drive`` and ``envelope`` in
+        ``sim/_advance.cpp``, written out as the RNEA, ABA and stops are) computes ``torque`` and
+        ``limited`` by the same operations in the same order, numpy's NaN rules of ``maximum`` and
+        ``minimum`` kept; a hook of one run (not stacked) has no compiled form."""
+        if self.members is None:
+            return None
+        return (MOTORS, self._gain, self.R, self.ke, self.N, self.V, self.I_max, self.steps_at_envelope,
+                self.peak_voltage, self.peak_current, self.peak_delivered, self._first)
 
     def scatter(self, columns) -> None:
         for c in columns:

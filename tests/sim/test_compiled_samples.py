@@ -241,7 +241,8 @@ def test_the_samples_call_refuses_bad_arguments_in_one_line(ed7220c):
         4: (q[:, :-1].copy(), ValueError, "q must be a float64 array of shape (2, 4)"),
         6: (0.0, ValueError, "samples needs finite dt > 0 [s] and substeps >= 1 (got dt=0, substeps=5)"),
         11: (((2, 1),), TypeError,
-             "hooks[0] must be (0, saturation arrays), (1, disturbance arrays) or (2, delay arrays)"),
+             "hooks[0] must be (0, saturation arrays), (1, disturbance arrays), (2, delay arrays) or "
+             "(3, motor arrays)"),
         12: (bad_law, ValueError, "law term 0 of the output is not a (source, index, kind) that exists"),
         14: (logs[:3], TypeError, "logs must be a tuple (log_q, log_v, log_tau, log_u)"),
         13: (7, TypeError, "sensing must be None or a tuple (q_noise, v_noise, q_quantum, v_quantum)"),
