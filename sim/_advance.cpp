@@ -391,9 +391,12 @@ void keep(DelayColumn & d, Py_ssize_t nv, Py_ssize_t kept, double due, const dou
   else if (d.end + 1 == rows)  // full: the rows the column can still receive to the bottom
   {
     const Py_ssize_t start = d.at, live = d.end - start;
-    std::copy(d.due.begin() + start, d.due.begin() + d.end, d.due.begin());
-    std::copy(d.commands.begin() + start * nv, d.commands.begin() + d.end * nv, d.commands.begin());
-    if (live >= rows / 2)
+    if (start > 0)  // (older rows are no longer received)
+    {
+      std::copy(d.due.begin() + start, d.due.begin() + d.end, d.due.begin());
+      std::copy(d.commands.begin() + start * nv, d.commands.begin() + d.end * nv, d.commands.begin());
+    }
+    if (live >= rows / 2)  // in buffers twice as large when they fill half of these
     {
       d.due.resize(2 * rows);
       d.commands.resize(2 * rows * nv);
@@ -433,7 +436,7 @@ struct Motors
 };
 
 // np.maximum and np.minimum of two numbers: a NaN is kept; of two equal ones (0.0 and -0.0), the
-// second, as numpy's loops give it (x86's maxpd and minpd).
+// second, as numpy's loops return them.
 double maximum(double a, double b)
 {
   return std::isnan(a) ? a : std::isnan(b) ? b : (a > b ? a : b);
@@ -1283,7 +1286,8 @@ const char SAMPLES_DOC[] =
   "\n"
   "Samples k0, k0 + 1, ... of armlaws.sim.loop.simulate_columns for every column: at each, the log rows\n"
   "of q and v, the measurement, the law's update, eq. (10) at the sample by RNEA on the controller's\n"
-  "model, the log rows of the torque (as delivered: clipped by each saturation hook) and of u_c, then\n"
+  "model, the log rows of the torque (as delivered: within each saturation's limits and the motors'\n"
+  "envelope) and of u_c, then\n"
   "(but at the last sample) the period of ``advance`` for each active column. Stops after the last\n"
   "sample or after the period of a sample at which an active column's joint speed is not <= max_speed\n"
   "[rad/s] (or not finite), and returns that sample's index. q, v: writable (N, nv). hold, active,\n"

@@ -6,11 +6,11 @@
 
 - **compiled** (``armlaws.sim.compiled``): one call per period runs every column's physics
   steps (eq. 10 by RNEA, or the sample's torque held; the torque hooks in the plant's order:
-  the jitter-free actuation delay, the disturbances, the saturation's clip and records; the
-  plant by ABA; semi-implicit Euler; the joint stops and their impulse), when every torque hook
-  of the plant has a compiled form (``compiled_hooks``), the controller is
-  plain eq. (10) (``inline_rnea``) or the torque is held, and the integrator is the registry's
-  inline one (semi-implicit Euler) on nq == nv;
+  the jitter-free actuation delay, the disturbances, the saturation's clip, the DC motors'
+  envelope, with their records; the plant by ABA; semi-implicit Euler; the joint stops and their
+  impulse), when every torque hook of the plant has a compiled form (``compiled_hooks``), the
+  controller is plain eq. (10) (``inline_rnea``) or the torque is held, and the integrator is the
+  registry's inline one (semi-implicit Euler) on nq == nv;
 - **inline** (Python): the same operations written out, with the plant's torque hooks;
 - **generic**: any registered integrator through its stepper function;
 - **contact** (``--collisions resolve``): the plant's contact step (``armlaws.sim.contact.step``:

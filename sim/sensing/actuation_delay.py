@@ -139,7 +139,6 @@ class ActuationDelay(Perturbation):
         out = self._commands.reshape(-1, self._commands.shape[2]).take(at * n + self._each, axis=0)  # (N, nv)
         return out[0] if one else out.T
 
-
     def compiled_hook(self) -> tuple | None:
         """This hook in a compiled call (``armlaws.sim.compiled``), or None when a column has jitter
         (those runs step in Python): ``(DELAY, delays (N,) [s], TIME_TOLERANCE [s], KEPT_ROWS,

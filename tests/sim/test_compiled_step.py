@@ -333,3 +333,42 @@ def test_the_held_torque_runs_compiled_and_equals_the_python_stepper(ed7220c, mo
     np.testing.assert_array_equal(runs[1].tau, runs[0].tau)
     spread = np.ptp(runs[1].q, axis=1).max()  # held torques couple the joints: they no longer move alike
     assert spread > 1e-3, spread
+
+
+@needs_extension
+@pytest.mark.parametrize("linearize_at", ["physics", "control"])
+def test_torque_disturbances_on_the_compiled_period_equal_the_python_stepper(ed7220c, monkeypatch, linearize_at):
+    """Every torque hook with a compiled form runs in the compiled period, not only the saturation:
+    the torque limits, then band-limited torque noise and a step on the shoulder, with the samples
+    call turned off (the loop's Python samples around one compiled ``advance`` per period) equal
+    the Python stepper's run bit for bit, the saturation's records too."""
+    from armlaws.sim.perturbations import PlantSettings, TorqueDisturbance, build_plant
+
+    settings = PlantSettings(collisions="off", disturbances=(TorqueDisturbance("noise", (), 0.0, 2.0, 0.2, 5.0),
+                                                            TorqueDisturbance("step", ("shoulder",), 0.3, 2.0, 3.0)))
+    law = make("pd", kp=100.0, kd=20.0)
+    advances = [0]
+    real = compiled.advance_function
+
+    def counted():
+        step = real()
+
+        def call(*args):
+            advances[0] += 1
+            return step(*args)
+        return None if step is None else call
+
+    runs, records = [], []
+    for choice in ("off", "require"):
+        monkeypatch.setenv(compiled.VARIABLE, choice)
+        monkeypatch.setattr(compiled, "samples_function", lambda: None)
+        monkeypatch.setattr(compiled, "advance_function", counted if choice == "require" else real)
+        plant = build_plant(ed7220c, settings)
+        assert [p.name for p in plant.perturbations] == ["saturation", "disturbances"]
+        runs.append(simulate(plant, FeedbackLinearization(ed7220c.copy(), law), Step(1.0), 1.0,
+                             LoopSettings(linearize_at=linearize_at)).trajectory)
+        records.append(plant.perturbations[0].summary(ed7220c.joint_names, 0.001))
+    assert advances[0] == 200
+    for key in ("q", "v", "tau", "u_c"):
+        np.testing.assert_array_equal(getattr(runs[1], key), getattr(runs[0], key))
+    assert records[1] == records[0] and records[1]["first_event"] is not None
