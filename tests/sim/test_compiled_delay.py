@@ -35,28 +35,6 @@ DELAYS = (0.0, 0.0015, (KEPT_ROWS + 40) * DT, (3 * KEPT_ROWS + 11) * DT)
 LAWS = {"mpc": {}, "stiff-pd": {"kp": 100.0, "kd": 20.0}}
 
 
-@pytest.fixture
-def calls(monkeypatch):
-    """The numbers of compiled ``samples`` and ``advance`` calls made, {"samples": n, "advance": n}."""
-    count = {"samples": 0, "advance": 0}
-
-    def counted(real, key):
-        def function():
-            step = real()
-            if step is None:
-                return None
-
-            def call(*args):
-                count[key] += 1
-                return step(*args)
-            return call
-        return function
-
-    monkeypatch.setattr(compiled, "samples_function", counted(compiled.samples_function, "samples"))
-    monkeypatch.setattr(compiled, "advance_function", counted(compiled.advance_function, "advance"))
-    return count
-
-
 def _plant(robot, delay, jitter=0.0):
     """The physical plant (torque limits, joint stops) with the delay first; no collision checks."""
     plant = build_plant(robot, PlantSettings(actuation_delay=delay, delay_jitter=jitter, collisions="off"))

@@ -27,26 +27,6 @@ FIELDS = ("q", "v", "tau", "u_c", "q_ref")
 TIMING = ("wall_time_s", "real_time_factor", "provenance")  # provenance: names the stepper that ran
 
 
-@pytest.fixture
-def calls(monkeypatch):
-    """The number of compiled ``samples`` calls made (a list of one count)."""
-    count = [0]
-    real = compiled.samples_function
-
-    def counted():
-        step = real()
-        if step is None:
-            return None
-
-        def call(*args):
-            count[0] += 1
-            return step(*args)
-        return call
-
-    monkeypatch.setattr(compiled, "samples_function", counted)
-    return count
-
-
 def _same(a, b):
     """The same trajectory bit for bit, the same metrics but the timing."""
     for name in FIELDS:
@@ -76,7 +56,7 @@ def test_the_physical_arm_with_motors_on_the_compiled_step_is_the_python_stepper
     1.815 s), a 0.3 rad one none."""
     exp = physical_arm.experiment(law, "all", amplitude)
     python, ours = _both(Experiment(**{**exp.__dict__, "duration": 2.0}), monkeypatch)
-    assert calls[0] >= 1
+    assert calls["samples"] >= 1
     _same(ours, python)
     motors = ours.metrics["actuators"]
     event = physical_arm.first_event(ours.metrics)
@@ -100,7 +80,7 @@ def test_a_stiff_law_at_the_motors_envelope_on_the_compiled_step(monkeypatch, ca
         assert all(row["time_at_envelope_s"] > 0 for row in joints)
         stall = np.array([row["stall_torque_Nm"] for row in joints])
         assert np.all(np.abs(ours.trajectory.tau) <= stall + 1e-9)  # the log: within the envelope
-    assert calls[0] == 2
+    assert calls["samples"] == 2
 
 
 @needs_extension
@@ -112,7 +92,7 @@ def test_a_batch_with_motors_on_the_compiled_step_is_each_runs_python_run(monkey
              for law, a in (("mpc", 1.0), ("mpc", 0.5), ("hinf", 1.0), ("mpc", -0.7))]
     monkeypatch.setenv(compiled.VARIABLE, "require")
     outcomes, plan = run_experiments(group, threads=threads)
-    assert sum(len(b) for b in plan.batches) == len(group) and calls[0] >= 1
+    assert sum(len(b) for b in plan.batches) == len(group) and calls["samples"] >= 1
     monkeypatch.setenv(compiled.VARIABLE, "off")
     for exp, batched in zip(group, outcomes, strict=True):
         _same(batched, run(exp))
@@ -125,7 +105,7 @@ def test_a_voltage_drive_in_front_of_the_motors_steps_in_python(monkeypatch, cal
     exp = Experiment(law="mpc", duration=0.3, actuators="robot", armature_in_controller=True,
                      plant=PlantSettings(collisions="off"), sensing=SensingSettings(interface="voltage"))
     python, ours = _both(exp, monkeypatch)
-    assert calls[0] == 0
+    assert calls["samples"] == 0
     _same(ours, python)
 
 
@@ -138,6 +118,6 @@ def test_a_delayed_torque_meets_the_motors_envelope_at_the_present_speed_on_the_
     exp = Experiment(law="mpc", duration=1.0, actuators="robot", armature_in_controller=True,
                      plant=PlantSettings(collisions="off", actuation_delay=delay))
     python, ours = _both(exp, monkeypatch)
-    assert calls[0] >= 1
+    assert calls["samples"] >= 1
     _same(ours, python)
     assert ours.metrics["actuators"]["first_event"] is not None

@@ -34,27 +34,6 @@ NOISY = {"joint_limits": "off", "collisions": "off", "q_noise": 5e-4, "v_noise":
          "disturbances": (TorqueDisturbance("noise", (), 0.0, 2.0, 0.2, 5.0),)}
 
 
-@pytest.fixture
-def calls(monkeypatch):
-    """The number of compiled ``samples`` calls made (a list of one count), while the Python
-    loop's runs are made with ``ARMLAWS_COMPILED_STEP=off``."""
-    count = [0]
-    real = compiled.samples_function
-
-    def counted():
-        step = real()
-        if step is None:
-            return None
-
-        def call(*args):
-            count[0] += 1
-            return step(*args)
-        return call
-
-    monkeypatch.setattr(compiled, "samples_function", counted)
-    return count
-
-
 def _single(robot, law, plant, choice, monkeypatch, duration=2.0, amplitude=1.0, **loop):
     monkeypatch.setenv(compiled.VARIABLE, choice)
     controller = FeedbackLinearization(robot.copy(), make(law, control_period=0.005) if isinstance(law, str) else law)
@@ -77,7 +56,7 @@ def test_a_run_on_compiled_samples_is_the_python_loops_bit_for_bit(ed7220c, monk
     for choice in ("off", "require"):
         built = build_plant(ed7220c, PlantSettings.idealized() if plant == "paper" else PlantSettings())
         runs.append((_single(ed7220c, law, built, choice, monkeypatch).trajectory, built))
-    assert calls[0] == 1  # 401 samples, Python once
+    assert calls["samples"] == 1  # 401 samples, Python once
     _equal(runs[1][0], runs[0][0])
     assert runs[0][0].q.shape == (401, 4)
     if plant == "paper":
@@ -110,7 +89,7 @@ def test_a_batch_on_compiled_samples_is_each_columns_python_run(ed7220c, monkeyp
     controllers = [FeedbackLinearization(ed7220c.copy(), make(law, **p)) for p, *_ in cases]
     refs = np.stack([Step(amplitude).sample(t, np.zeros(4)) for _, amplitude, _ in cases], axis=2)
     batch = simulate_columns(plants, controllers, refs, 2.0, threads=threads)
-    assert calls[0] == 1
+    assert calls["samples"] == 1
     names = ed7220c.joint_names
     for c, (p, amplitude, seed) in enumerate(cases):
         plant = build_plant(ed7220c, settings(seed))
@@ -137,7 +116,7 @@ def test_a_batch_of_several_laws_runs_each_group_compiled(ed7220c, monkeypatch, 
     controllers = [FeedbackLinearization(ed7220c.copy(), make(law, **p)) for law, p in cases]
     refs = np.stack([Step(0.5 + 0.1 * c).sample(t, np.zeros(4)) for c in range(len(cases))], axis=2)
     batch = simulate_columns(plants, controllers, refs, 2.0)
-    assert calls[0] == 1
+    assert calls["samples"] == 1
     for c, (law, p) in enumerate(cases):
         single = _single(ed7220c, make(law, **p), build_plant(ed7220c, PlantSettings(**NOISY, seed=c)), "off",
                          monkeypatch, amplitude=0.5 + 0.1 * c)
@@ -157,7 +136,7 @@ def test_the_torque_limits_and_a_held_torque_on_compiled_samples(ed7220c, monkey
         runs.append(_single(ed7220c, make("pd", **law), plant, choice, monkeypatch, duration=1.0,
                             linearize_at=linearize_at).trajectory)
         records.append((plant.perturbations[0].summary(ed7220c.joint_names, 0.001), plant.stops.summary()))
-    assert calls[0] == 1
+    assert calls["samples"] == 1
     _equal(runs[1], runs[0])
     assert records[1] == records[0]
     assert np.all(np.abs(runs[1].tau) <= ed7220c.limits.effort)
@@ -178,7 +157,7 @@ def test_a_diverging_column_ends_alone_on_compiled_samples(ed7220c, monkeypatch,
         controllers = [FeedbackLinearization(ed7220c.copy(), law) for law in laws]
         refs = np.stack([Step(1.0).sample(t, np.zeros(4))] * 2, axis=2)
         results.append(simulate_columns(plants, controllers, refs, 5.0, LoopSettings(physics_dt=0.005)))
-    assert calls[0] == 2  # up to the divergence, then the rest
+    assert calls["samples"] == 2  # up to the divergence, then the rest
     python, ours = results
     assert isinstance(ours.errors[0], SimulationDiverged) and ours.errors[1] is None
     assert str(ours.errors[0]) == str(python.errors[0])
@@ -217,9 +196,8 @@ def test_a_law_that_is_not_linear_steps_in_python(ed7220c, monkeypatch, calls, l
         return make(law, control_period=0.005, model=ed7220c)
     runs = [_single(ed7220c, build(), build_plant(ed7220c, PlantSettings.idealized()), choice, monkeypatch,
                     duration=0.5).trajectory for choice in ("off", "require")]
-    assert calls[0] == 0
+    assert calls["samples"] == 0
     _equal(runs[1], runs[0])
-
 
 
 @needs_extension
