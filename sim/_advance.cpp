@@ -594,7 +594,7 @@ void run_columns(const Period & p, double t0, const double * u, const double * t
 
 const char ADVANCE_DOC[] =
   "advance(control_model, control_datas, plant_model, plant_datas, q, v, u, tau, dt, substeps, t0,\n"
-  "        hold=False, active=None, stops=None, saturation=None, hooks=None) -> None\n"
+  "        hold=False, active=None, stops=None, hooks=None) -> None\n"
   "\n"
   "The physics steps of one control period for every active column, q and v updated in place.\n"
   "q, v (writable), u, tau: float64 C-contiguous (N, nv), one row per column (nq == nv). Step 0\n"
@@ -606,11 +606,9 @@ const char ADVANCE_DOC[] =
   "stops: (lower (nv,), upper (nv,), enforced uint8 (N,), restitution (N,), first_time (N, nv),\n"
   "side int64 (N, nv), worst_excess (N, nv), steps int64 (N, nv), impact_speed (N, nv),\n"
   "energy (N,)), the records of armlaws.sim.joint_stops.JointStops, updated in place.\n"
-  "saturation: (limit (N, nv), steps int64 (N, nv), worst_excess (N, nv), first_time (N,),\n"
-  "first_joint int64 (N,)): the torque of every step clipped into [-limit, limit] before ABA at\n"
-  "time t0 + i dt, the records of armlaws.sim.perturbations.saturation.Saturation updated in place.\n"
-  "hooks: a tuple of the plant's torque hooks in its order, as ``samples`` takes them (applied after\n"
-  "the saturation, when both are given). dt [s] > 0, substeps >= 1.";
+  "hooks: a tuple of the plant's torque hooks in its order, as ``samples`` takes them (each\n"
+  "hook's compiled_hook(): the saturation, the disturbances, the actuation delay, the DC motors),\n"
+  "applied at every step and their records updated in place. dt [s] > 0, substeps >= 1.";
 
 // One array of a tuple argument: its name in messages, dtype, shape ((rows, cols); cols -1: 1-D) and
 // whether it is written to.
@@ -1004,15 +1002,14 @@ PyObject * advance(PyObject *, PyObject * args)
 {
   PyObject *cm_object, *cds_object, *pm_object, *pds_object;
   PyObject *q_object, *v_object, *u_object, *tau_object;
-  PyObject *active_object = Py_None, *stops_object = Py_None, *saturation_object = Py_None;
-  PyObject * hooks_object = Py_None;
+  PyObject *active_object = Py_None, *stops_object = Py_None, *hooks_object = Py_None;
   double dt, t0;
   long substeps;
   int hold = 0;
   if (!PyArg_ParseTuple(
-        args, "OOOOOOOOdld|pOOOO:advance", &cm_object, &cds_object, &pm_object, &pds_object, &q_object,
+        args, "OOOOOOOOdld|pOOO:advance", &cm_object, &cds_object, &pm_object, &pds_object, &q_object,
         &v_object, &u_object, &tau_object, &dt, &substeps, &t0, &hold, &active_object, &stops_object,
-        &saturation_object, &hooks_object))
+        &hooks_object))
     return nullptr;
   Model *cm, *pm;
   std::vector<Data *> cds, pds;
@@ -1047,13 +1044,8 @@ PyObject * advance(PyObject *, PyObject * args)
   Stops stops{};
   if (stops_object != Py_None && !parse_stops(stops_object, n, nv, held, stops))
     return nullptr;
-  Saturation saturation{};
-  if (saturation_object != Py_None && !parse_saturation(saturation_object, n, nv, held, saturation))
-    return nullptr;
   Period period{cm, pm, q.data<double>(), v.data<double>(), active ? active->data<uint8_t>() : nullptr, n, nv,
                 dt, substeps, hold != 0, stops_object != Py_None ? &stops : nullptr, {}};
-  if (saturation_object != Py_None)
-    period.hooks.push_back(Hook{&saturation});
   Hooks store;
   if (hooks_object != Py_None && !parse_hooks(hooks_object, n, nv, held, store, period.hooks))
     return nullptr;

@@ -173,7 +173,7 @@ def _compiled(step, plant, controller, dt, sub, q_rows, v_rows, active, hold, ho
 
     def advance(t, tau, u):
         step(cm, control_datas, plant.model, plant_datas, q_rows, v_rows, contiguous(u.T, dtype=float),
-             contiguous(tau.T, dtype=float), dt, sub, t, hold, mask, stop_args, None, hooks)
+             contiguous(tau.T, dtype=float), dt, sub, t, hold, mask, stop_args, hooks)
 
     return advance
 

@@ -105,15 +105,11 @@ class Saturation(Perturbation):
                 self.first_joint[new] = np.argmax(clipped.reshape(clipped.shape[0], -1)[:, new], axis=0)
         return out
 
-    def compiled_arrays(self) -> tuple:
-        """What the compiled step clips at and records into (``armlaws.sim._advance``): the limits,
-        the steps at the limit, the worst excess (N, nv), the first time and joint (N,)."""
-        return (self.limit_rows, self.steps_rows, self.worst_rows, self.first_time, self.first_joint)
-
     def compiled_hook(self) -> tuple:
-        """This hook in a compiled ``samples`` call (``armlaws.sim.compiled``): its code, then
-        ``compiled_arrays``."""
-        return (SATURATION, *self.compiled_arrays())
+        """This hook in a compiled call (``armlaws.sim.compiled``): its code, then what the compiled
+        step clips at and records into: the limits, the steps at the limit, the worst excess (N,
+        nv), the first time and joint (N,)."""
+        return (SATURATION, self.limit_rows, self.steps_rows, self.worst_rows, self.first_time, self.first_joint)
 
     def scatter(self, columns) -> None:
         for c in columns:

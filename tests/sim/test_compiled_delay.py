@@ -153,7 +153,7 @@ def test_the_compiled_delay_refuses_a_bad_hook_in_one_line(ed7220c):
     n, nv = 2, 4
     q, v = np.full((n, nv), 0.1), np.zeros((n, nv))
     good = [model, [model.createData()], model, [model.createData()], q, v, np.zeros((n, nv)), np.zeros((n, nv)),
-            0.001, 5, 0.0, False, None, None, None]
+            0.001, 5, 0.0, False, None, None]
     message = ("the delay must be (2, delays (N,), tolerance [s] >= 0, kept rows >= 2, a delay_state of N "
                "columns)")
     delays = np.zeros(n)
