@@ -24,10 +24,12 @@ from __future__ import annotations
 
 import json
 import os
+import selectors
 import signal
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 PRELOAD = ("numpy", "pinocchio", "matplotlib", "matplotlib.pyplot")
@@ -85,9 +87,6 @@ class Forked:
 
     def _line(self, timeout: float) -> str | None:
         """The parent's next answer line, or None when none is complete within ``timeout`` [s]."""
-        import selectors
-        import time
-
         end = time.monotonic() + timeout
         with selectors.DefaultSelector() as sel:
             sel.register(self._fd, selectors.EVENT_READ)
@@ -122,8 +121,8 @@ BASE_PATH: list = []
 
 
 def _child(request: dict) -> None:
-    """In the forked child: run the request's code as ``python -c`` would, or its module as
-    ``python -m`` would, then leave."""
+    """In the forked child: run the request's code as ``python -c`` would, its module as
+    ``python -m`` would or its script as ``python SCRIPT`` would, then leave."""
     import atexit
     import builtins
     import importlib
