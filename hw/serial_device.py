@@ -121,8 +121,8 @@ class SerialDevice(WireGripper, Device):
         sample = self._transact(protocol.HOME, protocol.home_payload(mask), timeout=max(0.1, 10 * self.period))
         if sample is None:
             raise DeviceError(f"{self.name}: the device did not answer HOME")
-        end = time.monotonic() + timeout
         due = time.monotonic()
+        end = due + timeout
         while sample.status & protocol.HOMING:
             if time.monotonic() > end:
                 raise DeviceError(f"{self.name}: homing took more than {timeout:g} s")
