@@ -113,14 +113,16 @@ class SerialDevice(WireGripper, Device):
     def home(self, mask: int, timeout: float = 60.0) -> Sample:
         """Home the joints of ``mask`` (bit j: joint j) on an enabled version-2 device: HOME, then a
         REQUEST every period (they feed its watchdog) until its HOMING bit clears; the last sample.
-        DeviceError if the device speaks version 1, reports a fault or the watchdog, or takes longer
-        than ``timeout`` [s]."""
+        DeviceError if the device speaks version 1, reports a fault or the watchdog, stops answering for
+        1 s (a lost answer alone is counted in ``timeouts`` and polled again), or takes longer than
+        ``timeout`` [s]."""
         if self.version < 2:
             raise DeviceError(f"{self.name}: the device speaks protocol version {self.version}: it has no homing "
                               f"(HOME needs version 2, the bridge firmware's)")
         sample = self._transact(protocol.HOME, protocol.home_payload(mask), timeout=max(0.1, 10 * self.period))
         if sample is None:
             raise DeviceError(f"{self.name}: the device did not answer HOME")
+        self._last = sample
         due = time.monotonic()
         end = due + timeout
         while sample.status & protocol.HOMING:
@@ -131,8 +133,16 @@ class SerialDevice(WireGripper, Device):
             # process then left the device's watchdog (3 periods) silent
             due = max(due + self.period, time.monotonic() - self.period)
             sleep_until(due)
-            sample = self._transact(protocol.REQUEST, b"", self.timeout, retry=True) or self._last
-            self._last = sample
+            answer = self._transact(protocol.REQUEST, b"", self.timeout, retry=True)
+            if answer is None:
+                # no answer this period (a late or lost reply): the device is still homing as far as
+                # this host knows, so poll again; the stale sample from before HOME (no HOMING bit)
+                # once ended this loop early with every joint "not homed"
+                self.timeouts += 1
+                if time.monotonic() - sample.host_time > 1.0:
+                    raise DeviceError(f"{self.name}: the device stopped answering while homing (no STATE for 1 s)")
+                continue
+            sample = self._last = answer
         if sample.status & (protocol.FAULT | protocol.WATCHDOG) or not sample.status & protocol.ENABLED:
             raise DeviceError(f"{self.name}: homing failed: status {protocol.status_text(sample.status)}")
         if self.homed & mask != mask:

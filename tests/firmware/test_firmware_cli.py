@@ -103,3 +103,73 @@ def test_homing_polls_once_a_period_on_the_clock_whatever_an_exchange_takes(monk
     # on the grid; the late wake's poll 2.1 periods after the one before, then the polls the grid
     # had due go at once (0.6: an exchange apart) until it is caught up, and on the grid again
     np.testing.assert_allclose(gaps, [1.0, 1.0, 1.0, 2.1, 0.6, 0.6, 0.8, 1.0, 1.0, 1.0], atol=1e-9)
+
+
+def test_a_lost_answer_while_homing_polls_again_and_does_not_end_homing(monkeypatch):
+    """A REQUEST whose answer is lost (``_transact`` gives None) while the device homes is counted as
+    a timeout and the poll repeats: homing goes on to the device's last STATE. The stale sample from
+    before HOME (no HOMING bit) once stood in for the lost answer and ended the loop early with
+    "joints 0xf not homed" (seen in CI under load)."""
+    import numpy as np
+
+    from armlaws.hw import protocol, serial_device
+    from armlaws.hw.device import Sample
+
+    period, clock, sent = 0.005, [100.0], []
+
+    def transact(kind, payload, timeout, retry=False):
+        sent.append(kind)
+        clock[0] += 0.2 * period
+        if len(sent) == 3:
+            return None  # this REQUEST's answer is lost
+        done = len(sent) >= 6
+        device.homed = 0b1111 if done else 0
+        return Sample(host_time=clock[0], device_time=None, counts=np.zeros(4, dtype=np.int64),
+                      status=protocol.ENABLED | (0 if done else protocol.HOMING), fresh=True)
+
+    monkeypatch.setattr(serial_device.time, "monotonic", lambda: clock[0])
+
+    def sleep_until(deadline, spin=0.0):
+        clock[0] = max(clock[0], deadline)
+
+    monkeypatch.setattr(serial_device, "sleep_until", sleep_until)
+    device = serial_device.SerialDevice("/dev/null", 4)
+    device.version, device.period = 2, period
+    device._last = Sample(host_time=clock[0], device_time=None, counts=np.zeros(4, dtype=np.int64),
+                          status=protocol.ENABLED, fresh=True)  # ENABLE's answer: not homing
+    monkeypatch.setattr(device, "_transact", transact)
+    last = device.home(0b1111)
+    assert sent == [protocol.HOME] + [protocol.REQUEST] * 5
+    assert device.timeouts == 1 and device.homed == 0b1111
+    assert not last.status & protocol.HOMING
+
+
+def test_a_device_that_stops_answering_while_homing_is_an_error_within_a_second(monkeypatch):
+    """Every answer lost after HOME's (the device unplugged mid-homing): DeviceError naming the
+    silence once 1 s has passed without a STATE, not a wait for the 60 s homing timeout."""
+    import numpy as np
+    import pytest
+
+    from armlaws.hw import protocol, serial_device
+    from armlaws.hw.device import DeviceError, Sample
+
+    period, clock = 0.005, [100.0]
+
+    def transact(kind, payload, timeout, retry=False):
+        clock[0] += 0.2 * period if kind == protocol.HOME else timeout
+        if kind != protocol.HOME:
+            return None
+        return Sample(host_time=clock[0], device_time=None, counts=np.zeros(4, dtype=np.int64),
+                      status=protocol.ENABLED | protocol.HOMING, fresh=True)
+
+    def sleep_until(deadline, spin=0.0):
+        clock[0] = max(clock[0], deadline)
+
+    monkeypatch.setattr(serial_device.time, "monotonic", lambda: clock[0])
+    monkeypatch.setattr(serial_device, "sleep_until", sleep_until)
+    device = serial_device.SerialDevice("/dev/null", 4)
+    device.version, device.period, device.timeout = 2, period, 0.75 * period
+    monkeypatch.setattr(device, "_transact", transact)
+    with pytest.raises(DeviceError, match="stopped answering while homing"):
+        device.home(0b1111)
+    assert 1.0 < clock[0] - 100.0 < 1.02 and device.timeouts > 100
