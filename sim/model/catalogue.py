@@ -16,6 +16,7 @@ package directories of ``package://example-robot-data/...`` URIs.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache
 from importlib import metadata
 from pathlib import Path
 
@@ -72,15 +73,19 @@ def package_dirs() -> tuple:
     return entries[0].package_dirs if entries else ()
 
 
-def _example_robot_data() -> list:
-    """Entries of every URDF in example-robot-data, file order; [] if not installed."""
+@cache
+def _example_robot_data() -> tuple:
+    """Entries of every URDF in example-robot-data, file order; () if not installed. Read once a
+    process: the package's file list (its RECORD, about 30 ms to parse) was read at every path
+    resolved, 70 times for ``armlaws robots``; a package installed while a process runs is not
+    seen by it."""
     try:
         files = metadata.files(DISTRIBUTION) or []
     except metadata.PackageNotFoundError:
-        return []
+        return ()
     urdfs = [f for f in files if f.suffix == ".urdf" and tuple(f.parts[:4]) == _ROBOTS]
     if not urdfs:
-        return []
+        return ()
     share = Path(urdfs[0].locate()).parents[len(urdfs[0].parts) - 3]
     stems = [f.stem for f in urdfs]
     out = []
@@ -88,7 +93,7 @@ def _example_robot_data() -> list:
         name = f.stem if stems.count(f.stem) == 1 else f"{f.parts[4]}/{f.stem}"
         aliases = tuple(a for a, s in SHORT_FORMS.items() if s == f.stem)
         out.append(Entry(name, Path(f.locate()), (str(share),), aliases))
-    return out
+    return tuple(out)
 
 
 def bundled_entry(name: str = DEFAULT_ROBOT) -> Entry:
