@@ -53,3 +53,29 @@ def test_a_script_stops_before_its_run_with_exit_2():
     assert done.stdout == ""
     assert done.stderr.splitlines()[-1] == ("bench_core.py: error: argument --repeats: "
                                            "'0' must be an integer from 1 to 1,000")
+
+
+def test_the_suite_benchmark_reads_pytests_durations_and_judges_only_the_whole_suite():
+    """``bench_suite.py`` sums pytest's ``--durations=0`` lines per file and judges the 150 s goal
+    on the whole suite only."""
+    import bench_suite
+
+    lines = ["12.50s call     tests/a/test_x.py::test_one[1]\n", "0.40s setup    tests/a/test_x.py::test_one[1]\n",
+             "3.00s teardown tests/b/test_y.py::test_two\n", "(1200 durations < 0.005s hidden.  Use -vv to show)\n",
+             "=== 3 passed, 1 skipped in 16.2s ===\n"]
+    durations = bench_suite.parse_durations(lines)
+    one = "tests/a/test_x.py::test_one[1]"
+    assert durations == [(12.5, "call", one), (0.4, "setup", one), (3.0, "teardown", "tests/b/test_y.py::test_two")]
+    assert bench_suite.by_file(durations) == [("tests/a/test_x.py", 12.9, 2), ("tests/b/test_y.py", 3.0, 1)]
+    assert bench_suite.SUMMARY.match(lines[-1]).group(1) == "3 passed, 1 skipped"
+    assert bench_suite.SUMMARY.match("1 failed, 1602 passed, 2 skipped in 206.57s").group(1).startswith("1 failed")
+    assert bench_suite.verdict(149.9) == "met" and bench_suite.verdict(206.6) == "not met, by 56.6 s"
+
+
+def test_the_suite_benchmark_on_a_subset_prints_its_figures_and_no_verdict():
+    done = subprocess.run([sys.executable, str(BENCHMARKS / "bench_suite.py"), "--top", "2", "--",
+                           "tests/contracts/test_benchmark_args.py", "-k", "good_values", "-n", "0"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "pytest: 1 passed" in done.stdout
+    assert "not judged on a subset" in done.stdout and "met" not in done.stdout.split("goal:")[1]
