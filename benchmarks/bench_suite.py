@@ -82,14 +82,15 @@ def main(argv=None) -> int:
     print(f"running {' '.join(command[2:])} in {ROOT} ({os.cpu_count()} cores)", flush=True)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    proc = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    lines = []
+    lines, proc = [], None
 
     def stop(signum, frame):
         raise _Stopped(signum)
 
+    # before pytest starts: a signal between the two would end this script and leave pytest running
     previous = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGHUP)}
     try:
+        proc = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         for line in proc.stdout:
             lines.append(line)
         status = proc.wait()
@@ -97,13 +98,14 @@ def main(argv=None) -> int:
         signum = exc.signum if isinstance(exc, _Stopped) else signal.SIGINT
         for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
             signal.signal(s, signal.SIG_IGN)  # a second signal while pytest ends
-        if signum != signal.SIGINT:  # (a Ctrl-C reached pytest too: the same process group)
-            proc.send_signal(signum)
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        if proc is not None:
+            if signum != signal.SIGINT:  # (a Ctrl-C reached pytest too: the same process group)
+                proc.send_signal(signum)
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
         name = signal.Signals(signum).name
         print(f"bench_suite.py: stopped by {name}; no figures (the suite did not finish)", file=sys.stderr)
         return 128 + signum

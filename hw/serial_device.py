@@ -136,8 +136,8 @@ class SerialDevice(WireGripper, Device):
             answer = self._transact(protocol.REQUEST, b"", self.timeout, retry=True)
             if answer is None:
                 # no answer this period (a late or lost reply): the device is still homing as far as
-                # this host knows, so poll again; the stale sample from before HOME (no HOMING bit)
-                # once ended this loop early with every joint "not homed"
+                # this host knows, so poll again (the last sample, not a fresh one, says nothing of
+                # whether its HOMING bit has cleared since)
                 self.timeouts += 1
                 if time.monotonic() - sample.host_time > 1.0:
                     raise DeviceError(f"{self.name}: the device stopped answering while homing (no STATE for 1 s)")

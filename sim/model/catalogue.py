@@ -76,9 +76,9 @@ def package_dirs() -> tuple:
 @cache
 def _example_robot_data() -> tuple:
     """Entries of every URDF in example-robot-data, file order; () if not installed. Read once a
-    process: the package's file list (its RECORD, about 30 ms to parse) was read at every path
-    resolved, 70 times for ``armlaws robots``; a package installed while a process runs is not
-    seen by it."""
+    process (the package's file list, its RECORD, and the entries take about 12 ms; every path
+    resolved asks for them, 70 times in ``armlaws robots``); a package installed while a process
+    runs is not seen by it."""
     try:
         files = metadata.files(DISTRIBUTION) or []
     except metadata.PackageNotFoundError:
@@ -133,7 +133,7 @@ def find(name: str) -> Entry:
     """
     key = _normal(name)
     key = SHORT_FORMS.get(key, key)
-    if key in BUNDLED:  # without listing the installed package (25 ms)
+    if key in BUNDLED:  # without listing the installed package (about 12 ms, once a process)
         return bundled_entry(key)
     all_entries = entries()
     exact = [e for e in all_entries if _normal(e.name) == key]
