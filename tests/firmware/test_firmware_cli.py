@@ -67,20 +67,42 @@ def test_run_home_reads_each_joint_at_the_calibration_files_switch_angle(capsys,
     assert np.all((past >= -1) & (past <= 8)), past
 
 
+def _homing_device(monkeypatch, period: float = 0.005):
+    """A version-2 ``SerialDevice`` with no port, on a virtual clock (100 s at the start; a sleep
+    jumps it to its deadline): ``(device, clock, sample)``, ``clock`` a one-item list [s],
+    ``sample(status)`` a fresh 4-joint Sample at the clock's time. Each test sets its
+    ``_transact``, the exchange with the device."""
+    import numpy as np
+
+    from armlaws.hw import serial_device
+    from armlaws.hw.device import Sample
+
+    clock = [100.0]
+
+    def sleep_until(deadline, spin=0.0):
+        clock[0] = max(clock[0], deadline)
+
+    def sample(status):
+        return Sample(host_time=clock[0], device_time=None, counts=np.zeros(4, dtype=np.int64), status=status,
+                      fresh=True)
+
+    monkeypatch.setattr(serial_device.time, "monotonic", lambda: clock[0])
+    monkeypatch.setattr(serial_device, "sleep_until", sleep_until)
+    device = serial_device.SerialDevice("/dev/null", 4)
+    device.version, device.period, device.timeout = 2, period, 0.75 * period
+    return device, clock, sample
+
+
 def test_homing_polls_once_a_period_on_the_clock_whatever_an_exchange_takes(monkeypatch):
     """``SerialDevice.home`` sends its REQUESTs (they feed the device's 3-period watchdog) at
     period boundaries: an exchange that takes 0.6 of a period, or a wake 1.5 periods late, does
     not push the next poll later (a sleep of a period after each answer did: 1.6 periods apart)."""
     import numpy as np
 
-    from armlaws.hw import protocol, serial_device
-    from armlaws.hw.device import Sample
+    from armlaws.hw import protocol
 
-    period, clock, sent = 0.005, [100.0], []
-
-    def sample(status):
-        return Sample(host_time=clock[0], device_time=None, counts=np.zeros(4, dtype=np.int64), status=status,
-                      fresh=True)
+    device, clock, sample = _homing_device(monkeypatch)
+    period, sent = device.period, []
 
     def transact(kind, payload, timeout, retry=False):
         sent.append(clock[0])
@@ -90,13 +112,7 @@ def test_homing_polls_once_a_period_on_the_clock_whatever_an_exchange_takes(monk
         homing = protocol.HOMING if len(sent) < 12 else 0
         return sample(protocol.ENABLED | homing)
 
-    def sleep_until(deadline, spin=0.0):
-        clock[0] = max(clock[0], deadline)
-
-    monkeypatch.setattr(serial_device.time, "monotonic", lambda: clock[0])
-    monkeypatch.setattr(serial_device, "sleep_until", sleep_until)
-    device = serial_device.SerialDevice("/dev/null", 4)
-    device.version, device.period, device.homed = 2, period, 0b1111
+    device.homed = 0b1111
     monkeypatch.setattr(device, "_transact", transact)
     device.home(0b1111)
     gaps = np.diff(sent[1:]) / period  # [periods] between the polls after HOME's own exchange
@@ -110,33 +126,21 @@ def test_a_lost_answer_while_homing_polls_again_and_does_not_end_homing(monkeypa
     a timeout and the poll repeats: homing goes on to the device's last STATE. The stale sample from
     before HOME (no HOMING bit) once stood in for the lost answer and ended the loop early with
     "joints 0xf not homed" (seen in CI under load)."""
-    import numpy as np
+    from armlaws.hw import protocol
 
-    from armlaws.hw import protocol, serial_device
-    from armlaws.hw.device import Sample
-
-    period, clock, sent = 0.005, [100.0], []
+    device, clock, sample = _homing_device(monkeypatch)
+    sent = []
 
     def transact(kind, payload, timeout, retry=False):
         sent.append(kind)
-        clock[0] += 0.2 * period
+        clock[0] += 0.2 * device.period
         if len(sent) == 3:
             return None  # this REQUEST's answer is lost
         done = len(sent) >= 6
         device.homed = 0b1111 if done else 0
-        return Sample(host_time=clock[0], device_time=None, counts=np.zeros(4, dtype=np.int64),
-                      status=protocol.ENABLED | (0 if done else protocol.HOMING), fresh=True)
+        return sample(protocol.ENABLED | (0 if done else protocol.HOMING))
 
-    monkeypatch.setattr(serial_device.time, "monotonic", lambda: clock[0])
-
-    def sleep_until(deadline, spin=0.0):
-        clock[0] = max(clock[0], deadline)
-
-    monkeypatch.setattr(serial_device, "sleep_until", sleep_until)
-    device = serial_device.SerialDevice("/dev/null", 4)
-    device.version, device.period = 2, period
-    device._last = Sample(host_time=clock[0], device_time=None, counts=np.zeros(4, dtype=np.int64),
-                          status=protocol.ENABLED, fresh=True)  # ENABLE's answer: not homing
+    device._last = sample(protocol.ENABLED)  # ENABLE's answer: not homing
     monkeypatch.setattr(device, "_transact", transact)
     last = device.home(0b1111)
     assert sent == [protocol.HOME] + [protocol.REQUEST] * 5
@@ -147,28 +151,17 @@ def test_a_lost_answer_while_homing_polls_again_and_does_not_end_homing(monkeypa
 def test_a_device_that_stops_answering_while_homing_is_an_error_within_a_second(monkeypatch):
     """Every answer lost after HOME's (the device unplugged mid-homing): DeviceError naming the
     silence once 1 s has passed without a STATE, not a wait for the 60 s homing timeout."""
-    import numpy as np
     import pytest
 
-    from armlaws.hw import protocol, serial_device
-    from armlaws.hw.device import DeviceError, Sample
+    from armlaws.hw import protocol
+    from armlaws.hw.device import DeviceError
 
-    period, clock = 0.005, [100.0]
+    device, clock, sample = _homing_device(monkeypatch)
 
     def transact(kind, payload, timeout, retry=False):
-        clock[0] += 0.2 * period if kind == protocol.HOME else timeout
-        if kind != protocol.HOME:
-            return None
-        return Sample(host_time=clock[0], device_time=None, counts=np.zeros(4, dtype=np.int64),
-                      status=protocol.ENABLED | protocol.HOMING, fresh=True)
+        clock[0] += 0.2 * device.period if kind == protocol.HOME else timeout
+        return sample(protocol.ENABLED | protocol.HOMING) if kind == protocol.HOME else None
 
-    def sleep_until(deadline, spin=0.0):
-        clock[0] = max(clock[0], deadline)
-
-    monkeypatch.setattr(serial_device.time, "monotonic", lambda: clock[0])
-    monkeypatch.setattr(serial_device, "sleep_until", sleep_until)
-    device = serial_device.SerialDevice("/dev/null", 4)
-    device.version, device.period, device.timeout = 2, period, 0.75 * period
     monkeypatch.setattr(device, "_transact", transact)
     with pytest.raises(DeviceError, match="stopped answering while homing"):
         device.home(0b1111)
