@@ -12,7 +12,8 @@ Runs ``python -m pytest`` in the repository, as the README's test command does a
 - the goal, and whether it is met or by how much it is missed.
 
 With pytest arguments after ``--`` (a file, ``-k``), the run is a subset and the goal is not
-judged. The exit status is pytest's: a suite that fails is not a measurement.
+judged. The exit status is pytest's: a suite that fails is not a measurement (its failures and
+figures are printed, no verdict).
 
 Run: python benchmarks/bench_suite.py [--top N] [-- PYTEST_ARGS...]
 """
@@ -62,6 +63,22 @@ def by_file(durations) -> list:
         seconds[path] += d
         steps[path] += 1
     return [(path, s, steps[path]) for path, s in seconds.most_common()]
+
+
+def failures(lines) -> list:
+    """pytest's FAILURES and ERRORS sections (what went wrong, not the durations after them), or
+    its last 40 lines when it printed neither (it stopped before its report)."""
+    heading = re.compile(r"^=+ (FAILURES|ERRORS) =+$")
+    end = re.compile(r"^=+ (slowest durations|short test summary info|warnings summary) =+$")
+    out, inside = [], False
+    for line in lines:
+        if heading.match(line.rstrip("\n")):
+            inside = True
+        elif end.match(line.rstrip("\n")):
+            inside = False
+        if inside:
+            out.append(line)
+    return out + [line for line in lines if line.startswith(("FAILED ", "ERROR "))] if out else lines[-40:]
 
 
 def verdict(wall: float, goal: float = GOAL) -> str:
@@ -120,9 +137,7 @@ def main(argv=None) -> int:
     summary = next((m.group(1) for m in map(SUMMARY.match, reversed(lines)) if m), "no summary line")
     print(f"\npytest: {summary}")
     if status != 0:
-        print("".join(lines[-40:]), end="")
-        print(f"bench_suite.py: pytest ended with status {status}: not a measurement", file=sys.stderr)
-        return status
+        print("".join(failures(lines)), end="")
     print(f"wall {wall:.1f} s; CPU {cpu:.1f} s ({100 * cpu / wall:.0f} % of one core, "
           f"{os.cpu_count()} cores); the tests' durations summed {sum(d for d, _, _ in durations):.1f} s")
     print("\nfiles, longest first (summed durations [s], steps):")
@@ -131,6 +146,9 @@ def main(argv=None) -> int:
     print("\nsingle steps, longest first [s]:")
     for d, phase, node in sorted(durations, reverse=True)[:args.top]:
         print(f"  {d:7.2f} {phase:8s} {node}")
+    if status != 0:  # the figures above still say where the time went
+        print(f"bench_suite.py: pytest ended with status {status}: not a measurement", file=sys.stderr)
+        return status
     if extra:
         print(f"\ngoal: the whole suite at most {GOAL:.0f} s; not judged on a subset ({' '.join(extra)})")
     else:

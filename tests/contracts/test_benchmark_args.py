@@ -72,6 +72,18 @@ def test_the_suite_benchmark_reads_pytests_durations_and_judges_only_the_whole_s
     assert bench_suite.verdict(149.9) == "met" and bench_suite.verdict(206.6) == "not met, by 56.6 s"
 
 
+def test_the_suite_benchmark_prints_what_failed_not_the_durations_after_it():
+    import bench_suite
+
+    lines = [".F.\n", "=== FAILURES ===\n", "___ test_two ___\n", "E   assert 5 == 0\n",
+             "=== slowest durations ===\n", "3.00s call     tests/b/test_y.py::test_two\n",
+             "=== short test summary info ===\n", "FAILED tests/b/test_y.py::test_two\n",
+             "=== 1 failed, 2 passed in 4.0s ===\n"]
+    assert bench_suite.failures(lines) == [*lines[1:4], "FAILED tests/b/test_y.py::test_two\n"]
+    # a pytest that stopped before its report: its last lines
+    assert bench_suite.failures(["ImportError: no module\n"]) == ["ImportError: no module\n"]
+
+
 def test_the_suite_benchmark_on_a_subset_prints_its_figures_and_no_verdict():
     done = subprocess.run([sys.executable, str(BENCHMARKS / "bench_suite.py"), "--top", "2", "--",
                            "tests/contracts/test_benchmark_args.py", "-k", "good_values", "-n", "0"],
