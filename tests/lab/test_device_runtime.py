@@ -174,35 +174,34 @@ def test_voltage_commands_on_the_twin_follow_simulate_with_voltage_commands(tmp_
 
 
 def test_position_set_points_on_the_twin_and_a_servo_too_fast_for_the_supervisor(tmp_path):
-    small, large = tmp_path / "small", tmp_path / "large"
-    # the outer law u_c = r (PD without gains): the reference itself as the set-point
-    base = ["run", "--device", "twin", "--command", "position", "--law", "pd", "--kp", "0", "--kd", "0"]
-    assert main([*base, "--amplitude", "0.05", "--duration", "3", "--out", str(small)]) == 0
-    assert "position commands" in (small / "twin.log").read_text()
-    q = Trajectory.from_csv(small / "trajectory.csv").q
-    resolution = Calibration.of_robot(load_robot()).resolution()
+    """The outer law u_c = r (PD without gains): the reference itself as the set-point, on the twin
+    in-process (the pty's runs of the same command are the tests below)."""
+    exp = replace(experiment(duration=3.0, law="pd"), amplitude=0.05, law_params={"kp": 0.0, "kd": 0.0})
+    exp = replace(exp, sensing=replace(exp.sensing, interface="position"))
+    result, _, cal, _ = loopback_run(exp, 0.00065)
+    assert result.status == runtime.EXIT_DONE, result.reason
     # the arm's own servo (its integral: gravity loads the shoulder and elbow) holds every joint at the
     # set-point, to two counts
-    assert np.all(np.abs(q[-1] - 0.05) <= 2 * resolution + 1e-12), q[-1]
+    q = result.trajectory.q
+    assert np.all(np.abs(q[-1] - 0.05) <= 2 * cal.resolution() + 1e-12), q[-1]
     # a 0.3 rad step as set-points: the servo (bandwidth 20 rad/s) drives the waist past its 3 rad/s limit
-    status = main([*base, "--amplitude", "0.3", "--duration", "1", "--out", str(large)])
-    metrics = json.loads((large / "metrics.json").read_text())
-    assert status == runtime.EXIT_LIMIT and "past its limit 3 rad/s" in metrics["stop"]["reason"]
-    assert "DISABLE: outputs off" in (large / "twin.log").read_text()  # stopped safely, the log written
+    result, _, _, _ = loopback_run(replace(exp, amplitude=0.3, duration=1.0), 0.00065, log=tmp_path / "large.log")
+    assert result.status == runtime.EXIT_LIMIT and "past its limit 3 rad/s" in result.reason, result.reason
+    assert "DISABLE: outputs off" in (tmp_path / "large.log").read_text()  # stopped safely
 
 
-def loopback_run(exp, delay: float):
+def loopback_run(exp, delay: float, log=None):
     """``exp`` on its twin in-process on a virtual clock (``armlaws.emu.loopback``): each command acting
-    ``delay`` [s] plus its bytes' time on the line after its sample, deterministic, in no wall time.
-    Returns (the run, its figures, the calibration, the twin's median delay from a sample to the
-    command after it acting [s])."""
+    ``delay`` [s] plus its bytes' time on the line after its sample, deterministic, in no wall time;
+    the twin's log in the file ``log`` if given. Returns (the run, its figures, the calibration, the
+    twin's median delay from a sample to the command after it acting [s])."""
     robot = load_robot()
     cal = Calibration.of_robot(robot)
     reference = build_reference(exp, robot)
     kind = exp.sensing.interface
     motors = actuator(exp.actuators, robot, exp.loop.physics_dt)
     clock = VirtualClock()
-    twin = twin_for(exp, TwinSettings(delay=delay, priority=0), cal)
+    twin = twin_for(exp, TwinSettings(delay=delay, priority=0), cal, log=log)
     device = LoopbackDevice(twin, clock)
     stack = controller_stack(exp, robot, reference, motors, sensor=(1.0 / cal.resolution(), "backward-difference"))
     supervisor = Supervisor(robot, kind, PERIOD, calibration=cal)
