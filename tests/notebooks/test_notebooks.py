@@ -26,9 +26,11 @@ from test_doc_examples import agrees  # noqa: E402
 
 
 @pytest.fixture(scope="module")
-def executed() -> dict:
-    """notebook name -> {"cells": {cell index: {k: printed}}, "error": str or None, "seconds": float}."""
-    env = {**os.environ, "MPLBACKEND": "Agg"}
+def executed(tmp_path_factory) -> dict:
+    """notebook name -> {"cells": {cell index: {k: printed}}, "error": str or None, "seconds": float}.
+    The notebooks' temporary folders (``tempfile``'s: the device notebook keeps its runs' folder for
+    the exercises) go in pytest's, not in the machine's /tmp, where each run of the suite left one."""
+    env = {**os.environ, "MPLBACKEND": "Agg", "TMPDIR": str(tmp_path_factory.mktemp("notebook-tmp"))}
     done = subprocess.run([sys.executable, str(HERE / "runner.py"), *map(str, NOTEBOOKS)], capture_output=True,
                           text=True, env=env, timeout=600)
     out, current, cell = {}, None, None
