@@ -74,7 +74,11 @@ def _shared_fixture(item):
 def pytest_collection_modifyitems(config, items):
     """Tests that share an expensive fixture share a worker, so it is built once, not once per
     worker (the notebooks' run was built on each worker, and once more for the device notebook);
-    the tests that keep wall-clock time share one too."""
+    the tests that keep wall-clock time share one too.
+
+    The tests marked slow go first (the rest keep their order): xdist hands out the groups, largest
+    first, then single tests in this order, so a test of tens of seconds (the 20 pick-and-place
+    runs) starts while the other workers still have work, not as the last one running alone."""
     for item in items:
         shared = _shared_fixture(item)
         if shared is not None:
@@ -83,6 +87,7 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.xdist_group(group))
         elif item.path.name in WALL_CLOCK:
             item.add_marker(pytest.mark.xdist_group("wall-clock"))
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)  # stable: slow ones first
 
 
 @pytest.fixture(scope="session")
