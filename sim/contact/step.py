@@ -193,6 +193,8 @@ class ContactStep:
                 if k not in checked:
                     self._geometry_data.deactivateCollisionPair(k)
         self._pair_models = {}  # (pair, patch, point) -> the point contact (model, data) of the pairs' contacts
+        self._on_top = pin.SE3(self.table_rotation, np.zeros(3))  # scratch, set in place (_candidates)
+        self._frame = pin.SE3.Identity()  # scratch: a contact's frame in the world, set in place (_pair_contacts)
         # one point contact per point, made once: table (joint 0) against the point on its body
         self._models, self._datas = [], []
         for body, point in zip(self._body, self._points, strict=True):
@@ -220,9 +222,11 @@ class ContactStep:
         near = np.flatnonzero(phi + dt * np.minimum(velocity @ n, 0.0) < margin)
         cms, cds = pin.StdVec_ConstraintModel(), pin.StdVec_ConstraintData()
         on_top = world[near] - phi[near, None] * n
+        top = self._on_top  # the table's frame under a point: its rotation fixed, its translation the point's
         for i, point in zip(near, on_top, strict=True):
             cm = self._models[i]  # the table's side moves under the point; the vectors hold copies
-            cm.joint1_placement = pin.SE3(self.table_rotation, point)
+            top.translation = point
+            cm.joint1_placement = top
             cd = self._datas[i]
             cm.calc(model, data, cd)  # before the copy into the vectors
             cms.append(cm)
@@ -300,6 +304,7 @@ class ContactStep:
             result = coal.CollisionResult()
             if coal.collide(A.geometry, TA, B.geometry, TB, self._request, result):
                 found.append((index, A, B, TA, TB, result))
+        frame = self._frame
         for index, A, B, TA, TB, result in found:
             patches = coal.ContactPatchResult()
             coal.computeContactPatch(A.geometry, TA, B.geometry, TB, result, self._patch_request, patches)
@@ -308,11 +313,17 @@ class ContactStep:
                 patch = patches.getContactPatch(k)
                 n = np.asarray(patch.getNormal(), dtype=float)
                 R = _normal_frame(n)
+                # each point's frame, (R, p) on a side, is the scratch placement with its rotation set
+                # once per patch and its translation per point: the values pin.SE3(R, p) would hold,
+                # without its constructor's overload resolution at every point
+                frame.rotation = R
                 for i in range(patch.size()):
                     p1, p2 = np.asarray(patch.getPointShape1(i)), np.asarray(patch.getPointShape2(i))
                     cm, cd = self._pair_models.get((index, k, i)) or self._pair_model(index, A, B, k, i)
-                    cm.joint1_placement = J1.actInv(pin.SE3(R, p1))
-                    cm.joint2_placement = J2.actInv(pin.SE3(R, p2))
+                    frame.translation = p1
+                    cm.joint1_placement = J1.actInv(frame)
+                    frame.translation = p2
+                    cm.joint2_placement = J2.actInv(frame)
                     cm.calc(model, data, cd)  # before the copy into the vectors
                     cms.append(cm)
                     cds.append(cd)
