@@ -99,6 +99,6 @@ class ContactSolver:
                                                 self.options, self.result))
         self.iterations = int(self.result.iterations)
         impulses = np.asarray(self.result.retrieveConstraintImpulses(), dtype=float)
-        if not np.all(np.isfinite(impulses)):
+        if not np.isfinite(impulses).all():
             raise ContactNotSolved(self.settings.solver, self.iterations)
         return impulses

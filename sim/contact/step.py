@@ -211,7 +211,8 @@ class ContactStep:
         n, margin = self.normal, self.settings.margin
         frames = self._frames[self._point_joint]  # (K, 4, 4)
         rotations, origins = frames[:, :3, :3], frames[:, :3, 3]
-        twists = np.array([m.vector for m in data.v.tolist()])[self._point_joint]  # in the joints' frames
+        # the joints' twists in their frames (np.concatenate gathers eigenpy's vectors at half np.array's cost)
+        twists = np.concatenate([m.vector for m in data.v.tolist()]).reshape(-1, 6)[self._point_joint]
         linear, angular = twists[:, :3], twists[:, 3:]
         world = np.einsum("kij,kj->ki", rotations, self._points) + origins
         phi = (world - self.table_origin) @ n
@@ -371,7 +372,9 @@ class ContactStep:
         Minv += 0.0
         MinvJt = Minv @ J.T
         g = J @ v_free
-        g[2::3] += np.where(depths > 0.0, depths, self.settings.correction * depths) / dt
+        correction = self.settings.correction
+        # (with the default correction 1 a gap and a penetration are the same term: 1.0 * x is x, bit for bit)
+        g[2::3] += (depths if correction == 1.0 else np.where(depths > 0.0, depths, correction * depths)) / dt
         key = (near.tobytes(), tuple(signature))  # the same contacts as the last step: start from its impulses
         impulses = self.solver.solve(pin.DelassusOperatorDense(J @ MinvJt), g, cms, cds,
                                      self._last[1] if key == self._last[0] else None)
