@@ -192,7 +192,7 @@ class ContactStep:
             for k in range(len(scene.geometry.collisionPairs)):
                 if k not in checked:
                     self._geometry_data.deactivateCollisionPair(k)
-        self._pair_models = {}  # (pair, patch, point) -> the point contact (model, data) of the pairs' contacts
+        self._pair_models = {}  # (pair, patch) -> its points' contacts [(model, data), ...] (_patch_models)
         self._on_top = pin.SE3(self.table_rotation, np.zeros(3))  # scratch, set in place (_candidates)
         self._frame = pin.SE3.Identity()  # scratch: a contact's frame in the world, set in place (_pair_contacts)
         # one point contact per point, made once: table (joint 0) against the point on its body
@@ -257,14 +257,19 @@ class ContactStep:
         out[self._other_index] = self._near_pairs()
         return out
 
-    def _pair_model(self, index: int, A, B, patch: int, point: int):
-        """The point contact (model, data) of point ``point`` of patch ``patch`` of pair ``index``
-        (shape A pushing shape B), made the first time it is needed (then kept in ``_pair_models``, as
-        the table's are: its joints and friction stay, its two placements are set at each step)."""
-        cm = pin.PointContactConstraintModel(self.model, A.joint, pin.SE3.Identity(), B.joint, pin.SE3.Identity())
-        cm.setFriction(max(A.friction, B.friction))
-        pair = self._pair_models[index, patch, point] = (cm, cm.createData())
-        return pair
+    def _patch_models(self, index: int, A, B, patch: int, size: int) -> list:
+        """The point contacts (model, data) of the first ``size`` points of patch ``patch`` of pair
+        ``index`` (shape A pushing shape B), made the first time they are needed (then kept in
+        ``_pair_models``, as the table's are: their joints and friction stay, their two placements
+        are set at each step)."""
+        models = self._pair_models.get((index, patch))
+        if models is None:
+            models = self._pair_models[index, patch] = []
+        while len(models) < size:
+            cm = pin.PointContactConstraintModel(self.model, A.joint, pin.SE3.Identity(), B.joint, pin.SE3.Identity())
+            cm.setFriction(max(A.friction, B.friction))
+            models.append((cm, cm.createData()))
+        return models[:size]
 
     def _transform(self, transforms: list, shape: int):
         """Shape ``shape``'s placement in the world as a coal transform, made once per step."""
@@ -306,6 +311,7 @@ class ContactStep:
             if coal.collide(A.geometry, TA, B.geometry, TB, self._request, result):
                 found.append((index, A, B, TA, TB, result))
         frame = self._frame
+        append_model, append_data = cms.append, cds.append
         for index, A, B, TA, TB, result in found:
             patches = coal.ContactPatchResult()
             coal.computeContactPatch(A.geometry, TA, B.geometry, TB, result, self._patch_request, patches)
@@ -318,22 +324,22 @@ class ContactStep:
                 # once per patch and its translation per point: the values pin.SE3(R, p) would hold,
                 # without its constructor's overload resolution at every point
                 frame.rotation = R
-                for i in range(patch.size()):
+                size = patch.size()
+                for i, (cm, cd) in enumerate(self._patch_models(index, A, B, k, size)):
                     p1, p2 = np.asarray(patch.getPointShape1(i)), np.asarray(patch.getPointShape2(i))
-                    cm, cd = self._pair_models.get((index, k, i)) or self._pair_model(index, A, B, k, i)
                     frame.translation = p1
                     cm.joint1_placement = J1.actInv(frame)
                     frame.translation = p2
                     cm.joint2_placement = J2.actInv(frame)
                     cm.calc(model, data, cd)  # before the copy into the vectors
-                    cms.append(cm)
-                    cds.append(cd)
-                    bodies.append(B.name)
-                    sources.append(A.name)
+                    append_model(cm)
+                    append_data(cd)
                     points.append(p1)
                     depths.append(float((p2 - p1) @ n))
-                    self._rotations.append(R)
-                signature.append((index, patch.size()))
+                bodies += [B.name] * size
+                sources += [A.name] * size
+                self._rotations += [R] * size
+                signature.append((index, size))
         return bodies, sources, np.array(points).reshape(-1, 3), np.array(depths), signature
 
     def step(self, q, v, tau, dt: float):
