@@ -83,19 +83,23 @@ class ArmContact:
         return np.array([b not in objects and s == TABLE for b, s in zip(c.bodies, c.sources, strict=True)],
                         dtype=bool)
 
-    def _arm_total(self) -> np.ndarray:
+    def _arm_total(self, mask=None) -> np.ndarray:
+        """[N] the table's force on the arm, world frame, shape (3,); ``mask`` the step's ``_arm_mask``
+        when the caller has it."""
         c = self.contact.contacts
         if not c.bodies:
             return np.zeros(3)
-        return c.forces[self._arm_mask()].sum(axis=0)
+        return c.forces[self._arm_mask() if mask is None else mask].sum(axis=0)
 
-    def _arm_point(self) -> np.ndarray:
+    def _arm_point(self, mask=None) -> np.ndarray:
         """[m] where the table's force on the arm acts: its contact points weighted by their normal
-        forces (the centre of pressure on the top), world frame, shape (3,); zeros without one."""
+        forces (the centre of pressure on the top), world frame, shape (3,); zeros without one.
+        ``mask`` as ``_arm_total``'s."""
         c = self.contact.contacts
         if not c.bodies:
             return np.zeros(3)
-        mask = self._arm_mask()
+        if mask is None:
+            mask = self._arm_mask()
         normal = c.forces[mask] @ self.contact.normal
         if not mask.any() or normal.sum() <= 0.0:
             return np.zeros(3)
@@ -106,8 +110,9 @@ class ArmContact:
         c = self.contact.contacts
         self.poses.append(np.array([self.scene.object_pose(self.q, i) for i in range(len(self.scene.objects))])
                           .reshape(-1, 7))
-        self.arm_force.append(self._arm_total())
-        self.arm_point.append(self._arm_point())
+        mask = self._arm_mask() if c.bodies else None  # (made once for both records)
+        self.arm_force.append(self._arm_total(mask))
+        self.arm_point.append(self._arm_point(mask))
         self.object_forces.append(np.array([c.total(o.name) for o in self.scene.objects]).reshape(-1, 3))
         if self.scene.objects and c.bodies:
             objects = {o.name for o in self.scene.objects}

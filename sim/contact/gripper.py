@@ -84,7 +84,8 @@ class JawLaw:
         q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
         wanted = s.stiffness * (np.asarray(q_ref, dtype=float) - q) - s.damping * v
         back_emf = self.stall * v / self.speed  # the motor's force lost to its speed
-        return np.clip(wanted, -self.stall - back_emf, self.stall - back_emf)
+        # (the array's clip is np.clip's ufunc without its dispatch layer: the contact step calls it every step)
+        return wanted.clip(-self.stall - back_emf, self.stall - back_emf)
 
 
 @dataclass(frozen=True)
@@ -212,15 +213,19 @@ class Gripper:
 
     def reference(self, t: float) -> np.ndarray:
         """[m] each jaw's reference at t [s]: half the commanded opening, within the jaws' travel."""
+        return self._reference(t).copy()
+
+    def _reference(self, t: float) -> np.ndarray:
+        """``reference``'s array itself, kept for its opening (read, never written)."""
         opening = self.opening.at(t)
         q_ref = self._references.get(opening)
         if q_ref is None:
             q_ref = self._references[opening] = np.clip(np.full(len(JAWS), 0.5 * opening), 0.0, self.upper)
-        return q_ref.copy()
+        return q_ref
 
     def force(self, t: float, q, v) -> np.ndarray:
         """[N] on the jaws at t [s] from the scene's q, v; shape (2,)."""
-        return self.law.force(self.reference(t), q[self.q_index], v[self.v_index])
+        return self.law.force(self._reference(t), q[self.q_index], v[self.v_index])
 
 
 def attach(plant, opening: Opening, settings: JawLawSettings | None = None, q_start=None,
