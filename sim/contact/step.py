@@ -152,6 +152,7 @@ class ContactStep:
         self._point_joint = np.array([b.joint for b in self._body], dtype=int)
         self._placements, self._frames = [], None  # the joints' placements of the step being taken
         self._last = (None, None)  # (which contacts, their impulses [N s]) of the last contact problem
+        self._vectors = (None, None, None, [])  # (which contacts, models, datas, their copies) (_constraints)
         self._request = coal.CollisionRequest()
         self._request.security_margin = self.settings.margin  # shapes this close become candidates
         self._request.num_max_contacts = 1
@@ -205,9 +206,10 @@ class ContactStep:
             self._datas.append(cm.createData())
 
     def _candidates(self, dt: float):
-        """Constraint models of the points near the table, their bodies, points and depths (all
-        bodies' points at once: the joints' placements and twists gathered, then one product)."""
-        model, data = self.model, self.data
+        """Which points are near the table (indices into the stacked points, shape (k,)), the
+        points under them on the top [m] (k, 3) and their depths [m] (k,) (all bodies' points at
+        once: the joints' placements and twists gathered, then one product)."""
+        data = self.data
         n, margin = self.normal, self.settings.margin
         frames = self._frames[self._point_joint]  # (K, 4, 4)
         rotations, origins = frames[:, :3, :3], frames[:, :3, 3]
@@ -221,18 +223,39 @@ class ContactStep:
         w_x_r = angular[:, _NEXT] * self._points_after - angular[:, _AFTER] * self._points_next
         velocity = np.einsum("kij,kj->ki", rotations, linear + w_x_r)
         near = np.flatnonzero(phi + dt * np.minimum(velocity @ n, 0.0) < margin)
-        cms, cds = pin.StdVec_ConstraintModel(), pin.StdVec_ConstraintData()
-        on_top = world[near] - phi[near, None] * n
+        return near, world[near] - phi[near, None] * n, phi[near]
+
+    def _constraints(self, key, near, on_top, pair_models, pair_placements):
+        """The step's constraint vectors (models, datas): the table's point contacts under the points
+        ``on_top`` (``_candidates``), then the pairs' (``pair_models``, their (joint 1, joint 2)
+        placements ``pair_placements``), each with its placements set and its calc made.
+
+        The vectors hold copies of the models and datas. When the step's contacts are the last
+        step's (``key``, the contacts' signature), the last vectors are kept and their copies set and
+        calc'd in place: a point contact's calc writes every field of its data from its placements
+        and the kinematics, and the solver does not write them, so the copies hold what fresh ones
+        would, without a copy per contact per step."""
+        model, data = self.model, self.data
+        if key == self._vectors[0]:
+            targets = self._vectors[3]
+        else:  # the models themselves, copied into new vectors once set
+            targets = [(self._models[i], self._datas[i]) for i in near.tolist()] + pair_models
         top = self._on_top  # the table's frame under a point: its rotation fixed, its translation the point's
-        for i, point in zip(near, on_top, strict=True):
-            cm = self._models[i]  # the table's side moves under the point; the vectors hold copies
+        for (cm, cd), point in zip(targets[:len(on_top)], on_top, strict=True):  # (the table's side moves under it)
             top.translation = point
             cm.joint1_placement = top
-            cd = self._datas[i]
-            cm.calc(model, data, cd)  # before the copy into the vectors
-            cms.append(cm)
-            cds.append(cd)
-        return cms, cds, near, on_top, phi[near]
+            cm.calc(model, data, cd)
+        for (cm, cd), (M1, M2) in zip(targets[len(on_top):], pair_placements, strict=True):
+            cm.joint1_placement, cm.joint2_placement = M1, M2
+            cm.calc(model, data, cd)
+        if key != self._vectors[0]:
+            cms, cds = pin.StdVec_ConstraintModel(), pin.StdVec_ConstraintData()
+            for cm, cd in targets:
+                cms.append(cm)
+                cds.append(cd)
+            # the copies themselves (references into the vectors, which are not resized again)
+            self._vectors = (key, cms, cds, [(cms[j].extract(), cds[j].extract()) for j in range(len(targets))])
+        return self._vectors[1], self._vectors[2]
 
     def _near_pairs(self) -> np.ndarray:
         """The broad phase, all pairs but the arm's own at once, on this step's joint frames: True
@@ -280,14 +303,17 @@ class ContactStep:
             T = transforms[shape] = coal.Transform3s(M.rotation, M.translation)
         return T
 
-    def _pair_contacts(self, cms, cds):
+    def _pair_contacts(self):
         """Contacts between the scene's pairs of shapes (arm-object, object-object): coal finds
         the pairs closer than ``margin`` and their contact patches (a face's polygon, an edge's
         ends); each patch point is a point contact from shape 1 (the pusher, a frame with z along
-        the patch's normal) to shape 2. Appends to cms, cds; returns the rest of the record."""
+        the patch's normal) to shape 2. Returns the record's part (bodies, sources, points,
+        depths), the patches' signature, and each point's contact (model, data) and its two joint
+        placements, for ``_constraints``."""
         data, model = self.data, self.model
         shapes = self.scene.shapes
         bodies, sources, points, depths, signature = [], [], [], [], []
+        models, placements = [], []  # per point: its (model, data), its (joint 1, joint 2) placements
         found = []  # (pair index, shape A, shape B, TA, TB, collision result) of the pairs touching
         near = self._near_pairs()
         if self._geometry_data is not None:
@@ -311,7 +337,6 @@ class ContactStep:
             if coal.collide(A.geometry, TA, B.geometry, TB, self._request, result):
                 found.append((index, A, B, TA, TB, result))
         frame = self._frame
-        append_model, append_data = cms.append, cds.append
         for index, A, B, TA, TB, result in found:
             patches = coal.ContactPatchResult()
             coal.computeContactPatch(A.geometry, TA, B.geometry, TB, result, self._patch_request, patches)
@@ -325,22 +350,20 @@ class ContactStep:
                 # without its constructor's overload resolution at every point
                 frame.rotation = R
                 size = patch.size()
-                for i, (cm, cd) in enumerate(self._patch_models(index, A, B, k, size)):
+                models += self._patch_models(index, A, B, k, size)
+                for i in range(size):
                     p1, p2 = np.asarray(patch.getPointShape1(i)), np.asarray(patch.getPointShape2(i))
                     frame.translation = p1
-                    cm.joint1_placement = J1.actInv(frame)
+                    M1 = J1.actInv(frame)
                     frame.translation = p2
-                    cm.joint2_placement = J2.actInv(frame)
-                    cm.calc(model, data, cd)  # before the copy into the vectors
-                    append_model(cm)
-                    append_data(cd)
+                    placements.append((M1, J2.actInv(frame)))
                     points.append(p1)
                     depths.append(float((p2 - p1) @ n))
                 bodies += [B.name] * size
                 sources += [A.name] * size
                 self._rotations += [R] * size
                 signature.append((index, size))
-        return bodies, sources, np.array(points).reshape(-1, 3), np.array(depths), signature
+        return bodies, sources, np.array(points).reshape(-1, 3), np.array(depths), signature, models, placements
 
     def step(self, q, v, tau, dt: float):
         """``(q', v')`` after one step of ``dt`` [s] under ``tau`` [N m] (module docstring); q shape
@@ -354,9 +377,11 @@ class ContactStep:
         # indexing the vector) and (njoints, 4, 4) their matrices, for every point and shape
         self._placements = data.oMi.tolist()
         self._frames = np.array([M.homogeneous for M in self._placements])
-        cms, cds, near, points, depths = self._candidates(dt)
+        near, points, depths = self._candidates(dt)
         self._rotations = []  # the pair contacts' frames (world), in order
-        pair_bodies, pair_sources, pair_points, pair_depths, signature = self._pair_contacts(cms, cds)
+        pair_bodies, pair_sources, pair_points, pair_depths, signature, models, placements = self._pair_contacts()
+        key = (near.tobytes(), tuple(signature))  # which contacts: the same as the last step's, or not
+        cms, cds = self._constraints(key, near, points, models, placements)
         bodies = [self._names[i] for i in near.tolist()] + pair_bodies
         sources = [TABLE] * len(near) + pair_sources
         if pair_bodies:
@@ -381,7 +406,7 @@ class ContactStep:
         correction = self.settings.correction
         # (with the default correction 1 a gap and a penetration are the same term: 1.0 * x is x, bit for bit)
         g[2::3] += (depths if correction == 1.0 else np.where(depths > 0.0, depths, correction * depths)) / dt
-        key = (near.tobytes(), tuple(signature))  # the same contacts as the last step: start from its impulses
+        # the same contacts as the last step: start from its impulses
         impulses = self.solver.solve(pin.DelassusOperatorDense(J @ MinvJt), g, cms, cds,
                                      self._last[1] if key == self._last[0] else None)
         self._last = (key, impulses)
