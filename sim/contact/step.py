@@ -168,9 +168,17 @@ class ContactStep:
                                          np.ones((len(shapes), 1))])
         self._pair_a = np.array([scene.pairs[i][0] for i in self._other_index], dtype=int)
         self._pair_b = np.array([scene.pairs[i][1] for i in self._other_index], dtype=int)
-        self._pair_difference = np.zeros((len(self._pair_a), len(shapes)))  # (pairs, shapes): +1 at A, -1 at B
-        self._pair_difference[np.arange(len(self._pair_a)), self._pair_a] = 1.0
-        self._pair_difference[np.arange(len(self._pair_a)), self._pair_b] = -1.0
+        # the broad phase as two products on the joints' frames, flattened (njoints * 16,): row 3 p + r
+        # of _pair_offsets gives axis r of pair p's centre of A less centre of B, _pair_sum adds a pair's
+        # three squares
+        n_pairs = len(self._pair_a)
+        self._pair_offsets = np.zeros((3 * n_pairs, 16 * self.model.njoints))
+        for p, (a, b) in enumerate(zip(self._pair_a, self._pair_b, strict=True)):
+            for shape, sign in ((a, 1.0), (b, -1.0)):
+                for r in range(3):
+                    start = 16 * self._shape_joint[shape] + 4 * r  # row r of the joint's homogeneous matrix
+                    self._pair_offsets[3 * p + r, start:start + 4] += sign * self._shape_origins[shape]
+        self._pair_sum = np.kron(np.eye(n_pairs), np.ones(3))  # (pairs, 3 pairs)
         reach = np.array([shapes[a].radius + shapes[b].radius for a, b in zip(self._pair_a, self._pair_b, strict=True)])
         self._pair_reach2 = (reach + self.settings.margin + BROAD_PHASE_SLACK) ** 2  # [m^2] closer: coal decides
         # the arm's own pairs: Pinocchio's collision pass over the collision monitor's geometry model,
@@ -265,9 +273,8 @@ class ContactStep:
         if not len(self._pair_a):
             return np.zeros(0, dtype=bool)
         # (a decision with slack: any rounding of the centres will do, so the fewest numpy calls)
-        centres = np.einsum("kij,kj->ki", self._frames[self._shape_joint, :3, :], self._shape_origins)
-        d = self._pair_difference @ centres  # centre of A less centre of B, per pair
-        return np.einsum("ki,ki->k", d, d) <= self._pair_reach2
+        d = self._pair_offsets @ self._frames.reshape(-1)  # centre of A less centre of B, per pair and axis
+        return self._pair_sum @ (d * d) <= self._pair_reach2
 
     def pairs_in_reach(self, q) -> np.ndarray:
         """Which of the scene's pairs a step at q (nq,) tests exactly: bool, shape
