@@ -117,6 +117,7 @@ def _normal_frame(n) -> np.ndarray:
 
 
 _NEXT, _AFTER = [1, 2, 0], [2, 0, 1]  # a 3-vector's components permuted for its cross products
+_TWIST = [0, 1, 2, *(3 + i for i in _NEXT), *(3 + i for i in _AFTER)]  # a twist (v, w) as v, w[_NEXT], w[_AFTER]
 
 
 def _no_contacts() -> Contacts:
@@ -221,14 +222,15 @@ class ContactStep:
         n, margin = self.normal, self.settings.margin
         frames = self._frames[self._point_joint]  # (K, 4, 4)
         rotations, origins = frames[:, :3, :3], frames[:, :3, 3]
-        # the joints' twists in their frames (np.concatenate gathers eigenpy's vectors at half np.array's cost)
-        twists = np.concatenate([m.vector for m in data.v.tolist()]).reshape(-1, 6)[self._point_joint]
-        linear, angular = twists[:, :3], twists[:, 3:]
+        # the joints' twists in their frames (np.concatenate gathers eigenpy's vectors at half np.array's
+        # cost), each as v then w permuted twice for w x r, gathered on the joints before the points
+        twists = np.concatenate([m.vector for m in data.v.tolist()]).reshape(-1, 6)[:, _TWIST][self._point_joint]
+        linear, w_next, w_after = twists[:, :3], twists[:, 3:6], twists[:, 6:]
         world = np.einsum("kij,kj->ki", rotations, self._points) + origins
         phi = (world - self.table_origin) @ n
         # the points' velocities in the world: R (v + w x r)
         # w x r, its columns (w1 r2 - w2 r1, w2 r0 - w0 r2, w0 r1 - w1 r0) at once, r's permuted copies kept
-        w_x_r = angular[:, _NEXT] * self._points_after - angular[:, _AFTER] * self._points_next
+        w_x_r = w_next * self._points_after - w_after * self._points_next
         velocity = np.einsum("kij,kj->ki", rotations, linear + w_x_r)
         near = np.flatnonzero(phi + dt * np.minimum(velocity @ n, 0.0) < margin)
         return near, world[near] - phi[near, None] * n, phi[near]
