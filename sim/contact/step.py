@@ -29,6 +29,7 @@ correction); here the contacts are hard and the NCP is solved.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import coal
@@ -105,14 +106,16 @@ def _normal_frame(n) -> np.ndarray:
     """A rotation whose z axis is the unit vector n, shape (3,) (its x, y any orthonormal completion:
     x = n cross e normalized, e the world axis least along n, y = n cross x). The cross products are
     written out on Python floats, the same IEEE products and differences as numpy's on its scalars,
-    without their per-element cost (a contact step makes two per patch)."""
+    without their per-element cost (a contact step makes two per patch); the norm's square is numpy's
+    own sum for a vector, its root and the three quotients Python's, as correctly rounded as numpy's."""
     x, y, z = n.tolist()
     ax, ay, az = abs(x), abs(y), abs(z)
     i = 0 if ax <= ay and ax <= az else (1 if ay <= az else 2)  # np.argmin's: the first of the smallest
     e0, e1, e2 = float(i == 0), float(i == 1), float(i == 2)
-    t1 = np.array([y * e2 - z * e1, z * e0 - x * e2, x * e1 - y * e0])
-    t1 /= np.sqrt(t1 @ t1)  # np.linalg.norm's own sum for a vector
-    a, b, c = t1.tolist()
+    a, b, c = y * e2 - z * e1, z * e0 - x * e2, x * e1 - y * e0
+    t1 = np.array([a, b, c])
+    norm = math.sqrt(t1 @ t1)  # np.linalg.norm's own sum for a vector
+    a, b, c = a / norm, b / norm, c / norm
     return np.array([[a, y * c - z * b, x], [b, z * a - x * c, y], [c, x * b - y * a, z]])
 
 
@@ -149,7 +152,7 @@ class ContactStep:
         self._body = [b for b in bodies for _ in range(len(b.points))]
         self._names = [b.name for b in self._body]
         self._points_next, self._points_after = self._points[:, _NEXT], self._points[:, _AFTER]
-        self._lower = np.tril_indices(self.model.nv, -1)
+        self._lower = np.tri(self.model.nv, k=-1, dtype=bool)  # the strict lower triangle of (nv, nv)
         self._point_joint = np.array([b.joint for b in self._body], dtype=int)
         self._placements, self._frames = [], None  # the joints' placements of the step being taken
         self._last = (None, None)  # (which contacts, their impulses [N s]) of the last contact problem
@@ -408,7 +411,7 @@ class ContactStep:
         Minv = pin.computeMinverse(model, data, q)
         # Pinocchio fills the upper triangle: the lower one mirrors it (as np.triu(Minv) + np.triu(Minv, 1).T,
         # bit for bit, the + 0.0 included: it turns a -0.0 into 0.0)
-        Minv[self._lower] = Minv.T[self._lower]
+        np.copyto(Minv, Minv.T, where=self._lower)
         Minv += 0.0
         MinvJt = Minv @ J.T
         g = J @ v_free
