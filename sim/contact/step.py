@@ -114,13 +114,14 @@ def _normal_frame(n) -> np.ndarray:
     e0, e1, e2 = float(i == 0), float(i == 1), float(i == 2)
     a, b, c = y * e2 - z * e1, z * e0 - x * e2, x * e1 - y * e0
     t1 = np.array([a, b, c])
-    norm = math.sqrt(t1 @ t1)  # np.linalg.norm's own sum for a vector
+    norm = math.sqrt(t1.dot(t1))  # np.linalg.norm's own sum for a vector (its x.dot(x))
     a, b, c = a / norm, b / norm, c / norm
     return np.array([[a, y * c - z * b, x], [b, z * a - x * c, y], [c, x * b - y * a, z]])
 
 
 _NEXT, _AFTER = [1, 2, 0], [2, 0, 1]  # a 3-vector's components permuted for its cross products
-_TWIST = [0, 1, 2, *(3 + i for i in _NEXT), *(3 + i for i in _AFTER)]  # a twist (v, w) as v, w[_NEXT], w[_AFTER]
+# a twist (v, w)'s columns as v, w[_NEXT], w[_AFTER] (an index array: a list is converted at every use)
+_TWIST = np.array([0, 1, 2, *(3 + i for i in _NEXT), *(3 + i for i in _AFTER)])
 
 
 def _no_contacts() -> Contacts:
@@ -370,7 +371,8 @@ class ContactStep:
                     frame.translation = p2
                     placements.append((M1, J2.actInv(frame)))
                     points.append(p1)
-                    depths.append(float((p2 - p1) @ n))
+                    # (a vector's dot is @'s product of two vectors, the same BLAS dot, without the ufunc's dispatch)
+                    depths.append(float((p2 - p1).dot(n)))
                 bodies += [B.name] * size
                 sources += [A.name] * size
                 self._rotations += [R] * size
