@@ -236,7 +236,7 @@ class ContactStep:
         # w x r, its columns (w1 r2 - w2 r1, w2 r0 - w0 r2, w0 r1 - w1 r0) at once, r's permuted copies kept
         w_x_r = w_next * self._points_after - w_after * self._points_next
         velocity = np.einsum("kij,kj->ki", rotations, linear + w_x_r)
-        near = np.flatnonzero(phi + dt * np.minimum(velocity @ n, 0.0) < margin)
+        near = (phi + dt * np.minimum(velocity @ n, 0.0) < margin).nonzero()[0]  # (np.flatnonzero's, unwrapped)
         return near, world[near] - phi[near, None] * n, phi[near]
 
     def _constraints(self, key, near, on_top, pair_models, pair_placements):
