@@ -245,10 +245,12 @@ class ContactStep:
         placements ``pair_placements``), each with its placements set and its calc made.
 
         The vectors hold copies of the models and datas. When the step's contacts are the last
-        step's (``key``, the contacts' signature), the last vectors are kept and their copies set and
-        calc'd in place: a point contact's calc writes every field of its data from its placements
-        and the kinematics, and the solver does not write them, so the copies hold what fresh ones
-        would, without a copy per contact per step."""
+        step's (``key``: the same table points, the same pairs' patch sizes in the same order), the
+        last vectors are kept and their copies set and calc'd in place, without a copy per contact
+        per step: a calc sets its data from its placements and the step's kinematics, and nothing
+        else writes into the copies (the Jacobian and the solver read them), so they hold what fresh
+        copies would; field by field and serialized, at every step of a pick-and-place run and of
+        the arm's waist sweep, they did."""
         model, data = self.model, self.data
         if key == self._vectors[0]:
             targets = self._vectors[3]
@@ -400,7 +402,7 @@ class ContactStep:
         sources = [TABLE] * len(near) + pair_sources
         if pair_bodies:
             points, depths = np.concatenate([points, pair_points]), np.concatenate([depths, pair_depths])
-        if len(cms):  # (every constraint's calc made as it entered the vectors)
+        if len(cms):  # (every constraint's calc made in _constraints)
             J = pin.getConstraintsJacobian(model, data, cms, cds)
         tau = np.asarray(tau, dtype=float)
         v_free = v + dt * pin.aba(model, data, q, v, tau)
