@@ -315,7 +315,7 @@ class ContactStep:
         if T is None:
             A = self.scene.shapes[shape]
             M = self._placements[A.joint] * A.placement
-            T = transforms[shape] = coal.Transform3s(M.rotation, M.translation)
+            T = transforms[shape] = coal.Transform3s(M)  # (Pinocchio's converter: M's rotation and translation)
         return T
 
     def _pair_contacts(self):
@@ -341,8 +341,7 @@ class ContactStep:
                         pair = geometry.collisionPairs[k]
                         MA, MB = gdata.oMg[pair.first], gdata.oMg[pair.second]
                         a, b = self.scene.pairs[index]
-                        found.append((index, shapes[a], shapes[b], coal.Transform3s(MA.rotation, MA.translation),
-                                      coal.Transform3s(MB.rotation, MB.translation), result))
+                        found.append((index, shapes[a], shapes[b], coal.Transform3s(MA), coal.Transform3s(MB), result))
         transforms = [None] * len(shapes)  # each shape's coal transform this step (a shape is in several pairs)
         for index in self._other_index[near].tolist():
             a, b = self.scene.pairs[index]
