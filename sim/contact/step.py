@@ -29,6 +29,7 @@ correction); here the contacts are hard and the NCP is solved.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import coal
@@ -105,18 +106,22 @@ def _normal_frame(n) -> np.ndarray:
     """A rotation whose z axis is the unit vector n, shape (3,) (its x, y any orthonormal completion:
     x = n cross e normalized, e the world axis least along n, y = n cross x). The cross products are
     written out on Python floats, the same IEEE products and differences as numpy's on its scalars,
-    without their per-element cost (a contact step makes two per patch)."""
+    without their per-element cost (a contact step makes two per patch); the norm's square is numpy's
+    own sum for a vector, its root and the three quotients Python's, as correctly rounded as numpy's."""
     x, y, z = n.tolist()
     ax, ay, az = abs(x), abs(y), abs(z)
     i = 0 if ax <= ay and ax <= az else (1 if ay <= az else 2)  # np.argmin's: the first of the smallest
     e0, e1, e2 = float(i == 0), float(i == 1), float(i == 2)
-    t1 = np.array([y * e2 - z * e1, z * e0 - x * e2, x * e1 - y * e0])
-    t1 /= np.sqrt(t1 @ t1)  # np.linalg.norm's own sum for a vector
-    a, b, c = t1.tolist()
+    a, b, c = y * e2 - z * e1, z * e0 - x * e2, x * e1 - y * e0
+    t1 = np.array([a, b, c])
+    norm = math.sqrt(t1.dot(t1))  # np.linalg.norm's own sum for a vector (its x.dot(x))
+    a, b, c = a / norm, b / norm, c / norm
     return np.array([[a, y * c - z * b, x], [b, z * a - x * c, y], [c, x * b - y * a, z]])
 
 
 _NEXT, _AFTER = [1, 2, 0], [2, 0, 1]  # a 3-vector's components permuted for its cross products
+# a twist (v, w)'s columns as v, w[_NEXT], w[_AFTER] (an index array: a list is converted at every use)
+_TWIST = np.array([0, 1, 2, *(3 + i for i in _NEXT), *(3 + i for i in _AFTER)])
 
 
 def _no_contacts() -> Contacts:
@@ -148,10 +153,11 @@ class ContactStep:
         self._body = [b for b in bodies for _ in range(len(b.points))]
         self._names = [b.name for b in self._body]
         self._points_next, self._points_after = self._points[:, _NEXT], self._points[:, _AFTER]
-        self._lower = np.tril_indices(self.model.nv, -1)
+        self._lower = np.tri(self.model.nv, k=-1, dtype=bool)  # the strict lower triangle of (nv, nv)
         self._point_joint = np.array([b.joint for b in self._body], dtype=int)
         self._placements, self._frames = [], None  # the joints' placements of the step being taken
         self._last = (None, None)  # (which contacts, their impulses [N s]) of the last contact problem
+        self._vectors = (None, None, None, [])  # (which contacts, models, datas, their copies) (_constraints)
         self._request = coal.CollisionRequest()
         self._request.security_margin = self.settings.margin  # shapes this close become candidates
         self._request.num_max_contacts = 1
@@ -167,9 +173,17 @@ class ContactStep:
                                          np.ones((len(shapes), 1))])
         self._pair_a = np.array([scene.pairs[i][0] for i in self._other_index], dtype=int)
         self._pair_b = np.array([scene.pairs[i][1] for i in self._other_index], dtype=int)
-        self._pair_difference = np.zeros((len(self._pair_a), len(shapes)))  # (pairs, shapes): +1 at A, -1 at B
-        self._pair_difference[np.arange(len(self._pair_a)), self._pair_a] = 1.0
-        self._pair_difference[np.arange(len(self._pair_a)), self._pair_b] = -1.0
+        # the broad phase as two products on the joints' frames, flattened (njoints * 16,): row 3 p + r
+        # of _pair_offsets gives axis r of pair p's centre of A less centre of B, _pair_sum adds a pair's
+        # three squares
+        n_pairs = len(self._pair_a)
+        self._pair_offsets = np.zeros((3 * n_pairs, 16 * self.model.njoints))
+        for p, (a, b) in enumerate(zip(self._pair_a, self._pair_b, strict=True)):
+            for shape, sign in ((a, 1.0), (b, -1.0)):
+                for r in range(3):
+                    start = 16 * self._shape_joint[shape] + 4 * r  # row r of the joint's homogeneous matrix
+                    self._pair_offsets[3 * p + r, start:start + 4] += sign * self._shape_origins[shape]
+        self._pair_sum = np.kron(np.eye(n_pairs), np.ones(3))  # (pairs, 3 pairs)
         reach = np.array([shapes[a].radius + shapes[b].radius for a, b in zip(self._pair_a, self._pair_b, strict=True)])
         self._pair_reach2 = (reach + self.settings.margin + BROAD_PHASE_SLACK) ** 2  # [m^2] closer: coal decides
         # the arm's own pairs: Pinocchio's collision pass over the collision monitor's geometry model,
@@ -192,7 +206,9 @@ class ContactStep:
             for k in range(len(scene.geometry.collisionPairs)):
                 if k not in checked:
                     self._geometry_data.deactivateCollisionPair(k)
-        self._pair_models = {}  # (pair, patch, point) -> the point contact (model, data) of the pairs' contacts
+        self._pair_models = {}  # (pair, patch) -> its points' contacts [(model, data), ...] (_patch_models)
+        self._on_top = pin.SE3(self.table_rotation, np.zeros(3))  # scratch, set in place (_candidates)
+        self._frame = pin.SE3.Identity()  # scratch: a contact's frame in the world, set in place (_pair_contacts)
         # one point contact per point, made once: table (joint 0) against the point on its body
         self._models, self._datas = [], []
         for body, point in zip(self._body, self._points, strict=True):
@@ -203,31 +219,59 @@ class ContactStep:
             self._datas.append(cm.createData())
 
     def _candidates(self, dt: float):
-        """Constraint models of the points near the table, their bodies, points and depths (all
-        bodies' points at once: the joints' placements and twists gathered, then one product)."""
-        model, data = self.model, self.data
+        """Which points are near the table (indices into the stacked points, shape (k,)), the
+        points under them on the top [m] (k, 3) and their depths [m] (k,) (all bodies' points at
+        once: the joints' placements and twists gathered, then one product)."""
+        data = self.data
         n, margin = self.normal, self.settings.margin
         frames = self._frames[self._point_joint]  # (K, 4, 4)
         rotations, origins = frames[:, :3, :3], frames[:, :3, 3]
-        twists = np.array([m.vector for m in data.v.tolist()])[self._point_joint]  # in the joints' frames
-        linear, angular = twists[:, :3], twists[:, 3:]
+        # the joints' twists in their frames (np.concatenate gathers eigenpy's vectors at half np.array's
+        # cost), each as v then w permuted twice for w x r, gathered on the joints before the points
+        twists = np.concatenate([m.vector for m in data.v.tolist()]).reshape(-1, 6)[:, _TWIST][self._point_joint]
+        linear, w_next, w_after = twists[:, :3], twists[:, 3:6], twists[:, 6:]
         world = np.einsum("kij,kj->ki", rotations, self._points) + origins
         phi = (world - self.table_origin) @ n
         # the points' velocities in the world: R (v + w x r)
         # w x r, its columns (w1 r2 - w2 r1, w2 r0 - w0 r2, w0 r1 - w1 r0) at once, r's permuted copies kept
-        w_x_r = angular[:, _NEXT] * self._points_after - angular[:, _AFTER] * self._points_next
+        w_x_r = w_next * self._points_after - w_after * self._points_next
         velocity = np.einsum("kij,kj->ki", rotations, linear + w_x_r)
-        near = np.flatnonzero(phi + dt * np.minimum(velocity @ n, 0.0) < margin)
-        cms, cds = pin.StdVec_ConstraintModel(), pin.StdVec_ConstraintData()
-        on_top = world[near] - phi[near, None] * n
-        for i, point in zip(near, on_top, strict=True):
-            cm = self._models[i]  # the table's side moves under the point; the vectors hold copies
-            cm.joint1_placement = pin.SE3(self.table_rotation, point)
-            cd = self._datas[i]
-            cm.calc(model, data, cd)  # before the copy into the vectors
-            cms.append(cm)
-            cds.append(cd)
-        return cms, cds, near, on_top, phi[near]
+        near = (phi + dt * np.minimum(velocity @ n, 0.0) < margin).nonzero()[0]  # (np.flatnonzero's, unwrapped)
+        return near, world[near] - phi[near, None] * n, phi[near]
+
+    def _constraints(self, key, near, on_top, pair_models, pair_placements):
+        """The step's constraint vectors (models, datas): the table's point contacts under the points
+        ``on_top`` (``_candidates``), then the pairs' (``pair_models``, their (joint 1, joint 2)
+        placements ``pair_placements``), each with its placements set and its calc made.
+
+        The vectors hold copies of the models and datas. When the step's contacts are the last
+        step's (``key``: the same table points, the same pairs' patch sizes in the same order), the
+        last vectors are kept and their copies set and calc'd in place, without a copy per contact
+        per step: a calc sets its data from its placements and the step's kinematics, and nothing
+        else writes into the copies (the Jacobian and the solver read them), so they hold what fresh
+        copies would; field by field and serialized, at every step of a pick-and-place run and of
+        the arm's waist sweep, they did."""
+        model, data = self.model, self.data
+        if key == self._vectors[0]:
+            targets = self._vectors[3]
+        else:  # the models themselves, copied into new vectors once set
+            targets = [(self._models[i], self._datas[i]) for i in near.tolist()] + pair_models
+        top = self._on_top  # the table's frame under a point: its rotation fixed, its translation the point's
+        for (cm, cd), point in zip(targets[:len(on_top)], on_top, strict=True):  # (the table's side moves under it)
+            top.translation = point
+            cm.joint1_placement = top
+            cm.calc(model, data, cd)
+        for (cm, cd), (M1, M2) in zip(targets[len(on_top):], pair_placements, strict=True):
+            cm.joint1_placement, cm.joint2_placement = M1, M2
+            cm.calc(model, data, cd)
+        if key != self._vectors[0]:
+            cms, cds = pin.StdVec_ConstraintModel(), pin.StdVec_ConstraintData()
+            for cm, cd in targets:
+                cms.append(cm)
+                cds.append(cd)
+            # the copies themselves (references into the vectors, which are not resized again)
+            self._vectors = (key, cms, cds, [(cms[j].extract(), cds[j].extract()) for j in range(len(targets))])
+        return self._vectors[1], self._vectors[2]
 
     def _near_pairs(self) -> np.ndarray:
         """The broad phase, all pairs but the arm's own at once, on this step's joint frames: True
@@ -237,9 +281,8 @@ class ContactStep:
         if not len(self._pair_a):
             return np.zeros(0, dtype=bool)
         # (a decision with slack: any rounding of the centres will do, so the fewest numpy calls)
-        centres = np.einsum("kij,kj->ki", self._frames[self._shape_joint, :3, :], self._shape_origins)
-        d = self._pair_difference @ centres  # centre of A less centre of B, per pair
-        return np.einsum("ki,ki->k", d, d) <= self._pair_reach2
+        d = self._pair_offsets @ self._frames.reshape(-1)  # centre of A less centre of B, per pair and axis
+        return self._pair_sum @ (d * d) <= self._pair_reach2
 
     def pairs_in_reach(self, q) -> np.ndarray:
         """Which of the scene's pairs a step at q (nq,) tests exactly: bool, shape
@@ -252,14 +295,19 @@ class ContactStep:
         out[self._other_index] = self._near_pairs()
         return out
 
-    def _pair_model(self, index: int, A, B, patch: int, point: int):
-        """The point contact (model, data) of point ``point`` of patch ``patch`` of pair ``index``
-        (shape A pushing shape B), made the first time it is needed (then kept in ``_pair_models``, as
-        the table's are: its joints and friction stay, its two placements are set at each step)."""
-        cm = pin.PointContactConstraintModel(self.model, A.joint, pin.SE3.Identity(), B.joint, pin.SE3.Identity())
-        cm.setFriction(max(A.friction, B.friction))
-        pair = self._pair_models[index, patch, point] = (cm, cm.createData())
-        return pair
+    def _patch_models(self, index: int, A, B, patch: int, size: int) -> list:
+        """The point contacts (model, data) of the first ``size`` points of patch ``patch`` of pair
+        ``index`` (shape A pushing shape B), made the first time they are needed (then kept in
+        ``_pair_models``, as the table's are: their joints and friction stay, their two placements
+        are set at each step)."""
+        models = self._pair_models.get((index, patch))
+        if models is None:
+            models = self._pair_models[index, patch] = []
+        while len(models) < size:
+            cm = pin.PointContactConstraintModel(self.model, A.joint, pin.SE3.Identity(), B.joint, pin.SE3.Identity())
+            cm.setFriction(max(A.friction, B.friction))
+            models.append((cm, cm.createData()))
+        return models[:size]
 
     def _transform(self, transforms: list, shape: int):
         """Shape ``shape``'s placement in the world as a coal transform, made once per step."""
@@ -267,17 +315,20 @@ class ContactStep:
         if T is None:
             A = self.scene.shapes[shape]
             M = self._placements[A.joint] * A.placement
-            T = transforms[shape] = coal.Transform3s(M.rotation, M.translation)
+            T = transforms[shape] = coal.Transform3s(M)  # (Pinocchio's converter: M's rotation and translation)
         return T
 
-    def _pair_contacts(self, cms, cds):
+    def _pair_contacts(self):
         """Contacts between the scene's pairs of shapes (arm-object, object-object): coal finds
         the pairs closer than ``margin`` and their contact patches (a face's polygon, an edge's
         ends); each patch point is a point contact from shape 1 (the pusher, a frame with z along
-        the patch's normal) to shape 2. Appends to cms, cds; returns the rest of the record."""
+        the patch's normal) to shape 2. Returns the record's part (bodies, sources, points,
+        depths), the patches' signature, and each point's contact (model, data) and its two joint
+        placements, for ``_constraints``."""
         data, model = self.data, self.model
         shapes = self.scene.shapes
         bodies, sources, points, depths, signature = [], [], [], [], []
+        models, placements = [], []  # per point: its (model, data), its (joint 1, joint 2) placements
         found = []  # (pair index, shape A, shape B, TA, TB, collision result) of the pairs touching
         near = self._near_pairs()
         if self._geometry_data is not None:
@@ -290,8 +341,7 @@ class ContactStep:
                         pair = geometry.collisionPairs[k]
                         MA, MB = gdata.oMg[pair.first], gdata.oMg[pair.second]
                         a, b = self.scene.pairs[index]
-                        found.append((index, shapes[a], shapes[b], coal.Transform3s(MA.rotation, MA.translation),
-                                      coal.Transform3s(MB.rotation, MB.translation), result))
+                        found.append((index, shapes[a], shapes[b], coal.Transform3s(MA), coal.Transform3s(MB), result))
         transforms = [None] * len(shapes)  # each shape's coal transform this step (a shape is in several pairs)
         for index in self._other_index[near].tolist():
             a, b = self.scene.pairs[index]
@@ -300,6 +350,7 @@ class ContactStep:
             result = coal.CollisionResult()
             if coal.collide(A.geometry, TA, B.geometry, TB, self._request, result):
                 found.append((index, A, B, TA, TB, result))
+        frame = self._frame
         for index, A, B, TA, TB, result in found:
             patches = coal.ContactPatchResult()
             coal.computeContactPatch(A.geometry, TA, B.geometry, TB, result, self._patch_request, patches)
@@ -308,21 +359,26 @@ class ContactStep:
                 patch = patches.getContactPatch(k)
                 n = np.asarray(patch.getNormal(), dtype=float)
                 R = _normal_frame(n)
-                for i in range(patch.size()):
+                # each point's frame, (R, p) on a side, is the scratch placement with its rotation set
+                # once per patch and its translation per point: the values pin.SE3(R, p) would hold,
+                # without its constructor's overload resolution at every point
+                frame.rotation = R
+                size = patch.size()
+                models += self._patch_models(index, A, B, k, size)
+                for i in range(size):
                     p1, p2 = np.asarray(patch.getPointShape1(i)), np.asarray(patch.getPointShape2(i))
-                    cm, cd = self._pair_models.get((index, k, i)) or self._pair_model(index, A, B, k, i)
-                    cm.joint1_placement = J1.actInv(pin.SE3(R, p1))
-                    cm.joint2_placement = J2.actInv(pin.SE3(R, p2))
-                    cm.calc(model, data, cd)  # before the copy into the vectors
-                    cms.append(cm)
-                    cds.append(cd)
-                    bodies.append(B.name)
-                    sources.append(A.name)
+                    frame.translation = p1
+                    M1 = J1.actInv(frame)
+                    frame.translation = p2
+                    placements.append((M1, J2.actInv(frame)))
                     points.append(p1)
-                    depths.append(float((p2 - p1) @ n))
-                    self._rotations.append(R)
-                signature.append((index, patch.size()))
-        return bodies, sources, np.array(points).reshape(-1, 3), np.array(depths), signature
+                    # (a vector's dot is @'s product of two vectors, the same BLAS dot, without the ufunc's dispatch)
+                    depths.append(float((p2 - p1).dot(n)))
+                bodies += [B.name] * size
+                sources += [A.name] * size
+                self._rotations += [R] * size
+                signature.append((index, size))
+        return bodies, sources, np.array(points).reshape(-1, 3), np.array(depths), signature, models, placements
 
     def step(self, q, v, tau, dt: float):
         """``(q', v')`` after one step of ``dt`` [s] under ``tau`` [N m] (module docstring); q shape
@@ -336,14 +392,16 @@ class ContactStep:
         # indexing the vector) and (njoints, 4, 4) their matrices, for every point and shape
         self._placements = data.oMi.tolist()
         self._frames = np.array([M.homogeneous for M in self._placements])
-        cms, cds, near, points, depths = self._candidates(dt)
+        near, points, depths = self._candidates(dt)
         self._rotations = []  # the pair contacts' frames (world), in order
-        pair_bodies, pair_sources, pair_points, pair_depths, signature = self._pair_contacts(cms, cds)
+        pair_bodies, pair_sources, pair_points, pair_depths, signature, models, placements = self._pair_contacts()
+        key = (near.tobytes(), tuple(signature))  # which contacts: the same as the last step's, or not
+        cms, cds = self._constraints(key, near, points, models, placements)
         bodies = [self._names[i] for i in near.tolist()] + pair_bodies
         sources = [TABLE] * len(near) + pair_sources
         if pair_bodies:
             points, depths = np.concatenate([points, pair_points]), np.concatenate([depths, pair_depths])
-        if len(cms):  # (every constraint's calc made as it entered the vectors)
+        if len(cms):  # (every constraint's calc made in _constraints)
             J = pin.getConstraintsJacobian(model, data, cms, cds)
         tau = np.asarray(tau, dtype=float)
         v_free = v + dt * pin.aba(model, data, q, v, tau)
@@ -356,12 +414,14 @@ class ContactStep:
         Minv = pin.computeMinverse(model, data, q)
         # Pinocchio fills the upper triangle: the lower one mirrors it (as np.triu(Minv) + np.triu(Minv, 1).T,
         # bit for bit, the + 0.0 included: it turns a -0.0 into 0.0)
-        Minv[self._lower] = Minv.T[self._lower]
+        np.copyto(Minv, Minv.T, where=self._lower)
         Minv += 0.0
         MinvJt = Minv @ J.T
         g = J @ v_free
-        g[2::3] += np.where(depths > 0.0, depths, self.settings.correction * depths) / dt
-        key = (near.tobytes(), tuple(signature))  # the same contacts as the last step: start from its impulses
+        correction = self.settings.correction
+        # (with the default correction 1 a gap and a penetration are the same term: 1.0 * x is x, bit for bit)
+        g[2::3] += (depths if correction == 1.0 else np.where(depths > 0.0, depths, correction * depths)) / dt
+        # the same contacts as the last step: start from its impulses
         impulses = self.solver.solve(pin.DelassusOperatorDense(J @ MinvJt), g, cms, cds,
                                      self._last[1] if key == self._last[0] else None)
         self._last = (key, impulses)
