@@ -44,26 +44,31 @@ def _on_table(obj_kind, table: Table, half_height: float, **fields):
 @pytest.mark.parametrize("solver", SOLVERS.names())
 def test_a_block_at_rest_carries_its_weight_without_sinking_or_drifting(solver):
     """50 g cube of 30 mm placed on the table: over 10 s its corners carry m g within 1 %
-    (measured: to the solver's tolerance), it sinks less than 0.5 mm and moves less than 1 um."""
+    (measured: to the solver's tolerance), it sinks less than 0.5 mm and moves less than 1 um,
+    and the table's friction on it stays under 1e-4 m g. Its four coplanar corners make G singular:
+    on OpenBLAS's kernels without FMA (Sandybridge, Nehalem, Core2, ...) the block rocks by up to
+    7e-6 rad/s and friction reaches 2.3e-5 m g at one step (8.4 s in), where the FMA kernels
+    (Haswell, Zen, SkylakeX) keep it under 3e-12 m g; both move the block by nanometres."""
     block = Block(mass=0.05, size=(0.03, 0.03, 0.03), position=(0.1, -0.05, 0.015))
     scene = Scene([block])
     step = ContactStep(scene, ContactSettings(solver=SolverSettings(solver=solver)))
     q0 = scene.q0()
     q, v = q0, np.zeros(scene.nv)
-    worst_depth, worst_force = 0.0, 0.0
+    worst_depth, worst_force, worst_friction = 0.0, 0.0, 0.0
     for k in range(10_000):  # 10 s
         q, v = step.step(q, v, np.zeros(scene.nv), DT)
         if k >= 10:  # after the first steps settle the four corners' share
             c = step.contacts
             worst_depth = max(worst_depth, float(-c.depths.min()))
             worst_force = max(worst_force, abs(c.total()[2] - block.mass * G) / (block.mass * G))
+            worst_friction = max(worst_friction, float(np.abs(c.total()[:2]).max()) / (block.mass * G))
             assert c.converged
     assert len(step.contacts.bodies) == 4  # the bottom corners
     assert worst_depth < 0.5e-3
     assert worst_force < 0.01
     drift = np.linalg.norm(scene.object_pose(q, 0)[:3] - scene.object_pose(q0, 0)[:3])
     assert drift < 1e-6, drift
-    assert np.abs(step.contacts.total()[:2]).max() < 1e-9 * block.mass * G + 1e-12  # no friction at rest
+    assert worst_friction < 1e-4, worst_friction  # no friction at rest (docstring)
 
 
 def _slope_run(tilt: float, friction: float, seconds: float, solver: str = "admm"):
