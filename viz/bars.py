@@ -8,7 +8,7 @@ import numpy as np
 
 from armlaws.core.errors import ConfigError
 from armlaws.core.io.atomic import make_folder
-from armlaws.viz.plots import pyplot, save_figure
+from armlaws.viz.plots import pyplot, save_figure, tight_layout
 
 SERIES = (  # key, label, colour, hatch, tick label
     ("paper_hinf", "H-inf, paper", "#9ecae1", "//", "H-inf\npaper"),
@@ -88,7 +88,7 @@ def table3_figure(rows, series=SERIES, title="Table III: step response, paper vs
     fig.legend(list(legend.values()), list(legend), loc="lower center", ncol=ncol, fontsize=8, frameon=False)
     fig.suptitle(title, fontsize=11)
     rows_of_legend = -(-n_series // ncol)
-    fig.tight_layout(rect=(0, (0.05 + 0.045 * rows_of_legend) / len(bands), 1, 1 - 0.05 / len(bands)))
+    tight_layout(fig, rect=(0, (0.05 + 0.045 * rows_of_legend) / len(bands), 1, 1 - 0.05 / len(bands)))
     return fig
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armlaws.viz.plots import pyplot, save_figure
+from armlaws.viz.plots import pyplot, save_figure, tight_layout
 
 
 def save_identification(result, path) -> Path:
@@ -51,7 +51,7 @@ def save_identification(result, path) -> Path:
         if j == 0:
             ax.set_ylabel("q - q0 [rad]")
         ax.legend(fontsize=6)
-    fig.tight_layout()
+    tight_layout(fig)
     save_figure(fig, Path(path), dpi=110)
     plt.close(fig)
     return Path(path)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from armlaws.viz.plots import pyplot, save_figure
+from armlaws.viz.plots import pyplot, save_figure, tight_layout
 
 JOINTS = ("shoulder", "elbow")
 
@@ -43,7 +43,7 @@ def save_physical_arm(results: dict, events: dict, path, titles=None) -> Path:
             ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize="small", ncol=2)
     fig.suptitle("Table III's step on the physical arm (dots: each run's first event)")
-    fig.tight_layout()
+    tight_layout(fig)
     save_figure(fig, path, dpi=100)
     plt.close(fig)
     return Path(path)

@@ -17,6 +17,18 @@ def save_figure(fig, path, dpi: int = 110) -> Path:
     return write_bytes(path, buffer.getvalue())
 
 
+def tight_layout(fig, **kwargs) -> None:
+    """``fig.tight_layout(**kwargs)``'s layout, leaving the figure no layout engine.
+
+    ``Figure.tight_layout`` leaves a placeholder engine behind, and ``savefig`` draws a figure that has
+    an engine once before its real draw (for the engine, which here has nothing left to do): a
+    quarter of a response figure's save. The PNG's bytes are the same either way.
+    """
+    from matplotlib.layout_engine import TightLayoutEngine  # matplotlib only when a figure is drawn
+
+    TightLayoutEngine(**kwargs).execute(fig)
+
+
 def pyplot():
     try:
         import matplotlib  # matplotlib only when a figure is drawn
@@ -65,7 +77,7 @@ def response_figure(trajectory, title: str = "", tool_path=None):
     ax_tau.set_xlabel("time [s]")
     ax_tau.set_title("(b) Corresponding torques")
     ax_tau.grid(alpha=0.3)
-    fig.tight_layout()
+    tight_layout(fig)
     return fig
 
 
@@ -115,7 +127,7 @@ def save_lines(x, series: dict, path, xlabel: str, ylabel: str, title: str = "",
     ax.grid(alpha=0.3)
     if len(series) > 1:
         ax.legend(fontsize="small")
-    fig.tight_layout()
+    tight_layout(fig)
     save_figure(fig, path, dpi=110)
     plt.close(fig)
     return Path(path)
@@ -142,7 +154,7 @@ def save_curves(curves: dict, path, xlabel: str, ylabel: str, title: str = "", p
         ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small")
-    fig.tight_layout()
+    tight_layout(fig)
     save_figure(fig, path, dpi=110)
     plt.close(fig)
     return Path(path)

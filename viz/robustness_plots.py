@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armlaws.viz.plots import pyplot, save_figure
+from armlaws.viz.plots import pyplot, save_figure, tight_layout
 
 
 def save_plots(rows, results, cases, laws, out: Path) -> None:
@@ -29,7 +29,7 @@ def save_plots(rows, results, cases, laws, out: Path) -> None:
     ax.set_ylabel("RMS tracking error [rad]")
     ax.set_title("RMS error per scenario (o: offset at the end, x: failed)")
     ax.legend(ncol=len(laws))
-    fig.tight_layout()
+    tight_layout(fig)
     save_figure(fig, out / "summary.png", dpi=110)
     plt.close(fig)
 
@@ -55,6 +55,6 @@ def save_plots(rows, results, cases, laws, out: Path) -> None:
         axes[-1].set_xlabel("t [s]")
         axes[0].legend(ncol=len(laws) + 1, fontsize=7)
         axes[0].set_title(f"{case.name}: {case.description}")
-        fig.tight_layout()
+        tight_layout(fig)
         save_figure(fig, out / f"{case.name}.png", dpi=90)
         plt.close(fig)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from armlaws.core.io.atomic import make_folder
 from armlaws.core.io.csv_table import read_table
-from armlaws.viz.plots import pyplot, save_figure
+from armlaws.viz.plots import pyplot, save_figure, tight_layout
 
 
 def _value(text):
@@ -53,7 +53,7 @@ def save_summary_plots(table_csv, axes, metrics, out_dir) -> list:
             ax.set_xlabel(axis)
             ax.set_ylabel(metric)
             ax.grid(True, alpha=0.3)
-            fig.tight_layout()
+            tight_layout(fig)
             path = out_dir / f"{metric.replace('.', '_')}__vs__{axis.replace('.', '_')}.png"
             save_figure(fig, path, dpi=90)
             plt.close(fig)
