@@ -3,9 +3,17 @@ bridge to the motor drives, or the twin (``armlaws.emu.twin``) on a pseudo-termi
 
 Per period the runtime calls ``read`` (a REQUEST, then waiting for its STATE) and ``write`` (a
 COMMAND). A reply that does not come within half of ``timeout`` (0.75 of the period), or comes
-with a bad CRC, is asked for once more; if neither answer comes, the period goes on with the last
-good counts (``Sample.fresh`` False), counted; a port that closes or fails raises
+with a bad CRC, is asked for once more; if neither answer comes, the period takes the newest
+answer to an earlier REQUEST that came after its own period gave up on it (a late reply, counted in
+``late_replies``: its stamp says when the device sampled it), else it goes on with the last good
+counts (``Sample.fresh`` False), counted in ``timeouts``; a port that closes or fails raises
 ``DeviceError`` at once.
+
+A late reply is a reading all the same. On a pseudo-terminal in a virtual machine a reply now and
+then comes after several milliseconds: a 1-byte round trip on the 2-core machine takes 0.1-0.2 ms
+typically, at most 3.5-4.6 ms in 2,000 on the idle machine and 6-8 ms beside three busy
+processes, where a 5 ms period waits 3.75 ms. Taking the late reply in the next period turns one
+such stall into one period without a reading (two in a row stop a run).
 """
 
 from __future__ import annotations
@@ -74,7 +82,7 @@ class SerialDevice(WireGripper, Device):
         self._reader = protocol.FrameReader()
         self._seq = 0
         self._last = None
-        self.sent = self.received = self.timeouts = self.retries = 0
+        self.sent = self.received = self.timeouts = self.retries = self.late_replies = 0
         self.version = 1  # the protocol version the device answered ENABLE in
         self.period = 0.005  # [s] set by enable()
         self.switches = self.homed = 0  # version 2: the last STATE's limit switches and homed joints
@@ -179,7 +187,7 @@ class SerialDevice(WireGripper, Device):
 
     def counters(self) -> dict:
         return {"frames_sent": self.sent, "states_received": self.received, "retries": self.retries,
-                "timeouts": self.timeouts, "frames_rejected": self._reader.rejected}
+                "timeouts": self.timeouts, "late_replies": self.late_replies, "frames_rejected": self._reader.rejected}
 
     # -- the link --------------------------------------------------------------------------
 
@@ -193,7 +201,8 @@ class SerialDevice(WireGripper, Device):
         return self._seq
 
     def _transact(self, kind: int, payload: bytes, timeout: float, retry: bool = False):
-        """Send a frame and wait up to ``timeout`` [s] for the STATE that answers it; None if none came.
+        """Send a frame and wait up to ``timeout`` [s] for the STATE that answers it; if none came, a
+        late answer to an earlier REQUEST (``_late``), or None.
 
         ``retry``: if no answer came within half the time, or it came corrupted, send the frame once
         more and take the answer to either (a lost or corrupted frame then costs no period).
@@ -205,10 +214,11 @@ class SerialDevice(WireGripper, Device):
         deadline = start + timeout
         retry_at = start + 0.5 * timeout if retry else float("inf")
         rejected = self._reader.rejected
+        late = None  # the newest STATE answering an earlier REQUEST (module docstring)
         while True:
             now = time.monotonic()
             if now >= deadline:
-                return None
+                return self._late(late)
             if len(seqs) == 1 and now >= retry_at:
                 seqs.append(self._send(kind, payload))
                 self.retries += 1
@@ -229,14 +239,37 @@ class SerialDevice(WireGripper, Device):
                     self.switches, self.homed = state.switches, state.homed
                     if kind == protocol.ENABLE:
                         self.version = state.version
-                    return Sample(time.monotonic(), state.device_time_us * 1e-6,
-                                  np.asarray(state.counts, dtype=np.int64), state.status,
-                                  opening=None if state.opening_um is None else state.opening_um * 1e-6)
+                    return _sample(state)
+                if frame.kind == protocol.STATE and kind == protocol.REQUEST:
+                    late = frame
             if self._reader.rejected != rejected:
                 rejected = self._reader.rejected
                 if not retry or len(seqs) > 1:
-                    return None  # the reply was corrupted: it will not come again this period
+                    return self._late(late)  # the reply was corrupted: it will not come again this period
                 retry_at = time.monotonic()  # ask again at once
+
+    def _late(self, frame):
+        """The sample of ``frame``, a STATE that answered an earlier REQUEST after its period's wait,
+        if it is newer than the last sample taken; else None."""
+        if frame is None or self._last is None:
+            return None
+        try:
+            state = protocol.parse_state(frame.payload)
+        except ValueError:
+            self._reader.rejected += 1
+            return None
+        ahead = (state.device_time_us - round(self._last.device_time * 1e6)) & 0xFFFFFFFF
+        if not 0 < ahead < 0x80000000:  # an answer the last sample already covers (stamped no later)
+            return None
+        self.received += 1
+        self.late_replies += 1
+        self.switches, self.homed = state.switches, state.homed
+        return _sample(state)
+
+
+def _sample(state) -> Sample:
+    return Sample(time.monotonic(), state.device_time_us * 1e-6, np.asarray(state.counts, dtype=np.int64),
+                  state.status, opening=None if state.opening_um is None else state.opening_um * 1e-6)
 
 
 def _reason(exc: Exception) -> str:
