@@ -20,6 +20,7 @@ processes, the runs with their memory locked went 9 periods without a reading, t
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import gc
 import os
 import sys
@@ -63,8 +64,6 @@ def _lock_memory() -> bool:
     if not sys.platform.startswith("linux"):
         return False
     if _LIBC is None:
-        import ctypes
-
         _LIBC = ctypes.CDLL(None, use_errno=True)
     return _LIBC.mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT) == 0
 
