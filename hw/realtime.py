@@ -6,24 +6,13 @@ loaded machine the runtime and the twin are not left waiting behind other work f
 milliseconds (longer than the device watchdog's 3 periods). Both sleep most of each period, so
 they take little from the others. Refused (no privilege, not Linux): the run goes on under the
 normal scheduler, and the log says so.
-
-Where ``SCHED_FIFO`` is granted the process's memory is locked too (``mlockall`` with
-``MCL_ONFAULT``, Linux 4.4 on; about 15 ms in a process with the libraries loaded; refused beyond
-``RLIMIT_MEMLOCK`` without the privilege, and then the run goes on unlocked): a page the kernel
-has written out (this machine's DAMON pages out memory it sees as cold) would otherwise cost a
-read from disk in the middle of a period. This is what real-time Linux practice asks; it is not
-what decides this machine's stalls: in 6 interleaved pairs of 5 s twin runs beside three busy
-processes, the runs with their memory locked went 9 periods without a reading, those without
-19, and one of those stopped.
 """
 
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import gc
 import os
-import sys
 import time
 
 
@@ -40,32 +29,13 @@ def raise_priority(priority: int) -> tuple:
     except (OSError, PermissionError) as exc:
         return f"normal (SCHED_FIFO refused: {exc.strerror or exc})", lambda: None
 
-    locked = _lock_memory()
-
     def restore():
-        if locked:
-            _LIBC.munlockall()
         try:
             os.sched_setscheduler(0, policy, param)
         except OSError:
             pass
 
-    return f"SCHED_FIFO {priority}" + (", memory locked" if locked else ""), restore
-
-
-_LIBC = None
-MCL_CURRENT, MCL_FUTURE, MCL_ONFAULT = 1, 2, 4  # <sys/mman.h> on Linux
-
-
-def _lock_memory() -> bool:
-    """``mlockall``: the pages the process has, and those it faults in later, stay in memory until
-    ``restore`` (module docstring); False where refused."""
-    global _LIBC
-    if not sys.platform.startswith("linux"):
-        return False
-    if _LIBC is None:
-        _LIBC = ctypes.CDLL(None, use_errno=True)
-    return _LIBC.mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT) == 0
+    return f"SCHED_FIFO {priority}", restore
 
 
 def wire_time(n_bytes: int, baud: float) -> float:

@@ -1,20 +1,11 @@
-"""``armlaws.hw.realtime.raise_priority``: the real-time scheduling class and locked memory a run's
-loop asks for, and both given back by ``restore``."""
+"""``armlaws.hw.realtime.raise_priority``: the real-time scheduling class a run's loop asks for,
+given back by ``restore``."""
 
 from __future__ import annotations
 
 import os
-import re
-from pathlib import Path
-
-import pytest
 
 from armlaws.hw.realtime import raise_priority
-
-
-def locked_kib() -> int:
-    """[KiB] this process's locked memory (``VmLck`` in /proc/self/status)."""
-    return int(re.search(r"^VmLck:\s+(\d+) kB", Path("/proc/self/status").read_text(), re.M).group(1))
 
 
 def test_priority_0_asks_for_nothing():
@@ -24,19 +15,15 @@ def test_priority_0_asks_for_nothing():
     restore()
 
 
-@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="Linux's /proc only")
-def test_where_fifo_is_granted_the_memory_is_locked_until_restore():
-    policy, unlocked = os.sched_getscheduler(0), locked_kib()
+def test_fifo_granted_or_refused_in_one_text_and_given_back():
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
     granted, restore = raise_priority(10)
-    if granted.startswith("normal"):
-        restore()
-        pytest.skip(f"this process may not raise its priority: {granted}")
     try:
-        assert os.sched_getscheduler(0) == os.SCHED_FIFO
-        if granted.endswith("memory locked"):
-            assert locked_kib() > unlocked + 1024  # the pages it has (a test process: hundreds of MiB)
-        else:  # refused beyond RLIMIT_MEMLOCK: the run goes on unlocked
-            assert granted == "SCHED_FIFO 10"
+        if granted.startswith("normal"):  # refused (no privilege): the run goes on under the normal scheduler
+            assert granted.startswith("normal (SCHED_FIFO refused: ") and os.sched_getscheduler(0) == policy
+        else:
+            assert granted == "SCHED_FIFO 10" and os.sched_getscheduler(0) == os.SCHED_FIFO
+            assert os.sched_getparam(0).sched_priority == 10
     finally:
         restore()
-    assert os.sched_getscheduler(0) == policy and locked_kib() == unlocked
+    assert os.sched_getscheduler(0) == policy and os.sched_getparam(0) == param
