@@ -212,8 +212,18 @@ def _in_child(settings: HinfSettings, time_limit: float):
     return pickle.loads(b"".join(chunks))
 
 
+# [designs] how many a process keeps (``design``)
+DESIGNS_KEPT = 256
+_DESIGNS: dict = {}  # (settings, time_limit) -> HinfDesign, oldest first
+
+
 def design(settings: HinfSettings = HinfSettings(), time_limit: float | None = SYNTHESIS_TIME_LIMIT) -> HinfDesign:
     """Synthesize K by mixsyn.
+
+    A process keeps its last ``DESIGNS_KEPT`` designs and gives the same weights their kept
+    design: the synthesis is deterministic, a design is a frozen value, and a process designs the
+    same weights again and again (the studies, a sweep's points; the test suite asked for 95
+    syntheses of a few weights, about 0.1 s each with the fork). A synthesis that fails is not kept.
 
     Parameters
     ----------
@@ -228,6 +238,21 @@ def design(settings: HinfSettings = HinfSettings(), time_limit: float | None = S
         The synthesis fails, takes longer than ``time_limit``, or gives an unstable loop;
         one line naming the weights.
     """
+    key = (settings, time_limit)
+    try:
+        kept = _DESIGNS.get(key)
+    except TypeError:  # a field set by hand to something unhashable (a list): designed afresh
+        return _synthesize(settings, time_limit)
+    if kept is None:
+        kept = _synthesize(settings, time_limit)
+        if len(_DESIGNS) >= DESIGNS_KEPT:
+            del _DESIGNS[next(iter(_DESIGNS))]
+        _DESIGNS[key] = kept
+    return kept
+
+
+def _synthesize(settings: HinfSettings, time_limit: float | None) -> HinfDesign:
+    """``design`` without the kept designs."""
     import control  # python-control + slycot load in about 1 s: only when H-infinity is used
 
     G = control.ss(transfer_function())

@@ -69,3 +69,31 @@ def test_steady_state_error_of_a_type_0_loop(paper_design):
     G = control.ss(control.tf([1.0], [1.0, 1.0, 1.0]))
     dc = control.dcgain(control.feedback(control.series(paper_design.K, G), 1))
     assert 1 - float(np.real(dc)) == pytest.approx(0.0047, abs=5e-5)
+
+
+def test_a_process_keeps_its_designs_and_not_its_failures(monkeypatch):
+    from dataclasses import replace
+
+    from armlaws.core.errors import DesignError
+    from armlaws.ctrl import hinf
+
+    monkeypatch.setattr(hinf, "_DESIGNS", {})
+    monkeypatch.setattr(hinf, "DESIGNS_KEPT", 2)
+    paper = hinf.HinfSettings()
+    first = hinf.design(paper)
+    assert hinf.design(hinf.HinfSettings()) is first  # equal weights: the kept design
+    other = hinf.design(replace(paper, wu=0.02))
+    assert other is not first and not np.allclose(other.closed_loop_poles, first.closed_loop_poles)
+    hinf.design(replace(paper, wu=0.03))  # a third: the oldest (the paper's) goes
+    assert list(hinf._DESIGNS) == [(replace(paper, wu=0.02), hinf.SYNTHESIS_TIME_LIMIT),
+                                   (replace(paper, wu=0.03), hinf.SYNTHESIS_TIME_LIMIT)]
+    again = hinf.design(paper)
+    assert again is not first  # designed afresh: the same design
+    for m in ("A", "B", "C", "D"):
+        np.testing.assert_array_equal(getattr(again.K_discrete, m), getattr(first.K_discrete, m))
+    failing = hinf.HinfSettings()
+    object.__setattr__(failing, "wu", 1e300)  # past the range check: sb10ad fails
+    for _ in range(2):
+        with pytest.raises(DesignError, match="failed for"):
+            hinf.design(failing)
+    assert all(key[0].wu != 1e300 for key in hinf._DESIGNS)
