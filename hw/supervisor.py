@@ -56,11 +56,11 @@ class SupervisorSettings(Settings):
     velocity_scale: float = setting(1.0, unit="1", check=Number(lo=0.0, lo_open=True, hi=100.0),
                                     flag="--velocity-scale",
                                     help="stop past this factor on the URDF velocity limits (default 1)")
-    max_missing: int = setting(2, unit="periods", check=Integer(lo=1, hi=1000),
+    max_missing: int = setting(2, unit="periods", check=Integer(lo=1, hi=1000), flag="--max-missing",
                                help="stop after this many periods in a row without a fresh reading (each asked "
-                                    "twice: 2 stops within 3 periods of the last reply)")
-    max_late: int = setting(10, unit="periods", check=Integer(lo=1, hi=1_000_000),
-                            help="stop after this many periods in a row past their deadline")
+                                    "twice: 2 stops within 3 periods of the last reply; default 2)")
+    max_late: int = setting(10, unit="periods", check=Integer(lo=1, hi=1_000_000), flag="--max-late",
+                            help="stop after this many periods in a row past their deadline (default 10)")
     miss_budget: float = setting(0.05, unit="1", check=Number(lo=0.0, hi=1.0), flag="--miss-budget",
                                  help="stop when this share of the periods missed their deadline (default 0.05)")
     budget_after: int = setting(200, unit="periods", check=Integer(lo=1),
@@ -187,8 +187,11 @@ class Supervisor:
                                  f"({100.0 * self.misses / self.periods:.2g} %, budget {100.0 * s.miss_budget:g} %)")
 
     def summary(self) -> dict:
-        out = {"limit_margin_rad": self.settings.limit_margin, "commands_clipped": self.clipped,
-               "velocity_limit_rad_s": self.v_max.tolist(), "command_limit": self.limit.tolist()}
+        s = self.settings
+        out = {"limit_margin_rad": s.limit_margin, "commands_clipped": self.clipped,
+               "velocity_limit_rad_s": self.v_max.tolist(), "command_limit": self.limit.tolist(),
+               "max_missing_periods": s.max_missing, "max_late_periods": s.max_late, "miss_budget": s.miss_budget,
+               "budget_after_periods": s.budget_after}
         if self.gripper_travel is not None:
             out.update(gripper_travel_m=self.gripper_travel, grips_clipped=self.grips_clipped)
         return out

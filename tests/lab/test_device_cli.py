@@ -9,6 +9,7 @@ import subprocess
 import sys
 
 import pytest
+from helpers import PTY_MISSING
 
 from armlaws.lab.cli.app import main
 from armlaws.sim.trajectory import Trajectory
@@ -42,6 +43,9 @@ def one_line_error(capsys, argv, match) -> None:
     (["--device", "twin", "--calibration", "/dev/zero"], r"not a regular file"),
     (["--device", "twin", "--twin-drop", "2"], r"drop=2.0"),
     (["--device", "twin", "--limit-margin", "nan"], r"limit_margin=nan"),
+    (["--device", "twin", "--max-missing", "0"], r"--max-missing 0: max_missing=0 must be an integer in \[1, 1000\] "
+                                                 r"\[periods\]"),
+    (["--device", "twin", "--max-late", "-1"], r"--max-late -1: max_late=-1 must be an integer"),
 ])
 def test_bad_input_one_line_exit_2(capsys, tmp_path, argv, match):
     one_line_error(capsys, ["run", *argv, "--out", str(tmp_path / "out")], match)
@@ -102,7 +106,7 @@ def test_a_bridge_taking_voltages_and_a_device_refusing_them(tmp_path, capsys):
 @pytest.mark.slow
 def test_a_short_run_writes_simulates_files(tmp_path, capsys):
     out = tmp_path / "out"
-    assert main(["run", "--device", "twin", "--law", "pd", "--amplitude", "0.2", "--duration", "0.5",
+    assert main(["run", "--device", "twin", "--law", "pd", "--amplitude", "0.2", "--duration", "0.5", *PTY_MISSING,
                  "--out", str(out)]) == 0
     assert re.search(r"101 periods at 20\d\.\d Hz", capsys.readouterr().out)
     trajectory = Trajectory.from_csv(out / "trajectory.csv")  # the format simulate writes and views replay
@@ -110,6 +114,7 @@ def test_a_short_run_writes_simulates_files(tmp_path, capsys):
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["stop"]["status"] == 0 and metrics["law"] == "pd" and set(metrics["joints"]) == set(
         trajectory.joint_names)
+    assert (metrics["supervisor"]["max_missing_periods"], metrics["supervisor"]["max_late_periods"]) == (4, 10)
     timing = json.loads((out / "timing.json").read_text())
     assert len(timing["per_period"]["lateness_s"]) == 101
     assert (out / "response.png").is_file() and "ENABLE" in (out / "twin.log").read_text()

@@ -20,6 +20,7 @@ from dataclasses import replace
 import numpy as np
 import psutil
 import pytest
+from helpers import PTY_MAX_MISSING, PTY_MISSING
 
 from armlaws.emu.loopback import LoopbackDevice
 from armlaws.emu.process import DeviceProcess
@@ -28,7 +29,7 @@ from armlaws.hw import runtime
 from armlaws.hw.calibration import Calibration
 from armlaws.hw.realtime import VirtualClock
 from armlaws.hw.serial_device import SerialDevice
-from armlaws.hw.supervisor import Supervisor
+from armlaws.hw.supervisor import Supervisor, SupervisorSettings
 from armlaws.lab.cli.app import main
 from armlaws.lab.device.simulated import as_sensed, figures_through
 from armlaws.lab.device.twin_of import twin_for
@@ -61,11 +62,13 @@ def device_stack(exp, robot, reference, cal, estimator="backward-difference"):
 
 
 def run_on(port, exp):
+    """``exp`` on the device at ``port``, with the pty's tolerance for missing readings (``PTY_MAX_MISSING``)."""
     robot = load_robot()
     reference = build_reference(exp, robot)
     cal = Calibration.of_robot(robot)
+    supervisor = Supervisor(robot, "torque", PERIOD, SupervisorSettings(max_missing=PTY_MAX_MISSING))
     return runtime.run(SerialDevice(port, robot.nv), device_stack(exp, robot, reference, cal), reference,
-                       exp.duration, PERIOD, Supervisor(robot, "torque", PERIOD), cal)
+                       exp.duration, PERIOD, supervisor, cal)
 
 
 class after_enable(threading.Thread):  # noqa: N801 - used as a function
@@ -247,7 +250,7 @@ def test_an_outer_law_through_position_set_points_on_the_twin_follows_simulate_w
     peak speed, 3.0 rad/s, meets the supervisor's limit.)"""
     out = tmp_path / "out"
     argv = ["--law", "pd", *gains, "--amplitude", str(amplitude), "--duration", "3", "--linearize-at",
-            "control", "--command", "position", "--joint-limits", "enforce", "--collisions", "off"]
+            "control", "--command", "position", "--joint-limits", "enforce", "--collisions", "off", *PTY_MISSING]
     assert main(["run", "--device", "twin", *argv, "--out", str(out)]) == 0
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["device"]["command"] == "position" and metrics["law"] == "pd"
@@ -350,7 +353,7 @@ def test_port_closed_one_line_and_a_safe_stop(tmp_path, capsys):
     timer = after_enable(log, lambda: os.kill(twin.pid, signal.SIGTERM))  # the twin closes its end
     try:
         status = main(["run", "--device", f"serial:{twin.port}", "--law", "pd", "--amplitude", str(STEP),
-                       "--duration", "3", "--out", str(tmp_path / "out")])
+                       "--duration", "3", *PTY_MISSING, "--out", str(tmp_path / "out")])
     finally:
         timer.cancel()
         twin.stop()
