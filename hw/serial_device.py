@@ -235,11 +235,9 @@ class SerialDevice(WireGripper, Device):
                     except ValueError:
                         self._reader.rejected += 1
                         continue
-                    self.received += 1
-                    self.switches, self.homed = state.switches, state.homed
                     if kind == protocol.ENABLE:
                         self.version = state.version
-                    return _sample(state)
+                    return self._take(state)
                 if frame.kind == protocol.STATE and kind == protocol.REQUEST:
                     late = frame
             if self._reader.rejected != rejected:
@@ -261,15 +259,15 @@ class SerialDevice(WireGripper, Device):
         ahead = (state.device_time_us - round(self._last.device_time * 1e6)) & 0xFFFFFFFF
         if not 0 < ahead < 0x80000000:  # an answer the last sample already covers (stamped no later)
             return None
-        self.received += 1
         self.late_replies += 1
+        return self._take(state)
+
+    def _take(self, state) -> Sample:
+        """A STATE taken as the period's reading: counted, its switches and homed joints kept."""
+        self.received += 1
         self.switches, self.homed = state.switches, state.homed
-        return _sample(state)
-
-
-def _sample(state) -> Sample:
-    return Sample(time.monotonic(), state.device_time_us * 1e-6, np.asarray(state.counts, dtype=np.int64),
-                  state.status, opening=None if state.opening_um is None else state.opening_um * 1e-6)
+        return Sample(time.monotonic(), state.device_time_us * 1e-6, np.asarray(state.counts, dtype=np.int64),
+                      state.status, opening=None if state.opening_um is None else state.opening_um * 1e-6)
 
 
 def _reason(exc: Exception) -> str:
