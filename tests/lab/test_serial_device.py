@@ -5,13 +5,13 @@ read starts or not at all, so no outcome here depends on the machine's timing.""
 from __future__ import annotations
 
 import os
-import pty
+import select
 import threading
 import time
-import tty
 
 import pytest
 
+from armlaws.emu.pseudo_terminal import open_pair
 from armlaws.hw import protocol
 from armlaws.hw.serial_device import SerialDevice
 
@@ -23,18 +23,16 @@ class ScriptedDevice:
     only what the test tells it to."""
 
     def __init__(self):
-        self.master, slave = pty.openpty()
-        tty.setraw(slave)
-        self.port = os.ttyname(slave)
-        self.slave = slave
+        self.master, self.slave, self.port = open_pair()  # the twin's pair: raw, its master non-blocking
         self.reader = protocol.FrameReader()
         self.frames = []
 
     def take(self, count, timeout=2.0):
-        """Wait for ``count`` more frames from the host; their (kind, seq)."""
+        """Wait up to ``timeout`` [s] for ``count`` more frames from the host; their (kind, seq)."""
         deadline = time.monotonic() + timeout
         while len(self.frames) < count and time.monotonic() < deadline:
-            self.frames += self.reader.feed(os.read(self.master, 4096))
+            if select.select([self.master], [], [], max(0.0, deadline - time.monotonic()))[0]:
+                self.frames += self.reader.feed(os.read(self.master, 4096))
         taken, self.frames = self.frames[:count], self.frames[count:]
         assert len(taken) == count, f"the host sent {len(taken)} frames, expected {count}"
         return [(f.kind, f.seq) for f in taken]
