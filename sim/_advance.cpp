@@ -12,10 +12,9 @@
 // a joint past a limit is recorded (warn) or put at its stop, its speed into it removed by the
 // impulse dv = M^-1 e_J lambda (enforce), with the same records.
 //
-// Bit for bit the Python stepper's, by construction: RNEA, ABA and computeMinverse are
-// Pinocchio's own algorithms (RNEA and ABA compiled here from its headers with every call
-// inlined, ``rnea`` and ``aba`` below; computeMinverse its library's instantiation, the one its
-// Python bindings call), and every other operation is the Python stepper's in the same order
+// Bit for bit the Python stepper's, by construction: RNEA, ABA and CRBA are Pinocchio's own
+// algorithms (RNEA and ABA compiled here from its headers with every call inlined, ``rnea`` and
+// ``aba`` below; CRBA, for the stops' impulse, from its headers too), and every other operation is the Python stepper's in the same order
 // with IEEE-754 double rounding: setup.py builds this file with -ffp-contract=off, so no multiply
 // and add are fused (numpy never fuses them either), and the
 // impulse's small solve is the Gaussian elimination written out in
@@ -30,6 +29,7 @@
 
 #include <boost/python.hpp>
 #include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
@@ -162,27 +162,25 @@ void record(const Stops & s, Py_ssize_t nv, Py_ssize_t c, double t, const double
   }
 }
 
-// JointStops._solve: A^-1 b by Gaussian elimination without pivoting, then back substitution.
-std::vector<double> solve(std::vector<std::vector<double>> a, std::vector<double> b)
+// JointStops._solve: A^-1 b by Gaussian elimination without pivoting, then back substitution;
+// a (n * n, row-major) and b (n) are overwritten, the solution written into w (n).
+void solve(double * a, double * b, size_t n, double * w)
 {
-  const size_t n = b.size();
   for (size_t p = 0; p < n; ++p)
     for (size_t r = p + 1; r < n; ++r)
     {
-      const double f = a[r][p] / a[p][p];
+      const double f = a[r * n + p] / a[p * n + p];
       for (size_t k = p; k < n; ++k)
-        a[r][k] = a[r][k] - f * a[p][k];
+        a[r * n + k] = a[r * n + k] - f * a[p * n + k];
       b[r] = b[r] - f * b[p];
     }
-  std::vector<double> w(n, 0.0);
   for (size_t r = n; r-- > 0;)
   {
     double sum = b[r];
     for (size_t k = r + 1; k < n; ++k)
-      sum = sum - a[r][k] * w[k];
-    w[r] = sum / a[r][r];
+      sum = sum - a[r * n + k] * w[k];
+    w[r] = sum / a[r * n + r];
   }
-  return w;
 }
 
 // JointStops._apply_column: column c's joints past a limit after a step ending at time t.
@@ -211,54 +209,67 @@ void apply_stops(
   record(s, nv, c, t, q, J);  // at the stop: excess 0
   if (into.empty())
     return;
-  pinocchio::computeMinverse(model, data, Map(q, nv));
-  const auto & upper_m = data.Minv;  // its upper triangle; the Python binding mirrors it
+  // JointStops._impulse: M by CRBA (LOCAL, its upper triangle), the free joints F's velocities by
+  // X = M_FF^-1 M_FJ, the energy by the Schur complement S = M_JJ - M_JF X; scratch kept per thread
+  pinocchio::crba(model, data, Map(q, nv), pinocchio::Convention::LOCAL);
+  const auto & upper_m = data.M;
   auto M = [&](Py_ssize_t i, Py_ssize_t j) { return i <= j ? upper_m(i, j) : upper_m(j, i); };
   const double e = s.restitution[c];
-  std::vector<double> out(v, v + nv);
-  if (into.size() == 1)
+  thread_local std::vector<int> F;
+  thread_local std::vector<double> a, b, X, vJ;
+  F.clear();
+  for (Py_ssize_t i = 0, k = 0; i < nv; ++i)
   {
-    const int j = into[0];
-    const double vj = v[j];
-    double & impact = s.impact[c * nv + j];
-    impact = std::max(impact, std::fabs(vj));
-    const double w = vj / M(j, j);
-    s.energy[c] = s.energy[c] + 0.5 * (1.0 - e * e) * vj * w;
-    const double scale = (1.0 + e) * w;
-    for (Py_ssize_t i = 0; i < nv; ++i)
-      out[i] = v[i] - scale * M(i, j);
+    if (k < static_cast<Py_ssize_t>(into.size()) && into[k] == i)
+      ++k;
+    else
+      F.push_back(static_cast<int>(i));
   }
-  else
+  const size_t nf = F.size(), m = into.size();
+  a.resize(nf * nf);
+  b.resize(nf);
+  X.resize(m * nf);
+  vJ.resize(m);
+  for (size_t k = 0; k < m; ++k)
   {
-    std::vector<double> vJ;
-    for (int j : into)
+    const int j = into[k];
+    vJ[k] = v[j];
+    double & impact = s.impact[c * nv + j];
+    impact = std::max(impact, std::fabs(v[j]));
+  }
+  for (size_t k = 0; k < m; ++k)
+  {
+    for (size_t r = 0; r < nf; ++r)
     {
-      vJ.push_back(v[j]);
-      double & impact = s.impact[c * nv + j];
-      impact = std::max(impact, std::fabs(v[j]));
+      for (size_t col = 0; col < nf; ++col)
+        a[r * nf + col] = M(F[r], F[col]);
+      b[r] = M(F[r], into[k]);
     }
-    std::vector<std::vector<double>> A;
-    for (int r : into)
-    {
-      std::vector<double> row;
-      for (int k : into)
-        row.push_back(M(r, k));
-      A.push_back(row);
-    }
-    const std::vector<double> w = solve(A, vJ);
-    double dot = 0.0;
-    for (size_t k = 0; k < vJ.size(); ++k)
-      dot = dot + vJ[k] * w[k];
-    s.energy[c] = s.energy[c] + 0.5 * (1.0 - e * e) * dot;
-    for (Py_ssize_t i = 0; i < nv; ++i)
+    solve(a.data(), b.data(), nf, X.data() + k * nf);
+  }
+  double dot = 0.0;  // v_J^T S v_J
+  for (size_t ia = 0; ia < m; ++ia)
+  {
+    double total = 0.0;
+    for (size_t ib = 0; ib < m; ++ib)
     {
       double acc = 0.0;
-      for (size_t k = 0; k < into.size(); ++k)
-        acc = acc + M(i, into[k]) * w[k];
-      out[i] = v[i] - (1.0 + e) * acc;
+      for (size_t f = 0; f < nf; ++f)
+        acc = acc + M(into[ia], F[f]) * X[ib * nf + f];
+      total = total + (M(into[ia], into[ib]) - acc) * vJ[ib];
     }
+    dot = dot + vJ[ia] * total;
   }
-  std::copy(out.begin(), out.end(), v);
+  s.energy[c] = s.energy[c] + 0.5 * (1.0 - e * e) * dot;
+  for (size_t f = 0; f < nf; ++f)
+  {
+    double acc = 0.0;
+    for (size_t ib = 0; ib < m; ++ib)
+      acc = acc + X[ib * nf + f] * vJ[ib];
+    v[F[f]] = v[F[f]] + (1.0 + e) * acc;
+  }
+  for (size_t k = 0; k < m; ++k)
+    v[into[k]] = 0.0 - e * vJ[k];  // (0.0 -: no -0.0 at e = 0)
 }
 
 // The effort-limit saturation's limits and records (armlaws.sim.perturbations.saturation.Saturation).

@@ -16,9 +16,13 @@ speed into the stop [rad/s] and the energy the stops removed [J].
 
 The stops act on (nv, N) columns (N runs of one model; N = 1 a single run), each column with
 its own mode, restitution and records (rows of (N, nv) arrays, the layout of the loop's state).
-The impulse's small linear solve is written out (Gaussian elimination of the symmetric positive
-definite ``(M^-1)_JJ``, sums in joint order), the same operations as the compiled physics step
-(``sim/_advance.cpp``), which applies the stops itself: a run is the same on either stepper.
+The impulse is computed from M(q) by CRBA, not from M^-1: the other joints' rows of the impulse
+equation give their new velocities by one small solve with their block of M (``_impulse``), the
+same impulse as through M^-1 at a third of the cost (CRBA against ``computeMinverse``), which a
+joint resting on its stop pays at every physics step. The solve is written out (Gaussian
+elimination of the symmetric positive definite ``M_FF``, sums in joint order), the same operations
+as the compiled physics step (``sim/_advance.cpp``), which applies the stops itself: a run is the
+same on either stepper.
 """
 
 from __future__ import annotations
@@ -162,34 +166,43 @@ class JointStops:
     def _impulse(self, c, q, v, J):
         """Velocities after the stops' impulse on joints J (module docstring).
 
-        With A = (M^-1)_JJ the impulse is lambda = -(1 + e) A^-1 v_J, the new velocities
-        v + (M^-1)_:J lambda, and the kinetic energy removed 0.5 (1 - e^2) v_J^T A^-1 v_J;
-        A^-1 v_J by ``_solve`` (written out as in the compiled step).
+        The impulse M (v' - v) = e_J lambda leaves v'_J = -e v_J, and its rows F (the other
+        joints) give M_FF (v'_F - v_F) = (1 + e) M_FJ v_J: v'_F = v_F + (1 + e) X v_J with
+        X = M_FF^-1 M_FJ. The energy removed, 0.5 (1 - e^2) v_J^T ((M^-1)_JJ)^-1 v_J, is
+        0.5 (1 - e^2) v_J^T S v_J with S = M_JJ - M_JF X, the Schur complement of M_FF (the same
+        inverse). M by CRBA (LOCAL), its upper triangle read; X's columns by ``_solve``; sums in
+        joint order, written out as in the compiled step.
         """
-        Minv = pin.computeMinverse(self._model, self._data, q)  # full and symmetric
+        full = pin.crba(self._model, self._data, q, pin.Convention.LOCAL).tolist()
+
+        def M(i, j):  # the upper triangle, CRBA's
+            return full[i][j] if i <= j else full[j][i]
+
         e = float(self.restitutions[c])
-        if len(J) == 1:  # the usual case: one joint at its stop, no linear solve
-            j = J[0]
-            vj = float(v[j])
-            self.impact_speed[c, j] = max(self.impact_speed[c, j], abs(vj))
-            w = vj / Minv[j, j]
-            self.energy_removed[c] += 0.5 * (1.0 - e * e) * vj * w
-            return v - (1.0 + e) * w * Minv[:, j]
+        F = [i for i in range(len(v)) if i not in J]
         vJ = [float(v[j]) for j in J]
         for j, vj in zip(J, vJ, strict=True):
             self.impact_speed[c, j] = max(self.impact_speed[c, j], abs(vj))
-        M = Minv.tolist()
-        w = _solve([[M[r][k] for k in J] for r in J], vJ)  # A^-1 v_J
-        dot = 0.0
-        for vj, wj in zip(vJ, w, strict=True):
-            dot = dot + vj * wj
+        MFF = [[M(r, k) for k in F] for r in F]
+        X = [_solve(MFF, [M(r, j) for r in F]) for j in J]  # X[b]: column J[b] of M_FF^-1 M_FJ
+        dot = 0.0  # v_J^T S v_J
+        for a, ja in enumerate(J):
+            total = 0.0  # (S v_J)_a
+            for b, jb in enumerate(J):
+                acc = 0.0
+                for f, i in enumerate(F):
+                    acc = acc + M(ja, i) * X[b][f]
+                total = total + (M(ja, jb) - acc) * vJ[b]
+            dot = dot + vJ[a] * total
         self.energy_removed[c] += 0.5 * (1.0 - e * e) * dot
         out = v.copy()
-        for i in range(len(out)):
+        for f, i in enumerate(F):
             acc = 0.0
-            for j, wj in zip(J, w, strict=True):
-                acc = acc + M[i][j] * wj
-            out[i] = v[i] - (1.0 + e) * acc
+            for b, vj in enumerate(vJ):
+                acc = acc + X[b][f] * vj
+            out[i] = v[i] + (1.0 + e) * acc
+        for j, vj in zip(J, vJ, strict=True):
+            out[j] = 0.0 - e * vj  # (0.0 -: no -0.0 at e = 0)
         return out
 
     def summary(self, column: int = 0) -> dict:
