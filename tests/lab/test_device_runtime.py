@@ -71,6 +71,38 @@ def run_on(port, exp):
                        exp.duration, PERIOD, supervisor, cal)
 
 
+def assert_follows(ours, sim, cal, amplitude: float) -> list:
+    """A run on the twin follows simulate: ``ours`` its step figures (joint -> figures), ``sim``
+    simulate's run with the same sensing and the delay the twin measured, ``amplitude`` [rad] the
+    step. Each 0-100 % rise and settling time within 5 %, each overshoot within 1 pp. A peak time
+    is the first sample at the top count, and a top stays within one count for several samples
+    (the wrist pitch's, at a 0.3 rad MPC step, for 0.10-0.13 s: its first sample there moves by 35
+    ms run to run): it is held to 5 % (or one control period) of the span of simulate's samples
+    within one count of its peak. For a joint that overshoots by at most 2.5 counts, the rise and
+    the peak time are decided by one count and are not compared (its settling time and overshoot
+    are): those joints are returned."""
+    same = figures_through(sim, cal)
+    seen = cal.to_q(cal.to_counts(sim.trajectory.q))  # simulate's positions as the encoders read them
+    count = dict(zip(ours, cal.resolution(), strict=True))  # [rad]
+    uncompared = []
+    for j, joint in enumerate(ours):
+        top = sim.trajectory.t[seen[:, j] >= seen[:, j].max() - count[joint] * 1.001]  # within a count of the peak
+        if same[joint]["overshoot_pct"] / 100 * amplitude / count[joint] > 2.5:
+            keys = ("rise_time_0_100_s", "peak_time_s")
+        else:
+            keys = ()
+            uncompared.append(joint)
+        for key in (*keys, "settling_time_5pct_s"):
+            a, b = ours[joint][key], same[joint][key]
+            if key == "peak_time_s":
+                tol = max(0.05 * b, PERIOD + 1e-9)
+                assert top.min() - tol <= a <= top.max() + tol, (joint, key, a, b, top.min(), top.max())
+            else:
+                assert abs(a - b) <= 0.05 * b, (joint, key, a, b)
+        assert abs(ours[joint]["overshoot_pct"] - same[joint]["overshoot_pct"]) < 1.0, joint  # [pp]
+    return uncompared
+
+
 class after_enable(threading.Thread):  # noqa: N801 - used as a function
     """Call ``action()`` 0.3 s after the twin's log shows the run's ENABLE (whatever the start-up took)."""
 
@@ -169,11 +201,9 @@ def test_voltage_commands_on_the_twin_follow_simulate_with_voltage_commands(tmp_
     exp = replace(exp, sensing=replace(exp.sensing, interface="voltage"))
     delay = delays_of_log(out / "twin.log")["p50"] * 1e-6
     cal = Calibration.of_robot(robot)
-    same = figures_through(simulate_experiment(as_sensed(exp, cal, delay=delay, physics_dt=1e-4)), cal)
-    for joint, ours in metrics["joints"].items():  # the same figures as simulate --command voltage, within 5 %
-        for key in ("rise_time_0_100_s", "peak_time_s", "settling_time_5pct_s"):
-            assert ours[key] == pytest.approx(same[joint][key], rel=0.05), (joint, key)
-        assert abs(ours["overshoot_pct"] - same[joint]["overshoot_pct"]) < 1.0, joint  # [pp]
+    # the same figures as simulate --command voltage
+    sim = simulate_experiment(as_sensed(exp, cal, delay=delay, physics_dt=1e-4))
+    assert assert_follows(metrics["joints"], sim, cal, STEP) == []
 
 
 def test_position_set_points_on_the_twin_and_a_servo_too_fast_for_the_supervisor(tmp_path):
@@ -238,9 +268,7 @@ def test_an_outer_law_through_position_set_points_on_the_twin_follows_simulate_w
         tmp_path, gains, law_params, amplitude):
     """``armlaws run --device twin --command position --law pd`` (the twin on a pty, in wall-clock
     time) against ``simulate --command position`` with the same sensing and the delay the twin
-    measured: each step figure within 5 %, each overshoot within 1 pp. A peak time is the first
-    sample at the top count, and a top stays within one count for several samples: it is held to 5 %
-    (or one control period) of the span of simulate's samples within one count of its peak.
+    measured (``assert_follows``).
 
     The 0-100 % rise and the peak time of a joint that overshoots by at most two counts are decided
     by one count: the wrist pitch creeps to its set-point and tops it by 1-2 counts, so its first
@@ -263,22 +291,7 @@ def test_an_outer_law_through_position_set_points_on_the_twin_follows_simulate_w
     delay = delays_of_log(out / "twin.log")["p50"] * 1e-6  # [s] from a sample to its set-point acting
     cal = Calibration.of_robot(robot)
     sim = simulate_experiment(as_sensed(exp, cal, delay=delay, physics_dt=1e-4))
-    same = figures_through(sim, cal)
-    seen = cal.to_q(cal.to_counts(sim.trajectory.q))  # simulate's positions as the encoders read them
-    count = dict(zip(robot.joint_names, cal.resolution(), strict=True))  # [rad]
-    for j, joint in enumerate(ours):
-        top = sim.trajectory.t[seen[:, j] >= seen[:, j].max() - count[joint] * 1.001]  # within a count of the peak
-        overshoot_counts = same[joint]["overshoot_pct"] / 100 * amplitude / count[joint]
-        keys = ("rise_time_0_100_s", "peak_time_s") if overshoot_counts > 2.5 else ()
-        for key in (*keys, "settling_time_5pct_s"):
-            a, b = ours[joint][key], same[joint][key]
-            if key == "peak_time_s":
-                tol = max(0.05 * b, PERIOD + 1e-9)
-                assert top.min() - tol <= a <= top.max() + tol, (joint, key, a, b, top.min(), top.max())
-            else:
-                assert abs(a - b) <= 0.05 * b, (joint, key, a, b)
-        assert abs(ours[joint]["overshoot_pct"] - same[joint]["overshoot_pct"]) < 1.0, joint  # [pp]
-    assert [j for j in ours if same[j]["overshoot_pct"] / 100 * amplitude / count[j] <= 2.5] in ([], ["wrist_pitch"])
+    assert assert_follows(ours, sim, cal, amplitude) in ([], ["wrist_pitch"])
 
 
 def test_one_percent_corrupted_frames_are_counted_and_the_run_goes_on(tmp_path):
@@ -299,11 +312,8 @@ def test_one_percent_corrupted_frames_are_counted_and_the_run_goes_on(tmp_path):
     ours = joint_metrics(result.trajectory, reference, robot.limits.effort)
     delay = delays_of_log(log)["p50"] * 1e-6  # [s] the twin's median from a sample to its command acting
     cal = Calibration.of_robot(robot)
-    same = figures_through(simulate_experiment(as_sensed(exp, cal, delay=delay, physics_dt=1e-4)), cal)
-    for joint in ours:  # against simulate with the same sensing and delay
-        for key in ("rise_time_0_100_s", "peak_time_s", "settling_time_5pct_s"):
-            assert ours[joint][key] == pytest.approx(same[joint][key], rel=0.05), (joint, key)
-        assert abs(ours[joint]["overshoot_pct"] - same[joint]["overshoot_pct"]) < 1.0, joint  # [pp]
+    sim = simulate_experiment(as_sensed(exp, cal, delay=delay, physics_dt=1e-4))
+    assert assert_follows(ours, sim, cal, STEP) == []  # against simulate with the same sensing and delay
 
 
 def test_twin_killed_mid_run_stops_within_three_periods_with_its_status_and_log(tmp_path, capsys):
