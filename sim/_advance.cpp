@@ -10,14 +10,14 @@
 // ABA on the plant's model (WORLD convention, as armlaws.sim.plant.ABA_CONVENTION), semi-implicit
 // Euler v = v + dt a, q = q + dt v (nq == nv), then the joint stops of armlaws.sim.joint_stops:
 // a joint past a limit is recorded (warn) or put at its stop, its speed into it removed by the
-// impulse dv = M^-1 e_J lambda (enforce), with the same records.
+// impulse dv = M^-1 e_J lambda (enforce; computed from M), with the same records.
 //
 // Bit for bit the Python stepper's, by construction: RNEA, ABA and CRBA are Pinocchio's own
 // algorithms (RNEA and ABA compiled here from its headers with every call inlined, ``rnea`` and
-// ``aba`` below; CRBA, for the stops' impulse, from its headers too), and every other operation is the Python stepper's in the same order
-// with IEEE-754 double rounding: setup.py builds this file with -ffp-contract=off, so no multiply
-// and add are fused (numpy never fuses them either), and the
-// impulse's small solve is the Gaussian elimination written out in
+// ``aba`` below; CRBA, for the stops' impulse, from its headers too), and every other operation
+// is the Python stepper's in the same order with IEEE-754 double rounding: setup.py builds this
+// file with -ffp-contract=off, so no multiply and add are fused (numpy never fuses them either),
+// and the impulse's small solve is the Gaussian elimination written out in
 // armlaws.sim.joint_stops._solve. No BLAS is called.
 //
 // Columns run on ``len(control_datas)`` threads (std::thread, one Data pair and one block of

@@ -18,8 +18,8 @@ The stops act on (nv, N) columns (N runs of one model; N = 1 a single run), each
 its own mode, restitution and records (rows of (N, nv) arrays, the layout of the loop's state).
 The impulse is computed from M(q) by CRBA, not from M^-1: the other joints' rows of the impulse
 equation give their new velocities by one small solve with their block of M (``_impulse``), the
-same impulse as through M^-1 at a third of the cost (CRBA against ``computeMinverse``), which a
-joint resting on its stop pays at every physics step. The solve is written out (Gaussian
+same impulse as through M^-1 without a full inverse (CRBA costs less than ``computeMinverse``),
+which a joint resting on its stop pays at every physics step. The solve is written out (Gaussian
 elimination of the symmetric positive definite ``M_FF``, sums in joint order), the same operations
 as the compiled physics step (``sim/_advance.cpp``), which applies the stops itself: a run is the
 same on either stepper.
