@@ -299,7 +299,13 @@ def test_sigterm_then_resume_gives_the_full_table(tmp_path, capfd, still_running
     done = len(list((out / "points").glob("*.json")))
     assert 3 <= done < 16
     assert main(["sweep", str(path), "--out", str(out), "--workers", "2", "--batch", "2", "--resume"]) == 0
-    assert "16 ok, 0 diverged, 0 failed" in capfd.readouterr().out
+    printed = capfd.readouterr().out
+    assert "16 ok, 0 diverged, 0 failed" in printed
+    # the first line describes what the resumed command runs: the points left, in batches of 2
+    todo = 16 - done
+    first = printed.splitlines()[0]
+    assert ": 16 points over " in first and f"({done} finished in {out}, {todo} to run)" in first, first
+    assert f"batched: {todo} in {-(-todo // 2)} batches of up to 2 sharing a plant model" in first, first
     columns, rows = read_table(out / "table.csv")
     assert [r["status"] for r in rows] == ["ok"] * 16
 
