@@ -12,7 +12,8 @@ from armlaws.lab.cli import main
 # [periods] the supervisor's tolerance for runs on the twin's pty whose promise is not that stop
 # (``--max-missing``; 2 by default): on this virtual machine, under the suite's load, a reply now and
 # then comes 9 ms or more after its request, two periods in a row without a reading at 5 ms
-# (docs/hardware.md, the device interface). The tests of that stop keep the default.
+# (docs/hardware.md, the device interface): every run on the twin's pty that is meant to run to its
+# end passes it. The tests of that stop keep the default.
 PTY_MAX_MISSING = 4
 PTY_MISSING = ["--max-missing", str(PTY_MAX_MISSING)]
 

@@ -10,7 +10,7 @@ import subprocess
 
 import numpy as np
 import pytest
-from helpers import cli, one_error
+from helpers import PTY_MISSING, cli, one_error
 
 import armlaws
 from armlaws.core.errors import ConfigError
@@ -160,7 +160,7 @@ def test_the_physics_step_of_simulate_is_the_twins(tmp_path):
 
     out = tmp_path / "o"
     assert main(["run", "--device", "twin", "--physics-dt", "0.0005", "--law", "pd", "--amplitude", "0.1",
-                 "--duration", "0.1", "--out", str(out)]) == 0
+                 "--duration", "0.1", *PTY_MISSING, "--out", str(out)]) == 0
     assert "physics step 0.5 ms" in (out / "twin.log").read_text()
 
 
@@ -189,7 +189,7 @@ def test_a_full_disk_under_the_twin_log_keeps_the_run_and_its_files_and_exits_2(
     monkeypatch.setattr(emulated_port, "open_log", lambda path: _FillsUp(real(path), 1))
     out = tmp_path / "out"
     code, stdout, err = cli(capfd, "run", "--device", "twin", "--law", "pd", "--amplitude", "0.3", "--duration",
-                            "0.5", "--out", str(out))
+                            "0.5", *PTY_MISSING, "--out", str(out))
     assert code == 2, err
     assert "Traceback" not in err
     lines = [line for line in err.strip().splitlines() if "log" in line]
@@ -214,7 +214,7 @@ def test_a_really_full_disk_under_a_twin_run_is_one_line(capfd, tmp_path):
     try:
         out = disk / "o"
         code, _, err = cli(capfd, "run", "--device", "twin", "--law", "pd", "--amplitude", "0.1", "--duration",
-                           "0.3", "--out", str(out))
+                           "0.3", *PTY_MISSING, "--out", str(out))
     finally:
         subprocess.run(["umount", str(disk)], check=True)
     assert code == 2 and "Traceback" not in err

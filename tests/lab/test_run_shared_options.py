@@ -43,7 +43,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import cli, one_error
+from helpers import PTY_MISSING, cli, one_error
 
 from armlaws.emu.loopback import LoopbackDevice
 from armlaws.emu.twin import delays_of_log
@@ -257,7 +257,7 @@ def quick_plots(monkeypatch):
 def run_on_twin(capsys, tmp_path, argv, name="out"):
     """``armlaws run --device twin ARGV`` (``BASE`` first): (exit status, stdout, stderr, its folder)."""
     out = tmp_path / name
-    code, stdout, err = cli(capsys, "run", "--device", "twin", *BASE, *argv, "--out", str(out))
+    code, stdout, err = cli(capsys, "run", "--device", "twin", *BASE, *PTY_MISSING, *argv, "--out", str(out))
     return code, stdout, err, out
 
 
