@@ -183,22 +183,36 @@ void solve(double * a, double * b, size_t n, double * w)
   }
 }
 
+// The stops' scratch, one per thread (``apply_stops`` looks it up at a stop step only): no
+// allocation at a stop step once it has grown.
+struct StopScratch
+{
+  std::vector<int> J, into, F;
+  std::vector<double> a, b, X, vJ;
+};
+
 // JointStops._apply_column: column c's joints past a limit after a step ending at time t.
 void apply_stops(
   const Stops & s, const Model & model, Data & data, Py_ssize_t nv, Py_ssize_t c, double t, double * q, double * v)
 {
-  std::vector<int> J;
+  bool past = false;
+  for (Py_ssize_t j = 0; j < nv && !past; ++j)
+    past = q[j] > s.upper[j] || q[j] < s.lower[j];
+  if (!past)
+    return;
+  thread_local StopScratch w;
+  std::vector<int> &J = w.J, &into = w.into, &F = w.F;
+  std::vector<double> &a = w.a, &b = w.b, &X = w.X, &vJ = w.vJ;
+  J.clear();
   for (Py_ssize_t j = 0; j < nv; ++j)
     if (q[j] > s.upper[j] || q[j] < s.lower[j])
       J.push_back(static_cast<int>(j));
-  if (J.empty())
-    return;
   if (!s.enforced[c])
   {
     record(s, nv, c, t, q, J);
     return;
   }
-  std::vector<int> into;
+  into.clear();
   for (int j : J)
   {
     const bool above = q[j] > s.upper[j];
@@ -210,13 +224,11 @@ void apply_stops(
   if (into.empty())
     return;
   // JointStops._impulse: M by CRBA (LOCAL, its upper triangle), the free joints F's velocities by
-  // X = M_FF^-1 M_FJ, the energy by the Schur complement S = M_JJ - M_JF X; scratch kept per thread
+  // X = M_FF^-1 M_FJ, the energy by the Schur complement S = M_JJ - M_JF X
   pinocchio::crba(model, data, Map(q, nv), pinocchio::Convention::LOCAL);
   const auto & upper_m = data.M;
   auto M = [&](Py_ssize_t i, Py_ssize_t j) { return i <= j ? upper_m(i, j) : upper_m(j, i); };
   const double e = s.restitution[c];
-  thread_local std::vector<int> F;
-  thread_local std::vector<double> a, b, X, vJ;
   F.clear();
   for (Py_ssize_t i = 0, k = 0; i < nv; ++i)
   {
