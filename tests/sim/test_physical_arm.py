@@ -109,6 +109,31 @@ def test_the_stop_impulse_acts_through_the_inertia():
     assert stops.energy_removed == pytest.approx(lost, rel=1e-9)
 
 
+def test_two_stops_at_once_take_the_impulse_of_their_block_of_the_inverse_inertia():
+    """Two joints into their stops in one step (shoulder up, elbow down): lambda = -(1 + e) A^-1 v_J
+    with A = (M^-1)_JJ, the others move by (M^-1)_:J lambda; the step computes it from M (CRBA and
+    a solve with the free joints' block), this from M^-1."""
+    from armlaws.sim.model.robot import Robot
+
+    robot = Robot.from_urdf()
+    stops = JointStops(robot, "enforce", restitution=0.2)
+    lo, hi = robot.limits.lower, robot.limits.upper
+    q = np.array([0.1, hi[1] + 0.01, lo[2] - 0.02, -0.1])
+    v = np.array([0.2, 1.5, -0.8, 0.3])
+    q_new, v_new = q.copy(), v.copy()
+    stops.apply(0.001, q_new, v_new)
+    assert (q_new[1], q_new[2]) == (hi[1], lo[2])
+    Minv = pin.computeMinverse(robot.model, robot.model.createData(), q_new)
+    J = [1, 2]
+    lam = -(1.0 + 0.2) * np.linalg.solve(Minv[np.ix_(J, J)], v[J])
+    np.testing.assert_allclose(v_new, v + Minv[:, J] @ lam, rtol=1e-12, atol=1e-12)
+    assert v_new[J] == pytest.approx(-0.2 * v[J], rel=1e-12)
+    M = np.linalg.inv(Minv)
+    lost = 0.5 * (v @ M @ v - v_new @ M @ v_new)
+    assert stops.energy_removed[0] == pytest.approx(lost, rel=1e-9)
+    assert stops.impact_speed[0, 1:3].tolist() == [1.5, 0.8]
+
+
 def test_watched_and_idealized_plants_keep_the_ideal_trajectory(ed7220c):
     """--joint-limits warn and off, --collisions warn and off: the trajectory is the paper's
     plant's, bit for bit (the 1 rad step passes the shoulder's limit)."""
