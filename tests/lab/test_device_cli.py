@@ -85,7 +85,7 @@ def test_a_bridge_taking_voltages_and_a_device_refusing_them(tmp_path, capsys):
              "--bridge-commands", "voltage"]
     twin, port = start_twin_command(tmp_path / "volts.log", "--command", "voltage", "--actuators", "robot")
     try:  # a voltage bridge (the twin started for voltages) takes them
-        assert main(["run", "--device", f"serial:{port}", *volts, "--out", str(tmp_path / "ok")]) == 0
+        assert main(["run", "--device", f"serial:{port}", *volts, *PTY_MISSING, "--out", str(tmp_path / "ok")]) == 0
     finally:
         twin.terminate()
         twin.wait(10)

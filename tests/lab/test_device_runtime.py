@@ -188,7 +188,8 @@ def test_the_twins_physics_is_simulates_when_nothing_is_in_between(actuators):
 def test_voltage_commands_on_the_twin_follow_simulate_with_voltage_commands(tmp_path, capsys):
     out = tmp_path / "out"
     argv = ["--law", "mpc", "--amplitude", str(STEP), "--duration", "1.5", "--linearize-at", "control",
-            "--command", "voltage", "--actuators", "robot", "--joint-limits", "enforce", "--collisions", "off"]
+            "--command", "voltage", "--actuators", "robot", "--joint-limits", "enforce", "--collisions", "off",
+            *PTY_MISSING]
     assert main(["run", "--device", "twin", *argv, "--out", str(out)]) == 0
     log = (out / "twin.log").read_text()
     assert "voltage commands" in log and re.search(r"\brefused=0\b", log)
