@@ -11,6 +11,7 @@ import time
 
 import psutil
 import pytest
+from helpers import PTY_MISSING
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -94,6 +95,6 @@ def test_hostile_option_values_on_the_twin(tmp_path_factory, option, value):
 ])
 def test_a_signal_at_each_stage_of_a_run(tmp_path, stage, delay, sig):
     out = tmp_path / "out"
-    code, err, children = _run(["--law", "pd", "--amplitude", "0.05", "--duration", "3"], out, delay, sig)
+    code, err, children = _run(["--law", "pd", "--amplitude", "0.05", "--duration", "3", *PTY_MISSING], out, delay, sig)
     assert code == 128 + sig, (stage, code, err)
     _check(code, err, children, out)
