@@ -169,9 +169,9 @@ class JointStops:
         The impulse M (v' - v) = e_J lambda leaves v'_J = -e v_J, and its rows F (the other
         joints) give M_FF (v'_F - v_F) = (1 + e) M_FJ v_J: v'_F = v_F + (1 + e) X v_J with
         X = M_FF^-1 M_FJ. The energy removed, 0.5 (1 - e^2) v_J^T ((M^-1)_JJ)^-1 v_J, is
-        0.5 (1 - e^2) v_J^T S v_J with S = M_JJ - M_JF X, the Schur complement of M_FF (the same
-        inverse). M by CRBA (LOCAL), its upper triangle read; X's columns by ``_solve``; sums in
-        joint order, written out as in the compiled step.
+        0.5 (1 - e^2) v_J^T S v_J with S = M_JJ - M_JF X, the Schur complement of M_FF in M, which
+        equals ((M^-1)_JJ)^-1. M by CRBA (LOCAL), its upper triangle read; X's columns by
+        ``_solve``; sums in joint order, written out as in the compiled step.
         """
         full = pin.crba(self._model, self._data, q, pin.Convention.LOCAL).tolist()
 

@@ -37,10 +37,11 @@ def run(args) -> int:
     where = f"Dask ({args.dask})" if args.dask else f"{args.workers or 'all'} local processes"
     # what this command runs: with --resume, the points not finished yet (run_sweep reads them
     # again under the folder's lock)
-    todo = [p for p in points if p.index not in finished(out, points)] if args.resume else points
+    done = finished(out, points) if args.resume else {}
+    todo = [p for p in points if p.index not in done]
     how = "one point per task" if batch is None else (f"{batched.tasks(todo, batch, workers)[1]}, "
                                                      f"{threads} thread{'s' if threads != 1 else ''} per batch")
-    resumed = f" ({len(points) - len(todo)} finished in {out}, {len(todo)} to run)" if args.resume else ""
+    resumed = f" ({len(done)} finished in {out}, {len(todo)} to run)" if args.resume else ""
     print(f"sweep {spec.name!r}: {len(points)} points over {', '.join(spec.axes) or 'no axis'}{resumed}, "
           f"on {where}; {how}")
     claim = getattr(args, "claim", None)
