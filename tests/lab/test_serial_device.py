@@ -29,12 +29,18 @@ class ScriptedDevice:
         self.reader = protocol.FrameReader()
         self.frames = []
 
+    def _pull(self, timeout) -> bool:
+        """Read what the host sends within ``timeout`` [s] into ``frames``; whether anything came."""
+        if not select.select([self.master], [], [], max(0.0, timeout))[0]:
+            return False
+        self.frames += self.reader.feed(os.read(self.master, 4096))
+        return True
+
     def take(self, count, timeout=2.0):
         """Wait up to ``timeout`` [s] for ``count`` more frames from the host; their (kind, seq)."""
         deadline = time.monotonic() + timeout
         while len(self.frames) < count and time.monotonic() < deadline:
-            if select.select([self.master], [], [], max(0.0, deadline - time.monotonic()))[0]:
-                self.frames += self.reader.feed(os.read(self.master, 4096))
+            self._pull(deadline - time.monotonic())
         taken, self.frames = self.frames[:count], self.frames[count:]
         assert len(taken) == count, f"the host sent {len(taken)} frames, expected {count}"
         return [(f.kind, f.seq) for f in taken]
@@ -43,8 +49,8 @@ class ScriptedDevice:
         """The (kind, seq) of the frames the host has sent since the last ``take`` or ``sent``: after
         a read has returned they are all in the pty (the wait for more ends after 50 ms without one)."""
         taken = self.take(1) if not self.frames else []
-        while select.select([self.master], [], [], 0.05)[0]:
-            self.frames += self.reader.feed(os.read(self.master, 4096))
+        while self._pull(0.05):
+            pass
         taken += [(f.kind, f.seq) for f in self.frames]
         self.frames = []
         return taken
