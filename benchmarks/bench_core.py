@@ -3,8 +3,9 @@
 Prints the per-call cost of M (CRBA), V, g and forward dynamics (ABA), the
 per-step cost of each auxiliary law for 4 joints, and the real-time factor of
 the 8 s closed loop (1,600 control steps of 5 ms, 8,000 physics steps of 1 ms)
-with each law. Then the physical arm (issue 11): the cost of one collision check,
-and the paper's 8 s MPC step on the idealized plant, with joint stops, with
+with each law. Then the physical arm: the cost of one collision check (on the
+ED7220C's boxes, and on Kinova's meshes, whose links meet the table through their
+convex hulls), and the paper's 8 s MPC step on the idealized plant, with joint stops, with
 collision checks, and with both (interleaved within each repeat). Figures are
 medians over repeats, measured in one run.
 
@@ -87,6 +88,7 @@ def physical_arm(robot, repeats: int) -> None:
           f"{len(model.touching(touching))} pairs in contact; depth of one pair "
           f"{per_call_us(lambda: model.depth(model.touching(touching)[0]), repeats=repeats):.1f} us (a pair's "
           "first contact only)")
+    mesh_arm(repeats)
     plants = {
         "idealized (the paper's)": PlantSettings.idealized(),
         "joint stops (enforce)": PlantSettings(joint_limits="enforce", collisions="off"),
@@ -103,6 +105,19 @@ def physical_arm(robot, repeats: int) -> None:
     for name, ws in walls.items():
         w = statistics.median(ws)
         print(f"| {name} | {w * 1e3:.1f} | {8.0 / w:.0f}x |")
+
+
+def mesh_arm(repeats: int) -> None:
+    """One collision check on an arm of meshes (example-robot-data's Kinova at its SRDF start), whose
+    links meet the table through their convex hulls (armlaws.sim.model.collision)."""
+    from armlaws.sim.model.resolve import resolve
+
+    kinova = resolve("kinova").robot
+    model = CollisionModel(kinova, kinova.start[0])
+    n_table = sum(p[1] == "table" for p in model.pairs)
+    print(f"Collision check on Kinova's meshes ({len(model.pairs)} pairs, {n_table} of them a link's hull "
+          f"and the table): {per_call_us(lambda: model.touching(kinova.start[0]), number=200, repeats=repeats):.0f} "
+          "us with no contact")
 
 
 if __name__ == "__main__":

@@ -22,7 +22,6 @@ import pinocchio as pin
 
 from armlaws.core.errors import ConfigError
 from armlaws.core.fields import Number, Settings, setting
-from armlaws.sim.model.collision import TABLE as COLLISION_TABLE
 
 
 @dataclass(frozen=True)
@@ -163,9 +162,7 @@ class Scene:
         if collisions is not None:
             self.bodies += self._arm_bodies(collisions)
             index = {}  # the arm's geometries (the base's too, not the monitor's table) -> shapes
-            for i, g in enumerate(collisions.geom.geometryObjects):
-                if g.name == COLLISION_TABLE:
-                    continue
+            for i, g in collisions.link_objects():
                 index[i] = len(self.shapes)
                 self.shapes.append(_shape(collisions.model.frames[g.parentFrame].name, g.parentJoint, g.geometry,
                                           g.placement, self.table.friction))
@@ -183,7 +180,7 @@ class Scene:
     def _arm_bodies(self, collisions) -> list:
         """One Body per moving collision geometry: its bounding box's corners in its joint's frame."""
         out = []
-        for geom in collisions.geom.geometryObjects:
+        for _, geom in collisions.link_objects():
             if geom.parentJoint == 0:
                 continue  # fixed to the world (the base): it stands on the table
             geom.geometry.computeLocalAABB()

@@ -14,7 +14,14 @@ as the robot's model, reduced as the robot is (locked joints), and checks pairs 
 
 Optionally a table: a half-space below the base, its top at ``table_height`` [m] (``"base"``:
 the lowest point of the geometry fixed to the world at ``q_ref``), checked against every
-moving geometry. Contact forces are not modelled: a contact is reported, not resolved.
+moving geometry. A mesh is checked against the table through its convex hull (coal's, by
+qhull): a half-space holds a point set's lowest point, which is one of the hull's vertices, so
+the hull touches the table exactly where the mesh does and its depth is the mesh's deepest
+vertex below the top. Coal's half-space against the mesh itself tests every triangle (1-8 ms a
+link for example-robot-data's Kinova, against about 15 us for its hull) and reports the depth of
+the first triangle it finds in contact, not the deepest. A mesh too flat for qhull (whose crash on
+a flat point set would end the process) keeps the mesh. Contact forces are not modelled: a
+contact is reported, not resolved.
 """
 
 from __future__ import annotations
@@ -27,6 +34,25 @@ from armlaws.core.errors import ConfigError
 from armlaws.sim.model.urdf_check import check_meshes, library_message
 
 TABLE = "table"
+HULL = ":hull"  # the name of a mesh's convex hull, checked against the table: the mesh's name and this
+# [1] a mesh whose point set is thinner than this share of its widest spread (singular values of the
+# centred vertices) keeps its triangles against the table: qhull crashed on sets 1e-8 thick, not on 1e-6
+HULL_FLATNESS = 1e-4
+
+
+def _hull(geometry):
+    """The convex hull of a mesh (coal's ``buildConvexHull``, qhull), or None for a shape that is not a
+    mesh and a mesh too flat for qhull (``HULL_FLATNESS``)."""
+    if not isinstance(geometry, coal.BVHModelBase):
+        return None
+    points = np.asarray(geometry.vertices(), dtype=float)
+    if len(points) < 4:
+        return None
+    spread = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
+    if not spread[0] > 0.0 or spread[2] < HULL_FLATNESS * spread[0]:
+        return None
+    geometry.buildConvexHull(False, "Qt")
+    return geometry.convex
 
 
 def _link(model, geom) -> str:
@@ -111,6 +137,7 @@ class CollisionModel:
             after = {self._names(p) for p in geom.collisionPairs}
             self.excluded["srdf"] = sorted(before - after)
         self.table_z = None
+        self._hulls = set()  # the geometry objects that are meshes' hulls (_add_table)
         if table_height is not None:
             data = pin.GeometryData(geom)
             z = _lowest_point(model, self.data, geom, data, q_ref) if table_height == "base" else float(table_height)
@@ -131,13 +158,28 @@ class CollisionModel:
         self._active = list(range(len(self.pairs)))
 
     def _add_table(self, z: float) -> None:
+        """The table's half-space, and its pairs with every moving geometry: a mesh's through its
+        convex hull, an object of its own on the mesh's joint and frame (module docstring)."""
         self.table_z = z
         shape = coal.Halfspace(np.array([0.0, 0.0, 1.0]), z)  # the solid below its top: n . x <= z
         table = pin.GeometryObject(TABLE, 0, 0, pin.SE3.Identity(), shape)
+        # copies: the vector's own elements move when an object is added
+        links = [pin.GeometryObject(g) for g in self.geom.geometryObjects]
         t = self.geom.addGeometryObject(table)
-        for i, g in enumerate(self.geom.geometryObjects):
-            if i != t and g.parentJoint != 0:
-                self.geom.addCollisionPair(pin.CollisionPair(i, t))
+        for i, g in enumerate(links):
+            if g.parentJoint == 0:
+                continue
+            hull = _hull(g.geometry)
+            if hull is not None:
+                i = self.geom.addGeometryObject(pin.GeometryObject(g.name + HULL, g.parentJoint, g.parentFrame,
+                                                                   g.placement, hull))
+                self._hulls.add(i)
+            self.geom.addCollisionPair(pin.CollisionPair(i, t))
+
+    def link_objects(self) -> list:
+        """``[(index, GeometryObject), ...]`` of the robot's own collision geometries (the URDF's
+        collision elements), without the table and the hulls it is checked against."""
+        return [(i, g) for i, g in enumerate(self.geom.geometryObjects) if g.name != TABLE and i not in self._hulls]
 
     def _fresh_data(self):
         """Geometry data whose requests only say yes or no (cheap); ``contacts`` asks for the

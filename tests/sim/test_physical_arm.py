@@ -221,6 +221,62 @@ def test_first_contacts_equal_a_brute_force_check_of_every_sample(ed7220c):
     assert recorded == brute and len(recorded) >= 3
 
 
+def test_a_mesh_meets_the_table_through_its_hull_where_and_as_deep_as_its_vertices_do():
+    """UR5's links are meshes: each is checked against the table through its convex hull, which
+    touches the half-space exactly when the mesh's lowest vertex is at or below the top, at that
+    vertex's depth (coal's half-space against the mesh itself gave the first triangle's depth:
+    1.5 mm where the deepest vertex was 7.2 mm, in a UR5 run at amplitude 1)."""
+    from armlaws.sim.model.resolve import resolve
+
+    robot = resolve("ur5").robot
+    model = CollisionModel(robot, np.array([0.0, -1.57, 0.0, -1.57, 0.0, 0.0]))  # arm up: no link on the table
+    assert model.excluded["in contact at the reference"] == []
+    links = dict(model.link_objects())
+    objects = model.geom.geometryObjects
+    table_pairs = [(k, p) for k, p in enumerate(model.geom.collisionPairs) if objects[p.second].name == "table"]
+    # one pair per moving link, reported as the link's pair with the table, as before the hulls
+    moving = [g for g in links.values() if g.parentJoint != 0]
+    assert [model.pairs[k] for k, _ in table_pairs] == [(model.model.frames[g.parentFrame].name, "table")
+                                                         for g in moving]
+    meshes = {objects[p.first].name: (k, p.first) for k, p in table_pairs if p.first not in links}
+    assert sorted(meshes) == sorted(g.name + ":hull" for g in moving if type(g.geometry).__name__.startswith("BVH"))
+    assert len(meshes) >= 5
+    rng = np.random.default_rng(0)
+    touched = free = 0
+    for _ in range(60):
+        q = rng.uniform(-np.pi, np.pi, robot.nq)
+        found = dict(model.contacts(q))
+        for mesh in moving:
+            if mesh.name + ":hull" not in meshes:
+                continue
+            k, hull = meshes[mesh.name + ":hull"]
+            M = model.geom_data.oMg[hull]
+            lowest = float(np.min(np.asarray(mesh.geometry.vertices()) @ M.rotation[2] + M.translation[2]))
+            depth = model.table_z - lowest
+            if depth >= 0.0:
+                touched += 1
+                assert found[model.pairs[k]] == pytest.approx(depth, abs=1e-12)
+            else:
+                free += 1
+                assert model.pairs[k] not in found
+    assert touched >= 20 and free >= 20, (touched, free)
+
+
+def test_a_mesh_too_flat_for_qhull_keeps_its_triangles_against_the_table():
+    """qhull ends the process on a flat point set: such a mesh is not given a hull."""
+    import coal
+
+    from armlaws.sim.model.collision import _hull
+
+    flat = coal.BVHModelOBBRSS()
+    flat.beginModel(2, 4)
+    flat.addVertices(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 1e-9]]))
+    flat.addTriangles(np.array([[0, 1, 2], [1, 3, 2]]))
+    flat.endModel()
+    assert _hull(flat) is None
+    assert _hull(coal.Box(0.1, 0.2, 0.3)) is None  # not a mesh: coal's own half-space test is exact
+
+
 def test_collisions_stop_ends_the_run_writes_the_log_and_exits_3(tmp_path, capsys):
     out = tmp_path / "stop"
     assert main(["simulate", "--law", "mpc", "--collisions", "stop", "--out", str(out)]) == 3
