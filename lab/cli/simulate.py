@@ -231,6 +231,14 @@ def experiment_of(args, data=None):
     return experiment_from_dict(data, source=args.config)
 
 
+def pace(factor) -> str:
+    """`` (N x real time)`` for the last line of a run: whole above 10, two digits below (0.22x);
+    empty when the run took no measurable time (factor None)."""
+    if factor is None:
+        return ""
+    return f" ({factor:.0f}x real time)" if factor >= 10 else f" ({factor:.2g}x real time)"
+
+
 def run_and_write(args, exp) -> int:
     """Run ``exp``, write its files into ``args.out``, show it if asked; re-raise a divergence
     after the files are written."""
@@ -246,8 +254,7 @@ def run_and_write(args, exp) -> int:
     with stops.stage(f"writing the run's files into {out}"):
         write_run(result, out, f"{exp.law}, {exp.reference}")
     source = f" from {args.config}" if args.config else ""
-    print(f"wrote {out}/trajectory.csv, metrics.json, response.png{source} "
-          f"({result.metrics['real_time_factor'] or 0:.0f}x real time)")
+    print(f"wrote {out}/trajectory.csv, metrics.json, response.png{source}{pace(result.metrics['real_time_factor'])}")
     for line in result.events:  # the physical arm's first events: one line each
         print(f"armlaws simulate: {line}", file=sys.stderr)
     with stops.stage(f"showing the run (its files in {out} are written)"):

@@ -46,6 +46,14 @@ def test_simulate_writes_schema(tmp_path):
     assert (out / "response.png").stat().st_size > 10_000
 
 
+def test_the_last_line_gives_the_pace_of_a_slow_run_too():
+    """A run slower than real time read "(0x real time)"; the pace has two digits below 10."""
+    from armlaws.lab.cli.simulate import pace
+
+    assert pace(0.2184) == " (0.22x real time)" and pace(3.0) == " (3x real time)"
+    assert pace(503.4) == " (503x real time)" and pace(None) == ""
+
+
 def test_lock_nothing_gives_five_joints(tmp_path):
     assert main(["simulate", "--lock", "", "--duration", "0.5", "--out", str(tmp_path)]) == 0
     metrics = strict_json.loads((tmp_path / "metrics.json").read_text())
