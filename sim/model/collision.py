@@ -42,11 +42,11 @@ HULL_FLATNESS = 1e-4
 
 def _hull(geometry):
     """The convex hull of a mesh (coal's ``buildConvexHull``, qhull), or None for a shape that is not a
-    mesh and a mesh too flat for qhull (``HULL_FLATNESS``)."""
+    mesh, a mesh too flat for qhull (``HULL_FLATNESS``) and one with a non-finite vertex."""
     if not isinstance(geometry, coal.BVHModelBase):
         return None
     points = np.asarray(geometry.vertices(), dtype=float)
-    if len(points) < 4:
+    if len(points) < 4 or not np.isfinite(points).all():  # (qhull's input: four points or more, all finite)
         return None
     spread = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
     if not spread[0] > 0.0 or spread[2] < HULL_FLATNESS * spread[0]:
@@ -169,12 +169,12 @@ class CollisionModel:
         for i, g in enumerate(links):
             if g.parentJoint == 0:
                 continue
-            hull = _hull(g.geometry)
+            hull, checked = _hull(g.geometry), i  # checked: the object paired with the table
             if hull is not None:
-                i = self.geom.addGeometryObject(pin.GeometryObject(g.name + HULL, g.parentJoint, g.parentFrame,
-                                                                   g.placement, hull))
-                self._hulls.add(i)
-            self.geom.addCollisionPair(pin.CollisionPair(i, t))
+                checked = self.geom.addGeometryObject(pin.GeometryObject(g.name + HULL, g.parentJoint,
+                                                                         g.parentFrame, g.placement, hull))
+                self._hulls.add(checked)
+            self.geom.addCollisionPair(pin.CollisionPair(checked, t))
 
     def link_objects(self) -> list:
         """``[(index, GeometryObject), ...]`` of the robot's own collision geometries (the URDF's

@@ -263,7 +263,8 @@ def test_a_mesh_meets_the_table_through_its_hull_where_and_as_deep_as_its_vertic
 
 
 def test_a_mesh_too_flat_for_qhull_keeps_its_triangles_against_the_table():
-    """qhull ends the process on a flat point set: such a mesh is not given a hull."""
+    """qhull ends the process on a flat point set: such a mesh is not given a hull, nor one with a
+    vertex that is not a number."""
     import coal
 
     from armlaws.sim.model.collision import _hull
@@ -274,6 +275,12 @@ def test_a_mesh_too_flat_for_qhull_keeps_its_triangles_against_the_table():
     flat.addTriangles(np.array([[0, 1, 2], [1, 3, 2]]))
     flat.endModel()
     assert _hull(flat) is None
+    broken = coal.BVHModelOBBRSS()
+    broken.beginModel(2, 4)
+    broken.addVertices(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, np.nan]]))
+    broken.addTriangles(np.array([[0, 1, 2], [1, 3, 2]]))
+    broken.endModel()
+    assert _hull(broken) is None  # (numpy's SVD raises on a NaN; the mesh keeps its triangles)
     assert _hull(coal.Box(0.1, 0.2, 0.3)) is None  # not a mesh: coal's own half-space test is exact
 
 
