@@ -16,6 +16,21 @@ from armlaws.lab.cli import main
 # end passes it. The tests of that stop keep the default.
 PTY_MAX_MISSING = 4
 PTY_MISSING = ["--max-missing", str(PTY_MAX_MISSING)]
+# what a run on the twin's pty ends with when the machine stalled it past a tolerance: the twin's own
+# watchdog (no COMMAND for 3 periods, 15 ms; .ci/run at 2be2b93 saw it at t=0.015 s of a 0.5 s run),
+# or the supervisor's missing readings (exit status 5 either way)
+STALLED = ("the device reports watchdog", "no reading from the device for")
+
+
+def unless_stalled(attempt, tries: int = 2):
+    """``attempt()`` -> (exit status, stdout, stderr) of a run on the twin's pty whose promise is not
+    a timing stop, made once more (up to ``tries`` times in all) while the machine stopped it so
+    (``STALLED``); the last attempt's outcome. ``attempt`` clears what an earlier one wrote."""
+    for _ in range(tries):
+        code, out, err = attempt()
+        if not (code == 5 and any(s in err for s in STALLED)):
+            break
+    return code, out, err
 
 
 class CountingExecutor(ThreadPoolExecutor):

@@ -6,11 +6,12 @@ from __future__ import annotations
 import errno
 import json
 import os
+import shutil
 import subprocess
 
 import numpy as np
 import pytest
-from helpers import PTY_MISSING, cli, one_error
+from helpers import PTY_MISSING, cli, one_error, unless_stalled
 
 import armlaws
 from armlaws.core.errors import ConfigError
@@ -154,13 +155,17 @@ def test_a_simulate_option_a_device_cannot_honour_is_refused_not_ignored(capsys,
     assert not (tmp_path / "o").exists()
 
 
-def test_the_physics_step_of_simulate_is_the_twins(tmp_path):
+def test_the_physics_step_of_simulate_is_the_twins(capsys, tmp_path):
     """``--physics-dt`` acts on the twin as in simulate: its plant steps at most that long."""
-    from armlaws.lab.cli.app import main
-
     out = tmp_path / "o"
-    assert main(["run", "--device", "twin", "--physics-dt", "0.0005", "--law", "pd", "--amplitude", "0.1",
-                 "--duration", "0.1", *PTY_MISSING, "--out", str(out)]) == 0
+
+    def attempt():
+        shutil.rmtree(out, ignore_errors=True)
+        return cli(capsys, "run", "--device", "twin", "--physics-dt", "0.0005", "--law", "pd", "--amplitude", "0.1",
+                   "--duration", "0.1", *PTY_MISSING, "--out", str(out))
+
+    code, _, err = unless_stalled(attempt)
+    assert code == 0, err
     assert "physics step 0.5 ms" in (out / "twin.log").read_text()
 
 
@@ -188,8 +193,13 @@ def test_a_full_disk_under_the_twin_log_keeps_the_run_and_its_files_and_exits_2(
     real = emulated_port.open_log
     monkeypatch.setattr(emulated_port, "open_log", lambda path: _FillsUp(real(path), 1))
     out = tmp_path / "out"
-    code, stdout, err = cli(capfd, "run", "--device", "twin", "--law", "pd", "--amplitude", "0.3", "--duration",
-                            "0.5", *PTY_MISSING, "--out", str(out))
+
+    def attempt():
+        shutil.rmtree(out, ignore_errors=True)
+        return cli(capfd, "run", "--device", "twin", "--law", "pd", "--amplitude", "0.3", "--duration", "0.5",
+                   *PTY_MISSING, "--out", str(out))
+
+    code, stdout, err = unless_stalled(attempt)
     assert code == 2, err
     assert "Traceback" not in err
     lines = [line for line in err.strip().splitlines() if "log" in line]
@@ -213,8 +223,13 @@ def test_a_really_full_disk_under_a_twin_run_is_one_line(capfd, tmp_path):
         pytest.skip("mounting a tmpfs needs root")
     try:
         out = disk / "o"
-        code, _, err = cli(capfd, "run", "--device", "twin", "--law", "pd", "--amplitude", "0.1", "--duration",
-                           "0.3", *PTY_MISSING, "--out", str(out))
+
+        def attempt():
+            shutil.rmtree(out, ignore_errors=True)
+            return cli(capfd, "run", "--device", "twin", "--law", "pd", "--amplitude", "0.1", "--duration", "0.3",
+                       *PTY_MISSING, "--out", str(out))
+
+        code, _, err = unless_stalled(attempt)
     finally:
         subprocess.run(["umount", str(disk)], check=True)
     assert code == 2 and "Traceback" not in err
@@ -222,3 +237,14 @@ def test_a_really_full_disk_under_a_twin_run_is_one_line(capfd, tmp_path):
         f"armlaws run: error: cannot write {out / 'trajectory.csv'}: No space left on device; and the twin's log "
         f"'{out / 'twin.log'}' cannot be written (No space left on device): it ends there, the twin goes on "
         "without it"]
+
+
+def test_a_pty_run_the_machine_stalled_is_made_once_more_and_no_other_failure_is():
+    """``unless_stalled``: the twin's watchdog or the supervisor's missing readings (exit status 5)
+    make the run once more, at most; any other outcome stands as it came."""
+    outcomes = iter([(5, "", "armlaws run: stopped: the device reports watchdog at t=0.015 s"), (2, "", "full")])
+    assert unless_stalled(lambda: next(outcomes)) == (2, "", "full")
+    stalled, calls = (5, "", "stopped: no reading from the device for 2 periods in a row at t=0.205 s"), []
+    assert unless_stalled(lambda: calls.append(1) or stalled) == stalled and len(calls) == 2
+    fault, calls = (5, "", "armlaws run: stopped: the device reports fault at t=0.1 s"), []
+    assert unless_stalled(lambda: calls.append(1) or fault) == fault and len(calls) == 1
