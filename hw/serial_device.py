@@ -230,10 +230,8 @@ class SerialDevice(WireGripper, Device):
                 raise DeviceError(f"{self.name}: the port failed on read: {_reason(exc)}") from None
             for frame in self._reader.feed(data):
                 if frame.kind == protocol.STATE and frame.seq in seqs:
-                    try:
-                        state = protocol.parse_state(frame.payload)
-                    except ValueError:
-                        self._reader.rejected += 1
+                    state = self._parsed(frame)
+                    if state is None:
                         continue
                     if kind == protocol.ENABLE:
                         self.version = state.version
@@ -251,16 +249,22 @@ class SerialDevice(WireGripper, Device):
         if it is newer than the last sample taken; else None."""
         if frame is None or self._last is None:
             return None
-        try:
-            state = protocol.parse_state(frame.payload)
-        except ValueError:
-            self._reader.rejected += 1
+        state = self._parsed(frame)
+        if state is None:
             return None
         ahead = (state.device_time_us - round(self._last.device_time * 1e6)) & 0xFFFFFFFF
         if not 0 < ahead < 0x80000000:  # an answer the last sample already covers (stamped no later)
             return None
         self.late_replies += 1
         return self._take(state)
+
+    def _parsed(self, frame):
+        """The STATE that ``frame`` carries, or None, counted as rejected, when its payload does not parse."""
+        try:
+            return protocol.parse_state(frame.payload)
+        except ValueError:
+            self._reader.rejected += 1
+            return None
 
     def _take(self, state) -> Sample:
         """A STATE taken as the period's reading: counted, its switches and homed joints kept."""
