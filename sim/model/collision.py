@@ -40,7 +40,7 @@ HULL = ":hull"  # the name of a mesh's convex hull, checked against the table: t
 HULL_FLATNESS = 1e-4
 
 
-def _hull(geometry):
+def hull_of(geometry):
     """The convex hull of a mesh (coal's ``buildConvexHull``, qhull), or None for a shape that is not a
     mesh, a mesh too flat for qhull (``HULL_FLATNESS``) and one with a non-finite vertex."""
     if not isinstance(geometry, coal.BVHModelBase):
@@ -169,7 +169,7 @@ class CollisionModel:
         for i, g in enumerate(links):
             if g.parentJoint == 0:
                 continue
-            hull, checked = _hull(g.geometry), i  # checked: the object paired with the table
+            hull, checked = hull_of(g.geometry), i  # checked: the object paired with the table
             if hull is not None:
                 checked = self.geom.addGeometryObject(pin.GeometryObject(g.name + HULL, g.parentJoint,
                                                                          g.parentFrame, g.placement, hull))

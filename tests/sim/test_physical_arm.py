@@ -267,21 +267,21 @@ def test_a_mesh_too_flat_for_qhull_keeps_its_triangles_against_the_table():
     vertex that is not a number."""
     import coal
 
-    from armlaws.sim.model.collision import _hull
+    from armlaws.sim.model.collision import hull_of
 
     flat = coal.BVHModelOBBRSS()
     flat.beginModel(2, 4)
     flat.addVertices(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 1e-9]]))
     flat.addTriangles(np.array([[0, 1, 2], [1, 3, 2]]))
     flat.endModel()
-    assert _hull(flat) is None
+    assert hull_of(flat) is None
     broken = coal.BVHModelOBBRSS()
     broken.beginModel(2, 4)
     broken.addVertices(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, np.nan]]))
     broken.addTriangles(np.array([[0, 1, 2], [1, 3, 2]]))
     broken.endModel()
-    assert _hull(broken) is None  # (numpy's SVD raises on a NaN; the mesh keeps its triangles)
-    assert _hull(coal.Box(0.1, 0.2, 0.3)) is None  # not a mesh: coal's own half-space test is exact
+    assert hull_of(broken) is None  # (numpy's SVD raises on a NaN; the mesh keeps its triangles)
+    assert hull_of(coal.Box(0.1, 0.2, 0.3)) is None  # not a mesh: coal's own half-space test is exact
 
 
 def test_collisions_stop_ends_the_run_writes_the_log_and_exits_3(tmp_path, capsys):
