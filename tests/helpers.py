@@ -17,7 +17,7 @@ from armlaws.lab.cli import main
 PTY_MAX_MISSING = 4
 PTY_MISSING = ["--max-missing", str(PTY_MAX_MISSING)]
 # what a run on the twin's pty ends with when the machine stalled it past a tolerance: the twin's own
-# watchdog (no COMMAND for 3 periods, 15 ms; .ci/run at 2be2b93 saw it at t=0.015 s of a 0.5 s run),
+# watchdog (no COMMAND for 3 periods, 15 ms; .ci/run at 9455d78 saw it at t=0.015 s of a 0.5 s run),
 # or the supervisor's missing readings (exit status 5 either way)
 STALLED = ("the device reports watchdog", "no reading from the device for")
 
