@@ -291,6 +291,7 @@ class PlantColumns:
                     continue
                 monitor.reset()
                 ks = np.arange(0, lengths[c], monitor.stride)
+                checked = ks.size  # every stride-th sample, as a run checking them as they come
                 while ks.size:
                     touching = self._any_contact(monitor.collisions, logs_q[c][ks], refresh=True, first=True)
                     hits = np.flatnonzero(touching)
@@ -299,7 +300,7 @@ class PlantColumns:
                     k = int(ks[hits[0]])
                     monitor.sample(k, times[k], logs_q[c][k], None)
                     ks = ks[hits[0] + 1:]
-                monitor.checks = len(range(0, lengths[c], monitor.stride))
+                monitor.checks = checked
 
     def _any_contact(self, collisions, qs, refresh: bool = False, first: bool = False) -> np.ndarray:
         """Whether any checked pair of ``collisions`` touches at each configuration, qs (n, nq);
