@@ -219,6 +219,7 @@ def test_first_contacts_equal_a_brute_force_check_of_every_sample(ed7220c):
         for pair, _ in model.contacts(q):
             brute.setdefault(pair, float(t))
     assert recorded == brute and len(recorded) >= 3
+    assert result.metrics["collisions"]["checks"] == len(result.trajectory.t)  # every logged sample (stride 1)
 
 
 def test_a_mesh_meets_the_table_through_its_hull_where_and_as_deep_as_its_vertices_do():
