@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 import textwrap
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -31,6 +32,21 @@ def unless_stalled(attempt, tries: int = 2):
         if not (code == 5 and any(s in err for s in STALLED)):
             break
     return code, out, err
+
+
+def run_on_twin_pty(capture, out, *argv):
+    """``armlaws run --device twin ARGV --out OUT`` in this process (``cli``), the twin on its pty, with
+    ``PTY_MISSING`` and made once more, into an emptied ``out``, after a stall (``unless_stalled``):
+    (exit status, stdout, stderr)."""
+    tried = []
+
+    def attempt():
+        if tried:
+            shutil.rmtree(out, ignore_errors=True)
+        tried.append(True)
+        return cli(capture, "run", "--device", "twin", *argv, *PTY_MISSING, "--out", str(out))
+
+    return unless_stalled(attempt)
 
 
 class CountingExecutor(ThreadPoolExecutor):

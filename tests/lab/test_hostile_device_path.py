@@ -6,12 +6,11 @@ from __future__ import annotations
 import errno
 import json
 import os
-import shutil
 import subprocess
 
 import numpy as np
 import pytest
-from helpers import PTY_MISSING, cli, one_error, unless_stalled
+from helpers import cli, one_error, run_on_twin_pty, unless_stalled
 
 import armlaws
 from armlaws.core.errors import ConfigError
@@ -158,13 +157,8 @@ def test_a_simulate_option_a_device_cannot_honour_is_refused_not_ignored(capsys,
 def test_the_physics_step_of_simulate_is_the_twins(capsys, tmp_path):
     """``--physics-dt`` acts on the twin as in simulate: its plant steps at most that long."""
     out = tmp_path / "o"
-
-    def attempt():
-        shutil.rmtree(out, ignore_errors=True)
-        return cli(capsys, "run", "--device", "twin", "--physics-dt", "0.0005", "--law", "pd", "--amplitude", "0.1",
-                   "--duration", "0.1", *PTY_MISSING, "--out", str(out))
-
-    code, _, err = unless_stalled(attempt)
+    code, _, err = run_on_twin_pty(capsys, out, "--physics-dt", "0.0005", "--law", "pd", "--amplitude", "0.1",
+                                   "--duration", "0.1")
     assert code == 0, err
     assert "physics step 0.5 ms" in (out / "twin.log").read_text()
 
@@ -193,13 +187,7 @@ def test_a_full_disk_under_the_twin_log_keeps_the_run_and_its_files_and_exits_2(
     real = emulated_port.open_log
     monkeypatch.setattr(emulated_port, "open_log", lambda path: _FillsUp(real(path), 1))
     out = tmp_path / "out"
-
-    def attempt():
-        shutil.rmtree(out, ignore_errors=True)
-        return cli(capfd, "run", "--device", "twin", "--law", "pd", "--amplitude", "0.3", "--duration", "0.5",
-                   *PTY_MISSING, "--out", str(out))
-
-    code, stdout, err = unless_stalled(attempt)
+    code, stdout, err = run_on_twin_pty(capfd, out, "--law", "pd", "--amplitude", "0.3", "--duration", "0.5")
     assert code == 2, err
     assert "Traceback" not in err
     lines = [line for line in err.strip().splitlines() if "log" in line]
@@ -223,13 +211,7 @@ def test_a_really_full_disk_under_a_twin_run_is_one_line(capfd, tmp_path):
         pytest.skip("mounting a tmpfs needs root")
     try:
         out = disk / "o"
-
-        def attempt():
-            shutil.rmtree(out, ignore_errors=True)
-            return cli(capfd, "run", "--device", "twin", "--law", "pd", "--amplitude", "0.1", "--duration", "0.3",
-                       *PTY_MISSING, "--out", str(out))
-
-        code, _, err = unless_stalled(attempt)
+        code, _, err = run_on_twin_pty(capfd, out, "--law", "pd", "--amplitude", "0.1", "--duration", "0.3")
     finally:
         subprocess.run(["umount", str(disk)], check=True)
     assert code == 2 and "Traceback" not in err

@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from helpers import PTY_MISSING, cli, one_error
+from helpers import cli, one_error, run_on_twin_pty
 
 from armlaws.lab.outputs import MANIFEST
 
@@ -73,7 +73,7 @@ def test_a_refused_overwrite_run_leaves_the_earlier_files(tmp_path, capsys):
 @pytest.mark.slow
 def test_a_simulate_after_a_twin_run_leaves_no_timing_or_twin_log(tmp_path, capsys):
     out = tmp_path / "o"
-    code, _, err = cli(capsys, "run", "--device", "twin", "--duration", "0.2", *PTY_MISSING, "--out", str(out))
+    code, _, err = run_on_twin_pty(capsys, out, "--duration", "0.2")
     assert code == 0, err
     assert {"timing.json", "twin.log"} <= {p.name for p in out.iterdir()}
     code, _, err = cli(capsys, *SIM, "--out", str(out))

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import PTY_MISSING, cli, one_error
+from helpers import cli, one_error, run_on_twin_pty
 
 from armlaws.core.io import strict_json
 from armlaws.lab.cli import units
@@ -137,8 +137,7 @@ def test_a_run_on_a_device_warns_and_refuses_as_simulate_does(tmp_path, capsys):
     own first reading (the twin starts at the arm's zero); a reference far beyond a limit is refused
     before the device is opened, so nothing is written."""
     out = tmp_path / "o"
-    code, _, err = cli(capsys, "run", "--device", "twin", "--law", "pd", "--amplitude", "0.7", "--duration", "0.2",
-                       *PTY_MISSING, "--out", str(out))
+    code, _, err = run_on_twin_pty(capsys, out, "--law", "pd", "--amplitude", "0.7", "--duration", "0.2")
     assert code == 0, err
     line = ("the step reference takes shoulder to 0.7 rad (40.11 deg), 0.08913 rad (5.107 deg) beyond its upper "
             "limit 0.6109 rad (35 deg)")

@@ -8,7 +8,7 @@ import json
 from importlib import metadata
 
 import pytest
-from helpers import PTY_MISSING, cli
+from helpers import cli, run_on_twin_pty
 
 from armlaws.ctrl.laws import LAWS, parameters
 from armlaws.ident import parameters_file
@@ -102,8 +102,7 @@ def test_the_files_version_and_stepper_are_recorded(tmp_path, capsys):
 @pytest.mark.slow
 def test_a_twin_run_records_the_experiment_and_its_log_says_how_it_ended(tmp_path, capsys):
     out = tmp_path / "o"
-    code, _, err = cli(capsys, "run", "--device", "twin", "--duration", "0.2", "--kp", "20", *PTY_MISSING,
-                       "--out", str(out))
+    code, _, err = run_on_twin_pty(capsys, out, "--duration", "0.2", "--kp", "20")
     assert code == 0, err
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["experiment"]["law_params"] == {"kp": 20.0, "kd": 7.0}
