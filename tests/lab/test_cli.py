@@ -7,7 +7,7 @@ import shutil
 import subprocess
 
 import pytest
-from helpers import PTY_MISSING
+from helpers import run_on_twin_pty
 
 from armlaws.core.io import strict_json
 from armlaws.lab.cli import main
@@ -197,8 +197,8 @@ def test_no_two_options_of_a_command_share_where_their_value_goes(argv):
 
 def test_the_twins_seed_and_the_plants_are_two_settings(tmp_path, capsys):
     out = tmp_path / "o"
-    assert main(["run", "--device", "twin", "--law", "pd", "--duration", "0.05", "--twin-seed", "7", "--seed", "3",
-                 *PTY_MISSING, "--out", str(out)]) == 0
+    code, _, err = run_on_twin_pty(capsys, out, "--law", "pd", "--duration", "0.05", "--twin-seed", "7", "--seed", "3")
+    assert code == 0, err
     metrics = strict_json.loads((out / "metrics.json").read_text())
     assert (metrics["device"]["twin"]["seed"], metrics["experiment"]["plant"]["seed"]) == (7, 3)
     assert main(["run", "--device", "twin", "--law", "pd", "--twin-seed", "-1", "--seed", "0",

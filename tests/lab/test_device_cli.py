@@ -9,7 +9,7 @@ import subprocess
 import sys
 
 import pytest
-from helpers import PTY_MISSING
+from helpers import PTY_MISSING, run_on_twin_pty
 
 from armlaws.lab.cli.app import main
 from armlaws.sim.trajectory import Trajectory
@@ -106,9 +106,9 @@ def test_a_bridge_taking_voltages_and_a_device_refusing_them(tmp_path, capsys):
 @pytest.mark.slow
 def test_a_short_run_writes_simulates_files(tmp_path, capsys):
     out = tmp_path / "out"
-    assert main(["run", "--device", "twin", "--law", "pd", "--amplitude", "0.2", "--duration", "0.5", *PTY_MISSING,
-                 "--out", str(out)]) == 0
-    assert re.search(r"101 periods at 20\d\.\d Hz", capsys.readouterr().out)
+    code, stdout, err = run_on_twin_pty(capsys, out, "--law", "pd", "--amplitude", "0.2", "--duration", "0.5")
+    assert code == 0, err
+    assert re.search(r"101 periods at 20\d\.\d Hz", stdout)
     trajectory = Trajectory.from_csv(out / "trajectory.csv")  # the format simulate writes and views replay
     assert len(trajectory) == 101 and trajectory.joint_names == ["waist", "shoulder", "elbow", "wrist_pitch"]
     metrics = json.loads((out / "metrics.json").read_text())
