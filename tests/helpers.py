@@ -19,8 +19,10 @@ PTY_MAX_MISSING = 4
 PTY_MISSING = ["--max-missing", str(PTY_MAX_MISSING)]
 # what a run on the twin's pty ends with when the machine stalled it past a tolerance: the twin's own
 # watchdog (no COMMAND for 3 periods, 15 ms; .ci/run at 9455d78 saw it at t=0.015 s of a 0.5 s run),
-# or the supervisor's missing readings (exit status 5 either way)
-STALLED = ("the device reports watchdog", "no reading from the device for")
+# the firmware twin's watchdog during homing (no REQUEST for 3 periods; seen under
+# OPENBLAS_CORETYPE=Haswell beside both workers), or the supervisor's missing readings (exit status 5
+# each time)
+STALLED = ("the device reports watchdog", "homing failed: status watchdog", "no reading from the device for")
 
 
 def unless_stalled(attempt, tries: int = 2):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import shutil
 
-from helpers import cli, one_error
+from helpers import cli, one_error, unless_stalled
 
 
 def test_a_missing_elf_is_refused_in_one_line(capsys, tmp_path):
@@ -33,7 +33,8 @@ def test_run_home_reads_each_joint_at_the_calibration_files_switch_angle(capsys,
     process of its own (a pty, real time): HOME drives each joint to its switch (the harness's, 0.03
     to 0.06 rad below the start) and zeroes its count there; the file gives each switch's angle, so
     the dry run that follows reads each joint at its switch's angle, less the few counts it coasts
-    past its switch (measured: 0.6 to 5 counts), not at the file's zero (0.03 to 0.06 rad off)."""
+    past its switch (measured: 0.6 to 5 counts), not at the file's zero (0.03 to 0.06 rad off). A run
+    the machine stalled into the firmware's watchdog is made once more (``unless_stalled``)."""
     import re
 
     import numpy as np
@@ -51,14 +52,21 @@ def test_run_home_reads_each_joint_at_the_calibration_files_switch_angle(capsys,
     switches = q0 - np.array([0.03, 0.05, 0.04, 0.06])  # [rad] short moves: homing goes at 300 counts/s
     path = tmp_path / "calibration.toml"
     path.write_text("".join(f"[joints.{n}]\nswitch = {float(x)!r}\n" for n, x in zip(names, switches, strict=True)))
-    twin = DeviceProcess(lambda: firmware_twin_for(exp, avr_build / "bridge.elf", switches=switches),
-                         name="firmware twin")
-    try:
-        code, out, err = cli(capsys, "run", "--device", f"serial:{twin.port}", "--home", "--dry-run",
-                             "--calibration", str(path), "--command", "voltage", "--actuators", "robot",
-                             "--bridge-commands", "voltage,position", "--out", str(tmp_path / "o"))
-    finally:
-        twin.stop()
+    tried = []
+
+    def attempt():  # a fresh firmware twin and output folder each time (unless_stalled)
+        tried.append(True)
+        out = tmp_path / f"o{len(tried)}"
+        twin = DeviceProcess(lambda: firmware_twin_for(exp, avr_build / "bridge.elf", switches=switches),
+                             name="firmware twin")
+        try:
+            return cli(capsys, "run", "--device", f"serial:{twin.port}", "--home", "--dry-run",
+                       "--calibration", str(path), "--command", "voltage", "--actuators", "robot",
+                       "--bridge-commands", "voltage,position", "--out", str(out))
+        finally:
+            twin.stop()
+
+    code, out, err = unless_stalled(attempt)
     assert code == 0, err
     assert "homed every joint to its switch" in out
     found = re.search(r"q = \[(.*?)\] rad", out)

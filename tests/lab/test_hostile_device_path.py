@@ -222,11 +222,15 @@ def test_a_really_full_disk_under_a_twin_run_is_one_line(capfd, tmp_path):
 
 
 def test_a_pty_run_the_machine_stalled_is_made_once_more_and_no_other_failure_is():
-    """``unless_stalled``: the twin's watchdog or the supervisor's missing readings (exit status 5)
-    make the run once more, at most; any other outcome stands as it came."""
+    """``unless_stalled``: the twin's watchdog, the firmware twin's during homing or the supervisor's
+    missing readings (exit status 5) make the run once more, at most; any other outcome stands as it
+    came."""
     outcomes = iter([(5, "", "armlaws run: stopped: the device reports watchdog at t=0.015 s"), (2, "", "full")])
     assert unless_stalled(lambda: next(outcomes)) == (2, "", "full")
     stalled, calls = (5, "", "stopped: no reading from the device for 2 periods in a row at t=0.205 s"), []
     assert unless_stalled(lambda: calls.append(1) or stalled) == stalled and len(calls) == 2
+    homing = (5, "", "armlaws run: error: serial:/dev/pts/1: homing failed: status watchdog")
+    calls = []
+    assert unless_stalled(lambda: calls.append(1) or homing) == homing and len(calls) == 2
     fault, calls = (5, "", "armlaws run: stopped: the device reports fault at t=0.1 s"), []
     assert unless_stalled(lambda: calls.append(1) or fault) == fault and len(calls) == 1
