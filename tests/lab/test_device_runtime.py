@@ -20,7 +20,7 @@ from dataclasses import replace
 import numpy as np
 import psutil
 import pytest
-from helpers import PTY_MAX_MISSING, PTY_MISSING
+from helpers import PTY_MAX_MISSING, PTY_MISSING, run_on_twin_pty
 
 from armlaws.emu.loopback import LoopbackDevice
 from armlaws.emu.process import DeviceProcess
@@ -188,9 +188,9 @@ def test_the_twins_physics_is_simulates_when_nothing_is_in_between(actuators):
 def test_voltage_commands_on_the_twin_follow_simulate_with_voltage_commands(tmp_path, capsys):
     out = tmp_path / "out"
     argv = ["--law", "mpc", "--amplitude", str(STEP), "--duration", "1.5", "--linearize-at", "control",
-            "--command", "voltage", "--actuators", "robot", "--joint-limits", "enforce", "--collisions", "off",
-            *PTY_MISSING]
-    assert main(["run", "--device", "twin", *argv, "--out", str(out)]) == 0
+            "--command", "voltage", "--actuators", "robot", "--joint-limits", "enforce", "--collisions", "off"]
+    code, _, err = run_on_twin_pty(capsys, out, *argv)
+    assert code == 0, err
     log = (out / "twin.log").read_text()
     assert "voltage commands" in log and re.search(r"\brefused=0\b", log)
     metrics = json.loads((out / "metrics.json").read_text())
@@ -266,7 +266,7 @@ def test_an_outer_law_through_position_set_points_follows_simulate_with_the_same
     ([], {}, 0.1),  # the PD's defaults through the servo (kp = kd = 0: the servo's own step)
 ])
 def test_an_outer_law_through_position_set_points_on_the_twin_follows_simulate_with_its_delay(
-        tmp_path, gains, law_params, amplitude):
+        tmp_path, capsys, gains, law_params, amplitude):
     """``armlaws run --device twin --command position --law pd`` (the twin on a pty, in wall-clock
     time) against ``simulate --command position`` with the same sensing and the delay the twin
     measured (``assert_follows``).
@@ -279,8 +279,9 @@ def test_an_outer_law_through_position_set_points_on_the_twin_follows_simulate_w
     peak speed, 3.0 rad/s, meets the supervisor's limit.)"""
     out = tmp_path / "out"
     argv = ["--law", "pd", *gains, "--amplitude", str(amplitude), "--duration", "3", "--linearize-at",
-            "control", "--command", "position", "--joint-limits", "enforce", "--collisions", "off", *PTY_MISSING]
-    assert main(["run", "--device", "twin", *argv, "--out", str(out)]) == 0
+            "control", "--command", "position", "--joint-limits", "enforce", "--collisions", "off"]
+    code, _, err = run_on_twin_pty(capsys, out, *argv)
+    assert code == 0, err
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["device"]["command"] == "position" and metrics["law"] == "pd"
     assert metrics["experiment"]["law_params"] == ({"kp": 1.0, "kd": 0.0} if gains else {"kp": 0.0, "kd": 0.0})
