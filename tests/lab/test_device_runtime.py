@@ -20,7 +20,7 @@ from dataclasses import replace
 import numpy as np
 import psutil
 import pytest
-from helpers import PTY_MAX_MISSING, PTY_MISSING, run_on_twin_pty
+from helpers import PTY_MAX_MISSING, PTY_MISSING, run_on_twin_pty, unless_stalled
 
 from armlaws.emu.loopback import LoopbackDevice
 from armlaws.emu.process import DeviceProcess
@@ -69,6 +69,26 @@ def run_on(port, exp):
     supervisor = Supervisor(robot, "torque", PERIOD, SupervisorSettings(max_missing=PTY_MAX_MISSING))
     return runtime.run(SerialDevice(port, robot.nv), device_stack(exp, robot, reference, cal), reference,
                        exp.duration, PERIOD, supervisor, cal)
+
+
+def run_on_a_twin(tmp_path, exp, **twin):
+    """``exp`` by ``run_on`` on a fresh twin (``start_twin``), made once more, on another fresh twin
+    and log, after a stall (``unless_stalled``): (the run, the twin's log)."""
+    runs = []
+
+    def attempt():
+        folder = tmp_path / f"try{len(runs) + 1}"
+        folder.mkdir()
+        device, log = start_twin(folder, exp, **twin)
+        try:
+            result = run_on(device.port, exp)
+        finally:
+            device.stop()
+        runs.append((result, log))
+        return result.status, "", result.reason or ""
+
+    unless_stalled(attempt)
+    return runs[-1]
 
 
 def assert_follows(ours, sim, cal, amplitude: float) -> list:
@@ -132,11 +152,7 @@ def counters(log) -> dict:
 
 def test_a_clean_run_follows_simulate(tmp_path):
     exp = experiment()
-    twin, log = start_twin(tmp_path, exp)
-    try:
-        result = run_on(twin.port, exp)
-    finally:
-        twin.stop()
+    result, log = run_on_a_twin(tmp_path, exp)
     assert result.status == runtime.EXIT_DONE, result.reason
     assert len(result.trajectory) == round(exp.duration / PERIOD) + 1
     c = counters(log)
@@ -298,11 +314,7 @@ def test_an_outer_law_through_position_set_points_on_the_twin_follows_simulate_w
 
 def test_one_percent_corrupted_frames_are_counted_and_the_run_goes_on(tmp_path):
     exp = experiment()
-    twin, log = start_twin(tmp_path, exp, corrupt=0.01, seed=3)
-    try:
-        result = run_on(twin.port, exp)
-    finally:
-        twin.stop()
+    result, log = run_on_a_twin(tmp_path, exp, corrupt=0.01, seed=3)
     assert result.status == runtime.EXIT_DONE, result.reason
     c = counters(log)
     assert c["corrupted_out"] + c["corrupted_in"] > 0
@@ -424,22 +436,33 @@ def test_runtime_sigkilled_the_twins_watchdog_turns_outputs_off(tmp_path):
 @pytest.mark.parametrize("sig, status, again", [(signal.SIGTERM, 143, False), (signal.SIGINT, 130, False),
                                                (signal.SIGHUP, 129, False), (signal.SIGTERM, 143, True)])
 def test_sigterm_and_ctrl_c_stop_safely_with_their_status(tmp_path, sig, status, again):
-    """Every stop signal writes the same files; a second SIGTERM during the cleanup interrupts nothing."""
-    out = tmp_path / "out"
-    proc, log, twins = run_in_a_process(out, subprocess.PIPE)
-    try:
-        proc.send_signal(sig)
-        if again:
-            time.sleep(0.005)
-            proc.send_signal(signal.SIGTERM)
-        assert proc.wait(20) == status
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    """Every stop signal writes the same files; a second SIGTERM during the cleanup interrupts nothing.
+    A run the machine stalled into a timing stop before the signal is made once more (``unless_stalled``)."""
+    runs = []
+
+    def attempt():
+        out = tmp_path / f"out{len(runs) + 1}"
+        proc, log, twins = run_in_a_process(out, subprocess.PIPE)
+        try:
+            proc.send_signal(sig)
+            if again:
+                time.sleep(0.005)
+                proc.send_signal(signal.SIGTERM)
+            code = proc.wait(20)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        err = proc.stderr.read()
+        runs.append((out, log, twins))
+        return code, "", err
+
+    code, _, err = unless_stalled(attempt)
+    assert code == status, err
+    out, log, twins = runs[-1]
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["stop"]["status"] == status
     assert {"trajectory.csv", "metrics.json", "timing.json", "response.png"} <= {f.name for f in out.iterdir()}
     text = log.read_text()
     assert text.index("DISABLE") < text.index("stopped by SIGTERM")  # disabled by the runtime, then ended
-    assert len(proc.stderr.read().strip().splitlines()) == 1
-    assert not [p for p in twins if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
+    assert len(err.strip().splitlines()) == 1
+    assert not [p for _, _, ts in runs for p in ts if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
