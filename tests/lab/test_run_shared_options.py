@@ -43,7 +43,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import PTY_MISSING, cli, one_error
+from helpers import cli, one_error, run_on_twin_pty
 
 from armlaws.emu.loopback import LoopbackDevice
 from armlaws.emu.twin import delays_of_log
@@ -255,9 +255,10 @@ def quick_plots(monkeypatch):
 
 
 def run_on_twin(capsys, tmp_path, argv, name="out"):
-    """``armlaws run --device twin ARGV`` (``BASE`` first): (exit status, stdout, stderr, its folder)."""
+    """``armlaws run --device twin ARGV`` (``BASE`` first; ``run_on_twin_pty``: made once more after a
+    stall): (exit status, stdout, stderr, its folder)."""
     out = tmp_path / name
-    code, stdout, err = cli(capsys, "run", "--device", "twin", *BASE, *PTY_MISSING, *argv, "--out", str(out))
+    code, stdout, err = run_on_twin_pty(capsys, out, *BASE, *argv)
     return code, stdout, err, out
 
 
