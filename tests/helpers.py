@@ -26,11 +26,12 @@ STALLED = ("the device reports watchdog", "homing failed: status watchdog", "no 
 
 
 def unless_stalled(attempt, tries: int = 2):
-    """``attempt()`` -> (exit status, stdout, stderr) of a run on the twin's pty whose promise is not
-    a timing stop, made once more (up to ``tries`` times in all) while the machine stopped it so
-    (``STALLED``); the last attempt's outcome. ``attempt`` clears what an earlier one wrote."""
-    for _ in range(tries):
-        code, out, err = attempt()
+    """``attempt(n)`` -> (exit status, stdout, stderr) of a run on the twin's pty whose promise is not
+    a timing stop, made once more (up to ``tries`` times in all, n = 1, 2, ...) while the machine
+    stopped it so (``STALLED``); the last attempt's outcome. ``attempt`` clears what an earlier one
+    wrote, or writes elsewhere by n."""
+    for n in range(1, tries + 1):
+        code, out, err = attempt(n)
         if not (code == 5 and any(s in err for s in STALLED)):
             break
     return code, out, err
@@ -40,12 +41,9 @@ def run_on_twin_pty(capture, out, *argv):
     """``armlaws run --device twin ARGV --out OUT`` in this process (``cli``), the twin on its pty, with
     ``PTY_MISSING`` and made once more, into an emptied ``out``, after a stall (``unless_stalled``):
     (exit status, stdout, stderr)."""
-    tried = []
-
-    def attempt():
-        if tried:
+    def attempt(n):
+        if n > 1:
             shutil.rmtree(out, ignore_errors=True)
-        tried.append(True)
         return cli(capture, "run", "--device", "twin", *argv, *PTY_MISSING, "--out", str(out))
 
     return unless_stalled(attempt)

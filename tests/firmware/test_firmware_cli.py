@@ -52,17 +52,14 @@ def test_run_home_reads_each_joint_at_the_calibration_files_switch_angle(capsys,
     switches = q0 - np.array([0.03, 0.05, 0.04, 0.06])  # [rad] short moves: homing goes at 300 counts/s
     path = tmp_path / "calibration.toml"
     path.write_text("".join(f"[joints.{n}]\nswitch = {float(x)!r}\n" for n, x in zip(names, switches, strict=True)))
-    tried = []
 
-    def attempt():  # a fresh firmware twin and output folder each time (unless_stalled)
-        tried.append(True)
-        out = tmp_path / f"o{len(tried)}"
+    def attempt(n):  # a fresh firmware twin and output folder each time (unless_stalled)
         twin = DeviceProcess(lambda: firmware_twin_for(exp, avr_build / "bridge.elf", switches=switches),
                              name="firmware twin")
         try:
             return cli(capsys, "run", "--device", f"serial:{twin.port}", "--home", "--dry-run",
                        "--calibration", str(path), "--command", "voltage", "--actuators", "robot",
-                       "--bridge-commands", "voltage,position", "--out", str(out))
+                       "--bridge-commands", "voltage,position", "--out", str(tmp_path / f"o{n}"))
         finally:
             twin.stop()
 

@@ -76,8 +76,8 @@ def run_on_a_twin(tmp_path, exp, **twin):
     and log, after a stall (``unless_stalled``): (the run, the twin's log)."""
     runs = []
 
-    def attempt():
-        folder = tmp_path / f"try{len(runs) + 1}"
+    def attempt(n):
+        folder = tmp_path / f"try{n}"
         folder.mkdir()
         device, log = start_twin(folder, exp, **twin)
         try:
@@ -440,8 +440,8 @@ def test_sigterm_and_ctrl_c_stop_safely_with_their_status(tmp_path, sig, status,
     A run the machine stalled into a timing stop before the signal is made once more (``unless_stalled``)."""
     runs = []
 
-    def attempt():
-        out = tmp_path / f"out{len(runs) + 1}"
+    def attempt(n):
+        out = tmp_path / f"out{n}"
         proc, log, twins = run_in_a_process(out, subprocess.PIPE)
         try:
             proc.send_signal(sig)

@@ -226,11 +226,11 @@ def test_a_pty_run_the_machine_stalled_is_made_once_more_and_no_other_failure_is
     missing readings (exit status 5) make the run once more, at most; any other outcome stands as it
     came."""
     outcomes = iter([(5, "", "armlaws run: stopped: the device reports watchdog at t=0.015 s"), (2, "", "full")])
-    assert unless_stalled(lambda: next(outcomes)) == (2, "", "full")
+    assert unless_stalled(lambda n: next(outcomes)) == (2, "", "full")
     stalled, calls = (5, "", "stopped: no reading from the device for 2 periods in a row at t=0.205 s"), []
-    assert unless_stalled(lambda: calls.append(1) or stalled) == stalled and len(calls) == 2
+    assert unless_stalled(lambda n: calls.append(n) or stalled) == stalled and calls == [1, 2]
     homing = (5, "", "armlaws run: error: serial:/dev/pts/1: homing failed: status watchdog")
     calls = []
-    assert unless_stalled(lambda: calls.append(1) or homing) == homing and len(calls) == 2
+    assert unless_stalled(lambda n: calls.append(n) or homing) == homing and calls == [1, 2]
     fault, calls = (5, "", "armlaws run: stopped: the device reports fault at t=0.1 s"), []
-    assert unless_stalled(lambda: calls.append(1) or fault) == fault and len(calls) == 1
+    assert unless_stalled(lambda n: calls.append(n) or fault) == fault and calls == [1]
